@@ -1,0 +1,261 @@
+"""The grasp as matrices: :class:`GraspModel` and the contact-frame helpers.
+
+Conventions (used everywhere in drake_grasp):
+
+* Contact force of contact ``i``: ``x_i = (t1, t2, n)`` [N], the force the hand
+  applies ON the object, expressed in the contact frame ``C_i`` whose third axis
+  ``n`` is the unit normal pointing INTO the object. A pushing force has
+  ``x_i[2] > 0``. ``x`` stacks the contacts in a fixed order (``contact_names``);
+  the paper's example puts the palm first.
+* Wrenches are 6-vectors in Drake's ``SpatialForce`` order ``[torque; force]``
+  [N·m; N], expressed in the world frame W, taken about the object frame's
+  origin Bo.
+* Equilibrium: ``G @ x + w_ext = 0`` with ``w_ext`` the external wrench on the
+  object (its weight included).
+* Joint torques: ``tau = H @ x`` [N·m], rows in the plant's actuator order;
+  palm contacts give zero columns of ``H``.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from drake_grasp.errors import GraspInputError
+
+__all__ = [
+    "GraspModel",
+    "contact_frame_from_normal",
+    "contact_grasp_block",
+    "friction_cone_ratio",
+]
+
+
+def _finite_matrix(name: str, value, shape_hint: str) -> np.ndarray:
+    try:
+        array = np.asarray(value, dtype=float)
+    except (TypeError, ValueError) as exc:
+        raise GraspInputError(f"{name} must be a numeric {shape_hint} array; got {value!r}") from exc
+    if array.ndim != 2:
+        raise GraspInputError(f"{name} must be a 2-D {shape_hint} array; got shape {array.shape}")
+    if not np.all(np.isfinite(array)):
+        raise GraspInputError(f"{name} has non-finite entries (NaN or inf); shape {array.shape}")
+    return array
+
+
+def _finite_vector(name: str, value, size: int) -> np.ndarray:
+    try:
+        array = np.asarray(value, dtype=float)
+    except (TypeError, ValueError) as exc:
+        raise GraspInputError(f"{name} must be numeric; got {value!r}") from exc
+    if array.ndim == 0:
+        array = np.full(size, float(array))
+    array = array.reshape(-1) if array.ndim == 2 and 1 in array.shape else array
+    if array.shape != (size,):
+        raise GraspInputError(f"{name} must have shape ({size},); got shape {np.shape(value)}")
+    if np.any(np.isnan(array)):
+        raise GraspInputError(f"{name} has NaN entries")
+    return array
+
+
+def contact_frame_from_normal(n_W, t1_hint_W=None) -> np.ndarray:
+    """Returns ``R_WC`` (3×3) whose columns are ``(t1, t2, n)`` expressed in W.
+
+    Args:
+        n_W: (3,) normal pointing INTO the object; normalized here.
+        t1_hint_W: optional (3,) direction projected onto the tangent plane to
+            give ``t1``. The default picks a world axis least aligned with ``n``,
+            so the frame is deterministic.
+    """
+    n = np.asarray(n_W, dtype=float).reshape(3)
+    norm = np.linalg.norm(n)
+    if not np.isfinite(norm) or norm < 1e-12:
+        raise GraspInputError(f"n_W must be a finite nonzero 3-vector; got {n_W!r}")
+    n = n / norm
+    if t1_hint_W is None:
+        t1_hint_W = np.eye(3)[int(np.argmin(np.abs(n)))]
+    t1 = np.asarray(t1_hint_W, dtype=float).reshape(3)
+    t1 = t1 - n * (n @ t1)
+    if np.linalg.norm(t1) < 1e-9:
+        raise GraspInputError("t1_hint_W is parallel to the normal n_W")
+    t1 /= np.linalg.norm(t1)
+    t2 = np.cross(n, t1)
+    return np.column_stack([t1, t2, n])
+
+
+def contact_grasp_block(p_BoC_W, R_WC) -> np.ndarray:
+    """The 6×3 block ``G_i`` mapping ``x_i`` (in C) to the wrench on the object.
+
+    Args:
+        p_BoC_W: (3,) contact point relative to the object origin Bo, in W [m].
+        R_WC: (3, 3) contact frame orientation (columns t1, t2, n in W).
+
+    Returns:
+        ``[[p× R_WC], [R_WC]]``: rows ``[torque; force]`` about Bo, in W.
+    """
+    p = np.asarray(p_BoC_W, dtype=float).reshape(3)
+    R = np.asarray(R_WC, dtype=float).reshape(3, 3)
+    p_hat = np.array([[0.0, -p[2], p[1]], [p[2], 0.0, -p[0]], [-p[1], p[0], 0.0]])
+    return np.vstack([p_hat @ R, R])
+
+
+def friction_cone_ratio(x, n_contacts: int | None = None) -> np.ndarray:
+    """``|f_t| / f_n`` per contact for stacked contact forces ``x`` (3n,).
+
+    Returns ``inf`` where ``f_n <= 0`` and the tangential part is nonzero
+    (a pulling or purely tangential force lies outside every cone).
+    """
+    x = np.asarray(x, dtype=float).reshape(-1, 3)
+    if n_contacts is not None and x.shape[0] != n_contacts:
+        raise GraspInputError(f"x must have {3 * n_contacts} entries; got {x.size}")
+    ft = np.linalg.norm(x[:, :2], axis=1)
+    fn = x[:, 2]
+    with np.errstate(divide="ignore", invalid="ignore"):
+        ratio = np.where(fn > 0, ft / np.where(fn > 0, fn, 1.0), np.where(ft > 0, np.inf, 0.0))
+    return ratio
+
+
+@dataclass(frozen=True)
+class GraspModel:
+    """A grasp at one configuration, as matrices (knows nothing of plants).
+
+    Args:
+        G: (6, 3n) grasp map; ``G @ x`` is the wrench ``[torque; force]`` the
+            contact forces apply on the object, about its origin, in W.
+        H: (q, 3n) contact-force-to-joint-torque map, ``tau = H @ x`` [N·m],
+            rows in actuator order. Zero columns for palm contacts.
+        mu: Coulomb friction coefficient, a positive scalar or one per contact.
+        tau_min, tau_max: (q,) joint-torque limits [N·m], or ``None`` for
+            unlimited; ``-inf``/``inf`` entries are allowed.
+        contact_names: n names in the order of ``x``; defaults to ``c0..``.
+        contacts: optional per-contact metadata (e.g. body, point and normal
+            from a plant query); kept as given.
+
+    Raises:
+        GraspInputError: (a ``ValueError``) naming the argument and the shapes.
+    """
+
+    G: np.ndarray
+    H: np.ndarray
+    mu: Any = 1.0
+    tau_min: Any = None
+    tau_max: Any = None
+    contact_names: Sequence[str] | None = None
+    contacts: Sequence[Any] | None = field(default=None, compare=False)
+
+    def __post_init__(self):
+        G = _finite_matrix("G", self.G, "6×3n")
+        if G.shape[0] != 6 or G.shape[1] == 0 or G.shape[1] % 3 != 0:
+            raise GraspInputError(
+                f"G must have shape (6, 3n) for n >= 1 contacts; got shape {G.shape}"
+            )
+        n = G.shape[1] // 3
+        H = _finite_matrix("H", self.H, "q×3n")
+        if H.shape[1] != G.shape[1]:
+            raise GraspInputError(
+                f"H must have as many columns as G (3n = {G.shape[1]}); got H shape {H.shape} "
+                f"and G shape {G.shape}"
+            )
+        mu = np.asarray(self.mu, dtype=float) if self.mu is not None else None
+        if mu is None or mu.ndim > 1 or (mu.ndim == 1 and mu.shape != (n,)):
+            raise GraspInputError(
+                f"mu must be a scalar or have shape ({n},) (one per contact); got {self.mu!r}"
+            )
+        mu = np.broadcast_to(mu, (n,)).astype(float)
+        if not np.all(np.isfinite(mu)) or np.any(mu <= 0):
+            raise GraspInputError(f"mu must be finite and > 0 for every contact; got {self.mu!r}")
+        q = H.shape[0]
+        tau_min = (
+            np.full(q, -np.inf) if self.tau_min is None else _finite_vector("tau_min", self.tau_min, q)
+        )
+        tau_max = (
+            np.full(q, np.inf) if self.tau_max is None else _finite_vector("tau_max", self.tau_max, q)
+        )
+        bad = np.flatnonzero(~(tau_min < tau_max))
+        if bad.size:
+            raise GraspInputError(
+                f"tau_min must be < tau_max for every actuator; violated at index {bad.tolist()} "
+                f"(tau_min={tau_min[bad].tolist()}, tau_max={tau_max[bad].tolist()})"
+            )
+        if self.contact_names is None:
+            names = tuple(f"c{i}" for i in range(n))
+        else:
+            names = tuple(str(s) for s in self.contact_names)
+            if len(names) != n:
+                raise GraspInputError(
+                    f"contact_names must have {n} entries (one per contact); got {len(names)}"
+                )
+        if self.contacts is not None and len(self.contacts) != n:
+            raise GraspInputError(f"contacts must have {n} entries; got {len(self.contacts)}")
+        for key, value in (("G", G), ("H", H), ("mu", mu), ("tau_min", tau_min), ("tau_max", tau_max)):
+            value.setflags(write=False)
+            object.__setattr__(self, key, value)
+        object.__setattr__(self, "contact_names", names)
+        if self.contacts is not None:
+            object.__setattr__(self, "contacts", tuple(self.contacts))
+
+    @property
+    def num_contacts(self) -> int:
+        """n, the number of contacts."""
+        return self.G.shape[1] // 3
+
+    @property
+    def num_forces(self) -> int:
+        """3n, the dimension of the contact-force space."""
+        return self.G.shape[1]
+
+    @property
+    def num_actuators(self) -> int:
+        """q, the number of rows of H."""
+        return self.H.shape[0]
+
+    @property
+    def has_torque_limits(self) -> bool:
+        """True if any torque limit is finite."""
+        return bool(np.any(np.isfinite(self.tau_min)) or np.any(np.isfinite(self.tau_max)))
+
+    def check_wrench(self, w_ext, name: str = "w_ext") -> np.ndarray:
+        """Validates an external wrench ``[torque; force]`` (6,) and returns it as floats."""
+        try:
+            w = np.asarray(w_ext, dtype=float).reshape(-1)
+        except (TypeError, ValueError) as exc:
+            raise GraspInputError(f"{name} must be a numeric 6-vector; got {w_ext!r}") from exc
+        if w.shape != (6,):
+            raise GraspInputError(
+                f"{name} must have shape (6,) ([torque; force]); got shape {np.shape(w_ext)}"
+            )
+        if not np.all(np.isfinite(w)):
+            raise GraspInputError(f"{name} has non-finite entries: {w.tolist()}")
+        return w
+
+    def check_force(self, x, name: str = "x") -> np.ndarray:
+        """Validates a stacked contact force (3n,) and returns it as floats."""
+        x = np.asarray(x, dtype=float).reshape(-1)
+        if x.shape != (self.num_forces,):
+            raise GraspInputError(f"{name} must have shape ({self.num_forces},); got {x.shape}")
+        if not np.all(np.isfinite(x)):
+            raise GraspInputError(f"{name} has non-finite entries")
+        return x
+
+    def object_force(self, w_ext) -> np.ndarray:
+        """``x0 = -G^+ w_ext``, the unique part of any equilibrium force in Ker(G)^⊥."""
+        return -np.linalg.pinv(self.G) @ self.check_wrench(w_ext)
+
+    def with_limits(self, tau_min=None, tau_max=None) -> GraspModel:
+        """A copy with other torque limits (``None`` keeps the current ones)."""
+        return GraspModel(
+            self.G,
+            self.H,
+            self.mu,
+            self.tau_min if tau_min is None else tau_min,
+            self.tau_max if tau_max is None else tau_max,
+            self.contact_names,
+            self.contacts,
+        )
+
+    def with_mu(self, mu) -> GraspModel:
+        """A copy with another friction coefficient."""
+        return GraspModel(self.G, self.H, mu, self.tau_min, self.tau_max, self.contact_names, self.contacts)

@@ -1,0 +1,495 @@
+"""The convex problems of the paper on top of a :class:`~drake_grasp.grasp.GraspModel`.
+
+* :func:`force_closure` (Proposition 1) and :func:`active_force_closure`
+  (Proposition 2): rank test plus a margin problem.
+* :func:`active_feasibility` (Problem 2, with torque limits).
+* :func:`optimize_forces` (Problems 4, 5, 6) and :class:`ForceProgram`, the same
+  problems built once as a MathematicalProgram whose coefficients are updated
+  for each new (G, H, w_ext): the controller's per-step path.
+
+Friction cones are written either as Lorentz cones ``||(t1, t2)|| <= mu n``
+(``cone="lorentz"``) or as the paper's 2×2 LMIs
+``[[mu n + t1, t2], [t2, mu n - t1]] ⪰ 0`` (``cone="lmi"``, eq. (3)); the two
+describe the same set. Costs are norms, not squared norms: with squared norms
+Problem 5 does not drive the passive internal force to zero.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+from pydrake.solvers import MathematicalProgram
+
+from drake_grasp.errors import GraspInputError
+from drake_grasp.grasp import GraspModel, friction_cone_ratio
+from drake_grasp.solvers import make_solver, solve_info
+from drake_grasp.subspaces import Subspaces, decompose
+
+__all__ = [
+    "ClosureReport",
+    "FeasibilityReport",
+    "ForceProgram",
+    "ForceSolution",
+    "active_feasibility",
+    "active_force_closure",
+    "force_closure",
+    "mu_threshold",
+    "optimize_forces",
+]
+
+CONES = ("lorentz", "lmi")
+PROBLEMS = (4, 5, 6)
+
+# 2×2 LMI of eq. (3) for x_i = (t1, t2, n): P = F_t1 t1 + F_t2 t2 + F_n n.
+_F_T1 = np.array([[1.0, 0.0], [0.0, -1.0]])
+_F_T2 = np.array([[0.0, 1.0], [1.0, 0.0]])
+
+
+def _check_cone(cone: str) -> str:
+    if cone not in CONES:
+        raise ValueError(f"cone must be one of {CONES}; got {cone!r}")
+    return cone
+
+
+def _check_positive(name: str, value: float, allow_zero: bool = False) -> float:
+    try:
+        value = float(value)
+    except (TypeError, ValueError) as exc:
+        raise GraspInputError(f"{name} must be a number; got {value!r}") from exc
+    if not np.isfinite(value) or value < 0 or (value == 0 and not allow_zero):
+        bound = ">= 0" if allow_zero else "> 0"
+        raise GraspInputError(f"{name} must be finite and {bound}; got {value!r}")
+    return value
+
+
+def _add_friction_cone(prog, x_i, mu: float, cone: str, margin_var=None):
+    """Adds ``P_i(x_i) ⪰ t I`` (t = margin_var, or 0) to prog; returns the binding."""
+    if cone == "lorentz":
+        A = np.array([[0.0, 0.0, mu], [1.0, 0.0, 0.0], [0.0, 1.0, 0.0]])
+        if margin_var is None:
+            return prog.AddLorentzConeConstraint(A, np.zeros(3), x_i)
+        A = np.hstack([A, np.array([[-1.0], [0.0], [0.0]])])
+        return prog.AddLorentzConeConstraint(A, np.zeros(3), np.concatenate([x_i, margin_var]))
+    F = [np.zeros((2, 2)), _F_T1, _F_T2, mu * np.eye(2)]
+    if margin_var is None:
+        return prog.AddLinearMatrixInequalityConstraint(F, x_i)
+    return prog.AddLinearMatrixInequalityConstraint(F + [-np.eye(2)], np.concatenate([x_i, margin_var]))
+
+
+def _solve_with_fallback(prog, solver: str, fallbacks=("scs", "csdp"), options=None):
+    """Solves; if the first solver hits a numerical error, tries the fallbacks."""
+    tried = []
+    for name in (solver,) + tuple(f for f in fallbacks if f != solver):
+        s, opts = make_solver(name, options if name == solver else None)
+        result = s.Solve(prog, None, opts)
+        info = solve_info(name, result)
+        tried.append(f"{name}: {info.status}")
+        if info.success or "NumericalError" not in info.status and "kSolverSpecificError" not in info.status:
+            return name, result, info, tried
+    return name, result, info, tried
+
+
+@dataclass(frozen=True)
+class ClosureReport:
+    """Result of :func:`force_closure` / :func:`active_force_closure`.
+
+    Attributes:
+        closed: rank(G) = 6 and margin > tol.
+        margin: the largest t such that every ``P_i(x) ⪰ t I`` for an internal
+            force x (active internal, for active closure) whose mean normal
+            force is 1 N; dimensionless, at most min(mu). ``nan`` if unsolved.
+        x: (3n,) the maximizing internal force [N], or NaN.
+        rank_G: numerical rank of G.
+        active: True for Proposition 2 (x restricted to U_AI).
+        status: solver status (with the solvers tried if a fallback ran).
+        solver: the solver that produced the answer.
+    """
+
+    closed: bool
+    margin: float
+    x: np.ndarray
+    rank_G: int
+    active: bool
+    status: str
+    solver: str
+
+
+def _closure(grasp: GraspModel, active: bool, solver: str, cone: str, tol: float, subspaces):
+    _check_cone(cone)
+    sub = subspaces if subspaces is not None else decompose(grasp)
+    n, m = grasp.num_contacts, grasp.num_forces
+    prog = MathematicalProgram()
+    x = prog.NewContinuousVariables(m, "x")
+    t = prog.NewContinuousVariables(1, "t")
+    # Written over x with G x = 0 (not over a Ker G basis): Clarabel returned
+    # NumericalError on the dense-basis form of this margin problem.
+    A_eq = grasp.G if not active else np.vstack([grasp.G, sub.V_PI.T])
+    prog.AddLinearEqualityConstraint(A_eq, np.zeros(A_eq.shape[0]), x).evaluator().set_description(
+        "internal force" + (" (active)" if active else "")
+    )
+    prog.AddLinearEqualityConstraint(np.ones((1, n)), [float(n)], x[2::3]).evaluator().set_description(
+        "mean normal force = 1 N"
+    )
+    for i in range(n):
+        _add_friction_cone(prog, x[3 * i : 3 * i + 3], float(grasp.mu[i]), cone, t)
+    prog.AddLinearCost([-1.0], 0.0, t)
+    name, result, info, tried = _solve_with_fallback(prog, solver)
+    status = info.status if len(tried) == 1 else "; ".join(tried)
+    if info.success:
+        margin = float(result.GetSolution(t)[0])
+        xs = result.GetSolution(x)
+    else:
+        margin, xs = float("nan"), np.full(m, np.nan)
+    closed = sub.rank_G == 6 and info.success and margin > tol
+    return ClosureReport(closed, margin, xs, sub.rank_G, active, status, name)
+
+
+def force_closure(grasp: GraspModel, *, solver: str = "clarabel", cone: str = "lorentz", tol: float = 1e-6,
+                  subspaces: Subspaces | None = None) -> ClosureReport:
+    """Proposition 1: rank G = 6 and an internal force strictly inside every cone exists."""
+    return _closure(grasp, False, solver, cone, tol, subspaces)
+
+
+def active_force_closure(grasp: GraspModel, *, solver: str = "clarabel", cone: str = "lorentz",
+                         tol: float = 1e-6, subspaces: Subspaces | None = None) -> ClosureReport:
+    """Proposition 2: rank G = 6 and an ACTIVE internal force (in U_AI) strictly inside every cone."""
+    return _closure(grasp, True, solver, cone, tol, subspaces)
+
+
+@dataclass(frozen=True)
+class FeasibilityReport:
+    """Result of :func:`active_feasibility` (Problem 2).
+
+    Attributes:
+        feasible: an actively generated x = x0 + V_AI z meets the cones and
+            torque limits (margin >= -tol).
+        margin: the largest t with every ``P_i(x) ⪰ t I`` [N], capped at
+            ``margin_cap``; ``nan`` when the problem has no solution at all.
+        x: (3n,) the maximizing force [N] (NaN if none), tau: (q,) = H x [N·m].
+        status, solver: as reported.
+    """
+
+    feasible: bool
+    margin: float
+    x: np.ndarray
+    tau: np.ndarray
+    status: str
+    solver: str
+
+
+def active_feasibility(grasp: GraspModel, w_ext, *, solver: str = "clarabel", cone: str = "lorentz",
+                       tol: float = 1e-7, margin_cap: float = 1e3, subspaces: Subspaces | None = None
+                       ) -> FeasibilityReport:
+    """Problem 2: can the hand actively hold the object against ``w_ext`` within its torque limits?
+
+    Args:
+        grasp: the grasp. w_ext: (6,) external wrench ``[torque; force]`` on
+            the object about its origin, in W (gravity included).
+        margin_cap: bound on the margin [N] so the problem stays bounded when
+            the torque limits do not bound the internal force.
+    """
+    w = grasp.check_wrench(w_ext)
+    _check_cone(cone)
+    _check_positive("margin_cap", margin_cap)
+    sub = subspaces if subspaces is not None else decompose(grasp)
+    n, m = grasp.num_contacts, grasp.num_forces
+    prog = MathematicalProgram()
+    x = prog.NewContinuousVariables(m, "x")
+    t = prog.NewContinuousVariables(1, "t")
+    A_eq = np.vstack([grasp.G, sub.V_PI.T])  # x = x0 + V_AI z  <=>  G x = -w, V_PI^T x = 0
+    b_eq = np.concatenate([-w, np.zeros(sub.V_PI.shape[1])])
+    prog.AddLinearEqualityConstraint(A_eq, b_eq, x).evaluator().set_description("equilibrium, active only")
+    for i in range(n):
+        _add_friction_cone(prog, x[3 * i : 3 * i + 3], float(grasp.mu[i]), cone, t)
+    if grasp.has_torque_limits:
+        prog.AddLinearConstraint(grasp.H, grasp.tau_min, grasp.tau_max, x).evaluator().set_description(
+            "joint torque limits"
+        )
+    prog.AddBoundingBoxConstraint(-np.inf, margin_cap, t)
+    prog.AddLinearCost([-1.0], 0.0, t)
+    name, result, info, tried = _solve_with_fallback(prog, solver)
+    status = info.status if len(tried) == 1 else "; ".join(tried)
+    if info.success:
+        margin, xs = float(result.GetSolution(t)[0]), result.GetSolution(x)
+    else:
+        margin, xs = float("nan"), np.full(m, np.nan)
+    return FeasibilityReport(bool(info.success and margin >= -tol), margin, xs, grasp.H @ xs, status, name)
+
+
+def mu_threshold(grasp: GraspModel, test: str = "active_closure", w_ext=None, *, lo: float = 1e-3,
+                 hi: float = 10.0, tol: float = 1e-4, solver: str = "clarabel") -> float:
+    """The smallest mu (by bisection on [lo, hi]) at which ``test`` holds.
+
+    Args:
+        test: "closure" (Prop. 1), "active_closure" (Prop. 2) or
+            "active_feasibility" (Problem 2 against ``w_ext``, torque limits
+            included).
+
+    Returns:
+        The threshold to within ``tol``; ``inf`` if the test fails at ``hi``,
+        ``lo`` if it already holds at ``lo``.
+    """
+    if test not in ("closure", "active_closure", "active_feasibility"):
+        raise ValueError(f"test must be 'closure', 'active_closure' or 'active_feasibility'; got {test!r}")
+    if test == "active_feasibility" and w_ext is None:
+        raise ValueError("w_ext is required for test='active_feasibility'")
+    if not (0 < lo < hi):
+        raise ValueError(f"need 0 < lo < hi; got lo={lo!r}, hi={hi!r}")
+    sub = decompose(grasp)
+
+    def holds(mu):
+        g = grasp.with_mu(mu)
+        if test == "closure":
+            return force_closure(g, solver=solver, subspaces=sub).closed
+        if test == "active_closure":
+            return active_force_closure(g, solver=solver, subspaces=sub).closed
+        return active_feasibility(g, w_ext, solver=solver, subspaces=sub).feasible
+
+    if holds(lo):
+        return lo
+    if not holds(hi):
+        return float("inf")
+    while hi - lo > tol:
+        mid = 0.5 * (lo + hi)
+        lo, hi = (lo, mid) if holds(mid) else (mid, hi)
+    return hi
+
+
+@dataclass(frozen=True)
+class ForceSolution:
+    """A grasp-force optimization result.
+
+    Attributes:
+        x: (3n,) contact forces [N] in contact frames (NaN if the solve failed).
+        tau: (q,) ``H @ x`` [N·m], the torques that produce x (no offsets).
+        cost: the problem's objective evaluated at x.
+        parts: dict "AO", "PO", "AI", "PI" → (3n,) orthogonal parts of x.
+        success: the solver found a solution; status: Drake's SolutionResult
+            and the solver's own status.
+        solver, cone, problem: what was solved.
+        iterations: the solver's iteration count (None for CSDP).
+        solve_time: wall time of ``Solve`` [s]; solver_time: the solver's own [s].
+        residual: ``max |G x + w_ext|``.
+        cone_margin: min over contacts of ``mu_design n - |f_t|`` [N] (>= 0 inside).
+    """
+
+    x: np.ndarray
+    tau: np.ndarray
+    cost: float
+    parts: dict
+    success: bool
+    status: str
+    solver: str
+    cone: str
+    problem: int
+    iterations: int | None
+    solve_time: float
+    solver_time: float | None
+    residual: float
+    cone_margin: float
+    extra: dict = field(default_factory=dict, compare=False)
+
+    @property
+    def passive_internal_norm(self) -> float:
+        """||x_PI|| [N]."""
+        return float(np.linalg.norm(self.parts["PI"])) if self.success else float("nan")
+
+    @property
+    def cone_ratio(self) -> np.ndarray:
+        """|f_t| / f_n per contact."""
+        return friction_cone_ratio(self.x)
+
+
+class ForceProgram:
+    """Problem 4, 5 or 6 as a MathematicalProgram built once, re-solved with new coefficients.
+
+    Decision variables: the stacked contact force x (3n,) and one slack per
+    norm in the cost. Constraints: ``G x = -w_ext`` (Problem 6 adds
+    ``V_PI^T x = 0``, i.e. x = x0 + V_AI z), a friction cone per contact with
+    ``mu / mu_safety``, ``n_i >= min_normal_force``, and
+    ``tau_min - tau_offset <= H x <= tau_max - tau_offset``.
+
+    Args:
+        num_contacts, num_actuators: n and q, fixed for the program's life.
+        problem: 4 (min ||tau||), 5 (min W1||tau|| + W2||x_PI||) or 6 (min ||tau||, x_PI = 0).
+        weights: (W1, W2) for Problem 5.
+        solver: "clarabel", "scs" or "csdp"; solver_options: passed to SetOption.
+        cone: "lorentz" or "lmi".
+        mu: scalar or (n,) friction coefficients; mu_safety: divisor (>= 1
+            makes the design cone narrower than the true one).
+        min_normal_force: lower bound on every normal force [N].
+        torque_limits: include the torque-limit rows.
+
+    ``update(...)`` then ``solve()``: only coefficients change between steps,
+    unless the dimension of U_PI changes, in which case the program is rebuilt
+    (counted in ``build_count``).
+    """
+
+    def __init__(self, num_contacts: int, num_actuators: int, *, problem: int = 6, weights=(1.0, 10.0),
+                 solver: str = "clarabel", solver_options: dict | None = None, cone: str = "lorentz",
+                 mu=1.0, mu_safety: float = 1.0, min_normal_force: float = 0.0, torque_limits: bool = True,
+                 num_passive_internal: int = 0):
+        if problem not in PROBLEMS:
+            raise ValueError(f"problem must be one of {PROBLEMS}; got {problem!r}")
+        self.problem = int(problem)
+        self.cone = _check_cone(cone)
+        w1, w2 = (float(v) for v in weights)
+        if not (np.isfinite(w1) and np.isfinite(w2) and w1 > 0 and w2 >= 0):
+            raise GraspInputError(f"weights must be (W1 > 0, W2 >= 0), finite; got {weights!r}")
+        self.weights = (w1, w2)
+        self.n, self.q = int(num_contacts), int(num_actuators)
+        mu = np.broadcast_to(np.asarray(mu, dtype=float), (self.n,))
+        if not np.all(np.isfinite(mu)) or np.any(mu <= 0):
+            raise GraspInputError(f"mu must be finite and > 0; got {mu!r}")
+        self.mu_safety = _check_positive("mu_safety", mu_safety)
+        self.mu_design = mu / self.mu_safety
+        self.min_normal_force = _check_positive("min_normal_force", min_normal_force, allow_zero=True)
+        self.torque_limits = bool(torque_limits)
+        self.solver_name = solver
+        self._solver, self._options = make_solver(solver, solver_options)
+        self.build_count = 0
+        self._build(int(num_passive_internal))
+
+    def _build(self, r: int):
+        n, q, m = self.n, self.q, 3 * self.n
+        prog = MathematicalProgram()
+        self.prog = prog
+        self.r = r
+        self.x = prog.NewContinuousVariables(m, "x")
+        self.s_tau = prog.NewContinuousVariables(1, "s_tau")
+        prog.AddLinearCost([self.weights[0] if self.problem == 5 else 1.0], 0.0, self.s_tau)
+        self._A_tau = np.zeros((1 + q, 1 + m))
+        self._A_tau[0, 0] = 1.0
+        tau_vars = np.concatenate([self.s_tau, self.x])
+        self._tau_cone = prog.AddLorentzConeConstraint(self._A_tau, np.zeros(1 + q), tau_vars)
+        self._tau_cone.evaluator().set_description("||H x|| <= s_tau")
+        self._pi_cone = None
+        if self.problem == 5 and r > 0:
+            self.s_pi = prog.NewContinuousVariables(1, "s_pi")
+            prog.AddLinearCost([self.weights[1]], 0.0, self.s_pi)
+            self._A_pi = np.zeros((1 + r, 1 + m))
+            self._A_pi[0, 0] = 1.0
+            pi_vars = np.concatenate([self.s_pi, self.x])
+            self._pi_cone = prog.AddLorentzConeConstraint(self._A_pi, np.zeros(1 + r), pi_vars)
+            self._pi_cone.evaluator().set_description("||V_PI^T x|| <= s_pi")
+        rows = 6 + (r if self.problem == 6 else 0)
+        self._A_eq = np.zeros((rows, m))
+        self._eq = prog.AddLinearEqualityConstraint(self._A_eq, np.zeros(rows), self.x)
+        self._eq.evaluator().set_description("G x = -w_ext" + (", V_PI^T x = 0" if self.problem == 6 else ""))
+        self._cones = [
+            _add_friction_cone(prog, self.x[3 * i : 3 * i + 3], float(self.mu_design[i]), self.cone) for i in range(n)
+        ]
+        for i, c in enumerate(self._cones):
+            c.evaluator().set_description(f"friction cone {i}")
+        self._normal_bound = prog.AddBoundingBoxConstraint(
+            np.full(n, self.min_normal_force), np.full(n, np.inf), self.x[2::3]
+        )
+        self._normal_bound.evaluator().set_description("min normal force")
+        self._torque = None
+        if self.torque_limits and q > 0:
+            self._torque = prog.AddLinearConstraint(np.zeros((q, m)), np.full(q, -np.inf), np.full(q, np.inf), self.x)
+            self._torque.evaluator().set_description("joint torque limits")
+        self.build_count += 1
+
+    def update(self, G, H, w_ext, V_PI=None, tau_min=None, tau_max=None, tau_offset=None):
+        """Sets the coefficients for the next :meth:`solve` (no validation: hot path).
+
+        Args:
+            G: (6, 3n); H: (q, 3n); w_ext: (6,) [torque; force] on the object.
+            V_PI: (3n, r) orthonormal basis of U_PI (Problems 5 and 6).
+            tau_min, tau_max: (q,) limits [N·m]; tau_offset: (q,) torque added
+                to H x by the caller (e.g. gravity compensation) [N·m].
+        """
+        r = 0 if V_PI is None else V_PI.shape[1]
+        if self.problem in (5, 6) and r != self.r:
+            self._build(r)
+        A_tau = self._A_tau
+        A_tau[1:, 1:] = H
+        self._tau_cone.evaluator().UpdateCoefficients(A_tau, np.zeros(1 + self.q))
+        if self._pi_cone is not None:
+            self._A_pi[1:, 1:] = V_PI.T
+            self._pi_cone.evaluator().UpdateCoefficients(self._A_pi, np.zeros(1 + self.r))
+        A_eq = self._A_eq
+        A_eq[:6] = G
+        b_eq = np.zeros(A_eq.shape[0])
+        b_eq[:6] = -np.asarray(w_ext, dtype=float)
+        if self.problem == 6 and self.r:
+            A_eq[6:] = V_PI.T
+        self._eq.evaluator().UpdateCoefficients(A_eq, b_eq)
+        if self._torque is not None:
+            lo = np.full(self.q, -np.inf) if tau_min is None else np.asarray(tau_min, dtype=float)
+            hi = np.full(self.q, np.inf) if tau_max is None else np.asarray(tau_max, dtype=float)
+            if tau_offset is not None:
+                lo, hi = lo - tau_offset, hi - tau_offset
+            self._torque.evaluator().UpdateCoefficients(H, lo, hi)
+        self._G, self._H, self._w, self._V_PI = G, H, w_ext, V_PI
+
+    def solve(self):
+        """Solves with the current coefficients. Returns ``(x, success, info, wall_time_s)``;
+        ``x`` is NaN when the solve failed."""
+        t0 = time.perf_counter()
+        result = self._solver.Solve(self.prog, None, self._options)
+        wall = time.perf_counter() - t0
+        info = solve_info(self.solver_name, result)
+        x = result.GetSolution(self.x) if info.success else np.full(3 * self.n, np.nan)
+        return x, info.success, info, wall
+
+    def cost_at(self, x) -> float:
+        """The objective of this problem at x for the current coefficients."""
+        c = float(np.linalg.norm(self._H @ x))
+        if self.problem == 5:
+            c = self.weights[0] * c
+            if self.r:
+                c += self.weights[1] * float(np.linalg.norm(self._V_PI.T @ x))
+        return c
+
+
+def optimize_forces(grasp: GraspModel, w_ext, problem: int = 6, weights=(1.0, 10.0), solver: str = "clarabel",
+                    cone: str = "lorentz", min_normal_force: float = 0.0, mu_safety: float = 1.0, *,
+                    solver_options: dict | None = None, subspaces: Subspaces | None = None) -> ForceSolution:
+    """Solves the paper's Problem 4, 5 or 6 for one grasp and external wrench.
+
+    Args:
+        grasp: the grasp (G, H, mu, torque limits).
+        w_ext: (6,) external wrench ``[torque; force]`` on the object about its
+            origin, in W [N·m; N]; equilibrium is ``G x + w_ext = 0``.
+        problem: 4: min ||tau||; 5: min W1 ||tau|| + W2 ||x_PI||; 6: min ||tau||
+            with x_PI = 0 (for active-force-closure grasps).
+        weights: (W1, W2) of Problem 5 (the paper uses (1, 10)).
+        solver: "clarabel", "scs" or "csdp". cone: "lorentz" or "lmi".
+        min_normal_force: lower bound on each normal force [N].
+        mu_safety: the cones use ``mu / mu_safety``.
+
+    Returns:
+        :class:`ForceSolution`. An infeasible or failed problem gives
+        ``success=False`` and the solver's status; it does not raise.
+    """
+    if not isinstance(grasp, GraspModel):
+        raise TypeError(f"grasp must be a GraspModel; got {type(grasp).__name__}")
+    w = grasp.check_wrench(w_ext)
+    sub = subspaces if subspaces is not None else decompose(grasp)
+    fp = ForceProgram(grasp.num_contacts, grasp.num_actuators, problem=problem, weights=weights, solver=solver,
+                      solver_options=solver_options, cone=cone, mu=grasp.mu, mu_safety=mu_safety,
+                      min_normal_force=min_normal_force, torque_limits=grasp.has_torque_limits,
+                      num_passive_internal=sub.V_PI.shape[1])
+    fp.update(grasp.G, grasp.H, w, sub.V_PI, grasp.tau_min, grasp.tau_max)
+    x, success, info, wall = fp.solve()
+    return _solution(fp, grasp, sub, w, x, success, info, wall)
+
+
+def _solution(fp: ForceProgram, grasp, sub: Subspaces, w, x, success, info, wall) -> ForceSolution:
+    if success:
+        xt = x.reshape(-1, 3)
+        cone_margin = float(np.min(fp.mu_design * xt[:, 2] - np.linalg.norm(xt[:, :2], axis=1)))
+        parts = sub.split(x)
+        residual = float(np.max(np.abs(grasp.G @ x + w)))
+        cost = fp.cost_at(x)
+    else:
+        nan = np.full(grasp.num_forces, np.nan)
+        parts = {k: nan for k in ("AO", "PO", "AI", "PI")}
+        cone_margin = residual = cost = float("nan")
+    return ForceSolution(x=x, tau=grasp.H @ x, cost=cost, parts=parts, success=success, status=info.status,
+                         solver=fp.solver_name, cone=fp.cone, problem=fp.problem, iterations=info.iterations,
+                         solve_time=wall, solver_time=info.solver_time, residual=residual, cone_margin=cone_margin)

@@ -1,0 +1,94 @@
+"""Choosing a MathematicalProgram solver and reading its result uniformly.
+
+The names are lower case: ``"clarabel"``, ``"scs"``, ``"csdp"``. Clarabel and SCS
+take Lorentz cones natively (Drake hands them 2×2 LMIs as size-3 second-order
+cones); CSDP solves a real SDP.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+from pydrake.solvers import (
+    ClarabelSolver,
+    CsdpSolver,
+    MathematicalProgramResult,
+    RemoveFreeVariableMethod,
+    ScsSolver,
+    SolverOptions,
+)
+
+from drake_grasp.errors import SolverUnavailableError
+
+__all__ = ["SOLVERS", "available_solvers", "make_solver", "SolveInfo", "solve_info"]
+
+SOLVERS = {"clarabel": ClarabelSolver, "scs": ScsSolver, "csdp": CsdpSolver}
+
+# Tolerances tighter than the defaults so the three solvers agree to ~1e-6 on
+# the paper's example; SCS is first order and needs many iterations for that.
+_DEFAULT_OPTIONS = {
+    "clarabel": {},
+    "scs": {"eps_abs": 1e-7, "eps_rel": 1e-7, "max_iters": 200000},
+    "csdp": {"drake::RemoveFreeVariableMethod": int(RemoveFreeVariableMethod.kLorentzConeSlack)},
+}
+
+
+def available_solvers() -> list[str]:
+    """Names of the solvers usable here (available in the wheel and enabled)."""
+    return [name for name, cls in SOLVERS.items() if cls().available() and cls().enabled()]
+
+
+def make_solver(name: str, options: dict | None = None):
+    """Returns ``(solver, SolverOptions)`` for a solver name.
+
+    Args:
+        name: "clarabel", "scs" or "csdp".
+        options: solver-specific options passed through ``SetOption`` (they
+            override drake_grasp's defaults; booleans become 0/1).
+
+    Raises:
+        ValueError: for an unknown name. SolverUnavailableError: when the
+        solver is not available in this pydrake build.
+    """
+    key = str(name).lower()
+    if key not in SOLVERS:
+        raise ValueError(f"solver must be one of {sorted(SOLVERS)}; got {name!r}")
+    solver = SOLVERS[key]()
+    if not (solver.available() and solver.enabled()):
+        raise SolverUnavailableError(f"solver {key!r} is not available in this pydrake build")
+    opts = SolverOptions()
+    merged = dict(_DEFAULT_OPTIONS[key])
+    merged.update(options or {})
+    for option, value in merged.items():
+        if isinstance(value, bool):
+            value = int(value)
+        opts.SetOption(solver.solver_id(), option, value)
+    return solver, opts
+
+
+@dataclass(frozen=True)
+class SolveInfo:
+    """What a solve reported: Drake's SolutionResult name, the solver's own status,
+    iterations (None where the solver reports none) and the solver's time [s]."""
+
+    success: bool
+    status: str
+    iterations: int | None
+    solver_time: float | None
+
+
+def solve_info(name: str, result: MathematicalProgramResult) -> SolveInfo:
+    """Reads a result's status, iteration count and time uniformly across solvers."""
+    sr = result.get_solution_result().name
+    details = result.get_solver_details()
+    iterations, solver_time, native = None, None, None
+    if name == "clarabel":
+        iterations, solver_time, native = int(details.iterations), float(details.solve_time), details.status
+    elif name == "scs":
+        iterations = int(details.iter)
+        solver_time = float(details.scs_solve_time) * 1e-3  # SCS reports milliseconds
+        native = f"scs_status={details.scs_status}"
+    elif name == "csdp":
+        native = f"return_code={details.return_code}"
+    status = sr if native is None else f"{sr} ({native})"
+    return SolveInfo(bool(result.is_success()), status, iterations, solver_time)

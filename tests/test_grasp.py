@@ -1,0 +1,142 @@
+"""GraspModel validation, the contact-frame helpers and the paper example's matrices."""
+
+import numpy as np
+import pytest
+
+from drake_grasp import (
+    GraspInputError,
+    GraspModel,
+    contact_frame_from_normal,
+    contact_grasp_block,
+    friction_cone_ratio,
+    paper_example,
+    paper_geometry,
+)
+
+G_OK = np.hstack([np.eye(6)[:, :3]] * 2)  # 6×6, two contacts
+H_OK = np.eye(2, 6)
+
+
+@pytest.mark.parametrize(
+    "kwargs, match",
+    [
+        (dict(G=np.zeros((5, 6))), r"G must have shape \(6, 3n\).*\(5, 6\)"),
+        (dict(G=np.zeros((6, 7))), r"G must have shape \(6, 3n\).*\(6, 7\)"),
+        (dict(G=np.zeros(6)), r"G must be a 2-D"),
+        (dict(H=np.zeros((2, 9))), r"H must have as many columns as G \(3n = 6\).*\(2, 9\)"),
+        (dict(G=np.full((6, 6), np.nan)), r"G has non-finite entries"),
+        (dict(H=np.full((2, 6), np.inf)), r"H has non-finite entries"),
+        (dict(mu=0.0), r"mu must be finite and > 0"),
+        (dict(mu=-0.5), r"mu must be finite and > 0"),
+        (dict(mu=np.nan), r"mu must be finite and > 0"),
+        (dict(mu=[0.5, 0.5, 0.5]), r"mu must be a scalar or have shape \(2,\)"),
+        (dict(tau_min=[1.0, 0.0], tau_max=[0.5, 1.0]), r"tau_min must be < tau_max.*index \[0\]"),
+        (dict(tau_min=[0.0, 0.0, 0.0]), r"tau_min must have shape \(2,\)"),
+        (dict(tau_max=[np.nan, 1.0]), r"tau_max has NaN"),
+        (dict(contact_names=["a"]), r"contact_names must have 2 entries"),
+    ],
+)
+def test_grasp_model_rejects_bad_input(kwargs, match):
+    args = dict(G=G_OK, H=H_OK, mu=0.5)
+    args.update(kwargs)
+    with pytest.raises(GraspInputError, match=match):
+        GraspModel(**args)
+
+
+def test_grasp_model_is_a_value_error_and_defaults():
+    assert issubclass(GraspInputError, ValueError)
+    g = GraspModel(G_OK, H_OK, 0.5)
+    assert g.num_contacts == 2 and g.num_forces == 6 and g.num_actuators == 2
+    assert g.contact_names == ("c0", "c1")
+    assert not g.has_torque_limits
+    np.testing.assert_array_equal(g.mu, [0.5, 0.5])
+    with pytest.raises(ValueError):
+        g.G[0, 0] = 1.0  # read-only
+
+
+@pytest.mark.parametrize("w, match", [(np.zeros(5), r"shape \(6,\)"), ([0, 0, 0, 0, 0, np.inf], "non-finite")])
+def test_check_wrench_errors(w, match):
+    g = GraspModel(G_OK, H_OK, 0.5)
+    with pytest.raises(GraspInputError, match=match):
+        g.check_wrench(w)
+
+
+def test_contact_frame_is_right_handed_with_normal_third():
+    rng = np.random.default_rng(1)
+    for _ in range(20):
+        n = rng.normal(size=3)
+        R = contact_frame_from_normal(n)
+        np.testing.assert_allclose(R.T @ R, np.eye(3), atol=1e-14)
+        np.testing.assert_allclose(np.linalg.det(R), 1.0, atol=1e-14)
+        np.testing.assert_allclose(R[:, 2], n / np.linalg.norm(n), atol=1e-14)
+    with pytest.raises(GraspInputError, match="n_W must be a finite nonzero"):
+        contact_frame_from_normal([0, 0, 0])
+
+
+def test_grasp_block_is_rigid_body_wrench():
+    rng = np.random.default_rng(2)
+    p, R = rng.normal(size=3), contact_frame_from_normal(rng.normal(size=3))
+    f_C = rng.normal(size=3)
+    w = contact_grasp_block(p, R) @ f_C
+    f_W = R @ f_C
+    np.testing.assert_allclose(w, np.concatenate([np.cross(p, f_W), f_W]), atol=1e-14)
+
+
+def test_friction_cone_ratio():
+    x = np.array([0.3, 0.4, 1.0, 0.0, 0.0, 0.0, 1.0, 0.0, -1.0])
+    np.testing.assert_allclose(friction_cone_ratio(x), [0.5, 0.0, np.inf])
+
+
+def test_paper_example_shapes_ranks_and_gravity():
+    grasp, w = paper_example()
+    assert grasp.G.shape == (6, 27) and grasp.H.shape == (8, 27)
+    assert np.linalg.matrix_rank(grasp.G) == 6 and np.linalg.matrix_rank(grasp.H) == 8
+    np.testing.assert_allclose(w, [0, 0, 0, 0, 0, -0.5 * 9.81])
+    assert grasp.contact_names[0] == "palm"
+    np.testing.assert_array_equal(grasp.H[:, :3], 0.0)  # palm forces cause no torque
+    for finger in range(4):  # link-1 contact of finger i has no entry for joint 2
+        c1 = 1 + 2 * finger
+        np.testing.assert_array_equal(grasp.H[2 * finger + 1, 3 * c1 : 3 * c1 + 3], 0.0)
+
+
+def test_paper_example_matches_the_papers_printed_G_after_conversion():
+    """The paper prints G_i in [force; torque] order, outward normal and t2 = -e_v."""
+    grasp, _ = paper_example()
+    geo = paper_geometry()
+    R = 0.05
+    for i, (u, v) in enumerate(geo.contact_uv):
+        su, cu, sv, cv = np.sin(u), np.cos(u), np.sin(v), np.cos(v)
+        paper = np.array(
+            [
+                [-su * cv, sv, cu * cv],
+                [-su * sv, -cv, cu * sv],
+                [cu, 0, su],
+                [R * sv, R * su * cv, 0],
+                [-R * cv, R * su * sv, 0],
+                [0, -R * cu, 0],
+            ]
+        )
+        ours = grasp.G[:, 3 * i : 3 * i + 3]
+        converted = np.vstack([paper[3:], paper[:3]]) @ np.diag([1.0, -1.0, -1.0])
+        np.testing.assert_allclose(ours, converted, atol=1e-15)
+
+
+def test_paper_example_H_is_the_finger_jacobian_transpose():
+    """H against a finite difference of contact-point positions over joint angles (rotation about the axes)."""
+    grasp, _ = paper_example()
+    geo = paper_geometry()
+    eps = 1e-7
+
+    def rotate(p, axis, origin, angle):
+        k = axis / np.linalg.norm(axis)
+        r = p - origin
+        return origin + r * np.cos(angle) + np.cross(k, r) * np.sin(angle) + k * (k @ r) * (1 - np.cos(angle))
+
+    for f in range(4):
+        for j in range(2):
+            for link in range(2):
+                c = 1 + 2 * f + link
+                p = geo.p_WC[c]
+                moved = rotate(p, geo.axis_W[f], geo.p_WJ[f, j], eps) if link >= j else p
+                dp_C = geo.R_WC[c].T @ (moved - p) / eps
+                np.testing.assert_allclose(grasp.H[2 * f + j, 3 * c : 3 * c + 3], dp_C, atol=1e-8)

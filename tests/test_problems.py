@@ -1,0 +1,218 @@
+"""Closure, feasibility and Problems 4, 5, 6 on analytic grasps and the paper example."""
+
+import numpy as np
+import pytest
+
+from drake_grasp import (
+    ForceProgram,
+    GraspInputError,
+    active_feasibility,
+    active_force_closure,
+    available_solvers,
+    decompose,
+    force_closure,
+    mu_threshold,
+    optimize_forces,
+    paper_example,
+)
+from tests.grasp_cases import fingertip_grasp, two_contact_grasp
+
+SOLVERS = ["clarabel", "scs", "csdp"]
+# Objective agreement per solver (SCS is first order; its default options here are tightened).
+COST_TOL = {"clarabel": 1e-6, "scs": 2e-5, "csdp": 1e-6}
+
+
+def _solver_params():
+    have = available_solvers()
+    return [pytest.param(s, marks=pytest.mark.skipif(s not in have, reason=f"{s} unavailable")) for s in SOLVERS]
+
+
+@pytest.fixture(scope="module")
+def example():
+    grasp, w = paper_example(mu=1.0)
+    return grasp, w, decompose(grasp)
+
+
+@pytest.fixture(scope="module")
+def reference(example):
+    grasp, w, sub = example
+    return {p: optimize_forces(grasp, w, problem=p, subspaces=sub) for p in (4, 5, 6)}
+
+
+# --- analytic cases -------------------------------------------------------------------------------
+
+
+@pytest.mark.parametrize("alpha, offset", [(0.0, 0.05), (0.2, -0.05), (0.2, 0.05), (0.5, -0.05), (0.5, 0.05)])
+def test_two_contact_margin_is_mu_minus_tan_alpha(alpha, offset):
+    """Nguyen's condition: the joining line lies in both cones iff tan(alpha) < mu; margin = mu - tan(alpha)."""
+    mu = np.tan(alpha) + offset
+    report = force_closure(two_contact_grasp(alpha, mu))
+    np.testing.assert_allclose(report.margin, mu - np.tan(alpha), atol=1e-6)
+    assert report.rank_G == 5  # point contacts: no torque about the joining line
+    assert not report.closed  # so never force closure in 3D, whatever mu
+
+
+def test_sphere_grasp_is_force_closure_for_any_positive_mu(example):
+    """All normals pass through the centre, so a pure squeeze is strictly internal for every mu > 0."""
+    grasp, _, sub = example
+    for mu in (0.05, 0.3, 1.0):
+        report = force_closure(grasp.with_mu(mu), subspaces=sub)
+        assert report.closed and report.margin > 0
+
+
+def test_fingertip_grasp_problem5_equals_problem6():
+    grasp = fingertip_grasp()
+    w = np.array([0.0, 0.0, 0.0, 0.0, 0.0, -2.0])
+    assert decompose(grasp).dims["PI"] == 0
+    p5 = optimize_forces(grasp, w, problem=5)
+    p6 = optimize_forces(grasp, w, problem=6)
+    assert p5.success and p6.success
+    np.testing.assert_allclose(p5.cost, p6.cost, rtol=1e-6)
+    np.testing.assert_allclose(p5.x, p6.x, atol=1e-5)
+
+
+# --- the paper example ------------------------------------------------------------------------------
+
+
+def test_example_active_force_closure_threshold(example):
+    grasp, _, sub = example
+    threshold = mu_threshold(grasp, "active_closure", tol=1e-4)
+    assert 0.5 < threshold < 0.6, threshold  # ~0.539; the paper states no mu
+    assert active_force_closure(grasp.with_mu(threshold * 1.01), subspaces=sub).closed
+    below = active_force_closure(grasp.with_mu(threshold * 0.99), subspaces=sub)
+    assert not below.closed and below.margin < 0
+    # Force closure (Prop. 1) holds far below: the passive internal forces make the difference.
+    assert force_closure(grasp.with_mu(threshold * 0.5), subspaces=sub).closed
+
+
+def test_example_active_feasibility_threshold(example):
+    grasp, w, sub = example
+    threshold = mu_threshold(grasp, "active_feasibility", w, tol=1e-4)
+    assert active_feasibility(grasp.with_mu(threshold * 1.01), w, subspaces=sub).feasible
+    assert not active_feasibility(grasp.with_mu(threshold * 0.99), w, subspaces=sub).feasible
+    # Holding the weight actively needs more friction than an active squeeze alone.
+    assert threshold >= mu_threshold(grasp, "active_closure", tol=1e-4) - 1e-4
+    # Problem 6 is feasible exactly where Problem 2 is.
+    assert optimize_forces(grasp.with_mu(threshold * 1.01), w, problem=6, subspaces=sub).success
+    assert not optimize_forces(grasp.with_mu(threshold * 0.99), w, problem=6, subspaces=sub).success
+
+
+@pytest.mark.parametrize("problem", [4, 5, 6])
+def test_reference_solutions_are_admissible(reference, example, problem):
+    grasp, w, _ = example
+    sol = reference[problem]
+    assert sol.success, sol.status
+    assert sol.residual < 1e-7
+    assert sol.cone_margin > -1e-7  # inside every friction cone
+    assert np.all(sol.tau <= grasp.tau_max + 1e-7) and np.all(sol.tau >= grasp.tau_min - 1e-7)
+    np.testing.assert_allclose(sum(sol.parts.values()), sol.x, atol=1e-10)
+    # The object part is fixed by the wrench: x_AO + x_PO = -G^+ w.
+    np.testing.assert_allclose(sol.parts["AO"] + sol.parts["PO"], grasp.object_force(w), atol=1e-6)
+
+
+def test_paper_claims_on_problems_4_5_6(reference):
+    p4, p5, p6 = reference[4], reference[5], reference[6]
+    # Problem 4 holds the sphere with (almost) no torque, using large passive internal forces.
+    assert p4.cost < 1e-6
+    assert p4.passive_internal_norm > 1.0
+    # Problem 5 drives the passive internal force to ~0, and its active part is Problem 6's optimum.
+    assert p5.passive_internal_norm < 1e-6
+    np.testing.assert_allclose(p5.cost, p6.cost, rtol=1e-6)
+    np.testing.assert_allclose(p5.parts["AI"], p6.parts["AI"], atol=1e-5)
+    np.testing.assert_allclose(p5.tau, p6.tau, atol=1e-6)
+    assert p6.passive_internal_norm < 1e-8  # by construction
+
+
+@pytest.mark.parametrize("solver", _solver_params())
+@pytest.mark.parametrize("cone", ["lorentz", "lmi"])
+@pytest.mark.parametrize("problem", [4, 5, 6])
+def test_solvers_and_cone_forms_agree(example, reference, solver, cone, problem):
+    grasp, w, sub = example
+    sol = optimize_forces(grasp, w, problem=problem, solver=solver, cone=cone, subspaces=sub)
+    assert sol.success, sol.status
+    assert sol.solver == solver and sol.cone == cone
+    np.testing.assert_allclose(sol.cost, reference[problem].cost, atol=COST_TOL[solver])
+    if problem != 4:  # Problem 4's optimum set is not unique
+        np.testing.assert_allclose(sol.tau, reference[problem].tau, atol=50 * COST_TOL[solver])
+    if solver != "csdp":
+        assert sol.iterations is not None and sol.iterations > 0
+
+
+def test_infeasible_problem_reports_status_without_raising(example):
+    grasp, w, sub = example
+    sol = optimize_forces(grasp.with_mu(0.3), w, problem=6, subspaces=sub)
+    assert not sol.success
+    assert "Infeasible" in sol.status
+    assert np.all(np.isnan(sol.x)) and np.isnan(sol.cost)
+    # Too heavy for the torque limits: Problem 2 says infeasible, too.
+    heavy = np.array([0, 0, 0, 0, 0, -500.0])
+    assert not active_feasibility(grasp, heavy, subspaces=sub).feasible
+
+
+def test_min_normal_force_and_mu_safety_are_respected(example):
+    grasp, w, sub = example
+    sol = optimize_forces(grasp, w, problem=6, min_normal_force=0.5, mu_safety=1.5, subspaces=sub)
+    assert sol.success, sol.status
+    xt = sol.x.reshape(-1, 3)
+    assert np.all(xt[:, 2] >= 0.5 - 1e-7)
+    assert np.all(np.linalg.norm(xt[:, :2], axis=1) <= xt[:, 2] / 1.5 + 1e-7)
+    assert sol.cost >= optimize_forces(grasp, w, problem=6, subspaces=sub).cost - 1e-9
+
+
+def test_force_program_update_equals_fresh_solve(example):
+    """Built once, coefficients updated: same answer as building for each wrench."""
+    grasp, w, sub = example
+    fp = ForceProgram(9, 8, problem=6, mu=grasp.mu, num_passive_internal=sub.V_PI.shape[1])
+    rng = np.random.default_rng(4)
+    for _ in range(5):
+        w_k = w + np.concatenate([rng.normal(size=3) * 0.01, rng.normal(size=3) * 0.5])
+        fp.update(grasp.G, grasp.H, w_k, sub.V_PI, grasp.tau_min, grasp.tau_max)
+        x, ok, info, _ = fp.solve()
+        fresh = optimize_forces(grasp, w_k, problem=6, subspaces=sub)
+        assert ok == fresh.success
+        if ok:
+            np.testing.assert_allclose(x, fresh.x, atol=1e-6)
+    assert fp.build_count == 1
+
+
+def test_force_program_tau_offset_shifts_limits(example):
+    grasp, w, sub = example
+    fp = ForceProgram(9, 8, problem=6, mu=grasp.mu, num_passive_internal=sub.V_PI.shape[1])
+    offset = np.full(8, 1.9)  # leaves only 0.1 N·m of headroom upwards
+    fp.update(grasp.G, grasp.H, w, sub.V_PI, grasp.tau_min, grasp.tau_max, tau_offset=offset)
+    x, ok, _, _ = fp.solve()
+    assert ok
+    assert np.all(grasp.H @ x + offset <= grasp.tau_max + 1e-7)
+
+
+@pytest.mark.parametrize(
+    "kwargs, exc, match",
+    [
+        (dict(problem=3), ValueError, r"problem must be one of \(4, 5, 6\)"),
+        (dict(solver="mosek"), ValueError, r"solver must be one of"),
+        (dict(cone="soc"), ValueError, r"cone must be one of \('lorentz', 'lmi'\)"),
+        (dict(mu_safety=0.0), GraspInputError, r"mu_safety must be finite and > 0"),
+        (dict(min_normal_force=-1.0), GraspInputError, r"min_normal_force must be finite and >= 0"),
+        (dict(weights=(1.0, -1.0)), GraspInputError, r"weights must be"),
+        (dict(w_ext=np.zeros(3)), GraspInputError, r"w_ext must have shape \(6,\)"),
+        (dict(w_ext=[0, 0, 0, 0, 0, np.nan]), GraspInputError, r"w_ext has non-finite entries"),
+    ],
+)
+def test_optimize_forces_errors(example, kwargs, exc, match):
+    grasp, w, sub = example
+    args = dict(w_ext=w)
+    args.update(kwargs)
+    with pytest.raises(exc, match=match):
+        optimize_forces(grasp, subspaces=sub, **args)
+
+
+def test_other_errors(example):
+    grasp, w, _ = example
+    with pytest.raises(TypeError, match="grasp must be a GraspModel"):
+        optimize_forces(grasp.G, w)
+    with pytest.raises(ValueError, match="test must be"):
+        mu_threshold(grasp, "bogus")
+    with pytest.raises(ValueError, match="w_ext is required"):
+        mu_threshold(grasp, "active_feasibility")
+    with pytest.raises(GraspInputError, match="margin_cap must be finite and > 0"):
+        active_feasibility(grasp, w, margin_cap=-1)
