@@ -25,7 +25,7 @@ import numpy as np
 
 from drake_grasp.grasp import GraspModel
 
-__all__ = ["Subspaces", "decompose", "null_space", "range_space"]
+__all__ = ["Subspaces", "decompose", "null_space", "passive_internal_basis", "range_space"]
 
 
 def _svd_rank(s: np.ndarray, rtol: float, scale: float | None = None) -> int:
@@ -49,6 +49,19 @@ def range_space(A: np.ndarray, rtol: float = 1e-9) -> np.ndarray:
     _, s, vt = np.linalg.svd(A, full_matrices=True)
     r = _svd_rank(s, rtol)
     return vt[:r].T.copy()
+
+
+def passive_internal_basis(G: np.ndarray, H: np.ndarray, rtol: float = 1e-9) -> np.ndarray:
+    """``V_PI``: orthonormal basis of U_PI = Ker G ∩ Ker H = Ker [G; H], from one SVD.
+
+    The cheap path for a controller that needs only V_PI each step. Rows of G
+    and H are scaled to unit norm first so that the units of the torque rows
+    (N·m per N) do not decide the rank.
+    """
+    A = np.vstack([G, H])
+    norms = np.linalg.norm(A, axis=1)
+    A = A[norms > 0] / norms[norms > 0, None]
+    return null_space(A, rtol) if A.shape[0] else np.eye(G.shape[1])
 
 
 def _intersect(U: np.ndarray, W_perp: np.ndarray, tol: float) -> np.ndarray:
