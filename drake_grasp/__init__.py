@@ -14,6 +14,17 @@ tau = H x.
 from drake_grasp.errors import GraspInputError, ModelError, SolverUnavailableError
 from drake_grasp.example import gravity_wrench, paper_example, paper_geometry
 from drake_grasp.grasp import GraspModel, contact_frame_from_normal, contact_grasp_block, friction_cone_ratio
+from drake_grasp.plant import (
+    BUILTIN_MODELS,
+    Contact,
+    ContactKinematics,
+    DeclaredContact,
+    GraspScene,
+    find_contacts,
+    grasp_from_plant,
+    make_grasp_scene,
+    models_dir,
+)
 from drake_grasp.problems import (
     ClosureReport,
     FeasibilityReport,
@@ -31,6 +42,15 @@ from drake_grasp.subspaces import Subspaces, decompose
 __version__ = "0.1.0"
 
 __all__ = [
+    "BUILTIN_MODELS",
+    "Contact",
+    "ContactKinematics",
+    "DeclaredContact",
+    "GraspScene",
+    "find_contacts",
+    "grasp_from_plant",
+    "make_grasp_scene",
+    "models_dir",
     "ClosureReport",
     "FeasibilityReport",
     "ForceProgram",
