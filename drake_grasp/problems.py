@@ -24,7 +24,7 @@ from pydrake.solvers import MathematicalProgram
 
 from drake_grasp.errors import GraspInputError
 from drake_grasp.grasp import GraspModel, friction_cone_ratio
-from drake_grasp.solvers import make_solver, solve_info
+from drake_grasp.solvers import fast_options, make_solver, solve_info
 from drake_grasp.subspaces import Subspaces, decompose
 
 __all__ = [
@@ -315,12 +315,24 @@ class ForceProgram:
         num_contacts, num_actuators: n and q, fixed for the program's life.
         problem: 4 (min ||tau||), 5 (min W1||tau|| + W2||x_PI||) or 6 (min ||tau||, x_PI = 0).
         weights: (W1, W2) for Problem 5.
-        solver: "clarabel", "scs" or "csdp"; solver_options: passed to SetOption.
+        solver: "clarabel", "scs" or "csdp"; solver_options: passed to SetOption
+            (with ``fast=True`` they override :func:`~drake_grasp.solvers.fast_options`).
         cone: "lorentz" or "lmi".
         mu: scalar or (n,) friction coefficients; mu_safety: divisor (>= 1
             makes the design cone narrower than the true one).
         min_normal_force: lower bound on every normal force [N].
         torque_limits: include the torque-limit rows.
+        fast: the controller's preset, same problem and optimum, fewer rows:
+            the solver's :func:`~drake_grasp.solvers.fast_options` (Clarabel:
+            tolerances 1e-7, no equilibration, no iterative refinement); no
+            ``n_i >= 0`` rows when ``min_normal_force`` is 0 (the cone implies
+            them); the torque-limit rows are left out of the first solve and
+            the problem is re-solved with them only when the optimum found
+            violates a limit (the optimum of the larger set is optimal for the
+            smaller one whenever it lies in it; counted in ``fallback_count``);
+            Problem 6 on Clarabel minimizes ``||H x||²`` as a QP (one minimizer
+            with ``||H x||``: H is injective on U_AI). A failed fast solve
+            other than an infeasibility is retried with the default options.
 
     ``update(...)`` then ``solve()``: only coefficients change between steps,
     unless the dimension of U_PI changes, in which case the program is rebuilt
@@ -330,7 +342,7 @@ class ForceProgram:
     def __init__(self, num_contacts: int, num_actuators: int, *, problem: int = 6, weights=(1.0, 10.0),
                  solver: str = "clarabel", solver_options: dict | None = None, cone: str = "lorentz",
                  mu=1.0, mu_safety: float = 1.0, min_normal_force: float = 0.0, torque_limits: bool = True,
-                 num_passive_internal: int = 0):
+                 num_passive_internal: int = 0, fast: bool = False):
         if problem not in PROBLEMS:
             raise ValueError(f"problem must be one of {PROBLEMS}; got {problem!r}")
         self.problem = int(problem)
@@ -347,9 +359,17 @@ class ForceProgram:
         self.mu_design = mu / self.mu_safety
         self.min_normal_force = _check_positive("min_normal_force", min_normal_force, allow_zero=True)
         self.torque_limits = bool(torque_limits)
+        self.fast = bool(fast)
         self.solver_name = solver
-        self._solver, self._options = make_solver(solver, solver_options)
+        options = dict(fast_options(solver)) if self.fast else {}
+        options.update(solver_options or {})
+        self._solver, self._options = make_solver(solver, options)
+        self._user_options = solver_options
+        self._default_options = None  # made on first use by a fast solve's retry
+        # ||H x||² has the minimizer of ||H x|| only where that is unique (Problem 6, not 4 or 5).
+        self._squared = self.fast and self.problem == 6 and str(solver).lower() == "clarabel"
         self.build_count = 0
+        self.fallback_count = 0
         self._build(int(num_passive_internal))
 
     def _build(self, r: int):
@@ -358,24 +378,30 @@ class ForceProgram:
         self.prog = prog
         self.r = r
         self.x = prog.NewContinuousVariables(m, "x")
-        self.s_tau = prog.NewContinuousVariables(1, "s_tau")
-        prog.AddLinearCost([self.weights[0] if self.problem == 5 else 1.0], 0.0, self.s_tau)
-        self._A_tau = np.zeros((1 + q, 1 + m))
-        self._A_tau[0, 0] = 1.0
-        tau_vars = np.concatenate([self.s_tau, self.x])
-        self._tau_cone = prog.AddLorentzConeConstraint(self._A_tau, np.zeros(1 + q), tau_vars)
-        self._tau_cone.evaluator().set_description("||H x|| <= s_tau")
+        self._tau_cone = self._quad_cost = None
+        if self._squared:
+            self._quad_cost = prog.AddQuadraticCost(np.zeros((m, m)), np.zeros(m), self.x, is_convex=True)
+            self._quad_cost.evaluator().set_description("||H x||^2")
+        else:
+            self.s_tau = prog.NewContinuousVariables(1, "s_tau")
+            prog.AddLinearCost([self.weights[0] if self.problem == 5 else 1.0], 0.0, self.s_tau)
+            self._A_tau = np.zeros((1 + q, 1 + m))
+            self._A_tau[0, 0] = 1.0
+            self._tau_cone = prog.AddLorentzConeConstraint(self._A_tau, np.zeros(1 + q),
+                                                           np.concatenate([self.s_tau, self.x]))
+            self._tau_cone.evaluator().set_description("||H x|| <= s_tau")
         self._pi_cone = None
         if self.problem == 5 and r > 0:
             self.s_pi = prog.NewContinuousVariables(1, "s_pi")
             prog.AddLinearCost([self.weights[1]], 0.0, self.s_pi)
             self._A_pi = np.zeros((1 + r, 1 + m))
             self._A_pi[0, 0] = 1.0
-            pi_vars = np.concatenate([self.s_pi, self.x])
-            self._pi_cone = prog.AddLorentzConeConstraint(self._A_pi, np.zeros(1 + r), pi_vars)
+            self._pi_cone = prog.AddLorentzConeConstraint(self._A_pi, np.zeros(1 + r),
+                                                          np.concatenate([self.s_pi, self.x]))
             self._pi_cone.evaluator().set_description("||V_PI^T x|| <= s_pi")
         rows = 6 + (r if self.problem == 6 else 0)
         self._A_eq = np.zeros((rows, m))
+        self._b_eq = np.zeros(rows)
         self._eq = prog.AddLinearEqualityConstraint(self._A_eq, np.zeros(rows), self.x)
         self._eq.evaluator().set_description("G x = -w_ext" + (", V_PI^T x = 0" if self.problem == 6 else ""))
         self._cones = [
@@ -383,14 +409,19 @@ class ForceProgram:
         ]
         for i, c in enumerate(self._cones):
             c.evaluator().set_description(f"friction cone {i}")
-        self._normal_bound = prog.AddBoundingBoxConstraint(
-            np.full(n, self.min_normal_force), np.full(n, np.inf), self.x[2::3]
-        )
-        self._normal_bound.evaluator().set_description("min normal force")
+        self._normal_bound = None
+        if not (self.fast and self.min_normal_force == 0.0):  # mu n >= |f_t| already gives n >= 0
+            self._normal_bound = prog.AddBoundingBoxConstraint(
+                np.full(n, self.min_normal_force), np.full(n, np.inf), self.x[2::3]
+            )
+            self._normal_bound.evaluator().set_description("min normal force")
         self._torque = None
+        self._lo = self._hi = None
         if self.torque_limits and q > 0:
+            # Rows with both bounds infinite reach no solver: that is how a fast solve leaves them out.
             self._torque = prog.AddLinearConstraint(np.zeros((q, m)), np.full(q, -np.inf), np.full(q, np.inf), self.x)
             self._torque.evaluator().set_description("joint torque limits")
+        self._x_index = np.array(prog.FindDecisionVariableIndices(self.x))
         self.build_count += 1
 
     def update(self, G, H, w_ext, V_PI=None, tau_min=None, tau_max=None, tau_offset=None):
@@ -405,16 +436,19 @@ class ForceProgram:
         r = 0 if V_PI is None else V_PI.shape[1]
         if self.problem in (5, 6) and r != self.r:
             self._build(r)
-        A_tau = self._A_tau
-        A_tau[1:, 1:] = H
-        self._tau_cone.evaluator().UpdateCoefficients(A_tau, np.zeros(1 + self.q))
+        if self._squared:
+            self._quad_cost.evaluator().UpdateCoefficients(2.0 * (H.T @ H), np.zeros(3 * self.n), 0.0, True)
+        else:
+            A_tau = self._A_tau
+            A_tau[1:, 1:] = H
+            self._tau_cone.evaluator().UpdateCoefficients(A_tau, np.zeros(1 + self.q))
         if self._pi_cone is not None:
             self._A_pi[1:, 1:] = V_PI.T
             self._pi_cone.evaluator().UpdateCoefficients(self._A_pi, np.zeros(1 + self.r))
-        A_eq = self._A_eq
+        A_eq, b_eq = self._A_eq, self._b_eq
         A_eq[:6] = G
-        b_eq = np.zeros(A_eq.shape[0])
-        b_eq[:6] = -np.asarray(w_ext, dtype=float)
+        b_eq[:6] = w_ext
+        np.negative(b_eq[:6], out=b_eq[:6])
         if self.problem == 6 and self.r:
             A_eq[6:] = V_PI.T
         self._eq.evaluator().UpdateCoefficients(A_eq, b_eq)
@@ -423,21 +457,53 @@ class ForceProgram:
             hi = np.full(self.q, np.inf) if tau_max is None else np.asarray(tau_max, dtype=float)
             if tau_offset is not None:
                 lo, hi = lo - tau_offset, hi - tau_offset
-            self._torque.evaluator().UpdateCoefficients(H, lo, hi)
+            if self.fast:
+                self._lo, self._hi = lo, hi  # applied by solve() only if the optimum violates them
+            else:
+                self._torque.evaluator().UpdateCoefficients(H, lo, hi)
         self._G, self._H, self._w, self._V_PI = G, H, w_ext, V_PI
+
+    def _solve_once(self, options):
+        result = self._solver.Solve(self.prog, None, options)
+        info = solve_info(self.solver_name, result)
+        x = result.get_x_val()[self._x_index] if info.success else None
+        return x, info
+
+    def _with_torque_rows(self, options):
+        """Solves with the torque-limit rows in, then takes them out again (fast mode)."""
+        ev = self._torque.evaluator()
+        ev.UpdateCoefficients(self._H, self._lo, self._hi)
+        try:
+            return self._solve_once(options)
+        finally:
+            ev.UpdateCoefficients(np.zeros_like(self._H), np.full(self.q, -np.inf), np.full(self.q, np.inf))
 
     def solve(self):
         """Solves with the current coefficients. Returns ``(x, success, info, wall_time_s)``;
         ``x`` is NaN when the solve failed."""
         t0 = time.perf_counter()
-        result = self._solver.Solve(self.prog, None, self._options)
+        x, info = self._solve_once(self._options)
+        if self.fast:
+            limited = self._torque is not None and self._lo is not None
+            if x is not None and limited:
+                tau = self._H @ x
+                if (tau < self._lo).any() or (tau > self._hi).any():
+                    self.fallback_count += 1
+                    x, info = self._with_torque_rows(self._options)
+            if x is None and "Infeasible" not in info.status:
+                # A numerical failure of the loose settings: the default settings, all rows in.
+                self.fallback_count += 1
+                if self._default_options is None:
+                    self._default_options = make_solver(self.solver_name, self._user_options)[1]
+                x, info = self._with_torque_rows(self._default_options) if limited else \
+                    self._solve_once(self._default_options)
         wall = time.perf_counter() - t0
-        info = solve_info(self.solver_name, result)
-        x = result.GetSolution(self.x) if info.success else np.full(3 * self.n, np.nan)
+        if x is None:
+            x = np.full(3 * self.n, np.nan)
         return x, info.success, info, wall
 
     def cost_at(self, x) -> float:
-        """The objective of this problem at x for the current coefficients."""
+        """The objective of this problem at x for the current coefficients (norms, also in fast mode)."""
         c = float(np.linalg.norm(self._H @ x))
         if self.problem == 5:
             c = self.weights[0] * c

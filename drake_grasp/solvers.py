@@ -20,7 +20,7 @@ from pydrake.solvers import (
 
 from drake_grasp.errors import SolverUnavailableError
 
-__all__ = ["SOLVERS", "available_solvers", "make_solver", "SolveInfo", "solve_info"]
+__all__ = ["SOLVERS", "available_solvers", "fast_options", "make_solver", "SolveInfo", "solve_info"]
 
 SOLVERS = {"clarabel": ClarabelSolver, "scs": ScsSolver, "csdp": CsdpSolver}
 
@@ -31,6 +31,36 @@ _DEFAULT_OPTIONS = {
     "scs": {"eps_abs": 1e-7, "eps_rel": 1e-7, "max_iters": 200000},
     "csdp": {"drake::RemoveFreeVariableMethod": int(RemoveFreeVariableMethod.kLorentzConeSlack)},
 }
+
+
+# The controller's preset (benchmarks/README.md has the measurements): Clarabel's
+# tolerances loosened from 1e-8 to 1e-7, equilibration and iterative refinement
+# off (they cost more than they give on these small, well scaled problems),
+# presolve off (it has nothing to remove: no infinite bounds reach Clarabel).
+_FAST_OPTIONS = {
+    "clarabel": {
+        "tol_gap_abs": 1e-7,
+        "tol_gap_rel": 1e-7,
+        "tol_feas": 1e-7,
+        "equilibrate_enable": 0,
+        "iterative_refinement_enable": 0,
+        "presolve_enable": 0,
+    },
+    "scs": {},
+    "csdp": {},
+}
+
+
+def fast_options(name: str) -> dict:
+    """Solver options for a real-time loop (:class:`~drake_grasp.problems.ForceProgram` ``fast=True``).
+
+    Returns a new dict to pass as ``make_solver(name, options)``; empty for
+    solvers without a preset. Raises ValueError for an unknown name.
+    """
+    key = str(name).lower()
+    if key not in SOLVERS:
+        raise ValueError(f"solver must be one of {sorted(SOLVERS)}; got {name!r}")
+    return dict(_FAST_OPTIONS[key])
 
 
 def available_solvers() -> list[str]:
