@@ -11,6 +11,7 @@ hand applies on the object in contact frame i, n into the object; wrenches are
 tau = H x.
 """
 
+from drake_grasp.controller import GraspDiagnostics, WholeHandGraspController
 from drake_grasp.errors import GraspInputError, ModelError, SolverUnavailableError
 from drake_grasp.example import gravity_wrench, paper_example, paper_geometry
 from drake_grasp.grasp import GraspModel, contact_frame_from_normal, contact_grasp_block, friction_cone_ratio
@@ -36,7 +37,8 @@ from drake_grasp.problems import (
     mu_threshold,
     optimize_forces,
 )
-from drake_grasp.solvers import available_solvers
+from drake_grasp.simulation import Disturbance, SimulationLog, simulate
+from drake_grasp.solvers import available_solvers, fast_options
 from drake_grasp.subspaces import Subspaces, decompose
 
 __version__ = "0.1.0"
@@ -66,6 +68,12 @@ __all__ = [
     "contact_frame_from_normal",
     "contact_grasp_block",
     "decompose",
+    "Disturbance",
+    "fast_options",
+    "GraspDiagnostics",
+    "simulate",
+    "SimulationLog",
+    "WholeHandGraspController",
     "force_closure",
     "friction_cone_ratio",
     "gravity_wrench",

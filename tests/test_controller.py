@@ -1,0 +1,211 @@
+"""Unit tests of WholeHandGraspController (the LeafSystem alone, fixed input values)."""
+
+import numpy as np
+import pytest
+from pydrake.systems.framework import PortDataType
+
+from drake_grasp.controller import DEFAULT_SOLVER_OPTIONS, GraspDiagnostics, WholeHandGraspController
+from drake_grasp.errors import GraspInputError, ModelError
+from drake_grasp.example import gravity_wrench
+from drake_grasp.plant import make_grasp_scene
+from drake_grasp.problems import optimize_forces
+
+MU_SAFETY, MIN_NORMAL = 1.5, 0.5
+
+
+@pytest.fixture(scope="module")
+def scene():
+    return make_grasp_scene("paper_hand")
+
+
+@pytest.fixture(scope="module")
+def controller(scene):
+    return WholeHandGraspController(scene.plant, scene.object_body, scene_graph=scene.scene_graph,
+                                    mu_safety=MU_SAFETY, min_normal_force=MIN_NORMAL)
+
+
+@pytest.fixture(scope="module")
+def x_nominal(scene):
+    return scene.plant.GetPositionsAndVelocities(scene.plant.CreateDefaultContext())
+
+
+def _step(controller, x_state, wrench=None, context=None):
+    context = controller.CreateDefaultContext() if context is None else context
+    controller.get_plant_state_input_port().FixValue(context, x_state)
+    if wrench is not None:
+        controller.get_external_wrench_input_port().FixValue(context, wrench)
+    controller.ExecuteForcedEvents(context)
+    u = controller.get_actuation_output_port().Eval(context).copy()
+    return u, controller.get_diagnostics_output_port().Eval(context), context
+
+
+def _gravity_term(scene, x_state):
+    plant = scene.plant
+    ctx = plant.CreateDefaultContext()
+    plant.SetPositionsAndVelocities(ctx, x_state)
+    return -plant.MakeActuationMatrix().T @ plant.CalcGravityGeneralizedForces(ctx)
+
+
+def test_ports(scene, controller):
+    plant = scene.plant
+    assert controller.num_input_ports() == 2 and controller.num_output_ports() == 2
+    state = controller.GetInputPort("plant_state")
+    assert state.size() == plant.num_positions() + plant.num_velocities() == 29
+    assert controller.GetInputPort("external_wrench").size() == 6
+    actuation = controller.GetOutputPort("actuation")
+    assert actuation.size() == plant.num_actuators() == 8
+    assert controller.GetOutputPort("diagnostics").get_data_type() == PortDataType.kAbstractValued
+    assert isinstance(controller.GetOutputPort("diagnostics").Allocate().get_value(), GraspDiagnostics)
+    assert controller.problem_order == (6, 5) and controller.closure.closed
+    assert controller.contact_names[0] == "palm" and controller.num_contacts == 9
+
+
+def test_nominal_matches_optimize_forces(scene, controller, x_nominal):
+    u, diag, _ = _step(controller, x_nominal)
+    assert diag.status == "ok" and diag.problem == 6 and diag.success and diag.step == 1
+    np.testing.assert_allclose(diag.w_ext, gravity_wrench(scene.mass), atol=1e-12)  # unconnected: the weight
+    u_g = _gravity_term(scene, x_nominal)
+    np.testing.assert_allclose(diag.tau_gravity, u_g, rtol=1e-12, atol=1e-15)
+    assert np.all(np.abs(u_g) > 1e-3)  # the fingers have weight: the term matters
+    ref = optimize_forces(controller.nominal_grasp, gravity_wrench(scene.mass), problem=6, mu_safety=MU_SAFETY,
+                          min_normal_force=MIN_NORMAL, solver_options=DEFAULT_SOLVER_OPTIONS["clarabel"])
+    assert ref.success
+    np.testing.assert_allclose(u, ref.tau + u_g, rtol=1e-6, atol=1e-9)
+    np.testing.assert_allclose(diag.x, ref.x, rtol=1e-6, atol=1e-8)
+    np.testing.assert_allclose(diag.cost, ref.cost, rtol=1e-6)
+    # against the solver's default (tighter) tolerances: the tuned options cost little accuracy
+    ref_default = optimize_forces(controller.nominal_grasp, gravity_wrench(scene.mass), problem=6,
+                                  mu_safety=MU_SAFETY, min_normal_force=MIN_NORMAL)
+    np.testing.assert_allclose(u, ref_default.tau + u_g, rtol=1e-5, atol=1e-6)
+    np.testing.assert_allclose(sum(diag.parts.values()), diag.x, atol=1e-9)
+    np.testing.assert_allclose(np.linalg.norm(diag.parts["PI"]), 0.0, atol=1e-6)  # Problem 6: x_PI = 0
+    assert diag.friction_margin >= -1e-6
+    assert diag.kinematics_time > 0 and diag.solve_time > 0 and diag.step_time >= diag.solve_time
+
+
+def test_connected_wrench_is_used(scene, controller, x_nominal):
+    w = gravity_wrench(scene.mass) + np.array([0, 0, 0, 2.0, 0, 0])  # 2 N push along +x
+    u, diag, _ = _step(controller, x_nominal, wrench=w)
+    ref = optimize_forces(controller.nominal_grasp, w, problem=6, mu_safety=MU_SAFETY, min_normal_force=MIN_NORMAL,
+                          solver_options=DEFAULT_SOLVER_OPTIONS["clarabel"])
+    np.testing.assert_allclose(u, ref.tau + diag.tau_gravity, rtol=1e-6, atol=1e-9)
+    np.testing.assert_allclose(diag.w_ext, w)
+
+
+def test_infeasible_holds_last_good(scene, controller, x_nominal):
+    u_good, _, ctx = _step(controller, x_nominal)
+    huge = np.array([0, 0, 0, 500.0, 0, 0])
+    for k in range(3):
+        u, diag, ctx = _step(controller, x_nominal, wrench=huge, context=ctx)
+        assert diag.status == "hold_last" and not diag.success and diag.problem is None
+        assert diag.consecutive_failures == k + 1
+        assert "P6" in diag.solver_status and "P5" in diag.solver_status
+        np.testing.assert_array_equal(u, u_good)
+        assert np.all(np.isnan(diag.x))
+    u, diag, _ = _step(controller, x_nominal, wrench=gravity_wrench(scene.mass), context=ctx)
+    assert diag.status == "ok" and diag.consecutive_failures == 0
+
+
+def test_named_problem_infeasible_outputs_zero_without_history(scene, x_nominal):
+    # design mu = 1/1.9 < 0.568: Problem 6 is infeasible with gravity and ±2 N·m limits
+    c = WholeHandGraspController(scene.plant, scene.object_body, scene_graph=scene.scene_graph, problem=6,
+                                 mu_safety=1.9)
+    assert c.problem_order == (6,)
+    u, diag, _ = _step(c, x_nominal)
+    assert diag.status == "hold_last" and "Infeasible" in diag.solver_status
+    np.testing.assert_array_equal(u, np.zeros(8))  # no good command yet: 0
+
+
+def test_auto_falls_back_to_problem5(scene, x_nominal):
+    # design mu = 1/1.8 = 0.556: still active force closure (> 0.539) but Problem 6 infeasible (< 0.568)
+    c = WholeHandGraspController(scene.plant, scene.object_body, scene_graph=scene.scene_graph, mu_safety=1.8)
+    assert c.problem_order == (6, 5)
+    u, diag, _ = _step(c, x_nominal)
+    assert diag.status == "fallback" and diag.problem == 5 and diag.success
+    assert np.all(np.abs(u) <= 2.0 + 1e-9)
+
+
+def test_programs_built_once(scene, controller, x_nominal):
+    builds = controller.build_count
+    assert builds == 2  # one Problem 6 and one Problem 5 program, from the constructor
+    rng = np.random.default_rng(0)
+    ctx = controller.CreateDefaultContext()
+    for _ in range(40):
+        x = x_nominal.copy()
+        x[:8] += rng.normal(scale=2e-3, size=8)
+        x[12:15] += rng.normal(scale=2e-4, size=3)
+        _step(controller, x, wrench=gravity_wrench(scene.mass) + rng.normal(scale=0.5, size=6), context=ctx)
+    assert controller.build_count == builds
+
+
+def test_garbage_inputs_give_finite_bounded_output(scene, controller, x_nominal):
+    rng = np.random.default_rng(1)
+    ctx = controller.CreateDefaultContext()
+    u_good, _, ctx = _step(controller, x_nominal, context=ctx)
+    nan_wrench = np.full(6, np.nan)
+    u, diag, ctx = _step(controller, x_nominal, wrench=nan_wrench, context=ctx)
+    assert diag.status == "invalid_input" and "external_wrench" in diag.solver_status
+    np.testing.assert_array_equal(u, u_good)
+    nan_state = x_nominal.copy()
+    nan_state[3] = np.nan
+    u, diag, ctx = _step(controller, nan_state, wrench=gravity_wrench(scene.mass), context=ctx)
+    assert diag.status == "invalid_input" and "plant_state" in diag.solver_status
+    wrenches = [np.array([np.inf, 0, 0, 0, 0, 0]), np.full(6, 1e9), rng.normal(scale=50.0, size=6)]
+    for k in range(30):
+        x = x_nominal.copy()
+        x[:8] = rng.uniform(-0.5, 1.5, size=8)
+        quat = rng.normal(size=4)
+        x[8:12] = quat / np.linalg.norm(quat)
+        x[12:15] = rng.normal(scale=0.02, size=3)
+        x[15:] = rng.normal(scale=5.0, size=14)
+        w = wrenches[k % 3] if k % 2 else gravity_wrench(scene.mass) + rng.normal(scale=1.0, size=6)
+        u, diag, ctx = _step(controller, x, wrench=w, context=ctx)
+        assert np.all(np.isfinite(u)), diag.status
+        assert np.all(np.abs(u) <= 2.0 + 1e-12), (u, diag.status)
+        assert diag.status in ("ok", "fallback", "hold_last", "invalid_input")
+
+
+def test_split_forces_sums(controller):
+    x = np.random.default_rng(2).normal(size=27)
+    parts = controller.split_forces(x)
+    np.testing.assert_allclose(sum(parts.values()), x, atol=1e-12)
+    sub = controller.nominal_subspaces
+    for key in ("AO", "PO", "AI", "PI"):  # same subspaces as decompose() at the nominal grasp
+        np.testing.assert_allclose(parts[key], sub.split(x)[key], atol=1e-9)
+    with pytest.raises(GraspInputError, match=r"x must have shape \(27,\)"):
+        controller.split_forces(np.zeros(5))
+
+
+def test_constructor_errors(scene):
+    with pytest.raises(ModelError, match="needs contacts="):
+        WholeHandGraspController(scene.plant, scene.object_body)
+    with pytest.raises(GraspInputError, match="problem must be"):
+        WholeHandGraspController(scene.plant, scene.object_body, scene_graph=scene.scene_graph, problem=3)
+    with pytest.raises(GraspInputError, match="period must be"):
+        WholeHandGraspController(scene.plant, scene.object_body, scene_graph=scene.scene_graph, period=0.0)
+    with pytest.raises(GraspInputError, match="mu_safety must be"):
+        WholeHandGraspController(scene.plant, scene.object_body, scene_graph=scene.scene_graph, mu_safety=0.0)
+    with pytest.raises(GraspInputError, match="min_normal_force must be"):
+        WholeHandGraspController(scene.plant, scene.object_body, scene_graph=scene.scene_graph, min_normal_force=-1)
+    with pytest.raises(ModelError, match="not a body"):
+        WholeHandGraspController(scene.plant, "no_such_body", scene_graph=scene.scene_graph)
+
+
+def test_contacts_from_grasp(scene, controller, x_nominal):
+    grasp = scene.grasp()
+    c = WholeHandGraspController(scene.plant, scene.object_body, contacts=grasp)
+    assert c.contact_names == controller.contact_names
+    u1, _, _ = _step(c, x_nominal)
+    u2, _, _ = _step(controller, x_nominal)
+    np.testing.assert_allclose(u1, u2, rtol=1e-9, atol=1e-12)
+
+
+def test_step_is_cheap(scene, controller, x_nominal):
+    ctx = controller.CreateDefaultContext()
+    controller.get_plant_state_input_port().FixValue(ctx, x_nominal)
+    times = []
+    for _ in range(60):
+        controller.ExecuteForcedEvents(ctx)
+        times.append(controller.get_diagnostics_output_port().Eval(ctx).step_time)
+    # ~1 ms on the 2-core development machine; a loose bound so a loaded CI box passes
+    assert np.median(times) < 20e-3

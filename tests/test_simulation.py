@@ -1,0 +1,141 @@
+"""Closed-loop tests: the controller holding the object in a SAP simulation."""
+
+import numpy as np
+import pytest
+
+from drake_grasp.errors import GraspInputError
+from drake_grasp.simulation import Disturbance, SimulationLog, simulate
+
+PUSH = dict(profile="step", force=(2.0, 0.0, 0.0), start=0.5)
+
+
+@pytest.fixture(scope="module")
+def gravity_log():
+    return simulate("paper_hand", duration=2.0)
+
+
+@pytest.fixture(scope="module")
+def known_push_log():
+    return simulate("paper_hand", duration=2.0, disturbance=PUSH, known_disturbance=True)
+
+
+@pytest.fixture(scope="module")
+def unknown_push_log():
+    return simulate("paper_hand", duration=2.0, disturbance=PUSH, known_disturbance=False)
+
+
+def _check_holds(summary, contacts):
+    assert summary["all_finite"]
+    assert summary["max_drift_m"] < 1e-3
+    assert summary["min_contacts"] == contacts and not summary["lost_contact"]
+    assert summary["solve_failures"] == 0
+    assert summary["max_abs_tau"] <= summary["tau_limit"] + 1e-12
+
+
+def test_paper_hand_holds_under_gravity(gravity_log):
+    s = gravity_log.summary()
+    print("gravity:", {k: s[k] for k in ("max_drift_m", "max_cone_ratio", "max_cone_ratio_settled",
+                                          "passive_internal_fraction", "real_time_factor", "step_time_median_ms")})
+    _check_holds(s, 9)
+    assert s["steps"] == 2001 and s["problems_used"] == [6]
+    assert s["real_time_factor"] > 0
+
+
+def test_known_push_is_held(known_push_log):
+    s = known_push_log.summary()
+    print("known push:", s["max_drift_m"], s["max_abs_tau"])
+    _check_holds(s, 9)
+    after = known_push_log.times >= 0.5 + 1e-9
+    np.testing.assert_allclose(known_push_log.w_ext[after, 3], 2.0, atol=1e-12)  # the controller knew
+
+
+def test_unknown_push_is_reported(unknown_push_log, known_push_log):
+    s = unknown_push_log.summary()
+    print("unknown push:", s["max_drift_m"], s["min_contacts"], s["max_cone_ratio"])
+    assert s["all_finite"]
+    assert s["disturbance"]["known"] is False and s["disturbance"]["force"] == [2.0, 0.0, 0.0]
+    np.testing.assert_allclose(unknown_push_log.w_ext[:, 3:], [[0.0, 0.0, -4.905]] * len(unknown_push_log.times),
+                               atol=1e-12)  # weight only: the controller did not know
+    # same commands as without any disturbance until the push; the logs differ after it
+    assert np.max(np.abs(unknown_push_log.p_WO - known_push_log.p_WO)) > 0
+
+
+def test_three_finger_hand_holds():
+    s = simulate("three_finger_hand", duration=2.0).summary()
+    print("three finger:", s["max_drift_m"], s["max_cone_ratio"], s["passive_internal_fraction"])
+    _check_holds(s, 10)
+
+
+def test_simulated_forces_in_cones(gravity_log, known_push_log):
+    for log in (gravity_log, known_push_log):
+        s = log.summary()
+        assert s["max_cone_ratio"] <= s["mu"] + 1e-6
+        # the palm carries the weight mostly as a normal force; every contact pushes
+        x = log.x_sim.reshape(len(log.times), -1, 3)
+        settled = log.times >= 0.05
+        assert np.all(x[settled, :, 2] > 0)
+
+
+def test_sim_forces_balance_the_weight(gravity_log):
+    # At rest, G x_sim + w = 0; x_sim and x_opt share their Ker G^⊥ part (AO + PO), so the
+    # difference is internal: tiny AO/PO parts are a check on frames, signs and matching.
+    rows = gravity_log.times >= 0.5
+    dn = gravity_log.diff_norms
+    assert np.max(dn["AO"][rows] + dn["PO"][rows]) < 0.05  # [N], vs ~5 N of internal difference
+    assert np.mean(dn["PI"][rows]) > 10 * np.mean(dn["AO"][rows] + 1e-9)
+
+
+def test_passive_story_decomposition(gravity_log):
+    log = gravity_log
+    np.testing.assert_allclose(log.diff, log.x_sim - log.x_opt, atol=0)
+    np.testing.assert_allclose(log.diff_parts.sum(axis=1), log.diff, atol=1e-9)
+    for k in range(4):  # mutually orthogonal parts
+        for j in range(k):
+            dots = np.einsum("ni,ni->n", log.diff_parts[:, k], log.diff_parts[:, j])
+            assert np.max(np.abs(dots)) < 1e-8
+    s = log.summary()
+    fractions = s["diff_energy_fractions"]
+    assert set(fractions) == {"AO", "PO", "AI", "PI"}
+    assert abs(sum(fractions.values()) - 1.0) < 1e-9
+    assert 0.0 <= s["passive_internal_fraction"] <= 1.0
+    print("passive-internal energy fraction:", s["passive_internal_fraction"], s["diff_rms_norms"])
+
+
+def test_record_writes_html(tmp_path):
+    path = tmp_path / "grasp.html"
+    log = simulate("paper_hand", duration=0.05, record=path)
+    assert log.html == str(path) and path.is_file()
+    text = path.read_text()
+    assert "<html" in text.lower() and len(text) > 10_000
+    assert '<script src="http' not in text  # self-contained: no network needed to view it
+
+
+def test_disturbance_profiles():
+    step = Disturbance("step", force=(1, 2, 3), start=0.1)
+    assert step.scale(0.05) == 0.0 and step.scale(0.2) == 1.0
+    np.testing.assert_allclose(step.wrench(0.2), [0, 0, 0, 1, 2, 3])
+    ramp = Disturbance.from_spec(dict(profile="ramp", force=(1, 0, 0), start=0.0, ramp_time=0.5))
+    assert ramp.scale(0.25) == pytest.approx(0.5) and ramp.scale(2.0) == 1.0
+    sine = Disturbance("sinusoid", torque=(0, 0, 0.1), start=0.0, period=0.4)
+    assert sine.scale(0.1) == pytest.approx(1.0)
+    assert Disturbance("step", force=(1, 0, 0), start=0.0, stop=0.3).scale(0.5) == 0.0
+    with pytest.raises(GraspInputError, match="profile must be"):
+        Disturbance("square")
+    with pytest.raises(GraspInputError, match="unknown disturbance keys"):
+        Disturbance.from_spec(dict(forse=(1, 0, 0)))
+    with pytest.raises(GraspInputError, match="force must be a finite 3-vector"):
+        Disturbance(force=(1, 0))
+
+
+def test_sinusoid_run_and_controller_kwargs():
+    log = simulate("paper_hand", duration=0.3, disturbance=dict(profile="sinusoid", force=(0, 1.0, 0), start=0.05,
+                                                               period=0.1),
+                   controller=dict(min_normal_force=1.0))
+    assert isinstance(log, SimulationLog)
+    s = log.summary()
+    assert s["all_finite"] and s["max_drift_m"] < 1e-3 and s["solve_failures"] == 0
+
+
+def test_bad_arguments():
+    with pytest.raises(GraspInputError, match="duration must be"):
+        simulate("paper_hand", duration=-1.0)
