@@ -1,0 +1,578 @@
+"""Speed of the controller step against what users would pick instead (issue 6).
+
+    python benchmarks/run.py [--quick] [--out FILE] [--steps N]
+
+Cases, measured in one run and interleaved (round-robin over the methods, the
+order rotated each step, so machine noise hits all alike); medians, p90, ratios:
+
+(a) ``step``: the controller's per-step update as the LeafSystem runs it
+    (``WholeHandGraspController``'s forced unrestricted update: plant state in,
+    G and H by ``ContactKinematics.update``, V_PI, Problem 6 with the built-once
+    ``ForceProgram(fast=True)``), split into the G/H part (kinematics + V_PI) and
+    the solve part (``update`` + ``solve``), from the controller's own timers;
+    ``step_default``: the same with ``ForceProgram(fast=False)`` and Clarabel's
+    default settings, the reference the results must equal.
+(b) ``rebuild``: the same Problem 6 with the MathematicalProgram rebuilt each step.
+(c) ``cvxpy``: cvxpy with Parameters (DPP) on the same problem, Clarabel via cvxpy.
+(d) ``raw_clarabel``: the Clarabel Python API on the same formulation and
+    settings as the fast program, built once, ``solver.update(P=, A=, b=)`` each step.
+(e) ``scaling``: Problems 4, 5, 6 on k-finger hands (n = 9, 17, 33, 65), Remark 1.
+(f) ``real_time_factor_1khz``: ``simulation.simulate`` (SAP, 1 kHz control).
+
+Writes JSON (default ``benchmarks/results.json``; not for committing) and prints a table.
+"""
+
+from __future__ import annotations
+
+import argparse
+import gc
+import importlib.metadata
+import inspect
+import json
+import os
+import platform
+import sys
+import time
+
+import numpy as np
+
+sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+
+import clarabel  # noqa: E402
+import cvxpy as cp  # noqa: E402
+import scipy.sparse as sp  # noqa: E402
+from hands import ring_hand  # noqa: E402
+from pydrake.solvers import MathematicalProgram  # noqa: E402
+
+from drake_grasp.problems import ForceProgram  # noqa: E402
+from drake_grasp.solvers import fast_options, make_solver  # noqa: E402
+from drake_grasp.subspaces import decompose  # noqa: E402
+
+# Results must equal the default solve (ForceProgram(fast=False), Clarabel defaults) within:
+X_ATOL = 2e-3  # [N], max |x - x_default| (contact forces here are 0.5-3 N)
+COST_RTOL = 1e-5  # relative, on ||H x||
+TARGETS = {"ratio_cvxpy_over_step": 5.0, "ratio_solve_over_raw": 1.5, "step_ms_median": 0.5,
+           "real_time_factor_1khz": 1.0}
+
+
+def _stats(seconds) -> dict:
+    a = np.asarray(seconds) * 1e3
+    return {"median_ms": float(np.median(a)), "p90_ms": float(np.percentile(a, 90)),
+            "min_ms": float(np.min(a)), "n": int(a.size)}
+
+
+def _version(dist: str) -> str:
+    try:
+        return importlib.metadata.version(dist)
+    except importlib.metadata.PackageNotFoundError:
+        return "unknown"
+
+
+def _machine() -> dict:
+    cpu = "unknown"
+    try:
+        with open("/proc/cpuinfo") as f:
+            for line in f:
+                if line.startswith("model name"):
+                    cpu = line.split(":", 1)[1].strip()
+                    break
+    except OSError:
+        pass
+    return {"cpu": cpu, "cores": os.cpu_count(), "python": platform.python_version(),
+            "drake": _version("drake"), "numpy": np.__version__,
+            "cvxpy": cp.__version__, "clarabel": clarabel.__version__,
+            "OPENBLAS_CORETYPE": os.environ.get("OPENBLAS_CORETYPE")}
+
+
+def _progress(label: str, i: int, total: int, t0: float):
+    if total >= 20 and (i + 1) % max(1, total // 10) == 0:
+        print(f"  {label}: {i + 1}/{total} ({time.perf_counter() - t0:.1f} s)", file=sys.stderr, flush=True)
+
+
+def _round_robin(methods: dict, num_steps: int, warmup: int, label: str) -> dict:
+    """Runs each method on step k for k = 0..num_steps-1, rotating the order; returns times [s]."""
+    names = list(methods)
+    times = {k: [] for k in names}
+    t0 = time.perf_counter()
+    for k in range(num_steps):
+        shift = k % len(names)
+        for name in names[shift:] + names[:shift]:
+            dt = methods[name](k)
+            if k >= warmup:
+                times[name].append(dt)
+        _progress(label, k, num_steps, t0)
+    return times
+
+
+# ------------------------------------------------------------------------------------------
+# Problem 6 in the three other tools, on the data (G, H, w, V_PI, lo, hi) of one step.
+
+
+class CvxpyProblem6:
+    """min ||H x|| s.t. G x = -w, V_PI^T x = 0, ||(t1, t2)|| <= mu n, n >= f_min, lo <= H x <= hi (DPP)."""
+
+    def __init__(self, n, q, r, mu_design, f_min, settings):
+        m = 3 * n
+        self.G, self.Vt, self.H = cp.Parameter((6, m)), cp.Parameter((r, m)), cp.Parameter((q, m))
+        self.w, self.lo, self.hi = cp.Parameter(6), cp.Parameter(q), cp.Parameter(q)
+        self.x = x = cp.Variable(m)
+        tau = self.H @ x
+        cons = [self.G @ x == -self.w, self.Vt @ x == 0,
+                cp.SOC(cp.multiply(mu_design, x[2::3]), cp.vstack([x[0::3], x[1::3]]), axis=0),
+                x[2::3] >= f_min, tau <= self.hi, tau >= self.lo]
+        self.prob = cp.Problem(cp.Minimize(cp.norm(tau, 2)), cons)
+        assert self.prob.is_dpp()
+        self.settings = {k: bool(v) if k.endswith("_enable") else v for k, v in settings.items()}
+
+    def solve(self, d):
+        self.G.value, self.Vt.value, self.H.value = d["G"], d["V"].T, d["H"]
+        self.w.value, self.lo.value, self.hi.value = d["w"], d["lo"], d["hi"]
+        self.prob.solve(solver=cp.CLARABEL, **self.settings)
+        return self.x.value if self.prob.status in ("optimal", "optimal_inaccurate") else None
+
+
+class RawClarabelProblem6:
+    """The fast ForceProgram's formulation in Clarabel's own form, built once, data updated.
+
+    min x^T (H^T H) x s.t. [G; V_PI^T] x = [-w; 0] (zero cone), f_min - n_i <= 0 (nonneg),
+    (mu n_i, t1_i, t2_i) in SOC(3); torque limits checked afterwards (as the fast program does).
+    Fixed sparsity: G and V_PI^T dense, P on the union pattern of H^T H over the run.
+    """
+
+    def __init__(self, n, q, r, mu_design, f_min, settings, H_pattern):
+        m = 3 * n
+        self.m, self.r = m, r
+        rows = 6 + r
+        dense = np.ones((rows, m), dtype=bool)
+        blocks = [dense]
+        vals = [np.zeros((rows, m))]
+        b = [np.zeros(rows)]
+        cones = [clarabel.ZeroConeT(rows)]
+        if f_min > 0:
+            Ab = np.zeros((n, m))
+            Ab[np.arange(n), 3 * np.arange(n) + 2] = -1.0
+            blocks.append(Ab != 0)
+            vals.append(Ab)
+            b.append(np.full(n, -f_min))
+            cones.append(clarabel.NonnegativeConeT(n))
+        for i in range(n):
+            Ac = np.zeros((3, m))
+            Ac[0, 3 * i + 2], Ac[1, 3 * i], Ac[2, 3 * i + 1] = -mu_design[i], -1.0, -1.0
+            blocks.append(Ac != 0)
+            vals.append(Ac)
+            b.append(np.zeros(3))
+            cones.append(clarabel.SecondOrderConeT(3))
+        mask, A0 = np.vstack(blocks), np.vstack(vals)
+        cols, rws = np.nonzero(mask.T)  # column-major = CSC order
+        self.A = sp.csc_matrix((A0[rws, cols], (rws, cols)), shape=mask.shape)
+        self.A.sort_indices()
+        # positions in A.data of the [G; V^T] entries, row-major over the (rows, m) block
+        pos = np.full(mask.shape, -1)
+        pos[rws, cols] = np.arange(rws.size)
+        self.eq_pos = pos[:rows].ravel()
+        P_mask = np.triu(H_pattern.T.astype(float) @ H_pattern.astype(float) > 0)
+        pc, pr = np.nonzero(P_mask.T)
+        self.P_rows, self.P_cols = pr, pc
+        self.P = sp.csc_matrix((np.zeros(pr.size), (pr, pc)), shape=(m, m))
+        self.P.sort_indices()
+        self.b = np.concatenate(b)
+        s = clarabel.DefaultSettings()
+        s.verbose = False
+        s.presolve_enable = False
+        for k, v in settings.items():
+            setattr(s, k, bool(v) if k.endswith("_enable") else v)
+        self.settings = s
+        self.cones = cones
+        self.solver = None
+        self.Adata = self.A.data.copy()
+        self.violations = 0
+
+    def solve(self, d):
+        G, H, w, V = d["G"], d["H"], d["w"], d["V"]
+        self.Adata[self.eq_pos] = np.vstack([G, V.T]).ravel()
+        Pdata = 2.0 * (H.T @ H)[self.P_rows, self.P_cols]
+        self.b[:6] = -w
+        if self.solver is None:
+            self.A.data[:] = self.Adata
+            self.P.data[:] = Pdata
+            self.solver = clarabel.DefaultSolver(self.P, np.zeros(self.m), self.A, self.b, self.cones, self.settings)
+        else:
+            self.solver.update(P=Pdata, A=self.Adata, b=self.b)
+        sol = self.solver.solve()
+        if str(sol.status) not in ("Solved", "AlmostSolved"):
+            return None
+        x = np.asarray(sol.x)
+        tau = H @ x
+        if (tau < d["lo"]).any() or (tau > d["hi"]).any():
+            self.violations += 1
+        return x
+
+
+def _rebuild_problem6(kwargs, d):
+    fp = ForceProgram(**kwargs)
+    fp.update(d["G"], d["H"], d["w"], d["V"], d["lo"], d["hi"])
+    x, ok, _, _ = fp.solve()
+    return x if ok else None
+
+
+# ------------------------------------------------------------------------------------------
+# (a)-(d) on the controller's data
+
+
+def _controller_cases(num_steps: int, warmup: int, seed: int = 0) -> dict:
+    from drake_grasp.controller import WholeHandGraspController
+    from drake_grasp.plant import make_grasp_scene
+
+    scene = make_grasp_scene("paper_hand")
+    plant = scene.plant
+    accepts_fast = "fast" in inspect.signature(WholeHandGraspController.__init__).parameters
+
+    def controller(fast: bool):
+        kw = dict(scene_graph=scene.scene_graph)
+        if not fast:
+            kw["solver_options"] = {}  # Clarabel's defaults: the reference
+        if fast and accepts_fast:
+            kw["fast"] = True
+        ctrl = WholeHandGraspController(plant, scene.object_body, **kw)
+        if fast and not accepts_fast:  # same programs, fast=True (until the controller takes fast=)
+            for p, fp in list(ctrl.programs.items()):
+                ctrl.programs[p] = ForceProgram(
+                    fp.n, fp.q, problem=p, weights=fp.weights, solver=fp.solver_name,
+                    solver_options=ctrl.solver_options, cone=fp.cone, mu=ctrl.mu, mu_safety=ctrl.mu_safety,
+                    min_normal_force=ctrl.min_normal_force, torque_limits=fp.torque_limits,
+                    num_passive_internal=fp.r, fast=True)
+        return ctrl
+
+    ctrls = {"step": controller(True), "step_default": controller(False)}
+    fast_fp = ctrls["step"].programs[6]
+    if ctrls["step"].problem != 6:
+        raise RuntimeError(f"the controller chose Problem {ctrls['step'].problem}, not 6")
+    nv = plant.num_velocities()
+    rng = np.random.default_rng(seed)
+    q0 = np.array(scene.q0)
+    # Small motions about the nominal grasp (object position ±0.2 mm, joints ±2 mrad) and a
+    # disturbance of up to ~1 N / 0.02 N·m on top of the weight, different each step.
+    states, wrenches = [], []
+    ctx0 = plant.CreateDefaultContext()
+    plant.SetPositions(ctx0, q0)
+    from drake_grasp.controller import object_weight_wrench
+    weight = object_weight_wrench(plant, ctx0, scene.object_body)
+    for _ in range(num_steps):
+        q = q0.copy()
+        for j in plant.GetJointIndices():
+            joint = plant.get_joint(j)
+            if joint.num_positions() == 1:
+                q[joint.position_start()] += rng.uniform(-2e-3, 2e-3)
+        if scene.object_body.is_floating_base_body():
+            start = scene.object_body.floating_positions_start()
+            q[start + 4 : start + 7] += rng.uniform(-2e-4, 2e-4, 3)
+        states.append(np.concatenate([q, np.zeros(nv)]))
+        wrenches.append(weight + np.concatenate([rng.uniform(-0.02, 0.02, 3), rng.uniform(-1.0, 1.0, 3)]))
+
+    contexts, sstates = {}, {}
+    for name, ctrl in ctrls.items():
+        c = ctrl.CreateDefaultContext()
+        contexts[name] = c
+        contexts[name + "_out"] = c.Clone()  # holds the State the update writes into
+        sstates[name] = contexts[name + "_out"].get_mutable_state()
+    data = [None] * num_steps
+
+    def run_ctrl(name):
+        ctrl, c, st = ctrls[name], contexts[name], sstates[name]
+        out = {"x": [], "gh": [], "solve": [], "cost": [], "problem": []}
+
+        def f(k):
+            ctrl.get_plant_state_input_port().FixValue(c, states[k])
+            ctrl.get_external_wrench_input_port().FixValue(c, wrenches[k])
+            t0 = time.perf_counter()
+            ctrl.CalcForcedUnrestrictedUpdate(c, st)
+            dt = time.perf_counter() - t0
+            diag = st.get_abstract_state(ctrl._diag_index).get_value()
+            out["x"].append(np.array(diag.x))
+            out["gh"].append(diag.kinematics_time + diag.subspace_time)
+            out["solve"].append(diag.solve_time)
+            out["cost"].append(diag.cost)
+            out["problem"].append(diag.problem)
+            if name == "step" and data[k] is None:  # the exact data the fast program solved
+                fp = ctrl.programs[6]
+                data[k] = dict(G=fp._G.copy(), H=fp._H.copy(), w=np.array(fp._w), V=fp._V_PI.copy(),
+                               lo=fp._lo.copy(), hi=fp._hi.copy())
+            return dt
+        return f, out
+
+    f_step, out_step = run_ctrl("step")
+    f_def, out_def = run_ctrl("step_default")
+    # Collect the data of every step first (a pass of the fast controller, untimed).
+    for k in range(num_steps):
+        f_step(k)
+    for v in out_step.values():
+        v.clear()
+
+    n, q, r = fast_fp.n, fast_fp.q, fast_fp.r
+    mu_d, f_min = fast_fp.mu_design, fast_fp.min_normal_force
+    settings = dict(fast_options("clarabel"))
+    settings.update(ctrls["step"].solver_options)
+    rebuild_kwargs = dict(num_contacts=n, num_actuators=q, problem=6, mu=fast_fp.mu_design * fast_fp.mu_safety,
+                          mu_safety=fast_fp.mu_safety, min_normal_force=f_min, torque_limits=True,
+                          num_passive_internal=r, solver_options=ctrls["step"].solver_options, fast=True)
+    cvx = CvxpyProblem6(n, q, r, mu_d, f_min, settings)
+    pattern = np.any(np.abs(np.array([d["H"] for d in data])) > 0, axis=0)
+    raw = RawClarabelProblem6(n, q, r, mu_d, f_min, settings, pattern)
+    xs = {"rebuild": [None] * num_steps, "cvxpy": [None] * num_steps, "raw_clarabel": [None] * num_steps}
+
+    def timed(name, solve):
+        def f(k):
+            t0 = time.perf_counter()
+            xs[name][k] = solve(data[k])
+            return time.perf_counter() - t0
+        return f
+
+    methods = {"step": f_step, "step_default": f_def,
+               "rebuild": timed("rebuild", lambda d: _rebuild_problem6(rebuild_kwargs, d)),
+               "cvxpy": timed("cvxpy", cvx.solve), "raw_clarabel": timed("raw_clarabel", raw.solve)}
+    gc.collect()
+    times = _round_robin(methods, num_steps, warmup, "controller step")
+
+    # Equality with the default solve, step by step.
+    x_ref = np.array(out_def["x"])
+    dev = {"step": float(np.max(np.abs(np.array(out_step["x"]) - x_ref)))}
+    for name in xs:
+        X = xs[name]
+        dev[name] = float(max(np.max(np.abs(X[k] - x_ref[k])) if X[k] is not None else np.inf
+                              for k in range(num_steps)))
+    cost_ref = np.array(out_def["cost"])
+    cost_dev = float(np.max(np.abs(np.array(out_step["cost"]) - cost_ref) / np.maximum(cost_ref, 1e-12)))
+    result = {name: _stats(t) for name, t in times.items()}
+    result["step_gh"] = _stats(out_step["gh"][warmup:])
+    result["step_solve"] = _stats(out_step["solve"][warmup:])
+    result["step_default_gh"] = _stats(out_def["gh"][warmup:])
+    result["step_default_solve"] = _stats(out_def["solve"][warmup:])
+    return {
+        "times": result, "max_abs_dev_x_N": dev, "max_rel_dev_cost_step": cost_dev,
+        "problems_used": sorted({int(p) for p in out_step["problem"] if p is not None}),
+        "fast_fallbacks": int(ctrls["step"].programs[6].fallback_count),
+        "raw_torque_violations": raw.violations,
+        "controller_accepts_fast": accepts_fast,
+        "dims": {"n": n, "3n": 3 * n, "q": q, "dim_U_PI": r},
+        "mu_design": float(np.min(mu_d)), "min_normal_force": f_min, "settings": settings,
+    }
+
+
+# ------------------------------------------------------------------------------------------
+# (e) scaling and Remark 1
+
+
+def _reduced_program(grasp, sub, w, basis, problem):
+    """Problem 4 over z in Ker G (x = x0 + V_G z) or Problem 6 over z in U_AI (x = x0 + V_AI z), norm cost."""
+    n = grasp.num_contacts
+    x0 = -np.linalg.pinv(grasp.G) @ w
+    prog = MathematicalProgram()
+    d = basis.shape[1]
+    z = prog.NewContinuousVariables(d, "z")
+    s = prog.NewContinuousVariables(1, "s")
+    prog.AddLinearCost([1.0], 0.0, s)
+    M = grasp.H @ basis
+    A = np.block([[np.ones((1, 1)), np.zeros((1, d))], [np.zeros((M.shape[0], 1)), M]])
+    prog.AddLorentzConeConstraint(A, np.concatenate([[0.0], grasp.H @ x0]), np.concatenate([s, z]))
+    K = np.array([[0.0, 0.0, 1.0], [1.0, 0.0, 0.0], [0.0, 1.0, 0.0]])
+    for i in range(n):
+        Ki = K * np.array([[grasp.mu[i]], [1.0], [1.0]])
+        prog.AddLorentzConeConstraint(Ki @ basis[3 * i : 3 * i + 3], Ki @ x0[3 * i : 3 * i + 3], z)
+    tau0 = grasp.H @ x0
+    prog.AddLinearConstraint(M, grasp.tau_min - tau0, grasp.tau_max - tau0, z)
+    return prog, z, x0
+
+
+def _scaling(ks, num_steps: int, warmup: int, seed: int = 1) -> list:
+    rows = []
+    solver, opts = make_solver("clarabel")
+    for k in ks:
+        grasp, weight = ring_hand(k)
+        sub = decompose(grasp)
+        n, q, r = grasp.num_contacts, grasp.num_actuators, sub.V_PI.shape[1]
+        rng = np.random.default_rng(seed)
+        W = [weight + np.concatenate([rng.uniform(-0.02, 0.02, 3), rng.uniform(-1, 1, 3)]) for _ in range(num_steps)]
+        fps = {p: ForceProgram(n, q, problem=p, mu=grasp.mu, num_passive_internal=r) for p in (4, 5, 6)}
+        fps["6_fast"] = ForceProgram(n, q, problem=6, mu=grasp.mu, num_passive_internal=r, fast=True)
+        # The paper's reduced forms, built for the nominal wrench and re-solved as is (solve only).
+        red = {"4_reduced": _reduced_program(grasp, sub, weight, sub.V_G, 4),
+               "6_reduced": _reduced_program(grasp, sub, weight, sub.V_AI, 6)}
+        iters, ok, costs = {}, {}, {}
+
+        def fp_method(name, fp, grasp=grasp, sub=sub, W=W, iters=iters, ok=ok, costs=costs):
+            def f(i):
+                t0 = time.perf_counter()
+                fp.update(grasp.G, grasp.H, W[i], sub.V_PI, grasp.tau_min, grasp.tau_max)
+                x, success, info, _ = fp.solve()
+                dt = time.perf_counter() - t0
+                iters.setdefault(name, []).append(info.iterations)
+                ok[name] = ok.get(name, True) and success
+                costs.setdefault(name, []).append(fp.cost_at(x) if success else np.nan)
+                return dt
+            return f
+
+        def red_method(name, prog, iters=iters, ok=ok):
+            def f(i):
+                t0 = time.perf_counter()
+                res = solver.Solve(prog, None, opts)
+                dt = time.perf_counter() - t0
+                iters.setdefault(name, []).append(int(res.get_solver_details().iterations))
+                ok[name] = ok.get(name, True) and res.is_success()
+                return dt
+            return f
+
+        methods = {name: fp_method(name, fp) for name, fp in fps.items()}
+        methods.update({name: red_method(name, v[0]) for name, v in red.items()})
+        times = _round_robin(methods, num_steps, warmup, f"scaling n={n}")
+        rows.append({
+            "k_fingers": k, "n": n, "3n": 3 * n, "q": q, "dim_ker_G": sub.V_G.shape[1],
+            "dim_U_AI": sub.V_AI.shape[1], "dim_U_PI": r,
+            "times": {name: _stats(t) for name, t in times.items()},
+            "iterations_median": {name: float(np.median(v)) for name, v in iters.items()},
+            "success": ok,
+            "p6_fast_max_rel_cost_dev": float(np.nanmax(np.abs(np.array(costs["6_fast"]) - np.array(costs[6]))
+                                                        / np.array(costs[6]))),
+        })
+    return rows
+
+
+# ------------------------------------------------------------------------------------------
+# (f) closed loop
+
+
+def _real_time_factor(duration: float) -> dict:
+    from drake_grasp.controller import WholeHandGraspController
+    from drake_grasp.simulation import simulate
+
+    kw = {}
+    if "fast" in inspect.signature(WholeHandGraspController.__init__).parameters:
+        kw["fast"] = True
+    log = simulate("paper_hand", duration=duration, controller=kw, time_step=1e-3, contact_approximation="sap")
+    s = log.summary()
+    keys = ("real_time_factor", "wall_time_s", "steps", "step_time_median_ms", "step_time_p95_ms",
+            "kinematics_time_median_ms", "subspace_time_median_ms", "solve_time_median_ms", "max_drift_m",
+            "solve_failures", "fallback_steps", "problems_used")
+    out = {k: s[k] for k in keys if k in s}
+    out["duration_s"] = duration
+    out["controller_fast"] = bool(kw)
+    return out
+
+
+# ------------------------------------------------------------------------------------------
+
+
+def main(argv=None) -> dict:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("--quick", action="store_true", help="few steps (a smoke test, well under a minute)")
+    ap.add_argument("--out", default=os.path.join(os.path.dirname(os.path.abspath(__file__)), "results.json"))
+    ap.add_argument("--steps", type=int, default=None, help="steps for (a)-(d) (default 2000, quick 60)")
+    ap.add_argument("--no-sim", action="store_true", help="skip (f)")
+    args = ap.parse_args(argv)
+    quick = args.quick
+    steps = args.steps or (60 if quick else 2000)
+    warmup = min(20, steps // 4)
+    t_start = time.perf_counter()
+    print(f"drake_grasp benchmarks ({'quick' if quick else 'full'}): {steps} steps for (a)-(d)", file=sys.stderr)
+
+    ctl = _controller_cases(steps, warmup)
+    T = ctl["times"]
+    ks = (4, 8) if quick else (4, 8, 16, 32)
+    scale_steps = 10 if quick else 200
+    print("(e) scaling", file=sys.stderr)
+    scaling = _scaling(ks, scale_steps, min(3, scale_steps // 4))
+    rtf = None
+    if not args.no_sim:
+        print("(f) closed loop", file=sys.stderr)
+        rtf = _real_time_factor(0.2 if quick else 2.0)
+
+    step, solve, gh = T["step"]["median_ms"], T["step_solve"]["median_ms"], T["step_gh"]["median_ms"]
+    res = {
+        "quick": quick,
+        "machine": _machine(),
+        "steps": steps, "warmup": warmup,
+        "step_ms_median": step, "step_ms_p90": T["step"]["p90_ms"],
+        "gh_ms_median": gh, "solve_ms_median": solve,
+        "step_default_ms_median": T["step_default"]["median_ms"],
+        "rebuild_ms_median": T["rebuild"]["median_ms"],
+        "cvxpy_ms_median": T["cvxpy"]["median_ms"],
+        "raw_clarabel_ms_median": T["raw_clarabel"]["median_ms"],
+        # the user's alternative step: the same G/H part, then cvxpy
+        "ratio_cvxpy_over_step": (gh + T["cvxpy"]["median_ms"]) / step,
+        "ratio_cvxpy_over_solve": T["cvxpy"]["median_ms"] / solve,
+        "ratio_solve_over_raw": solve / T["raw_clarabel"]["median_ms"],
+        "ratio_rebuild_over_solve": T["rebuild"]["median_ms"] / solve,
+        "ratio_default_over_step": T["step_default"]["median_ms"] / step,
+        "real_time_factor_1khz": None if rtf is None else rtf["real_time_factor"],
+        "closed_loop": rtf,
+        "controller": ctl,
+        "scaling": scaling,
+        "tolerance": {"x_atol_N": X_ATOL, "cost_rtol": COST_RTOL,
+                      "reference": "ForceProgram(fast=False), Clarabel default settings (tol 1e-8)"},
+        "max_abs_dev_x_N": ctl["max_abs_dev_x_N"]["step"],
+        "settings": {"fast_options": fast_options("clarabel"), "controller_solver_options": ctl["settings"]},
+    }
+    met = {}
+    for key, target in TARGETS.items():
+        value = res.get(key)
+        if value is None:
+            met[key] = None
+        elif key == "step_ms_median" or key == "ratio_solve_over_raw":
+            met[key] = bool(value <= target) if key == "ratio_solve_over_raw" else bool(value < target)
+        else:
+            met[key] = bool(value >= target)
+    res["targets"] = {k: {"target": TARGETS[k], "value": res.get(k), "met": met[k]} for k in TARGETS}
+    res["elapsed_s"] = time.perf_counter() - t_start
+
+    ok_x = ctl["max_abs_dev_x_N"]["step"] <= X_ATOL and ctl["max_abs_dev_x_N"]["rebuild"] <= X_ATOL
+    ok_cost = ctl["max_rel_dev_cost_step"] <= COST_RTOL
+    res["results_equal_default"] = bool(ok_x and ok_cost)
+    os.makedirs(os.path.dirname(os.path.abspath(args.out)), exist_ok=True)
+    with open(args.out, "w") as f:
+        json.dump(res, f, indent=2, default=lambda o: o.item() if hasattr(o, "item") else str(o))
+    _print_table(res)
+    print(f"wrote {args.out}")
+    assert res["results_equal_default"], (
+        f"fast step differs from the default solve: max |dx| {ctl['max_abs_dev_x_N']} N (tol {X_ATOL}), "
+        f"cost rel {ctl['max_rel_dev_cost_step']:.2e} (tol {COST_RTOL})")
+    return res
+
+
+def _print_table(res):
+    T = res["controller"]["times"]
+    print(f"\nmachine: {res['machine']['cpu']}, {res['machine']['cores']} cores, python {res['machine']['python']}, "
+          f"drake {res['machine']['drake']}; {res['steps']} steps ({res['warmup']} warm-up)")
+    print(f"{'(a)-(d) Problem 6, paper hand (n=9)':44s} {'median ms':>10s} {'p90 ms':>9s}  max|x - x_default| N")
+    labels = [("step", "(a) controller step, fast"), ("step_gh", "    G/H part (kinematics + V_PI)"),
+              ("step_solve", "    solve part (update + solve)"), ("step_default", "    step, ForceProgram defaults"),
+              ("rebuild", "(b) program rebuilt each step"), ("cvxpy", "(c) cvxpy with Parameters"),
+              ("raw_clarabel", "(d) raw Clarabel, update()")]
+    dev = res["controller"]["max_abs_dev_x_N"]
+    for key, label in labels:
+        d = dev.get(key)
+        print(f"{label:44s} {T[key]['median_ms']:10.3f} {T[key]['p90_ms']:9.3f}  {'' if d is None else f'{d:.1e}'}")
+    print("ratios: cvxpy/step {:.2f} (solve only {:.2f}), solve/raw {:.2f}, rebuild/solve {:.2f}, "
+          "default/step {:.2f}".format(res["ratio_cvxpy_over_step"], res["ratio_cvxpy_over_solve"],
+                                      res["ratio_solve_over_raw"], res["ratio_rebuild_over_solve"],
+                                      res["ratio_default_over_step"]))
+    print("\n(e) scaling, median ms per solve (iterations)")
+    names = list(res["scaling"][0]["times"])
+    print(f"{'n':>4s} {'3n':>4s} {'U_AI':>5s} {'U_PI':>5s} " + " ".join(f"{str(nm):>15s}" for nm in names))
+    for row in res["scaling"]:
+        cells = [f"{row['times'][nm]['median_ms']:9.3f} ({row['iterations_median'][nm]:.0f})" for nm in names]
+        print(f"{row['n']:4d} {row['3n']:4d} {row['dim_U_AI']:5d} {row['dim_U_PI']:5d} " +
+              " ".join(f"{c:>15s}" for c in cells))
+    cl = res["closed_loop"]
+    if cl:
+        print(f"\n(f) closed loop, SAP, 1 kHz control, {cl['duration_s']} s: real-time factor "
+              f"{cl['real_time_factor']:.2f} (controller step median {cl.get('step_time_median_ms', float('nan')):.3f}"
+              f" ms, fast={cl['controller_fast']})")
+    print("\ntargets:")
+    for k, v in res["targets"].items():
+        val = v["value"]
+        print(f"  {k:26s} target {v['target']:<5} value {'n/a' if val is None else f'{val:.3f}':>8s}  "
+              f"{'MET' if v['met'] else ('not run' if v['met'] is None else 'NOT MET')}")
+    print(f"results equal default within |dx| <= {X_ATOL} N, cost rel <= {COST_RTOL}: {res['results_equal_default']}")
+
+
+if __name__ == "__main__":
+    main()

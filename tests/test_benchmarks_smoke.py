@@ -1,0 +1,29 @@
+"""Smoke test of benchmarks/run.py: runs with tiny counts, checks the JSON (no wall-clock assertions)."""
+
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+RUN = Path(__file__).resolve().parents[1] / "benchmarks" / "run.py"
+
+pytest.importorskip("cvxpy")
+pytest.importorskip("clarabel")
+
+
+def test_quick_benchmark_writes_the_keys(tmp_path):
+    out = tmp_path / "results.json"
+    proc = subprocess.run([sys.executable, str(RUN), "--quick", "--steps", "24", "--out", str(out)],
+                          capture_output=True, text=True, timeout=300)
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    res = json.loads(out.read_text())
+    for key in ("step_ms_median", "gh_ms_median", "solve_ms_median", "rebuild_ms_median", "cvxpy_ms_median",
+                "raw_clarabel_ms_median", "ratio_cvxpy_over_step", "ratio_solve_over_raw",
+                "real_time_factor_1khz", "scaling", "machine", "settings", "targets", "max_abs_dev_x_N"):
+        assert key in res, key
+    assert res["results_equal_default"] is True
+    assert res["max_abs_dev_x_N"] <= res["tolerance"]["x_atol_N"]
+    assert {"cpu", "cores", "python", "drake"} <= set(res["machine"])
+    assert [row["n"] for row in res["scaling"]] == [9, 17]
