@@ -200,12 +200,16 @@ def test_contacts_from_grasp(scene, controller, x_nominal):
     np.testing.assert_allclose(u1, u2, rtol=1e-9, atol=1e-12)
 
 
-def test_step_is_cheap(scene, controller, x_nominal):
+def test_repeated_steps_are_deterministic(scene, controller, x_nominal):
+    """Speed is measured in benchmarks/, not asserted here; repeated steps at one state must agree."""
     ctx = controller.CreateDefaultContext()
     controller.get_plant_state_input_port().FixValue(ctx, x_nominal)
-    times = []
-    for _ in range(60):
+    outputs, steps = [], []
+    for _ in range(20):
         controller.ExecuteForcedEvents(ctx)
-        times.append(controller.get_diagnostics_output_port().Eval(ctx).step_time)
-    # ~1 ms on the 2-core development machine; a loose bound so a loaded CI box passes
-    assert np.median(times) < 20e-3
+        diag = controller.get_diagnostics_output_port().Eval(ctx)
+        outputs.append(controller.get_actuation_output_port().Eval(ctx).copy())
+        steps.append(diag.step)
+        assert diag.step_time > 0
+    np.testing.assert_allclose(np.array(outputs), np.tile(outputs[0], (20, 1)), atol=1e-12)
+    assert steps == sorted(steps) and len(set(steps)) == 20
