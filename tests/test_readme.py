@@ -1,0 +1,31 @@
+"""The README's Python examples run as written (the closed-loop one shortened to 0.2 s)."""
+
+import re
+from pathlib import Path
+
+import numpy as np
+
+README = Path(__file__).resolve().parents[1] / "README.md"
+
+
+def _python_blocks():
+    return re.findall(r"```python\n(.*?)```", README.read_text(), flags=re.S)
+
+
+def test_readme_has_the_two_commands():
+    text = README.read_text()
+    assert '.venv/bin/pip install . && .venv/bin/drake-grasp demo' in text
+    assert '.venv/bin/pip install ".[test]" && .venv/bin/python -m pytest' in text
+
+
+def test_readme_python_examples_run():
+    blocks = _python_blocks()
+    assert len(blocks) >= 2
+    for block in blocks:
+        namespace = {}
+        exec(compile(block.replace("AdvanceTo(2.0)", "AdvanceTo(0.2)"), str(README), "exec"), namespace)
+        if "simulator" in namespace:  # the controller example: the sphere is still held
+            scene = namespace["scene"]
+            ctx = scene.plant.GetMyContextFromRoot(namespace["simulator"].get_context())
+            p_WO = scene.plant.EvalBodyPoseInWorld(ctx, scene.object_body).translation()
+            assert np.linalg.norm(p_WO) < 1e-3
