@@ -216,3 +216,25 @@ def test_other_errors(example):
         mu_threshold(grasp, "active_feasibility")
     with pytest.raises(GraspInputError, match="margin_cap must be finite and > 0"):
         active_feasibility(grasp, w, margin_cap=-1)
+
+
+def test_squared_norms_in_problem5_do_not_zero_the_passive_part(example, reference):
+    """Why Problem 5 uses norms: with W1||tau||^2 + W2||x_PI||^2 the penalty is not exact."""
+    from pydrake.solvers import ClarabelSolver, MathematicalProgram
+
+    grasp, w, sub = example
+    prog = MathematicalProgram()
+    x = prog.NewContinuousVariables(27)
+    prog.AddLinearEqualityConstraint(grasp.G, -w, x)
+    cone = np.array([[0.0, 0.0, 1.0], [1.0, 0.0, 0.0], [0.0, 1.0, 0.0]])  # mu = 1
+    for i in range(9):
+        prog.AddLorentzConeConstraint(cone, np.zeros(3), x[3 * i : 3 * i + 3])
+    prog.AddLinearConstraint(grasp.H, grasp.tau_min, grasp.tau_max, x)
+    Q = 2 * (grasp.H.T @ grasp.H + 10.0 * sub.V_PI @ sub.V_PI.T)
+    prog.AddQuadraticCost(Q, np.zeros(27), x, is_convex=True)
+    result = ClarabelSolver().Solve(prog)
+    assert result.is_success()
+    x_sq = result.GetSolution(x)
+    assert np.linalg.norm(sub.V_PI.T @ x_sq) > 1e-3  # ~0.012 N: traded against torque
+    assert np.linalg.norm(grasp.H @ x_sq) < reference[6].cost - 1e-3  # less torque than Problem 6
+    assert reference[5].passive_internal_norm < 1e-6  # the norm form is exact
