@@ -778,13 +778,24 @@ class ContactKinematics:
         slot = {b: k for k, b in enumerate(moving)}
         self._moving = np.array([i for i, c in enumerate(contacts) if c.body_index not in welded], dtype=int)
         self._slot = np.array([slot[contacts[i].body_index] for i in self._moving], dtype=int)
-        self._JB = np.zeros((len(moving), 6, self._nu))  # [J_w B; J_v B] of each body origin
+        self._frame_body = list(zip(self._frames, self._bodies, strict=True))
+        # slot[j] == j: each moving contact on its own body, in order (no gather needed)
+        self._identity_slot = bool(np.array_equal(self._slot, np.arange(len(moving))))
+        self._J = np.zeros((len(moving), 6, plant.num_velocities()))  # [J_w; J_v] of each body origin
         self._p_WBo = np.zeros((len(moving), 3))
         self._zero = np.zeros(3)
         self._world = plant.world_frame()
-        self._G = np.zeros((6, 3 * n))
-        self._M = np.zeros((n, 3, self._nu))  # R_WC^T J_i B
+        # G = diag(R_WO, R_WO) G_O with G_O the grasp map in O: blocks [p_OC]× R_OC and R_OC
+        # (since [R p]× R R_OC = R [p]× R_OC), so G costs one matmul per update.
+        G_O = np.zeros((2, 3, 3 * n))
         self._S = np.zeros((n, 3, 3))  # skew-matrix buffer (diagonal stays zero)
+        _skew_into(self._S, self._p_OC)
+        G_O[0] = np.matmul(self._S, self._R_OC).transpose(1, 0, 2).reshape(3, 3 * n)
+        G_O[1] = self._R_OC.transpose(1, 0, 2).reshape(3, 3 * n)
+        self._G_O = G_O
+        self._p_OC_m = self._p_OC[self._moving]
+        self._R_CO_m = np.ascontiguousarray(self._R_OC[self._moving].transpose(0, 2, 1))
+        self._S_m = np.zeros((self._moving.size, 3, 3))
         if mu is None:
             mu_all = np.array([1.0 if c.mu is None else c.mu for c in contacts])
             mu = float(mu_all[0]) if np.all(mu_all == mu_all[0]) else mu_all
@@ -813,35 +824,28 @@ class ContactKinematics:
         plant = self._plant
         X_WO = plant.EvalBodyPoseInWorld(plant_context, self._object_body)
         R_WO = X_WO.rotation().matrix()
-        p_WO = X_WO.translation()
-        r = self._p_OC @ R_WO.T  # p_BoC_W, (n, 3)
-        p_WC = r + p_WO
-        R_WC = np.matmul(R_WO, self._R_OC)  # (n, 3, 3)
-        n = self._n
-        G = self._G
-        # G[:3, 3i:3i+3] = r_i× R_WC_i and G[3:, 3i:3i+3] = R_WC_i
-        _skew_into(self._S, r)
-        G[:3] = np.matmul(self._S, R_WC).transpose(1, 0, 2).reshape(3, 3 * n)
-        G[3:] = R_WC.transpose(1, 0, 2).reshape(3, 3 * n)
-        M = self._M
-        M.fill(0.0)
-        if self._moving.size:
-            for k, frame in enumerate(self._frames):
-                J = plant.CalcJacobianSpatialVelocity(
-                    plant_context, JacobianWrtVariable.kV, frame, self._zero, self._world, self._world
-                )
-                np.matmul(J, self._B, out=self._JB[k])
-                self._p_WBo[k] = plant.EvalBodyPoseInWorld(plant_context, self._bodies[k]).translation()
-            idx = self._moving
-            JB = self._JB[self._slot]  # (m, 6, nu)
-            d = p_WC[idx] - self._p_WBo[self._slot]  # (m, 3) from body origin to the contact point
-            # v_P = v_Bo + w × d, so J_P B = J_v B - d× J_w B
-            S = self._S[: idx.size]
-            _skew_into(S, d)
-            Jp = JB[:, 3:, :] - np.matmul(S, JB[:, :3, :])
-            M[idx] = np.matmul(R_WC[idx].transpose(0, 2, 1), Jp)
-        H = M.reshape(3 * n, self._nu).T.copy()
-        return G.copy(), H
+        n, nu = self._n, self._nu
+        G = np.matmul(R_WO, self._G_O).reshape(6, 3 * n)
+        H = np.zeros((nu, 3 * n))
+        if not self._moving.size:
+            return G, H
+        J, p_WBo = self._J, self._p_WBo
+        for k, (frame, body) in enumerate(self._frame_body):
+            J[k] = plant.CalcJacobianSpatialVelocity(
+                plant_context, JacobianWrtVariable.kV, frame, self._zero, self._world, self._world
+            )
+            p_WBo[k] = plant.EvalBodyPoseInWorld(plant_context, body).translation()
+        if not self._identity_slot:
+            J, p_WBo = J[self._slot], p_WBo[self._slot]
+        # d from the body origin to the contact point p_WC = p_WO + R_WO p_OC; v_P = v_Bo + w × d,
+        # so J_P = J_v - d× J_w, and the contact rows are R_WC^T J_P B with R_WC^T = R_OC^T R_WO^T.
+        d = self._p_OC_m @ R_WO.T + (X_WO.translation() - p_WBo)
+        S = self._S_m
+        _skew_into(S, d)
+        Jp = J[:, 3:, :] - np.matmul(S, J[:, :3, :])
+        M = np.matmul(np.matmul(np.matmul(self._R_CO_m, R_WO.T), Jp), self._B)  # (m, 3, nu)
+        H.reshape(nu, n, 3)[:, self._moving, :] = M.transpose(2, 0, 1)
+        return G, H
 
     def grasp(self, plant_context) -> GraspModel:
         """A validated :class:`GraspModel` at ``plant_context`` (slower than :meth:`update`)."""

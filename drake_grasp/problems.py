@@ -25,7 +25,7 @@ from pydrake.solvers import MathematicalProgram
 from drake_grasp.errors import GraspInputError
 from drake_grasp.grasp import GraspModel, friction_cone_ratio
 from drake_grasp.solvers import fast_options, make_solver, solve_info
-from drake_grasp.subspaces import Subspaces, decompose
+from drake_grasp.subspaces import Subspaces, active_internal_basis, decompose
 
 __all__ = [
     "ClosureReport",
@@ -41,6 +41,7 @@ __all__ = [
 
 CONES = ("lorentz", "lmi")
 PROBLEMS = (4, 5, 6)
+FORMS = ("x", "z")
 
 # 2×2 LMI of eq. (3) for x_i = (t1, t2, n): P = F_t1 t1 + F_t2 t2 + F_n n.
 _F_T1 = np.array([[1.0, 0.0], [0.0, -1.0]])
@@ -333,6 +334,13 @@ class ForceProgram:
             Problem 6 on Clarabel minimizes ``||H x||²`` as a QP (one minimizer
             with ``||H x||``: H is injective on U_AI). A failed fast solve
             other than an infeasibility is retried with the default options.
+        form: "x" (variables x, equality rows ``G x = -w_ext``, ``V_PI^T x = 0``) or, for
+            Problem 6 with Lorentz cones only, "z": variables z in U_AI,
+            ``x = x0 + V_AI z`` with ``x0 = -G^+ w_ext`` (the paper's own form; no equality
+            rows, d = dim U_AI variables instead of 3n: a smaller, faster solve, same optimum).
+            ``update`` then takes ``V_AI`` and ``x0`` (from
+            :func:`~drake_grasp.subspaces.active_internal_basis` when omitted).
+        num_active_internal: d = dim U_AI for ``form="z"`` (default ``3n - 6 - num_passive_internal``).
 
     ``update(...)`` then ``solve()``: only coefficients change between steps,
     unless the dimension of U_PI changes, in which case the program is rebuilt
@@ -342,11 +350,17 @@ class ForceProgram:
     def __init__(self, num_contacts: int, num_actuators: int, *, problem: int = 6, weights=(1.0, 10.0),
                  solver: str = "clarabel", solver_options: dict | None = None, cone: str = "lorentz",
                  mu=1.0, mu_safety: float = 1.0, min_normal_force: float = 0.0, torque_limits: bool = True,
-                 num_passive_internal: int = 0, fast: bool = False):
+                 num_passive_internal: int = 0, fast: bool = False, form: str = "x",
+                 num_active_internal: int | None = None):
         if problem not in PROBLEMS:
             raise ValueError(f"problem must be one of {PROBLEMS}; got {problem!r}")
         self.problem = int(problem)
         self.cone = _check_cone(cone)
+        if form not in FORMS:
+            raise ValueError(f"form must be one of {FORMS}; got {form!r}")
+        if form == "z" and (self.problem != 6 or self.cone != "lorentz"):
+            raise ValueError(f"form='z' is for Problem 6 with cone='lorentz'; got problem={problem!r}, cone={cone!r}")
+        self.form = form
         w1, w2 = (float(v) for v in weights)
         if not (np.isfinite(w1) and np.isfinite(w2) and w1 > 0 and w2 >= 0):
             raise GraspInputError(f"weights must be (W1 > 0, W2 >= 0), finite; got {weights!r}")
@@ -370,7 +384,55 @@ class ForceProgram:
         self._squared = self.fast and self.problem == 6 and str(solver).lower() == "clarabel"
         self.build_count = 0
         self.fallback_count = 0
-        self._build(int(num_passive_internal))
+        r = int(num_passive_internal)
+        if form == "z":
+            d = 3 * self.n - 6 - r if num_active_internal is None else int(num_active_internal)
+            self._build_z(r, d)
+        else:
+            self._build(r)
+
+    def _build_z(self, r: int, d: int):
+        """Problem 6 over z (d,): x = x0 + V_AI z, cones and rows as affine functions of z."""
+        n, q = self.n, self.q
+        prog = MathematicalProgram()
+        self.prog = prog
+        self.r, self.d = r, d
+        self.z = prog.NewContinuousVariables(d, "z")
+        self.x = None
+        self._tau_cone = self._quad_cost = self._pi_cone = self._eq = None
+        if self._squared:
+            self._quad_cost = prog.AddQuadraticCost(np.eye(d), np.zeros(d), self.z, is_convex=True)
+            self._quad_cost.evaluator().set_description("||H (x0 + V_AI z)||^2")
+        else:
+            self.s_tau = prog.NewContinuousVariables(1, "s_tau")
+            prog.AddLinearCost([1.0], 0.0, self.s_tau)
+            self._A_tau = np.zeros((1 + q, 1 + d))
+            self._A_tau[0, 0] = 1.0
+            self._b_tau = np.zeros(1 + q)
+            self._tau_cone = prog.AddLorentzConeConstraint(self._A_tau, self._b_tau,
+                                                           np.concatenate([self.s_tau, self.z]))
+            self._tau_cone.evaluator().set_description("||H (x0 + V_AI z)|| <= s_tau")
+        # Cone i: (mu n_i, t1_i, t2_i) of x_i = x0_i + V_i z, i.e. rows (2, 0, 1) of V_i, row 0 times mu_i.
+        self._cone_rows = np.array([2, 0, 1])
+        self._cone_scale = np.ones((n, 3, 1))
+        self._cone_scale[:, 0, 0] = self.mu_design
+        self._cones = [prog.AddLorentzConeConstraint(np.zeros((3, d)), np.zeros(3), self.z) for _ in range(n)]
+        for i, c in enumerate(self._cones):
+            c.evaluator().set_description(f"friction cone {i}")
+        self._normal_bound = None
+        self._inf_n = np.full(n, np.inf)
+        self._inf_q_lo, self._inf_q_hi = np.full(q, -np.inf), np.full(q, np.inf)
+        if not (self.fast and self.min_normal_force == 0.0):
+            self._normal_bound = prog.AddLinearConstraint(np.zeros((n, d)), np.zeros(n), self._inf_n, self.z)
+            self._normal_bound.evaluator().set_description("min normal force")
+        self._torque = None
+        self._lo = self._hi = None
+        if self.torque_limits and q > 0:
+            self._torque = prog.AddLinearConstraint(np.zeros((q, d)), np.full(q, -np.inf), np.full(q, np.inf), self.z)
+            self._torque.evaluator().set_description("joint torque limits")
+        self._z_index = np.array(prog.FindDecisionVariableIndices(self.z))
+        self._x_index = None
+        self.build_count += 1
 
     def _build(self, r: int):
         n, q, m = self.n, self.q, 3 * self.n
@@ -424,15 +486,19 @@ class ForceProgram:
         self._x_index = np.array(prog.FindDecisionVariableIndices(self.x))
         self.build_count += 1
 
-    def update(self, G, H, w_ext, V_PI=None, tau_min=None, tau_max=None, tau_offset=None):
+    def update(self, G, H, w_ext, V_PI=None, tau_min=None, tau_max=None, tau_offset=None, *, V_AI=None, x0=None):
         """Sets the coefficients for the next :meth:`solve` (no validation: hot path).
 
         Args:
             G: (6, 3n); H: (q, 3n); w_ext: (6,) [torque; force] on the object.
-            V_PI: (3n, r) orthonormal basis of U_PI (Problems 5 and 6).
+            V_PI: (3n, r) orthonormal basis of U_PI (Problems 5 and 6; unused by ``form="z"``).
             tau_min, tau_max: (q,) limits [N·m]; tau_offset: (q,) torque added
                 to H x by the caller (e.g. gravity compensation) [N·m].
+            V_AI: (3n, d) orthonormal basis of U_AI, x0: (3n,) ``-G^+ w_ext`` [N]: ``form="z"``
+                only; computed from G and H when omitted.
         """
+        if self.form == "z":
+            return self._update_z(G, H, w_ext, V_PI, tau_min, tau_max, tau_offset, V_AI, x0)
         r = 0 if V_PI is None else V_PI.shape[1]
         if self.problem in (5, 6) and r != self.r:
             self._build(r)
@@ -463,20 +529,70 @@ class ForceProgram:
                 self._torque.evaluator().UpdateCoefficients(H, lo, hi)
         self._G, self._H, self._w, self._V_PI = G, H, w_ext, V_PI
 
+    def _update_z(self, G, H, w_ext, V_PI, tau_min, tau_max, tau_offset, V_AI, x0):
+        if V_AI is None or x0 is None:
+            basis = active_internal_basis(G, H, w_ext)
+            if basis is not None:
+                V_AI, x0 = basis
+            else:
+                sub = decompose(GraspModel(G, H, 1.0))
+                V_AI, x0 = sub.V_AI, -(np.linalg.pinv(G) @ w_ext)
+        d = V_AI.shape[1]
+        r = 3 * self.n - 6 - d if V_PI is None else V_PI.shape[1]
+        if d != self.d:
+            self._build_z(r, d)
+        n = self.n
+        M = H @ V_AI  # tau = H x0 + M z
+        tau0 = H @ x0
+        if self._squared:
+            self._quad_cost.evaluator().UpdateCoefficients(2.0 * (M.T @ M), 2.0 * (M.T @ tau0),
+                                                           float(tau0 @ tau0), True)
+        else:
+            self._A_tau[1:, 1:] = M
+            self._b_tau[1:] = tau0
+            self._tau_cone.evaluator().UpdateCoefficients(self._A_tau, self._b_tau)
+        V3 = V_AI.reshape(n, 3, d)
+        x3 = x0.reshape(n, 3)
+        A = V3[:, self._cone_rows, :] * self._cone_scale  # (n, 3, d)
+        b = x3[:, self._cone_rows] * self._cone_scale[:, :, 0]  # (n, 3)
+        for i, c in enumerate(self._cones):
+            c.evaluator().UpdateCoefficients(A[i], b[i])
+        if self._normal_bound is not None:
+            self._normal_bound.evaluator().UpdateCoefficients(V3[:, 2, :], self.min_normal_force - x3[:, 2],
+                                                              self._inf_n)
+        self._M, self._tau0 = M, tau0
+        if self._torque is not None:
+            lo = self._inf_q_lo if tau_min is None else np.asarray(tau_min, dtype=float)
+            hi = self._inf_q_hi if tau_max is None else np.asarray(tau_max, dtype=float)
+            if tau_offset is not None:
+                lo, hi = lo - tau_offset, hi - tau_offset
+            if self.fast:
+                self._lo, self._hi = lo, hi  # applied by solve() only if the optimum violates them
+            else:
+                self._torque.evaluator().UpdateCoefficients(M, lo - tau0, hi - tau0)
+        self._G, self._H, self._w, self._V_PI, self._V_AI, self._x0 = G, H, w_ext, V_PI, V_AI, x0
+
     def _solve_once(self, options):
         result = self._solver.Solve(self.prog, None, options)
         info = solve_info(self.solver_name, result)
-        x = result.get_x_val()[self._x_index] if info.success else None
-        return x, info
+        if not info.success:
+            return None, info
+        if self.form == "z":
+            return self._x0 + self._V_AI @ result.get_x_val()[self._z_index], info
+        return result.get_x_val()[self._x_index], info
 
     def _with_torque_rows(self, options):
         """Solves with the torque-limit rows in, then takes them out again (fast mode)."""
         ev = self._torque.evaluator()
-        ev.UpdateCoefficients(self._H, self._lo, self._hi)
+        if self.form == "z":
+            ev.UpdateCoefficients(self._M, self._lo - self._tau0, self._hi - self._tau0)
+        else:
+            ev.UpdateCoefficients(self._H, self._lo, self._hi)
         try:
             return self._solve_once(options)
         finally:
-            ev.UpdateCoefficients(np.zeros_like(self._H), np.full(self.q, -np.inf), np.full(self.q, np.inf))
+            shape = self._M.shape if self.form == "z" else self._H.shape
+            ev.UpdateCoefficients(np.zeros(shape), np.full(self.q, -np.inf), np.full(self.q, np.inf))
 
     def solve(self):
         """Solves with the current coefficients. Returns ``(x, success, info, wall_time_s)``;

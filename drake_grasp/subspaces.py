@@ -25,7 +25,7 @@ import numpy as np
 
 from drake_grasp.grasp import GraspModel
 
-__all__ = ["Subspaces", "decompose", "null_space", "passive_internal_basis", "range_space"]
+__all__ = ["Subspaces", "active_internal_basis", "decompose", "null_space", "passive_internal_basis", "range_space"]
 
 
 def _svd_rank(s: np.ndarray, rtol: float, scale: float | None = None) -> int:
@@ -62,6 +62,53 @@ def passive_internal_basis(G: np.ndarray, H: np.ndarray, rtol: float = 1e-9) -> 
     norms = np.linalg.norm(A, axis=1)
     A = A[norms > 0] / norms[norms > 0, None]
     return null_space(A, rtol) if A.shape[0] else np.eye(G.shape[1])
+
+
+def active_internal_basis(G: np.ndarray, H: np.ndarray, w_ext=None, rtol: float = 1e-6):
+    """A basis of U_AI and ``x0 = -G^+ w_ext`` without an SVD or QR: ``(V_AI, x0)``, or None.
+
+    ``U_AI = Ker G ∩ U_PI^⊥ = Ker G ∩ range [G; H]^T`` is the projection of range H^T onto
+    Ker G, ``P H^T`` with ``P = I - G^T (G G^T)^{-1} G``; its columns are orthonormalized
+    with the Cholesky factor of their Gram matrix (the span is exact; orthonormality to
+    ~1e-15 on the built-in hands, and only the span matters for the z-form of Problem 6).
+    The controller's per-step path: two 6×6 / q×q factorizations instead of SVDs.
+
+    Applies when rank G = 6 and dim U_AI = q (H injective on U_AI's complement in Ker G,
+    as for the paper's hand). Returns None when G G^T or the Gram matrix is not positive
+    definite, or a Cholesky pivot is below ``rtol`` times the largest (nearly rank deficient):
+    use :func:`decompose` then.
+
+    Args:
+        G: (6, 3n); H: (q, 3n); w_ext: (6,) external wrench (None: x0 is None).
+
+    Returns:
+        V_AI (3n, q) orthonormal basis of U_AI; x0 (3n,) [N], in Ker G^⊥ with ``G x0 = -w_ext``.
+    """
+    if G.shape[0] != 6 or H.shape[0] == 0 or 6 + H.shape[0] > G.shape[1]:
+        return None
+    GT = G.T
+    GG = G @ GT
+    try:
+        Lg = np.linalg.cholesky(GG)
+    except np.linalg.LinAlgError:
+        return None
+    dg = Lg.diagonal()
+    if dg.min() <= rtol * dg.max():
+        return None
+    rhs = G @ H.T if w_ext is None else np.column_stack([w_ext, G @ H.T])
+    Y = np.linalg.solve(GG, rhs)
+    V = H.T - GT @ (Y if w_ext is None else Y[:, 1:])  # P H^T
+    C = V.T @ V
+    try:
+        L = np.linalg.cholesky(C)
+    except np.linalg.LinAlgError:
+        return None
+    dl = L.diagonal()
+    if dl.min() <= rtol * np.sqrt(C.diagonal().max()):
+        return None
+    V_AI = np.linalg.solve(L, V.T).T  # V L^{-T}: same span, V_AI^T V_AI = I
+    x0 = None if w_ext is None else -(GT @ Y[:, 0])
+    return V_AI, x0
 
 
 def _intersect(U: np.ndarray, W_perp: np.ndarray, tol: float) -> np.ndarray:
