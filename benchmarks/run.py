@@ -6,18 +6,21 @@ Cases, measured in one run and interleaved (round-robin over the methods, the
 order rotated each step, so machine noise hits all alike); medians, p90, ratios:
 
 (a) ``step``: the controller's per-step update as the LeafSystem runs it
-    (``WholeHandGraspController``'s forced unrestricted update: plant state in,
-    G and H by ``ContactKinematics.update``, V_PI, Problem 6 with the built-once
-    ``ForceProgram(fast=True)``), split into the G/H part (kinematics + V_PI) and
-    the solve part (``update`` + ``solve``), from the controller's own timers;
-    ``step_default``: the same with ``ForceProgram(fast=False)`` and Clarabel's
-    default settings, the reference the results must equal.
-(b) ``rebuild``: the same Problem 6 with the MathematicalProgram rebuilt each step.
-(c) ``cvxpy``: cvxpy with Parameters (DPP) on the same problem, Clarabel via cvxpy.
-(d) ``raw_clarabel``: the Clarabel Python API on the same formulation and
-    settings as the fast program, built once, ``solver.update(P=, A=, b=)`` each step.
+    (``WholeHandGraspController(fast=True)``'s forced unrestricted update: plant state
+    in, G and H by ``ContactKinematics.update``, V_AI and x0, Problem 6 in the z-form
+    with the built-once ``ForceProgram(fast=True, form="z")``), split into the G/H part
+    (kinematics + bases) and the solve part (``update`` + ``solve``), from the
+    controller's own timers; ``step_default``: the same with ``fast=False`` (x-form,
+    SVD bases) and Clarabel's default settings, the reference the results must equal.
+(b) ``rebuild``: the same program with the MathematicalProgram rebuilt each step.
+(c) ``cvxpy``: cvxpy with Parameters (DPP) on the same problem (x-form; ``cvxpy_z``:
+    z-form), Clarabel via cvxpy.
+(d) ``raw_clarabel``: the Clarabel Python API on the same formulation (z-form) and
+    settings as the fast program, built once, ``solver.update(P=, q=, A=, b=)`` each
+    step (``raw_clarabel_x``: the x-form).
 (e) ``scaling``: Problems 4, 5, 6 on k-finger hands (n = 9, 17, 33, 65), Remark 1.
-(f) ``real_time_factor_1khz``: ``simulation.simulate`` (SAP, 1 kHz control).
+(f) ``real_time_factor_1khz``: ``simulation.simulate`` (SAP, 1 kHz control), and the
+    plant alone with constant torques (the floor), plant + controller without the logger.
 
 Writes JSON (default ``benchmarks/results.json``; not for committing) and prints a table.
 """
@@ -27,7 +30,6 @@ from __future__ import annotations
 import argparse
 import gc
 import importlib.metadata
-import inspect
 import json
 import os
 import platform
@@ -131,6 +133,96 @@ class CvxpyProblem6:
         return self.x.value if self.prob.status in ("optimal", "optimal_inaccurate") else None
 
 
+class CvxpyProblem6Z:
+    """Problem 6 over z (x = x0 + V_AI z), DPP: Parameters M = H V_AI, tau0 = H x0, V_AI, x0, limits."""
+
+    def __init__(self, n, q, d, mu_design, f_min, settings):
+        m = 3 * n
+        self.M, self.tau0 = cp.Parameter((q, d)), cp.Parameter(q)
+        self.V, self.x0 = cp.Parameter((m, d)), cp.Parameter(m)
+        self.lo, self.hi = cp.Parameter(q), cp.Parameter(q)
+        self.z = z = cp.Variable(d)
+        x = self.x0 + self.V @ z
+        tau = self.tau0 + self.M @ z
+        cons = [cp.SOC(cp.multiply(mu_design, x[2::3]), cp.vstack([x[0::3], x[1::3]]), axis=0),
+                x[2::3] >= f_min, tau <= self.hi, tau >= self.lo]
+        self.prob = cp.Problem(cp.Minimize(cp.norm(tau, 2)), cons)
+        assert self.prob.is_dpp()
+        self.settings = {k: bool(v) if k.endswith("_enable") else v for k, v in settings.items()}
+
+    def solve(self, d):
+        self.M.value, self.tau0.value = d["H"] @ d["V_AI"], d["H"] @ d["x0"]
+        self.V.value, self.x0.value = d["V_AI"], d["x0"]
+        self.lo.value, self.hi.value = d["lo"], d["hi"]
+        self.prob.solve(solver=cp.CLARABEL, **self.settings)
+        if self.prob.status not in ("optimal", "optimal_inaccurate"):
+            return None
+        return d["x0"] + d["V_AI"] @ self.z.value
+
+
+class RawClarabelProblem6Z:
+    """The fast ForceProgram's z-form in Clarabel's own form, built once, data updated.
+
+    min z^T (M^T M) z + 2 (M^T tau0)^T z, M = H V_AI, tau0 = H x0, s.t. f_min - n_i(z) <= 0
+    (nonneg), (mu n_i, t1_i, t2_i)(z) in SOC(3); x = x0 + V_AI z; torque limits checked afterwards.
+    Dense P (upper triangle) and A.
+    """
+
+    def __init__(self, n, q, dz, mu_design, f_min, settings):
+        self.n, self.d, self.f_min = n, dz, f_min
+        rows = (n if f_min > 0 else 0) + 3 * n
+        self.A = sp.csc_matrix(np.ones((rows, dz)))
+        self.A.sort_indices()
+        iu = np.triu_indices(dz)
+        self.P = sp.csc_matrix((np.ones(iu[0].size), iu), shape=(dz, dz))
+        self.P.sort_indices()
+        self.P_rows, self.P_cols = self.P.nonzero()
+        order = np.lexsort((self.P_rows, self.P_cols))  # CSC order
+        self.P_rows, self.P_cols = self.P_rows[order], self.P_cols[order]
+        self.cones = ([clarabel.NonnegativeConeT(n)] if f_min > 0 else []) + [clarabel.SecondOrderConeT(3)] * n
+        self.scale = np.ones((n, 3, 1))
+        self.scale[:, 0, 0] = mu_design
+        s = clarabel.DefaultSettings()
+        s.verbose = False
+        s.presolve_enable = False
+        for k, v in settings.items():
+            setattr(s, k, bool(v) if k.endswith("_enable") else v)
+        self.settings = s
+        self.solver = None
+        self.violations = 0
+
+    def solve(self, d):
+        H, V, x0 = d["H"], d["V_AI"], d["x0"]
+        n, dz = self.n, self.d
+        M = H @ V
+        tau0 = H @ x0
+        Pdata = 2.0 * (M.T @ M)[self.P_rows, self.P_cols]
+        qv = 2.0 * (M.T @ tau0)
+        V3, x3 = V.reshape(n, 3, dz), x0.reshape(n, 3)
+        cone_A = -(V3[:, [2, 0, 1], :] * self.scale).reshape(3 * n, dz)
+        cone_b = (x3[:, [2, 0, 1]] * self.scale[:, :, 0]).reshape(-1)
+        if self.f_min > 0:
+            A = np.vstack([-V3[:, 2, :], cone_A])
+            b = np.concatenate([x3[:, 2] - self.f_min, cone_b])
+        else:
+            A, b = cone_A, cone_b
+        Adata = A.T.ravel()  # dense CSC: column-major
+        if self.solver is None:
+            self.A.data[:] = Adata
+            self.P.data[:] = Pdata
+            self.solver = clarabel.DefaultSolver(self.P, qv, self.A, b, self.cones, self.settings)
+        else:
+            self.solver.update(P=Pdata, q=qv, A=Adata, b=b)
+        sol = self.solver.solve()
+        if str(sol.status) not in ("Solved", "AlmostSolved"):
+            return None
+        x = x0 + V @ np.asarray(sol.x)
+        tau = H @ x
+        if (tau < d["lo"]).any() or (tau > d["hi"]).any():
+            self.violations += 1
+        return x
+
+
 class RawClarabelProblem6:
     """The fast ForceProgram's formulation in Clarabel's own form, built once, data updated.
 
@@ -210,7 +302,7 @@ class RawClarabelProblem6:
 
 def _rebuild_problem6(kwargs, d):
     fp = ForceProgram(**kwargs)
-    fp.update(d["G"], d["H"], d["w"], d["V"], d["lo"], d["hi"])
+    fp.update(d["G"], d["H"], d["w"], d["V"], d["lo"], d["hi"], V_AI=d["V_AI"], x0=d["x0"])
     x, ok, _, _ = fp.solve()
     return x if ok else None
 
@@ -225,23 +317,14 @@ def _controller_cases(num_steps: int, warmup: int, seed: int = 0) -> dict:
 
     scene = make_grasp_scene("paper_hand")
     plant = scene.plant
-    accepts_fast = "fast" in inspect.signature(WholeHandGraspController.__init__).parameters
 
     def controller(fast: bool):
         kw = dict(scene_graph=scene.scene_graph)
-        if not fast:
-            kw["solver_options"] = {}  # Clarabel's defaults: the reference
-        if fast and accepts_fast:
-            kw["fast"] = True
-        ctrl = WholeHandGraspController(plant, scene.object_body, **kw)
-        if fast and not accepts_fast:  # same programs, fast=True (until the controller takes fast=)
-            for p, fp in list(ctrl.programs.items()):
-                ctrl.programs[p] = ForceProgram(
-                    fp.n, fp.q, problem=p, weights=fp.weights, solver=fp.solver_name,
-                    solver_options=ctrl.solver_options, cone=fp.cone, mu=ctrl.mu, mu_safety=ctrl.mu_safety,
-                    min_normal_force=ctrl.min_normal_force, torque_limits=fp.torque_limits,
-                    num_passive_internal=fp.r, fast=True)
-        return ctrl
+        if fast:
+            kw["fast"] = True  # ForceProgram(fast=True), Problem 6 in the z-form, QR bases
+        else:
+            kw["solver_options"] = {}  # Clarabel's defaults, x-form, SVD bases: the reference
+        return WholeHandGraspController(plant, scene.object_body, **kw)
 
     ctrls = {"step": controller(True), "step_default": controller(False)}
     fast_fp = ctrls["step"].programs[6]
@@ -295,8 +378,9 @@ def _controller_cases(num_steps: int, warmup: int, seed: int = 0) -> dict:
             out["problem"].append(diag.problem)
             if name == "step" and data[k] is None:  # the exact data the fast program solved
                 fp = ctrl.programs[6]
-                data[k] = dict(G=fp._G.copy(), H=fp._H.copy(), w=np.array(fp._w), V=fp._V_PI.copy(),
-                               lo=fp._lo.copy(), hi=fp._hi.copy())
+                V_PI = fp._V_PI if fp._V_PI is not None else ctrl._bases(fp._G, fp._H)[3]  # (x-form users)
+                data[k] = dict(G=fp._G.copy(), H=fp._H.copy(), w=np.array(fp._w), V=V_PI.copy(),
+                               lo=fp._lo.copy(), hi=fp._hi.copy(), V_AI=fp._V_AI.copy(), x0=fp._x0.copy())
             return dt
         return f, out
 
@@ -314,11 +398,15 @@ def _controller_cases(num_steps: int, warmup: int, seed: int = 0) -> dict:
     settings.update(ctrls["step"].solver_options)
     rebuild_kwargs = dict(num_contacts=n, num_actuators=q, problem=6, mu=fast_fp.mu_design * fast_fp.mu_safety,
                           mu_safety=fast_fp.mu_safety, min_normal_force=f_min, torque_limits=True,
-                          num_passive_internal=r, solver_options=ctrls["step"].solver_options, fast=True)
+                          num_passive_internal=r, solver_options=ctrls["step"].solver_options, fast=True,
+                          form=fast_fp.form, num_active_internal=fast_fp.d)
+    dz = fast_fp.d
     cvx = CvxpyProblem6(n, q, r, mu_d, f_min, settings)
+    cvx_z = CvxpyProblem6Z(n, q, dz, mu_d, f_min, settings)
     pattern = np.any(np.abs(np.array([d["H"] for d in data])) > 0, axis=0)
-    raw = RawClarabelProblem6(n, q, r, mu_d, f_min, settings, pattern)
-    xs = {"rebuild": [None] * num_steps, "cvxpy": [None] * num_steps, "raw_clarabel": [None] * num_steps}
+    raw_x = RawClarabelProblem6(n, q, r, mu_d, f_min, settings, pattern)
+    raw = RawClarabelProblem6Z(n, q, dz, mu_d, f_min, settings)
+    xs = {k: [None] * num_steps for k in ("rebuild", "cvxpy", "cvxpy_z", "raw_clarabel", "raw_clarabel_x")}
 
     def timed(name, solve):
         def f(k):
@@ -329,7 +417,9 @@ def _controller_cases(num_steps: int, warmup: int, seed: int = 0) -> dict:
 
     methods = {"step": f_step, "step_default": f_def,
                "rebuild": timed("rebuild", lambda d: _rebuild_problem6(rebuild_kwargs, d)),
-               "cvxpy": timed("cvxpy", cvx.solve), "raw_clarabel": timed("raw_clarabel", raw.solve)}
+               "cvxpy": timed("cvxpy", cvx.solve), "cvxpy_z": timed("cvxpy_z", cvx_z.solve),
+               "raw_clarabel": timed("raw_clarabel", raw.solve),
+               "raw_clarabel_x": timed("raw_clarabel_x", raw_x.solve)}
     gc.collect()
     times = _round_robin(methods, num_steps, warmup, "controller step")
 
@@ -352,8 +442,8 @@ def _controller_cases(num_steps: int, warmup: int, seed: int = 0) -> dict:
         "problems_used": sorted({int(p) for p in out_step["problem"] if p is not None}),
         "fast_fallbacks": int(ctrls["step"].programs[6].fallback_count),
         "raw_torque_violations": raw.violations,
-        "controller_accepts_fast": accepts_fast,
-        "dims": {"n": n, "3n": 3 * n, "q": q, "dim_U_PI": r},
+        "fast_form": fast_fp.form,
+        "dims": {"n": n, "3n": 3 * n, "q": q, "dim_U_PI": r, "dim_U_AI": dz},
         "mu_design": float(np.min(mu_d)), "min_normal_force": f_min, "settings": settings,
     }
 
@@ -440,21 +530,57 @@ def _scaling(ks, num_steps: int, warmup: int, seed: int = 1) -> list:
 # (f) closed loop
 
 
-def _real_time_factor(duration: float) -> dict:
+def _rtf_diagram(duration: float, with_controller: bool, fast: bool, u_const=None) -> float:
+    """Real-time factor of the plant alone (constant torques ``u_const``) or plant + controller,
+    no logger and no wrench source; the same scene and SAP settings as ``simulate``."""
+    from pydrake.systems.analysis import Simulator
+    from pydrake.systems.primitives import ConstantVectorSource
+
     from drake_grasp.controller import WholeHandGraspController
+    from drake_grasp.plant import make_grasp_scene
+
+    gs = make_grasp_scene("paper_hand", time_step=1e-3, contact_approximation="sap", contact_model="point")
+    builder, plant = gs.builder, gs.plant
+    if with_controller:
+        ctrl = builder.AddSystem(WholeHandGraspController(plant, gs.object_body, scene_graph=gs.scene_graph,
+                                                          fast=fast))
+        builder.Connect(plant.get_state_output_port(), ctrl.get_plant_state_input_port())
+        builder.Connect(ctrl.get_actuation_output_port(), plant.get_actuation_input_port())
+    else:
+        src = builder.AddSystem(ConstantVectorSource(np.asarray(u_const, dtype=float)))
+        builder.Connect(src.get_output_port(), plant.get_actuation_input_port())
+    simulator = Simulator(gs.build())
+    plant.SetPositions(plant.GetMyMutableContextFromRoot(simulator.get_mutable_context()), gs.q0)
+    t0 = time.perf_counter()
+    simulator.Initialize()
+    simulator.AdvanceTo(duration)
+    return duration / (time.perf_counter() - t0)
+
+
+def _real_time_factor(duration: float) -> dict:
     from drake_grasp.simulation import simulate
 
-    kw = {}
-    if "fast" in inspect.signature(WholeHandGraspController.__init__).parameters:
-        kw["fast"] = True
-    log = simulate("paper_hand", duration=duration, controller=kw, time_step=1e-3, contact_approximation="sap")
+    log = simulate("paper_hand", duration=duration, controller={"fast": True}, time_step=1e-3,
+                   contact_approximation="sap")
     s = log.summary()
     keys = ("real_time_factor", "wall_time_s", "steps", "step_time_median_ms", "step_time_p95_ms",
             "kinematics_time_median_ms", "subspace_time_median_ms", "solve_time_median_ms", "max_drift_m",
             "solve_failures", "fallback_steps", "problems_used")
     out = {k: s[k] for k in keys if k in s}
     out["duration_s"] = duration
-    out["controller_fast"] = bool(kw)
+    out["controller_fast"] = True
+    # The floor and the parts: the plant alone holding the first command (no controller, no
+    # logger), then plant + controller without simulate()'s logger and wrench source.
+    u0 = np.array(log.tau[1]) if len(log.tau) > 1 else np.array(log.tau[0])
+    out["plant_only_rtf"] = _rtf_diagram(duration, False, True, u0)
+    out["plant_controller_rtf"] = _rtf_diagram(duration, True, True)
+    out["plant_controller_default_rtf"] = _rtf_diagram(duration, True, False)
+    T = duration
+    out["wall_s_per_sim_s"] = {
+        "plant": 1.0 / out["plant_only_rtf"],
+        "controller_fast": 1.0 / out["plant_controller_rtf"] - 1.0 / out["plant_only_rtf"],
+        "logger_and_wrench_source": out["wall_time_s"] / T - 1.0 / out["plant_controller_rtf"],
+    }
     return out
 
 
@@ -496,13 +622,20 @@ def main(argv=None) -> dict:
         "rebuild_ms_median": T["rebuild"]["median_ms"],
         "cvxpy_ms_median": T["cvxpy"]["median_ms"],
         "raw_clarabel_ms_median": T["raw_clarabel"]["median_ms"],
+        "raw_clarabel_x_ms_median": T["raw_clarabel_x"]["median_ms"],
+        "cvxpy_z_ms_median": T["cvxpy_z"]["median_ms"],
         # the user's alternative step: the same G/H part, then cvxpy
         "ratio_cvxpy_over_step": (gh + T["cvxpy"]["median_ms"]) / step,
         "ratio_cvxpy_over_solve": T["cvxpy"]["median_ms"] / solve,
+        # the faster of the two cvxpy forms (the z-form gets our V_AI and x0 for free)
+        "ratio_best_cvxpy_over_step": (gh + min(T["cvxpy"]["median_ms"], T["cvxpy_z"]["median_ms"])) / step,
+        # against raw Clarabel on the x-form (the previous formulation) for reference
+        "ratio_solve_over_raw_x": solve / T["raw_clarabel_x"]["median_ms"],
         "ratio_solve_over_raw": solve / T["raw_clarabel"]["median_ms"],
         "ratio_rebuild_over_solve": T["rebuild"]["median_ms"] / solve,
         "ratio_default_over_step": T["step_default"]["median_ms"] / step,
         "real_time_factor_1khz": None if rtf is None else rtf["real_time_factor"],
+        "plant_only_rtf": None if rtf is None else rtf["plant_only_rtf"],
         "closed_loop": rtf,
         "controller": ctl,
         "scaling": scaling,
@@ -544,16 +677,19 @@ def _print_table(res):
     print(f"{'(a)-(d) Problem 6, paper hand (n=9)':44s} {'median ms':>10s} {'p90 ms':>9s}  max|x - x_default| N")
     labels = [("step", "(a) controller step, fast"), ("step_gh", "    G/H part (kinematics + V_PI)"),
               ("step_solve", "    solve part (update + solve)"), ("step_default", "    step, ForceProgram defaults"),
-              ("rebuild", "(b) program rebuilt each step"), ("cvxpy", "(c) cvxpy with Parameters"),
-              ("raw_clarabel", "(d) raw Clarabel, update()")]
+              ("rebuild", "(b) program rebuilt each step"), ("cvxpy", "(c) cvxpy with Parameters, x-form"),
+              ("cvxpy_z", "    cvxpy with Parameters, z-form"),
+              ("raw_clarabel", "(d) raw Clarabel, update(), fast's form"),
+              ("raw_clarabel_x", "    raw Clarabel, update(), x-form")]
     dev = res["controller"]["max_abs_dev_x_N"]
     for key, label in labels:
         d = dev.get(key)
         print(f"{label:44s} {T[key]['median_ms']:10.3f} {T[key]['p90_ms']:9.3f}  {'' if d is None else f'{d:.1e}'}")
-    print("ratios: cvxpy/step {:.2f} (solve only {:.2f}), solve/raw {:.2f}, rebuild/solve {:.2f}, "
-          "default/step {:.2f}".format(res["ratio_cvxpy_over_step"], res["ratio_cvxpy_over_solve"],
-                                      res["ratio_solve_over_raw"], res["ratio_rebuild_over_solve"],
-                                      res["ratio_default_over_step"]))
+    print("ratios: (gh+cvxpy)/step {:.2f} (best cvxpy form {:.2f}; solve only {:.2f}), solve/raw {:.2f} "
+          "(vs raw x-form {:.2f}), rebuild/solve {:.2f}, default/step {:.2f}".format(
+              res["ratio_cvxpy_over_step"], res["ratio_best_cvxpy_over_step"], res["ratio_cvxpy_over_solve"],
+              res["ratio_solve_over_raw"], res["ratio_solve_over_raw_x"], res["ratio_rebuild_over_solve"],
+              res["ratio_default_over_step"]))
     print("\n(e) scaling, median ms per solve (iterations)")
     names = list(res["scaling"][0]["times"])
     print(f"{'n':>4s} {'3n':>4s} {'U_AI':>5s} {'U_PI':>5s} " + " ".join(f"{str(nm):>15s}" for nm in names))
@@ -566,6 +702,9 @@ def _print_table(res):
         print(f"\n(f) closed loop, SAP, 1 kHz control, {cl['duration_s']} s: real-time factor "
               f"{cl['real_time_factor']:.2f} (controller step median {cl.get('step_time_median_ms', float('nan')):.3f}"
               f" ms, fast={cl['controller_fast']})")
+        print(f"    plant alone (constant torques) {cl['plant_only_rtf']:.2f}, plant + fast controller (no logger) "
+              f"{cl['plant_controller_rtf']:.2f}, plant + default controller {cl['plant_controller_default_rtf']:.2f}; "
+              "wall s per sim s: " + ", ".join(f"{k} {v:.2f}" for k, v in cl["wall_s_per_sim_s"].items()))
     print("\ntargets:")
     for k, v in res["targets"].items():
         val = v["value"]

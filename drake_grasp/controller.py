@@ -23,6 +23,7 @@ output is never NaN and never beyond the limits.
 from __future__ import annotations
 
 import time
+from collections.abc import Mapping
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -34,7 +35,7 @@ from drake_grasp.errors import GraspInputError, ModelError
 from drake_grasp.grasp import GraspModel
 from drake_grasp.plant import Contact, ContactKinematics, find_contacts, grasp_from_plant
 from drake_grasp.problems import ForceProgram, active_force_closure
-from drake_grasp.subspaces import decompose
+from drake_grasp.subspaces import active_internal_basis, decompose
 
 __all__ = ["DEFAULT_SOLVER_OPTIONS", "GraspDiagnostics", "WholeHandGraspController", "object_weight_wrench"]
 
@@ -77,7 +78,7 @@ class GraspDiagnostics:
         solver_status: the solver's status string(s) this step.
         kinematics_time: wall time for the plant context, G, H and gravity [s].
         subspace_time: wall time for V_PI (and the bases of the parts) [s].
-        solve_time: wall time of the solve(s) [s].
+        solve_time: wall time of the coefficient updates and solves [s].
         step_time: wall time of the whole update [s].
         step: number of updates run so far (1 after the first).
         consecutive_failures: steps in a row without a successful solve.
@@ -103,7 +104,8 @@ class GraspDiagnostics:
     consecutive_failures: int = 0
 
     def __post_init__(self):
-        for value in (self.x, self.tau, self.tau_gravity, self.w_ext, *self.parts.values()):
+        parts = self.parts.values() if isinstance(self.parts, dict) else ()  # _LazyParts: read-only already
+        for value in (self.x, self.tau, self.tau_gravity, self.w_ext, *parts):
             if isinstance(value, np.ndarray):
                 value.setflags(write=False)
 
@@ -171,6 +173,51 @@ class _Bases:
         x_pi = V_PI @ (V_PI.T @ x)
         return {"AO": x_obj - x_po, "PO": x_po, "AI": (x - x_obj) - x_pi, "PI": x_pi}
 
+    def problem6_z(self, G, H, w):
+        """``(V_AI, x0, V_PI)`` for Problem 6 in the z-form when no QR applies (fixed dimensions)."""
+        R, K, _, V_PI = self(G, H)
+        k = K - V_PI @ (V_PI.T @ K)  # the part of Ker G orthogonal to U_PI: U_AI
+        u, _, _ = np.linalg.svd(k, full_matrices=False)
+        x0 = -(R @ np.linalg.lstsq(G @ R, w, rcond=None)[0])
+        return u[:, : K.shape[1] - self.dim_PI], x0, V_PI
+
+
+class _LazyParts(Mapping):
+    """The AO, PO, AI, PI parts of x (the diagnostics' ``parts``), computed on first access.
+
+    The split needs three SVDs that the step itself does not; a reader pays for them, once.
+    """
+
+    __slots__ = ("_args", "_parts")
+
+    def __init__(self, bases: _Bases, G, H, x):
+        self._args = (bases, G, H, x)
+        self._parts = None
+
+    def _get(self) -> dict:
+        if self._parts is None:
+            bases, G, H, x = self._args
+            parts = _Bases.split(x, *bases(G, H))
+            for v in parts.values():
+                v.setflags(write=False)
+            self._parts, self._args = parts, None
+        return self._parts
+
+    def __getitem__(self, key):
+        return self._get()[key]
+
+    def __iter__(self):
+        return iter(("AO", "PO", "AI", "PI"))
+
+    def __len__(self):
+        return 4
+
+    def __repr__(self):
+        return repr(self._get())
+
+    def __deepcopy__(self, memo):
+        return self
+
 
 class WholeHandGraspController(LeafSystem):
     """Grasp-force controller: solves Problem 6 (or 5) each period and outputs joint torques.
@@ -206,6 +253,13 @@ class WholeHandGraspController(LeafSystem):
         weights: (W1, W2) of Problem 5.
         gravity_compensation: add ``u_g = -B^T tau_g``.
         torque_limits: (tau_min, tau_max) [N·m]; default ± the actuators' effort limits.
+        fast: the real-time path: ``ForceProgram(fast=True)`` programs (the solver's fast
+            preset under ``solver_options``) and Problem 6 in the z-form (x = x0 + V_AI z)
+            with V_AI and x0 from :func:`~drake_grasp.subspaces.active_internal_basis` (two
+            small Cholesky factorizations, no SVD) when it applies. Same optimum as the
+            default within an interior-point tolerance (|dx| ~1e-4 N here, see
+            ``benchmarks/README.md``), not to 1e-6, hence off by default. False: the x-form
+            programs with ``solver_options`` as given and SVD bases.
 
     Raises:
         ModelError: no contacts (and no scene graph to find them), or an unknown object body.
@@ -215,7 +269,8 @@ class WholeHandGraspController(LeafSystem):
     def __init__(self, plant: MultibodyPlant, object_body, *, problem="auto", period: float = 1e-3,
                  mu_safety: float = 1.5, min_normal_force: float = 0.5, solver: str = "clarabel",
                  solver_options: dict | None = None, contacts=None, scene_graph=None, mu=None,
-                 weights=(1.0, 10.0), gravity_compensation: bool = True, torque_limits=None):
+                 weights=(1.0, 10.0), gravity_compensation: bool = True, torque_limits=None,
+                 fast: bool = False):
         super().__init__()
         if not isinstance(plant, MultibodyPlant) or not plant.is_finalized():
             raise ModelError("plant must be a finalized MultibodyPlant")
@@ -279,11 +334,19 @@ class WholeHandGraspController(LeafSystem):
         else:
             self.closure = None
             primary, fallback = int(problem), None
+        self.fast = bool(fast)
         common = dict(weights=weights, solver=solver, solver_options=self.solver_options, mu=self.mu,
                       mu_safety=self.mu_safety, min_normal_force=self.min_normal_force,
                       torque_limits=bool(np.any(np.isfinite(self.tau_min)) or np.any(np.isfinite(self.tau_max))),
-                      num_passive_internal=sub.V_PI.shape[1])
-        self.programs = {primary: ForceProgram(n, nu, problem=primary, **common)}
+                      num_passive_internal=sub.V_PI.shape[1], fast=self.fast)
+        # The z-form needs Lorentz cones (Clarabel/SCS) and fixed dims; the cheap basis applies
+        # when rank G = 6 and dim U_AI = nu at the nominal grasp (else SVDs every step).
+        basis = active_internal_basis(grasp.G, grasp.H)
+        self._cheap_basis = basis is not None and basis[0].shape[1] == sub.V_AI.shape[1]
+        self._z_form = self.fast and primary == 6 and sub.rank_G == 6 and str(solver).lower() != "csdp"
+        self.programs = {primary: ForceProgram(n, nu, problem=primary, form="z" if self._z_form else "x",
+                                               num_active_internal=sub.V_AI.shape[1] if self._z_form else None,
+                                               **common)}
         if fallback is not None:
             self.programs[fallback] = ForceProgram(n, nu, problem=fallback, **common)
         self.problem_order = (primary,) if fallback is None else (primary, fallback)
@@ -347,10 +410,12 @@ class WholeHandGraspController(LeafSystem):
         t_start = time.perf_counter()
         plant, ctx = self._plant, self._context
         prev = context.get_abstract_state(self._diag_index).get_value()
-        u_prev = np.asarray(context.get_discrete_state(self._u_index).value())
-        u_hold = np.clip(np.where(np.isfinite(u_prev), u_prev, 0.0), self._clip_lo, self._clip_hi)
         step = prev.step + 1
         t = context.get_time()
+
+        def hold():  # the last command, finite and clipped
+            u_prev = np.asarray(context.get_discrete_state(self._u_index).value())
+            return np.clip(np.where(np.isfinite(u_prev), u_prev, 0.0), self._clip_lo, self._clip_hi)
 
         def finish(u, diag_kwargs):
             state.get_mutable_discrete_state().get_mutable_vector(self._u_index).SetFromVector(u)
@@ -361,8 +426,8 @@ class WholeHandGraspController(LeafSystem):
 
         x_state = np.asarray(self._state_port.Eval(context))
         wrench_connected = self._wrench_port.HasValue(context)
-        if not np.all(np.isfinite(x_state)):
-            return finish(u_hold, self._failed(STATUS_INVALID, "plant_state has non-finite entries", prev))
+        if not np.isfinite(x_state).all():
+            return finish(hold(), self._failed(STATUS_INVALID, "plant_state has non-finite entries", prev))
         t0 = time.perf_counter()
         plant.SetPositionsAndVelocities(ctx, x_state)
         if wrench_connected:
@@ -370,38 +435,55 @@ class WholeHandGraspController(LeafSystem):
         else:
             R_WO = plant.EvalBodyPoseInWorld(ctx, self._object_body).rotation().matrix()
             w = _weight_wrench(R_WO, self._p_BoBcm_B, self._weight_f_W)
-        if not np.all(np.isfinite(w)):
-            return finish(u_hold, self._failed(STATUS_INVALID, "external_wrench has non-finite entries", prev))
+        if not np.isfinite(w).all():
+            return finish(hold(), self._failed(STATUS_INVALID, "external_wrench has non-finite entries", prev))
         G, H = self.kinematics.update(ctx)
         if self.gravity_compensation:
             u_g = -(self._BT @ plant.CalcGravityGeneralizedForces(ctx))
         else:
             u_g = np.zeros(plant.num_actuators())
         t1 = time.perf_counter()
-        R, K, V_PO, V_PI = self._bases(G, H)
+        V_AI = x0 = V_PI = None
+        if self._z_form:
+            basis = active_internal_basis(G, H, w) if self._cheap_basis else None
+            if basis is not None:
+                V_AI, x0 = basis  # V_PI only if Problem 5 runs
+            else:  # nearly rank deficient here: SVDs, same dimensions
+                V_AI, x0, V_PI = self._bases.problem6_z(G, H, w)
+        else:
+            V_PI = self._bases(G, H)[3]
         t2 = time.perf_counter()
         statuses, solve_time = [], 0.0
         for problem in self.problem_order:
             fp = self.programs[problem]
-            fp.update(G, H, w, V_PI, self.tau_min, self.tau_max, u_g)
-            x, success, info, wall = fp.solve()
-            solve_time += wall
+            t_solve = time.perf_counter()
+            if fp.form == "z":
+                fp.update(G, H, w, V_PI, self.tau_min, self.tau_max, u_g, V_AI=V_AI, x0=x0)
+            else:
+                if V_PI is None:
+                    V_PI = self._bases(G, H)[3]
+                fp.update(G, H, w, V_PI, self.tau_min, self.tau_max, u_g)
+            x, success, info, _ = fp.solve()
+            solve_time += time.perf_counter() - t_solve  # update + solve
             statuses.append(f"P{problem}: {info.status}")
-            if success and np.all(np.isfinite(x)):
+            if success and np.isfinite(x).all():
                 break
         else:
             kwargs = self._failed(STATUS_HOLD, "; ".join(statuses), prev)
             kwargs.update(tau_gravity=u_g, w_ext=w, kinematics_time=t1 - t0, subspace_time=t2 - t1,
                           solve_time=solve_time)
-            return finish(u_hold, kwargs)
-        u = H @ x + u_g
-        u = np.clip(np.where(np.isfinite(u), u, u_hold), self._clip_lo, self._clip_hi)
-        xt = x.reshape(-1, 3)
-        margin = float(np.min(fp.mu_design * xt[:, 2] - np.linalg.norm(xt[:, :2], axis=1)))
+            return finish(hold(), kwargs)
+        tau = H @ x
+        u = tau + u_g
+        if not np.isfinite(u).all():
+            u = np.where(np.isfinite(u), u, hold())
+        u = np.minimum(np.maximum(u, self._clip_lo), self._clip_hi)
+        margin = float((fp.mu_design * x[2::3] - np.hypot(x[0::3], x[1::3])).min())
         status = STATUS_OK if problem == self.problem_order[0] else STATUS_FALLBACK
+        cost = fp.cost_at(x) if problem == 5 else float(np.sqrt(tau @ tau))  # ||H x|| for 4 and 6
         return finish(u, dict(
-            status=status, problem=problem, success=True, cost=fp.cost_at(x), x=x,
-            parts=_Bases.split(x, R, K, V_PO, V_PI), friction_margin=margin, tau_gravity=u_g, w_ext=w,
+            status=status, problem=problem, success=True, cost=cost, x=x,
+            parts=_LazyParts(self._bases, G, H, x), friction_margin=margin, tau_gravity=u_g, w_ext=w,
             solver_status="; ".join(statuses), kinematics_time=t1 - t0, subspace_time=t2 - t1,
             solve_time=solve_time, consecutive_failures=0,
         ))
