@@ -257,9 +257,11 @@ class WholeHandGraspController(LeafSystem):
             preset under ``solver_options``) and Problem 6 in the z-form (x = x0 + V_AI z)
             with V_AI and x0 from :func:`~drake_grasp.subspaces.active_internal_basis` (two
             small Cholesky factorizations, no SVD) when it applies. Same optimum as the
-            default within an interior-point tolerance (|dx| ~1e-4 N here, see
-            ``benchmarks/README.md``), not to 1e-6, hence off by default. False: the x-form
-            programs with ``solver_options`` as given and SVD bases.
+            default within an interior-point tolerance (|dx| <= 3.2e-4 N measured, 2e-3 N
+            asserted; see ``benchmarks/README.md``), not to 1e-6. On by default: this is
+            a real-time controller. False: the x-form programs with ``solver_options`` as
+            given and SVD bases, equal to :func:`~drake_grasp.problems.optimize_forces`
+            to solver precision.
 
     Raises:
         ModelError: no contacts (and no scene graph to find them), or an unknown object body.
@@ -270,7 +272,7 @@ class WholeHandGraspController(LeafSystem):
                  mu_safety: float = 1.5, min_normal_force: float = 0.5, solver: str = "clarabel",
                  solver_options: dict | None = None, contacts=None, scene_graph=None, mu=None,
                  weights=(1.0, 10.0), gravity_compensation: bool = True, torque_limits=None,
-                 fast: bool = False):
+                 fast: bool = True):
         super().__init__()
         if not isinstance(plant, MultibodyPlant) or not plant.is_finalized():
             raise ModelError("plant must be a finalized MultibodyPlant")

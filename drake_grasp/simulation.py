@@ -436,12 +436,13 @@ def simulate(scene: str | os.PathLike = "paper_hand", duration: float = 2.0, dis
     ctrl.set_name("grasp_controller")
     builder.Connect(plant.get_state_output_port(), ctrl.get_plant_state_input_port())
     builder.Connect(ctrl.get_actuation_output_port(), plant.get_actuation_input_port())
-    source = builder.AddSystem(_WrenchSource(plant, gs.object_body, dist, known_disturbance))
-    source.set_name("object_wrench")
-    builder.Connect(plant.get_body_poses_output_port(), source.get_input_port(0))
-    builder.Connect(source.get_output_port(0), plant.get_applied_spatial_force_input_port())
-    if dist is not None and known_disturbance:
-        builder.Connect(source.get_output_port(1), ctrl.get_external_wrench_input_port())
+    if dist is not None:  # without one, the controller's unconnected external_wrench is the weight
+        source = builder.AddSystem(_WrenchSource(plant, gs.object_body, dist, known_disturbance))
+        source.set_name("object_wrench")
+        builder.Connect(plant.get_body_poses_output_port(), source.get_input_port(0))
+        builder.Connect(source.get_output_port(0), plant.get_applied_spatial_force_input_port())
+        if known_disturbance:
+            builder.Connect(source.get_output_port(1), ctrl.get_external_wrench_input_port())
     logger = builder.AddSystem(_Logger(plant, ctrl, ctrl.period))
     logger.set_name("grasp_logger")
     builder.Connect(plant.get_state_output_port(), logger.get_input_port(0))

@@ -20,8 +20,10 @@ def scene():
 
 @pytest.fixture(scope="module")
 def controller(scene):
+    # fast=False: the x-form programs, which equal optimize_forces to solver precision; the default
+    # fast path is compared with this one in tests/test_fast_path.py (within its stated tolerance).
     return WholeHandGraspController(scene.plant, scene.object_body, scene_graph=scene.scene_graph,
-                                    mu_safety=MU_SAFETY, min_normal_force=MIN_NORMAL)
+                                    mu_safety=MU_SAFETY, min_normal_force=MIN_NORMAL, fast=False)
 
 
 @pytest.fixture(scope="module")
@@ -193,7 +195,7 @@ def test_constructor_errors(scene):
 
 def test_contacts_from_grasp(scene, controller, x_nominal):
     grasp = scene.grasp()
-    c = WholeHandGraspController(scene.plant, scene.object_body, contacts=grasp)
+    c = WholeHandGraspController(scene.plant, scene.object_body, contacts=grasp, fast=False)
     assert c.contact_names == controller.contact_names
     u1, _, _ = _step(c, x_nominal)
     u2, _, _ = _step(controller, x_nominal)

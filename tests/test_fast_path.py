@@ -104,7 +104,7 @@ def scene():
 def controllers(scene):
     make = lambda **kw: WholeHandGraspController(scene.plant, scene.object_body,  # noqa: E731
                                                  scene_graph=scene.scene_graph, **kw)
-    return make(fast=True), make(solver_options={})  # fast, and Clarabel's defaults (the reference)
+    return make(fast=True), make(solver_options={}, fast=False)  # fast, and Clarabel's defaults (the reference)
 
 
 def _step(ctrl, x_state, wrench=None, context=None):
