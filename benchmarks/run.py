@@ -319,10 +319,8 @@ def _controller_cases(num_steps: int, warmup: int, seed: int = 0) -> dict:
     plant = scene.plant
 
     def controller(fast: bool):
-        kw = dict(scene_graph=scene.scene_graph)
-        if fast:
-            kw["fast"] = True  # ForceProgram(fast=True), Problem 6 in the z-form, QR bases
-        else:
+        kw = dict(scene_graph=scene.scene_graph, fast=fast)  # fast=True: the controller's default
+        if not fast:
             kw["solver_options"] = {}  # Clarabel's defaults, x-form, SVD bases: the reference
         return WholeHandGraspController(plant, scene.object_body, **kw)
 
@@ -579,7 +577,7 @@ def _real_time_factor(duration: float) -> dict:
     out["wall_s_per_sim_s"] = {
         "plant": 1.0 / out["plant_only_rtf"],
         "controller_fast": 1.0 / out["plant_controller_rtf"] - 1.0 / out["plant_only_rtf"],
-        "logger_and_wrench_source": out["wall_time_s"] / T - 1.0 / out["plant_controller_rtf"],
+        "logger": out["wall_time_s"] / T - 1.0 / out["plant_controller_rtf"],
     }
     return out
 
