@@ -16,6 +16,7 @@ Problem 5 does not drive the passive internal force to zero.
 
 from __future__ import annotations
 
+import logging
 import time
 from dataclasses import dataclass, field
 
@@ -301,6 +302,26 @@ class ForceSolution:
     def cone_ratio(self) -> np.ndarray:
         """|f_t| / f_n per contact."""
         return friction_cone_ratio(self.x)
+
+
+class _QuietFirstAttempt(logging.Filter):
+    """Drops Drake's INFO line "Clarabel returns <status>" while a fast first attempt runs.
+
+    The fast preset's first attempt may stop with InsufficientProgress or NumericalError
+    (e.g. on an infeasible Problem 6); it is then retried with the default settings, whose
+    status is the one reported. Without this, a controller on an infeasible stretch logs a
+    line every period. Only that message, only during the first attempt, is dropped.
+    """
+
+    active = False
+
+    def filter(self, record: logging.LogRecord) -> bool:
+        return not (self.active and record.levelno <= logging.INFO
+                    and str(record.msg).startswith("Clarabel returns"))
+
+
+_QUIET = _QuietFirstAttempt()
+logging.getLogger("drake").addFilter(_QUIET)
 
 
 class ForceProgram:
@@ -598,7 +619,11 @@ class ForceProgram:
         """Solves with the current coefficients. Returns ``(x, success, info, wall_time_s)``;
         ``x`` is NaN when the solve failed."""
         t0 = time.perf_counter()
-        x, info = self._solve_once(self._options)
+        _QUIET.active = self.fast
+        try:
+            x, info = self._solve_once(self._options)
+        finally:
+            _QUIET.active = False
         if self.fast:
             limited = self._torque is not None and self._lo is not None
             if x is not None and limited:
