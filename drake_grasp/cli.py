@@ -110,6 +110,7 @@ def _cmd_demo(args) -> int:
 
     matplotlib.use("Agg")  # files only, no display needed
     from drake_grasp import report as rp
+    from drake_grasp.figures import save_figures
 
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
@@ -117,7 +118,7 @@ def _cmd_demo(args) -> int:
     rep = rp.paper_report(args.mu, quick=args.quick, simulate=not args.no_sim, sim_duration=args.sim_duration,
                           progress=_progress)
     _progress(f"writing figures to {out}")
-    figures = rp.save_figures(rep, out)
+    figures = save_figures(rep, out)
     rep["figures"] = [str(Path(f)) for f in figures]
     rep["meta"]["elapsed_s"] = time.perf_counter() - t0
     rp.save_report_json(rep, out / "report.json")
@@ -167,7 +168,8 @@ def _cmd_simulate(args) -> int:
         from drake_grasp.simulation import simulate
     except ImportError as exc:
         raise ValueError(f"simulation is unavailable in this installation ({exc})") from exc
-    from drake_grasp.report import _to_jsonable, format_simulation_summary, simulation_extras
+    from drake_grasp.report import format_simulation_summary, simulation_extras
+    from drake_grasp.traces import _to_jsonable
 
     _check_model(args.model)
     meshcat = None

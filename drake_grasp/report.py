@@ -1,37 +1,23 @@
-"""The analysis report: the paper's Section VI end to end, iteration traces, figures, solver comparison.
+"""The analysis report: the paper's Section VI end to end, its terminal rendering, solver comparison, any hand.
 
 Everything here sits on top of the analysis core (:mod:`drake_grasp.problems`,
 :mod:`drake_grasp.subspaces`) and returns plain dicts of floats, ints, strings
 and lists, so a report serializes straight to JSON (``report.json`` of
 ``drake-grasp demo``).
 
-Iteration traces (the paper's Figs. 5-7). Drake hands back only the final
-iterate of a solve, so a trace is obtained by re-solving the SAME
-MathematicalProgram from scratch with Clarabel's iteration cap
-``max_iter = k`` for k = 0, 1, ..., K (K = the iterations of the uncapped
-solve). Clarabel is deterministic, so the k-th capped solve stops at the k-th
-iterate of the full run; at the cap Drake reports ``kIterationLimit`` and
-``result.GetSolution`` still returns that iterate (checked: the capped solve
-with k = K reproduces the full solve's x, recorded as ``replay_error``).
-Interior-point iterates are not feasible before convergence: they satisfy
-``G x = -w`` (to round-off, in this formulation) but may lie outside friction
-cones, so each trace records the cone and torque-limit violation per iterate
-and the figures mark infeasible iterates with hollow markers.
+A report's iteration traces and reduced Problem 6 come from :mod:`drake_grasp.traces`;
+its figures are drawn by :func:`drake_grasp.figures.save_figures`.
 """
 
 from __future__ import annotations
 
-import math
 import time
-from dataclasses import dataclass
 
 import numpy as np
-from pydrake.solvers import MathematicalProgram
 
 from drake_grasp.errors import SolverUnavailableError
-from drake_grasp.grasp import GraspModel, friction_cone_ratio
+from drake_grasp.grasp import GraspModel
 from drake_grasp.problems import (
-    ForceProgram,
     ForceSolution,
     active_feasibility,
     active_force_closure,
@@ -39,28 +25,19 @@ from drake_grasp.problems import (
     mu_threshold,
     optimize_forces,
 )
-from drake_grasp.solvers import SOLVERS, available_solvers, make_solver, solve_info
+from drake_grasp.solvers import SOLVERS, available_solvers
 from drake_grasp.subspaces import Subspaces, decompose
+from drake_grasp.traces import TRACE_METHOD, _to_jsonable, iteration_trace, solve_problem6_reduced
 
 __all__ = [
     "PAPER_VALUES",
-    "IterationTrace",
     "analyze_grasp",
     "format_analysis",
     "format_report",
     "format_simulation_summary",
     "format_solver_comparison",
-    "iteration_trace",
     "paper_report",
-    "plot_contact_forces",
-    "plot_cost_traces",
-    "plot_passive_traces",
-    "plot_principal_angles",
-    "plot_problem6_trace",
-    "plot_simulation",
-    "save_figures",
     "save_report_json",
-    "solve_problem6_reduced",
     "solution_summary",
     "solver_comparison",
     "simulation_extras",
@@ -77,277 +54,12 @@ PAPER_VALUES = {
     "weights": [1.0, 10.0],
 }
 
-TRACE_METHOD = (
-    "Clarabel re-solved from scratch with max_iter = k (k = 0..K) on the same MathematicalProgram; "
-    "Drake returns the capped iterate (kIterationLimit)."
-)
-FEASIBILITY_NOTE = "hollow markers: iterate outside a friction cone or torque limit (interior-point iterates are " \
-    "infeasible until convergence)"
-
-
-def _to_jsonable(value):
-    """Numpy scalars/arrays, tuples and non-finite floats → JSON-friendly Python values."""
-    if isinstance(value, dict):
-        return {str(k): _to_jsonable(v) for k, v in value.items()}
-    if isinstance(value, (list, tuple)):
-        return [_to_jsonable(v) for v in value]
-    if isinstance(value, np.ndarray):
-        return _to_jsonable(value.tolist())
-    if isinstance(value, (np.bool_, bool)):
-        return bool(value)
-    if isinstance(value, (np.integer,)):
-        return int(value)
-    if isinstance(value, (float, np.floating)):
-        v = float(value)
-        if math.isnan(v):
-            return None
-        if math.isinf(v):
-            return "inf" if v > 0 else "-inf"
-        return v
-    return value
-
 
 _ZERO_ANGLE_DEG = 1e-3
 
 
 def _noop(_msg: str) -> None:
     pass
-
-
-# ---------------------------------------------------------------------------------------------------------------------
-# iteration traces
-
-
-@dataclass(frozen=True)
-class IterationTrace:
-    """The iterates of one Clarabel solve of Problem 4, 5 or 6 (see the module docstring for how).
-
-    Attributes (arrays indexed by iteration k = 0..K; k = 0 is Clarabel's initial point):
-        problem: 4, 5, 6, or "6z" (Problem 6 written over z_AI, :func:`solve_problem6_reduced`).
-        iterations: (K+1,) k.
-        cost: the problem's objective evaluated at the iterate x_k (||tau||, or
-            W1||tau|| + W2||x_PI||) [N·m, mixed units for Problem 5].
-        solver_objective: the objective Drake reports for the capped solve (the
-            epigraph slacks, c^T of the conic program); equals ``cost`` at convergence.
-        passive_internal_norm: ||x_PI|| of x_k [N].
-        torque_norm: ||H x_k|| [N·m].
-        cone_violation: max over contacts of ``|f_t| - mu f_n`` [N]; > 0 means outside a cone.
-        torque_violation: max amount by which ``H x_k`` exceeds the torque limits [N·m] (<= 0 inside).
-        equilibrium_residual: ``max |G x_k + w_ext|`` [N, N·m].
-        statuses: Drake SolutionResult names per k.
-        converged_iterations: K, the iterations of the uncapped solve.
-        final: the uncapped solve as a :class:`ForceSolution` (None for "6z").
-        final_cost: the uncapped solve's objective.
-        replay_error: ``max |x_K(capped) - x(uncapped)|`` [N]; ~0 confirms the replay.
-        method: how the iterates were obtained (for captions).
-    """
-
-    problem: object
-    iterations: np.ndarray
-    cost: np.ndarray
-    solver_objective: np.ndarray
-    passive_internal_norm: np.ndarray
-    torque_norm: np.ndarray
-    cone_violation: np.ndarray
-    torque_violation: np.ndarray
-    equilibrium_residual: np.ndarray
-    statuses: tuple
-    converged_iterations: int
-    final: ForceSolution | None
-    final_cost: float
-    replay_error: float
-    method: str = TRACE_METHOD
-
-    def feasible(self, tol: float = 1e-6) -> np.ndarray:
-        """(K+1,) bool: iterate inside every friction cone and torque limit to ``tol``."""
-        return (self.cone_violation <= tol) & (self.torque_violation <= tol)
-
-    def to_dict(self) -> dict:
-        """JSON-friendly view (arrays as lists)."""
-        return _to_jsonable({
-            "problem": str(self.problem),
-            "iterations": self.iterations,
-            "cost": self.cost,
-            "solver_objective": self.solver_objective,
-            "passive_internal_norm": self.passive_internal_norm,
-            "torque_norm": self.torque_norm,
-            "cone_violation": self.cone_violation,
-            "torque_violation": self.torque_violation,
-            "equilibrium_residual": self.equilibrium_residual,
-            "feasible": self.feasible(),
-            "statuses": list(self.statuses),
-            "converged_iterations": self.converged_iterations,
-            "final_cost": self.final_cost,
-            "replay_error": self.replay_error,
-            "method": self.method,
-        })
-
-
-def _violations(grasp: GraspModel, x: np.ndarray):
-    xt = x.reshape(-1, 3)
-    cone = float(np.max(np.linalg.norm(xt[:, :2], axis=1) - grasp.mu * xt[:, 2]))
-    tau = grasp.H @ x
-    over = np.concatenate([tau - grasp.tau_max, grasp.tau_min - tau]) if tau.size else np.zeros(1)
-    over = over[np.isfinite(over)]
-    return cone, float(np.max(over)) if over.size else -np.inf
-
-
-def _capped_solves(prog, x_of, grasp, w, sub, cost_of, K, solver_options):
-    """Solves ``prog`` with max_iter = 0..K; x_of(result) → x (3n,)."""
-    rows = []
-    for k in range(K + 1):
-        options = dict(solver_options or {})
-        options["max_iter"] = k
-        solver, opts = make_solver("clarabel", options)
-        result = solver.Solve(prog, None, opts)
-        x = x_of(result)
-        cone, torque = _violations(grasp, x)
-        rows.append((
-            k,
-            cost_of(x),
-            float(result.get_optimal_cost()),
-            float(np.linalg.norm(sub.V_PI.T @ x)) if sub.V_PI.size else 0.0,
-            float(np.linalg.norm(grasp.H @ x)),
-            cone,
-            torque,
-            float(np.max(np.abs(grasp.G @ x + w))),
-            result.get_solution_result().name,
-            x,
-        ))
-    return rows
-
-
-def iteration_trace(grasp: GraspModel, w_ext, problem=4, *, weights=(1.0, 10.0), cone: str = "lorentz",
-                    solver_options: dict | None = None, subspaces: Subspaces | None = None,
-                    max_iterations: int | None = None) -> IterationTrace:
-    """The iterates of Clarabel on Problem 4, 5, 6 (over x) or "6z" (Problem 6 over z_AI).
-
-    Args:
-        grasp, w_ext: the grasp and the external wrench ``[torque; force]`` on the object.
-        problem: 4, 5, 6 or "6z".
-        weights: (W1, W2) for Problem 5.
-        cone: "lorentz" or "lmi".
-        solver_options: extra Clarabel options (``max_iter`` is set here).
-        max_iterations: cap on K (defaults to the uncapped solve's count).
-
-    Returns:
-        :class:`IterationTrace`.
-
-    Raises:
-        SolverUnavailableError: Clarabel is not in this pydrake build.
-        ValueError: bad ``problem``.
-    """
-    w = grasp.check_wrench(w_ext)
-    sub = subspaces if subspaces is not None else decompose(grasp)
-    if problem == "6z":
-        return _reduced_trace(grasp, w, sub, solver_options, max_iterations)
-    if problem not in (4, 5, 6):
-        raise ValueError(f"problem must be 4, 5, 6 or '6z'; got {problem!r}")
-    final = optimize_forces(grasp, w, problem=problem, weights=weights, solver="clarabel", cone=cone,
-                            solver_options=solver_options, subspaces=sub)
-    if not final.success or final.iterations is None:
-        raise ValueError(f"Problem {problem} did not solve ({final.status}); no trace to record")
-    fp = ForceProgram(grasp.num_contacts, grasp.num_actuators, problem=problem, weights=weights, solver="clarabel",
-                      solver_options=solver_options, cone=cone, mu=grasp.mu,
-                      torque_limits=grasp.has_torque_limits, num_passive_internal=sub.V_PI.shape[1])
-    fp.update(grasp.G, grasp.H, w, sub.V_PI, grasp.tau_min, grasp.tau_max)
-    K = final.iterations if max_iterations is None else min(final.iterations, int(max_iterations))
-    rows = _capped_solves(fp.prog, lambda r: r.GetSolution(fp.x), grasp, w, sub, fp.cost_at, K, solver_options)
-    replay = float(np.max(np.abs(rows[-1][-1] - final.x))) if K == final.iterations else float("nan")
-    return _trace_from_rows(problem, rows, final.iterations, final, final.cost, replay)
-
-
-def _trace_from_rows(problem, rows, K, final, final_cost, replay) -> IterationTrace:
-    cols = list(zip(*rows, strict=True))
-    return IterationTrace(
-        problem=problem,
-        iterations=np.array(cols[0], dtype=int),
-        cost=np.array(cols[1]),
-        solver_objective=np.array(cols[2]),
-        passive_internal_norm=np.array(cols[3]),
-        torque_norm=np.array(cols[4]),
-        cone_violation=np.array(cols[5]),
-        torque_violation=np.array(cols[6]),
-        equilibrium_residual=np.array(cols[7]),
-        statuses=tuple(cols[8]),
-        converged_iterations=int(K),
-        final=final,
-        final_cost=float(final_cost),
-        replay_error=replay,
-    )
-
-
-def _reduced_program(grasp: GraspModel, w: np.ndarray, sub: Subspaces):
-    """Problem 6 as the paper writes it: variables z_AI (l = dim U_AI), x = x0 + V_AI z."""
-    x0 = -np.linalg.pinv(grasp.G) @ w
-    V = sub.V_AI
-    n, q, dim_ai = grasp.num_contacts, grasp.num_actuators, V.shape[1]
-    prog = MathematicalProgram()
-    z = prog.NewContinuousVariables(dim_ai, "z_AI")
-    s = prog.NewContinuousVariables(1, "s_tau")
-    prog.AddLinearCost([1.0], 0.0, s)
-    A = np.zeros((1 + q, 1 + dim_ai))
-    A[0, 0] = 1.0
-    A[1:, 1:] = grasp.H @ V
-    b = np.concatenate([[0.0], grasp.H @ x0])
-    prog.AddLorentzConeConstraint(A, b, np.concatenate([s, z])).evaluator().set_description("||H x|| <= s_tau")
-    for i in range(n):
-        M = np.array([[0.0, 0.0, grasp.mu[i]], [1.0, 0.0, 0.0], [0.0, 1.0, 0.0]])
-        c = prog.AddLorentzConeConstraint(M @ V[3 * i : 3 * i + 3], M @ x0[3 * i : 3 * i + 3], z)
-        c.evaluator().set_description(f"friction cone {i}")
-    if grasp.has_torque_limits and q:
-        HV = grasp.H @ V
-        prog.AddLinearConstraint(HV, grasp.tau_min - grasp.H @ x0, grasp.tau_max - grasp.H @ x0,
-                                 z).evaluator().set_description("joint torque limits")
-    return prog, z, x0, V
-
-
-def solve_problem6_reduced(grasp: GraspModel, w_ext, *, subspaces: Subspaces | None = None,
-                           solver: str = "clarabel", solver_options: dict | None = None) -> dict:
-    """Problem 6 over z_AI ∈ R^l (the paper's reduced form) instead of over x with ``V_PI^T x = 0``.
-
-    Same optimum as ``optimize_forces(problem=6)``; fewer variables (8 vs 27+1
-    on the paper's example), which is the paper's Remark 1.
-
-    Returns:
-        dict: success, status, cost, x, tau, iterations, solve_time [s], num_variables, passive_internal_norm.
-    """
-    w = grasp.check_wrench(w_ext)
-    sub = subspaces if subspaces is not None else decompose(grasp)
-    prog, z, x0, V = _reduced_program(grasp, w, sub)
-    s, opts = make_solver(solver, solver_options)
-    t0 = time.perf_counter()
-    result = s.Solve(prog, None, opts)
-    wall = time.perf_counter() - t0
-    info = solve_info(solver, result)
-    x = x0 + V @ result.GetSolution(z) if info.success else np.full(grasp.num_forces, np.nan)
-    tau = grasp.H @ x
-    return {
-        "success": info.success,
-        "status": info.status,
-        "cost": float(np.linalg.norm(tau)) if info.success else float("nan"),
-        "x": x,
-        "tau": tau,
-        "tau_norm": float(np.linalg.norm(tau)) if info.success else float("nan"),
-        "tau_max_abs": float(np.max(np.abs(tau))) if info.success and tau.size else float("nan"),
-        "max_cone_ratio": float(np.max(friction_cone_ratio(x))) if info.success else float("nan"),
-        "iterations": info.iterations,
-        "solve_time": wall,
-        "num_variables": prog.num_vars(),
-        "passive_internal_norm": float(np.linalg.norm(sub.V_PI.T @ x)) if info.success else float("nan"),
-    }
-
-
-def _reduced_trace(grasp, w, sub, solver_options, max_iterations) -> IterationTrace:
-    final = solve_problem6_reduced(grasp, w, subspaces=sub, solver_options=solver_options)
-    if not final["success"]:
-        raise ValueError(f"Problem 6 (over z_AI) did not solve ({final['status']}); no trace to record")
-    prog, z, x0, V = _reduced_program(grasp, w, sub)
-    K = final["iterations"] if max_iterations is None else min(final["iterations"], int(max_iterations))
-    rows = _capped_solves(prog, lambda r: x0 + V @ r.GetSolution(z), grasp, w, sub,
-                          lambda x: float(np.linalg.norm(grasp.H @ x)), K, solver_options)
-    replay = float(np.max(np.abs(rows[-1][-1] - final["x"]))) if K == final["iterations"] else float("nan")
-    return _trace_from_rows("6z", rows, final["iterations"], None, final["cost"], replay)
 
 
 # ---------------------------------------------------------------------------------------------------------------------
@@ -664,250 +376,6 @@ def format_report(report: dict) -> str:
         for f in report["figures"]:
             lines.append(f"  {f}")
     return "\n".join(lines)
-
-
-# ---------------------------------------------------------------------------------------------------------------------
-# figures
-
-
-def _pyplot():
-    # The backend is the caller's choice (the CLI picks Agg; a notebook keeps inline).
-    import matplotlib.pyplot as plt
-
-    return plt
-
-
-def _trace_axes(ax, trace: IterationTrace, values, label, color, log=False):
-    k = trace.iterations
-    feas = trace.feasible()
-    ax.plot(k, values, "-", color=color, lw=1.2, label=label)
-    ax.plot(k[feas], values[feas], "o", color=color, ms=5)
-    ax.plot(k[~feas], values[~feas], "o", mfc="white", mec=color, ms=5)
-    if log:
-        ax.set_yscale("log")
-    ax.set_xlabel("iteration k")
-    ax.xaxis.get_major_locator().set_params(integer=True)
-    ax.grid(True, alpha=0.3)
-
-
-def _caption(fig, extra=""):
-    import textwrap
-
-    width = int(fig.get_figwidth() * 19)  # characters per line at 7 pt
-    text = "\n".join(textwrap.fill(t, width) for t in (TRACE_METHOD, FEASIBILITY_NOTE, extra) if t)
-    fig.text(0.01, 0.01, text, fontsize=7, ha="left", va="bottom", color="0.25")
-    return text.count("\n") + 1
-
-
-def plot_cost_traces(traces: dict, path=None):
-    """Fig. 5 of the paper: the cost per iteration of (a) Problem 4 and (b) Problem 5."""
-    plt = _pyplot()
-    fig, axes = plt.subplots(1, 2, figsize=(10, 4.4))
-    for ax, key, tag, color in ((axes[0], "4", "(a) Problem 4: ||tau||", "C0"),
-                                (axes[1], "5", "(b) Problem 5: W1||tau|| + W2||x_PI||", "C1")):
-        t = traces.get(key)
-        if t is None:
-            ax.set_visible(False)
-            continue
-        positive = np.maximum(t.cost, 1e-16)
-        _trace_axes(ax, t, positive if key == "4" else t.cost, "cost at x_k", color, log=(key == "4"))
-        ax.axhline(max(t.final_cost, 1e-16) if key == "4" else t.final_cost, ls="--", color="0.5", lw=0.8,
-                   label=f"optimum {t.final_cost:.4g}")
-        ax.set_title(f"{tag}\nconverged after {t.converged_iterations} iterations (paper: "
-                     f"{PAPER_VALUES['iterations'][key]})", fontsize=9)
-        ax.set_ylabel("cost [N·m]" + (" (log)" if key == "4" else ""))
-        ax.legend(fontsize=8)
-    fig.suptitle("Cost index per iteration (paper Fig. 5)", fontsize=11)
-    _caption(fig, "Problem 4's optimum is 0 (the palm carries the weight passively), hence the log axis.")
-    fig.tight_layout(rect=(0, 0.12, 1, 1))
-    return _finish(fig, path)
-
-
-def plot_passive_traces(traces: dict, path=None):
-    """Fig. 6 of the paper: ||x_PI|| per iteration of (a) Problem 4 and (b) Problem 5."""
-    plt = _pyplot()
-    fig, axes = plt.subplots(1, 2, figsize=(10, 4.4))
-    for ax, key, tag, color in ((axes[0], "4", "(a) Problem 4", "C0"), (axes[1], "5", "(b) Problem 5", "C1")):
-        t = traces.get(key)
-        if t is None:
-            ax.set_visible(False)
-            continue
-        log = key == "5"
-        vals = np.maximum(t.passive_internal_norm, 1e-16) if log else t.passive_internal_norm
-        _trace_axes(ax, t, vals, "||x_PI|| at x_k", color, log=log)
-        ax.set_title(f"{tag}: final ||x_PI|| = {t.passive_internal_norm[-1]:.3g} N", fontsize=9)
-        ax.set_ylabel("||x_PI|| [N]" + (" (log)" if log else ""))
-        ax.legend(fontsize=8)
-    fig.suptitle("Norm of the passive internal force per iteration (paper Fig. 6)", fontsize=11)
-    _caption(fig, "Problem 4's optimum set is not unique: it keeps a large passive internal force; "
-                  "Problem 5 drives it to ~0.")
-    fig.tight_layout(rect=(0, 0.12, 1, 1))
-    return _finish(fig, path)
-
-
-def plot_problem6_trace(traces: dict, path=None):
-    """Fig. 7 of the paper: the cost per iteration of Problem 6 (over x, and over z_AI as the paper writes it)."""
-    plt = _pyplot()
-    fig, ax = plt.subplots(figsize=(7, 4.6))
-    for key, label, color in (("6", "Problem 6 over x (27 forces, V_PI^T x = 0)", "C2"),
-                              ("6z", "Problem 6 over z_AI (8 variables, the paper's form)", "C3")):
-        t = traces.get(key)
-        if t is None:
-            continue
-        _trace_axes(ax, t, t.cost, f"{label}: {t.converged_iterations} it.", color)
-    t5 = traces.get("5")
-    if t5 is not None:
-        ax.axhline(t5.final_cost, ls="--", color="0.5", lw=0.8, label=f"Problem 5 optimum {t5.final_cost:.4g}")
-    ax.set_ylabel("||tau|| [N·m]")
-    ax.set_title(f"Cost index of Problem 6 per iteration (paper Fig. 7; paper: {PAPER_VALUES['iterations']['6']} "
-                 "iterations)", fontsize=10)
-    ax.legend(fontsize=8)
-    lines = _caption(fig, "Both forms have the same optimum; the reduced one needs fewer iterations (Remark 1).")
-    fig.tight_layout(rect=(0, 0.035 * lines + 0.01, 1, 1))
-    return _finish(fig, path)
-
-
-def plot_contact_forces(grasp: GraspModel, solutions: dict, sub: Subspaces | None = None, path=None):
-    """Per-contact normal force of Problems 4/5/6, split into active (AO+AI) and passive (PO+PI) parts."""
-    plt = _pyplot()
-    sub = sub if sub is not None else decompose(grasp)
-    keys = [p for p in (4, 5, 6) if p in solutions and solutions[p].success]
-    fig, axes = plt.subplots(len(keys), 1, figsize=(10, 2.5 * len(keys) + 0.8), sharex=True, squeeze=False)
-    idx = np.arange(grasp.num_contacts)
-    for ax, p in zip(axes[:, 0], keys, strict=True):
-        parts = sub.split(solutions[p].x)
-        active = (parts["AO"] + parts["AI"])[2::3]
-        passive = (parts["PO"] + parts["PI"])[2::3]
-        ax.bar(idx - 0.18, active, 0.36, color="C0", label="active part (AO + AI)")
-        ax.bar(idx + 0.18, passive, 0.36, color="C3", label="passive part (PO + PI)")
-        ax.plot(idx, solutions[p].x[2::3], "k_", ms=18, mew=2, label="total normal force")
-        ax.axhline(0, color="0.3", lw=0.6)
-        ax.set_ylabel("f_n [N]")
-        ax.set_title(f"Problem {p}: ||tau|| = {np.linalg.norm(solutions[p].tau):.3g} N·m, "
-                     f"||x_PI|| = {solutions[p].passive_internal_norm:.3g} N", fontsize=9)
-        ax.grid(True, axis="y", alpha=0.3)
-    axes[0, 0].legend(fontsize=8, ncol=3, loc="upper right")
-    axes[-1, 0].set_xticks(idx)
-    axes[-1, 0].set_xticklabels([n.replace("finger", "f").replace("_link", " l") for n in grasp.contact_names],
-                                fontsize=8)
-    fig.suptitle("Normal contact forces split into active and passive parts", fontsize=11)
-    fig.tight_layout()
-    return _finish(fig, path)
-
-
-def plot_principal_angles(sub: Subspaces, path=None):
-    """Principal angles between Ker G and Ker H (0 deg ⇔ a direction in U_PI)."""
-    plt = _pyplot()
-    fig, ax = plt.subplots(figsize=(7, 3.4))
-    ang = np.degrees(sub.principal_angles)
-    ax.bar(np.arange(ang.size), ang, color="C4")
-    ax.set_xlabel("index")
-    ax.xaxis.get_major_locator().set_params(integer=True)
-    ax.set_ylabel("angle [deg]")
-    ax.set_ylim(0, 95)
-    ax.set_title(f"Principal angles between Ker G ({sub.V_G.shape[1]}-dim) and Ker H ({sub.V_H.shape[1]}-dim): "
-                 f"{int(np.sum(ang < _ZERO_ANGLE_DEG))} at 0 deg = dim U_PI", fontsize=9)
-    ax.grid(True, axis="y", alpha=0.3)
-    fig.tight_layout()
-    return _finish(fig, path)
-
-
-def _finish(fig, path):
-    if path is None:
-        return fig
-    fig.savefig(path, dpi=110)
-    import matplotlib.pyplot as plt
-
-    plt.close(fig)
-    return str(path)
-
-
-def save_figures(report: dict, out_dir) -> list[str]:
-    """Writes the report's figures as PNG into ``out_dir``; returns the paths."""
-    from pathlib import Path
-
-    out = Path(out_dir)
-    out.mkdir(parents=True, exist_ok=True)
-    obj = report["_objects"]
-    traces, paths = obj["traces"], []
-    if "4" in traces or "5" in traces:
-        paths.append(plot_cost_traces(traces, out / "fig5_cost_problems_4_5.png"))
-        paths.append(plot_passive_traces(traces, out / "fig6_passive_internal_force.png"))
-    if "6" in traces or "6z" in traces:
-        paths.append(plot_problem6_trace(traces, out / "fig7_cost_problem_6.png"))
-    paths.append(plot_contact_forces(obj["grasp"], obj["solutions"], obj["subspaces"], out / "contact_forces.png"))
-    paths.append(plot_principal_angles(obj["subspaces"], out / "principal_angles.png"))
-    log = obj.get("sim_log")
-    if log is not None:
-        p = _plot_simulation(log, out / "simulation.png")
-        if p:
-            paths.append(p)
-    return paths
-
-
-def _plot_simulation(log, path):
-    try:
-        return plot_simulation(log, path)
-    except (AttributeError, KeyError, ValueError, IndexError):  # a log without the expected fields
-        return None
-
-
-def plot_simulation(log, path=None, *, settle_time: float = 0.01):
-    """The closed loop from a :class:`~drake_grasp.simulation.SimulationLog`.
-
-    (a) simulated normal forces (solid) vs. the controller's optimum (dashed), (b) friction-cone
-    ratios ``|f_t|/f_n`` of the simulated forces with mu and the design mu, (c) the norms of the
-    AO/PO/AI/PI parts of ``x_sim - x_opt``: the U_PI part is force the hand did not command and
-    cannot change (statically indeterminate, set by the contact compliance).
-    """
-    plt = _pyplot()
-    t = np.asarray(log.times)
-    n = len(log.contact_names)
-    fn_sim = np.asarray(log.x_sim).reshape(len(t), n, 3)[:, :, 2]
-    fn_opt = np.asarray(log.x_opt).reshape(len(t), n, 3)[:, :, 2]
-    fig, axes = plt.subplots(3, 1, figsize=(10, 9), sharex=True)
-    colors = plt.get_cmap("tab10")
-    for i, name in enumerate(log.contact_names):
-        axes[0].plot(t, fn_sim[:, i], "-", color=colors(i % 10), lw=1.0, label=name)
-        axes[0].plot(t, fn_opt[:, i], "--", color=colors(i % 10), lw=0.8)
-        axes[1].plot(t, np.where(fn_sim[:, i] > 1e-6, np.asarray(log.cone_ratio)[:, i], np.nan), color=colors(i % 10),
-                     lw=1.0)
-    axes[0].set_ylabel("f_n [N]")
-    axes[0].set_title("(a) normal forces: simulated (solid) vs. the controller's optimum (dashed)", fontsize=9)
-    axes[0].legend(fontsize=7, ncol=5, loc="upper right")
-    mu, mu_d = float(np.min(log.mu)), float(np.min(log.mu_design))
-    axes[1].axhline(mu, color="k", lw=0.8, label=f"mu = {mu:g}")
-    axes[1].axhline(mu_d, color="0.5", ls="--", lw=0.8, label=f"design mu = {mu_d:.3g}")
-    axes[1].set_ylabel("|f_t| / f_n")
-    axes[1].set_title("(b) friction-cone ratio of the simulated contact forces", fontsize=9)
-    axes[1].legend(fontsize=7)
-    for key, color in zip(("AO", "PO", "AI", "PI"), ("C0", "C1", "C2", "C3"), strict=True):
-        axes[2].plot(t, log.diff_norms[key], color=color, lw=1.0, label=f"||(x_sim - x_opt)_{key}||")
-    axes[2].set_ylabel("[N]")
-    axes[2].set_xlabel("time [s]")
-    axes[2].set_title("(c) where the real forces differ from the optimum: the U_PI part is passive "
-                      "(uncommanded, statically indeterminate)", fontsize=9)
-    axes[2].legend(fontsize=7, ncol=4)
-    after = t >= settle_time  # the contact-onset transient of the first steps would dwarf the rest
-    if after.any() and after.sum() < len(t):
-        top_a = np.nanmax(np.concatenate([fn_sim[after].ravel(), fn_opt[after].ravel()]))
-        top_c = np.nanmax(np.column_stack([log.diff_norms[k][after] for k in ("AO", "PO", "AI", "PI")]))
-        if np.isfinite(top_a) and top_a > 0:
-            axes[0].set_ylim(min(0.0, np.nanmin(fn_sim[after])), 1.15 * top_a)
-        if np.isfinite(top_c) and top_c > 0:
-            axes[2].set_ylim(0.0, 1.15 * top_c)
-        axes[2].text(0.005, 0.04, f"y axes of (a), (c) scaled to t >= {settle_time:g} s (contact onset clipped)",
-                     transform=axes[2].transAxes, fontsize=7, va="bottom", color="0.3")
-    dist = getattr(log, "disturbance", None)
-    for ax in axes:
-        ax.grid(True, alpha=0.3)
-        if dist is not None:
-            ax.axvline(dist.start, color="m", ls=":", lw=1.0)
-    known = "" if dist is None else (f"; push {np.round(dist.force, 2).tolist()} N from t = {dist.start:g} s "
-                                     f"({'known' if log.known_disturbance else 'unknown'} to the controller)")
-    fig.suptitle(f"Closed-loop simulation of {log.scene}{known}", fontsize=10)
-    fig.tight_layout()
-    return _finish(fig, path)
 
 
 def simulation_extras(log, *, settle_time: float = 0.01) -> dict:

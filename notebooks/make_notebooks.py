@@ -51,6 +51,7 @@ in contact frame i, with `n` pointing *into* the object; wrenches are `[torque; 
 object origin; equilibrium is `G x + w_ext = 0`; `tau = H x`.""",
     SETUP,
     """from drake_grasp import decompose, paper_example
+from drake_grasp import figures as fg
 from drake_grasp import report as rp
 
 grasp, w_ext = paper_example(mu=1.0)
@@ -75,16 +76,16 @@ iterates are not feasible until convergence: hollow markers are iterates outside
 for key, t in traces.items():
     print(f"Problem {key}: K = {t.converged_iterations}, replay error {t.replay_error:.1e} N, "
           f"feasible from k = {int(np.argmax(t.feasible()))}")
-rp.plot_cost_traces(traces);""",
-    """rp.plot_passive_traces(traces);""",
-    """rp.plot_problem6_trace(traces);""",
+fg.plot_cost_traces(traces);""",
+    """fg.plot_passive_traces(traces);""",
+    """fg.plot_problem6_trace(traces);""",
     """md:## Where the forces go
 
 Problem 4 (min ||tau||) holds the sphere with zero torque: the palm carries the weight as a passive force, and a large
 passive internal force (4.2 N) is part of the solution. Problem 5 (W1 = 1, W2 = 10) and Problem 6 need 0.21 N·m
 but no passive internal force: every normal force is produced actively.""",
     """objs = rep["_objects"]
-rp.plot_contact_forces(objs["grasp"], objs["solutions"], objs["subspaces"]);""",
+fg.plot_contact_forces(objs["grasp"], objs["solutions"], objs["subspaces"]);""",
     """md:## The friction coefficient the paper does not state
 
 The paper gives no mu. Active force closure (Proposition 2) holds above mu ≈ 0.539; with the weight and
@@ -149,6 +150,7 @@ for c in grasp.contacts:
 The external wrench is the object's weight about its frame origin (in W). `analyze_grasp` gathers what
 `drake-grasp analyze` prints.""",
     """from drake_grasp import decompose
+from drake_grasp import figures as fg
 from drake_grasp import report as rp
 from drake_grasp.cli import _object_weight
 
@@ -156,7 +158,7 @@ w_ext = _object_weight(scene, context)
 a = rp.analyze_grasp(grasp, w_ext, name="three_finger_hand / cylinder")
 print(rp.format_analysis(a))
 sub = decompose(grasp)
-rp.plot_principal_angles(sub);""",
+fg.plot_principal_angles(sub);""",
     """md:## Feasibility against a growing push, and the friction thresholds
 
 Problem 2 asks whether the hand can *actively* hold the object against a wrench within its torque limits. Push
@@ -183,7 +185,7 @@ sols = {p: optimize_forces(grasp, w_ext, problem=p, subspaces=sub) for p in (4, 
 for p, s in sols.items():
     print(f"Problem {p}: {s.status}, ||tau|| = {np.linalg.norm(s.tau):.4f} N·m, ||x_PI|| = "
           f"{s.passive_internal_norm:.2e} N, max |f_t|/f_n = {s.cone_ratio.max():.3f}")
-rp.plot_contact_forces(grasp, sols, sub);""",
+fg.plot_contact_forces(grasp, sols, sub);""",
 ]
 
 # ---------------------------------------------------------------------------------------------------------------------
@@ -211,9 +213,10 @@ for k, v in summary.items():
 Solid lines are the forces the plant produces, dashed the controller's optimum. The difference splits into the four
 subspaces at the current configuration; its U_PI part is force the hand never commanded and cannot change: the
 whole hand grasp is statically indeterminate, and the contact compliance, not the controller, decides it.""",
-    """from drake_grasp import report as rp
+    """from drake_grasp import figures as fg
+from drake_grasp import report as rp
 
-rp.plot_simulation(log);
+fg.plot_simulation(log);
 print(rp.simulation_extras(log))""",
     """md:## A push on the object
 
@@ -231,7 +234,7 @@ for known, lg in runs.items():
     ax.plot(lg.times, 1e3 * lg.drift, label=f"push {'known' if known else 'unknown'} to the controller")
 ax.axvline(push["start"], color="m", ls=":")
 ax.set_xlabel("time [s]"); ax.set_ylabel("object drift [mm]"); ax.legend(); ax.grid(alpha=0.3);""",
-    """rp.plot_simulation(runs[True]);""",
+    """fg.plot_simulation(runs[True]);""",
     """md:## How much of the real force is passive internal?
 
 The energy share of `x_sim - x_opt` in each subspace over the run (`summary()["diff_energy_fractions"]`).""",
@@ -278,17 +281,19 @@ Iteration counts are a property of the solver and its stopping rule, not of the 
 Problems 4/5/6 (the paper's solver: 5/9/4). Writing Problem 6 over `z_AI` (8 variables, as the paper does) instead of
 over `x` with `V_PI^T x = 0` gives the same optimum in fewer Clarabel iterations, which is the paper's Remark 1.""",
     """from drake_grasp import optimize_forces, paper_example
+from drake_grasp import figures as fg
+from drake_grasp.traces import iteration_trace, solve_problem6_reduced
 
 grasp, w_ext = paper_example(1.0)
 for p in (4, 5, 6):
     s = optimize_forces(grasp, w_ext, problem=p)
     print(f"Problem {p} over x: {s.iterations} iterations, cost {s.cost:.6g}")
-red = rp.solve_problem6_reduced(grasp, w_ext)
+red = solve_problem6_reduced(grasp, w_ext)
 print(f"Problem 6 over z_AI ({red['num_variables']} variables): {red['iterations']} iterations, "
       f"cost {red['cost']:.6g}")
-t6 = rp.iteration_trace(grasp, w_ext, 6)
-t6z = rp.iteration_trace(grasp, w_ext, "6z")
-rp.plot_problem6_trace({"6": t6, "6z": t6z});""",
+t6 = iteration_trace(grasp, w_ext, 6)
+t6z = iteration_trace(grasp, w_ext, "6z")
+fg.plot_problem6_trace({"6": t6, "6z": t6z});""",
 ]
 
 NOTEBOOKS = {
