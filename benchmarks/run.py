@@ -110,6 +110,17 @@ def _round_robin(methods: dict, num_steps: int, warmup: int, label: str) -> dict
 # Problem 6 in the three other tools, on the data (G, H, w, V_PI, lo, hi) of one step.
 
 
+
+
+def _clarabel_settings(settings: dict):
+    """clarabel.DefaultSettings with the fast preset's values (presolve off, quiet)."""
+    s = clarabel.DefaultSettings()
+    s.verbose = False
+    s.presolve_enable = False
+    for k, v in settings.items():
+        setattr(s, k, bool(v) if k.endswith("_enable") else v)
+    return s
+
 class CvxpyProblem6:
     """min ||H x|| s.t. G x = -w, V_PI^T x = 0, ||(t1, t2)|| <= mu n, n >= f_min, lo <= H x <= hi (DPP)."""
 
@@ -182,12 +193,7 @@ class RawClarabelProblem6Z:
         self.cones = ([clarabel.NonnegativeConeT(n)] if f_min > 0 else []) + [clarabel.SecondOrderConeT(3)] * n
         self.scale = np.ones((n, 3, 1))
         self.scale[:, 0, 0] = mu_design
-        s = clarabel.DefaultSettings()
-        s.verbose = False
-        s.presolve_enable = False
-        for k, v in settings.items():
-            setattr(s, k, bool(v) if k.endswith("_enable") else v)
-        self.settings = s
+        self.settings = _clarabel_settings(settings)
         self.solver = None
         self.violations = 0
 
@@ -268,12 +274,7 @@ class RawClarabelProblem6:
         self.P = sp.csc_matrix((np.zeros(pr.size), (pr, pc)), shape=(m, m))
         self.P.sort_indices()
         self.b = np.concatenate(b)
-        s = clarabel.DefaultSettings()
-        s.verbose = False
-        s.presolve_enable = False
-        for k, v in settings.items():
-            setattr(s, k, bool(v) if k.endswith("_enable") else v)
-        self.settings = s
+        self.settings = _clarabel_settings(settings)
         self.cones = cones
         self.solver = None
         self.Adata = self.A.data.copy()

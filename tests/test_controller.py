@@ -9,6 +9,7 @@ from drake_grasp.errors import GraspInputError, ModelError
 from drake_grasp.example import gravity_wrench
 from drake_grasp.plant import make_grasp_scene
 from drake_grasp.problems import optimize_forces
+from tests.controller_steps import step as _step
 
 MU_SAFETY, MIN_NORMAL = 1.5, 0.5
 
@@ -29,16 +30,6 @@ def controller(scene):
 @pytest.fixture(scope="module")
 def x_nominal(scene):
     return scene.plant.GetPositionsAndVelocities(scene.plant.CreateDefaultContext())
-
-
-def _step(controller, x_state, wrench=None, context=None):
-    context = controller.CreateDefaultContext() if context is None else context
-    controller.get_plant_state_input_port().FixValue(context, x_state)
-    if wrench is not None:
-        controller.get_external_wrench_input_port().FixValue(context, wrench)
-    controller.ExecuteForcedEvents(context)
-    u = controller.get_actuation_output_port().Eval(context).copy()
-    return u, controller.get_diagnostics_output_port().Eval(context), context
 
 
 def _gravity_term(scene, x_state):

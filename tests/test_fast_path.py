@@ -9,6 +9,7 @@ from drake_grasp.example import gravity_wrench
 from drake_grasp.plant import make_grasp_scene
 from drake_grasp.problems import ForceProgram
 from drake_grasp.subspaces import active_internal_basis
+from tests.controller_steps import step as _step
 
 X_ATOL = 2e-3  # [N], the fast preset's stated agreement with the default solve (benchmarks/README.md)
 
@@ -105,16 +106,6 @@ def controllers(scene):
     make = lambda **kw: WholeHandGraspController(scene.plant, scene.object_body,  # noqa: E731
                                                  scene_graph=scene.scene_graph, **kw)
     return make(fast=True), make(solver_options={}, fast=False)  # fast, and Clarabel's defaults (the reference)
-
-
-def _step(ctrl, x_state, wrench=None, context=None):
-    context = ctrl.CreateDefaultContext() if context is None else context
-    ctrl.get_plant_state_input_port().FixValue(context, x_state)
-    if wrench is not None:
-        ctrl.get_external_wrench_input_port().FixValue(context, wrench)
-    ctrl.ExecuteForcedEvents(context)
-    return ctrl.get_actuation_output_port().Eval(context).copy(), ctrl.get_diagnostics_output_port().Eval(context), \
-        context
 
 
 def test_fast_controller_equals_default(scene, controllers):
