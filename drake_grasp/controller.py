@@ -312,8 +312,14 @@ class WholeHandGraspController(LeafSystem):
         if torque_limits is None:
             self.tau_min, self.tau_max = np.array(grasp.tau_min), np.array(grasp.tau_max)
         else:
-            lo, hi = (np.broadcast_to(np.asarray(v, dtype=float), (nu,)).copy() for v in torque_limits)
-            if not np.all(lo < hi):
+            try:
+                lo, hi = (np.broadcast_to(np.asarray(v, dtype=float), (nu,)).copy() for v in torque_limits)
+            except (TypeError, ValueError) as exc:
+                raise GraspInputError(
+                    f"torque_limits must be (tau_min, tau_max), each a scalar or shape ({nu},) [N·m] "
+                    f"(one per actuator); got {torque_limits!r}"
+                ) from exc
+            if np.isnan(lo).any() or np.isnan(hi).any() or not np.all(lo < hi):
                 raise GraspInputError(f"torque_limits need tau_min < tau_max; got {lo}, {hi}")
             self.tau_min, self.tau_max = lo, hi
         # Finite stand-ins for clipping (an unlimited actuator is clipped at ±1e6 N·m).

@@ -182,6 +182,18 @@ def test_constructor_errors(scene):
         WholeHandGraspController(scene.plant, scene.object_body, scene_graph=scene.scene_graph, min_normal_force=-1)
     with pytest.raises(ModelError, match="not a body"):
         WholeHandGraspController(scene.plant, "no_such_body", scene_graph=scene.scene_graph)
+    make = lambda **kw: WholeHandGraspController(scene.plant, scene.object_body,  # noqa: E731
+                                                 scene_graph=scene.scene_graph, **kw)
+    with pytest.raises(GraspInputError, match=r"torque_limits must be \(tau_min, tau_max\).*shape \(8,\)"):
+        make(torque_limits=(np.ones(3), np.ones(3)))
+    with pytest.raises(GraspInputError, match="torque_limits need tau_min < tau_max"):
+        make(torque_limits=(np.ones(8), np.zeros(8)))
+    with pytest.raises(GraspInputError, match="mu must be finite and > 0"):
+        make(mu=-1.0)
+    with pytest.raises(GraspInputError, match="weights must be"):
+        make(weights=(1.0, -1.0))
+    with pytest.raises(ValueError, match="solver must be one of"):
+        make(solver="mosek")
 
 
 def test_contacts_from_grasp(scene, controller, x_nominal):
