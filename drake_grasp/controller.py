@@ -35,7 +35,7 @@ from drake_grasp.errors import GraspInputError, ModelError
 from drake_grasp.grasp import GraspModel
 from drake_grasp.plant import Contact, ContactKinematics, find_contacts, grasp_from_plant
 from drake_grasp.problems import ForceProgram, active_force_closure
-from drake_grasp.subspaces import active_internal_basis, decompose
+from drake_grasp.subspaces import FixedDimensionBases, active_internal_basis, decompose
 
 __all__ = ["DEFAULT_SOLVER_OPTIONS", "GraspDiagnostics", "WholeHandGraspController", "object_weight_wrench"]
 
@@ -145,43 +145,6 @@ def _baked_discovery_context(plant: MultibodyPlant, scene_graph):
     return plant_context
 
 
-class _Bases:
-    """Cheap per-step bases for V_PI and the four parts of x (fixed dimensions).
-
-    One SVD of G (6×3n) gives Ker G^⊥ (R) and Ker G (K); U_PO and U_PI are the
-    null spaces of H R and H K, taken with the dimensions found at construction
-    so the programs never change size (the r smallest singular directions).
-    """
-
-    def __init__(self, rank_G: int, dim_PO: int, dim_PI: int):
-        self.rank_G, self.dim_PO, self.dim_PI = rank_G, dim_PO, dim_PI
-
-    def __call__(self, G: np.ndarray, H: np.ndarray):
-        _, _, vt = np.linalg.svd(G, full_matrices=True)
-        R = vt[: self.rank_G].T
-        K = vt[self.rank_G :].T
-        _, _, wt = np.linalg.svd(H @ K, full_matrices=True)
-        V_PI = K @ wt[wt.shape[0] - self.dim_PI :].T if self.dim_PI else K[:, :0]
-        _, _, ut = np.linalg.svd(H @ R, full_matrices=True)
-        V_PO = R @ ut[ut.shape[0] - self.dim_PO :].T if self.dim_PO else R[:, :0]
-        return R, K, V_PO, V_PI
-
-    @staticmethod
-    def split(x, R, K, V_PO, V_PI) -> dict:
-        x_obj = R @ (R.T @ x)
-        x_po = V_PO @ (V_PO.T @ x)
-        x_pi = V_PI @ (V_PI.T @ x)
-        return {"AO": x_obj - x_po, "PO": x_po, "AI": (x - x_obj) - x_pi, "PI": x_pi}
-
-    def problem6_z(self, G, H, w):
-        """``(V_AI, x0, V_PI)`` for Problem 6 in the z-form when no QR applies (fixed dimensions)."""
-        R, K, _, V_PI = self(G, H)
-        k = K - V_PI @ (V_PI.T @ K)  # the part of Ker G orthogonal to U_PI: U_AI
-        u, _, _ = np.linalg.svd(k, full_matrices=False)
-        x0 = -(R @ np.linalg.lstsq(G @ R, w, rcond=None)[0])
-        return u[:, : K.shape[1] - self.dim_PI], x0, V_PI
-
-
 class _LazyParts(Mapping):
     """The AO, PO, AI, PI parts of x (the diagnostics' ``parts``), computed on first access.
 
@@ -190,14 +153,14 @@ class _LazyParts(Mapping):
 
     __slots__ = ("_args", "_parts")
 
-    def __init__(self, bases: _Bases, G, H, x):
+    def __init__(self, bases: FixedDimensionBases, G, H, x):
         self._args = (bases, G, H, x)
         self._parts = None
 
     def _get(self) -> dict:
         if self._parts is None:
             bases, G, H, x = self._args
-            parts = _Bases.split(x, *bases(G, H))
+            parts = FixedDimensionBases.split(x, *bases(G, H))
             for v in parts.values():
                 v.setflags(write=False)
             self._parts, self._args = parts, None
@@ -327,7 +290,7 @@ class WholeHandGraspController(LeafSystem):
         self._clip_hi = np.where(np.isfinite(self.tau_max), self.tau_max, 1e6)
         sub = decompose(grasp)
         self.nominal_subspaces = sub
-        self._bases = _Bases(sub.rank_G, sub.V_PO.shape[1], sub.V_PI.shape[1])
+        self._bases = FixedDimensionBases(sub.rank_G, sub.V_PO.shape[1], sub.V_PI.shape[1])
 
         # Problems, built once.
         if solver_options is None:
@@ -513,7 +476,7 @@ class WholeHandGraspController(LeafSystem):
             G, H = self.nominal_grasp.G, self.nominal_grasp.H
         else:
             G, H = self.kinematics.update(plant_context)
-        return _Bases.split(x, *self._bases(G, H))
+        return FixedDimensionBases.split(x, *self._bases(G, H))
 
     # ----------------------------------------------------------------------------------------
     def set_actuation(self, context, u) -> None:

@@ -25,7 +25,15 @@ import numpy as np
 
 from drake_grasp.grasp import GraspModel
 
-__all__ = ["Subspaces", "active_internal_basis", "decompose", "null_space", "passive_internal_basis", "range_space"]
+__all__ = [
+    "FixedDimensionBases",
+    "Subspaces",
+    "active_internal_basis",
+    "decompose",
+    "null_space",
+    "passive_internal_basis",
+    "range_space",
+]
 
 
 def _svd_rank(s: np.ndarray, rtol: float, scale: float | None = None) -> int:
@@ -242,3 +250,42 @@ def decompose(grasp: GraspModel, rtol: float = 1e-9) -> Subspaces:
         principal_angles=angles,
         rtol=rtol,
     )
+
+
+class FixedDimensionBases:
+    """Per-step bases of the four subspaces with dimensions fixed once (a controller's view).
+
+    :func:`decompose` decides dimensions by a tolerance at each call; a controller whose
+    programs have fixed sizes instead fixes them at construction (from ``decompose`` at the
+    nominal grasp) and takes, each step, one SVD of G (6×3n) for Ker G^⊥ (R) and Ker G (K),
+    then U_PO and U_PI as the ``dim_PO`` / ``dim_PI`` smallest singular directions of H R
+    and H K. Calling it returns ``(R, K, V_PO, V_PI)``; :meth:`split` gives the four parts.
+    """
+
+    def __init__(self, rank_G: int, dim_PO: int, dim_PI: int):
+        self.rank_G, self.dim_PO, self.dim_PI = rank_G, dim_PO, dim_PI
+
+    def __call__(self, G: np.ndarray, H: np.ndarray):
+        _, _, vt = np.linalg.svd(G, full_matrices=True)
+        R = vt[: self.rank_G].T
+        K = vt[self.rank_G :].T
+        _, _, wt = np.linalg.svd(H @ K, full_matrices=True)
+        V_PI = K @ wt[wt.shape[0] - self.dim_PI :].T if self.dim_PI else K[:, :0]
+        _, _, ut = np.linalg.svd(H @ R, full_matrices=True)
+        V_PO = R @ ut[ut.shape[0] - self.dim_PO :].T if self.dim_PO else R[:, :0]
+        return R, K, V_PO, V_PI
+
+    @staticmethod
+    def split(x, R, K, V_PO, V_PI) -> dict:
+        x_obj = R @ (R.T @ x)
+        x_po = V_PO @ (V_PO.T @ x)
+        x_pi = V_PI @ (V_PI.T @ x)
+        return {"AO": x_obj - x_po, "PO": x_po, "AI": (x - x_obj) - x_pi, "PI": x_pi}
+
+    def problem6_z(self, G, H, w):
+        """``(V_AI, x0, V_PI)`` for Problem 6 in the z-form when no QR applies (fixed dimensions)."""
+        R, K, _, V_PI = self(G, H)
+        k = K - V_PI @ (V_PI.T @ K)  # the part of Ker G orthogonal to U_PI: U_AI
+        u, _, _ = np.linalg.svd(k, full_matrices=False)
+        x0 = -(R @ np.linalg.lstsq(G @ R, w, rcond=None)[0])
+        return u[:, : K.shape[1] - self.dim_PI], x0, V_PI

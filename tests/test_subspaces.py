@@ -85,3 +85,18 @@ def test_passive_internal_basis_spans_the_same_space(seed):
     V_PI = decompose(grasp).V_PI
     assert V.shape == V_PI.shape
     np.testing.assert_allclose(V @ V.T, V_PI @ V_PI.T, atol=1e-9)  # same projector
+
+
+@pytest.mark.parametrize("seed", range(3))
+def test_fixed_dimension_bases_match_decompose(seed):
+    from drake_grasp.subspaces import FixedDimensionBases
+
+    grasp = paper_example()[0] if seed == 0 else random_whole_hand(seed)
+    sub = decompose(grasp)
+    bases = FixedDimensionBases(sub.rank_G, sub.dims["PO"], sub.dims["PI"])
+    R, K, V_PO, V_PI = bases(grasp.G, grasp.H)
+    np.testing.assert_allclose(V_PI @ V_PI.T, sub.V_PI @ sub.V_PI.T, atol=1e-9)
+    np.testing.assert_allclose(V_PO @ V_PO.T, sub.V_PO @ sub.V_PO.T, atol=1e-9)
+    x = np.random.default_rng(seed).normal(size=grasp.num_forces)
+    for key, part in FixedDimensionBases.split(x, R, K, V_PO, V_PI).items():
+        np.testing.assert_allclose(part, sub.split(x)[key], atol=1e-9)
