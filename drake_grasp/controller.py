@@ -82,6 +82,8 @@ class GraspDiagnostics:
         step_time: wall time of the whole update [s].
         step: number of updates run so far (1 after the first).
         consecutive_failures: steps in a row without a successful solve.
+        primary_skips_left: steps for which the primary problem (6 under "auto") is skipped
+            after it failed and the fallback (5) solved; 0 when the primary is tried.
     """
 
     time: float = 0.0
@@ -102,6 +104,7 @@ class GraspDiagnostics:
     step_time: float = 0.0
     step: int = 0
     consecutive_failures: int = 0
+    primary_skips_left: int = 0
 
     def __post_init__(self):
         parts = self.parts.values() if isinstance(self.parts, dict) else ()  # _LazyParts: read-only already
@@ -216,6 +219,12 @@ class WholeHandGraspController(LeafSystem):
         weights: (W1, W2) of Problem 5.
         gravity_compensation: add ``u_g = -B^T tau_g``.
         torque_limits: (tau_min, tau_max) [N·m]; default ± the actuators' effort limits.
+        fallback_hold_steps: after the primary problem (6 under "auto") fails and the
+            fallback (5) solves, solve only the fallback for this many steps before trying
+            the primary again. Problem 5's optimum equals Problem 6's whenever 6 is feasible
+            (its passive-internal penalty is exact), so this saves solves on an infeasible
+            stretch (e.g. under a large push) and changes no torque; 0: try the primary
+            every step.
         fast: the real-time path: ``ForceProgram(fast=True)`` programs (the solver's fast
             preset under ``solver_options``) and Problem 6 in the z-form (x = x0 + V_AI z)
             with V_AI and x0 from :func:`~drake_grasp.subspaces.active_internal_basis` (two
@@ -235,7 +244,7 @@ class WholeHandGraspController(LeafSystem):
                  mu_safety: float = 1.5, min_normal_force: float = 0.5, solver: str = "clarabel",
                  solver_options: dict | None = None, contacts=None, scene_graph=None, mu=None,
                  weights=(1.0, 10.0), gravity_compensation: bool = True, torque_limits=None,
-                 fast: bool = True):
+                 fast: bool = True, fallback_hold_steps: int = 20):
         super().__init__()
         if not isinstance(plant, MultibodyPlant) or not plant.is_finalized():
             raise ModelError("plant must be a finalized MultibodyPlant")
@@ -306,6 +315,10 @@ class WholeHandGraspController(LeafSystem):
             self.closure = None
             primary, fallback = int(problem), None
         self.fast = bool(fast)
+        if isinstance(fallback_hold_steps, bool) or int(fallback_hold_steps) != fallback_hold_steps \
+                or fallback_hold_steps < 0:
+            raise GraspInputError(f"fallback_hold_steps must be an integer >= 0; got {fallback_hold_steps!r}")
+        self.fallback_hold_steps = int(fallback_hold_steps)
         common = dict(weights=weights, solver=solver, solver_options=self.solver_options, mu=self.mu,
                       mu_safety=self.mu_safety, min_normal_force=self.min_normal_force,
                       torque_limits=bool(np.any(np.isfinite(self.tau_min)) or np.any(np.isfinite(self.tau_max))),
@@ -415,7 +428,9 @@ class WholeHandGraspController(LeafSystem):
             u_g = np.zeros(plant.num_actuators())
         t1 = time.perf_counter()
         V_AI = x0 = V_PI = None
-        if self._z_form:
+        skips = prev.primary_skips_left
+        order = self.problem_order[1:] if skips > 0 and len(self.problem_order) > 1 else self.problem_order
+        if self._z_form and order[0] == self.problem_order[0]:  # the z-form basis only if Problem 6 is tried
             basis = active_internal_basis(G, H, w) if self._cheap_basis else None
             if basis is not None:
                 V_AI, x0 = basis  # V_PI only if Problem 5 runs
@@ -425,7 +440,7 @@ class WholeHandGraspController(LeafSystem):
             V_PI = self._bases(G, H)[3]
         t2 = time.perf_counter()
         statuses, solve_time = [], 0.0
-        for problem in self.problem_order:
+        for problem in order:
             fp = self.programs[problem]
             t_solve = time.perf_counter()
             if fp.form == "z":
@@ -450,13 +465,20 @@ class WholeHandGraspController(LeafSystem):
             u = np.where(np.isfinite(u), u, hold())
         u = np.minimum(np.maximum(u, self._clip_lo), self._clip_hi)
         margin = float((fp.mu_design * x[2::3] - np.hypot(x[0::3], x[1::3])).min())
-        status = STATUS_OK if problem == self.problem_order[0] else STATUS_FALLBACK
+        primary = problem == self.problem_order[0]
+        status = STATUS_OK if primary else STATUS_FALLBACK
+        if primary:
+            skips_left = 0
+        elif skips > 0:  # the primary was skipped this step
+            skips_left = skips - 1
+        else:  # the primary failed this step and the fallback solved
+            skips_left = self.fallback_hold_steps
         cost = fp.cost_at(x) if problem == 5 else float(np.sqrt(tau @ tau))  # ||H x|| for 4 and 6
         return finish(u, dict(
             status=status, problem=problem, success=True, cost=cost, x=x,
             parts=_LazyParts(self._bases, G, H, x), friction_margin=margin, tau_gravity=u_g, w_ext=w,
             solver_status="; ".join(statuses), kinematics_time=t1 - t0, subspace_time=t2 - t1,
-            solve_time=solve_time, consecutive_failures=0,
+            solve_time=solve_time, consecutive_failures=0, primary_skips_left=skips_left,
         ))
 
     def _failed(self, status: str, message: str, prev: GraspDiagnostics) -> dict:

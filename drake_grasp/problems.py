@@ -351,7 +351,9 @@ class ForceProgram:
             them); the torque-limit rows are left out of the first solve and
             the problem is re-solved with them only when the optimum found
             violates a limit (the optimum of the larger set is optimal for the
-            smaller one whenever it lies in it; counted in ``fallback_count``);
+            smaller one whenever it lies in it; counted in ``fallback_count``),
+            and after such a re-solve the rows stay in for the next
+            ``TORQUE_ROWS_HOLD`` solves (a hand working at its limits solves once a step);
             Problem 6 on Clarabel minimizes ``||H x||²`` as a QP (one minimizer
             with ``||H x||``: H is injective on U_AI). A failed fast solve
             other than an infeasibility is retried with the default options.
@@ -405,6 +407,7 @@ class ForceProgram:
         self._squared = self.fast and self.problem == 6 and str(solver).lower() == "clarabel"
         self.build_count = 0
         self.fallback_count = 0
+        self._rows_hold = 0  # fast mode: solves left that keep the torque rows in (see solve())
         r = int(num_passive_internal)
         if form == "z":
             d = 3 * self.n - 6 - r if num_active_internal is None else int(num_active_internal)
@@ -593,6 +596,8 @@ class ForceProgram:
                 self._torque.evaluator().UpdateCoefficients(M, lo - tau0, hi - tau0)
         self._G, self._H, self._w, self._V_PI, self._V_AI, self._x0 = G, H, w_ext, V_PI, V_AI, x0
 
+    TORQUE_ROWS_HOLD = 20  # fast mode: solves that keep the torque rows after a violated limit
+
     def _solve_once(self, options):
         result = self._solver.Solve(self.prog, None, options)
         info = solve_info(self.solver_name, result)
@@ -619,18 +624,25 @@ class ForceProgram:
         """Solves with the current coefficients. Returns ``(x, success, info, wall_time_s)``;
         ``x`` is NaN when the solve failed."""
         t0 = time.perf_counter()
-        _QUIET.active = self.fast
-        try:
-            x, info = self._solve_once(self._options)
-        finally:
-            _QUIET.active = False
-        if self.fast:
-            limited = self._torque is not None and self._lo is not None
+        limited = self.fast and self._torque is not None and self._lo is not None
+        if limited and self._rows_hold > 0:
+            # A recent optimum violated the limits: keep the rows in for a while rather than
+            # solving twice every step while the hand works at its limits.
+            self._rows_hold -= 1
+            x, info = self._with_torque_rows(self._options)
+        else:
+            _QUIET.active = self.fast
+            try:
+                x, info = self._solve_once(self._options)
+            finally:
+                _QUIET.active = False
             if x is not None and limited:
                 tau = self._H @ x
                 if (tau < self._lo).any() or (tau > self._hi).any():
                     self.fallback_count += 1
+                    self._rows_hold = self.TORQUE_ROWS_HOLD
                     x, info = self._with_torque_rows(self._options)
+        if self.fast:
             if x is None and "Infeasible" not in info.status:
                 # A numerical failure of the loose settings: the default settings, all rows in.
                 self.fallback_count += 1

@@ -118,6 +118,27 @@ def test_auto_falls_back_to_problem5(scene, x_nominal):
     assert np.all(np.abs(u) <= 2.0 + 1e-9)
 
 
+def test_fallback_hold_skips_problem6_then_retries(scene, x_nominal):
+    """After Problem 6 fails, Problem 5 alone runs for fallback_hold_steps steps, then 6 is tried again."""
+    make = lambda **kw: WholeHandGraspController(scene.plant, scene.object_body,  # noqa: E731
+                                                 scene_graph=scene.scene_graph, mu_safety=1.8, **kw)
+    held, every = make(fallback_hold_steps=3), make(fallback_hold_steps=0)
+    ctx_h = ctx_e = None
+    tried, skips = [], []
+    for _ in range(6):
+        u_h, d_h, ctx_h = _step(held, x_nominal, context=ctx_h)
+        u_e, d_e, ctx_e = _step(every, x_nominal, context=ctx_e)
+        tried.append("P6" in d_h.solver_status)
+        skips.append(d_h.primary_skips_left)
+        assert d_h.status == d_e.status == "fallback" and d_h.problem == d_e.problem == 5
+        assert "P6" in d_e.solver_status and d_e.primary_skips_left == 0
+        np.testing.assert_allclose(u_h, u_e, atol=1e-9)  # the same Problem 5 solution
+    assert tried == [True, False, False, False, True, False]
+    assert skips == [3, 2, 1, 0, 3, 2]
+    with pytest.raises(GraspInputError, match="fallback_hold_steps must be an integer >= 0"):
+        make(fallback_hold_steps=-1)
+
+
 def test_programs_built_once(scene, controller, x_nominal):
     builds = controller.build_count
     assert builds == 2  # one Problem 6 and one Problem 5 program, from the constructor

@@ -53,7 +53,13 @@ def test_fast_falls_back_when_a_torque_limit_binds(example):
     if ok0:
         assert np.all(grasp.H @ x1 + offset <= grasp.tau_max + 1e-6)
         np.testing.assert_allclose(fast.cost_at(x1), ref.cost_at(x0), rtol=1e-5)
-    # the rows are out again for the next, unconstrained step
+    # The rows stay in for TORQUE_ROWS_HOLD solves (one solve a step at the limits), then go out;
+    # either way the unconstrained step's answer is the default one.
     fast.update(grasp.G, grasp.H, w, sub.V_PI, grasp.tau_min, grasp.tau_max)
-    x2, ok2, _, _ = fast.solve()
-    assert ok2 and fast.fallback_count == 1
+    ref.update(grasp.G, grasp.H, w, sub.V_PI, grasp.tau_min, grasp.tau_max)
+    x_ref, _, _, _ = ref.solve()
+    for k in range(ForceProgram.TORQUE_ROWS_HOLD + 2):
+        assert fast._rows_hold == max(ForceProgram.TORQUE_ROWS_HOLD - k, 0)
+        x2, ok2, _, _ = fast.solve()
+        assert ok2 and fast.fallback_count == 1
+        np.testing.assert_allclose(fast.cost_at(x2), ref.cost_at(x_ref), rtol=1e-5)
