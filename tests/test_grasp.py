@@ -140,3 +140,17 @@ def test_paper_example_H_is_the_finger_jacobian_transpose():
                 moved = rotate(p, geo.axis_W[f], geo.p_WJ[f, j], eps) if link >= j else p
                 dp_C = geo.R_WC[c].T @ (moved - p) / eps
                 np.testing.assert_allclose(grasp.H[2 * f + j, 3 * c : 3 * c + 3], dp_C, atol=1e-8)
+
+
+def test_copies_with_other_limits_and_mu_and_force_check():
+    grasp, _ = paper_example()
+    g2 = grasp.with_limits(tau_min=-np.ones(8), tau_max=np.ones(8))
+    np.testing.assert_array_equal(g2.tau_max, np.ones(8))
+    np.testing.assert_array_equal(g2.G, grasp.G)
+    assert grasp.with_mu(0.3).mu[0] == 0.3 and grasp.mu[0] == 1.0
+    with pytest.raises(GraspInputError, match="tau_min must be < tau_max"):
+        grasp.with_limits(tau_min=np.ones(8), tau_max=np.zeros(8))
+    with pytest.raises(GraspInputError, match=r"x must have shape \(27,\)"):
+        grasp.check_force(np.zeros(3))
+    with pytest.raises(GraspInputError, match="x has non-finite entries"):
+        grasp.check_force(np.full(27, np.nan))
