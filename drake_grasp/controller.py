@@ -35,7 +35,7 @@ from drake_grasp.errors import GraspInputError, ModelError
 from drake_grasp.grasp import GraspModel
 from drake_grasp.plant import Contact, ContactKinematics, find_contacts, grasp_from_plant
 from drake_grasp.problems import ForceProgram, active_force_closure
-from drake_grasp.subspaces import FixedDimensionBases, active_internal_basis, decompose
+from drake_grasp.subspaces import FixedDimensionBases, ObjectFrameBasis, decompose
 
 __all__ = ["DEFAULT_SOLVER_OPTIONS", "GraspDiagnostics", "WholeHandGraspController", "object_weight_wrench"]
 
@@ -227,8 +227,9 @@ class WholeHandGraspController(LeafSystem):
             every step.
         fast: the real-time path: ``ForceProgram(fast=True)`` programs (the solver's fast
             preset under ``solver_options``) and Problem 6 in the z-form (x = x0 + V_AI z)
-            with V_AI and x0 from :func:`~drake_grasp.subspaces.active_internal_basis` (two
-            small Cholesky factorizations, no SVD) when it applies. Same optimum as the
+            with V_AI and x0 from :class:`~drake_grasp.subspaces.ObjectFrameBasis` (the
+            projector onto Ker G is constant in the object frame: two matrix products and
+            one q×q Cholesky factorization a step, no SVD) when it applies. Same optimum as the
             default within an interior-point tolerance (|dx| <= 3.2e-4 N measured, 2e-3 N
             asserted; see ``benchmarks/README.md``), not to 1e-6. On by default: this is
             a real-time controller. False: the x-form programs with ``solver_options`` as
@@ -323,10 +324,17 @@ class WholeHandGraspController(LeafSystem):
                       mu_safety=self.mu_safety, min_normal_force=self.min_normal_force,
                       torque_limits=bool(np.any(np.isfinite(self.tau_min)) or np.any(np.isfinite(self.tau_max))),
                       num_passive_internal=sub.V_PI.shape[1], fast=self.fast)
-        # The z-form needs Lorentz cones (Clarabel/SCS) and fixed dims; the cheap basis applies
-        # when rank G = 6 and dim U_AI = nu at the nominal grasp (else SVDs every step).
-        basis = active_internal_basis(grasp.G, grasp.H)
-        self._cheap_basis = basis is not None and basis[0].shape[1] == sub.V_AI.shape[1]
+        # The z-form needs Lorentz cones (Clarabel/SCS) and fixed dims; the cheap basis (constant
+        # projector onto Ker G in the object frame) applies when rank G = 6 and dim U_AI = nu at the
+        # nominal grasp (else SVDs every step).
+        self._frame_basis = None
+        if sub.rank_G == 6:
+            frame_basis = ObjectFrameBasis(self.kinematics.G_O, grasp.H)
+            R_WO = plant.EvalBodyPoseInWorld(self._context, object_body).rotation().matrix()
+            basis = frame_basis(R_WO, grasp.H, np.zeros(6))
+            if basis is not None and basis[0].shape[1] == sub.V_AI.shape[1]:
+                self._frame_basis = frame_basis
+        self._cheap_basis = self._frame_basis is not None
         self._z_form = self.fast and primary == 6 and sub.rank_G == 6 and str(solver).lower() != "csdp"
         self.programs = {primary: ForceProgram(n, nu, problem=primary, form="z" if self._z_form else "x",
                                                num_active_internal=sub.V_AI.shape[1] if self._z_form else None,
@@ -414,10 +422,10 @@ class WholeHandGraspController(LeafSystem):
             return finish(hold(), self._failed(STATUS_INVALID, "plant_state has non-finite entries", prev))
         t0 = time.perf_counter()
         plant.SetPositionsAndVelocities(ctx, x_state)
+        R_WO = plant.EvalBodyPoseInWorld(ctx, self._object_body).rotation().matrix()
         if wrench_connected:
             w = np.array(self._wrench_port.Eval(context), dtype=float)
         else:
-            R_WO = plant.EvalBodyPoseInWorld(ctx, self._object_body).rotation().matrix()
             w = _weight_wrench(R_WO, self._p_BoBcm_B, self._weight_f_W)
         if not np.isfinite(w).all():
             return finish(hold(), self._failed(STATUS_INVALID, "external_wrench has non-finite entries", prev))
@@ -431,7 +439,7 @@ class WholeHandGraspController(LeafSystem):
         skips = prev.primary_skips_left
         order = self.problem_order[1:] if skips > 0 and len(self.problem_order) > 1 else self.problem_order
         if self._z_form and order[0] == self.problem_order[0]:  # the z-form basis only if Problem 6 is tried
-            basis = active_internal_basis(G, H, w) if self._cheap_basis else None
+            basis = self._frame_basis(R_WO, H, w) if self._cheap_basis else None
             if basis is not None:
                 V_AI, x0 = basis  # V_PI only if Problem 5 runs
             else:  # nearly rank deficient here: SVDs, same dimensions

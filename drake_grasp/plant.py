@@ -816,6 +816,12 @@ class ContactKinematics:
     def num_contacts(self) -> int:
         return self._n
 
+    @property
+    def G_O(self) -> np.ndarray:
+        """(6, 3n) the grasp map in the object frame O, constant: ``G = diag(R_WO, R_WO) G_O``
+        (rows ``[torque; force]`` about Bo, columns the contact-frame forces)."""
+        return self._G_O.reshape(6, 3 * self._n).copy()
+
     def update(self, plant_context) -> tuple[np.ndarray, np.ndarray]:
         """G (6×3n) and H (nu×3n) at ``plant_context`` (the plant's own context).
 

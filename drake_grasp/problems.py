@@ -348,12 +348,13 @@ class ForceProgram:
             the solver's :func:`~drake_grasp.solvers.fast_options` (Clarabel:
             tolerances 1e-7, no equilibration, no iterative refinement); no
             ``n_i >= 0`` rows when ``min_normal_force`` is 0 (the cone implies
-            them); the torque-limit rows are left out of the first solve and
-            the problem is re-solved with them only when the optimum found
-            violates a limit (the optimum of the larger set is optimal for the
-            smaller one whenever it lies in it; counted in ``fallback_count``),
-            and after such a re-solve the rows stay in for the next
-            ``TORQUE_ROWS_HOLD`` solves (a hand working at its limits solves once a step);
+            them); the guard rows (torque limits, ``n_i >= min_normal_force``)
+            are left out of the first solve and the problem is re-solved with
+            them only when the optimum found violates one (the optimum of the
+            larger set is optimal for the smaller one whenever it lies in it;
+            counted in ``fallback_count``), and after such a re-solve the rows
+            stay in for the next ``GUARD_ROWS_HOLD`` solves (a hand working at
+            its limits solves once a step);
             Problem 6 on Clarabel minimizes ``||H x||²`` as a QP (one minimizer
             with ``||H x||``: H is injective on U_AI). A failed fast solve
             other than an infeasibility is retried with the default options.
@@ -407,7 +408,7 @@ class ForceProgram:
         self._squared = self.fast and self.problem == 6 and str(solver).lower() == "clarabel"
         self.build_count = 0
         self.fallback_count = 0
-        self._rows_hold = 0  # fast mode: solves left that keep the torque rows in (see solve())
+        self._rows_hold = 0  # fast mode: solves left that keep the guard rows in (see solve())
         r = int(num_passive_internal)
         if form == "z":
             d = 3 * self.n - 6 - r if num_active_internal is None else int(num_active_internal)
@@ -436,18 +437,28 @@ class ForceProgram:
             self._tau_cone = prog.AddLorentzConeConstraint(self._A_tau, self._b_tau,
                                                            np.concatenate([self.s_tau, self.z]))
             self._tau_cone.evaluator().set_description("||H (x0 + V_AI z)|| <= s_tau")
-        # Cone i: (mu n_i, t1_i, t2_i) of x_i = x0_i + V_i z, i.e. rows (2, 0, 1) of V_i, row 0 times mu_i.
-        self._cone_rows = np.array([2, 0, 1])
-        self._cone_scale = np.ones((n, 3, 1))
-        self._cone_scale[:, 0, 0] = self.mu_design
+        # Cone i: (mu n_i, t1_i, t2_i) of x_i = x0_i + V_i z, i.e. rows (2, 0, 1) of V_i, row 0 times
+        # mu_i: rows 3i..3i+2 of K V and K x0 with K this (3n, 3n) permutation-and-scaling matrix.
+        K = np.zeros((3 * n, 3 * n))
+        i3 = 3 * np.arange(n)
+        K[i3, i3 + 2] = self.mu_design
+        K[i3 + 1, i3] = 1.0
+        K[i3 + 2, i3 + 1] = 1.0
+        self._cone_map = K
         self._cones = [prog.AddLorentzConeConstraint(np.zeros((3, d)), np.zeros(3), self.z) for _ in range(n)]
         for i, c in enumerate(self._cones):
             c.evaluator().set_description(f"friction cone {i}")
+        self._cone_updates = [(c.evaluator().UpdateCoefficients, slice(3 * i, 3 * i + 3))
+                              for i, c in enumerate(self._cones)]
+        self._quad_update = self._quad_cost.evaluator().UpdateCoefficients if self._squared else None
         self._normal_bound = None
-        self._inf_n = np.full(n, np.inf)
+        self._inf_n, self._minus_inf_n = np.full(n, np.inf), np.full(n, -np.inf)
         self._inf_q_lo, self._inf_q_hi = np.full(q, -np.inf), np.full(q, np.inf)
+        self._normal_rows = None  # fast mode: (A, lb) of the min-normal-force rows, applied as guard rows
         if not (self.fast and self.min_normal_force == 0.0):
-            self._normal_bound = prog.AddLinearConstraint(np.zeros((n, d)), np.zeros(n), self._inf_n, self.z)
+            # Fast: rows with both bounds infinite reach no solver (guard rows, see solve()).
+            lb = self._minus_inf_n if self.fast else np.zeros(n)
+            self._normal_bound = prog.AddLinearConstraint(np.zeros((n, d)), lb, self._inf_n, self.z)
             self._normal_bound.evaluator().set_description("min normal force")
         self._torque = None
         self._lo = self._hi = None
@@ -496,11 +507,16 @@ class ForceProgram:
         for i, c in enumerate(self._cones):
             c.evaluator().set_description(f"friction cone {i}")
         self._normal_bound = None
+        self._normal_rows = None
+        self._inf_n, self._minus_inf_n = np.full(n, np.inf), np.full(n, -np.inf)
         if not (self.fast and self.min_normal_force == 0.0):  # mu n >= |f_t| already gives n >= 0
+            # Fast: a guard (see solve()), out of the first solve (an infinite bound reaches no solver).
             self._normal_bound = prog.AddBoundingBoxConstraint(
-                np.full(n, self.min_normal_force), np.full(n, np.inf), self.x[2::3]
+                self._minus_inf_n if self.fast else np.full(n, self.min_normal_force), self._inf_n, self.x[2::3]
             )
             self._normal_bound.evaluator().set_description("min normal force")
+            if self.fast:
+                self._normal_rows = (None, np.full(n, self.min_normal_force))
         self._torque = None
         self._lo = self._hi = None
         if self.torque_limits and q > 0:
@@ -518,8 +534,8 @@ class ForceProgram:
             V_PI: (3n, r) orthonormal basis of U_PI (Problems 5 and 6; unused by ``form="z"``).
             tau_min, tau_max: (q,) limits [N·m]; tau_offset: (q,) torque added
                 to H x by the caller (e.g. gravity compensation) [N·m].
-            V_AI: (3n, d) orthonormal basis of U_AI, x0: (3n,) ``-G^+ w_ext`` [N]: ``form="z"``
-                only; computed from G and H when omitted.
+            V_AI: (3n, d) a basis of U_AI (orthonormal or not: only its span matters), x0: (3n,)
+                ``-G^+ w_ext`` [N]: ``form="z"`` only; computed from G and H when omitted.
         """
         if self.form == "z":
             return self._update_z(G, H, w_ext, V_PI, tau_min, tau_max, tau_offset, V_AI, x0)
@@ -569,21 +585,22 @@ class ForceProgram:
         M = H @ V_AI  # tau = H x0 + M z
         tau0 = H @ x0
         if self._squared:
-            self._quad_cost.evaluator().UpdateCoefficients(2.0 * (M.T @ M), 2.0 * (M.T @ tau0),
-                                                           float(tau0 @ tau0), True)
+            MT = M.T
+            self._quad_update(2.0 * (MT @ M), 2.0 * (MT @ tau0), float(tau0 @ tau0), True)
         else:
             self._A_tau[1:, 1:] = M
             self._b_tau[1:] = tau0
             self._tau_cone.evaluator().UpdateCoefficients(self._A_tau, self._b_tau)
-        V3 = V_AI.reshape(n, 3, d)
-        x3 = x0.reshape(n, 3)
-        A = V3[:, self._cone_rows, :] * self._cone_scale  # (n, 3, d)
-        b = x3[:, self._cone_rows] * self._cone_scale[:, :, 0]  # (n, 3)
-        for i, c in enumerate(self._cones):
-            c.evaluator().UpdateCoefficients(A[i], b[i])
+        A = self._cone_map @ V_AI  # (3n, d): cone i is rows 3i..3i+2
+        b = self._cone_map @ x0
+        for update, rows in self._cone_updates:
+            update(A[rows], b[rows])
         if self._normal_bound is not None:
-            self._normal_bound.evaluator().UpdateCoefficients(V3[:, 2, :], self.min_normal_force - x3[:, 2],
-                                                              self._inf_n)
+            if self.fast:  # applied by solve() only if the optimum violates them
+                self._normal_rows = (V_AI[2::3], x0[2::3])
+            else:
+                self._normal_bound.evaluator().UpdateCoefficients(V_AI[2::3], self.min_normal_force - x0[2::3],
+                                                                  self._inf_n)
         self._M, self._tau0 = M, tau0
         if self._torque is not None:
             lo = self._inf_q_lo if tau_min is None else np.asarray(tau_min, dtype=float)
@@ -596,7 +613,7 @@ class ForceProgram:
                 self._torque.evaluator().UpdateCoefficients(M, lo - tau0, hi - tau0)
         self._G, self._H, self._w, self._V_PI, self._V_AI, self._x0 = G, H, w_ext, V_PI, V_AI, x0
 
-    TORQUE_ROWS_HOLD = 20  # fast mode: solves that keep the torque rows after a violated limit
+    GUARD_ROWS_HOLD = 20  # fast mode: solves that keep the guard rows in after a violated guard
 
     def _solve_once(self, options):
         result = self._solver.Solve(self.prog, None, options)
@@ -607,48 +624,70 @@ class ForceProgram:
             return self._x0 + self._V_AI @ result.get_x_val()[self._z_index], info
         return result.get_x_val()[self._x_index], info
 
-    def _with_torque_rows(self, options):
-        """Solves with the torque-limit rows in, then takes them out again (fast mode)."""
-        ev = self._torque.evaluator()
-        if self.form == "z":
-            ev.UpdateCoefficients(self._M, self._lo - self._tau0, self._hi - self._tau0)
-        else:
-            ev.UpdateCoefficients(self._H, self._lo, self._hi)
+    def _has_guards(self) -> bool:
+        """Fast mode with guard rows to apply: torque limits (given to update) or min normal forces."""
+        return self.fast and ((self._torque is not None and self._lo is not None) or self._normal_rows is not None)
+
+    def _violates_guards(self, x) -> bool:
+        if self._torque is not None and self._lo is not None:
+            tau = self._H @ x
+            if (tau < self._lo).any() or (tau > self._hi).any():
+                return True
+        return self._normal_rows is not None and x[2::3].min() < self.min_normal_force
+
+    def _set_guard_rows(self, on: bool):
+        if self._torque is not None and self._lo is not None:
+            ev = self._torque.evaluator()
+            if not on:
+                shape = self._M.shape if self.form == "z" else self._H.shape
+                ev.UpdateCoefficients(np.zeros(shape), np.full(self.q, -np.inf), np.full(self.q, np.inf))
+            elif self.form == "z":
+                ev.UpdateCoefficients(self._M, self._lo - self._tau0, self._hi - self._tau0)
+            else:
+                ev.UpdateCoefficients(self._H, self._lo, self._hi)
+        if self._normal_rows is not None:
+            A, lb = self._normal_rows
+            ev = self._normal_bound.evaluator()
+            if self.form == "z":  # (V rows, x0 rows) of the normal forces: n(z) = x0_n + V_n z >= f_min
+                ev.UpdateCoefficients(A, self.min_normal_force - lb if on else self._minus_inf_n, self._inf_n)
+            else:
+                ev.UpdateLowerBound(lb if on else self._minus_inf_n)
+
+    def _with_guard_rows(self, options):
+        """Solves with the guard rows (torque limits, min normal forces) in, then takes them out (fast mode)."""
+        self._set_guard_rows(True)
         try:
             return self._solve_once(options)
         finally:
-            shape = self._M.shape if self.form == "z" else self._H.shape
-            ev.UpdateCoefficients(np.zeros(shape), np.full(self.q, -np.inf), np.full(self.q, np.inf))
+            self._set_guard_rows(False)
 
     def solve(self):
         """Solves with the current coefficients. Returns ``(x, success, info, wall_time_s)``;
         ``x`` is NaN when the solve failed."""
         t0 = time.perf_counter()
-        limited = self.fast and self._torque is not None and self._lo is not None
-        if limited and self._rows_hold > 0:
-            # A recent optimum violated the limits: keep the rows in for a while rather than
+        guarded = self._has_guards()
+        if guarded and self._rows_hold > 0:
+            # A recent optimum violated a guard: keep the rows in for a while rather than
             # solving twice every step while the hand works at its limits.
             self._rows_hold -= 1
-            x, info = self._with_torque_rows(self._options)
+            x, info = self._with_guard_rows(self._options)
         else:
             _QUIET.active = self.fast
             try:
                 x, info = self._solve_once(self._options)
             finally:
                 _QUIET.active = False
-            if x is not None and limited:
-                tau = self._H @ x
-                if (tau < self._lo).any() or (tau > self._hi).any():
-                    self.fallback_count += 1
-                    self._rows_hold = self.TORQUE_ROWS_HOLD
-                    x, info = self._with_torque_rows(self._options)
+            if x is not None and guarded and self._violates_guards(x):
+                self.fallback_count += 1
+                self._rows_hold = self.GUARD_ROWS_HOLD
+                x, info = self._with_guard_rows(self._options)
         if self.fast:
             if x is None and "Infeasible" not in info.status:
                 # A numerical failure of the loose settings: the default settings, all rows in.
                 self.fallback_count += 1
                 if self._default_options is None:
                     self._default_options = make_solver(self.solver_name, self._user_options)[1]
-                x, info = self._with_torque_rows(self._default_options) if limited else \
+                x, info = self._with_guard_rows(self._default_options) if guarded else \
                     self._solve_once(self._default_options)
         wall = time.perf_counter() - t0
         if x is None:

@@ -29,6 +29,8 @@ while the object stays put.
 
 from __future__ import annotations
 
+import copy
+
 import os
 import time
 from collections.abc import Mapping
@@ -176,7 +178,13 @@ class _Logger(LeafSystem):
         self.DeclarePeriodicPublishEvent(period_sec=period, offset_sec=0.0, publish=self._publish)
 
     def _publish(self, context):
-        results = self._results.Eval(context)
+        # A copy of the ContactResults (one C++ copy, ~1 us) rather than reading its point
+        # pairs here (~65 us a step on the paper hand): process() reads them after the run.
+        self.raw.append((context.get_time(), np.array(self._state.Eval(context)),
+                         copy.copy(self._results.Eval(context)), self._diagnostics.Eval(context)))
+
+    def _object_pairs(self, results) -> list[tuple]:
+        """(bodyA, bodyB, force on B [N], point [m], nhat_BA_W) of the point pairs touching the object, in W."""
         obj = self._object_index
         pairs = []
         for k in range(results.num_point_pair_contacts()):
@@ -184,8 +192,7 @@ class _Logger(LeafSystem):
             a, b = int(info.bodyA_index()), int(info.bodyB_index())
             if obj == a or obj == b:
                 pairs.append((a, b, info.contact_force(), info.contact_point(), info.point_pair().nhat_BA_W))
-        self.raw.append((context.get_time(), np.array(self._state.Eval(context)), pairs,
-                         self._diagnostics.Eval(context)))
+        return pairs
 
     def process(self) -> list[dict]:
         """Rows of logged quantities in the controller's conventions (see :class:`SimulationLog`)."""
@@ -198,7 +205,8 @@ class _Logger(LeafSystem):
         contact_body = np.array([c.body_index for c in contacts])
         n, nu = len(contacts), plant.num_actuators()
         rows = []
-        for t, state, pairs, diag in self.raw:
+        for t, state, results, diag in self.raw:
+            pairs = self._object_pairs(results)
             finite_state = bool(np.all(np.isfinite(state)))
             plant.SetPositionsAndVelocities(ctx, np.where(np.isfinite(state), state, 0.0))
             X_WO = plant.EvalBodyPoseInWorld(ctx, obj_body)

@@ -27,6 +27,7 @@ from drake_grasp.grasp import GraspModel
 
 __all__ = [
     "FixedDimensionBases",
+    "ObjectFrameBasis",
     "Subspaces",
     "active_internal_basis",
     "decompose",
@@ -117,6 +118,66 @@ def active_internal_basis(G: np.ndarray, H: np.ndarray, w_ext=None, rtol: float 
     V_AI = np.linalg.solve(L, V.T).T  # V L^{-T}: same span, V_AI^T V_AI = I
     x0 = None if w_ext is None else -(GT @ Y[:, 0])
     return V_AI, x0
+
+
+class ObjectFrameBasis:
+    """``(V, x0)`` for Problem 6's z-form each step when the contact frames are fixed on the object.
+
+    With contact frames fixed on the object O, ``G = diag(R_WO, R_WO) G_O`` where ``G_O``
+    (6, 3n) is the grasp map in O, a constant. Then ``Ker G = Ker G_O`` and
+    ``G^+ = G_O^+ diag(R_WO, R_WO)^T``, so the projector ``P = I - G_O^+ G_O`` onto Ker G and
+    ``G_O^+`` are computed once, and a step costs two matrix products and one q×q Cholesky
+    factorization (the rank check), no factorization of G:
+
+    * ``V = s P H^T`` (3n, q) spans ``U_AI = P range H^T`` (the spanning definition of U_AI,
+      see the module docstring). It is not orthonormal: the z-form ``x = x0 + V z`` needs only
+      its span, and every z gives a force with ``x - x0`` in U_AI. The scalar ``s`` brings V's
+      columns to about unit norm at the nominal H (it keeps z in newtons);
+    * ``x0 = -G^+ w_ext = -G_O^+ [R_WO^T tau; R_WO^T f]`` (3n,), the minimum-norm equilibrium force.
+
+    Args:
+        G_O: (6, 3n) grasp map in the object frame (``ContactKinematics.G_O``), rank 6.
+        H_nominal: (q, 3n) an H at which to set the column scale (default: s = 1).
+        rtol: a step is declined (``None``) when a pivot of the Cholesky factor of ``V^T V``
+            is below ``rtol`` times the square root of its largest diagonal entry (U_AI has
+            lost a dimension, or nearly): use :class:`FixedDimensionBases` then.
+
+    Raises:
+        ValueError: G_O is not (6, 3n) with 3n > 6, or its rank is below 6.
+    """
+
+    def __init__(self, G_O, H_nominal=None, rtol: float = 1e-6):
+        G_O = np.asarray(G_O, dtype=float)
+        if G_O.ndim != 2 or G_O.shape[0] != 6 or G_O.shape[1] <= 6:
+            raise ValueError(f"G_O must have shape (6, 3n) with 3n > 6; got {G_O.shape}")
+        s = np.linalg.svd(G_O, compute_uv=False)
+        if s[-1] <= 1e-9 * s[0]:
+            raise ValueError(f"G_O must have rank 6 (the object's wrench space); singular values {s}")
+        self.G_O = G_O
+        self.G_O_pinv = np.linalg.pinv(G_O)  # (3n, 6)
+        self.P = np.eye(G_O.shape[1]) - self.G_O_pinv @ G_O  # onto Ker G_O = Ker G
+        self.rtol = float(rtol)
+        self.scale = 1.0
+        if H_nominal is not None:
+            norms = np.linalg.norm(self.P @ np.asarray(H_nominal, dtype=float).T, axis=0)
+            if norms.size and norms.max() > 0:
+                self.scale = float(1.0 / np.mean(norms[norms > 0]))
+        self._sP = self.scale * self.P
+
+    def __call__(self, R_WO: np.ndarray, H: np.ndarray, w_ext: np.ndarray):
+        """``(V, x0)`` at the object orientation ``R_WO`` (3, 3), force map H (q, 3n) and
+        external wrench ``w_ext`` (6,) ``[torque; force]`` in W; None when declined (see rtol)."""
+        V = self._sP @ H.T
+        C = V.T @ V
+        try:
+            L = np.linalg.cholesky(C)
+        except np.linalg.LinAlgError:
+            return None
+        if L.diagonal().min() <= self.rtol * np.sqrt(C.diagonal().max()):
+            return None
+        x0 = self.G_O_pinv @ (w_ext.reshape(2, 3) @ R_WO).reshape(6)  # rows R_WO^T w_i
+        np.negative(x0, out=x0)
+        return V, x0
 
 
 def _intersect(U: np.ndarray, W_perp: np.ndarray, tol: float) -> np.ndarray:

@@ -1,4 +1,5 @@
-"""The controller's real-time path: active_internal_basis, ForceProgram(form="z"), controller fast=True."""
+"""The controller's real-time path: active_internal_basis, ObjectFrameBasis, ForceProgram(form="z"),
+controller fast=True."""
 
 import numpy as np
 import pytest
@@ -8,7 +9,7 @@ from drake_grasp.controller import WholeHandGraspController
 from drake_grasp.example import gravity_wrench
 from drake_grasp.plant import make_grasp_scene
 from drake_grasp.problems import ForceProgram
-from drake_grasp.subspaces import active_internal_basis
+from drake_grasp.subspaces import ObjectFrameBasis, active_internal_basis
 from tests.controller_steps import step as _step
 
 X_ATOL = 2e-3  # [N], the fast preset's stated agreement with the default solve (benchmarks/README.md)
@@ -39,6 +40,67 @@ def test_active_internal_basis_declines_rank_deficient(example):
     G = grasp.G.copy()
     G[5] = G[4]  # rank G = 5
     assert active_internal_basis(G, grasp.H, w) is None
+
+
+def _rotation(seed):
+    q, _ = np.linalg.qr(np.random.default_rng(seed).normal(size=(3, 3)))
+    return q * np.sign(np.linalg.det(q))
+
+
+@pytest.mark.parametrize("seed", [0, 1, 2])
+def test_object_frame_basis_spans_U_AI_at_any_orientation(example, seed):
+    # Take the paper's G as the object-frame map G_O; at orientation R the grasp map is
+    # diag(R, R) G_O, and the basis must span that grasp's U_AI with x0 = -G^+ w.
+    grasp, w, _ = example
+    basis = ObjectFrameBasis(grasp.G, grasp.H)
+    R = _rotation(seed) if seed else np.eye(3)
+    G = np.kron(np.eye(2), R) @ grasp.G
+    rng = np.random.default_rng(seed)
+    H = grasp.H + 0.01 * rng.normal(size=grasp.H.shape) * (grasp.H != 0)  # another hand posture
+    sub = decompose(type(grasp)(G, H, grasp.mu))
+    V, x0 = basis(R, H, w)
+    assert V.shape == sub.V_AI.shape
+    Q, _ = np.linalg.qr(V)
+    np.testing.assert_allclose(Q @ Q.T, sub.V_AI @ sub.V_AI.T, atol=1e-10)  # same span
+    np.testing.assert_allclose(x0, -np.linalg.pinv(G) @ w, atol=1e-12)
+    np.testing.assert_allclose(G @ (x0 + V @ rng.normal(size=V.shape[1])), -w, atol=1e-12)
+    assert 0.5 < np.mean(np.linalg.norm(V, axis=0)) < 2.0  # columns scaled to about unit norm
+
+
+def test_object_frame_basis_declines_rank_deficient(example):
+    grasp, w, _ = example
+    basis = ObjectFrameBasis(grasp.G, grasp.H)
+    H = grasp.H.copy()
+    H[3] = 0.0  # an actuator that moves no contact: dim U_AI < q
+    assert basis(np.eye(3), H, w) is None
+    G = grasp.G.copy()
+    G[5] = G[4]  # rank 5
+    with pytest.raises(ValueError, match="rank 6"):
+        ObjectFrameBasis(G)
+    with pytest.raises(ValueError, match="shape"):
+        ObjectFrameBasis(grasp.G[:5])
+
+
+def test_z_form_min_normal_force_guard_rows(example):
+    # fast=True leaves the n >= f_min rows out of the first solve; when the optimum found
+    # violates them the program re-solves with them in and matches the default solve.
+    grasp, w, sub = example
+    kw = dict(problem=6, mu=grasp.mu, num_passive_internal=sub.V_PI.shape[1], min_normal_force=1.0)
+    ref, z = ForceProgram(9, 8, **kw), ForceProgram(9, 8, fast=True, form="z", **kw)
+    free = ForceProgram(9, 8, **dict(kw, min_normal_force=0.0))
+    for fp in (ref, z, free):
+        fp.update(grasp.G, grasp.H, w, sub.V_PI, grasp.tau_min, grasp.tau_max)
+    x_free, ok_free, _, _ = free.solve()
+    assert ok_free and x_free[2::3].min() < 1.0  # the bound binds here
+    x0, ok0, _, _ = ref.solve()
+    x1, ok1, _, _ = z.solve()
+    assert ok0 and ok1 and z.fallback_count == 1
+    assert x1[2::3].min() >= 1.0 - 1e-6
+    np.testing.assert_allclose(x1, x0, atol=X_ATOL)
+    assert z._rows_hold == ForceProgram.GUARD_ROWS_HOLD  # kept in for the next solves
+    x2, ok2, _, _ = z.solve()
+    assert ok2 and z.fallback_count == 1 and z._rows_hold == ForceProgram.GUARD_ROWS_HOLD - 1
+    np.testing.assert_allclose(x2, x0, atol=X_ATOL)
 
 
 @pytest.mark.parametrize("fast", [False, True])

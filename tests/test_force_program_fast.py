@@ -33,9 +33,10 @@ def test_fast_equals_default(example, problem, min_normal_force):
         if problem != 4:  # Problem 4's optimum is not unique (passive internal force)
             np.testing.assert_allclose(x1, x0, atol=2e-3)
         assert np.max(np.abs(grasp.G @ x1 + w_k)) < 1e-6
+        assert np.min(x1[2::3]) >= min_normal_force - 1e-6  # a guard row, applied when violated
     assert fast.build_count == 1
-    if problem != 4:  # Problem 4 (degenerate optimum) may need the default-settings retry
-        assert fast.fallback_count == 0
+    if problem != 4 and min_normal_force == 0:  # Problem 4 (degenerate optimum) may need the
+        assert fast.fallback_count == 0  # default-settings retry; n >= 0.5 binds here: re-solves
 
 
 def test_fast_falls_back_when_a_torque_limit_binds(example):
@@ -53,13 +54,13 @@ def test_fast_falls_back_when_a_torque_limit_binds(example):
     if ok0:
         assert np.all(grasp.H @ x1 + offset <= grasp.tau_max + 1e-6)
         np.testing.assert_allclose(fast.cost_at(x1), ref.cost_at(x0), rtol=1e-5)
-    # The rows stay in for TORQUE_ROWS_HOLD solves (one solve a step at the limits), then go out;
+    # The rows stay in for GUARD_ROWS_HOLD solves (one solve a step at the limits), then go out;
     # either way the unconstrained step's answer is the default one.
     fast.update(grasp.G, grasp.H, w, sub.V_PI, grasp.tau_min, grasp.tau_max)
     ref.update(grasp.G, grasp.H, w, sub.V_PI, grasp.tau_min, grasp.tau_max)
     x_ref, _, _, _ = ref.solve()
-    for k in range(ForceProgram.TORQUE_ROWS_HOLD + 2):
-        assert fast._rows_hold == max(ForceProgram.TORQUE_ROWS_HOLD - k, 0)
+    for k in range(ForceProgram.GUARD_ROWS_HOLD + 2):
+        assert fast._rows_hold == max(ForceProgram.GUARD_ROWS_HOLD - k, 0)
         x2, ok2, _, _ = fast.solve()
         assert ok2 and fast.fallback_count == 1
         np.testing.assert_allclose(fast.cost_at(x2), ref.cost_at(x_ref), rtol=1e-5)
