@@ -581,7 +581,6 @@ class ForceProgram:
         r = 3 * self.n - 6 - d if V_PI is None else V_PI.shape[1]
         if d != self.d:
             self._build_z(r, d)
-        n = self.n
         M = H @ V_AI  # tau = H x0 + M z
         tau0 = H @ x0
         if self._squared:

@@ -30,7 +30,6 @@ while the object stays put.
 from __future__ import annotations
 
 import copy
-
 import os
 import time
 from collections.abc import Mapping
