@@ -137,6 +137,16 @@ def _weight_wrench(R_WO: np.ndarray, p_BoBcm_B: np.ndarray, f_W: np.ndarray) -> 
                      f_W[0], f_W[1], f_W[2]])
 
 
+def _weight_wrench_map(p_BoBcm_B: np.ndarray, f_W: np.ndarray):
+    """``(A, c)`` with ``_weight_wrench(R, p, f) == A @ R.ravel() + c`` for every rotation R:
+    the torque ``(R p) × f = -[f]× (I ⊗ p^T) vec(R)`` is linear in R (row-major ravel)."""
+    f = np.asarray(f_W, dtype=float)
+    minus_f_cross = -np.array([[0.0, -f[2], f[1]], [f[2], 0.0, -f[0]], [-f[1], f[0], 0.0]])
+    A = np.zeros((6, 9))
+    A[:3] = minus_f_cross @ np.kron(np.eye(3), np.asarray(p_BoBcm_B, dtype=float).reshape(1, 3))
+    return A, np.concatenate([np.zeros(3), f])
+
+
 def _baked_discovery_context(plant: MultibodyPlant, scene_graph):
     """A plant context at default positions whose geometry-query port holds a baked QueryObject."""
     plant_context = plant.CreateDefaultContext()
@@ -228,8 +238,8 @@ class WholeHandGraspController(LeafSystem):
         fast: the real-time path: ``ForceProgram(fast=True)`` programs (the solver's fast
             preset under ``solver_options``) and Problem 6 in the z-form (x = x0 + V_AI z)
             with V_AI and x0 from :class:`~drake_grasp.subspaces.ObjectFrameBasis` (the
-            projector onto Ker G is constant in the object frame: two matrix products and
-            one q×q Cholesky factorization a step, no SVD) when it applies. Same optimum as the
+            projector onto Ker G is constant in the object frame: two matrix products a
+            step, no factorization) when rank G = 6 and dim U_AI = nu at the nominal grasp. Same optimum as the
             default within an interior-point tolerance (|dx| <= 3.2e-4 N measured, 2e-3 N
             asserted; see ``benchmarks/README.md``), not to 1e-6. On by default: this is
             a real-time controller. False: the x-form programs with ``solver_options`` as
@@ -282,6 +292,7 @@ class WholeHandGraspController(LeafSystem):
         # controller's own context is never given other parameters).
         self._weight_f_W = object_body.get_mass(self._context) * plant.gravity_field().gravity_vector()
         self._p_BoBcm_B = np.array(object_body.CalcCenterOfMassInBodyFrame(self._context))
+        self._weight_A, self._weight_c = _weight_wrench_map(self._p_BoBcm_B, self._weight_f_W)
         if torque_limits is None:
             self.tau_min, self.tau_max = np.array(grasp.tau_min), np.array(grasp.tau_max)
         else:
@@ -328,11 +339,9 @@ class WholeHandGraspController(LeafSystem):
         # projector onto Ker G in the object frame) applies when rank G = 6 and dim U_AI = nu at the
         # nominal grasp (else SVDs every step).
         self._frame_basis = None
-        if sub.rank_G == 6:
+        if sub.rank_G == 6 and sub.V_AI.shape[1] == nu:
             frame_basis = ObjectFrameBasis(self.kinematics.G_O, grasp.H)
-            R_WO = plant.EvalBodyPoseInWorld(self._context, object_body).rotation().matrix()
-            basis = frame_basis(R_WO, grasp.H, np.zeros(6))
-            if basis is not None and basis[0].shape[1] == sub.V_AI.shape[1]:
+            if frame_basis.full_rank(grasp.H):
                 self._frame_basis = frame_basis
         self._cheap_basis = self._frame_basis is not None
         self._z_form = self.fast and primary == 6 and sub.rank_G == 6 and str(solver).lower() != "csdp"
@@ -426,7 +435,7 @@ class WholeHandGraspController(LeafSystem):
         if wrench_connected:
             w = np.array(self._wrench_port.Eval(context), dtype=float)
         else:
-            w = _weight_wrench(R_WO, self._p_BoBcm_B, self._weight_f_W)
+            w = self._weight_A @ R_WO.ravel() + self._weight_c  # = _weight_wrench(R_WO, p_BoBcm_B, f_W)
         if not np.isfinite(w).all():
             return finish(hold(), self._failed(STATUS_INVALID, "external_wrench has non-finite entries", prev))
         G, H = self.kinematics.update(ctx)
@@ -439,10 +448,9 @@ class WholeHandGraspController(LeafSystem):
         skips = prev.primary_skips_left
         order = self.problem_order[1:] if skips > 0 and len(self.problem_order) > 1 else self.problem_order
         if self._z_form and order[0] == self.problem_order[0]:  # the z-form basis only if Problem 6 is tried
-            basis = self._frame_basis(R_WO, H, w) if self._cheap_basis else None
-            if basis is not None:
-                V_AI, x0 = basis  # V_PI only if Problem 5 runs
-            else:  # nearly rank deficient here: SVDs, same dimensions
+            if self._cheap_basis:
+                V_AI, x0 = self._frame_basis(R_WO, H, w)  # V_PI only if Problem 5 runs
+            else:  # dim U_AI != nu at the nominal grasp: SVDs, fixed dimensions
                 V_AI, x0, V_PI = self._bases.problem6_z(G, H, w)
         else:
             V_PI = self._bases(G, H)[3]

@@ -746,9 +746,12 @@ class ContactKinematics:
     while contacts don't roll or slide far: rediscover with :func:`find_contacts`
     (and build a new ContactKinematics) when they do.
 
-    The cost is one spatial Jacobian per moving hand body with contacts, plus a
-    few small vectorized numpy operations; palm (world-welded) contacts add no
-    Jacobian.
+    The cost is one spatial Jacobian per kinematic chain with contacts, plus a few
+    small vectorized numpy operations; palm (world-welded) contacts add no Jacobian.
+    A contact on a link A shares the Jacobian of the outermost contact link L of the
+    same chain (A on the path from the world to L): in a tree, the Jacobian column of
+    a velocity v_j at a world point is the same for every body outboard of that joint,
+    so ``J_A(p) = J_L(p)`` with the columns of the joints that do not move A zeroed.
 
     Args:
         plant: the finalized MultibodyPlant the contacts belong to.
@@ -773,16 +776,36 @@ class ContactKinematics:
         self._nu = self._B.shape[1]
         welded = {int(b.index()) for b in plant.GetBodiesWeldedTo(plant.world_body())}
         moving = sorted({c.body_index for c in contacts if c.body_index not in welded})
-        self._bodies = [plant.get_body(BodyIndex(b)) for b in moving]
+        # The velocities that move each contact body (its path from the world), then the
+        # chains: each body's Jacobian comes from the outermost contact body whose path contains its own.
+        nv = plant.num_velocities()
+        path = {b: np.zeros(nv, dtype=bool) for b in moving}
+        for j in plant.GetJointIndices():
+            joint = plant.get_joint(j)
+            if joint.num_velocities() == 0:
+                continue
+            affected = {int(b) for b in plant.GetBodiesKinematicallyAffectedBy([j])}
+            for b in moving:
+                if b in affected:
+                    path[b][joint.velocity_start() : joint.velocity_start() + joint.num_velocities()] = True
+        leaves: list[int] = []
+        leaf_of = {}
+        for b in sorted(moving, key=lambda b: -int(path[b].sum())):
+            leaf = next((L for L in leaves if np.all(path[L] | ~path[b])), None)  # path[b] within path[L]
+            if leaf is None:
+                leaves.append(b)
+                leaf = b
+            leaf_of[b] = leaf
+        self._bodies = [plant.get_body(BodyIndex(b)) for b in leaves]
         self._frames = [b.body_frame() for b in self._bodies]
-        slot = {b: k for k, b in enumerate(moving)}
+        slot = {b: k for k, b in enumerate(leaves)}
         self._moving = np.array([i for i, c in enumerate(contacts) if c.body_index not in welded], dtype=int)
-        self._slot = np.array([slot[contacts[i].body_index] for i in self._moving], dtype=int)
+        self._slot = np.array([slot[leaf_of[contacts[i].body_index]] for i in self._moving], dtype=int)
         self._frame_body = list(zip(self._frames, self._bodies, strict=True))
-        # slot[j] == j: each moving contact on its own body, in order (no gather needed)
-        self._identity_slot = bool(np.array_equal(self._slot, np.arange(len(moving))))
-        self._J = np.zeros((len(moving), 6, plant.num_velocities()))  # [J_w; J_v] of each body origin
-        self._p_WBo = np.zeros((len(moving), 3))
+        # slot[j] == j: each moving contact on its own chain, in order (no gather needed)
+        self._identity_slot = bool(np.array_equal(self._slot, np.arange(len(leaves))))
+        self._J = np.zeros((len(leaves), 6, nv))  # [J_w; J_v] of each chain's outermost body origin
+        self._p_WBo = np.zeros((len(leaves), 3))
         self._zero = np.zeros(3)
         self._world = plant.world_frame()
         # G = diag(R_WO, R_WO) G_O with G_O the grasp map in O: blocks [p_OC]× R_OC and R_OC
@@ -794,6 +817,9 @@ class ContactKinematics:
         G_O[1] = self._R_OC.transpose(1, 0, 2).reshape(3, 3 * n)
         self._G_O = G_O
         self._p_OC_m = self._p_OC[self._moving]
+        # (m, nv, nu): B with the rows of the velocities that do not move contact i's body zeroed.
+        self._B_m = np.array([path[contacts[i].body_index][:, None] * self._B for i in self._moving]).reshape(
+            -1, nv, self._nu)
         self._R_CO_m = np.ascontiguousarray(self._R_OC[self._moving].transpose(0, 2, 1))
         self._S_m = np.zeros((self._moving.size, 3, 3))
         if mu is None:
@@ -815,6 +841,11 @@ class ContactKinematics:
     @property
     def num_contacts(self) -> int:
         return self._n
+
+    @property
+    def jacobian_bodies(self) -> tuple[str, ...]:
+        """Names of the bodies whose spatial Jacobian each update evaluates (one per chain with contacts)."""
+        return tuple(b.name() for b in self._bodies)
 
     @property
     def G_O(self) -> np.ndarray:
@@ -849,7 +880,7 @@ class ContactKinematics:
         S = self._S_m
         _skew_into(S, d)
         Jp = J[:, 3:, :] - np.matmul(S, J[:, :3, :])
-        M = np.matmul(np.matmul(np.matmul(self._R_CO_m, R_WO.T), Jp), self._B)  # (m, 3, nu)
+        M = np.matmul(np.matmul(np.matmul(self._R_CO_m, R_WO.T), Jp), self._B_m)  # (m, 3, nu)
         H.reshape(nu, n, 3)[:, self._moving, :] = M.transpose(2, 0, 1)
         return G, H
 

@@ -126,8 +126,7 @@ class ObjectFrameBasis:
     With contact frames fixed on the object O, ``G = diag(R_WO, R_WO) G_O`` where ``G_O``
     (6, 3n) is the grasp map in O, a constant. Then ``Ker G = Ker G_O`` and
     ``G^+ = G_O^+ diag(R_WO, R_WO)^T``, so the projector ``P = I - G_O^+ G_O`` onto Ker G and
-    ``G_O^+`` are computed once, and a step costs two matrix products and one q×q Cholesky
-    factorization (the rank check), no factorization of G:
+    ``G_O^+`` are computed once, and a step costs two matrix products, no factorization:
 
     * ``V = s P H^T`` (3n, q) spans ``U_AI = P range H^T`` (the spanning definition of U_AI,
       see the module docstring). It is not orthonormal: the z-form ``x = x0 + V z`` needs only
@@ -135,18 +134,20 @@ class ObjectFrameBasis:
       columns to about unit norm at the nominal H (it keeps z in newtons);
     * ``x0 = -G^+ w_ext = -G_O^+ [R_WO^T tau; R_WO^T f]`` (3n,), the minimum-norm equilibrium force.
 
+    Nothing is checked per step. Where H loses rank on Ker G (dim U_AI < q), V's columns
+    become dependent but still span U_AI, so Problem 6 over z is the same problem with a
+    redundant variable (x stays unique: ``H V z = 0`` implies ``V z = 0``, since
+    ``V^T V = s H V``). :meth:`full_rank` is the check for a nominal configuration.
+
     Args:
         G_O: (6, 3n) grasp map in the object frame (``ContactKinematics.G_O``), rank 6.
         H_nominal: (q, 3n) an H at which to set the column scale (default: s = 1).
-        rtol: a step is declined (``None``) when a pivot of the Cholesky factor of ``V^T V``
-            is below ``rtol`` times the square root of its largest diagonal entry (U_AI has
-            lost a dimension, or nearly): use :class:`FixedDimensionBases` then.
 
     Raises:
         ValueError: G_O is not (6, 3n) with 3n > 6, or its rank is below 6.
     """
 
-    def __init__(self, G_O, H_nominal=None, rtol: float = 1e-6):
+    def __init__(self, G_O, H_nominal=None):
         G_O = np.asarray(G_O, dtype=float)
         if G_O.ndim != 2 or G_O.shape[0] != 6 or G_O.shape[1] <= 6:
             raise ValueError(f"G_O must have shape (6, 3n) with 3n > 6; got {G_O.shape}")
@@ -156,7 +157,6 @@ class ObjectFrameBasis:
         self.G_O = G_O
         self.G_O_pinv = np.linalg.pinv(G_O)  # (3n, 6)
         self.P = np.eye(G_O.shape[1]) - self.G_O_pinv @ G_O  # onto Ker G_O = Ker G
-        self.rtol = float(rtol)
         self.scale = 1.0
         if H_nominal is not None:
             norms = np.linalg.norm(self.P @ np.asarray(H_nominal, dtype=float).T, axis=0)
@@ -166,18 +166,21 @@ class ObjectFrameBasis:
 
     def __call__(self, R_WO: np.ndarray, H: np.ndarray, w_ext: np.ndarray):
         """``(V, x0)`` at the object orientation ``R_WO`` (3, 3), force map H (q, 3n) and
-        external wrench ``w_ext`` (6,) ``[torque; force]`` in W; None when declined (see rtol)."""
-        V = self._sP @ H.T
+        external wrench ``w_ext`` (6,) ``[torque; force]`` in W."""
+        x0 = self.G_O_pinv @ (w_ext.reshape(2, 3) @ R_WO).reshape(6)  # rows R_WO^T w_i
+        np.negative(x0, out=x0)
+        return self._sP @ H.T, x0
+
+    def full_rank(self, H: np.ndarray, rtol: float = 1e-6) -> bool:
+        """dim U_AI = q at this H: the pivots of the Cholesky factor of ``V^T V`` all exceed
+        ``rtol`` times the square root of its largest diagonal entry."""
+        V = self._sP @ np.asarray(H, dtype=float).T
         C = V.T @ V
         try:
             L = np.linalg.cholesky(C)
         except np.linalg.LinAlgError:
-            return None
-        if L.diagonal().min() <= self.rtol * np.sqrt(C.diagonal().max()):
-            return None
-        x0 = self.G_O_pinv @ (w_ext.reshape(2, 3) @ R_WO).reshape(6)  # rows R_WO^T w_i
-        np.negative(x0, out=x0)
-        return V, x0
+            return False
+        return bool(L.diagonal().min() > rtol * np.sqrt(C.diagonal().max()))
 
 
 def _intersect(U: np.ndarray, W_perp: np.ndarray, tol: float) -> np.ndarray:

@@ -239,3 +239,15 @@ def test_repeated_steps_are_deterministic(scene, controller, x_nominal):
         assert diag.step_time > 0
     np.testing.assert_allclose(np.array(outputs), np.tile(outputs[0], (20, 1)), atol=1e-12)
     assert steps == sorted(steps) and len(set(steps)) == 20
+
+
+def test_weight_wrench_map_equals_cross_product():
+    from drake_grasp.controller import _weight_wrench, _weight_wrench_map
+
+    rng = np.random.default_rng(0)
+    for _ in range(5):
+        R, _ = np.linalg.qr(rng.normal(size=(3, 3)))
+        p, f = rng.normal(size=3), rng.normal(size=3)
+        A, c = _weight_wrench_map(p, f)
+        np.testing.assert_allclose(A @ R.ravel() + c, _weight_wrench(R, p, f), atol=1e-14)
+        np.testing.assert_allclose(_weight_wrench(R, p, f)[:3], np.cross(R @ p, f), atol=1e-14)

@@ -67,12 +67,17 @@ def test_object_frame_basis_spans_U_AI_at_any_orientation(example, seed):
     assert 0.5 < np.mean(np.linalg.norm(V, axis=0)) < 2.0  # columns scaled to about unit norm
 
 
-def test_object_frame_basis_declines_rank_deficient(example):
+def test_object_frame_basis_rank_deficient(example):
     grasp, w, _ = example
     basis = ObjectFrameBasis(grasp.G, grasp.H)
     H = grasp.H.copy()
     H[3] = 0.0  # an actuator that moves no contact: dim U_AI < q
-    assert basis(np.eye(3), H, w) is None
+    assert basis.full_rank(grasp.H) and not basis.full_rank(H)
+    V, _ = basis(np.eye(3), H, w)  # still spans U_AI, with a redundant (zero) column
+    Q = np.linalg.svd(V, full_matrices=False)[0][:, :7]
+    sub = decompose(type(grasp)(grasp.G, H, grasp.mu))
+    assert sub.V_AI.shape[1] == 7
+    np.testing.assert_allclose(Q @ Q.T, sub.V_AI @ sub.V_AI.T, atol=1e-10)
     G = grasp.G.copy()
     G[5] = G[4]  # rank 5
     with pytest.raises(ValueError, match="rank 6"):
@@ -226,3 +231,29 @@ def test_fast_controller_problem5_fallback(scene):
     u, diag, _ = _step(c, x_nom)
     assert diag.status == "fallback" and diag.problem == 5 and diag.success
     assert np.all(np.abs(u) <= 2.0 + 1e-9)
+
+
+@pytest.mark.parametrize("joint", [0, 3])
+@pytest.mark.parametrize("min_normal_force", [0.0, 0.5])
+def test_z_form_with_dependent_basis_columns(example, joint, min_normal_force):
+    # Where H loses rank on Ker G, V = s P H^T has dependent columns; Problem 6 over z is then
+    # the same problem with a redundant variable: the default x-form's answer, feasible or not.
+    grasp, w, _ = example
+    H = grasp.H.copy()
+    H[joint] = 0.0  # this joint moves no contact: dim U_AI = 7 < q = 8
+    sub = decompose(type(grasp)(grasp.G, H, grasp.mu))
+    assert sub.V_AI.shape[1] == 7
+    V, x0 = ObjectFrameBasis(grasp.G, grasp.H)(np.eye(3), H, w)
+    kw = dict(problem=6, mu=grasp.mu, min_normal_force=min_normal_force)
+    ref = ForceProgram(9, 8, num_passive_internal=sub.V_PI.shape[1], **kw)
+    z = ForceProgram(9, 8, fast=True, form="z", num_active_internal=8, **kw)
+    ref.update(grasp.G, H, w, sub.V_PI, grasp.tau_min, grasp.tau_max)
+    z.update(grasp.G, H, w, None, grasp.tau_min, grasp.tau_max, V_AI=V, x0=x0)
+    x_ref, ok0, info0, _ = ref.solve()
+    x1, ok1, info1, _ = z.solve()
+    assert ok0 == ok1, (info0.status, info1.status)
+    # joint 3 (a distal joint) at 0.5 N: infeasible in both; joint 0 and f_min = 0: solved in both
+    assert ok0 == (joint == 0 or min_normal_force == 0.0)
+    if ok0:
+        np.testing.assert_allclose(x1, x_ref, atol=X_ATOL)
+        assert np.max(np.abs(sub.V_PI.T @ x1)) < 1e-9

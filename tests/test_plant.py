@@ -316,6 +316,9 @@ def test_contact_kinematics_at_nominal(any_hand):
     G, H = kin.update(scene.plant_context(context))
     _assert_same(G, H, grasp, 1e-12)
     assert kin.grasp(scene.plant_context(context)).contact_names == grasp.contact_names
+    # One Jacobian per finger (the outermost contact link), shared by the links inboard of it.
+    fingers = {name.split("_")[0] for name in kin.jacobian_bodies}
+    assert len(kin.jacobian_bodies) == len(fingers) < len({c.body_name for c in grasp.contacts}) - 1
 
 
 def test_contact_kinematics_after_object_translation(paper, three):
