@@ -174,14 +174,14 @@ class CvxpyProblem6Z:
 class RawClarabelProblem6Z:
     """The fast ForceProgram's z-form in Clarabel's own form, built once, data updated.
 
-    min z^T (M^T M) z + 2 (M^T tau0)^T z, M = H V_AI, tau0 = H x0, s.t. f_min - n_i(z) <= 0
-    (nonneg), (mu n_i, t1_i, t2_i)(z) in SOC(3); x = x0 + V_AI z; torque limits checked afterwards.
-    Dense P (upper triangle) and A.
+    min z^T (M^T M) z + 2 (M^T tau0)^T z, M = H V_AI, tau0 = H x0, s.t. (mu n_i, t1_i, t2_i)(z)
+    in SOC(3); x = x0 + V_AI z; the guard rows (torque limits, n_i >= f_min) checked afterwards,
+    as the fast program does (counted in ``violations``). Dense P (upper triangle) and A.
     """
 
     def __init__(self, n, q, dz, mu_design, f_min, settings):
         self.n, self.d, self.f_min = n, dz, f_min
-        rows = (n if f_min > 0 else 0) + 3 * n
+        rows = 3 * n
         self.A = sp.csc_matrix(np.ones((rows, dz)))
         self.A.sort_indices()
         iu = np.triu_indices(dz)
@@ -190,7 +190,7 @@ class RawClarabelProblem6Z:
         self.P_rows, self.P_cols = self.P.nonzero()
         order = np.lexsort((self.P_rows, self.P_cols))  # CSC order
         self.P_rows, self.P_cols = self.P_rows[order], self.P_cols[order]
-        self.cones = ([clarabel.NonnegativeConeT(n)] if f_min > 0 else []) + [clarabel.SecondOrderConeT(3)] * n
+        self.cones = [clarabel.SecondOrderConeT(3)] * n
         self.scale = np.ones((n, 3, 1))
         self.scale[:, 0, 0] = mu_design
         self.settings = _clarabel_settings(settings)
@@ -205,13 +205,8 @@ class RawClarabelProblem6Z:
         Pdata = 2.0 * (M.T @ M)[self.P_rows, self.P_cols]
         qv = 2.0 * (M.T @ tau0)
         V3, x3 = V.reshape(n, 3, dz), x0.reshape(n, 3)
-        cone_A = -(V3[:, [2, 0, 1], :] * self.scale).reshape(3 * n, dz)
-        cone_b = (x3[:, [2, 0, 1]] * self.scale[:, :, 0]).reshape(-1)
-        if self.f_min > 0:
-            A = np.vstack([-V3[:, 2, :], cone_A])
-            b = np.concatenate([x3[:, 2] - self.f_min, cone_b])
-        else:
-            A, b = cone_A, cone_b
+        A = -(V3[:, [2, 0, 1], :] * self.scale).reshape(3 * n, dz)
+        b = (x3[:, [2, 0, 1]] * self.scale[:, :, 0]).reshape(-1)
         Adata = A.T.ravel()  # dense CSC: column-major
         if self.solver is None:
             self.A.data[:] = Adata
@@ -224,7 +219,7 @@ class RawClarabelProblem6Z:
             return None
         x = x0 + V @ np.asarray(sol.x)
         tau = H @ x
-        if (tau < d["lo"]).any() or (tau > d["hi"]).any():
+        if (tau < d["lo"]).any() or (tau > d["hi"]).any() or x[2::3].min() < self.f_min:
             self.violations += 1
         return x
 
@@ -232,8 +227,8 @@ class RawClarabelProblem6Z:
 class RawClarabelProblem6:
     """The fast ForceProgram's formulation in Clarabel's own form, built once, data updated.
 
-    min x^T (H^T H) x s.t. [G; V_PI^T] x = [-w; 0] (zero cone), f_min - n_i <= 0 (nonneg),
-    (mu n_i, t1_i, t2_i) in SOC(3); torque limits checked afterwards (as the fast program does).
+    min x^T (H^T H) x s.t. [G; V_PI^T] x = [-w; 0] (zero cone), (mu n_i, t1_i, t2_i) in SOC(3);
+    the guard rows (torque limits, n_i >= f_min) checked afterwards (as the fast program does).
     Fixed sparsity: G and V_PI^T dense, P on the union pattern of H^T H over the run.
     """
 
@@ -246,13 +241,7 @@ class RawClarabelProblem6:
         vals = [np.zeros((rows, m))]
         b = [np.zeros(rows)]
         cones = [clarabel.ZeroConeT(rows)]
-        if f_min > 0:
-            Ab = np.zeros((n, m))
-            Ab[np.arange(n), 3 * np.arange(n) + 2] = -1.0
-            blocks.append(Ab != 0)
-            vals.append(Ab)
-            b.append(np.full(n, -f_min))
-            cones.append(clarabel.NonnegativeConeT(n))
+        self.f_min = f_min
         for i in range(n):
             Ac = np.zeros((3, m))
             Ac[0, 3 * i + 2], Ac[1, 3 * i], Ac[2, 3 * i + 1] = -mu_design[i], -1.0, -1.0
@@ -296,7 +285,7 @@ class RawClarabelProblem6:
             return None
         x = np.asarray(sol.x)
         tau = H @ x
-        if (tau < d["lo"]).any() or (tau > d["hi"]).any():
+        if (tau < d["lo"]).any() or (tau > d["hi"]).any() or x[2::3].min() < self.f_min:
             self.violations += 1
         return x
 
@@ -440,7 +429,7 @@ def _controller_cases(num_steps: int, warmup: int, seed: int = 0) -> dict:
         "times": result, "max_abs_dev_x_N": dev, "max_rel_dev_cost_step": cost_dev,
         "problems_used": sorted({int(p) for p in out_step["problem"] if p is not None}),
         "fast_fallbacks": int(ctrls["step"].programs[6].fallback_count),
-        "raw_torque_violations": raw.violations,
+        "raw_guard_violations": raw.violations,
         "fast_form": fast_fp.form,
         "dims": {"n": n, "3n": 3 * n, "q": q, "dim_U_PI": r, "dim_U_AI": dz},
         "mu_design": float(np.min(mu_d)), "min_normal_force": f_min, "settings": settings,

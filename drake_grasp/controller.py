@@ -22,6 +22,7 @@ output is never NaN and never beyond the limits.
 
 from __future__ import annotations
 
+import math
 import time
 from collections.abc import Mapping
 from dataclasses import dataclass, field
@@ -51,6 +52,8 @@ DEFAULT_SOLVER_OPTIONS = {
     },
 }
 
+_SUCCEEDED = EventStatus.Succeeded()
+
 STATUS_OK = "ok"  # the primary problem solved
 STATUS_FALLBACK = "fallback"  # the primary failed, the fallback (Problem 5) solved
 STATUS_HOLD = "hold_last"  # every solve failed: last good torques kept
@@ -70,8 +73,9 @@ class GraspDiagnostics:
         cost: objective at x (NaN when no solve succeeded).
         x: (3n,) optimal contact forces [N] (hand on object, contact frames); NaN when failed.
         parts: dict "AO", "PO", "AI", "PI" → (3n,) orthogonal parts of x (NaN when failed).
-        friction_margin: min over contacts of ``mu_design n - |f_t|`` [N] at x (>= 0 inside the
-            design cones); NaN when failed.
+        mu_design: (n,) the friction coefficients of the design cones (``mu / mu_safety``).
+        friction_margin: (property) min over contacts of ``mu_design n - |f_t|`` [N] at x
+            (>= 0 inside the design cones); NaN when failed.
         tau: (nu,) the actuation output [N·m] (clipped, finite).
         tau_gravity: (nu,) the gravity-compensation part ``u_g`` [N·m].
         w_ext: (6,) the external wrench used ``[torque; force]`` about the object origin, in W.
@@ -93,7 +97,7 @@ class GraspDiagnostics:
     cost: float = float("nan")
     x: np.ndarray = field(default_factory=lambda: np.zeros(0))
     parts: dict = field(default_factory=dict)
-    friction_margin: float = float("nan")
+    mu_design: np.ndarray = field(default_factory=lambda: np.zeros(0))
     tau: np.ndarray = field(default_factory=lambda: np.zeros(0))
     tau_gravity: np.ndarray = field(default_factory=lambda: np.zeros(0))
     w_ext: np.ndarray = field(default_factory=lambda: np.zeros(6))
@@ -111,6 +115,14 @@ class GraspDiagnostics:
         for value in (self.x, self.tau, self.tau_gravity, self.w_ext, *parts):
             if isinstance(value, np.ndarray):
                 value.setflags(write=False)
+
+    @property
+    def friction_margin(self) -> float:
+        """min over contacts of ``mu_design n - |f_t|`` [N] at x; NaN without a solution."""
+        x = self.x
+        if x.size == 0 or x.size != 3 * self.mu_design.size or not np.isfinite(x).all():
+            return float("nan")
+        return float((self.mu_design * x[2::3] - np.hypot(x[0::3], x[1::3])).min())
 
     def __deepcopy__(self, memo):
         # Immutable (frozen, read-only arrays): Drake copies abstract state on every
@@ -420,25 +432,26 @@ class WholeHandGraspController(LeafSystem):
 
         def finish(u, diag_kwargs):
             state.get_mutable_discrete_state().get_mutable_vector(self._u_index).SetFromVector(u)
-            diag = GraspDiagnostics(time=t, tau=u.copy(), step=step, step_time=time.perf_counter() - t_start,
+            diag = GraspDiagnostics(time=t, tau=u, step=step, step_time=time.perf_counter() - t_start,
                                     **diag_kwargs)
             state.get_mutable_abstract_state(self._diag_index).set_value(diag)
-            return EventStatus.Succeeded()
+            return _SUCCEEDED
 
         x_state = np.asarray(self._state_port.Eval(context))
         wrench_connected = self._wrench_port.HasValue(context)
-        if not np.isfinite(x_state).all():
+        if not math.isfinite(x_state.sum()):  # NaN or inf anywhere (or an absurd 1e308)
             return finish(hold(), self._failed(STATUS_INVALID, "plant_state has non-finite entries", prev))
         t0 = time.perf_counter()
         plant.SetPositionsAndVelocities(ctx, x_state)
-        R_WO = plant.EvalBodyPoseInWorld(ctx, self._object_body).rotation().matrix()
+        X_WO = plant.EvalBodyPoseInWorld(ctx, self._object_body)
+        R_WO = X_WO.rotation().matrix()
         if wrench_connected:
             w = np.array(self._wrench_port.Eval(context), dtype=float)
         else:
             w = self._weight_A @ R_WO.ravel() + self._weight_c  # = _weight_wrench(R_WO, p_BoBcm_B, f_W)
-        if not np.isfinite(w).all():
+        if not math.isfinite(w.sum()):
             return finish(hold(), self._failed(STATUS_INVALID, "external_wrench has non-finite entries", prev))
-        G, H = self.kinematics.update(ctx)
+        G, H = self.kinematics._update(ctx, R_WO, X_WO.translation())
         if self.gravity_compensation:
             u_g = -(self._BT @ plant.CalcGravityGeneralizedForces(ctx))
         else:
@@ -468,7 +481,7 @@ class WholeHandGraspController(LeafSystem):
             x, success, info, _ = fp.solve()
             solve_time += time.perf_counter() - t_solve  # update + solve
             statuses.append(f"P{problem}: {info.status}")
-            if success and np.isfinite(x).all():
+            if success and math.isfinite(x.sum()):
                 break
         else:
             kwargs = self._failed(STATUS_HOLD, "; ".join(statuses), prev)
@@ -477,10 +490,9 @@ class WholeHandGraspController(LeafSystem):
             return finish(hold(), kwargs)
         tau = H @ x
         u = tau + u_g
-        if not np.isfinite(u).all():
+        if not math.isfinite(u.sum()):
             u = np.where(np.isfinite(u), u, hold())
-        u = np.minimum(np.maximum(u, self._clip_lo), self._clip_hi)
-        margin = float((fp.mu_design * x[2::3] - np.hypot(x[0::3], x[1::3])).min())
+        np.minimum(np.maximum(u, self._clip_lo, out=u), self._clip_hi, out=u)  # u is ours: clipped in place
         primary = problem == self.problem_order[0]
         status = STATUS_OK if primary else STATUS_FALLBACK
         if primary:
@@ -489,10 +501,10 @@ class WholeHandGraspController(LeafSystem):
             skips_left = skips - 1
         else:  # the primary failed this step and the fallback solved
             skips_left = self.fallback_hold_steps
-        cost = fp.cost_at(x) if problem == 5 else float(np.sqrt(tau @ tau))  # ||H x|| for 4 and 6
+        cost = fp.cost_at(x) if problem == 5 else math.sqrt(tau @ tau)  # ||H x|| for 4 and 6
         return finish(u, dict(
             status=status, problem=problem, success=True, cost=cost, x=x,
-            parts=_LazyParts(self._bases, G, H, x), friction_margin=margin, tau_gravity=u_g, w_ext=w,
+            parts=_LazyParts(self._bases, G, H, x), mu_design=fp.mu_design, tau_gravity=u_g, w_ext=w,
             solver_status="; ".join(statuses), kinematics_time=t1 - t0, subspace_time=t2 - t1,
             solve_time=solve_time, consecutive_failures=0, primary_skips_left=skips_left,
         ))

@@ -722,14 +722,15 @@ def grasp_from_plant(
 # Per-step kinematic update
 
 
+# (3, 9): v @ _SKEW is the row-major ravel of the cross-product matrix [v]× (so [v]× w = v × w).
+_SKEW = np.zeros((3, 9))
+_SKEW[2, 1] = _SKEW[0, 5] = _SKEW[1, 6] = -1.0
+_SKEW[1, 2] = _SKEW[2, 3] = _SKEW[0, 7] = 1.0
+
+
 def _skew_into(S: np.ndarray, v: np.ndarray) -> None:
-    """Writes the cross-product matrices of the rows of v (m, 3) into S (m, 3, 3), off-diagonal only."""
-    S[:, 0, 1] = -v[:, 2]
-    S[:, 0, 2] = v[:, 1]
-    S[:, 1, 0] = v[:, 2]
-    S[:, 1, 2] = -v[:, 0]
-    S[:, 2, 0] = -v[:, 1]
-    S[:, 2, 1] = v[:, 0]
+    """Writes the cross-product matrices of the rows of v (m, 3) into S (m, 3, 3)."""
+    S.reshape(-1, 9)[:] = v @ _SKEW
 
 
 class ContactKinematics:
@@ -858,9 +859,12 @@ class ContactKinematics:
 
         Returns new arrays; the work buffers are reused between calls.
         """
+        X_WO = self._plant.EvalBodyPoseInWorld(plant_context, self._object_body)
+        return self._update(plant_context, X_WO.rotation().matrix(), X_WO.translation())
+
+    def _update(self, plant_context, R_WO: np.ndarray, p_WO: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """:meth:`update` given the object's pose in W at ``plant_context`` (R_WO, p_WO)."""
         plant = self._plant
-        X_WO = plant.EvalBodyPoseInWorld(plant_context, self._object_body)
-        R_WO = X_WO.rotation().matrix()
         n, nu = self._n, self._nu
         G = np.matmul(R_WO, self._G_O).reshape(6, 3 * n)
         H = np.zeros((nu, 3 * n))
@@ -876,7 +880,7 @@ class ContactKinematics:
             J, p_WBo = J[self._slot], p_WBo[self._slot]
         # d from the body origin to the contact point p_WC = p_WO + R_WO p_OC; v_P = v_Bo + w × d,
         # so J_P = J_v - d× J_w, and the contact rows are R_WC^T J_P B with R_WC^T = R_OC^T R_WO^T.
-        d = self._p_OC_m @ R_WO.T + (X_WO.translation() - p_WBo)
+        d = self._p_OC_m @ R_WO.T + (p_WO - p_WBo)
         S = self._S_m
         _skew_into(S, d)
         Jp = J[:, 3:, :] - np.matmul(S, J[:, :3, :])
