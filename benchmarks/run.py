@@ -106,6 +106,23 @@ def _round_robin(methods: dict, num_steps: int, warmup: int, label: str) -> dict
     return times
 
 
+def _block_round_robin(methods: dict, num_blocks: int, block: int, skip: int, label: str) -> dict:
+    """Like :func:`_round_robin` but each method runs ``block`` consecutive steps at a time
+    (warm caches, as in a tight control loop), the first ``skip`` of each block untimed."""
+    names = list(methods)
+    times = {k: [] for k in names}
+    t0 = time.perf_counter()
+    for b in range(num_blocks):
+        shift = b % len(names)
+        for name in names[shift:] + names[:shift]:
+            for j in range(block):
+                dt = methods[name](b * block + j)
+                if j >= skip:
+                    times[name].append(dt)
+        _progress(label, b, num_blocks, t0)
+    return times
+
+
 # ------------------------------------------------------------------------------------------
 # Problem 6 in the three other tools, on the data (G, H, w, V_PI, lo, hi) of one step.
 
@@ -421,12 +438,24 @@ def _controller_cases(num_steps: int, warmup: int, seed: int = 0) -> dict:
     cost_ref = np.array(out_def["cost"])
     cost_dev = float(np.max(np.abs(np.array(out_step["cost"]) - cost_ref) / np.maximum(cost_ref, 1e-12)))
     result = {name: _stats(t) for name, t in times.items()}
-    result["step_gh"] = _stats(out_step["gh"][warmup:])
-    result["step_solve"] = _stats(out_step["solve"][warmup:])
-    result["step_default_gh"] = _stats(out_def["gh"][warmup:])
-    result["step_default_solve"] = _stats(out_def["solve"][warmup:])
+    n_gh, n_def = len(out_step["gh"]), len(out_def["gh"])
+    result["step_gh"] = _stats(out_step["gh"][warmup:n_gh])
+    result["step_solve"] = _stats(out_step["solve"][warmup:n_gh])
+    result["step_default_gh"] = _stats(out_def["gh"][warmup:n_def])
+    result["step_default_solve"] = _stats(out_def["solve"][warmup:n_def])
+    # The same methods in blocks of consecutive steps (a tight loop: warm caches), after the
+    # per-step interleaved run above (which is what the targets use).
+    block, skip = 25, 5
+    num_blocks = max(2, min(num_steps, 500) // block)
+    warm = _block_round_robin({k: (lambda i, f=f: f(i % num_steps)) for k, f in methods.items()},
+                              num_blocks, block, skip, "controller step, blocks")
+    warm_stats = {name: _stats(t) for name, t in warm.items()}
+    gh_w = [v for i, v in enumerate(out_step["gh"][n_gh:]) if i % block >= skip]
+    solve_w = [v for i, v in enumerate(out_step["solve"][n_gh:]) if i % block >= skip]
+    warm_stats["step_gh"], warm_stats["step_solve"] = _stats(gh_w), _stats(solve_w)
     return {
-        "times": result, "max_abs_dev_x_N": dev, "max_rel_dev_cost_step": cost_dev,
+        "times": result, "warm_loop_times": warm_stats, "warm_loop_block": block,
+        "max_abs_dev_x_N": dev, "max_rel_dev_cost_step": cost_dev,
         "problems_used": sorted({int(p) for p in out_step["problem"] if p is not None}),
         "fast_fallbacks": int(ctrls["step"].programs[6].fallback_count),
         "raw_guard_violations": raw.violations,
@@ -545,11 +574,21 @@ def _rtf_diagram(duration: float, with_controller: bool, fast: bool, u_const=Non
     return duration / (time.perf_counter() - t0)
 
 
-def _real_time_factor(duration: float) -> dict:
+def _real_time_factor(duration: float, repeats: int = 1) -> dict:
+    """(f) with ``repeats`` runs of each diagram, interleaved; the medians are reported (the
+    machine's speed drifts between runs), all runs in ``*_runs``."""
     from drake_grasp.simulation import simulate
 
-    log = simulate("paper_hand", duration=duration, controller={"fast": True}, time_step=1e-3,
-                   contact_approximation="sap")
+    logs, plant_only, plant_ctrl, plant_default = [], [], [], []
+    for _ in range(repeats):
+        logs.append(simulate("paper_hand", duration=duration, controller={"fast": True}, time_step=1e-3,
+                             contact_approximation="sap"))
+        u0 = np.array(logs[-1].tau[1]) if len(logs[-1].tau) > 1 else np.array(logs[-1].tau[0])
+        plant_only.append(_rtf_diagram(duration, False, True, u0))
+        plant_ctrl.append(_rtf_diagram(duration, True, True))
+        plant_default.append(_rtf_diagram(duration, True, False))
+    rtfs = [lg.summary()["real_time_factor"] for lg in logs]
+    log = logs[int(np.argsort(rtfs)[len(rtfs) // 2])]  # the median run
     s = log.summary()
     keys = ("real_time_factor", "wall_time_s", "steps", "step_time_median_ms", "step_time_p95_ms",
             "kinematics_time_median_ms", "subspace_time_median_ms", "solve_time_median_ms", "max_drift_m",
@@ -557,12 +596,14 @@ def _real_time_factor(duration: float) -> dict:
     out = {k: s[k] for k in keys if k in s}
     out["duration_s"] = duration
     out["controller_fast"] = True
+    out["repeats"] = repeats
+    out["real_time_factor_runs"] = rtfs
     # The floor and the parts: the plant alone holding the first command (no controller, no
     # logger), then plant + controller without simulate()'s logger and wrench source.
-    u0 = np.array(log.tau[1]) if len(log.tau) > 1 else np.array(log.tau[0])
-    out["plant_only_rtf"] = _rtf_diagram(duration, False, True, u0)
-    out["plant_controller_rtf"] = _rtf_diagram(duration, True, True)
-    out["plant_controller_default_rtf"] = _rtf_diagram(duration, True, False)
+    out["plant_only_rtf"] = float(np.median(plant_only))
+    out["plant_controller_rtf"] = float(np.median(plant_ctrl))
+    out["plant_controller_default_rtf"] = float(np.median(plant_default))
+    out["plant_only_rtf_runs"], out["plant_controller_rtf_runs"] = plant_only, plant_ctrl
     T = duration
     out["wall_s_per_sim_s"] = {
         "plant": 1.0 / out["plant_only_rtf"],
@@ -597,7 +638,7 @@ def main(argv=None) -> dict:
     rtf = None
     if not args.no_sim:
         print("(f) closed loop", file=sys.stderr)
-        rtf = _real_time_factor(0.2 if quick else 2.0)
+        rtf = _real_time_factor(0.2 if quick else 2.0, repeats=1 if quick else 3)
 
     step, solve, gh = T["step"]["median_ms"], T["step_solve"]["median_ms"], T["step_gh"]["median_ms"]
     res = {
@@ -623,6 +664,7 @@ def main(argv=None) -> dict:
         "ratio_rebuild_over_solve": T["rebuild"]["median_ms"] / solve,
         "ratio_default_over_step": T["step_default"]["median_ms"] / step,
         "real_time_factor_1khz": None if rtf is None else rtf["real_time_factor"],
+        "warm_loop": _warm_summary(ctl),
         "plant_only_rtf": None if rtf is None else rtf["plant_only_rtf"],
         "closed_loop": rtf,
         "controller": ctl,
@@ -658,6 +700,17 @@ def main(argv=None) -> dict:
     return res
 
 
+def _warm_summary(ctl: dict) -> dict:
+    """The block-interleaved (tight loop, warm caches) medians and the same ratios."""
+    W = ctl["warm_loop_times"]
+    step, gh, solve = W["step"]["median_ms"], W["step_gh"]["median_ms"], W["step_solve"]["median_ms"]
+    return {"block": ctl["warm_loop_block"], "step_ms_median": step, "gh_ms_median": gh, "solve_ms_median": solve,
+            "cvxpy_ms_median": W["cvxpy"]["median_ms"], "raw_clarabel_ms_median": W["raw_clarabel"]["median_ms"],
+            "rebuild_ms_median": W["rebuild"]["median_ms"],
+            "ratio_cvxpy_over_step": (gh + W["cvxpy"]["median_ms"]) / step,
+            "ratio_solve_over_raw": solve / W["raw_clarabel"]["median_ms"], "times": W}
+
+
 def _print_table(res):
     T = res["controller"]["times"]
     print(f"\nmachine: {res['machine']['cpu']}, {res['machine']['cores']} cores, python {res['machine']['python']}, "
@@ -678,6 +731,11 @@ def _print_table(res):
               res["ratio_cvxpy_over_step"], res["ratio_best_cvxpy_over_step"], res["ratio_cvxpy_over_solve"],
               res["ratio_solve_over_raw"], res["ratio_solve_over_raw_x"], res["ratio_rebuild_over_solve"],
               res["ratio_default_over_step"]))
+    wl = res["warm_loop"]
+    print(f"warm loop (blocks of {wl['block']} consecutive steps per method): step {wl['step_ms_median']:.3f} ms "
+          f"(G/H {wl['gh_ms_median']:.3f}, solve {wl['solve_ms_median']:.3f}), cvxpy {wl['cvxpy_ms_median']:.3f}, "
+          f"raw Clarabel {wl['raw_clarabel_ms_median']:.3f}; (gh+cvxpy)/step {wl['ratio_cvxpy_over_step']:.2f}, "
+          f"solve/raw {wl['ratio_solve_over_raw']:.2f}")
     print("\n(e) scaling, median ms per solve (iterations)")
     names = list(res["scaling"][0]["times"])
     print(f"{'n':>4s} {'3n':>4s} {'U_AI':>5s} {'U_PI':>5s} " + " ".join(f"{str(nm):>15s}" for nm in names))
@@ -688,8 +746,10 @@ def _print_table(res):
     cl = res["closed_loop"]
     if cl:
         print(f"\n(f) closed loop, SAP, 1 kHz control, {cl['duration_s']} s: real-time factor "
-              f"{cl['real_time_factor']:.2f} (controller step median {cl.get('step_time_median_ms', float('nan')):.3f}"
-              f" ms, fast={cl['controller_fast']})")
+              f"{cl['real_time_factor']:.2f} (median of {cl['repeats']}: "
+              + ", ".join(f"{v:.2f}" for v in cl["real_time_factor_runs"])
+              + f"; controller step median {cl.get('step_time_median_ms', float('nan')):.3f} ms in the loop, "
+              f"fast={cl['controller_fast']})")
         print(f"    plant alone (constant torques) {cl['plant_only_rtf']:.2f}, plant + fast controller (no logger) "
               f"{cl['plant_controller_rtf']:.2f}, plant + default controller {cl['plant_controller_default_rtf']:.2f}; "
               "wall s per sim s: " + ", ".join(f"{k} {v:.2f}" for k, v in cl["wall_s_per_sim_s"].items()))

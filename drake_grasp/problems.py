@@ -21,7 +21,7 @@ import time
 from dataclasses import dataclass, field
 
 import numpy as np
-from pydrake.solvers import MathematicalProgram
+from pydrake.solvers import MathematicalProgram, MathematicalProgramResult
 
 from drake_grasp.errors import GraspInputError
 from drake_grasp.grasp import GraspModel, friction_cone_ratio
@@ -466,6 +466,9 @@ class ForceProgram:
             self._torque = prog.AddLinearConstraint(np.zeros((q, d)), np.full(q, -np.inf), np.full(q, np.inf), self.z)
             self._torque.evaluator().set_description("joint torque limits")
         self._z_index = np.array(prog.FindDecisionVariableIndices(self.z))
+        # z is the program's only variable vector when the cost is the QP (no slack): no gather.
+        self._z_all = bool(np.array_equal(self._z_index, np.arange(prog.num_vars())))
+        self._result = MathematicalProgramResult()  # reused by every solve
         self._x_index = None
         self.build_count += 1
 
@@ -615,12 +618,17 @@ class ForceProgram:
     GUARD_ROWS_HOLD = 20  # fast mode: solves that keep the guard rows in after a violated guard
 
     def _solve_once(self, options):
-        result = self._solver.Solve(self.prog, None, options)
+        if self.form == "z":
+            result = self._result
+            self._solver.Solve(self.prog, None, options, result)
+        else:
+            result = self._solver.Solve(self.prog, None, options)
         info = solve_info(self.solver_name, result)
         if not info.success:
             return None, info
         if self.form == "z":
-            return self._x0 + self._V_AI @ result.get_x_val()[self._z_index], info
+            z = result.get_x_val()
+            return self._x0 + self._V_AI @ (z if self._z_all else z[self._z_index]), info
         return result.get_x_val()[self._x_index], info
 
     def _has_guards(self) -> bool:
