@@ -41,8 +41,9 @@ from drake_grasp.subspaces import FixedDimensionBases, ObjectFrameBasis, decompo
 __all__ = ["DEFAULT_SOLVER_OPTIONS", "GraspDiagnostics", "WholeHandGraspController", "object_weight_wrench"]
 
 # Clarabel settings that pay off at this size (NOTES §5): tolerances 1e-7 (torques within ~1e-7 N·m of
-# the default-tolerance optimum) and no equilibration. Iterative refinement stays ON: with it off,
-# Clarabel returned InsufficientProgress/NumericalError on a few closed-loop steps (paper hand).
+# the default-tolerance optimum) and no equilibration. With fast=True these go on top of
+# solvers.fast_options (which also turns iterative refinement and presolve off); a fast attempt
+# that fails other than by infeasibility is retried with Clarabel's defaults (ForceProgram.solve).
 DEFAULT_SOLVER_OPTIONS = {
     "clarabel": {
         "tol_gap_abs": 1e-7,

@@ -427,7 +427,7 @@ class ForceProgram:
         self._tau_cone = self._quad_cost = self._pi_cone = self._eq = None
         if self._squared:
             self._quad_cost = prog.AddQuadraticCost(np.eye(d), np.zeros(d), self.z, is_convex=True)
-            self._quad_cost.evaluator().set_description("||H (x0 + V_AI z)||^2")
+            self._quad_cost.evaluator().set_description("||H (x0 + V_AI z)||^2 - const")
         else:
             self.s_tau = prog.NewContinuousVariables(1, "s_tau")
             prog.AddLinearCost([1.0], 0.0, self.s_tau)
@@ -448,8 +448,10 @@ class ForceProgram:
         self._cones = [prog.AddLorentzConeConstraint(np.zeros((3, d)), np.zeros(3), self.z) for _ in range(n)]
         for i, c in enumerate(self._cones):
             c.evaluator().set_description(f"friction cone {i}")
-        self._cone_updates = [(c.evaluator().UpdateCoefficients, slice(3 * i, 3 * i + 3))
-                              for i, c in enumerate(self._cones)]
+        # Per step, A = K V and b = K x0 are written into these buffers; cone i reads rows 3i..3i+2.
+        self._cone_A, self._cone_b = np.zeros((3 * n, d)), np.zeros(3 * n)
+        self._cone_updates = [(c.evaluator().UpdateCoefficients, self._cone_A[3 * i : 3 * i + 3],
+                               self._cone_b[3 * i : 3 * i + 3]) for i, c in enumerate(self._cones)]
         self._quad_update = self._quad_cost.evaluator().UpdateCoefficients if self._squared else None
         self._normal_bound = None
         self._inf_n, self._minus_inf_n = np.full(n, np.inf), np.full(n, -np.inf)
@@ -588,15 +590,16 @@ class ForceProgram:
         tau0 = H @ x0
         if self._squared:
             MT = M.T
-            self._quad_update(2.0 * (MT @ M), 2.0 * (MT @ tau0), float(tau0 @ tau0), True)
+            # ||M z + tau0||^2 less its constant (the same minimizer): Q = 2 M^T M, b = 2 M^T tau0.
+            self._quad_update(2.0 * (MT @ M), 2.0 * (MT @ tau0), 0.0, True)
         else:
             self._A_tau[1:, 1:] = M
             self._b_tau[1:] = tau0
             self._tau_cone.evaluator().UpdateCoefficients(self._A_tau, self._b_tau)
-        A = self._cone_map @ V_AI  # (3n, d): cone i is rows 3i..3i+2
-        b = self._cone_map @ x0
-        for update, rows in self._cone_updates:
-            update(A[rows], b[rows])
+        np.matmul(self._cone_map, V_AI, out=self._cone_A)
+        np.matmul(self._cone_map, x0, out=self._cone_b)
+        for update, A_i, b_i in self._cone_updates:
+            update(A_i, b_i)
         if self._normal_bound is not None:
             if self.fast:  # applied by solve() only if the optimum violates them
                 self._normal_rows = (V_AI[2::3], x0[2::3])
