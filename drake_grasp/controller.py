@@ -253,7 +253,7 @@ class WholeHandGraspController(LeafSystem):
             with V_AI and x0 from :class:`~drake_grasp.subspaces.ObjectFrameBasis` (the
             projector onto Ker G is constant in the object frame: two matrix products a
             step, no factorization) when rank G = 6 and dim U_AI = nu at the nominal grasp. Same optimum as the
-            default within an interior-point tolerance (|dx| <= 3.2e-4 N measured, 2e-3 N
+            default within an interior-point tolerance (|dx| <= 4.5e-4 N measured, 2e-3 N
             asserted; see ``benchmarks/README.md``), not to 1e-6. On by default: this is
             a real-time controller. False: the x-form programs with ``solver_options`` as
             given and SVD bases, equal to :func:`~drake_grasp.problems.optimize_forces`

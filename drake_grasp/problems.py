@@ -305,12 +305,13 @@ class ForceSolution:
 
 
 class _QuietFirstAttempt(logging.Filter):
-    """Drops Drake's INFO line "Clarabel returns <status>" while a fast first attempt runs.
+    """Drops Drake's INFO line "Clarabel returns <status>" while an attempt with the fast options runs.
 
-    The fast preset's first attempt may stop with InsufficientProgress or NumericalError
-    (e.g. on an infeasible Problem 6); it is then retried with the default settings, whose
-    status is the one reported. Without this, a controller on an infeasible stretch logs a
-    line every period. Only that message, only during the first attempt, is dropped.
+    A fast attempt (the first solve, or one with the guard rows in) may stop with
+    InsufficientProgress or NumericalError (e.g. on an infeasible Problem 6, or Problem 5 at
+    the torque limits); it is then retried with the default settings, whose status is the one
+    reported. Without this, a controller on such a stretch logs a line every period. Only that
+    message, only during fast attempts, is dropped; the default-settings retry logs as usual.
     """
 
     active = False
@@ -676,21 +677,21 @@ class ForceProgram:
         ``x`` is NaN when the solve failed."""
         t0 = time.perf_counter()
         guarded = self._has_guards()
-        if guarded and self._rows_hold > 0:
-            # A recent optimum violated a guard: keep the rows in for a while rather than
-            # solving twice every step while the hand works at its limits.
-            self._rows_hold -= 1
-            x, info = self._with_guard_rows(self._options)
-        else:
-            _QUIET.active = self.fast
-            try:
-                x, info = self._solve_once(self._options)
-            finally:
-                _QUIET.active = False
-            if x is not None and guarded and self._violates_guards(x):
-                self.fallback_count += 1
-                self._rows_hold = self.GUARD_ROWS_HOLD
+        _QUIET.active = self.fast  # every attempt with the fast options; a failure is retried below
+        try:
+            if guarded and self._rows_hold > 0:
+                # A recent optimum violated a guard: keep the rows in for a while rather than
+                # solving twice every step while the hand works at its limits.
+                self._rows_hold -= 1
                 x, info = self._with_guard_rows(self._options)
+            else:
+                x, info = self._solve_once(self._options)
+                if x is not None and guarded and self._violates_guards(x):
+                    self.fallback_count += 1
+                    self._rows_hold = self.GUARD_ROWS_HOLD
+                    x, info = self._with_guard_rows(self._options)
+        finally:
+            _QUIET.active = False
         if self.fast:
             if x is None and "Infeasible" not in info.status:
                 # A numerical failure of the loose settings: the default settings, all rows in.

@@ -139,3 +139,29 @@ def test_sinusoid_run_and_controller_kwargs():
 def test_bad_arguments():
     with pytest.raises(GraspInputError, match="duration must be"):
         simulate("paper_hand", duration=-1.0)
+
+
+def test_fast_attempts_log_nothing_at_the_torque_limits():
+    # A known 20 N push: Problem 6 is infeasible, Problem 5 runs at the torque limits with the
+    # guard rows held in; its fast attempts that stop early are retried with the default
+    # settings, and must not log "Clarabel returns ..." every period (10 lines in 0.3 s before).
+    import logging
+
+    records = []
+
+    class _Keep(logging.Handler):
+        def emit(self, record):
+            records.append(record.getMessage())
+
+    handler = _Keep(level=logging.DEBUG)
+    logger = logging.getLogger("drake")
+    logger.addHandler(handler)
+    try:
+        log = simulate("paper_hand", duration=0.8, known_disturbance=True,
+                       disturbance={"profile": "step", "force": (20.0, 0.0, 0.0), "start": 0.5})
+    finally:
+        logger.removeHandler(handler)
+    s = log.summary()
+    assert 5 in s["problems_used"] and s["fallback_steps"] > 0 and s["solve_failures"] == 0
+    assert s["max_drift_m"] < 5e-4  # held
+    assert not [r for r in records if r.startswith("Clarabel returns")]
