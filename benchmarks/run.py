@@ -91,33 +91,21 @@ def _progress(label: str, i: int, total: int, t0: float):
         print(f"  {label}: {i + 1}/{total} ({time.perf_counter() - t0:.1f} s)", file=sys.stderr, flush=True)
 
 
-def _round_robin(methods: dict, num_steps: int, warmup: int, label: str) -> dict:
-    """Runs each method on step k for k = 0..num_steps-1, rotating the order; returns times [s]."""
+def _round_robin(methods: dict, num_steps: int, warmup: int, label: str, block: int = 1, skip: int = 0) -> dict:
+    """Runs each method on steps 0..num_steps-1, ``block`` consecutive steps at a time, the
+    order rotating each block; returns times [s]. The first ``warmup`` blocks and the first
+    ``skip`` steps of each block are untimed. block=1: every method on step k, then step k+1
+    (caches shared between methods); block > 1: a tight loop per method (caches warm)."""
     names = list(methods)
     times = {k: [] for k in names}
     t0 = time.perf_counter()
-    for k in range(num_steps):
-        shift = k % len(names)
-        for name in names[shift:] + names[:shift]:
-            dt = methods[name](k)
-            if k >= warmup:
-                times[name].append(dt)
-        _progress(label, k, num_steps, t0)
-    return times
-
-
-def _block_round_robin(methods: dict, num_blocks: int, block: int, skip: int, label: str) -> dict:
-    """Like :func:`_round_robin` but each method runs ``block`` consecutive steps at a time
-    (warm caches, as in a tight control loop), the first ``skip`` of each block untimed."""
-    names = list(methods)
-    times = {k: [] for k in names}
-    t0 = time.perf_counter()
+    num_blocks = num_steps // block
     for b in range(num_blocks):
         shift = b % len(names)
         for name in names[shift:] + names[:shift]:
             for j in range(block):
                 dt = methods[name](b * block + j)
-                if j >= skip:
+                if b >= warmup and j >= skip:
                     times[name].append(dt)
         _progress(label, b, num_blocks, t0)
     return times
@@ -447,8 +435,8 @@ def _controller_cases(num_steps: int, warmup: int, seed: int = 0) -> dict:
     # per-step interleaved run above (which is what the targets use).
     block, skip = 25, 5
     num_blocks = max(2, min(num_steps, 500) // block)
-    warm = _block_round_robin({k: (lambda i, f=f: f(i % num_steps)) for k, f in methods.items()},
-                              num_blocks, block, skip, "controller step, blocks")
+    warm = _round_robin({k: (lambda i, f=f: f(i % num_steps)) for k, f in methods.items()},
+                        num_blocks * block, 0, "controller step, blocks", block=block, skip=skip)
     warm_stats = {name: _stats(t) for name, t in warm.items()}
     gh_w = [v for i, v in enumerate(out_step["gh"][n_gh:]) if i % block >= skip]
     solve_w = [v for i, v in enumerate(out_step["solve"][n_gh:]) if i % block >= skip]

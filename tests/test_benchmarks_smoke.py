@@ -27,3 +27,8 @@ def test_quick_benchmark_writes_the_keys(tmp_path):
     assert res["max_abs_dev_x_N"] <= res["tolerance"]["x_atol_N"]
     assert {"cpu", "cores", "python", "drake"} <= set(res["machine"])
     assert [row["n"] for row in res["scaling"]] == [9, 17]
+    # the warm-loop pass timed every method on blocks of steps, and (f) recorded its runs
+    warm = res["warm_loop"]
+    assert warm["times"]["step"]["n"] > 0 and warm["step_ms_median"] > 0
+    assert set(warm["times"]) >= {"step", "cvxpy", "raw_clarabel", "step_gh", "step_solve"}
+    assert len(res["closed_loop"]["real_time_factor_runs"]) == res["closed_loop"]["repeats"] == 1
