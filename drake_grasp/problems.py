@@ -463,17 +463,24 @@ class ForceProgram:
             lb = self._minus_inf_n if self.fast else np.zeros(n)
             self._normal_bound = prog.AddLinearConstraint(np.zeros((n, d)), lb, self._inf_n, self.z)
             self._normal_bound.evaluator().set_description("min normal force")
-        self._torque = None
-        self._lo = self._hi = None
-        if self.torque_limits and q > 0:
-            self._torque = prog.AddLinearConstraint(np.zeros((q, d)), np.full(q, -np.inf), np.full(q, np.inf), self.z)
-            self._torque.evaluator().set_description("joint torque limits")
+        self._add_torque_rows(prog, self.z)
         self._z_index = np.array(prog.FindDecisionVariableIndices(self.z))
         # z is the program's only variable vector when the cost is the QP (no slack): no gather.
         self._z_all = bool(np.array_equal(self._z_index, np.arange(prog.num_vars())))
         self._result = MathematicalProgramResult()  # reused by every solve
         self._x_index = None
         self.build_count += 1
+
+    def _add_torque_rows(self, prog, variables):
+        """The torque-limit rows over ``variables`` (x or z), coefficients set by update/solve."""
+        self._torque = None
+        self._lo = self._hi = None
+        q = self.q
+        if self.torque_limits and q > 0:
+            # Rows with both bounds infinite reach no solver: that is how a fast solve leaves them out.
+            self._torque = prog.AddLinearConstraint(np.zeros((q, len(variables))), np.full(q, -np.inf),
+                                                    np.full(q, np.inf), variables)
+            self._torque.evaluator().set_description("joint torque limits")
 
     def _build(self, r: int):
         n, q, m = self.n, self.q, 3 * self.n
@@ -523,12 +530,7 @@ class ForceProgram:
             self._normal_bound.evaluator().set_description("min normal force")
             if self.fast:
                 self._normal_rows = (None, np.full(n, self.min_normal_force))
-        self._torque = None
-        self._lo = self._hi = None
-        if self.torque_limits and q > 0:
-            # Rows with both bounds infinite reach no solver: that is how a fast solve leaves them out.
-            self._torque = prog.AddLinearConstraint(np.zeros((q, m)), np.full(q, -np.inf), np.full(q, np.inf), self.x)
-            self._torque.evaluator().set_description("joint torque limits")
+        self._add_torque_rows(prog, self.x)
         self._x_index = np.array(prog.FindDecisionVariableIndices(self.x))
         self.build_count += 1
 
