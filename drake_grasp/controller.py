@@ -356,7 +356,6 @@ class WholeHandGraspController(LeafSystem):
             frame_basis = ObjectFrameBasis(self.kinematics.G_O, grasp.H)
             if frame_basis.full_rank(grasp.H):
                 self._frame_basis = frame_basis
-        self._cheap_basis = self._frame_basis is not None
         self._z_form = self.fast and primary == 6 and sub.rank_G == 6 and str(solver).lower() != "csdp"
         self.programs = {primary: ForceProgram(n, nu, problem=primary, form="z" if self._z_form else "x",
                                                num_active_internal=sub.V_AI.shape[1] if self._z_form else None,
@@ -462,7 +461,7 @@ class WholeHandGraspController(LeafSystem):
         skips = prev.primary_skips_left
         order = self.problem_order[1:] if skips > 0 and len(self.problem_order) > 1 else self.problem_order
         if self._z_form and order[0] == self.problem_order[0]:  # the z-form basis only if Problem 6 is tried
-            if self._cheap_basis:
+            if self._frame_basis is not None:
                 V_AI, x0 = self._frame_basis(R_WO, H, w)  # V_PI only if Problem 5 runs
             else:  # dim U_AI != nu at the nominal grasp: SVDs, fixed dimensions
                 V_AI, x0, V_PI = self._bases.problem6_z(G, H, w)

@@ -457,12 +457,13 @@ class ForceProgram:
         self._normal_bound = None
         self._inf_n, self._minus_inf_n = np.full(n, np.inf), np.full(n, -np.inf)
         self._inf_q_lo, self._inf_q_hi = np.full(q, -np.inf), np.full(q, np.inf)
-        self._normal_rows = None  # fast mode: (A, lb) of the min-normal-force rows, applied as guard rows
         if not (self.fast and self.min_normal_force == 0.0):
             # Fast: rows with both bounds infinite reach no solver (guard rows, see solve()).
             lb = self._minus_inf_n if self.fast else np.zeros(n)
             self._normal_bound = prog.AddLinearConstraint(np.zeros((n, d)), lb, self._inf_n, self.z)
             self._normal_bound.evaluator().set_description("min normal force")
+        # Fast mode: the min-normal-force rows are a guard, applied by solve() when violated.
+        self._normal_guard = self.fast and self._normal_bound is not None
         self._add_torque_rows(prog, self.z)
         self._z_index = np.array(prog.FindDecisionVariableIndices(self.z))
         # z is the program's only variable vector when the cost is the QP (no slack): no gather.
@@ -520,7 +521,6 @@ class ForceProgram:
         for i, c in enumerate(self._cones):
             c.evaluator().set_description(f"friction cone {i}")
         self._normal_bound = None
-        self._normal_rows = None
         self._inf_n, self._minus_inf_n = np.full(n, np.inf), np.full(n, -np.inf)
         if not (self.fast and self.min_normal_force == 0.0):  # mu n >= |f_t| already gives n >= 0
             # Fast: a guard (see solve()), out of the first solve (an infinite bound reaches no solver).
@@ -528,8 +528,7 @@ class ForceProgram:
                 self._minus_inf_n if self.fast else np.full(n, self.min_normal_force), self._inf_n, self.x[2::3]
             )
             self._normal_bound.evaluator().set_description("min normal force")
-            if self.fast:
-                self._normal_rows = (None, np.full(n, self.min_normal_force))
+        self._normal_guard = self.fast and self._normal_bound is not None
         self._add_torque_rows(prog, self.x)
         self._x_index = np.array(prog.FindDecisionVariableIndices(self.x))
         self.build_count += 1
@@ -603,12 +602,9 @@ class ForceProgram:
         np.matmul(self._cone_map, x0, out=self._cone_b)
         for update, A_i, b_i in self._cone_updates:
             update(A_i, b_i)
-        if self._normal_bound is not None:
-            if self.fast:  # applied by solve() only if the optimum violates them
-                self._normal_rows = (V_AI[2::3], x0[2::3])
-            else:
-                self._normal_bound.evaluator().UpdateCoefficients(V_AI[2::3], self.min_normal_force - x0[2::3],
-                                                                  self._inf_n)
+        if self._normal_bound is not None and not self._normal_guard:  # a guard is set by solve() when needed
+            self._normal_bound.evaluator().UpdateCoefficients(V_AI[2::3], self.min_normal_force - x0[2::3],
+                                                              self._inf_n)
         self._M, self._tau0 = M, tau0
         if self._torque is not None:
             lo = self._inf_q_lo if tau_min is None else np.asarray(tau_min, dtype=float)
@@ -639,14 +635,14 @@ class ForceProgram:
 
     def _has_guards(self) -> bool:
         """Fast mode with guard rows to apply: torque limits (given to update) or min normal forces."""
-        return self.fast and ((self._torque is not None and self._lo is not None) or self._normal_rows is not None)
+        return self.fast and ((self._torque is not None and self._lo is not None) or self._normal_guard)
 
     def _violates_guards(self, x) -> bool:
         if self._torque is not None and self._lo is not None:
             tau = self._H @ x
             if (tau < self._lo).any() or (tau > self._hi).any():
                 return True
-        return self._normal_rows is not None and x[2::3].min() < self.min_normal_force
+        return self._normal_guard and x[2::3].min() < self.min_normal_force
 
     def _set_guard_rows(self, on: bool):
         if self._torque is not None and self._lo is not None:
@@ -658,13 +654,13 @@ class ForceProgram:
                 ev.UpdateCoefficients(self._M, self._lo - self._tau0, self._hi - self._tau0)
             else:
                 ev.UpdateCoefficients(self._H, self._lo, self._hi)
-        if self._normal_rows is not None:
-            A, lb = self._normal_rows
+        if self._normal_guard:
             ev = self._normal_bound.evaluator()
-            if self.form == "z":  # (V rows, x0 rows) of the normal forces: n(z) = x0_n + V_n z >= f_min
-                ev.UpdateCoefficients(A, self.min_normal_force - lb if on else self._minus_inf_n, self._inf_n)
+            if self.form == "z":  # n(z) = x0_n + V_n z >= f_min
+                lb = self.min_normal_force - self._x0[2::3] if on else self._minus_inf_n
+                ev.UpdateCoefficients(self._V_AI[2::3], lb, self._inf_n)
             else:
-                ev.UpdateLowerBound(lb if on else self._minus_inf_n)
+                ev.UpdateLowerBound(np.full(self.n, self.min_normal_force) if on else self._minus_inf_n)
 
     def _with_guard_rows(self, options):
         """Solves with the guard rows (torque limits, min normal forces) in, then takes them out (fast mode)."""
