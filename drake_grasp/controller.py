@@ -431,13 +431,13 @@ class WholeHandGraspController(LeafSystem):
             return np.clip(np.where(np.isfinite(u_prev), u_prev, 0.0), self._clip_lo, self._clip_hi)
 
         def finish(u, diag_kwargs):
-            state.get_mutable_discrete_state().get_mutable_vector(self._u_index).SetFromVector(u)
+            state.get_mutable_discrete_state(self._u_index).SetFromVector(u)
             diag = GraspDiagnostics(time=t, tau=u, step=step, step_time=time.perf_counter() - t_start,
                                     **diag_kwargs)
             state.get_mutable_abstract_state(self._diag_index).set_value(diag)
             return _SUCCEEDED
 
-        x_state = np.asarray(self._state_port.Eval(context))
+        x_state = self._state_port.Eval(context)  # a new (nx,) array
         wrench_connected = self._wrench_port.HasValue(context)
         if not math.isfinite(x_state.sum()):  # NaN or inf anywhere (or an absurd 1e308)
             return finish(hold(), self._failed(STATUS_INVALID, "plant_state has non-finite entries", prev))

@@ -15,6 +15,7 @@ from pydrake.solvers import (
     MathematicalProgramResult,
     RemoveFreeVariableMethod,
     ScsSolver,
+    SolutionResult,
     SolverOptions,
 )
 
@@ -107,9 +108,13 @@ class SolveInfo:
     solver_time: float | None
 
 
+_RESULT_NAMES = {int(v): k for k, v in SolutionResult.__members__.items()}
+
+
 def solve_info(name: str, result: MathematicalProgramResult) -> SolveInfo:
     """Reads a result's status, iteration count and time uniformly across solvers."""
-    sr = result.get_solution_result().name
+    code = result.get_solution_result()
+    sr = _RESULT_NAMES.get(int(code)) or code.name
     details = result.get_solver_details()
     iterations, solver_time, native = None, None, None
     if name == "clarabel":
@@ -121,4 +126,4 @@ def solve_info(name: str, result: MathematicalProgramResult) -> SolveInfo:
     elif name == "csdp":
         native = f"return_code={details.return_code}"
     status = sr if native is None else f"{sr} ({native})"
-    return SolveInfo(bool(result.is_success()), status, iterations, solver_time)
+    return SolveInfo(code == SolutionResult.kSolutionFound, status, iterations, solver_time)
