@@ -178,14 +178,22 @@ def _palm_box_visual(palm) -> str:
     )
 
 
-def _palm_box_collision(palm) -> str:
+def _urdf_collision(name: str, geometry: str, xyz: str | None = None, rpy: str | None = None) -> str:
+    """A link's <collision> with the hand's contact properties; ``geometry`` is the inner element."""
+    origin = ""
+    if xyz is not None:
+        origin = f'      <origin xyz="{xyz}"' + (f' rpy="{rpy}"' if rpy is not None else "") + "/>\n"
     return (
-        '    <collision name="palm_collision">\n'
-        f'      <origin xyz="0 0 {_f(-palm[2] / 2)}"/>\n'
-        f'      <geometry><box size="{_vec(palm)}"/></geometry>\n'
+        f'    <collision name="{name}">\n'
+        + origin
+        + f"      <geometry>{geometry}</geometry>\n"
         + _urdf_proximity(HAND_CONTACT, "      ")
         + "    </collision>\n"
     )
+
+
+def _palm_box_collision(palm) -> str:
+    return _urdf_collision("palm_collision", f'<box size="{_vec(palm)}"/>', f"0 0 {_f(-palm[2] / 2)}")
 
 
 def paper_hand_urdf() -> str:
@@ -245,12 +253,8 @@ def paper_hand_urdf() -> str:
                 f'      <geometry><cylinder radius="0.005" length="{_f(w + 0.004)}"/></geometry>\n'
                 '      <material name="knuckle_grey"/>\n'
                 "    </visual>\n"
-                f'    <collision name="{link}_collision">\n'
-                f'      <origin xyz="{_vec(c)}" rpy="0 {_f(pitch)} 0"/>\n'
-                f'      <geometry><box size="{_vec(size)}"/></geometry>\n'
-                + _urdf_proximity(HAND_CONTACT, "      ")
-                + "    </collision>\n"
-                "  </link>\n"
+                + _urdf_collision(f"{link}_collision", f'<box size="{_vec(size)}"/>', _vec(c), f"0 {_f(pitch)} 0")
+                + "  </link>\n"
             )
     out.append(_transmissions(joints))
     out.append("</robot>\n")
@@ -372,10 +376,7 @@ def three_finger_hand_urdf() -> str:
         f'      <geometry><sphere radius="{_f(TF_PALM_PAD_RADIUS)}"/></geometry>\n'
         '      <material name="pad_black"/>\n'
         "    </visual>\n"
-        '    <collision name="palm_pad">\n'
-        f'      <geometry><sphere radius="{_f(TF_PALM_PAD_RADIUS)}"/></geometry>\n'
-        + _urdf_proximity(HAND_CONTACT, "      ")
-        + "    </collision>\n"
+        + _urdf_collision("palm_pad", f'<sphere radius="{_f(TF_PALM_PAD_RADIUS)}"/>')
         + _palm_box_collision(palm)
     )
     for v_deg in TF_AZIMUTHS_DEG:  # knuckle blocks (visual only)
@@ -425,17 +426,9 @@ def three_finger_hand_urdf() -> str:
                 f'      <geometry><sphere radius="{_f(TF_PAD_RADIUS)}"/></geometry>\n'
                 '      <material name="pad_black"/>\n'
                 "    </visual>\n"
-                f'    <collision name="{link}_pad">\n'
-                f'      <origin xyz="{_vec((-d, 0.0, s))}"/>\n'
-                f'      <geometry><sphere radius="{_f(TF_PAD_RADIUS)}"/></geometry>\n'
-                + _urdf_proximity(HAND_CONTACT, "      ")
-                + "    </collision>\n"
-                f'    <collision name="{link}_collision">\n'
-                f'      <origin xyz="{_vec(c)}"/>\n'
-                f'      <geometry><box size="{_vec(size)}"/></geometry>\n'
-                + _urdf_proximity(HAND_CONTACT, "      ")
-                + "    </collision>\n"
-                "  </link>\n"
+                + _urdf_collision(f"{link}_pad", f'<sphere radius="{_f(TF_PAD_RADIUS)}"/>', _vec((-d, 0.0, s)))
+                + _urdf_collision(f"{link}_collision", f'<box size="{_vec(size)}"/>', _vec(c))
+                + "  </link>\n"
             )
     out.append(_transmissions(joints))
     out.append("</robot>\n")
