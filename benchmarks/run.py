@@ -371,9 +371,12 @@ def _controller_cases(num_steps: int, warmup: int, seed: int = 0) -> dict:
             out["problem"].append(diag.problem)
             if name == "step" and data[k] is None:  # the exact data the fast program solved
                 fp = ctrl.programs[6]
-                V_PI = fp._V_PI if fp._V_PI is not None else ctrl._bases(fp._G, fp._H)[3]  # (x-form users)
-                data[k] = dict(G=fp._G.copy(), H=fp._H.copy(), w=np.array(fp._w), V=V_PI.copy(),
-                               lo=fp._lo.copy(), hi=fp._hi.copy(), V_AI=fp._V_AI.copy(), x0=fp._x0.copy())
+                # G at the step's state (the fast step makes only H; G = diag(R_WO, R_WO) G_O).
+                G = ctrl.kinematics.update(ctrl._context)[0] if fp._G is None else fp._G
+                V_PI = fp._V_PI if fp._V_PI is not None else ctrl._bases(G, fp._H)[3]  # (x-form users)
+                lo, hi = fp._row_bounds()  # limits on H x (less the gravity offset)
+                data[k] = dict(G=G.copy(), H=fp._H.copy(), w=np.array(fp._w), V=V_PI.copy(),
+                               lo=lo.copy(), hi=hi.copy(), V_AI=fp._V_AI.copy(), x0=fp._x0.copy())
             return dt
         return f, out
 

@@ -25,7 +25,8 @@ from __future__ import annotations
 import math
 import time
 from collections.abc import Mapping
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, fields
+from functools import partial
 
 import numpy as np
 from pydrake.common.value import AbstractValue
@@ -133,6 +134,29 @@ class GraspDiagnostics:
     def __copy__(self):
         return self
 
+    @classmethod
+    def _make(cls, values: dict) -> GraspDiagnostics:
+        """The controller's per-step constructor: ``cls(**values)`` without the frozen
+        ``__init__``'s per-field ``object.__setattr__`` (same object, same read-only arrays)."""
+        diag = object.__new__(cls)
+        d = diag.__dict__
+        d.update(_DIAG_DEFAULTS)
+        d["parts"] = {}  # mutable: not shared
+        d.update(values)
+        if d.keys() != _DIAG_DEFAULTS.keys():
+            raise TypeError(f"unknown GraspDiagnostics fields {sorted(d.keys() - _DIAG_DEFAULTS.keys())}")
+        diag.__post_init__()
+        return diag
+
+
+# Defaults of the fields for GraspDiagnostics._make (a default factory is called once: the
+# arrays are empty and read-only, so they can be shared).
+_DIAG_DEFAULTS = {f.name: f.default_factory() if callable(f.default_factory) else f.default
+                  for f in fields(GraspDiagnostics)}
+for _v in _DIAG_DEFAULTS.values():
+    if isinstance(_v, np.ndarray):
+        _v.setflags(write=False)
+
 
 def object_weight_wrench(plant: MultibodyPlant, plant_context, object_body) -> np.ndarray:
     """The object's weight as ``[torque; force]`` about its origin Bo, in W (6,).
@@ -180,13 +204,14 @@ class _LazyParts(Mapping):
     __slots__ = ("_args", "_parts")
 
     def __init__(self, bases: FixedDimensionBases, G, H, x):
+        """G: (6, 3n), or a callable returning it (made only if the parts are read)."""
         self._args = (bases, G, H, x)
         self._parts = None
 
     def _get(self) -> dict:
         if self._parts is None:
             bases, G, H, x = self._args
-            parts = FixedDimensionBases.split(x, *bases(G, H))
+            parts = FixedDimensionBases.split(x, *bases(G() if callable(G) else G, H))
             for v in parts.values():
                 v.setflags(write=False)
             self._parts, self._args = parts, None
@@ -300,7 +325,7 @@ class WholeHandGraspController(LeafSystem):
         n, nu = grasp.num_contacts, plant.num_actuators()
         self.num_contacts = n
         self._B = plant.MakeActuationMatrix()
-        self._BT = np.ascontiguousarray(self._B.T)
+        self._minus_BT = -np.ascontiguousarray(self._B.T)  # u_g = -B^T tau_g
         # The default weight uses the object's default mass and centre of mass (this
         # controller's own context is never given other parameters).
         self._weight_f_W = object_body.get_mass(self._context) * plant.gravity_field().gravity_vector()
@@ -432,8 +457,8 @@ class WholeHandGraspController(LeafSystem):
 
         def finish(u, diag_kwargs):
             state.get_mutable_discrete_state(self._u_index).SetFromVector(u)
-            diag = GraspDiagnostics(time=t, tau=u, step=step, step_time=time.perf_counter() - t_start,
-                                    **diag_kwargs)
+            diag_kwargs.update(time=t, tau=u, step=step, step_time=time.perf_counter() - t_start)
+            diag = GraspDiagnostics._make(diag_kwargs)
             state.get_mutable_abstract_state(self._diag_index).set_value(diag)
             return _SUCCEEDED
 
@@ -451,9 +476,11 @@ class WholeHandGraspController(LeafSystem):
             w = self._weight_A @ R_WO.ravel() + self._weight_c  # = _weight_wrench(R_WO, p_BoBcm_B, f_W)
         if not math.isfinite(w.sum()):
             return finish(hold(), self._failed(STATUS_INVALID, "external_wrench has non-finite entries", prev))
-        G, H = self.kinematics._update(ctx, R_WO, X_WO.translation())
+        # G = diag(R_WO, R_WO) G_O: the fast basis needs only G_O and R_WO, so G is made when used.
+        H = self.kinematics._update_H(ctx)
+        G = None if self._frame_basis is not None else self.kinematics.G_at(R_WO)
         if self.gravity_compensation:
-            u_g = -(self._BT @ plant.CalcGravityGeneralizedForces(ctx))
+            u_g = self._minus_BT @ plant.CalcGravityGeneralizedForces(ctx)
         else:
             u_g = np.zeros(plant.num_actuators())
         t1 = time.perf_counter()
@@ -466,6 +493,8 @@ class WholeHandGraspController(LeafSystem):
             else:  # dim U_AI != nu at the nominal grasp: SVDs, fixed dimensions
                 V_AI, x0, V_PI = self._bases.problem6_z(G, H, w)
         else:
+            if G is None:
+                G = self.kinematics.G_at(R_WO)
             V_PI = self._bases(G, H)[3]
         t2 = time.perf_counter()
         statuses, solve_time = [], 0.0
@@ -475,10 +504,12 @@ class WholeHandGraspController(LeafSystem):
             if fp.form == "z":
                 fp.update(G, H, w, V_PI, self.tau_min, self.tau_max, u_g, V_AI=V_AI, x0=x0)
             else:
+                if G is None:
+                    G = self.kinematics.G_at(R_WO)
                 if V_PI is None:
                     V_PI = self._bases(G, H)[3]
                 fp.update(G, H, w, V_PI, self.tau_min, self.tau_max, u_g)
-            x, success, info, _ = fp.solve()
+            x, success, info, _ = fp.solve(details=False)
             solve_time += time.perf_counter() - t_solve  # update + solve
             statuses.append(f"P{problem}: {info.status}")
             if success and math.isfinite(x.sum()):
@@ -488,7 +519,7 @@ class WholeHandGraspController(LeafSystem):
             kwargs.update(tau_gravity=u_g, w_ext=w, kinematics_time=t1 - t0, subspace_time=t2 - t1,
                           solve_time=solve_time)
             return finish(hold(), kwargs)
-        tau = H @ x
+        tau = fp.tau  # H x
         u = tau + u_g
         if not math.isfinite(u.sum()):
             u = np.where(np.isfinite(u), u, hold())
@@ -504,7 +535,8 @@ class WholeHandGraspController(LeafSystem):
         cost = fp.cost_at(x) if problem == 5 else math.sqrt(tau @ tau)  # ||H x|| for 4 and 6
         return finish(u, dict(
             status=status, problem=problem, success=True, cost=cost, x=x,
-            parts=_LazyParts(self._bases, G, H, x), mu_design=fp.mu_design, tau_gravity=u_g, w_ext=w,
+            parts=_LazyParts(self._bases, G if G is not None else partial(self.kinematics.G_at, R_WO), H, x),
+            mu_design=fp.mu_design, tau_gravity=u_g, w_ext=w,
             solver_status="; ".join(statuses), kinematics_time=t1 - t0, subspace_time=t2 - t1,
             solve_time=solve_time, consecutive_failures=0, primary_skips_left=skips_left,
         ))

@@ -747,12 +747,14 @@ class ContactKinematics:
     while contacts don't roll or slide far: rediscover with :func:`find_contacts`
     (and build a new ContactKinematics) when they do.
 
-    The cost is one spatial Jacobian per kinematic chain with contacts, plus a few
-    small vectorized numpy operations; palm (world-welded) contacts add no Jacobian.
-    A contact on a link A shares the Jacobian of the outermost contact link L of the
-    same chain (A on the path from the world to L): in a tree, the Jacobian column of
-    a velocity v_j at a world point is the same for every body outboard of that joint,
-    so ``J_A(p) = J_L(p)`` with the columns of the joints that do not move A zeroed.
+    The cost per update is, for each kinematic chain with contacts, one query of its contact
+    points' positions in the chain's leaf frame and one translational Jacobian of them,
+    expressed in the object frame O (so the contact-frame rotations ``R_OC`` are constants),
+    plus three matrix products; palm (world-welded) contacts add nothing. A contact on a link A shares the
+    Jacobian call of the outermost contact link L of the same chain (A on the path from the
+    world to L): in a tree, the Jacobian column of a velocity v_j at a point is the same for
+    every body outboard of that joint, so ``J_A(p) = J_L(p)`` with the columns of the joints
+    that do not move A zeroed.
 
     Args:
         plant: the finalized MultibodyPlant the contacts belong to.
@@ -774,6 +776,7 @@ class ContactKinematics:
         self._p_OC = np.array([c.p_OC for c in contacts])  # (n, 3)
         self._R_OC = np.array([c.R_OC for c in contacts])  # (n, 3, 3)
         self._B = plant.MakeActuationMatrix()  # (nv, nu)
+        self._BT = np.ascontiguousarray(self._B.T)
         self._nu = self._B.shape[1]
         welded = {int(b.index()) for b in plant.GetBodiesWeldedTo(plant.world_body())}
         moving = sorted({c.body_index for c in contacts if c.body_index not in welded})
@@ -799,30 +802,37 @@ class ContactKinematics:
             leaf_of[b] = leaf
         self._bodies = [plant.get_body(BodyIndex(b)) for b in leaves]
         self._frames = [b.body_frame() for b in self._bodies]
-        slot = {b: k for k, b in enumerate(leaves)}
         self._moving = np.array([i for i, c in enumerate(contacts) if c.body_index not in welded], dtype=int)
-        self._slot = np.array([slot[leaf_of[contacts[i].body_index]] for i in self._moving], dtype=int)
-        self._frame_body = list(zip(self._frames, self._bodies, strict=True))
-        # slot[j] == j: each moving contact on its own chain, in order (no gather needed)
-        self._identity_slot = bool(np.array_equal(self._slot, np.arange(len(leaves))))
-        self._J = np.zeros((len(leaves), 6, nv))  # [J_w; J_v] of each chain's outermost body origin
-        self._p_WBo = np.zeros((len(leaves), 3))
-        self._zero = np.zeros(3)
+        # Per chain: its leaf frame L, its contacts' p_OC (3, m_k) and its rows of the stacked
+        # Jacobian (the moving contacts in chain order, 3 rows each).
+        chain_of = {b: k for k, b in enumerate(leaves)}
+        order = sorted(self._moving, key=lambda i: chain_of[leaf_of[contacts[i].body_index]])
+        self._chains = []
+        row = 0
+        for k, frame in enumerate(self._frames):
+            members = [i for i in order if chain_of[leaf_of[contacts[i].body_index]] == k]
+            self._chains.append((frame, np.asfortranarray(self._p_OC[members].T), slice(row, row + 3 * len(members))))
+            row += 3 * len(members)
+        m = len(order)
+        self._J = np.zeros((3 * m, nv))  # v_W of the hand points at the contacts, in O, stacked
+        # 1 where velocity j moves the contact's own body (the path mask), 0 for the columns of
+        # joints between it and the chain's leaf.
+        self._mask = np.repeat(np.array([path[contacts[i].body_index] for i in order], dtype=float), 3, axis=0)
+        # H^T = R (J ∘ mask) B with R (3n, 3m) the block-sparse map placing contact i's rows,
+        # rotated into its contact frame (R_CO_i = R_OC_i^T), at rows 3i..3i+2: H = ((J ∘ mask) B)^T R^T.
+        self._RT = np.zeros((3 * m, 3 * n))
+        for r, i in enumerate(order):
+            self._RT[3 * r : 3 * r + 3, 3 * i : 3 * i + 3] = self._R_OC[i]  # (R_OC_i^T)^T
         self._world = plant.world_frame()
+        self._object_frame = self._object_body.body_frame()
         # G = diag(R_WO, R_WO) G_O with G_O the grasp map in O: blocks [p_OC]× R_OC and R_OC
         # (since [R p]× R R_OC = R [p]× R_OC), so G costs one matmul per update.
         G_O = np.zeros((2, 3, 3 * n))
-        self._S = np.zeros((n, 3, 3))  # skew-matrix buffer (diagonal stays zero)
-        _skew_into(self._S, self._p_OC)
-        G_O[0] = np.matmul(self._S, self._R_OC).transpose(1, 0, 2).reshape(3, 3 * n)
+        S = np.zeros((n, 3, 3))
+        _skew_into(S, self._p_OC)
+        G_O[0] = np.matmul(S, self._R_OC).transpose(1, 0, 2).reshape(3, 3 * n)
         G_O[1] = self._R_OC.transpose(1, 0, 2).reshape(3, 3 * n)
         self._G_O = G_O
-        self._p_OC_m = self._p_OC[self._moving]
-        # (m, nv, nu): B with the rows of the velocities that do not move contact i's body zeroed.
-        self._B_m = np.array([path[contacts[i].body_index][:, None] * self._B for i in self._moving]).reshape(
-            -1, nv, self._nu)
-        self._R_CO_m = np.ascontiguousarray(self._R_OC[self._moving].transpose(0, 2, 1))
-        self._S_m = np.zeros((self._moving.size, 3, 3))
         if mu is None:
             mu_all = np.array([1.0 if c.mu is None else c.mu for c in contacts])
             mu = float(mu_all[0]) if np.all(mu_all == mu_all[0]) else mu_all
@@ -860,33 +870,30 @@ class ContactKinematics:
         Returns new arrays; the work buffers are reused between calls.
         """
         X_WO = self._plant.EvalBodyPoseInWorld(plant_context, self._object_body)
-        return self._update(plant_context, X_WO.rotation().matrix(), X_WO.translation())
+        return self._update(plant_context, X_WO.rotation().matrix())
 
-    def _update(self, plant_context, R_WO: np.ndarray, p_WO: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """:meth:`update` given the object's pose in W at ``plant_context`` (R_WO, p_WO)."""
-        plant = self._plant
-        n, nu = self._n, self._nu
-        G = np.matmul(R_WO, self._G_O).reshape(6, 3 * n)
-        H = np.zeros((nu, 3 * n))
+    def _update(self, plant_context, R_WO: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """:meth:`update` given the object's orientation R_WO (3, 3) at ``plant_context``."""
+        return self.G_at(R_WO), self._update_H(plant_context)
+
+    def G_at(self, R_WO: np.ndarray) -> np.ndarray:
+        """G (6, 3n) with the object at orientation ``R_WO`` (3, 3): ``diag(R_WO, R_WO) G_O``."""
+        return np.matmul(R_WO, self._G_O).reshape(6, 3 * self._n)
+
+    def _update_H(self, plant_context) -> np.ndarray:
+        """H (nu, 3n) at ``plant_context`` (new array)."""
         if not self._moving.size:
-            return G, H
-        J, p_WBo = self._J, self._p_WBo
-        for k, (frame, body) in enumerate(self._frame_body):
-            J[k] = plant.CalcJacobianSpatialVelocity(
-                plant_context, JacobianWrtVariable.kV, frame, self._zero, self._world, self._world
+            return np.zeros((self._nu, 3 * self._n))
+        plant, J, frame_O = self._plant, self._J, self._object_frame
+        for frame, p_OC, rows in self._chains:
+            # The contact points in the leaf frame L, then the velocity in W of the points of L
+            # there, expressed in O.
+            p_LC = plant.CalcPointsPositions(plant_context, frame_O, p_OC, frame)
+            J[rows] = plant.CalcJacobianTranslationalVelocity(
+                plant_context, JacobianWrtVariable.kV, frame, p_LC, self._world, frame_O
             )
-            p_WBo[k] = plant.EvalBodyPoseInWorld(plant_context, body).translation()
-        if not self._identity_slot:
-            J, p_WBo = J[self._slot], p_WBo[self._slot]
-        # d from the body origin to the contact point p_WC = p_WO + R_WO p_OC; v_P = v_Bo + w × d,
-        # so J_P = J_v - d× J_w, and the contact rows are R_WC^T J_P B with R_WC^T = R_OC^T R_WO^T.
-        d = self._p_OC_m @ R_WO.T + (p_WO - p_WBo)
-        S = self._S_m
-        _skew_into(S, d)
-        Jp = J[:, 3:, :] - np.matmul(S, J[:, :3, :])
-        M = np.matmul(np.matmul(np.matmul(self._R_CO_m, R_WO.T), Jp), self._B_m)  # (m, 3, nu)
-        H.reshape(nu, n, 3)[:, self._moving, :] = M.transpose(2, 0, 1)
-        return G, H
+        np.multiply(J, self._mask, out=J)
+        return np.matmul(self._BT @ J.T, self._RT)
 
     def grasp(self, plant_context) -> GraspModel:
         """A validated :class:`GraspModel` at ``plant_context`` (slower than :meth:`update`)."""

@@ -25,7 +25,7 @@ from pydrake.solvers import MathematicalProgram, MathematicalProgramResult
 
 from drake_grasp.errors import GraspInputError
 from drake_grasp.grasp import GraspModel, friction_cone_ratio
-from drake_grasp.solvers import fast_options, make_solver, solve_info
+from drake_grasp.solvers import SolveInfo, fast_options, make_solver, solve_info
 from drake_grasp.subspaces import Subspaces, active_internal_basis, decompose
 
 __all__ = [
@@ -322,6 +322,7 @@ class _QuietFirstAttempt(logging.Filter):
 
 
 _QUIET = _QuietFirstAttempt()
+_SOLVED = SolveInfo(True, "kSolutionFound", None, None)  # solve(details=False) after a success
 logging.getLogger("drake").addFilter(_QUIET)
 
 
@@ -456,7 +457,6 @@ class ForceProgram:
         self._quad_update = self._quad_cost.evaluator().UpdateCoefficients if self._squared else None
         self._normal_bound = None
         self._inf_n, self._minus_inf_n = np.full(n, np.inf), np.full(n, -np.inf)
-        self._inf_q_lo, self._inf_q_hi = np.full(q, -np.inf), np.full(q, np.inf)
         if not (self.fast and self.min_normal_force == 0.0):
             # Fast: rows with both bounds infinite reach no solver (guard rows, see solve()).
             lb = self._minus_inf_n if self.fast else np.zeros(n)
@@ -475,12 +475,13 @@ class ForceProgram:
     def _add_torque_rows(self, prog, variables):
         """The torque-limit rows over ``variables`` (x or z), coefficients set by update/solve."""
         self._torque = None
-        self._lo = self._hi = None
+        self._limits = None  # (tau_min, tau_max, tau_offset) from update()
         q = self.q
+        self._inf_q_lo, self._inf_q_hi = np.full(q, -np.inf), np.full(q, np.inf)
         if self.torque_limits and q > 0:
             # Rows with both bounds infinite reach no solver: that is how a fast solve leaves them out.
-            self._torque = prog.AddLinearConstraint(np.zeros((q, len(variables))), np.full(q, -np.inf),
-                                                    np.full(q, np.inf), variables)
+            self._torque = prog.AddLinearConstraint(np.zeros((q, len(variables))), self._inf_q_lo,
+                                                    self._inf_q_hi, variables)
             self._torque.evaluator().set_description("joint torque limits")
 
     def _build(self, r: int):
@@ -566,15 +567,20 @@ class ForceProgram:
             A_eq[6:] = V_PI.T
         self._eq.evaluator().UpdateCoefficients(A_eq, b_eq)
         if self._torque is not None:
-            lo = np.full(self.q, -np.inf) if tau_min is None else np.asarray(tau_min, dtype=float)
-            hi = np.full(self.q, np.inf) if tau_max is None else np.asarray(tau_max, dtype=float)
-            if tau_offset is not None:
-                lo, hi = lo - tau_offset, hi - tau_offset
-            if self.fast:
-                self._lo, self._hi = lo, hi  # applied by solve() only if the optimum violates them
-            else:
-                self._torque.evaluator().UpdateCoefficients(H, lo, hi)
+            self._set_limits(tau_min, tau_max, tau_offset)
+            if not self.fast:  # fast: applied by solve() only if the optimum violates them
+                self._torque.evaluator().UpdateCoefficients(H, *self._row_bounds())
         self._G, self._H, self._w, self._V_PI = G, H, w_ext, V_PI
+
+    def _set_limits(self, tau_min, tau_max, tau_offset):
+        """Keeps the torque limits: the rows are ``tau_min <= H x + tau_offset <= tau_max``."""
+        self._limits = (self._inf_q_lo if tau_min is None else np.asarray(tau_min, dtype=float),
+                        self._inf_q_hi if tau_max is None else np.asarray(tau_max, dtype=float), tau_offset)
+
+    def _row_bounds(self):
+        """(lo, hi) of the torque rows on H x: the limits less the offset."""
+        lo, hi, offset = self._limits
+        return (lo, hi) if offset is None else (lo - offset, hi - offset)
 
     def _update_z(self, G, H, w_ext, V_PI, tau_min, tau_max, tau_offset, V_AI, x0):
         if V_AI is None or x0 is None:
@@ -607,27 +613,26 @@ class ForceProgram:
                                                               self._inf_n)
         self._M, self._tau0 = M, tau0
         if self._torque is not None:
-            lo = self._inf_q_lo if tau_min is None else np.asarray(tau_min, dtype=float)
-            hi = self._inf_q_hi if tau_max is None else np.asarray(tau_max, dtype=float)
-            if tau_offset is not None:
-                lo, hi = lo - tau_offset, hi - tau_offset
-            if self.fast:
-                self._lo, self._hi = lo, hi  # applied by solve() only if the optimum violates them
-            else:
+            self._set_limits(tau_min, tau_max, tau_offset)
+            if not self.fast:  # fast: applied by solve() only if the optimum violates them
+                lo, hi = self._row_bounds()
                 self._torque.evaluator().UpdateCoefficients(M, lo - tau0, hi - tau0)
         self._G, self._H, self._w, self._V_PI, self._V_AI, self._x0 = G, H, w_ext, V_PI, V_AI, x0
 
     GUARD_ROWS_HOLD = 20  # fast mode: solves that keep the guard rows in after a violated guard
 
-    def _solve_once(self, options):
+    def _solve_once(self, options, details=True):
         if self.form == "z":
             result = self._result
             self._solver.Solve(self.prog, None, options, result)
         else:
             result = self._solver.Solve(self.prog, None, options)
-        info = solve_info(self.solver_name, result)
-        if not info.success:
-            return None, info
+        if details or not result.is_success():
+            info = solve_info(self.solver_name, result)
+            if not info.success:
+                return None, info
+        else:
+            info = _SOLVED
         if self.form == "z":
             z = result.get_x_val()
             return self._x0 + self._V_AI @ (z if self._z_all else z[self._z_index]), info
@@ -635,25 +640,29 @@ class ForceProgram:
 
     def _has_guards(self) -> bool:
         """Fast mode with guard rows to apply: torque limits (given to update) or min normal forces."""
-        return self.fast and ((self._torque is not None and self._lo is not None) or self._normal_guard)
+        return self.fast and ((self._torque is not None and self._limits is not None) or self._normal_guard)
 
-    def _violates_guards(self, x) -> bool:
-        if self._torque is not None and self._lo is not None:
-            tau = self._H @ x
-            if (tau < self._lo).any() or (tau > self._hi).any():
+    def _violates_guards(self, x, tau) -> bool:
+        """x (3n,) breaks a guard row; tau = H x (q,)."""
+        if self._torque is not None and self._limits is not None:
+            lo, hi, offset = self._limits
+            u = tau if offset is None else tau + offset
+            if (u < lo).any() or (u > hi).any():
                 return True
         return self._normal_guard and x[2::3].min() < self.min_normal_force
 
     def _set_guard_rows(self, on: bool):
-        if self._torque is not None and self._lo is not None:
+        if self._torque is not None and self._limits is not None:
             ev = self._torque.evaluator()
             if not on:
                 shape = self._M.shape if self.form == "z" else self._H.shape
-                ev.UpdateCoefficients(np.zeros(shape), np.full(self.q, -np.inf), np.full(self.q, np.inf))
-            elif self.form == "z":
-                ev.UpdateCoefficients(self._M, self._lo - self._tau0, self._hi - self._tau0)
+                ev.UpdateCoefficients(np.zeros(shape), self._inf_q_lo, self._inf_q_hi)
             else:
-                ev.UpdateCoefficients(self._H, self._lo, self._hi)
+                lo, hi = self._row_bounds()
+                if self.form == "z":
+                    ev.UpdateCoefficients(self._M, lo - self._tau0, hi - self._tau0)
+                else:
+                    ev.UpdateCoefficients(self._H, lo, hi)
         if self._normal_guard:
             ev = self._normal_bound.evaluator()
             if self.form == "z":  # n(z) = x0_n + V_n z >= f_min
@@ -662,32 +671,41 @@ class ForceProgram:
             else:
                 ev.UpdateLowerBound(np.full(self.n, self.min_normal_force) if on else self._minus_inf_n)
 
-    def _with_guard_rows(self, options):
+    def _with_guard_rows(self, options, details=True):
         """Solves with the guard rows (torque limits, min normal forces) in, then takes them out (fast mode)."""
         self._set_guard_rows(True)
         try:
-            return self._solve_once(options)
+            return self._solve_once(options, details)
         finally:
             self._set_guard_rows(False)
 
-    def solve(self):
+    def solve(self, details: bool = True):
         """Solves with the current coefficients. Returns ``(x, success, info, wall_time_s)``;
-        ``x`` is NaN when the solve failed."""
+        ``x`` is NaN when the solve failed. Sets ``tau`` to ``H x`` (q,) [N·m] (NaN when failed).
+
+        ``details=False`` skips reading the solver's details after a success (a controller's
+        hot path): ``info.status`` is then "kSolutionFound", without the solver's own status,
+        iterations or time. A failure always reports them.
+        """
         t0 = time.perf_counter()
         guarded = self._has_guards()
+        tau = None
         _QUIET.active = self.fast  # every attempt with the fast options; a failure is retried below
         try:
             if guarded and self._rows_hold > 0:
                 # A recent optimum violated a guard: keep the rows in for a while rather than
                 # solving twice every step while the hand works at its limits.
                 self._rows_hold -= 1
-                x, info = self._with_guard_rows(self._options)
+                x, info = self._with_guard_rows(self._options, details)
             else:
-                x, info = self._solve_once(self._options)
-                if x is not None and guarded and self._violates_guards(x):
-                    self.fallback_count += 1
-                    self._rows_hold = self.GUARD_ROWS_HOLD
-                    x, info = self._with_guard_rows(self._options)
+                x, info = self._solve_once(self._options, details)
+                if x is not None and guarded:
+                    tau = self._H @ x
+                    if self._violates_guards(x, tau):
+                        self.fallback_count += 1
+                        self._rows_hold = self.GUARD_ROWS_HOLD
+                        tau = None
+                        x, info = self._with_guard_rows(self._options, details)
         finally:
             _QUIET.active = False
         if self.fast:
@@ -696,12 +714,14 @@ class ForceProgram:
                 self.fallback_count += 1
                 if self._default_options is None:
                     self._default_options = make_solver(self.solver_name, self._user_options)[1]
-                x, info = self._with_guard_rows(self._default_options) if guarded else \
-                    self._solve_once(self._default_options)
-        wall = time.perf_counter() - t0
+                x, info = self._with_guard_rows(self._default_options, details) if guarded else \
+                    self._solve_once(self._default_options, details)
         if x is None:
-            x = np.full(3 * self.n, np.nan)
-        return x, info.success, info, wall
+            x, tau = np.full(3 * self.n, np.nan), np.full(self.q, np.nan)
+        elif tau is None:
+            tau = self._H @ x
+        self.tau = tau
+        return x, info.success, info, time.perf_counter() - t0
 
     def cost_at(self, x) -> float:
         """The objective of this problem at x for the current coefficients (norms, also in fast mode)."""
