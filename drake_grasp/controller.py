@@ -468,8 +468,7 @@ class WholeHandGraspController(LeafSystem):
             return finish(hold(), self._failed(STATUS_INVALID, "plant_state has non-finite entries", prev))
         t0 = time.perf_counter()
         plant.SetPositionsAndVelocities(ctx, x_state)
-        X_WO = plant.EvalBodyPoseInWorld(ctx, self._object_body)
-        R_WO = X_WO.rotation().matrix()
+        R_WO = plant.EvalBodyPoseInWorld(ctx, self._object_body).GetAsMatrix34()[:, :3]  # one call, not three
         if wrench_connected:
             w = np.array(self._wrench_port.Eval(context), dtype=float)
         else:
