@@ -114,7 +114,7 @@ class GraspDiagnostics:
 
     def __post_init__(self):
         parts = self.parts.values() if isinstance(self.parts, dict) else ()  # _LazyParts: read-only already
-        for value in (self.x, self.tau, self.tau_gravity, self.w_ext, *parts):
+        for value in (self.x, self.tau, self.tau_gravity, self.w_ext, self.mu_design, *parts):
             if isinstance(value, np.ndarray):
                 value.setflags(write=False)
 

@@ -163,12 +163,12 @@ class ObjectFrameBasis:
             if norms.size and norms.max() > 0:
                 self.scale = float(1.0 / np.mean(norms[norms > 0]))
         self._sP = self.scale * self.P
+        self._minus_G_O_pinv = -self.G_O_pinv
 
     def __call__(self, R_WO: np.ndarray, H: np.ndarray, w_ext: np.ndarray):
         """``(V, x0)`` at the object orientation ``R_WO`` (3, 3), force map H (q, 3n) and
         external wrench ``w_ext`` (6,) ``[torque; force]`` in W."""
-        x0 = self.G_O_pinv @ (w_ext.reshape(2, 3) @ R_WO).reshape(6)  # rows R_WO^T w_i
-        np.negative(x0, out=x0)
+        x0 = self._minus_G_O_pinv @ (w_ext.reshape(2, 3) @ R_WO).reshape(6)  # rows R_WO^T w_i
         return self._sP @ H.T, x0
 
     def full_rank(self, H: np.ndarray, rtol: float = 1e-6) -> bool:

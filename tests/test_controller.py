@@ -251,3 +251,26 @@ def test_weight_wrench_map_equals_cross_product():
         A, c = _weight_wrench_map(p, f)
         np.testing.assert_allclose(A @ R.ravel() + c, _weight_wrench(R, p, f), atol=1e-14)
         np.testing.assert_allclose(_weight_wrench(R, p, f)[:3], np.cross(R @ p, f), atol=1e-14)
+
+
+def test_diagnostics_make_equals_the_dataclass():
+    # The controller's per-step constructor gives the object GraspDiagnostics(**values) gives.
+    from dataclasses import fields
+
+    values = dict(time=0.5, status="ok", problem=6, success=True, cost=1.25, x=np.arange(27.0),
+                  mu_design=np.full(9, 0.5), tau=np.ones(8), tau_gravity=np.zeros(8), w_ext=np.arange(6.0),
+                  solver_status="P6: kSolutionFound", step=3)
+    fast, slow = GraspDiagnostics._make(dict(values)), GraspDiagnostics(**values)
+    for f in fields(GraspDiagnostics):
+        a, b = getattr(fast, f.name), getattr(slow, f.name)
+        if isinstance(b, np.ndarray):
+            np.testing.assert_array_equal(a, b)
+            assert not a.flags.writeable
+        else:
+            assert a == b, f.name
+    assert fast.friction_margin == slow.friction_margin
+    with pytest.raises(AttributeError):  # frozen as the dataclass
+        fast.step = 4
+    assert GraspDiagnostics._make({}).parts is not GraspDiagnostics._make({}).parts  # no shared dict
+    with pytest.raises(TypeError, match="unknown GraspDiagnostics fields"):
+        GraspDiagnostics._make({"stepp": 1})

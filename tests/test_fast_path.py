@@ -151,6 +151,24 @@ def test_z_form_torque_limit_fallback(example):
         np.testing.assert_allclose(z.cost_at(x1), ref.cost_at(x0), rtol=1e-5)
 
 
+def test_solve_details_and_tau(example):
+    # solve(details=False) skips the solver details after a success only; .tau is H x.
+    grasp, w, sub = example
+    z = ForceProgram(9, 8, problem=6, mu=grasp.mu, num_passive_internal=sub.V_PI.shape[1], fast=True, form="z")
+    z.update(grasp.G, grasp.H, w, sub.V_PI, grasp.tau_min, grasp.tau_max)
+    x, ok, info, _ = z.solve()
+    assert ok and info.iterations > 0 and info.status.startswith("kSolutionFound (")
+    np.testing.assert_allclose(z.tau, grasp.H @ x, atol=1e-12)
+    x2, ok2, info2, _ = z.solve(details=False)
+    assert ok2 and info2.status == "kSolutionFound" and info2.iterations is None
+    np.testing.assert_allclose(x2, x, atol=1e-12)
+    np.testing.assert_allclose(z.tau, grasp.H @ x2, atol=1e-12)
+    z.update(grasp.G, grasp.H, np.array([0, 0, 0, 500.0, 0, 0]), sub.V_PI, grasp.tau_min, grasp.tau_max)
+    x3, ok3, info3, _ = z.solve(details=False)  # a failure reports the solver's status anyway
+    assert not ok3 and "(" in info3.status and info3.iterations is not None
+    assert np.all(np.isnan(x3)) and np.all(np.isnan(z.tau))
+
+
 def test_z_form_arguments():
     with pytest.raises(ValueError, match="form must be one of"):
         ForceProgram(9, 8, form="y")
