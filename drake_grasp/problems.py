@@ -410,6 +410,7 @@ class ForceProgram:
         self._squared = self.fast and self.problem == 6 and str(solver).lower() == "clarabel"
         self.build_count = 0
         self.fallback_count = 0
+        self.tau = None  # H x of the last solve() (q,) [N·m]
         self._rows_hold = 0  # fast mode: solves left that keep the guard rows in (see solve())
         r = int(num_passive_internal)
         if form == "z":
@@ -538,7 +539,8 @@ class ForceProgram:
         """Sets the coefficients for the next :meth:`solve` (no validation: hot path).
 
         Args:
-            G: (6, 3n); H: (q, 3n); w_ext: (6,) [torque; force] on the object.
+            G: (6, 3n) (``form="z"`` with V_AI and x0 given: unused, may be None); H: (q, 3n);
+                w_ext: (6,) [torque; force] on the object.
             V_PI: (3n, r) orthonormal basis of U_PI (Problems 5 and 6; unused by ``form="z"``).
             tau_min, tau_max: (q,) limits [N·m]; tau_offset: (q,) torque added
                 to H x by the caller (e.g. gravity compensation) [N·m].
