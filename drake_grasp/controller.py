@@ -143,7 +143,7 @@ class GraspDiagnostics:
         d.update(_DIAG_DEFAULTS)
         d["parts"] = {}  # mutable: not shared
         d.update(values)
-        if d.keys() != _DIAG_DEFAULTS.keys():
+        if len(d) != len(_DIAG_DEFAULTS):  # a key that is not a field
             raise TypeError(f"unknown GraspDiagnostics fields {sorted(d.keys() - _DIAG_DEFAULTS.keys())}")
         diag.__post_init__()
         return diag
@@ -470,7 +470,7 @@ class WholeHandGraspController(LeafSystem):
         plant.SetPositionsAndVelocities(ctx, x_state)
         R_WO = plant.EvalBodyPoseInWorld(ctx, self._object_body).GetAsMatrix34()[:, :3]  # one call, not three
         if wrench_connected:
-            w = np.array(self._wrench_port.Eval(context), dtype=float)
+            w = self._wrench_port.Eval(context)  # a new float array (Eval copies)
         else:
             w = self._weight_A @ R_WO.ravel() + self._weight_c  # = _weight_wrench(R_WO, p_BoBcm_B, f_W)
         if not math.isfinite(w.sum()):
