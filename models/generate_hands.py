@@ -73,16 +73,20 @@ def _vec(v) -> str:
     return " ".join(_f(float(x)) for x in v)
 
 
-def _urdf_proximity(p: dict, indent: str) -> str:
-    return (
-        f"{indent}<drake:proximity_properties>\n"
-        f'{indent}  <drake:mu_dynamic value="{_f(p["mu"])}"/>\n'
-        f'{indent}  <drake:mu_static value="{_f(p["mu"])}"/>\n'
-        f'{indent}  <drake:point_contact_stiffness value="{_f(p["stiffness"])}"/>\n'
-        f'{indent}  <drake:hunt_crossley_dissipation value="{_f(p["hunt_crossley"])}"/>\n'
-        f'{indent}  <drake:relaxation_time value="{_f(p["relaxation_time"])}"/>\n'
-        f"{indent}</drake:proximity_properties>\n"
-    )
+# Drake's proximity properties: (tag, key of the contact dict), in the order written.
+_PROXIMITY = (("mu_dynamic", "mu"), ("mu_static", "mu"), ("point_contact_stiffness", "stiffness"),
+              ("hunt_crossley_dissipation", "hunt_crossley"), ("relaxation_time", "relaxation_time"))
+
+
+def _proximity(p: dict, indent: str, sdf: bool) -> str:
+    """<drake:proximity_properties> from a contact dict: URDF takes each value as an attribute,
+    SDF as the element's text."""
+    rows = [f"{indent}<drake:proximity_properties>\n"]
+    for tag, key in _PROXIMITY:
+        v = _f(p[key])
+        rows.append(f"{indent}  <drake:{tag}>{v}</drake:{tag}>\n" if sdf else f'{indent}  <drake:{tag} value="{v}"/>\n')
+    rows.append(f"{indent}</drake:proximity_properties>\n")
+    return "".join(rows)
 
 
 def _box_inertia(m, lx, ly, lz):
@@ -187,7 +191,7 @@ def _urdf_collision(name: str, geometry: str, xyz: str | None = None, rpy: str |
         f'    <collision name="{name}">\n'
         + origin
         + f"      <geometry>{geometry}</geometry>\n"
-        + _urdf_proximity(HAND_CONTACT, "      ")
+        + _proximity(HAND_CONTACT, "      ", sdf=False)
         + "    </collision>\n"
     )
 
@@ -261,19 +265,6 @@ def paper_hand_urdf() -> str:
     return "".join(out)
 
 
-def _sdf_proximity(p: dict, indent: str) -> str:
-    return (
-        f"{indent}<drake:proximity_properties>\n"
-        f"{indent}  <drake:mu_dynamic>{_f(p['mu'])}</drake:mu_dynamic>\n"
-        f"{indent}  <drake:mu_static>{_f(p['mu'])}</drake:mu_static>\n"
-        f"{indent}  <drake:point_contact_stiffness>{_f(p['stiffness'])}</drake:point_contact_stiffness>\n"
-        f"{indent}  <drake:hunt_crossley_dissipation>{_f(p['hunt_crossley'])}"
-        "</drake:hunt_crossley_dissipation>\n"
-        f"{indent}  <drake:relaxation_time>{_f(p['relaxation_time'])}</drake:relaxation_time>\n"
-        f"{indent}</drake:proximity_properties>\n"
-    )
-
-
 def _object_sdf(model, link, comment, mass, inertia, shape_xml, rgba) -> str:
     ixx, iyy, izz = inertia
     return (
@@ -293,7 +284,7 @@ def _object_sdf(model, link, comment, mass, inertia, shape_xml, rgba) -> str:
         "      </visual>\n"
         '      <collision name="collision">\n'
         f"        <geometry>{shape_xml}</geometry>\n"
-        + _sdf_proximity(OBJECT_CONTACT, "        ")
+        + _proximity(OBJECT_CONTACT, "        ", sdf=True)
         + "      </collision>\n"
         "    </link>\n"
         "  </model>\n"
