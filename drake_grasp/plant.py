@@ -870,11 +870,7 @@ class ContactKinematics:
         Returns new arrays; the work buffers are reused between calls.
         """
         X_WO = self._plant.EvalBodyPoseInWorld(plant_context, self._object_body)
-        return self._update(plant_context, X_WO.rotation().matrix())
-
-    def _update(self, plant_context, R_WO: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """:meth:`update` given the object's orientation R_WO (3, 3) at ``plant_context``."""
-        return self.G_at(R_WO), self._update_H(plant_context)
+        return self.G_at(X_WO.rotation().matrix()), self._update_H(plant_context)
 
     def G_at(self, R_WO: np.ndarray) -> np.ndarray:
         """G (6, 3n) with the object at orientation ``R_WO`` (3, 3): ``diag(R_WO, R_WO) G_O``."""
