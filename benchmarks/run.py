@@ -46,7 +46,7 @@ import scipy.sparse as sp  # noqa: E402
 from hands import ring_hand  # noqa: E402
 from pydrake.solvers import MathematicalProgram  # noqa: E402
 
-from drake_grasp.problems import ForceProgram  # noqa: E402
+from drake_grasp.programs import ForceProgram  # noqa: E402
 from drake_grasp.solvers import fast_options, make_solver  # noqa: E402
 from drake_grasp.subspaces import decompose  # noqa: E402
 
@@ -308,7 +308,7 @@ def _rebuild_problem6(kwargs, d):
 
 def _controller_cases(num_steps: int, warmup: int, seed: int = 0) -> dict:
     from drake_grasp.controller import WholeHandGraspController
-    from drake_grasp.plant import make_grasp_scene
+    from drake_grasp.scene import make_grasp_scene
 
     scene = make_grasp_scene("paper_hand")
     plant = scene.plant
@@ -331,7 +331,7 @@ def _controller_cases(num_steps: int, warmup: int, seed: int = 0) -> dict:
     states, wrenches = [], []
     ctx0 = plant.CreateDefaultContext()
     plant.SetPositions(ctx0, q0)
-    from drake_grasp.controller import object_weight_wrench
+    from drake_grasp.scene import object_weight_wrench
     weight = object_weight_wrench(plant, ctx0, scene.object_body)
     for _ in range(num_steps):
         q = q0.copy()
@@ -545,7 +545,7 @@ def _rtf_diagram(duration: float, with_controller: bool, fast: bool, u_const=Non
     from pydrake.systems.primitives import ConstantVectorSource
 
     from drake_grasp.controller import WholeHandGraspController
-    from drake_grasp.plant import make_grasp_scene
+    from drake_grasp.scene import make_grasp_scene
 
     gs = make_grasp_scene("paper_hand", time_step=1e-3, contact_approximation="sap", contact_model="point")
     builder, plant = gs.builder, gs.plant

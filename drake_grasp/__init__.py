@@ -11,25 +11,9 @@ hand applies on the object in contact frame i, n into the object; wrenches are
 tau = H x.
 """
 
-from drake_grasp.controller import GraspDiagnostics, WholeHandGraspController
-from drake_grasp.errors import GraspInputError, ModelError, SolverUnavailableError
-from drake_grasp.example import gravity_wrench, paper_example, paper_geometry
-from drake_grasp.grasp import GraspModel, contact_frame_from_normal, contact_grasp_block, friction_cone_ratio
-from drake_grasp.plant import (
-    BUILTIN_MODELS,
-    Contact,
-    ContactKinematics,
-    DeclaredContact,
-    GraspScene,
-    find_contacts,
-    grasp_from_plant,
-    make_grasp_scene,
-    models_dir,
-)
-from drake_grasp.problems import (
+from drake_grasp.analysis import (
     ClosureReport,
     FeasibilityReport,
-    ForceProgram,
     ForceSolution,
     active_feasibility,
     active_force_closure,
@@ -37,6 +21,22 @@ from drake_grasp.problems import (
     mu_threshold,
     optimize_forces,
 )
+from drake_grasp.contacts import Contact, DeclaredContact, find_contacts, grasp_from_plant
+from drake_grasp.controller import GraspDiagnostics, WholeHandGraspController
+from drake_grasp.errors import GraspInputError, ModelError, SolverUnavailableError
+from drake_grasp.example import gravity_wrench, paper_example, paper_geometry
+from drake_grasp.grasp import (
+    GraspModel,
+    cone_residual,
+    contact_frame_from_normal,
+    contact_grasp_block,
+    friction_cone_ratio,
+    skew,
+    weight_wrench,
+)
+from drake_grasp.kinematics import ContactKinematics
+from drake_grasp.programs import ForceProgram
+from drake_grasp.scene import BUILTIN_MODELS, GraspScene, make_grasp_scene, models_dir, object_weight_wrench
 from drake_grasp.simulation import Disturbance, SimulationLog, simulate
 from drake_grasp.solvers import available_solvers, fast_options
 from drake_grasp.subspaces import Subspaces, decompose
@@ -66,19 +66,23 @@ __all__ = [
     "active_force_closure",
     "available_solvers",
     "contact_frame_from_normal",
+    "cone_residual",
     "contact_grasp_block",
     "decompose",
     "Disturbance",
     "fast_options",
     "GraspDiagnostics",
     "simulate",
+    "skew",
     "SimulationLog",
     "WholeHandGraspController",
     "force_closure",
     "friction_cone_ratio",
     "gravity_wrench",
     "mu_threshold",
+    "object_weight_wrench",
     "optimize_forces",
     "paper_example",
     "paper_geometry",
+    "weight_wrench",
 ]

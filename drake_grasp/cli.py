@@ -140,7 +140,7 @@ def _object_weight(scene, context):
 
 
 def _check_model(model: str) -> None:
-    from drake_grasp.plant import BUILTIN_MODELS
+    from drake_grasp.scene import BUILTIN_MODELS
 
     if model not in BUILTIN_MODELS and not str(model).startswith("package://") and not Path(model).exists():
         raise FileNotFoundError(f"model file not found: {model} (built-in models: {', '.join(BUILTIN_MODELS)})")
@@ -148,7 +148,7 @@ def _check_model(model: str) -> None:
 
 def _cmd_analyze(args) -> int:
     from drake_grasp import report as rp
-    from drake_grasp.plant import make_grasp_scene
+    from drake_grasp.scene import make_grasp_scene
 
     _check_model(args.model)
     scene = make_grasp_scene(args.model, object_body=args.object_body, object_model=args.object_model)

@@ -33,13 +33,16 @@ from pydrake.common.value import AbstractValue
 from pydrake.multibody.plant import MultibodyPlant
 from pydrake.systems.framework import EventStatus, LeafSystem
 
+from drake_grasp._bases import FixedDimensionBases, ObjectFrameBasis
+from drake_grasp.analysis import active_force_closure
+from drake_grasp.contacts import Contact, find_contacts, grasp_from_plant
 from drake_grasp.errors import GraspInputError, ModelError
-from drake_grasp.grasp import GraspModel
-from drake_grasp.plant import Contact, ContactKinematics, find_contacts, grasp_from_plant
-from drake_grasp.problems import ForceProgram, active_force_closure
-from drake_grasp.subspaces import FixedDimensionBases, ObjectFrameBasis, decompose
+from drake_grasp.grasp import GraspModel, weight_wrench_map
+from drake_grasp.kinematics import ContactKinematics
+from drake_grasp.programs import ForceProgram
+from drake_grasp.subspaces import decompose
 
-__all__ = ["DEFAULT_SOLVER_OPTIONS", "GraspDiagnostics", "WholeHandGraspController", "object_weight_wrench"]
+__all__ = ["DEFAULT_SOLVER_OPTIONS", "GraspDiagnostics", "WholeHandGraspController"]
 
 # Clarabel settings that pay off at this size (NOTES §5): tolerances 1e-7 (torques within ~1e-7 N·m of
 # the default-tolerance optimum) and no equilibration. With fast=True these go on top of
@@ -156,32 +159,6 @@ _DIAG_DEFAULTS = {f.name: f.default_factory() if callable(f.default_factory) els
 for _v in _DIAG_DEFAULTS.values():
     if isinstance(_v, np.ndarray):
         _v.setflags(write=False)
-
-
-def object_weight_wrench(plant: MultibodyPlant, plant_context, object_body) -> np.ndarray:
-    """The object's weight as ``[torque; force]`` about its origin Bo, in W (6,).
-
-    Uses the plant's gravity field and the body's mass and centre of mass at ``plant_context``.
-    """
-    f_W = object_body.get_mass(plant_context) * plant.gravity_field().gravity_vector()
-    p_BoBcm_B = object_body.CalcCenterOfMassInBodyFrame(plant_context)
-    return _weight_wrench(plant.EvalBodyPoseInWorld(plant_context, object_body).rotation().matrix(), p_BoBcm_B, f_W)
-
-
-def _weight_wrench(R_WO: np.ndarray, p_BoBcm_B: np.ndarray, f_W: np.ndarray) -> np.ndarray:
-    r = R_WO @ p_BoBcm_B
-    return np.array([r[1] * f_W[2] - r[2] * f_W[1], r[2] * f_W[0] - r[0] * f_W[2], r[0] * f_W[1] - r[1] * f_W[0],
-                     f_W[0], f_W[1], f_W[2]])
-
-
-def _weight_wrench_map(p_BoBcm_B: np.ndarray, f_W: np.ndarray):
-    """``(A, c)`` with ``_weight_wrench(R, p, f) == A @ R.ravel() + c`` for every rotation R:
-    the torque ``(R p) × f = -[f]× (I ⊗ p^T) vec(R)`` is linear in R (row-major ravel)."""
-    f = np.asarray(f_W, dtype=float)
-    minus_f_cross = -np.array([[0.0, -f[2], f[1]], [f[2], 0.0, -f[0]], [-f[1], f[0], 0.0]])
-    A = np.zeros((6, 9))
-    A[:3] = minus_f_cross @ np.kron(np.eye(3), np.asarray(p_BoBcm_B, dtype=float).reshape(1, 3))
-    return A, np.concatenate([np.zeros(3), f])
 
 
 def _baked_discovery_context(plant: MultibodyPlant, scene_graph):
@@ -330,7 +307,7 @@ class WholeHandGraspController(LeafSystem):
         # controller's own context is never given other parameters).
         self._weight_f_W = object_body.get_mass(self._context) * plant.gravity_field().gravity_vector()
         self._p_BoBcm_B = np.array(object_body.CalcCenterOfMassInBodyFrame(self._context))
-        self._weight_A, self._weight_c = _weight_wrench_map(self._p_BoBcm_B, self._weight_f_W)
+        self._weight_A, self._weight_c = weight_wrench_map(self._p_BoBcm_B, self._weight_f_W)
         if torque_limits is None:
             self.tau_min, self.tau_max = np.array(grasp.tau_min), np.array(grasp.tau_max)
         else:
@@ -472,11 +449,11 @@ class WholeHandGraspController(LeafSystem):
         if wrench_connected:
             w = self._wrench_port.Eval(context)  # a new float array (Eval copies)
         else:
-            w = self._weight_A @ R_WO.ravel() + self._weight_c  # = _weight_wrench(R_WO, p_BoBcm_B, f_W)
+            w = self._weight_A @ R_WO.ravel() + self._weight_c  # = weight_wrench(R_WO, p_BoBcm_B, f_W)
         if not math.isfinite(w.sum()):
             return finish(hold(), self._failed(STATUS_INVALID, "external_wrench has non-finite entries", prev))
         # G = diag(R_WO, R_WO) G_O: the fast basis needs only G_O and R_WO, so G is made when used.
-        H = self.kinematics._update_H(ctx)
+        H = self.kinematics.update_H(ctx)
         G = None if self._frame_basis is not None else self.kinematics.G_at(R_WO)
         if self.gravity_compensation:
             u_g = self._minus_BT @ plant.CalcGravityGeneralizedForces(ctx)

@@ -28,9 +28,13 @@ from drake_grasp.errors import GraspInputError
 
 __all__ = [
     "GraspModel",
+    "cone_residual",
     "contact_frame_from_normal",
     "contact_grasp_block",
     "friction_cone_ratio",
+    "skew",
+    "weight_wrench",
+    "weight_wrench_map",
 ]
 
 
@@ -59,6 +63,60 @@ def _finite_vector(name: str, value, size: int) -> np.ndarray:
     if np.any(np.isnan(array)):
         raise GraspInputError(f"{name} has NaN entries")
     return array
+
+
+def skew(v) -> np.ndarray:
+    """The cross-product matrix ``[v]×`` (so ``skew(v) @ w == np.cross(v, w)``).
+
+    Args:
+        v: (3,) or (m, 3).
+
+    Returns:
+        (3, 3), or (m, 3, 3) for stacked rows.
+    """
+    v = np.asarray(v, dtype=float)
+    if v.shape[-1:] != (3,):
+        raise GraspInputError(f"v must have shape (3,) or (m, 3); got {v.shape}")
+    S = np.zeros(v.shape[:-1] + (3, 3))
+    S[..., 0, 1], S[..., 0, 2], S[..., 1, 2] = -v[..., 2], v[..., 1], -v[..., 0]
+    S[..., 1, 0], S[..., 2, 0], S[..., 2, 1] = v[..., 2], -v[..., 1], v[..., 0]
+    return S
+
+
+def weight_wrench(R_WO, p_BoBcm_B, f_W) -> np.ndarray:
+    """A body's weight as ``[torque; force]`` about its origin Bo, in W (6,).
+
+    Args:
+        R_WO: (3, 3) the body's orientation in W.
+        p_BoBcm_B: (3,) its centre of mass from Bo, in its own frame [m].
+        f_W: (3,) its weight ``m g`` in W [N] (pointing down for ``g`` down).
+    """
+    f = np.asarray(f_W, dtype=float).reshape(3)
+    r = np.asarray(R_WO, dtype=float) @ np.asarray(p_BoBcm_B, dtype=float).reshape(3)
+    return np.concatenate([np.cross(r, f), f])
+
+
+def weight_wrench_map(p_BoBcm_B, f_W) -> tuple[np.ndarray, np.ndarray]:
+    """``(A, c)`` with ``weight_wrench(R, p, f) == A @ R.ravel() + c`` for every rotation R.
+
+    The torque ``(R p) × f = -[f]× R p`` is linear in R (row-major ravel), so a
+    controller evaluates the weight at a new orientation with one (6, 9) product.
+    """
+    f = np.asarray(f_W, dtype=float).reshape(3)
+    A = np.zeros((6, 9))
+    A[:3] = -skew(f) @ np.kron(np.eye(3), np.asarray(p_BoBcm_B, dtype=float).reshape(1, 3))
+    return A, np.concatenate([np.zeros(3), f])
+
+
+def cone_residual(x, mu) -> np.ndarray:
+    """``mu_i n_i - |f_t,i|`` per contact [N] for stacked forces ``x`` (3n,); >= 0 inside the cones.
+
+    Args:
+        x: (3n,) contact forces ``(t1, t2, n)`` per contact [N].
+        mu: scalar or (n,) friction coefficients of the cones.
+    """
+    x = np.asarray(x, dtype=float).reshape(-1, 3)
+    return np.asarray(mu, dtype=float) * x[:, 2] - np.hypot(x[:, 0], x[:, 1])
 
 
 def contact_frame_from_normal(n_W, t1_hint_W=None) -> np.ndarray:
@@ -96,10 +154,8 @@ def contact_grasp_block(p_BoC_W, R_WC) -> np.ndarray:
     Returns:
         ``[[p× R_WC], [R_WC]]``: rows ``[torque; force]`` about Bo, in W.
     """
-    p = np.asarray(p_BoC_W, dtype=float).reshape(3)
     R = np.asarray(R_WC, dtype=float).reshape(3, 3)
-    p_hat = np.array([[0.0, -p[2], p[1]], [p[2], 0.0, -p[0]], [-p[1], p[0], 0.0]])
-    return np.vstack([p_hat @ R, R])
+    return np.vstack([skew(np.asarray(p_BoC_W, dtype=float).reshape(3)) @ R, R])
 
 
 def friction_cone_ratio(x, n_contacts: int | None = None) -> np.ndarray:

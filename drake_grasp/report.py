@@ -15,9 +15,7 @@ import time
 
 import numpy as np
 
-from drake_grasp.errors import SolverUnavailableError
-from drake_grasp.grasp import GraspModel
-from drake_grasp.problems import (
+from drake_grasp.analysis import (
     ForceSolution,
     active_feasibility,
     active_force_closure,
@@ -25,6 +23,8 @@ from drake_grasp.problems import (
     mu_threshold,
     optimize_forces,
 )
+from drake_grasp.errors import SolverUnavailableError
+from drake_grasp.grasp import GraspModel
 from drake_grasp.solvers import SOLVERS, available_solvers
 from drake_grasp.subspaces import Subspaces, decompose
 from drake_grasp.traces import TRACE_METHOD, _to_jsonable, iteration_trace, solve_problem6_reduced

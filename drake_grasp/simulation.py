@@ -43,9 +43,10 @@ from pydrake.multibody.plant import ExternallyAppliedSpatialForce
 from pydrake.systems.analysis import Simulator
 from pydrake.systems.framework import LeafSystem
 
-from drake_grasp.controller import WholeHandGraspController, _weight_wrench
+from drake_grasp.controller import WholeHandGraspController
 from drake_grasp.errors import GraspInputError
-from drake_grasp.plant import make_grasp_scene
+from drake_grasp.grasp import weight_wrench
+from drake_grasp.scene import make_grasp_scene
 
 __all__ = ["Disturbance", "SimulationLog", "simulate"]
 
@@ -145,7 +146,7 @@ class _WrenchSource(LeafSystem):
 
     def _calc_wrench(self, context, output):
         X_WO = self._poses.Eval(context)[int(self._index)]
-        w = _weight_wrench(X_WO.rotation().matrix(), self._p_BoBcm_B, self._f_W)
+        w = weight_wrench(X_WO.rotation().matrix(), self._p_BoBcm_B, self._f_W)
         if self._known:
             w = w + self._disturbance_at(context.get_time())
         output.SetFromVector(w)

@@ -29,8 +29,9 @@ from dataclasses import dataclass
 import numpy as np
 from pydrake.solvers import MathematicalProgram
 
+from drake_grasp.analysis import ForceSolution, optimize_forces
 from drake_grasp.grasp import GraspModel, friction_cone_ratio
-from drake_grasp.problems import ForceProgram, ForceSolution, optimize_forces
+from drake_grasp.programs import ForceProgram
 from drake_grasp.solvers import make_solver, solve_info
 from drake_grasp.subspaces import Subspaces, decompose
 

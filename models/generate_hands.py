@@ -29,6 +29,9 @@ from pathlib import Path
 
 import numpy as np
 
+# The nominal (joint1, joint2, joint3) of every three-finger-hand finger: written once, in the loader.
+from drake_grasp.scene import THREE_FINGER_Q0
+
 XMLNS = 'xmlns:drake="http://drake.mit.edu"'
 
 # Contact parameters. Drake combines two geometries as: stiffness in series
@@ -62,7 +65,6 @@ TF_LINK_LENGTHS = (0.04, 0.035, 0.03)
 TF_LINK_MASS = (0.03, 0.025, 0.02)
 TF_LINK_WIDTH = 0.016
 TF_LINK_THICKNESS = 0.012
-THREE_FINGER_Q0 = (0.25, 0.10, 0.10)  # nominal (joint1, joint2, joint3) of every finger
 
 
 def _f(x: float) -> str:

@@ -135,7 +135,7 @@ query, and builds `G` (6×3n) and `H` (q×3n) from the kinematics. Here: the bui
 3 links each, a palm pad) holding a 0.3 kg cylinder. Any URDF/SDFormat file works the same way:
 `make_grasp_scene("my_hand.urdf", object_body="my_object")`.""",
     SETUP,
-    """from drake_grasp.plant import make_grasp_scene, models_dir
+    """from drake_grasp.scene import make_grasp_scene, models_dir
 
 scene = make_grasp_scene("three_finger_hand")
 context = scene.create_context()

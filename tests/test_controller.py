@@ -4,11 +4,11 @@ import numpy as np
 import pytest
 from pydrake.systems.framework import PortDataType
 
+from drake_grasp.analysis import optimize_forces
 from drake_grasp.controller import DEFAULT_SOLVER_OPTIONS, GraspDiagnostics, WholeHandGraspController
 from drake_grasp.errors import GraspInputError, ModelError
 from drake_grasp.example import gravity_wrench
-from drake_grasp.plant import make_grasp_scene
-from drake_grasp.problems import optimize_forces
+from drake_grasp.scene import make_grasp_scene
 from tests.controller_steps import step as _step
 
 MU_SAFETY, MIN_NORMAL = 1.5, 0.5
@@ -242,7 +242,8 @@ def test_repeated_steps_are_deterministic(scene, controller, x_nominal):
 
 
 def test_weight_wrench_map_equals_cross_product():
-    from drake_grasp.controller import _weight_wrench, _weight_wrench_map
+    from drake_grasp.grasp import weight_wrench as _weight_wrench
+    from drake_grasp.grasp import weight_wrench_map as _weight_wrench_map
 
     rng = np.random.default_rng(0)
     for _ in range(5):

@@ -5,11 +5,11 @@ import numpy as np
 import pytest
 
 from drake_grasp import decompose, paper_example
+from drake_grasp._bases import ObjectFrameBasis, active_internal_basis
 from drake_grasp.controller import WholeHandGraspController
 from drake_grasp.example import gravity_wrench
-from drake_grasp.plant import make_grasp_scene
-from drake_grasp.problems import ForceProgram
-from drake_grasp.subspaces import ObjectFrameBasis, active_internal_basis
+from drake_grasp.programs import ForceProgram
+from drake_grasp.scene import make_grasp_scene
 from tests.controller_steps import step as _step
 
 X_ATOL = 2e-3  # [N], the fast preset's stated agreement with the default solve (benchmarks/README.md)

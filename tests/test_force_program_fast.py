@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 
 from drake_grasp import decompose, paper_example
-from drake_grasp.problems import ForceProgram
+from drake_grasp.programs import ForceProgram
 
 
 @pytest.fixture(scope="module")

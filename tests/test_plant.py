@@ -8,19 +8,11 @@ from pydrake.multibody.plant import MultibodyPlant
 from pydrake.multibody.tree import BodyIndex, JacobianWrtVariable
 from pydrake.systems.framework import DiagramBuilder
 
+from drake_grasp.contacts import DeclaredContact, find_contacts, grasp_from_plant
 from drake_grasp.errors import ModelError
 from drake_grasp.example import paper_example, paper_geometry
-from drake_grasp.plant import (
-    BUILTIN_MODELS,
-    ContactKinematics,
-    DeclaredContact,
-    configure_parser,
-    find_contacts,
-    grasp_from_plant,
-    make_grasp_scene,
-    models_dir,
-    package_xml_path,
-)
+from drake_grasp.kinematics import ContactKinematics
+from drake_grasp.scene import BUILTIN_MODELS, configure_parser, make_grasp_scene, models_dir, package_xml_path
 
 KIN_TOL = 1e-9  # kinematic identities (exact up to rounding)
 

@@ -76,20 +76,9 @@ def test_no_actuators_means_everything_passive():
     assert sub.dims["AI"] == 0 and sub.dims["AO"] == 0 and sub.dims["PI"] == 24 and sub.dims["PO"] == 6
 
 
-@pytest.mark.parametrize("seed", range(4))
-def test_passive_internal_basis_spans_the_same_space(seed):
-    from drake_grasp.subspaces import passive_internal_basis
-
-    grasp = paper_example()[0] if seed == 0 else random_whole_hand(seed)
-    V = passive_internal_basis(grasp.G, grasp.H)
-    V_PI = decompose(grasp).V_PI
-    assert V.shape == V_PI.shape
-    np.testing.assert_allclose(V @ V.T, V_PI @ V_PI.T, atol=1e-9)  # same projector
-
-
 @pytest.mark.parametrize("seed", range(3))
 def test_fixed_dimension_bases_match_decompose(seed):
-    from drake_grasp.subspaces import FixedDimensionBases
+    from drake_grasp._bases import FixedDimensionBases
 
     grasp = paper_example()[0] if seed == 0 else random_whole_hand(seed)
     sub = decompose(grasp)

@@ -1,0 +1,305 @@
+"""The paper's analysis on a :class:`~drake_grasp.grasp.GraspModel`: closure, feasibility, optimal forces.
+
+* :func:`force_closure` (Proposition 1) and :func:`active_force_closure`
+  (Proposition 2): rank test plus a margin problem.
+* :func:`active_feasibility` (Problem 2, with torque limits) and :func:`mu_threshold`.
+* :func:`optimize_forces` (Problems 4, 5, 6), one solve of a
+  :class:`~drake_grasp.programs.ForceProgram`.
+
+Each returns a typed result with the solver's status; an infeasible or failed
+problem is reported, never raised.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from pydrake.solvers import MathematicalProgram
+
+from drake_grasp.grasp import GraspModel, friction_cone_ratio
+from drake_grasp.programs import ForceProgram, add_friction_cone, check_cone, check_positive
+from drake_grasp.solvers import make_solver, solve_info
+from drake_grasp.subspaces import Subspaces, decompose
+
+__all__ = [
+    "ClosureReport",
+    "FeasibilityReport",
+    "ForceSolution",
+    "active_feasibility",
+    "active_force_closure",
+    "force_closure",
+    "mu_threshold",
+    "optimize_forces",
+]
+
+def _solve_with_fallback(prog, solver: str, fallbacks=("scs", "csdp"), options=None):
+    """Solves; if the first solver hits a numerical error, tries the fallbacks."""
+    tried = []
+    for name in (solver,) + tuple(f for f in fallbacks if f != solver):
+        s, opts = make_solver(name, options if name == solver else None)
+        result = s.Solve(prog, None, opts)
+        info = solve_info(name, result)
+        tried.append(f"{name}: {info.status}")
+        if info.success or "NumericalError" not in info.status and "kSolverSpecificError" not in info.status:
+            return name, result, info, tried
+    return name, result, info, tried
+
+
+@dataclass(frozen=True)
+class ClosureReport:
+    """Result of :func:`force_closure` / :func:`active_force_closure`.
+
+    Attributes:
+        closed: rank(G) = 6 and margin > tol.
+        margin: the largest t such that every ``P_i(x) ⪰ t I`` for an internal
+            force x (active internal, for active closure) whose mean normal
+            force is 1 N; dimensionless, at most min(mu). ``nan`` if unsolved.
+        x: (3n,) the maximizing internal force [N], or NaN.
+        rank_G: numerical rank of G.
+        active: True for Proposition 2 (x restricted to U_AI).
+        status: solver status (with the solvers tried if a fallback ran).
+        solver: the solver that produced the answer.
+    """
+
+    closed: bool
+    margin: float
+    x: np.ndarray
+    rank_G: int
+    active: bool
+    status: str
+    solver: str
+
+
+def _closure(grasp: GraspModel, active: bool, solver: str, cone: str, tol: float, subspaces):
+    check_cone(cone)
+    sub = subspaces if subspaces is not None else decompose(grasp)
+    n, m = grasp.num_contacts, grasp.num_forces
+    prog = MathematicalProgram()
+    x = prog.NewContinuousVariables(m, "x")
+    t = prog.NewContinuousVariables(1, "t")
+    # Written over x with G x = 0 (not over a Ker G basis): Clarabel returned
+    # NumericalError on the dense-basis form of this margin problem.
+    A_eq = grasp.G if not active else np.vstack([grasp.G, sub.V_PI.T])
+    prog.AddLinearEqualityConstraint(A_eq, np.zeros(A_eq.shape[0]), x).evaluator().set_description(
+        "internal force" + (" (active)" if active else "")
+    )
+    prog.AddLinearEqualityConstraint(np.ones((1, n)), [float(n)], x[2::3]).evaluator().set_description(
+        "mean normal force = 1 N"
+    )
+    for i in range(n):
+        add_friction_cone(prog, x[3 * i : 3 * i + 3], float(grasp.mu[i]), cone, t)
+    prog.AddLinearCost([-1.0], 0.0, t)
+    name, result, info, tried = _solve_with_fallback(prog, solver)
+    status = info.status if len(tried) == 1 else "; ".join(tried)
+    if info.success:
+        margin = float(result.GetSolution(t)[0])
+        xs = result.GetSolution(x)
+    else:
+        margin, xs = float("nan"), np.full(m, np.nan)
+    closed = sub.rank_G == 6 and info.success and margin > tol
+    return ClosureReport(closed, margin, xs, sub.rank_G, active, status, name)
+
+
+def force_closure(grasp: GraspModel, *, solver: str = "clarabel", cone: str = "lorentz", tol: float = 1e-6,
+                  subspaces: Subspaces | None = None) -> ClosureReport:
+    """Proposition 1: rank G = 6 and an internal force strictly inside every cone exists."""
+    return _closure(grasp, False, solver, cone, tol, subspaces)
+
+
+def active_force_closure(grasp: GraspModel, *, solver: str = "clarabel", cone: str = "lorentz",
+                         tol: float = 1e-6, subspaces: Subspaces | None = None) -> ClosureReport:
+    """Proposition 2: rank G = 6 and an ACTIVE internal force (in U_AI) strictly inside every cone."""
+    return _closure(grasp, True, solver, cone, tol, subspaces)
+
+
+@dataclass(frozen=True)
+class FeasibilityReport:
+    """Result of :func:`active_feasibility` (Problem 2).
+
+    Attributes:
+        feasible: an actively generated x = x0 + V_AI z meets the cones and
+            torque limits (margin >= -tol).
+        margin: the largest t with every ``P_i(x) ⪰ t I`` [N], capped at
+            ``margin_cap``; ``nan`` when the problem has no solution at all.
+        x: (3n,) the maximizing force [N] (NaN if none), tau: (q,) = H x [N·m].
+        status, solver: as reported.
+    """
+
+    feasible: bool
+    margin: float
+    x: np.ndarray
+    tau: np.ndarray
+    status: str
+    solver: str
+
+
+def active_feasibility(grasp: GraspModel, w_ext, *, solver: str = "clarabel", cone: str = "lorentz",
+                       tol: float = 1e-7, margin_cap: float = 1e3, subspaces: Subspaces | None = None
+                       ) -> FeasibilityReport:
+    """Problem 2: can the hand actively hold the object against ``w_ext`` within its torque limits?
+
+    Args:
+        grasp: the grasp. w_ext: (6,) external wrench ``[torque; force]`` on
+            the object about its origin, in W (gravity included).
+        margin_cap: bound on the margin [N] so the problem stays bounded when
+            the torque limits do not bound the internal force.
+    """
+    w = grasp.check_wrench(w_ext)
+    check_cone(cone)
+    check_positive("margin_cap", margin_cap)
+    sub = subspaces if subspaces is not None else decompose(grasp)
+    n, m = grasp.num_contacts, grasp.num_forces
+    prog = MathematicalProgram()
+    x = prog.NewContinuousVariables(m, "x")
+    t = prog.NewContinuousVariables(1, "t")
+    A_eq = np.vstack([grasp.G, sub.V_PI.T])  # x = x0 + V_AI z  <=>  G x = -w, V_PI^T x = 0
+    b_eq = np.concatenate([-w, np.zeros(sub.V_PI.shape[1])])
+    prog.AddLinearEqualityConstraint(A_eq, b_eq, x).evaluator().set_description("equilibrium, active only")
+    for i in range(n):
+        add_friction_cone(prog, x[3 * i : 3 * i + 3], float(grasp.mu[i]), cone, t)
+    if grasp.has_torque_limits:
+        prog.AddLinearConstraint(grasp.H, grasp.tau_min, grasp.tau_max, x).evaluator().set_description(
+            "joint torque limits"
+        )
+    prog.AddBoundingBoxConstraint(-np.inf, margin_cap, t)
+    prog.AddLinearCost([-1.0], 0.0, t)
+    name, result, info, tried = _solve_with_fallback(prog, solver)
+    status = info.status if len(tried) == 1 else "; ".join(tried)
+    if info.success:
+        margin, xs = float(result.GetSolution(t)[0]), result.GetSolution(x)
+    else:
+        margin, xs = float("nan"), np.full(m, np.nan)
+    return FeasibilityReport(bool(info.success and margin >= -tol), margin, xs, grasp.H @ xs, status, name)
+
+
+def mu_threshold(grasp: GraspModel, test: str = "active_closure", w_ext=None, *, lo: float = 1e-3,
+                 hi: float = 10.0, tol: float = 1e-4, solver: str = "clarabel") -> float:
+    """The smallest mu (by bisection on [lo, hi]) at which ``test`` holds.
+
+    Args:
+        test: "closure" (Prop. 1), "active_closure" (Prop. 2) or
+            "active_feasibility" (Problem 2 against ``w_ext``, torque limits
+            included).
+
+    Returns:
+        The threshold to within ``tol``; ``inf`` if the test fails at ``hi``,
+        ``lo`` if it already holds at ``lo``.
+    """
+    if test not in ("closure", "active_closure", "active_feasibility"):
+        raise ValueError(f"test must be 'closure', 'active_closure' or 'active_feasibility'; got {test!r}")
+    if test == "active_feasibility" and w_ext is None:
+        raise ValueError("w_ext is required for test='active_feasibility'")
+    if not (0 < lo < hi):
+        raise ValueError(f"need 0 < lo < hi; got lo={lo!r}, hi={hi!r}")
+    sub = decompose(grasp)
+
+    def holds(mu):
+        g = grasp.with_mu(mu)
+        if test == "closure":
+            return force_closure(g, solver=solver, subspaces=sub).closed
+        if test == "active_closure":
+            return active_force_closure(g, solver=solver, subspaces=sub).closed
+        return active_feasibility(g, w_ext, solver=solver, subspaces=sub).feasible
+
+    if holds(lo):
+        return lo
+    if not holds(hi):
+        return float("inf")
+    while hi - lo > tol:
+        mid = 0.5 * (lo + hi)
+        lo, hi = (lo, mid) if holds(mid) else (mid, hi)
+    return hi
+
+
+@dataclass(frozen=True)
+class ForceSolution:
+    """A grasp-force optimization result.
+
+    Attributes:
+        x: (3n,) contact forces [N] in contact frames (NaN if the solve failed).
+        tau: (q,) ``H @ x`` [N·m], the torques that produce x (no offsets).
+        cost: the problem's objective evaluated at x.
+        parts: dict "AO", "PO", "AI", "PI" → (3n,) orthogonal parts of x.
+        success: the solver found a solution; status: Drake's SolutionResult
+            and the solver's own status.
+        solver, cone, problem: what was solved.
+        iterations: the solver's iteration count (None for CSDP).
+        solve_time: wall time of ``Solve`` [s]; solver_time: the solver's own [s].
+        residual: ``max |G x + w_ext|``.
+        cone_margin: min over contacts of ``mu_design n - |f_t|`` [N] (>= 0 inside).
+    """
+
+    x: np.ndarray
+    tau: np.ndarray
+    cost: float
+    parts: dict
+    success: bool
+    status: str
+    solver: str
+    cone: str
+    problem: int
+    iterations: int | None
+    solve_time: float
+    solver_time: float | None
+    residual: float
+    cone_margin: float
+
+    @property
+    def passive_internal_norm(self) -> float:
+        """||x_PI|| [N]."""
+        return float(np.linalg.norm(self.parts["PI"])) if self.success else float("nan")
+
+    @property
+    def cone_ratio(self) -> np.ndarray:
+        """|f_t| / f_n per contact."""
+        return friction_cone_ratio(self.x)
+
+
+def optimize_forces(grasp: GraspModel, w_ext, problem: int = 6, weights=(1.0, 10.0), solver: str = "clarabel",
+                    cone: str = "lorentz", min_normal_force: float = 0.0, mu_safety: float = 1.0, *,
+                    solver_options: dict | None = None, subspaces: Subspaces | None = None) -> ForceSolution:
+    """Solves the paper's Problem 4, 5 or 6 for one grasp and external wrench.
+
+    Args:
+        grasp: the grasp (G, H, mu, torque limits).
+        w_ext: (6,) external wrench ``[torque; force]`` on the object about its
+            origin, in W [N·m; N]; equilibrium is ``G x + w_ext = 0``.
+        problem: 4: min ||tau||; 5: min W1 ||tau|| + W2 ||x_PI||; 6: min ||tau||
+            with x_PI = 0 (for active-force-closure grasps).
+        weights: (W1, W2) of Problem 5 (the paper uses (1, 10)).
+        solver: "clarabel", "scs" or "csdp". cone: "lorentz" or "lmi".
+        min_normal_force: lower bound on each normal force [N].
+        mu_safety: the cones use ``mu / mu_safety``.
+
+    Returns:
+        :class:`ForceSolution`. An infeasible or failed problem gives
+        ``success=False`` and the solver's status; it does not raise.
+    """
+    if not isinstance(grasp, GraspModel):
+        raise TypeError(f"grasp must be a GraspModel; got {type(grasp).__name__}")
+    w = grasp.check_wrench(w_ext)
+    sub = subspaces if subspaces is not None else decompose(grasp)
+    fp = ForceProgram(grasp.num_contacts, grasp.num_actuators, problem=problem, weights=weights, solver=solver,
+                      solver_options=solver_options, cone=cone, mu=grasp.mu, mu_safety=mu_safety,
+                      min_normal_force=min_normal_force, torque_limits=grasp.has_torque_limits,
+                      num_passive_internal=sub.V_PI.shape[1])
+    fp.update(grasp.G, grasp.H, w, sub.V_PI, grasp.tau_min, grasp.tau_max)
+    x, success, info, wall = fp.solve()
+    return _solution(fp, grasp, sub, w, x, success, info, wall)
+
+
+def _solution(fp: ForceProgram, grasp, sub: Subspaces, w, x, success, info, wall) -> ForceSolution:
+    if success:
+        xt = x.reshape(-1, 3)
+        cone_margin = float(np.min(fp.mu_design * xt[:, 2] - np.linalg.norm(xt[:, :2], axis=1)))
+        parts = sub.split(x)
+        residual = float(np.max(np.abs(grasp.G @ x + w)))
+        cost = fp.cost_at(x)
+    else:
+        nan = np.full(grasp.num_forces, np.nan)
+        parts = {k: nan for k in ("AO", "PO", "AI", "PI")}
+        cone_margin = residual = cost = float("nan")
+    return ForceSolution(x=x, tau=grasp.H @ x, cost=cost, parts=parts, success=success, status=info.status,
+                         solver=fp.solver_name, cone=fp.cone, problem=fp.problem, iterations=info.iterations,
+                         solve_time=wall, solver_time=info.solver_time, residual=residual, cone_margin=cone_margin)

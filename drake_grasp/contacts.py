@@ -1,0 +1,342 @@
+"""Contacts between the hand and the object: :func:`find_contacts` and :func:`grasp_from_plant`.
+
+Frames and conventions follow :mod:`drake_grasp.grasp`: W is the world frame, O
+the object body frame (its origin Bo is the point wrenches are taken about), B a
+hand body frame, C a contact frame with columns ``(t1, t2, n)`` in W and ``n``
+pointing INTO the object. ``x_i = (t1, t2, n)`` is the force the hand applies
+on the object at contact i; ``G @ x`` is ``[torque; force]`` about Bo in W;
+``tau = H @ x`` [N·m] in the plant's actuator order.
+
+Contact points: ``p_WC`` is the witness point on the OBJECT surface. For the
+Jacobian the hand-fixed point coincident with it is used (``p_BC``, in the hand
+body's frame), so a contact found with a small gap or penetration still gives
+the velocity of a point of the hand at the object's surface.
+
+Contact frames are deterministic: ``t1`` is the projection of +z_W onto the
+tangent plane (the "uphill" direction; ``e_u`` of the paper's sphere
+coordinates), or of +x_W when ``|n · z_W| > 0.9``; ``t2 = n × t1``. For the
+paper's example this gives exactly the frames of :func:`drake_grasp.example.paper_geometry`.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+from pydrake.multibody.plant import MultibodyPlant
+from pydrake.multibody.tree import BodyIndex
+
+from drake_grasp.errors import ModelError
+from drake_grasp.grasp import GraspModel, contact_frame_from_normal
+from drake_grasp.scene import resolve_body
+
+__all__ = ["Contact", "DeclaredContact", "find_contacts", "grasp_from_plant"]
+
+
+
+@dataclass(frozen=True)
+class DeclaredContact:
+    """A contact a user knows: a point and normal fixed on a hand body.
+
+    Args:
+        body: hand body name (or RigidBody).
+        p_BC: (3,) contact point in the body frame B [m].
+        n_B: (3,) normal INTO the object, in B (normalized on use).
+        name: contact name; defaults to the body name.
+    """
+
+    body: Any
+    p_BC: Any
+    n_B: Any
+    name: str | None = None
+
+
+@dataclass(frozen=True)
+class Contact:
+    """One hand–object contact at the configuration it was found or declared in.
+
+    Attributes:
+        name: contact name (the hand body's name; ``name[k]`` when a body has several).
+        body_name: hand body name.
+        body_index: hand body index (int).
+        p_WC: (3,) contact point on the object surface, in W [m].
+        n_W: (3,) unit normal INTO the object, in W.
+        R_WC: (3, 3) contact frame, columns (t1, t2, n) in W.
+        p_BC: (3,) the hand-fixed point coincident with ``p_WC``, in the hand body frame B [m].
+        n_B: (3,) the normal in B.
+        p_OC: (3,) the object-fixed point coincident with ``p_WC``, in the object frame O [m].
+        R_OC: (3, 3) the contact frame in O (``R_WO^T R_WC``).
+        distance: signed distance of the geometry pair [m] (negative: penetration; 0 if declared).
+        mu: friction coefficient combined from the two geometries' proximity properties
+            (``2 μa μb / (μa + μb)``), or None if unknown.
+        hand_geometry: GeometryId of the hand geometry, or None if declared.
+        object_geometry: GeometryId of the object geometry, or None if declared.
+    """
+
+    name: str
+    body_name: str
+    body_index: int
+    p_WC: np.ndarray
+    n_W: np.ndarray
+    R_WC: np.ndarray
+    p_BC: np.ndarray
+    n_B: np.ndarray
+    p_OC: np.ndarray
+    R_OC: np.ndarray
+    distance: float = 0.0
+    mu: float | None = None
+    hand_geometry: Any = field(default=None, compare=False)
+    object_geometry: Any = field(default=None, compare=False)
+
+
+def _frame_hint(n_W: np.ndarray) -> np.ndarray:
+    return np.array([1.0, 0.0, 0.0]) if abs(n_W[2]) > 0.9 else np.array([0.0, 0.0, 1.0])
+
+
+def _plant_context(plant: MultibodyPlant, context):
+    try:
+        plant.ValidateContext(context)
+        return context
+    except RuntimeError:
+        pass
+    try:
+        return plant.GetMyContextFromRoot(context)
+    except (RuntimeError, ValueError) as exc:
+        raise ModelError(
+            "context is neither a context of this plant nor the root context of a diagram that contains it"
+        ) from exc
+
+
+def _query_object(plant: MultibodyPlant, plant_context):
+    port = plant.get_geometry_query_input_port()
+    if not port.HasValue(plant_context):
+        raise ModelError(
+            "contact discovery needs the plant's geometry_query input port connected to a SceneGraph: "
+            "pass a context of the whole diagram (e.g. GraspScene.create_context()), not a standalone "
+            "plant context, or pass contacts= to skip discovery"
+        )
+    return port.Eval(plant_context)
+
+
+def _hand_bodies(plant: MultibodyPlant, object_body) -> set[int]:
+    """Bodies of every model instance that owns an actuated joint, minus the object."""
+    instances = {
+        plant.get_joint_actuator(i).joint().model_instance() for i in plant.GetJointActuatorIndices()
+    }
+    bodies = set()
+    for instance in instances:
+        bodies.update(int(b) for b in plant.GetBodyIndices(instance))
+    bodies.discard(int(object_body.index()))
+    bodies.discard(int(plant.world_body().index()))
+    return bodies
+
+
+def _friction(inspector, geometry_id) -> float | None:
+    props = inspector.GetProximityProperties(geometry_id)
+    if props is None or not props.HasProperty("material", "coulomb_friction"):
+        return None
+    return float(props.GetProperty("material", "coulomb_friction").dynamic_friction())
+
+
+def _combine_mu(mu_a, mu_b) -> float | None:
+    if mu_a is None or mu_b is None:
+        return mu_a if mu_b is None else mu_b
+    return 2.0 * mu_a * mu_b / (mu_a + mu_b)
+
+
+def _make_contact(plant, plant_context, object_body, body, p_WC, n_W, name, distance, mu, ids) -> Contact:
+    n_W = np.asarray(n_W, dtype=float) / np.linalg.norm(n_W)
+    R_WC = contact_frame_from_normal(n_W, _frame_hint(n_W))
+    X_WB = plant.EvalBodyPoseInWorld(plant_context, body)
+    X_WO = plant.EvalBodyPoseInWorld(plant_context, object_body)
+    R_WB = X_WB.rotation().matrix()
+    R_WO = X_WO.rotation().matrix()
+    p_WC = np.asarray(p_WC, dtype=float).reshape(3)
+    return Contact(
+        name=name,
+        body_name=body.name(),
+        body_index=int(body.index()),
+        p_WC=p_WC,
+        n_W=n_W,
+        R_WC=R_WC,
+        p_BC=X_WB.inverse().multiply(p_WC),
+        n_B=R_WB.T @ n_W,
+        p_OC=X_WO.inverse().multiply(p_WC),
+        R_OC=R_WO.T @ R_WC,
+        distance=float(distance),
+        mu=mu,
+        hand_geometry=ids[0],
+        object_geometry=ids[1],
+    )
+
+
+def find_contacts(
+    plant: MultibodyPlant, context, object_body, *, distance_tol: float = 1e-3
+) -> list[Contact]:
+    """Hand–object contacts from SceneGraph signed-distance queries.
+
+    A contact is a pair (hand collision geometry, object collision geometry) with
+    signed distance ``<= distance_tol`` (penetrations included). Hand geometries
+    are those of the bodies of every model instance owning an actuator (the
+    object excluded); hand–hand and object–environment pairs are ignored.
+
+    Args:
+        plant: a finalized MultibodyPlant connected to a SceneGraph.
+        context: the whole diagram's context, or the plant's subcontext of it.
+        object_body: the object body or its name.
+        distance_tol: largest gap still counted as a contact [m].
+
+    Returns:
+        Contacts ordered palm first (bodies welded to the world), then by hand body
+        index, then by geometry. ``p_WC`` is on the object surface; ``n_W`` points
+        into the object.
+
+    Raises:
+        ModelError: unknown object body, or a context whose geometry port is not connected.
+    """
+    object_body = resolve_body(plant, object_body)
+    plant_context = _plant_context(plant, context)
+    query = _query_object(plant, plant_context)
+    inspector = query.inspector()
+    object_ids = {gid: k for k, gid in enumerate(plant.GetCollisionGeometriesForBody(object_body))}
+    hand_ids = {}
+    for b in _hand_bodies(plant, object_body):
+        for k, gid in enumerate(plant.GetCollisionGeometriesForBody(plant.get_body(BodyIndex(b)))):
+            hand_ids[gid] = (b, k)
+    welded = {int(b.index()) for b in plant.GetBodiesWeldedTo(plant.world_body())}
+    found = []
+    for pair in query.ComputeSignedDistancePairwiseClosestPoints(max_distance=float(distance_tol)):
+        if pair.id_A in object_ids and pair.id_B in hand_ids:
+            obj_id, hand_id, p_GC, n_W = pair.id_A, pair.id_B, pair.p_ACa, pair.nhat_BA_W
+        elif pair.id_B in object_ids and pair.id_A in hand_ids:
+            obj_id, hand_id, p_GC, n_W = pair.id_B, pair.id_A, pair.p_BCb, -pair.nhat_BA_W
+        else:
+            continue
+        if not np.all(np.isfinite(n_W)):
+            raise ModelError(
+                f"Drake gave no contact normal for {inspector.GetName(hand_id)} vs "
+                f"{inspector.GetName(obj_id)} "
+                "(unsupported shape pair at touching distance); use sphere pads or declare contacts="
+            )
+        p_WC = query.GetPoseInWorld(obj_id).multiply(p_GC)
+        b, k = hand_ids[hand_id]
+        key = (0 if b in welded else 1, b, k, object_ids[obj_id])
+        found.append((key, b, p_WC, n_W, pair.distance, hand_id, obj_id))
+    found.sort(key=lambda item: item[0])
+    counts: dict[int, int] = {}
+    for _, b, *_rest in found:
+        counts[b] = counts.get(b, 0) + 1
+    seen: dict[int, int] = {}
+    mu_object = {gid: _friction(inspector, gid) for gid in object_ids}
+    contacts = []
+    for _, b, p_WC, n_W, distance, hand_id, obj_id in found:
+        body = plant.get_body(BodyIndex(b))
+        seen[b] = seen.get(b, 0) + 1
+        name = body.name() if counts[b] == 1 else f"{body.name()}[{seen[b]}]"
+        mu = _combine_mu(_friction(inspector, hand_id), mu_object[obj_id])
+        contacts.append(
+            _make_contact(
+                plant, plant_context, object_body, body, p_WC, n_W, name, distance, mu, (hand_id, obj_id)
+            )
+        )
+    return contacts
+
+
+def _declared_to_contacts(plant, plant_context, object_body, contacts, inspector=None) -> list[Contact]:
+    out = []
+    for k, c in enumerate(contacts):
+        if isinstance(c, Contact):
+            body, p_BC, n_B, name, mu = plant.get_body(BodyIndex(c.body_index)), c.p_BC, c.n_B, c.name, c.mu
+        elif isinstance(c, DeclaredContact):
+            body = resolve_body(plant, c.body, what=f"contacts[{k}].body")
+            p_BC, n_B, name, mu = c.p_BC, c.n_B, c.name or body.name(), None
+            if inspector is not None:
+                mu_hand = [_friction(inspector, g) for g in plant.GetCollisionGeometriesForBody(body)]
+                mu_obj = [_friction(inspector, g) for g in plant.GetCollisionGeometriesForBody(object_body)]
+                mu = _combine_mu(
+                    next((m for m in mu_hand if m is not None), None),
+                    next((m for m in mu_obj if m is not None), None),
+                )
+        else:
+            raise ModelError(f"contacts[{k}] must be a DeclaredContact or a Contact; got {type(c).__name__}")
+        p_BC = np.asarray(p_BC, dtype=float).reshape(-1)
+        n_B = np.asarray(n_B, dtype=float).reshape(-1)
+        if (
+            p_BC.shape != (3,)
+            or n_B.shape != (3,)
+            or not np.isfinite(np.linalg.norm(n_B))
+            or np.linalg.norm(n_B) < 1e-12
+        ):
+            raise ModelError(
+                f"contacts[{k}] needs p_BC (3,) and a nonzero finite n_B (3,); got {p_BC}, {n_B}"
+            )
+        if int(body.index()) == int(object_body.index()):
+            raise ModelError(f"contacts[{k}] is on the object body '{body.name()}', not on the hand")
+        X_WB = plant.EvalBodyPoseInWorld(plant_context, body)
+        p_WC = X_WB.multiply(p_BC)
+        n_W = X_WB.rotation().matrix() @ n_B
+        out.append(
+            _make_contact(plant, plant_context, object_body, body, p_WC, n_W, name, 0.0, mu, (None, None))
+        )
+    return out
+
+
+def grasp_from_plant(
+    plant: MultibodyPlant,
+    context,
+    object_body,
+    *,
+    mu=None,
+    contacts: Sequence[DeclaredContact | Contact] | None = None,
+    distance_tol: float = 1e-3,
+) -> GraspModel:
+    """The :class:`GraspModel` (G, H, mu, torque limits) of the grasp at ``context``.
+
+    ``G`` (6×3n) has blocks ``[p_BoC_W× R_WC; R_WC]``, about the object frame's origin,
+    in W. ``H`` (nu×3n) has blocks ``(R_WC^T J_i B)^T`` with ``J_i`` (3×nv) the
+    translational velocity Jacobian (w.r.t. v) of the hand-fixed point at contact i,
+    in W, and ``B = plant.MakeActuationMatrix()`` (nv×nu); rows follow the plant's
+    actuator order. Torque limits are ``±actuator.effort_limit()`` (inf if unset).
+
+    Args:
+        plant: finalized MultibodyPlant.
+        context: the whole diagram's context (needed for discovery) or a plant context
+            (enough with ``contacts=``).
+        object_body: the object body or its name.
+        mu: friction coefficient (scalar or one per contact); default from the
+            proximity properties (``2 μa μb / (μa + μb)`` per pair, 1.0 where unknown).
+        contacts: skip discovery and use these (DeclaredContact: hand-fixed points
+            and normals; Contact: re-evaluated from its ``p_BC`` and ``n_B``).
+        distance_tol: discovery tolerance [m] (see :func:`find_contacts`).
+
+    Returns:
+        GraspModel with ``contact_names`` and ``contacts`` (a tuple of :class:`Contact`).
+
+    Raises:
+        ModelError: unknown object body, no actuators, no contacts found, an
+            unconnected geometry port, or an object that moves with the hand.
+    """
+    object_body = resolve_body(plant, object_body)
+    if plant.num_actuators() == 0:
+        raise ModelError("the plant has no actuators, so H would be empty; declare transmissions/actuators")
+    plant_context = _plant_context(plant, context)
+    if contacts is None:
+        found = find_contacts(plant, plant_context, object_body, distance_tol=distance_tol)
+        if not found:
+            raise ModelError(
+                f"no hand contact within distance_tol={distance_tol} m of object body '{object_body.name()}'"
+            )
+    else:
+        port = plant.get_geometry_query_input_port()
+        inspector = port.Eval(plant_context).inspector() if port.HasValue(plant_context) else None
+        found = _declared_to_contacts(plant, plant_context, object_body, contacts, inspector)
+        if not found:
+            raise ModelError("contacts= is empty; give at least one contact")
+    from drake_grasp.kinematics import ContactKinematics  # kinematics builds on contacts
+
+    # G and H the same way a controller updates them per step (one code path).
+    return ContactKinematics(plant, object_body, found, mu=mu).grasp(plant_context)
+
+

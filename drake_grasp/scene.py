@@ -1,0 +1,374 @@
+"""Scenes: the built-in models, the parser, and :func:`make_grasp_scene`.
+
+A scene is a MultibodyPlant with its SceneGraph in a DiagramBuilder, holding a hand
+and an object. Frames follow :mod:`drake_grasp.grasp`: W is the world frame and O
+the object body frame (its origin Bo is the point wrenches are taken about).
+
+The models ship as the package ``drake_grasp_models`` (``models/`` in a checkout,
+installed beside ``drake_grasp`` by ``pip install .``); :func:`models_dir` finds it
+in either place.
+"""
+
+from __future__ import annotations
+
+import importlib.util
+import os
+from collections.abc import Mapping
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from pydrake.geometry import SceneGraph
+from pydrake.multibody.parsing import Parser
+from pydrake.multibody.plant import AddMultibodyPlant, MultibodyPlant, MultibodyPlantConfig
+from pydrake.multibody.tree import BodyIndex, ModelInstanceIndex
+from pydrake.systems.framework import Diagram, DiagramBuilder
+
+from drake_grasp.errors import ModelError
+from drake_grasp.grasp import GraspModel, weight_wrench
+
+__all__ = [
+    "BUILTIN_MODELS",
+    "GraspScene",
+    "THREE_FINGER_Q0",
+    "configure_parser",
+    "make_grasp_scene",
+    "models_dir",
+    "object_weight_wrench",
+    "package_xml_path",
+    "resolve_body",
+]
+
+MODELS_PACKAGE = "drake_grasp_models"
+_APPROXIMATIONS = ("sap", "lagged", "similar", "tamsi")
+_CONTACT_MODELS = ("point", "hydroelastic", "hydroelastic_with_fallback")
+
+# Nominal joint angles of the three-finger hand [rad], joints 1..3 of each finger: the one
+# place they are written (models/generate_hands.py imports them to place the object).
+THREE_FINGER_Q0 = (0.25, 0.10, 0.10)
+
+
+
+@dataclass(frozen=True)
+class _BuiltinModel:
+    hand_url: str
+    object_url: str
+    object_body: str
+    q0_joints: Mapping[str, float]
+    description: str
+
+
+BUILTIN_MODELS: Mapping[str, _BuiltinModel] = {
+    "paper_hand": _BuiltinModel(
+        hand_url=f"package://{MODELS_PACKAGE}/paper_hand.urdf",
+        object_url=f"package://{MODELS_PACKAGE}/sphere_object.sdf",
+        object_body="sphere",
+        q0_joints={},
+        description="the paper's 4-finger, 2-link hand and a 0.5 kg sphere (R = 0.05 m); nominal q = 0",
+    ),
+    "three_finger_hand": _BuiltinModel(
+        hand_url=f"package://{MODELS_PACKAGE}/three_finger_hand.urdf",
+        object_url=f"package://{MODELS_PACKAGE}/cylinder_object.sdf",
+        object_body="cylinder",
+        q0_joints={f"finger{i}_joint{j + 1}": q for i in (1, 2, 3) for j, q in enumerate(THREE_FINGER_Q0)},
+        description="a 3-finger, 3-link hand and a 0.3 kg vertical cylinder on a palm pad",
+    ),
+}
+"""Built-in scenes for :func:`make_grasp_scene`; the object origin is W's origin at nominal."""
+
+
+# --------------------------------------------------------------------------------------------
+# Model files
+
+
+def _is_models_dir(path: Path) -> bool:
+    xml = path / "package.xml"
+    try:
+        return xml.is_file() and f"<name>{MODELS_PACKAGE}</name>" in xml.read_text()
+    except OSError:
+        return False
+
+
+def models_dir() -> Path:
+    """The folder of the ``drake_grasp_models`` package (hands, objects, ``package.xml``).
+
+    Looks first beside the source tree (``<repo>/models``), then for an installed
+    ``drake_grasp_models`` package (a non-editable ``pip install .``).
+
+    Raises:
+        ModelError: if neither is found.
+    """
+    in_tree = Path(__file__).resolve().parent.parent / "models"
+    if _is_models_dir(in_tree):
+        return in_tree
+    spec = importlib.util.find_spec(MODELS_PACKAGE)
+    if spec is not None:
+        for location in spec.submodule_search_locations or ():
+            if _is_models_dir(Path(location)):
+                return Path(location)
+    raise ModelError(
+        f"cannot find the {MODELS_PACKAGE} package: neither {in_tree} nor an installed "
+        f"'{MODELS_PACKAGE}' package holds a package.xml naming it; reinstall drake_grasp"
+    )
+
+
+def package_xml_path() -> Path:
+    """Path of ``package.xml`` of ``drake_grasp_models`` (for ``PackageMap.AddPackageXml``)."""
+    return models_dir() / "package.xml"
+
+
+def configure_parser(parser: Parser) -> Parser:
+    """Makes ``package://drake_grasp_models/...`` resolve in ``parser``; returns it."""
+    package_map = parser.package_map()
+    if not package_map.Contains(MODELS_PACKAGE):
+        package_map.AddPackageXml(str(package_xml_path()))
+    return parser
+
+
+def _add_model(parser: Parser, model: str | os.PathLike) -> list:
+    text = os.fspath(model)
+    try:
+        if text.startswith("package://"):
+            return list(parser.AddModels(url=text))
+        path = Path(text).expanduser()
+        if not path.is_file():
+            raise ModelError(f"model file not found: {path}")
+        return list(parser.AddModels(str(path)))
+    except RuntimeError as exc:
+        lines = [line for line in str(exc).strip().splitlines() if line.strip()]
+        first = lines[0] if lines else type(exc).__name__
+        raise ModelError(f"cannot parse model file {text}: {first}") from exc
+
+
+def _bodies(plant: MultibodyPlant) -> list:
+    """All bodies but the world, in body-index order."""
+    world = int(plant.world_body().index())
+    return [plant.get_body(BodyIndex(i)) for i in range(plant.num_bodies()) if i != world]
+
+
+def _body_names(plant: MultibodyPlant) -> list[str]:
+    return [b.name() for b in _bodies(plant)]
+
+
+def resolve_body(plant: MultibodyPlant, body, what: str = "object_body"):
+    if body is None:
+        raise ModelError(
+            f"{what} is required: name the object's body; available bodies: {_body_names(plant)}"
+        )
+    if not isinstance(body, str):
+        return body
+    matches = [b for b in _bodies(plant) if b.name() == body]
+    if not matches:
+        raise ModelError(
+            f"{what} '{body}' is not a body of the plant; available bodies: {_body_names(plant)}"
+        )
+    if len(matches) > 1:
+        instances = [plant.GetModelInstanceName(b.model_instance()) for b in matches]
+        raise ModelError(
+            f"{what} '{body}' is ambiguous (in model instances {instances}); pass the Body itself"
+        )
+    return matches[0]
+
+
+# --------------------------------------------------------------------------------------------
+# Scenes
+
+
+@dataclass
+class GraspScene:
+    """A plant (with its scene graph) in a DiagramBuilder, holding a hand and an object.
+
+    The diagram is not built until :meth:`build` (or :meth:`create_context`), so a
+    caller can add systems (a controller, a visualizer) to ``builder`` first.
+
+    Attributes:
+        builder: the DiagramBuilder holding ``plant`` and ``scene_graph``.
+        plant: the finalized MultibodyPlant (gravity -z, 9.81 m/s²).
+        scene_graph: its SceneGraph.
+        object_body: the object's RigidBody; its frame O is where wrenches are taken about.
+        hand_model_instance: model instance of the hand (owner of the first actuator).
+        object_model_instance: model instance of the object body.
+        q0: (nq,) nominal plant positions (also the plant's default positions).
+        mass: object mass [kg].
+        model: the model name or file it was made from.
+        diagram: the built Diagram, or None before :meth:`build`.
+    """
+
+    builder: DiagramBuilder
+    plant: MultibodyPlant
+    scene_graph: SceneGraph
+    object_body: Any
+    hand_model_instance: ModelInstanceIndex
+    object_model_instance: ModelInstanceIndex
+    q0: np.ndarray
+    mass: float
+    model: str
+    diagram: Diagram | None = None
+
+    def build(self) -> Diagram:
+        """Builds the diagram once (later calls return it); ``builder`` is spent afterwards."""
+        if self.diagram is None:
+            self.diagram = self.builder.Build()
+        return self.diagram
+
+    def create_context(self):
+        """A context of the whole diagram with the plant at ``q0`` and zero velocity."""
+        context = self.build().CreateDefaultContext()
+        plant_context = self.plant.GetMyMutableContextFromRoot(context)
+        self.plant.SetPositions(plant_context, self.q0)
+        return context
+
+    def plant_context(self, context):
+        """The plant's (mutable) subcontext of a diagram context from :meth:`create_context`."""
+        return self.plant.GetMyMutableContextFromRoot(context)
+
+    def object_weight(self, context=None) -> np.ndarray:
+        """The object's weight ``[torque; force]`` about Bo in W (6,) at ``context`` (a context
+        from :meth:`create_context`; default: the nominal one)."""
+        context = self.create_context() if context is None else context
+        return object_weight_wrench(self.plant, self.plant_context(context), self.object_body)
+
+    def grasp(self, context=None, **kwargs) -> GraspModel:
+        """:func:`grasp_from_plant` at ``context`` (default: a fresh nominal context)."""
+        if context is None:
+            context = self.create_context()
+        from drake_grasp.contacts import grasp_from_plant  # contacts builds on scenes
+
+        return grasp_from_plant(self.plant, context, self.object_body, **kwargs)
+
+
+def object_weight_wrench(plant: MultibodyPlant, plant_context, object_body) -> np.ndarray:
+    """The object's weight as ``[torque; force]`` about its origin Bo, in W (6,) [N·m; N].
+
+    Uses the plant's gravity field and the body's mass and centre of mass at ``plant_context``
+    (a context of ``plant``).
+    """
+    object_body = resolve_body(plant, object_body)
+    f_W = object_body.get_mass(plant_context) * plant.gravity_field().gravity_vector()
+    p_BoBcm_B = object_body.CalcCenterOfMassInBodyFrame(plant_context)
+    R_WO = plant.EvalBodyPoseInWorld(plant_context, object_body).rotation().matrix()
+    return weight_wrench(R_WO, p_BoBcm_B, f_W)
+
+
+def make_grasp_scene(
+    model: str | os.PathLike = "paper_hand",
+    *,
+    time_step: float = 1e-3,
+    contact_approximation: str = "sap",
+    contact_model: str = "point",
+    object_body: str | None = None,
+    object_model: str | os.PathLike | None = None,
+    q0=None,
+    builder: DiagramBuilder | None = None,
+) -> GraspScene:
+    """Adds a plant with a hand and an object to a DiagramBuilder (not built).
+
+    Args:
+        model: ``"paper_hand"``, ``"three_finger_hand"`` (see :data:`BUILTIN_MODELS`),
+            or the path (or ``package://`` URL) of a URDF/SDFormat file with the hand
+            and possibly the object.
+        time_step: plant time step [s]; 0 makes a continuous plant.
+        contact_approximation: discrete contact approximation ("sap", "lagged",
+            "similar", "tamsi"); ignored when ``time_step == 0``.
+        contact_model: "point", "hydroelastic" or "hydroelastic_with_fallback".
+        object_body: name of the object's body; required for a user model,
+            defaults to the built-in object.
+        object_model: optional extra file holding the object (for a user model).
+        q0: nominal positions, either (nq,) plant positions or a mapping
+            ``{joint name: position}`` applied on top of the defaults. Built-in
+            scenes default to their nominal grasp (object origin at W's origin).
+        builder: a DiagramBuilder to add to; a new one if None.
+
+    Returns:
+        A :class:`GraspScene`; call ``scene.create_context()`` for a diagram context at ``q0``.
+
+    Raises:
+        ModelError: unknown model name, missing or unparsable file, unknown object
+            body, a model without actuators, or a malformed ``q0``.
+    """
+    builtin = BUILTIN_MODELS.get(str(model)) if isinstance(model, str) else None
+    if builtin is None:
+        text = os.fspath(model)
+        if not text.startswith("package://") and Path(text).suffix.lower() not in (".urdf", ".sdf", ".xml"):
+            raise ModelError(
+                f"unknown model {text!r}: expected one of {sorted(BUILTIN_MODELS)} or the path of a "
+                ".urdf/.sdf file"
+            )
+        if object_body is None:
+            raise ModelError(f"object_body is required for the user model {text!r}: name the object's body")
+    if contact_approximation not in _APPROXIMATIONS:
+        raise ModelError(
+            f"contact_approximation must be one of {_APPROXIMATIONS}; got {contact_approximation!r}"
+        )
+    if contact_model not in _CONTACT_MODELS:
+        raise ModelError(f"contact_model must be one of {_CONTACT_MODELS}; got {contact_model!r}")
+    builder = DiagramBuilder() if builder is None else builder
+    config = MultibodyPlantConfig(
+        time_step=float(time_step),
+        discrete_contact_approximation=contact_approximation if time_step > 0 else "",
+        contact_model=contact_model,
+    )
+    plant, scene_graph = AddMultibodyPlant(config, builder)
+    parser = configure_parser(Parser(plant))
+    if builtin is not None:
+        _add_model(parser, builtin.hand_url)
+        _add_model(parser, builtin.object_url)
+        object_body = builtin.object_body if object_body is None else object_body
+        name = str(model)
+    else:
+        _add_model(parser, model)
+        if object_model is not None:
+            _add_model(parser, object_model)
+        name = os.fspath(model)
+    plant.Finalize()
+    body = resolve_body(plant, object_body)
+    if plant.num_actuators() == 0:
+        raise ModelError(
+            f"model {name} has no actuators: declare a <transmission> (URDF) or <drake:actuator> "
+            "(SDFormat) for every driven joint"
+        )
+    first_actuator = plant.get_joint_actuator(plant.GetJointActuatorIndices()[0])
+    hand_instance = first_actuator.joint().model_instance()
+    q_nominal = plant.GetDefaultPositions().copy()
+    if builtin is not None:
+        q_nominal = _apply_joint_positions(plant, q_nominal, builtin.q0_joints)
+    if q0 is not None:
+        if isinstance(q0, Mapping):
+            q_nominal = _apply_joint_positions(plant, q_nominal, q0)
+        else:
+            q = np.asarray(q0, dtype=float).reshape(-1)
+            if q.shape != (plant.num_positions(),) or not np.all(np.isfinite(q)):
+                raise ModelError(
+                    f"q0 must be a finite ({plant.num_positions()},) vector of plant positions or a "
+                    f"mapping of joint names; got shape {np.shape(q0)}"
+                )
+            q_nominal = q
+    plant.SetDefaultPositions(q_nominal)
+    return GraspScene(
+        builder=builder,
+        plant=plant,
+        scene_graph=scene_graph,
+        object_body=body,
+        hand_model_instance=hand_instance,
+        object_model_instance=body.model_instance(),
+        q0=q_nominal,
+        mass=float(body.default_mass()),
+        model=name,
+    )
+
+
+def _apply_joint_positions(plant, q, joint_positions: Mapping[str, Any]) -> np.ndarray:
+    q = np.array(q, dtype=float)
+    for joint_name, value in joint_positions.items():
+        if not plant.HasJointNamed(joint_name):
+            names = [plant.get_joint(i).name() for i in plant.GetJointIndices()]
+            raise ModelError(f"q0 names joint '{joint_name}', which is not in the plant; joints: {names}")
+        joint = plant.GetJointByName(joint_name)
+        values = np.atleast_1d(np.asarray(value, dtype=float))
+        if values.shape != (joint.num_positions(),):
+            raise ModelError(
+                f"q0['{joint_name}'] must have {joint.num_positions()} value(s); got {values.tolist()}"
+            )
+        q[joint.position_start() : joint.position_start() + joint.num_positions()] = values
+    return q
