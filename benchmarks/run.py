@@ -46,6 +46,7 @@ import scipy.sparse as sp  # noqa: E402
 from hands import ring_hand  # noqa: E402
 from pydrake.solvers import MathematicalProgram  # noqa: E402
 
+from drake_grasp.grasp import GraspModel  # noqa: E402
 from drake_grasp.programs import ForceProgram  # noqa: E402
 from drake_grasp.solvers import fast_options, make_solver  # noqa: E402
 from drake_grasp.subspaces import decompose  # noqa: E402
@@ -345,38 +346,39 @@ def _controller_cases(num_steps: int, warmup: int, seed: int = 0) -> dict:
         states.append(np.concatenate([q, np.zeros(nv)]))
         wrenches.append(weight + np.concatenate([rng.uniform(-0.02, 0.02, 3), rng.uniform(-1.0, 1.0, 3)]))
 
-    contexts, sstates = {}, {}
+    contexts = {}
     for name, ctrl in ctrls.items():
         c = ctrl.CreateDefaultContext()
         contexts[name] = c
         contexts[name + "_out"] = c.Clone()  # holds the State the update writes into
-        sstates[name] = contexts[name + "_out"].get_mutable_state()
     data = [None] * num_steps
 
+    ctx_data = plant.CreateDefaultContext()
+
     def run_ctrl(name):
-        ctrl, c, st = ctrls[name], contexts[name], sstates[name]
+        ctrl, c, c_out = ctrls[name], contexts[name], contexts[name + "_out"]
         out = {"x": [], "gh": [], "solve": [], "cost": [], "problem": []}
 
         def f(k):
             ctrl.get_plant_state_input_port().FixValue(c, states[k])
             ctrl.get_external_wrench_input_port().FixValue(c, wrenches[k])
+            st = c_out.get_mutable_state()  # (asked for each step: this marks c_out's outputs out of date)
             t0 = time.perf_counter()
-            ctrl.CalcForcedUnrestrictedUpdate(c, st)
+            ctrl.calc_update(c, st)  # the update the periodic event runs, into another State
             dt = time.perf_counter() - t0
-            diag = st.get_abstract_state(ctrl._diag_index).get_value()
+            diag = ctrl.get_diagnostics_output_port().Eval(c_out)
             out["x"].append(np.array(diag.x))
             out["gh"].append(diag.kinematics_time + diag.subspace_time)
             out["solve"].append(diag.solve_time)
             out["cost"].append(diag.cost)
             out["problem"].append(diag.problem)
             if name == "step" and data[k] is None:  # the exact data the fast program solved
-                fp = ctrl.programs[6]
-                # G at the step's state (the fast step makes only H; G = diag(R_WO, R_WO) G_O).
-                G = ctrl.kinematics.update(ctrl._context)[0] if fp._G is None else fp._G
-                V_PI = fp._V_PI if fp._V_PI is not None else ctrl._bases(G, fp._H)[3]  # (x-form users)
-                lo, hi = fp._row_bounds()  # limits on H x (less the gravity offset)
-                data[k] = dict(G=G.copy(), H=fp._H.copy(), w=np.array(fp._w), V=V_PI.copy(),
-                               lo=lo.copy(), hi=hi.copy(), V_AI=fp._V_AI.copy(), x0=fp._x0.copy())
+                coef = ctrl.programs[6].coefficients()
+                plant.SetPositionsAndVelocities(ctx_data, states[k])
+                G = ctrl.kinematics.update(ctx_data)[0]
+                V_PI = decompose(GraspModel(G, coef["H"])).V_PI
+                data[k] = dict(G=G, H=coef["H"], w=np.array(wrenches[k]), V=V_PI, lo=coef["lo"], hi=coef["hi"],
+                               V_AI=coef["V"], x0=coef["x0"])
             return dt
         return f, out
 

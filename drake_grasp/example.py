@@ -27,7 +27,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from drake_grasp.grasp import GraspModel, contact_grasp_block
+from drake_grasp.errors import GraspInputError
+from drake_grasp.grasp import GraspModel, contact_grasp_block, weight_wrench
 
 __all__ = ["PaperHandGeometry", "paper_example", "paper_geometry", "gravity_wrench"]
 
@@ -64,12 +65,18 @@ def _sphere_frame(u: float, v: float) -> np.ndarray:
     return np.column_stack([e_u, e_v, -n_out])
 
 
-def paper_geometry(radius: float = 0.05) -> PaperHandGeometry:
-    """The contact points, contact frames and joint placement of the example."""
+def paper_geometry(radius: float = 0.05, *, num_fingers: int = 4) -> PaperHandGeometry:
+    """The contact points, contact frames and joint placement of the example.
+
+    ``num_fingers`` generalizes the paper's 4 fingers to k (finger i in the vertical plane at
+    azimuth ``2 pi i / k``; the scaling benchmark uses it); 4 is the paper's hand.
+    """
     if not (np.isfinite(radius) and radius > 0):
-        raise ValueError(f"radius must be finite and > 0 [m]; got {radius!r}")
-    R = float(radius)
-    azimuths = (0.0, np.pi / 2, np.pi, 3 * np.pi / 2)
+        raise GraspInputError(f"radius must be finite and > 0 [m]; got {radius!r}")
+    if isinstance(num_fingers, bool) or int(num_fingers) != num_fingers or num_fingers < 1:
+        raise GraspInputError(f"num_fingers must be a positive integer; got {num_fingers!r}")
+    R, k = float(radius), int(num_fingers)
+    azimuths = 2 * np.pi * np.arange(k) / k
     uv = [(-np.pi / 2, 0.0)]
     names = ["palm"]
     for i, v in enumerate(azimuths):
@@ -79,11 +86,11 @@ def paper_geometry(radius: float = 0.05) -> PaperHandGeometry:
     uv = np.array(uv)
     R_WC = np.array([_sphere_frame(u, v) for u, v in uv])
     p_WC = -R * R_WC[:, :, 2]
-    p_WJ = np.zeros((4, 2, 3))
-    axis = np.zeros((4, 3))
+    p_WJ = np.zeros((k, 2, 3))
+    axis = np.zeros((k, 3))
+    e_z = np.array([0.0, 0.0, 1.0])
     for i, v in enumerate(azimuths):
         e_r = np.array([np.cos(v), np.sin(v), 0.0])
-        e_z = np.array([0.0, 0.0, 1.0])
         p_WJ[i, 0] = (np.sqrt(2) - 1) * R * e_r - R * e_z
         p_WJ[i, 1] = np.sqrt(2) * R * e_r
         axis[i] = np.cross(e_r, e_z)
@@ -91,9 +98,20 @@ def paper_geometry(radius: float = 0.05) -> PaperHandGeometry:
 
 
 def gravity_wrench(mass: float, p_BoBcm_W=(0.0, 0.0, 0.0), g: float = STANDARD_GRAVITY) -> np.ndarray:
-    """The weight of a body as ``[torque; force]`` about its origin Bo, in W."""
-    f = np.array([0.0, 0.0, -mass * g])
-    return np.concatenate([np.cross(np.asarray(p_BoBcm_W, dtype=float), f), f])
+    """The weight of a body as ``[torque; force]`` about its origin Bo, in W (gravity along -z).
+
+    Args:
+        mass: [kg], finite and >= 0. p_BoBcm_W: (3,) centre of mass from Bo, in W [m].
+        g: gravitational acceleration [m/s²], finite and >= 0.
+    """
+    for name, value in (("mass", mass), ("g", g)):
+        try:
+            ok = np.isfinite(float(value)) and float(value) >= 0
+        except (TypeError, ValueError):
+            ok = False
+        if not ok:
+            raise GraspInputError(f"{name} must be a finite number >= 0; got {value!r}")
+    return weight_wrench(np.eye(3), p_BoBcm_W, np.array([0.0, 0.0, -float(mass) * float(g)]))
 
 
 def paper_example(
@@ -104,6 +122,7 @@ def paper_example(
     tau_limit: float = 2.0,
     tau_min=None,
     tau_max=None,
+    num_fingers: int = 4,
 ):
     """The :class:`GraspModel` of the paper's Section VI and its gravity wrench.
 
@@ -114,16 +133,19 @@ def paper_example(
         mass: sphere mass [kg]; gravity is -z, 9.81 m/s².
         tau_limit: symmetric joint-torque limit [N·m] used when ``tau_min`` /
             ``tau_max`` are not given.
+        num_fingers: k fingers at azimuths ``2 pi i / k`` (4: the paper's hand; n = 1 + 2k
+            contacts, q = 2k joints).
 
     Returns:
         ``(grasp, w_ext)``: the 9-contact GraspModel (G 6×27, H 8×27, actuators
         ordered finger1_joint1, finger1_joint2, finger2_joint1, ...) and the
         weight ``[0, 0, 0, 0, 0, -m g]``.
     """
-    geo = paper_geometry(radius)
-    G = np.hstack([contact_grasp_block(p, R) for p, R in zip(geo.p_WC, geo.R_WC, strict=False)])
-    H = np.zeros((8, 27))
-    for i in range(4):
+    geo = paper_geometry(radius, num_fingers=num_fingers)
+    k = geo.axis_W.shape[0]
+    G = np.hstack([contact_grasp_block(p, R) for p, R in zip(geo.p_WC, geo.R_WC, strict=True)])
+    H = np.zeros((2 * k, G.shape[1]))
+    for i in range(k):
         for j in range(2):  # joint j of finger i
             row = 2 * i + j
             for link in range(j, 2):  # links at or beyond the joint move with it

@@ -13,7 +13,6 @@ Problem 5 does not drive the passive internal force to zero.
 
 from __future__ import annotations
 
-import logging
 import time
 
 import numpy as np
@@ -22,14 +21,22 @@ from pydrake.solvers import MathematicalProgram, MathematicalProgramResult
 from drake_grasp._bases import active_internal_basis
 from drake_grasp.errors import GraspInputError
 from drake_grasp.grasp import GraspModel
-from drake_grasp.solvers import SolveInfo, fast_options, make_solver, solve_info
+from drake_grasp.solvers import (
+    GuardPolicy,
+    SolveInfo,
+    fast_options,
+    make_solver,
+    quiet_solver_log,
+    safe_solve,
+    solve_info,
+)
 from drake_grasp.subspaces import decompose
 
-__all__ = ["CONES", "ForceProgram", "add_friction_cone", "check_cone", "check_positive"]
+__all__ = ["CONES", "PROBLEMS", "ForceProgram", "ReducedForceProgram", "add_friction_cone", "check_cone",
+           "check_positive"]
 
 CONES = ("lorentz", "lmi")
 PROBLEMS = (4, 5, 6)
-FORMS = ("x", "z")
 
 # 2×2 LMI of eq. (3) for x_i = (t1, t2, n): P = F_t1 t1 + F_t2 t2 + F_n n.
 _F_T1 = np.array([[1.0, 0.0], [0.0, -1.0]])
@@ -67,93 +74,24 @@ def add_friction_cone(prog, x_i, mu: float, cone: str, margin_var=None):
     return prog.AddLinearMatrixInequalityConstraint(F + [-np.eye(2)], np.concatenate([x_i, margin_var]))
 
 
-class _QuietFirstAttempt(logging.Filter):
-    """Drops Drake's INFO line "Clarabel returns <status>" while an attempt with the fast options runs.
-
-    A fast attempt (the first solve, or one with the guard rows in) may stop with
-    InsufficientProgress or NumericalError (e.g. on an infeasible Problem 6, or Problem 5 at
-    the torque limits); it is then retried with the default settings, whose status is the one
-    reported. Without this, a controller on such a stretch logs a line every period. Only that
-    message, only during fast attempts, is dropped; the default-settings retry logs as usual.
-    """
-
-    active = False
-
-    def filter(self, record: logging.LogRecord) -> bool:
-        return not (self.active and record.levelno <= logging.INFO
-                    and str(record.msg).startswith("Clarabel returns"))
-
-
-_QUIET = _QuietFirstAttempt()
 _SOLVED = SolveInfo(True, "kSolutionFound", None, None)  # solve(details=False) after a success
-logging.getLogger("drake").addFilter(_QUIET)
+_GUARDS = GuardPolicy()
 
 
-class ForceProgram:
-    """Problem 4, 5 or 6 as a MathematicalProgram built once, re-solved with new coefficients.
+class _BuiltOnceProgram:
+    """What the x-form and the reduced (z-form) programs share: the solver and its presets,
+    the guard rows of a fast program and the solve with its retries.
 
-    Decision variables: the stacked contact force x (3n,) and one slack per
-    norm in the cost. Constraints: ``G x = -w_ext`` (Problem 6 adds
-    ``V_PI^T x = 0``, i.e. x = x0 + V_AI z), a friction cone per contact with
-    ``mu / mu_safety``, ``n_i >= min_normal_force``, and
-    ``tau_min - tau_offset <= H x <= tau_max - tau_offset``.
-
-    Args:
-        num_contacts, num_actuators: n and q, fixed for the program's life.
-        problem: 4 (min ||tau||), 5 (min W1||tau|| + W2||x_PI||) or 6 (min ||tau||, x_PI = 0).
-        weights: (W1, W2) for Problem 5.
-        solver: "clarabel", "scs" or "csdp"; solver_options: passed to SetOption
-            (with ``fast=True`` they override :func:`~drake_grasp.solvers.fast_options`).
-        cone: "lorentz" or "lmi".
-        mu: scalar or (n,) friction coefficients; mu_safety: divisor (>= 1
-            makes the design cone narrower than the true one).
-        min_normal_force: lower bound on every normal force [N].
-        torque_limits: include the torque-limit rows.
-        fast: the controller's preset, same problem and optimum, fewer rows:
-            the solver's :func:`~drake_grasp.solvers.fast_options` (Clarabel:
-            tolerances 1e-7, no equilibration, no iterative refinement); no
-            ``n_i >= 0`` rows when ``min_normal_force`` is 0 (the cone implies
-            them); the guard rows (torque limits, ``n_i >= min_normal_force``)
-            are left out of the first solve and the problem is re-solved with
-            them only when the optimum found violates one (the optimum of the
-            larger set is optimal for the smaller one whenever it lies in it;
-            counted in ``fallback_count``), and after such a re-solve the rows
-            stay in for the next ``GUARD_ROWS_HOLD`` solves (a hand working at
-            its limits solves once a step);
-            Problem 6 on Clarabel minimizes ``||H x||²`` as a QP (one minimizer
-            with ``||H x||``: H is injective on U_AI). A failed fast solve
-            other than an infeasibility is retried with the default options.
-        form: "x" (variables x, equality rows ``G x = -w_ext``, ``V_PI^T x = 0``) or, for
-            Problem 6 with Lorentz cones only, "z": variables z in U_AI,
-            ``x = x0 + V_AI z`` with ``x0 = -G^+ w_ext`` (the paper's own form; no equality
-            rows, d = dim U_AI variables instead of 3n: a smaller, faster solve, same optimum).
-            ``update`` then takes ``V_AI`` and ``x0`` (from
-            :func:`~drake_grasp.subspaces.active_internal_basis` when omitted).
-        num_active_internal: d = dim U_AI for ``form="z"`` (default ``3n - 6 - num_passive_internal``).
-
-    ``update(...)`` then ``solve()``: only coefficients change between steps,
-    unless the dimension of U_PI changes, in which case the program is rebuilt
-    (counted in ``build_count``).
+    Subclasses build ``self.prog`` and set ``_torque`` (the torque-limit rows or None),
+    ``_normal_bound`` (the min-normal-force rows or None) and implement ``_x_from``,
+    ``_set_torque_rows`` and ``_set_normal_rows``.
     """
 
-    def __init__(self, num_contacts: int, num_actuators: int, *, problem: int = 6, weights=(1.0, 10.0),
-                 solver: str = "clarabel", solver_options: dict | None = None, cone: str = "lorentz",
-                 mu=1.0, mu_safety: float = 1.0, min_normal_force: float = 0.0, torque_limits: bool = True,
-                 num_passive_internal: int = 0, fast: bool = False, form: str = "x",
-                 num_active_internal: int | None = None):
-        if problem not in PROBLEMS:
-            raise ValueError(f"problem must be one of {PROBLEMS}; got {problem!r}")
+    GUARD_ROWS_HOLD = _GUARDS.hold_solves  # fast mode: solves that keep the guard rows in after a violation
+
+    def _setup(self, num_contacts, num_actuators, *, problem, solver, solver_options, mu, mu_safety,
+               min_normal_force, torque_limits, fast):
         self.problem = int(problem)
-        self.cone = check_cone(cone)
-        if form not in FORMS:
-            raise ValueError(f"form must be one of {FORMS}; got {form!r}")
-        if form == "z" and (self.problem != 6 or self.cone != "lorentz"):
-            raise ValueError(f"form='z' is for Problem 6 with cone='lorentz'; got problem={problem!r}, cone={cone!r}")
-        self.form = form
-        w1, w2 = (float(v) for v in weights)
-        if not (np.isfinite(w1) and np.isfinite(w2) and w1 > 0 and w2 >= 0):
-            raise GraspInputError(f"weights must be (W1 > 0, W2 >= 0), finite; got {weights!r}")
-        self.weights = (w1, w2)
         self.n, self.q = int(num_contacts), int(num_actuators)
         mu = np.broadcast_to(np.asarray(mu, dtype=float), (self.n,))
         if not np.all(np.isfinite(mu)) or np.any(mu <= 0):
@@ -169,92 +107,186 @@ class ForceProgram:
         self._solver, self._options = make_solver(solver, options)
         self._user_options = solver_options
         self._default_options = None  # made on first use by a fast solve's retry
-        # ||H x||² has the minimizer of ||H x|| only where that is unique (Problem 6, not 4 or 5).
-        self._squared = self.fast and self.problem == 6 and str(solver).lower() == "clarabel"
         self.build_count = 0
         self.fallback_count = 0
+        self.rows_hold = 0  # fast mode: solves left with the guard rows in (its owner may set it)
         self.tau = None  # H x of the last solve() (q,) [N·m]
-        self._rows_hold = 0  # fast mode: solves left that keep the guard rows in (see solve())
-        r = int(num_passive_internal)
-        if form == "z":
-            d = 3 * self.n - 6 - r if num_active_internal is None else int(num_active_internal)
-            self._build_z(r, d)
-        else:
-            self._build(r)
-
-    def _build_z(self, r: int, d: int):
-        """Problem 6 over z (d,): x = x0 + V_AI z, cones and rows as affine functions of z."""
-        n, q = self.n, self.q
-        prog = MathematicalProgram()
-        self.prog = prog
-        self.r, self.d = r, d
-        self.z = prog.NewContinuousVariables(d, "z")
-        self.x = None
-        self._tau_cone = self._quad_cost = self._pi_cone = self._eq = None
-        if self._squared:
-            self._quad_cost = prog.AddQuadraticCost(np.eye(d), np.zeros(d), self.z, is_convex=True)
-            self._quad_cost.evaluator().set_description("||H (x0 + V_AI z)||^2 - const")
-        else:
-            self.s_tau = prog.NewContinuousVariables(1, "s_tau")
-            prog.AddLinearCost([1.0], 0.0, self.s_tau)
-            self._A_tau = np.zeros((1 + q, 1 + d))
-            self._A_tau[0, 0] = 1.0
-            self._b_tau = np.zeros(1 + q)
-            self._tau_cone = prog.AddLorentzConeConstraint(self._A_tau, self._b_tau,
-                                                           np.concatenate([self.s_tau, self.z]))
-            self._tau_cone.evaluator().set_description("||H (x0 + V_AI z)|| <= s_tau")
-        # Cone i: (mu n_i, t1_i, t2_i) of x_i = x0_i + V_i z, i.e. rows (2, 0, 1) of V_i, row 0 times
-        # mu_i: rows 3i..3i+2 of K V and K x0 with K this (3n, 3n) permutation-and-scaling matrix.
-        K = np.zeros((3 * n, 3 * n))
-        i3 = 3 * np.arange(n)
-        K[i3, i3 + 2] = self.mu_design
-        K[i3 + 1, i3] = 1.0
-        K[i3 + 2, i3 + 1] = 1.0
-        self._cone_map = K
-        self._cones = [prog.AddLorentzConeConstraint(np.zeros((3, d)), np.zeros(3), self.z) for _ in range(n)]
-        for i, c in enumerate(self._cones):
-            c.evaluator().set_description(f"friction cone {i}")
-        # Per step, A = K V and b = K x0 are written into these buffers; cone i reads rows 3i..3i+2.
-        self._cone_A, self._cone_b = np.zeros((3 * n, d)), np.zeros(3 * n)
-        self._cone_updates = [(c.evaluator().UpdateCoefficients, self._cone_A[3 * i : 3 * i + 3],
-                               self._cone_b[3 * i : 3 * i + 3]) for i, c in enumerate(self._cones)]
-        self._quad_update = self._quad_cost.evaluator().UpdateCoefficients if self._squared else None
-        self._normal_bound = None
-        self._inf_n, self._minus_inf_n = np.full(n, np.inf), np.full(n, -np.inf)
-        if not (self.fast and self.min_normal_force == 0.0):
-            # Fast: rows with both bounds infinite reach no solver (guard rows, see solve()).
-            lb = self._minus_inf_n if self.fast else np.zeros(n)
-            self._normal_bound = prog.AddLinearConstraint(np.zeros((n, d)), lb, self._inf_n, self.z)
-            self._normal_bound.evaluator().set_description("min normal force")
-        # Fast mode: the min-normal-force rows are a guard, applied by solve() when violated.
-        self._normal_guard = self.fast and self._normal_bound is not None
-        self._add_torque_rows(prog, self.z)
-        self._z_index = np.array(prog.FindDecisionVariableIndices(self.z))
-        # z is the program's only variable vector when the cost is the QP (no slack): no gather.
-        self._z_all = bool(np.array_equal(self._z_index, np.arange(prog.num_vars())))
-        self._result = MathematicalProgramResult()  # reused by every solve
-        self._x_index = None
-        self.build_count += 1
-
-    def _add_torque_rows(self, prog, variables):
-        """The torque-limit rows over ``variables`` (x or z), coefficients set by update/solve."""
-        self._torque = None
         self._limits = None  # (tau_min, tau_max, tau_offset) from update()
-        q = self.q
-        self._inf_q_lo, self._inf_q_hi = np.full(q, -np.inf), np.full(q, np.inf)
-        if self.torque_limits and q > 0:
-            # Rows with both bounds infinite reach no solver: that is how a fast solve leaves them out.
-            self._torque = prog.AddLinearConstraint(np.zeros((q, len(variables))), self._inf_q_lo,
-                                                    self._inf_q_hi, variables)
+        self._inf_q_lo, self._inf_q_hi = np.full(self.q, -np.inf), np.full(self.q, np.inf)
+        self._inf_n, self._minus_inf_n = np.full(self.n, np.inf), np.full(self.n, -np.inf)
+        self._H = None
+
+    def _add_torque_rows(self, variables):
+        """The torque-limit rows over ``variables`` (x or z); coefficients set by update/solve.
+
+        Rows with both bounds infinite reach no solver: that is how a fast solve leaves them out.
+        """
+        self._torque = None
+        if self.torque_limits and self.q > 0:
+            self._torque = self.prog.AddLinearConstraint(np.zeros((self.q, len(variables))), self._inf_q_lo,
+                                                         self._inf_q_hi, variables)
             self._torque.evaluator().set_description("joint torque limits")
+
+    def _set_limits(self, tau_min, tau_max, tau_offset):
+        """Keeps the torque limits: the rows are ``tau_min <= H x + tau_offset <= tau_max``."""
+        self._limits = (self._inf_q_lo if tau_min is None else np.asarray(tau_min, dtype=float),
+                        self._inf_q_hi if tau_max is None else np.asarray(tau_max, dtype=float), tau_offset)
+        if self._torque is not None and not self.fast:  # fast: applied by solve() only if violated
+            self._set_torque_rows(True)
+
+    def _row_bounds(self):
+        """(lo, hi) of the torque rows on H x: the limits less the offset."""
+        lo, hi, offset = self._limits
+        return (lo, hi) if offset is None else (lo - offset, hi - offset)
+
+    @property
+    def _normal_guard(self) -> bool:
+        return self.fast and self._normal_bound is not None
+
+    def _has_guards(self) -> bool:
+        """Fast mode with guard rows to apply: torque limits (given to update) or min normal forces."""
+        return self.fast and ((self._torque is not None and self._limits is not None) or self._normal_guard)
+
+    def _violates_guards(self, x) -> bool:
+        if self._torque is not None and self._limits is not None:
+            lo, hi, offset = self._limits
+            tau = self._H @ x
+            u = tau if offset is None else tau + offset
+            if (u < lo).any() or (u > hi).any():
+                return True
+        return self._normal_guard and x[2::3].min() < self.min_normal_force
+
+    def _set_guard_rows(self, on: bool):
+        if self._torque is not None and self._limits is not None:
+            self._set_torque_rows(on)
+        if self._normal_guard:
+            self._set_normal_rows(on)
+
+    def _solve_once(self, options, details=True):
+        result, info = safe_solve(self._solver, self.prog, options, self.solver_name, self._result)
+        if result is None:
+            return None, info
+        if details or not result.is_success():
+            info = solve_info(self.solver_name, result)
+            if not info.success:
+                return None, info
+        else:
+            info = _SOLVED
+        return self._x_from(result.get_x_val()), info
+
+    def _with_guard_rows(self, options, details=True):
+        """Solves with the guard rows (torque limits, min normal forces) in, then takes them out."""
+        self._set_guard_rows(True)
+        try:
+            return self._solve_once(options, details)
+        finally:
+            self._set_guard_rows(False)
+
+    def solve(self, details: bool = True):
+        """Solves with the current coefficients. Returns ``(x, success, info, wall_time_s)``;
+        ``x`` (3n,) [N] is NaN when the solve failed. Sets ``tau`` to ``H x`` (q,) [N·m] (NaN when failed).
+
+        A fast program solves without its guard rows and re-solves with them only when the
+        optimum breaks one (:class:`~drake_grasp.solvers.GuardPolicy`; ``rows_hold`` is the
+        count of solves left with the rows in, read and updated here). A failed fast solve
+        other than an infeasibility is retried with the solver's default options, all rows
+        in. A solver exception is a failed solve (its status names it), never raised.
+
+        ``details=False`` skips reading the solver's details after a success (a controller's
+        hot path): ``info.status`` is then "kSolutionFound", without the solver's own status,
+        iterations or time. A failure always reports them.
+        """
+        t0 = time.perf_counter()
+        guarded = self._has_guards()
+        with quiet_solver_log(self.fast):  # every fast attempt; a failure is retried below
+            if guarded:
+                x, info, self.rows_hold, resolved = _GUARDS.solve(
+                    lambda: self._solve_once(self._options, details),
+                    lambda: self._with_guard_rows(self._options, details),
+                    self._violates_guards, self.rows_hold)
+                self.fallback_count += int(resolved)
+            else:
+                x, info = self._solve_once(self._options, details)
+        if self.fast and x is None and "Infeasible" not in info.status:
+            # A numerical failure of the loose settings: the default settings, all rows in.
+            self.fallback_count += 1
+            if self._default_options is None:
+                self._default_options = make_solver(self.solver_name, self._user_options)[1]
+            x, info = self._with_guard_rows(self._default_options, details) if guarded else \
+                self._solve_once(self._default_options, details)
+        if x is None:
+            x, self.tau = np.full(3 * self.n, np.nan), np.full(self.q, np.nan)
+        else:
+            self.tau = self._H @ x
+        return x, info.success, info, time.perf_counter() - t0
+
+
+class ForceProgram(_BuiltOnceProgram):
+    """Problem 4, 5 or 6 over the contact forces x, built once, re-solved with new coefficients.
+
+    Decision variables: the stacked contact force x (3n,) and one slack per norm in the
+    cost. Constraints: ``G x = -w_ext`` (Problem 6 adds ``V_PI^T x = 0``, i.e. x = x0 +
+    V_AI z), a friction cone per contact with ``mu / mu_safety``, ``n_i >= min_normal_force``,
+    and ``tau_min - tau_offset <= H x <= tau_max - tau_offset``.
+
+    Args:
+        num_contacts, num_actuators: n and q, fixed for the program's life.
+        problem: 4 (min ||tau||), 5 (min W1||tau|| + W2||x_PI||) or 6 (min ||tau||, x_PI = 0).
+        weights: (W1, W2) for Problem 5.
+        solver: "clarabel", "scs" or "csdp"; solver_options: passed to SetOption
+            (with ``fast=True`` they override :func:`~drake_grasp.solvers.fast_options`).
+        cone: "lorentz" or "lmi".
+        mu: scalar or (n,) friction coefficients; mu_safety: divisor (>= 1 makes the design
+            cone narrower than the true one).
+        min_normal_force: lower bound on every normal force [N].
+        torque_limits: include the torque-limit rows.
+        num_passive_internal: r = dim U_PI (Problems 5 and 6); a different r in ``update``
+            rebuilds the program (counted in ``build_count``).
+        fast: the controller's preset, same problem and optimum, fewer rows: the solver's
+            fast options; no ``n_i >= 0`` rows when ``min_normal_force`` is 0 (the cone
+            implies them); the torque and min-normal-force rows as guard rows (see
+            :meth:`solve`); Problem 6 on Clarabel minimizes ``||H x||²`` as a QP (one
+            minimizer with ``||H x||``: H is injective on U_AI).
+        form: "x" (this class) or "z": ``ForceProgram(form="z", ...)`` returns a
+            :class:`ReducedForceProgram` for Problem 6 (kept for compatibility).
+    """
+
+    def __new__(cls, *args, form: str = "x", **kwargs):
+        if form == "z":
+            if kwargs.get("problem", 6) != 6 or kwargs.get("cone", "lorentz") != "lorentz":
+                raise ValueError(f"form='z' is for Problem 6 with cone='lorentz'; got problem="
+                                 f"{kwargs.get('problem')!r}, cone={kwargs.get('cone')!r}")
+            kwargs.pop("problem", None), kwargs.pop("cone", None), kwargs.pop("weights", None)
+            return ReducedForceProgram(*args, **kwargs)
+        if form != "x":
+            raise ValueError(f"form must be one of ('x', 'z'); got {form!r}")
+        return super().__new__(cls)
+
+    def __init__(self, num_contacts: int, num_actuators: int, *, problem: int = 6, weights=(1.0, 10.0),
+                 solver: str = "clarabel", solver_options: dict | None = None, cone: str = "lorentz",
+                 mu=1.0, mu_safety: float = 1.0, min_normal_force: float = 0.0, torque_limits: bool = True,
+                 num_passive_internal: int = 0, fast: bool = False, form: str = "x"):
+        if problem not in PROBLEMS:
+            raise ValueError(f"problem must be one of {PROBLEMS}; got {problem!r}")
+        self.form = "x"
+        self.cone = check_cone(cone)
+        w1, w2 = (float(v) for v in weights)
+        if not (np.isfinite(w1) and np.isfinite(w2) and w1 > 0 and w2 >= 0):
+            raise GraspInputError(f"weights must be (W1 > 0, W2 >= 0), finite; got {weights!r}")
+        self.weights = (w1, w2)
+        self._setup(num_contacts, num_actuators, problem=problem, solver=solver, solver_options=solver_options,
+                    mu=mu, mu_safety=mu_safety, min_normal_force=min_normal_force, torque_limits=torque_limits,
+                    fast=fast)
+        # ||H x||² has the minimizer of ||H x|| only where that is unique (Problem 6, not 4 or 5).
+        self._squared = self.fast and self.problem == 6 and str(solver).lower() == "clarabel"
+        self._build(int(num_passive_internal))
 
     def _build(self, r: int):
         n, q, m = self.n, self.q, 3 * self.n
-        prog = MathematicalProgram()
-        self.prog = prog
+        prog = self.prog = MathematicalProgram()
         self.r = r
         self.x = prog.NewContinuousVariables(m, "x")
-        self._tau_cone = self._quad_cost = None
+        self._tau_cone = self._quad_cost = self._pi_cone = None
         if self._squared:
             self._quad_cost = prog.AddQuadraticCost(np.zeros((m, m)), np.zeros(m), self.x, is_convex=True)
             self._quad_cost.evaluator().set_description("||H x||^2")
@@ -266,7 +298,6 @@ class ForceProgram:
             self._tau_cone = prog.AddLorentzConeConstraint(self._A_tau, np.zeros(1 + q),
                                                            np.concatenate([self.s_tau, self.x]))
             self._tau_cone.evaluator().set_description("||H x|| <= s_tau")
-        self._pi_cone = None
         if self.problem == 5 and r > 0:
             self.s_pi = prog.NewContinuousVariables(1, "s_pi")
             prog.AddLinearCost([self.weights[1]], 0.0, self.s_pi)
@@ -276,217 +307,73 @@ class ForceProgram:
                                                           np.concatenate([self.s_pi, self.x]))
             self._pi_cone.evaluator().set_description("||V_PI^T x|| <= s_pi")
         rows = 6 + (r if self.problem == 6 else 0)
-        self._A_eq = np.zeros((rows, m))
-        self._b_eq = np.zeros(rows)
+        self._A_eq, self._b_eq = np.zeros((rows, m)), np.zeros(rows)
         self._eq = prog.AddLinearEqualityConstraint(self._A_eq, np.zeros(rows), self.x)
         self._eq.evaluator().set_description("G x = -w_ext" + (", V_PI^T x = 0" if self.problem == 6 else ""))
-        self._cones = [
-            add_friction_cone(prog, self.x[3 * i : 3 * i + 3], float(self.mu_design[i]), self.cone) for i in range(n)
-        ]
+        self._cones = [add_friction_cone(prog, self.x[3 * i : 3 * i + 3], float(self.mu_design[i]), self.cone)
+                       for i in range(n)]
         for i, c in enumerate(self._cones):
             c.evaluator().set_description(f"friction cone {i}")
         self._normal_bound = None
-        self._inf_n, self._minus_inf_n = np.full(n, np.inf), np.full(n, -np.inf)
         if not (self.fast and self.min_normal_force == 0.0):  # mu n >= |f_t| already gives n >= 0
-            # Fast: a guard (see solve()), out of the first solve (an infinite bound reaches no solver).
+            # Fast: a guard row, out of the first solve (an infinite bound reaches no solver).
             self._normal_bound = prog.AddBoundingBoxConstraint(
-                self._minus_inf_n if self.fast else np.full(n, self.min_normal_force), self._inf_n, self.x[2::3]
-            )
+                self._minus_inf_n if self.fast else np.full(n, self.min_normal_force), self._inf_n, self.x[2::3])
             self._normal_bound.evaluator().set_description("min normal force")
-        self._normal_guard = self.fast and self._normal_bound is not None
-        self._add_torque_rows(prog, self.x)
+        self._add_torque_rows(self.x)
         self._x_index = np.array(prog.FindDecisionVariableIndices(self.x))
+        self._result = MathematicalProgramResult()  # reused by every solve
         self.build_count += 1
 
-    def update(self, G, H, w_ext, V_PI=None, tau_min=None, tau_max=None, tau_offset=None, *, V_AI=None, x0=None):
+    def update(self, G, H, w_ext, V_PI=None, tau_min=None, tau_max=None, tau_offset=None):
         """Sets the coefficients for the next :meth:`solve` (no validation: hot path).
 
         Args:
-            G: (6, 3n) (``form="z"`` with V_AI and x0 given: unused, may be None); H: (q, 3n);
-                w_ext: (6,) [torque; force] on the object.
-            V_PI: (3n, r) orthonormal basis of U_PI (Problems 5 and 6; unused by ``form="z"``).
-            tau_min, tau_max: (q,) limits [N·m]; tau_offset: (q,) torque added
-                to H x by the caller (e.g. gravity compensation) [N·m].
-            V_AI: (3n, d) a basis of U_AI (orthonormal or not: only its span matters), x0: (3n,)
-                ``-G^+ w_ext`` [N]: ``form="z"`` only; computed from G and H when omitted.
+            G: (6, 3n); H: (q, 3n); w_ext: (6,) [torque; force] on the object about its origin, in W.
+            V_PI: (3n, r) orthonormal basis of U_PI (Problems 5 and 6).
+            tau_min, tau_max: (q,) limits [N·m]; tau_offset: (q,) torque added to H x by the
+                caller (e.g. gravity compensation) [N·m].
         """
-        if self.form == "z":
-            return self._update_z(G, H, w_ext, V_PI, tau_min, tau_max, tau_offset, V_AI, x0)
         r = 0 if V_PI is None else V_PI.shape[1]
         if self.problem in (5, 6) and r != self.r:
             self._build(r)
         if self._squared:
             self._quad_cost.evaluator().UpdateCoefficients(2.0 * (H.T @ H), np.zeros(3 * self.n), 0.0, True)
         else:
-            A_tau = self._A_tau
-            A_tau[1:, 1:] = H
-            self._tau_cone.evaluator().UpdateCoefficients(A_tau, np.zeros(1 + self.q))
+            self._A_tau[1:, 1:] = H
+            self._tau_cone.evaluator().UpdateCoefficients(self._A_tau, np.zeros(1 + self.q))
         if self._pi_cone is not None:
             self._A_pi[1:, 1:] = V_PI.T
             self._pi_cone.evaluator().UpdateCoefficients(self._A_pi, np.zeros(1 + self.r))
         A_eq, b_eq = self._A_eq, self._b_eq
         A_eq[:6] = G
-        b_eq[:6] = w_ext
-        np.negative(b_eq[:6], out=b_eq[:6])
+        np.negative(w_ext, out=b_eq[:6])
         if self.problem == 6 and self.r:
             A_eq[6:] = V_PI.T
         self._eq.evaluator().UpdateCoefficients(A_eq, b_eq)
-        if self._torque is not None:
-            self._set_limits(tau_min, tau_max, tau_offset)
-            if not self.fast:  # fast: applied by solve() only if the optimum violates them
-                self._torque.evaluator().UpdateCoefficients(H, *self._row_bounds())
         self._G, self._H, self._w, self._V_PI = G, H, w_ext, V_PI
-
-    def _set_limits(self, tau_min, tau_max, tau_offset):
-        """Keeps the torque limits: the rows are ``tau_min <= H x + tau_offset <= tau_max``."""
-        self._limits = (self._inf_q_lo if tau_min is None else np.asarray(tau_min, dtype=float),
-                        self._inf_q_hi if tau_max is None else np.asarray(tau_max, dtype=float), tau_offset)
-
-    def _row_bounds(self):
-        """(lo, hi) of the torque rows on H x: the limits less the offset."""
-        lo, hi, offset = self._limits
-        return (lo, hi) if offset is None else (lo - offset, hi - offset)
-
-    def _update_z(self, G, H, w_ext, V_PI, tau_min, tau_max, tau_offset, V_AI, x0):
-        if V_AI is None or x0 is None:
-            basis = active_internal_basis(G, H, w_ext)
-            if basis is not None:
-                V_AI, x0 = basis
-            else:
-                sub = decompose(GraspModel(G, H, 1.0))
-                V_AI, x0 = sub.V_AI, -(np.linalg.pinv(G) @ w_ext)
-        d = V_AI.shape[1]
-        r = 3 * self.n - 6 - d if V_PI is None else V_PI.shape[1]
-        if d != self.d:
-            self._build_z(r, d)
-        M = H @ V_AI  # tau = H x0 + M z
-        tau0 = H @ x0
-        if self._squared:
-            MT = M.T
-            # ||M z + tau0||^2 less its constant (the same minimizer): Q = 2 M^T M, b = 2 M^T tau0.
-            self._quad_update(2.0 * (MT @ M), 2.0 * (MT @ tau0), 0.0, True)
-        else:
-            self._A_tau[1:, 1:] = M
-            self._b_tau[1:] = tau0
-            self._tau_cone.evaluator().UpdateCoefficients(self._A_tau, self._b_tau)
-        np.matmul(self._cone_map, V_AI, out=self._cone_A)
-        np.matmul(self._cone_map, x0, out=self._cone_b)
-        for update, A_i, b_i in self._cone_updates:
-            update(A_i, b_i)
-        if self._normal_bound is not None and not self._normal_guard:  # a guard is set by solve() when needed
-            self._normal_bound.evaluator().UpdateCoefficients(V_AI[2::3], self.min_normal_force - x0[2::3],
-                                                              self._inf_n)
-        self._M, self._tau0 = M, tau0
         if self._torque is not None:
             self._set_limits(tau_min, tau_max, tau_offset)
-            if not self.fast:  # fast: applied by solve() only if the optimum violates them
-                lo, hi = self._row_bounds()
-                self._torque.evaluator().UpdateCoefficients(M, lo - tau0, hi - tau0)
-        self._G, self._H, self._w, self._V_PI, self._V_AI, self._x0 = G, H, w_ext, V_PI, V_AI, x0
 
-    GUARD_ROWS_HOLD = 20  # fast mode: solves that keep the guard rows in after a violated guard
-
-    def _solve_once(self, options, details=True):
-        if self.form == "z":
-            result = self._result
-            self._solver.Solve(self.prog, None, options, result)
+    def _set_torque_rows(self, on: bool):
+        ev = self._torque.evaluator()
+        if on:
+            ev.UpdateCoefficients(self._H, *self._row_bounds())
         else:
-            result = self._solver.Solve(self.prog, None, options)
-        if details or not result.is_success():
-            info = solve_info(self.solver_name, result)
-            if not info.success:
-                return None, info
-        else:
-            info = _SOLVED
-        if self.form == "z":
-            z = result.get_x_val()
-            return self._x0 + self._V_AI @ (z if self._z_all else z[self._z_index]), info
-        return result.get_x_val()[self._x_index], info
+            ev.UpdateCoefficients(np.zeros(self._H.shape), self._inf_q_lo, self._inf_q_hi)
 
-    def _has_guards(self) -> bool:
-        """Fast mode with guard rows to apply: torque limits (given to update) or min normal forces."""
-        return self.fast and ((self._torque is not None and self._limits is not None) or self._normal_guard)
+    def _set_normal_rows(self, on: bool):
+        self._normal_bound.evaluator().UpdateLowerBound(np.full(self.n, self.min_normal_force) if on
+                                                        else self._minus_inf_n)
 
-    def _violates_guards(self, x, tau) -> bool:
-        """x (3n,) breaks a guard row; tau = H x (q,)."""
-        if self._torque is not None and self._limits is not None:
-            lo, hi, offset = self._limits
-            u = tau if offset is None else tau + offset
-            if (u < lo).any() or (u > hi).any():
-                return True
-        return self._normal_guard and x[2::3].min() < self.min_normal_force
+    def _x_from(self, values):
+        return values[self._x_index]
 
-    def _set_guard_rows(self, on: bool):
-        if self._torque is not None and self._limits is not None:
-            ev = self._torque.evaluator()
-            if not on:
-                shape = self._M.shape if self.form == "z" else self._H.shape
-                ev.UpdateCoefficients(np.zeros(shape), self._inf_q_lo, self._inf_q_hi)
-            else:
-                lo, hi = self._row_bounds()
-                if self.form == "z":
-                    ev.UpdateCoefficients(self._M, lo - self._tau0, hi - self._tau0)
-                else:
-                    ev.UpdateCoefficients(self._H, lo, hi)
-        if self._normal_guard:
-            ev = self._normal_bound.evaluator()
-            if self.form == "z":  # n(z) = x0_n + V_n z >= f_min
-                lb = self.min_normal_force - self._x0[2::3] if on else self._minus_inf_n
-                ev.UpdateCoefficients(self._V_AI[2::3], lb, self._inf_n)
-            else:
-                ev.UpdateLowerBound(np.full(self.n, self.min_normal_force) if on else self._minus_inf_n)
-
-    def _with_guard_rows(self, options, details=True):
-        """Solves with the guard rows (torque limits, min normal forces) in, then takes them out (fast mode)."""
-        self._set_guard_rows(True)
-        try:
-            return self._solve_once(options, details)
-        finally:
-            self._set_guard_rows(False)
-
-    def solve(self, details: bool = True):
-        """Solves with the current coefficients. Returns ``(x, success, info, wall_time_s)``;
-        ``x`` is NaN when the solve failed. Sets ``tau`` to ``H x`` (q,) [N·m] (NaN when failed).
-
-        ``details=False`` skips reading the solver's details after a success (a controller's
-        hot path): ``info.status`` is then "kSolutionFound", without the solver's own status,
-        iterations or time. A failure always reports them.
-        """
-        t0 = time.perf_counter()
-        guarded = self._has_guards()
-        tau = None
-        _QUIET.active = self.fast  # every attempt with the fast options; a failure is retried below
-        try:
-            if guarded and self._rows_hold > 0:
-                # A recent optimum violated a guard: keep the rows in for a while rather than
-                # solving twice every step while the hand works at its limits.
-                self._rows_hold -= 1
-                x, info = self._with_guard_rows(self._options, details)
-            else:
-                x, info = self._solve_once(self._options, details)
-                if x is not None and guarded:
-                    tau = self._H @ x
-                    if self._violates_guards(x, tau):
-                        self.fallback_count += 1
-                        self._rows_hold = self.GUARD_ROWS_HOLD
-                        tau = None
-                        x, info = self._with_guard_rows(self._options, details)
-        finally:
-            _QUIET.active = False
-        if self.fast:
-            if x is None and "Infeasible" not in info.status:
-                # A numerical failure of the loose settings: the default settings, all rows in.
-                self.fallback_count += 1
-                if self._default_options is None:
-                    self._default_options = make_solver(self.solver_name, self._user_options)[1]
-                x, info = self._with_guard_rows(self._default_options, details) if guarded else \
-                    self._solve_once(self._default_options, details)
-        if x is None:
-            x, tau = np.full(3 * self.n, np.nan), np.full(self.q, np.nan)
-        elif tau is None:
-            tau = self._H @ x
-        self.tau = tau
-        return x, info.success, info, time.perf_counter() - t0
+    def coefficients(self) -> dict:
+        """A copy of the current coefficients: G, H, w_ext, V_PI and the torque-row bounds lo, hi on H x."""
+        lo, hi = self._row_bounds() if self._limits is not None else (self._inf_q_lo, self._inf_q_hi)
+        return {k: None if v is None else np.array(v) for k, v in
+                dict(G=self._G, H=self._H, w_ext=self._w, V_PI=self._V_PI, lo=lo, hi=hi).items()}
 
     def cost_at(self, x) -> float:
         """The objective of this problem at x for the current coefficients (norms, also in fast mode)."""
@@ -498,3 +385,153 @@ class ForceProgram:
         return c
 
 
+class ReducedForceProgram(_BuiltOnceProgram):
+    """min ||H x|| over ``x = x0 + V z`` (variables z), built once: the z-form reduction.
+
+    With ``V`` spanning U_AI and ``x0 = -G^+ w_ext`` this is the paper's Problem 6 over z_AI
+    (every z gives an equilibrium force with no passive internal part, so those rows
+    vanish: d variables instead of 3n, a smaller, faster solve, the same optimum); with V
+    spanning Ker G it is Problem 4. Like a cvxpy reduction it has two halves: ``update``
+    takes the reduced coefficients (V, x0, H) and :meth:`invert` maps a z back to x. Friction
+    cones (Lorentz, ``mu / mu_safety``), ``n_i >= min_normal_force`` and the torque rows
+    are affine in z.
+
+    Args:
+        num_contacts, num_actuators: n and q.
+        num_active_internal: d, the number of columns of V (default ``3n - 6 -
+            num_passive_internal``, i.e. dim U_AI); V's columns need not be orthonormal,
+            only its span matters.
+        fast: as :class:`ForceProgram`; on Clarabel the cost is ``||H x||²`` as a QP.
+        Others as :class:`ForceProgram`.
+    """
+
+    form = "z"
+    cone = "lorentz"
+
+    def __init__(self, num_contacts: int, num_actuators: int, *, solver: str = "clarabel",
+                 solver_options: dict | None = None, mu=1.0, mu_safety: float = 1.0, min_normal_force: float = 0.0,
+                 torque_limits: bool = True, num_passive_internal: int = 0, fast: bool = False,
+                 num_active_internal: int | None = None):
+        self._setup(num_contacts, num_actuators, problem=6, solver=solver, solver_options=solver_options, mu=mu,
+                    mu_safety=mu_safety, min_normal_force=min_normal_force, torque_limits=torque_limits, fast=fast)
+        self.weights = (1.0, 0.0)
+        self._squared = self.fast and str(solver).lower() == "clarabel"
+        r = int(num_passive_internal)
+        self._build(r, 3 * self.n - 6 - r if num_active_internal is None else int(num_active_internal))
+
+    def _build(self, r: int, d: int):
+        n, q = self.n, self.q
+        prog = self.prog = MathematicalProgram()
+        self.r, self.d = r, d
+        self.z = prog.NewContinuousVariables(d, "z")
+        self.x = None
+        if self._squared:
+            self._quad_cost = prog.AddQuadraticCost(np.eye(d), np.zeros(d), self.z, is_convex=True)
+            self._quad_cost.evaluator().set_description("||H (x0 + V z)||^2 - const")
+            self._quad_update = self._quad_cost.evaluator().UpdateCoefficients
+        else:
+            self.s_tau = prog.NewContinuousVariables(1, "s_tau")
+            prog.AddLinearCost([1.0], 0.0, self.s_tau)
+            self._A_tau, self._b_tau = np.zeros((1 + q, 1 + d)), np.zeros(1 + q)
+            self._A_tau[0, 0] = 1.0
+            self._tau_cone = prog.AddLorentzConeConstraint(self._A_tau, self._b_tau,
+                                                           np.concatenate([self.s_tau, self.z]))
+            self._tau_cone.evaluator().set_description("||H (x0 + V z)|| <= s_tau")
+        # Cone i: (mu n_i, t1_i, t2_i) of x_i = x0_i + V_i z, i.e. rows 3i..3i+2 of K V and K x0 with
+        # K this (3n, 3n) permutation-and-scaling matrix; written per step into these buffers.
+        K = np.zeros((3 * n, 3 * n))
+        i3 = 3 * np.arange(n)
+        K[i3, i3 + 2] = self.mu_design
+        K[i3 + 1, i3] = 1.0
+        K[i3 + 2, i3 + 1] = 1.0
+        self._cone_map = K
+        cones = [prog.AddLorentzConeConstraint(np.zeros((3, d)), np.zeros(3), self.z) for _ in range(n)]
+        for i, c in enumerate(cones):
+            c.evaluator().set_description(f"friction cone {i}")
+        self._cone_A, self._cone_b = np.zeros((3 * n, d)), np.zeros(3 * n)
+        self._cone_updates = [(c.evaluator().UpdateCoefficients, self._cone_A[3 * i : 3 * i + 3],
+                               self._cone_b[3 * i : 3 * i + 3]) for i, c in enumerate(cones)]
+        self._normal_bound = None
+        if not (self.fast and self.min_normal_force == 0.0):
+            # Fast: rows with both bounds infinite reach no solver (guard rows, see solve()).
+            lb = self._minus_inf_n if self.fast else np.zeros(n)
+            self._normal_bound = prog.AddLinearConstraint(np.zeros((n, d)), lb, self._inf_n, self.z)
+            self._normal_bound.evaluator().set_description("min normal force")
+        self._add_torque_rows(self.z)
+        self._z_index = np.array(prog.FindDecisionVariableIndices(self.z))
+        # z is the program's only variable vector when the cost is the QP (no slack): no gather.
+        self._z_all = bool(np.array_equal(self._z_index, np.arange(prog.num_vars())))
+        self._result = MathematicalProgramResult()  # reused by every solve
+        self.build_count += 1
+
+    def update_reduced(self, H, V, x0, tau_min=None, tau_max=None, tau_offset=None):
+        """Sets the reduced coefficients for the next :meth:`solve` (no validation: hot path).
+
+        Args:
+            H: (q, 3n) force-to-torque map; V: (3n, d) the basis (spanning U_AI for Problem 6);
+            x0: (3n,) the particular equilibrium force ``-G^+ w_ext`` [N];
+            tau_min, tau_max, tau_offset: as :meth:`ForceProgram.update`.
+        """
+        if V.shape[1] != self.d:
+            self._build(self.r, V.shape[1])
+        M = H @ V  # tau = H x0 + M z
+        tau0 = H @ x0
+        if self._squared:
+            MT = M.T
+            # ||M z + tau0||^2 less its constant (the same minimizer): Q = 2 M^T M, b = 2 M^T tau0.
+            self._quad_update(2.0 * (MT @ M), 2.0 * (MT @ tau0), 0.0, True)
+        else:
+            self._A_tau[1:, 1:] = M
+            self._b_tau[1:] = tau0
+            self._tau_cone.evaluator().UpdateCoefficients(self._A_tau, self._b_tau)
+        np.matmul(self._cone_map, V, out=self._cone_A)
+        np.matmul(self._cone_map, x0, out=self._cone_b)
+        for update, A_i, b_i in self._cone_updates:
+            update(A_i, b_i)
+        self._H, self._M, self._tau0, self._V, self._x0 = H, M, tau0, V, x0
+        if self._normal_bound is not None and not self._normal_guard:  # a guard is set by solve() when needed
+            self._set_normal_rows(True)
+        if self._torque is not None:
+            self._set_limits(tau_min, tau_max, tau_offset)
+
+    def update(self, G, H, w_ext, V_PI=None, tau_min=None, tau_max=None, tau_offset=None, *, V_AI=None, x0=None):
+        """:meth:`update_reduced` from the full coefficients (the signature of :meth:`ForceProgram.update`).
+
+        V_AI and x0 are computed from G, H and w_ext when omitted (Cholesky path, SVDs if it does not apply).
+        """
+        if V_AI is None or x0 is None:
+            basis = active_internal_basis(G, H, w_ext)
+            if basis is not None:
+                V_AI, x0 = basis
+            else:
+                V_AI, x0 = decompose(GraspModel(G, H, 1.0)).V_AI, -(np.linalg.pinv(G) @ w_ext)
+        self._G, self._w, self._V_PI = G, w_ext, V_PI
+        self.update_reduced(H, V_AI, x0, tau_min, tau_max, tau_offset)
+
+    def _set_torque_rows(self, on: bool):
+        ev = self._torque.evaluator()
+        if on:
+            lo, hi = self._row_bounds()
+            ev.UpdateCoefficients(self._M, lo - self._tau0, hi - self._tau0)
+        else:
+            ev.UpdateCoefficients(np.zeros(self._M.shape), self._inf_q_lo, self._inf_q_hi)
+
+    def _set_normal_rows(self, on: bool):  # n(z) = x0_n + V_n z >= f_min
+        lb = self.min_normal_force - self._x0[2::3] if on else self._minus_inf_n
+        self._normal_bound.evaluator().UpdateCoefficients(self._V[2::3], lb, self._inf_n)
+
+    def invert(self, z) -> np.ndarray:
+        """x = x0 + V z (3n,) [N] for a z of the current reduction."""
+        return self._x0 + self._V @ z
+
+    def _x_from(self, values):
+        return self._x0 + self._V @ (values if self._z_all else values[self._z_index])
+
+    def coefficients(self) -> dict:
+        """A copy of the current coefficients: H, V, x0 and the torque-row bounds lo, hi on H x."""
+        lo, hi = self._row_bounds() if self._limits is not None else (self._inf_q_lo, self._inf_q_hi)
+        return {k: np.array(v) for k, v in dict(H=self._H, V=self._V, x0=self._x0, lo=lo, hi=hi).items()}
+
+    def cost_at(self, x) -> float:
+        """``||H x||`` for the current H."""
+        return float(np.linalg.norm(self._H @ x))

@@ -164,7 +164,7 @@ class _Logger(LeafSystem):
         super().__init__()
         self._plant = plant
         self._controller = controller
-        self._object_index = int(controller._object_body.index())
+        self._object_index = int(controller.object_body.index())
         self._state = self.DeclareVectorInputPort(
             "plant_state", plant.num_positions() + plant.num_velocities()
         )
@@ -198,7 +198,7 @@ class _Logger(LeafSystem):
         """Rows of logged quantities in the controller's conventions (see :class:`SimulationLog`)."""
         plant, ctrl = self._plant, self._controller
         ctx = plant.CreateDefaultContext()
-        obj_body = ctrl._object_body
+        obj_body = ctrl.object_body
         contacts = ctrl.contacts
         p_OC = np.array([c.p_OC for c in contacts])
         R_OC = np.array([c.R_OC for c in contacts])

@@ -7,6 +7,8 @@ cones); CSDP solves a real SDP.
 
 from __future__ import annotations
 
+import contextlib
+import logging
 from dataclasses import dataclass
 
 from pydrake.solvers import (
@@ -21,7 +23,19 @@ from pydrake.solvers import (
 
 from drake_grasp.errors import SolverUnavailableError
 
-__all__ = ["SOLVERS", "available_solvers", "fast_options", "make_solver", "SolveInfo", "solve_info"]
+__all__ = [
+    "PRESETS",
+    "SOLVERS",
+    "GuardPolicy",
+    "SolveInfo",
+    "available_solvers",
+    "fast_options",
+    "make_solver",
+    "quiet_solver_log",
+    "safe_solve",
+    "solver_preset",
+    "solve_info",
+]
 
 SOLVERS = {"clarabel": ClarabelSolver, "scs": ScsSolver, "csdp": CsdpSolver}
 
@@ -34,34 +48,53 @@ _DEFAULT_OPTIONS = {
 }
 
 
-# The controller's preset (benchmarks/README.md has the measurements): Clarabel's
-# tolerances loosened from 1e-8 to 1e-7, equilibration and iterative refinement
-# off (they cost more than they give on these small, well scaled problems),
-# presolve off (it has nothing to remove: no infinite bounds reach Clarabel).
-_FAST_OPTIONS = {
-    "clarabel": {
-        "tol_gap_abs": 1e-7,
-        "tol_gap_rel": 1e-7,
-        "tol_feas": 1e-7,
-        "equilibrate_enable": 0,
-        "iterative_refinement_enable": 0,
-        "presolve_enable": 0,
-    },
+# The controller's settings: Clarabel's tolerances loosened from 1e-8 to 1e-7 (torques within
+# ~1e-7 N·m of the default-tolerance optimum) and no equilibration (it costs more than it gives on
+# these small, well scaled problems).
+_CONTROLLER_OPTIONS = {
+    "clarabel": {"tol_gap_abs": 1e-7, "tol_gap_rel": 1e-7, "tol_feas": 1e-7, "equilibrate_enable": 0},
     "scs": {},
     "csdp": {},
 }
+# The real-time preset: the controller's settings plus no iterative refinement and no presolve (it
+# has nothing to remove: no infinite bounds reach Clarabel). benchmarks/README.md has the measurements.
+_FAST_OPTIONS = {
+    key: dict(opts, **({"iterative_refinement_enable": 0, "presolve_enable": 0} if key == "clarabel" else {}))
+    for key, opts in _CONTROLLER_OPTIONS.items()
+}
+PRESETS = ("default", "controller", "fast")
+
+
+def _solver_key(name) -> str:
+    key = str(name).lower()
+    if key not in SOLVERS:
+        raise ValueError(f"solver must be one of {sorted(SOLVERS)}; got {name!r}")
+    return key
+
+
+def solver_preset(name: str, preset: str = "default") -> dict:
+    """Options for solver ``name`` under ``preset`` (a new dict, on top of drake_grasp's defaults).
+
+    Args:
+        name: "clarabel", "scs" or "csdp".
+        preset: "default" (none beyond drake_grasp's defaults), "controller" (the
+            controller's tolerances) or "fast" (the real-time preset of
+            :class:`~drake_grasp.programs.ForceProgram` ``fast=True``).
+    """
+    key = _solver_key(name)
+    if preset not in PRESETS:
+        raise ValueError(f"preset must be one of {PRESETS}; got {preset!r}")
+    table = {"default": {}, "controller": _CONTROLLER_OPTIONS[key], "fast": _FAST_OPTIONS[key]}
+    return dict(table[preset])
 
 
 def fast_options(name: str) -> dict:
-    """Solver options for a real-time loop (:class:`~drake_grasp.problems.ForceProgram` ``fast=True``).
+    """Solver options for a real-time loop: ``solver_preset(name, "fast")``.
 
     Returns a new dict to pass as ``make_solver(name, options)``; empty for
     solvers without a preset. Raises ValueError for an unknown name.
     """
-    key = str(name).lower()
-    if key not in SOLVERS:
-        raise ValueError(f"solver must be one of {sorted(SOLVERS)}; got {name!r}")
-    return dict(_FAST_OPTIONS[key])
+    return solver_preset(name, "fast")
 
 
 def available_solvers() -> list[str]:
@@ -81,9 +114,7 @@ def make_solver(name: str, options: dict | None = None):
         ValueError: for an unknown name. SolverUnavailableError: when the
         solver is not available in this pydrake build.
     """
-    key = str(name).lower()
-    if key not in SOLVERS:
-        raise ValueError(f"solver must be one of {sorted(SOLVERS)}; got {name!r}")
+    key = _solver_key(name)
     solver = SOLVERS[key]()
     if not (solver.available() and solver.enabled()):
         raise SolverUnavailableError(f"solver {key!r} is not available in this pydrake build")
@@ -127,3 +158,91 @@ def solve_info(name: str, result: MathematicalProgramResult) -> SolveInfo:
         native = f"return_code={details.return_code}"
     status = sr if native is None else f"{sr} ({native})"
     return SolveInfo(code == SolutionResult.kSolutionFound, status, iterations, solver_time)
+
+
+def safe_solve(solver, prog, options, name: str, result=None):
+    """``solver.Solve(prog, None, options[, result])``, with an exception turned into a failed solve.
+
+    Returns ``(result, info)``; ``result`` is None when the solver raised (e.g. an unknown
+    option), and ``info.status`` then names the exception. A controller must never let a
+    solver error escape its update.
+    """
+    try:
+        if result is None:
+            result = solver.Solve(prog, None, options)
+        else:
+            solver.Solve(prog, None, options, result)
+    except (RuntimeError, ValueError, TypeError) as exc:
+        message = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
+        return None, SolveInfo(False, f"SolverException ({name}: {message})", None, None)
+    return result, None
+
+
+class _DropSolverStatus(logging.Filter):
+    """Drops Drake's INFO line "Clarabel returns <status>" while active."""
+
+    depth = 0
+
+    def filter(self, record: logging.LogRecord) -> bool:
+        return not (self.depth and record.levelno <= logging.INFO and str(record.msg).startswith("Clarabel returns"))
+
+
+_DROP = _DropSolverStatus()
+logging.getLogger("drake").addFilter(_DROP)
+
+
+@contextlib.contextmanager
+def quiet_solver_log(active: bool = True):
+    """Silences Drake's "Clarabel returns <status>" INFO line inside the block (when ``active``).
+
+    A fast attempt may stop with InsufficientProgress or NumericalError (e.g. on an infeasible
+    Problem 6); it is then retried with the default settings, whose status is the one reported.
+    Without this a controller on such a stretch logs a line every period. Only that message is
+    dropped, only inside the block; the retry outside it logs as usual.
+    """
+    if not active:
+        yield
+        return
+    _DROP.depth += 1
+    try:
+        yield
+    finally:
+        _DROP.depth -= 1
+
+
+@dataclass(frozen=True)
+class GuardPolicy:
+    """When to solve with the guard rows (torque limits, minimum normal forces) of a fast program.
+
+    A fast program leaves its guard rows out of the first solve: the optimum over the larger
+    set is optimal for the smaller one whenever it lies in it. When the optimum breaks a guard
+    row the problem is re-solved with the rows in, and they stay in for the next
+    ``hold_solves`` solves, so a hand working at its limits solves once a step, not twice.
+
+    The count of solves left with the rows in is loop memory: its owner passes it in and
+    keeps what :meth:`solve` returns (a controller keeps it in its Context).
+    """
+
+    hold_solves: int = 20
+
+    def solve(self, solve_free, solve_guarded, violates, rows_hold: int):
+        """Runs one guarded solve.
+
+        Args:
+            solve_free: ``() -> (x or None, info)``, the solve without the guard rows.
+            solve_guarded: ``() -> (x or None, info)``, the solve with them.
+            violates: ``(x) -> bool``, whether x breaks a guard row.
+            rows_hold: solves left with the rows in (0: try without).
+
+        Returns:
+            ``(x, info, rows_hold_after, resolved)``; ``resolved`` is True when the free
+            optimum broke a guard and the problem was solved again with the rows.
+        """
+        if rows_hold > 0:
+            x, info = solve_guarded()
+            return x, info, rows_hold - 1, False
+        x, info = solve_free()
+        if x is not None and violates(x):
+            x, info = solve_guarded()
+            return x, info, self.hold_solves, True
+        return x, info, 0, False

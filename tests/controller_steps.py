@@ -7,6 +7,6 @@ def step(controller, x_state, wrench=None, context=None):
     controller.get_plant_state_input_port().FixValue(context, x_state)
     if wrench is not None:
         controller.get_external_wrench_input_port().FixValue(context, wrench)
-    controller.ExecuteForcedEvents(context)
+    controller.step(context)
     u = controller.get_actuation_output_port().Eval(context).copy()
     return u, controller.get_diagnostics_output_port().Eval(context), context

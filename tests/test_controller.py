@@ -232,7 +232,7 @@ def test_repeated_steps_are_deterministic(scene, controller, x_nominal):
     controller.get_plant_state_input_port().FixValue(ctx, x_nominal)
     outputs, steps = [], []
     for _ in range(20):
-        controller.ExecuteForcedEvents(ctx)
+        controller.step(ctx)
         diag = controller.get_diagnostics_output_port().Eval(ctx)
         outputs.append(controller.get_actuation_output_port().Eval(ctx).copy())
         steps.append(diag.step)
@@ -254,24 +254,20 @@ def test_weight_wrench_map_equals_cross_product():
         np.testing.assert_allclose(_weight_wrench(R, p, f)[:3], np.cross(R @ p, f), atol=1e-14)
 
 
-def test_diagnostics_make_equals_the_dataclass():
-    # The controller's per-step constructor gives the object GraspDiagnostics(**values) gives.
-    from dataclasses import fields
+def test_diagnostics_are_immutable():
+    # Drake copies abstract state each update; GraspDiagnostics may return itself from a copy
+    # only because nothing in it can change.
+    import copy
 
-    values = dict(time=0.5, status="ok", problem=6, success=True, cost=1.25, x=np.arange(27.0),
-                  mu_design=np.full(9, 0.5), tau=np.ones(8), tau_gravity=np.zeros(8), w_ext=np.arange(6.0),
-                  solver_status="P6: kSolutionFound", step=3)
-    fast, slow = GraspDiagnostics._make(dict(values)), GraspDiagnostics(**values)
-    for f in fields(GraspDiagnostics):
-        a, b = getattr(fast, f.name), getattr(slow, f.name)
-        if isinstance(b, np.ndarray):
-            np.testing.assert_array_equal(a, b)
-            assert not a.flags.writeable
-        else:
-            assert a == b, f.name
-    assert fast.friction_margin == slow.friction_margin
-    with pytest.raises(AttributeError):  # frozen as the dataclass
-        fast.step = 4
-    assert GraspDiagnostics._make({}).parts is not GraspDiagnostics._make({}).parts  # no shared dict
-    with pytest.raises(TypeError, match="unknown GraspDiagnostics fields"):
-        GraspDiagnostics._make({"stepp": 1})
+    d = GraspDiagnostics(time=0.5, status="ok", problem=6, success=True, cost=1.25, x=np.arange(27.0),
+                         parts={"AO": np.zeros(27)}, mu_design=np.full(9, 0.5), tau=np.ones(8))
+    for a in (d.x, d.tau, d.mu_design, d.parts["AO"]):
+        assert not a.flags.writeable
+    with pytest.raises(TypeError):
+        d.parts["PI"] = np.zeros(27)
+    with pytest.raises(AttributeError):
+        d.status = "hold_last"
+    assert copy.deepcopy(d) is d
+    assert d.friction_margin == pytest.approx(float((0.5 * np.arange(27.0)[2::3]
+                                                     - np.hypot(np.arange(27.0)[0::3], np.arange(27.0)[1::3])).min()))
+

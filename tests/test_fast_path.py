@@ -102,9 +102,9 @@ def test_z_form_min_normal_force_guard_rows(example):
     assert ok0 and ok1 and z.fallback_count == 1
     assert x1[2::3].min() >= 1.0 - 1e-6
     np.testing.assert_allclose(x1, x0, atol=X_ATOL)
-    assert z._rows_hold == ForceProgram.GUARD_ROWS_HOLD  # kept in for the next solves
+    assert z.rows_hold == ForceProgram.GUARD_ROWS_HOLD  # kept in for the next solves
     x2, ok2, _, _ = z.solve()
-    assert ok2 and z.fallback_count == 1 and z._rows_hold == ForceProgram.GUARD_ROWS_HOLD - 1
+    assert ok2 and z.fallback_count == 1 and z.rows_hold == ForceProgram.GUARD_ROWS_HOLD - 1
     np.testing.assert_allclose(x2, x0, atol=X_ATOL)
 
 

@@ -60,7 +60,7 @@ def test_fast_falls_back_when_a_torque_limit_binds(example):
     ref.update(grasp.G, grasp.H, w, sub.V_PI, grasp.tau_min, grasp.tau_max)
     x_ref, _, _, _ = ref.solve()
     for k in range(ForceProgram.GUARD_ROWS_HOLD + 2):
-        assert fast._rows_hold == max(ForceProgram.GUARD_ROWS_HOLD - k, 0)
+        assert fast.rows_hold == max(ForceProgram.GUARD_ROWS_HOLD - k, 0)
         x2, ok2, _, _ = fast.solve()
         assert ok2 and fast.fallback_count == 1
         np.testing.assert_allclose(fast.cost_at(x2), ref.cost_at(x_ref), rtol=1e-5)

@@ -1,0 +1,147 @@
+"""What one control step did: :class:`GraspDiagnostics`, the controller's ``diagnostics`` output.
+
+Statuses (``GraspDiagnostics.status``):
+
+* ``"ok"``: the primary problem solved and its torques were applied;
+* ``"fallback"``: the primary failed (or is skipped after failing) and the fallback (Problem 5) solved;
+* ``"hold_last"``: every solve failed; the last good command, clipped, is held;
+* ``"invalid_input"``: a non-finite state or wrench; the last good command is held;
+* ``"not_started"``: no update has run yet.
+
+Forces follow :mod:`drake_grasp.grasp` (x_i = (t1, t2, n), hand on object, n into the object).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+from types import MappingProxyType
+
+import numpy as np
+
+from drake_grasp._bases import FixedDimensionBases
+
+__all__ = ["STATUSES", "GraspDiagnostics", "LazyParts"]
+
+STATUS_OK = "ok"
+STATUS_FALLBACK = "fallback"
+STATUS_HOLD = "hold_last"
+STATUS_INVALID = "invalid_input"
+STATUS_INIT = "not_started"
+STATUSES = (STATUS_OK, STATUS_FALLBACK, STATUS_HOLD, STATUS_INVALID, STATUS_INIT)
+
+
+@dataclass(frozen=True)
+class GraspDiagnostics:
+    """What one control step did (the ``diagnostics`` output port's value).
+
+    Attributes:
+        time: context time of the step [s].
+        status: "ok", "fallback", "hold_last", "invalid_input" or "not_started".
+        problem: the problem whose solution is applied (4, 5, 6) or None when holding.
+        success: a solve succeeded this step.
+        cost: objective at x (NaN when no solve succeeded).
+        x: (3n,) optimal contact forces [N] (hand on object, contact frames); NaN when failed.
+        parts: dict "AO", "PO", "AI", "PI" → (3n,) orthogonal parts of x (NaN when failed).
+        mu_design: (n,) the friction coefficients of the design cones (``mu / mu_safety``).
+        friction_margin: (property) min over contacts of ``mu_design n - |f_t|`` [N] at x
+            (>= 0 inside the design cones); NaN when failed.
+        tau: (nu,) the actuation output [N·m] (clipped, finite).
+        tau_gravity: (nu,) the gravity-compensation part ``u_g`` [N·m].
+        w_ext: (6,) the external wrench used ``[torque; force]`` about the object origin, in W.
+        solver_status: the solver's status string(s) this step.
+        kinematics_time: wall time for the plant context, G, H and gravity [s].
+        subspace_time: wall time for V_PI (and the bases of the parts) [s].
+        solve_time: wall time of the coefficient updates and solves [s].
+        step_time: wall time of the whole update [s].
+        step: number of updates run so far (1 after the first).
+        consecutive_failures: steps in a row without a successful solve.
+        primary_skips_left: steps for which the primary problem (6 under "auto") is skipped
+            after it failed and the fallback (5) solved; 0 when the primary is tried.
+    """
+
+    time: float = 0.0
+    status: str = STATUS_INIT
+    problem: int | None = None
+    success: bool = False
+    cost: float = float("nan")
+    x: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    parts: Mapping = field(default_factory=dict)
+    mu_design: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    tau: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    tau_gravity: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    w_ext: np.ndarray = field(default_factory=lambda: np.zeros(6))
+    solver_status: str = ""
+    kinematics_time: float = 0.0
+    subspace_time: float = 0.0
+    solve_time: float = 0.0
+    step_time: float = 0.0
+    step: int = 0
+    consecutive_failures: int = 0
+    primary_skips_left: int = 0
+
+    def __post_init__(self):
+        if isinstance(self.parts, dict):  # a LazyParts is read-only already
+            for value in self.parts.values():
+                if isinstance(value, np.ndarray):
+                    value.setflags(write=False)
+            object.__setattr__(self, "parts", MappingProxyType(self.parts))
+        for value in (self.x, self.tau, self.tau_gravity, self.w_ext, self.mu_design):
+            if isinstance(value, np.ndarray):
+                value.setflags(write=False)
+
+    @property
+    def friction_margin(self) -> float:
+        """min over contacts of ``mu_design n - |f_t|`` [N] at x; NaN without a solution."""
+        x = self.x
+        if x.size == 0 or x.size != 3 * self.mu_design.size or not np.isfinite(x).all():
+            return float("nan")
+        return float((self.mu_design * x[2::3] - np.hypot(x[0::3], x[1::3])).min())
+
+    def __deepcopy__(self, memo):
+        # Immutable (frozen, read-only arrays, read-only parts): a copy would equal the original,
+        # so copying returns it, as Python's own immutable types do. Drake copies abstract state
+        # on every unrestricted update; a real deep copy costs more than the rest of the step's
+        # bookkeeping together (benchmarks/README.md).
+        return self
+
+    def __copy__(self):
+        return self
+
+
+class LazyParts(Mapping):
+    """The AO, PO, AI, PI parts of x (the diagnostics' ``parts``), computed on first access.
+
+    The split needs three SVDs that the step itself does not; a reader pays for them, once.
+    """
+
+    __slots__ = ("_args", "_parts")
+
+    def __init__(self, bases: FixedDimensionBases, G, H, x):
+        """G: (6, 3n), or a callable returning it (made only if the parts are read)."""
+        self._args = (bases, G, H, x)
+        self._parts = None
+
+    def _get(self) -> dict:
+        if self._parts is None:
+            bases, G, H, x = self._args
+            parts = FixedDimensionBases.split(x, *bases(G() if callable(G) else G, H))
+            for v in parts.values():
+                v.setflags(write=False)
+            self._parts, self._args = parts, None
+        return self._parts
+
+    def __getitem__(self, key):
+        return self._get()[key]
+
+    def __iter__(self):
+        return iter(("AO", "PO", "AI", "PI"))
+
+    def __len__(self):
+        return 4
+
+    def __repr__(self):
+        return repr(self._get())
+
+    def __deepcopy__(self, memo):
+        return self
