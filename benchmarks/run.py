@@ -40,14 +40,12 @@ import numpy as np
 
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 
-import clarabel  # noqa: E402
-import cvxpy as cp  # noqa: E402
-import scipy.sparse as sp  # noqa: E402
+from closed_loop import real_time_factor  # noqa: E402
 from hands import ring_hand  # noqa: E402
-from pydrake.solvers import MathematicalProgram  # noqa: E402
+from methods import CvxpyProblem6, CvxpyProblem6Z, RawClarabelProblem6, RawClarabelProblem6Z  # noqa: E402
 
 from drake_grasp.grasp import GraspModel  # noqa: E402
-from drake_grasp.programs import ForceProgram  # noqa: E402
+from drake_grasp.programs import ForceProgram, ReducedForceProgram  # noqa: E402
 from drake_grasp.solvers import fast_options, make_solver  # noqa: E402
 from drake_grasp.subspaces import decompose  # noqa: E402
 
@@ -83,7 +81,7 @@ def _machine() -> dict:
         pass
     return {"cpu": cpu, "cores": os.cpu_count(), "python": platform.python_version(),
             "drake": _version("drake"), "numpy": np.__version__,
-            "cvxpy": cp.__version__, "clarabel": clarabel.__version__,
+            "cvxpy": _version("cvxpy"), "clarabel": _version("clarabel"),
             "OPENBLAS_CORETYPE": os.environ.get("OPENBLAS_CORETYPE")}
 
 
@@ -116,184 +114,6 @@ def _round_robin(methods: dict, num_steps: int, warmup: int, label: str, block: 
 # Problem 6 in the three other tools, on the data (G, H, w, V_PI, lo, hi) of one step.
 
 
-
-
-def _clarabel_settings(settings: dict):
-    """clarabel.DefaultSettings with the fast preset's values (presolve off, quiet)."""
-    s = clarabel.DefaultSettings()
-    s.verbose = False
-    s.presolve_enable = False
-    for k, v in settings.items():
-        setattr(s, k, bool(v) if k.endswith("_enable") else v)
-    return s
-
-class CvxpyProblem6:
-    """min ||H x|| s.t. G x = -w, V_PI^T x = 0, ||(t1, t2)|| <= mu n, n >= f_min, lo <= H x <= hi (DPP)."""
-
-    def __init__(self, n, q, r, mu_design, f_min, settings):
-        m = 3 * n
-        self.G, self.Vt, self.H = cp.Parameter((6, m)), cp.Parameter((r, m)), cp.Parameter((q, m))
-        self.w, self.lo, self.hi = cp.Parameter(6), cp.Parameter(q), cp.Parameter(q)
-        self.x = x = cp.Variable(m)
-        tau = self.H @ x
-        cons = [self.G @ x == -self.w, self.Vt @ x == 0,
-                cp.SOC(cp.multiply(mu_design, x[2::3]), cp.vstack([x[0::3], x[1::3]]), axis=0),
-                x[2::3] >= f_min, tau <= self.hi, tau >= self.lo]
-        self.prob = cp.Problem(cp.Minimize(cp.norm(tau, 2)), cons)
-        assert self.prob.is_dpp()
-        self.settings = {k: bool(v) if k.endswith("_enable") else v for k, v in settings.items()}
-
-    def solve(self, d):
-        self.G.value, self.Vt.value, self.H.value = d["G"], d["V"].T, d["H"]
-        self.w.value, self.lo.value, self.hi.value = d["w"], d["lo"], d["hi"]
-        self.prob.solve(solver=cp.CLARABEL, **self.settings)
-        return self.x.value if self.prob.status in ("optimal", "optimal_inaccurate") else None
-
-
-class CvxpyProblem6Z:
-    """Problem 6 over z (x = x0 + V_AI z), DPP: Parameters M = H V_AI, tau0 = H x0, V_AI, x0, limits."""
-
-    def __init__(self, n, q, d, mu_design, f_min, settings):
-        m = 3 * n
-        self.M, self.tau0 = cp.Parameter((q, d)), cp.Parameter(q)
-        self.V, self.x0 = cp.Parameter((m, d)), cp.Parameter(m)
-        self.lo, self.hi = cp.Parameter(q), cp.Parameter(q)
-        self.z = z = cp.Variable(d)
-        x = self.x0 + self.V @ z
-        tau = self.tau0 + self.M @ z
-        cons = [cp.SOC(cp.multiply(mu_design, x[2::3]), cp.vstack([x[0::3], x[1::3]]), axis=0),
-                x[2::3] >= f_min, tau <= self.hi, tau >= self.lo]
-        self.prob = cp.Problem(cp.Minimize(cp.norm(tau, 2)), cons)
-        assert self.prob.is_dpp()
-        self.settings = {k: bool(v) if k.endswith("_enable") else v for k, v in settings.items()}
-
-    def solve(self, d):
-        self.M.value, self.tau0.value = d["H"] @ d["V_AI"], d["H"] @ d["x0"]
-        self.V.value, self.x0.value = d["V_AI"], d["x0"]
-        self.lo.value, self.hi.value = d["lo"], d["hi"]
-        self.prob.solve(solver=cp.CLARABEL, **self.settings)
-        if self.prob.status not in ("optimal", "optimal_inaccurate"):
-            return None
-        return d["x0"] + d["V_AI"] @ self.z.value
-
-
-class RawClarabelProblem6Z:
-    """The fast ForceProgram's z-form in Clarabel's own form, built once, data updated.
-
-    min z^T (M^T M) z + 2 (M^T tau0)^T z, M = H V_AI, tau0 = H x0, s.t. (mu n_i, t1_i, t2_i)(z)
-    in SOC(3); x = x0 + V_AI z; the guard rows (torque limits, n_i >= f_min) checked afterwards,
-    as the fast program does (counted in ``violations``). Dense P (upper triangle) and A.
-    """
-
-    def __init__(self, n, q, dz, mu_design, f_min, settings):
-        self.n, self.d, self.f_min = n, dz, f_min
-        rows = 3 * n
-        self.A = sp.csc_matrix(np.ones((rows, dz)))
-        self.A.sort_indices()
-        iu = np.triu_indices(dz)
-        self.P = sp.csc_matrix((np.ones(iu[0].size), iu), shape=(dz, dz))
-        self.P.sort_indices()
-        self.P_rows, self.P_cols = self.P.nonzero()
-        order = np.lexsort((self.P_rows, self.P_cols))  # CSC order
-        self.P_rows, self.P_cols = self.P_rows[order], self.P_cols[order]
-        self.cones = [clarabel.SecondOrderConeT(3)] * n
-        self.scale = np.ones((n, 3, 1))
-        self.scale[:, 0, 0] = mu_design
-        self.settings = _clarabel_settings(settings)
-        self.solver = None
-        self.violations = 0
-
-    def solve(self, d):
-        H, V, x0 = d["H"], d["V_AI"], d["x0"]
-        n, dz = self.n, self.d
-        M = H @ V
-        tau0 = H @ x0
-        Pdata = 2.0 * (M.T @ M)[self.P_rows, self.P_cols]
-        qv = 2.0 * (M.T @ tau0)
-        V3, x3 = V.reshape(n, 3, dz), x0.reshape(n, 3)
-        A = -(V3[:, [2, 0, 1], :] * self.scale).reshape(3 * n, dz)
-        b = (x3[:, [2, 0, 1]] * self.scale[:, :, 0]).reshape(-1)
-        Adata = A.T.ravel()  # dense CSC: column-major
-        if self.solver is None:
-            self.A.data[:] = Adata
-            self.P.data[:] = Pdata
-            self.solver = clarabel.DefaultSolver(self.P, qv, self.A, b, self.cones, self.settings)
-        else:
-            self.solver.update(P=Pdata, q=qv, A=Adata, b=b)
-        sol = self.solver.solve()
-        if str(sol.status) not in ("Solved", "AlmostSolved"):
-            return None
-        x = x0 + V @ np.asarray(sol.x)
-        tau = H @ x
-        if (tau < d["lo"]).any() or (tau > d["hi"]).any() or x[2::3].min() < self.f_min:
-            self.violations += 1
-        return x
-
-
-class RawClarabelProblem6:
-    """The fast ForceProgram's formulation in Clarabel's own form, built once, data updated.
-
-    min x^T (H^T H) x s.t. [G; V_PI^T] x = [-w; 0] (zero cone), (mu n_i, t1_i, t2_i) in SOC(3);
-    the guard rows (torque limits, n_i >= f_min) checked afterwards (as the fast program does).
-    Fixed sparsity: G and V_PI^T dense, P on the union pattern of H^T H over the run.
-    """
-
-    def __init__(self, n, q, r, mu_design, f_min, settings, H_pattern):
-        m = 3 * n
-        self.m, self.r = m, r
-        rows = 6 + r
-        dense = np.ones((rows, m), dtype=bool)
-        blocks = [dense]
-        vals = [np.zeros((rows, m))]
-        b = [np.zeros(rows)]
-        cones = [clarabel.ZeroConeT(rows)]
-        self.f_min = f_min
-        for i in range(n):
-            Ac = np.zeros((3, m))
-            Ac[0, 3 * i + 2], Ac[1, 3 * i], Ac[2, 3 * i + 1] = -mu_design[i], -1.0, -1.0
-            blocks.append(Ac != 0)
-            vals.append(Ac)
-            b.append(np.zeros(3))
-            cones.append(clarabel.SecondOrderConeT(3))
-        mask, A0 = np.vstack(blocks), np.vstack(vals)
-        cols, rws = np.nonzero(mask.T)  # column-major = CSC order
-        self.A = sp.csc_matrix((A0[rws, cols], (rws, cols)), shape=mask.shape)
-        self.A.sort_indices()
-        # positions in A.data of the [G; V^T] entries, row-major over the (rows, m) block
-        pos = np.full(mask.shape, -1)
-        pos[rws, cols] = np.arange(rws.size)
-        self.eq_pos = pos[:rows].ravel()
-        P_mask = np.triu(H_pattern.T.astype(float) @ H_pattern.astype(float) > 0)
-        pc, pr = np.nonzero(P_mask.T)
-        self.P_rows, self.P_cols = pr, pc
-        self.P = sp.csc_matrix((np.zeros(pr.size), (pr, pc)), shape=(m, m))
-        self.P.sort_indices()
-        self.b = np.concatenate(b)
-        self.settings = _clarabel_settings(settings)
-        self.cones = cones
-        self.solver = None
-        self.Adata = self.A.data.copy()
-        self.violations = 0
-
-    def solve(self, d):
-        G, H, w, V = d["G"], d["H"], d["w"], d["V"]
-        self.Adata[self.eq_pos] = np.vstack([G, V.T]).ravel()
-        Pdata = 2.0 * (H.T @ H)[self.P_rows, self.P_cols]
-        self.b[:6] = -w
-        if self.solver is None:
-            self.A.data[:] = self.Adata
-            self.P.data[:] = Pdata
-            self.solver = clarabel.DefaultSolver(self.P, np.zeros(self.m), self.A, self.b, self.cones, self.settings)
-        else:
-            self.solver.update(P=Pdata, A=self.Adata, b=self.b)
-        sol = self.solver.solve()
-        if str(sol.status) not in ("Solved", "AlmostSolved"):
-            return None
-        x = np.asarray(sol.x)
-        tau = H @ x
-        if (tau < d["lo"]).any() or (tau > d["hi"]).any() or x[2::3].min() < self.f_min:
-            self.violations += 1
-        return x
 
 
 def _rebuild_problem6(kwargs, d):
@@ -462,25 +282,12 @@ def _controller_cases(num_steps: int, warmup: int, seed: int = 0) -> dict:
 # (e) scaling and Remark 1
 
 
-def _reduced_program(grasp, sub, w, basis, problem):
-    """Problem 4 over z in Ker G (x = x0 + V_G z) or Problem 6 over z in U_AI (x = x0 + V_AI z), norm cost."""
-    n = grasp.num_contacts
-    x0 = -np.linalg.pinv(grasp.G) @ w
-    prog = MathematicalProgram()
-    d = basis.shape[1]
-    z = prog.NewContinuousVariables(d, "z")
-    s = prog.NewContinuousVariables(1, "s")
-    prog.AddLinearCost([1.0], 0.0, s)
-    M = grasp.H @ basis
-    A = np.block([[np.ones((1, 1)), np.zeros((1, d))], [np.zeros((M.shape[0], 1)), M]])
-    prog.AddLorentzConeConstraint(A, np.concatenate([[0.0], grasp.H @ x0]), np.concatenate([s, z]))
-    K = np.array([[0.0, 0.0, 1.0], [1.0, 0.0, 0.0], [0.0, 1.0, 0.0]])
-    for i in range(n):
-        Ki = K * np.array([[grasp.mu[i]], [1.0], [1.0]])
-        prog.AddLorentzConeConstraint(Ki @ basis[3 * i : 3 * i + 3], Ki @ x0[3 * i : 3 * i + 3], z)
-    tau0 = grasp.H @ x0
-    prog.AddLinearConstraint(M, grasp.tau_min - tau0, grasp.tau_max - tau0, z)
-    return prog, z, x0
+def _reduced_program(grasp, sub, w, basis):
+    """Problem 4 over z in Ker G (basis V_G) or Problem 6 over z in U_AI (basis V_AI): x = x0 + V z."""
+    fp = ReducedForceProgram(grasp.num_contacts, grasp.num_actuators, mu=grasp.mu,
+                             num_passive_internal=sub.V_PI.shape[1], num_active_internal=basis.shape[1])
+    fp.update_reduced(grasp.H, basis, grasp.object_force(w), grasp.tau_min, grasp.tau_max)
+    return fp
 
 
 def _scaling(ks, num_steps: int, warmup: int, seed: int = 1) -> list:
@@ -495,8 +302,8 @@ def _scaling(ks, num_steps: int, warmup: int, seed: int = 1) -> list:
         fps = {p: ForceProgram(n, q, problem=p, mu=grasp.mu, num_passive_internal=r) for p in (4, 5, 6)}
         fps["6_fast"] = ForceProgram(n, q, problem=6, mu=grasp.mu, num_passive_internal=r, fast=True)
         # The paper's reduced forms, built for the nominal wrench and re-solved as is (solve only).
-        red = {"4_reduced": _reduced_program(grasp, sub, weight, sub.V_G, 4),
-               "6_reduced": _reduced_program(grasp, sub, weight, sub.V_AI, 6)}
+        red = {"4_reduced": _reduced_program(grasp, sub, weight, sub.V_G),
+               "6_reduced": _reduced_program(grasp, sub, weight, sub.V_AI)}
         iters, ok, costs = {}, {}, {}
 
         def fp_method(name, fp, grasp=grasp, sub=sub, W=W, iters=iters, ok=ok, costs=costs):
@@ -522,7 +329,7 @@ def _scaling(ks, num_steps: int, warmup: int, seed: int = 1) -> list:
             return f
 
         methods = {name: fp_method(name, fp) for name, fp in fps.items()}
-        methods.update({name: red_method(name, v[0]) for name, v in red.items()})
+        methods.update({name: red_method(name, fp.prog) for name, fp in red.items()})
         times = _round_robin(methods, num_steps, warmup, f"scaling n={n}")
         rows.append({
             "k_fingers": k, "n": n, "3n": 3 * n, "q": q, "dim_ker_G": sub.V_G.shape[1],
@@ -538,72 +345,6 @@ def _scaling(ks, num_steps: int, warmup: int, seed: int = 1) -> list:
 
 # ------------------------------------------------------------------------------------------
 # (f) closed loop
-
-
-def _rtf_diagram(duration: float, with_controller: bool, fast: bool, u_const=None) -> float:
-    """Real-time factor of the plant alone (constant torques ``u_const``) or plant + controller,
-    no logger and no wrench source; the same scene and SAP settings as ``simulate``."""
-    from pydrake.systems.analysis import Simulator
-    from pydrake.systems.primitives import ConstantVectorSource
-
-    from drake_grasp.controller import WholeHandGraspController
-    from drake_grasp.scene import make_grasp_scene
-
-    gs = make_grasp_scene("paper_hand", time_step=1e-3, contact_approximation="sap", contact_model="point")
-    builder, plant = gs.builder, gs.plant
-    if with_controller:
-        ctrl = builder.AddSystem(WholeHandGraspController(plant, gs.object_body, scene_graph=gs.scene_graph,
-                                                          fast=fast))
-        builder.Connect(plant.get_state_output_port(), ctrl.get_plant_state_input_port())
-        builder.Connect(ctrl.get_actuation_output_port(), plant.get_actuation_input_port())
-    else:
-        src = builder.AddSystem(ConstantVectorSource(np.asarray(u_const, dtype=float)))
-        builder.Connect(src.get_output_port(), plant.get_actuation_input_port())
-    simulator = Simulator(gs.build())
-    plant.SetPositions(plant.GetMyMutableContextFromRoot(simulator.get_mutable_context()), gs.q0)
-    t0 = time.perf_counter()
-    simulator.Initialize()
-    simulator.AdvanceTo(duration)
-    return duration / (time.perf_counter() - t0)
-
-
-def _real_time_factor(duration: float, repeats: int = 1) -> dict:
-    """(f) with ``repeats`` runs of each diagram, interleaved; the medians are reported (the
-    machine's speed drifts between runs), all runs in ``*_runs``."""
-    from drake_grasp.simulation import simulate
-
-    logs, plant_only, plant_ctrl, plant_default = [], [], [], []
-    for _ in range(repeats):
-        logs.append(simulate("paper_hand", duration=duration, controller={"fast": True}, time_step=1e-3,
-                             contact_approximation="sap"))
-        u0 = np.array(logs[-1].tau[1]) if len(logs[-1].tau) > 1 else np.array(logs[-1].tau[0])
-        plant_only.append(_rtf_diagram(duration, False, True, u0))
-        plant_ctrl.append(_rtf_diagram(duration, True, True))
-        plant_default.append(_rtf_diagram(duration, True, False))
-    rtfs = [lg.summary()["real_time_factor"] for lg in logs]
-    log = logs[int(np.argsort(rtfs)[len(rtfs) // 2])]  # the median run
-    s = log.summary()
-    keys = ("real_time_factor", "wall_time_s", "steps", "step_time_median_ms", "step_time_p95_ms",
-            "kinematics_time_median_ms", "subspace_time_median_ms", "solve_time_median_ms", "max_drift_m",
-            "solve_failures", "fallback_steps", "problems_used")
-    out = {k: s[k] for k in keys if k in s}
-    out["duration_s"] = duration
-    out["controller_fast"] = True
-    out["repeats"] = repeats
-    out["real_time_factor_runs"] = rtfs
-    # The floor and the parts: the plant alone holding the first command (no controller, no
-    # logger), then plant + controller without simulate()'s logger and wrench source.
-    out["plant_only_rtf"] = float(np.median(plant_only))
-    out["plant_controller_rtf"] = float(np.median(plant_ctrl))
-    out["plant_controller_default_rtf"] = float(np.median(plant_default))
-    out["plant_only_rtf_runs"], out["plant_controller_rtf_runs"] = plant_only, plant_ctrl
-    T = duration
-    out["wall_s_per_sim_s"] = {
-        "plant": 1.0 / out["plant_only_rtf"],
-        "controller_fast": 1.0 / out["plant_controller_rtf"] - 1.0 / out["plant_only_rtf"],
-        "logger": out["wall_time_s"] / T - 1.0 / out["plant_controller_rtf"],
-    }
-    return out
 
 
 # ------------------------------------------------------------------------------------------
@@ -631,7 +372,7 @@ def main(argv=None) -> dict:
     rtf = None
     if not args.no_sim:
         print("(f) closed loop", file=sys.stderr)
-        rtf = _real_time_factor(0.2 if quick else 2.0, repeats=1 if quick else 3)
+        rtf = real_time_factor(0.2 if quick else 2.0, repeats=1 if quick else 3)
 
     step, solve, gh = T["step"]["median_ms"], T["step_solve"]["median_ms"], T["step_gh"]["median_ms"]
     res = {

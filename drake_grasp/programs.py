@@ -452,9 +452,9 @@ class ReducedForceProgram(_BuiltOnceProgram):
         self._cone_updates = [(c.evaluator().UpdateCoefficients, self._cone_A[3 * i : 3 * i + 3],
                                self._cone_b[3 * i : 3 * i + 3]) for i, c in enumerate(cones)]
         self._normal_bound = None
-        if not (self.fast and self.min_normal_force == 0.0):
+        if self.min_normal_force > 0.0:  # the cones already give n >= 0
             # Fast: rows with both bounds infinite reach no solver (guard rows, see solve()).
-            lb = self._minus_inf_n if self.fast else np.zeros(n)
+            lb = self._minus_inf_n if self.fast else np.full(n, self.min_normal_force)
             self._normal_bound = prog.AddLinearConstraint(np.zeros((n, d)), lb, self._inf_n, self.z)
             self._normal_bound.evaluator().set_description("min normal force")
         self._add_torque_rows(self.z)

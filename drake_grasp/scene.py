@@ -287,6 +287,12 @@ def make_grasp_scene(
         ModelError: unknown model name, missing or unparsable file, unknown object
             body, a model without actuators, or a malformed ``q0``.
     """
+    try:  # checked here: Drake ends the process (SystemExit) on a negative or NaN time step
+        time_step = float(time_step)
+    except (TypeError, ValueError):
+        raise ModelError(f"time_step must be a number [s]; got {time_step!r}") from None
+    if not (np.isfinite(time_step) and time_step >= 0):
+        raise ModelError(f"time_step must be finite and >= 0 [s] (0: a continuous plant); got {time_step!r}")
     builtin = BUILTIN_MODELS.get(str(model)) if isinstance(model, str) else None
     if builtin is None:
         text = os.fspath(model)
@@ -365,10 +371,13 @@ def _apply_joint_positions(plant, q, joint_positions: Mapping[str, Any]) -> np.n
             names = [plant.get_joint(i).name() for i in plant.GetJointIndices()]
             raise ModelError(f"q0 names joint '{joint_name}', which is not in the plant; joints: {names}")
         joint = plant.GetJointByName(joint_name)
-        values = np.atleast_1d(np.asarray(value, dtype=float))
-        if values.shape != (joint.num_positions(),):
+        try:
+            values = np.atleast_1d(np.asarray(value, dtype=float))
+        except (TypeError, ValueError):
+            raise ModelError(f"q0['{joint_name}'] must be numeric; got {value!r}") from None
+        if values.shape != (joint.num_positions(),) or not np.all(np.isfinite(values)):
             raise ModelError(
-                f"q0['{joint_name}'] must have {joint.num_positions()} value(s); got {values.tolist()}"
+                f"q0['{joint_name}'] must have {joint.num_positions()} finite value(s); got {values.tolist()}"
             )
         q[joint.position_start() : joint.position_start() + joint.num_positions()] = values
     return q

@@ -27,11 +27,10 @@ import time
 from dataclasses import dataclass
 
 import numpy as np
-from pydrake.solvers import MathematicalProgram
 
 from drake_grasp.analysis import ForceSolution, optimize_forces
 from drake_grasp.grasp import GraspModel, friction_cone_ratio
-from drake_grasp.programs import ForceProgram
+from drake_grasp.programs import ForceProgram, ReducedForceProgram
 from drake_grasp.solvers import make_solver, solve_info
 from drake_grasp.subspaces import Subspaces, decompose
 
@@ -229,29 +228,13 @@ def _trace_from_rows(problem, rows, K, final, final_cost, replay) -> IterationTr
     )
 
 
-def _reduced_program(grasp: GraspModel, w: np.ndarray, sub: Subspaces):
+def _reduced_program(grasp: GraspModel, w: np.ndarray, sub: Subspaces) -> ReducedForceProgram:
     """Problem 6 as the paper writes it: variables z_AI (l = dim U_AI), x = x0 + V_AI z."""
-    x0 = -np.linalg.pinv(grasp.G) @ w
-    V = sub.V_AI
-    n, q, dim_ai = grasp.num_contacts, grasp.num_actuators, V.shape[1]
-    prog = MathematicalProgram()
-    z = prog.NewContinuousVariables(dim_ai, "z_AI")
-    s = prog.NewContinuousVariables(1, "s_tau")
-    prog.AddLinearCost([1.0], 0.0, s)
-    A = np.zeros((1 + q, 1 + dim_ai))
-    A[0, 0] = 1.0
-    A[1:, 1:] = grasp.H @ V
-    b = np.concatenate([[0.0], grasp.H @ x0])
-    prog.AddLorentzConeConstraint(A, b, np.concatenate([s, z])).evaluator().set_description("||H x|| <= s_tau")
-    for i in range(n):
-        M = np.array([[0.0, 0.0, grasp.mu[i]], [1.0, 0.0, 0.0], [0.0, 1.0, 0.0]])
-        c = prog.AddLorentzConeConstraint(M @ V[3 * i : 3 * i + 3], M @ x0[3 * i : 3 * i + 3], z)
-        c.evaluator().set_description(f"friction cone {i}")
-    if grasp.has_torque_limits and q:
-        HV = grasp.H @ V
-        prog.AddLinearConstraint(HV, grasp.tau_min - grasp.H @ x0, grasp.tau_max - grasp.H @ x0,
-                                 z).evaluator().set_description("joint torque limits")
-    return prog, z, x0, V
+    fp = ReducedForceProgram(grasp.num_contacts, grasp.num_actuators, mu=grasp.mu,
+                             torque_limits=grasp.has_torque_limits, num_passive_internal=sub.V_PI.shape[1],
+                             num_active_internal=sub.V_AI.shape[1])
+    fp.update_reduced(grasp.H, sub.V_AI, grasp.object_force(w), grasp.tau_min, grasp.tau_max)
+    return fp
 
 
 def solve_problem6_reduced(grasp: GraspModel, w_ext, *, subspaces: Subspaces | None = None,
@@ -266,13 +249,13 @@ def solve_problem6_reduced(grasp: GraspModel, w_ext, *, subspaces: Subspaces | N
     """
     w = grasp.check_wrench(w_ext)
     sub = subspaces if subspaces is not None else decompose(grasp)
-    prog, z, x0, V = _reduced_program(grasp, w, sub)
+    fp = _reduced_program(grasp, w, sub)
     s, opts = make_solver(solver, solver_options)
     t0 = time.perf_counter()
-    result = s.Solve(prog, None, opts)
+    result = s.Solve(fp.prog, None, opts)
     wall = time.perf_counter() - t0
     info = solve_info(solver, result)
-    x = x0 + V @ result.GetSolution(z) if info.success else np.full(grasp.num_forces, np.nan)
+    x = fp.invert(result.GetSolution(fp.z)) if info.success else np.full(grasp.num_forces, np.nan)
     tau = grasp.H @ x
     return {
         "success": info.success,
@@ -285,7 +268,7 @@ def solve_problem6_reduced(grasp: GraspModel, w_ext, *, subspaces: Subspaces | N
         "max_cone_ratio": float(np.max(friction_cone_ratio(x))) if info.success else float("nan"),
         "iterations": info.iterations,
         "solve_time": wall,
-        "num_variables": prog.num_vars(),
+        "num_variables": fp.prog.num_vars(),
         "passive_internal_norm": float(np.linalg.norm(sub.V_PI.T @ x)) if info.success else float("nan"),
     }
 
@@ -294,9 +277,9 @@ def _reduced_trace(grasp, w, sub, solver_options, max_iterations) -> IterationTr
     final = solve_problem6_reduced(grasp, w, subspaces=sub, solver_options=solver_options)
     if not final["success"]:
         raise ValueError(f"Problem 6 (over z_AI) did not solve ({final['status']}); no trace to record")
-    prog, z, x0, V = _reduced_program(grasp, w, sub)
+    fp = _reduced_program(grasp, w, sub)
     K = final["iterations"] if max_iterations is None else min(final["iterations"], int(max_iterations))
-    rows = _capped_solves(prog, lambda r: x0 + V @ r.GetSolution(z), grasp, w, sub,
+    rows = _capped_solves(fp.prog, lambda r: fp.invert(r.GetSolution(fp.z)), grasp, w, sub,
                           lambda x: float(np.linalg.norm(grasp.H @ x)), K, solver_options)
     replay = float(np.max(np.abs(rows[-1][-1] - final["x"]))) if K == final["iterations"] else float("nan")
     return _trace_from_rows("6z", rows, final["iterations"], None, final["cost"], replay)

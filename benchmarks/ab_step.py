@@ -1,0 +1,100 @@
+"""A/B of the controller step: this checkout against an earlier revision, in one process.
+
+The earlier revision's ``drake_grasp`` is exported with ``git archive`` into a temporary
+folder and imported as ``drake_grasp_ab`` (its imports rewritten), so both controllers run
+in the same interpreter on the same plant, states and wrenches, their steps interleaved
+one by one (A, B, A, B, ...): machine drift and load hit both alike. Reported: the medians
+of each and their ratio B/A, and the largest difference of their contact forces.
+
+    python benchmarks/ab_step.py --old 3b449fe --steps 2000 [--out ab.json]
+"""
+
+from __future__ import annotations
+
+import argparse
+import importlib
+import json
+import re
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+
+REPO = Path(__file__).resolve().parent.parent
+
+
+def _import_old(rev: str, folder: Path):
+    """Exports ``drake_grasp/`` at ``rev`` into ``folder/drake_grasp_ab`` and imports it."""
+    archive = subprocess.run(["git", "-C", str(REPO), "archive", rev, "drake_grasp"], check=True,
+                             capture_output=True).stdout
+    subprocess.run(["tar", "-x", "-C", str(folder)], input=archive, check=True)
+    src, dst = folder / "drake_grasp", folder / "drake_grasp_ab"
+    src.rename(dst)
+    for path in dst.glob("*.py"):
+        text = re.sub(r"\bdrake_grasp\b(?!_models)", "drake_grasp_ab", path.read_text())
+        path.write_text(text)
+    sys.path.insert(0, str(folder))
+    return importlib.import_module("drake_grasp_ab")
+
+
+def _step_fn(ctrl, context, new: bool):
+    """A callable running one update of ``ctrl`` into a State of a clone of ``context``."""
+    out = context.Clone()
+    if new:
+        return lambda: ctrl.calc_update(context, out.get_mutable_state()), out
+    return lambda: ctrl.CalcForcedUnrestrictedUpdate(context, out.get_mutable_state()), out
+
+
+def main(argv=None) -> dict:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("--old", default="HEAD~1", help="the earlier revision (default %(default)s)")
+    ap.add_argument("--steps", type=int, default=2000)
+    ap.add_argument("--warmup", type=int, default=100)
+    ap.add_argument("--out", default=None, help="write the result as JSON here")
+    args = ap.parse_args(argv)
+
+    import drake_grasp as new_pkg
+
+    with tempfile.TemporaryDirectory() as tmp:
+        old_pkg = _import_old(args.old, Path(tmp))
+        scene = new_pkg.make_grasp_scene("paper_hand")
+        plant = scene.plant
+        ctrl_new = new_pkg.WholeHandGraspController(plant, scene.object_body, scene_graph=scene.scene_graph)
+        ctrl_old = old_pkg.WholeHandGraspController(plant, scene.object_body, scene_graph=scene.scene_graph)
+        rng = np.random.default_rng(0)
+        q0, nv = np.array(scene.q0), plant.num_velocities()
+        weight = scene.object_weight()
+        states, wrenches = [], []
+        for _ in range(args.steps):
+            q = q0 + np.where(np.arange(q0.size) < plant.num_actuators(), rng.uniform(-2e-3, 2e-3, q0.size), 0.0)
+            states.append(np.concatenate([q, np.zeros(nv)]))
+            wrenches.append(weight + np.concatenate([rng.uniform(-0.02, 0.02, 3), rng.uniform(-1.0, 1.0, 3)]))
+        runs = {}
+        for name, ctrl, new in (("new", ctrl_new, True), ("old", ctrl_old, False)):
+            c = ctrl.CreateDefaultContext()
+            f, out = _step_fn(ctrl, c, new)
+            runs[name] = dict(ctrl=ctrl, context=c, step=f, out=out, times=[], x=[])
+        for k in range(args.steps):
+            for name in (("new", "old") if k % 2 == 0 else ("old", "new")):
+                r = runs[name]
+                r["ctrl"].get_plant_state_input_port().FixValue(r["context"], states[k])
+                r["ctrl"].get_external_wrench_input_port().FixValue(r["context"], wrenches[k])
+                t0 = time.perf_counter()
+                r["step"]()
+                r["times"].append(time.perf_counter() - t0)
+                r["x"].append(np.array(r["ctrl"].get_diagnostics_output_port().Eval(r["out"]).x))
+        med = {name: float(np.median(r["times"][args.warmup:])) * 1e3 for name, r in runs.items()}
+        dx = float(np.max(np.abs(np.array(runs["new"]["x"]) - np.array(runs["old"]["x"]))))
+        result = {"old_rev": args.old, "steps": args.steps, "warmup": args.warmup,
+                  "step_ms_median": med, "ratio_new_over_old": med["new"] / med["old"], "max_abs_dx_N": dx}
+    print(json.dumps(result, indent=2))
+    if args.out:
+        Path(args.out).write_text(json.dumps(result, indent=2) + "\n")
+    return result
+
+
+if __name__ == "__main__":
+    main()
