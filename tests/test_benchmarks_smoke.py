@@ -13,6 +13,7 @@ pytest.importorskip("cvxpy")
 pytest.importorskip("clarabel")
 
 
+@pytest.mark.slow
 def test_quick_benchmark_writes_the_keys(tmp_path):
     out = tmp_path / "results.json"
     proc = subprocess.run([sys.executable, str(RUN), "--quick", "--steps", "24", "--out", str(out)],

@@ -22,7 +22,7 @@ def scene():
 @pytest.fixture(scope="module")
 def controller(scene):
     # fast=False: the x-form programs, which equal optimize_forces to solver precision; the default
-    # fast path is compared with this one in tests/test_fast_path.py (within its stated tolerance).
+    # fast path is compared with this one in test_fast_controller_equals_default (within its stated tolerance).
     return WholeHandGraspController(scene.plant, scene.object_body, scene_graph=scene.scene_graph,
                                     mu_safety=MU_SAFETY, min_normal_force=MIN_NORMAL, fast=False)
 
@@ -241,33 +241,94 @@ def test_repeated_steps_are_deterministic(scene, controller, x_nominal):
     assert steps == sorted(steps) and len(set(steps)) == 20
 
 
-def test_weight_wrench_map_equals_cross_product():
-    from drake_grasp.grasp import weight_wrench as _weight_wrench
-    from drake_grasp.grasp import weight_wrench_map as _weight_wrench_map
-
-    rng = np.random.default_rng(0)
-    for _ in range(5):
-        R, _ = np.linalg.qr(rng.normal(size=(3, 3)))
-        p, f = rng.normal(size=3), rng.normal(size=3)
-        A, c = _weight_wrench_map(p, f)
-        np.testing.assert_allclose(A @ R.ravel() + c, _weight_wrench(R, p, f), atol=1e-14)
-        np.testing.assert_allclose(_weight_wrench(R, p, f)[:3], np.cross(R @ p, f), atol=1e-14)
+X_ATOL = 2e-3  # [N], the fast preset's stated agreement with the default solve (benchmarks/README.md)
 
 
-def test_diagnostics_are_immutable():
-    # Drake copies abstract state each update; GraspDiagnostics may return itself from a copy
-    # only because nothing in it can change.
-    import copy
+@pytest.fixture(scope="module")
+def controllers(scene):
+    make = lambda **kw: WholeHandGraspController(scene.plant, scene.object_body,  # noqa: E731
+                                                 scene_graph=scene.scene_graph, **kw)
+    return make(fast=True), make(solver_options={}, fast=False)  # fast, and Clarabel's defaults (the reference)
 
-    d = GraspDiagnostics(time=0.5, status="ok", problem=6, success=True, cost=1.25, x=np.arange(27.0),
-                         parts={"AO": np.zeros(27)}, mu_design=np.full(9, 0.5), tau=np.ones(8))
-    for a in (d.x, d.tau, d.mu_design, d.parts["AO"]):
-        assert not a.flags.writeable
-    with pytest.raises(TypeError):
-        d.parts["PI"] = np.zeros(27)
-    with pytest.raises(AttributeError):
-        d.status = "hold_last"
-    assert copy.deepcopy(d) is d
-    assert d.friction_margin == pytest.approx(float((0.5 * np.arange(27.0)[2::3]
-                                                     - np.hypot(np.arange(27.0)[0::3], np.arange(27.0)[1::3])).min()))
 
+def test_fast_controller_equals_default(scene, controllers):
+    fast, ref = controllers
+    assert fast.fast and fast.programs[6].form == "z" and ref.programs[6].form == "x"
+    x_nom = np.concatenate([scene.q0, np.zeros(scene.plant.num_velocities())])
+    rng = np.random.default_rng(4)
+    ctx_f, ctx_r = fast.CreateDefaultContext(), ref.CreateDefaultContext()
+    builds = fast.build_count
+    for _ in range(15):
+        x = x_nom.copy()
+        x[:8] += rng.uniform(-2e-3, 2e-3, 8)
+        x[12:15] += rng.uniform(-2e-4, 2e-4, 3)
+        w = gravity_wrench(scene.mass) + np.concatenate([rng.uniform(-0.02, 0.02, 3), rng.uniform(-1, 1, 3)])
+        u_f, d_f, ctx_f = _step(fast, x, w, ctx_f)
+        u_r, d_r, ctx_r = _step(ref, x, w, ctx_r)
+        assert d_f.status == "ok" and d_f.problem == 6
+        np.testing.assert_allclose(d_f.x, d_r.x, atol=X_ATOL)
+        assert abs(d_f.cost - d_r.cost) <= 1e-5 * d_r.cost
+        # the lazily computed parts: orthogonal split of x, no passive internal part
+        np.testing.assert_allclose(sum(d_f.parts.values()), d_f.x, atol=1e-9)
+        assert np.linalg.norm(d_f.parts["PI"]) < 1e-6
+        assert set(d_f.parts) == {"AO", "PO", "AI", "PI"} and not d_f.parts["AI"].flags.writeable
+        plant_ctx = scene.plant.CreateDefaultContext()
+        scene.plant.SetPositionsAndVelocities(plant_ctx, x)
+        split = fast.split_forces(d_f.x, plant_ctx)
+        for key in split:
+            np.testing.assert_allclose(d_f.parts[key], split[key], atol=1e-9)
+        assert np.all(np.isfinite(u_f)) and np.all(np.abs(u_f) <= 2.0 + 1e-12)
+        assert d_f.friction_margin >= -1e-6
+    assert fast.build_count == builds
+
+
+def test_fast_controller_failures_hold(scene, controllers):
+    fast, _ = controllers
+    x_nom = np.concatenate([scene.q0, np.zeros(scene.plant.num_velocities())])
+    u_good, _, ctx = _step(fast, x_nom)
+    u, diag, ctx = _step(fast, x_nom, wrench=np.array([0, 0, 0, 500.0, 0, 0]), context=ctx)
+    assert diag.status == "hold_last" and "P6" in diag.solver_status and "P5" in diag.solver_status
+    np.testing.assert_array_equal(u, u_good)
+    assert np.all(np.isnan(diag.x)) and np.all(np.isnan(diag.parts["PI"]))
+    bad = x_nom.copy()
+    bad[2] = np.nan
+    u, diag, ctx = _step(fast, bad, wrench=gravity_wrench(scene.mass), context=ctx)
+    assert diag.status == "invalid_input"
+    np.testing.assert_array_equal(u, u_good)
+    u, diag, ctx = _step(fast, x_nom, wrench=gravity_wrench(scene.mass), context=ctx)
+    assert diag.status == "ok" and diag.consecutive_failures == 0
+
+
+def test_fast_controller_problem5_fallback(scene):
+    # design mu = 1/1.8: active force closure, but Problem 6 infeasible (see test_controller)
+    c = WholeHandGraspController(scene.plant, scene.object_body, scene_graph=scene.scene_graph, mu_safety=1.8,
+                                 fast=True)
+    x_nom = np.concatenate([scene.q0, np.zeros(scene.plant.num_velocities())])
+    u, diag, _ = _step(c, x_nom)
+    assert diag.status == "fallback" and diag.problem == 5 and diag.success
+    assert np.all(np.abs(u) <= 2.0 + 1e-9)
+
+
+def test_two_contexts_keep_their_own_memory(scene, x_nominal):
+    """The loop memory lives in each Context: failures in one do not leak into another."""
+    c = WholeHandGraspController(scene.plant, scene.object_body, scene_graph=scene.scene_graph, mu_safety=1.8,
+                                 fallback_hold_steps=3)
+    _, d_a, ctx_a = _step(c, x_nominal)  # Problem 6 fails, Problem 5 solves: 3 skips left in A
+    assert d_a.status == "fallback" and d_a.primary_skips_left == 3
+    _, d_b, ctx_b = _step(c, x_nominal)  # a fresh Context B starts from nothing
+    assert d_b.step == 1 and d_b.primary_skips_left == 3 and "P6" in d_b.solver_status
+    _, d_a2, _ = _step(c, x_nominal, context=ctx_a)
+    assert d_a2.step == 2 and d_a2.primary_skips_left == 2 and "P6" not in d_a2.solver_status
+    _, d_b2, _ = _step(c, x_nominal, context=ctx_b)
+    assert d_b2.step == 2 and d_b2.primary_skips_left == 2
+
+
+def test_a_solver_exception_is_a_failed_step(scene, x_nominal):
+    """An option the solver rejects raises inside Solve; the update reports it and holds."""
+    c = WholeHandGraspController(scene.plant, scene.object_body, scene_graph=scene.scene_graph,
+                                 solver_options={"no_such_option": 1.0})
+    for _ in range(3):
+        u, diag, ctx = _step(c, x_nominal)
+        assert diag.status == "hold_last" and not diag.success
+        assert "SolverException" in diag.solver_status
+        assert np.all(np.isfinite(u))

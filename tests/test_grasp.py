@@ -154,3 +154,15 @@ def test_copies_with_other_limits_and_mu_and_force_check():
         grasp.check_force(np.zeros(3))
     with pytest.raises(GraspInputError, match="x has non-finite entries"):
         grasp.check_force(np.full(27, np.nan))
+
+
+def test_weight_wrench_map_equals_cross_product():
+    from drake_grasp.grasp import weight_wrench, weight_wrench_map
+
+    rng = np.random.default_rng(0)
+    for _ in range(5):
+        R, _ = np.linalg.qr(rng.normal(size=(3, 3)))
+        p, f = rng.normal(size=3), rng.normal(size=3)
+        A, c = weight_wrench_map(p, f)
+        np.testing.assert_allclose(A @ R.ravel() + c, weight_wrench(R, p, f), atol=1e-14)
+        np.testing.assert_allclose(weight_wrench(R, p, f)[:3], np.cross(R @ p, f), atol=1e-14)

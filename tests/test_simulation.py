@@ -32,6 +32,7 @@ def _check_holds(summary, contacts):
     assert summary["max_abs_tau"] <= summary["tau_limit"] + 1e-12
 
 
+@pytest.mark.slow
 def test_paper_hand_holds_under_gravity(gravity_log):
     s = gravity_log.summary()
     print("gravity:", {k: s[k] for k in ("max_drift_m", "max_cone_ratio", "max_cone_ratio_settled",
@@ -41,6 +42,7 @@ def test_paper_hand_holds_under_gravity(gravity_log):
     assert s["real_time_factor"] > 0
 
 
+@pytest.mark.slow
 def test_known_push_is_held(known_push_log):
     s = known_push_log.summary()
     print("known push:", s["max_drift_m"], s["max_abs_tau"])
@@ -49,6 +51,7 @@ def test_known_push_is_held(known_push_log):
     np.testing.assert_allclose(known_push_log.w_ext[after, 3], 2.0, atol=1e-12)  # the controller knew
 
 
+@pytest.mark.slow
 def test_unknown_push_is_reported(unknown_push_log, known_push_log):
     s = unknown_push_log.summary()
     print("unknown push:", s["max_drift_m"], s["min_contacts"], s["max_cone_ratio"])
@@ -60,12 +63,14 @@ def test_unknown_push_is_reported(unknown_push_log, known_push_log):
     assert np.max(np.abs(unknown_push_log.p_WO - known_push_log.p_WO)) > 0
 
 
+@pytest.mark.slow
 def test_three_finger_hand_holds():
     s = simulate("three_finger_hand", duration=2.0).summary()
     print("three finger:", s["max_drift_m"], s["max_cone_ratio"], s["passive_internal_fraction"])
     _check_holds(s, 10)
 
 
+@pytest.mark.slow
 def test_simulated_forces_in_cones(gravity_log, known_push_log):
     for log in (gravity_log, known_push_log):
         s = log.summary()
@@ -76,31 +81,7 @@ def test_simulated_forces_in_cones(gravity_log, known_push_log):
         assert np.all(x[settled, :, 2] > 0)
 
 
-def test_sim_forces_balance_the_weight(gravity_log):
-    # At rest, G x_sim + w = 0; x_sim and x_opt share their Ker G^⊥ part (AO + PO), so the
-    # difference is internal: tiny AO/PO parts are a check on frames, signs and matching.
-    rows = gravity_log.times >= 0.5
-    dn = gravity_log.diff_norms
-    assert np.max(dn["AO"][rows] + dn["PO"][rows]) < 0.05  # [N], vs ~5 N of internal difference
-    assert np.mean(dn["PI"][rows]) > 10 * np.mean(dn["AO"][rows] + 1e-9)
-
-
-def test_passive_story_decomposition(gravity_log):
-    log = gravity_log
-    np.testing.assert_allclose(log.diff, log.x_sim - log.x_opt, atol=0)
-    np.testing.assert_allclose(log.diff_parts.sum(axis=1), log.diff, atol=1e-9)
-    for k in range(4):  # mutually orthogonal parts
-        for j in range(k):
-            dots = np.einsum("ni,ni->n", log.diff_parts[:, k], log.diff_parts[:, j])
-            assert np.max(np.abs(dots)) < 1e-8
-    s = log.summary()
-    fractions = s["diff_energy_fractions"]
-    assert set(fractions) == {"AO", "PO", "AI", "PI"}
-    assert abs(sum(fractions.values()) - 1.0) < 1e-9
-    assert 0.0 <= s["passive_internal_fraction"] <= 1.0
-    print("passive-internal energy fraction:", s["passive_internal_fraction"], s["diff_rms_norms"])
-
-
+@pytest.mark.slow
 def test_record_writes_html(tmp_path):
     path = tmp_path / "grasp.html"
     log = simulate("paper_hand", duration=0.05, record=path)
@@ -127,6 +108,7 @@ def test_disturbance_profiles():
         Disturbance(force=(1, 0))
 
 
+@pytest.mark.slow
 def test_sinusoid_run_and_controller_kwargs():
     log = simulate("paper_hand", duration=0.3, disturbance=dict(profile="sinusoid", force=(0, 1.0, 0), start=0.05,
                                                                period=0.1),
@@ -141,6 +123,7 @@ def test_bad_arguments():
         simulate("paper_hand", duration=-1.0)
 
 
+@pytest.mark.slow
 def test_fast_attempts_log_nothing_at_the_torque_limits():
     # A known 20 N push: Problem 6 is infeasible, Problem 5 runs at the torque limits with the
     # guard rows held in; its fast attempts that stop early are retried with the default
@@ -165,3 +148,34 @@ def test_fast_attempts_log_nothing_at_the_torque_limits():
     assert 5 in s["problems_used"] and s["fallback_steps"] > 0 and s["solve_failures"] == 0
     assert s["max_drift_m"] < 5e-4  # held
     assert not [r for r in records if r.startswith("Clarabel returns")]
+
+
+@pytest.mark.parametrize("kwargs, match", [
+    (dict(start=float("nan")), "start must be finite"),
+    (dict(start=-1.0), "start must be finite and >= 0"),
+    (dict(start=0.5, stop=0.2), "stop must be after start"),
+    (dict(stop="abc"), "stop must be a number"),
+    (dict(force=(1.0, "x", 0.0)), "force must be a finite 3-vector"),
+    (dict(period=0.0), "period must be finite and > 0"),
+])
+def test_disturbance_rejects_bad_times_and_values(kwargs, match):
+    with pytest.raises(GraspInputError, match=match):
+        Disturbance(**kwargs)
+
+
+@pytest.mark.parametrize("kwargs, match", [
+    (dict(controller=[1, 2]), "controller must be None or a dict"),
+    (dict(duration="abc"), "duration must be a number"),
+    (dict(progress=3), "progress must be None or a callable"),
+])
+def test_simulate_names_bad_arguments(kwargs, match):
+    with pytest.raises(GraspInputError, match=match):
+        simulate("paper_hand", **kwargs)
+
+
+def test_progress_is_reported():
+    seen = []
+    simulate("paper_hand", duration=0.05, progress=lambda t, wall: seen.append((t, wall)), progress_period=0.02)
+    times = [t for t, _ in seen]
+    assert times == pytest.approx([0.02, 0.04, 0.05])
+    assert all(w > 0 for _, w in seen)

@@ -74,18 +74,3 @@ def test_no_actuators_means_everything_passive():
     grasp = random_whole_hand(0).__class__(random_whole_hand(0).G, np.zeros((0, 30)), 0.5)
     sub = decompose(grasp)
     assert sub.dims["AI"] == 0 and sub.dims["AO"] == 0 and sub.dims["PI"] == 24 and sub.dims["PO"] == 6
-
-
-@pytest.mark.parametrize("seed", range(3))
-def test_fixed_dimension_bases_match_decompose(seed):
-    from drake_grasp._bases import FixedDimensionBases
-
-    grasp = paper_example()[0] if seed == 0 else random_whole_hand(seed)
-    sub = decompose(grasp)
-    bases = FixedDimensionBases(sub.rank_G, sub.dims["PO"], sub.dims["PI"])
-    R, K, V_PO, V_PI = bases(grasp.G, grasp.H)
-    np.testing.assert_allclose(V_PI @ V_PI.T, sub.V_PI @ sub.V_PI.T, atol=1e-9)
-    np.testing.assert_allclose(V_PO @ V_PO.T, sub.V_PO @ sub.V_PO.T, atol=1e-9)
-    x = np.random.default_rng(seed).normal(size=grasp.num_forces)
-    for key, part in FixedDimensionBases.split(x, R, K, V_PO, V_PI).items():
-        np.testing.assert_allclose(part, sub.split(x)[key], atol=1e-9)

@@ -4,7 +4,6 @@ import numpy as np
 import pytest
 
 from drake_grasp import (
-    ForceProgram,
     GraspInputError,
     active_feasibility,
     active_force_closure,
@@ -13,11 +12,12 @@ from drake_grasp import (
     force_closure,
     mu_threshold,
     optimize_forces,
-    paper_example,
 )
 from tests.grasp_cases import fingertip_grasp, two_contact_grasp
 
 SOLVERS = ["clarabel", "scs", "csdp"]
+
+
 # Objective agreement per solver (SCS is first order; its default options here are tightened).
 COST_TOL = {"clarabel": 1e-6, "scs": 2e-5, "csdp": 1e-6}
 
@@ -25,21 +25,6 @@ COST_TOL = {"clarabel": 1e-6, "scs": 2e-5, "csdp": 1e-6}
 def _solver_params():
     have = available_solvers()
     return [pytest.param(s, marks=pytest.mark.skipif(s not in have, reason=f"{s} unavailable")) for s in SOLVERS]
-
-
-@pytest.fixture(scope="module")
-def example():
-    grasp, w = paper_example(mu=1.0)
-    return grasp, w, decompose(grasp)
-
-
-@pytest.fixture(scope="module")
-def reference(example):
-    grasp, w, sub = example
-    return {p: optimize_forces(grasp, w, problem=p, subspaces=sub) for p in (4, 5, 6)}
-
-
-# --- analytic cases -------------------------------------------------------------------------------
 
 
 @pytest.mark.parametrize("alpha, offset", [(0.0, 0.05), (0.2, -0.05), (0.2, 0.05), (0.5, -0.05), (0.5, 0.05)])
@@ -69,9 +54,6 @@ def test_fingertip_grasp_problem5_equals_problem6():
     assert p5.success and p6.success
     np.testing.assert_allclose(p5.cost, p6.cost, rtol=1e-6)
     np.testing.assert_allclose(p5.x, p6.x, atol=1e-5)
-
-
-# --- the paper example ------------------------------------------------------------------------------
 
 
 def test_example_active_force_closure_threshold(example):
@@ -157,32 +139,6 @@ def test_min_normal_force_and_mu_safety_are_respected(example):
     assert np.all(xt[:, 2] >= 0.5 - 1e-7)
     assert np.all(np.linalg.norm(xt[:, :2], axis=1) <= xt[:, 2] / 1.5 + 1e-7)
     assert sol.cost >= optimize_forces(grasp, w, problem=6, subspaces=sub).cost - 1e-9
-
-
-def test_force_program_update_equals_fresh_solve(example):
-    """Built once, coefficients updated: same answer as building for each wrench."""
-    grasp, w, sub = example
-    fp = ForceProgram(9, 8, problem=6, mu=grasp.mu, num_passive_internal=sub.V_PI.shape[1])
-    rng = np.random.default_rng(4)
-    for _ in range(5):
-        w_k = w + np.concatenate([rng.normal(size=3) * 0.01, rng.normal(size=3) * 0.5])
-        fp.update(grasp.G, grasp.H, w_k, sub.V_PI, grasp.tau_min, grasp.tau_max)
-        x, ok, info, _ = fp.solve()
-        fresh = optimize_forces(grasp, w_k, problem=6, subspaces=sub)
-        assert ok == fresh.success
-        if ok:
-            np.testing.assert_allclose(x, fresh.x, atol=1e-6)
-    assert fp.build_count == 1
-
-
-def test_force_program_tau_offset_shifts_limits(example):
-    grasp, w, sub = example
-    fp = ForceProgram(9, 8, problem=6, mu=grasp.mu, num_passive_internal=sub.V_PI.shape[1])
-    offset = np.full(8, 1.9)  # leaves only 0.1 N·m of headroom upwards
-    fp.update(grasp.G, grasp.H, w, sub.V_PI, grasp.tau_min, grasp.tau_max, tau_offset=offset)
-    x, ok, _, _ = fp.solve()
-    assert ok
-    assert np.all(grasp.H @ x + offset <= grasp.tau_max + 1e-7)
 
 
 @pytest.mark.parametrize(

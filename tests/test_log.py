@@ -1,0 +1,48 @@
+"""SimulationLog: the subspace split of x_sim - x_opt and the summary, on a 1 s paper-hand run."""
+
+import numpy as np
+import pytest
+
+from drake_grasp.log import PARTS, SimulationLog
+from drake_grasp.simulation import simulate
+
+pytestmark = pytest.mark.slow
+
+
+@pytest.fixture(scope="module")
+def gravity_log():
+    return simulate("paper_hand", duration=1.0)
+
+
+def test_rows_and_fields(gravity_log):
+    log = gravity_log
+    assert isinstance(log, SimulationLog) and PARTS == ("AO", "PO", "AI", "PI")
+    n, N = len(log.contact_names), len(log.times)
+    assert log.x_sim.shape == (N, 3 * n) and log.diff_parts.shape == (N, 4, 3 * n)
+    np.testing.assert_allclose(np.diff(log.times), 1e-3, atol=1e-12)
+    assert np.all(log.drift >= 0) and log.drift[0] == 0
+
+
+def test_sim_forces_balance_the_weight(gravity_log):
+    # At rest, G x_sim + w = 0; x_sim and x_opt share their Ker G^⊥ part (AO + PO), so the
+    # difference is internal: tiny AO/PO parts are a check on frames, signs and matching.
+    rows = gravity_log.times >= 0.5
+    dn = gravity_log.diff_norms
+    assert np.max(dn["AO"][rows] + dn["PO"][rows]) < 0.05  # [N], vs ~5 N of internal difference
+    assert np.mean(dn["PI"][rows]) > 10 * np.mean(dn["AO"][rows] + 1e-9)
+
+
+def test_passive_story_decomposition(gravity_log):
+    log = gravity_log
+    np.testing.assert_allclose(log.diff, log.x_sim - log.x_opt, atol=0)
+    np.testing.assert_allclose(log.diff_parts.sum(axis=1), log.diff, atol=1e-9)
+    for k in range(4):  # mutually orthogonal parts
+        for j in range(k):
+            dots = np.einsum("ni,ni->n", log.diff_parts[:, k], log.diff_parts[:, j])
+            assert np.max(np.abs(dots)) < 1e-8
+    s = log.summary()
+    fractions = s["diff_energy_fractions"]
+    assert set(fractions) == {"AO", "PO", "AI", "PI"}
+    assert abs(sum(fractions.values()) - 1.0) < 1e-9
+    assert 0.0 <= s["passive_internal_fraction"] <= 1.0
+    print("passive-internal energy fraction:", s["passive_internal_fraction"], s["diff_rms_norms"])

@@ -1,0 +1,87 @@
+"""Solver names, presets, the quiet log, the guard-row policy and exception-safe solves."""
+
+import logging
+
+import numpy as np
+import pytest
+from pydrake.solvers import MathematicalProgram
+
+from drake_grasp.solvers import (
+    GuardPolicy,
+    SolveInfo,
+    available_solvers,
+    fast_options,
+    make_solver,
+    quiet_solver_log,
+    safe_solve,
+    solver_preset,
+)
+
+
+def test_presets_nest_and_are_copies():
+    default, controller, fast = (solver_preset("clarabel", p) for p in ("default", "controller", "fast"))
+    assert default == {}
+    assert controller.items() <= fast.items()  # fast = the controller's settings plus more
+    assert fast == fast_options("clarabel")
+    fast["tol_feas"] = 1.0
+    assert solver_preset("clarabel", "fast")["tol_feas"] == 1e-7
+    assert solver_preset("scs", "fast") == {}
+
+
+def test_unknown_names_are_errors():
+    with pytest.raises(ValueError, match="solver must be one of"):
+        solver_preset("gurobi")
+    with pytest.raises(ValueError, match="preset must be one of"):
+        solver_preset("clarabel", "turbo")
+    with pytest.raises(ValueError, match="solver must be one of"):
+        make_solver("mosek")
+    assert "clarabel" in available_solvers()
+
+
+def _lp():
+    prog = MathematicalProgram()
+    x = prog.NewContinuousVariables(1)
+    prog.AddLinearCost([1.0], 0.0, x)
+    prog.AddBoundingBoxConstraint(1.0, 2.0, x)
+    return prog
+
+
+def test_safe_solve_turns_an_exception_into_a_failed_solve():
+    solver, options = make_solver("clarabel", {"no_such_option": 1})
+    result, info = safe_solve(solver, _lp(), options, "clarabel")
+    assert result is None and not info.success and "SolverException" in info.status
+    solver, options = make_solver("clarabel")
+    result, info = safe_solve(solver, _lp(), options, "clarabel")
+    assert info is None and result.is_success()
+
+
+def test_quiet_solver_log_drops_only_inside(caplog):
+    logger = logging.getLogger("drake")
+    with caplog.at_level(logging.INFO, logger="drake"):
+        with quiet_solver_log():
+            logger.info("Clarabel returns InsufficientProgress")
+            logger.info("something else")
+        logger.info("Clarabel returns NumericalError")
+        with quiet_solver_log(active=False):
+            logger.info("Clarabel returns MaxIterations")
+    messages = [r.getMessage() for r in caplog.records]
+    assert messages == ["something else", "Clarabel returns NumericalError", "Clarabel returns MaxIterations"]
+
+
+def test_guard_policy_holds_the_rows_after_a_violation():
+    ok = SolveInfo(True, "kSolutionFound", None, None)
+    calls = []
+    free = lambda: (calls.append("free") or np.array([-1.0]), ok)  # noqa: E731
+    guarded = lambda: (calls.append("guarded") or np.array([1.0]), ok)  # noqa: E731
+    violates = lambda x: x[0] < 0  # noqa: E731
+    policy = GuardPolicy(hold_solves=2)
+    x, _, hold, resolved = policy.solve(free, guarded, violates, 0)
+    assert x[0] == 1.0 and hold == 2 and resolved and calls == ["free", "guarded"]
+    calls.clear()
+    for expect in (1, 0):
+        x, _, hold, resolved = policy.solve(free, guarded, violates, hold)
+        assert hold == expect and not resolved
+    assert calls == ["guarded", "guarded"]
+    calls.clear()
+    x, _, hold, resolved = policy.solve(lambda: (np.array([0.5]), ok), guarded, violates, 0)
+    assert x[0] == 0.5 and hold == 0 and not resolved and calls == []
