@@ -105,6 +105,66 @@ def _torque_limits(torque_limits, grasp: GraspModel, nu: int):
     return lo, hi
 
 
+def _make_programs(grasp: GraspModel, kinematics: ContactKinematics, *, problem, solver, solver_options, weights,
+                   mu_safety, min_normal_force, fast, torque_limited) -> dict:
+    """The controller's bases (dimensions fixed now) and programs, built once at the nominal grasp.
+
+    Returns a dict: subspaces, bases (FixedDimensionBases), frame_basis (ObjectFrameBasis or None),
+    solver_options, closure (the "auto" test, or None), programs {problem: program}, problem_order.
+    """
+    nu = grasp.num_actuators
+    sub = decompose(grasp)
+    bases = FixedDimensionBases(sub.rank_G, sub.V_PO.shape[1], sub.V_PI.shape[1])
+    if solver_options is None:
+        solver_options = DEFAULT_SOLVER_OPTIONS.get(str(solver).lower(), {})
+    solver_options = dict(solver_options)
+    mu = np.array(grasp.mu)
+    if problem == "auto":
+        closure = active_force_closure(grasp.with_mu(mu / mu_safety), subspaces=sub)
+        primary, fallback = (6, 5) if closure.closed else (5, None)
+    else:
+        closure = None
+        primary, fallback = int(problem), None
+    common = dict(solver=solver, solver_options=solver_options, mu=mu, mu_safety=mu_safety,
+                  min_normal_force=min_normal_force, fast=fast, torque_limits=torque_limited,
+                  num_passive_internal=sub.V_PI.shape[1])
+    # The reduced form needs Lorentz cones (Clarabel/SCS) and rank G = 6; the cheap basis (constant
+    # projector onto Ker G in the object frame) applies when dim U_AI = nu at the nominal grasp
+    # (else SVDs every step).
+    frame_basis = None
+    if sub.rank_G == 6 and sub.V_AI.shape[1] == nu:
+        candidate = ObjectFrameBasis(kinematics.G_O, grasp.H)
+        if candidate.full_rank(grasp.H):
+            frame_basis = candidate
+    reduced = fast and primary == 6 and sub.rank_G == 6 and str(solver).lower() != "csdp"
+    n = grasp.num_contacts
+    programs = {primary: ReducedForceProgram(n, nu, num_active_internal=sub.V_AI.shape[1], **common) if reduced
+                else ForceProgram(n, nu, problem=primary, weights=weights, **common)}
+    if fallback is not None:
+        programs[fallback] = ForceProgram(n, nu, problem=fallback, weights=weights, **common)
+    return dict(subspaces=sub, bases=bases, frame_basis=frame_basis, solver_options=solver_options, closure=closure,
+                programs=programs, problem_order=(primary,) if fallback is None else (primary, fallback))
+
+
+def _nominal_grasp(plant: MultibodyPlant, plant_context, object_body, contacts, scene_graph, mu) -> GraspModel:
+    """The grasp at the plant's default positions from the given or discovered contacts."""
+    if isinstance(contacts, GraspModel):
+        if contacts.contacts is None or not all(isinstance(c, Contact) for c in contacts.contacts):
+            raise ModelError("contacts= GraspModel must come from grasp_from_plant (with .contacts)")
+        contacts = contacts.contacts
+    if contacts is None:
+        if scene_graph is None:
+            raise ModelError(
+                "WholeHandGraspController needs contacts= (a GraspModel from grasp_from_plant or a list of "
+                "Contact) or scene_graph= to discover them at the plant's default positions"
+            )
+        contacts = find_contacts(plant, _baked_discovery_context(plant, scene_graph), object_body)
+        if not contacts:
+            raise ModelError(f"no hand contact found on '{object_body.name()}' at the plant's default positions")
+    # Re-evaluate G and H at the default positions from the body-fixed contacts.
+    return grasp_from_plant(plant, plant_context, object_body, mu=mu, contacts=list(contacts))
+
+
 class WholeHandGraspController(LeafSystem):
     """Grasp-force controller: solves Problem 6 (or 5) each period and outputs joint torques.
 
@@ -182,23 +242,24 @@ class WholeHandGraspController(LeafSystem):
         self.fast = bool(fast)
 
         # Contacts and the nominal grasp.
-        grasp = self._nominal_grasp(contacts, scene_graph, mu)
+        grasp = _nominal_grasp(plant, self._context, self.object_body, contacts, scene_graph, mu)
         self.kinematics = ContactKinematics.from_grasp(plant, self.object_body, grasp)
         self.contacts = self.kinematics.contacts
         self.contact_names = grasp.contact_names
         self.nominal_grasp = grasp
         n, nu = grasp.num_contacts, plant.num_actuators()
         self.num_contacts = n
-        self._minus_BT = -np.ascontiguousarray(plant.MakeActuationMatrix().T)  # u_g = -B^T tau_g
-        # The default weight uses the object's default mass and centre of mass.
-        body = self.object_body
-        f_W = body.get_mass(self._context) * plant.gravity_field().gravity_vector()
-        self._weight_A, self._weight_c = weight_wrench_map(body.CalcCenterOfMassInBodyFrame(self._context), f_W)
         self.tau_min, self.tau_max = _torque_limits(torque_limits, grasp, nu)
-        # Finite stand-ins for clipping (an unlimited actuator is clipped at ±1e6 N·m).
-        self._clip_lo = np.where(np.isfinite(self.tau_min), self.tau_min, -1e6)
-        self._clip_hi = np.where(np.isfinite(self.tau_max), self.tau_max, 1e6)
-        self._build_programs(grasp, problem, solver, solver_options, weights)
+        made = _make_programs(grasp, self.kinematics, problem=problem, solver=solver, solver_options=solver_options,
+                              weights=weights, mu_safety=self.mu_safety, min_normal_force=self.min_normal_force,
+                              fast=self.fast, torque_limited=bool(np.isfinite(self.tau_min).any()
+                                                                 or np.isfinite(self.tau_max).any()))
+        self.nominal_subspaces, self._bases, self._frame_basis = made["subspaces"], made["bases"], made["frame_basis"]
+        self.solver_options, self.closure = made["solver_options"], made["closure"]
+        self.programs, self.problem_order = made["programs"], made["problem_order"]
+        self.problem = self.problem_order[0]
+        self.mu = np.array(grasp.mu)
+        self._compute = _ForceStep(self)
 
         # Ports and state (all loop memory in the Context).
         nx = plant.num_positions() + plant.num_velocities()
@@ -211,63 +272,6 @@ class WholeHandGraspController(LeafSystem):
         self._diagnostics_port = self.DeclareStateOutputPort("diagnostics", self._diag_index)
         self.DeclarePeriodicUnrestrictedUpdateEvent(period_sec=self.period, offset_sec=0.0, update=self._update)
         self.DeclareInitializationUnrestrictedUpdateEvent(update=self._update)
-
-    def _build_programs(self, grasp: GraspModel, problem, solver, solver_options, weights):
-        """The subspace bases (dimensions fixed now) and the programs, built once."""
-        nu = grasp.num_actuators
-        sub = decompose(grasp)
-        self.nominal_subspaces = sub
-        self._bases = FixedDimensionBases(sub.rank_G, sub.V_PO.shape[1], sub.V_PI.shape[1])
-        if solver_options is None:
-            solver_options = DEFAULT_SOLVER_OPTIONS.get(str(solver).lower(), {})
-        self.solver_options = dict(solver_options)
-        self.mu = np.array(grasp.mu)
-        if problem == "auto":
-            self.closure = active_force_closure(grasp.with_mu(self.mu / self.mu_safety), subspaces=sub)
-            primary, fallback = (6, 5) if self.closure.closed else (5, None)
-        else:
-            self.closure = None
-            primary, fallback = int(problem), None
-        common = dict(solver=solver, solver_options=self.solver_options, mu=self.mu, mu_safety=self.mu_safety,
-                      min_normal_force=self.min_normal_force, fast=self.fast,
-                      torque_limits=bool(np.isfinite(self.tau_min).any() or np.isfinite(self.tau_max).any()),
-                      num_passive_internal=sub.V_PI.shape[1])
-        # The reduced form needs Lorentz cones (Clarabel/SCS) and rank G = 6; the cheap basis
-        # (constant projector onto Ker G in the object frame) applies when dim U_AI = nu at the
-        # nominal grasp (else SVDs every step).
-        self._frame_basis = None
-        if sub.rank_G == 6 and sub.V_AI.shape[1] == nu:
-            frame_basis = ObjectFrameBasis(self.kinematics.G_O, grasp.H)
-            if frame_basis.full_rank(grasp.H):
-                self._frame_basis = frame_basis
-        reduced = self.fast and primary == 6 and sub.rank_G == 6 and str(solver).lower() != "csdp"
-        self.programs = {primary: ReducedForceProgram(grasp.num_contacts, nu, num_active_internal=sub.V_AI.shape[1],
-                                                      **common) if reduced else
-                         ForceProgram(grasp.num_contacts, nu, problem=primary, weights=weights, **common)}
-        if fallback is not None:
-            self.programs[fallback] = ForceProgram(grasp.num_contacts, nu, problem=fallback, weights=weights, **common)
-        self.problem_order = (primary,) if fallback is None else (primary, fallback)
-        self.problem = primary
-
-    def _nominal_grasp(self, contacts, scene_graph, mu) -> GraspModel:
-        plant = self._plant
-        if isinstance(contacts, GraspModel):
-            if contacts.contacts is None or not all(isinstance(c, Contact) for c in contacts.contacts):
-                raise ModelError("contacts= GraspModel must come from grasp_from_plant (with .contacts)")
-            contacts = contacts.contacts
-        if contacts is None:
-            if scene_graph is None:
-                raise ModelError(
-                    "WholeHandGraspController needs contacts= (a GraspModel from grasp_from_plant or a list of "
-                    "Contact) or scene_graph= to discover them at the plant's default positions"
-                )
-            contacts = find_contacts(plant, _baked_discovery_context(plant, scene_graph), self.object_body)
-            if not contacts:
-                raise ModelError(
-                    f"no hand contact found on '{self.object_body.name()}' at the plant's default positions"
-                )
-        # Re-evaluate G and H at the default positions from the body-fixed contacts.
-        return grasp_from_plant(plant, self._context, self.object_body, mu=mu, contacts=list(contacts))
 
     # Port accessors (Drake style).
     def get_plant_state_input_port(self):
@@ -315,62 +319,92 @@ class WholeHandGraspController(LeafSystem):
     # ----------------------------------------------------------------------------------------
     def _update(self, context, state):
         t_start = time.perf_counter()
-        plant, ctx = self._plant, self._context
-        memory = context.get_discrete_state(self._memory_index).value()  # read-only view, copied below
-        step, failures = int(memory[_STEP]) + 1, int(memory[_FAILURES])
-        t = context.get_time()
-
-        def hold():  # the last command, finite and clipped
-            u_prev = np.asarray(context.get_discrete_state(self._u_index).value())
-            return np.clip(np.where(np.isfinite(u_prev), u_prev, 0.0), self._clip_lo, self._clip_hi)
-
-        def finish(u, diag_kwargs, skips_left, holds):
-            state.get_mutable_discrete_state(self._u_index).SetFromVector(u)
-            failures_now = 0 if diag_kwargs["success"] else failures + 1
-            state.get_mutable_discrete_state(self._memory_index).SetFromVector(
-                np.array([step, failures_now, skips_left, *holds], dtype=float))
-            diag_kwargs.update(time=t, tau=u, step=step, step_time=time.perf_counter() - t_start,
-                               consecutive_failures=failures_now, primary_skips_left=skips_left)
-            state.get_mutable_abstract_state(self._diag_index).set_value(GraspDiagnostics(**diag_kwargs))
-            return _SUCCEEDED
-
-        skips = int(memory[_SKIPS])
+        memory = context.get_discrete_state(self._memory_index).value()
+        step, failures, skips = int(memory[_STEP]) + 1, int(memory[_FAILURES]), int(memory[_SKIPS])
         holds = [int(h) for h in memory[_HOLD0:]]
-        x_state = self._state_port.Eval(context)  # a new (nx,) array
+        w = self._wrench_port.Eval(context) if self._wrench_port.HasValue(context) else None
+        u_prev = context.get_discrete_state(self._u_index).value()
+        u, diag, skips, holds = self._compute(self._state_port.Eval(context), w, skips, holds, u_prev)
+        failures = 0 if diag["success"] else failures + 1
+        state.get_mutable_discrete_state(self._u_index).SetFromVector(u)
+        state.get_mutable_discrete_state(self._memory_index).SetFromVector(
+            np.array([step, failures, skips, *holds], dtype=float))
+        diag.update(time=context.get_time(), tau=u, step=step, step_time=time.perf_counter() - t_start,
+                    consecutive_failures=failures, primary_skips_left=skips)
+        state.get_mutable_abstract_state(self._diag_index).set_value(GraspDiagnostics(**diag))
+        return _SUCCEEDED
+
+
+class _ForceStep:
+    """The computation of one control step, apart from the systems framework.
+
+    ``step(x_state, w, skips, holds, u_prev) -> (u, diagnostics fields, skips, holds)``: the plant
+    state ``[q; v]``, the external wrench (None: the weight), the loop memory read from the
+    Context (fallback steps left, guard-row holds per program) and the last command; it returns
+    the command (finite, clipped), the diagnostics' fields and the memory to write back. It keeps
+    no memory of its own; its plant context and programs are scratch, fully set each step.
+    """
+
+    def __init__(self, ctrl: WholeHandGraspController):
+        self.plant, self.context, self.object_body = ctrl._plant, ctrl._context, ctrl.object_body
+        self.kinematics, self.bases, self.frame_basis = ctrl.kinematics, ctrl._bases, ctrl._frame_basis
+        self.programs, self.order = ctrl.programs, ctrl.problem_order
+        self.tau_min, self.tau_max = ctrl.tau_min, ctrl.tau_max
+        # Finite stand-ins for clipping (an unlimited actuator is clipped at ±1e6 N·m).
+        self.clip_lo = np.where(np.isfinite(ctrl.tau_min), ctrl.tau_min, -1e6)
+        self.clip_hi = np.where(np.isfinite(ctrl.tau_max), ctrl.tau_max, 1e6)
+        self.minus_BT = -np.ascontiguousarray(ctrl._plant.MakeActuationMatrix().T)  # u_g = -B^T tau_g
+        self.gravity_compensation = ctrl.gravity_compensation
+        self.fallback_hold_steps = ctrl.fallback_hold_steps
+        self.n = ctrl.num_contacts
+        # The default weight uses the object's default mass and centre of mass.
+        body, plant = self.object_body, self.plant
+        f_W = body.get_mass(self.context) * plant.gravity_field().gravity_vector()
+        self.weight_A, self.weight_c = weight_wrench_map(body.CalcCenterOfMassInBodyFrame(self.context), f_W)
+
+    def hold(self, u_prev) -> np.ndarray:
+        """The last command, finite and clipped."""
+        u = np.asarray(u_prev, dtype=float)
+        return np.clip(np.where(np.isfinite(u), u, 0.0), self.clip_lo, self.clip_hi)
+
+    def failed(self, status: str, message: str) -> dict:
+        nan = np.full(3 * self.n, np.nan)
+        return dict(status=status, problem=None, success=False, x=nan,
+                    parts={k: nan for k in ("AO", "PO", "AI", "PI")}, solver_status=message)
+
+    def __call__(self, x_state, w, skips, holds, u_prev):
+        plant, ctx = self.plant, self.context
         if not math.isfinite(x_state.sum()):  # NaN or inf anywhere (or an absurd 1e308)
-            return finish(hold(), self._failed(STATUS_INVALID, "plant_state has non-finite entries"), skips, holds)
+            return self.hold(u_prev), self.failed(STATUS_INVALID, "plant_state has non-finite entries"), skips, holds
         t0 = time.perf_counter()
         plant.SetPositionsAndVelocities(ctx, x_state)
         R_WO = plant.EvalBodyPoseInWorld(ctx, self.object_body).GetAsMatrix34()[:, :3]  # one call, not three
-        if self._wrench_port.HasValue(context):
-            w = self._wrench_port.Eval(context)  # a new float array (Eval copies)
-        else:
-            w = self._weight_A @ R_WO.ravel() + self._weight_c  # = weight_wrench(R_WO, p_BoBcm_B, f_W)
+        if w is None:
+            w = self.weight_A @ R_WO.ravel() + self.weight_c  # = weight_wrench(R_WO, p_BoBcm_B, f_W)
         if not math.isfinite(w.sum()):
-            return finish(hold(), self._failed(STATUS_INVALID, "external_wrench has non-finite entries"), skips,
-                          holds)
+            return self.hold(u_prev), self.failed(STATUS_INVALID, "external_wrench has non-finite entries"), skips, \
+                holds
         # G = diag(R_WO, R_WO) G_O: the fast basis needs only G_O and R_WO, so G is made when used.
         H = self.kinematics.update_H(ctx)
-        G = None if self._frame_basis is not None else self.kinematics.G_at(R_WO)
-        u_g = self._minus_BT @ plant.CalcGravityGeneralizedForces(ctx) if self.gravity_compensation else \
+        G = None if self.frame_basis is not None else self.kinematics.G_at(R_WO)
+        u_g = self.minus_BT @ plant.CalcGravityGeneralizedForces(ctx) if self.gravity_compensation else \
             np.zeros(plant.num_actuators())
         t1 = time.perf_counter()
-        order = self.problem_order[1:] if skips > 0 and len(self.problem_order) > 1 else self.problem_order
+        order = self.order[1:] if skips > 0 and len(self.order) > 1 else self.order
         V_AI = x0 = V_PI = None
         if self.programs[order[0]].form == "z":  # the reduced basis, only if that program is tried
-            if self._frame_basis is not None:
-                V_AI, x0 = self._frame_basis(R_WO, H, w)  # V_PI only if Problem 5 runs
+            if self.frame_basis is not None:
+                V_AI, x0 = self.frame_basis(R_WO, H, w)  # V_PI only if Problem 5 runs
             else:  # dim U_AI != nu at the nominal grasp: SVDs, fixed dimensions
-                V_AI, x0, V_PI = self._bases.problem6_z(G, H, w)
+                V_AI, x0, V_PI = self.bases.problem6_z(G, H, w)
         else:
             if G is None:
                 G = self.kinematics.G_at(R_WO)
-            V_PI = self._bases(G, H)[3]
+            V_PI = self.bases(G, H)[3]
         t2 = time.perf_counter()
         statuses, solve_time = [], 0.0
         for problem in order:
-            fp = self.programs[problem]
-            k = self.problem_order.index(problem)
+            fp, k = self.programs[problem], self.order.index(problem)
             t_solve = time.perf_counter()
             if fp.form == "z":
                 fp.update_reduced(H, V_AI, x0, self.tau_min, self.tau_max, u_g)
@@ -378,7 +412,7 @@ class WholeHandGraspController(LeafSystem):
                 if G is None:
                     G = self.kinematics.G_at(R_WO)
                 if V_PI is None:
-                    V_PI = self._bases(G, H)[3]
+                    V_PI = self.bases(G, H)[3]
                 fp.update(G, H, w, V_PI, self.tau_min, self.tau_max, u_g)
             fp.rows_hold = holds[k]  # the guard-row memory of this Context
             x, success, info, _ = fp.solve(details=False)
@@ -388,31 +422,26 @@ class WholeHandGraspController(LeafSystem):
             if success and math.isfinite(x.sum()):
                 break
         else:
-            kwargs = self._failed(STATUS_HOLD, "; ".join(statuses))
+            kwargs = self.failed(STATUS_HOLD, "; ".join(statuses))
             kwargs.update(tau_gravity=u_g, w_ext=w, kinematics_time=t1 - t0, subspace_time=t2 - t1,
                           solve_time=solve_time)
-            return finish(hold(), kwargs, skips, holds)
+            return self.hold(u_prev), kwargs, skips, holds
         tau = fp.tau  # H x
         u = tau + u_g
         if not math.isfinite(u.sum()):
-            u = np.where(np.isfinite(u), u, hold())
-        np.minimum(np.maximum(u, self._clip_lo, out=u), self._clip_hi, out=u)  # u is ours: clipped in place
-        primary = problem == self.problem_order[0]
+            u = np.where(np.isfinite(u), u, self.hold(u_prev))
+        np.minimum(np.maximum(u, self.clip_lo, out=u), self.clip_hi, out=u)  # u is ours: clipped in place
+        primary = problem == self.order[0]
         if primary:
-            skips_left = 0
+            skips = 0
         elif skips > 0:  # the primary was skipped this step
-            skips_left = skips - 1
+            skips -= 1
         else:  # the primary failed this step and the fallback solved
-            skips_left = self.fallback_hold_steps
+            skips = self.fallback_hold_steps
         cost = fp.cost_at(x) if problem == 5 else math.sqrt(tau @ tau)  # ||H x|| for 4 and 6
-        parts = LazyParts(self._bases, G if G is not None else partial(self.kinematics.G_at, R_WO), H, x)
-        return finish(u, dict(
+        parts = LazyParts(self.bases, G if G is not None else partial(self.kinematics.G_at, R_WO), H, x)
+        return u, dict(
             status=STATUS_OK if primary else STATUS_FALLBACK, problem=problem, success=True, cost=cost, x=x,
             parts=parts, mu_design=fp.mu_design, tau_gravity=u_g, w_ext=w, solver_status="; ".join(statuses),
             kinematics_time=t1 - t0, subspace_time=t2 - t1, solve_time=solve_time,
-        ), skips_left, holds)
-
-    def _failed(self, status: str, message: str) -> dict:
-        nan = np.full(3 * self.num_contacts, np.nan)
-        return dict(status=status, problem=None, success=False, x=nan,
-                    parts={k: nan for k in ("AO", "PO", "AI", "PI")}, solver_status=message)
+        ), skips, holds
