@@ -1,0 +1,490 @@
+"""MuJoCo (MJCF) models made ready for Drake's parser, and the semantics it drops.
+
+Drake 1.51's MuJoCo parser reads only ``.obj`` meshes, ignores ``<include>``-d
+tendons, ``<equality><joint>``, contype/conaffinity and ``<contact>``, and loads
+``<position>``/``<general>`` servos as PD-controlled actuators whose effort limit
+is the ctrlrange. :func:`prepare_mjcf` writes, into a cache directory (never the
+user's tree), a flattened copy of the model in which
+
+- ``<include>`` elements are replaced by the included files' children;
+- meshes Drake cannot read (``.stl``, ``.ply``, ...) are converted to ``.obj``
+  with trimesh, once per file content (keyed by its SHA-256);
+- every geom has a name (so SceneGraph geometries map back to MJCF geoms);
+- joints listed in ``fixed_joints`` are removed (their bodies are welded), with
+  the actuators, tendons, sensors and equalities that name them;
+- every joint actuator becomes a ``<motor>`` (a torque source, gear 1) whose
+  ctrlrange is the real torque limit: the user's ``torque_limits[name]``, else
+  the actuator's ``forcerange`` (times gear), else the joint's
+  ``actuatorfrcrange``, else unlimited;
+- optionally the whole ``<worldbody>`` is wrapped in one body at a given pose.
+
+The semantics Drake ignores are read with MuJoCo's own compiler (the ``mujoco``
+package, which resolves default classes) and returned in :class:`MjcfModel`:
+per-geom contype/conaffinity, explicit pairs and body excludes, and couplings
+(two-joint fixed tendons held at a constant length, ``<equality><tendon>``,
+``<equality><joint>``). :mod:`drake_grasp.hands` turns them into Drake
+collision filters and coupler constraints.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import os
+import xml.etree.ElementTree as ET
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from drake_grasp.errors import ModelError
+
+__all__ = ["Coupling", "MjcfActuator", "MjcfModel", "cache_dir", "prepare_mjcf", "require_extra"]
+
+_CACHE_ENV = "DRAKE_GRASP_CACHE"
+_DRAKE_MESHES = (".obj",)
+_ACTUATOR_TAGS = ("general", "motor", "position", "velocity", "intvelocity", "damper", "cylinder", "muscle")
+# A two-joint fixed tendon whose allowed length band is at most this wide in joint units [rad]
+# is a coupling (Shadow's T_FFJ1c: ±0.001 m over coef 0.00705 m/rad, i.e. ±0.14 rad).
+COUPLING_BAND_RAD = 0.2
+
+
+def require_extra(module: str):
+    """Imports ``module`` or raises ModelError naming the ``hands`` extra."""
+    import importlib
+
+    try:
+        return importlib.import_module(module)
+    except ImportError as exc:
+        raise ModelError(
+            f"third-party hand models need the optional package '{module}': "
+            'pip install "drake_grasp[hands]"'
+        ) from exc
+
+
+def cache_dir(path: str | os.PathLike | None = None) -> Path:
+    """The cache folder for converted meshes and models.
+
+    ``path`` if given, else ``$DRAKE_GRASP_CACHE``, else ``$XDG_CACHE_HOME/drake_grasp``,
+    else ``~/.cache/drake_grasp``. Created if missing.
+    """
+    if path is None:
+        path = os.environ.get(_CACHE_ENV)
+    if path is None:
+        base = os.environ.get("XDG_CACHE_HOME") or os.path.join(os.path.expanduser("~"), ".cache")
+        path = os.path.join(base, "drake_grasp")
+    out = Path(path).expanduser()
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise ModelError(f"cache_dir {out} cannot be created: {exc}") from exc
+    return out
+
+
+@dataclass(frozen=True)
+class Coupling:
+    """A joint coupling ``q[joint0] = ratio * q[joint1] + offset`` (Drake's coupler constraint).
+
+    ``joint1`` is the driving (usually actuated) joint. The generalized force a
+    coupled pair presents to ``joint1``'s actuator is ``tau1 + ratio * tau0``.
+    """
+
+    joint0: str
+    joint1: str
+    ratio: float
+    offset: float = 0.0
+    source: str = "user"
+
+
+@dataclass(frozen=True)
+class MjcfActuator:
+    """One actuator of the prepared model (a ``<motor>`` on ``joint``)."""
+
+    name: str
+    joint: str
+    effort_limit: float
+    limit_source: str
+    original_tag: str
+
+
+@dataclass(frozen=True)
+class MjcfModel:
+    """A Drake-ready MJCF file and the semantics Drake's parser drops.
+
+    Attributes:
+        path: the rewritten MJCF in the cache (parse this with Drake).
+        source: the file it came from.
+        model_name: ``<mujoco model=...>`` (Drake prefixes geometry names with it and ``::``).
+        geoms: ``{geom name: (body name, contype, conaffinity)}`` for geoms Drake registers
+            for collision (contype or conaffinity nonzero).
+        pairs: explicit ``<contact><pair>`` geom-name pairs (always collide).
+        excludes: ``<contact><exclude>`` body-name pairs (never collide).
+        parent: ``{body name: parent body name}`` (MuJoCo filters parent–child pairs).
+        actuators: the motors, in file order.
+        couplings: couplings found in the file.
+        joints: names of the remaining joints (hinge/slide), in file order.
+        changes: human-readable record of what was changed.
+    """
+
+    path: Path
+    source: Path
+    model_name: str
+    geoms: dict
+    pairs: tuple
+    excludes: tuple
+    parent: dict
+    actuators: tuple
+    couplings: tuple
+    joints: tuple
+    changes: tuple = field(default=())
+
+
+def _sha(data: bytes) -> str:
+    return hashlib.sha256(data).hexdigest()[:20]
+
+
+def _load_root(path: Path) -> ET.Element:
+    try:
+        return ET.parse(path).getroot()
+    except (OSError, ET.ParseError) as exc:
+        raise ModelError(f"cannot read MJCF file {path}: {exc}") from exc
+
+
+def _flatten(elem: ET.Element, here: Path, main_dir: Path, depth: int = 0) -> None:
+    """Replaces each ``<include file=...>`` under ``elem`` by the included root's children."""
+    if depth > 20:
+        raise ModelError(f"MJCF includes nested deeper than 20 levels under {here}")
+    for child in list(elem):
+        if child.tag == "include":
+            name = child.get("file")
+            candidates = [Path(name)] if Path(name).is_absolute() else [here / name, main_dir / name]
+            target = next((c for c in candidates if c.is_file()), None)
+            if target is None:
+                raise ModelError(f"MJCF include file '{name}' not found (looked in {here} and {main_dir})")
+            sub = _load_root(target)
+            _flatten(sub, target.parent, main_dir, depth + 1)
+            idx = list(elem).index(child)
+            elem.remove(child)
+            for k, grandchild in enumerate(list(sub)):
+                elem.insert(idx + k, grandchild)
+        else:
+            _flatten(child, here, main_dir, depth)
+
+
+def _convert_mesh(src: Path, meshes: Path) -> Path:
+    trimesh = require_extra("trimesh")
+    try:
+        data = src.read_bytes()
+    except OSError as exc:
+        raise ModelError(f"mesh file {src} cannot be read: {exc}") from exc
+    out = meshes / f"{src.stem}-{_sha(data)}.obj"
+    if out.is_file():
+        return out
+    try:
+        mesh = trimesh.load(str(src), force="mesh")
+        if mesh.is_empty:
+            raise ValueError("the mesh has no triangles")
+        tmp = out.with_suffix(f".tmp{os.getpid()}")
+        mesh.export(str(tmp), file_type="obj")
+        tmp.replace(out)
+    except Exception as exc:  # trimesh raises many types on bad files
+        raise ModelError(f"mesh file {src} cannot be converted to .obj: {exc}") from exc
+    return out
+
+
+def _remove_where(root: ET.Element, pred) -> int:
+    count = 0
+    for parent in root.iter():
+        for child in list(parent):
+            if pred(child):
+                parent.remove(child)
+                count += 1
+    return count
+
+
+def _floats(text, n=None):
+    vals = [float(v) for v in (text or "").split()]
+    return vals if n is None or len(vals) >= n else None
+
+
+def prepare_mjcf(
+    source: str | os.PathLike,
+    *,
+    cache: str | os.PathLike | None = None,
+    base_dir: str | os.PathLike | None = None,
+    text: str | None = None,
+    fixed_joints=(),
+    torque_limits=None,
+    root_pose=None,
+    model_name: str | None = None,
+) -> MjcfModel:
+    """Writes a Drake-ready copy of an MJCF model into the cache and reads its semantics.
+
+    Args:
+        source: the MJCF file (or, with ``text``, a name for the model text).
+        cache: cache folder (see :func:`cache_dir`).
+        base_dir: folder relative paths (includes, meshdir) resolve against; default
+            ``source``'s folder.
+        text: MJCF text to use instead of reading ``source``.
+        fixed_joints: joint names to remove (their child bodies become welded).
+        torque_limits: ``{actuator name: limit [N·m or N]}`` overriding the file's.
+        root_pose: ``(pos (3,), quat wxyz (4,))`` of a body wrapping the worldbody, or None.
+        model_name: ``<mujoco model=...>`` to set (Drake needs one).
+
+    Returns:
+        An :class:`MjcfModel`.
+
+    Raises:
+        ModelError: unreadable file or include, a mesh that cannot be converted,
+            a fixed joint or torque-limit name not in the model, MuJoCo's compiler
+            rejecting the model, a missing ``hands`` extra.
+    """
+    mujoco = require_extra("mujoco")
+    source = Path(source).expanduser().resolve()
+    main_dir = Path(base_dir).resolve() if base_dir is not None else source.parent
+    if text is None:
+        if not source.is_file():
+            raise ModelError(f"MJCF model file not found: {source}")
+        root = _load_root(source)
+    else:
+        try:
+            root = ET.fromstring(text)
+        except ET.ParseError as exc:
+            raise ModelError(f"MJCF text for {source} is not XML: {exc}") from exc
+    if root.tag != "mujoco":
+        raise ModelError(f"{source} is not an MJCF model (root <{root.tag}>, expected <mujoco>)")
+    _flatten(root, main_dir, main_dir)
+    out_dir = cache_dir(cache)
+    meshes = out_dir / "meshes"
+    meshes.mkdir(exist_ok=True)
+    changes: list[str] = []
+
+    # Asset folders (MuJoCo merges <compiler> elements; the last setting wins).
+    meshdir = texturedir = None
+    for comp in root.iter("compiler"):
+        assetdir = comp.get("assetdir")
+        meshdir = comp.get("meshdir", assetdir if assetdir is not None else meshdir)
+        texturedir = comp.get("texturedir", assetdir if assetdir is not None else texturedir)
+        for key in ("meshdir", "texturedir", "assetdir"):
+            comp.attrib.pop(key, None)
+        if comp.get("coordinate") == "local":
+            comp.attrib.pop("coordinate")  # the default; newer MuJoCo rejects the attribute
+    mesh_base = main_dir / meshdir if meshdir else main_dir
+    tex_base = main_dir / texturedir if texturedir else main_dir
+    converted = 0
+    for mesh in root.iter("mesh"):
+        name = mesh.get("file")
+        if name is None:
+            continue
+        path = Path(name) if Path(name).is_absolute() else mesh_base / name
+        if not path.is_file():
+            raise ModelError(f"mesh file {path} (mesh '{mesh.get('name', name)}') not found")
+        if mesh.get("name") is None:
+            mesh.set("name", Path(name).stem)  # MuJoCo's implicit name, kept when the file changes
+        if path.suffix.lower() not in _DRAKE_MESHES:
+            path = _convert_mesh(path, meshes)
+            converted += 1
+        mesh.set("file", str(path))
+    if converted:
+        changes.append(f"converted {converted} mesh(es) to .obj in {meshes}")
+    for tag in ("texture", "hfield", "skin"):
+        for el in root.iter(tag):
+            if el.get("file") is not None and not Path(el.get("file")).is_absolute():
+                el.set("file", str((tex_base if tag == "texture" else main_dir) / el.get("file")))
+
+    # Names for unnamed geoms, so Drake's geometries map back to them.
+    bodies = [b for wb in root.iter("worldbody") for b in wb.iter() if b.tag in ("worldbody", "body")]
+    for body in bodies:
+        for k, geom in enumerate(g for g in body if g.tag == "geom"):
+            if geom.get("name") is None:
+                geom.set("name", f"{body.get('name', 'world')}_geom{k}")
+
+    fixed = set(fixed_joints or ())
+    joints_found = {j.get("name") for j in root.iter("joint") if j.get("name")}
+    missing = sorted(fixed - joints_found)
+    if missing:
+        raise ModelError(f"fixed_joints names {missing}, not joints of {source}; joints: {sorted(joints_found)}")
+    if fixed:
+        def names_fixed(el):
+            if el.tag == "joint" and el.get("name") in fixed:
+                return True
+            refs = {el.get(k) for k in ("joint", "joint1", "joint2", "jointinparent")}
+            if refs & fixed:
+                return True
+            return el.tag == "fixed" and any(c.get("joint") in fixed for c in el)
+
+        removed = _remove_where(root, names_fixed)
+        changes.append(f"welded joints {sorted(fixed)} (removed {removed} element(s) naming them)")
+    if root_pose is not None:
+        pos, quat = root_pose
+        wb = root.find("worldbody")
+        if wb is None:
+            raise ModelError(f"{source} has no <worldbody>")
+        wrapper = ET.Element("body", name="drake_grasp_mount",
+                             pos=" ".join(f"{v:.17g}" for v in pos), quat=" ".join(f"{v:.17g}" for v in quat))
+        for child in [c for c in wb if c.tag in ("body", "geom", "site", "frame")]:
+            wb.remove(child)
+            wrapper.append(child)
+        wb.append(wrapper)
+    name = model_name or root.get("model") or source.stem
+    root.set("model", name)
+
+    # MuJoCo's compiler resolves classes, defaults and includes' semantics for us.
+    semantic_text = ET.tostring(root, encoding="unicode")
+    try:
+        model = mujoco.MjModel.from_xml_string(semantic_text)
+    except ValueError as exc:
+        raise ModelError(f"MuJoCo rejects the model {source}: {exc}") from exc
+    sem = _semantics(mujoco, model, torque_limits, source, changes)
+
+    # Servo actuators become motors with the real torque limits.
+    act_parent = [a for a in root.iter("actuator")]
+    by_name = {a.name: a for a in sem["actuators"]}
+    for section in act_parent:
+        for k, el in enumerate(list(section)):
+            if el.tag not in _ACTUATOR_TAGS:
+                continue
+            act = by_name.get(el.get("name"))
+            section.remove(el)
+            if act is None:
+                continue
+            lim = act.effort_limit
+            motor = ET.Element("motor", name=act.name, joint=act.joint, gear="1")
+            if np.isfinite(lim):
+                motor.set("ctrllimited", "true")
+                motor.set("ctrlrange", f"{-lim:.17g} {lim:.17g}")
+            else:
+                motor.set("ctrllimited", "false")
+            section.insert(k, motor)
+    digest = _sha(ET.tostring(root))
+    out = out_dir / f"{name.replace(':', '_').replace('/', '_')}-{digest}.xml"
+    if not out.is_file():
+        tmp = out.with_suffix(f".tmp{os.getpid()}")
+        ET.ElementTree(root).write(tmp, encoding="utf-8", xml_declaration=True)
+        tmp.replace(out)
+    return MjcfModel(
+        path=out,
+        source=source,
+        model_name=name,
+        geoms=sem["geoms"],
+        pairs=sem["pairs"],
+        excludes=sem["excludes"],
+        parent=sem["parent"],
+        actuators=tuple(sem["actuators"]),
+        couplings=tuple(sem["couplings"]),
+        joints=sem["joints"],
+        changes=tuple(changes),
+    )
+
+
+def _semantics(mujoco, m, torque_limits, source, changes) -> dict:
+    def name(kind, i):
+        return mujoco.mj_id2name(m, kind, int(i))
+
+    obj = mujoco.mjtObj
+    geoms = {}
+    for g in range(m.ngeom):
+        if m.geom_contype[g] or m.geom_conaffinity[g]:
+            geoms[name(obj.mjOBJ_GEOM, g)] = (
+                name(obj.mjOBJ_BODY, m.geom_bodyid[g]) or "world",
+                int(m.geom_contype[g]),
+                int(m.geom_conaffinity[g]),
+            )
+    pairs = tuple(
+        (name(obj.mjOBJ_GEOM, m.pair_geom1[p]), name(obj.mjOBJ_GEOM, m.pair_geom2[p])) for p in range(m.npair)
+    )
+    excludes = []
+    for e in range(m.nexclude):
+        sig = int(m.exclude_signature[e])
+        excludes.append((name(obj.mjOBJ_BODY, sig >> 16) or "world", name(obj.mjOBJ_BODY, sig & 0xFFFF) or "world"))
+    parent = {name(obj.mjOBJ_BODY, b): name(obj.mjOBJ_BODY, m.body_parentid[b]) or "world" for b in range(1, m.nbody)}
+    hinge_slide = (int(mujoco.mjtJoint.mjJNT_HINGE), int(mujoco.mjtJoint.mjJNT_SLIDE))
+    joints = tuple(name(obj.mjOBJ_JOINT, j) for j in range(m.njnt) if int(m.jnt_type[j]) in hinge_slide)
+
+    limits = dict(torque_limits or {})
+    actuators = []
+    all_names = [name(obj.mjOBJ_ACTUATOR, a) for a in range(m.nu)]
+    unknown = sorted(set(limits) - set(all_names))
+    if unknown:
+        raise ModelError(f"torque_limits names {unknown}, not actuators of {source}; actuators: {all_names}")
+    for a in range(m.nu):
+        aname = all_names[a]
+        trn = int(m.actuator_trntype[a])
+        if trn != int(mujoco.mjtTrn.mjTRN_JOINT) or int(m.jnt_type[m.actuator_trnid[a, 0]]) not in hinge_slide:
+            changes.append(f"dropped actuator '{aname}' (not a hinge/slide joint transmission)")
+            continue
+        joint = name(obj.mjOBJ_JOINT, m.actuator_trnid[a, 0])
+        gear = float(m.actuator_gear[a, 0])
+        j = int(m.actuator_trnid[a, 0])
+        if aname in limits:
+            lim, src = float(limits[aname]), "torque_limits"
+            if not lim > 0:
+                raise ModelError(f"torque_limits['{aname}'] must be > 0; got {limits[aname]}")
+        elif m.actuator_forcelimited[a] and np.all(np.isfinite(m.actuator_forcerange[a])):
+            lim, src = float(np.max(np.abs(m.actuator_forcerange[a])) * abs(gear)), "forcerange"
+        elif m.jnt_actfrclimited[j]:
+            lim, src = float(np.max(np.abs(m.jnt_actfrcrange[j]))), "actuatorfrcrange"
+        elif int(m.actuator_biastype[a]) == 0 and m.actuator_ctrllimited[a]:
+            lim = float(np.max(np.abs(m.actuator_ctrlrange[a])) * abs(gear) * abs(m.actuator_gainprm[a, 0]))
+            src = "ctrlrange x gain"
+        else:
+            lim, src = float("inf"), "none (unlimited)"
+        kind = ("motor" if int(m.actuator_biastype[a]) == 0 and int(m.actuator_gaintype[a]) == 0
+                else "servo")
+        actuators.append(MjcfActuator(aname, joint, lim, src, kind))
+    servo = [a.name for a in actuators if a.original_tag == "servo"]
+    if servo:
+        changes.append(f"{len(servo)} servo actuator(s) made torque motors (gear 1): {servo}")
+    srcs = sorted({a.limit_source for a in actuators})
+    changes.append("torque limits from " + ", ".join(
+        f"{s} ({sum(a.limit_source == s for a in actuators)})" for s in srcs))
+    couplings = _couplings(mujoco, m, name, obj, changes)
+    return dict(geoms=geoms, pairs=pairs, excludes=tuple(excludes), parent=parent, actuators=actuators,
+                couplings=couplings, joints=joints)
+
+
+def _couplings(mujoco, m, name, obj, changes) -> list[Coupling]:
+    out = []
+    qpos0 = m.qpos0
+    eq_tendon = {}
+    for e in range(m.neq):
+        typ = int(m.eq_type[e])
+        data = np.asarray(m.eq_data[e][:5], dtype=float)
+        if typ == int(mujoco.mjtEq.mjEQ_JOINT) and m.eq_obj1id[e] >= 0 and m.eq_obj2id[e] >= 0:
+            j0, j1 = int(m.eq_obj1id[e]), int(m.eq_obj2id[e])
+            if np.any(np.abs(data[2:]) > 0):
+                raise ModelError(f"<equality><joint> {name(obj.mjOBJ_JOINT, j0)}: only linear polycoef is supported")
+            q0ref, q1ref = qpos0[m.jnt_qposadr[j0]], qpos0[m.jnt_qposadr[j1]]
+            out.append(Coupling(name(obj.mjOBJ_JOINT, j0), name(obj.mjOBJ_JOINT, j1), float(data[1]),
+                                float(q0ref + data[0] - data[1] * q1ref), "equality joint"))
+        elif typ == int(mujoco.mjtEq.mjEQ_TENDON) and m.eq_obj2id[e] < 0:
+            eq_tendon[int(m.eq_obj1id[e])] = float(data[0])
+    for t in range(m.ntendon):
+        adr, num = int(m.tendon_adr[t]), int(m.tendon_num[t])
+        if num != 2 or any(int(m.wrap_type[adr + k]) != int(mujoco.mjtWrap.mjWRAP_JOINT) for k in range(2)):
+            continue
+        ja, jb = int(m.wrap_objid[adr]), int(m.wrap_objid[adr + 1])
+        ca, cb = float(m.wrap_prm[adr]), float(m.wrap_prm[adr + 1])
+        if t in eq_tendon:
+            length = float(m.tendon_length0[t]) + eq_tendon[t]
+            why = "equality tendon"
+        elif m.tendon_limited[t]:
+            lo, hi = (float(v) for v in m.tendon_range[t])
+            band = max(abs(lo), abs(hi)) / min(abs(ca), abs(cb))
+            if not (lo <= 0.0 <= hi and band <= COUPLING_BAND_RAD and ca * cb < 0):
+                continue
+            length, why = 0.5 * (lo + hi), "fixed tendon"
+        else:
+            continue
+        # The dependent joint0 is the one with no actuator (else the first listed).
+        actuated = {int(m.actuator_trnid[a, 0]) for a in range(m.nu)
+                    if int(m.actuator_trntype[a]) == int(mujoco.mjtTrn.mjTRN_JOINT)}
+        if ja in actuated and jb not in actuated:
+            ja, jb, ca, cb = jb, ja, cb, ca
+        # ca qa + cb qb = length  =>  qa = (-cb/ca) qb + length/ca
+        tname = name(obj.mjOBJ_TENDON, t)
+        out.append(Coupling(name(obj.mjOBJ_JOINT, ja), name(obj.mjOBJ_JOINT, jb), -cb / ca, length / ca,
+                            f"{why} '{tname}'"))
+    if out:
+        changes.append(f"{len(out)} coupling(s) from the file: "
+                       + ", ".join(f"{c.joint0} = {c.ratio:.4g} {c.joint1}" for c in out))
+    return out
