@@ -1,0 +1,650 @@
+"""Third-party hands (Shadow, Adroit, a user's MJCF/URDF/SDF): scenes, couplings, contacts.
+
+:func:`make_hand_scene` loads a hand through :func:`drake_grasp.mjcf.prepare_mjcf`
+(MJCF) or Drake's parser (URDF/SDF), adds an object sized to fit over the palm,
+and restores what Drake's MuJoCo parser drops:
+
+- contype/conaffinity, ``<pair>`` and ``<exclude>`` become SceneGraph collision
+  filters (a hand–hand pair collides only if MuJoCo would let it);
+- servos are torque motors with the real limits (``JointActuator.effort_limit()``);
+- couplings become ``plant.AddCouplerConstraint`` (SAP plants) and are listed on
+  the scene (``scene.couplings``) for the analysis;
+- ``fix_wrist=True`` welds the wrist joints, so the palm is passive.
+
+Frames: W world (gravity -z, the palm faces +z and the object origin is W's
+origin), P the palm body frame, O the object frame. Contact conventions follow
+:mod:`drake_grasp.grasp`: ``x_i = (t1, t2, n)`` the force the hand applies on
+the object, ``n`` into the object; ``tau = H x`` in the plant's actuator order.
+
+Couplings in H: with ``q0 = r q1 + offset`` the velocities are ``v = T v_ind``;
+the actuated generalized force of a coupled pair is ``tau1 + r tau0``, i.e.
+``H = (T^T B)_A^+ (T^T J^T R)_A`` on the actuated independent coordinates A.
+An independent hand coordinate with no actuator must carry zero torque: its row
+``(T^T J^T R)_U`` is returned as ``zero_rows`` (``zero_rows @ x = 0``), never
+dropped (dropping it would treat the joint as welded).
+"""
+
+from __future__ import annotations
+
+import importlib.util
+import math
+import os
+import xml.etree.ElementTree as ET
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+from pydrake.geometry import (
+    AddContactMaterial,
+    Box,
+    CollisionFilterDeclaration,
+    Cylinder,
+    GeometrySet,
+    ProximityProperties,
+    Sphere,
+)
+from pydrake.math import RigidTransform, RotationMatrix
+from pydrake.multibody.parsing import Parser
+from pydrake.multibody.plant import AddMultibodyPlant, CoulombFriction, MultibodyPlantConfig
+from pydrake.multibody.tree import BodyIndex, JacobianWrtVariable, SpatialInertia
+from pydrake.systems.framework import DiagramBuilder
+
+from drake_grasp.errors import ModelError
+from drake_grasp.grasp import GraspModel, contact_frame_from_normal
+from drake_grasp.mjcf import Coupling, MjcfModel, prepare_mjcf, require_extra
+from drake_grasp.plant import Contact, GraspScene, grasp_from_plant
+from drake_grasp.proximity import hand_object_distances
+
+__all__ = [
+    "HAND_MODELS",
+    "ActuationMap",
+    "ContactReport",
+    "CoupledGrasp",
+    "HandScene",
+    "actuation_map",
+    "coupled_grasp",
+    "find_hand_contacts",
+    "make_hand_scene",
+]
+
+# Palm frame P of the Shadow-style hands: fingers along +z_P, palm face at y_P = -0.0111 (C_palm0).
+_PALM_FACE_Y = -0.0111
+# R_WP: the palm normal -y_P points up (+z_W), the fingers (+z_P) along +x_W.
+_R_WP = np.array([[0.0, 0.0, 1.0], [-1.0, 0.0, 0.0], [0.0, -1.0, 0.0]])
+
+
+@dataclass(frozen=True)
+class _HandSpec:
+    directory: str  # under gymnasium_robotics/envs/assets
+    text: str
+    palm_body: str
+    wrist_joints: tuple
+    description: str
+
+
+_SHADOW = """<mujoco model="shadow_hand"><compiler angle="radian" meshdir="../stls/hand"/>
+<include file="shared.xml"/><asset><include file="shared_asset.xml"/></asset>
+<worldbody><include file="robot.xml"/></worldbody></mujoco>"""
+_ADROIT = """<mujoco model="adroit_hand"><include file="adroit_assets.xml"/>
+<worldbody><body name="forearm" pos="0 0 0">
+<inertial pos="0.001 -0.002 0.29" quat="0.982037 -0.0160006 0 -0.188007" mass="4" diaginertia="0.01 0.01 0.0075"/>
+<geom name="C_forearm1" class="DC_Hand" size="0.05 0.033" pos="0 0 0.29" type="capsule"/>
+<include file="adroit_model.xml"/></body></worldbody></mujoco>"""
+
+HAND_MODELS: Mapping[str, _HandSpec] = {
+    "shadow_hand": _HandSpec("hand", _SHADOW, "robot0:palm", ("robot0:WRJ1", "robot0:WRJ0"),
+                             "Shadow Dexterous Hand (gymnasium-robotics, MIT): 24 joints, 20 servos, tendon couplings"),
+    "adroit_hand": _HandSpec("adroit_hand", _ADROIT, "palm", ("WRJ1", "WRJ0"),
+                             "Adroit hand (gymnasium-robotics, Apache-2.0): 24 joints, each actuated"),
+}
+"""Third-party hands :func:`make_hand_scene` (and ``make_grasp_scene``) know by name."""
+
+_OBJECTS = ("sphere", "cylinder", "box")
+
+
+@dataclass
+class HandScene(GraspScene):
+    """A :class:`GraspScene` of a third-party hand, with what the analysis needs to know.
+
+    Attributes (beyond GraspScene's):
+        couplings: the :class:`Coupling` s in force (also coupler constraints in a SAP plant).
+        fixed_joints: joint names welded on import.
+        palm_body: name of the palm body (P).
+        changes: record of what import changed (meshes, actuators, limits, filters).
+        mjcf: the :class:`MjcfModel` (None for URDF/SDF).
+        options: the keyword arguments that rebuild this scene (for :func:`close_hand`'s twin).
+    """
+
+    couplings: tuple = ()
+    fixed_joints: tuple = ()
+    palm_body: str | None = None
+    changes: tuple = ()
+    mjcf: MjcfModel | None = None
+    options: dict = field(default_factory=dict)
+
+
+def _gym_assets() -> Path:
+    spec = importlib.util.find_spec("gymnasium_robotics")
+    if spec is None or not spec.submodule_search_locations:
+        raise ModelError('the Shadow and Adroit hand models need gymnasium-robotics: pip install "drake_grasp[hands]"')
+    return Path(next(iter(spec.submodule_search_locations))) / "envs" / "assets"
+
+
+def _object_geometry(kind, size, p_PO):
+    """(shape, X_OG, inertia factory, half-extent along the palm normal, p_PO)."""
+    if kind == "sphere":
+        r = 0.04 if size is None else float(size)
+        return Sphere(r), RigidTransform(), lambda m: SpatialInertia.SolidSphereWithMass(m, r), r, (0.0, 0.07)
+    if kind == "cylinder":
+        r, length = (0.035, 0.12) if size is None else (float(size[0]), float(size[1]))
+        # axis along the palm's width x_P = -y_W
+        X = RigidTransform(RotationMatrix.MakeXRotation(math.pi / 2))
+        return (Cylinder(r, length), X,
+                lambda m: SpatialInertia.SolidCylinderWithMass(m, r, length, [0.0, 1.0, 0.0]), r, (0.0, 0.065))
+    if kind == "box":
+        lx, ly, lz = (0.05, 0.09, 0.05) if size is None else (float(v) for v in size)
+        return Box(lx, ly, lz), RigidTransform(), lambda m: SpatialInertia.SolidBoxWithMass(m, lx, ly, lz), lz / 2, (
+            0.0, 0.065)
+    raise ModelError(f"object must be one of {_OBJECTS} or a model file; got {kind!r}")
+
+
+def _validate_options(object, object_mass, object_size, time_step):
+    if not (isinstance(object_mass, int | float) and object_mass > 0 and math.isfinite(object_mass)):
+        raise ModelError(f"object_mass must be a positive number [kg]; got {object_mass!r}")
+    if object_size is not None and not np.all(np.asarray(object_size, dtype=float) > 0):
+        raise ModelError(f"object_size must be positive [m]; got {object_size!r}")
+    if not (time_step >= 0):
+        raise ModelError(f"time_step must be >= 0; got {time_step}")
+
+
+def _palm_pose_mujoco(path: Path, palm: str) -> RigidTransform:
+    mujoco = require_extra("mujoco")
+    m = mujoco.MjModel.from_xml_path(str(path))
+    bid = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_BODY, palm)
+    if bid < 0:
+        raise ModelError(f"palm_body '{palm}' is not a body of {path}")
+    d = mujoco.MjData(m)
+    mujoco.mj_kinematics(m, d)
+    return RigidTransform(RotationMatrix(np.asarray(d.xmat[bid]).reshape(3, 3)), np.asarray(d.xpos[bid]))
+
+
+def _mujoco_filters(plant, scene_graph, mj: MjcfModel, instance) -> int:
+    """Excludes every hand geometry pair MuJoCo would not collide; returns how many."""
+    inspector = scene_graph.model_inspector()
+    prefix = f"{mj.model_name}::"
+    ids = []
+    for b in plant.GetBodyIndices(instance):
+        for gid in plant.GetCollisionGeometriesForBody(plant.get_body(b)):
+            gname = inspector.GetName(gid)
+            gname = gname[len(prefix):] if gname.startswith(prefix) else gname
+            if gname in mj.geoms:
+                ids.append((gid, gname))
+    pairs = {frozenset(p) for p in mj.pairs}
+    excludes = {frozenset(p) for p in mj.excludes}
+    decl = CollisionFilterDeclaration()
+    count = 0
+    for i, (ga, na) in enumerate(ids):
+        ba, cta, caa = mj.geoms[na]
+        for gb, nb in ids[i + 1:]:
+            bb, ctb, cab = mj.geoms[nb]
+            if frozenset((na, nb)) in pairs:
+                continue
+            collide = (
+                ba != bb
+                and not ((mj.parent.get(ba) == bb and bb != "world") or (mj.parent.get(bb) == ba and ba != "world"))
+                and frozenset((ba, bb)) not in excludes
+                and bool((cta & cab) or (ctb & caa))
+            )
+            if not collide:
+                decl.ExcludeBetween(GeometrySet(ga), GeometrySet(gb))
+                count += 1
+    scene_graph.collision_filter_manager().Apply(decl)
+    return count
+
+
+def _as_couplings(couplings, what="couplings") -> tuple:
+    out = []
+    for k, c in enumerate(couplings):
+        if isinstance(c, Coupling):
+            out.append(c)
+            continue
+        try:
+            j0, j1, ratio, *rest = c
+            out.append(Coupling(str(j0), str(j1), float(ratio), float(rest[0]) if rest else 0.0, "user"))
+        except (TypeError, ValueError) as exc:
+            raise ModelError(f"{what}[{k}] must be a Coupling or (joint0, joint1, ratio[, offset]); got {c!r}") from exc
+    return tuple(out)
+
+
+def _urdf_mimics(path: Path) -> tuple:
+    try:
+        root = ET.parse(path).getroot()
+    except (OSError, ET.ParseError):
+        return ()
+    out = []
+    for j in root.iter("joint"):
+        m = j.find("mimic")
+        if m is not None:
+            out.append(Coupling(j.get("name"), m.get("joint"), float(m.get("multiplier", 1.0)),
+                                float(m.get("offset", 0.0)), "urdf mimic"))
+    return tuple(out)
+
+
+def make_hand_scene(
+    model: str | os.PathLike = "shadow_hand",
+    *,
+    object: str | os.PathLike = "sphere",
+    object_mass: float = 0.1,
+    object_size=None,
+    object_body: str | None = None,
+    object_in_palm=None,
+    palm_body: str | None = None,
+    fix_wrist: bool = True,
+    wrist_joints: Sequence[str] | None = None,
+    couplings=None,
+    torque_limits: Mapping[str, float] | None = None,
+    time_step: float = 1e-3,
+    contact_approximation: str = "sap",
+    contact_model: str = "point",
+    cache: str | os.PathLike | None = None,
+    builder: DiagramBuilder | None = None,
+) -> HandScene:
+    """A third-party hand with an object over its palm, palm facing up (+z_W).
+
+    Args:
+        model: ``"shadow_hand"``, ``"adroit_hand"`` (:data:`HAND_MODELS`) or an MJCF
+            (``.xml``), URDF or SDF file.
+        object: ``"sphere"`` (r = 4 cm), ``"cylinder"`` (r = 3.5 cm, 12 cm long across
+            the palm), ``"box"`` (5 × 9 × 5 cm), or a model file holding the object
+            (then ``object_body`` names its body).
+        object_mass: mass of a built-in object [kg].
+        object_size: sphere radius, (radius, length) or box (lx, ly, lz) in W [m].
+        object_body: the object's body name, for an object file.
+        object_in_palm: (2,) ``(x_P, z_P)`` of the object centre in the palm frame [m];
+            ``y_P`` puts the object against the palm face. Default (0, 0.065–0.07).
+        palm_body: palm body name (known for the built-in hands).
+        fix_wrist: weld ``wrist_joints`` (MJCF: removed on import; URDF/SDF: not supported).
+        wrist_joints: the base joints behind the palm (known for the built-in hands).
+        couplings: None = the file's (tendons, equalities, URDF mimic); a list of
+            :class:`Coupling` or ``(joint0, joint1, ratio[, offset])`` replaces them; ``()`` = none.
+        torque_limits: ``{actuator name: limit}`` overriding the file's.
+        time_step, contact_approximation, contact_model: the plant's (coupler
+            constraints need ``time_step > 0`` and "sap").
+        cache: cache folder for converted files (default ``$DRAKE_GRASP_CACHE`` or
+            ``~/.cache/drake_grasp``).
+        builder: a DiagramBuilder to add to.
+
+    Returns:
+        A :class:`HandScene` (not built), ``q0`` = the open hand.
+
+    Raises:
+        ModelError: unknown model, missing extra, a file that cannot be read or
+            converted, a model with no actuators, a coupling naming a missing joint.
+    """
+    options = dict(object=object, object_mass=object_mass, object_size=object_size, object_body=object_body,
+                   object_in_palm=object_in_palm, palm_body=palm_body, fix_wrist=fix_wrist,
+                   wrist_joints=wrist_joints, couplings=couplings, torque_limits=torque_limits,
+                   time_step=time_step, contact_approximation=contact_approximation,
+                   contact_model=contact_model, cache=cache)
+    _validate_options(object, object_mass, object_size, time_step)
+    spec = HAND_MODELS.get(model) if isinstance(model, str) else None
+    if spec is None:
+        path = Path(os.fspath(model)).expanduser()
+        if path.suffix.lower() not in (".xml", ".urdf", ".sdf"):
+            raise ModelError(f"unknown hand model {model!r}: expected one of {sorted(HAND_MODELS)} or an "
+                             ".xml/.urdf/.sdf file")
+        if not path.is_file():
+            raise ModelError(f"hand model file not found: {path}")
+        if palm_body is None:
+            raise ModelError(f"palm_body is required for the hand file {path}: name the palm's body")
+        wrist = tuple(wrist_joints or ())
+    else:
+        palm_body = palm_body or spec.palm_body
+        wrist = tuple(spec.wrist_joints if wrist_joints is None else wrist_joints)
+    changes: list[str] = []
+    builtin_object = isinstance(object, str) and object in _OBJECTS
+    if not builtin_object:
+        obj_path = Path(os.fspath(object)).expanduser()
+        if not obj_path.is_file():
+            raise ModelError(f"object must be one of {_OBJECTS} or an existing model file; got {object!r}")
+        if object_body is None:
+            raise ModelError(f"object_body is required with the object file {obj_path}")
+    shape = _object_geometry(object, object_size, object_in_palm) if builtin_object else None
+    xz = tuple(object_in_palm) if object_in_palm is not None else (shape[4] if shape else (0.0, 0.07))
+    half = shape[3] if shape else 0.04
+    p_PO = np.array([0.011 + xz[0], _PALM_FACE_Y - half, xz[1]])
+    X_WP = RigidTransform(RotationMatrix(_R_WP), -_R_WP @ p_PO)
+
+    mj = None
+    if spec is not None or path.suffix.lower() == ".xml":
+        fixed = wrist if fix_wrist else ()
+        if spec is not None:
+            base = _gym_assets() / spec.directory
+            src, text, name = base / f"{model}.xml", spec.text, model
+        else:
+            base, src, text, name = path.parent, path, None, None
+        mj0 = prepare_mjcf(src, cache=cache, base_dir=base, text=text, fixed_joints=fixed,
+                           torque_limits=torque_limits, model_name=name)
+        X_cur = _palm_pose_mujoco(mj0.path, palm_body)
+        X = X_WP.multiply(X_cur.inverse())
+        quat = X.rotation().ToQuaternion()
+        mj = prepare_mjcf(src, cache=cache, base_dir=base, text=text, fixed_joints=fixed,
+                          torque_limits=torque_limits, model_name=name,
+                          root_pose=(X.translation(), (quat.w(), quat.x(), quat.y(), quat.z())))
+        changes.extend(mj.changes)
+        hand_file, file_couplings = mj.path, mj.couplings
+    else:
+        if fix_wrist and wrist:
+            raise ModelError("fix_wrist with a URDF/SDF hand is not supported: weld the joints in the file")
+        hand_file, file_couplings = path, _urdf_mimics(path) if path.suffix.lower() == ".urdf" else ()
+    chosen = file_couplings if couplings is None else _as_couplings(couplings)
+
+    builder = DiagramBuilder() if builder is None else builder
+    config = MultibodyPlantConfig(time_step=float(time_step),
+                                  discrete_contact_approximation=contact_approximation if time_step > 0 else "",
+                                  contact_model=contact_model)
+    plant, scene_graph = AddMultibodyPlant(config, builder)
+    parser = Parser(plant)
+    try:
+        instances = parser.AddModels(str(hand_file))
+    except (RuntimeError, SystemExit) as exc:  # validate first; Drake may exit on some input
+        raise ModelError(f"Drake cannot parse the hand model {hand_file}: {str(exc).splitlines()[0]}") from exc
+    hand_instance = instances[0]
+    # The object.
+    if builtin_object:
+        obj_instance = plant.AddModelInstance("object")
+        geom, X_OG, inertia, _, _ = shape
+        body = plant.AddRigidBody(object if isinstance(object, str) else "object", obj_instance,
+                                  inertia(float(object_mass)))
+        props = ProximityProperties()
+        AddContactMaterial(friction=CoulombFriction(1.0, 1.0), properties=props)
+        plant.RegisterCollisionGeometry(body, X_OG, geom, f"{object}_collision", props)
+        plant.RegisterVisualGeometry(body, X_OG, geom, f"{object}_visual", np.array([0.8, 0.3, 0.2, 1.0]))
+        plant.SetDefaultFloatingBaseBodyPose(body, RigidTransform())
+    else:
+        try:
+            parser.AddModels(str(obj_path))
+        except RuntimeError as exc:
+            raise ModelError(f"cannot parse the object file {obj_path}: {str(exc).splitlines()[0]}") from exc
+    # Couplings (validated before Finalize).
+    for k, c in enumerate(chosen):
+        for jn in (c.joint0, c.joint1):
+            if not plant.HasJointNamed(jn, hand_instance):
+                raise ModelError(f"couplings[{k}] names joint '{jn}', which is not a joint of the hand "
+                                 f"(fixed joints: {list(wrist) if fix_wrist else []})")
+    if time_step > 0 and contact_approximation == "sap":
+        for c in chosen:
+            plant.AddCouplerConstraint(joint0=plant.GetJointByName(c.joint0, hand_instance),
+                                       joint1=plant.GetJointByName(c.joint1, hand_instance),
+                                       gear_ratio=c.ratio, offset=c.offset)
+        if chosen:
+            changes.append(f"{len(chosen)} coupler constraint(s) added to the plant")
+    elif chosen:
+        changes.append("coupler constraints need a SAP discrete plant: not added to the plant (analysis uses them)")
+    plant.Finalize()
+    if plant.num_actuators() == 0:
+        raise ModelError(f"hand model {model} has no actuators (after welding {list(wrist) if fix_wrist else []})")
+    if mj is not None:
+        n = _mujoco_filters(plant, scene_graph, mj, hand_instance)
+        changes.append(f"{n} hand-hand geometry pair(s) filtered (MuJoCo contype/conaffinity, pairs, excludes)")
+    if not plant.HasBodyNamed(palm_body, hand_instance):
+        raise ModelError(f"palm_body '{palm_body}' is not a body of the hand")
+    obj = plant.GetBodyByName(object if builtin_object else object_body)
+    q0 = plant.GetDefaultPositions().copy()
+    return HandScene(builder=builder, plant=plant, scene_graph=scene_graph, object_body=obj,
+                     hand_model_instance=hand_instance, object_model_instance=obj.model_instance(), q0=q0,
+                     mass=float(obj.default_mass()), model=str(model), couplings=tuple(chosen),
+                     fixed_joints=tuple(wrist) if fix_wrist else (), palm_body=palm_body,
+                     changes=tuple(changes), mjcf=mj, options=dict(options, model=model))
+
+
+# --------------------------------------------------------------------------------------------
+# Contacts
+
+
+@dataclass(frozen=True)
+class ContactReport:
+    """Hand–object contacts found by per-pair queries.
+
+    Attributes:
+        touching: Contacts with distance <= ``distance_tol`` (penetrations included), palm first.
+        near: Contacts with ``distance_tol`` < distance <= ``near_distance``.
+        skipped: ``(hand geometry name, object geometry name, reason)`` of pairs Drake could not answer.
+        max_penetration: largest penetration among the pairs [m] (0 if none).
+    """
+
+    touching: tuple
+    near: tuple
+    skipped: tuple
+    max_penetration: float
+
+
+def _hand_geometries(plant, object_body):
+    instances = {plant.get_joint_actuator(i).joint().model_instance() for i in plant.GetJointActuatorIndices()}
+    out = []
+    for inst in sorted(instances, key=int):
+        for b in plant.GetBodyIndices(inst):
+            if b == object_body.index():
+                continue
+            for k, gid in enumerate(plant.GetCollisionGeometriesForBody(plant.get_body(b))):
+                out.append((gid, int(b), k))
+    return out
+
+
+def _contact(plant, plant_context, object_body, body, p_WC, n_W, name, distance, mu, ids) -> Contact:
+    n_W = np.asarray(n_W, dtype=float) / np.linalg.norm(n_W)
+    hint = np.array([1.0, 0.0, 0.0]) if abs(n_W[2]) > 0.9 else np.array([0.0, 0.0, 1.0])
+    R_WC = contact_frame_from_normal(n_W, hint)
+    X_WB = plant.EvalBodyPoseInWorld(plant_context, body)
+    X_WO = plant.EvalBodyPoseInWorld(plant_context, object_body)
+    R_WO = X_WO.rotation().matrix()
+    return Contact(name=name, body_name=body.name(), body_index=int(body.index()), p_WC=p_WC, n_W=n_W, R_WC=R_WC,
+                   p_BC=X_WB.inverse().multiply(p_WC), n_B=X_WB.rotation().matrix().T @ n_W,
+                   p_OC=X_WO.inverse().multiply(p_WC), R_OC=R_WO.T @ R_WC, distance=float(distance), mu=mu,
+                   hand_geometry=ids[0], object_geometry=ids[1])
+
+
+def _friction(inspector, gid):
+    props = inspector.GetProximityProperties(gid)
+    if props is None or not props.HasProperty("material", "coulomb_friction"):
+        return None
+    return float(props.GetProperty("material", "coulomb_friction").dynamic_friction())
+
+
+def _plant_context(plant, context):
+    try:
+        plant.ValidateContext(context)
+        return context
+    except RuntimeError:
+        return plant.GetMyContextFromRoot(context)
+
+
+def find_hand_contacts(plant, plant_context, object_body, *, distance_tol: float = 1e-3,
+                       near_distance: float = 5e-3, object_first: bool = False) -> ContactReport:
+    """Hand–object contacts of a plant connected to a SceneGraph, never querying hand–hand pairs.
+
+    Args:
+        plant: finalized plant; hand = the model instances owning an actuator.
+        plant_context: the plant's context inside a diagram context (geometry port connected).
+        object_body: the object RigidBody.
+        distance_tol: a pair at signed distance <= this is touching [m].
+        near_distance: pairs up to this distance are reported as near [m].
+        object_first: the order the pairs are asked in (the answer does not depend on it).
+
+    Returns:
+        A :class:`ContactReport`; Contacts have ``p_WC`` on the object, ``n_W`` into it.
+    """
+    if not (0 <= distance_tol <= near_distance):
+        raise ModelError(f"need 0 <= distance_tol <= near_distance; got {distance_tol}, {near_distance}")
+    plant_context = _plant_context(plant, plant_context)
+    query = plant.get_geometry_query_input_port().Eval(plant_context)
+    inspector = query.inspector()
+    hand = _hand_geometries(plant, object_body)
+    where = {gid: (b, k) for gid, b, k in hand}
+    obj_ids = list(plant.GetCollisionGeometriesForBody(object_body))
+    pairs, skipped = hand_object_distances(query, [g for g, _, _ in hand], obj_ids, max_distance=near_distance,
+                                           object_first=object_first)
+    welded = {int(b.index()) for b in plant.GetBodiesWeldedTo(plant.world_body())}
+    obj_rank = {g: k for k, g in enumerate(obj_ids)}
+    pairs.sort(key=lambda p: (0 if where[p.hand_id][0] in welded else 1, *where[p.hand_id], obj_rank[p.object_id]))
+    groups = {"touching": [], "near": []}
+    for p in pairs:
+        groups["touching" if p.distance <= distance_tol else "near"].append(p)
+    out = {}
+    for key, items in groups.items():
+        counts: dict[int, int] = {}
+        for p in items:
+            counts[where[p.hand_id][0]] = counts.get(where[p.hand_id][0], 0) + 1
+        seen: dict[int, int] = {}
+        contacts = []
+        for p in items:
+            b = where[p.hand_id][0]
+            body = plant.get_body(BodyIndex(b))
+            seen[b] = seen.get(b, 0) + 1
+            name = body.name() if counts[b] == 1 else f"{body.name()}[{seen[b]}]"
+            if not np.all(np.isfinite(p.n_W)):
+                skipped.append((p.hand_id, p.object_id, "no normal at this distance"))
+                continue
+            mu_a, mu_b = _friction(inspector, p.hand_id), _friction(inspector, p.object_id)
+            mu = mu_a if mu_b is None else mu_b if mu_a is None else 2 * mu_a * mu_b / (mu_a + mu_b)
+            contacts.append(_contact(plant, plant_context, object_body, body, p.p_WCo, p.n_W, name, p.distance, mu,
+                                     (p.hand_id, p.object_id)))
+        out[key] = tuple(contacts)
+    pen = max([0.0] + [-p.distance for p in pairs])
+    skipped_named = tuple((inspector.GetName(h), inspector.GetName(o), why) for h, o, why in skipped)
+    return ContactReport(out["touching"], out["near"], skipped_named, pen)
+
+
+# --------------------------------------------------------------------------------------------
+# Couplings in H
+
+
+@dataclass(frozen=True)
+class ActuationMap:
+    """From per-joint generalized forces to actuator torques, couplings included.
+
+    Attributes:
+        E: (nu, nv) ``tau_act = E @ tau_v`` for generalized forces ``tau_v`` balancing
+            the contacts (rows in actuator order; a J1 row adds ``r`` times the J0 column).
+        Z: (nz, nv) rows of the unactuated, uncoupled hand coordinates: ``Z @ tau_v = 0``.
+        T: (nv, n_ind) ``v = T v_ind`` (identity columns; a coupled joint0 column folded
+            into its joint1 column).
+        free_joints: names of the ``Z`` rows' joints.
+        couplings: the couplings used.
+    """
+
+    E: np.ndarray
+    Z: np.ndarray
+    T: np.ndarray
+    free_joints: tuple
+    couplings: tuple
+
+
+def actuation_map(plant, couplings: Sequence = (), *, hand_instances=None) -> ActuationMap:
+    """The :class:`ActuationMap` of a plant's hand joints under ``couplings``.
+
+    Raises:
+        ModelError: a coupling naming a joint that is not in the plant or not single-dof,
+            or actuators that do not map one-to-one onto independent coordinates.
+    """
+    couplings = _as_couplings(couplings)
+    nv = plant.num_velocities()
+    if hand_instances is None:
+        hand_instances = {plant.get_joint_actuator(i).joint().model_instance()
+                          for i in plant.GetJointActuatorIndices()}
+    hand_dofs = []
+    names = {}
+    for j in plant.GetJointIndices():
+        joint = plant.get_joint(j)
+        if joint.model_instance() in hand_instances and joint.num_velocities() == 1:
+            hand_dofs.append(joint.velocity_start())
+            names[joint.velocity_start()] = joint.name()
+    index = {}
+    for k, c in enumerate(couplings):
+        for jn in (c.joint0, c.joint1):
+            if not plant.HasJointNamed(jn) or plant.GetJointByName(jn).num_velocities() != 1:
+                raise ModelError(f"couplings[{k}] names '{jn}', which is not a one-dof joint of the plant")
+        index[plant.GetJointByName(c.joint0).velocity_start()] = (plant.GetJointByName(c.joint1).velocity_start(),
+                                                                  c.ratio)
+    T = np.eye(nv)
+    for dep in index:
+        root, factor, seen = dep, 1.0, set()
+        while root in index:
+            if root in seen:
+                raise ModelError(f"couplings form a cycle through joint '{names.get(root, root)}'")
+            seen.add(root)
+            root, r = index[root]
+            factor *= r
+        T[dep, :] = 0.0
+        T[dep, root] = factor
+    independent = [i for i in range(nv) if i not in index]
+    T = T[:, independent]
+    B = plant.MakeActuationMatrix()
+    TB = T.T @ B  # (n_ind, nu)
+    hand_ind = [k for k, i in enumerate(independent) if i in names]
+    act = [k for k in hand_ind if np.any(TB[k] != 0.0)]
+    free = [k for k in hand_ind if not np.any(TB[k] != 0.0)]
+    TBa = TB[act]
+    if TBa.shape[0] != TBa.shape[1] or np.linalg.matrix_rank(TBa) < TBa.shape[1]:
+        raise ModelError(f"{TBa.shape[1]} actuators drive {TBa.shape[0]} independent coordinates; need one each")
+    E = np.linalg.solve(TBa, T.T[act])
+    return ActuationMap(E=E, Z=T.T[free], T=T, free_joints=tuple(names[independent[k]] for k in free),
+                        couplings=couplings)
+
+
+@dataclass(frozen=True)
+class CoupledGrasp:
+    """A grasp whose H accounts for couplings.
+
+    Attributes:
+        grasp: GraspModel with the coupled H (nu × 3n) and the plant's torque limits.
+        zero_rows: (nz, 3n) ``zero_rows @ x = 0`` for unactuated, uncoupled joints.
+        grasp_with_zero_rows: GraspModel with H stacked ``[H; zero_rows]`` and limits 0 on
+            those rows (every torque-limited problem then enforces them).
+        idle_actuators: names of actuators whose H row is zero (no contact on any link they move).
+        free_joints: names of the joints of ``zero_rows``.
+        uncoupled: the GraspModel of :func:`grasp_from_plant` (coupled joints' rows dropped).
+    """
+
+    grasp: GraspModel
+    zero_rows: np.ndarray
+    grasp_with_zero_rows: GraspModel
+    idle_actuators: tuple
+    free_joints: tuple
+    uncoupled: GraspModel
+
+
+def coupled_grasp(plant, context, object_body, *, couplings=(), contacts=None, mu=None,
+                  distance_tol: float = 1e-3) -> CoupledGrasp:
+    """G and the coupled H at ``context`` (contacts discovered per pair, or given).
+
+    ``H = E J^T R`` with ``J`` (3×nv per contact) the translational Jacobian of the
+    hand-fixed contact point in W and ``R = R_WC`` (see :class:`ActuationMap`).
+    """
+    plant_context = _plant_context(plant, context)
+    if contacts is None:
+        contacts = find_hand_contacts(plant, plant_context, object_body, distance_tol=distance_tol).touching
+        if not contacts:
+            raise ModelError(f"no hand contact within distance_tol={distance_tol} m of the object")
+    base = grasp_from_plant(plant, plant_context, object_body, mu=mu, contacts=contacts)
+    amap = actuation_map(plant, couplings)
+    n = len(base.contacts)
+    JtR = np.empty((plant.num_velocities(), 3 * n))
+    world = plant.world_frame()
+    for i, c in enumerate(base.contacts):
+        J = plant.CalcJacobianTranslationalVelocity(plant_context, JacobianWrtVariable.kV,
+                                                    plant.get_body(BodyIndex(c.body_index)).body_frame(), c.p_BC,
+                                                    world, world)
+        JtR[:, 3 * i:3 * i + 3] = J.T @ c.R_WC
+    H = amap.E @ JtR
+    Zx = amap.Z @ JtR
+    names = [plant.get_joint_actuator(i).name() for i in plant.GetJointActuatorIndices()]
+    idle = tuple(nm for nm, row in zip(names, H, strict=True) if not np.any(np.abs(row) > 1e-12))
+    kw = dict(contact_names=base.contact_names, contacts=base.contacts)
+    grasp = GraspModel(base.G, H, base.mu, tau_min=base.tau_min, tau_max=base.tau_max, **kw)
+    z = np.zeros(Zx.shape[0])
+    with_rows = GraspModel(base.G, np.vstack([H, Zx]), base.mu, tau_min=np.concatenate([base.tau_min, z]),
+                           tau_max=np.concatenate([base.tau_max, z]), **kw)
+    return CoupledGrasp(grasp, Zx, with_rows, idle, amap.free_joints, base)
+
