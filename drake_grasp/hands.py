@@ -137,15 +137,15 @@ def _object_geometry(kind, size, p_PO):
         r = 0.04 if size is None else float(size)
         return Sphere(r), RigidTransform(), lambda m: SpatialInertia.SolidSphereWithMass(m, r), r, (0.0, 0.07)
     if kind == "cylinder":
-        r, length = (0.035, 0.12) if size is None else (float(size[0]), float(size[1]))
+        r, length = (0.035, 0.08) if size is None else (float(size[0]), float(size[1]))
         # axis along the palm's width x_P = -y_W
         X = RigidTransform(RotationMatrix.MakeXRotation(math.pi / 2))
         return (Cylinder(r, length), X,
-                lambda m: SpatialInertia.SolidCylinderWithMass(m, r, length, [0.0, 1.0, 0.0]), r, (0.0, 0.065))
+                lambda m: SpatialInertia.SolidCylinderWithMass(m, r, length, [0.0, 1.0, 0.0]), r, (-0.006, 0.075))
     if kind == "box":
-        lx, ly, lz = (0.05, 0.09, 0.05) if size is None else (float(v) for v in size)
+        lx, ly, lz = (0.04, 0.06, 0.05) if size is None else (float(v) for v in size)
         return Box(lx, ly, lz), RigidTransform(), lambda m: SpatialInertia.SolidBoxWithMass(m, lx, ly, lz), lz / 2, (
-            0.0, 0.065)
+            -0.011, 0.075)
     raise ModelError(f"object must be one of {_OBJECTS} or a model file; got {kind!r}")
 
 
@@ -255,8 +255,8 @@ def make_hand_scene(
     Args:
         model: ``"shadow_hand"``, ``"adroit_hand"`` (:data:`HAND_MODELS`) or an MJCF
             (``.xml``), URDF or SDF file.
-        object: ``"sphere"`` (r = 4 cm), ``"cylinder"`` (r = 3.5 cm, 12 cm long across
-            the palm), ``"box"`` (5 × 9 × 5 cm), or a model file holding the object
+        object: ``"sphere"`` (r = 4 cm), ``"cylinder"`` (r = 3.5 cm, 8 cm long across
+            the palm), ``"box"`` (4 × 6 × 5 cm in W), or a model file holding the object
             (then ``object_body`` names its body).
         object_mass: mass of a built-in object [kg].
         object_size: sphere radius, (radius, length) or box (lx, ly, lz) in W [m].

@@ -1,0 +1,281 @@
+"""Closing a hand onto an object: a whole-hand (power) grasp configuration.
+
+Method (kinematic, deterministic; no dynamics): the object is held at its pose
+over the palm and every hand collision geometry is pulled toward it. Each
+iteration solves a small QP (Clarabel) for a step ``dv`` of the independent hand
+coordinates (couplings folded in, welded joints absent)::
+
+    minimize    sum_k (g_k dv - delta_k)^2 + 1e-6 |dv|^2 + 1e4 sum(s)
+    subject to  d_k + g_k dv + s_k >= floor_m        (hand-object pairs closer than 2 cm)
+                phi_l + h_l dv + s_l >= 1e-4         (penetrating hand-hand pairs the filters allow)
+                joint limits (dependent joints too), |dv| <= trust, s >= 0
+
+where ``g_k = -n_k^T J_k T`` is the rate of the signed distance ``d_k`` of
+hand–object pair k (``n_k`` into the object, ``J_k`` the translational Jacobian
+of the hand witness point, ``T`` the coupling map) and ``delta_k`` moves it
+toward ``target_m`` by at most ``step_m``. The trust radius halves when the step
+reverses and grows by 1.2 otherwise. Iteration stops when the step is below
+``tol_rad`` for 3 iterations, after ``max_iters``, or after ``max_time_s``
+(reported in ``cut_short``). Geometry is
+queried per pair (:mod:`drake_grasp.proximity`), never all pairs. The closing runs
+on a twin of the scene (rebuilt from ``scene.options``), so the caller's builder
+stays unbuilt.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass
+
+import numpy as np
+from pydrake.multibody.tree import JacobianWrtVariable
+from pydrake.solvers import ClarabelSolver, MathematicalProgram
+
+from drake_grasp.errors import ModelError
+from drake_grasp.hands import HandScene, actuation_map, find_hand_contacts, make_hand_scene
+from drake_grasp.proximity import hand_object_distances
+
+__all__ = ["ClosedGrasp", "close_hand"]
+
+
+@dataclass(frozen=True)
+class ClosedGrasp:
+    """The result of :func:`close_hand`.
+
+    Attributes:
+        q: (nq,) plant positions of the closed grasp (object at its default pose).
+        contacts: touching Contacts (distance <= contact_tol), palm first. Their geometry
+            ids belong to the closing twin; re-discover on your own diagram for ids.
+        near: Contacts within ``near_distance`` but not touching.
+        max_penetration: deepest hand–object penetration [m].
+        hand_hand_penetration: deepest hand–hand penetration among allowed pairs [m].
+        fingers_touching: finger roots (bodies just below the palm) with a touching link.
+        palm_touching: whether the palm (or a body welded to it) touches.
+        iterations: iterations run.
+        time_s: wall time of the loop [s].
+        converged: the step fell below ``tol_rad``.
+        cut_short: ``"max_time_s"``, ``"max_iters"`` or "" .
+    """
+
+    q: np.ndarray
+    contacts: tuple
+    near: tuple
+    max_penetration: float
+    hand_hand_penetration: float
+    fingers_touching: tuple
+    palm_touching: bool
+    iterations: int
+    time_s: float
+    converged: bool
+    cut_short: str
+
+    def is_power_grasp(self, *, min_fingers: int = 4, max_penetration: float = 1e-3) -> bool:
+        """Palm touching, at least ``min_fingers`` fingers (thumb counted) touching, shallow penetration."""
+        return (self.palm_touching and len(self.fingers_touching) >= min_fingers
+                and self.max_penetration < max_penetration and self.hand_hand_penetration < 1e-4)
+
+
+def _qp_step(solver, C, c, F, f, Th, dq_lo, dq_hi, trust):
+    """argmin |C dv - c|^2 + 1e-6 |dv|^2 + 1e4 sum(s) s.t. F dv + s >= f, s >= 0, limits, |dv| <= trust."""
+    n = C.shape[1]
+    prog = MathematicalProgram()
+    dv = prog.NewContinuousVariables(n, "dv")
+    prog.AddQuadraticCost(2.0 * (C.T @ C + 1e-6 * np.eye(n)), -2.0 * C.T @ c, dv, is_convex=True)
+    prog.AddBoundingBoxConstraint(-trust, trust, dv)
+    prog.AddLinearConstraint(Th, dq_lo - 1e-12, dq_hi + 1e-12, dv)
+    if F.shape[0]:
+        slack = prog.NewContinuousVariables(F.shape[0], "s")
+        prog.AddBoundingBoxConstraint(0.0, np.inf, slack)
+        prog.AddLinearCost(1e4 * np.ones(F.shape[0]), slack)
+        prog.AddLinearConstraint(np.hstack([F, np.eye(F.shape[0])]), f, np.full(F.shape[0], np.inf),
+                                 np.concatenate([dv, slack]))
+    result = solver.Solve(prog)
+    if not result.is_success():
+        return np.zeros(n)
+    return np.asarray(result.GetSolution(dv))
+
+
+def _finger_roots(plant, palm):
+    """{body index: root body index just below the palm} for bodies distal to the palm."""
+    roots = {}
+    for b in range(plant.num_bodies()):
+        body = plant.get_body(type(palm.index())(b))
+        chain = [body]
+        while chain[-1].index() != plant.world_body().index() and chain[-1].index() != palm.index():
+            parent = _parent(plant, chain[-1])
+            if parent is None:
+                break
+            chain.append(parent)
+        if chain[-1].index() == palm.index() and len(chain) >= 2:
+            roots[b] = int(chain[-2].index())
+    return roots
+
+
+def _parent(plant, body):
+    for j in plant.GetJointIndices():
+        joint = plant.get_joint(j)
+        if joint.child_body().index() == body.index():
+            return joint.parent_body()
+    return None
+
+
+def close_hand(
+    scene: HandScene,
+    *,
+    max_time_s: float = 10.0,
+    max_iters: int = 600,
+    step_m: float = 2e-3,
+    target_m: float = -2e-4,
+    floor_m: float = -5e-4,
+    contact_tol: float = 1e-3,
+    near_distance: float = 5e-3,
+    max_step_rad: float = 0.05,
+    tol_rad: float = 1e-4,
+    q_start=None,
+    apply: bool = True,
+) -> ClosedGrasp:
+    """Closes the hand of ``scene`` onto its object (see the module docstring for the method).
+
+    Args:
+        scene: a :class:`HandScene` (from :func:`make_hand_scene`).
+        max_time_s: wall-time bound of the loop [s].
+        max_iters: iteration bound.
+        step_m: largest approach per iteration [m].
+        target_m: signed distance a touching pair is driven to [m] (negative: press).
+        floor_m: no hand–object pair goes deeper than this (a linearized hard row, soft
+            with a 1e4 penalty when it cannot be met) [m].
+        contact_tol: a pair at distance <= this touches [m].
+        near_distance: also report pairs up to this distance [m].
+        max_step_rad: largest joint change per iteration [rad].
+        tol_rad: convergence threshold on the step [rad].
+        q_start: (nq,) start positions (default the scene's q0, the open hand).
+        apply: set ``scene.q0`` and the plant's default positions to the result.
+
+    Returns:
+        A :class:`ClosedGrasp`.
+
+    Raises:
+        ModelError: not a HandScene, bad bounds, or no hand geometry can reach the object.
+    """
+    if not isinstance(scene, HandScene) or not scene.options:
+        raise ModelError("close_hand needs a HandScene from make_hand_scene (it rebuilds a twin from its options)")
+    for name, v in (("max_time_s", max_time_s), ("step_m", step_m), ("max_step_rad", max_step_rad)):
+        if not (v > 0 and np.isfinite(v)):
+            raise ModelError(f"{name} must be a positive finite number; got {v}")
+    if not (isinstance(max_iters, int) and max_iters > 0):
+        raise ModelError(f"max_iters must be a positive int; got {max_iters!r}")
+    opts = dict(scene.options)
+    model = opts.pop("model")
+    twin = make_hand_scene(model, **opts)
+    plant = twin.plant
+    diagram = twin.build()
+    context = diagram.CreateDefaultContext()
+    pc = plant.GetMyMutableContextFromRoot(context)
+    q = np.array(scene.q0 if q_start is None else q_start, dtype=float)
+    if q.shape != (plant.num_positions(),):
+        raise ModelError(f"q_start must have shape ({plant.num_positions()},); got {q.shape}")
+    obj = plant.GetBodyByName(scene.object_body.name(), scene.object_body.model_instance())
+    amap = actuation_map(plant, scene.couplings)
+    T = amap.T  # (nv, n_ind)
+    # hand one-dof joints: position index per velocity index
+    qi_of_v = {}
+    lo = np.full(plant.num_velocities(), -np.inf)
+    hi = np.full(plant.num_velocities(), np.inf)
+    for j in plant.GetJointIndices():
+        joint = plant.get_joint(j)
+        if joint.model_instance() == twin.hand_model_instance and joint.num_velocities() == 1:
+            qi_of_v[joint.velocity_start()] = joint.position_start()
+            lo[joint.velocity_start()] = joint.position_lower_limits()[0]
+            hi[joint.velocity_start()] = joint.position_upper_limits()[0]
+    vs = np.array(sorted(qi_of_v))
+    qs = np.array([qi_of_v[v] for v in vs])
+    Th = T[vs]  # rows of hand dofs
+    cols = np.flatnonzero(np.any(Th != 0.0, axis=0))
+    Th = Th[:, cols]
+    lo_h, hi_h = lo[vs], hi[vs]
+
+    hand_ids = [g for b in plant.GetBodyIndices(twin.hand_model_instance)
+                for g in plant.GetCollisionGeometriesForBody(plant.get_body(b))]
+    obj_ids = list(plant.GetCollisionGeometriesForBody(obj))
+    body_of = {g: plant.GetBodyFromFrameId(twin.scene_graph.model_inspector().GetFrameId(g)) for g in hand_ids}
+    world = plant.world_frame()
+
+    solver = ClarabelSolver()
+    t0 = time.perf_counter()
+    trust, dv_prev = max_step_rad, None
+    small, it, cut, converged = 0, 0, "", False
+    for it in range(1, max_iters + 1):  # noqa: B007
+        if time.perf_counter() - t0 > max_time_s:
+            cut = "max_time_s"
+            break
+        plant.SetPositions(pc, q)
+        query = plant.get_geometry_query_input_port().Eval(pc)
+        pairs, _ = hand_object_distances(query, hand_ids, obj_ids)
+        cost_rows, cost_rhs, floor_rows, floor_rhs = [], [], [], []
+        for p in pairs:
+            if not np.all(np.isfinite(p.n_W)):
+                continue
+            body = body_of[p.hand_id]
+            p_BC = plant.EvalBodyPoseInWorld(pc, body).inverse().multiply(p.p_WCh)
+            J = plant.CalcJacobianTranslationalVelocity(pc, JacobianWrtVariable.kV, body.body_frame(), p_BC,
+                                                        world, world)[:, vs]
+            g = -(p.n_W @ J) @ Th
+            if not np.any(np.abs(g) > 1e-9):
+                continue
+            # approach (or hold at) the target distance; never deeper than the floor
+            cost_rows.append(g)
+            cost_rhs.append(-float(np.clip(p.distance - target_m, -step_m, step_m)))
+            if p.distance < 0.02:
+                floor_rows.append(g)
+                floor_rhs.append(floor_m - p.distance)
+        for pen in query.ComputePointPairPenetration():
+            if pen.id_A not in body_of or pen.id_B not in body_of:
+                continue
+            ba, bb = body_of[pen.id_A], body_of[pen.id_B]
+            Ja = plant.CalcJacobianTranslationalVelocity(
+                pc, JacobianWrtVariable.kV, ba.body_frame(),
+                plant.EvalBodyPoseInWorld(pc, ba).inverse().multiply(pen.p_WCa), world, world)[:, vs]
+            Jb = plant.CalcJacobianTranslationalVelocity(
+                pc, JacobianWrtVariable.kV, bb.body_frame(),
+                plant.EvalBodyPoseInWorld(pc, bb).inverse().multiply(pen.p_WCb), world, world)[:, vs]
+            floor_rows.append((pen.nhat_BA_W @ (Ja - Jb)) @ Th)
+            floor_rhs.append(pen.depth + 1e-4)
+        if not cost_rows:
+            raise ModelError("no hand geometry can move toward the object: check the object's placement")
+        dv = _qp_step(solver, np.array(cost_rows), np.array(cost_rhs), np.array(floor_rows).reshape(-1, Th.shape[1]),
+                      np.array(floor_rhs), Th, lo_h - q[qs], hi_h - q[qs], trust)
+        q[qs] = np.clip(q[qs] + Th @ dv, lo_h, hi_h)
+        if dv_prev is not None and float(dv @ dv_prev) < 0.0:
+            trust = max(0.5 * trust, 0.1 * tol_rad)
+        else:
+            trust = min(1.2 * trust, max_step_rad)
+        dv_prev = dv
+        if np.max(np.abs(dv), initial=0.0) < tol_rad:
+            small += 1
+            if small >= 3:
+                converged = True
+                break
+        else:
+            small = 0
+    else:
+        cut = "max_iters"
+    elapsed = time.perf_counter() - t0
+    plant.SetPositions(pc, q)
+    report = find_hand_contacts(plant, pc, obj, distance_tol=contact_tol, near_distance=near_distance)
+    query = plant.get_geometry_query_input_port().Eval(pc)
+    hh = [pen.depth for pen in query.ComputePointPairPenetration()
+          if pen.id_A in body_of and pen.id_B in body_of]
+    palm = plant.GetBodyByName(twin.palm_body, twin.hand_model_instance)
+    palm_group = {int(b.index()) for b in plant.GetBodiesWeldedTo(palm)} | {int(palm.index())}
+    roots = _finger_roots(plant, palm)
+    fingers = sorted({plant.get_body(type(palm.index())(roots[c.body_index])).name()
+                      for c in report.touching if c.body_index in roots and c.body_index not in palm_group})
+    closed = ClosedGrasp(q=q.copy(), contacts=report.touching, near=report.near,
+                         max_penetration=report.max_penetration, hand_hand_penetration=max(hh, default=0.0),
+                         fingers_touching=tuple(fingers),
+                         palm_touching=any(c.body_index in palm_group for c in report.touching),
+                         iterations=it, time_s=elapsed, converged=converged, cut_short=cut)
+    if apply:
+        scene.q0 = q.copy()
+        scene.plant.SetDefaultPositions(scene.q0)
+    return closed
