@@ -1,0 +1,169 @@
+"""Couplings in H: actuated generalized forces of coupled joints, zero-torque rows, verdicts.
+
+With couplings ``q0 = r q1 + offset`` the hand's velocities are ``v = T v_ind``
+(a coupled joint0's column folded into its joint1's). The generalized force the
+contacts load an independent coordinate with is ``T^T J^T R x``; on the actuated
+ones A, ``tau = (T^T B)_A^{-1} (T^T J^T R)_A x`` — for a coupled pair the J1
+actuator row is the J1 row plus ``r`` times the J0 row (``tau1 + r tau0``). An
+independent hand coordinate U with no actuator (unactuated, uncoupled) cannot
+resist: ``(T^T J^T R)_U x = 0`` is a constraint of every force problem,
+returned as ``zero_rows``; dropping it instead would treat the joint as welded.
+
+Conventions of :mod:`drake_grasp.grasp`: ``x_i = (t1, t2, n)`` the force the hand
+applies on the object in contact frame C_i (n into the object), ``J`` the
+translational velocity Jacobian (w.r.t. v) of the hand-fixed contact point in W,
+``R = R_WC``; ``tau`` [N·m] in the plant's actuator order.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import numpy as np
+from pydrake.multibody.tree import BodyIndex, JacobianWrtVariable
+
+from drake_grasp.errors import ModelError
+from drake_grasp.grasp import GraspModel
+from drake_grasp.hands import as_couplings, find_hand_contacts
+from drake_grasp.plant import grasp_from_plant
+
+__all__ = ["ActuationMap", "CoupledGrasp", "actuation_map", "coupled_grasp"]
+
+
+def _plant_context(plant, context):
+    try:
+        plant.ValidateContext(context)
+        return context
+    except RuntimeError:
+        return plant.GetMyContextFromRoot(context)
+
+
+@dataclass(frozen=True)
+class ActuationMap:
+    """From per-joint generalized forces to actuator torques, couplings included.
+
+    Attributes:
+        E: (nu, nv) ``tau_act = E @ tau_v`` for generalized forces ``tau_v`` balancing
+            the contacts (rows in actuator order; a J1 row adds ``r`` times the J0 column).
+        Z: (nz, nv) rows of the unactuated, uncoupled hand coordinates: ``Z @ tau_v = 0``.
+        T: (nv, n_ind) ``v = T v_ind`` (identity columns; a coupled joint0 column folded
+            into its joint1 column).
+        free_joints: names of the ``Z`` rows' joints.
+        couplings: the couplings used.
+    """
+
+    E: np.ndarray
+    Z: np.ndarray
+    T: np.ndarray
+    free_joints: tuple
+    couplings: tuple
+
+
+def actuation_map(plant, couplings: Sequence = (), *, hand_instances=None) -> ActuationMap:
+    """The :class:`ActuationMap` of a plant's hand joints under ``couplings``.
+
+    Raises:
+        ModelError: a coupling naming a joint that is not in the plant or not single-dof,
+            or actuators that do not map one-to-one onto independent coordinates.
+    """
+    couplings = as_couplings(couplings)
+    nv = plant.num_velocities()
+    if hand_instances is None:
+        hand_instances = {plant.get_joint_actuator(i).joint().model_instance()
+                          for i in plant.GetJointActuatorIndices()}
+    hand_dofs = []
+    names = {}
+    for j in plant.GetJointIndices():
+        joint = plant.get_joint(j)
+        if joint.model_instance() in hand_instances and joint.num_velocities() == 1:
+            hand_dofs.append(joint.velocity_start())
+            names[joint.velocity_start()] = joint.name()
+    index = {}
+    for k, c in enumerate(couplings):
+        for jn in (c.joint0, c.joint1):
+            if not plant.HasJointNamed(jn) or plant.GetJointByName(jn).num_velocities() != 1:
+                raise ModelError(f"couplings[{k}] names '{jn}', which is not a one-dof joint of the plant")
+        index[plant.GetJointByName(c.joint0).velocity_start()] = (plant.GetJointByName(c.joint1).velocity_start(),
+                                                                  c.ratio)
+    T = np.eye(nv)
+    for dep in index:
+        root, factor, seen = dep, 1.0, set()
+        while root in index:
+            if root in seen:
+                raise ModelError(f"couplings form a cycle through joint '{names.get(root, root)}'")
+            seen.add(root)
+            root, r = index[root]
+            factor *= r
+        T[dep, :] = 0.0
+        T[dep, root] = factor
+    independent = [i for i in range(nv) if i not in index]
+    T = T[:, independent]
+    B = plant.MakeActuationMatrix()
+    TB = T.T @ B  # (n_ind, nu)
+    hand_ind = [k for k, i in enumerate(independent) if i in names]
+    act = [k for k in hand_ind if np.any(TB[k] != 0.0)]
+    free = [k for k in hand_ind if not np.any(TB[k] != 0.0)]
+    TBa = TB[act]
+    if TBa.shape[0] != TBa.shape[1] or np.linalg.matrix_rank(TBa) < TBa.shape[1]:
+        raise ModelError(f"{TBa.shape[1]} actuators drive {TBa.shape[0]} independent coordinates; need one each")
+    E = np.linalg.solve(TBa, T.T[act])
+    return ActuationMap(E=E, Z=T.T[free], T=T, free_joints=tuple(names[independent[k]] for k in free),
+                        couplings=couplings)
+
+
+@dataclass(frozen=True)
+class CoupledGrasp:
+    """A grasp whose H accounts for couplings.
+
+    Attributes:
+        grasp: GraspModel with the coupled H (nu × 3n) and the plant's torque limits.
+        zero_rows: (nz, 3n) ``zero_rows @ x = 0`` for unactuated, uncoupled joints.
+        grasp_with_zero_rows: GraspModel with H stacked ``[H; zero_rows]`` and limits 0 on
+            those rows (every torque-limited problem then enforces them).
+        idle_actuators: names of actuators whose H row is zero (no contact on any link they move).
+        free_joints: names of the joints of ``zero_rows``.
+        uncoupled: the GraspModel of :func:`grasp_from_plant` (coupled joints' rows dropped).
+    """
+
+    grasp: GraspModel
+    zero_rows: np.ndarray
+    grasp_with_zero_rows: GraspModel
+    idle_actuators: tuple
+    free_joints: tuple
+    uncoupled: GraspModel
+
+
+def coupled_grasp(plant, context, object_body, *, couplings=(), contacts=None, mu=None,
+                  distance_tol: float = 1e-3) -> CoupledGrasp:
+    """G and the coupled H at ``context`` (contacts discovered per pair, or given).
+
+    ``H = E J^T R`` with ``J`` (3×nv per contact) the translational Jacobian of the
+    hand-fixed contact point in W and ``R = R_WC`` (see :class:`ActuationMap`).
+    """
+    plant_context = _plant_context(plant, context)
+    if contacts is None:
+        contacts = find_hand_contacts(plant, plant_context, object_body, distance_tol=distance_tol).touching
+        if not contacts:
+            raise ModelError(f"no hand contact within distance_tol={distance_tol} m of the object")
+    base = grasp_from_plant(plant, plant_context, object_body, mu=mu, contacts=contacts)
+    amap = actuation_map(plant, couplings)
+    n = len(base.contacts)
+    JtR = np.empty((plant.num_velocities(), 3 * n))
+    world = plant.world_frame()
+    for i, c in enumerate(base.contacts):
+        J = plant.CalcJacobianTranslationalVelocity(plant_context, JacobianWrtVariable.kV,
+                                                    plant.get_body(BodyIndex(c.body_index)).body_frame(), c.p_BC,
+                                                    world, world)
+        JtR[:, 3 * i:3 * i + 3] = J.T @ c.R_WC
+    H = amap.E @ JtR
+    Zx = amap.Z @ JtR
+    names = [plant.get_joint_actuator(i).name() for i in plant.GetJointActuatorIndices()]
+    idle = tuple(nm for nm, row in zip(names, H, strict=True) if not np.any(np.abs(row) > 1e-12))
+    kw = dict(contact_names=base.contact_names, contacts=base.contacts)
+    grasp = GraspModel(base.G, H, base.mu, tau_min=base.tau_min, tau_max=base.tau_max, **kw)
+    z = np.zeros(Zx.shape[0])
+    with_rows = GraspModel(base.G, np.vstack([H, Zx]), base.mu, tau_min=np.concatenate([base.tau_min, z]),
+                           tau_max=np.concatenate([base.tau_max, z]), **kw)
+    return CoupledGrasp(grasp, Zx, with_rows, idle, amap.free_joints, base)
+
