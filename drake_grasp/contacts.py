@@ -20,6 +20,7 @@ paper's example this gives exactly the frames of :func:`drake_grasp.example.pape
 
 from __future__ import annotations
 
+import warnings
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 from typing import Any
@@ -30,6 +31,7 @@ from pydrake.multibody.tree import BodyIndex
 
 from drake_grasp.errors import ModelError
 from drake_grasp.grasp import GraspModel, contact_frame_from_normal
+from drake_grasp.proximity import hand_object_distances
 from drake_grasp.scene import resolve_body
 
 __all__ = ["Contact", "DeclaredContact", "find_contacts", "grasp_from_plant"]
@@ -207,23 +209,24 @@ def find_contacts(
             hand_ids[gid] = (b, k)
     welded = {int(b.index()) for b in plant.GetBodiesWeldedTo(plant.world_body())}
     found = []
-    for pair in query.ComputeSignedDistancePairwiseClosestPoints(max_distance=float(distance_tol)):
-        if pair.id_A in object_ids and pair.id_B in hand_ids:
-            obj_id, hand_id, p_GC, n_W = pair.id_A, pair.id_B, pair.p_ACa, pair.nhat_BA_W
-        elif pair.id_B in object_ids and pair.id_A in hand_ids:
-            obj_id, hand_id, p_GC, n_W = pair.id_B, pair.id_A, pair.p_BCb, -pair.nhat_BA_W
-        else:
-            continue
+    # Per (hand, object) pair: the all-pairs query visits hand-hand pairs too, and Drake's
+    # capsule-capsule distance can hang on a real hand (drake_grasp.proximity).
+    pairs, skipped = hand_object_distances(query, hand_ids, object_ids, max_distance=float(distance_tol))
+    if skipped:
+        warnings.warn(f"find_contacts: Drake cannot compute the signed distance of {len(skipped)} hand-object "
+                      f"pair(s), skipped: {[(inspector.GetName(h), inspector.GetName(o)) for h, o, _ in skipped]}",
+                      stacklevel=2)
+    for pd in pairs:
+        obj_id, hand_id, n_W, p_WC = pd.object_id, pd.hand_id, pd.n_W, pd.p_WCo
         if not np.all(np.isfinite(n_W)):
             raise ModelError(
                 f"Drake gave no contact normal for {inspector.GetName(hand_id)} vs "
                 f"{inspector.GetName(obj_id)} "
                 "(unsupported shape pair at touching distance); use sphere pads or declare contacts="
             )
-        p_WC = query.GetPoseInWorld(obj_id).multiply(p_GC)
         b, k = hand_ids[hand_id]
         key = (0 if b in welded else 1, b, k, object_ids[obj_id])
-        found.append((key, b, p_WC, n_W, pair.distance, hand_id, obj_id))
+        found.append((key, b, p_WC, n_W, pd.distance, hand_id, obj_id))
     found.sort(key=lambda item: item[0])
     counts: dict[int, int] = {}
     for _, b, *_rest in found:

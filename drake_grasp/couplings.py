@@ -23,10 +23,10 @@ from dataclasses import dataclass
 import numpy as np
 from pydrake.multibody.tree import BodyIndex, JacobianWrtVariable
 
+from drake_grasp.contacts import grasp_from_plant
 from drake_grasp.errors import ModelError
 from drake_grasp.grasp import GraspModel
 from drake_grasp.hands import as_couplings, find_hand_contacts
-from drake_grasp.plant import grasp_from_plant
 
 __all__ = ["ActuationMap", "CoupledGrasp", "actuation_map", "coupled_grasp"]
 

@@ -50,11 +50,12 @@ from pydrake.multibody.plant import AddMultibodyPlant, CoulombFriction, Multibod
 from pydrake.multibody.tree import BodyIndex, SpatialInertia
 from pydrake.systems.framework import DiagramBuilder
 
+from drake_grasp.contacts import Contact
 from drake_grasp.errors import ModelError
 from drake_grasp.grasp import contact_frame_from_normal
 from drake_grasp.mjcf import Coupling, MjcfModel, prepare_mjcf, require_extra
-from drake_grasp.plant import Contact, GraspScene
 from drake_grasp.proximity import hand_object_distances
+from drake_grasp.scene import GraspScene
 
 __all__ = [
     "HAND_MODELS",

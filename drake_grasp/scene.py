@@ -261,6 +261,7 @@ def make_grasp_scene(
     object_model: str | os.PathLike | None = None,
     q0=None,
     builder: DiagramBuilder | None = None,
+    **hand_options,
 ) -> GraspScene:
     """Adds a plant with a hand and an object to a DiagramBuilder (not built).
 
@@ -279,6 +280,9 @@ def make_grasp_scene(
             ``{joint name: position}`` applied on top of the defaults. Built-in
             scenes default to their nominal grasp (object origin at W's origin).
         builder: a DiagramBuilder to add to; a new one if None.
+        **hand_options: for a third-party hand (``"shadow_hand"``, ``"adroit_hand"`` or
+            any call with these options), passed to :func:`drake_grasp.hands.make_hand_scene`
+            (``object="sphere" | "cylinder" | "box" | file``, ``fix_wrist``, ``couplings``, ...).
 
     Returns:
         A :class:`GraspScene`; call ``scene.create_context()`` for a diagram context at ``q0``.
@@ -288,6 +292,18 @@ def make_grasp_scene(
             body, a model without actuators, or a malformed ``q0``.
     """
     builtin = BUILTIN_MODELS.get(str(model)) if isinstance(model, str) else None
+    if builtin is not None and hand_options:
+        raise ModelError(f"options {sorted(hand_options)} apply to third-party hands only, not {model!r}")
+    if builtin is None and (hand_options or (isinstance(model, str) and not Path(model).suffix)):
+        from drake_grasp import hands  # third-party hands build on scenes
+
+        if hand_options or model in hands.HAND_MODELS:
+            if q0 is not None or object_model is not None:
+                raise ModelError("q0 and object_model do not apply to a third-party hand: use object= (and close_hand)")
+            if object_body is not None:
+                hand_options["object_body"] = object_body
+            return hands.make_hand_scene(model, time_step=time_step, contact_approximation=contact_approximation,
+                                         contact_model=contact_model, builder=builder, **hand_options)
     if builtin is None:
         text = os.fspath(model)
         if not text.startswith("package://") and Path(text).suffix.lower() not in (".urdf", ".sdf", ".xml"):
