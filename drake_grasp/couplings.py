@@ -105,9 +105,11 @@ def actuation_map(plant, couplings: Sequence = (), *, hand_instances=None) -> Ac
     act = [k for k in hand_ind if np.any(TB[k] != 0.0)]
     free = [k for k in hand_ind if not np.any(TB[k] != 0.0)]
     TBa = TB[act]
-    if TBa.shape[0] != TBa.shape[1] or np.linalg.matrix_rank(TBa) < TBa.shape[1]:
-        raise ModelError(f"{TBa.shape[1]} actuators drive {TBa.shape[0]} independent coordinates; need one each")
-    E = np.linalg.solve(TBa, T.T[act])
+    if TBa.shape[0] > TBa.shape[1] or np.linalg.matrix_rank(TBa) < TBa.shape[0]:
+        raise ModelError(f"{TBa.shape[1]} actuators cannot drive {TBa.shape[0]} independent coordinates")
+    # One actuator per coordinate: the inverse. Redundant actuators (more than coordinates)
+    # share the generalized force by the minimum-norm split.
+    E = np.linalg.pinv(TBa) @ T.T[act]
     return ActuationMap(E=E, Z=T.T[free], T=T, free_joints=tuple(names[independent[k]] for k in free),
                         couplings=couplings)
 

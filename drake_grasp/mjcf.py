@@ -304,15 +304,23 @@ def prepare_mjcf(
     if missing:
         raise ModelError(f"fixed_joints names {missing}, not joints of {source}; joints: {sorted(joints_found)}")
     if fixed:
-        def names_fixed(el):
-            if el.tag == "joint" and el.get("name") in fixed:
-                return True
-            refs = {el.get(k) for k in ("joint", "joint1", "joint2", "jointinparent")}
-            if refs & fixed:
-                return True
-            return el.tag == "fixed" and any(c.get("joint") in fixed for c in el)
+        gone = set(fixed)
+        refs = ("joint", "joint1", "joint2", "jointinparent", "actuator", "tendon", "tendon1", "tendon2")
+        removed = 0
+        while True:  # an actuator on a welded joint goes, then the sensors naming that actuator, ...
+            def names_gone(el, gone=frozenset(gone)):
+                if el.tag == "joint" and el.get("name") in gone and el.get("joint") is None:
+                    return True
+                if {el.get(k) for k in refs} & gone:
+                    return True
+                return el.tag == "fixed" and any(c.get("joint") in gone for c in el)
 
-        removed = _remove_where(root, names_fixed)
+            doomed = [el for el in root.iter() if names_gone(el)]
+            new_names = {el.get("name") for el in doomed if el.get("name")} - gone
+            removed += _remove_where(root, names_gone)
+            if not new_names:
+                break
+            gone |= new_names
         changes.append(f"welded joints {sorted(fixed)} (removed {removed} element(s) naming them)")
     if root_pose is not None:
         pos, quat = root_pose
@@ -475,9 +483,14 @@ def _couplings(mujoco, m, name, obj, changes) -> list[Coupling]:
             length, why = 0.5 * (lo + hi), "fixed tendon"
         else:
             continue
-        # The dependent joint0 is the one with no actuator (else the first listed).
+        # The dependent joint0 is the one with no actuator. A limited tendon over two actuated
+        # joints (Adroit's T_FFJ1c) is left out: each joint has its own actuator there.
         actuated = {int(m.actuator_trnid[a, 0]) for a in range(m.nu)
                     if int(m.actuator_trntype[a]) == int(mujoco.mjtTrn.mjTRN_JOINT)}
+        if why == "fixed tendon" and (ja in actuated) == (jb in actuated):
+            changes.append(f"tendon '{name(obj.mjOBJ_TENDON, t)}' limits two joints that are both "
+                           f"{'actuated' if ja in actuated else 'unactuated'}: not made a coupling")
+            continue
         if ja in actuated and jb not in actuated:
             ja, jb, ca, cb = jb, ja, cb, ca
         # ca qa + cb qb = length  =>  qa = (-cb/ca) qb + length/ca
