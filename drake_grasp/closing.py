@@ -156,7 +156,7 @@ def close_hand(
         A :class:`ClosedGrasp`.
 
     Raises:
-        ModelError: not a HandScene, bad bounds, or no hand geometry can reach the object.
+        ModelError: not a HandScene, bad bounds, or an object no hand geometry reaches.
     """
     if not isinstance(scene, HandScene) or not scene.options:
         raise ModelError("close_hand needs a HandScene from make_hand_scene (it rebuilds a twin from its options)")
@@ -263,6 +263,13 @@ def close_hand(
     elapsed = time.perf_counter() - t0
     plant.SetPositions(pc, q)
     report = find_hand_contacts(plant, pc, obj, distance_tol=contact_tol, near_distance=near_distance)
+    if not report.touching:
+        closest = min(hand_object_distances(query_after := plant.get_geometry_query_input_port().Eval(pc),
+                                            hand_ids, obj_ids)[0], key=lambda p: p.distance, default=None)
+        where = ("" if closest is None else
+                 f"; closest: {query_after.inspector().GetName(closest.hand_id)} at {closest.distance * 1e3:.1f} mm")
+        raise ModelError(f"the object cannot be reached: no hand contact after closing ({it} iterations{where}); "
+                         "move it (object_in_palm) or size it (object_size)")
     query = plant.get_geometry_query_input_port().Eval(pc)
     hh = [pen.depth for pen in query.ComputePointPairPenetration()
           if pen.id_A in body_of and pen.id_B in body_of]

@@ -30,6 +30,8 @@ from drake_grasp.hands import as_couplings, find_hand_contacts
 
 __all__ = ["ActuationMap", "CoupledGrasp", "actuation_map", "coupled_grasp"]
 
+_ZERO_TORQUE = 1e-9  # [N·m] the "zero" torque limit of an unactuated, uncoupled joint
+
 
 def _plant_context(plant, context):
     try:
@@ -121,8 +123,9 @@ class CoupledGrasp:
     Attributes:
         grasp: GraspModel with the coupled H (nu × 3n) and the plant's torque limits.
         zero_rows: (nz, 3n) ``zero_rows @ x = 0`` for unactuated, uncoupled joints.
-        grasp_with_zero_rows: GraspModel with H stacked ``[H; zero_rows]`` and limits 0 on
-            those rows (every torque-limited problem then enforces them).
+        grasp_with_zero_rows: GraspModel with H stacked ``[H; zero_rows]`` and limits
+            ±1e-9 N·m on those rows (GraspModel needs tau_min < tau_max), so every
+            torque-limited problem enforces them.
         idle_actuators: names of actuators whose H row is zero (no contact on any link they move).
         free_joints: names of the joints of ``zero_rows``.
         uncoupled: the GraspModel of :func:`grasp_from_plant` (coupled joints' rows dropped).
@@ -164,8 +167,8 @@ def coupled_grasp(plant, context, object_body, *, couplings=(), contacts=None, m
     idle = tuple(nm for nm, row in zip(names, H, strict=True) if not np.any(np.abs(row) > 1e-12))
     kw = dict(contact_names=base.contact_names, contacts=base.contacts)
     grasp = GraspModel(base.G, H, base.mu, tau_min=base.tau_min, tau_max=base.tau_max, **kw)
-    z = np.zeros(Zx.shape[0])
-    with_rows = GraspModel(base.G, np.vstack([H, Zx]), base.mu, tau_min=np.concatenate([base.tau_min, z]),
+    z = np.full(Zx.shape[0], _ZERO_TORQUE)
+    with_rows = GraspModel(base.G, np.vstack([H, Zx]), base.mu, tau_min=np.concatenate([base.tau_min, -z]),
                            tau_max=np.concatenate([base.tau_max, z]), **kw)
     return CoupledGrasp(grasp, Zx, with_rows, idle, amap.free_joints, base)
 

@@ -298,6 +298,10 @@ def prepare_mjcf(
             if geom.get("name") is None:
                 geom.set("name", f"{body.get('name', 'world')}_geom{k}")
 
+    for section in root.iter("actuator"):
+        for k, el in enumerate(section):
+            if el.tag in _ACTUATOR_TAGS and el.get("name") is None:
+                el.set("name", f"{el.get('joint') or el.get('tendon') or 'actuator'}_{el.tag}{k}")
     fixed = set(fixed_joints or ())
     joints_found = {j.get("name") for j in root.iter("joint") if j.get("name")}
     missing = sorted(fixed - joints_found)

@@ -1,0 +1,299 @@
+"""Third-party hands: MJCF import, collision filters, couplings in H, per-pair contacts, closing."""
+
+from __future__ import annotations
+
+import sys
+
+import numpy as np
+import pytest
+
+pytest.importorskip("trimesh")
+pytest.importorskip("mujoco")
+if __import__("importlib.util").util.find_spec("gymnasium_robotics") is None:
+    pytest.skip("gymnasium-robotics (the hands extra) is not installed", allow_module_level=True)
+
+from pydrake.multibody.tree import BodyIndex, JacobianWrtVariable  # noqa: E402
+
+from drake_grasp.analysis import active_force_closure  # noqa: E402
+from drake_grasp.closing import close_hand  # noqa: E402
+from drake_grasp.contacts import find_contacts  # noqa: E402
+from drake_grasp.couplings import actuation_map, coupled_grasp  # noqa: E402
+from drake_grasp.errors import ModelError  # noqa: E402
+from drake_grasp.hands import find_hand_contacts, make_hand_scene  # noqa: E402
+from drake_grasp.mjcf import prepare_mjcf  # noqa: E402
+from drake_grasp.scene import make_grasp_scene  # noqa: E402
+from drake_grasp.subspaces import decompose  # noqa: E402
+
+R_J0 = 0.00805 / 0.00705  # Shadow's T_FFJ1c: q_J0 = 1.1418 q_J1
+
+
+@pytest.fixture(scope="module")
+def cache(tmp_path_factory):
+    return tmp_path_factory.mktemp("drake_grasp_cache")
+
+
+@pytest.fixture(scope="module")
+def closed_sphere(cache):
+    scene = make_hand_scene("shadow_hand", object="sphere", cache=cache)
+    closed = close_hand(scene)
+    return scene, closed, scene.create_context()
+
+
+def _names(scene, ids):
+    inspector = scene.scene_graph.model_inspector()
+    return {inspector.GetName(g).split("::")[-1]: g for g in ids}
+
+
+# --------------------------------------------------------------------------------------------
+# Import
+
+
+def test_import_converts_meshes_once_into_the_cache(cache):
+    scene = make_hand_scene("shadow_hand", object="sphere", cache=cache, fix_wrist=False)
+    mj = scene.mjcf
+    assert mj.path.parent == cache and mj.path.is_file()
+    objs = sorted((cache / "meshes").glob("*.obj"))
+    assert len(objs) == 12
+    stamps = [p.stat().st_mtime_ns for p in objs]
+    again = make_hand_scene("shadow_hand", object="sphere", cache=cache, fix_wrist=False)
+    assert [p.stat().st_mtime_ns for p in objs] == stamps  # keyed by content: not converted again
+    assert again.mjcf.path == mj.path  # same hand and placement -> same rewritten file
+    assert "site-packages" not in str(mj.path)
+
+
+def test_servos_become_motors_with_forcerange_limits(cache):
+    scene = make_hand_scene("shadow_hand", object="sphere", cache=cache, fix_wrist=False)
+    plant = scene.plant
+    acts = {plant.get_joint_actuator(i).name(): plant.get_joint_actuator(i) for i in plant.GetJointActuatorIndices()}
+    assert len(acts) == 20
+    assert not any(a.has_controller() for a in acts.values())
+    for name, limit in [("robot0:A_WRJ1", 4.785), ("robot0:A_WRJ0", 2.175), ("robot0:A_THJ2", 0.99),
+                        ("robot0:A_FFJ3", 0.9), ("robot0:A_FFJ1", 0.7245)]:
+        assert acts[name].effort_limit() == pytest.approx(limit)
+    assert any("servo actuator(s) made torque motors" in c for c in scene.changes)
+
+
+def test_fix_wrist_welds_the_wrist(cache):
+    scene = make_hand_scene("shadow_hand", object="sphere", cache=cache)
+    plant = scene.plant
+    assert not plant.HasJointNamed("robot0:WRJ1") and plant.num_actuators() == 18
+    palm = plant.GetBodyByName("robot0:palm")
+    assert palm.index() in {b.index() for b in plant.GetBodiesWeldedTo(plant.world_body())}
+
+
+def test_couplings_from_the_tendons(cache):
+    scene = make_hand_scene("shadow_hand", object="sphere", cache=cache)
+    assert {(c.joint0, c.joint1) for c in scene.couplings} == {
+        (f"robot0:{f}J0", f"robot0:{f}J1") for f in ("FF", "MF", "RF", "LF")}
+    for c in scene.couplings:
+        assert c.ratio == pytest.approx(R_J0) and c.offset == pytest.approx(0.0)
+    assert scene.plant.num_constraints() == 4
+
+
+def test_mujoco_collision_semantics_become_filters(cache):
+    scene = make_hand_scene("shadow_hand", object="sphere", cache=cache)
+    inspector = scene.scene_graph.model_inspector()
+    ids = _names(scene, inspector.GetAllGeometryIds())
+
+    def collide(a, b):
+        return not inspector.CollisionFiltered(ids[a], ids[b])
+
+    assert not collide("robot0:C_thproximal", "robot0:C_thmiddle")  # contype 1, conaffinity 0, no pair
+    assert not collide("robot0:C_ffdistal", "robot0:C_mfmiddle")
+    assert collide("robot0:C_ffdistal", "robot0:C_thdistal")  # an explicit <pair>
+    assert collide("robot0:C_lfmiddle", "robot0:C_rfmiddle")
+    assert collide("robot0:C_thmiddle", "sphere_collision")  # hand-object stays
+
+
+def test_make_grasp_scene_dispatches_third_party_names(cache):
+    scene = make_grasp_scene("shadow_hand", object="cylinder", cache=cache)
+    assert type(scene).__name__ == "HandScene" and scene.object_body.name() == "cylinder"
+    with pytest.raises(ModelError, match="third-party hands only"):
+        make_grasp_scene("paper_hand", object="box")
+
+
+# --------------------------------------------------------------------------------------------
+# Bad input
+
+_TINY = """<mujoco model="tiny"><worldbody><body name="palm"><geom type="box" size="0.05 0.01 0.05"/>
+<body name="f" pos="0 0 0.06"><joint name="j" type="hinge" axis="1 0 0" range="0 1.5"/>
+<geom type="capsule" size="0.01 0.02" pos="0 0 0.02"/></body></body></worldbody>{extra}</mujoco>"""
+
+
+def test_a_model_with_no_actuators(tmp_path, cache):
+    path = tmp_path / "tiny.xml"
+    path.write_text(_TINY.format(extra=""))
+    with pytest.raises(ModelError, match="no actuators"):
+        make_hand_scene(path, palm_body="palm", fix_wrist=False, cache=cache)
+
+
+def test_a_coupling_naming_a_missing_joint(tmp_path, cache):
+    path = tmp_path / "tiny.xml"
+    path.write_text(_TINY.format(extra='<actuator><motor joint="j" ctrlrange="-1 1"/></actuator>'))
+    with pytest.raises(ModelError, match=r"couplings\[0\] names joint 'nope'"):
+        make_hand_scene(path, palm_body="palm", couplings=[("nope", "j", 1.0)], cache=cache)
+
+
+def test_a_mesh_that_cannot_be_converted(tmp_path, cache):
+    (tmp_path / "bad.stl").write_bytes(b"this is not an stl file")
+    text = '<mujoco model="m"><asset><mesh name="bad" file="bad.stl"/></asset><worldbody/></mujoco>'
+    with pytest.raises(ModelError, match="bad.stl"):
+        prepare_mjcf(tmp_path / "m.xml", text=text, cache=cache)
+    text = '<mujoco model="m"><asset><mesh name="gone" file="gone.stl"/></asset><worldbody/></mujoco>'
+    with pytest.raises(ModelError, match="gone.stl.*not found"):
+        prepare_mjcf(tmp_path / "m.xml", text=text, cache=cache)
+
+
+def test_a_missing_extra_names_it(monkeypatch, tmp_path):
+    monkeypatch.setitem(sys.modules, "trimesh", None)  # import trimesh now raises ImportError
+    (tmp_path / "a.stl").write_bytes(b"solid a\nendsolid a\n")
+    text = '<mujoco model="m"><asset><mesh name="a" file="a.stl"/></asset><worldbody/></mujoco>'
+    with pytest.raises(ModelError, match=r'pip install "drake_grasp\[hands\]"'):
+        prepare_mjcf(tmp_path / "m.xml", text=text, cache=tmp_path / "c")
+
+
+def test_bad_options(cache):
+    with pytest.raises(ModelError, match="object must be one of"):
+        make_hand_scene("shadow_hand", object="teapot", cache=cache)
+    with pytest.raises(ModelError, match="torque_limits names"):
+        make_hand_scene("shadow_hand", torque_limits={"robot0:A_NOPE": 1.0}, cache=cache)
+    with pytest.raises(ModelError, match="object_mass"):
+        make_hand_scene("shadow_hand", object_mass=-1.0, cache=cache)
+
+
+def test_an_unreachable_object(cache):
+    scene = make_hand_scene("shadow_hand", object="sphere", object_in_palm=(0.0, 0.4), cache=cache)
+    with pytest.raises(ModelError, match="cannot be reached"):
+        close_hand(scene, max_iters=30)
+
+
+# --------------------------------------------------------------------------------------------
+# Contacts, couplings, closing, analysis
+
+
+def test_power_grasp_of_the_sphere(closed_sphere):
+    scene, closed, _ = closed_sphere
+    assert closed.is_power_grasp()
+    assert closed.palm_touching and "robot0:thbase" in closed.fingers_touching
+    assert closed.max_penetration < 1e-3 and closed.hand_hand_penetration < 1e-4
+    assert np.array_equal(scene.q0, closed.q)
+
+
+def test_closing_is_deterministic(closed_sphere, cache):
+    _, closed, _ = closed_sphere
+    again = close_hand(make_hand_scene("shadow_hand", object="sphere", cache=cache))
+    np.testing.assert_array_equal(again.q, closed.q)
+
+
+def test_closing_keeps_the_couplings(closed_sphere):
+    scene, closed, _ = closed_sphere
+    plant = scene.plant
+    for c in scene.couplings:
+        q0 = closed.q[plant.GetJointByName(c.joint0).position_start()]
+        q1 = closed.q[plant.GetJointByName(c.joint1).position_start()]
+        assert q0 == pytest.approx(c.ratio * q1 + c.offset, abs=1e-9)
+
+
+@pytest.mark.parametrize("object_first", [False, True])
+def test_contacts_with_the_object_as_a_or_b(closed_sphere, object_first):
+    scene, closed, context = closed_sphere
+    base = find_hand_contacts(scene.plant, context, scene.object_body)
+    rep = find_hand_contacts(scene.plant, context, scene.object_body, object_first=object_first)
+    assert [c.name for c in rep.touching] == [c.name for c in base.touching] == [c.name for c in closed.contacts]
+    for a, b in zip(rep.touching, base.touching, strict=True):
+        np.testing.assert_allclose(a.p_WC, b.p_WC, atol=1e-12)
+        np.testing.assert_allclose(a.n_W, b.n_W, atol=1e-12)
+    assert all(1e-3 < c.distance <= 5e-3 for c in rep.near)
+    assert all(c.distance <= 1e-3 for c in rep.touching)
+
+
+def test_find_contacts_uses_the_per_pair_query(closed_sphere):
+    scene, closed, context = closed_sphere
+    found = find_contacts(scene.plant, context, scene.object_body)  # the all-pairs query hung here
+    assert [c.name for c in found] == [c.name for c in closed.contacts]
+
+
+def test_coupled_rows_agree_with_finite_differences(closed_sphere):
+    """tau_J1 = (J1 row + r J0 row) x: the virtual work of x on a coupled motion of J1."""
+    scene, _, context = closed_sphere
+    plant = scene.plant
+    cg = coupled_grasp(plant, context, scene.object_body, couplings=scene.couplings)
+    grasp = cg.grasp
+    pc = plant.GetMyContextFromRoot(context)
+    q = plant.GetPositions(pc).copy()
+    names = [plant.get_joint_actuator(i).name() for i in plant.GetJointActuatorIndices()]
+    x = np.random.default_rng(0).normal(size=grasp.num_forces)
+    eps = 1e-6
+    for c in scene.couplings[:2]:
+        a = names.index(c.joint1.replace("robot0:", "robot0:A_"))
+        i0 = plant.GetJointByName(c.joint0).position_start()
+        i1 = plant.GetJointByName(c.joint1).position_start()
+        work = 0.0
+        for sign in (1.0, -1.0):
+            qq = q.copy()
+            qq[i1] += sign * eps
+            qq[i0] += sign * eps * c.ratio
+            plant.SetPositions(pc, qq)
+            for k, con in enumerate(grasp.contacts):
+                body = plant.get_body(BodyIndex(con.body_index))
+                p = plant.EvalBodyPoseInWorld(pc, body).multiply(con.p_BC)
+                work += sign * (con.R_WC @ x[3 * k:3 * k + 3]) @ p
+        plant.SetPositions(pc, q)
+        assert grasp.H[a] @ x == pytest.approx(work / (2 * eps), rel=1e-6, abs=1e-9)
+        # and it is the J1 row plus r times the J0 row
+        J0 = np.zeros(grasp.num_forces)
+        J1 = np.zeros(grasp.num_forces)
+        for k, con in enumerate(grasp.contacts):
+            J = plant.CalcJacobianTranslationalVelocity(pc, JacobianWrtVariable.kV, plant.get_body(
+                BodyIndex(con.body_index)).body_frame(), con.p_BC, plant.world_frame(), plant.world_frame())
+            JtR = J.T @ con.R_WC
+            J0[3 * k:3 * k + 3] = JtR[plant.GetJointByName(c.joint0).velocity_start()]
+            J1[3 * k:3 * k + 3] = JtR[plant.GetJointByName(c.joint1).velocity_start()]
+        np.testing.assert_allclose(grasp.H[a], J1 + c.ratio * J0, atol=1e-12)
+        np.testing.assert_allclose(cg.uncoupled.H[a], J1, atol=1e-12)
+
+
+def test_uncoupled_joints_give_zero_torque_rows(closed_sphere):
+    scene, _, context = closed_sphere
+    amap = actuation_map(scene.plant, ())
+    assert set(amap.free_joints) == {f"robot0:{f}J0" for f in ("FF", "MF", "RF", "LF")}
+    cg = coupled_grasp(scene.plant, context, scene.object_body, couplings=())
+    assert cg.zero_rows.shape == (4, cg.grasp.num_forces)
+    assert cg.grasp_with_zero_rows.H.shape[0] == scene.plant.num_actuators() + 4
+    np.testing.assert_allclose(cg.grasp_with_zero_rows.tau_max[-4:], 0.0, atol=1e-9)
+
+
+def test_analysis_on_the_closed_grasp(closed_sphere):
+    scene, closed, context = closed_sphere
+    cg = coupled_grasp(scene.plant, context, scene.object_body, couplings=scene.couplings)
+    g = cg.grasp
+    n = len(closed.contacts)
+    assert g.G.shape == (6, 3 * n) and np.linalg.matrix_rank(g.G) == 6
+    assert g.H.shape == (scene.plant.num_actuators(), 3 * n)
+    dims = decompose(g).dims
+    assert dims["AO"] + dims["PO"] == 6 and sum(dims.values()) == 3 * n
+    report = active_force_closure(g)
+    assert report.closed and report.margin > 0.05
+    for a in cg.idle_actuators:
+        row = [plant_a.name() for plant_a in map(scene.plant.get_joint_actuator,
+                                                 scene.plant.GetJointActuatorIndices())].index(a)
+        assert not np.any(g.H[row])
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("obj", ["cylinder", "box"])
+def test_power_grasps_of_cylinder_and_box(obj, cache):
+    closed = close_hand(make_hand_scene("shadow_hand", object=obj, cache=cache))
+    assert closed.is_power_grasp(), closed
+
+
+@pytest.mark.slow
+def test_a_second_hand_import_close_analyse(cache):
+    """The Adroit hand: another MJCF, <general> servos, every joint actuated; same path."""
+    scene = make_hand_scene("adroit_hand", object="sphere", cache=cache)
+    assert scene.plant.num_actuators() == 22 and scene.couplings == ()
+    closed = close_hand(scene)
+    assert closed.is_power_grasp()
+    cg = coupled_grasp(scene.plant, scene.create_context(), scene.object_body, couplings=scene.couplings)
+    assert np.linalg.matrix_rank(cg.grasp.G) == 6
+    assert active_force_closure(cg.grasp).closed
