@@ -166,6 +166,7 @@ def close_hand(
     if not (isinstance(max_iters, int) and max_iters > 0):
         raise ModelError(f"max_iters must be a positive int; got {max_iters!r}")
     opts = dict(scene.options)
+    opts.pop("q0", None)
     model = opts.pop("model")
     twin = make_hand_scene(model, **opts)
     plant = twin.plant
@@ -188,6 +189,11 @@ def close_hand(
             qi_of_v[joint.velocity_start()] = joint.position_start()
             lo[joint.velocity_start()] = joint.position_lower_limits()[0]
             hi[joint.velocity_start()] = joint.position_upper_limits()[0]
+    for name in scene.wrist_joints:  # an actuated wrist stays where it is
+        if plant.HasJointNamed(name, twin.hand_model_instance):
+            v = plant.GetJointByName(name, twin.hand_model_instance).velocity_start()
+            lo[v] = hi[v] = np.nan
+    qi_of_v = {v: i for v, i in qi_of_v.items() if not np.isnan(lo[v])}
     vs = np.array(sorted(qi_of_v))
     qs = np.array([qi_of_v[v] for v in vs])
     Th = T[vs]  # rows of hand dofs

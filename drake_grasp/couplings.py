@@ -23,12 +23,15 @@ from dataclasses import dataclass
 import numpy as np
 from pydrake.multibody.tree import BodyIndex, JacobianWrtVariable
 
+from drake_grasp.analysis import active_feasibility, active_force_closure, mu_threshold
 from drake_grasp.contacts import grasp_from_plant
 from drake_grasp.errors import ModelError
+from drake_grasp.example import gravity_wrench
 from drake_grasp.grasp import GraspModel
 from drake_grasp.hands import as_couplings, find_hand_contacts
+from drake_grasp.subspaces import decompose
 
-__all__ = ["ActuationMap", "CoupledGrasp", "actuation_map", "coupled_grasp"]
+__all__ = ["ActuationMap", "CoupledGrasp", "actuation_map", "compare_verdicts", "coupled_grasp", "heaviest_held"]
 
 _ZERO_TORQUE = 1e-9  # [N·m] the "zero" torque limit of an unactuated, uncoupled joint
 
@@ -172,3 +175,46 @@ def coupled_grasp(plant, context, object_body, *, couplings=(), contacts=None, m
                            tau_max=np.concatenate([base.tau_max, z]), **kw)
     return CoupledGrasp(grasp, Zx, with_rows, idle, amap.free_joints, base)
 
+
+
+def heaviest_held(grasp: GraspModel, *, m_hi: float = 50.0, tol: float = 1e-3, solver: str = "clarabel") -> float:
+    """The largest object mass [kg] the hand holds ACTIVELY against gravity (-z_W), within its torque limits.
+
+    Bisection on Problem 2 (:func:`drake_grasp.analysis.active_feasibility`) with
+    ``w_ext = [0; 0; 0; 0; 0; -m g]`` about the object origin (the centre of mass there).
+    Returns 0 if even a massless object is not held, ``m_hi`` if ``m_hi`` is.
+    """
+    sub = decompose(grasp)
+
+    def held(m):
+        return active_feasibility(grasp, gravity_wrench(m), solver=solver, subspaces=sub).feasible
+
+    if not held(0.0):
+        return 0.0
+    if held(m_hi):
+        return m_hi
+    lo, hi = 0.0, m_hi
+    while hi - lo > tol * max(1.0, lo):
+        mid = 0.5 * (lo + hi)
+        lo, hi = (mid, hi) if held(mid) else (lo, mid)
+    return lo
+
+
+def compare_verdicts(cg: CoupledGrasp, *, solver: str = "clarabel") -> dict:
+    """Coupled vs uncoupled (coupled joints' rows dropped, as before) verdicts, side by side.
+
+    Returns:
+        ``{"coupled": {...}, "uncoupled": {...}}`` each with ``active_closure_margin``
+        (at the grasp's mu), ``mu_threshold`` (smallest mu with active force closure),
+        ``heaviest_held_kg`` and ``dims`` (the four subspaces).
+    """
+    out = {}
+    for label, g in (("coupled", cg.grasp_with_zero_rows if cg.zero_rows.shape[0] else cg.grasp),
+                     ("uncoupled", cg.uncoupled)):
+        out[label] = {
+            "active_closure_margin": float(active_force_closure(g, solver=solver).margin),
+            "mu_threshold": float(mu_threshold(g, solver=solver)),
+            "heaviest_held_kg": heaviest_held(g, solver=solver),
+            "dims": dict(decompose(g).dims),
+        }
+    return out

@@ -108,6 +108,8 @@ class HandScene(GraspScene):
     Attributes (beyond GraspScene's):
         couplings: the :class:`Coupling` s in force (also coupler constraints in a SAP plant).
         fixed_joints: joint names welded on import.
+        wrist_joints: the base joints behind the palm (welded if ``fix_wrist``; else
+            actuated, and held still by :func:`close_hand`).
         palm_body: name of the palm body (P).
         changes: record of what import changed (meshes, actuators, limits, filters).
         mjcf: the :class:`MjcfModel` (None for URDF/SDF).
@@ -116,6 +118,7 @@ class HandScene(GraspScene):
 
     couplings: tuple = ()
     fixed_joints: tuple = ()
+    wrist_joints: tuple = ()
     palm_body: str | None = None
     changes: tuple = ()
     mjcf: MjcfModel | None = None
@@ -247,6 +250,7 @@ def make_hand_scene(
     contact_approximation: str = "sap",
     contact_model: str = "point",
     cache: str | os.PathLike | None = None,
+    q0=None,
     builder: DiagramBuilder | None = None,
 ) -> HandScene:
     """A third-party hand with an object over its palm, palm facing up (+z_W).
@@ -272,6 +276,7 @@ def make_hand_scene(
             constraints need ``time_step > 0`` and "sap").
         cache: cache folder for converted files (default ``$DRAKE_GRASP_CACHE`` or
             ``~/.cache/drake_grasp``).
+        q0: (nq,) nominal positions (e.g. ``close_hand(...).q``); default the open hand.
         builder: a DiagramBuilder to add to.
 
     Returns:
@@ -390,11 +395,17 @@ def make_hand_scene(
     if not plant.HasBodyNamed(palm_body, hand_instance):
         raise ModelError(f"palm_body '{palm_body}' is not a body of the hand")
     obj = plant.GetBodyByName(object if builtin_object else object_body)
-    q0 = plant.GetDefaultPositions().copy()
+    if q0 is None:
+        q0 = plant.GetDefaultPositions().copy()
+    else:
+        q0 = np.asarray(q0, dtype=float).reshape(-1)
+        if q0.shape != (plant.num_positions(),) or not np.all(np.isfinite(q0)):
+            raise ModelError(f"q0 must be a finite ({plant.num_positions()},) vector; got shape {q0.shape}")
+        plant.SetDefaultPositions(q0)
     return HandScene(builder=builder, plant=plant, scene_graph=scene_graph, object_body=obj,
                      hand_model_instance=hand_instance, object_model_instance=obj.model_instance(), q0=q0,
                      mass=float(obj.default_mass()), model=str(model), couplings=tuple(chosen),
-                     fixed_joints=tuple(wrist) if fix_wrist else (), palm_body=palm_body,
+                     fixed_joints=tuple(wrist) if fix_wrist else (), wrist_joints=tuple(wrist), palm_body=palm_body,
                      changes=tuple(changes), mjcf=mj, options=dict(options, model=model))
 
 

@@ -15,7 +15,8 @@ user's tree), a flattened copy of the model in which
 - every joint actuator becomes a ``<motor>`` (a torque source, gear 1) whose
   ctrlrange is the real torque limit: the user's ``torque_limits[name]``, else
   the actuator's ``forcerange`` (times gear), else the joint's
-  ``actuatorfrcrange``, else unlimited;
+  ``actuatorfrcrange``, else (a servo ``kp (ctrl - q)``) kp times the ctrlrange
+  span, else unlimited;
 - optionally the whole ``<worldbody>`` is wrapped in one body at a given pose.
 
 The semantics Drake ignores are read with MuJoCo's own compiler (the ``mujoco``
@@ -438,6 +439,10 @@ def _semantics(mujoco, m, torque_limits, source, changes) -> dict:
         elif int(m.actuator_biastype[a]) == 0 and m.actuator_ctrllimited[a]:
             lim = float(np.max(np.abs(m.actuator_ctrlrange[a])) * abs(gear) * abs(m.actuator_gainprm[a, 0]))
             src = "ctrlrange x gain"
+        elif m.actuator_ctrllimited[a] and abs(m.actuator_gainprm[a, 0]) > 0:
+            # a position servo kp (ctrl - q) with q and ctrl in ctrlrange: at most kp x the span
+            lo, hi = (float(v) for v in m.actuator_ctrlrange[a])
+            lim, src = float(abs(m.actuator_gainprm[a, 0]) * (hi - lo) * abs(gear)), "kp x ctrlrange span"
         else:
             lim, src = float("inf"), "none (unlimited)"
         kind = ("motor" if int(m.actuator_biastype[a]) == 0 and int(m.actuator_gaintype[a]) == 0

@@ -298,10 +298,12 @@ def make_grasp_scene(
         from drake_grasp import hands  # third-party hands build on scenes
 
         if hand_options or model in hands.HAND_MODELS:
-            if q0 is not None or object_model is not None:
-                raise ModelError("q0 and object_model do not apply to a third-party hand: use object= (and close_hand)")
+            if object_model is not None:
+                raise ModelError("object_model does not apply to a third-party hand: use object=")
             if object_body is not None:
                 hand_options["object_body"] = object_body
+            if q0 is not None:
+                hand_options["q0"] = q0
             return hands.make_hand_scene(model, time_step=time_step, contact_approximation=contact_approximation,
                                          contact_model=contact_model, builder=builder, **hand_options)
     if builtin is None:
