@@ -11,8 +11,9 @@ and restores what Drake's MuJoCo parser drops:
   the scene (``scene.couplings``) for the analysis;
 - ``fix_wrist=True`` welds the wrist joints, so the palm is passive.
 
-Frames: W world (gravity -z, the palm faces +z and the object origin is W's
-origin), P the palm body frame, O the object frame. Contact conventions follow
+Frames: W world (gravity -z), P the palm body frame, O the object frame. An MJCF
+hand is moved so that its palm faces +z_W with the object origin at W's origin;
+a URDF/SDF hand stays where its file puts it and the object goes over its palm. Contact conventions follow
 :mod:`drake_grasp.grasp`: ``x_i = (t1, t2, n)`` the force the hand applies on
 the object, ``n`` into the object; ``tau = H x`` in the plant's actuator order.
 
@@ -132,7 +133,7 @@ def _gym_assets() -> Path:
     return Path(next(iter(spec.submodule_search_locations))) / "envs" / "assets"
 
 
-def _object_geometry(kind, size, p_PO):
+def _object_geometry(kind, size):
     """(shape, X_OG, inertia factory, half-extent along the palm normal, p_PO)."""
     if kind == "sphere":
         r = 0.04 if size is None else float(size)
@@ -264,8 +265,10 @@ def make_hand_scene(
         object_mass: mass of a built-in object [kg].
         object_size: sphere radius, (radius, length) or box (lx, ly, lz) in W [m].
         object_body: the object's body name, for an object file.
-        object_in_palm: (2,) ``(x_P, z_P)`` of the object centre in the palm frame [m];
-            ``y_P`` puts the object against the palm face. Default (0, 0.065–0.07).
+        object_in_palm: the object centre in the palm frame P [m]: (3,) ``p_PO``, or (2,)
+            offsets ``(dx, z_P)`` of the Shadow-style palm (face at y_P = -0.0111, centre
+            x_P = 0.011; fingers along +z_P, palm normal -y_P), ``y_P`` then putting the
+            object against the face. Default per object, (0, 0.07) for the sphere.
         palm_body: palm body name (known for the built-in hands).
         fix_wrist: weld ``wrist_joints`` (MJCF: removed on import; URDF/SDF: not supported).
         wrist_joints: the base joints behind the palm (known for the built-in hands).
@@ -314,10 +317,15 @@ def make_hand_scene(
             raise ModelError(f"object must be one of {_OBJECTS} or an existing model file; got {object!r}")
         if object_body is None:
             raise ModelError(f"object_body is required with the object file {obj_path}")
-    shape = _object_geometry(object, object_size, object_in_palm) if builtin_object else None
+    shape = _object_geometry(object, object_size) if builtin_object else None
     xz = tuple(object_in_palm) if object_in_palm is not None else (shape[4] if shape else (0.0, 0.07))
     half = shape[3] if shape else 0.04
-    p_PO = np.array([0.011 + xz[0], _PALM_FACE_Y - half, xz[1]])
+    if len(xz) == 3:
+        p_PO = np.asarray(xz, dtype=float)
+    elif len(xz) == 2:
+        p_PO = np.array([0.011 + xz[0], _PALM_FACE_Y - half, xz[1]])
+    else:
+        raise ModelError(f"object_in_palm must be (x_P, z_P) or (x_P, y_P, z_P) [m]; got {object_in_palm!r}")
     X_WP = RigidTransform(RotationMatrix(_R_WP), -_R_WP @ p_PO)
 
     mj = None
@@ -379,6 +387,8 @@ def make_hand_scene(
                                  f"(fixed joints: {list(wrist) if fix_wrist else []})")
     if time_step > 0 and contact_approximation == "sap":
         for c in chosen:
+            if c.source == "urdf mimic":
+                continue  # Drake's URDF parser already made it a coupler constraint
             plant.AddCouplerConstraint(joint0=plant.GetJointByName(c.joint0, hand_instance),
                                        joint1=plant.GetJointByName(c.joint1, hand_instance),
                                        gear_ratio=c.ratio, offset=c.offset)
@@ -394,6 +404,12 @@ def make_hand_scene(
         changes.append(f"{n} hand-hand geometry pair(s) filtered (MuJoCo contype/conaffinity, pairs, excludes)")
     if not plant.HasBodyNamed(palm_body, hand_instance):
         raise ModelError(f"palm_body '{palm_body}' is not a body of the hand")
+    if mj is None and builtin_object:
+        # URDF/SDF: the hand stays where its file puts it; the object goes over its palm.
+        ctx = plant.CreateDefaultContext()
+        X_WPfile = plant.EvalBodyPoseInWorld(ctx, plant.GetBodyByName(palm_body, hand_instance))
+        plant.SetDefaultFloatingBaseBodyPose(plant.GetBodyByName(object, obj_instance),
+                                             X_WPfile.multiply(RigidTransform(RotationMatrix(_R_WP.T), p_PO)))
     obj = plant.GetBodyByName(object if builtin_object else object_body)
     if q0 is None:
         q0 = plant.GetDefaultPositions().copy()

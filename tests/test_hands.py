@@ -297,3 +297,37 @@ def test_a_second_hand_import_close_analyse(cache):
     cg = coupled_grasp(scene.plant, scene.create_context(), scene.object_body, couplings=scene.couplings)
     assert np.linalg.matrix_rank(cg.grasp.G) == 6
     assert active_force_closure(cg.grasp).closed
+
+
+_URDF = """<robot name="mini">
+  <link name="base"/>
+  <link name="palm"><collision><geometry><box size="0.1 0.02 0.1"/></geometry></collision>
+    <inertial><mass value="0.1"/><inertia ixx="1e-4" iyy="1e-4" izz="1e-4" ixy="0" ixz="0" iyz="0"/></inertial></link>
+  <joint name="fix" type="fixed"><parent link="base"/><child link="palm"/></joint>
+  <link name="l1"><collision><origin xyz="0 0 0.02"/><geometry><capsule radius="0.01" length="0.04"/></geometry>
+    </collision><inertial><mass value="0.02"/><inertia ixx="1e-6" iyy="1e-6" izz="1e-6" ixy="0" ixz="0" iyz="0"/>
+    </inertial></link>
+  <link name="l2"><collision><origin xyz="0 0 0.02"/><geometry><capsule radius="0.01" length="0.04"/></geometry>
+    </collision><inertial><mass value="0.02"/><inertia ixx="1e-6" iyy="1e-6" izz="1e-6" ixy="0" ixz="0" iyz="0"/>
+    </inertial></link>
+  <joint name="j1" type="revolute"><parent link="palm"/><child link="l1"/><origin xyz="0 0 0.06"/>
+    <axis xyz="1 0 0"/><limit lower="0" upper="1.5" effort="0.5"/></joint>
+  <joint name="j2" type="revolute"><parent link="l1"/><child link="l2"/><origin xyz="0 0 0.05"/>
+    <axis xyz="1 0 0"/><limit lower="0" upper="1.5" effort="0.5"/><mimic joint="j1" multiplier="0.5"/></joint>
+  <transmission type="SimpleTransmission" name="t1"><actuator name="a1"/>
+    <joint name="j1"><hardwareInterface>EffortJointInterface</hardwareInterface></joint></transmission>
+</robot>"""
+
+
+def test_a_urdf_hand_keeps_drakes_semantics_and_exposes_its_mimic(tmp_path, cache):
+    path = tmp_path / "mini.urdf"
+    path.write_text(_URDF)
+    scene = make_hand_scene(path, palm_body="palm", fix_wrist=False, cache=cache)
+    assert [(c.joint0, c.joint1, c.ratio) for c in scene.couplings] == [("j2", "j1", 0.5)]
+    assert scene.plant.num_constraints() == 1  # Drake's own, not added twice
+    amap = actuation_map(scene.plant, scene.couplings)
+    np.testing.assert_allclose(amap.E[0, [scene.plant.GetJointByName(n).velocity_start() for n in ("j1", "j2")]],
+                               [1.0, 0.5])
+    context = scene.create_context()
+    X_WO = scene.plant.EvalBodyPoseInWorld(scene.plant.GetMyContextFromRoot(context), scene.object_body)
+    assert X_WO.translation()[1] == pytest.approx(-0.0111 - 0.04)  # over the palm face, in the palm frame
