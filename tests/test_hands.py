@@ -280,14 +280,12 @@ def test_analysis_on_the_closed_grasp(closed_sphere):
         assert not np.any(g.H[row])
 
 
-@pytest.mark.slow
 @pytest.mark.parametrize("obj", ["cylinder", "box"])
 def test_power_grasps_of_cylinder_and_box(obj, cache):
     closed = close_hand(make_hand_scene("shadow_hand", object=obj, cache=cache))
     assert closed.is_power_grasp(), closed
 
 
-@pytest.mark.slow
 def test_a_second_hand_import_close_analyse(cache):
     """The Adroit hand: another MJCF, <general> servos, every joint actuated; same path."""
     scene = make_hand_scene("adroit_hand", object="sphere", cache=cache)
