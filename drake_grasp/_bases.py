@@ -89,12 +89,14 @@ class ObjectFrameBasis:
     Args:
         G_O: (6, 3n) grasp map in the object frame (``ContactKinematics.G_O``), rank 6.
         H_nominal: (q, 3n) an H at which to set the column scale (default: s = 1).
+        rows: indices of the rows of H whose projections span U_AI (default: all); leave out
+            idle actuators (zero rows of H), so V keeps dim U_AI independent columns.
 
     Raises:
         ValueError: G_O is not (6, 3n) with 3n > 6, or its rank is below 6.
     """
 
-    def __init__(self, G_O, H_nominal=None):
+    def __init__(self, G_O, H_nominal=None, rows=None):
         G_O = np.asarray(G_O, dtype=float)
         if G_O.ndim != 2 or G_O.shape[0] != 6 or G_O.shape[1] <= 6:
             raise ValueError(f"G_O must have shape (6, 3n) with 3n > 6; got {G_O.shape}")
@@ -104,24 +106,30 @@ class ObjectFrameBasis:
         self.G_O = G_O
         self.G_O_pinv = np.linalg.pinv(G_O)  # (3n, 6)
         self.P = np.eye(G_O.shape[1]) - self.G_O_pinv @ G_O  # onto Ker G_O = Ker G
+        # The rows of H that span U_AI (default all): an idle actuator (no contact on any link it
+        # moves) has a zero row, which would add a zero column to V.
+        self.rows = None if rows is None else np.asarray(rows, dtype=int)
         self.scale = 1.0
         if H_nominal is not None:
-            norms = np.linalg.norm(self.P @ np.asarray(H_nominal, dtype=float).T, axis=0)
+            norms = np.linalg.norm(self.P @ self._select(np.asarray(H_nominal, dtype=float)).T, axis=0)
             if norms.size and norms.max() > 0:
                 self.scale = float(1.0 / np.mean(norms[norms > 0]))
         self._sP = self.scale * self.P
         self._minus_G_O_pinv = -self.G_O_pinv
 
+    def _select(self, H):
+        return H if self.rows is None else H[self.rows]
+
     def __call__(self, R_WO: np.ndarray, H: np.ndarray, w_ext: np.ndarray):
         """``(V, x0)`` at the object orientation ``R_WO`` (3, 3), force map H (q, 3n) and
         external wrench ``w_ext`` (6,) ``[torque; force]`` in W."""
         x0 = self._minus_G_O_pinv @ (w_ext.reshape(2, 3) @ R_WO).reshape(6)  # rows R_WO^T w_i
-        return self._sP @ H.T, x0
+        return self._sP @ self._select(H).T, x0
 
     def full_rank(self, H: np.ndarray, rtol: float = 1e-6) -> bool:
         """dim U_AI = q at this H: the pivots of the Cholesky factor of ``V^T V`` all exceed
         ``rtol`` times the square root of its largest diagonal entry."""
-        V = self._sP @ np.asarray(H, dtype=float).T
+        V = self._sP @ self._select(np.asarray(H, dtype=float)).T
         C = V.T @ V
         try:
             L = np.linalg.cholesky(C)

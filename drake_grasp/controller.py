@@ -42,6 +42,7 @@ from pydrake.systems.framework import EventStatus, LeafSystem
 from drake_grasp._bases import FixedDimensionBases, ObjectFrameBasis
 from drake_grasp.analysis import active_force_closure
 from drake_grasp.contacts import Contact, find_contacts, grasp_from_plant
+from drake_grasp.couplings import actuation_map
 from drake_grasp.diagnostics import (
     STATUS_FALLBACK,
     STATUS_HOLD,
@@ -69,9 +70,10 @@ _SUCCEEDED = EventStatus.Succeeded()
 _STEP, _FAILURES, _SKIPS, _HOLD0 = 0, 1, 2, 3  # _HOLD0 + k: guard-row holds of program k
 
 
-def _baked_discovery_context(plant: MultibodyPlant, scene_graph):
-    """A plant context at default positions whose geometry-query port holds a baked QueryObject."""
+def _baked_discovery_context(plant: MultibodyPlant, scene_graph, q):
+    """A plant context at positions q whose geometry-query port holds a baked QueryObject."""
     plant_context = plant.CreateDefaultContext()
+    plant.SetPositions(plant_context, q)
     sg_context = scene_graph.CreateDefaultContext()
     poses = plant.get_geometry_pose_output_port().Eval(plant_context)
     scene_graph.get_source_pose_port(plant.get_source_id()).FixValue(sg_context, poses)
@@ -131,9 +133,11 @@ def _make_programs(grasp: GraspModel, kinematics: ContactKinematics, *, problem,
     # The reduced form needs Lorentz cones (Clarabel/SCS) and rank G = 6; the cheap basis (constant
     # projector onto Ker G in the object frame) applies when dim U_AI = nu at the nominal grasp
     # (else SVDs every step).
+    # Idle actuators (zero rows of H: no contact on any link they move) are left out of the basis.
+    active = np.flatnonzero(np.abs(grasp.H).max(axis=1) > 0) if grasp.H.size else np.zeros(0, dtype=int)
     frame_basis = None
-    if sub.rank_G == 6 and sub.V_AI.shape[1] == nu:
-        candidate = ObjectFrameBasis(kinematics.G_O, grasp.H)
+    if sub.rank_G == 6 and sub.V_AI.shape[1] == active.size:
+        candidate = ObjectFrameBasis(kinematics.G_O, grasp.H, rows=None if active.size == nu else active)
         if candidate.full_rank(grasp.H):
             frame_basis = candidate
     reduced = fast and primary == 6 and sub.rank_G == 6 and str(solver).lower() != "csdp"
@@ -144,6 +148,19 @@ def _make_programs(grasp: GraspModel, kinematics: ContactKinematics, *, problem,
         programs[fallback] = ForceProgram(n, nu, problem=fallback, weights=weights, **common)
     return dict(subspaces=sub, bases=bases, frame_basis=frame_basis, solver_options=solver_options, closure=closure,
                 programs=programs, problem_order=(primary,) if fallback is None else (primary, fallback))
+
+
+def _grasp_positions(plant: MultibodyPlant, q) -> np.ndarray:
+    if q is None:
+        return plant.GetDefaultPositions()
+    try:
+        q = np.asarray(q, dtype=float).reshape(-1)
+    except (TypeError, ValueError):
+        raise GraspInputError(f"grasp_positions must be numeric ({plant.num_positions()},); got {q!r}") from None
+    if q.shape != (plant.num_positions(),) or not np.all(np.isfinite(q)):
+        raise GraspInputError(f"grasp_positions must be finite with shape ({plant.num_positions()},); "
+                              f"got shape {q.shape}")
+    return q
 
 
 def _nominal_grasp(plant: MultibodyPlant, plant_context, object_body, contacts, scene_graph, mu) -> GraspModel:
@@ -158,10 +175,11 @@ def _nominal_grasp(plant: MultibodyPlant, plant_context, object_body, contacts, 
                 "WholeHandGraspController needs contacts= (a GraspModel from grasp_from_plant or a list of "
                 "Contact) or scene_graph= to discover them at the plant's default positions"
             )
-        contacts = find_contacts(plant, _baked_discovery_context(plant, scene_graph), object_body)
+        q = plant.GetPositions(plant_context)
+        contacts = find_contacts(plant, _baked_discovery_context(plant, scene_graph, q), object_body)
         if not contacts:
-            raise ModelError(f"no hand contact found on '{object_body.name()}' at the plant's default positions")
-    # Re-evaluate G and H at the default positions from the body-fixed contacts.
+            raise ModelError(f"no hand contact found on '{object_body.name()}' at the grasp positions")
+    # Re-evaluate G and H at the grasp positions from the body-fixed contacts.
     return grasp_from_plant(plant, plant_context, object_body, mu=mu, contacts=list(contacts))
 
 
@@ -213,16 +231,31 @@ class WholeHandGraspController(LeafSystem):
             given and SVD bases, equal to :func:`~drake_grasp.analysis.optimize_forces` to
             solver precision.
 
+        couplings: joint couplings ``q0 = ratio q1 + offset`` the plant enforces (e.g. a
+            :class:`~drake_grasp.hands.HandScene`'s ``couplings``: MuJoCo tendons as coupler
+            constraints): H and the gravity compensation then use the actuated generalized
+            force of each coupled pair, ``tau1 + ratio tau0``
+            (:func:`~drake_grasp.couplings.actuation_map`).
+        grasp_positions: (nq,) plant positions of the grasp the contacts and the nominal grasp
+            are taken at (e.g. ``close_hand(...).q``); default the plant's default positions,
+            which :attr:`grasp_positions` then records.
+
+    Attributes (beyond the arguments): ``nominal_grasp``, ``contacts``, ``idle_actuators``
+    (actuators with no contact on any link they move: zero rows of H), ``closure`` (the
+    "auto" test), ``programs``, ``problem_order``.
+
     Raises:
-        ModelError: no contacts (and no scene graph to find them), or an unknown object body.
-        GraspInputError: a bad period, mu_safety, min_normal_force, problem or torque_limits.
+        ModelError: no contacts (and no scene graph to find them), an unknown object body or a
+            coupling naming a joint the plant does not have.
+        GraspInputError: a bad period, mu_safety, min_normal_force, problem, torque_limits or
+            grasp_positions.
     """
 
     def __init__(self, plant: MultibodyPlant, object_body, *, problem="auto", period: float = 1e-3,
                  mu_safety: float = 1.5, min_normal_force: float = 0.5, solver: str = "clarabel",
                  solver_options: dict | None = None, contacts=None, scene_graph=None, mu=None,
                  weights=(1.0, 10.0), gravity_compensation: bool = True, torque_limits=None,
-                 fast: bool = True, fallback_hold_steps: int = 20):
+                 fast: bool = True, fallback_hold_steps: int = 20, couplings=(), grasp_positions=None):
         super().__init__()
         if not isinstance(plant, MultibodyPlant) or not plant.is_finalized():
             raise ModelError("plant must be a finalized MultibodyPlant")
@@ -238,12 +271,20 @@ class WholeHandGraspController(LeafSystem):
         self._plant = plant
         self._context = plant.CreateDefaultContext()  # scratch: every step sets its state first
         self.object_body = resolve_body(plant, object_body)
+        self.grasp_positions = _grasp_positions(plant, grasp_positions)
+        plant.SetPositions(self._context, self.grasp_positions)
+        self.couplings = tuple(couplings or ())
+        self.actuation = actuation_map(plant, self.couplings).E if self.couplings else \
+            plant.MakeActuationMatrix().T  # (nu, nv): tau_act = E tau_v
         self.gravity_compensation = bool(gravity_compensation)
         self.fast = bool(fast)
 
         # Contacts and the nominal grasp.
         grasp = _nominal_grasp(plant, self._context, self.object_body, contacts, scene_graph, mu)
-        self.kinematics = ContactKinematics.from_grasp(plant, self.object_body, grasp)
+        self.kinematics = ContactKinematics.from_grasp(plant, self.object_body, grasp, actuation=self.actuation)
+        grasp = self.kinematics.grasp(self._context)  # H with the couplings
+        names = [plant.get_joint_actuator(i).name() for i in plant.GetJointActuatorIndices()]
+        self.idle_actuators = tuple(nm for nm, row in zip(names, grasp.H, strict=True) if not np.abs(row).max() > 0)
         self.contacts = self.kinematics.contacts
         self.contact_names = grasp.contact_names
         self.nominal_grasp = grasp
@@ -353,7 +394,7 @@ class _ForceStep:
         # Finite stand-ins for clipping (an unlimited actuator is clipped at ±1e6 N·m).
         self.clip_lo = np.where(np.isfinite(ctrl.tau_min), ctrl.tau_min, -1e6)
         self.clip_hi = np.where(np.isfinite(ctrl.tau_max), ctrl.tau_max, 1e6)
-        self.minus_BT = -np.ascontiguousarray(ctrl._plant.MakeActuationMatrix().T)  # u_g = -B^T tau_g
+        self.minus_BT = -np.ascontiguousarray(ctrl.actuation)  # u_g = -E tau_g (E = B^T without couplings)
         self.gravity_compensation = ctrl.gravity_compensation
         self.fallback_hold_steps = ctrl.fallback_hold_steps
         self.n = ctrl.num_contacts

@@ -67,9 +67,14 @@ class ContactKinematics:
         object_body: the object body or its name.
         contacts: Contacts from :func:`find_contacts` / ``GraspModel.contacts``, in the order of x.
         mu: kept for :meth:`grasp`; default from the contacts (1.0 where unknown).
+        actuation: (nu, nv) the map ``E`` from the generalized forces that balance the contacts to
+            actuator torques, so ``H = E J^T R``; default ``B^T`` (one actuator per joint). For coupled
+            joints use :func:`drake_grasp.couplings.actuation_map` (its ``E``: a J1 actuator row adds
+            ``r`` times the J0 column).
     """
 
-    def __init__(self, plant: MultibodyPlant, object_body, contacts: Sequence[Contact], *, mu=None):
+    def __init__(self, plant: MultibodyPlant, object_body, contacts: Sequence[Contact], *, mu=None,
+                 actuation=None):
         self._plant = plant
         self._object_body = resolve_body(plant, object_body)
         contacts = tuple(contacts)
@@ -81,9 +86,15 @@ class ContactKinematics:
         self._n = n
         self._p_OC = np.array([c.p_OC for c in contacts])  # (n, 3)
         self._R_OC = np.array([c.R_OC for c in contacts])  # (n, 3, 3)
-        self._B = plant.MakeActuationMatrix()  # (nv, nu)
-        self._BT = np.ascontiguousarray(self._B.T)
-        self._nu = self._B.shape[1]
+        if actuation is None:
+            actuation = plant.MakeActuationMatrix().T  # tau_act = B^T tau_v for one actuator per joint
+        actuation = np.asarray(actuation, dtype=float)
+        if actuation.ndim != 2 or actuation.shape != (plant.num_actuators(), plant.num_velocities()):
+            raise ModelError(f"actuation must have shape (nu, nv) = ({plant.num_actuators()}, "
+                             f"{plant.num_velocities()}); got {actuation.shape}")
+        self.actuation = actuation
+        self._BT = np.ascontiguousarray(actuation)
+        self._nu = actuation.shape[0]
         welded = {int(b.index()) for b in plant.GetBodiesWeldedTo(plant.world_body())}
         moving = sorted({c.body_index for c in contacts if c.body_index not in welded})
         # The velocities that move each contact body (its path from the world), then the
@@ -154,11 +165,11 @@ class ContactKinematics:
         self.tau_min, self.tau_max = -limits, limits
 
     @classmethod
-    def from_grasp(cls, plant: MultibodyPlant, object_body, grasp: GraspModel) -> ContactKinematics:
+    def from_grasp(cls, plant: MultibodyPlant, object_body, grasp: GraspModel, *, actuation=None) -> ContactKinematics:
         """From a GraspModel made by :func:`grasp_from_plant` (uses ``grasp.contacts`` and ``grasp.mu``)."""
         if grasp.contacts is None:
             raise ModelError("grasp.contacts is None: make the grasp with grasp_from_plant")
-        return cls(plant, object_body, grasp.contacts, mu=grasp.mu)
+        return cls(plant, object_body, grasp.contacts, mu=grasp.mu, actuation=actuation)
 
     @property
     def num_contacts(self) -> int:

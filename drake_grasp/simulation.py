@@ -162,7 +162,8 @@ def simulate(scene: str | os.PathLike = "paper_hand", duration: float = 2.0, dis
              meshcat=None, record: str | os.PathLike | None = None, known_disturbance: bool = True, *,
              time_step: float = 1e-3, contact_approximation: str = "sap", object_body: str | None = None,
              q0=None, realtime_rate: float = 0.0, visualize_period: float = 1 / 64,
-             progress: Callable[[float, float], None] | None = None, progress_period: float = 0.1) -> SimulationLog:
+             progress: Callable[[float, float], None] | None = None, progress_period: float = 0.1,
+             scene_options: Mapping | None = None) -> SimulationLog:
     """Simulates the controlled grasp and returns what happened.
 
     Args:
@@ -181,7 +182,11 @@ def simulate(scene: str | os.PathLike = "paper_hand", duration: float = 2.0, dis
         known_disturbance: feed weight + disturbance to the controller's ``external_wrench``;
             False leaves it assuming the weight only.
         time_step: plant time step [s] (SAP). contact_approximation: "sap" (recommended).
-        object_body, q0: passed to :func:`~drake_grasp.plant.make_grasp_scene`.
+        object_body, q0: passed to :func:`~drake_grasp.scene.make_grasp_scene`. A third-party hand
+            (``"shadow_hand"``, ...) without ``q0`` is first closed on its object with
+            :func:`~drake_grasp.closing.close_hand`.
+        scene_options: further keyword arguments of :func:`~drake_grasp.hands.make_hand_scene`
+            for a third-party hand (e.g. ``{"object": "cylinder", "fix_wrist": False}``).
         realtime_rate: Simulator target rate (0: as fast as possible).
         visualize_period: Meshcat publish period [s].
         progress: called as ``progress(simulated_time_s, wall_time_s)`` every
@@ -204,9 +209,18 @@ def simulate(scene: str | os.PathLike = "paper_hand", duration: float = 2.0, dis
         raise GraspInputError(f"controller must be None or a dict of controller keyword arguments; got "
                               f"{type(controller).__name__}")
     kwargs = dict(controller or {})
+    if scene_options is not None and not isinstance(scene_options, Mapping):
+        raise GraspInputError(f"scene_options must be None or a dict; got {type(scene_options).__name__}")
     gs = make_grasp_scene(scene, time_step=time_step, contact_approximation=contact_approximation,
-                          contact_model="point", object_body=object_body, q0=q0)
+                          contact_model="point", object_body=object_body, q0=q0, **dict(scene_options or {}))
+    if getattr(gs, "couplings", None) is not None and q0 is None:  # a third-party hand: close it first
+        from drake_grasp.closing import close_hand  # closing builds on hands, which builds on scenes
+
+        close_hand(gs)  # sets gs.q0 and the plant's default positions to the closed grasp
     builder, plant = gs.builder, gs.plant
+    kwargs.setdefault("grasp_positions", gs.q0)
+    if getattr(gs, "couplings", None):
+        kwargs.setdefault("couplings", gs.couplings)
     if "contacts" not in kwargs:
         kwargs["scene_graph"] = gs.scene_graph
     ctrl = builder.AddSystem(WholeHandGraspController(plant, gs.object_body, **kwargs))
