@@ -10,6 +10,14 @@ Per hand and object (sphere r = 4 cm, cylinder, box; 0.1 kg; wrist fixed):
 - ``close_s``: :func:`drake_grasp.closing.close_hand` wall time, iterations, penetration;
 - the analysis: G/H shapes and ranks, the four subspace dims, idle actuators, and the
   coupled vs uncoupled verdicts (:func:`drake_grasp.couplings.compare_verdicts`).
+
+The controller on the closed Shadow grasp (sphere, wrist fixed), ``--no-control`` to skip:
+- ``shadow_step_ms_median``: ``WholeHandGraspController.calc_update`` (couplings, idle actuators,
+  the reduced Problem 6) on states within ±2 mrad of the grasp and wrenches within ±0.2 N of the
+  weight, each step's data new;
+- ``shadow_real_time_factor``: ``simulate("shadow_hand", 2 s)`` (SAP, 1 kHz control, the
+  closing not timed), and ``shadow_plant_only_rtf``: the same plant holding the grasp's first
+  command with no controller (the floor the controller adds to).
 """
 
 from __future__ import annotations
@@ -66,17 +74,76 @@ def run_case(hand: str, obj: str, repeat: int, *, fix_wrist: bool = True) -> dic
     }
 
 
+def controller_case(steps: int, duration: float) -> dict:
+    from pydrake.systems.analysis import Simulator
+    from pydrake.systems.primitives import ConstantVectorSource
+
+    from drake_grasp.controller import WholeHandGraspController
+    from drake_grasp.simulation import simulate
+
+    scene = make_hand_scene("shadow_hand", object="sphere")
+    close_hand(scene)
+    plant = scene.plant
+    ctrl = WholeHandGraspController(plant, scene.object_body, scene_graph=scene.scene_graph,
+                                    couplings=scene.couplings, grasp_positions=scene.q0)
+    rng = np.random.default_rng(0)
+    weight, nv = scene.object_weight(), plant.num_velocities()
+    c = ctrl.CreateDefaultContext()
+    out = c.Clone()
+    times, statuses = [], []
+    for _ in range(steps):
+        q = scene.q0.copy()
+        hand_q = [plant.get_joint_actuator(i).joint().position_start() for i in plant.GetJointActuatorIndices()]
+        q[hand_q] += rng.uniform(-2e-3, 2e-3, len(hand_q))
+        ctrl.get_plant_state_input_port().FixValue(c, np.concatenate([q, np.zeros(nv)]))
+        ctrl.get_external_wrench_input_port().FixValue(c, weight + np.concatenate([np.zeros(3),
+                                                                                 rng.uniform(-0.2, 0.2, 3)]))
+        state = out.get_mutable_state()
+        t = time.perf_counter()
+        ctrl.calc_update(c, state)
+        times.append(time.perf_counter() - t)
+        statuses.append(ctrl.get_diagnostics_output_port().Eval(out).status)
+    warm = max(1, steps // 10)
+    log = simulate("shadow_hand", duration=duration)
+    summary = log.summary()
+    # The floor: the same plant with the first command held and no controller.
+    floor = make_hand_scene("shadow_hand", object="sphere")
+    floor.plant.SetDefaultPositions(scene.q0)
+    src = floor.builder.AddSystem(ConstantVectorSource(np.array(log.tau[1])))
+    floor.builder.Connect(src.get_output_port(), floor.plant.get_actuation_input_port())
+    simulator = Simulator(floor.build())
+    t = time.perf_counter()
+    simulator.AdvanceTo(duration)
+    plant_only = duration / (time.perf_counter() - t)
+    return {
+        "shadow_step_ms_median": float(np.median(times[warm:]) * 1e3),
+        "shadow_step_ms_p90": float(np.percentile(times[warm:], 90) * 1e3),
+        "shadow_step_statuses": sorted(set(statuses)),
+        "shadow_real_time_factor": summary["real_time_factor"],
+        "shadow_plant_only_rtf": plant_only,
+        "shadow_hold": {k: summary[k] for k in ("max_drift_m", "min_contacts", "num_controller_contacts",
+                                                "solve_failures", "step_time_median_ms", "problems_used")},
+        "idle_actuators": list(ctrl.idle_actuators), "couplings": len(ctrl.couplings),
+        "controller_steps": steps, "sim_duration_s": duration,
+    }
+
+
 def main(argv=None) -> dict:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--out", default=os.path.join(os.path.dirname(os.path.abspath(__file__)), "shadow_results.json"))
     ap.add_argument("--repeat", type=int, default=20)
     ap.add_argument("--hands", nargs="+", default=["shadow_hand", "adroit_hand"])
     ap.add_argument("--objects", nargs="+", default=["sphere", "cylinder", "box"])
+    ap.add_argument("--no-control", action="store_true", help="skip the controller step and closed loop")
+    ap.add_argument("--steps", type=int, default=1000, help="controller steps timed")
+    ap.add_argument("--duration", type=float, default=2.0, help="closed-loop simulated time [s]")
     args = ap.parse_args(argv)
     cases = [run_case(h, o, args.repeat) for h in args.hands for o in args.objects]
     if "shadow_hand" in args.hands:
         cases.append(run_case("shadow_hand", "sphere", args.repeat, fix_wrist=False))
     res = {"machine": platform.platform(), "python": platform.python_version(), "cases": cases}
+    if not args.no_control:
+        res.update(controller_case(args.steps, args.duration))
     with open(args.out, "w") as f:
         json.dump(res, f, indent=2)
     for c in cases:
@@ -89,6 +156,10 @@ def main(argv=None) -> dict:
         for k in ("coupled", "uncoupled"):
             print(f"    {k:9s} margin {v[k]['active_closure_margin']:.3f}  mu* {v[k]['mu_threshold']:.3f}  "
                   f"heaviest {v[k]['heaviest_held_kg']:.3f} kg  dims {v[k]['dims']}")
+    if not args.no_control:
+        print(f"controller step {res['shadow_step_ms_median']:.3f} ms (p90 {res['shadow_step_ms_p90']:.3f}); "
+              f"closed loop RTF {res['shadow_real_time_factor']:.2f} (plant alone {res['shadow_plant_only_rtf']:.2f}); "
+              f"hold {res['shadow_hold']}")
     return res
 
 

@@ -21,7 +21,6 @@ from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
-from pydrake.multibody.tree import BodyIndex, JacobianWrtVariable
 
 from drake_grasp.analysis import active_feasibility, active_force_closure, mu_threshold
 from drake_grasp.contacts import grasp_from_plant
@@ -29,6 +28,7 @@ from drake_grasp.errors import ModelError
 from drake_grasp.example import gravity_wrench
 from drake_grasp.grasp import GraspModel
 from drake_grasp.hands import as_couplings, find_hand_contacts
+from drake_grasp.kinematics import ContactKinematics
 from drake_grasp.subspaces import decompose
 
 __all__ = ["ActuationMap", "CoupledGrasp", "actuation_map", "compare_verdicts", "coupled_grasp", "heaviest_held"]
@@ -156,16 +156,10 @@ def coupled_grasp(plant, context, object_body, *, couplings=(), contacts=None, m
             raise ModelError(f"no hand contact within distance_tol={distance_tol} m of the object")
     base = grasp_from_plant(plant, plant_context, object_body, mu=mu, contacts=contacts)
     amap = actuation_map(plant, couplings)
-    n = len(base.contacts)
-    JtR = np.empty((plant.num_velocities(), 3 * n))
-    world = plant.world_frame()
-    for i, c in enumerate(base.contacts):
-        J = plant.CalcJacobianTranslationalVelocity(plant_context, JacobianWrtVariable.kV,
-                                                    plant.get_body(BodyIndex(c.body_index)).body_frame(), c.p_BC,
-                                                    world, world)
-        JtR[:, 3 * i:3 * i + 3] = J.T @ c.R_WC
-    H = amap.E @ JtR
-    Zx = amap.Z @ JtR
+    # H = E J^T R and the zero rows Z J^T R, the same way the controller updates H per step.
+    H = ContactKinematics(plant, object_body, base.contacts, actuation=amap.E).update_H(plant_context)
+    Zx = ContactKinematics(plant, object_body, base.contacts, actuation=amap.Z).update_H(plant_context) \
+        if amap.Z.shape[0] else np.zeros((0, H.shape[1]))
     names = [plant.get_joint_actuator(i).name() for i in plant.GetJointActuatorIndices()]
     idle = tuple(nm for nm, row in zip(names, H, strict=True) if not np.any(np.abs(row) > 1e-12))
     kw = dict(contact_names=base.contact_names, contacts=base.contacts)

@@ -89,9 +89,9 @@ class ContactKinematics:
         if actuation is None:
             actuation = plant.MakeActuationMatrix().T  # tau_act = B^T tau_v for one actuator per joint
         actuation = np.asarray(actuation, dtype=float)
-        if actuation.ndim != 2 or actuation.shape != (plant.num_actuators(), plant.num_velocities()):
-            raise ModelError(f"actuation must have shape (nu, nv) = ({plant.num_actuators()}, "
-                             f"{plant.num_velocities()}); got {actuation.shape}")
+        if actuation.ndim != 2 or actuation.shape[1] != plant.num_velocities():
+            raise ModelError(f"actuation must have shape (rows, nv) with nv = {plant.num_velocities()} "
+                             f"(usually rows = nu = {plant.num_actuators()}); got {actuation.shape}")
         self.actuation = actuation
         self._BT = np.ascontiguousarray(actuation)
         self._nu = actuation.shape[0]
@@ -162,7 +162,8 @@ class ContactKinematics:
         limits = np.array(
             [plant.get_joint_actuator(i).effort_limit() for i in plant.GetJointActuatorIndices()]
         )
-        self.tau_min, self.tau_max = -limits, limits
+        # Actuator limits apply to actuator rows; other rows (e.g. zero-torque rows of free joints) get none.
+        self.tau_min, self.tau_max = (-limits, limits) if self._nu == limits.size else (None, None)
 
     @classmethod
     def from_grasp(cls, plant: MultibodyPlant, object_body, grasp: GraspModel, *, actuation=None) -> ContactKinematics:
