@@ -315,3 +315,21 @@ class GraspModel:
     def with_mu(self, mu) -> GraspModel:
         """A copy with another friction coefficient."""
         return GraspModel(self.G, self.H, mu, self.tau_min, self.tau_max, self.contact_names, self.contacts)
+
+    def save(self, path) -> str:
+        """Writes this grasp to ``path`` (``.npz`` or MATLAB ``.mat``, by suffix); returns the path.
+
+        The variable names (``G``, ``G_syngrasp`` with SynGrasp's ``[force; torque]`` rows, ``H``,
+        ``mu``, ``tau_min``, ``tau_max``, ``contact_names``, contact arrays) are listed in
+        :mod:`drake_grasp.export`.
+        """
+        from drake_grasp.export import save_grasp  # export imports this module
+
+        return save_grasp(self, path)
+
+    @classmethod
+    def load(cls, path) -> GraspModel:
+        """Reads a grasp written by :meth:`save` (``.npz`` or ``.mat``); exact round trip."""
+        from drake_grasp.export import load_grasp
+
+        return load_grasp(path)

@@ -130,6 +130,20 @@ class Subspaces:
         """2-norms of the four parts of x."""
         return {k: float(np.linalg.norm(v)) for k, v in self.split(x).items()}
 
+    def save(self, path) -> str:
+        """Writes the bases, ranks, strict dimensions and principal angles to ``path`` (``.npz`` or
+        MATLAB ``.mat``, by suffix; names in :mod:`drake_grasp.export`); returns the path."""
+        from drake_grasp.export import save_subspaces  # export imports this module
+
+        return save_subspaces(self, path)
+
+    @classmethod
+    def load(cls, path) -> Subspaces:
+        """Reads subspaces written by :meth:`save` (``.npz`` or ``.mat``); exact round trip."""
+        from drake_grasp.export import load_subspaces
+
+        return load_subspaces(path)
+
 
 def decompose(grasp: GraspModel, rtol: float = 1e-9) -> Subspaces:
     """Splits R^{3n} into active/passive × object/internal subspaces.

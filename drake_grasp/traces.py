@@ -15,14 +15,12 @@ and :mod:`drake_grasp.figures` marks infeasible iterates with hollow markers.
 
 :func:`solve_problem6_reduced` is Problem 6 as the paper writes it, over
 z_AI instead of over x with ``V_PI^T x = 0`` (the paper's Remark 1); its
-trace is problem "6z". :func:`_to_jsonable` lives here because
-:meth:`IterationTrace.to_dict` is its first user in the import order
-(traces <- report <- figures).
+trace is problem "6z". :meth:`IterationTrace.to_dict` makes its arrays JSON-friendly with
+:func:`drake_grasp.export.to_jsonable`.
 """
 
 from __future__ import annotations
 
-import math
 import time
 from dataclasses import dataclass
 
@@ -30,6 +28,7 @@ import numpy as np
 from pydrake.solvers import MathematicalProgram
 
 from drake_grasp.analysis import ForceSolution, optimize_forces
+from drake_grasp.export import to_jsonable
 from drake_grasp.grasp import GraspModel, friction_cone_ratio
 from drake_grasp.programs import ForceProgram
 from drake_grasp.solvers import make_solver, solve_info
@@ -46,28 +45,6 @@ TRACE_METHOD = (
     "Clarabel re-solved from scratch with max_iter = k (k = 0..K) on the same MathematicalProgram; "
     "Drake returns the capped iterate (kIterationLimit)."
 )
-
-
-def _to_jsonable(value):
-    """Numpy scalars/arrays, tuples and non-finite floats → JSON-friendly Python values."""
-    if isinstance(value, dict):
-        return {str(k): _to_jsonable(v) for k, v in value.items()}
-    if isinstance(value, (list, tuple)):
-        return [_to_jsonable(v) for v in value]
-    if isinstance(value, np.ndarray):
-        return _to_jsonable(value.tolist())
-    if isinstance(value, (np.bool_, bool)):
-        return bool(value)
-    if isinstance(value, (np.integer,)):
-        return int(value)
-    if isinstance(value, (float, np.floating)):
-        v = float(value)
-        if math.isnan(v):
-            return None
-        if math.isinf(v):
-            return "inf" if v > 0 else "-inf"
-        return v
-    return value
 
 
 @dataclass(frozen=True)
@@ -116,7 +93,7 @@ class IterationTrace:
 
     def to_dict(self) -> dict:
         """JSON-friendly view (arrays as lists)."""
-        return _to_jsonable({
+        return to_jsonable({
             "problem": str(self.problem),
             "iterations": self.iterations,
             "cost": self.cost,
