@@ -1,17 +1,24 @@
-"""The analysis report: the paper's Section VI end to end, its terminal rendering, solver comparison, any hand.
+"""The analysis reports as typed results: the paper's Section VI, any hand, a closed-loop run's verdict.
 
-Everything here sits on top of the analysis core (:mod:`drake_grasp.problems`,
-:mod:`drake_grasp.subspaces`) and returns plain dicts of floats, ints, strings
-and lists, so a report serializes straight to JSON (``report.json`` of
-``drake-grasp demo``).
+Each function returns a dataclass whose public attributes hold the live objects
+(:class:`~drake_grasp.grasp.GraspModel`, :class:`~drake_grasp.subspaces.Subspaces`,
+:class:`~drake_grasp.analysis.ForceSolution`, :class:`~drake_grasp.traces.IterationTrace`,
+:class:`~drake_grasp.simulation.SimulationLog`) and whose :meth:`to_dict` / :meth:`to_json`
+give the JSON-friendly sections (``report.json`` of ``drake-grasp demo``). Item access
+``report["closure"]`` reads those sections, as the dicts returned before did.
 
-A report's iteration traces and reduced Problem 6 come from :mod:`drake_grasp.traces`;
-its figures are drawn by :func:`drake_grasp.figures.save_figures`.
+Nothing here prints: the terminal text is :mod:`drake_grasp.text` (the ``format_*``
+names are re-exported here for old callers); figures are :mod:`drake_grasp.figures`;
+the solver comparison is :mod:`drake_grasp.comparison` (re-exported here too).
 """
 
 from __future__ import annotations
 
+import json
 import time
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -23,24 +30,38 @@ from drake_grasp.analysis import (
     mu_threshold,
     optimize_forces,
 )
+from drake_grasp.comparison import SolverComparison, solver_comparison
 from drake_grasp.errors import SolverUnavailableError
+from drake_grasp.export import grasp_arrays, subspace_arrays, to_jsonable
 from drake_grasp.grasp import GraspModel
-from drake_grasp.solvers import SOLVERS, available_solvers
 from drake_grasp.subspaces import Subspaces, decompose
-from drake_grasp.traces import TRACE_METHOD, _to_jsonable, iteration_trace, solve_problem6_reduced
+from drake_grasp.text import (
+    format_analysis,
+    format_report,
+    format_simulation_summary,
+    format_solver_comparison,
+)
+from drake_grasp.traces import iteration_trace, solve_problem6_reduced
 
 __all__ = [
     "PAPER_VALUES",
+    "ZERO_ANGLE_DEG",
+    "GraspAnalysis",
+    "PaperReport",
+    "SimulationVerdict",
+    "SolverComparison",
     "analyze_grasp",
     "format_analysis",
     "format_report",
     "format_simulation_summary",
     "format_solver_comparison",
+    "matrices_section",
     "paper_report",
     "save_report_json",
+    "simulation_extras",
+    "simulation_verdict",
     "solution_summary",
     "solver_comparison",
-    "simulation_extras",
 ]
 
 #: What the paper's Section VI states, for the side-by-side table.
@@ -54,8 +75,9 @@ PAPER_VALUES = {
     "weights": [1.0, 10.0],
 }
 
-
-_ZERO_ANGLE_DEG = 1e-3
+#: Principal angles below this [deg] count as zero (arccos near 1 loses half the digits: angles of ~1e-6 deg are
+#: round-off zeros), above 90 minus this as right angles.
+ZERO_ANGLE_DEG = 1e-3
 
 
 def _noop(_msg: str) -> None:
@@ -63,40 +85,180 @@ def _noop(_msg: str) -> None:
 
 
 # ---------------------------------------------------------------------------------------------------------------------
-# summaries
+# a closed-loop run: held or lost
+
+
+@dataclass(frozen=True)
+class SimulationVerdict:
+    """Whether a closed-loop run held the object, and its friction use after the contact-onset transient.
+
+    Computed from a :class:`~drake_grasp.simulation.SimulationLog`'s public arrays by :func:`simulation_verdict`.
+
+    Attributes:
+        held: every state finite, max drift < ``drift_limit_m`` and every contact pushing (f_n > 0) at
+            every row from ``settle_time_s`` on; else the grasp is "lost".
+        max_drift_m, drift_limit_m: the object origin's largest distance from its start, and the limit [m].
+        settle_time_s: rows before it are left out of the contact check (the run starts at exact tangency,
+            with no contact force yet) [s].
+        num_contacts, min_contacts: the controller's contacts, and the fewest pushing after settling.
+        lost_contacts: names of the contacts that stopped pushing at some row after settling.
+        onset_s: the contact-onset transient is the window ``t < onset_s`` [s]: the fingers close on the
+            object and the friction forces build up, touching the cone's edge (|f_t|/f_n up to 1 = mu).
+        max_cone_ratio_onset: the largest |f_t|/f_n within the onset window.
+        max_cone_ratio_after: the largest |f_t|/f_n after it (NaN for a run shorter than ``onset_s``),
+            ``max_cone_ratio_after_time_s`` when, ``cone_ratio_after`` per contact.
+        mu, mu_design: the true friction and the one the controller designs with (mu / safety factor).
+        over_design: contacts whose ratio after the onset exceeds the design mu (they use the safety margin).
+        slipping: contacts whose ratio after the onset reaches the true mu (sliding).
+    """
+
+    held: bool
+    max_drift_m: float
+    drift_limit_m: float
+    settle_time_s: float
+    num_contacts: int
+    min_contacts: int
+    lost_contacts: tuple
+    onset_s: float
+    max_cone_ratio_onset: float
+    max_cone_ratio_after: float
+    max_cone_ratio_after_time_s: float
+    cone_ratio_after: dict
+    mu: float
+    mu_design: float
+    over_design: tuple
+    slipping: tuple
+
+    @property
+    def verdict(self) -> str:
+        """"held" or "lost"."""
+        return "held" if self.held else "lost"
+
+    def to_dict(self) -> dict:
+        out = {k: getattr(self, k) for k in self.__dataclass_fields__}
+        out["verdict"] = self.verdict
+        return to_jsonable(out)
+
+
+def simulation_verdict(log, *, drift_limit: float = 1e-3, settle_time: float = 0.05,
+                       onset: float = 0.1) -> SimulationVerdict:
+    """Held (drift < ``drift_limit`` [m] and every contact kept after ``settle_time`` [s]) or lost, and the
+    friction-cone ratios after the contact-onset window ``t < onset`` [s] (see :class:`SimulationVerdict`)."""
+    t = np.asarray(log.times)
+    names = tuple(log.contact_names)
+    n = len(names)
+    fn = np.asarray(log.x_sim).reshape(len(t), n, 3)[:, :, 2]
+    pushing = fn > 1e-6
+    ratio = np.where(pushing, np.asarray(log.cone_ratio), 0.0)
+    settled = t >= min(settle_time, t[-1])
+    lost = tuple(name for i, name in enumerate(names) if not np.all(pushing[settled, i]))
+    drift = np.linalg.norm(np.asarray(log.p_WO) - np.asarray(log.p_WO)[0], axis=1)
+    finite = bool(np.all(np.isfinite(log.p_WO)) and np.all(np.isfinite(log.x_sim)) and np.all(np.isfinite(log.tau)))
+    max_drift = float(np.max(drift)) if finite else float("inf")
+    mu, mu_design = float(np.min(log.mu)), float(np.min(log.mu_design))
+    during, after = t < onset, t >= onset
+    per_contact = {name: float(np.max(ratio[after, i])) for i, name in enumerate(names)} if after.any() else {}
+    if after.any():
+        k = int(np.argmax(np.max(ratio[after], axis=1)))
+        max_after, when = float(np.max(ratio[after])), float(t[after][k])
+    else:
+        max_after, when = float("nan"), float("nan")
+    return SimulationVerdict(
+        held=finite and max_drift < drift_limit and not lost, max_drift_m=max_drift, drift_limit_m=drift_limit,
+        settle_time_s=settle_time, num_contacts=n, min_contacts=int(np.min(np.sum(pushing[settled], axis=1))),
+        lost_contacts=lost, onset_s=onset,
+        max_cone_ratio_onset=float(np.max(ratio[during])) if during.any() else float("nan"),
+        max_cone_ratio_after=max_after, max_cone_ratio_after_time_s=when, cone_ratio_after=per_contact,
+        mu=mu, mu_design=mu_design,
+        over_design=tuple(k for k, v in per_contact.items() if v > mu_design),
+        slipping=tuple(k for k, v in per_contact.items() if v >= mu * (1 - 1e-3)))
+
+
+def simulation_extras(log, *, settle_time: float = 0.01) -> dict:
+    """Numbers the summary leaves out: contact count after the first ``settle_time`` s (at t = 0 the
+    discrete contact results are still empty) and the final passive-internal part of x_sim - x_opt."""
+    t = np.asarray(log.times)
+    after = t >= settle_time
+    pi = log.diff_norms["PI"]
+    return to_jsonable({
+        "settle_time_s": settle_time,
+        "min_contacts_after_settle": int(np.min(log.num_contacts[after])) if after.any() else None,
+        "final_passive_internal_diff_N": float(pi[-1]),
+        "max_passive_internal_diff_N": float(np.nanmax(pi)),
+    })
+
+
+class _Sections:
+    """Item access to the JSON-friendly sections (``report["closure"]``), as the old dict results had."""
+
+    def to_dict(self) -> dict:  # pragma: no cover - every subclass defines it
+        raise NotImplementedError
+
+    def to_json(self, **kwargs) -> str:
+        """The sections as a JSON string (``json.dumps`` keyword arguments pass through; default indent 2)."""
+        kwargs.setdefault("indent", 2)
+        return json.dumps(self.to_dict(), **kwargs)
+
+    def _items(self) -> dict:
+        return self.to_dict()
+
+    def __getitem__(self, key: str):
+        return self._items()[key]
+
+    def __contains__(self, key) -> bool:
+        return key in self._items()
+
+    def keys(self):
+        return self._items().keys()
+
+    def get(self, key, default=None):
+        return self._items().get(key, default)
+
+
+def matrices_section(grasp: GraspModel, sub: Subspaces | None = None) -> dict:
+    """G, H (and G_syngrasp, mu, limits, names) and the four bases as JSON lists (``--json --matrices``);
+    names as in :mod:`drake_grasp.export`."""
+    out = {k: v for k, v in grasp_arrays(grasp, contacts=False).items() if not k.startswith("drake_grasp_")}
+    if sub is not None:
+        out.update({k: v for k, v in subspace_arrays(sub).items() if k.startswith("V_")})
+    return to_jsonable(out)
+
+
+# ---------------------------------------------------------------------------------------------------------------------
+# sections
 
 
 def solution_summary(sol: ForceSolution, sub: Subspaces | None = None) -> dict:
-    """The numbers the report shows for one Problem 4/5/6 solution (JSON-friendly)."""
+    """The numbers the report shows for one Problem 4/5/6 solution (JSON-friendly; NaN → None if unsolved)."""
+    ok = sol.success
     out = {
         "problem": sol.problem,
         "solver": sol.solver,
         "cone": sol.cone,
-        "success": sol.success,
+        "success": ok,
         "status": sol.status,
         "cost": sol.cost,
         "tau": sol.tau,
-        "tau_norm": float(np.linalg.norm(sol.tau)) if sol.success else float("nan"),
-        "tau_max_abs": float(np.max(np.abs(sol.tau))) if sol.success and sol.tau.size else float("nan"),
+        "tau_norm": float(np.linalg.norm(sol.tau)) if ok else float("nan"),
+        "tau_max_abs": float(np.max(np.abs(sol.tau))) if ok and sol.tau.size else float("nan"),
         "passive_internal_norm": sol.passive_internal_norm,
         "part_norms": {k: float(np.linalg.norm(v)) for k, v in sol.parts.items()},
         "normal_forces": sol.x[2::3],
-        "max_cone_ratio": float(np.max(sol.cone_ratio)) if sol.success else float("nan"),
+        "max_cone_ratio": float(np.max(sol.cone_ratio)) if ok else float("nan"),
         "iterations": sol.iterations,
         "solve_time": sol.solve_time,
         "residual": sol.residual,
         "x": sol.x,
     }
-    return _to_jsonable(out)
+    return to_jsonable(out)
 
 
 def _subspace_section(grasp: GraspModel, sub: Subspaces) -> dict:
     ang = np.degrees(sub.principal_angles)
-    # arccos near 1 loses half the digits: angles of ~1e-6 deg are round-off zeros
-    zero = int(np.sum(ang < _ZERO_ANGLE_DEG))
-    right = int(np.sum(ang > 90 - _ZERO_ANGLE_DEG))
-    inner = ang[(ang >= _ZERO_ANGLE_DEG) & (ang <= 90 - _ZERO_ANGLE_DEG)]
-    return _to_jsonable({
+    zero = int(np.sum(ang < ZERO_ANGLE_DEG))
+    right = int(np.sum(ang > 90 - ZERO_ANGLE_DEG))
+    inner = ang[(ang >= ZERO_ANGLE_DEG) & (ang <= 90 - ZERO_ANGLE_DEG)]
+    return to_jsonable({
         "G_shape": list(grasp.G.shape),
         "H_shape": list(grasp.H.shape),
         "rank_G": sub.rank_G,
@@ -137,17 +299,17 @@ def _closure_section(grasp, w, sub, progress, thresholds=True, threshold_tol=1e-
             "active_closure": mu_threshold(grasp, "active_closure", tol=threshold_tol),
             "active_feasibility": mu_threshold(grasp, "active_feasibility", w, tol=threshold_tol),
         }
-    return _to_jsonable(out)
+    return to_jsonable(out)
 
 
 def _problems_section(grasp, w, sub, weights) -> tuple[dict, dict]:
     sols = {p: optimize_forces(grasp, w, problem=p, weights=weights, subspaces=sub) for p in (4, 5, 6)}
     out = {str(p): solution_summary(s, sub) for p, s in sols.items()}
     red = solve_problem6_reduced(grasp, w, subspaces=sub)
-    out["6z"] = _to_jsonable({k: v for k, v in red.items()})
+    out["6z"] = to_jsonable(dict(red))
     if sols[5].success and sols[6].success:
         no_pi5 = sols[5].x - sols[5].parts["PI"]
-        out["comparison"] = _to_jsonable({
+        out["comparison"] = to_jsonable({
             "p5_minus_p6_x_max_abs": float(np.max(np.abs(sols[5].x - sols[6].x))),
             "p5_without_PI_minus_p6_max_abs": float(np.max(np.abs(no_pi5 - sols[6].x))),
             "p6_minus_p6z_cost": float(sols[6].cost - red["cost"]) if red["success"] else float("nan"),
@@ -159,21 +321,74 @@ def _problems_section(grasp, w, sub, weights) -> tuple[dict, dict]:
 # the paper's example
 
 
+@dataclass
+class PaperReport(_Sections):
+    """What :func:`paper_report` computed.
+
+    Attributes (live objects):
+        grasp: the paper's example (:func:`~drake_grasp.example.paper_example`).
+        w_ext: (6,) the external wrench ``[torque; force]`` in W about the object origin [N·m; N].
+        subspaces: its :class:`~drake_grasp.subspaces.Subspaces`.
+        solutions: ``{4: ForceSolution, 5: ..., 6: ...}``.
+        traces: ``{"4": IterationTrace, "5", "6", "6z"}`` (a trace is missing if its problem did not solve).
+        sim_log: the closed loop's :class:`~drake_grasp.simulation.SimulationLog`, or None.
+        verdict: the run's :class:`SimulationVerdict`, or None.
+        sections: the JSON-friendly sections "meta", "paper", "subspaces", "closure", "problems", "traces",
+            "simulation" (what ``report["..."]`` reads; note ``report["subspaces"]`` is the summary dict,
+            ``report.subspaces`` the bases).
+        figures: paths of the figures written for it (set by the caller, e.g. the CLI).
+    """
+
+    grasp: GraspModel
+    w_ext: np.ndarray
+    subspaces: Subspaces
+    solutions: dict
+    traces: dict
+    sim_log: Any
+    verdict: SimulationVerdict | None
+    sections: dict
+    figures: list = field(default_factory=list)
+
+    def to_dict(self, *, matrices: bool = False) -> dict:
+        """The sections (plus "figures" when set, "matrices" on request), JSON-friendly."""
+        out = dict(self.sections)
+        if self.figures:
+            out["figures"] = [str(f) for f in self.figures]
+        if matrices:
+            out["matrices"] = matrices_section(self.grasp, self.subspaces)
+        return to_jsonable(out)
+
+    def _items(self) -> dict:  # the sections themselves, not copies: report["meta"]["x"] = ... sticks
+        return {**self.sections, "figures": [str(f) for f in self.figures]} if self.figures else self.sections
+
+    def __setitem__(self, key: str, value) -> None:  # the old dict's rep["figures"] = ... keeps working
+        if key == "figures":
+            self.figures = list(value)
+        else:
+            self.sections[key] = value
+
+    def save_json(self, path, *, matrices: bool = False) -> str:
+        """Writes :meth:`to_dict` as JSON; returns the path."""
+        Path(path).write_text(json.dumps(self.to_dict(matrices=matrices), indent=2) + "\n")
+        return str(path)
+
+
 def paper_report(mu: float = 1.0, *, quick: bool = False, simulate: bool = True, sim_duration: float | None = None,
-                 weights=(1.0, 10.0), progress=None) -> dict:
-    """The paper's Section VI example end to end, as a JSON-friendly dict.
+                 weights=(1.0, 10.0), progress=None) -> PaperReport:
+    """The paper's Section VI example end to end.
 
     Args:
-        mu: friction coefficient (the paper states none).
+        mu: friction coefficient of the analysis (the paper states none). The simulation
+            uses the model's own friction (mu = 1 in ``models/``).
         quick: coarser thresholds (tol 1e-3), a 0.5 s simulation.
         simulate: run the closed-loop simulation (needs :mod:`drake_grasp.simulation`).
         sim_duration: simulation length [s]; default 2.0 (0.5 if quick).
+        weights: (W1, W2) of Problem 5.
         progress: callable(str) for progress lines (e.g. printing to stderr).
 
     Returns:
-        dict with keys "meta", "subspaces", "closure", "problems", "traces", "simulation", "paper";
-        the :class:`IterationTrace` objects and the ForceSolutions are in the private key "_objects"
-        (dropped by :func:`save_report_json`).
+        :class:`PaperReport`. An infeasible problem (e.g. Problem 6 at mu < 0.568) is reported with
+        its status and NaN (JSON null) numbers, and its iteration trace is left out.
     """
     from drake_grasp.example import paper_example
 
@@ -182,18 +397,18 @@ def paper_report(mu: float = 1.0, *, quick: bool = False, simulate: bool = True,
     grasp, w = paper_example(mu)
     sub = decompose(grasp)
     progress("subspaces and principal angles")
-    report = {
-        "meta": _to_jsonable({"example": "paper Section VI (4 fingers x 2 links + palm, 9 contacts)", "mu": mu,
-                              "weights": list(weights), "w_ext": w, "quick": quick,
-                              "conventions": "x_i = (t1, t2, n), n into the object; wrench [torque; force] in W "
-                                             "about the object origin; G x + w_ext = 0; tau = H x"}),
+    sections = {
+        "meta": to_jsonable({"example": "paper Section VI (4 fingers x 2 links + palm, 9 contacts)", "mu": mu,
+                             "weights": list(weights), "w_ext": w, "quick": quick,
+                             "conventions": "x_i = (t1, t2, n), n into the object; wrench [torque; force] in W "
+                                            "about the object origin; G x + w_ext = 0; tau = H x"}),
         "paper": PAPER_VALUES,
         "subspaces": _subspace_section(grasp, sub),
     }
     progress("force closure, active force closure, active feasibility")
-    report["closure"] = _closure_section(grasp, w, sub, progress, threshold_tol=1e-3 if quick else 1e-4)
+    sections["closure"] = _closure_section(grasp, w, sub, progress, threshold_tol=1e-3 if quick else 1e-4)
     progress("Problems 4, 5, 6 (and 6 over z_AI)")
-    report["problems"], sols = _problems_section(grasp, w, sub, weights)
+    sections["problems"], sols = _problems_section(grasp, w, sub, weights)
     progress("iteration traces (re-solving with max_iter = 0..K)")
     traces = {}
     for p in (4, 5, 6, "6z"):
@@ -201,314 +416,89 @@ def paper_report(mu: float = 1.0, *, quick: bool = False, simulate: bool = True,
             traces[str(p)] = iteration_trace(grasp, w, p, weights=weights, subspaces=sub)
         except (ValueError, SolverUnavailableError) as exc:
             progress(f"  trace of Problem {p} unavailable: {exc}")
-    report["traces"] = {k: t.to_dict() for k, t in traces.items()}
-    report["simulation"] = _simulation_section(simulate, quick, sim_duration, progress)
-    report["meta"]["elapsed_s"] = time.perf_counter() - t_start
-    report["_objects"] = {"grasp": grasp, "w_ext": w, "subspaces": sub, "solutions": sols, "traces": traces,
-                          "sim_log": report["simulation"].pop("_log", None)}
-    return report
+    sections["traces"] = {k: t.to_dict() for k, t in traces.items()}
+    sim, log, verdict = _simulation_section(simulate, quick, sim_duration, progress)
+    sections["simulation"] = sim
+    sections["meta"]["elapsed_s"] = time.perf_counter() - t_start
+    return PaperReport(grasp=grasp, w_ext=w, subspaces=sub, solutions=sols, traces=traces, sim_log=log,
+                       verdict=verdict, sections=sections)
 
 
-def _simulation_section(simulate: bool, quick: bool, duration: float | None, progress) -> dict:
+def _simulation_section(simulate: bool, quick: bool, duration: float | None, progress):
     if not simulate:
-        return {"available": False, "reason": "not requested"}
+        return {"available": False, "reason": "not requested"}, None, None
     try:
         from drake_grasp.simulation import simulate as run_simulation
     except ImportError as exc:
-        return {"available": False, "reason": f"drake_grasp.simulation unavailable ({exc})"}
+        return {"available": False, "reason": f"drake_grasp.simulation unavailable ({exc})"}, None, None
     duration = duration if duration is not None else (0.5 if quick else 2.0)
     progress(f"closed-loop simulation of the paper hand ({duration:g} s)")
     t0 = time.perf_counter()
     log = run_simulation(scene="paper_hand", duration=duration)
+    verdict = simulation_verdict(log)
     out = {"available": True, "scene": "paper_hand", "duration_s": duration,
-           "wall_time_s": time.perf_counter() - t0, "summary": _to_jsonable(log.summary())}
+           "wall_time_s": time.perf_counter() - t0, "summary": to_jsonable(log.summary()),
+           "verdict": verdict.to_dict()}
     try:
         out["extras"] = simulation_extras(log)
     except (AttributeError, KeyError, ValueError):
         pass
-    out["_log"] = log
-    return out
+    return out, log, verdict
 
 
-def save_report_json(report: dict, path) -> None:
-    """Writes the report (without its private "_objects") as JSON."""
-    import json
-    from pathlib import Path
-
-    public = {k: v for k, v in report.items() if not k.startswith("_")}
-    Path(path).write_text(json.dumps(_to_jsonable(public), indent=2) + "\n")
-
-
-def _fmt(v, spec=".4g"):
-    if v is None:
-        return "-"
-    if isinstance(v, str):
-        return v
-    if isinstance(v, bool):
-        return "yes" if v else "no"
-    try:
-        return format(v, spec)
-    except (TypeError, ValueError):
-        return str(v)
-
-
-_SIM_KEYS = (
-    ("max_drift_m", "max object drift [m]", ".3g"),
-    ("min_contacts", "min contacts (pushing)", "d"),
-    ("max_cone_ratio", "max |f_t|/f_n (simulated)", ".3f"),
-    ("mu_design", "design mu (mu / safety)", ".3g"),
-    ("max_abs_tau", "max |tau| [N*m]", ".3g"),
-    ("tau_limit", "torque limit [N*m]", ".3g"),
-    ("all_finite", "all finite", ""),
-    ("solve_failures", "solve failures", "d"),
-    ("fallback_steps", "fallback steps", "d"),
-    ("problems_used", "problems used", ""),
-    ("step_time_median_ms", "control step median [ms]", ".3g"),
-    ("real_time_factor", "real-time factor", ".2f"),
-    ("passive_internal_fraction", "share of (x_sim - x_opt) in U_PI", ".3f"),
-)
-
-
-def format_simulation_summary(summary: dict, extras: dict | None = None) -> list[str]:
-    """Lines for the headline numbers of ``SimulationLog.summary()`` (unknown keys are skipped)."""
-    lines = []
-    for key, label, spec in _SIM_KEYS:
-        if key in summary:
-            v = summary[key]
-            lines.append(f"  {label:<36} {_fmt(v, spec) if spec else _fmt(v) if isinstance(v, bool) else v}")
-    rms = summary.get("diff_rms_norms")
-    if isinstance(rms, dict):
-        lines.append(f"  {'rms of x_sim - x_opt parts [N]':<36} "
-                     + ", ".join(f"{k} {_fmt(v, '.3g')}" for k, v in rms.items()))
-    if extras:
-        lines.append(f"  {'min contacts after ' + format(extras['settle_time_s'], 'g') + ' s':<36} "
-                     f"{extras['min_contacts_after_settle']}")
-    return lines
-
-
-def _threshold(v) -> str:
-    if v is None or v == "inf":
-        return "none found up to mu = 10"
-    return "any mu > 0" if v <= 1.001e-3 else f"{v:.3f}"
-
-
-def format_report(report: dict) -> str:
-    """The terminal rendering of :func:`paper_report`."""
-    lines = []
-    meta, sub, clo, pro = report["meta"], report["subspaces"], report["closure"], report["problems"]
-    paper = report["paper"]
-    lines.append("drake_grasp: the paper's Section VI example")
-    lines.append(f"  {meta['example']}; mu = {meta['mu']:g}; W1, W2 = {meta['weights'][0]:g}, {meta['weights'][1]:g};"
-                 f" w_ext = weight {-meta['w_ext'][5]:.4g} N (-z)")
-    lines.append(f"  conventions: {meta['conventions']}")
-    lines.append("")
-    lines.append("Subspaces (R^27)                 paper     ours(spanning)  strict intersection")
-    lines.append(f"  G                              {'6x27':<9} {sub['G_shape'][0]}x{sub['G_shape'][1]:<13}"
-                 f" rank {sub['rank_G']}")
-    lines.append(f"  H                              {'8x27':<9} {sub['H_shape'][0]}x{sub['H_shape'][1]:<13}"
-                 f" rank {sub['rank_H']}")
-    names = {"AO": "U_AO active object", "PO": "U_PO passive object", "AI": "U_AI active internal",
-             "PI": "U_PI passive internal"}
-    for k in ("AO", "AI", "PO", "PI"):
-        pv = paper["dims"][k]
-        pv = "-" if pv is None else f"27x{pv}"
-        lines.append(f"  {names[k]:<30} {pv:<9} 27x{sub['dims'][k]:<13} {sub['strict_dims'][k]}")
-    lines.append(f"  sum                            27        {sum(sub['dims'].values()):<16}"
-                 f"{sub['strict_sum']}  (the paper's strict intersections do not span)")
-    s = sub["principal_angles_summary"]
-    lines.append(f"  principal angles Ker G vs Ker H: {s['count']} angles, {s['zero']} at 0 deg (= dim U_PI), "
-                 f"{s['ninety']} at 90 deg, others in [{_fmt(s['between_min'], '.1f')}, "
-                 f"{_fmt(s['between_max'], '.1f')}] deg -> projectors do not commute")
-    lines.append("")
-    lines.append("Closure (margin: largest t with P_i(x) >= t I at mean normal force 1 N)")
-    lines.append(f"  force closure (Prop. 1)         {_fmt(clo['force_closure']['closed'])}"
-                 f"   margin {_fmt(clo['force_closure']['margin'])}")
-    lines.append(f"  active force closure (Prop. 2)  {_fmt(clo['active_force_closure']['closed'])}"
-                 f"   margin {_fmt(clo['active_force_closure']['margin'])}   (paper: yes)")
-    lines.append(f"  active feasibility (Problem 2)  {_fmt(clo['active_feasibility']['feasible'])}"
-                 f"   margin {_fmt(clo['active_feasibility']['margin'])} N")
-    if "mu_threshold" in clo:
-        t = clo["mu_threshold"]
-        lines.append(f"  mu thresholds (paper states no mu): closure {_threshold(t['closure'])}, "
-                     f"active closure {_threshold(t['active_closure'])}, "
-                     f"Problem 2 (weight, torque limits) {_threshold(t['active_feasibility'])}")
-    lines.append("")
-    lines.append("Grasp force optimization (Clarabel, Lorentz cones)")
-    header = f"  {'':<26}{'Problem 4':>14}{'Problem 5':>14}{'Problem 6':>14}{'P6 over z_AI':>14}{'paper':>12}"
-    lines.append(header)
-    rows = [("cost", "cost", ".4g"), ("||tau|| [N*m]", "tau_norm", ".4g"), ("max |tau| [N*m]", "tau_max_abs", ".4g"),
-            ("||x_PI|| [N]", "passive_internal_norm", ".3g"), ("max |f_t|/f_n", "max_cone_ratio", ".3f"),
-            ("iterations", "iterations", "d"), ("solve time [ms]", "solve_time", ".2f")]
-    paper_it = paper["iterations"]
-    for label, key, spec in rows:
-        vals = []
-        for p in ("4", "5", "6", "6z"):
-            v = pro[p].get(key)
-            if key == "solve_time" and v is not None:
-                v = 1e3 * v
-            vals.append(_fmt(v, spec))
-        extra = f"{paper_it['4']}/{paper_it['5']}/{paper_it['6']}" if key == "iterations" else ""
-        lines.append(f"  {label:<26}" + "".join(f"{v:>14}" for v in vals) + f"{extra:>12}")
-    for p in ("4", "5", "6"):
-        lines.append(f"  tau P{p} [N*m]: " + " ".join(f"{t:+.3f}" for t in pro[p]["tau"]))
-    if "comparison" in pro:
-        c = pro["comparison"]
-        lines.append(f"  P5 x - P6 x: max {_fmt(c['p5_minus_p6_x_max_abs'], '.2e')} N "
-                     "(the paper: P6's optimum = the active part of P5's)")
-    if report.get("traces"):
-        lines.append("  iteration traces: " + TRACE_METHOD)
-        for k, t in report["traces"].items():
-            feas = t["feasible"]
-            first = next((i for i, f in enumerate(feas) if f), None)
-            lines.append(f"    Problem {k}: {t['converged_iterations']} iterations, first cone-feasible iterate "
-                         f"k = {first}, replay error {_fmt(t['replay_error'], '.1e')} N")
-    lines.append("")
-    sim = report.get("simulation", {})
-    lines.append("Closed-loop simulation")
-    if not sim.get("available"):
-        lines.append(f"  unavailable: {sim.get('reason')}")
-    else:
-        lines.append(f"  scene {sim['scene']}, {sim['duration_s']:g} s simulated in {sim['wall_time_s']:.1f} s wall")
-        lines.extend(format_simulation_summary(sim["summary"], sim.get("extras")))
-    if report.get("figures"):
-        lines.append("")
-        lines.append("Figures")
-        for f in report["figures"]:
-            lines.append(f"  {f}")
-    return "\n".join(lines)
-
-
-def simulation_extras(log, *, settle_time: float = 0.01) -> dict:
-    """Numbers the summary leaves out: contact count after the first ``settle_time`` s (at t = 0 the
-    discrete contact results are still empty) and the final passive-internal part of x_sim - x_opt."""
-    t = np.asarray(log.times)
-    after = t >= settle_time
-    pi = log.diff_norms["PI"]
-    return _to_jsonable({
-        "settle_time_s": settle_time,
-        "min_contacts_after_settle": int(np.min(log.num_contacts[after])) if after.any() else None,
-        "final_passive_internal_diff_N": float(pi[-1]),
-        "max_passive_internal_diff_N": float(np.nanmax(pi)),
-    })
-
-
-# ---------------------------------------------------------------------------------------------------------------------
-# solver comparison
-
-
-def solver_comparison(grasp: GraspModel | None = None, w_ext=None, *, problems=(4, 5, 6), solvers=None,
-                      cones=("lorentz", "lmi"), weights=(1.0, 10.0), progress=None) -> dict:
-    """Problems 4, 5, 6 under every solver × cone; objective deviation from Clarabel-Lorentz.
-
-    Args:
-        grasp, w_ext: defaults to the paper's example at mu = 1.
-        solvers: names (default: all of "clarabel", "scs", "csdp"; unavailable ones are listed with
-            status "unavailable").
-
-    Returns:
-        dict: "rows" (one per solver/cone/problem: solver, cone, problem, success, status, cost,
-        deviation, iterations, solve_time, passive_internal_norm), "reference" (the Clarabel-Lorentz
-        cost per problem), "max_deviation" (per problem, over the successful rows) and "available".
-    """
-    progress = progress or _noop
-    if grasp is None:
-        from drake_grasp.example import paper_example
-
-        grasp, w_ext = paper_example(1.0)
-    w = grasp.check_wrench(w_ext)
-    sub = decompose(grasp)
-    solvers = list(solvers) if solvers is not None else list(SOLVERS)
-    avail = available_solvers()
-    reference = {}
-    if "clarabel" in avail:
-        for p in problems:
-            ref = optimize_forces(grasp, w, problem=p, weights=weights, subspaces=sub)
-            reference[str(p)] = ref.cost if ref.success else float("nan")
-    rows = []
-    for name in solvers:
-        for cone in cones:
-            for p in problems:
-                if name not in avail:
-                    rows.append({"solver": name, "cone": cone, "problem": p, "success": False,
-                                 "status": "unavailable"})
-                    continue
-                progress(f"{name} / {cone} / Problem {p}")
-                sol = optimize_forces(grasp, w, problem=p, weights=weights, solver=name, cone=cone, subspaces=sub)
-                ref = reference.get(str(p), float("nan"))
-                rows.append({
-                    "solver": name, "cone": cone, "problem": p, "success": sol.success, "status": sol.status,
-                    "cost": sol.cost, "deviation": abs(sol.cost - ref) if sol.success else float("nan"),
-                    "iterations": sol.iterations, "solve_time": sol.solve_time,
-                    "passive_internal_norm": sol.passive_internal_norm,
-                })
-    max_dev = {}
-    for p in problems:
-        devs = [r["deviation"] for r in rows if r["problem"] == p and r.get("success")]
-        max_dev[str(p)] = max(devs) if devs else float("nan")
-    return _to_jsonable({"rows": rows, "reference": reference, "max_deviation": max_dev, "available": avail,
-                         "solvers": solvers, "cones": list(cones), "problems": list(problems)})
-
-
-def format_solver_comparison(cmp: dict) -> str:
-    """Terminal table of :func:`solver_comparison`."""
-    lines = ["Solver comparison: objective deviation from Clarabel-Lorentz, iterations, wall time of Solve",
-             f"  {'solver':<10}{'cone':<9}{'problem':>8}{'cost':>14}{'deviation':>12}{'iterations':>12}"
-             f"{'time [ms]':>11}  status"]
-    for r in cmp["rows"]:
-        if r["status"] == "unavailable":
-            lines.append(f"  {r['solver']:<10}{r['cone']:<9}{r['problem']:>8}{'-':>14}{'-':>12}{'-':>12}{'-':>11}"
-                         "  unavailable")
-            continue
-        t = r.get("solve_time")
-        lines.append(f"  {r['solver']:<10}{r['cone']:<9}{r['problem']:>8}{_fmt(r.get('cost'), '.6g'):>14}"
-                     f"{_fmt(r.get('deviation'), '.1e'):>12}{_fmt(r.get('iterations'), 'd'):>12}"
-                     f"{_fmt(None if t is None else 1e3 * t, '.1f'):>11}  {r['status']}")
-    lines.append("  max deviation per problem: " + ", ".join(f"P{k} {_fmt(v, '.1e')}"
-                                                           for k, v in cmp["max_deviation"].items()))
-    lines.append("  (CSDP reports no iteration count; Drake hands 2x2 LMIs to Clarabel/SCS as size-3 SOCs)")
-    return "\n".join(lines)
+def save_report_json(report: PaperReport, path, *, matrices: bool = False) -> None:
+    """Writes the report's JSON sections (:meth:`PaperReport.save_json`; a plain dict's public keys also work)."""
+    if isinstance(report, PaperReport):
+        report.save_json(path, matrices=matrices)
+        return
+    public = {k: v for k, v in report.items() if not str(k).startswith("_")}
+    Path(path).write_text(json.dumps(to_jsonable(public), indent=2) + "\n")
 
 
 # ---------------------------------------------------------------------------------------------------------------------
 # any hand
 
 
-def analyze_grasp(grasp: GraspModel, w_ext, *, weights=(1.0, 10.0), name: str = "") -> dict:
-    """G/H shapes and ranks, subspaces, closure, active closure, Problem 2, Problems 6 and 5 against ``w_ext``."""
+@dataclass
+class GraspAnalysis(_Sections):
+    """What :func:`analyze_grasp` computed (item access ``a["closure"]`` works as before).
+
+    Attributes:
+        grasp, w_ext, subspaces: the inputs and the decomposition.
+        solutions: ``{6: ForceSolution, 5: ForceSolution}`` against ``w_ext``.
+        sections: JSON-friendly "name", "num_contacts", "num_actuators", "contact_names", "w_ext", "mu",
+            "subspaces", "closure", "problems".
+    """
+
+    grasp: GraspModel
+    w_ext: np.ndarray
+    subspaces: Subspaces
+    solutions: dict
+    sections: dict
+
+    def to_dict(self, *, matrices: bool = False) -> dict:
+        out = dict(self.sections)
+        if matrices:
+            out["matrices"] = matrices_section(self.grasp, self.subspaces)
+        return to_jsonable(out)
+
+    def _items(self) -> dict:
+        return self.sections
+
+
+def analyze_grasp(grasp: GraspModel, w_ext, *, weights=(1.0, 10.0), name: str = "") -> GraspAnalysis:
+    """G/H shapes and ranks, subspaces, closure, active closure, Problem 2, Problems 6 and 5 against ``w_ext``.
+
+    Args:
+        grasp: any grasp. w_ext: (6,) ``[torque; force]`` on the object in W about its origin [N·m; N].
+        weights: (W1, W2) of Problem 5. name: a label for the text.
+    """
     w = grasp.check_wrench(w_ext)
     sub = decompose(grasp)
-    out = {"name": name, "num_contacts": grasp.num_contacts, "num_actuators": grasp.num_actuators,
-           "contact_names": list(grasp.contact_names), "w_ext": w, "mu": grasp.mu,
-           "subspaces": _subspace_section(grasp, sub),
-           "closure": _closure_section(grasp, w, sub, _noop, thresholds=False)}
-    problems = {}
-    for p in (6, 5):
-        problems[str(p)] = solution_summary(optimize_forces(grasp, w, problem=p, weights=weights, subspaces=sub), sub)
-    out["problems"] = problems
-    return _to_jsonable(out)
-
-
-def format_analysis(a: dict) -> str:
-    """Terminal rendering of :func:`analyze_grasp`."""
-    s, c = a["subspaces"], a["closure"]
-    lines = [f"Grasp {a['name']}: {a['num_contacts']} contacts ({', '.join(a['contact_names'])}), "
-             f"{a['num_actuators']} actuators",
-             f"  G {s['G_shape'][0]}x{s['G_shape'][1]} rank {s['rank_G']}; H {s['H_shape'][0]}x{s['H_shape'][1]} "
-             f"rank {s['rank_H']}; dim Ker G {s['dim_ker_G']}, dim Ker H {s['dim_ker_H']}",
-             "  subspaces (spanning): " + ", ".join(f"{k} {v}" for k, v in s["dims"].items())
-             + "; strict: " + ", ".join(f"{k} {v}" for k, v in s["strict_dims"].items()),
-             f"  mu {', '.join(f'{m:g}' for m in sorted(set(a['mu'])))}; w_ext [torque; force] = "
-             + "[" + ", ".join(f"{v + 0.0:.3g}" for v in a["w_ext"]) + "]",
-             f"  force closure {_fmt(c['force_closure']['closed'])} (margin {_fmt(c['force_closure']['margin'])}); "
-             f"active force closure {_fmt(c['active_force_closure']['closed'])} "
-             f"(margin {_fmt(c['active_force_closure']['margin'])}); active feasibility (Problem 2) "
-             f"{_fmt(c['active_feasibility']['feasible'])}"]
-    for p in ("6", "5"):
-        r = a["problems"][p]
-        if r["success"]:
-            lines.append(f"  Problem {p}: cost {_fmt(r['cost'])}, ||tau|| {_fmt(r['tau_norm'])} N*m, ||x_PI|| "
-                         f"{_fmt(r['passive_internal_norm'], '.3g')} N, {r['iterations']} iterations, "
-                         f"tau = [" + ", ".join(f"{t:+.3f}" for t in r["tau"]) + "]")
-        else:
-            lines.append(f"  Problem {p}: no solution ({r['status']})")
-    return "\n".join(lines)
+    sols = {p: optimize_forces(grasp, w, problem=p, weights=weights, subspaces=sub) for p in (6, 5)}
+    sections = {"name": name, "num_contacts": grasp.num_contacts, "num_actuators": grasp.num_actuators,
+                "contact_names": list(grasp.contact_names), "w_ext": w, "mu": grasp.mu,
+                "subspaces": _subspace_section(grasp, sub),
+                "closure": _closure_section(grasp, w, sub, _noop, thresholds=False),
+                "problems": {str(p): solution_summary(s, sub) for p, s in sols.items()}}
+    return GraspAnalysis(grasp=grasp, w_ext=w, subspaces=sub, solutions=sols, sections=to_jsonable(sections))

@@ -29,3 +29,37 @@ def test_readme_python_examples_run():
             ctx = scene.plant.GetMyContextFromRoot(namespace["simulator"].get_context())
             p_WO = scene.plant.EvalBodyPoseInWorld(ctx, scene.object_body).translation()
             assert np.linalg.norm(p_WO) < 1e-3
+
+
+def _synopsis() -> dict:
+    """{subcommand or "": set of options} from the README's command-line synopsis block."""
+    text = README.read_text()
+    section = text[text.index("## Command line"):]
+    block = re.search(r"```\n(.*?)```", section, flags=re.S).group(1)
+    entries, current = {}, None
+    for line in block.splitlines():
+        if line.startswith("drake-grasp"):
+            words = line.split()
+            current = "" if words[1].startswith("[") else words[1]
+            entries.setdefault(current, set())
+        entries[current] |= set(re.findall(r"--[a-z][a-z0-9-]*", line))
+    return entries
+
+
+def _help_options(argv) -> set:
+    import contextlib
+    import io
+
+    from drake_grasp.cli import main
+
+    buf = io.StringIO()
+    with contextlib.redirect_stdout(buf):
+        assert main([*argv, "--help"]) == 0
+    return set(re.findall(r"--[a-z][a-z0-9-]*", buf.getvalue())) - {"--help"}
+
+
+def test_readme_synopsis_matches_help():
+    synopsis = _synopsis()
+    assert set(synopsis) == {"", "demo", "analyze", "simulate", "compare-solvers"}
+    for command, options in synopsis.items():
+        assert options == _help_options([command] if command else []), command

@@ -1,88 +1,118 @@
-"""Tests of drake_grasp.report (the paper report, solver comparison, any hand) and its figures."""
+"""Tests of drake_grasp.report (typed paper report, any hand, the run verdict) and drake_grasp.comparison."""
 
 from __future__ import annotations
 
 import json
+from types import SimpleNamespace
 
-import matplotlib
+import numpy as np
+import pytest
 
-matplotlib.use("Agg")
-
-import numpy as np  # noqa: E402
-import pytest  # noqa: E402
-
-from drake_grasp import paper_example  # noqa: E402
-from drake_grasp import report as rp  # noqa: E402
-from drake_grasp.figures import plot_simulation, save_figures  # noqa: E402
-from drake_grasp.solvers import available_solvers  # noqa: E402
+from drake_grasp import comparison as cp
+from drake_grasp import report as rp
+from drake_grasp.analysis import ForceSolution
+from drake_grasp.example import paper_example
+from drake_grasp.grasp import GraspModel
+from drake_grasp.solvers import available_solvers
+from drake_grasp.subspaces import Subspaces
+from drake_grasp.traces import IterationTrace
 
 pytestmark = pytest.mark.skipif("clarabel" not in available_solvers(), reason="Clarabel not available")
 
 
 @pytest.fixture(scope="module")
-def paper(tmp_path_factory):
-    rep = rp.paper_report(1.0, quick=True, simulate=False)
-    out = tmp_path_factory.mktemp("figs")
-    rep["figures"] = save_figures(rep, out)
-    rp.save_report_json(rep, out / "report.json")
-    return rep, out
-
-
-def test_paper_report_numbers(paper):
-    rep, _ = paper
-    s = rep["subspaces"]
-    assert s["dims"] == {"AO": 5, "PO": 1, "AI": 8, "PI": 13}
-    assert s["strict_dims"] == {"AO": 0, "PO": 1, "AI": 3, "PI": 13}
-    assert s["principal_angles_summary"]["zero"] == 13
-    c = rep["closure"]
-    assert c["active_force_closure"]["closed"] and c["force_closure"]["closed"]
-    np.testing.assert_allclose(c["mu_threshold"]["active_closure"], 0.539, atol=2e-3)
-    np.testing.assert_allclose(c["mu_threshold"]["active_feasibility"], 0.568, atol=2e-3)
-    p = rep["problems"]
-    assert p["4"]["cost"] < 1e-6 and p["4"]["passive_internal_norm"] > 4.0
-    np.testing.assert_allclose([p["5"]["cost"], p["6"]["cost"], p["6z"]["cost"]], 0.2081, atol=1e-4)
-    assert p["comparison"]["p5_minus_p6_x_max_abs"] < 1e-5
-    assert rep["simulation"] == {"available": False, "reason": "not requested"}
-
-
-def test_paper_report_files(paper):
-    rep, out = paper
-    names = {p.name for p in out.glob("*.png")}
-    assert {"fig5_cost_problems_4_5.png", "fig6_passive_internal_force.png", "fig7_cost_problem_6.png",
-            "contact_forces.png", "principal_angles.png"} <= names
-    for p in out.glob("*.png"):
-        assert p.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n" and p.stat().st_size > 10_000
-    data = json.loads((out / "report.json").read_text())
-    assert {"meta", "paper", "subspaces", "closure", "problems", "traces", "simulation"} <= set(data)
-    assert "_objects" not in data
-    text = rp.format_report(rep)
-    for needle in ("27x8", "27x13", "0.539", "Problem 6", "max_iter"):
-        assert needle in text
+def paper():
+    return rp.paper_report(1.0, quick=True, simulate=False)
 
 
 @pytest.fixture(scope="module")
-def comparison():
+def infeasible():
+    return rp.paper_report(0.5, quick=True, simulate=False)
+
+
+def test_paper_report_numbers(paper):
+    s = paper["subspaces"]
+    assert s["dims"] == {"AO": 5, "PO": 1, "AI": 8, "PI": 13}
+    assert s["strict_dims"] == {"AO": 0, "PO": 1, "AI": 3, "PI": 13}
+    assert s["principal_angles_summary"]["zero"] == 13
+    c = paper["closure"]
+    assert c["active_force_closure"]["closed"] and c["force_closure"]["closed"]
+    np.testing.assert_allclose(c["mu_threshold"]["active_closure"], 0.539, atol=2e-3)
+    np.testing.assert_allclose(c["mu_threshold"]["active_feasibility"], 0.568, atol=2e-3)
+    p = paper["problems"]
+    assert p["4"]["cost"] < 1e-6 and p["4"]["passive_internal_norm"] > 4.0
+    np.testing.assert_allclose([p["5"]["cost"], p["6"]["cost"], p["6z"]["cost"]], 0.2081, atol=1e-4)
+    assert p["comparison"]["p5_minus_p6_x_max_abs"] < 1e-5
+    assert paper["simulation"] == {"available": False, "reason": "not requested"}
+
+
+def test_paper_report_is_typed(paper):
+    assert isinstance(paper, rp.PaperReport)
+    assert isinstance(paper.grasp, GraspModel) and paper.grasp.G.shape == (6, 27)
+    assert isinstance(paper.subspaces, Subspaces) and paper.subspaces.dims["PI"] == 13
+    assert set(paper.solutions) == {4, 5, 6} and all(isinstance(s, ForceSolution) for s in paper.solutions.values())
+    assert set(paper.traces) == {"4", "5", "6", "6z"}
+    assert all(isinstance(t, IterationTrace) for t in paper.traces.values())
+    np.testing.assert_allclose(paper.grasp.G @ paper.solutions[6].x + paper.w_ext, 0.0, atol=1e-8)
+    assert paper.sim_log is None and paper.verdict is None
+    # the JSON section and the live object say the same thing
+    assert paper["problems"]["6"]["cost"] == paper.solutions[6].cost
+    assert paper["traces"]["5"]["converged_iterations"] == paper.traces["5"].converged_iterations
+
+
+def test_paper_report_json(paper, tmp_path):
+    data = json.loads(paper.to_json())
+    assert {"meta", "paper", "subspaces", "closure", "problems", "traces", "simulation"} <= set(data)
+    assert "_objects" not in data and "matrices" not in data
+    path = tmp_path / "report.json"
+    rp.save_report_json(paper, path, matrices=True)
+    saved = json.loads(path.read_text())
+    assert np.array(saved["matrices"]["G"]).shape == (6, 27)
+    assert np.array(saved["matrices"]["V_PI"]).shape == (27, 13)
+    np.testing.assert_array_equal(np.array(saved["matrices"]["H"]), paper.grasp.H)
+
+
+def test_paper_report_item_assignment(paper):
+    rep = rp.PaperReport(**{**paper.__dict__, "sections": dict(paper.sections), "figures": []})
+    rep["figures"] = ["a.png"]
+    assert rep.figures == ["a.png"] and rep["figures"] == ["a.png"] and "figures" in rep
+    rep["meta"]["note"] = "kept"  # item access returns the section itself
+    assert rep.to_dict()["meta"]["note"] == "kept"
+    del rep["meta"]["note"]
+
+
+def test_infeasible_problem6_is_reported_not_raised(infeasible):
+    assert not infeasible.solutions[6].success
+    p6 = infeasible["problems"]["6"]
+    assert p6["success"] is False and "Infeasible" in p6["status"] and p6["cost"] is None
+    assert "6" not in infeasible.traces and "6z" not in infeasible.traces
+    assert infeasible.solutions[5].success and not infeasible["closure"]["active_feasibility"]["feasible"]
+    json.loads(infeasible.to_json())
+
+
+@pytest.fixture(scope="module")
+def comparison():  # CSDP makes this ~6 s
     return rp.solver_comparison()
 
 
+@pytest.mark.slow
 def test_solver_comparison_agrees(comparison):
-    rows = comparison["rows"]
+    rows = comparison.rows
     avail = comparison["available"]
-    assert len(rows) == len(comparison["solvers"]) * 2 * 3
+    assert len(rows) == len(comparison.solvers) * 2 * 3
     for r in rows:
         if r["solver"] in avail:
             assert r["success"], r
-    for p, dev in comparison["max_deviation"].items():
+    for p, dev in comparison.max_deviation.items():
         assert dev < 1e-5, (p, dev)
     clarabel = [r for r in rows if r["solver"] == "clarabel" and r["cone"] == "lorentz"]
     assert all(r["deviation"] == 0.0 for r in clarabel)
     assert all(isinstance(r["iterations"], int) for r in clarabel)
-    json.dumps(comparison)
-    assert "max deviation" in rp.format_solver_comparison(comparison)
+    assert json.loads(comparison.to_json())["max_deviation"] == comparison.max_deviation
 
 
 def test_solver_comparison_lists_unavailable(monkeypatch):
-    monkeypatch.setattr(rp, "available_solvers", lambda: ["clarabel"])
+    monkeypatch.setattr(cp, "available_solvers", lambda: ["clarabel"])
     cmp = rp.solver_comparison(solvers=["clarabel", "csdp"], cones=("lorentz",), problems=(6,))
     status = {r["solver"]: r["status"] for r in cmp["rows"]}
     assert status["csdp"] == "unavailable" and status["clarabel"].startswith("kSolutionFound")
@@ -91,19 +121,57 @@ def test_solver_comparison_lists_unavailable(monkeypatch):
 def test_analyze_grasp_paper_example():
     grasp, w = paper_example(1.0)
     a = rp.analyze_grasp(grasp, w, name="paper")
+    assert isinstance(a, rp.GraspAnalysis) and a.solutions[6].success
     assert a["subspaces"]["rank_G"] == 6 and a["subspaces"]["rank_H"] == 8
     assert a["closure"]["active_force_closure"]["closed"]
     np.testing.assert_allclose(a["problems"]["6"]["cost"], 0.2081, atol=1e-4)
-    json.dumps(a)
-    assert "Problem 6" in rp.format_analysis(a)
+    data = json.loads(json.dumps(a.to_dict(matrices=True)))
+    assert np.array(data["matrices"]["G_syngrasp"]).shape == (6, 27)
+    assert "matrices" not in a.to_dict()
 
 
-def test_plot_simulation_from_a_short_run(tmp_path):
-    simulation = pytest.importorskip("drake_grasp.simulation")
-    log = simulation.simulate(scene="paper_hand", duration=0.05)
-    path = plot_simulation(log, tmp_path / "sim.png")
-    assert (tmp_path / "sim.png").stat().st_size > 10_000 and path.endswith("sim.png")
-    extras = rp.simulation_extras(log)
-    assert extras["min_contacts_after_settle"] >= 1
-    lines = rp.format_simulation_summary(log.summary(), extras)
-    assert any("max object drift" in line for line in lines)
+# ---------------------------------------------------------------------------------------------------------------------
+# the verdict, on hand-made logs (known answers)
+
+
+def _log(fn, ratio, p_WO, dt=0.01, mu=1.0, safety=1.5):
+    fn, ratio = np.asarray(fn, float), np.asarray(ratio, float)
+    N, n = fn.shape
+    x = np.zeros((N, n, 3))
+    x[:, :, 2] = fn
+    return SimpleNamespace(times=np.arange(N) * dt, contact_names=tuple(f"c{i}" for i in range(n)),
+                           x_sim=x.reshape(N, -1), cone_ratio=ratio, p_WO=np.asarray(p_WO, float),
+                           tau=np.zeros((N, 2)), mu=np.full(n, mu), mu_design=np.full(n, mu / safety))
+
+
+def test_verdict_held_and_onset_transient():
+    N = 50  # 0.5 s at 10 ms
+    ratio = np.full((N, 2), 0.3)
+    ratio[:5, 0] = 1.0  # the onset transient: at the cone's edge for t < 0.05 s
+    ratio[30, 1] = 0.8  # above the design mu 0.667 at t = 0.3 s
+    v = rp.simulation_verdict(_log(np.ones((N, 2)), ratio, np.zeros((N, 3))))
+    assert v.held and v.verdict == "held" and v.lost_contacts == ()
+    assert v.max_cone_ratio_onset == 1.0
+    assert v.max_cone_ratio_after == 0.8 and np.isclose(v.max_cone_ratio_after_time_s, 0.3)
+    assert v.over_design == ("c1",) and v.slipping == ()
+    assert v.to_dict()["verdict"] == "held"
+
+
+def test_verdict_lost_by_drift_or_contact():
+    N = 50
+    drift = np.zeros((N, 3))
+    drift[-1, 0] = 2e-3
+    assert not rp.simulation_verdict(_log(np.ones((N, 2)), np.zeros((N, 2)), drift)).held
+    fn = np.ones((N, 2))
+    fn[20:, 1] = 0.0  # contact c1 stops pushing after settling
+    v = rp.simulation_verdict(_log(fn, np.zeros((N, 2)), np.zeros((N, 3))))
+    assert not v.held and v.lost_contacts == ("c1",) and v.min_contacts == 1
+    fn = np.ones((N, 2))
+    fn[:3, 1] = 0.0  # no force before the settle time is not a lost contact
+    assert rp.simulation_verdict(_log(fn, np.zeros((N, 2)), np.zeros((N, 3)))).held
+
+
+def test_verdict_of_a_run_shorter_than_the_onset():
+    v = rp.simulation_verdict(_log(np.ones((5, 1)), np.ones((5, 1)), np.zeros((5, 3))))
+    assert np.isnan(v.max_cone_ratio_after) and v.cone_ratio_after == {} and v.over_design == ()
+    assert v.to_dict()["max_cone_ratio_after"] is None

@@ -1,0 +1,267 @@
+"""Terminal text of the reports (what ``drake-grasp`` prints); the numbers come from :mod:`drake_grasp.report`.
+
+Every function takes a report object or its JSON-friendly dict (both support
+``report["section"]``) and returns text; a missing number (an infeasible or failed
+solve, JSON ``null``) prints as "infeasible" or "-", never raises.
+"""
+
+from __future__ import annotations
+
+from drake_grasp.traces import TRACE_METHOD
+
+__all__ = [
+    "format_analysis",
+    "format_report",
+    "format_simulation",
+    "format_simulation_summary",
+    "format_solver_comparison",
+    "format_verdict",
+]
+
+
+def _fmt(v, spec=".4g"):
+    if v is None:
+        return "-"
+    if isinstance(v, str):
+        return v
+    if isinstance(v, bool):
+        return "yes" if v else "no"
+    try:
+        return format(v, spec)
+    except (TypeError, ValueError):
+        return str(v)
+
+
+def _missing(status) -> str:
+    return "infeasible" if "nfeasible" in str(status) else "failed"
+
+
+def _vector(values) -> str:
+    return " ".join("-" if t is None else f"{t:+.3f}" for t in values)
+
+
+_SIM_KEYS = (
+    ("max_drift_m", "max object drift [m]", ".3g"),
+    ("min_contacts", "min contacts (pushing)", "d"),
+    ("max_cone_ratio", "max |f_t|/f_n incl. onset transient", ".3f"),
+    ("mu_design", "design mu (mu / safety)", ".3g"),
+    ("max_abs_tau", "max |tau| [N*m]", ".3g"),
+    ("tau_limit", "torque limit [N*m]", ".3g"),
+    ("all_finite", "all finite", ""),
+    ("solve_failures", "solve failures", "d"),
+    ("fallback_steps", "fallback steps", "d"),
+    ("problems_used", "problems used", ""),
+    ("step_time_median_ms", "control step median [ms]", ".3g"),
+    ("real_time_factor", "real-time factor", ".2f"),
+    ("passive_internal_fraction", "share of (x_sim - x_opt) in U_PI", ".3f"),
+)
+
+
+def format_simulation_summary(summary: dict, extras: dict | None = None) -> list[str]:
+    """Lines for the headline numbers of ``SimulationLog.summary()`` (unknown keys are skipped)."""
+    lines = []
+    for key, label, spec in _SIM_KEYS:
+        if key in summary:
+            v = summary[key]
+            lines.append(f"  {label:<38} {_fmt(v, spec) if spec else _fmt(v) if isinstance(v, bool) else v}")
+    rms = summary.get("diff_rms_norms")
+    if isinstance(rms, dict):
+        lines.append(f"  {'rms of x_sim - x_opt parts [N]':<38} "
+                     + ", ".join(f"{k} {_fmt(v, '.3g')}" for k, v in rms.items()))
+    if extras:
+        lines.append(f"  {'min contacts after ' + format(extras['settle_time_s'], 'g') + ' s':<38} "
+                     f"{extras['min_contacts_after_settle']}")
+    return lines
+
+
+def format_verdict(verdict) -> list[str]:
+    """Lines for a :class:`~drake_grasp.report.SimulationVerdict` (or its dict): held/lost, then the friction use
+    in the contact-onset transient and after it, beside the design mu."""
+    v = verdict if isinstance(verdict, dict) else verdict.to_dict()
+    kept = f"{v['min_contacts']} of {v['num_contacts']} contacts pushing after {v['settle_time_s']:g} s"
+    why = (f"max drift {_fmt(v['max_drift_m'], '.2g')} m {'<' if v['held'] else 'vs'} "
+           f"{_fmt(1e3 * v['drift_limit_m'], 'g')} mm; {kept}")
+    lines = [f"  {'verdict':<38} {v['verdict'].upper()} ({why})"]
+    if v["lost_contacts"]:
+        lines.append(f"  {'contacts lost':<38} {', '.join(v['lost_contacts'])}")
+    lines.append(f"  {'|f_t|/f_n in the onset transient':<38} {_fmt(v['max_cone_ratio_onset'], '.3f')} "
+                 f"(t < {v['onset_s']:g} s: the fingers close on the object, friction builds up)")
+    if v["max_cone_ratio_after"] is None:
+        lines.append(f"  {'|f_t|/f_n after the onset':<38} - (the run is shorter than {v['onset_s']:g} s)")
+    else:
+        over = v["over_design"]
+        lines.append(f"  {'|f_t|/f_n after the onset':<38} {v['max_cone_ratio_after']:.3f} at "
+                     f"t = {v['max_cone_ratio_after_time_s']:.3g} s; design mu {v['mu_design']:.3g}, mu {v['mu']:g}")
+        lines.append(f"  {'  above the design mu':<38} " + (", ".join(over) if over else "none"))
+        if v["slipping"]:
+            lines.append(f"  {'  at the true mu (sliding)':<38} " + ", ".join(v["slipping"]))
+    return lines
+
+
+def format_simulation(result: dict) -> str:
+    """Text of ``drake-grasp simulate`` from its JSON result (scene, durations, disturbance, summary, verdict)."""
+    d = result.get("disturbance")
+    push = ""
+    if d:
+        push = (f", push {d['force']} N from t = {d['start']:g} s "
+                f"({'known' if result.get('known_disturbance', True) else 'unknown'} to the controller)")
+    lines = [f"Closed-loop simulation of {result['scene']}: {result['duration_s']:g} s in "
+             f"{result['wall_time_s']:.1f} s wall{push}"]
+    lines.extend(format_verdict(result["verdict"]))
+    lines.extend(format_simulation_summary(result["summary"], result.get("extras")))
+    if result.get("record"):
+        lines.append(f"  replay: {result['record']}")
+    return "\n".join(lines)
+
+
+def _threshold(v) -> str:
+    if v is None or v == "inf":
+        return "none found up to mu = 10"
+    return "any mu > 0" if v <= 1.001e-3 else f"{v:.3f}"
+
+
+_PROBLEM_ROWS = (("cost", "cost", ".4g"), ("||tau|| [N*m]", "tau_norm", ".4g"),
+                 ("max |tau| [N*m]", "tau_max_abs", ".4g"), ("||x_PI|| [N]", "passive_internal_norm", ".3g"),
+                 ("max |f_t|/f_n", "max_cone_ratio", ".3f"), ("iterations", "iterations", "d"),
+                 ("solve time [ms]", "solve_time", ".2f"))
+
+
+def _problem_cell(r: dict, key: str, spec: str) -> str:
+    v = r.get(key)
+    if key == "solve_time" and v is not None:
+        v = 1e3 * v
+    if key not in ("iterations", "solve_time") and not r.get("success", True):
+        return _missing(r.get("status"))
+    return _fmt(v, spec)
+
+
+def format_report(report) -> str:
+    """The terminal rendering of :func:`~drake_grasp.report.paper_report` (a PaperReport or its dict)."""
+    lines = []
+    meta, sub, clo, pro = report["meta"], report["subspaces"], report["closure"], report["problems"]
+    paper = report["paper"]
+    lines.append("drake_grasp: the paper's Section VI example")
+    lines.append(f"  {meta['example']}; mu = {meta['mu']:g}; W1, W2 = {meta['weights'][0]:g}, {meta['weights'][1]:g};"
+                 f" w_ext = weight {-meta['w_ext'][5]:.4g} N (-z)")
+    lines.append(f"  conventions: {meta['conventions']}")
+    lines.append("")
+    lines.append("Subspaces (R^27)                 paper     ours(spanning)  strict intersection")
+    lines.append(f"  G                              {'6x27':<9} {sub['G_shape'][0]}x{sub['G_shape'][1]:<13}"
+                 f" rank {sub['rank_G']}")
+    lines.append(f"  H                              {'8x27':<9} {sub['H_shape'][0]}x{sub['H_shape'][1]:<13}"
+                 f" rank {sub['rank_H']}")
+    names = {"AO": "U_AO active object", "PO": "U_PO passive object", "AI": "U_AI active internal",
+             "PI": "U_PI passive internal"}
+    for k in ("AO", "AI", "PO", "PI"):
+        pv = paper["dims"][k]
+        pv = "-" if pv is None else f"27x{pv}"
+        lines.append(f"  {names[k]:<30} {pv:<9} 27x{sub['dims'][k]:<13} {sub['strict_dims'][k]}")
+    lines.append(f"  sum                            27        {sum(sub['dims'].values()):<16}"
+                 f"{sub['strict_sum']}  (the paper's strict intersections do not span)")
+    s = sub["principal_angles_summary"]
+    lines.append(f"  principal angles Ker G vs Ker H: {s['count']} angles, {s['zero']} at 0 deg (= dim U_PI), "
+                 f"{s['ninety']} at 90 deg, others in [{_fmt(s['between_min'], '.1f')}, "
+                 f"{_fmt(s['between_max'], '.1f')}] deg -> projectors do not commute")
+    lines.append("")
+    lines.append("Closure (margin: largest t with P_i(x) >= t I at mean normal force 1 N)")
+    lines.append(f"  force closure (Prop. 1)         {_fmt(clo['force_closure']['closed'])}"
+                 f"   margin {_fmt(clo['force_closure']['margin'])}")
+    lines.append(f"  active force closure (Prop. 2)  {_fmt(clo['active_force_closure']['closed'])}"
+                 f"   margin {_fmt(clo['active_force_closure']['margin'])}   (paper: yes)")
+    feas = clo["active_feasibility"]
+    lines.append(f"  active feasibility (Problem 2)  {_fmt(feas['feasible'])}   margin {_fmt(feas['margin'])} N"
+                 + ("" if feas["feasible"] else "   -> infeasible: Problem 6 has no solution at this mu"))
+    if "mu_threshold" in clo:
+        t = clo["mu_threshold"]
+        lines.append(f"  mu thresholds (paper states no mu): closure {_threshold(t['closure'])}, "
+                     f"active closure {_threshold(t['active_closure'])}, "
+                     f"Problem 2 (weight, torque limits) {_threshold(t['active_feasibility'])}")
+    lines.append("")
+    lines.append("Grasp force optimization (Clarabel, Lorentz cones)")
+    lines.append(f"  {'':<26}{'Problem 4':>14}{'Problem 5':>14}{'Problem 6':>14}{'P6 over z_AI':>14}{'paper':>12}")
+    paper_it = paper["iterations"]
+    for label, key, spec in _PROBLEM_ROWS:
+        vals = [_problem_cell(pro[p], key, spec) for p in ("4", "5", "6", "6z")]
+        extra = f"{paper_it['4']}/{paper_it['5']}/{paper_it['6']}" if key == "iterations" else ""
+        lines.append(f"  {label:<26}" + "".join(f"{v:>14}" for v in vals) + f"{extra:>12}")
+    for p in ("4", "5", "6"):
+        r = pro[p]
+        text = _vector(r["tau"]) if r["success"] else f"{_missing(r['status'])} ({r['status']})"
+        lines.append(f"  tau P{p} [N*m]: {text}")
+    if "comparison" in pro:
+        c = pro["comparison"]
+        lines.append(f"  P5 x - P6 x: max {_fmt(c['p5_minus_p6_x_max_abs'], '.2e')} N "
+                     "(the paper: P6's optimum = the active part of P5's)")
+    if report.get("traces"):
+        lines.append("  iteration traces: " + TRACE_METHOD)
+        for k, t in report["traces"].items():
+            first = next((i for i, f in enumerate(t["feasible"]) if f), None)
+            lines.append(f"    Problem {k}: {t['converged_iterations']} iterations, first cone-feasible iterate "
+                         f"k = {first}, replay error {_fmt(t['replay_error'], '.1e')} N")
+    missing = [k for k in ("4", "5", "6", "6z") if k not in (report.get("traces") or {})]
+    if missing:
+        lines.append(f"    no trace for Problem {', '.join(missing)} (infeasible or failed)")
+    lines.append("")
+    sim = report.get("simulation") or {}
+    lines.append("Closed-loop simulation")
+    if not sim.get("available"):
+        lines.append(f"  unavailable: {sim.get('reason')}")
+    else:
+        lines.append(f"  scene {sim['scene']} (its model's own friction), {sim['duration_s']:g} s simulated in "
+                     f"{sim['wall_time_s']:.1f} s wall")
+        if sim.get("verdict"):
+            lines.extend(format_verdict(sim["verdict"]))
+        lines.extend(format_simulation_summary(sim["summary"], sim.get("extras")))
+    if report.get("figures"):
+        lines.append("")
+        lines.append("Figures")
+        for f in report["figures"]:
+            lines.append(f"  {f}")
+    return "\n".join(lines)
+
+
+def format_solver_comparison(cmp) -> str:
+    """Terminal table of :func:`~drake_grasp.report.solver_comparison`."""
+    lines = ["Solver comparison: objective deviation from Clarabel-Lorentz, iterations, wall time of Solve",
+             f"  {'solver':<10}{'cone':<9}{'problem':>8}{'cost':>14}{'deviation':>12}{'iterations':>12}"
+             f"{'time [ms]':>11}  status"]
+    for r in cmp["rows"]:
+        if r["status"] == "unavailable":
+            lines.append(f"  {r['solver']:<10}{r['cone']:<9}{r['problem']:>8}{'-':>14}{'-':>12}{'-':>12}{'-':>11}"
+                         "  unavailable")
+            continue
+        t = r.get("solve_time")
+        cost = _fmt(r.get("cost"), ".6g") if r.get("success") else _missing(r.get("status"))
+        lines.append(f"  {r['solver']:<10}{r['cone']:<9}{r['problem']:>8}{cost:>14}"
+                     f"{_fmt(r.get('deviation'), '.1e'):>12}{_fmt(r.get('iterations'), 'd'):>12}"
+                     f"{_fmt(None if t is None else 1e3 * t, '.1f'):>11}  {r['status']}")
+    lines.append("  max deviation per problem: " + ", ".join(f"P{k} {_fmt(v, '.1e')}"
+                                                           for k, v in cmp["max_deviation"].items()))
+    lines.append("  (CSDP reports no iteration count; Drake hands 2x2 LMIs to Clarabel/SCS as size-3 SOCs)")
+    return "\n".join(lines)
+
+
+def format_analysis(a) -> str:
+    """Terminal rendering of :func:`~drake_grasp.report.analyze_grasp` (a GraspAnalysis or its dict)."""
+    s, c = a["subspaces"], a["closure"]
+    lines = [f"Grasp {a['name']}: {a['num_contacts']} contacts ({', '.join(a['contact_names'])}), "
+             f"{a['num_actuators']} actuators",
+             f"  G {s['G_shape'][0]}x{s['G_shape'][1]} rank {s['rank_G']}; H {s['H_shape'][0]}x{s['H_shape'][1]} "
+             f"rank {s['rank_H']}; dim Ker G {s['dim_ker_G']}, dim Ker H {s['dim_ker_H']}",
+             "  subspaces (spanning): " + ", ".join(f"{k} {v}" for k, v in s["dims"].items())
+             + "; strict: " + ", ".join(f"{k} {v}" for k, v in s["strict_dims"].items()),
+             f"  mu {', '.join(f'{m:g}' for m in sorted(set(a['mu'])))}; w_ext [torque; force] = "
+             + "[" + ", ".join(f"{v + 0.0:.3g}" for v in a["w_ext"]) + "]",
+             f"  force closure {_fmt(c['force_closure']['closed'])} (margin {_fmt(c['force_closure']['margin'])}); "
+             f"active force closure {_fmt(c['active_force_closure']['closed'])} "
+             f"(margin {_fmt(c['active_force_closure']['margin'])}); active feasibility (Problem 2) "
+             f"{_fmt(c['active_feasibility']['feasible'])}"]
+    for p in ("6", "5"):
+        r = a["problems"][p]
+        if r["success"]:
+            lines.append(f"  Problem {p}: cost {_fmt(r['cost'])}, ||tau|| {_fmt(r['tau_norm'])} N*m, ||x_PI|| "
+                         f"{_fmt(r['passive_internal_norm'], '.3g')} N, {r['iterations']} iterations, "
+                         f"tau = [" + ", ".join(f"{t:+.3f}" for t in r["tau"]) + "]")
+        else:
+            lines.append(f"  Problem {p}: {_missing(r['status'])} ({r['status']})")
+    return "\n".join(lines)
