@@ -107,6 +107,7 @@ class SimulationVerdict:
         max_cone_ratio_onset: the largest |f_t|/f_n within the onset window.
         max_cone_ratio_after: the largest |f_t|/f_n after it (NaN for a run shorter than ``onset_s``),
             ``max_cone_ratio_after_time_s`` when, ``cone_ratio_after`` per contact.
+        max_cone_ratio_final: the largest |f_t|/f_n at the last row (where the run ends up).
         mu, mu_design: the true friction and the one the controller designs with (mu / safety factor).
         over_design: contacts whose ratio after the onset exceeds the design mu (they use the safety margin).
         slipping: contacts whose ratio after the onset reaches the true mu (sliding).
@@ -124,6 +125,7 @@ class SimulationVerdict:
     max_cone_ratio_after: float
     max_cone_ratio_after_time_s: float
     cone_ratio_after: dict
+    max_cone_ratio_final: float
     mu: float
     mu_design: float
     over_design: tuple
@@ -169,6 +171,7 @@ def simulation_verdict(log, *, drift_limit: float = 1e-3, settle_time: float = 0
         lost_contacts=lost, onset_s=onset,
         max_cone_ratio_onset=float(np.max(ratio[during])) if during.any() else float("nan"),
         max_cone_ratio_after=max_after, max_cone_ratio_after_time_s=when, cone_ratio_after=per_contact,
+        max_cone_ratio_final=float(np.max(ratio[-1])) if n else 0.0,
         mu=mu, mu_design=mu_design,
         over_design=tuple(k for k, v in per_contact.items() if v > mu_design),
         slipping=tuple(k for k, v in per_contact.items() if v >= mu * (1 - 1e-3)))

@@ -91,7 +91,8 @@ def format_verdict(verdict) -> list[str]:
     else:
         over = v["over_design"]
         lines.append(f"  {'|f_t|/f_n after the onset':<38} {v['max_cone_ratio_after']:.3f} at "
-                     f"t = {v['max_cone_ratio_after_time_s']:.3g} s; design mu {v['mu_design']:.3g}, mu {v['mu']:g}")
+                     f"t = {v['max_cone_ratio_after_time_s']:.3g} s, {_fmt(v.get('max_cone_ratio_final'), '.3f')} "
+                     f"at the end; design mu {v['mu_design']:.3g}, mu {v['mu']:g}")
         lines.append(f"  {'  above the design mu':<38} " + (", ".join(over) if over else "none"))
         if v["slipping"]:
             lines.append(f"  {'  at the true mu (sliding)':<38} " + ", ".join(v["slipping"]))

@@ -3,9 +3,10 @@
 
     python notebooks/make_notebooks.py
 
-Edit the cells here, not the .ipynb files, and re-run. Every notebook reads
-``DRAKE_GRASP_TEST_MODE=1`` (set by ``tests/test_notebooks.py``) for shorter
-runs and no Meshcat.
+Edit the cells here, not the .ipynb files, and re-run (``tests/test_notebooks.py``
+checks the committed notebooks equal what this script writes). Every notebook reads
+``DRAKE_GRASP_TEST_MODE=1`` (set by the tests) for shorter runs. They use the public
+API only.
 """
 
 from __future__ import annotations
@@ -42,9 +43,10 @@ def _nb(cells):
 REPRODUCTION = [
     """md:# 1. Reproducing Section VI of the paper
 
-"Force Analysis of Whole Hand Grasp by Multifingered Robotic Hand": a 4-finger hand (2 links, 2 joints per finger)
-holds a sphere with 9 contacts, palm first. We rebuild the example, decompose the contact-force space into the four
-subspaces, test (active) force closure, solve Problems 4, 5 and 6, and redraw Figs. 5-7.
+"Force Analysis of Whole Hand Grasp by Multifingered Robotic Hand": a four-finger hand with two links per finger holds
+a sphere with contacts on every link and on the palm. We rebuild the example, decompose the contact-force space into
+the four subspaces, test (active) force closure, solve Problems 4, 5 and 6, and redraw Figs. 5-7. Every number in
+the text below is printed by the code cell next to it.
 
 **Conventions** (used everywhere in `drake_grasp`): `x_i = (t1, t2, n)` is the force the hand applies on the object
 in contact frame i, with `n` pointing *into* the object; wrenches are `[torque; force]` in the world frame about the
@@ -53,18 +55,22 @@ object origin; equilibrium is `G x + w_ext = 0`; `tau = H x`.""",
     """from drake_grasp import decompose, paper_example
 from drake_grasp import figures as fg
 from drake_grasp import report as rp
+from drake_grasp.text import format_report
 
 grasp, w_ext = paper_example(mu=1.0)
 sub = decompose(grasp)
+print(f"{grasp.num_contacts} contacts, {grasp.num_actuators} actuators")
 print("G", grasp.G.shape, "rank", sub.rank_G, "| H", grasp.H.shape, "rank", sub.rank_H)
 print("spanning dims:", sub.dims, " (sum", sum(sub.dims.values()), ")")
 print("strict dims:  ", sub.strict_dims, " (sum", sum(sub.strict_dims.values()), ")")
 assert sub.dims["AI"] == 8 and sub.dims["PI"] == 13  # the paper's V_AI 27x8, V_PI 27x13""",
     """md:## The whole report
 
-`paper_report` runs everything `drake-grasp demo` prints (without the simulation here; notebook 3 has it).""",
+`paper_report` runs everything `drake-grasp demo` prints (without the simulation here; notebook 3 has it). It returns
+a `PaperReport`: its attributes hold the live objects (`rep.grasp`, `rep.subspaces`, `rep.solutions`, `rep.traces`),
+`rep["closure"]` and the other sections hold the JSON-friendly numbers (`rep.to_json()`).""",
     """rep = rp.paper_report(1.0, quick=TEST_MODE, simulate=False)
-print(rp.format_report(rep))""",
+print(format_report(rep))""",
     """md:## Figs. 5, 6 and 7: cost and passive internal force per iteration
 
 Drake returns only the final iterate of a solve. The traces are obtained by re-solving the same
@@ -72,67 +78,84 @@ Drake returns only the final iterate of a solve. The traces are obtained by re-s
 the capped solve stops at the k-th iterate of the full run, and Drake still hands back that iterate (status
 `kIterationLimit`). The replay reproduces the uncapped solution exactly (`replay_error` below). Interior-point
 iterates are not feasible until convergence: hollow markers are iterates outside a friction cone.""",
-    """traces = rep["_objects"]["traces"]
-for key, t in traces.items():
+    """for key, t in rep.traces.items():
     print(f"Problem {key}: K = {t.converged_iterations}, replay error {t.replay_error:.1e} N, "
           f"feasible from k = {int(np.argmax(t.feasible()))}")
-fg.plot_cost_traces(traces);""",
-    """fg.plot_passive_traces(traces);""",
-    """fg.plot_problem6_trace(traces);""",
+fg.plot_cost_traces(rep.traces);""",
+    """fg.plot_passive_traces(rep.traces);""",
+    """fg.plot_problem6_trace(rep.traces);""",
     """md:## Where the forces go
 
-Problem 4 (min ||tau||) holds the sphere with zero torque: the palm carries the weight as a passive force, and a large
-passive internal force (4.2 N) is part of the solution. Problem 5 (W1 = 1, W2 = 10) and Problem 6 need 0.21 N·m
-but no passive internal force: every normal force is produced actively.""",
-    """objs = rep["_objects"]
-fg.plot_contact_forces(objs["grasp"], objs["solutions"], objs["subspaces"]);""",
+Problem 4 (min ||tau||) holds the sphere with almost no torque: the palm carries the weight as a passive force, and a
+large passive internal force is part of the solution. Problem 5 (W1 = 1, W2 = 10) and Problem 6 need some torque but
+no passive internal force: every normal force is produced actively. The cell prints the numbers.""",
+    """s4, s5, s6 = (rep.solutions[p] for p in (4, 5, 6))
+print(f"Problem 4: ||tau|| = {np.linalg.norm(s4.tau):.2g} N·m, ||x_PI|| = {s4.passive_internal_norm:.3g} N")
+for p, s in ((5, s5), (6, s6)):
+    print(f"Problem {p}: ||tau|| = {np.linalg.norm(s.tau):.4f} N·m, ||x_PI|| = {s.passive_internal_norm:.1e} N")
+print(f"Problems 5 and 6 agree to {np.max(np.abs(s5.x - s6.x)):.1e} N")
+fg.plot_contact_forces(rep.grasp, rep.solutions, rep.subspaces);""",
     """md:## The friction coefficient the paper does not state
 
-The paper gives no mu. Active force closure (Proposition 2) holds above mu ≈ 0.539; with the weight and
-|tau| <= 2 N·m, Problem 2 is feasible above mu ≈ 0.568. Near the threshold Problem 6 needs far more torque.""",
+The paper gives no mu. Active force closure (Proposition 2) and Problem 2 (with the weight and the torque limits)
+each hold above a threshold, found by bisection; near the Problem 2 threshold Problem 6 needs far more torque.""",
     """from drake_grasp import optimize_forces
 
-mus = np.linspace(0.57, 1.5, 8 if TEST_MODE else 40)
+thresholds = rep["closure"]["mu_threshold"]
+print(f"active closure above mu = {thresholds['active_closure']:.3f}, "
+      f"Problem 2 above mu = {thresholds['active_feasibility']:.3f}")
+mus = np.linspace(thresholds["active_feasibility"] + 2e-3, 1.5, 8 if TEST_MODE else 40)
 cost6 = []
 for mu in mus:
     g, w = paper_example(mu=float(mu))
     s = optimize_forces(g, w, problem=6)
     cost6.append(s.cost if s.success else np.nan)
-print("thresholds:", rep["closure"]["mu_threshold"])
 fig, ax = plt.subplots(figsize=(6, 3.5))
 ax.plot(mus, cost6, "o-")
-ax.axvline(rep["closure"]["mu_threshold"]["active_feasibility"], ls="--", color="0.5", label="Problem 2 threshold")
+ax.axvline(thresholds["active_feasibility"], ls="--", color="0.5", label="Problem 2 threshold")
 ax.set_xlabel("mu"); ax.set_ylabel("Problem 6 optimum ||tau|| [N·m]"); ax.legend(); ax.grid(alpha=0.3);""",
     """md:## Paper vs. this implementation
 
-| quantity | paper | ours | why it differs |
-|---|---|---|---|
-| wrench order, normal | `G_i` in `[force; torque]`, outward normal, `t2 = -e_v` | `[torque; force]` (Drake's `SpatialForce`), inward normal | convention only: same physics, columns re-signed/re-ordered |
-| equilibrium | writes both `Gx = -w0` (1) and `Gx = w0` (Problem 4, (14)) | `G x + w_ext = 0` everywhere | only the first is consistent with (10) `x0 = -G^+ w0` |
-| `V_AI`, `V_PI` | 27×8, 27×13 | 27×8, 27×13 (`U_AO` 5, `U_PO` 1) | the paper's literal intersections have dims 0, 3, 1, 13 (sum 17 ≠ 27): projectors onto Ker G and Ker H do not commute. We take `U_PI = Ker G ∩ Ker H` and `U_AI` its complement in Ker G (and likewise for the object part), which spans and gives the paper's sizes |
-| active force closure | yes | yes (margin 0.254 at mu = 1) | paper states no mu; ours holds for mu > 0.539 |
-| Problem 2 feasibility | not quantified | mu > 0.568 (torque limit 2 N·m, m = 0.5 kg) | needs a finger design and torque limits the paper omits |
-| Problem 4 | converges, large x_PI | ‖tau‖ = 0, ‖x_PI‖ = 4.23 N | same qualitative story (Fig. 6a) |
-| Problems 5, 6 | same active force; x_PI → 0 | both 0.2081 N·m; ‖x_PI‖ ~ 1e-13; x agree to ~1e-9 N | same (Figs. 5b, 6b, 7) |
-| iterations P4/P5/P6 | 5 / 9 / 4 | Clarabel 11 / 13 / 17 (P6 over z_AI: 9) | solver-specific stopping rules and tolerances; the reduced P6 (8 variables) does take fewer iterations than P5, as Remark 1 says |
+| quantity | paper | drake_grasp, and why it differs |
+|---|---|---|
+| wrench order, normal | `G_i` in `[force; torque]`, outward normal, `t2 = -e_v` | `[torque; force]` (Drake's `SpatialForce`), inward normal: convention only, same physics, columns re-signed/re-ordered |
+| equilibrium | writes both `Gx = -w0` (1) and `Gx = w0` (Problem 4, (14)) | `G x + w_ext = 0` everywhere: only the first is consistent with (10) `x0 = -G^+ w0` |
+| `V_AI`, `V_PI` | 27×8, 27×13 | the same sizes; the paper's literal intersections do not span (the projectors onto Ker G and Ker H do not commute), so we take `U_PI = Ker G ∩ Ker H` and `U_AI` its complement in Ker G (likewise for the object part) |
+| active force closure | yes | yes, above a threshold mu: the paper states no mu |
+| Problem 2 feasibility | not quantified | above a threshold mu that depends on the finger design and torque limits the paper omits |
+| Problem 4 | converges, large x_PI | the same qualitative story (Fig. 6a) |
+| Problems 5, 6 | same active force; x_PI → 0 | the same (Figs. 5b, 6b, 7) |
+| iterations P4/P5/P6 | 5 / 9 / 4 | solver-specific stopping rules and tolerances; the reduced Problem 6 takes fewer iterations than Problem 5, as Remark 1 says |
 
-The next cell prints our side of the table from the report so the numbers above stay checked.""",
-    """p, c = rep["problems"], rep["closure"]
-print(f"active closure margin {c['active_force_closure']['margin']:.3f}, thresholds {c['mu_threshold']}")
-for k in ("4", "5", "6", "6z"):
-    print(f"Problem {k}: cost {p[k]['cost']:.4g}, ||x_PI|| {p[k]['passive_internal_norm']:.3g} N, "
-          f"{p[k]['iterations']} iterations")
+The next cell prints our side of the table from the report and checks its claims.""",
+    """p, c, s = rep["problems"], rep["closure"], rep["subspaces"]
+rows = [
+    ("V_AI, V_PI", f"27x{s['dims']['AI']}, 27x{s['dims']['PI']} (U_AO {s['dims']['AO']}, U_PO {s['dims']['PO']}; "
+                   f"strict intersections sum to {s['strict_sum']})"),
+    ("active force closure", f"{c['active_force_closure']['closed']}, margin {c['active_force_closure']['margin']:.3f} "
+                             f"at mu = 1 (threshold {c['mu_threshold']['active_closure']:.3f})"),
+    ("Problem 2 feasibility", f"mu > {c['mu_threshold']['active_feasibility']:.3f}"),
+    ("Problem 4", f"||tau|| = {p['4']['cost']:.1e} N·m, ||x_PI|| = {p['4']['passive_internal_norm']:.2f} N"),
+    ("Problems 5, 6", f"{p['5']['cost']:.4f} / {p['6']['cost']:.4f} N·m; ||x_PI|| {p['5']['passive_internal_norm']:.0e}"
+                      f" / {p['6']['passive_internal_norm']:.0e} N"),
+    ("iterations P4/P5/P6 (P6 over z_AI)", f"{p['4']['iterations']} / {p['5']['iterations']} / {p['6']['iterations']} "
+                                           f"({p['6z']['iterations']})"),
+]
+for name, ours in rows:
+    print(f"{name:<36} {ours}")
+assert s["dims"]["AI"] == 8 and s["dims"]["PI"] == 13 and s["strict_sum"] < 27
 assert abs(p["5"]["cost"] - p["6"]["cost"]) < 1e-6
-assert p["4"]["passive_internal_norm"] > 1.0 and p["5"]["passive_internal_norm"] < 1e-6""",
+assert p["4"]["passive_internal_norm"] > 1.0 and p["5"]["passive_internal_norm"] < 1e-6
+assert p["6z"]["iterations"] < p["5"]["iterations"]""",
 ]
 
 # ---------------------------------------------------------------------------------------------------------------------
 OWN_HAND = [
     """md:# 2. Your own hand: G and H from a URDF
 
-`drake_grasp.plant` loads a hand and an object into a `MultibodyPlant`, finds the contacts with a signed-distance
-query, and builds `G` (6×3n) and `H` (q×3n) from the kinematics. Here: the built-in `three_finger_hand` (3 fingers,
-3 links each, a palm pad) holding a 0.3 kg cylinder. Any URDF/SDFormat file works the same way:
+`drake_grasp.scene` loads a hand and an object into a `MultibodyPlant`; `drake_grasp.contacts` finds the contacts
+with a signed-distance query and builds `G` (6×3n) and `H` (q×3n) from the kinematics. Here: the built-in
+`three_finger_hand` holding a cylinder. Any URDF/SDFormat file works the same way:
 `make_grasp_scene("my_hand.urdf", object_body="my_object")`.""",
     SETUP,
     """from drake_grasp.scene import make_grasp_scene, models_dir
@@ -145,40 +168,128 @@ print(f"{grasp.num_contacts} contacts, {grasp.num_actuators} actuators; G {grasp
 for c in grasp.contacts:
     print(f"  {c.name:<15} on {c.body_name:<15} p_WC = {np.round(c.p_WC, 4)}  n_W = {np.round(c.n_W, 3)}  "
           f"mu = {c.mu}")""",
+    """md:## The hand
+
+A stick figure from the plant at the nominal configuration: each joint drawn as a segment from its parent body's
+origin to its child's, the object's collision shape (grey wireframe), the contact points on the object, and the
+contact normals (into the object).""",
+    """plant, plant_context = scene.plant, scene.plant_context(context)
+
+def origin(body):
+    return plant.EvalBodyPoseInWorld(plant_context, body).translation()
+
+fig = plt.figure(figsize=(6, 6))
+ax = fig.add_subplot(projection="3d")
+for index in plant.GetJointIndices():
+    joint = plant.get_joint(index)
+    if joint.parent_body().index() == plant.world_body().index() or joint.child_body() == scene.object_body:
+        continue
+    a, b = origin(joint.parent_body()), origin(joint.child_body())
+    ax.plot(*np.c_[a, b], "-o", color="0.3", ms=3)
+p = np.array([c.p_WC for c in grasp.contacts])
+n = np.array([c.n_W for c in grasp.contacts])
+ax.scatter(*p.T, color="C3", s=25, label="contact points")
+ax.quiver(*p.T, *(0.02 * n).T, color="C0", label="normals (2 cm)")
+ax.scatter(*origin(scene.object_body), color="k", marker="x", s=40, label="object origin")
+# the object's collision shape, if it is a sphere or a cylinder (a wireframe in its geometry frame)
+from pydrake.geometry import Cylinder, Sphere
+
+inspector = scene.scene_graph.model_inspector()
+X_WB = plant.EvalBodyPoseInWorld(plant_context, scene.object_body)
+for gid in plant.GetCollisionGeometriesForBody(scene.object_body):
+    shape, X_BG = inspector.GetShape(gid), inspector.GetPoseInFrame(gid)
+    u, v = np.meshgrid(np.linspace(0, 2 * np.pi, 24), np.linspace(0, 1, 9))
+    if isinstance(shape, Sphere):
+        r, th = shape.radius(), np.pi * v
+        pts = r * np.stack([np.cos(u) * np.sin(th), np.sin(u) * np.sin(th), np.cos(th)])
+    elif isinstance(shape, Cylinder):
+        r, h = shape.radius(), shape.length()
+        pts = np.stack([r * np.cos(u), r * np.sin(u), h * (v - 0.5)])
+    else:
+        continue
+    p_W = (X_WB @ X_BG).multiply(pts.reshape(3, -1)).reshape(pts.shape)
+    ax.plot_wireframe(*p_W, color="0.45", lw=0.6, alpha=0.7)
+ax.view_init(elev=18, azim=35)
+ax.set_xlabel("x [m]"); ax.set_ylabel("y [m]"); ax.set_zlabel("z [m]"); ax.legend(fontsize=8)
+ax.set_box_aspect(np.ptp(np.r_[p, [origin(scene.object_body)]], axis=0) + 0.03);""",
+    """md:## G and H
+
+`G` maps the stacked contact forces to the wrench on the object (rows `[torque; force]`), `H` to the joint torques
+(rows in actuator order; the palm's columns are zero).""",
+    """from drake_grasp import decompose
+
+sub = decompose(grasp)
+fig, axes = plt.subplots(2, 1, figsize=(10, 4.5), gridspec_kw={"height_ratios": [6, grasp.num_actuators]})
+for ax, M, name, rank in ((axes[0], grasp.G, "G", sub.rank_G), (axes[1], grasp.H, "H", sub.rank_H)):
+    lim = np.max(np.abs(M))
+    im = ax.imshow(M, cmap="RdBu_r", vmin=-lim, vmax=lim, aspect="auto")
+    note = " (rows: torque [m·N/N], then force; the torque rows are lever arms of cm, hence faint)" if name == "G" else ""
+    ax.set_title(f"{name}: {M.shape[0]}x{M.shape[1]}, rank {rank}{note}", fontsize=9)
+    fig.colorbar(im, ax=ax)
+axes[1].set_xlabel("column = contact force component (t1, t2, n per contact)")
+fig.tight_layout()""",
     """md:## The weight, the subspaces and closure
 
-The external wrench is the object's weight about its frame origin (in W). `analyze_grasp` gathers what
-`drake-grasp analyze` prints.""",
-    """from drake_grasp import decompose
-from drake_grasp import figures as fg
+The external wrench is the object's weight about its frame origin (in W), from `scene.object_weight(context)`.
+`analyze_grasp` gathers what `drake-grasp analyze` prints.""",
+    """from drake_grasp import figures as fg
 from drake_grasp import report as rp
-from drake_grasp.cli import _object_weight
+from drake_grasp.text import format_analysis
 
-w_ext = _object_weight(scene, context)
+w_ext = scene.object_weight(context)
 a = rp.analyze_grasp(grasp, w_ext, name="three_finger_hand / cylinder")
-print(rp.format_analysis(a))
-sub = decompose(grasp)
-fg.plot_principal_angles(sub);""",
-    """md:## Feasibility against a growing push, and the friction thresholds
+print(format_analysis(a))
+fg.plot_principal_angles(a.subspaces);""",
+    """md:## The four bases, and a force split into its four parts
 
-Problem 2 asks whether the hand can *actively* hold the object against a wrench within its torque limits. Push
-sideways with a growing force and watch the margin fall.""",
+The columns of `V_AO`, `V_PO`, `V_AI`, `V_PI` together form an orthonormal basis of the force space. Any force splits
+into four orthogonal parts; here the optimum of Problem 5.""",
+    """fig, axes = plt.subplots(1, 4, figsize=(11, 4), sharey=True)
+for ax, key in zip(axes, ("AO", "PO", "AI", "PI")):
+    V = getattr(sub, f"V_{key}")
+    ax.imshow(V if V.shape[1] else np.zeros((V.shape[0], 1)), cmap="RdBu_r", vmin=-1, vmax=1, aspect="auto")
+    ax.set_title(f"V_{key}: {V.shape[0]}x{V.shape[1]}", fontsize=9)
+    ax.set_xlabel("basis vector")
+    ax.set_xticks(range(0, max(V.shape[1], 1), max(1, V.shape[1] // 5)))
+axes[0].set_ylabel("force component")
+fig.tight_layout()
+x5 = a.solutions[5].x
+parts = sub.split(x5)
+assert np.allclose(sum(parts.values()), x5)  # the four parts add up to x
+print("||parts|| of Problem 5's force [N]:", {k: round(float(np.linalg.norm(v)), 4) for k, v in parts.items()})""",
+    """md:## Push until the grasp cannot hold
+
+Problem 2 asks whether the hand can *actively* hold the object against a wrench within its torque limits; its
+margin is the largest `t` with every contact force at least `t` inside its friction cone. Push sideways with a
+growing force: the cell doubles the push until the margin is negative, then bisects for the push where it reaches
+zero, and reports the friction thresholds of the unpushed grasp.""",
     """from drake_grasp import active_feasibility, mu_threshold
 
-pushes = np.linspace(0.0, 6.0, 4 if TEST_MODE else 13)
-margins = []
-for f in pushes:
-    w = w_ext + np.array([0, 0, 0, f, 0, 0])
-    margins.append(active_feasibility(grasp, w, subspaces=sub).margin)
-print("mu threshold, active closure:", mu_threshold(grasp, "active_closure", tol=1e-3))
-print("mu threshold, Problem 2 with the weight:", mu_threshold(grasp, "active_feasibility", w_ext, tol=1e-3))
+direction = np.array([0.0, 1.0, 0.0])  # push along +y [N], at the object origin
+
+def margin(f):
+    return active_feasibility(grasp, w_ext + np.r_[0, 0, 0, f * direction], subspaces=sub).margin
+
+lo, hi = 0.0, 5.0
+while margin(hi) > 0:
+    lo, hi = hi, 2 * hi
+while hi - lo > (1.0 if TEST_MODE else 0.05):
+    mid = 0.5 * (lo + hi)
+    lo, hi = (mid, hi) if margin(mid) > 0 else (lo, mid)
+f_zero = 0.5 * (lo + hi)
+print(f"the margin reaches zero at a push of {f_zero:.2f} N along +y (weight {-w_ext[5]:.2f} N)")
+print(f"mu threshold, active closure: {mu_threshold(grasp, 'active_closure', tol=1e-3):.3f}")
+print(f"mu threshold, Problem 2 with the weight: {mu_threshold(grasp, 'active_feasibility', w_ext, tol=1e-3):.3f}")
+pushes = np.linspace(0.0, 1.5 * f_zero, 5 if TEST_MODE else 16)
 fig, ax = plt.subplots(figsize=(6, 3.5))
-ax.plot(pushes, margins, "o-")
+ax.plot(pushes, [margin(f) for f in pushes], "o-")
 ax.axhline(0, color="0.4", lw=0.8)
-ax.set_xlabel("push along +x [N]"); ax.set_ylabel("Problem 2 margin [N]"); ax.grid(alpha=0.3);""",
+ax.axvline(f_zero, color="C3", ls="--", label=f"margin 0 at {f_zero:.1f} N")
+ax.set_xlabel("push along +y [N]"); ax.set_ylabel("Problem 2 margin [N]"); ax.legend(); ax.grid(alpha=0.3);""",
     """md:## Optimal forces
 
-Problem 6 (active force only) and Problem 5 (penalized passive internal force) against the weight.""",
+Problems 4, 5 and 6 against the weight; the figure splits each contact's normal force into its active and passive
+parts.""",
     """from drake_grasp import optimize_forces
 
 sols = {p: optimize_forces(grasp, w_ext, problem=p, subspaces=sub) for p in (4, 5, 6)}
@@ -192,43 +303,100 @@ fg.plot_contact_forces(grasp, sols, sub);""",
 CONTROLLER = [
     """md:# 3. The controller in a simulated diagram
 
-`WholeHandGraspController` re-solves Problem 6 every millisecond from the plant state and commands
-`u = H x* + u_g`. `drake_grasp.simulation.simulate` wires it to the paper hand in a `MultibodyPlant` (SAP contact),
-optionally pushes the object, and logs the contact forces the plant actually produces. Meshcat is optional and
-skipped in test mode.""",
+`WholeHandGraspController` is a Drake `LeafSystem`: every period it re-solves Problem 6 from the plant state and
+commands `u = H x* + u_g`. This notebook wires it to the paper hand in a `MultibodyPlant` (SAP contact) by hand, with
+Drake's `VectorLogSink` recording the plant state and the torques, then runs `drake_grasp.simulate`, which builds the
+same diagram plus a contact-force logger and an optional push.""",
     SETUP,
-    """from drake_grasp.simulation import simulate
+    """from pydrake.systems.analysis import Simulator
+from pydrake.systems.primitives import LogVectorOutput
 
-meshcat = None
-if not TEST_MODE:
-    from pydrake.geometry import StartMeshcat
-    meshcat = StartMeshcat()
-duration = 0.3 if TEST_MODE else 2.0
-log = simulate(scene="paper_hand", duration=duration, meshcat=meshcat)
-summary = log.summary()
-for k, v in summary.items():
-    print(f"{k:<28} {v}")""",
-    """md:## Contact forces, cone ratios and the passive part of the real forces
+from drake_grasp import WholeHandGraspController, make_grasp_scene
 
-Solid lines are the forces the plant produces, dashed the controller's optimum. The difference splits into the four
-subspaces at the current configuration; its U_PI part is force the hand never commanded and cannot change: the
-whole hand grasp is statically indeterminate, and the contact compliance, not the controller, decides it.""",
+scene = make_grasp_scene("paper_hand", time_step=1e-3, contact_approximation="sap")
+builder, plant = scene.builder, scene.plant
+controller = builder.AddSystem(WholeHandGraspController(plant, scene.object_body, scene_graph=scene.scene_graph,
+                                                        period=1e-3, mu_safety=1.5, min_normal_force=0.5))
+controller.set_name("grasp_controller")
+builder.Connect(plant.get_state_output_port(), controller.get_plant_state_input_port())
+builder.Connect(controller.get_actuation_output_port(), plant.get_actuation_input_port())
+state_log = LogVectorOutput(plant.get_state_output_port(), builder, publish_period=1e-3)
+state_log.set_name("state_logger")
+torque_log = LogVectorOutput(controller.get_actuation_output_port(), builder, publish_period=1e-3)
+torque_log.set_name("torque_logger")
+diagram = scene.build()""",
+    """md:## The diagram
+
+Rendered with graphviz when its `dot` program is installed; otherwise listed as text (every connection, output port
+to input port).""",
+    """def show_diagram(diagram):
+    try:
+        import pydot
+        from IPython.display import Image, display
+
+        png = pydot.graph_from_dot_data(diagram.GetGraphvizString(max_depth=1))[0].create_png()
+        display(Image(png))
+        return
+    except (ImportError, OSError, FileNotFoundError) as exc:
+        print(f"(no graph rendering: {exc}); connections:")
+    for (dst, i), (src, o) in sorted(diagram.connection_map().items(), key=lambda kv: kv[0][0].get_name()):
+        output = f"{src.get_name()}.{src.get_output_port(o).get_name()}"
+        print(f"  {output:<40} -> {dst.get_name()}.{dst.get_input_port(i).get_name()}")
+
+show_diagram(diagram)""",
+    """md:## Run it
+
+The object starts at rest at the nominal grasp. The table samples the run: the object's drift from its start (read
+from the logged plant state) and the largest commanded torque.""",
+    """duration = 0.3 if TEST_MODE else 2.0
+simulator = Simulator(diagram)
+root = simulator.get_mutable_context()
+plant.SetPositions(plant.GetMyMutableContextFromRoot(root), scene.q0)
+simulator.AdvanceTo(duration)
+
+states = state_log.FindLog(root)
+torques = torque_log.FindLog(root)
+ctx = plant.CreateDefaultContext()
+
+def object_position(x):
+    plant.SetPositionsAndVelocities(ctx, x)
+    return plant.EvalBodyPoseInWorld(ctx, scene.object_body).translation()
+
+p0 = object_position(states.data()[:, 0])
+print(f"{'t [s]':>8} {'drift [mm]':>11} {'max |tau| [N·m]':>16}")
+for k in np.linspace(0, states.num_samples() - 1, 8).astype(int):
+    t = states.sample_times()[k]
+    j = min(np.searchsorted(torques.sample_times(), t), torques.num_samples() - 1)
+    drift = 1e3 * np.linalg.norm(object_position(states.data()[:, k]) - p0)
+    print(f"{t:8.3f} {drift:11.4f} {np.max(np.abs(torques.data()[:, j])):16.3f}")""",
+    """md:## The same run through `simulate()`: contact forces, cone ratios and the passive part
+
+`simulate()` also logs the contact forces the plant actually produces. Solid lines are those forces, dashed the
+controller's optimum. The difference splits into the four subspaces at the current configuration; its U_PI part is
+force the hand never commanded and cannot change: the whole-hand grasp is statically indeterminate, and the contact
+compliance, not the controller, decides it. The verdict names the contact-onset transient (the first 0.1 s, while
+friction builds up) apart from the rest of the run.""",
     """from drake_grasp import figures as fg
 from drake_grasp import report as rp
+from drake_grasp import simulate
+from drake_grasp.text import format_simulation_summary, format_verdict
 
-fg.plot_simulation(log);
-print(rp.simulation_extras(log))""",
+log = simulate(scene="paper_hand", duration=duration)
+print("\\n".join(format_verdict(rp.simulation_verdict(log))))
+print("\\n".join(format_simulation_summary(log.summary(), rp.simulation_extras(log))))
+fg.plot_simulation(log);""",
     """md:## A push on the object
 
-A 2 N step push along +x, once known to the controller (it re-solves with weight + push) and once unknown (it keeps
+A step push along +x, once known to the controller (it re-solves with weight + push) and once unknown (it keeps
 assuming the weight only).""",
     """push = {"profile": "step", "force": [2.0, 0.0, 0.0], "start": 0.1 if TEST_MODE else 0.5}
 runs = {}
+print(f"{'push':<10} {'verdict':<8} {'max drift [mm]':>15} {'max |tau| [N·m]':>16} {'solve failures':>15}")
 for known in (True, False):
     runs[known] = simulate(scene="paper_hand", duration=duration, disturbance=push, known_disturbance=known)
-    s = runs[known].summary()
-    print(f"known={known}: max drift {s['max_drift_m']:.2e} m, max |tau| {s['max_abs_tau']:.3f} N·m, "
-          f"max cone ratio {s['max_cone_ratio']:.3f}, solve failures {s['solve_failures']}")
+    s, v = runs[known].summary(), rp.simulation_verdict(runs[known])
+    print(f"{'known' if known else 'unknown':<10} {v.verdict:<8} {1e3 * s['max_drift_m']:15.4f} "
+          f"{s['max_abs_tau']:16.3f} {s['solve_failures']:15d}")
 fig, ax = plt.subplots(figsize=(7, 3.5))
 for known, lg in runs.items():
     ax.plot(lg.times, 1e3 * lg.drift, label=f"push {'known' if known else 'unknown'} to the controller")
@@ -238,9 +406,10 @@ ax.set_xlabel("time [s]"); ax.set_ylabel("object drift [mm]"); ax.legend(); ax.g
     """md:## How much of the real force is passive internal?
 
 The energy share of `x_sim - x_opt` in each subspace over the run (`summary()["diff_energy_fractions"]`).""",
-    """for known, lg in runs.items():
+    """print(f"{'push':<10}" + "".join(f"{k:>8}" for k in ("AO", "PO", "AI", "PI")))
+for known, lg in runs.items():
     fr = lg.summary()["diff_energy_fractions"]
-    print(f"known={known}: " + ", ".join(f"{k} {v:.3f}" for k, v in fr.items()))
+    print(f"{'known' if known else 'unknown':<10}" + "".join(f"{fr[k]:8.3f}" for k in ("AO", "PO", "AI", "PI")))
 fig, ax = plt.subplots(figsize=(7, 3.2))
 lg = runs[True]
 ax.plot(lg.times, lg.diff_norms["PI"], label="||(x_sim - x_opt)_PI||")
@@ -259,12 +428,13 @@ so only CSDP solves a real SDP. The objective deviation is measured against Clar
     SETUP,
     """from drake_grasp import available_solvers
 from drake_grasp import report as rp
+from drake_grasp.text import format_solver_comparison
 
 print("available:", available_solvers())
 cmp = rp.solver_comparison(solvers=["clarabel", "scs"] if TEST_MODE else None)
-print(rp.format_solver_comparison(cmp))
-assert all(v < 1e-5 for v in cmp["max_deviation"].values())""",
-    """rows = [r for r in cmp["rows"] if r.get("success")]
+print(format_solver_comparison(cmp))
+assert all(v < 1e-5 for v in cmp.max_deviation.values())""",
+    """rows = [r for r in cmp.rows if r.get("success")]
 labels = [f"{r['solver']}\\n{r['cone']}\\nP{r['problem']}" for r in rows]
 fig, axes = plt.subplots(2, 1, figsize=(11, 6), sharex=True)
 axes[0].bar(range(len(rows)), [1e3 * r["solve_time"] for r in rows], color="C0")
@@ -277,22 +447,27 @@ for ax in axes:
 fig.tight_layout()""",
     """md:## Iterations, and the paper's reduced Problem 6
 
-Iteration counts are a property of the solver and its stopping rule, not of the problem: Clarabel takes 11/13/17 on
-Problems 4/5/6 (the paper's solver: 5/9/4). Writing Problem 6 over `z_AI` (8 variables, as the paper does) instead of
-over `x` with `V_PI^T x = 0` gives the same optimum in fewer Clarabel iterations, which is the paper's Remark 1.""",
-    """from drake_grasp import optimize_forces, paper_example
+Iteration counts are a property of the solver and its stopping rule, not of the problem; the cell prints Clarabel's
+next to the paper's. Writing Problem 6 over `z_AI` (as the paper does) instead of over `x` with `V_PI^T x = 0` gives
+the same optimum in fewer Clarabel iterations, which is the paper's Remark 1. The cell prints each program's number
+of decision variables: `z_AI` has dim U_AI entries, and each program adds one variable for the norm in its cost.""",
+    """from drake_grasp import decompose, optimize_forces, paper_example
 from drake_grasp import figures as fg
+from drake_grasp.report import PAPER_VALUES
 from drake_grasp.traces import iteration_trace, solve_problem6_reduced
 
 grasp, w_ext = paper_example(1.0)
+sub = decompose(grasp)
 for p in (4, 5, 6):
-    s = optimize_forces(grasp, w_ext, problem=p)
-    print(f"Problem {p} over x: {s.iterations} iterations, cost {s.cost:.6g}")
-red = solve_problem6_reduced(grasp, w_ext)
-print(f"Problem 6 over z_AI ({red['num_variables']} variables): {red['iterations']} iterations, "
-      f"cost {red['cost']:.6g}")
-t6 = iteration_trace(grasp, w_ext, 6)
-t6z = iteration_trace(grasp, w_ext, "6z")
+    s = optimize_forces(grasp, w_ext, problem=p, subspaces=sub)
+    print(f"Problem {p} over x: {s.iterations} Clarabel iterations (paper: {PAPER_VALUES['iterations'][str(p)]}), "
+          f"cost {s.cost:.6g}")
+red = solve_problem6_reduced(grasp, w_ext, subspaces=sub)
+print(f"Problem 6 over z_AI: {red['num_variables']} variables (dim U_AI = {sub.dims['AI']}, plus the norm's), "
+      f"against {grasp.num_forces} forces + 1 over x; {red['iterations']} iterations, cost {red['cost']:.6g}")
+assert red["num_variables"] == sub.dims["AI"] + 1
+t6 = iteration_trace(grasp, w_ext, 6, subspaces=sub)
+t6z = iteration_trace(grasp, w_ext, "6z", subspaces=sub)
 fg.plot_problem6_trace({"6": t6, "6z": t6z});""",
 ]
 

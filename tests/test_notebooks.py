@@ -1,4 +1,5 @@
-"""Runs every notebook in notebooks/ with nbclient in short mode (DRAKE_GRASP_TEST_MODE=1).
+"""Runs every notebook in notebooks/ with nbclient in short mode (DRAKE_GRASP_TEST_MODE=1), and checks the
+committed notebooks are what ``notebooks/make_notebooks.py`` writes (outputs cleared).
 
 The kernel is this interpreter (a kernelspec written to a temporary JUPYTER_PATH), so the test works in a fresh
 venv with ipykernel from the ``test`` extra and ignores any user-level "python3" kernelspec. A first cell turns
@@ -17,7 +18,9 @@ nbformat = pytest.importorskip("nbformat")
 nbclient = pytest.importorskip("nbclient")
 pytest.importorskip("ipykernel")
 
-NOTEBOOKS = sorted((Path(__file__).resolve().parents[1] / "notebooks").glob("*.ipynb"))
+NOTEBOOK_DIR = Path(__file__).resolve().parents[1] / "notebooks"
+NOTEBOOKS = sorted(NOTEBOOK_DIR.glob("*.ipynb"))
+pytestmark = pytest.mark.notebook
 KERNEL = "drake-grasp-test"
 WARNINGS_CELL = """\
 import warnings
@@ -53,6 +56,30 @@ def test_notebook_committed_without_outputs(path):
             assert cell.outputs == [] and cell.execution_count is None, f"{path.name}: clear the outputs"
 
 
+def test_committed_notebooks_equal_the_generator(tmp_path):
+    import importlib.util
+
+    spec = importlib.util.spec_from_file_location("make_notebooks", NOTEBOOK_DIR / "make_notebooks.py")
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    written = module.main(tmp_path)
+    assert sorted(p.name for p in written) == [p.name for p in NOTEBOOKS]
+    for path in written:
+        assert path.read_text() == (NOTEBOOK_DIR / path.name).read_text(), (
+            f"{path.name} differs from what make_notebooks.py writes: run python notebooks/make_notebooks.py")
+
+
+def test_notebooks_use_the_public_api_only():
+    for path in NOTEBOOKS:
+        nb = nbformat.read(path, as_version=4)
+        code = "\n".join(c.source for c in nb.cells if c.cell_type == "code")
+        assert "_objects" not in code and "._" not in code.replace("__", ""), path.name
+        for line in code.splitlines():
+            if line.startswith(("from drake_grasp", "import drake_grasp")):
+                assert " _" not in line and "._" not in line, (path.name, line)
+
+
+@pytest.mark.slow
 @pytest.mark.parametrize("path", NOTEBOOKS, ids=lambda p: p.stem)
 def test_notebook_executes(path, kernel_env, tmp_path, monkeypatch):
     monkeypatch.setenv("JUPYTER_PATH", str(kernel_env))

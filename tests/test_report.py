@@ -153,7 +153,7 @@ def test_verdict_held_and_onset_transient():
     assert v.held and v.verdict == "held" and v.lost_contacts == ()
     assert v.max_cone_ratio_onset == 1.0
     assert v.max_cone_ratio_after == 0.8 and np.isclose(v.max_cone_ratio_after_time_s, 0.3)
-    assert v.over_design == ("c1",) and v.slipping == ()
+    assert v.over_design == ("c1",) and v.slipping == () and v.max_cone_ratio_final == 0.3
     assert v.to_dict()["verdict"] == "held"
 
 

@@ -53,6 +53,7 @@ def _verdict(**kw):
     base = dict(verdict="held", held=True, max_drift_m=1.2e-5, drift_limit_m=1e-3, settle_time_s=0.05,
                 num_contacts=9, min_contacts=9, lost_contacts=[], onset_s=0.1, max_cone_ratio_onset=1.0,
                 max_cone_ratio_after=0.848, max_cone_ratio_after_time_s=0.1, cone_ratio_after={},
+                max_cone_ratio_final=0.6,
                 mu=1.0, mu_design=2 / 3, over_design=["f1"], slipping=[])
     base.update(kw)
     return base
@@ -62,7 +63,8 @@ def test_format_verdict_names_the_onset_transient():
     lines = text.format_verdict(_verdict())
     assert lines[0].split()[:2] == ["verdict", "HELD"]
     assert any("onset transient" in line and "1.000" in line for line in lines)
-    assert any("after the onset" in line and "0.848" in line and "design mu 0.667" in line for line in lines)
+    assert any("after the onset" in line and "0.848" in line and "0.600 at the end" in line
+               and "design mu 0.667" in line for line in lines)
     assert any("above the design mu" in line and line.endswith("f1") for line in lines)
     lost = text.format_verdict(_verdict(verdict="lost", held=False, lost_contacts=["palm"], slipping=["palm"],
                                         max_cone_ratio_after=None))
