@@ -26,18 +26,16 @@ import inspect
 import json
 import os
 import sys
-import threading
 import time
 from pathlib import Path
 
 from drake_grasp.errors import ModelError, SolverUnavailableError
 
-__all__ = ["EXIT_LOST", "main", "build_parser"]
+__all__ = ["EXIT_LOST", "SimulationProgress", "build_parser", "main"]
 
 PROG = "drake-grasp"
 EXIT_LOST = 3  # simulate: the grasp was lost
 _USER_ERRORS = (ValueError, ModelError, OSError, SolverUnavailableError)
-_HEARTBEAT_S = 2.0
 
 
 class _Parser(argparse.ArgumentParser):
@@ -311,31 +309,34 @@ def _cmd_analyze(args) -> int:
     return 0
 
 
-class _Heartbeat:
-    """Prints the wall time spent every few seconds while the simulation runs (simulate() reports no progress)."""
+class SimulationProgress:
+    """A ``progress(simulated_time_s, wall_time_s)`` callback for :func:`~drake_grasp.simulation.simulate`.
 
-    def __init__(self, duration: float, period: float = _HEARTBEAT_S):
-        self._duration, self._period = duration, period
-        self._stop = threading.Event()
-        self._thread = threading.Thread(target=self._run, daemon=True)
+    On a terminal it rewrites one line on stderr; otherwise it prints a line at every quarter of the run.
+    """
 
-    def _run(self):
-        t0 = time.perf_counter()
-        while not self._stop.wait(self._period):
-            _progress(f"  ... simulating {self._duration:g} s: {time.perf_counter() - t0:.0f} s wall so far")
+    def __init__(self, duration: float, *, prefix: str = f"[{PROG}]   "):
+        self.duration = float(duration)
+        self.prefix = prefix
+        self._next = 0.25
 
-    def __enter__(self):
-        self._thread.start()
-        return self
-
-    def __exit__(self, *exc):
-        self._stop.set()
-        self._thread.join()
+    def __call__(self, t: float, wall: float) -> None:
+        stream = sys.stderr
+        frac = min(1.0, t / self.duration) if self.duration > 0 else 1.0
+        text = f"{self.prefix}simulated {t:.2f} of {self.duration:g} s ({100 * frac:3.0f} %), {wall:.1f} s wall"
+        if stream.isatty():
+            print("\r" + text, end="\n" if frac >= 1.0 else "", file=stream, flush=True)
+        elif frac >= self._next - 1e-9:
+            print(text, file=stream, flush=True)
+            while self._next <= frac + 1e-9:
+                self._next += 0.25
 
 
 def _simulate_kwargs(args, simulate) -> dict:
     params = inspect.signature(simulate).parameters
     kwargs = {"object_body": args.object_body, "q0": args.q0}
+    if "progress" in params:
+        kwargs["progress"] = SimulationProgress(args.duration)
     if args.mu is not None:
         kwargs["controller"] = {"mu": args.mu}
     if args.object_model is not None:
@@ -370,10 +371,9 @@ def _cmd_simulate(args) -> int:
         disturbance = {"profile": "step", "force": args.disturbance, "start": start}
     _progress(f"simulating {args.model} for {args.duration:g} s (1 kHz control; about real time)")
     t0 = time.perf_counter()
-    with _Heartbeat(args.duration):
-        log = simulate(scene=args.model, duration=args.duration, disturbance=disturbance, meshcat=meshcat,
-                       record=None if args.record is None else str(args.record),
-                       known_disturbance=not args.unknown_disturbance, **kwargs)
+    log = simulate(scene=args.model, duration=args.duration, disturbance=disturbance, meshcat=meshcat,
+                   record=None if args.record is None else str(args.record),
+                   known_disturbance=not args.unknown_disturbance, **kwargs)
     wall = time.perf_counter() - t0
     _progress(f"simulated {args.duration:g} s in {wall:.1f} s wall")
     verdict = simulation_verdict(log)

@@ -437,7 +437,19 @@ def _simulation_section(simulate: bool, quick: bool, duration: float | None, pro
     duration = duration if duration is not None else (0.5 if quick else 2.0)
     progress(f"closed-loop simulation of the paper hand ({duration:g} s)")
     t0 = time.perf_counter()
-    log = run_simulation(scene="paper_hand", duration=duration)
+    import inspect
+
+    kwargs = {}
+    if "progress" in inspect.signature(run_simulation).parameters:  # simulated / wall time every quarter
+        marks = [duration * k / 4 for k in (1, 2, 3)]
+
+        def sim_progress(t, wall):
+            if marks and t >= marks[0] - 1e-9:
+                marks.pop(0)
+                progress(f"  simulated {t:.2f} of {duration:g} s, {wall:.1f} s wall")
+
+        kwargs["progress"] = sim_progress
+    log = run_simulation(scene="paper_hand", duration=duration, **kwargs)
     verdict = simulation_verdict(log)
     out = {"available": True, "scene": "paper_hand", "duration_s": duration,
            "wall_time_s": time.perf_counter() - t0, "summary": to_jsonable(log.summary()),

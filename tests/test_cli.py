@@ -226,3 +226,14 @@ def test_python_dash_m(tmp_path):
     assert proc.returncode == 0
     for cmd in ("demo", "analyze", "simulate", "compare-solvers"):
         assert cmd in proc.stdout
+
+
+def test_simulation_progress_prints_quarters(capsys):
+    from drake_grasp.cli import SimulationProgress
+
+    progress = SimulationProgress(2.0)
+    for k in range(1, 21):
+        progress(0.1 * k, 0.05 * k)
+    lines = capsys.readouterr().err.strip().splitlines()
+    assert [line.split("simulated ")[1].split(" of")[0] for line in lines] == ["0.50", "1.00", "1.50", "2.00"]
+    assert lines[-1].endswith("(100 %), 1.0 s wall")
