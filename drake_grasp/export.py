@@ -57,6 +57,7 @@ __all__ = [
     "grasp_arrays",
     "load_grasp",
     "load_subspaces",
+    "matrices_section",
     "save_grasp",
     "save_subspaces",
     "subspace_arrays",
@@ -140,6 +141,15 @@ def subspace_arrays(sub: Subspaces) -> dict:
     out["principal_angles"] = np.array(sub.principal_angles, dtype=float)
     out["rtol"] = np.array(float(sub.rtol))
     return out
+
+
+def matrices_section(grasp: GraspModel, sub: Subspaces | None = None) -> dict:
+    """G, G_syngrasp, H, mu, limits, names (and the four bases ``V_AO..V_PI`` if ``sub`` is given) as JSON lists,
+    for ``--json --matrices``; the names are those of a grasp file (see the module docstring)."""
+    out = {k: v for k, v in grasp_arrays(grasp, contacts=False).items() if not k.startswith("drake_grasp_")}
+    if sub is not None:
+        out.update({k: v for k, v in subspace_arrays(sub).items() if k.startswith("V_")})
+    return to_jsonable(out)
 
 
 def _all_plant_contacts(contacts) -> bool:

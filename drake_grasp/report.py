@@ -32,7 +32,7 @@ from drake_grasp.analysis import (
 )
 from drake_grasp.comparison import SolverComparison, solver_comparison
 from drake_grasp.errors import SolverUnavailableError
-from drake_grasp.export import grasp_arrays, subspace_arrays, to_jsonable
+from drake_grasp.export import matrices_section, to_jsonable
 from drake_grasp.grasp import GraspModel
 from drake_grasp.subspaces import Subspaces, decompose
 from drake_grasp.text import (
@@ -216,15 +216,6 @@ class _Sections:
 
     def get(self, key, default=None):
         return self._items().get(key, default)
-
-
-def matrices_section(grasp: GraspModel, sub: Subspaces | None = None) -> dict:
-    """G, H (and G_syngrasp, mu, limits, names) and the four bases as JSON lists (``--json --matrices``);
-    names as in :mod:`drake_grasp.export`."""
-    out = {k: v for k, v in grasp_arrays(grasp, contacts=False).items() if not k.startswith("drake_grasp_")}
-    if sub is not None:
-        out.update({k: v for k, v in subspace_arrays(sub).items() if k.startswith("V_")})
-    return to_jsonable(out)
 
 
 # ---------------------------------------------------------------------------------------------------------------------
@@ -437,19 +428,14 @@ def _simulation_section(simulate: bool, quick: bool, duration: float | None, pro
     duration = duration if duration is not None else (0.5 if quick else 2.0)
     progress(f"closed-loop simulation of the paper hand ({duration:g} s)")
     t0 = time.perf_counter()
-    import inspect
+    marks = [duration * k / 4 for k in (1, 2, 3)]  # simulated / wall time every quarter
 
-    kwargs = {}
-    if "progress" in inspect.signature(run_simulation).parameters:  # simulated / wall time every quarter
-        marks = [duration * k / 4 for k in (1, 2, 3)]
+    def sim_progress(t, wall):
+        if marks and t >= marks[0] - 1e-9:
+            marks.pop(0)
+            progress(f"  simulated {t:.2f} of {duration:g} s, {wall:.1f} s wall")
 
-        def sim_progress(t, wall):
-            if marks and t >= marks[0] - 1e-9:
-                marks.pop(0)
-                progress(f"  simulated {t:.2f} of {duration:g} s, {wall:.1f} s wall")
-
-        kwargs["progress"] = sim_progress
-    log = run_simulation(scene="paper_hand", duration=duration, **kwargs)
+    log = run_simulation(scene="paper_hand", duration=duration, progress=sim_progress)
     verdict = simulation_verdict(log)
     out = {"available": True, "scene": "paper_hand", "duration_s": duration,
            "wall_time_s": time.perf_counter() - t0, "summary": to_jsonable(log.summary()),
