@@ -19,8 +19,7 @@ nbclient = pytest.importorskip("nbclient")
 pytest.importorskip("ipykernel")
 
 NOTEBOOK_DIR = Path(__file__).resolve().parents[1] / "notebooks"
-NOTEBOOKS = sorted(NOTEBOOK_DIR.glob("*.ipynb"))
-pytestmark = pytest.mark.notebook
+NOTEBOOKS = sorted(NOTEBOOK_DIR.glob("*.ipynb"))  # conftest.py marks every test here notebook and slow
 KERNEL = "drake-grasp-test"
 WARNINGS_CELL = """\
 import warnings
@@ -79,7 +78,6 @@ def test_notebooks_use_the_public_api_only():
                 assert " _" not in line and "._" not in line, (path.name, line)
 
 
-@pytest.mark.slow
 @pytest.mark.parametrize("path", NOTEBOOKS, ids=lambda p: p.stem)
 def test_notebook_executes(path, kernel_env, tmp_path, monkeypatch):
     monkeypatch.setenv("JUPYTER_PATH", str(kernel_env))
