@@ -4,7 +4,7 @@
 and :func:`save_subspaces` / :func:`load_subspaces` (``Subspaces.save`` / ``.load``)
 round-trip exactly: arrays bit for bit, names, mu, torque limits including ``±inf``.
 The format follows the file's suffix: ``.npz`` (numpy, no pickling) or ``.mat``
-(MATLAB 5, through ``scipy.io``; ``pip install "drake_grasp[export]"``).
+(MATLAB 5, through ``scipy.io``, a core dependency).
 
 Variables of a grasp file (the same names in both formats; MATLAB gets row vectors
 as 1×k and ``contact_names`` as a cell array of char):
@@ -171,10 +171,8 @@ def _format(path) -> str:
 
 
 def _scipy_io():
-    try:
-        import scipy.io
-    except ImportError as exc:  # pragma: no cover - scipy ships with the test and export extras
-        raise GraspInputError('.mat files need scipy: pip install "drake_grasp[export]"') from exc
+    import scipy.io  # a core dependency, imported only when a .mat file is read or written
+
     return scipy.io
 
 
