@@ -180,7 +180,9 @@ class GraspCompliance:
             tau_gravity=np.asarray(self.tau_gravity, dtype=float).reshape(-1),
         )
         if values["tau_gravity"].shape != (nv,) or not np.all(np.isfinite(values["tau_gravity"])):
-            raise GraspInputError(f"tau_gravity must be a finite ({nv},) vector; got shape {np.shape(self.tau_gravity)}")
+            raise GraspInputError(
+                f"tau_gravity must be a finite ({nv},) vector; got shape {np.shape(self.tau_gravity)}"
+            )
         for key, v in values.items():
             if not np.all(np.isfinite(v)):
                 raise GraspInputError(f"{key} has non-finite entries")
@@ -579,8 +581,9 @@ def predict_contact_forces(grasp: GraspModel, actuation, w_ext, compliance: Gras
     state = np.zeros(n, dtype=int)
     t_hat = np.zeros((n, 2))
     converged = False
-    it = 0
-    for it in range(1, int(max_iterations) + 1):
+    iterations = 0
+    while iterations < int(max_iterations):
+        iterations += 1
         c, M = _contact_law(state, t_hat, kt, kn, mu, lam0)
         y = _solve(A, M, c, compliance.Kq, f)
         delta = A @ y
@@ -620,7 +623,7 @@ def predict_contact_forces(grasp: GraspModel, actuation, w_ext, compliance: Gras
     hand_res = float(np.max(np.abs(compliance.J.T @ x + compliance.Kq @ y[6:] - f[6:]))) if y.size > 6 else 0.0
     parts = decompose(grasp).split(x)
     return CompliancePrediction(x=x, parts=parts, delta_u=y[:6], delta_q=y[6:], released=state == 2,
-                                sliding=state == 1, iterations=it, converged=converged,
+                                sliding=state == 1, iterations=iterations, converged=converged,
                                 residual=(obj_res, hand_res), cone_ratio=friction_cone_ratio(x, n))
 
 
