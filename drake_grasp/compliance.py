@@ -262,7 +262,7 @@ class GraspCompliance:
     @classmethod
     def from_plant(cls, plant, plant_context, grasp: GraspModel, *, joint_stiffness=None,
                    tangential_ratio: float | None = None, k_normal=None, k_tangential=None, scene_graph=None,
-                   gravity: bool = True, sigma: float = SAP_SIGMA) -> GraspCompliance:
+                   object_body=None, gravity: bool = True, sigma: float = SAP_SIGMA) -> GraspCompliance:
         """The compliance of a plant's grasp, from the plant's own contact parameters.
 
         Contact stiffness per contact (pair of ``hand_geometry``, ``object_geometry`` of
@@ -288,6 +288,9 @@ class GraspCompliance:
                 without geometries (declared contacts) or a plant whose geometries have no
                 ``point_contact_stiffness``.
             scene_graph: the plant's SceneGraph, when ``plant_context`` is a bare plant context.
+            object_body: the object's body (or name) for SAP's Delassus estimate; default: the body
+                of the contacts' object geometry. Without either, the object's share of ``w`` is
+                left out (and ``c_t = 0`` where nothing remains, e.g. a declared palm contact).
             gravity: include the hand's gravity generalized forces ``τ_g``.
             sigma: SAP's friction regularization (1e-3 in Drake 1.51).
 
@@ -328,7 +331,10 @@ class GraspCompliance:
         world = plant.world_frame()
         J = np.zeros((3 * n, nv))
         J_rel = []  # (3, nv_plant) relative velocity Jacobians in W (object point minus hand point's sign irrelevant)
-        object_body = None
+        if isinstance(object_body, str):
+            if not plant.HasBodyNamed(object_body):
+                raise ModelError(f"object_body '{object_body}' is not a body of the plant")
+            object_body = plant.GetBodyByName(object_body)
         for i, c in enumerate(contacts):
             body = plant.get_body(BodyIndex(c.body_index))
             Jv = plant.CalcJacobianTranslationalVelocity(context, JacobianWrtVariable.kV, body.body_frame(), c.p_BC,
@@ -408,7 +414,8 @@ class GraspCompliance:
             if k_normal is None:
                 kn = k_eff
             c_n = taud * kn
-            c_t = 1.0 / (float(sigma) * w * time_step)
+            with np.errstate(divide="ignore"):
+                c_t = np.where(w > 0, 1.0 / (float(sigma) * w * time_step), 0.0)
             info.update(delassus=w.tolist(), near_rigid=near_rigid.tolist(), k_geometry=k_geom.tolist(),
                         dissipation_time_scale=taud.tolist(), near_rigid_threshold=beta,
                         creep_velocity_per_newton=(1.0 / c_t).tolist())

@@ -1,0 +1,215 @@
+"""The quasistatic compliance model: NOTES §7's identities, signs, the active set, SAP's parameters."""
+
+import numpy as np
+import pytest
+
+from drake_grasp.compliance import (
+    GraspCompliance,
+    predict_contact_forces,
+    predict_contact_history,
+    prediction_map,
+)
+from drake_grasp.errors import GraspInputError, ModelError
+from drake_grasp.example import paper_example
+from drake_grasp.plant import DeclaredContact, grasp_from_plant, make_grasp_scene
+from drake_grasp.problems import optimize_forces
+from drake_grasp.subspaces import decompose
+from tests.grasp_cases import fingertip_grasp, random_whole_hand, two_contact_grasp
+
+
+@pytest.fixture(scope="module")
+def paper():
+    grasp, w = paper_example(mu=1.0)
+    sol = optimize_forces(grasp, w, problem=6, mu_safety=1.5, min_normal_force=0.5)
+    assert sol.success
+    return grasp, w, sol.x
+
+
+def _linear(grasp, u, w, comp, **kw):
+    return predict_contact_forces(grasp, u, w, comp, unilateral=False, friction=False, **kw)
+
+
+@pytest.mark.parametrize("k", [1e2, 1e5, 3e7])
+@pytest.mark.parametrize("case", ["paper", "whole_hand", "fingertip"])
+def test_isotropic_prediction_is_the_pseudoinverse(case, k, paper):
+    rng = np.random.default_rng(3)
+    if case == "paper":
+        grasp, w, _ = paper
+    elif case == "whole_hand":
+        grasp, w = random_whole_hand(1), rng.normal(size=6)
+    else:
+        grasp, w = fingertip_grasp(), rng.normal(size=6)
+    # A torque consistent with some equilibrium force (H of a force with G x = -w).
+    x_any = -np.linalg.pinv(grasp.G) @ w + decompose(grasp).V_G @ rng.normal(size=decompose(grasp).V_G.shape[1])
+    tau = grasp.H @ x_any
+    comp = GraspCompliance.from_grasp(grasp, k_normal=k)
+    pred = _linear(grasp, tau, w, comp)
+    ref = np.linalg.pinv(np.vstack([grasp.G, grasp.H])) @ np.concatenate([-w, tau])
+    scale = max(1.0, np.abs(ref).max())
+    np.testing.assert_allclose(pred.x, ref, atol=1e-8 * scale)
+    assert np.linalg.norm(pred.parts["PI"]) <= 1e-8 * scale
+    assert max(pred.residual) <= 1e-9 * scale
+
+
+def test_isotropic_prediction_of_problem6_torques_is_problem6(paper):
+    grasp, w, x6 = paper
+    comp = GraspCompliance.from_grasp(grasp, k_normal=1e5)
+    pred = predict_contact_forces(grasp, grasp.H @ x6, w, comp)
+    assert pred.converged and not pred.released.any() and not pred.sliding.any()
+    np.testing.assert_allclose(pred.x, x6, atol=1e-9)
+
+
+@pytest.mark.parametrize("ratio", [0.01, 0.3, 2.0])
+def test_anisotropy_gives_passive_internal_force(paper, ratio):
+    grasp, w, x6 = paper
+    comp = GraspCompliance.from_grasp(grasp, k_normal=1e5, tangential_ratio=ratio)
+    pred = _linear(grasp, grasp.H @ x6, w, comp)
+    assert np.linalg.norm(pred.parts["PI"]) > 0.1  # [N]; x6 has none
+    # Only U_PI changes: the active part and the object force are fixed by tau and w.
+    for part in ("AO", "PO", "AI"):
+        np.testing.assert_allclose(pred.parts[part], decompose(grasp).split(x6)[part], atol=1e-9)
+    assert max(pred.residual) < 1e-9
+    np.testing.assert_allclose(grasp.G @ pred.x + w, 0.0, atol=1e-9)
+    np.testing.assert_allclose(grasp.H @ pred.x, grasp.H @ x6, atol=1e-9)
+
+
+def test_joint_stiffness_gives_passive_internal_force_and_holds_equilibrium(paper):
+    grasp, w, x6 = paper
+    comp = GraspCompliance.from_grasp(grasp, k_normal=1e5, joint_stiffness=5.0)
+    pred = _linear(grasp, grasp.H @ x6, w, comp)
+    np.testing.assert_allclose(grasp.G @ pred.x + w, 0.0, atol=1e-9)
+    np.testing.assert_allclose(grasp.H @ pred.x + 5.0 * pred.delta_q, grasp.H @ x6, atol=1e-9)
+    assert np.linalg.norm(pred.delta_q) > 0
+
+
+def test_signs_weight_on_the_palm_pushes_and_object_sinks():
+    grasp, w = paper_example(mu=1.0)
+    comp = GraspCompliance.from_grasp(grasp, k_normal=1e4)
+    pred = predict_contact_forces(grasp, np.zeros(8), w, comp)
+    np.testing.assert_allclose(pred.x[:3], [0.0, 0.0, 4.905], atol=1e-9)  # palm normal (into the object) > 0
+    np.testing.assert_allclose(pred.x[3:], 0.0, atol=1e-9)
+    assert pred.delta_u[5] == pytest.approx(-4.905 / 1e4, rel=1e-9)  # the sphere sinks into the palm by f/k
+
+
+def test_signs_squeeze_pushes_and_pull_releases():
+    grasp = two_contact_grasp(alpha=0.0, mu=0.5)
+    comp = GraspCompliance.from_grasp(grasp, k_normal=1e4)
+    # H = I: the actuation is each fingertip's force in its contact frame; a squeeze along n.
+    squeeze = np.array([0.0, 0.0, 2.0, 0.0, 0.0, 2.0])
+    pred = predict_contact_forces(grasp, squeeze, np.zeros(6), comp)
+    np.testing.assert_allclose(pred.x, squeeze, atol=1e-9)
+    assert not pred.released.any()
+    # Pulling one finger while the other pushes: the puller is released.
+    pred = predict_contact_forces(grasp, [0.0, 0.0, -1.0, 0.0, 0.0, 1.0], np.zeros(6), comp)
+    assert pred.released[0] and pred.x[2] == 0.0
+
+
+@pytest.mark.parametrize("mu", [0.9, 0.6, 0.4])
+def test_sliding_contacts_saturate_at_the_cone(mu):
+    grasp, w = paper_example(mu=1.0)
+    sol = optimize_forces(grasp, w, problem=6)  # design mu = 1: link-2 contacts on the cone edge
+    comp = GraspCompliance.from_grasp(grasp, k_normal=1e4)
+    pred = predict_contact_forces(grasp, grasp.H @ sol.x, w, comp, mu=mu)
+    assert pred.converged and pred.iterations <= 10
+    assert pred.sliding.any()
+    np.testing.assert_allclose(pred.cone_ratio[pred.sliding], mu, rtol=1e-9)
+    assert np.all(pred.cone_ratio <= mu * (1 + 1e-9))
+    assert max(pred.residual) < 1e-9
+
+
+def test_prediction_map_is_the_linear_prediction(paper):
+    grasp, w, x6 = paper
+    comp = GraspCompliance.from_grasp(grasp, k_normal=1e5, tangential_ratio=0.2, joint_stiffness=1.0)
+    L_u, L_w, l0 = prediction_map(grasp, comp, preload=np.full(27, 0.1))
+    for u in (grasp.H @ x6, np.linspace(-0.3, 0.3, 8)):
+        pred = _linear(grasp, u, w, comp, preload=np.full(27, 0.1))
+        np.testing.assert_allclose(L_u @ u + L_w @ w + l0, pred.x, atol=1e-9)
+
+
+def test_history_with_springs_only_is_the_static_prediction(paper):
+    grasp, w, x6 = paper
+    comp = GraspCompliance.from_grasp(grasp, k_normal=1e5, tangential_ratio=0.3)
+    hist = predict_contact_history(grasp, [0.0, 0.5, 1.0], grasp.H @ x6, w, comp)
+    static = predict_contact_forces(grasp, grasp.H @ x6, w, comp)
+    np.testing.assert_allclose(hist.x[-1], static.x, atol=1e-9)
+
+
+def test_history_creep_relaxes_towards_the_soft_tangential_limit(paper):
+    grasp, w, x6 = paper
+    # A tangential damper beside a stiff tangential spring would never creep; with only
+    # the damper (SAP), the force starts at the isotropic value and the U_PI part grows.
+    comp = GraspCompliance.from_grasp(grasp, k_normal=1e5, tangential_ratio=0.0, c_normal=1e3,
+                                      c_tangential=1e5)
+    times = np.linspace(0.0, 5.0, 501)
+    hist = predict_contact_history(grasp, times, grasp.H @ x6, w, comp)
+    sub = decompose(grasp)
+    pi = np.array([np.linalg.norm(sub.split(x)["PI"]) for x in hist.x[1:]])
+    assert pi[-1] > 4 * pi[0] and np.all(np.diff(pi[20:]) > 0)  # after the normal dampers' ~10 ms
+    assert np.all(hist.slip_velocity[-1] < hist.slip_velocity[2] + 1e-12)
+    np.testing.assert_allclose(grasp.G @ hist.x[-1] + w, 0.0, atol=1e-8)
+
+
+def test_bad_inputs_name_the_argument(paper):
+    grasp, w, x6 = paper
+    comp = GraspCompliance.from_grasp(grasp, k_normal=1e5)
+    with pytest.raises(GraspInputError, match="actuation must be a finite \\(8,\\)"):
+        predict_contact_forces(grasp, np.zeros(7), w, comp)
+    with pytest.raises(GraspInputError, match="w_ext must have shape"):
+        predict_contact_forces(grasp, np.zeros(8), np.zeros(5), comp)
+    with pytest.raises(GraspInputError, match="k_normal must be finite and > 0"):
+        GraspCompliance.from_grasp(grasp, k_normal=-1.0)
+    with pytest.raises(GraspInputError, match="k_tangential or tangential_ratio, not both"):
+        GraspCompliance.from_grasp(grasp, k_normal=1.0, k_tangential=1.0, tangential_ratio=1.0)
+    with pytest.raises(GraspInputError, match="joint_stiffness must be"):
+        GraspCompliance.from_grasp(grasp, k_normal=1.0, joint_stiffness=np.ones((3, 3)))
+
+
+# ------------------------------------------------------------------------------------------
+# From a plant
+
+
+@pytest.fixture(scope="module")
+def paper_scene():
+    gs = make_grasp_scene("paper_hand")
+    ctx = gs.create_context()
+    return gs, ctx, gs.grasp(ctx)
+
+
+def test_from_plant_reads_sap_parameters(paper_scene):
+    gs, ctx, grasp = paper_scene
+    comp = GraspCompliance.from_plant(gs.plant, ctx, grasp, tangential_ratio=0.0)
+    # 2e5 N/m on both geometries in series; relaxation times 5 ms each, summed.
+    np.testing.assert_allclose(comp.k_normal, 1e5)
+    np.testing.assert_allclose(comp.c_normal, 0.01 * 1e5)
+    assert comp.info["sap"] and not any(comp.info["near_rigid"])
+    np.testing.assert_allclose(comp.c_tangential, 1.0 / (1e-3 * np.array(comp.info["delassus"]) * 1e-3))
+    np.testing.assert_allclose(comp.k_tangential, 0.0)
+    assert comp.J.shape == (27, 8) and np.allclose((comp.J @ comp.B).T, grasp.H)
+    assert comp.info["joint_stiffness"] == "torque control (0)" and not comp.Kq.any()
+    # The controller's gravity compensation u_g = -B^T tau_g cancels tau_g in the hand balance.
+    plant_ctx = gs.plant.GetMyContextFromRoot(ctx)
+    u_g = -gs.plant.MakeActuationMatrix().T @ gs.plant.CalcGravityGeneralizedForces(plant_ctx)
+    np.testing.assert_allclose(comp.B @ u_g + comp.tau_gravity, 0.0, atol=1e-12)
+
+
+def test_from_plant_gravity_compensated_problem6_is_problem6(paper_scene):
+    gs, ctx, grasp = paper_scene
+    comp = GraspCompliance.from_plant(gs.plant, ctx, grasp)  # isotropic elastic contact
+    w = np.array([0, 0, 0, 0, 0, -0.5 * 9.81])
+    sol = optimize_forces(grasp, w, problem=6, mu_safety=1.5, min_normal_force=0.5)
+    u = grasp.H @ sol.x - comp.B.T @ comp.tau_gravity
+    pred = predict_contact_forces(grasp, u, w, comp)
+    np.testing.assert_allclose(pred.x, sol.x, atol=1e-8)
+
+
+def test_from_plant_declared_contacts_need_explicit_stiffness(paper_scene):
+    gs, ctx, _ = paper_scene
+    declared = [DeclaredContact("palm", [0.0, 0.0, 0.0], [0.0, 0.0, 1.0]),
+                DeclaredContact("finger1_link2", [0.0, 0.0, 0.0], [1.0, 0.0, 0.0])]
+    grasp = grasp_from_plant(gs.plant, ctx, gs.object_body, contacts=declared)
+    with pytest.raises(ModelError, match="declared contacts .*pass k_normal="):
+        GraspCompliance.from_plant(gs.plant, ctx, grasp)
+    comp = GraspCompliance.from_plant(gs.plant, ctx, grasp, k_normal=5e4, tangential_ratio=0.5,
+                                      object_body="sphere")
+    np.testing.assert_allclose(comp.k_tangential, 2.5e4)
+    assert np.all(comp.c_tangential > 0)
