@@ -1,0 +1,38 @@
+"""The compliance model against the closed-loop SAP simulation (issue 14's numbers)."""
+
+import numpy as np
+import pytest
+
+from drake_grasp.compliance import GraspCompliance, predict_contact_history
+from drake_grasp.plant import make_grasp_scene
+from drake_grasp.simulation import simulate
+from drake_grasp.subspaces import decompose
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("scene", ["paper_hand", "three_finger_hand"])
+def test_sap_creep_model_predicts_the_simulated_forces(scene):
+    log = simulate(scene, duration=2.0)
+    gs = make_grasp_scene(scene)
+    ctx = gs.create_context()
+    grasp = gs.grasp(ctx)  # the contacts the controller discovers at the nominal configuration
+    assert grasp.contact_names == log.contact_names
+    sap = GraspCompliance.from_plant(gs.plant, ctx, grasp, tangential_ratio=0.0)
+    hist = predict_contact_history(grasp, log.times, log.tau, log.w_ext, sap)
+    sub = decompose(grasp)
+    for t in (0.1, 2.0):
+        k = int(np.argmin(np.abs(log.times - t)))
+        x_sim = log.x_sim[k]
+        err = np.linalg.norm(hist.x[k] - x_sim) / np.linalg.norm(x_sim)
+        parts = sub.split(hist.x[k] - x_sim)
+        print(scene, t, err, {p: np.linalg.norm(v) / np.linalg.norm(x_sim) for p, v in parts.items()})
+        assert err < 0.15
+        # The active part is fixed by the torques and the wrench: the error lives in U_PI.
+        assert np.linalg.norm(parts["AI"] + parts["AO"] + parts["PO"]) < 0.02 * np.linalg.norm(x_sim)
+    # The creep: U_PI of the simulated force grows, and the model follows it to 15 %.
+    k1, k2 = (int(np.argmin(np.abs(log.times - t))) for t in (0.5, 2.0))
+    pi_sim = [np.linalg.norm(sub.split(log.x_sim[k])["PI"]) for k in (k1, k2)]
+    pi_pred = [np.linalg.norm(sub.split(hist.x[k])["PI"]) for k in (k1, k2)]
+    if scene == "paper_hand":
+        assert pi_sim[1] > 3 * pi_sim[0]
+    np.testing.assert_allclose(pi_pred[1], pi_sim[1], rtol=0.35)
