@@ -518,8 +518,10 @@ def _check_inputs(grasp, actuation, w_ext, compliance, preload):
         u = np.asarray(actuation, dtype=float).reshape(-1)
     except (TypeError, ValueError) as exc:
         raise GraspInputError(f"actuation must be a numeric ({nu},) vector [N·m]; got {actuation!r}") from exc
-    if u.shape != (nu,) or not np.all(np.isfinite(u)):
+    if u.shape != (nu,):
         raise GraspInputError(f"actuation must be a finite ({nu},) vector (actuator order) [N·m]; got shape {u.shape}")
+    if not np.all(np.isfinite(u)):
+        raise GraspInputError(f"actuation has non-finite entries: {u.tolist()}")
     w = grasp.check_wrench(w_ext)
     lam0 = np.zeros(grasp.num_forces) if preload is None else grasp.check_force(preload, "preload")
     return u, w, lam0

@@ -1,0 +1,89 @@
+"""The robust Problem 6: cones on the predicted total force."""
+
+import numpy as np
+import pytest
+
+from drake_grasp.compliance import GraspCompliance, predict_contact_forces, prediction_map
+from drake_grasp.errors import GraspInputError
+from drake_grasp.example import paper_example
+from drake_grasp.problems import optimize_forces
+from drake_grasp.robust import RobustProblem6, optimize_forces_robust
+from drake_grasp.subspaces import decompose
+
+DESIGN = dict(mu_safety=1.5, min_normal_force=0.5)
+
+
+@pytest.fixture(scope="module")
+def paper():
+    grasp, w = paper_example(mu=1.0)
+    plain = optimize_forces(grasp, w, problem=6, **DESIGN)
+    assert plain.success
+    return grasp, w, plain
+
+
+@pytest.mark.parametrize("k", [1e3, 1e5])
+def test_isotropic_robust_is_plain(paper, k):
+    grasp, w, plain = paper
+    comp = GraspCompliance.from_grasp(grasp, k_normal=k)
+    rob = optimize_forces_robust(grasp, w, comp, **DESIGN)
+    assert rob.success
+    np.testing.assert_allclose(rob.x, plain.x, atol=1e-5)
+    np.testing.assert_allclose(rob.x_pred, rob.x, atol=1e-8)  # no passive part to predict
+    assert rob.cost == pytest.approx(plain.cost, rel=1e-6)
+
+
+@pytest.mark.parametrize("kq", [1.0, 10.0])
+def test_robust_keeps_predicted_forces_in_the_design_cones(paper, kq):
+    grasp, w, plain = paper
+    # Servoed joints (PD, stiffness kq N·m/rad about the grasp posture): part of the torque goes
+    # into the servo springs and the forces the hand gets leave Problem 6's cones.
+    comp = GraspCompliance.from_grasp(grasp, k_normal=1e4, joint_stiffness=kq)
+    mu_design = 1.0 / DESIGN["mu_safety"]
+    plain_pred = predict_contact_forces(grasp, grasp.H @ plain.x, w, comp)
+    assert plain_pred.cone_ratio.max() > mu_design * 1.05
+    rob = optimize_forces_robust(grasp, w, comp, **DESIGN)
+    assert rob.success
+    check = predict_contact_forces(grasp, rob.tau, w, comp)  # the active-set prediction agrees
+    assert check.converged and not check.sliding.any() and not check.released.any()
+    np.testing.assert_allclose(check.x, rob.x_pred, atol=1e-7)
+    assert check.cone_ratio.max() <= mu_design * (1 + 1e-5)
+    assert check.x[2::3].min() >= DESIGN["min_normal_force"] - 1e-6
+    np.testing.assert_allclose(grasp.G @ check.x + w, 0.0, atol=1e-8)
+
+
+def test_tangentially_stiff_contacts_make_it_infeasible_and_it_says_so(paper):
+    grasp, w, plain = paper
+    comp = GraspCompliance.from_grasp(grasp, k_normal=1e4, tangential_ratio=2.0)
+    # Plain Problem 6's torques put the link-1 contacts on the TRUE cone's edge (mu = 1) ...
+    assert predict_contact_forces(grasp, grasp.H @ plain.x, w, comp).cone_ratio.max() == pytest.approx(1.0)
+    rob = optimize_forces_robust(grasp, w, comp, **DESIGN)
+    assert not rob.success and "Infeasible" in rob.status  # ... and no torque fits the design cones
+    assert np.all(np.isnan(rob.x))
+
+
+def test_built_once_updates_match_one_shot(paper):
+    grasp, w, _ = paper
+    comp = GraspCompliance.from_grasp(grasp, k_normal=1e4, tangential_ratio=0.5, joint_stiffness=1.0)
+    sub = decompose(grasp)
+    L_u, L_w, l0 = prediction_map(grasp, comp)
+    rp = RobustProblem6(9, 8, num_passive_internal=sub.V_PI.shape[1], mu=1.0, **DESIGN)
+    for push in ([0, 0, 0, 0, 0, 0], [0, 0, 0, 0.5, 0, 0], [0, 0.01, 0, 0, 0.3, 0]):
+        w_k = w + np.array(push, dtype=float)
+        rp.update(grasp.G, grasp.H, w_k, sub.V_PI, L_u, L_w @ w_k + l0, tau_min=grasp.tau_min, tau_max=grasp.tau_max)
+        step = rp.solve()
+        one = optimize_forces_robust(grasp, w_k, comp, **DESIGN)
+        assert step.success and one.success
+        np.testing.assert_allclose(step.x_pred, one.x_pred, atol=1e-6)
+        np.testing.assert_allclose(step.tau, one.tau, atol=1e-6)
+
+
+def test_bad_input(paper):
+    grasp, w, _ = paper
+    comp = GraspCompliance.from_grasp(grasp, k_normal=1e4)
+    with pytest.raises(GraspInputError, match="problem must be 6"):
+        optimize_forces_robust(grasp, w, comp, problem=5)
+    rp = RobustProblem6(9, 8, num_passive_internal=13)
+    with pytest.raises(GraspInputError, match="call update"):
+        rp.solve()
+    with pytest.raises(GraspInputError, match=r"V_PI must have shape \(27, 13\)"):
+        rp.update(grasp.G, grasp.H, w, np.zeros((27, 12)), np.zeros((27, 8)), np.zeros(27))
