@@ -43,9 +43,10 @@ from pydrake.multibody.plant import ExternallyAppliedSpatialForce
 from pydrake.systems.analysis import Simulator
 from pydrake.systems.framework import LeafSystem
 
-from drake_grasp.controller import WholeHandGraspController, _weight_wrench
+from drake_grasp.controller import WholeHandGraspController
 from drake_grasp.errors import GraspInputError
-from drake_grasp.plant import make_grasp_scene
+from drake_grasp.grasp import weight_wrench
+from drake_grasp.scene import make_grasp_scene
 
 __all__ = ["Disturbance", "SimulationLog", "simulate"]
 
@@ -145,7 +146,7 @@ class _WrenchSource(LeafSystem):
 
     def _calc_wrench(self, context, output):
         X_WO = self._poses.Eval(context)[int(self._index)]
-        w = _weight_wrench(X_WO.rotation().matrix(), self._p_BoBcm_B, self._f_W)
+        w = weight_wrench(X_WO.rotation().matrix(), self._p_BoBcm_B, self._f_W)
         if self._known:
             w = w + self._disturbance_at(context.get_time())
         output.SetFromVector(w)
@@ -163,7 +164,7 @@ class _Logger(LeafSystem):
         super().__init__()
         self._plant = plant
         self._controller = controller
-        self._object_index = int(controller._object_body.index())
+        self._object_index = int(controller.object_body.index())
         self._state = self.DeclareVectorInputPort(
             "plant_state", plant.num_positions() + plant.num_velocities()
         )
@@ -197,7 +198,7 @@ class _Logger(LeafSystem):
         """Rows of logged quantities in the controller's conventions (see :class:`SimulationLog`)."""
         plant, ctrl = self._plant, self._controller
         ctx = plant.CreateDefaultContext()
-        obj_body = ctrl._object_body
+        obj_body = ctrl.object_body
         contacts = ctrl.contacts
         p_OC = np.array([c.p_OC for c in contacts])
         R_OC = np.array([c.R_OC for c in contacts])

@@ -5,11 +5,11 @@ import numpy as np
 import pytest
 
 from drake_grasp import decompose, paper_example
+from drake_grasp._bases import ObjectFrameBasis, active_internal_basis
 from drake_grasp.controller import WholeHandGraspController
 from drake_grasp.example import gravity_wrench
-from drake_grasp.plant import make_grasp_scene
-from drake_grasp.problems import ForceProgram
-from drake_grasp.subspaces import ObjectFrameBasis, active_internal_basis
+from drake_grasp.programs import ForceProgram
+from drake_grasp.scene import make_grasp_scene
 from tests.controller_steps import step as _step
 
 X_ATOL = 2e-3  # [N], the fast preset's stated agreement with the default solve (benchmarks/README.md)
@@ -102,9 +102,9 @@ def test_z_form_min_normal_force_guard_rows(example):
     assert ok0 and ok1 and z.fallback_count == 1
     assert x1[2::3].min() >= 1.0 - 1e-6
     np.testing.assert_allclose(x1, x0, atol=X_ATOL)
-    assert z._rows_hold == ForceProgram.GUARD_ROWS_HOLD  # kept in for the next solves
+    assert z.rows_hold == ForceProgram.GUARD_ROWS_HOLD  # kept in for the next solves
     x2, ok2, _, _ = z.solve()
-    assert ok2 and z.fallback_count == 1 and z._rows_hold == ForceProgram.GUARD_ROWS_HOLD - 1
+    assert ok2 and z.fallback_count == 1 and z.rows_hold == ForceProgram.GUARD_ROWS_HOLD - 1
     np.testing.assert_allclose(x2, x0, atol=X_ATOL)
 
 
