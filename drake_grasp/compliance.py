@@ -278,7 +278,7 @@ class GraspCompliance:
             plant: the finalized MultibodyPlant of the grasp.
             plant_context: the plant's context at the grasp configuration, or the root context of
                 a diagram that contains it (then the geometry port gives the proximity properties).
-            grasp: the GraspModel from :func:`~drake_grasp.plant.grasp_from_plant` at that
+            grasp: the GraspModel from :func:`~drake_grasp.contacts.grasp_from_plant` at that
                 configuration (``grasp.contacts`` needed).
             joint_stiffness: None (from the actuators, as above), a scalar, (nv,) or (nv, nv)
                 [N·m/rad] on the hand velocities.

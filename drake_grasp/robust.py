@@ -1,6 +1,6 @@
 """A robust Problem 6: active forces chosen so that the PREDICTED total forces fit the design cones.
 
-The paper's Problem 6 (:func:`~drake_grasp.problems.optimize_forces`) puts its cones on the
+The paper's Problem 6 (:func:`~drake_grasp.analysis.optimize_forces`) puts its cones on the
 commanded force ``x`` (its passive internal part zero). The hand then applies ``u = H x + u_g``
 and the contact forces it gets are set by the grasp's compliance
 (:mod:`drake_grasp.compliance`): with every contact sticking, the prediction is affine in the

@@ -33,7 +33,7 @@ from pydrake.systems.primitives import LogVectorOutput
 
 from drake_grasp.compliance import GraspCompliance, predict_contact_forces, predict_contact_history
 from drake_grasp.controller import WholeHandGraspController
-from drake_grasp.plant import make_grasp_scene
+from drake_grasp.scene import make_grasp_scene
 from drake_grasp.simulation import simulate
 from drake_grasp.subspaces import decompose
 
