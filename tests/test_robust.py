@@ -87,3 +87,16 @@ def test_bad_input(paper):
         rp.solve()
     with pytest.raises(GraspInputError, match=r"V_PI must have shape \(27, 13\)"):
         rp.update(grasp.G, grasp.H, w, np.zeros((27, 12)), np.zeros((27, 8)), np.zeros(27))
+
+
+@pytest.mark.parametrize("kq", [0.0, 1.0])
+def test_z_form_equals_x_form(paper, kq):
+    grasp, w, _ = paper
+    comp = GraspCompliance.from_grasp(grasp, k_normal=1e4, tangential_ratio=0.5, joint_stiffness=kq)
+    x_form = optimize_forces_robust(grasp, w, comp, **DESIGN)
+    z_form = optimize_forces_robust(grasp, w, comp, form="z", **DESIGN)
+    assert x_form.success and z_form.success
+    np.testing.assert_allclose(z_form.tau, x_form.tau, atol=1e-5)
+    np.testing.assert_allclose(z_form.x_pred, x_form.x_pred, atol=1e-5)
+    np.testing.assert_allclose(grasp.G @ z_form.x + w, 0.0, atol=1e-9)
+    np.testing.assert_allclose(decompose(grasp).V_PI.T @ z_form.x, 0.0, atol=1e-9)
