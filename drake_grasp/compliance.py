@@ -41,7 +41,9 @@ solves). A contact whose elastic trial normal force ``λ0_n + k_n δ_n`` is ``<=
 slides: ``λ_t = μ λ_n t̂`` with ``t̂`` the trial force's direction (radial return), the normal
 still elastic. A sliding contact whose plastic slip would oppose ``t̂`` sticks again; a released
 contact whose gap closes engages again. The loop stops when the set (and ``t̂``) no longer
-change; ``converged`` says whether it did.
+change; ``converged`` says whether it did (False after ``max_iterations`` or when a set repeats:
+the iteration is not guaranteed to converge for degenerate grasps, e.g. fingers under zero torque
+that can carry load through their joint axes; the last solve is then returned with its residuals).
 
 SAP's contact model (Drake 1.51, ``multibody/contact_solvers/sap/sap_friction_cone_constraint.{h,cc}``,
 ``multibody/plant/sap_driver.cc``, ``multibody/plant/contact_properties.cc``,
@@ -591,6 +593,7 @@ def predict_contact_forces(grasp: GraspModel, actuation, w_ext, compliance: Gras
     t_hat = np.zeros((n, 2))
     converged = False
     iterations = 0
+    seen = set()
     while iterations < int(max_iterations):
         iterations += 1
         c, M = _contact_law(state, t_hat, kt, kn, mu, lam0)
@@ -600,10 +603,11 @@ def predict_contact_forces(grasp: GraspModel, actuation, w_ext, compliance: Gras
         trial = lam0 + compliance.Kc @ delta
         new_state = state.copy()
         new_t = t_hat.copy()
+        tol = 1e-9 * max(1e-3, float(np.max(np.abs(trial))))  # [N]: zero-force contacts are released
         for i in range(n):
             tn = trial[3 * i + 2]
             tt = trial[3 * i: 3 * i + 2]
-            if unilateral and tn <= 0:
+            if unilateral and tn <= tol:
                 new_state[i] = 2
                 continue
             if not friction:
@@ -618,7 +622,7 @@ def predict_contact_forces(grasp: GraspModel, actuation, w_ext, compliance: Gras
                     continue
                 new_state[i] = 1
                 new_t[i] = tt / ft if ft > 0 else t_hat[i]
-            elif ft > mu[i] * tn * (1 + 1e-9) + 1e-12:
+            elif ft > mu[i] * tn + tol:
                 new_state[i] = 1
                 new_t[i] = tt / ft
             else:
@@ -626,6 +630,10 @@ def predict_contact_forces(grasp: GraspModel, actuation, w_ext, compliance: Gras
         if np.array_equal(new_state, state) and np.allclose(new_t, t_hat, atol=1e-9):
             converged = True
             break
+        key = (new_state.tobytes(), np.round(new_t, 9).tobytes())
+        if key in seen:  # the active set cycles (a degenerate grasp, e.g. fingers with no torque)
+            break
+        seen.add(key)
         state, t_hat = new_state, new_t
     x = lam
     obj_res = float(np.max(np.abs(grasp.G @ x + w)))
@@ -752,12 +760,13 @@ def predict_contact_history(grasp: GraspModel, times, actuation, w_ext, complian
             trial = lam0_eff + np.diag(np.column_stack([k_stick_t, k_stick_t, k_stick_n]).reshape(-1)) @ delta
             new_state = state.copy()
             new_t = t_hat.copy()
+            tol = 1e-9 * max(1e-3, float(np.max(np.abs(trial))))
             for i in range(n):
                 tn, tt = trial[3 * i + 2], trial[3 * i: 3 * i + 2]
                 ft = np.linalg.norm(tt)
-                if tn <= 0:
+                if tn <= tol:
                     new_state[i] = 2
-                elif ft > mu[i] * tn * (1 + 1e-9) + 1e-12:
+                elif ft > mu[i] * tn + tol:
                     new_state[i] = 1
                     new_t[i] = tt / ft
                 else:

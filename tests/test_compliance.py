@@ -83,13 +83,24 @@ def test_joint_stiffness_gives_passive_internal_force_and_holds_equilibrium(pape
     assert np.linalg.norm(pred.delta_q) > 0
 
 
-def test_signs_weight_on_the_palm_pushes_and_object_sinks():
+def test_signs_weight_pushes_on_the_palm_and_the_object_sinks():
     grasp, w = paper_example(mu=1.0)
     comp = GraspCompliance.from_grasp(grasp, k_normal=1e4)
-    pred = predict_contact_forces(grasp, np.zeros(8), w, comp)
-    np.testing.assert_allclose(pred.x[:3], [0.0, 0.0, 4.905], atol=1e-9)  # palm normal (into the object) > 0
-    np.testing.assert_allclose(pred.x[3:], 0.0, atol=1e-9)
-    assert pred.delta_u[5] == pytest.approx(-4.905 / 1e4, rel=1e-9)  # the sphere sinks into the palm by f/k
+    pred = _linear(grasp, np.zeros(8), w, comp)  # bilateral, zero torque
+    assert pred.x[2] > 1.0  # the palm pushes up (normal into the object > 0)
+    np.testing.assert_allclose(grasp.G @ pred.x + w, 0.0, atol=1e-9)
+    assert pred.delta_u[5] < 0 and pred.delta_u[5] == pytest.approx(-pred.x[2] / 1e4, rel=1e-9)  # sinks f/k
+    # Fingers squeezing with Problem 6's torques: every contact pushes.
+    sol = optimize_forces(grasp, w, problem=6, mu_safety=1.5, min_normal_force=0.5)
+    pred = predict_contact_forces(grasp, grasp.H @ sol.x, w, comp)
+    assert pred.converged and np.all(pred.x[2::3] > 0.4)
+
+
+def test_active_set_reports_a_cycle_instead_of_looping(paper):
+    grasp, w, _ = paper
+    comp = GraspCompliance.from_grasp(grasp, k_normal=1e4)
+    pred = predict_contact_forces(grasp, np.zeros(8), w, comp, max_iterations=50)  # torque-free fingers
+    assert not pred.converged and pred.iterations < 50  # stopped at the repeated set, and says so
 
 
 def test_signs_squeeze_pushes_and_pull_releases():
