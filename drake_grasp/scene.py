@@ -261,6 +261,7 @@ def make_grasp_scene(
     object_model: str | os.PathLike | None = None,
     q0=None,
     builder: DiagramBuilder | None = None,
+    **hand_options,
 ) -> GraspScene:
     """Adds a plant with a hand and an object to a DiagramBuilder (not built).
 
@@ -279,6 +280,9 @@ def make_grasp_scene(
             ``{joint name: position}`` applied on top of the defaults. Built-in
             scenes default to their nominal grasp (object origin at W's origin).
         builder: a DiagramBuilder to add to; a new one if None.
+        **hand_options: for a third-party hand (``"shadow_hand"``, ``"adroit_hand"`` or
+            any call with these options), passed to :func:`drake_grasp.hands.make_hand_scene`
+            (``object="sphere" | "cylinder" | "box" | file``, ``fix_wrist``, ``couplings``, ...).
 
     Returns:
         A :class:`GraspScene`; call ``scene.create_context()`` for a diagram context at ``q0``.
@@ -287,7 +291,27 @@ def make_grasp_scene(
         ModelError: unknown model name, missing or unparsable file, unknown object
             body, a model without actuators, or a malformed ``q0``.
     """
+    try:  # checked here: Drake ends the process (SystemExit) on a negative or NaN time step
+        time_step = float(time_step)
+    except (TypeError, ValueError):
+        raise ModelError(f"time_step must be a number [s]; got {time_step!r}") from None
+    if not (np.isfinite(time_step) and time_step >= 0):
+        raise ModelError(f"time_step must be finite and >= 0 [s] (0: a continuous plant); got {time_step!r}")
     builtin = BUILTIN_MODELS.get(str(model)) if isinstance(model, str) else None
+    if builtin is not None and hand_options:
+        raise ModelError(f"options {sorted(hand_options)} apply to third-party hands only, not {model!r}")
+    if builtin is None and (hand_options or (isinstance(model, str) and not Path(model).suffix)):
+        from drake_grasp import hands  # third-party hands build on scenes
+
+        if hand_options or model in hands.HAND_MODELS:
+            if object_model is not None:
+                raise ModelError("object_model does not apply to a third-party hand: use object=")
+            if object_body is not None:
+                hand_options["object_body"] = object_body
+            if q0 is not None:
+                hand_options["q0"] = q0
+            return hands.make_hand_scene(model, time_step=time_step, contact_approximation=contact_approximation,
+                                         contact_model=contact_model, builder=builder, **hand_options)
     if builtin is None:
         text = os.fspath(model)
         if not text.startswith("package://") and Path(text).suffix.lower() not in (".urdf", ".sdf", ".xml"):
@@ -365,10 +389,13 @@ def _apply_joint_positions(plant, q, joint_positions: Mapping[str, Any]) -> np.n
             names = [plant.get_joint(i).name() for i in plant.GetJointIndices()]
             raise ModelError(f"q0 names joint '{joint_name}', which is not in the plant; joints: {names}")
         joint = plant.GetJointByName(joint_name)
-        values = np.atleast_1d(np.asarray(value, dtype=float))
-        if values.shape != (joint.num_positions(),):
+        try:
+            values = np.atleast_1d(np.asarray(value, dtype=float))
+        except (TypeError, ValueError):
+            raise ModelError(f"q0['{joint_name}'] must be numeric; got {value!r}") from None
+        if values.shape != (joint.num_positions(),) or not np.all(np.isfinite(values)):
             raise ModelError(
-                f"q0['{joint_name}'] must have {joint.num_positions()} value(s); got {values.tolist()}"
+                f"q0['{joint_name}'] must have {joint.num_positions()} finite value(s); got {values.tolist()}"
             )
         q[joint.position_start() : joint.position_start() + joint.num_positions()] = values
     return q
