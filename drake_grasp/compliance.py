@@ -621,13 +621,15 @@ def predict_contact_forces(grasp: GraspModel, actuation, w_ext, compliance: Gras
                     new_state[i] = 0
                     continue
                 new_state[i] = 1
-                new_t[i] = tt / ft if ft > 0 else t_hat[i]
+                if ft > 0:  # relaxed fixed point t̂ = dir(trial(t̂)): plain substitution can oscillate
+                    mid = t_hat[i] + tt / ft
+                    new_t[i] = mid / np.linalg.norm(mid) if np.linalg.norm(mid) > 1e-12 else tt / ft
             elif ft > mu[i] * tn + tol:
                 new_state[i] = 1
                 new_t[i] = tt / ft
             else:
                 new_state[i] = 0
-        if np.array_equal(new_state, state) and np.allclose(new_t, t_hat, atol=1e-9):
+        if np.array_equal(new_state, state) and np.allclose(new_t, t_hat, atol=1e-7):
             converged = True
             break
         key = (new_state.tobytes(), np.round(new_t, 9).tobytes())

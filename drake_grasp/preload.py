@@ -34,7 +34,7 @@ from drake_grasp.errors import GraspInputError
 from drake_grasp.grasp import GraspModel
 from drake_grasp.subspaces import decompose
 
-__all__ = ["PreloadDesign", "PreloadReport", "closing_actuation_for_preload", "closing_preload"]
+__all__ = ["PreloadDesign", "PreloadReport", "closing_actuation_for_preload", "closing_preload", "penetration_preload"]
 
 
 @dataclass(frozen=True)
@@ -164,3 +164,29 @@ def closing_actuation_for_preload(grasp: GraspModel, compliance: GraspCompliance
     target_pi = V @ (V.T @ target)
     return PreloadDesign(actuation=u, achieved=check, target_PI=target_pi,
                          error=float(np.linalg.norm(check.x_PI - target_pi)), rank=rank)
+
+
+def penetration_preload(grasp: GraspModel, compliance: GraspCompliance) -> np.ndarray:
+    """The contact forces a kinematically closed grasp starts with: ``λ0_i = k_n,i · max(0, −d_i) n``.
+
+    A kinematic closing (e.g. :func:`drake_grasp.closing.close_hand`) leaves the hand
+    penetrating the object by ``−d_i`` at contact i (``Contact.distance``, negative when
+    penetrating); when the hand then holds that posture, each penetration is a compressed
+    contact spring. Pass the result as ``preload=`` to
+    :func:`~drake_grasp.compliance.predict_contact_forces` (with the holding actuation and the
+    joint stiffness of the hold, e.g. the PD gains) to get the forces the grasp settles to; their
+    U_PI part is the preload the closing left.
+
+    Returns:
+        (3n,) forces in the contact frames [N] (normal components only).
+
+    Raises:
+        GraspInputError: ``grasp.contacts`` missing or without ``distance``.
+    """
+    contacts = grasp.contacts
+    if contacts is None or any(not hasattr(c, "distance") for c in contacts):
+        raise GraspInputError("grasp.contacts must hold Contact objects with a distance (from grasp_from_plant)")
+    depth = np.maximum(0.0, -np.array([float(c.distance) for c in contacts]))
+    lam0 = np.zeros(grasp.num_forces)
+    lam0[2::3] = compliance.k_normal * depth
+    return lam0

@@ -19,7 +19,7 @@ from tests.grasp_cases import fingertip_grasp, random_whole_hand, two_contact_gr
 
 
 @pytest.fixture(scope="module")
-def paper():
+def paper6():
     grasp, w = paper_example(mu=1.0)
     sol = optimize_forces(grasp, w, problem=6, mu_safety=1.5, min_normal_force=0.5)
     assert sol.success
@@ -32,10 +32,10 @@ def _linear(grasp, u, w, comp, **kw):
 
 @pytest.mark.parametrize("k", [1e2, 1e5, 3e7])
 @pytest.mark.parametrize("case", ["paper", "whole_hand", "fingertip"])
-def test_isotropic_prediction_is_the_pseudoinverse(case, k, paper):
+def test_isotropic_prediction_is_the_pseudoinverse(case, k, paper6):
     rng = np.random.default_rng(3)
     if case == "paper":
-        grasp, w, _ = paper
+        grasp, w, _ = paper6
     elif case == "whole_hand":
         grasp, w = random_whole_hand(1), rng.normal(size=6)
     else:
@@ -52,8 +52,8 @@ def test_isotropic_prediction_is_the_pseudoinverse(case, k, paper):
     assert max(pred.residual) <= 1e-9 * scale
 
 
-def test_isotropic_prediction_of_problem6_torques_is_problem6(paper):
-    grasp, w, x6 = paper
+def test_isotropic_prediction_of_problem6_torques_is_problem6(paper6):
+    grasp, w, x6 = paper6
     comp = GraspCompliance.from_grasp(grasp, k_normal=1e5)
     pred = predict_contact_forces(grasp, grasp.H @ x6, w, comp)
     assert pred.converged and not pred.released.any() and not pred.sliding.any()
@@ -61,8 +61,8 @@ def test_isotropic_prediction_of_problem6_torques_is_problem6(paper):
 
 
 @pytest.mark.parametrize("ratio", [0.01, 0.3, 2.0])
-def test_anisotropy_gives_passive_internal_force(paper, ratio):
-    grasp, w, x6 = paper
+def test_anisotropy_gives_passive_internal_force(paper6, ratio):
+    grasp, w, x6 = paper6
     comp = GraspCompliance.from_grasp(grasp, k_normal=1e5, tangential_ratio=ratio)
     pred = _linear(grasp, grasp.H @ x6, w, comp)
     assert np.linalg.norm(pred.parts["PI"]) > 0.1  # [N]; x6 has none
@@ -74,8 +74,8 @@ def test_anisotropy_gives_passive_internal_force(paper, ratio):
     np.testing.assert_allclose(grasp.H @ pred.x, grasp.H @ x6, atol=1e-9)
 
 
-def test_joint_stiffness_gives_passive_internal_force_and_holds_equilibrium(paper):
-    grasp, w, x6 = paper
+def test_joint_stiffness_gives_passive_internal_force_and_holds_equilibrium(paper6):
+    grasp, w, x6 = paper6
     comp = GraspCompliance.from_grasp(grasp, k_normal=1e5, joint_stiffness=5.0)
     pred = _linear(grasp, grasp.H @ x6, w, comp)
     np.testing.assert_allclose(grasp.G @ pred.x + w, 0.0, atol=1e-9)
@@ -96,8 +96,8 @@ def test_signs_weight_pushes_on_the_palm_and_the_object_sinks():
     assert pred.converged and np.all(pred.x[2::3] > 0.4)
 
 
-def test_active_set_reports_a_cycle_instead_of_looping(paper):
-    grasp, w, _ = paper
+def test_active_set_reports_a_cycle_instead_of_looping(paper6):
+    grasp, w, _ = paper6
     comp = GraspCompliance.from_grasp(grasp, k_normal=1e4)
     pred = predict_contact_forces(grasp, np.zeros(8), w, comp, max_iterations=50)  # torque-free fingers
     assert not pred.converged and pred.iterations < 50  # stopped at the repeated set, and says so
@@ -129,8 +129,8 @@ def test_sliding_contacts_saturate_at_the_cone(mu):
     assert max(pred.residual) < 1e-9
 
 
-def test_prediction_map_is_the_linear_prediction(paper):
-    grasp, w, x6 = paper
+def test_prediction_map_is_the_linear_prediction(paper6):
+    grasp, w, x6 = paper6
     comp = GraspCompliance.from_grasp(grasp, k_normal=1e5, tangential_ratio=0.2, joint_stiffness=1.0)
     L_u, L_w, l0 = prediction_map(grasp, comp, preload=np.full(27, 0.1))
     for u in (grasp.H @ x6, np.linspace(-0.3, 0.3, 8)):
@@ -138,16 +138,16 @@ def test_prediction_map_is_the_linear_prediction(paper):
         np.testing.assert_allclose(L_u @ u + L_w @ w + l0, pred.x, atol=1e-9)
 
 
-def test_history_with_springs_only_is_the_static_prediction(paper):
-    grasp, w, x6 = paper
+def test_history_with_springs_only_is_the_static_prediction(paper6):
+    grasp, w, x6 = paper6
     comp = GraspCompliance.from_grasp(grasp, k_normal=1e5, tangential_ratio=0.3)
     hist = predict_contact_history(grasp, [0.0, 0.5, 1.0], grasp.H @ x6, w, comp)
     static = predict_contact_forces(grasp, grasp.H @ x6, w, comp)
     np.testing.assert_allclose(hist.x[-1], static.x, atol=1e-9)
 
 
-def test_history_creep_relaxes_towards_the_soft_tangential_limit(paper):
-    grasp, w, x6 = paper
+def test_history_creep_relaxes_towards_the_soft_tangential_limit(paper6):
+    grasp, w, x6 = paper6
     # A tangential damper beside a stiff tangential spring would never creep; with only
     # the damper (SAP), the force starts at the isotropic value and the U_PI part grows.
     comp = GraspCompliance.from_grasp(grasp, k_normal=1e5, tangential_ratio=0.0, c_normal=1e3,
@@ -161,8 +161,8 @@ def test_history_creep_relaxes_towards_the_soft_tangential_limit(paper):
     np.testing.assert_allclose(grasp.G @ hist.x[-1] + w, 0.0, atol=1e-8)
 
 
-def test_bad_inputs_name_the_argument(paper):
-    grasp, w, x6 = paper
+def test_bad_inputs_name_the_argument(paper6):
+    grasp, w, x6 = paper6
     comp = GraspCompliance.from_grasp(grasp, k_normal=1e5)
     with pytest.raises(GraspInputError, match="actuation must be a finite \\(8,\\)"):
         predict_contact_forces(grasp, np.zeros(7), w, comp)

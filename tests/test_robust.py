@@ -14,7 +14,7 @@ DESIGN = dict(mu_safety=1.5, min_normal_force=0.5)
 
 
 @pytest.fixture(scope="module")
-def paper():
+def paper6():
     grasp, w = paper_example(mu=1.0)
     plain = optimize_forces(grasp, w, problem=6, **DESIGN)
     assert plain.success
@@ -22,8 +22,8 @@ def paper():
 
 
 @pytest.mark.parametrize("k", [1e3, 1e5])
-def test_isotropic_robust_is_plain(paper, k):
-    grasp, w, plain = paper
+def test_isotropic_robust_is_plain(paper6, k):
+    grasp, w, plain = paper6
     comp = GraspCompliance.from_grasp(grasp, k_normal=k)
     rob = optimize_forces_robust(grasp, w, comp, **DESIGN)
     assert rob.success
@@ -33,8 +33,8 @@ def test_isotropic_robust_is_plain(paper, k):
 
 
 @pytest.mark.parametrize("kq", [1.0, 10.0])
-def test_robust_keeps_predicted_forces_in_the_design_cones(paper, kq):
-    grasp, w, plain = paper
+def test_robust_keeps_predicted_forces_in_the_design_cones(paper6, kq):
+    grasp, w, plain = paper6
     # Servoed joints (PD, stiffness kq N·m/rad about the grasp posture): part of the torque goes
     # into the servo springs and the forces the hand gets leave Problem 6's cones.
     comp = GraspCompliance.from_grasp(grasp, k_normal=1e4, joint_stiffness=kq)
@@ -51,8 +51,8 @@ def test_robust_keeps_predicted_forces_in_the_design_cones(paper, kq):
     np.testing.assert_allclose(grasp.G @ check.x + w, 0.0, atol=1e-8)
 
 
-def test_tangentially_stiff_contacts_make_it_infeasible_and_it_says_so(paper):
-    grasp, w, plain = paper
+def test_tangentially_stiff_contacts_make_it_infeasible_and_it_says_so(paper6):
+    grasp, w, plain = paper6
     comp = GraspCompliance.from_grasp(grasp, k_normal=1e4, tangential_ratio=2.0)
     # Plain Problem 6's torques put the link-1 contacts on the TRUE cone's edge (mu = 1) ...
     assert predict_contact_forces(grasp, grasp.H @ plain.x, w, comp).cone_ratio.max() == pytest.approx(1.0)
@@ -61,8 +61,8 @@ def test_tangentially_stiff_contacts_make_it_infeasible_and_it_says_so(paper):
     assert np.all(np.isnan(rob.x))
 
 
-def test_built_once_updates_match_one_shot(paper):
-    grasp, w, _ = paper
+def test_built_once_updates_match_one_shot(paper6):
+    grasp, w, _ = paper6
     comp = GraspCompliance.from_grasp(grasp, k_normal=1e4, tangential_ratio=0.5, joint_stiffness=1.0)
     sub = decompose(grasp)
     L_u, L_w, l0 = prediction_map(grasp, comp)
@@ -77,8 +77,8 @@ def test_built_once_updates_match_one_shot(paper):
         np.testing.assert_allclose(step.tau, one.tau, atol=1e-6)
 
 
-def test_bad_input(paper):
-    grasp, w, _ = paper
+def test_bad_input(paper6):
+    grasp, w, _ = paper6
     comp = GraspCompliance.from_grasp(grasp, k_normal=1e4)
     with pytest.raises(GraspInputError, match="problem must be 6"):
         optimize_forces_robust(grasp, w, comp, problem=5)
@@ -90,8 +90,8 @@ def test_bad_input(paper):
 
 
 @pytest.mark.parametrize("kq", [0.0, 1.0])
-def test_z_form_equals_x_form(paper, kq):
-    grasp, w, _ = paper
+def test_z_form_equals_x_form(paper6, kq):
+    grasp, w, _ = paper6
     comp = GraspCompliance.from_grasp(grasp, k_normal=1e4, tangential_ratio=0.5, joint_stiffness=kq)
     x_form = optimize_forces_robust(grasp, w, comp, **DESIGN)
     z_form = optimize_forces_robust(grasp, w, comp, form="z", **DESIGN)
