@@ -273,7 +273,7 @@ class GraspCompliance:
         stiffness (near-rigid regime included), ``c_n = τ_d k`` (``τ_d`` the sum of the two
         ``relaxation_time``) and the regularized-stiction damping ``c_t = 1/(σ w δt)`` (see the
         module docstring). Joint stiffness: for PD-controlled actuators
-        ``get_controller_gains().p()`` on their joint, 0 for plain torque actuators (pure torque
+        ``get_controller_gains().p`` on their joint, 0 for plain torque actuators (pure torque
         control), unless ``joint_stiffness`` is given.
 
         Args:
@@ -431,7 +431,7 @@ class GraspCompliance:
                     joint = act.joint()
                     for k in range(joint.num_velocities()):
                         r = pos[joint.velocity_start() + k]
-                        Kq[r, r] += float(act.get_controller_gains().p())
+                        Kq[r, r] += float(act.get_controller_gains().p)
             info["joint_stiffness"] = "PD gains" if np.any(Kq) else "torque control (0)"
         else:
             Kq = _joint_stiffness(joint_stiffness, nv)

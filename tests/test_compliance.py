@@ -225,3 +225,27 @@ def test_from_plant_declared_contacts_need_explicit_stiffness(paper_scene):
                                       object_body="sphere")
     np.testing.assert_allclose(comp.k_tangential, 2.5e4)
     assert np.all(comp.c_tangential > 0)
+
+
+def test_from_plant_pd_actuators_give_joint_stiffness():
+    from pydrake.multibody.parsing import Parser
+    from pydrake.multibody.plant import AddMultibodyPlant, MultibodyPlantConfig
+    from pydrake.multibody.tree import PdControllerGains
+    from pydrake.systems.framework import DiagramBuilder
+
+    from drake_grasp.scene import configure_parser
+
+    builder = DiagramBuilder()
+    plant, _ = AddMultibodyPlant(MultibodyPlantConfig(time_step=1e-3, discrete_contact_approximation="sap"), builder)
+    parser = configure_parser(Parser(plant))
+    parser.AddModels(url="package://drake_grasp_models/paper_hand.urdf")
+    parser.AddModels(url="package://drake_grasp_models/sphere_object.sdf")
+    for k, i in enumerate(plant.GetJointActuatorIndices()):
+        plant.get_joint_actuator(i).set_controller_gains(PdControllerGains(p=1.0 + k, d=0.1))
+    plant.Finalize()
+    ctx = builder.Build().CreateDefaultContext()
+    grasp = grasp_from_plant(plant, ctx, plant.GetBodyByName("sphere"))
+    comp = GraspCompliance.from_plant(plant, ctx, grasp)
+    assert comp.info["joint_stiffness"] == "PD gains"
+    np.testing.assert_allclose(comp.Kq, np.diag(1.0 + np.arange(8)))  # actuator k on joint k (velocity order)
+    np.testing.assert_allclose(GraspCompliance.from_plant(plant, ctx, grasp, joint_stiffness=0.0).Kq, 0.0)
