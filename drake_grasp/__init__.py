@@ -21,10 +21,20 @@ from drake_grasp.analysis import (
     mu_threshold,
     optimize_forces,
 )
+from drake_grasp.closing import ClosedGrasp, close_hand
+from drake_grasp.comparison import SolverComparison, solver_comparison
+from drake_grasp.compliance import (
+    CompliancePrediction,
+    GraspCompliance,
+    predict_contact_forces,
+    predict_contact_history,
+)
 from drake_grasp.contacts import Contact, DeclaredContact, find_contacts, grasp_from_plant
 from drake_grasp.controller import GraspDiagnostics, WholeHandGraspController
+from drake_grasp.couplings import CoupledGrasp, actuation_map, compare_verdicts, coupled_grasp, heaviest_held
 from drake_grasp.errors import GraspInputError, ModelError, SolverUnavailableError
 from drake_grasp.example import gravity_wrench, paper_example, paper_geometry
+from drake_grasp.export import load_grasp, load_subspaces, save_grasp, save_subspaces, to_jsonable
 from drake_grasp.grasp import (
     GraspModel,
     cone_residual,
@@ -34,55 +44,42 @@ from drake_grasp.grasp import (
     skew,
     weight_wrench,
 )
+from drake_grasp.hands import HAND_MODELS, HandScene, find_hand_contacts, make_hand_scene
 from drake_grasp.kinematics import ContactKinematics
-from drake_grasp.programs import ForceProgram
+from drake_grasp.log import GraspLogger, SimulationLog
+from drake_grasp.mjcf import Coupling
+from drake_grasp.preload import closing_actuation_for_preload, closing_preload
+from drake_grasp.programs import ForceProgram, ReducedForceProgram
+from drake_grasp.report import GraspAnalysis, PaperReport, analyze_grasp, paper_report, simulation_verdict
+from drake_grasp.robust import RobustProblem6, optimize_forces_robust
 from drake_grasp.scene import BUILTIN_MODELS, GraspScene, make_grasp_scene, models_dir, object_weight_wrench
-from drake_grasp.simulation import Disturbance, SimulationLog, simulate
-from drake_grasp.solvers import available_solvers, fast_options
+from drake_grasp.simulation import Disturbance, simulate
+from drake_grasp.solvers import available_solvers, fast_options, solver_preset
 from drake_grasp.subspaces import Subspaces, decompose
 
 __version__ = "0.1.0"
 
 __all__ = [
-    "BUILTIN_MODELS",
-    "Contact",
-    "ContactKinematics",
-    "DeclaredContact",
-    "GraspScene",
-    "find_contacts",
-    "grasp_from_plant",
-    "make_grasp_scene",
-    "models_dir",
-    "ClosureReport",
-    "FeasibilityReport",
-    "ForceProgram",
-    "ForceSolution",
-    "GraspInputError",
-    "GraspModel",
-    "ModelError",
-    "SolverUnavailableError",
-    "Subspaces",
-    "active_feasibility",
-    "active_force_closure",
-    "available_solvers",
-    "contact_frame_from_normal",
-    "cone_residual",
-    "contact_grasp_block",
-    "decompose",
-    "Disturbance",
-    "fast_options",
-    "GraspDiagnostics",
-    "simulate",
-    "skew",
-    "SimulationLog",
-    "WholeHandGraspController",
-    "force_closure",
-    "friction_cone_ratio",
-    "gravity_wrench",
-    "mu_threshold",
-    "object_weight_wrench",
-    "optimize_forces",
-    "paper_example",
-    "paper_geometry",
-    "weight_wrench",
+    # the grasp as matrices and its subspaces
+    "GraspModel", "Subspaces", "decompose", "cone_residual", "contact_frame_from_normal", "contact_grasp_block",
+    "friction_cone_ratio", "skew", "weight_wrench", "paper_example", "paper_geometry", "gravity_wrench",
+    # the analysis and the convex problems
+    "ClosureReport", "FeasibilityReport", "ForceSolution", "force_closure", "active_force_closure",
+    "active_feasibility", "mu_threshold", "optimize_forces", "ForceProgram", "ReducedForceProgram",
+    "available_solvers", "fast_options", "solver_preset",
+    # passive forces predicted
+    "GraspCompliance", "CompliancePrediction", "predict_contact_forces", "predict_contact_history",
+    "RobustProblem6", "optimize_forces_robust", "closing_preload", "closing_actuation_for_preload",
+    # plants: scenes, contacts, kinematics, third-party hands
+    "BUILTIN_MODELS", "GraspScene", "make_grasp_scene", "models_dir", "object_weight_wrench", "Contact",
+    "DeclaredContact", "find_contacts", "grasp_from_plant", "ContactKinematics", "HAND_MODELS", "HandScene",
+    "make_hand_scene", "find_hand_contacts", "Coupling", "CoupledGrasp", "actuation_map", "coupled_grasp",
+    "compare_verdicts", "heaviest_held", "ClosedGrasp", "close_hand",
+    # the controller and the closed loop
+    "WholeHandGraspController", "GraspDiagnostics", "Disturbance", "simulate", "SimulationLog", "GraspLogger",
+    # reports and export
+    "PaperReport", "GraspAnalysis", "paper_report", "analyze_grasp", "simulation_verdict", "SolverComparison",
+    "solver_comparison", "save_grasp", "load_grasp", "save_subspaces", "load_subspaces", "to_jsonable",
+    # errors
+    "GraspInputError", "ModelError", "SolverUnavailableError",
 ]

@@ -1,7 +1,7 @@
 """Validation of the compliance model (issue 14) against the closed-loop SAP simulation.
 
-    python scripts/compliance_validation.py                 # paper and three-finger hands, 5 s
-    python scripts/compliance_validation.py --duration 15 --scenes paper_hand --out /tmp/v.json
+    python benchmarks/compliance_validation.py                 # paper and three-finger hands, 5 s
+    python benchmarks/compliance_validation.py --duration 15 --scenes paper_hand --out /tmp/v.json
 
 For each built-in scene: ``simulate(scene)`` (SAP, 1 ms, the default controller) gives the
 simulated contact forces ``x_sim`` and the applied actuation; a second, instrumented run of the
@@ -16,7 +16,7 @@ controller discovers) and fed the logged actuation and wrench:
   controller's x_opt, NOTES §7);
 
 and the relative error ``‖x_pred − x_sim‖ / ‖x_sim‖`` is split into the four subspaces
-(each part's norm over ``‖x_sim‖``). Writes a JSON (default ``docs/compliance_validation.json``).
+(each part's norm over ``‖x_sim‖``). Writes a JSON (default ``benchmarks/compliance_results.json``, not committed).
 """
 
 from __future__ import annotations
@@ -147,7 +147,7 @@ def main(argv=None):
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--scenes", nargs="+", default=["paper_hand", "three_finger_hand"])
     parser.add_argument("--duration", type=float, default=5.0)
-    default_out = Path(__file__).resolve().parent.parent / "docs" / "compliance_validation.json"
+    default_out = Path(__file__).resolve().parent / "compliance_results.json"
     parser.add_argument("--out", default=str(default_out))
     args = parser.parse_args(argv)
     results = [validate(s, args.duration) for s in args.scenes]
