@@ -50,7 +50,7 @@ __all__ = ["COLORS", "GraspForceVisualizer", "add_grasp_views", "arrow_pose", "c
 
 #: Colours (r, g, b, a) of the views.
 COLORS = {
-    "active": (1.0, 0.8, 0.0, 1.0),        # yellow: optimizer force, active part (AO + AI)
+    "active": (1.0, 0.92, 0.0, 1.0),       # yellow: optimizer force, active part (AO + AI)
     "passive": (0.65, 0.1, 0.9, 1.0),      # purple: optimizer force, passive part (PO + PI)
     "simulated": (0.0, 0.85, 0.85, 1.0),   # cyan: simulated (point-pair) force
     "design_cone": (1.0, 1.0, 1.0, 0.40),  # white: friction cone of the design mu (mu / mu_safety)
@@ -159,7 +159,7 @@ def object_size(plant, object_body, *, scene_graph=None, contacts=None) -> float
 
 
 def frame_camera(meshcat: Meshcat, plant, plant_context, object_body, *, size: float | None = None,
-                 scene_graph=None, distance_factor: float = 3.0, azimuth_deg: float = -55.0,
+                 scene_graph=None, distance_factor: float = 2.5, azimuth_deg: float = -55.0,
                  elevation_deg: float = 35.0) -> tuple[np.ndarray, np.ndarray]:
     """Points the Meshcat camera at the object from an oblique view.
 
@@ -346,16 +346,23 @@ class GraspForceVisualizer(LeafSystem):
                 path = f"{group}/{nm} mu {values[i]:.3g}"
                 mc.SetObject(path, friction_cone_shape(float(values[i]), self._cone_height), _rgba(color))
                 mc.SetTransform(path, cone_pose(self._p_OC[i], self._R_OC[i]))
-        # Scale bar: a round force drawn horizontally beside the object (its size in the path).
+        # Scale bar: a round force drawn level, across the line of sight, below and right of the
+        # object (its size in the path); frame: x along the bar, origin at its middle.
         bar = f"{self._prefix}/legend/scale bar {self.scale_bar_newtons:g} N"
         length = self.scale_bar_newtons / self.newtons_per_meter
         mc.SetObject(f"{bar}/shaft", Cylinder(0.012 * s, length), _rgba("scale_bar"))
-        mc.SetTransform(f"{bar}/shaft", RigidTransform(RotationMatrix.MakeYRotation(math.pi / 2), [length / 2, 0, 0]))
-        for end in (0.0, length):  # end ticks
-            mc.SetObject(f"{bar}/tick {end:.3f}", Cylinder(0.008 * s, 0.12 * s), _rgba("scale_bar"))
-            mc.SetTransform(f"{bar}/tick {end:.3f}", RigidTransform([end, 0, 0]))
+        mc.SetTransform(f"{bar}/shaft", RigidTransform(RotationMatrix.MakeYRotation(math.pi / 2), [0, 0, 0]))
+        for end in (-length / 2, length / 2):  # end ticks
+            mc.SetObject(f"{bar}/tick {end:+.3f}", Cylinder(0.008 * s, 0.12 * s), _rgba("scale_bar"))
+            mc.SetTransform(f"{bar}/tick {end:+.3f}", RigidTransform([end, 0, 0]))
+        self._plant.SetPositions(self._context, self._controller.grasp_positions)
+        p_WO = self._plant.EvalBodyPoseInWorld(self._context, self._controller.object_body).translation()
+        sight = p_WO - self.view_point if self.view_point is not None else np.array([-0.57, 0.82, -0.57])
+        right = np.cross(sight, [0.0, 0.0, 1.0])  # screen-right, seen along the line of sight
+        right = right / np.linalg.norm(right) if np.linalg.norm(right) > 0 else np.array([1.0, 0.0, 0.0])
+        self._bar_pose = RigidTransform(RotationMatrix.MakeZRotation(math.atan2(right[1], right[0])),
+                                        (1.2 * right - np.array([0.0, 0.0, 0.9])) * s)
         self._bar_path = bar
-        self._bar_length = length
         try:
             mc.AddButton(_BUTTON)
             self._button_clicks = mc.GetButtonClicks(_BUTTON)
@@ -426,9 +433,7 @@ class GraspForceVisualizer(LeafSystem):
         R_WO = X_WO.rotation().matrix()
         p_WC = self._p_OC @ R_WO.T + X_WO.translation()
         R_WC = np.matmul(R_WO, self._R_OC)
-        # The scale bar: beside the object, below its +x/-y side, horizontal.
-        mc.SetTransform(self._bar_path, RigidTransform(
-            X_WO.translation() + np.array([-0.5 * self._bar_length, -1.1 * self.size, -0.6 * self.size])), t)
+        mc.SetTransform(self._bar_path, RigidTransform(X_WO.translation()) @ self._bar_pose, t)
         diag = self._diagnostics_port.Eval(context)
         x = np.asarray(diag.x, dtype=float)
         ok = x.size == 3 * self._n and np.all(np.isfinite(x))
