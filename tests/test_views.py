@@ -186,6 +186,10 @@ def test_recorded_replay_shows_the_hand_in_chromium(tmp_path):
     simulator.AdvanceTo(0.2)
     visualizer.StopRecording()
     visualizer.PublishRecording()
+    # Hide the simulated arrows in the live scene only: if the recording did not animate them
+    # (per-arrow "visible", pose and length are recorded), the replay would show none of them.
+    for name in ctrl.contact_names:
+        meshcat.SetProperty(f"{views.forces_path}/simulated/{name}", "visible", False)
     replay = tmp_path / "replay.html"
     replay.write_text(views.static_html(), encoding="utf-8")
     image = _screenshot(chromium, replay, tmp_path / "replay.png", tmp_path / "chromium_profile")
@@ -214,6 +218,7 @@ def test_recorded_replay_shows_the_hand_in_chromium(tmp_path):
     hsv = rgb_to_hsv(image)
     hue, vivid = hsv[..., 0] * 360, foreground & (hsv[..., 1] > 0.5) & (hsv[..., 2] > 0.4)
     for key, min_share in (("active", 0.003), ("simulated", 0.0005)):  # Problem 6: no passive part
+        # (simulated: shown only if the recording played, see above)
         h = rgb_to_hsv(np.array(COLORS[key][:3]))[0] * 360
         share = _fraction(vivid & (np.abs(hue - h) < 10))
         assert share > min_share, f"the {key} arrows' hue {h:.0f} deg covers only {share:.3%} of the image"
