@@ -20,14 +20,12 @@ inside that friction cone. Arrow length = ``|f| / newtons_per_meter`` [m]; the s
 stated in the Meshcat path (``/grasp/forces at <k> N per m/...``) and in the grey scale bar
 at ``/grasp/legend`` (a force of a round size drawn beside the object, its size in the path).
 
-Every group is a separate Meshcat path, so a user toggles optimizer vs simulated forces and
-either cone family in the Meshcat controls tree ("Scene" → "grasp"), live or in a saved
-recording; live, the button "grasp forces: optimizer / simulated / both" cycles them too.
-Per-contact poses, lengths and visibility are set with ``time_in_recording``, so a
-``MeshcatVisualizer`` recording (``StartRecording`` / ``PublishRecording``) animates them.
-
-Colours (chosen apart from the built-in hands' blue, orange, green and the red object):
-see :data:`COLORS`.
+Each group is its own Meshcat path: toggle optimizer vs simulated forces and either cone
+family in the controls tree ("Scene" → "grasp"), live or in a saved recording; live, the
+button "grasp forces: optimizer / simulated / both" cycles them. Poses, lengths and
+visibility are set with ``time_in_recording``, so a ``MeshcatVisualizer`` recording
+animates them; :meth:`GraspForceVisualizer.static_html` adds the legend to the saved page.
+Colours (:data:`COLORS`) avoid the built-in hands' blue, orange, green and the red object.
 """
 
 from __future__ import annotations
@@ -119,20 +117,11 @@ def friction_cone_shape(mu: float, height: float) -> MeshcatCone:
     return MeshcatCone(height, mu * height, mu * height)
 
 
-def _shape_size(shape) -> float | None:
-    """Largest extent [m] of a primitive shape, or None."""
-    name = type(shape).__name__
-    if name == "Sphere":
-        return 2 * shape.radius()
-    if name == "Box":
-        return float(np.linalg.norm(shape.size()))
-    if name == "Cylinder":
-        return math.hypot(2 * shape.radius(), shape.length())
-    if name == "Capsule":
-        return 2 * shape.radius() + shape.length()
-    if name == "Ellipsoid":
-        return 2 * max(shape.a(), shape.b(), shape.c())
-    return None
+_SHAPE_SIZES = {  # largest extent [m] of a primitive shape
+    "Sphere": lambda g: 2 * g.radius(), "Box": lambda g: float(np.linalg.norm(g.size())),
+    "Cylinder": lambda g: math.hypot(2 * g.radius(), g.length()),
+    "Capsule": lambda g: 2 * g.radius() + g.length(), "Ellipsoid": lambda g: 2 * max(g.a(), g.b(), g.c()),
+}
 
 
 def object_size(plant, object_body, *, scene_graph=None, contacts=None) -> float:
@@ -144,8 +133,8 @@ def object_size(plant, object_body, *, scene_graph=None, contacts=None) -> float
     """
     if scene_graph is not None:
         inspector = scene_graph.model_inspector()
-        sizes = [_shape_size(inspector.GetShape(g)) for g in plant.GetCollisionGeometriesForBody(object_body)]
-        sizes = [s for s in sizes if s]
+        shapes = [inspector.GetShape(g) for g in plant.GetCollisionGeometriesForBody(object_body)]
+        sizes = [_SHAPE_SIZES[type(g).__name__](g) for g in shapes if type(g).__name__ in _SHAPE_SIZES]
         if sizes:
             return float(max(sizes))
     if contacts:
@@ -264,6 +253,12 @@ class GraspForceVisualizer(LeafSystem):
     def get_plant_state_input_port(self):
         return self._state_port
 
+    def get_diagnostics_input_port(self):
+        return self._diagnostics_port
+
+    def get_contact_results_input_port(self):
+        return self._results_port
+
     def legend_text(self) -> list[str]:
         """The legend, one line per entry (colours, the arrow scale and the cones' mu)."""
         mu = np.asarray(self._controller.mu, dtype=float)
@@ -304,12 +299,6 @@ class GraspForceVisualizer(LeafSystem):
         at = page.rfind("</body>")
         return page[:at] + legend + page[at:] if at >= 0 else page + legend
 
-    def get_diagnostics_input_port(self):
-        return self._diagnostics_port
-
-    def get_contact_results_input_port(self):
-        return self._results_port
-
     def _nominal_max_force(self) -> float:
         """Largest |x_i| [N] of one controller step at its grasp positions (1 N if it fails)."""
         ctrl, plant = self._controller, self._plant
@@ -327,8 +316,6 @@ class GraspForceVisualizer(LeafSystem):
         head_len = 0.16 * s
         self._head_length = head_len
         for key, paths in self._arrow_paths.items():
-            # The simulated arrow is thinner, so where it covers the optimizer's the latter shows
-            # as a rim around it.
             thin = 0.55 if key == "simulated" else 1.0
             shaft_r, head_r = 0.02 * s * thin, 0.055 * s * thin
             for path in paths:
@@ -393,9 +380,7 @@ class GraspForceVisualizer(LeafSystem):
 
     def _simulated_forces(self, results, p_WC):
         """(n, 3) force on the object [N] and (n, 3) application points [m] per controller contact, in W."""
-        f_W = np.zeros((self._n, 3))
-        weighted = np.zeros((self._n, 3))
-        weight = np.zeros(self._n)
+        f_W, weighted, weight = np.zeros((self._n, 3)), np.zeros((self._n, 3)), np.zeros(self._n)
         for k in range(results.num_point_pair_contacts()):
             info = results.point_pair_contact_info(k)
             a, b = int(info.bodyA_index()), int(info.bodyB_index())
@@ -408,10 +393,8 @@ class GraspForceVisualizer(LeafSystem):
                 continue
             point = np.asarray(info.contact_point())
             i = candidates[np.argmin(np.linalg.norm(p_WC[candidates] - point, axis=1))]
-            f_W[i] += f
             w = float(np.linalg.norm(f))
-            weighted[i] += w * point
-            weight[i] += w
+            f_W[i], weighted[i], weight[i] = f_W[i] + f, weighted[i] + w * point, weight[i] + w
         points = np.where(weight[:, None] > 0, weighted / np.maximum(weight, 1e-300)[:, None], p_WC)
         return f_W, points
 
@@ -437,13 +420,9 @@ class GraspForceVisualizer(LeafSystem):
         diag = self._diagnostics_port.Eval(context)
         x = np.asarray(diag.x, dtype=float)
         ok = x.size == 3 * self._n and np.all(np.isfinite(x))
-        parts = {}
-        if ok:
-            try:
-                parts = {"active": np.asarray(diag.parts["AO"]) + np.asarray(diag.parts["AI"]),
-                         "passive": np.asarray(diag.parts["PO"]) + np.asarray(diag.parts["PI"])}
-            except (KeyError, TypeError):
-                parts = {"active": x, "passive": np.zeros_like(x)}
+        if ok:  # reading the parts costs three SVDs once per diagnostics (LazyParts)
+            parts = {"active": np.asarray(diag.parts["AO"]) + np.asarray(diag.parts["AI"]),
+                     "passive": np.asarray(diag.parts["PO"]) + np.asarray(diag.parts["PI"])}
             ok = all(v.shape == x.shape and np.all(np.isfinite(v)) for v in parts.values())
         for key in ("active", "passive"):
             for i, path in enumerate(self._arrow_paths[key]):
@@ -460,15 +439,6 @@ class GraspForceVisualizer(LeafSystem):
         across = np.cross(f_W, self.view_point - p_W)
         norm = np.linalg.norm(across)
         return np.zeros(3) if not norm > 0 else (0.034 * self.size / norm) * across
-
-
-def _find_meshcat_visualizer(builder):
-    from pydrake.geometry import MeshcatVisualizer
-
-    for system in builder.GetSystems():
-        if isinstance(system, MeshcatVisualizer):
-            return system
-    return None
 
 
 def add_grasp_views(builder, scene, controller: WholeHandGraspController, meshcat: Meshcat, *,
@@ -499,7 +469,7 @@ def add_grasp_views(builder, scene, controller: WholeHandGraspController, meshca
     if not isinstance(meshcat, Meshcat):
         raise GraspInputError(f"meshcat must be a pydrake Meshcat (e.g. StartMeshcat()); got {type(meshcat).__name__}")
     plant = scene.plant
-    visualizer = _find_meshcat_visualizer(builder)
+    visualizer = next((sys_ for sys_ in builder.GetSystems() if isinstance(sys_, MeshcatVisualizer)), None)
     if visualizer is None:
         visualizer = MeshcatVisualizer.AddToBuilder(
             builder, scene.scene_graph, meshcat, MeshcatVisualizerParams(publish_period=publish_period))
