@@ -158,11 +158,20 @@ def test_views_reject_bad_arguments(meshcat):
 
 # ---- a recorded replay rendered in headless Chromium ------------------------------------------
 def _screenshot(chromium, html_path, png_path, user_dir):
-    cmd = [chromium, "--headless", "--no-sandbox", "--disable-gpu", "--disable-quic", "--no-first-run",
-           "--disable-background-networking", "--disable-component-update", "--disable-sync",
-           f"--user-data-dir={user_dir}", "--window-size=800,600", "--virtual-time-budget=5000",
-           f"--screenshot={png_path}", f"file://{html_path}"]
-    subprocess.run(cmd, capture_output=True, timeout=120, check=False)
+    """Renders a local page (no network) in headless Chromium; one retry with a fresh profile."""
+    for attempt in range(2):
+        # --enable-unsafe-swiftshader: software WebGL (no GPU here), which newer Chromium no longer
+        # falls back to by itself.
+        cmd = [chromium, "--headless", "--no-sandbox", "--disable-gpu", "--enable-unsafe-swiftshader",
+               "--disable-quic", "--no-first-run", "--disable-background-networking", "--disable-component-update",
+               "--disable-sync", f"--user-data-dir={user_dir}{attempt}", "--window-size=800,600",
+               "--virtual-time-budget=5000", f"--screenshot={png_path}", f"file://{html_path}"]
+        try:
+            subprocess.run(cmd, capture_output=True, timeout=90, check=False)
+        except subprocess.TimeoutExpired:
+            continue
+        if png_path.exists():
+            break
     assert png_path.exists(), f"chromium wrote no screenshot: {' '.join(cmd)}"
     import matplotlib.image
 
