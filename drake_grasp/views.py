@@ -468,21 +468,23 @@ def add_grasp_views(builder, scene, controller: WholeHandGraspController, meshca
 
     if not isinstance(meshcat, Meshcat):
         raise GraspInputError(f"meshcat must be a pydrake Meshcat (e.g. StartMeshcat()); got {type(meshcat).__name__}")
+    if not isinstance(controller, WholeHandGraspController):
+        raise GraspInputError(f"controller must be a WholeHandGraspController; got {type(controller).__name__}")
     plant = scene.plant
-    visualizer = next((sys_ for sys_ in builder.GetSystems() if isinstance(sys_, MeshcatVisualizer)), None)
-    if visualizer is None:
-        visualizer = MeshcatVisualizer.AddToBuilder(
-            builder, scene.scene_graph, meshcat, MeshcatVisualizerParams(publish_period=publish_period))
+    size = object_size(plant, scene.object_body, scene_graph=scene.scene_graph)
     camera = None
     if frame:
         ctx = plant.CreateDefaultContext()
         plant.SetPositions(ctx, controller.grasp_positions)
-        camera, _ = frame_camera(meshcat, plant, ctx, scene.object_body,
-                                 size=object_size(plant, scene.object_body, scene_graph=scene.scene_graph))
+        camera, _ = frame_camera(meshcat, plant, ctx, scene.object_body, size=size)
     visualizer_options.setdefault("view_point", camera)
-    views = builder.AddSystem(GraspForceVisualizer(
-        meshcat, plant, controller, newtons_per_meter=newtons_per_meter, show=show, publish_period=publish_period,
-        size=object_size(plant, scene.object_body, scene_graph=scene.scene_graph), **visualizer_options))
+    views = GraspForceVisualizer(meshcat, plant, controller, newtons_per_meter=newtons_per_meter, show=show,
+                                 publish_period=publish_period, size=size, **visualizer_options)
+    visualizer = next((sys_ for sys_ in builder.GetSystems() if isinstance(sys_, MeshcatVisualizer)), None)
+    if visualizer is None:
+        visualizer = MeshcatVisualizer.AddToBuilder(
+            builder, scene.scene_graph, meshcat, MeshcatVisualizerParams(publish_period=publish_period))
+    builder.AddSystem(views)
     views.set_name("grasp_force_visualizer")
     builder.Connect(plant.get_state_output_port(), views.get_plant_state_input_port())
     builder.Connect(controller.get_diagnostics_output_port(), views.get_diagnostics_input_port())
@@ -500,11 +502,23 @@ def wait_for_user(meshcat: Meshcat, *, prompt: bool = True, timeout_s: float | N
     Ctrl-C or ``timeout_s``. Returns at once when stdin is not a terminal (or ``prompt`` is
     False) and no timeout is given, so a script under CI never hangs.
 
+    Args:
+        meshcat: the live Meshcat (only its ``web_url()`` is read).
+        prompt: wait for Enter when stdin is a terminal.
+        timeout_s: return after this long [s] in any case; None: no limit.
+        stdin, out: streams to read Enter from and print to (default ``sys.stdin``/``sys.stdout``).
+
     Returns:
         Why it returned: "enter", "interrupt", "timeout" or "not_interactive".
     """
-    if timeout_s is not None and not (math.isfinite(timeout_s) and timeout_s >= 0):
-        raise GraspInputError(f"timeout_s must be None or finite and >= 0 [s]; got {timeout_s!r}")
+    if timeout_s is not None:
+        try:
+            ok = math.isfinite(float(timeout_s)) and float(timeout_s) >= 0
+        except (TypeError, ValueError):
+            ok = False
+        if not ok:
+            raise GraspInputError(f"timeout_s must be None or finite and >= 0 [s]; got {timeout_s!r}")
+        timeout_s = float(timeout_s)
     stdin = sys.stdin if stdin is None else stdin
     out = sys.stdout if out is None else out
     try:
@@ -512,7 +526,8 @@ def wait_for_user(meshcat: Meshcat, *, prompt: bool = True, timeout_s: float | N
     except (AttributeError, ValueError):
         interactive = False
     if not interactive and timeout_s is None:
-        print(f"Meshcat: {meshcat.web_url()} (not waiting: stdin is not a terminal)", file=out, flush=True)
+        why = "no prompt asked" if not prompt else "stdin is not a terminal"
+        print(f"Meshcat: {meshcat.web_url()} (not waiting: {why})", file=out, flush=True)
         return "not_interactive"
     until = "Enter or Ctrl-C" if interactive else "Ctrl-C"
     limit = "" if timeout_s is None else f" (or {timeout_s:g} s)"

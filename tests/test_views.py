@@ -101,8 +101,9 @@ def test_wait_for_user_times_out():
     out = io.StringIO()
     assert wait_for_user(_FakeMeshcat(), timeout_s=0.05, stdin=io.StringIO(""), out=out) == "timeout"
     assert "0.05 s" in out.getvalue()
-    with pytest.raises(GraspInputError, match="timeout_s"):
-        wait_for_user(_FakeMeshcat(), timeout_s=-1.0, stdin=io.StringIO(""), out=out)
+    for bad in (-1.0, float("nan"), "soon"):
+        with pytest.raises(GraspInputError, match="timeout_s"):
+            wait_for_user(_FakeMeshcat(), timeout_s=bad, stdin=io.StringIO(""), out=out)
 
 
 # ---- the visualizer in a diagram ---------------------------------------------------------------
@@ -154,6 +155,9 @@ def test_views_reject_bad_arguments(meshcat):
         GraspForceVisualizer(meshcat, scene.plant, object(), show="both")
     with pytest.raises(GraspInputError, match="meshcat"):
         add_grasp_views(scene.builder, scene, ctrl, "http://localhost:7000")
+    with pytest.raises(GraspInputError, match="controller"):
+        add_grasp_views(scene.builder, scene, "grasp_controller", meshcat)
+    assert not any(isinstance(s, MeshcatVisualizer) for s in scene.builder.GetSystems())  # nothing added
 
 
 # ---- a recorded replay rendered in headless Chromium ------------------------------------------
