@@ -9,7 +9,7 @@ same diagram records the joint angles and the point pairs' slip speeds. The mode
 at the controller's nominal grasp (``make_grasp_scene(scene).grasp()``, the same contacts the
 controller discovers) and fed the logged actuation and wrench:
 
-* ``history``: :func:`drake_grasp.compliance.predict_contact_history` with SAP's parameters
+* ``history``: :func:`drake_grasp.prediction.predict_contact_history` with SAP's parameters
   (``GraspCompliance.from_plant(..., tangential_ratio=0)``: normal Kelvin–Voigt element, the
   regularized stiction as a tangential damper), no fitted parameter;
 * ``static_isotropic``: the static prediction with an isotropic elastic contact (it equals the
@@ -31,8 +31,9 @@ from pydrake.systems.analysis import Simulator
 from pydrake.systems.framework import LeafSystem
 from pydrake.systems.primitives import LogVectorOutput
 
-from drake_grasp.compliance import GraspCompliance, predict_contact_forces, predict_contact_history
+from drake_grasp.compliance import GraspCompliance
 from drake_grasp.controller import WholeHandGraspController
+from drake_grasp.prediction import predict_contact_forces, predict_contact_history
 from drake_grasp.scene import make_grasp_scene
 from drake_grasp.simulation import simulate
 from drake_grasp.subspaces import decompose

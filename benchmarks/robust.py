@@ -19,8 +19,9 @@ from pathlib import Path
 
 import numpy as np
 
-from drake_grasp.compliance import GraspCompliance, prediction_map
+from drake_grasp.compliance import GraspCompliance
 from drake_grasp.example import paper_example
+from drake_grasp.prediction import prediction_map
 from drake_grasp.programs import ForceProgram
 from drake_grasp.robust import RobustProblem6
 from drake_grasp.subspaces import decompose

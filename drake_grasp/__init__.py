@@ -23,12 +23,7 @@ from drake_grasp.analysis import (
 )
 from drake_grasp.closing import ClosedGrasp, close_hand
 from drake_grasp.comparison import SolverComparison, solver_comparison
-from drake_grasp.compliance import (
-    CompliancePrediction,
-    GraspCompliance,
-    predict_contact_forces,
-    predict_contact_history,
-)
+from drake_grasp.compliance import GraspCompliance
 from drake_grasp.contacts import Contact, DeclaredContact, find_contacts, grasp_from_plant
 from drake_grasp.controller import GraspDiagnostics, WholeHandGraspController
 from drake_grasp.couplings import CoupledGrasp, actuation_map, compare_verdicts, coupled_grasp, heaviest_held
@@ -48,6 +43,7 @@ from drake_grasp.hands import HAND_MODELS, HandScene, find_hand_contacts, make_h
 from drake_grasp.kinematics import ContactKinematics
 from drake_grasp.log import GraspLogger, SimulationLog
 from drake_grasp.mjcf import Coupling
+from drake_grasp.prediction import CompliancePrediction, predict_contact_forces, predict_contact_history
 from drake_grasp.preload import closing_actuation_for_preload, closing_preload
 from drake_grasp.programs import ForceProgram, ReducedForceProgram
 from drake_grasp.report import GraspAnalysis, PaperReport, analyze_grasp, paper_report, simulation_verdict

@@ -32,7 +32,7 @@ from pydrake.multibody.tree import BodyIndex
 from drake_grasp.errors import ModelError
 from drake_grasp.grasp import GraspModel, contact_frame_from_normal
 from drake_grasp.proximity import hand_object_distances
-from drake_grasp.scene import resolve_body
+from drake_grasp.scene import plant_context_of, resolve_body
 
 __all__ = ["Contact", "DeclaredContact", "find_contacts", "grasp_from_plant"]
 
@@ -95,20 +95,6 @@ class Contact:
 
 def _frame_hint(n_W: np.ndarray) -> np.ndarray:
     return np.array([1.0, 0.0, 0.0]) if abs(n_W[2]) > 0.9 else np.array([0.0, 0.0, 1.0])
-
-
-def _plant_context(plant: MultibodyPlant, context):
-    try:
-        plant.ValidateContext(context)
-        return context
-    except RuntimeError:
-        pass
-    try:
-        return plant.GetMyContextFromRoot(context)
-    except (RuntimeError, ValueError) as exc:
-        raise ModelError(
-            "context is neither a context of this plant nor the root context of a diagram that contains it"
-        ) from exc
 
 
 def _query_object(plant: MultibodyPlant, plant_context):
@@ -199,7 +185,7 @@ def find_contacts(
         ModelError: unknown object body, or a context whose geometry port is not connected.
     """
     object_body = resolve_body(plant, object_body)
-    plant_context = _plant_context(plant, context)
+    plant_context = plant_context_of(plant, context)
     query = _query_object(plant, plant_context)
     inspector = query.inspector()
     object_ids = {gid: k for k, gid in enumerate(plant.GetCollisionGeometriesForBody(object_body))}
@@ -324,7 +310,7 @@ def grasp_from_plant(
     object_body = resolve_body(plant, object_body)
     if plant.num_actuators() == 0:
         raise ModelError("the plant has no actuators, so H would be empty; declare transmissions/actuators")
-    plant_context = _plant_context(plant, context)
+    plant_context = plant_context_of(plant, context)
     if contacts is None:
         found = find_contacts(plant, plant_context, object_body, distance_tol=distance_tol)
         if not found:

@@ -29,19 +29,12 @@ from drake_grasp.example import gravity_wrench
 from drake_grasp.grasp import GraspModel
 from drake_grasp.hands import as_couplings, find_hand_contacts
 from drake_grasp.kinematics import ContactKinematics
+from drake_grasp.scene import plant_context_of
 from drake_grasp.subspaces import decompose
 
 __all__ = ["ActuationMap", "CoupledGrasp", "actuation_map", "compare_verdicts", "coupled_grasp", "heaviest_held"]
 
 _ZERO_TORQUE = 1e-9  # [N·m] the "zero" torque limit of an unactuated, uncoupled joint
-
-
-def _plant_context(plant, context):
-    try:
-        plant.ValidateContext(context)
-        return context
-    except RuntimeError:
-        return plant.GetMyContextFromRoot(context)
 
 
 @dataclass(frozen=True)
@@ -149,7 +142,7 @@ def coupled_grasp(plant, context, object_body, *, couplings=(), contacts=None, m
     ``H = E J^T R`` with ``J`` (3×nv per contact) the translational Jacobian of the
     hand-fixed contact point in W and ``R = R_WC`` (see :class:`ActuationMap`).
     """
-    plant_context = _plant_context(plant, context)
+    plant_context = plant_context_of(plant, context)
     if contacts is None:
         contacts = find_hand_contacts(plant, plant_context, object_body, distance_tol=distance_tol).touching
         if not contacts:

@@ -32,6 +32,7 @@ __all__ = [
     "contact_frame_from_normal",
     "contact_grasp_block",
     "friction_cone_ratio",
+    "nonnegative_vector",
     "skew",
     "weight_wrench",
     "weight_wrench_map",
@@ -63,6 +64,27 @@ def _finite_vector(name: str, value, size: int) -> np.ndarray:
     if np.any(np.isnan(array)):
         raise GraspInputError(f"{name} has NaN entries")
     return array
+
+
+def nonnegative_vector(name: str, value, size: int, *, allow_zero: bool = True) -> np.ndarray:
+    """``value`` as a finite (size,) array >= 0 (> 0 without ``allow_zero``); a scalar is broadcast.
+
+    Raises:
+        GraspInputError: naming ``name``, for a non-numeric, wrongly shaped, non-finite or negative value.
+    """
+    try:
+        v = np.asarray(value, dtype=float)
+    except (TypeError, ValueError) as exc:
+        raise GraspInputError(f"{name} must be numeric; got {value!r}") from exc
+    if v.ndim == 0:
+        v = np.full(size, float(v))
+    v = v.reshape(-1)
+    if v.shape != (size,):
+        raise GraspInputError(f"{name} must be a scalar or have shape ({size},); got shape {np.shape(value)}")
+    if not np.all(np.isfinite(v)) or np.any(v < 0) or (not allow_zero and np.any(v == 0)):
+        bound = ">= 0" if allow_zero else "> 0"
+        raise GraspInputError(f"{name} must be finite and {bound}; got {v.tolist()}")
+    return v
 
 
 def skew(v) -> np.ndarray:

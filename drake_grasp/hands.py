@@ -56,7 +56,7 @@ from drake_grasp.errors import ModelError
 from drake_grasp.grasp import contact_frame_from_normal
 from drake_grasp.mjcf import Coupling, MjcfModel, prepare_mjcf, require_extra
 from drake_grasp.proximity import hand_object_distances
-from drake_grasp.scene import GraspScene
+from drake_grasp.scene import GraspScene, plant_context_of
 
 __all__ = [
     "HAND_MODELS",
@@ -478,14 +478,6 @@ def _friction(inspector, gid):
     return float(props.GetProperty("material", "coulomb_friction").dynamic_friction())
 
 
-def _plant_context(plant, context):
-    try:
-        plant.ValidateContext(context)
-        return context
-    except RuntimeError:
-        return plant.GetMyContextFromRoot(context)
-
-
 def find_hand_contacts(plant, plant_context, object_body, *, distance_tol: float = 1e-3,
                        near_distance: float = 5e-3, object_first: bool = False) -> ContactReport:
     """Hand–object contacts of a plant connected to a SceneGraph, never querying hand–hand pairs.
@@ -503,7 +495,7 @@ def find_hand_contacts(plant, plant_context, object_body, *, distance_tol: float
     """
     if not (0 <= distance_tol <= near_distance):
         raise ModelError(f"need 0 <= distance_tol <= near_distance; got {distance_tol}, {near_distance}")
-    plant_context = _plant_context(plant, plant_context)
+    plant_context = plant_context_of(plant, plant_context)
     query = plant.get_geometry_query_input_port().Eval(plant_context)
     inspector = query.inspector()
     hand = _hand_geometries(plant, object_body)

@@ -16,7 +16,7 @@ instantaneously):
   closing phase's actuation and duration set the preload left when the hand switches to its
   holding actuation. The forces after a constant closing actuation held for ``duration`` are
   affine in it while no contact slides or releases, which :func:`closing_actuation_for_preload`
-  uses (finite differences over ``nu + 1`` runs of :func:`~drake_grasp.compliance.predict_contact_history`);
+  uses (finite differences over ``nu + 1`` runs of :func:`~drake_grasp.prediction.predict_contact_history`);
 * sliding and releasing during the closing: the maps are then only piecewise affine (with
   dampers the onset itself slides: the normal forces start at zero while the tangential
   dampers are stiff), so :func:`closing_actuation_for_preload` iterates (Gauss–Newton) and its
@@ -29,9 +29,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from drake_grasp.compliance import ComplianceHistory, GraspCompliance, predict_contact_history
+from drake_grasp.compliance import GraspCompliance
 from drake_grasp.errors import GraspInputError
 from drake_grasp.grasp import GraspModel
+from drake_grasp.prediction import ComplianceHistory, predict_contact_history
 from drake_grasp.subspaces import decompose
 
 __all__ = ["PreloadDesign", "PreloadReport", "closing_actuation_for_preload", "closing_preload", "penetration_preload"]
@@ -43,7 +44,7 @@ class PreloadReport:
 
     Attributes:
         x: (3n,) contact forces at the end [N]; x_PI: (3n,) their U_PI part (the preload);
-        preload_norm: ``‖x_PI‖`` [N]; history: the :class:`~drake_grasp.compliance.ComplianceHistory`;
+        preload_norm: ``‖x_PI‖`` [N]; history: the :class:`~drake_grasp.prediction.ComplianceHistory`;
         sliding, released: (n,) contacts that slid / released at any time of the run.
     """
 
@@ -173,7 +174,7 @@ def penetration_preload(grasp: GraspModel, compliance: GraspCompliance) -> np.nd
     penetrating the object by ``−d_i`` at contact i (``Contact.distance``, negative when
     penetrating); when the hand then holds that posture, each penetration is a compressed
     contact spring. Pass the result as ``preload=`` to
-    :func:`~drake_grasp.compliance.predict_contact_forces` (with the holding actuation and the
+    :func:`~drake_grasp.prediction.predict_contact_forces` (with the holding actuation and the
     joint stiffness of the hold, e.g. the PD gains) to get the forces the grasp settles to; their
     U_PI part is the preload the closing left.
 

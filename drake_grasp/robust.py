@@ -27,7 +27,7 @@ With an isotropic contact stiffness and no joint stiffness, ``x_pred = x`` for e
 :class:`RobustProblem6` is built once; :meth:`RobustProblem6.update` changes only coefficients
 (``UpdateCoefficients`` on the cones, the equality and the torque rows), so a controller can
 call it every step with the current G, H, V_PI, wrench, gravity compensation and prediction
-map (the map from :func:`~drake_grasp.compliance.prediction_map` at the nominal grasp, or
+map (the map from :func:`~drake_grasp.prediction.prediction_map` at the nominal grasp, or
 recomputed per step: one (6+nv)-square pseudo-inverse).
 """
 
@@ -39,9 +39,10 @@ from dataclasses import dataclass
 import numpy as np
 from pydrake.solvers import MathematicalProgram
 
-from drake_grasp.compliance import GraspCompliance, prediction_map
+from drake_grasp.compliance import GraspCompliance
 from drake_grasp.errors import GraspInputError
 from drake_grasp.grasp import GraspModel, friction_cone_ratio
+from drake_grasp.prediction import prediction_map
 from drake_grasp.solvers import make_solver, solve_info
 from drake_grasp.subspaces import decompose
 

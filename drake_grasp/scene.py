@@ -36,6 +36,7 @@ __all__ = [
     "make_grasp_scene",
     "models_dir",
     "object_weight_wrench",
+    "plant_context_of",
     "package_xml_path",
     "resolve_body",
 ]
@@ -236,6 +237,26 @@ class GraspScene:
         from drake_grasp.contacts import grasp_from_plant  # contacts builds on scenes
 
         return grasp_from_plant(self.plant, context, self.object_body, **kwargs)
+
+
+def plant_context_of(plant: MultibodyPlant, context):
+    """The plant's context from ``context``: a context of ``plant`` itself, or the root context of a
+    diagram that contains it.
+
+    Raises:
+        ModelError: it is neither.
+    """
+    try:
+        plant.ValidateContext(context)
+        return context
+    except RuntimeError:
+        pass
+    try:
+        return plant.GetMyContextFromRoot(context)
+    except (RuntimeError, ValueError) as exc:
+        raise ModelError(
+            "context is neither a context of this plant nor the root context of a diagram that contains it"
+        ) from exc
 
 
 def object_weight_wrench(plant: MultibodyPlant, plant_context, object_body) -> np.ndarray:

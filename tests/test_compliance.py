@@ -4,15 +4,11 @@ import numpy as np
 import pytest
 
 from drake_grasp.analysis import optimize_forces
-from drake_grasp.compliance import (
-    GraspCompliance,
-    predict_contact_forces,
-    predict_contact_history,
-    prediction_map,
-)
+from drake_grasp.compliance import GraspCompliance
 from drake_grasp.contacts import DeclaredContact, grasp_from_plant
 from drake_grasp.errors import GraspInputError, ModelError
 from drake_grasp.example import paper_example
+from drake_grasp.prediction import predict_contact_forces, predict_contact_history, prediction_map
 from drake_grasp.scene import make_grasp_scene
 from drake_grasp.subspaces import decompose
 from tests.grasp_cases import fingertip_grasp, random_whole_hand, two_contact_grasp

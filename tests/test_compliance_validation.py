@@ -3,7 +3,8 @@
 import numpy as np
 import pytest
 
-from drake_grasp.compliance import GraspCompliance, predict_contact_history
+from drake_grasp.compliance import GraspCompliance
+from drake_grasp.prediction import predict_contact_history
 from drake_grasp.scene import make_grasp_scene
 from drake_grasp.simulation import simulate
 from drake_grasp.subspaces import decompose

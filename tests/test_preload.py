@@ -4,9 +4,10 @@ import numpy as np
 import pytest
 
 from drake_grasp.analysis import optimize_forces
-from drake_grasp.compliance import GraspCompliance, predict_contact_forces
+from drake_grasp.compliance import GraspCompliance
 from drake_grasp.errors import GraspInputError
 from drake_grasp.example import paper_example
+from drake_grasp.prediction import predict_contact_forces
 from drake_grasp.preload import closing_actuation_for_preload, closing_preload, penetration_preload
 from drake_grasp.scene import make_grasp_scene
 

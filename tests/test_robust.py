@@ -4,9 +4,10 @@ import numpy as np
 import pytest
 
 from drake_grasp.analysis import optimize_forces
-from drake_grasp.compliance import GraspCompliance, predict_contact_forces, prediction_map
+from drake_grasp.compliance import GraspCompliance
 from drake_grasp.errors import GraspInputError
 from drake_grasp.example import paper_example
+from drake_grasp.prediction import predict_contact_forces, prediction_map
 from drake_grasp.robust import RobustProblem6, optimize_forces_robust
 from drake_grasp.subspaces import decompose
 
