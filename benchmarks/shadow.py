@@ -12,7 +12,7 @@ Per hand and object (sphere r = 4 cm, cylinder, box; 0.1 kg; wrist fixed):
   coupled vs uncoupled verdicts (:func:`drake_grasp.couplings.compare_verdicts`).
 
 The controller on the closed Shadow grasp (sphere, wrist fixed), ``--no-control`` to skip:
-- ``shadow_step_ms_median``: ``WholeHandGraspController.calc_update`` (couplings, idle actuators,
+- ``shadow_step_ms_median``: ``WholeHandGraspController.step`` in place (couplings, idle actuators,
   the reduced Problem 6) on states within ±2 mrad of the grasp and wrenches within ±0.2 N of the
   weight, each step's data new;
 - ``shadow_real_time_factor``: ``simulate("shadow_hand", 2 s)`` (SAP, 1 kHz control, the
@@ -89,7 +89,6 @@ def controller_case(steps: int, duration: float) -> dict:
     rng = np.random.default_rng(0)
     weight, nv = scene.object_weight(), plant.num_velocities()
     c = ctrl.CreateDefaultContext()
-    out = c.Clone()
     times, statuses = [], []
     for _ in range(steps):
         q = scene.q0.copy()
@@ -98,11 +97,10 @@ def controller_case(steps: int, duration: float) -> dict:
         ctrl.get_plant_state_input_port().FixValue(c, np.concatenate([q, np.zeros(nv)]))
         ctrl.get_external_wrench_input_port().FixValue(c, weight + np.concatenate([np.zeros(3),
                                                                                  rng.uniform(-0.2, 0.2, 3)]))
-        state = out.get_mutable_state()
         t = time.perf_counter()
-        ctrl.calc_update(c, state)
+        diag = ctrl.step(c)  # in place: the loop memory (guard-row holds) carries over as in closed loop
         times.append(time.perf_counter() - t)
-        statuses.append(ctrl.get_diagnostics_output_port().Eval(out).status)
+        statuses.append(diag.status)
     warm = max(1, steps // 10)
     log = simulate("shadow_hand", duration=duration)
     summary = log.summary()
