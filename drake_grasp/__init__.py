@@ -52,6 +52,7 @@ from drake_grasp.scene import BUILTIN_MODELS, GraspScene, make_grasp_scene, mode
 from drake_grasp.simulation import Disturbance, simulate
 from drake_grasp.solvers import available_solvers, fast_options, solver_preset
 from drake_grasp.subspaces import Subspaces, decompose
+from drake_grasp.views import GraspForceVisualizer, add_grasp_views, frame_camera, wait_for_user
 
 __version__ = "0.1.0"
 
@@ -73,6 +74,8 @@ __all__ = [
     "compare_verdicts", "heaviest_held", "ClosedGrasp", "close_hand",
     # the controller and the closed loop
     "WholeHandGraspController", "GraspDiagnostics", "Disturbance", "simulate", "SimulationLog", "GraspLogger",
+    # Meshcat views of the analysis
+    "GraspForceVisualizer", "add_grasp_views", "frame_camera", "wait_for_user",
     # reports and export
     "PaperReport", "GraspAnalysis", "paper_report", "analyze_grasp", "simulation_verdict", "SolverComparison",
     "solver_comparison", "save_grasp", "load_grasp", "save_subspaces", "load_subspaces", "to_jsonable",
