@@ -4,26 +4,37 @@ Subcommands (the README's synopsis lists every option; ``tests/test_readme.py`` 
 
     drake-grasp [--version] [--debug] COMMAND ...
     drake-grasp demo [--out DIR] [--quick] [--mu MU] [--no-sim] [--sim-duration S] [--matrices]
-    drake-grasp analyze MODEL [--object BODY] [--object-model FILE] [--mu MU] [--q0 JOINT=VALUE,...] [--json]
-                              [--matrices] [--export FILE] [--export-subspaces FILE]
-    drake-grasp simulate [MODEL] [--object BODY] [--object-model FILE] [--mu MU] [--q0 JOINT=VALUE,...]
-                                 [--duration S] [--disturbance FX,FY,FZ] [--disturbance-start T]
-                                 [--unknown-disturbance] [--meshcat] [--record FILE.html] [--json]
+    drake-grasp analyze MODEL [--object BODY|KIND] [--object-model FILE] [--object-body BODY] [--wrist fixed|free]
+                              [--mu MU] [--q0 JOINT=VALUE,...] [--json] [--matrices] [--export FILE]
+                              [--export-subspaces FILE]
+    drake-grasp simulate [MODEL] [--object BODY|KIND] [--object-model FILE] [--object-body BODY] [--wrist fixed|free]
+                                 [--mu MU] [--q0 JOINT=VALUE,...] [--duration S] [--disturbance FX,FY,FZ]
+                                 [--disturbance-start T] [--unknown-disturbance] [--meshcat] [--record FILE.html]
+                                 [--json]
     drake-grasp compare-solvers [--mu MU] [--json]
 
-MODEL is ``paper_hand``, ``three_finger_hand`` or the path of a URDF/SDFormat file.
+MODEL is ``paper_hand``, ``three_finger_hand``, the path of a URDF/SDFormat file (then ``--object``
+names the object's body), or a third-party hand of :data:`drake_grasp.hands.HAND_MODELS`
+(``shadow_hand``, ``adroit_hand``; needs ``pip install "drake_grasp[hands]"``): then ``--object``
+is the object to close the hand on (sphere, cylinder, box or an object model file whose body
+``--object-body`` names), ``--wrist`` fixes or frees the wrist, and the hand is closed onto the
+object (:func:`~drake_grasp.closing.close_hand`) before the analysis or the simulation.
 Reports go to stdout, progress lines to stderr. Every failure prints one line
 ``drake-grasp: error: ...`` on stderr; the exit status is 1 for a user error,
 2 for bad arguments, 3 when ``simulate`` lost the grasp, 130 on Ctrl-C.
 Inputs and output paths are checked before the long work starts. ``--debug``
-(before or after the subcommand) re-raises an error with its traceback.
+(before or after the subcommand) re-raises an error with its traceback and keeps
+Drake's parser warnings (silenced otherwise while a third-party hand loads).
 """
 
 from __future__ import annotations
 
 import argparse
+import contextlib
+import importlib.util
 import inspect
 import json
+import logging
 import os
 import sys
 import time
@@ -112,15 +123,28 @@ def _joint_values(text: str) -> dict:
 # the parser
 
 
+HAND_OBJECTS = ("sphere", "cylinder", "box")
+_HAND_EXTRA = ("gymnasium_robotics", "trimesh", "mujoco")  # the modules of the ``hands`` extra
+_MODEL_HELP = ("paper_hand, three_finger_hand, a .urdf/.sdf file, or a third-party hand: shadow_hand, adroit_hand "
+               '(pip install "drake_grasp[hands]")')
+
+
 def _add_model_options(p, *, model_required: bool, mu_help: str) -> None:
     if model_required:
-        p.add_argument("model", help="paper_hand, three_finger_hand or a .urdf/.sdf file")
+        p.add_argument("model", help=_MODEL_HELP)
     else:
-        p.add_argument("model", nargs="?", default="paper_hand",
-                       help="paper_hand, three_finger_hand or a .urdf/.sdf file (default: %(default)s)")
-    p.add_argument("--object", dest="object_body", default=None, metavar="BODY",
-                   help="name of the object's body (required for a model file)")
-    p.add_argument("--object-model", default=None, metavar="FILE", help="an extra file holding the object")
+        p.add_argument("model", nargs="?", default="paper_hand", help=_MODEL_HELP + " (default: %(default)s)")
+    p.add_argument("--object", default=None, metavar="BODY|KIND",
+                   help="a URDF/SDF model: the name of the object's body (required for a model file); a third-party "
+                        "hand: the object it is closed on, one of sphere (default), cylinder, box, or an object "
+                        "model file (its body named by --object-body)")
+    p.add_argument("--object-model", default=None, metavar="FILE",
+                   help="a URDF/SDF model: an extra file holding the object")
+    p.add_argument("--object-body", default=None, metavar="BODY",
+                   help="a third-party hand with --object FILE: the object's body in that file")
+    p.add_argument("--wrist", choices=("fixed", "free"), default=None,
+                   help="a third-party hand: weld the wrist joints so the palm is passive (fixed, the default) or "
+                        "keep them actuated (free)")
     p.add_argument("--mu", type=_positive, default=None, help=mu_help)
     p.add_argument("--q0", type=_joint_values, default=None, metavar="JOINT=VALUE,...",
                    help="joint positions of the nominal configuration, on top of the model's")
@@ -161,7 +185,11 @@ def build_parser() -> argparse.ArgumentParser:
         "analyze", parents=[debug], help="G, H, subspaces, closure and Problems 6/5 for a hand and object",
         description="Finds the contacts of a hand and object at the nominal configuration, builds G and H, splits "
                     "the contact-force space into its four subspaces, tests (active) force closure and Problem 2, "
-                    "and solves Problems 6 and 5 against the object's weight.")
+                    "and solves Problems 6 and 5 against the object's weight. A third-party hand (shadow_hand, "
+                    "adroit_hand) is first closed onto its object (closing time, touching and near contacts with "
+                    "their distances, penetration); H then carries the joint couplings, and the coupled verdicts "
+                    "(active closure margin, mu threshold, heaviest object held) are printed beside the uncoupled "
+                    "ones, with the idle and coupled actuators named.")
     _add_model_options(ana, model_required=True,
                        mu_help="friction coefficient of the analysis (default: from the model's geometry)")
     ana.add_argument("--json", action="store_true", help="print JSON instead of text")
@@ -176,7 +204,8 @@ def build_parser() -> argparse.ArgumentParser:
         description="Simulates the hand holding the object under WholeHandGraspController (SAP contact, 1 kHz "
                     "control), optionally pushing the object. Prints a verdict (held: drift < 1 mm and every "
                     f"contact kept; else lost, exit status {EXIT_LOST}), the friction use after the contact-onset "
-                    "transient, and the run's headline numbers.")
+                    "transient, and the run's headline numbers. A third-party hand is first closed onto its object; "
+                    "the controller's idle and coupled actuators are named.")
     _add_model_options(sim, model_required=False,
                        mu_help="friction coefficient the controller assumes, before its safety factor 1.5 "
                                "(default: from the model's geometry; the simulated contacts keep the model's)")
@@ -207,10 +236,55 @@ def build_parser() -> argparse.ArgumentParser:
 # checks done before any long work
 
 
+def _is_hand(args) -> bool:
+    from drake_grasp.hands import HAND_MODELS
+
+    return args.model in HAND_MODELS
+
+
+def _check_hand_extra(model: str) -> None:
+    for module in _HAND_EXTRA:
+        try:
+            found = importlib.util.find_spec(module) is not None
+        except (ImportError, ValueError):
+            found = False
+        if not found:
+            raise ModelError(f"{model} needs the hands extra (missing the package {module!r}): "
+                             'pip install "drake_grasp[hands]"')
+
+
+def _hand_options(args) -> dict:
+    """make_hand_scene options of a third-party hand from --object, --object-body, --wrist (checked first)."""
+    for option, value in (("--q0", args.q0), ("--object-model", args.object_model)):
+        if value is not None:
+            raise ValueError(f"{option} does not apply to a third-party hand ({args.model}): it is closed onto "
+                             "its object by close_hand; give the object with --object sphere|cylinder|box|FILE")
+    obj = "sphere" if args.object is None else args.object
+    options = {"object": obj, "fix_wrist": args.wrist != "free"}
+    if obj in HAND_OBJECTS:
+        if args.object_body is not None:
+            raise ValueError(f"--object-body names the body of an object file; --object {obj} is built in")
+    else:
+        if not Path(obj).is_file():
+            raise FileNotFoundError(f"--object for {args.model}: expected one of {', '.join(HAND_OBJECTS)} or an "
+                                    f"object model file; {obj!r} is neither (a body name applies to URDF/SDF models)")
+        if args.object_body is None:
+            raise ValueError(f"--object {obj}: name the object's body in that file with --object-body BODY")
+        options["object_body"] = args.object_body
+    _check_hand_extra(args.model)
+    return options
+
+
 def _check_model(args) -> None:
     from drake_grasp.scene import BUILTIN_MODELS
 
     model = args.model
+    if _is_hand(args):
+        _hand_options(args)
+        return
+    for option, value in (("--wrist", getattr(args, "wrist", None)), ("--object-body", args.object_body)):
+        if value is not None:
+            raise ValueError(f"{option} applies to a third-party hand (shadow_hand, adroit_hand), not {model}")
     if model not in BUILTIN_MODELS and not str(model).startswith("package://") and not Path(model).is_file():
         raise FileNotFoundError(f"model file not found: {model} (built-in models: {', '.join(BUILTIN_MODELS)})")
     extra = getattr(args, "object_model", None)
@@ -274,13 +348,77 @@ def _cmd_demo(args) -> int:
 def _scene(args):
     from drake_grasp.scene import make_grasp_scene
 
-    return make_grasp_scene(args.model, object_body=args.object_body, object_model=args.object_model, q0=args.q0)
+    return make_grasp_scene(args.model, object_body=args.object, object_model=args.object_model, q0=args.q0)
+
+
+@contextlib.contextmanager
+def _quiet_drake(keep: bool):
+    """Drake's parser warnings (hundreds for a MuJoCo hand: unsupported tags) silenced unless ``keep``."""
+    import pydrake.common  # noqa: F401  (its logger hook first, so the level reaches C++ spdlog)
+
+    logger = logging.getLogger("drake")
+    level = logger.level
+    if not keep:
+        logger.setLevel(logging.ERROR)
+    try:
+        yield
+    finally:
+        logger.setLevel(level)
+
+
+def _closed_hand(args):
+    """(scene, ClosedGrasp) of a third-party hand closed onto its object."""
+    from drake_grasp.closing import close_hand
+    from drake_grasp.scene import make_grasp_scene
+
+    options = _hand_options(args)
+    _progress(f"loading {args.model} with {options['object']} (wrist {'fixed' if options['fix_wrist'] else 'free'})")
+    scene = make_grasp_scene(args.model, **options)
+    _progress(f"closing {args.model} onto {options['object']}")
+    closed = close_hand(scene)
+    _progress(f"closed in {closed.time_s:.2f} s ({closed.iterations} iterations), {len(closed.contacts)} contacts")
+    return scene, closed, options
+
+
+def _print_matrices(grasp, subspaces) -> None:
+    import numpy as np
+
+    with np.printoptions(precision=4, suppress=True, linewidth=150, threshold=100_000):
+        for name, value in (("G", grasp.G), ("H", grasp.H), *((f"V_{k}", getattr(subspaces, f"V_{k}"))
+                                                             for k in ("AO", "PO", "AI", "PI"))):
+            print(f"{name} ({value.shape[0]}x{value.shape[1]}):\n{value}")
+
+
+def _analyze_hand(args) -> int:
+    from drake_grasp.hand_analysis import analyze_hand
+    from drake_grasp.text import format_hand_analysis
+
+    with _quiet_drake(args.debug):
+        scene, closed, _ = _closed_hand(args)
+        result = analyze_hand(scene, closed, mu=args.mu)
+    grasp, sub = result.analysis.grasp, result.analysis.subspaces
+    if args.export is not None:
+        grasp.save(args.export)
+    if args.export_subspaces is not None:
+        sub.save(args.export_subspaces)
+    if args.json:
+        print(json.dumps(result.to_dict(matrices=args.matrices), indent=2))
+        return 0
+    print(format_hand_analysis(result))
+    if args.matrices:
+        _print_matrices(grasp, sub)
+    for path in (args.export, args.export_subspaces):
+        if path is not None:
+            print(f"  saved {path}")
+    return 0
 
 
 def _cmd_analyze(args) -> int:
     _check_model(args)
     _check_output_file(args.export, "--export", (".npz", ".mat"))
     _check_output_file(args.export_subspaces, "--export-subspaces", (".npz", ".mat"))
+    if _is_hand(args):
+        return _analyze_hand(args)
     from drake_grasp import report as rp
     from drake_grasp.text import format_analysis
 
@@ -297,12 +435,7 @@ def _cmd_analyze(args) -> int:
         return 0
     print(format_analysis(result))
     if args.matrices:
-        import numpy as np
-
-        with np.printoptions(precision=4, suppress=True, linewidth=150, threshold=100_000):
-            for name, value in (("G", grasp.G), ("H", grasp.H), *((f"V_{k}", getattr(result.subspaces, f"V_{k}"))
-                                                                 for k in ("AO", "PO", "AI", "PI"))):
-                print(f"{name} ({value.shape[0]}x{value.shape[1]}):\n{value}")
+        _print_matrices(grasp, result.subspaces)
     for path in (args.export, args.export_subspaces):
         if path is not None:
             print(f"  saved {path}")
@@ -334,7 +467,7 @@ class SimulationProgress:
 
 def _simulate_kwargs(args, simulate) -> dict:
     params = inspect.signature(simulate).parameters
-    kwargs = {"object_body": args.object_body, "q0": args.q0}
+    kwargs = {"object_body": args.object, "q0": args.q0}
     if "progress" in params:
         kwargs["progress"] = SimulationProgress(args.duration)
     if args.mu is not None:
@@ -347,6 +480,27 @@ def _simulate_kwargs(args, simulate) -> dict:
     return kwargs
 
 
+def _hand_for_simulation(args, simulate, kwargs) -> dict:
+    """Closes a third-party hand, points ``kwargs`` at the closed grasp; returns the result's "hand" section."""
+    from drake_grasp.couplings import coupled_grasp
+    from drake_grasp.hand_analysis import closing_summary, contact_summary, coupled_actuators
+    from drake_grasp.hands import find_hand_contacts
+
+    if "scene_options" not in inspect.signature(simulate).parameters:
+        raise ValueError(f"simulate {args.model}: this version's drake_grasp.simulation.simulate() takes no "
+                         "scene_options (third-party hands)")
+    scene, closed, options = _closed_hand(args)
+    context = scene.create_context()
+    report = find_hand_contacts(scene.plant, context, scene.object_body)
+    # The controller's rule: an actuator is idle when its row of the coupled H is zero at the grasp.
+    cg = coupled_grasp(scene.plant, context, scene.object_body, couplings=scene.couplings, contacts=report.touching)
+    kwargs.update(object_body=options.pop("object_body", None), q0=scene.q0, scene_options=options)
+    return {"object": closed.object, "wrist": "fixed" if options["fix_wrist"] else "free",
+            "closing": closing_summary(closed), "contacts": contact_summary(report),
+            "idle_actuators": list(cg.idle_actuators),
+            "coupled_actuators": list(coupled_actuators(scene.plant, scene.couplings))}
+
+
 def _cmd_simulate(args) -> int:
     try:
         from drake_grasp.simulation import simulate
@@ -354,6 +508,7 @@ def _cmd_simulate(args) -> int:
         raise ValueError(f"simulation is unavailable in this installation ({exc})") from exc
     _check_model(args)
     _check_output_file(args.record, "--record", (".html",))
+    hand = _is_hand(args)
     kwargs = _simulate_kwargs(args, simulate)
     from drake_grasp.export import to_jsonable
     from drake_grasp.report import simulation_extras, simulation_verdict
@@ -369,18 +524,25 @@ def _cmd_simulate(args) -> int:
     if args.disturbance is not None:
         start = args.disturbance_start if args.disturbance_start is not None else min(0.5, args.duration / 4)
         disturbance = {"profile": "step", "force": args.disturbance, "start": start}
-    _progress(f"simulating {args.model} for {args.duration:g} s (1 kHz control; about real time)")
-    t0 = time.perf_counter()
-    log = simulate(scene=args.model, duration=args.duration, disturbance=disturbance, meshcat=meshcat,
-                   record=None if args.record is None else str(args.record),
-                   known_disturbance=not args.unknown_disturbance, **kwargs)
-    wall = time.perf_counter() - t0
+    with _quiet_drake(args.debug or not hand):
+        hand_section = _hand_for_simulation(args, simulate, kwargs) if hand else None
+        _progress(f"simulating {args.model} for {args.duration:g} s (1 kHz control; about real time)")
+        t0 = time.perf_counter()
+        log = simulate(scene=args.model, duration=args.duration, disturbance=disturbance, meshcat=meshcat,
+                       record=None if args.record is None else str(args.record),
+                       known_disturbance=not args.unknown_disturbance, **kwargs)
+        wall = time.perf_counter() - t0
     _progress(f"simulated {args.duration:g} s in {wall:.1f} s wall")
     verdict = simulation_verdict(log)
     result = {"scene": args.model, "duration_s": args.duration, "disturbance": disturbance,
               "known_disturbance": not args.unknown_disturbance, "wall_time_s": wall,
               "verdict": verdict.to_dict(), "summary": to_jsonable(log.summary()), "extras": simulation_extras(log),
               "record": None if args.record is None else str(args.record)}
+    if hand_section is not None:
+        for key in ("idle_actuators", "coupled_actuators"):  # the controller's own lists, when the log has them
+            if getattr(log, key, None) is not None:
+                hand_section[key] = to_jsonable(list(getattr(log, key)))
+        result["hand"] = hand_section
     print(json.dumps(result, indent=2) if args.json else format_simulation(result))
     return 0 if verdict.held else EXIT_LOST
 

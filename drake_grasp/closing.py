@@ -19,11 +19,14 @@ reverses and grows by 1.2 otherwise. Iteration stops when the step is below
 (reported in ``cut_short``). Geometry is
 queried per pair (:mod:`drake_grasp.proximity`), never all pairs. The closing runs
 on a twin of the scene (rebuilt from ``scene.options``), so the caller's builder
-stays unbuilt.
+stays unbuilt. ``object=`` rebuilds the twin with another object (e.g. the same hand
+closed on a sphere, a cylinder and a box); the scene itself then keeps its own
+configuration (its object is not the one closed on).
 """
 
 from __future__ import annotations
 
+import os
 import time
 from dataclasses import dataclass
 
@@ -56,6 +59,7 @@ class ClosedGrasp:
         time_s: wall time of the loop [s].
         converged: the step fell below ``tol_rad``.
         cut_short: ``"max_time_s"``, ``"max_iters"`` or "" .
+        object: the object closed on: ``"sphere"``, ``"cylinder"``, ``"box"`` or a model file.
     """
 
     q: np.ndarray
@@ -69,6 +73,7 @@ class ClosedGrasp:
     time_s: float
     converged: bool
     cut_short: str
+    object: str = ""
 
     def is_power_grasp(self, *, min_fingers: int = 4, max_penetration: float = 1e-3) -> bool:
         """Palm touching, at least ``min_fingers`` fingers (thumb counted) touching, shallow penetration."""
@@ -120,9 +125,25 @@ def _parent(plant, body):
     return None
 
 
+def _twin_options(scene: HandScene, object, object_body) -> tuple[dict, bool]:
+    """The options of the closing twin, and whether its object is the scene's own."""
+    opts = dict(scene.options)
+    opts.pop("q0", None)
+    if object is None:
+        return opts, True
+    if not isinstance(object, str | os.PathLike):
+        raise ModelError(f"object must be 'sphere', 'cylinder', 'box' or a model file; got {object!r}")
+    same = os.fspath(object) == os.fspath(opts.get("object", "")) and object_body in (None, opts.get("object_body"))
+    if not same:  # another object: its own default size and placement, not the scene's
+        opts.update(object=object, object_body=object_body, object_size=None, object_in_palm=None)
+    return opts, same
+
+
 def close_hand(
     scene: HandScene,
     *,
+    object: str | os.PathLike | None = None,
+    object_body: str | None = None,
     max_time_s: float = 10.0,
     max_iters: int = 600,
     step_m: float = 2e-3,
@@ -133,12 +154,16 @@ def close_hand(
     max_step_rad: float = 0.05,
     tol_rad: float = 1e-4,
     q_start=None,
-    apply: bool = True,
+    apply: bool | None = None,
 ) -> ClosedGrasp:
     """Closes the hand of ``scene`` onto its object (see the module docstring for the method).
 
     Args:
         scene: a :class:`HandScene` (from :func:`make_hand_scene`).
+        object: close on this object instead of the scene's: ``"sphere"``, ``"cylinder"``,
+            ``"box"`` (default size and placement of :func:`make_hand_scene`) or a model file
+            (then ``object_body`` names its body). Default: the scene's own object.
+        object_body: the object's body, with an object file.
         max_time_s: wall-time bound of the loop [s].
         max_iters: iteration bound.
         step_m: largest approach per iteration [m].
@@ -149,14 +174,17 @@ def close_hand(
         near_distance: also report pairs up to this distance [m].
         max_step_rad: largest joint change per iteration [rad].
         tol_rad: convergence threshold on the step [rad].
-        q_start: (nq,) start positions (default the scene's q0, the open hand).
-        apply: set ``scene.q0`` and the plant's default positions to the result.
+        q_start: (nq,) start positions (default the scene's q0, the open hand unless closed
+            before; the open hand for another ``object``).
+        apply: set ``scene.q0`` and the plant's default positions to the result. Default
+            (None): when the object closed on is the scene's own, not for another ``object``.
 
     Returns:
         A :class:`ClosedGrasp`.
 
     Raises:
-        ModelError: not a HandScene, bad bounds, or an object no hand geometry reaches.
+        ModelError: not a HandScene, bad bounds, an unknown object (or ``apply=True`` with
+            another object than the scene's), or an object no hand geometry reaches.
     """
     if not isinstance(scene, HandScene) or not scene.options:
         raise ModelError("close_hand needs a HandScene from make_hand_scene (it rebuilds a twin from its options)")
@@ -165,18 +193,25 @@ def close_hand(
             raise ModelError(f"{name} must be a positive finite number; got {v}")
     if not (isinstance(max_iters, int) and max_iters > 0):
         raise ModelError(f"max_iters must be a positive int; got {max_iters!r}")
-    opts = dict(scene.options)
-    opts.pop("q0", None)
+    opts, same_object = _twin_options(scene, object, object_body)
+    if apply is None:
+        apply = same_object
+    elif apply and not same_object:
+        raise ModelError(f"apply=True closes the scene's hand on {os.fspath(object)!r}, which is not the scene's "
+                         f"object ({os.fspath(scene.options['object'])!r}):"
+                         " leave apply unset, or build the scene with that object")
     model = opts.pop("model")
     twin = make_hand_scene(model, **opts)
     plant = twin.plant
     diagram = twin.build()
     context = diagram.CreateDefaultContext()
     pc = plant.GetMyMutableContextFromRoot(context)
-    q = np.array(scene.q0 if q_start is None else q_start, dtype=float)
+    if q_start is None:  # the scene's configuration, or the open hand for another object
+        q_start = scene.q0 if same_object else twin.q0
+    q = np.array(q_start, dtype=float)
     if q.shape != (plant.num_positions(),):
         raise ModelError(f"q_start must have shape ({plant.num_positions()},); got {q.shape}")
-    obj = plant.GetBodyByName(scene.object_body.name(), scene.object_body.model_instance())
+    obj = twin.object_body
     amap = actuation_map(plant, scene.couplings)
     T = amap.T  # (nv, n_ind)
     # hand one-dof joints: position index per velocity index
@@ -288,7 +323,8 @@ def close_hand(
                          max_penetration=report.max_penetration, hand_hand_penetration=max(hh, default=0.0),
                          fingers_touching=tuple(fingers),
                          palm_touching=any(c.body_index in palm_group for c in report.touching),
-                         iterations=it, time_s=elapsed, converged=converged, cut_short=cut)
+                         iterations=it, time_s=elapsed, converged=converged, cut_short=cut,
+                         object=os.fspath(opts["object"]))
     if apply:
         scene.q0 = q.copy()
         scene.plant.SetDefaultPositions(scene.q0)

@@ -11,6 +11,9 @@ from drake_grasp.traces import TRACE_METHOD
 
 __all__ = [
     "format_analysis",
+    "format_closing",
+    "format_hand_analysis",
+    "format_hand_actuators",
     "format_report",
     "format_simulation",
     "format_simulation_summary",
@@ -108,6 +111,12 @@ def format_simulation(result: dict) -> str:
                 f"({'known' if result.get('known_disturbance', True) else 'unknown'} to the controller)")
     lines = [f"Closed-loop simulation of {result['scene']}: {result['duration_s']:g} s in "
              f"{result['wall_time_s']:.1f} s wall{push}"]
+    hand = result.get("hand")
+    if hand:
+        lines.append(f"  object: {_object(hand['object'])}, wrist {hand['wrist']}")
+        lines.extend("  " + line for line in format_closing(hand))
+        lines.append("  controller")
+        lines.extend("  " + line for line in format_hand_actuators(hand["idle_actuators"], hand["coupled_actuators"]))
     lines.extend(format_verdict(result["verdict"]))
     lines.extend(format_simulation_summary(result["summary"], result.get("extras")))
     if result.get("record"):
@@ -265,4 +274,67 @@ def format_analysis(a) -> str:
                          f"tau = [" + ", ".join(f"{t:+.3f}" for t in r["tau"]) + "]")
         else:
             lines.append(f"  Problem {p}: {_missing(r['status'])} ({r['status']})")
+    return "\n".join(lines)
+
+
+def _object(kind: str) -> str:
+    return f"a {kind}" if kind in ("sphere", "cylinder", "box") else f"the object of {kind}"
+
+
+def _mm(v) -> str:
+    return "-" if v is None else f"{1e3 * v:+.3f}"
+
+
+def format_closing(h) -> list[str]:
+    """Lines for the closing and the contacts of a :class:`~drake_grasp.hand_analysis.HandAnalysis` (or its dict)."""
+    c, ct = h["closing"], h["contacts"]
+    state = "converged" if c["converged"] else f"cut short by {c['cut_short']}" if c["cut_short"] else "not converged"
+    fingers = c["fingers_touching"]
+    lines = [f"Closing (close_hand, kinematic): {c['iterations']} iterations in {c['time_s']:.2f} s ({state}); "
+             f"power grasp {_fmt(c['power_grasp'])}: palm {'touching' if c['palm_touching'] else 'not touching'}, "
+             f"{len(fingers)} fingers touching ({', '.join(fingers)})",
+             f"  max penetration hand-object {1e3 * c['max_penetration_m']:.3f} mm, hand-hand "
+             f"{1e3 * c['hand_hand_penetration_m']:.3f} mm (< 0 distance = penetration)",
+             f"  {'touching (' + str(len(ct['touching'])) + ')':<34} distance [mm]"]
+    lines.extend(f"    {r['name']:<32} {_mm(r['distance_m']):>10}" for r in ct["touching"])
+    lines.append(f"  {'near (' + str(len(ct['near'])) + ')':<34} distance [mm]")
+    lines.extend(f"    {r['name']:<32} {_mm(r['distance_m']):>10}" for r in ct["near"])
+    if not ct["near"]:
+        lines.append("    none")
+    return lines
+
+
+def format_hand_actuators(idle, coupled) -> list[str]:
+    """Lines naming the idle actuators (zero rows of H) and the coupled ones (``coupled_actuators`` dicts)."""
+    pairs = [f"{c['actuator']} ({c['joint']} + {c['ratio']:.4g} {c['coupled_joint']})" for c in coupled]
+    return [f"  {'idle actuators (zero row of H)':<38} " + (", ".join(idle) if idle else "none"),
+            f"  {'coupled actuators (tau1 + r tau0)':<38} " + (", ".join(pairs) if pairs else "none")]
+
+
+_VERDICT_ROWS = (("G", lambda v: f"{v['G_shape'][0]}x{v['G_shape'][1]} rank {v['G_rank']}"),
+                 ("H", lambda v: f"{v['H_shape'][0]}x{v['H_shape'][1]} rank {v['H_rank']}"),
+                 ("dims AO / PO / AI / PI", lambda v: " / ".join(str(v["dims"][k]) for k in ("AO", "PO", "AI", "PI"))),
+                 ("active closure margin", lambda v: _fmt(v["active_closure_margin"], ".4f")),
+                 ("mu threshold (active closure)", lambda v: _threshold(v["mu_threshold"])),
+                 ("heaviest object held [kg]", lambda v: _fmt(v["heaviest_held_kg"], ".3f")))
+
+
+def format_hand_analysis(h) -> str:
+    """Terminal rendering of :func:`~drake_grasp.hand_analysis.analyze_hand` (a HandAnalysis or its dict)."""
+    h = h.to_dict() if hasattr(h, "to_dict") else h
+    v = h["verdicts"]
+    lines = [f"Hand {h['model']} closed on {_object(h['object'])} ('{h['object_body']}', {h['mass_kg']:g} kg), "
+             f"wrist {h['wrist']}"]
+    lines.extend(format_closing(h))
+    lines.append("")
+    lines.append("Coupled analysis (H of coupled pairs: the J1 actuator carries tau1 + ratio tau0)")
+    lines.extend(format_hand_actuators(h["idle_actuators"], h["coupled_actuators"]))
+    if h["free_joints"]:
+        lines.append(f"  {'unactuated joints (zero torque rows)':<38} {', '.join(h['free_joints'])}")
+    lines.append(f"  {'':<32}{'coupled':>22}{'uncoupled':>22}")
+    for label, cell in _VERDICT_ROWS:
+        lines.append(f"  {label:<32}{cell(v['coupled']):>22}{cell(v['uncoupled']):>22}")
+    lines.append("  (uncoupled: the rows of coupled joint0s dropped, as if each were welded)")
+    lines.append("")
+    lines.append(format_analysis(h["analysis"]))
     return "\n".join(lines)
