@@ -99,13 +99,15 @@ class HandAnalysis:
         return self.coupled.idle_actuators
 
     def to_dict(self, *, matrices: bool = False) -> dict:
-        """JSON-friendly: model, object, wrist, closing, contacts, actuators, verdicts, analysis."""
+        """JSON-friendly: model, object, wrist, closing, contacts, actuators (the rows of H), idle and coupled
+        actuators, verdicts, analysis (``matrices``: G, H and the bases in it)."""
         s, c = self.scene, self.closed
         wrist = "fixed" if s.fixed_joints else ("free" if s.wrist_joints else "none")
         return to_jsonable({
             "model": s.model, "object": c.object, "object_body": s.object_body.name(), "mass_kg": s.mass,
             "wrist": wrist, "wrist_joints": list(s.wrist_joints), "import_changes": list(s.changes),
             "closing": closing_summary(c), "contacts": contact_summary(self.contacts),
+            "actuators": [s.plant.get_joint_actuator(i).name() for i in s.plant.GetJointActuatorIndices()],
             "idle_actuators": list(self.coupled.idle_actuators),
             "coupled_actuators": list(self.coupled_actuators),
             "free_joints": list(self.coupled.free_joints),

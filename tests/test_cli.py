@@ -237,3 +237,135 @@ def test_simulation_progress_prints_quarters(capsys):
     lines = capsys.readouterr().err.strip().splitlines()
     assert [line.split("simulated ")[1].split(" of")[0] for line in lines] == ["0.50", "1.00", "1.50", "2.00"]
     assert lines[-1].endswith("(100 %), 1.0 s wall")
+
+
+# ---------------------------------------------------------------------------------------------------------------------
+# third-party hands (the ``hands`` extra)
+
+_HAS_HANDS = all(__import__("importlib.util").util.find_spec(m) is not None
+                 for m in ("gymnasium_robotics", "trimesh", "mujoco"))
+needs_hands = pytest.mark.skipif(not _HAS_HANDS, reason='needs pip install "drake_grasp[hands]"')
+R_J0 = 0.00805 / 0.00705  # Shadow's tendon T_FFJ1c: q_FFJ0 = 1.1418 q_FFJ1
+
+
+@pytest.mark.parametrize("argv,words", [
+    (["analyze", "shadow_hand", "--object", "teapot"], "expected one of sphere, cylinder, box or an object model"),
+    (["analyze", "shadow_hand", "--q0", "robot0:FFJ1=0.2"], "--q0 does not apply to a third-party hand"),
+    (["simulate", "shadow_hand", "--object-model", __file__], "--object-model does not apply"),
+    (["analyze", "shadow_hand", "--object", __file__], "--object-body BODY"),
+    (["analyze", "shadow_hand", "--object-body", "ball"], "--object sphere is built in"),
+    (["analyze", "paper_hand", "--wrist", "free"], "--wrist applies to a third-party hand"),
+    (["simulate", "paper_hand", "--object-body", "ball"], "--object-body applies to a third-party hand"),
+])
+def test_hand_options_checked_first(argv, words, capsys):
+    assert main(argv) == 1
+    assert words in _error_line(capsys)
+
+
+def test_bad_wrist_choice_exits_2(capsys):
+    assert main(["analyze", "shadow_hand", "--wrist", "loose"]) == 2
+    assert "--wrist" in _error_line(capsys)
+
+
+@pytest.mark.parametrize("module", ["gymnasium_robotics", "trimesh", "mujoco"])
+@pytest.mark.parametrize("cmd", ["analyze", "simulate"])
+def test_missing_hands_extra_is_one_line(cmd, module, monkeypatch, capsys):
+    monkeypatch.setitem(sys.modules, module, None)  # find_spec now answers None: the package is not installed
+    assert main([cmd, "shadow_hand", "--object", "sphere"]) == 1
+    line = _error_line(capsys)
+    assert 'pip install "drake_grasp[hands]"' in line and module in line
+
+
+def test_help_tells_object_kind_from_body(capsys):
+    for cmd in ("analyze", "simulate"):
+        assert main([cmd, "--help"]) == 0
+        text = " ".join(capsys.readouterr().out.split())
+        assert "the name of the object's body" in text and "shadow_hand" in text
+        assert "a third-party hand: the object it is closed on, one of sphere (default), cylinder, box" in text
+        assert "--wrist {fixed,free}" in text
+
+
+@needs_hands
+@pytest.mark.slow
+def test_analyze_shadow_hand_json(capsys):
+    assert main(["analyze", "shadow_hand", "--object", "sphere", "--json", "--matrices"]) == 0
+    out, err = capsys.readouterr()
+    assert "warning" not in err.lower()  # Drake's MuJoCo parser warnings are silenced without --debug
+    data = json.loads(out)
+    assert data["model"] == "shadow_hand" and data["object"] == "sphere" and data["wrist"] == "fixed"
+    closing, touching = data["closing"], data["contacts"]["touching"]
+    assert closing["power_grasp"] and closing["palm_touching"] and len(closing["fingers_touching"]) >= 4
+    assert closing["max_penetration_m"] < 1e-3 and closing["time_s"] > 0
+    assert touching[0]["name"] == "robot0:palm" and len(touching) >= 8
+    assert all(c["distance_m"] <= 1e-3 for c in touching)
+    assert all(1e-3 < c["distance_m"] <= 5e-3 for c in data["contacts"]["near"])
+    n = 3 * len(touching)
+    coupled, uncoupled = data["verdicts"]["coupled"], data["verdicts"]["uncoupled"]
+    for v in (coupled, uncoupled):
+        assert v["G_shape"] == [6, n] and v["G_rank"] == 6
+        assert v["H_shape"] == [18, n]  # 20 servos less the two welded wrist joints
+        assert sum(v["dims"].values()) == n
+        assert {"active_closure_margin", "mu_threshold", "heaviest_held_kg"} <= set(v)
+    assert coupled["active_closure_margin"] > 0 and coupled["heaviest_held_kg"] > 0.1
+    pairs = {c["actuator"]: c for c in data["coupled_actuators"]}
+    assert set(pairs) == {f"robot0:A_{f}FJ1" for f in ("F", "M", "R", "L")}
+    assert pairs["robot0:A_FFJ1"]["coupled_joint"] == "robot0:FFJ0"
+    assert pairs["robot0:A_FFJ1"]["ratio"] == pytest.approx(R_J0, rel=1e-6)
+    a = data["analysis"]
+    assert a["num_contacts"] == len(touching) and a["subspaces"]["dims"] == coupled["dims"]
+    # an idle actuator is a zero row of the coupled H (no contact on any link it moves); the others are not
+    H = np.array(a["matrices"]["H"])
+    assert len(data["actuators"]) == H.shape[0] == 18
+    idle = [data["actuators"].index(name) for name in data["idle_actuators"]]
+    assert not np.any(H[idle]) and np.all(np.abs(np.delete(H, idle, axis=0)).max(axis=1) > 0)
+    assert a["problems"]["6"]["success"]
+
+
+@needs_hands
+@pytest.mark.slow
+def test_analyze_shadow_hand_text_box_wrist_free(tmp_path, capsys):
+    g = tmp_path / "shadow_box.npz"
+    assert main(["analyze", "shadow_hand", "--object", "box", "--wrist", "free", "--export", str(g)]) == 0
+    out = capsys.readouterr().out
+    assert "closed on a box" in out and "wrist free" in out
+    for words in ("touching (", "near (", "distance [mm]", "max penetration hand-object", "idle actuators",
+                  "coupled actuators", "robot0:A_FFJ1 (robot0:FFJ1 + 1.142 robot0:FFJ0)", "coupled", "uncoupled",
+                  "active closure margin", "mu threshold (active closure)", "heaviest object held [kg]",
+                  "Problem 6"):
+        assert words in out, words
+    from drake_grasp.grasp import GraspModel
+
+    assert GraspModel.load(g).H.shape[0] == 20  # the wrist's two actuators too
+
+
+@needs_hands
+@pytest.mark.slow
+def test_analyze_shadow_hand_object_file(tmp_path, capsys):
+    sdf = tmp_path / "ball.sdf"
+    sdf.write_text("""<?xml version="1.0"?><sdf version="1.9"><model name="ball"><link name="ball">
+<inertial><mass>0.1</mass><inertia><ixx>6.4e-5</ixx><iyy>6.4e-5</iyy><izz>6.4e-5</izz></inertia></inertial>
+<collision name="c"><geometry><sphere><radius>0.04</radius></sphere></geometry></collision>
+</link></model></sdf>""")
+    assert main(["analyze", "shadow_hand", "--object", str(sdf), "--object-body", "ball", "--json"]) == 0
+    data = json.loads(capsys.readouterr().out)
+    assert data["object_body"] == "ball" and data["closing"]["power_grasp"]
+    assert data["verdicts"]["coupled"]["G_rank"] == 6
+
+
+@needs_hands
+@pytest.mark.slow
+def test_simulate_shadow_hand_short(capsys):
+    code = main(["simulate", "shadow_hand", "--object", "sphere", "--duration", "0.2", "--json"])
+    out, err = capsys.readouterr()
+    assert code in (0, EXIT_LOST)
+    assert "warning" not in err.lower() and "simulated 0.2 s in" in err
+    data = json.loads(out)
+    assert data["verdict"]["verdict"] == ("held" if code == 0 else "lost")
+    hand = data["hand"]
+    assert hand["object"] == "sphere" and hand["wrist"] == "fixed" and hand["closing"]["power_grasp"]
+    assert {c["actuator"] for c in hand["coupled_actuators"]} == {f"robot0:A_{f}FJ1" for f in ("F", "M", "R", "L")}
+    assert isinstance(hand["idle_actuators"], list)
+    s = data["summary"]
+    assert s["all_finite"] and s["solve_failures"] == 0
+    assert s["num_controller_contacts"] == len(hand["contacts"]["touching"])  # the controller runs at the closed grasp
+    assert s["max_drift_m"] < 1e-3

@@ -286,6 +286,30 @@ def test_power_grasps_of_cylinder_and_box(obj, cache):
     assert closed.is_power_grasp(), closed
 
 
+@pytest.mark.parametrize("obj", ["cylinder", "box"])
+def test_close_hand_on_another_object(obj, closed_sphere, cache):
+    """close_hand(scene, object=...) closes the scene's hand on another object, as a scene of that object would."""
+    scene, closed, _ = closed_sphere
+    before = scene.q0.copy()
+    other = close_hand(scene, object=obj)
+    assert other.object == obj and closed.object == "sphere"
+    assert other.is_power_grasp(), other
+    np.testing.assert_array_equal(scene.q0, before)  # not applied: the scene's object is the sphere
+    direct = close_hand(make_hand_scene("shadow_hand", object=obj, cache=cache))
+    np.testing.assert_array_equal(other.q, direct.q)
+    assert [c.name for c in other.contacts] == [c.name for c in direct.contacts]
+
+
+def test_close_hand_object_errors(closed_sphere):
+    scene, _, _ = closed_sphere
+    with pytest.raises(ModelError, match="apply=True closes the scene's hand on 'box'"):
+        close_hand(scene, object="box", apply=True)
+    with pytest.raises(ModelError, match="object must be one of"):
+        close_hand(scene, object="teapot")
+    with pytest.raises(ModelError, match="object must be 'sphere', 'cylinder', 'box' or a model file; got 3"):
+        close_hand(scene, object=3)
+
+
 def test_a_second_hand_import_close_analyse(cache):
     """The Adroit hand: another MJCF, <general> servos, every joint actuated; same path."""
     scene = make_hand_scene("adroit_hand", object="sphere", cache=cache)
