@@ -471,11 +471,201 @@ t6z = iteration_trace(grasp, w_ext, "6z", subspaces=sub)
 fg.plot_problem6_trace({"6": t6, "6z": t6z});""",
 ]
 
+# ---------------------------------------------------------------------------------------------------------------------
+REAL_HAND = [
+    """md:# 5. A real hand: the Shadow Dexterous Hand end to end
+
+The Shadow hand of `gymnasium-robotics` (MuJoCo MJCF, MIT licence; `pip install "drake_grasp[hands]"`): 24 hinge
+joints, 20 position servos, tendon couplings between each finger's two distal joints, capsule and box collision
+geometry. `make_grasp_scene("shadow_hand", object=...)` imports it into a `MultibodyPlant` and restores what Drake's
+MuJoCo parser drops; `close_hand` finds a whole-hand (power) grasp; `analyze_hand` builds G and the coupled H and
+puts the coupled and uncoupled verdicts side by side; `simulate` holds the object in closed loop. Every number in the
+text is printed by the code next to it.
+
+Conventions: `x_i = (t1, t2, n)` is the force the hand applies on the object in contact frame i, `n` into the
+object; wrenches `[torque; force]` in W about the object origin; `G x + w_ext = 0`; `tau = H x` in actuator order.""",
+    SETUP,
+    """import logging
+
+from drake_grasp import make_grasp_scene
+
+# Drake's MuJoCo parser warns about every tag it does not read (sites, tendons, sensors, ...): hundreds of lines.
+# The import records what it changed instead (scene.changes, below).
+logging.getLogger("drake").setLevel(logging.ERROR)
+
+scene = make_grasp_scene("shadow_hand", object="sphere")
+plant = scene.plant
+actuators = [plant.get_joint_actuator(i) for i in plant.GetJointActuatorIndices()]
+print(f"{plant.num_bodies()} bodies, {plant.num_joints()} joints, {plant.num_positions()} positions "
+      f"({plant.num_positions(scene.hand_model_instance)} of the hand, "
+      f"{plant.num_positions(scene.object_model_instance)} of the free object), {len(actuators)} actuators")
+print(f"wrist joints {list(scene.wrist_joints)} welded: {list(scene.fixed_joints)} (the palm is passive)")
+print(f"object: {scene.object_body.name()}, {scene.mass:g} kg")
+print("what the import changed:")
+for change in scene.changes:
+    print("  -", change)
+print(f"{len(scene.couplings)} couplings (q_joint0 = ratio q_joint1 + offset):")
+for c in scene.couplings:
+    print(f"  {c.joint0} = {c.ratio:.4f} {c.joint1} + {c.offset:g}   ({c.source})")
+print("torque limits [N·m] (MuJoCo's forcerange, not ctrlrange):",
+      {a.name().split(":")[-1]: round(a.effort_limit(), 3) for a in actuators[:6]}, "...")""",
+    """md:## Close the hand onto the sphere
+
+`close_hand` holds the object over the palm and pulls every hand collision geometry toward it, one small QP step of
+the independent joint coordinates at a time (couplings folded in, joint limits kept, hand–hand penetration pushed
+out), until the step vanishes. It is kinematic and deterministic. It sets `scene.q0` to the grasp it found.""",
+    """from drake_grasp import close_hand, find_hand_contacts
+
+closed = close_hand(scene)
+print(f"closed in {closed.time_s:.2f} s, {closed.iterations} iterations, converged: {closed.converged}")
+print(f"power grasp: {closed.is_power_grasp()} (palm touching: {closed.palm_touching}; "
+      f"{len(closed.fingers_touching)} fingers touching: {', '.join(closed.fingers_touching)})")
+print(f"deepest penetration: hand-object {1e3 * closed.max_penetration:.3f} mm, "
+      f"hand-hand {1e3 * closed.hand_hand_penetration:.3f} mm")
+
+context = scene.create_context()
+report = find_hand_contacts(plant, context, scene.object_body, distance_tol=1e-3, near_distance=5e-3)
+print(f"\\n{len(report.touching)} touching (distance <= 1 mm) and {len(report.near)} near (<= 5 mm):")
+print(f"  {'contact':<22} {'':<9} {'distance [mm]':>13}")
+for kind, contacts in (("touching", report.touching), ("near", report.near)):
+    for c in contacts:
+        print(f"  {c.name:<22} {kind:<9} {1e3 * c.distance:+13.3f}")""",
+    """md:## The grasp in 3D
+
+A stick figure of the hand at the closed grasp (each joint a segment from its parent body's origin to its child's),
+the sphere (grey wireframe), the touching contacts (red) with their normals into the object, and the near pairs
+(orange).""",
+    """from pydrake.geometry import Sphere
+
+plant_context = scene.plant_context(context)
+
+def origin(body):
+    return plant.EvalBodyPoseInWorld(plant_context, body).translation()
+
+c0, half = origin(scene.object_body), 0.1  # a 20 cm cube about the object (the forearm reaches far beyond)
+fig = plt.figure(figsize=(7, 6))
+ax = fig.add_subplot(projection="3d")
+for index in plant.GetJointIndices():
+    joint = plant.get_joint(index)
+    if joint.parent_body().index() == plant.world_body().index() or joint.child_body() == scene.object_body:
+        continue
+    ends = np.c_[origin(joint.parent_body()), origin(joint.child_body())]
+    if np.abs(ends - c0[:, None]).max() < half:
+        ax.plot(*ends, "-o", color="0.3", ms=2, lw=1)
+inspector = scene.scene_graph.model_inspector()
+radius = inspector.GetShape(plant.GetCollisionGeometriesForBody(scene.object_body)[0]).radius()
+u, v = np.meshgrid(np.linspace(0, 2 * np.pi, 24), np.linspace(0, np.pi, 12))
+ax.plot_wireframe(c0[0] + radius * np.cos(u) * np.sin(v), c0[1] + radius * np.sin(u) * np.sin(v),
+                  c0[2] + radius * np.cos(v), color="0.6", lw=0.4)
+p = np.array([c.p_WC for c in report.touching])
+n = np.array([c.n_W for c in report.touching])
+ax.scatter(*p.T, color="C3", s=25, label=f"{len(p)} touching")
+ax.quiver(*p.T, *(0.02 * n).T, color="C0", label="normals (2 cm)")
+if report.near:
+    ax.scatter(*np.array([c.p_WC for c in report.near]).T, color="C1", s=15, label=f"{len(report.near)} near")
+ax.view_init(elev=25, azim=-60)
+ax.set_xlim(c0[0] - half, c0[0] + half); ax.set_ylim(c0[1] - half, c0[1] + half); ax.set_zlim(c0[2] - half, c0[2] + half)
+ax.set_xlabel("x [m]"); ax.set_ylabel("y [m]"); ax.set_zlabel("z [m]"); ax.legend(fontsize=8)
+ax.set_box_aspect((1, 1, 1));""",
+    """md:## Analyse: G, the coupled H, the four subspaces, idle and coupled actuators
+
+Each finger's distal joint J0 follows J1 through a tendon (`q_J0 = r q_J1`) and only J1 has a servo, so the J1
+actuator carries the generalized force of both: its row of H is the J1 row plus `r` times the J0 row. An actuator
+whose links touch nothing has a zero row of H (idle). `analyze_hand` prints G and H, the subspaces, and the verdicts
+with H coupled and uncoupled (the J0 rows dropped, as if each J0 were welded).""",
+    """from drake_grasp.hand_analysis import analyze_hand
+from drake_grasp.text import format_hand_analysis
+
+h = analyze_hand(scene, closed)
+G, H = h.coupled.grasp.G, h.coupled.grasp.H
+v = h.verdicts["coupled"]
+print(f"G {G.shape[0]}x{G.shape[1]} rank {v['G_rank']}, H {H.shape[0]}x{H.shape[1]} rank {v['H_rank']}; "
+      f"dims {v['dims']} (sum {sum(v['dims'].values())} = 3 x {len(report.touching)} contacts)")
+print(f"{len(h.idle_actuators)} idle actuators: {', '.join(h.idle_actuators)}")
+print(f"{len(h.coupled_actuators)} coupled actuators: "
+      + ", ".join(f"{c['actuator']} (+ {c['ratio']:.3f} {c['coupled_joint']})" for c in h.coupled_actuators))
+print()
+print(format_hand_analysis(h))""",
+    """fig, axes = plt.subplots(1, 2, figsize=(12, 4), gridspec_kw={"width_ratios": [1, 1]})
+names = [a.name().split(":")[-1] for a in actuators]
+dH = H - h.coupled.uncoupled.H
+for ax, M, title in ((axes[0], H, "coupled H"), (axes[1], dH, "coupled H - uncoupled H")):
+    lim = max(np.max(np.abs(M)), 1e-12)
+    im = ax.imshow(M, cmap="RdBu_r", vmin=-lim, vmax=lim, aspect="auto")
+    ax.set_yticks(range(len(names))); ax.set_yticklabels(names, fontsize=6)
+    ax.set_xlabel("contact force component"); ax.set_title(title, fontsize=9)
+    fig.colorbar(im, ax=ax)
+fig.tight_layout()
+rows = [names[k] for k in np.flatnonzero(np.abs(dH).max(axis=1) > 0)]
+print(f"the coupling changes {len(rows)} rows of H: {', '.join(rows)}")""",
+    """md:## Coupled vs uncoupled, for a sphere, a cylinder and a box
+
+The same hand closed on each object, analysed with the coupled and with the uncoupled H: the active closure margin
+(at the model's mu), the smallest mu with active force closure, and the heaviest object the hand holds actively
+against gravity within its torque limits (Problem 2, bisected).""",
+    """hands = {"sphere": h}
+for obj in ("cylinder", "box"):
+    hands[obj] = analyze_hand(make_grasp_scene("shadow_hand", object=obj))
+cols = ("active_closure_margin", "mu_threshold", "heaviest_held_kg")
+print(f"{'object':<9} {'contacts':>8} {'idle':>5}   " + "   ".join(f"{c + ' (c / u)':>31}" for c in cols))
+for obj, ha in hands.items():
+    c, u = ha.verdicts["coupled"], ha.verdicts["uncoupled"]
+    cells = "   ".join(f"{c[k]:>15.3f} {u[k]:>15.3f}" for k in cols)
+    print(f"{obj:<9} {len(ha.contacts.touching):>8} {len(ha.idle_actuators):>5}   {cells}")
+flips = [o for o, ha in hands.items()
+         if (ha.verdicts["coupled"]["active_closure_margin"] > 0) != (ha.verdicts["uncoupled"]["active_closure_margin"] > 0)]
+print(f"active closure verdict flips with the coupling for: {', '.join(flips) if flips else 'none of the three'}")""",
+    """md:## Hold it in closed loop
+
+`simulate("shadow_hand", ...)` closes the hand, then runs the `WholeHandGraspController` (Problem 6 each millisecond,
+the couplings in its H and its gravity compensation, the idle actuators held by gravity compensation alone) on the
+plant with SAP contact at 1 ms. The verdict is "held" when the object drifts less than 1 mm and every contact keeps
+pushing, "lost" otherwise; the cell also prints how many contacts keep pushing and the drift, which tell a contact
+that lifted off (the palm is passive with the wrist fixed) from an object that slips. The run is shortened when the
+notebooks run as tests.""",
+    """from drake_grasp import simulate, simulation_verdict
+from drake_grasp.text import format_verdict
+
+duration = 0.3 if TEST_MODE else 2.0
+log = simulate("shadow_hand", duration=duration, scene_options={"object": "sphere"})
+verdict = simulation_verdict(log)
+summary = log.summary()
+print("\\n".join(format_verdict(verdict)))
+print(f"{duration:g} s simulated in {log.wall_time:.1f} s wall (real-time factor {summary['real_time_factor']:.2f}); "
+      f"{verdict.min_contacts} of {verdict.num_contacts} contacts still pushing "
+      f"({100 * verdict.min_contacts / verdict.num_contacts:.0f} %), max drift {1e3 * verdict.max_drift_m:.3f} mm")
+fig, axes = plt.subplots(1, 2, figsize=(11, 3.2))
+axes[0].plot(log.times, 1e3 * np.linalg.norm(log.p_WO - log.p_WO[0], axis=1))
+axes[0].set_xlabel("time [s]"); axes[0].set_ylabel("object drift [mm]"); axes[0].grid(alpha=0.3)
+axes[1].step(log.times, log.num_contacts, where="post")
+axes[1].set_xlabel("time [s]"); axes[1].set_ylabel("contacts pushing"); axes[1].grid(alpha=0.3)
+fig.tight_layout()""",
+    """md:## Where the real forces differ from the optimum: the four subspaces
+
+The contact forces the plant produces, `x_sim`, are not the controller's optimum `x_opt`. Their difference splits
+into the four subspaces at each step (`log.diff_norms`). The U_PI part is internal force the actuators cannot
+produce or remove: the compliance of the contacts and the closing decide it, not the controller.""",
+    """parts = ("AO", "PO", "AI", "PI")
+settled = log.times > 0.05
+rms = {k: float(np.sqrt(np.mean(log.diff_norms[k][settled] ** 2))) for k in parts}
+fractions = summary["diff_energy_fractions"]
+print(f"{'part':<5} {'rms [N] after 0.05 s':>21} {'energy share':>13}")
+for k in parts:
+    print(f"{k:<5} {rms[k]:21.4f} {fractions[k]:13.3f}")
+largest = max(parts, key=lambda k: fractions[k])
+print(f"the largest share of x_sim - x_opt is in U_{largest}: {100 * fractions[largest]:.0f} %")
+fig, ax = plt.subplots(figsize=(7, 3.2))
+for k in parts:
+    ax.plot(log.times, log.diff_norms[k], label=f"||(x_sim - x_opt)_{k}||")
+ax.set_xlabel("time [s]"); ax.set_ylabel("[N]"); ax.legend(fontsize=8); ax.grid(alpha=0.3);""",
+]
+
 NOTEBOOKS = {
     "01_paper_reproduction.ipynb": REPRODUCTION,
     "02_your_own_hand.ipynb": OWN_HAND,
     "03_controller_simulation.ipynb": CONTROLLER,
     "04_solver_comparison.ipynb": SOLVERS,
+    "05_real_hand.ipynb": REAL_HAND,
 }
 
 
