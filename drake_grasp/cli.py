@@ -526,7 +526,8 @@ def _cmd_simulate(args) -> int:
         disturbance = {"profile": "step", "force": args.disturbance, "start": start}
     with _quiet_drake(args.debug or not hand):
         hand_section = _hand_for_simulation(args, simulate, kwargs) if hand else None
-        _progress(f"simulating {args.model} for {args.duration:g} s (1 kHz control; about real time)")
+        pace = "" if hand else "; about real time"  # the Shadow hand's loop runs at about a quarter of it
+        _progress(f"simulating {args.model} for {args.duration:g} s (1 kHz control{pace})")
         t0 = time.perf_counter()
         log = simulate(scene=args.model, duration=args.duration, disturbance=disturbance, meshcat=meshcat,
                        record=None if args.record is None else str(args.record),
