@@ -475,9 +475,9 @@ fg.plot_problem6_trace({"6": t6, "6z": t6z});""",
 REAL_HAND = [
     """md:# 5. A real hand: the Shadow Dexterous Hand end to end
 
-The Shadow hand of `gymnasium-robotics` (MuJoCo MJCF, MIT licence; `pip install "drake_grasp[hands]"`): 24 hinge
-joints, 20 position servos, tendon couplings between each finger's two distal joints, capsule and box collision
-geometry. `make_grasp_scene("shadow_hand", object=...)` imports it into a `MultibodyPlant` and restores what Drake's
+The Shadow hand of `gymnasium-robotics` (MuJoCo MJCF, MIT licence; `pip install "drake_grasp[hands]"`): hinge
+joints driven by position servos, tendon couplings between each finger's two distal joints, capsule and box
+collision geometry (the first cell prints the counts). `make_grasp_scene("shadow_hand", object=...)` imports it into a `MultibodyPlant` and restores what Drake's
 MuJoCo parser drops; `close_hand` finds a whole-hand (power) grasp; `analyze_hand` builds G and the coupled H and
 puts the coupled and uncoupled verdicts side by side; `simulate` holds the object in closed loop. Every number in the
 text is printed by the code next to it.
