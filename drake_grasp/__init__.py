@@ -39,6 +39,7 @@ from drake_grasp.grasp import (
     skew,
     weight_wrench,
 )
+from drake_grasp.hand_analysis import HandAnalysis, analyze_hand
 from drake_grasp.hands import HAND_MODELS, HandScene, find_hand_contacts, make_hand_scene
 from drake_grasp.kinematics import ContactKinematics
 from drake_grasp.log import GraspLogger, SimulationLog
@@ -71,7 +72,7 @@ __all__ = [
     "BUILTIN_MODELS", "GraspScene", "make_grasp_scene", "models_dir", "object_weight_wrench", "Contact",
     "DeclaredContact", "find_contacts", "grasp_from_plant", "ContactKinematics", "HAND_MODELS", "HandScene",
     "make_hand_scene", "find_hand_contacts", "Coupling", "CoupledGrasp", "actuation_map", "coupled_grasp",
-    "compare_verdicts", "heaviest_held", "ClosedGrasp", "close_hand",
+    "compare_verdicts", "heaviest_held", "ClosedGrasp", "close_hand", "HandAnalysis", "analyze_hand",
     # the controller and the closed loop
     "WholeHandGraspController", "GraspDiagnostics", "Disturbance", "simulate", "SimulationLog", "GraspLogger",
     # Meshcat views of the analysis

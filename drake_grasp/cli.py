@@ -9,8 +9,8 @@ Subcommands (the README's synopsis lists every option; ``tests/test_readme.py`` 
                               [--export-subspaces FILE]
     drake-grasp simulate [MODEL] [--object BODY|KIND] [--object-model FILE] [--object-body BODY] [--wrist fixed|free]
                                  [--mu MU] [--q0 JOINT=VALUE,...] [--duration S] [--disturbance FX,FY,FZ]
-                                 [--disturbance-start T] [--unknown-disturbance] [--meshcat] [--record FILE.html]
-                                 [--json]
+                                 [--disturbance-start T] [--unknown-disturbance] [--meshcat] [--wait]
+                                 [--record FILE.html] [--json]
     drake-grasp compare-solvers [--mu MU] [--json]
 
 MODEL is ``paper_hand``, ``three_finger_hand``, the path of a URDF/SDFormat file (then ``--object``
@@ -220,6 +220,9 @@ def build_parser() -> argparse.ArgumentParser:
     sim.add_argument("--meshcat", action="store_true", help="show the simulation in Meshcat")
     sim.add_argument("--record", type=Path, default=None, metavar="FILE.html",
                      help="write a self-contained Meshcat replay")
+    sim.add_argument("--wait", action="store_true",
+                     help="with --meshcat: keep the Meshcat server up after the run until Enter or Ctrl-C "
+                          "(returns at once when stdin is not a terminal)")
     sim.add_argument("--json", action="store_true", help="print the summary as JSON")
 
     cmp = sub.add_parser(
@@ -545,6 +548,10 @@ def _cmd_simulate(args) -> int:
                 hand_section[key] = to_jsonable(list(getattr(log, key)))
         result["hand"] = hand_section
     print(json.dumps(result, indent=2) if args.json else format_simulation(result))
+    if meshcat is not None and args.meshcat and args.wait:
+        from drake_grasp.views import wait_for_user
+
+        wait_for_user(meshcat)
     return 0 if verdict.held else EXIT_LOST
 
 
