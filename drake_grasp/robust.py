@@ -28,7 +28,9 @@ With an isotropic contact stiffness and no joint stiffness, ``x_pred = x`` for e
 (``UpdateCoefficients`` on the cones, the equality and the torque rows), so a controller can
 call it every step with the current G, H, V_PI, wrench, gravity compensation and prediction
 map (the map from :func:`~drake_grasp.compliance.prediction_map` at the nominal grasp, or
-recomputed per step: one (6+nv)-square pseudo-inverse).
+recomputed per step: one (6+nv)-square pseudo-inverse). :class:`RobustStep` is that per-step
+use packaged for a controller: the maps held at the nominal grasp, the reduced inputs the
+controller's Problem 6 already has (H, V_AI, x0, w, limits, u_g) in, a solution out.
 """
 
 from __future__ import annotations
@@ -42,10 +44,10 @@ from pydrake.solvers import MathematicalProgram
 from drake_grasp.compliance import GraspCompliance, prediction_map
 from drake_grasp.errors import GraspInputError
 from drake_grasp.grasp import GraspModel, friction_cone_ratio
-from drake_grasp.solvers import make_solver, solve_info
+from drake_grasp.solvers import fast_options, make_solver, solve_info
 from drake_grasp.subspaces import decompose
 
-__all__ = ["RobustProblem6", "RobustSolution", "optimize_forces_robust"]
+__all__ = ["RobustProblem6", "RobustSolution", "RobustStep", "optimize_forces_robust"]
 
 
 @dataclass(frozen=True)
@@ -140,7 +142,16 @@ class RobustProblem6:
             self._torque = prog.AddLinearConstraint(np.zeros((q, m)), np.full(q, -np.inf), np.full(q, np.inf),
                                                     self._v)
             self._torque.evaluator().set_description("torque limits")
-        self._E = self._e = self._H = self._L = self._l = None
+        self._E = self._e = self._H = self._L_u = self._u_g = self._offset = None
+        # Cone i's rows (mu n, t1, t2) of a force x: rows _cone_rows of x scaled by _cone_scale.
+        i3 = 3 * np.arange(n)
+        self._cone_rows = np.column_stack([i3 + 2, i3, i3 + 1]).ravel()
+        self._cone_scale = np.column_stack([self.mu_design, np.ones(n), np.ones(n)]).ravel()
+        self._cone_updates = [c.evaluator().UpdateCoefficients for c in self._cones]
+        self._A_cost = np.zeros((q + 1, self.d + 1))
+        self._A_cost[0, 0] = 1.0
+        self._b_cost = np.zeros(q + 1)
+        self._inf_n, self._inf_q = np.full(n, np.inf), np.full(q, np.inf)
         self._updated = False
 
     def update(self, G, H, w_ext, V_PI, L_u, x_offset, *, tau_min=None, tau_max=None, u_g=None, V_AI=None,
@@ -183,30 +194,44 @@ class RobustProblem6:
             if E.shape != (3 * n, self.d) or e.shape != (3 * n,):
                 raise GraspInputError(f"V_AI must have shape {(3 * n, self.d)} and x0 {(3 * n,)}; got "
                                       f"{E.shape} and {e.shape}")
-        L = L_u @ H
-        offset = offset + L_u @ u_g
-        # In the program's variables v: x = E v + e (x-form: E = I, e = 0).
+        self._set(H, E, e, L_u, offset, u_g, tau_min, tau_max)
+
+    def update_reduced(self, H, V_AI, x0, L_u, x_offset, *, tau_min=None, tau_max=None, u_g=None):
+        """New coefficients of the "z" form from the reduced data a controller has per step
+        (no G, no V_PI, no validation: the hot path; :meth:`update` validates).
+
+        Args:
+            H: (nu, 3n); V_AI: (3n, d) basis of U_AI (only its span matters; e.g. the
+                controller's object-frame basis); x0: (3n,) ``−G⁺ w`` [N].
+            L_u, x_offset, tau_min, tau_max, u_g: as :meth:`update` (u_g None: 0).
+        """
+        if self.form != "z":
+            raise GraspInputError("update_reduced is for form='z'; use update for form='x'")
+        self._set(H, V_AI, x0, L_u, x_offset, np.zeros(self.q) if u_g is None else u_g, tau_min, tau_max)
+
+    def _set(self, H, E, e, L_u, offset, u_g, tau_min, tau_max):
+        """Writes every coefficient for ``x = E v + e`` (x form: E, e = None)."""
+        q = self.q
+        # In the program's variables v: x = E v + e; x_pred = L_u (H x + u_g) + offset.
         HE = H if E is None else H @ E
-        LE = L if E is None else L @ E
-        if e is not None:
-            He, pred0 = H @ e, L @ e + offset
-        else:
-            He, pred0 = np.zeros(q), offset
-        A = np.zeros((q + 1, self.d + 1))
-        A[0, 0] = 1.0
+        He = np.zeros(q) if e is None else H @ e
+        LE = L_u @ HE
+        pred0 = L_u @ (He + u_g) + offset
+        A, b = self._A_cost, self._b_cost
         A[1:, 1:] = HE
-        self._cost.evaluator().UpdateCoefficients(A, np.concatenate([[0.0], He]))
-        for i, c in enumerate(self._cones):
-            rows = [3 * i + 2, 3 * i, 3 * i + 1]
-            scale = np.array([self.mu_design[i], 1.0, 1.0])[:, None]
-            c.evaluator().UpdateCoefficients(scale * LE[rows], scale[:, 0] * pred0[rows])
-        self._normal.evaluator().UpdateCoefficients(LE[2::3], self.min_normal_force - pred0[2::3],
-                                                    np.full(n, np.inf))
+        b[1:] = He
+        self._cost.evaluator().UpdateCoefficients(A, b)
+        rows, scale = self._cone_rows, self._cone_scale
+        A_c = scale[:, None] * LE[rows]
+        b_c = scale * pred0[rows]
+        for i, update in enumerate(self._cone_updates):
+            update(A_c[3 * i : 3 * i + 3], b_c[3 * i : 3 * i + 3])
+        self._normal.evaluator().UpdateCoefficients(LE[2::3], self.min_normal_force - pred0[2::3], self._inf_n)
         if self._torque is not None:
-            lo = np.full(q, -np.inf) if tau_min is None else np.asarray(tau_min, dtype=float) - u_g
-            hi = np.full(q, np.inf) if tau_max is None else np.asarray(tau_max, dtype=float) - u_g
+            lo = -self._inf_q if tau_min is None else np.asarray(tau_min, dtype=float) - u_g
+            hi = self._inf_q if tau_max is None else np.asarray(tau_max, dtype=float) - u_g
             self._torque.evaluator().UpdateCoefficients(HE, lo - He, hi - He)
-        self._E, self._e, self._H, self._L, self._l = E, e, H, L, offset
+        self._E, self._e, self._H, self._L_u, self._u_g, self._offset = E, e, H, L_u, u_g, offset
         self._updated = True
 
     def solve(self) -> RobustSolution:
@@ -222,11 +247,76 @@ class RobustProblem6:
             x = v if self._E is None else self._E @ v + self._e
         else:
             x = np.full(3 * self.n, np.nan)
-        x_pred = self._L @ x + self._l
         tau = self._H @ x
+        x_pred = self._L_u @ (tau + self._u_g) + self._offset
         return RobustSolution(x=x, x_pred=x_pred, tau=tau, success=info.success, status=info.status,
                               cost=float(np.linalg.norm(tau)), cone_ratio_pred=friction_cone_ratio(x_pred, self.n),
                               solve_time=wall, iterations=info.iterations)
+
+
+class RobustStep:
+    """The robust Problem 6 as a controller calls it each step: the prediction maps are
+    held at the nominal grasp, the per-step inputs are those of the controller's reduced
+    Problem 6 (``ReducedForceProgram.update_reduced``'s H, V_AI, x0 plus the wrench).
+
+    Built once: ``prediction_map(grasp, compliance)`` → ``(L_u, L_w, l0)`` and a
+    :class:`RobustProblem6` in the "z" form (d = dim U_AI at the nominal grasp). Each
+    :meth:`solve` computes the offset ``L_w w_ext + l0`` and calls
+    :meth:`RobustProblem6.update_reduced` and :meth:`RobustProblem6.solve`. The maps are a
+    linearization about the nominal grasp (contacts fixed on the object, all sticking): valid
+    while the grasp stays near it, like the controller's body-fixed contacts.
+
+    Args:
+        grasp: the nominal GraspModel (the controller's ``nominal_grasp``).
+        compliance: its :class:`~drake_grasp.compliance.GraspCompliance` (e.g.
+            ``GraspCompliance.from_plant(plant, context, grasp)``).
+        mu_safety, min_normal_force: the design cones ``mu / mu_safety`` and the normal bound
+            [N], on the predicted force.
+        preload: (3n,) contact forces at the nominal configuration [N] (default 0).
+        solver, solver_options: as :class:`RobustProblem6`; ``fast=True`` puts
+            ``solver_options`` on top of :func:`~drake_grasp.solvers.fast_options` (the
+            controller's real-time preset, as its own programs do).
+        torque_limits: include the torque rows (default: the grasp has finite limits).
+    """
+
+    def __init__(self, grasp: GraspModel, compliance: GraspCompliance, *, mu_safety: float = 1.0,
+                 min_normal_force: float = 0.0, preload=None, solver: str = "clarabel",
+                 solver_options: dict | None = None, fast: bool = True, torque_limits: bool | None = None):
+        if not isinstance(grasp, GraspModel):
+            raise GraspInputError(f"grasp must be a GraspModel; got {type(grasp).__name__}")
+        if not isinstance(compliance, GraspCompliance):
+            raise GraspInputError(f"compliance must be a GraspCompliance; got {type(compliance).__name__}")
+        self.grasp = grasp
+        self.L_u, self.L_w, self.l0 = prediction_map(grasp, compliance, preload=preload)
+        sub = decompose(grasp)
+        options = dict(fast_options(solver)) if fast else {}
+        options.update(solver_options or {})
+        self.problem = RobustProblem6(
+            grasp.num_contacts, grasp.num_actuators, num_passive_internal=sub.V_PI.shape[1], mu=grasp.mu,
+            mu_safety=mu_safety, min_normal_force=min_normal_force,
+            torque_limits=grasp.has_torque_limits if torque_limits is None else bool(torque_limits),
+            solver=solver, solver_options=options, form="z", num_active_internal=sub.V_AI.shape[1])
+
+    @property
+    def mu_design(self) -> np.ndarray:
+        return self.problem.mu_design
+
+    def solve(self, H, V_AI, x0, w_ext, tau_min=None, tau_max=None, u_g=None) -> RobustSolution:
+        """One step (no validation: the hot path).
+
+        Args:
+            H: (nu, 3n) this step's force-to-torque map; V_AI: (3n, d) basis of U_AI; x0: (3n,)
+                ``−G⁺ w_ext`` [N] (the controller's object-frame basis gives both).
+            w_ext: (6,) external wrench ``[torque; force]`` on the object about its origin, in W.
+            tau_min, tau_max: (nu,) limits on the applied actuation ``H x + u_g`` [N·m].
+            u_g: (nu,) the actuation added to ``H x`` (gravity compensation) [N·m]; None: 0.
+
+        Returns:
+            :class:`RobustSolution` (``tau = H x``: add ``u_g`` for the command).
+        """
+        self.problem.update_reduced(H, V_AI, x0, self.L_u, self.L_w @ w_ext + self.l0, tau_min=tau_min,
+                                    tau_max=tau_max, u_g=u_g)
+        return self.problem.solve()
 
 
 def _active_internal(G, V_PI, w, d):

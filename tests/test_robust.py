@@ -7,7 +7,7 @@ from drake_grasp.analysis import optimize_forces
 from drake_grasp.compliance import GraspCompliance, predict_contact_forces, prediction_map
 from drake_grasp.errors import GraspInputError
 from drake_grasp.example import paper_example
-from drake_grasp.robust import RobustProblem6, optimize_forces_robust
+from drake_grasp.robust import RobustProblem6, RobustStep, optimize_forces_robust
 from drake_grasp.subspaces import decompose
 
 DESIGN = dict(mu_safety=1.5, min_normal_force=0.5)
@@ -100,3 +100,46 @@ def test_z_form_equals_x_form(paper6, kq):
     np.testing.assert_allclose(z_form.x_pred, x_form.x_pred, atol=1e-5)
     np.testing.assert_allclose(grasp.G @ z_form.x + w, 0.0, atol=1e-9)
     np.testing.assert_allclose(decompose(grasp).V_PI.T @ z_form.x, 0.0, atol=1e-9)
+
+
+@pytest.mark.parametrize("fast", [False, True])
+def test_robust_step_equals_one_shot(paper6, fast):
+    grasp, w, _ = paper6
+    comp = GraspCompliance.from_grasp(grasp, k_normal=1e4, tangential_ratio=0.5, joint_stiffness=1.0)
+    ref = optimize_forces_robust(grasp, w, comp, **DESIGN)
+    assert ref.success
+    step = RobustStep(grasp, comp, fast=fast, **DESIGN)
+    sub = decompose(grasp)
+    # The controller's inputs: a basis of U_AI (any, only its span matters) and x0 = -G^+ w.
+    V = sub.V_AI @ np.linalg.qr(np.random.default_rng(0).normal(size=(sub.V_AI.shape[1],) * 2))[0]
+    x0 = -np.linalg.pinv(grasp.G) @ w
+    for _ in range(2):  # built once: a second solve with the same inputs gives the same answer
+        sol = step.solve(grasp.H, V, x0, w, grasp.tau_min, grasp.tau_max)
+        assert sol.success
+        np.testing.assert_allclose(sol.x, ref.x, atol=1e-5 if not fast else 2e-3)
+        np.testing.assert_allclose(sol.x_pred, ref.x_pred, atol=1e-5 if not fast else 2e-3)
+        np.testing.assert_allclose(grasp.G @ sol.x, -w, atol=1e-9)
+    # update_reduced writes what update writes (z form).
+    rp = RobustProblem6(grasp.num_contacts, grasp.num_actuators, num_passive_internal=sub.V_PI.shape[1],
+                        mu=grasp.mu, form="z", num_active_internal=sub.V_AI.shape[1], **DESIGN)
+    L_u, L_w, l0 = prediction_map(grasp, comp)
+    u_g = 0.01 * np.ones(grasp.num_actuators)
+    rp.update(grasp.G, grasp.H, w, sub.V_PI, L_u, L_w @ w + l0, tau_min=grasp.tau_min, tau_max=grasp.tau_max,
+              u_g=u_g, V_AI=V, x0=x0)
+    a = rp.solve()
+    rp.update_reduced(grasp.H, V, x0, L_u, L_w @ w + l0, tau_min=grasp.tau_min, tau_max=grasp.tau_max, u_g=u_g)
+    b = rp.solve()
+    np.testing.assert_allclose(a.x, b.x, atol=1e-12)
+    np.testing.assert_allclose(a.x_pred, b.x_pred, atol=1e-12)
+
+
+def test_robust_step_bad_input(paper6):
+    grasp, _, _ = paper6
+    comp = GraspCompliance.from_grasp(grasp, k_normal=1e4)
+    with pytest.raises(GraspInputError, match="grasp"):
+        RobustStep("grasp", comp)
+    with pytest.raises(GraspInputError, match="compliance"):
+        RobustStep(grasp, "compliance")
+    rp = RobustProblem6(grasp.num_contacts, grasp.num_actuators, form="x")
+    with pytest.raises(GraspInputError, match="update_reduced"):
+        rp.update_reduced(grasp.H, np.zeros((27, 8)), np.zeros(27), np.zeros((27, 8)), np.zeros(27))
