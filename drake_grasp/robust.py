@@ -91,12 +91,16 @@ class RobustProblem6:
         torque_limits: include the torque rows.
         solver, solver_options: see :func:`~drake_grasp.solvers.make_solver`.
         form: "x" or "z"; num_active_internal: d for "z" (default ``3n − 6 − num_passive_internal``).
+        squared_cost: minimize ``‖H x‖²`` as a QP instead of ``‖H x‖`` with a slack and a cone
+            (the controller's fast preset does the same): one minimizer when H is injective on
+            the feasible directions (U_AI in Problem 6, where dim U_AI = rank H on Ker G);
+            Clarabel solves the QP faster.
     """
 
     def __init__(self, num_contacts: int, num_actuators: int, *, num_passive_internal: int = 0, mu=1.0,
                  mu_safety: float = 1.0, min_normal_force: float = 0.0, torque_limits: bool = True,
                  solver: str = "clarabel", solver_options: dict | None = None, form: str = "x",
-                 num_active_internal: int | None = None):
+                 num_active_internal: int | None = None, squared_cost: bool = False):
         n, q, r = int(num_contacts), int(num_actuators), int(num_passive_internal)
         if n < 1 or q < 1 or r < 0:
             raise GraspInputError(f"need num_contacts >= 1, num_actuators >= 1, num_passive_internal >= 0; "
@@ -121,11 +125,17 @@ class RobustProblem6:
         self.prog = prog
         m = self.d
         self._v = prog.NewContinuousVariables(m, "x" if form == "x" else "z")
-        self._s = prog.NewContinuousVariables(1, "s")
-        prog.AddLinearCost([1.0], 0.0, self._s)
-        self._cost = prog.AddLorentzConeConstraint(np.zeros((q + 1, m + 1)), np.zeros(q + 1),
-                                                   np.concatenate([self._s, self._v]))
-        self._cost.evaluator().set_description("cost: s >= ||H x||")
+        self.squared_cost = bool(squared_cost)
+        if self.squared_cost:  # ||H x||² as a QP: the same minimizer when H is injective on U_AI
+            self._cost = None
+            self._quad = prog.AddQuadraticCost(np.eye(m), np.zeros(m), self._v, is_convex=True)
+            self._quad.evaluator().set_description("cost: ||H x||^2")
+        else:
+            self._s = prog.NewContinuousVariables(1, "s")
+            prog.AddLinearCost([1.0], 0.0, self._s)
+            self._cost = prog.AddLorentzConeConstraint(np.zeros((q + 1, m + 1)), np.zeros(q + 1),
+                                                       np.concatenate([self._s, self._v]))
+            self._cost.evaluator().set_description("cost: s >= ||H x||")
         self._eq = None
         if form == "x":
             self._eq = prog.AddLinearEqualityConstraint(np.zeros((6 + r, m)), np.zeros(6 + r), self._v)
@@ -217,10 +227,14 @@ class RobustProblem6:
         He = np.zeros(q) if e is None else H @ e
         LE = L_u @ HE
         pred0 = L_u @ (He + u_g) + offset
-        A, b = self._A_cost, self._b_cost
-        A[1:, 1:] = HE
-        b[1:] = He
-        self._cost.evaluator().UpdateCoefficients(A, b)
+        if self.squared_cost:
+            HET = HE.T
+            self._quad.evaluator().UpdateCoefficients(2.0 * (HET @ HE), 2.0 * (HET @ He), 0.0, True)
+        else:
+            A, b = self._A_cost, self._b_cost
+            A[1:, 1:] = HE
+            b[1:] = He
+            self._cost.evaluator().UpdateCoefficients(A, b)
         rows, scale = self._cone_rows, self._cone_scale
         A_c = scale[:, None] * LE[rows]
         b_c = scale * pred0[rows]
@@ -275,7 +289,8 @@ class RobustStep:
         preload: (3n,) contact forces at the nominal configuration [N] (default 0).
         solver, solver_options: as :class:`RobustProblem6`; ``fast=True`` puts
             ``solver_options`` on top of :func:`~drake_grasp.solvers.fast_options` (the
-            controller's real-time preset, as its own programs do).
+            controller's real-time preset, as its own programs do) and, when dim U_AI = nu,
+            minimizes ``‖H x‖²`` as a QP (``squared_cost``).
         torque_limits: include the torque rows (default: the grasp has finite limits).
     """
 
@@ -291,11 +306,14 @@ class RobustStep:
         sub = decompose(grasp)
         options = dict(fast_options(solver)) if fast else {}
         options.update(solver_options or {})
+        # fast: the cost as the QP ||H x||² (one minimizer: H is injective on U_AI when dim U_AI = nu).
+        squared = fast and sub.V_AI.shape[1] == grasp.num_actuators
         self.problem = RobustProblem6(
             grasp.num_contacts, grasp.num_actuators, num_passive_internal=sub.V_PI.shape[1], mu=grasp.mu,
             mu_safety=mu_safety, min_normal_force=min_normal_force,
             torque_limits=grasp.has_torque_limits if torque_limits is None else bool(torque_limits),
-            solver=solver, solver_options=options, form="z", num_active_internal=sub.V_AI.shape[1])
+            solver=solver, solver_options=options, form="z", num_active_internal=sub.V_AI.shape[1],
+            squared_cost=squared)
 
     @property
     def mu_design(self) -> np.ndarray:

@@ -209,6 +209,13 @@ class SolveSkipper:
         """The memory before the first step (no previous optimum: the first step solves)."""
         return np.zeros(self.memory_size)
 
+    def invalidate(self, memory) -> np.ndarray:
+        """A copy of ``memory`` with no previous optimum (the next step solves): for a step
+        on which the caller did not use the skipper (e.g. a Problem 5 fallback stretch)."""
+        mem = np.array(memory, dtype=float)
+        mem[0] = mem[1] = 0.0
+        return mem
+
     # -------------------------------------------------------------------------------------
     def _store_duals(self, mem, duals):
         a, mu_lo, mu_hi, nu = duals

@@ -188,3 +188,12 @@ def test_bad_arguments_name_themselves(hand):
         SolveSkipper(fp, carry="y")
     with pytest.raises(GraspInputError, match="V_nominal"):
         SolveSkipper(fp, V_nominal=np.zeros((3, 3)))
+
+
+def test_invalidate_forces_a_solve(hand):
+    ctrl, data = hand
+    sk = SolveSkipper(_program_like(ctrl), V_nominal=data[0]["V"])
+    d0, d1 = data[20], data[21]
+    _, _, m, _ = sk.step(sk.initial_memory(), d0["H"], d0["V"], d0["x0"], d0["lo"], d0["hi"])
+    _, _, _, s = sk.step(sk.invalidate(m), d1["H"], d1["V"], d1["x0"], d1["lo"], d1["hi"])
+    assert not s.kept and s.reason == "first"
