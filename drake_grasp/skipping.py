@@ -90,6 +90,7 @@ from dataclasses import dataclass
 
 import numpy as np
 from pydrake.solvers import MathematicalProgram
+from scipy.linalg.lapack import dgesv as _dgesv
 from scipy.optimize import nnls
 
 from drake_grasp.errors import GraspInputError
@@ -198,6 +199,8 @@ class SolveSkipper:
             self._sl[name] = slice(i, i + size)
             i += size
         self.memory_size = i
+        self._eye_d = np.eye(d)
+        self._active_cache = {}
         self.u_squeeze = None
         if squeeze and V_nominal is not None:
             V_nominal = np.asarray(V_nominal, dtype=float)
@@ -424,6 +427,122 @@ class SolveSkipper:
         active = {"act_cone": cone, "act_normal": normal, "act_lo": t_lo, "act_hi": t_hi}
         return z, (a, mu_lo, mu_hi, float(beta[nc : nc + nn].sum())), active
 
+    def _active(self, mem):
+        """The stored active set as index arrays (decoded once per distinct set: a cache, not state)."""
+        sl = self._sl
+        key = mem[sl["act_cone"].start : sl["act_hi"].stop].tobytes()
+        hit = self._active_cache.get(key)
+        if hit is None:
+            if len(self._active_cache) > 256:
+                self._active_cache.clear()
+            cone = np.flatnonzero(mem[sl["act_cone"]])
+            normal = np.flatnonzero(mem[sl["act_normal"]])
+            t_lo, t_hi = np.flatnonzero(mem[sl["act_lo"]]), np.flatnonzero(mem[sl["act_hi"]])
+            hit = (cone, normal, t_lo, t_hi, self.mu[cone], 3 * cone + 2)
+            self._active_cache[key] = hit
+        return hit
+
+    def _square(self, mem, H, V, x0, lo, hi, z, M):
+        """The fast path of :meth:`_refine` when the active set has exactly d constraints
+        (the usual case: then they alone fix z): Newton steps on them, the multipliers from
+        stationarity ``C^T beta = 2 M^T tau`` and the certificate in closed form.
+
+        With the cones relaxed to their tangent half-spaces at the candidate (``mu n - t_hat . t
+        >= 0`` holds on the whole cone for any unit ``t_hat``), the Lagrangian with these
+        multipliers is ``||tau||² - beta^T (C z + e)``, whose infimum over z with the best scale
+        of beta is ``g = L1² / ||y||²``, ``y = M^{-T} C^T beta = 2 tau_r`` (tau_r: the refined
+        point's torque), ``L1 = y^T tau0 - beta^T e``. Returns None when the path does not
+        apply (not d constraints, a singular system, a negative multiplier: the active set
+        changed), else ``(z, x, tau, reason, fb, tb, gap, t)``.
+        """
+        cone, normal, t_lo, t_hi, mu, cn = self._active(mem)
+        nc, nn, nl = cone.size, normal.size, t_lo.size
+        d = self.d
+        if nc + nn + nl + t_hi.size != d or nc == 0:
+            return None
+        tau0 = H @ x0
+        V3 = V.reshape(self.n, 3, d)
+        Vc = V3[cone]
+        X0c = x0.reshape(-1, 3)[cone]
+        C = np.empty((d, d))
+        e = np.empty(d)
+        if nn or nl or t_hi.size:  # the linear rows (constant in z): n - f_min, tau - lo, hi - tau
+            C[nc : nc + nn] = V3[normal, 2]
+            C[nc + nn : nc + nn + nl] = M[t_lo]
+            C[nc + nn + nl :] = -M[t_hi]
+            e[nc : nc + nn] = x0[3 * normal + 2] - self.f_min
+            e[nc + nn : nc + nn + nl] = tau0[t_lo] - lo[t_lo]
+            e[nc + nn + nl :] = hi[t_hi] - tau0[t_hi]
+        for _ in range(self.refine_iterations):
+            Xc = X0c + Vc @ z
+            tn = np.hypot(Xc[:, 0], Xc[:, 1])
+            th0, th1 = Xc[:, 0] / tn, Xc[:, 1] / tn
+            C[:nc] = mu[:, None] * Vc[:, 2] - th0[:, None] * Vc[:, 0] - th1[:, None] * Vc[:, 1]
+            # Residuals: mu n - |t| of the cones; C z + e of the linear rows.
+            r = C @ z
+            r[:nc] = mu * Xc[:, 2] - tn
+            if nc < d:
+                r[nc:] += e[nc:]
+            _, _, dz, info = _dgesv(C, r)
+            if info != 0:
+                return None
+            z = z - dz
+        tau_r = tau0 + M @ z
+        _, _, beta, info = _dgesv(C.T.copy(), 2.0 * (M.T @ tau_r))
+        if info != 0 or beta.min() < 0:
+            return None
+        # The tangent half-spaces at the refined point: e of the cone rows (its constant part in z).
+        Xc = X0c + Vc @ z
+        tn = np.hypot(Xc[:, 0], Xc[:, 1])
+        th0, th1 = Xc[:, 0] / tn, Xc[:, 1] / tn
+        C[:nc] = mu[:, None] * Vc[:, 2] - th0[:, None] * Vc[:, 0] - th1[:, None] * Vc[:, 1]
+        e[:nc] = mu * X0c[:, 2] - th0 * X0c[:, 0] - th1 * X0c[:, 1]
+        x = x0 + V @ z
+        tau = tau_r
+        t = 0.0
+        if not self._feasible(x, tau, lo, hi):
+            if self.u_squeeze is None:
+                return z, x, tau, "infeasible", math.inf, math.inf, math.inf, t
+            t, s = self._squeeze(x, V)
+            if not math.isfinite(t):
+                return z, x, tau, "infeasible", math.inf, math.inf, math.inf, t
+            x = x + t * s
+            z = z + t * self.u_squeeze
+            tau = H @ x
+            if not self._feasible(x, tau, lo, hi):
+                return z, x, tau, "infeasible", math.inf, math.inf, math.inf, t
+        # y = M^{-T} C^T beta is 2 tau_r up to the solve's rounding: computed, not assumed.
+        _, _, Minv, info = _dgesv(M, self._eye_d)
+        if info != 0:
+            return z, x, tau, "singular", math.inf, math.inf, math.inf, t
+        y = Minv.T @ (C.T @ beta)
+        L1 = float(y @ tau0 - beta @ e)
+        yy = float(y @ y)
+        g = L1 * L1 / yy if (L1 > 0 and yy > 0) else 0.0
+        cost2 = float(tau @ tau)
+        tb = math.sqrt(max(cost2 - g, 0.0))
+        F = (V @ Minv).ravel()
+        fb = math.sqrt(float(F @ F)) * tb
+        cost = math.sqrt(cost2)
+        gap = (cost - math.sqrt(g)) / cost if cost > 0 else 0.0
+        reason = "torque_bound" if tb > self.tolerance_Nm else "force_bound" if fb > self.tolerance_N else \
+            "gap" if gap > self.gap_tolerance else "kept"
+        if reason == "kept":  # the multipliers for the next step, in the layout of a
+            sl = self._sl
+            a = np.zeros(3 * self.n)
+            a3 = a.reshape(-1, 3)
+            bc = beta[:nc]
+            a3[cone, 0], a3[cone, 1], a3[cone, 2] = -bc * th0, -bc * th1, bc * mu
+            a3[normal, 2] += beta[nc : nc + nn]
+            mem[sl["a"]] = a
+            mem[sl["nu"]] = float(beta[nc : nc + nn].sum())
+            mu_lo, mu_hi = mem[sl["mu_lo"]], mem[sl["mu_hi"]]
+            mu_lo[:] = 0.0
+            mu_hi[:] = 0.0
+            mu_lo[t_lo] = beta[nc + nn : nc + nn + nl]
+            mu_hi[t_hi] = beta[nc + nn + nl :]
+        return z, x, tau, reason, fb, tb, gap, t
+
     def _check(self, mem, H, V, x0, lo, hi, z, x, M, duals=None):
         """Feasibility (with the squeeze) and the certificate of one candidate: (z, x, tau, reason, fb, tb, gap, t)."""
         tau = H @ x
@@ -482,6 +601,13 @@ class SolveSkipper:
             z, x = self._candidate(mem, V, x0)
             M = H @ V
             duals = None
+            fast = self._square(mem, H, V, x0, lo, hi, z, M) if self.refine_iterations > 0 else None
+            if fast is not None and fast[3] == "kept":
+                z, x, tau, _, fb, tb, gap, t = fast
+                mem[1] = kept_in_row + 1
+                mem[self._sl["z"]] = z
+                mem[self._sl["x"]] = x
+                return x, tau, mem, SkipStats(True, "refined", fb, tb, gap, t, kept_in_row + 1, True)
             if self.refine_iterations > 0:  # the previous active set's optimum at this step's data
                 refined = self._refine(mem, H, V, x0, lo, hi, z, M)
                 if refined is not None:
