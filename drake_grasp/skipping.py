@@ -443,60 +443,90 @@ class SolveSkipper:
         return hit
 
     def _square(self, mem, H, V, x0, lo, hi, z, M):
-        """The fast path of :meth:`_refine` when the active set has exactly d constraints
-        (the usual case: then they alone fix z): Newton steps on them, the multipliers from
-        stationarity ``C^T beta = 2 M^T tau`` and the certificate in closed form.
+        """The fast path of :meth:`_refine` (m <= d active constraints, at least one cone):
+        with exactly d they alone fix z (Newton steps on them, the multipliers from
+        stationarity ``C^T beta = 2 M^T tau``); with fewer, Newton steps on the KKT system
+        with the cones' curvature in the Lagrangian's Hessian. The certificate in closed form.
 
         With the cones relaxed to their tangent half-spaces at the candidate (``mu n - t_hat . t
         >= 0`` holds on the whole cone for any unit ``t_hat``), the Lagrangian with these
         multipliers is ``||tau||² - beta^T (C z + e)``, whose infimum over z with the best scale
         of beta is ``g = L1² / ||y||²``, ``y = M^{-T} C^T beta = 2 tau_r`` (tau_r: the refined
-        point's torque), ``L1 = y^T tau0 - beta^T e``. Returns None when the path does not
-        apply (not d constraints, a singular system, a negative multiplier: the active set
-        changed), else ``(z, x, tau, reason, fb, tb, gap, t)``.
+        point's torque, when stationarity holds), ``L1 = y^T tau0 - beta^T e``. Returns None when
+        the path does not apply (more than d constraints or no cone, a singular system, a negative
+        multiplier: the active set changed), else ``(z, x, tau, reason, fb, tb, gap, t)``.
         """
         cone, normal, t_lo, t_hi, mu, cn = self._active(mem)
         nc, nn, nl = cone.size, normal.size, t_lo.size
         d = self.d
-        if nc + nn + nl + t_hi.size != d or nc == 0:
+        m = nc + nn + nl + t_hi.size
+        if m > d or nc == 0:
             return None
         tau0 = H @ x0
         V3 = V.reshape(self.n, 3, d)
         Vc = V3[cone]
         X0c = x0.reshape(-1, 3)[cone]
-        C = np.empty((d, d))
-        e = np.empty(d)
-        if nn or nl or t_hi.size:  # the linear rows (constant in z): n - f_min, tau - lo, hi - tau
+        C = np.empty((m, d))
+        e = np.empty(m)
+        if m > nc:  # the linear rows (constant in z): n - f_min, tau - lo, hi - tau
             C[nc : nc + nn] = V3[normal, 2]
             C[nc + nn : nc + nn + nl] = M[t_lo]
             C[nc + nn + nl :] = -M[t_hi]
             e[nc : nc + nn] = x0[3 * normal + 2] - self.f_min
             e[nc + nn : nc + nn + nl] = tau0[t_lo] - lo[t_lo]
             e[nc + nn + nl :] = hi[t_hi] - tau0[t_hi]
+        square = m == d
+        if not square:  # the KKT system [[Hess L, -C^T], [C, 0]] [dz; beta] = [-grad f; -r]
+            Q = 2.0 * (M.T @ M)
+            K = np.zeros((d + m, d + m))
+            rhs = np.empty(d + m)
+            beta = np.maximum(mem[self._sl["a"]][cn] / mu, 0.0)  # cone multipliers of the last step
+            if m > nc:
+                beta = np.concatenate([beta, np.zeros(m - nc)])
         for _ in range(self.refine_iterations):
             Xc = X0c + Vc @ z
             tn = np.hypot(Xc[:, 0], Xc[:, 1])
             th0, th1 = Xc[:, 0] / tn, Xc[:, 1] / tn
-            C[:nc] = mu[:, None] * Vc[:, 2] - th0[:, None] * Vc[:, 0] - th1[:, None] * Vc[:, 1]
+            Ct = th0[:, None] * Vc[:, 0] + th1[:, None] * Vc[:, 1]  # t_hat . t in z
+            C[:nc] = mu[:, None] * Vc[:, 2] - Ct
             # Residuals: mu n - |t| of the cones; C z + e of the linear rows.
             r = C @ z
             r[:nc] = mu * Xc[:, 2] - tn
-            if nc < d:
+            if m > nc:
                 r[nc:] += e[nc:]
-            _, _, dz, info = _dgesv(C, r)
+            if square:
+                _, _, dz, info = _dgesv(C, r)
+                if info != 0:
+                    return None
+                z = z - dz
+                continue
+            # Hessian of the Lagrangian: Q + sum beta_i Vt_i^T (I - th th^T) Vt_i / |t_i| (the cones' curvature).
+            wsq = np.sqrt(np.maximum(beta[:nc], 0.0) / tn)
+            Vw = (Vc[:, :2] * wsq[:, None, None]).reshape(-1, d)
+            Cw = Ct * wsq[:, None]
+            K[:d, :d] = Q + Vw.T @ Vw - Cw.T @ Cw
+            K[:d, d:] = -C.T
+            K[d:, :d] = C
+            rhs[:d] = -2.0 * (M.T @ (tau0 + M @ z))
+            rhs[d:] = -r
+            _, _, sol, info = _dgesv(K, rhs)
             if info != 0:
                 return None
-            z = z - dz
+            z = z + sol[:d]
+            beta = sol[d:]
         tau_r = tau0 + M @ z
-        _, _, beta, info = _dgesv(C.T.copy(), 2.0 * (M.T @ tau_r))
-        if info != 0 or beta.min() < 0:
+        if square:
+            _, _, beta, info = _dgesv(C.T.copy(), 2.0 * (M.T @ tau_r))
+            if info != 0:
+                return None
+        if beta.min() < 0:
             return None
         # The tangent half-spaces at the refined point: e of the cone rows (its constant part in z).
         Xc = X0c + Vc @ z
         tn = np.hypot(Xc[:, 0], Xc[:, 1])
         th0, th1 = Xc[:, 0] / tn, Xc[:, 1] / tn
         C[:nc] = mu[:, None] * Vc[:, 2] - th0[:, None] * Vc[:, 0] - th1[:, None] * Vc[:, 1]
-        e[:nc] = mu * X0c[:, 2] - th0 * X0c[:, 0] - th1 * X0c[:, 1]
+        e[:nc] = mu * X0c[:, 2] - th0 * X0c[:, 0] - th1 * X0c[:, 1]  # the tangent half-spaces at the refined point
         x = x0 + V @ z
         tau = tau_r
         t = 0.0
