@@ -251,6 +251,7 @@ def run(duration: float = 2.0, warmup: int = 50) -> dict:
     # step_skip = the skipper's time + this step's G/H/basis part (measured in the same round).
     times["step_skip"] = [t + g for t, g in zip(times["step_skip"], out["gh"], strict=True)]
     sel = [k for k in range(warmup, num) if usable[k]]
+    set_sel = set(sel)
     med = {name: _stats([times[name][k] for k in sel]) for name in names}
     med["gh_part"] = _stats([out["gh"][k] for k in sel])
     stats = [out["stats"][k] for k in range(num)]
@@ -262,6 +263,20 @@ def run(duration: float = 2.0, warmup: int = 50) -> dict:
     kept_times = [times["step_skip"][k] for k in sel if kept[k]]
     solved_times = [times["step_skip"][k] for k in sel if not kept[k]]
     m = {name: v["median_ms"] for name, v in med.items()}
+    # The same in tight loops (warm caches), one method at a time, for context: the skipper alone
+    # (a fresh one over the same data) and raw Clarabel.
+    warm_skipper = SolveSkipper(_program_like(ctrl), tolerance_N=TOL_N, tolerance_Nm=TOL_NM, max_skip_steps=10,
+                                V_nominal=data[0]["V"])
+    mem_w, warm_kept, warm_raw = warm_skipper.initial_memory(), [], []
+    for k in range(num):
+        d = data[k]
+        t0 = time.perf_counter()
+        _, _, mem_w, s = warm_skipper.step(mem_w, d["H"], d["V"], d["x0"], d["lo"], d["hi"])
+        dt = time.perf_counter() - t0
+        if s.kept and k in set_sel:
+            warm_kept.append(dt)
+    for k in sel:
+        warm_raw.append(m_raw(k))
     return {
         "machine": {"platform": platform.platform(), "cores": os.cpu_count(), "python": platform.python_version()},
         "duration_s": duration, "steps": num, "record_wall_s": wall, "problems_used": dict(problems),
@@ -277,6 +292,11 @@ def run(duration: float = 2.0, warmup: int = 50) -> dict:
         "max_force_dev_N": float(dx.max()), "max_torque_dev_Nm": float(dtau.max()),
         "max_certified_force_bound_N": float(max((s.force_bound_N for s in stats if s.kept), default=0.0)),
         "tolerance_N": TOL_N, "tolerance_Nm": TOL_NM, "max_skip_steps": skipper.max_skip_steps,
+        "warm_loop": {"skip_check_kept_ms_median": float(np.median(warm_kept) * 1e3),
+                      "raw_clarabel_ms_median": float(np.median(warm_raw) * 1e3),
+                      "gh_part_ms_median": m["gh_part"],
+                      "ratio_gh_plus_check_over_raw": (m["gh_part"] + float(np.median(warm_kept) * 1e3))
+                      / float(np.median(warm_raw) * 1e3)},
         "robust_step_ms_median": m["robust_step"], "plain_step_ms_median": m["plain_step"],
         "ratio_robust_over_plain_step": m["robust_step"] / m["plain_step"],
         "robust_failures": int(sum(1 for k in sel if not out["robust_ok"][k])),

@@ -200,6 +200,7 @@ class SolveSkipper:
             i += size
         self.memory_size = i
         self._eye_d = np.eye(d)
+        self._slack = np.empty(2 * n + 2 * q)  # scratch of _feasible
         self._active_cache = {}
         self.u_squeeze = None
         if squeeze and V_nominal is not None:
@@ -233,13 +234,15 @@ class SolveSkipper:
         return z, x0 + V @ z
 
     def _feasible(self, x, tau, lo, hi):
-        tol = self.feasibility_tol_N
+        """Every slack (cones, normal bounds, torque rows) >= -feasibility_tol_N, in one reduction."""
         X = x.reshape(-1, 3)
-        if (np.hypot(X[:, 0], X[:, 1]) > self.mu * X[:, 2] + tol).any():
-            return False
-        if (X[:, 2] < self.f_min - tol).any():
-            return False
-        return not ((tau < lo - tol).any() or (tau > hi + tol).any())
+        n, q = self.n, self.q
+        slack = self._slack
+        slack[:n] = self.mu * X[:, 2] - np.hypot(X[:, 0], X[:, 1])
+        slack[n : 2 * n] = X[:, 2] - self.f_min
+        slack[2 * n : 2 * n + q] = tau - lo
+        slack[2 * n + q :] = hi - tau
+        return slack.min() >= -self.feasibility_tol_N
 
     def _squeeze(self, x, V):
         """Smallest t >= 0 with x + t V u_s inside every cone and normal bound (inf if none)."""
@@ -483,7 +486,7 @@ class SolveSkipper:
             beta = np.maximum(mem[self._sl["a"]][cn] / mu, 0.0)  # cone multipliers of the last step
             if m > nc:
                 beta = np.concatenate([beta, np.zeros(m - nc)])
-        for _ in range(self.refine_iterations):
+        for it in range(self.refine_iterations):
             Xc = X0c + Vc @ z
             tn = np.hypot(Xc[:, 0], Xc[:, 1])
             th0, th1 = Xc[:, 0] / tn, Xc[:, 1] / tn
@@ -494,6 +497,8 @@ class SolveSkipper:
             r[:nc] = mu * Xc[:, 2] - tn
             if m > nc:
                 r[nc:] += e[nc:]
+            if it > 0 and np.abs(r).max() <= 1e-12 * (1.0 + tn.max()):
+                break  # converged: the active set's constraints hold to rounding
             if square:
                 _, _, dz, info = _dgesv(C, r)
                 if info != 0:
@@ -521,12 +526,9 @@ class SolveSkipper:
                 return None
         if beta.min() < 0:
             return None
-        # The tangent half-spaces at the refined point: e of the cone rows (its constant part in z).
-        Xc = X0c + Vc @ z
-        tn = np.hypot(Xc[:, 0], Xc[:, 1])
-        th0, th1 = Xc[:, 0] / tn, Xc[:, 1] / tn
-        C[:nc] = mu[:, None] * Vc[:, 2] - th0[:, None] * Vc[:, 0] - th1[:, None] * Vc[:, 1]
-        e[:nc] = mu * X0c[:, 2] - th0 * X0c[:, 0] - th1 * X0c[:, 1]  # the tangent half-spaces at the refined point
+        # The cones relaxed to half-spaces mu n - t_hat . t >= 0 with the last iteration's t_hat (valid
+        # for any unit t_hat; C's cone rows are these): their constant part in z.
+        e[:nc] = mu * X0c[:, 2] - th0 * X0c[:, 0] - th1 * X0c[:, 1]
         x = x0 + V @ z
         tau = tau_r
         t = 0.0
