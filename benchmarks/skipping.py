@@ -255,6 +255,7 @@ def run(duration: float = 2.0, warmup: int = 50) -> dict:
     med = {name: _stats([times[name][k] for k in sel]) for name in names}
     med["gh_part"] = _stats([out["gh"][k] for k in sel])
     stats = [out["stats"][k] for k in range(num)]
+    stats_all, xs_all = stats, out["skip_x"]
     kept = np.array([s.kept for s in stats])
     xs, taus = np.array(out["skip_x"]), np.array(out["skip_tau"])
     x_ref, tau_ref = np.array([d["x"] for d in data]), np.array([d["tau"] for d in data])
@@ -263,6 +264,22 @@ def run(duration: float = 2.0, warmup: int = 50) -> dict:
     kept_times = [times["step_skip"][k] for k in sel if kept[k]]
     solved_times = [times["step_skip"][k] for k in sel if not kept[k]]
     m = {name: v["median_ms"] for name, v in med.items()}
+    # Against a tight solve (Clarabel's default tolerances, norm cost), every 10th step: how far the
+    # kept answers and the every-step (fast preset) answers are from the optimum itself.
+    fp = fp_ctrl
+    tight = ReducedForceProgram(fp.n, fp.q, solver_options={}, mu=fp.mu_design * fp.mu_safety, mu_safety=fp.mu_safety,
+                                min_normal_force=fp.min_normal_force, num_passive_internal=fp.r, fast=False,
+                                num_active_internal=fp.d)
+    dev_tight = {"skip_kept": [], "every_step": []}
+    for k in range(0, num, 10):
+        d = data[k]
+        tight.update_reduced(d["H"], d["V"], d["x0"], d["lo"], d["hi"])
+        x_t, ok, _, _ = tight.solve()
+        if not ok:
+            continue
+        if stats_all[k].kept:
+            dev_tight["skip_kept"].append(float(np.linalg.norm(xs_all[k] - x_t)))
+        dev_tight["every_step"].append(float(np.linalg.norm(d["x"] - x_t)))
     # The same in tight loops (warm caches), one method at a time, for context: the skipper alone
     # (a fresh one over the same data) and raw Clarabel.
     warm_skipper = SolveSkipper(_program_like(ctrl), tolerance_N=TOL_N, tolerance_Nm=TOL_NM, max_skip_steps=10,
@@ -290,6 +307,7 @@ def run(duration: float = 2.0, warmup: int = 50) -> dict:
         "step_skip_kept_ms_median": float(np.median(kept_times) * 1e3) if kept_times else None,
         "step_skip_solved_ms_median": float(np.median(solved_times) * 1e3) if solved_times else None,
         "max_force_dev_N": float(dx.max()), "max_torque_dev_Nm": float(dtau.max()),
+        "max_dev_from_tight_solve_N": {k: float(max(v)) if v else None for k, v in dev_tight.items()},
         "max_certified_force_bound_N": float(max((s.force_bound_N for s in stats if s.kept), default=0.0)),
         "tolerance_N": TOL_N, "tolerance_Nm": TOL_NM, "max_skip_steps": skipper.max_skip_steps,
         "warm_loop": {"skip_check_kept_ms_median": float(np.median(warm_kept) * 1e3),
