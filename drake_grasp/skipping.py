@@ -54,7 +54,11 @@ The rule, for one step with data ``H, V, x0, lo, hi``:
        g = L1² / ||y||² if L1 > 0, else 0,       y = M^{-T} V^T a + eta,
        L1 = (M^{-T} V^T a)^T tau0 - a^T x0 + f_min sum(nu) + mu_lo^T lo - mu_hi^T hi,
 
-   ``tau0 = H x0``, ``eta = mu_lo - mu_hi``. Since ``||tau||²`` is 1-strongly convex in tau
+   ``tau0 = H x0``, ``eta = mu_lo - mu_hi``. After a refinement the same bound is taken with
+   each active cone relaxed to its half-space ``mu_d n - t_hat . t >= 0`` (``t_hat`` the unit
+   tangential direction of the refined point; the half-space holds on the whole cone for
+   any unit ``t_hat``), whose multipliers the refinement's KKT solve gives directly. Since
+   ``||tau||²`` is 1-strongly convex in tau
    and the feasible set is convex, a feasible candidate has ``||tau_c - tau*||² <=
    ||tau_c||² - p*² <= ||tau_c||² - g`` (the torque bound), and ``x_c - x* = V M^{-1}
    (tau_c - tau*)`` gives the force bound ``||V M^{-1}||_F`` times it.
@@ -70,12 +74,15 @@ within ``gap_tolerance`` of its cost). These are proofs (weak duality and strong
 convexity), not estimates: no step of the argument assumes the active set is right.
 What it does not guarantee: closeness to what the solver would have returned beyond
 that (a solver's answer is itself only within its tolerance of the optimum: add it);
-anything when M = H V is singular (the bound is then not computed: solve); the Problem 5
+anything when M = H V is singular or not square (d != q: the bound is then not computed,
+every step solves); the Problem 5
 fallback (not covered: a controller calls the skipper for the primary Problem 6 only),
 and Problem 6 becoming infeasible is noticed at the next solve unless the candidate
-fails its checks first (then a solve says so). The check costs small numpy products and
-two small solves (about a third of a fast solve on the paper hand, see
-``benchmarks/skipping.py``).
+fails its checks first (then a solve says so). The check is numpy only: a few small
+products and three LAPACK solves of at most (d+m)-square systems. On the paper hand
+(``benchmarks/skipping.py``, a 2-core machine under load) it took 0.10 ms in a tight loop
+against 0.12 ms for a raw Clarabel solve and 0.19-0.21 ms for the fast program's update +
+solve; it is not below the solver floor by itself, it replaces most solves.
 
 Loop memory (the previous z, x, x0, multipliers, active set and the count of steps kept
 in a row) is one flat vector (:attr:`SolveSkipper.memory_size`) passed to and returned by
@@ -629,6 +636,8 @@ class SolveSkipper:
             reason = "max_skip_steps"
         elif mem[0] != 0 and math.sqrt(float(dx0 @ dx0)) > self.max_x0_change_N:
             reason = "jump"
+        elif mem[0] != 0 and self.d != self.q:  # M = H V not square: no certificate here
+            reason = "singular"
         elif mem[0] != 0:
             z, x = self._candidate(mem, V, x0)
             M = H @ V
