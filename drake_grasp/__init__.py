@@ -48,9 +48,10 @@ from drake_grasp.prediction import CompliancePrediction, predict_contact_forces,
 from drake_grasp.preload import closing_actuation_for_preload, closing_preload
 from drake_grasp.programs import ForceProgram, ReducedForceProgram
 from drake_grasp.report import GraspAnalysis, PaperReport, analyze_grasp, paper_report, simulation_verdict
-from drake_grasp.robust import RobustProblem6, optimize_forces_robust
+from drake_grasp.robust import RobustProblem6, RobustStep, optimize_forces_robust
 from drake_grasp.scene import BUILTIN_MODELS, GraspScene, make_grasp_scene, models_dir, object_weight_wrench
 from drake_grasp.simulation import Disturbance, simulate
+from drake_grasp.skipping import SkippingProgram, SkipStats, SolveSkipper
 from drake_grasp.solvers import available_solvers, fast_options, solver_preset
 from drake_grasp.subspaces import Subspaces, decompose
 from drake_grasp.views import GraspForceVisualizer, add_grasp_views, frame_camera, wait_for_user
@@ -67,7 +68,7 @@ __all__ = [
     "available_solvers", "fast_options", "solver_preset",
     # passive forces predicted
     "GraspCompliance", "CompliancePrediction", "predict_contact_forces", "predict_contact_history",
-    "RobustProblem6", "optimize_forces_robust", "closing_preload", "closing_actuation_for_preload",
+    "RobustProblem6", "RobustStep", "optimize_forces_robust", "SolveSkipper", "SkippingProgram", "SkipStats", "closing_preload", "closing_actuation_for_preload",
     # plants: scenes, contacts, kinematics, third-party hands
     "BUILTIN_MODELS", "GraspScene", "make_grasp_scene", "models_dir", "object_weight_wrench", "Contact",
     "DeclaredContact", "find_contacts", "grasp_from_plant", "ContactKinematics", "HAND_MODELS", "HandScene",
