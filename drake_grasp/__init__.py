@@ -68,7 +68,8 @@ __all__ = [
     "available_solvers", "fast_options", "solver_preset",
     # passive forces predicted
     "GraspCompliance", "CompliancePrediction", "predict_contact_forces", "predict_contact_history",
-    "RobustProblem6", "RobustStep", "optimize_forces_robust", "SolveSkipper", "SkippingProgram", "SkipStats", "closing_preload", "closing_actuation_for_preload",
+    "RobustProblem6", "RobustStep", "optimize_forces_robust",
+    "SolveSkipper", "SkippingProgram", "SkipStats", "closing_preload", "closing_actuation_for_preload",
     # plants: scenes, contacts, kinematics, third-party hands
     "BUILTIN_MODELS", "GraspScene", "make_grasp_scene", "models_dir", "object_weight_wrench", "Contact",
     "DeclaredContact", "find_contacts", "grasp_from_plant", "ContactKinematics", "HAND_MODELS", "HandScene",
