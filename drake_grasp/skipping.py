@@ -79,10 +79,8 @@ every step solves); the Problem 5
 fallback (not covered: a controller calls the skipper for the primary Problem 6 only),
 and Problem 6 becoming infeasible is noticed at the next solve unless the candidate
 fails its checks first (then a solve says so). The check is numpy only: a few small
-products and three LAPACK solves of at most (d+m)-square systems. On the paper hand
-(``benchmarks/skipping.py``, a 2-core machine under load) it took 0.10 ms in a tight loop
-against 0.12 ms for a raw Clarabel solve and 0.19-0.21 ms for the fast program's update +
-solve; it is not below the solver floor by itself, it replaces most solves.
+products and three LAPACK solves of at most (d+m)-square systems; it replaces most solves but
+is not free (``benchmarks/skipping.py`` measures it against a raw Clarabel solve).
 
 Loop memory (the previous z, x, x0, multipliers, active set and the count of steps kept
 in a row) is one flat vector (:attr:`SolveSkipper.memory_size`) passed to and returned by
