@@ -45,6 +45,7 @@ __all__ = [
     "active_epsilon",
     "active_wrench_resistance",
     "axis_directions",
+    "edge_wrenches",
     "grasp_quality",
     "plot_resistance",
     "sphere_directions",
@@ -114,8 +115,12 @@ def _scale(L: float) -> np.ndarray:
 # Standard measures
 
 
-def _edge_wrenches(grasp: GraspModel, num_edges: int, L: float) -> np.ndarray:
-    """(n, m, 6) scaled wrenches of the m cone edges of each contact, unit normal force."""
+def edge_wrenches(grasp: GraspModel, num_edges: int, L: float) -> np.ndarray:
+    """(n, m, 6) scaled wrenches ``[τ / L; f]`` [N] of the m cone edges of each contact (unit normal force).
+
+    Edge k of contact i is ``f_k = n + mu_i (cos θ_k t1 + sin θ_k t2)`` in C_i, θ_k = 2πk/m;
+    L [m] is the torque scale.
+    """
     theta = 2.0 * np.pi * np.arange(num_edges) / num_edges
     out = np.empty((grasp.num_contacts, num_edges, 6))
     S = _scale(L)
@@ -352,7 +357,7 @@ def grasp_quality(grasp: GraspModel, *, num_edges: int = 8, torque_scale: float 
     if isinstance(num_edges, bool) or not isinstance(num_edges, (int, np.integer)) or num_edges < 3:
         raise GraspInputError(f"num_edges must be an integer >= 3; got {num_edges!r}")
     L = default_torque_scale(grasp) if torque_scale is None else _check_positive("torque_scale", torque_scale)
-    W = _edge_wrenches(grasp, int(num_edges), L)
+    W = edge_wrenches(grasp, int(num_edges), L)
     n, m = W.shape[:2]
     Gs = grasp.G * _scale(L)[:, None]
     s = np.linalg.svd(Gs, compute_uv=False)
@@ -372,7 +377,7 @@ def grasp_quality(grasp: GraspModel, *, num_edges: int = 8, torque_scale: float 
             verts = _minkowski_vertices(W, rtol, max_points_linf if method == "auto" else None)
         if verts is not None:
             num_inf, exact = int(verts.shape[0]), True
-            eps_inf, vol_inf, _, _ = _ball_and_volume(verts, rtol)
+            eps_inf, vol_inf = _ball_and_volume(verts, rtol)[:2]
         else:
             eps_inf = _linf_search(W, l1_normals, int(linf_starts))
     return GraspQuality(
@@ -392,9 +397,10 @@ class ResistanceResult:
     """The largest disturbance ``t d`` a grasp holds on top of ``w_ext`` (:func:`active_wrench_resistance`).
 
     Attributes:
-        t: the largest t >= 0 [units that make ``t d`` a wrench: N·m and N for a unit axis
-            direction]; 0 when even ``w_ext`` alone cannot be held (``feasible`` False), ``nan``
-            when the solver failed otherwise. At most ``t_max``.
+        t: the largest t >= 0 such that every ``w_ext + s d``, 0 <= s <= t, is held [units that
+            make ``t d`` a wrench: N·m and N for a unit axis direction]; 0 when ``w_ext`` alone
+            cannot be held (``feasible`` False; ``status`` is that check's), ``nan`` when the
+            solver failed otherwise. At most ``t_max``.
         feasible: ``w_ext`` (t = 0) can be held at all.
         capped: t reached ``t_max``: the resistance is unbounded or larger than the cap
             (e.g. no torque limits and a force-closure grasp).
@@ -430,7 +436,9 @@ class ResistanceProgram:
     :meth:`set_direction` rewrites only the t column of the equality
     (``UpdateCoefficients``), so many directions cost one solve each; :meth:`update` sets a
     new grasp of the same sizes (a batch worker's reuse), rebuilding only when sizes change
-    (counted in ``build_count``).
+    (counted in ``build_count``). The first solve after an update also checks, once, that
+    ``w_ext`` alone is held (t fixed at 0; :meth:`holds_w_ext`): the holdable t form an
+    interval that need not contain 0, and the resistance is 0 when it does not.
 
     Args:
         grasp: the grasp. w_ext: (6,) external wrench on the object [N·m; N], gravity included.
@@ -473,7 +481,8 @@ class ResistanceProgram:
         if q:
             self._torque = prog.AddLinearConstraint(np.zeros((q, m)), np.full(q, -np.inf), np.full(q, np.inf), self.x)
             self._torque.evaluator().set_description("joint torque limits")
-        prog.AddBoundingBoxConstraint(0.0, self.t_max, self.t).evaluator().set_description("0 <= t <= t_max")
+        self._t_bounds = prog.AddBoundingBoxConstraint(0.0, self.t_max, self.t)
+        self._t_bounds.evaluator().set_description("0 <= t <= t_max")
         prog.AddLinearCost([-1.0], 0.0, self.t)
         self.prog = prog
         self._mu = None
@@ -507,6 +516,31 @@ class ResistanceProgram:
             self._torque.evaluator().UpdateCoefficients(grasp.H, grasp.tau_min, grasp.tau_max)
         self.grasp, self.w_ext = grasp, w
         self._direction = None
+        self._base = None  # (feasible, status) of w_ext alone, found by the first solve()
+
+    def _solve_raw(self):
+        result = self._solver.Solve(self.prog, None, self._options)
+        return result, solve_info(self.solver_name, result)
+
+    def holds_w_ext(self):
+        """``(feasible, status)``: can the hand hold ``w_ext`` alone (t fixed at 0)? Cached per update.
+
+        Needed because the t for which ``w_ext + t d`` is held form an interval that need not
+        contain 0 (a push against the load can make an unholdable load holdable); the
+        resistance is the top of that interval only when 0 is in it.
+        """
+        if self._base is None:
+            ev = self._t_bounds.evaluator()
+            ev.set_bounds([0.0], [0.0])
+            try:
+                if self._direction is None:  # any column will do with t = 0
+                    self._A[:6, -1] = 0.0
+                    self._eq.evaluator().UpdateCoefficients(self._A, self._b)
+                _, info = self._solve_raw()
+            finally:
+                ev.set_bounds([0.0], [self.t_max])
+            self._base = (bool(info.success), info.status)
+        return self._base
 
     def set_direction(self, direction):
         """Sets d (6,) [torque; force] (validated: finite, nonzero); only the t column changes."""
@@ -521,9 +555,13 @@ class ResistanceProgram:
             self.set_direction(direction)
         if self._direction is None:
             raise GraspInputError("direction must be given (to solve() or set_direction()) before solving")
-        result = self._solver.Solve(self.prog, None, self._options)
-        info = solve_info(self.solver_name, result)
         m, q = self.grasp.num_forces, self.grasp.num_actuators
+        base_ok, base_status = self.holds_w_ext()
+        if not base_ok:
+            return ResistanceResult(0.0 if "Infeasible" in base_status else float("nan"), False, False,
+                                    np.full(m, np.nan), np.full(q, np.nan), self._direction.copy(), self.passive,
+                                    base_status, self.solver_name, False)
+        result, info = self._solve_raw()
         if info.success:
             v = result.get_x_val()
             x = v[self._x_index]

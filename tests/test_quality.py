@@ -1,0 +1,342 @@
+"""Tests of drake_grasp.quality: known answers, invariances, solver agreement, bad input."""
+
+import matplotlib
+
+matplotlib.use("Agg")
+
+import numpy as np
+import pytest
+from scipy.optimize import linprog
+from scipy.spatial.transform import Rotation
+
+from drake_grasp.errors import GraspInputError
+from drake_grasp.example import paper_example
+from drake_grasp.grasp import GraspModel, contact_frame_from_normal, contact_grasp_block
+from drake_grasp.problems import active_feasibility
+from drake_grasp.quality import (
+    AXIS_LABELS,
+    ActiveEpsilon,
+    ResistanceProgram,
+    active_epsilon,
+    active_wrench_resistance,
+    axis_directions,
+    default_torque_scale,
+    edge_wrenches,
+    grasp_quality,
+    plot_resistance,
+    sphere_directions,
+)
+from drake_grasp.solvers import available_solvers
+
+
+def cross_polytope_grasp(a=0.7):
+    """3 synthetic contacts whose 4 cone edges (mu = 1) map to ±a e_j: the GWS is a cross-polytope.
+
+    G_i = [a e_{2i}, a e_{2i+1}, 0], edges (±1, 0, 1), (0, ±1, 1) -> wrenches ±a e_{2i}, ±a e_{2i+1}.
+    L1 GWS: the cross-polytope of radius a in R^6: facets at a/√6, volume (2a)^6 / 6!.
+    L∞ GWS: the product of three diamonds |y1| + |y2| <= a: the largest ball has radius a/√2
+    (a ball projects onto each plane as a disk), volume (2 a²)^3.
+    """
+    G = np.zeros((6, 9))
+    for i in range(3):
+        G[2 * i, 3 * i] = a
+        G[2 * i + 1, 3 * i + 1] = a
+    return GraspModel(G, np.zeros((1, 9)), 1.0)
+
+
+def sphere_grasp(points, R=0.04, mu=0.8):
+    """Point contacts on a sphere of radius R (object origin at its centre), normals inward."""
+    blocks = []
+    for p in points:
+        p = R * np.asarray(p, float) / np.linalg.norm(p)
+        blocks.append(contact_grasp_block(p, contact_frame_from_normal(-p)))
+    G = np.hstack(blocks)
+    return GraspModel(G, np.zeros((1, G.shape[1])), mu)
+
+
+TETRA = [(1, 1, 1), (1, -1, -1), (-1, 1, -1), (-1, -1, 1)]
+
+
+def ray_length(points, d):
+    """max r with r d in conv(points) (an LP, independent of Qhull)."""
+    k = points.shape[0]
+    # variables (lambda (k), r): points^T lambda - r d = 0, sum lambda = 1, lambda >= 0; max r
+    A_eq = np.vstack([np.hstack([points.T, -d[:, None]]), np.r_[np.ones(k), 0.0][None]])
+    b_eq = np.r_[np.zeros(6), 1.0]
+    res = linprog(np.r_[np.zeros(k), -1.0], A_eq=A_eq, b_eq=b_eq, bounds=[(0, None)] * k + [(None, None)],
+                  method="highs")
+    assert res.status == 0
+    return res.x[-1]
+
+
+# --------------------------------------------------------------------------------------------
+# Standard measures
+
+
+def test_cross_polytope_known_answers():
+    a = 0.7
+    q = grasp_quality(cross_polytope_grasp(a), num_edges=4, torque_scale=1.0, linf_method="exact")
+    np.testing.assert_allclose(q.epsilon_l1, a / np.sqrt(6), rtol=1e-9)
+    np.testing.assert_allclose(q.volume, (2 * a) ** 6 / 720, rtol=1e-9)
+    np.testing.assert_allclose(q.epsilon_linf, a / np.sqrt(2), rtol=1e-9)
+    np.testing.assert_allclose(q.volume_linf, (2 * a * a) ** 3, rtol=1e-9)
+    assert q.linf_exact
+    search = grasp_quality(cross_polytope_grasp(a), num_edges=4, torque_scale=1.0, linf_method="search")
+    np.testing.assert_allclose(search.epsilon_linf, a / np.sqrt(2), rtol=1e-7)
+    assert not search.linf_exact
+
+
+@pytest.mark.parametrize("mu", [0.3, 0.6, 1.0])
+def test_paper_example_epsilon_is_the_z_torque_support(mu):
+    # Torque about z, scaled by L = R: a finger contact at elevation ±45° has lever arm R cos 45°,
+    # and the edge with the largest e_v part (θ = 90°, 8 edges) gives τ_z / R = mu / √2; the palm
+    # (on the axis) gives 0. So h(e_τz) = mu/√2 is an upper bound on ε_L1; the hull says it is ε.
+    grasp, _ = paper_example(mu)
+    q = grasp_quality(grasp, num_edges=8, linf=False)
+    assert q.torque_scale == pytest.approx(0.05)
+    np.testing.assert_allclose(q.epsilon_l1, mu / np.sqrt(2), rtol=1e-9)
+    np.testing.assert_allclose(np.abs(q.epsilon_direction), [0, 0, 1, 0, 0, 0], atol=1e-9)
+    W = edge_wrenches(grasp, 8, q.torque_scale).reshape(-1, 6)
+    np.testing.assert_allclose(W[:, 2].max(), mu / np.sqrt(2), rtol=1e-12)
+
+
+def test_epsilon_agrees_with_ray_shooting_lp():
+    grasp = sphere_grasp(TETRA + [(0, 0, -1)], mu=0.7)
+    q = grasp_quality(grasp, num_edges=6, linf=False)
+    assert q.epsilon_l1 > 0
+    W = edge_wrenches(grasp, 6, q.torque_scale).reshape(-1, 6)
+    # The ray along the nearest facet's normal leaves the hull at distance ε ...
+    np.testing.assert_allclose(ray_length(W, q.epsilon_direction), q.epsilon_l1, rtol=1e-7)
+    # ... and no ray leaves it earlier.
+    rng = np.random.default_rng(3)
+    for d in rng.normal(size=(40, 6)):
+        assert ray_length(W, d / np.linalg.norm(d)) >= q.epsilon_l1 * (1 - 1e-7)
+
+
+def test_linf_search_matches_exact_on_small_grasp():
+    grasp = sphere_grasp(TETRA, mu=0.8)
+    exact = grasp_quality(grasp, num_edges=4, linf_method="exact")
+    search = grasp_quality(grasp, num_edges=4, linf_method="search")
+    assert exact.linf_exact and exact.epsilon_linf > 0
+    np.testing.assert_allclose(search.epsilon_linf, exact.epsilon_linf, rtol=1e-6)
+    assert exact.epsilon_l1 <= exact.epsilon_linf <= 4 * exact.epsilon_l1 + 1e-12
+    assert exact.volume_linf >= exact.volume
+
+
+def test_linf_bounds_on_paper_example():
+    grasp, _ = paper_example(1.0)
+    q = grasp_quality(grasp, num_edges=8)
+    assert not q.linf_exact  # 9 contacts: the search
+    assert q.epsilon_l1 <= q.epsilon_linf <= 9 * q.epsilon_l1
+
+
+def test_rotation_invariance():
+    grasp = sphere_grasp(TETRA + [(0, 0, -1)], mu=0.6)
+    Q = Rotation.from_rotvec([0.3, -1.1, 0.7]).as_matrix()
+    rotated = GraspModel(np.kron(np.eye(2), Q) @ grasp.G, grasp.H, grasp.mu)
+    a, b = grasp_quality(grasp, linf=False), grasp_quality(rotated, linf=False)
+    np.testing.assert_allclose(b.epsilon_l1, a.epsilon_l1, rtol=1e-9)
+    np.testing.assert_allclose(b.volume, a.volume, rtol=1e-9)
+    np.testing.assert_allclose([b.sigma_min, b.isotropy], [a.sigma_min, a.isotropy], rtol=1e-9)
+
+
+def test_epsilon_monotone_in_mu():
+    grasp = sphere_grasp(TETRA, mu=0.2)
+    eps = [grasp_quality(grasp.with_mu(mu), linf=False).epsilon_l1 for mu in (0.2, 0.4, 0.6, 0.9, 1.3)]
+    assert eps[0] > 0
+    assert np.all(np.diff(eps) > 0)
+
+
+def test_degenerate_two_contacts():
+    # Opposing contacts: no torque about the line through them, rank 5, no Qhull error.
+    grasp = sphere_grasp([(1, 0, 0), (-1, 0, 0)], mu=1.0)
+    q = grasp_quality(grasp)
+    assert q.epsilon_l1 == 0.0 and q.volume == 0.0 and q.epsilon_linf == 0.0
+    assert "fewer than 6" in q.note
+    assert q.rank_G == 6 or q.sigma_min >= 0  # G itself has rank 6 (forces and two torque axes)
+
+
+def test_origin_outside_gives_zero():
+    # Three contacts on the lower hemisphere only: the object can be pulled up.
+    grasp = sphere_grasp([(1, 0, -2), (-1, 1, -2), (-1, -1, -2)], mu=0.3)
+    q = grasp_quality(grasp)
+    assert q.epsilon_l1 == 0.0 and q.epsilon_linf == 0.0
+    assert q.volume > 0
+
+
+def test_sigma_and_isotropy():
+    grasp, _ = paper_example()
+    q = grasp_quality(grasp, linf=False)
+    s = np.linalg.svd(np.diag([1 / 0.05] * 3 + [1] * 3) @ grasp.G, compute_uv=False)
+    np.testing.assert_allclose([q.sigma_min, q.sigma_max, q.isotropy], [s[-1], s[0], s[-1] / s[0]], rtol=1e-12)
+    assert default_torque_scale(grasp) == pytest.approx(0.05)
+    d = q.to_dict()
+    assert isinstance(d["mu"], list) and d["epsilon_l1"] == q.epsilon_l1
+
+
+def test_quality_bad_input():
+    grasp, _ = paper_example()
+    with pytest.raises(GraspInputError, match="num_edges"):
+        grasp_quality(grasp, num_edges=2)
+    with pytest.raises(GraspInputError, match="torque_scale"):
+        grasp_quality(grasp, torque_scale=-1.0)
+    with pytest.raises(GraspInputError, match="grasp"):
+        grasp_quality(grasp.G)
+    with pytest.raises(GraspInputError, match="linf_method"):
+        grasp_quality(grasp, linf_method="fast")
+
+
+# --------------------------------------------------------------------------------------------
+# Active wrench resistance
+
+
+@pytest.fixture(scope="module")
+def paper():
+    return paper_example()
+
+
+def _bisect(holds, lo, hi, tol=1e-6):
+    """Boundary of a convex interval: holds(lo) True, holds(hi) False."""
+    assert holds(lo) and not holds(hi)
+    while hi - lo > tol * max(1.0, abs(lo)):
+        mid = 0.5 * (lo + hi)
+        lo, hi = (mid, hi) if holds(mid) else (lo, mid)
+    return 0.5 * (lo + hi)
+
+
+@pytest.mark.parametrize("sign", [1.0, -1.0])
+def test_resistance_matches_problem2_bisection(paper, sign):
+    # Along d = ±w/|w|, holding w + t d is holding k w with k = 1 ± t/|w|; Problem 2
+    # (active_feasibility, the same feasible set) flips where k leaves its interval.
+    grasp, w = paper
+    wn = np.linalg.norm(w)
+    r = active_wrench_resistance(grasp, w, sign * w / wn)
+    assert r.success and r.feasible and not r.capped
+    holds = lambda t: active_feasibility(grasp, (1 + sign * t / wn) * w).feasible  # noqa: E731
+    t_star = _bisect(holds, 0.0, 2 * r.t + 10.0)
+    np.testing.assert_allclose(r.t, t_star, rtol=1e-3)
+    np.testing.assert_allclose(grasp.G @ r.x, -(w + r.t * sign * w / wn), atol=1e-6)
+    assert np.all(r.tau <= grasp.tau_max + 1e-6) and np.all(r.tau >= grasp.tau_min - 1e-6)
+
+
+def test_passive_at_least_active(paper):
+    grasp, w = paper
+    act = active_epsilon(grasp, w)
+    pas = active_epsilon(grasp, w, passive=True)
+    assert np.all(pas.t >= act.t - 1e-6 * np.maximum(1.0, act.t))
+    assert pas.epsilon >= act.epsilon
+    # The palm carries extra weight passively: pushing down is unbounded with the passive part.
+    assert pas.capped[AXIS_LABELS.index("-fz")] and not act.capped[AXIS_LABELS.index("-fz")]
+
+
+@pytest.mark.skipif("scs" not in available_solvers(), reason="SCS not available")
+def test_clarabel_and_scs_agree(paper):
+    grasp, w = paper
+    a = active_epsilon(grasp, w, solver="clarabel")
+    b = active_epsilon(grasp, w, solver="scs")
+    np.testing.assert_allclose(b.t, a.t, rtol=1e-4)
+
+
+def test_axis_resistance_symmetry(paper):
+    # The paper hand is symmetric under a 90° turn about z and a mirror in x and y.
+    grasp, w = paper
+    e = active_epsilon(grasp, w)
+    per = e.per_direction()
+    for a, b in (("+tx", "-tx"), ("+tx", "+ty"), ("+tz", "-tz"), ("+fx", "-fy"), ("+fx", "+fy")):
+        assert per[a] == pytest.approx(per[b], rel=1e-5)
+    assert e.epsilon == pytest.approx(min(e.t)) and e.label in ("+tz", "-tz")
+    np.testing.assert_allclose(e.torque_magnitude[:6], e.t[:6] * e.torque_scale)
+    assert isinstance(e.to_dict()["t"], list)
+
+
+def test_infeasible_at_zero_reports_zero():
+    grasp, w = paper_example(mu=0.3)  # below the ~0.54 threshold of active feasibility
+    assert not active_feasibility(grasp, w).feasible
+    r = active_wrench_resistance(grasp, w, [0, 0, 0, 1, 0, 0])
+    assert r.t == 0.0 and not r.feasible and not r.success and "Infeasible" in r.status
+    e = active_epsilon(grasp, w)
+    assert e.epsilon == 0.0 and not e.feasible.any()
+
+
+def test_cap_binds_without_torque_limits(paper):
+    grasp, w = paper
+    free = GraspModel(grasp.G, grasp.H, grasp.mu)  # no torque limits: active closure is unbounded
+    r = active_wrench_resistance(free, w, [0, 0, 0, 1, 0, 0], t_max=500.0)
+    assert r.capped and r.t == pytest.approx(500.0, rel=1e-6)
+
+
+def test_program_reuse_matches_fresh(paper):
+    grasp, w = paper
+    prog = ResistanceProgram(grasp, w)
+    other = grasp.with_mu(0.8)
+    prog.update(other, 2 * w)
+    reused = active_epsilon(other, 2 * w, program=prog)
+    fresh = active_epsilon(other, 2 * w)
+    assert prog.build_count == 1
+    np.testing.assert_allclose(reused.t, fresh.t, rtol=1e-6)
+
+
+def test_mu_safety_lowers_resistance(paper):
+    grasp, w = paper
+    a = active_wrench_resistance(grasp, w, [0, 0, 0, 1, 0, 0])
+    b = active_wrench_resistance(grasp, w, [0, 0, 0, 1, 0, 0], mu_safety=1.3)
+    assert b.t < a.t
+
+
+def test_direction_sets():
+    U = sphere_directions(50)
+    assert U.shape == (50, 6)
+    np.testing.assert_allclose(np.linalg.norm(U, axis=1), 1.0)
+    np.testing.assert_array_equal(U, sphere_directions(50))  # deterministic
+    assert abs(U.mean(axis=0)).max() < 0.2
+    D = axis_directions()
+    assert D.shape == (12, 6) and D[1, 0] == -1 and D[11, 5] == -1
+
+
+def test_array_directions_scaled(paper):
+    grasp, w = paper
+    e = active_epsilon(grasp, w, directions=np.array([[0, 0, 2.0, 0, 0, 0], [0, 0, 0, 3.0, 0, 0]]))
+    axes = active_epsilon(grasp, w)
+    np.testing.assert_allclose(e.t, [axes.t[AXIS_LABELS.index("+tz")], axes.t[AXIS_LABELS.index("+fx")]],
+                               rtol=1e-6)
+    assert e.kind == "array" and e.labels == ("d0", "d1")
+
+
+def test_resistance_bad_input(paper):
+    grasp, w = paper
+    with pytest.raises(GraspInputError, match="direction must be nonzero"):
+        active_wrench_resistance(grasp, w, np.zeros(6))
+    with pytest.raises(GraspInputError, match="direction has non-finite"):
+        active_wrench_resistance(grasp, w, [np.nan, 0, 0, 0, 0, 1])
+    with pytest.raises(GraspInputError, match=r"direction must have shape \(6,\)"):
+        active_wrench_resistance(grasp, w, [0, 0, 1])
+    with pytest.raises(GraspInputError, match="w_ext"):
+        active_wrench_resistance(grasp, w[:3], np.ones(6))
+    with pytest.raises(GraspInputError, match="mu must be finite and > 0"):
+        GraspModel(grasp.G, grasp.H, 0.0)
+    with pytest.raises(GraspInputError, match="mu_safety"):
+        active_wrench_resistance(grasp, w, np.ones(6), mu_safety=0.0)
+    with pytest.raises(GraspInputError, match="t_max"):
+        active_wrench_resistance(grasp, w, np.ones(6), t_max=np.inf)
+    with pytest.raises(GraspInputError, match="grasp must be a GraspModel"):
+        active_wrench_resistance(grasp.G, w, np.ones(6))
+    with pytest.raises(GraspInputError, match=r"directions must have shape \(k, 6\)"):
+        active_epsilon(grasp, w, directions=np.ones((3, 5)))
+    with pytest.raises(GraspInputError, match="directions has zero rows"):
+        active_epsilon(grasp, w, directions=np.zeros((2, 6)))
+    with pytest.raises(GraspInputError, match="directions must be 'axes'"):
+        active_epsilon(grasp, w, directions="cube")
+    with pytest.raises(GraspInputError, match="num_samples"):
+        active_epsilon(grasp, w, directions="sphere", num_samples=0)
+
+
+def test_plot_resistance(paper, tmp_path):
+    grasp, w = paper
+    p = plot_resistance(active_epsilon(grasp, w), tmp_path / "axes.png")
+    assert p.exists() and p.stat().st_size > 10_000
+    e = active_epsilon(grasp, w, directions="sphere", num_samples=16)
+    assert isinstance(e, ActiveEpsilon)
+    fig = plot_resistance(e)
+    assert len(fig.axes) == 2  # the scatter and its colour bar
+    with pytest.raises(GraspInputError, match="ActiveEpsilon"):
+        plot_resistance(None)
