@@ -522,6 +522,10 @@ class ResistanceProgram:
         result = self._solver.Solve(self.prog, None, self._options)
         return result, solve_info(self.solver_name, result)
 
+    def set_holds_w_ext(self, feasible: bool, status: str):
+        """Records whether ``w_ext`` alone is held (known from elsewhere) instead of solving for it."""
+        self._base = (bool(feasible), str(status))
+
     def holds_w_ext(self):
         """``(feasible, status)``: can the hand hold ``w_ext`` alone (t fixed at 0)? Cached per update.
 
@@ -730,7 +734,7 @@ def _direction_set(directions, num_samples):
 def active_epsilon(grasp: GraspModel, w_ext, *, directions="axes", num_samples: int = 64, passive: bool = False,
                    mu_safety: float = 1.0, torque_scale: float | None = None, solver: str = "clarabel",
                    solver_options: dict | None = None, t_max: float = 1e4, subspaces: Subspaces | None = None,
-                   program: ResistanceProgram | None = None) -> ActiveEpsilon:
+                   program: ResistanceProgram | None = None, holds_w_ext=None) -> ActiveEpsilon:
     """The active wrench resistance over a set of directions, and its minimum: the "active ε".
 
     One :class:`ResistanceProgram` is built and only the direction column is updated per
@@ -747,6 +751,9 @@ def active_epsilon(grasp: GraspModel, w_ext, *, directions="axes", num_samples: 
         torque_scale: L [m] for the scaled metric (default :func:`default_torque_scale`).
         program: a ResistanceProgram to reuse (its passive/mu_safety/solver/t_max settings apply;
             it is updated with this grasp and w_ext).
+        holds_w_ext: ``(feasible, status)`` of ``w_ext`` alone if already known (e.g. from Problem 6
+            on the same grasp: its feasible set is this program's at t = 0 when ``passive=False``,
+            ``mu_safety`` matches and there is no minimum normal force); saves one solve.
 
     Returns:
         :class:`ActiveEpsilon`.
@@ -763,6 +770,8 @@ def active_epsilon(grasp: GraspModel, w_ext, *, directions="axes", num_samples: 
                                     solver_options=solver_options, t_max=t_max, subspaces=subspaces)
     else:
         program.update(grasp, w, subspaces=subspaces)
+    if holds_w_ext is not None:
+        program.set_holds_w_ext(*holds_w_ext)
     D = U * np.concatenate([np.full(3, L), np.ones(3)])  # physical directions d = [L u_τ; u_f]
     k = U.shape[0]
     t = np.empty(k)

@@ -1,0 +1,186 @@
+"""Tests of drake_grasp.batch: backends agree with serial evaluation, errors are recorded, files round-trip."""
+
+import matplotlib
+
+matplotlib.use("Agg")
+
+import numpy as np
+import pytest
+
+from drake_grasp.batch import (
+    evaluate_grasps,
+    evaluate_perturbations,
+    perturbation_study,
+    plot_batch_histograms,
+    read_table,
+)
+from drake_grasp.errors import GraspInputError
+from drake_grasp.example import paper_example
+from drake_grasp.grasp import GraspModel
+from drake_grasp.problems import force_closure, optimize_forces
+from drake_grasp.quality import active_epsilon
+
+N = 40
+
+
+@pytest.fixture(scope="module")
+def study():
+    grasp, w = paper_example()
+    return perturbation_study(grasp, w, N, seed=7)
+
+
+@pytest.fixture(scope="module")
+def serial(study, tmp_path_factory):
+    out = tmp_path_factory.mktemp("batch") / "serial.parquet"
+    summary = evaluate_grasps(study, workers=1, out=out, chunk_size=8, progress=False)
+    return summary, read_table(out)
+
+
+def assert_tables_equal(a, b, rtol=1e-9):
+    assert a.keys() == b.keys()
+    for k in a:
+        if a[k].dtype.kind == "f":
+            np.testing.assert_allclose(a[k], b[k], rtol=rtol, equal_nan=True, err_msg=k)
+        else:
+            np.testing.assert_array_equal(a[k], b[k], err_msg=k)
+
+
+class NaNAt:
+    """A source whose grasp 3 has a NaN in G (and 5 is not a grasp at all)."""
+
+    def __init__(self, study):
+        self.study = study
+
+    def __len__(self):
+        return 8
+
+    def __call__(self, i):
+        grasp, w = self.study(i)
+        if i == 3:
+            G = np.array(grasp.G)
+            G[0, 0] = np.nan
+            return (G, grasp.H, grasp.mu, grasp.tau_min, grasp.tau_max, w)
+        if i == 5:
+            return "not a grasp"
+        return grasp, w
+
+
+def test_serial_matches_direct_calls(study, serial):
+    summary, table = serial
+    assert summary["num"] == N and summary["errors"] == 0 and summary["format"] == "parquet"
+    np.testing.assert_array_equal(table["index"], np.arange(N))
+    for i in (0, 17):
+        grasp, w = study(i)
+        eps = active_epsilon(grasp, w)
+        np.testing.assert_allclose(table["active_epsilon"][i], eps.epsilon, rtol=1e-6)
+        np.testing.assert_allclose(table["resistance_+fz"][i], eps.per_direction()["+fz"], rtol=1e-6)
+        np.testing.assert_allclose(table["closure_margin"][i], force_closure(grasp).margin, rtol=1e-6)
+        np.testing.assert_allclose(table["problem6_cost"][i], optimize_forces(grasp, w).cost, rtol=1e-5)
+
+
+def test_two_processes_match_serial(study, serial, tmp_path):
+    out = tmp_path / "two.parquet"
+    summary = evaluate_grasps(study, workers=2, out=out, chunk_size=8, progress=False)
+    assert summary["errors"] == 0 and summary["workers"] == 2
+    assert_tables_equal(read_table(out), serial[1])
+
+
+@pytest.mark.slow
+def test_dask_local_cluster_matches_serial(study, serial, tmp_path):
+    distributed = pytest.importorskip("dask.distributed")
+    cluster = distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None)
+    try:
+        with distributed.Client(cluster) as client:
+            out = tmp_path / "dask.parquet"
+            summary = evaluate_grasps(study, backend="dask", client=client, out=out, chunk_size=8, progress=False)
+    finally:
+        cluster.close()
+    assert summary["errors"] == 0 and summary["backend"] == "dask"
+    assert_tables_equal(read_table(out), serial[1])
+
+
+def test_errors_recorded_not_raised(study, tmp_path):
+    out = tmp_path / "bad.npz"
+    summary = evaluate_grasps(NaNAt(study), out=out, chunk_size=3, progress=False)
+    table = read_table(out)
+    assert summary["errors"] == 2 and summary["format"] == "npz"
+    assert "GraspInputError" in table["error"][3] and "G has non-finite" in table["error"][3]
+    assert "a grasp must be a GraspModel" in table["error"][5]
+    assert np.isnan(table["active_epsilon"][3]) and np.isnan(table["closure_margin"][5])
+    good = np.setdiff1d(np.arange(8), [3, 5])
+    assert np.all(table["error"][good] == "") and np.all(np.isfinite(table["active_epsilon"][good]))
+
+
+def test_npz_and_parquet_round_trip_equal(study, serial, tmp_path):
+    out = tmp_path / "serial.npz"
+    evaluate_grasps(study, out=out, chunk_size=16, progress=False)
+    assert_tables_equal(read_table(out), serial[1])
+
+
+def test_item_forms_and_shared_w_ext(tmp_path):
+    grasp, w = paper_example()
+    items = [grasp, (grasp.with_mu(0.8), 1.5 * w), (grasp.G, grasp.H, 1.2, grasp.tau_min, grasp.tau_max)]
+    out = tmp_path / "forms.parquet"
+    evaluate_grasps(items, w_ext=w, metrics=("active_epsilon",), out=out, progress=False)
+    table = read_table(out)
+    expected = [active_epsilon(grasp, w).epsilon, active_epsilon(grasp.with_mu(0.8), 1.5 * w).epsilon,
+                active_epsilon(grasp.with_mu(1.2), w).epsilon]
+    np.testing.assert_allclose(table["active_epsilon"], expected, rtol=1e-6)
+    assert "closure_margin" not in table
+
+
+def test_missing_w_ext_is_a_recorded_error():
+    grasp, _ = paper_example()
+    summary = evaluate_grasps([grasp], out=None, progress=False)
+    assert summary["errors"] == 1
+
+
+def test_bad_arguments(study):
+    with pytest.raises(GraspInputError, match="metrics"):
+        evaluate_grasps(study, metrics=("closure", "volume"))
+    with pytest.raises(GraspInputError, match="backend"):
+        evaluate_grasps(study, backend="ray")
+    with pytest.raises(GraspInputError, match="workers"):
+        evaluate_grasps(study, workers=0)
+    with pytest.raises(GraspInputError, match="chunk_size"):
+        evaluate_grasps(study, chunk_size=0)
+    with pytest.raises(GraspInputError, match="num is required"):
+        evaluate_grasps(lambda i: study(i))
+    with pytest.raises(GraspInputError, match="w_ext"):
+        evaluate_grasps(study, w_ext=[1.0, 2.0])
+
+
+def test_perturbation_study():
+    grasp, w = paper_example()
+    zero = perturbation_study(grasp, w, 3, sigma_position=0.0, sigma_normal=0.0)
+    g0, w0 = zero(2)
+    np.testing.assert_allclose(g0.G, grasp.G, atol=1e-15)
+    np.testing.assert_allclose(g0.H, grasp.H, atol=1e-15)
+    np.testing.assert_array_equal(w0, w)
+    study = perturbation_study(grasp, w, 5, seed=1)
+    a, b = study(4)[0], study(4)[0]
+    np.testing.assert_array_equal(a.G, b.G)  # per-index seeds: reproducible in any worker
+    assert not np.allclose(study(3)[0].G, a.G)
+    # H keeps tau = J^T f for the same world force: H_i' x_i' = H_i x_i when R_i' x_i' = R_i x_i.
+    f_W = np.array([0.3, -0.2, 1.0])
+    for c in (1, 4):
+        R, Rp = grasp.G[3:, 3 * c : 3 * c + 3], a.G[3:, 3 * c : 3 * c + 3]
+        tau_new = a.H[:, 3 * c : 3 * c + 3] @ (Rp.T @ f_W)
+        np.testing.assert_allclose(tau_new, grasp.H[:, 3 * c : 3 * c + 3] @ (R.T @ f_W), atol=1e-12)
+    with pytest.raises(GraspInputError, match="sigma_normal"):
+        perturbation_study(grasp, w, 5, sigma_normal=-1.0)
+    with pytest.raises(GraspInputError, match="num"):
+        perturbation_study(grasp, w, 0)
+    with pytest.raises(GraspInputError, match="rotations"):
+        perturbation_study(GraspModel(2 * grasp.G, grasp.H, 1.0), w, 5)
+
+
+def test_evaluate_perturbations_and_histograms(tmp_path):
+    out, fig = tmp_path / "p.parquet", tmp_path / "hist.png"
+    summary = evaluate_perturbations(12, out=out, figure_path=fig, progress=False, chunk_size=6)
+    assert summary["num"] == 12 and summary["errors"] == 0
+    assert fig.exists() and fig.stat().st_size > 10_000
+    stats = summary["stats"]
+    assert stats["closed_fraction"] == 1.0 and stats["active_epsilon"]["finite"] == 12
+    assert stats["active_epsilon"]["p05"] <= stats["active_epsilon"]["median"] <= stats["active_epsilon"]["p95"]
+    assert len(plot_batch_histograms(out).axes) == 3
