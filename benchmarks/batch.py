@@ -1,0 +1,154 @@
+"""Speed of batch grasp evaluation (issue 15): grasps per second, 2-worker speedup, Dask vs processes.
+
+    python benchmarks/batch.py [--num N] [--quick] [--out FILE]
+
+The workload is :func:`drake_grasp.batch.perturbation_study` of the paper example (9 contacts,
+8 actuators: "paper-hand-size" grasps), each grasp evaluated for force closure (Proposition 1),
+Problem 6 and the active ε over the 12 axis directions (:func:`drake_grasp.batch.evaluate_grasps`'s
+default metrics). Measured in one run:
+
+* ``serial``: ``workers=1`` (in this process, no pool);
+* ``process_2``: ``backend="process", workers=2`` (spawned processes: the time includes their
+  start-up, reported on its own as ``process_startup_s``);
+* ``dask_2``: ``backend="dask"`` on a ``LocalCluster(n_workers=2, threads_per_worker=1)`` made
+  beforehand (its start-up is ``dask_cluster_startup_s``, not in the run's time);
+* ``profile``: where one grasp's time goes in one process (decompose, closure, Problem 6,
+  active ε, making the grasp), and the solves per grasp with their mean time.
+
+Keys: ``batch_grasps_per_s`` (the 2-process rate), ``batch_speedup_2_workers`` (process_2 over
+serial), ``dask_over_process`` (Dask's rate over the process backend's, 1.0 = equal), with the
+issue's targets beside them. Writes JSON (default ``benchmarks/batch_results.json``; not for
+committing) and prints a summary. The 2-core machine may be shared: ``load_average`` is recorded.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import platform
+import sys
+import tempfile
+import time
+
+import numpy as np
+
+TARGETS = {"batch_grasps_per_s": ">= 500 on 2 cores", "batch_speedup_2_workers": ">= 1.8",
+           "dask_over_process": "within 20 % (>= 0.8)"}
+
+
+def _profile(study, n: int) -> dict:
+    """Per-grasp time by part, in this process, with programs built once as the batch workers use them."""
+    from drake_grasp.problems import ForceProgram, force_closure
+    from drake_grasp.quality import ResistanceProgram, active_epsilon, axis_directions
+    from drake_grasp.subspaces import decompose
+
+    options = {"equilibrate_enable": 0, "iterative_refinement_enable": 0}  # batch.py's resistance settings
+    grasp0, w0 = study(0)
+    sub0 = decompose(grasp0)
+    p6 = ForceProgram(grasp0.num_contacts, grasp0.num_actuators, problem=6, fast=True, mu=grasp0.mu,
+                      num_passive_internal=sub0.V_PI.shape[1])
+    res = ResistanceProgram(grasp0, w0, solver_options=options, subspaces=sub0)
+    parts = dict.fromkeys(("make_grasp", "decompose", "closure", "problem6", "active_epsilon"), 0.0)
+    for i in range(n + 5):
+        t0 = time.perf_counter()
+        grasp, w = study(i)
+        t1 = time.perf_counter()
+        sub = decompose(grasp)
+        t2 = time.perf_counter()
+        force_closure(grasp, subspaces=sub)
+        t3 = time.perf_counter()
+        p6.update(grasp.G, grasp.H, w, sub.V_PI, grasp.tau_min, grasp.tau_max)
+        _, ok, info, _ = p6.solve()
+        t4 = time.perf_counter()
+        active_epsilon(grasp, w, program=res, subspaces=sub, holds_w_ext=(ok, info.status))
+        t5 = time.perf_counter()
+        if i >= 5:  # the first five warm up
+            for k, dt in zip(parts, (t1 - t0, t2 - t1, t3 - t2, t4 - t3, t5 - t4), strict=True):
+                parts[k] += dt
+    D = axis_directions() * np.r_[[0.05] * 3, [1.0] * 3]
+    reps = max(5, n // 10)
+    t0 = time.perf_counter()
+    for _ in range(reps):
+        for d in D:
+            res.solve(d)
+    solve_ms = 1e3 * (time.perf_counter() - t0) / (reps * len(D))
+    total = sum(parts.values())
+    return {"grasps": n, "ms_per_grasp": 1e3 * total / n,
+            "ms_per_grasp_by_part": {k: 1e3 * v / n for k, v in parts.items()},
+            "resistance_solve_ms": solve_ms,
+            "solves_per_grasp": {"closure": 1, "problem6": 1, "active_epsilon": 12,
+                                 "note": "the check that w_ext alone is held reuses Problem 6's answer"}}
+
+
+def main(argv=None) -> dict:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("--num", type=int, default=3000, help="grasps per backend run")
+    ap.add_argument("--quick", action="store_true", help="tiny counts (a smoke test, not a measurement)")
+    ap.add_argument("--chunk-size", type=int, default=64)
+    ap.add_argument("--out", default=os.path.join(os.path.dirname(os.path.abspath(__file__)), "batch_results.json"))
+    args = ap.parse_args(argv)
+    num = 40 if args.quick else args.num
+
+    from drake_grasp.batch import evaluate_grasps, perturbation_study, read_table
+    from drake_grasp.example import paper_example
+
+    grasp, w = paper_example()
+    study = perturbation_study(grasp, w, num, seed=0)
+    res = {"machine": {"cpu": platform.processor() or platform.machine(), "cores": os.cpu_count(),
+                       "python": sys.version.split()[0], "load_average_before": list(os.getloadavg())},
+           "num": num, "chunk_size": args.chunk_size, "targets": TARGETS}
+    with tempfile.TemporaryDirectory() as tmp:
+        runs = {}
+        tables = {}
+        for name, kwargs in (("serial", {"workers": 1}), ("process_2", {"workers": 2})):
+            out = os.path.join(tmp, f"{name}.parquet")
+            s = evaluate_grasps(study, out=out, chunk_size=args.chunk_size, progress=False, **kwargs)
+            runs[name] = {"seconds": s["seconds"], "grasps_per_s": s["grasps_per_s"], "errors": s["errors"]}
+            tables[name] = read_table(out)
+        # process start-up alone: a 2-grasp run through a fresh pool of 2
+        t0 = time.perf_counter()
+        evaluate_grasps(study, num=2, workers=2, chunk_size=1, progress=False)
+        res["process_startup_s"] = time.perf_counter() - t0
+        try:
+            from dask.distributed import Client, LocalCluster
+        except ImportError:
+            runs["dask_2"] = None
+        else:
+            t0 = time.perf_counter()
+            cluster = LocalCluster(n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None)
+            client = Client(cluster)
+            client.submit(sum, [1, 2]).result()
+            res["dask_cluster_startup_s"] = time.perf_counter() - t0
+            try:
+                out = os.path.join(tmp, "dask_2.parquet")
+                s = evaluate_grasps(study, backend="dask", client=client, out=out, chunk_size=args.chunk_size,
+                                    progress=False)
+                runs["dask_2"] = {"seconds": s["seconds"], "grasps_per_s": s["grasps_per_s"], "errors": s["errors"]}
+                tables["dask_2"] = read_table(out)
+            finally:
+                client.close()
+                cluster.close()
+    ref = tables["serial"]
+    res["results_equal_serial"] = {
+        k: bool(all(np.allclose(t[c], ref[c], rtol=1e-9, equal_nan=True) if t[c].dtype.kind == "f"
+                    else np.array_equal(t[c], ref[c]) for c in ref))
+        for k, t in tables.items() if k != "serial"}
+    res["runs"] = runs
+    res["batch_grasps_per_s"] = runs["process_2"]["grasps_per_s"]
+    res["batch_grasps_per_s_serial"] = runs["serial"]["grasps_per_s"]
+    res["batch_speedup_2_workers"] = runs["process_2"]["grasps_per_s"] / runs["serial"]["grasps_per_s"]
+    steady = runs["process_2"]["seconds"] - res["process_startup_s"]
+    res["batch_speedup_2_workers_without_startup"] = runs["serial"]["seconds"] / steady if steady > 0 else None
+    if runs.get("dask_2"):
+        res["dask_over_process"] = runs["dask_2"]["grasps_per_s"] / runs["process_2"]["grasps_per_s"]
+    res["profile"] = _profile(study, 20 if args.quick else 300)
+    res["machine"]["load_average_after"] = list(os.getloadavg())
+    with open(args.out, "w") as f:
+        json.dump(res, f, indent=2)
+    print(json.dumps({k: res[k] for k in res if k not in ("machine", "targets")}, indent=2))
+    return res
+
+
+if __name__ == "__main__":
+    main()
