@@ -18,7 +18,9 @@ default metrics). Measured in one run:
 Keys: ``batch_grasps_per_s`` (the 2-process rate), ``batch_speedup_2_workers`` (process_2 over
 serial), ``dask_over_process`` (Dask's rate over the process backend's, 1.0 = equal), with the
 issue's targets beside them. Writes JSON (default ``benchmarks/batch_results.json``; not for
-committing) and prints a summary. The 2-core machine may be shared: ``load_average`` is recorded.
+committing) and prints a summary. The 2-core machine may be shared: the load average before and
+after, and each run's CPU seconds over wall seconds (``cpu_per_wall``: ~2 for two busy workers
+that had both cores) are recorded.
 """
 
 from __future__ import annotations
@@ -27,6 +29,7 @@ import argparse
 import json
 import os
 import platform
+import resource
 import sys
 import tempfile
 import time
@@ -103,8 +106,14 @@ def main(argv=None) -> dict:
         tables = {}
         for name, kwargs in (("serial", {"workers": 1}), ("process_2", {"workers": 2})):
             out = os.path.join(tmp, f"{name}.parquet")
+            cpu0, kids0 = time.process_time(), resource.getrusage(resource.RUSAGE_CHILDREN)
             s = evaluate_grasps(study, out=out, chunk_size=args.chunk_size, progress=False, **kwargs)
-            runs[name] = {"seconds": s["seconds"], "grasps_per_s": s["grasps_per_s"], "errors": s["errors"]}
+            kids1 = resource.getrusage(resource.RUSAGE_CHILDREN)
+            cpu = (time.process_time() - cpu0) + (kids1.ru_utime + kids1.ru_stime - kids0.ru_utime - kids0.ru_stime)
+            # CPU seconds of this process and its (reaped) workers: cpu / seconds near the worker
+            # count means the run had its cores; well below it, the cores were busy with others.
+            runs[name] = {"seconds": s["seconds"], "grasps_per_s": s["grasps_per_s"], "errors": s["errors"],
+                          "cpu_seconds": cpu, "cpu_per_wall": cpu / s["seconds"]}
             tables[name] = read_table(out)
         # process start-up alone: a 2-grasp run through a fresh pool of 2
         t0 = time.perf_counter()

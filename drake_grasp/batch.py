@@ -29,6 +29,7 @@ The Dask and pyarrow pieces, and tqdm's progress bar, come with the ``scale`` ex
 
 from __future__ import annotations
 
+import contextlib
 import itertools
 import logging
 import os
@@ -41,7 +42,7 @@ import numpy as np
 from drake_grasp.errors import GraspInputError
 from drake_grasp.grasp import GraspModel
 from drake_grasp.problems import ForceProgram, force_closure
-from drake_grasp.quality import AXIS_LABELS, ResistanceProgram, active_epsilon, grasp_quality
+from drake_grasp.quality import AXIS_LABELS, ResistanceProgram, active_epsilon, default_torque_scale, grasp_quality
 from drake_grasp.subspaces import decompose
 
 __all__ = [
@@ -129,12 +130,13 @@ class _Worker:
         x, success, info, _ = fp.solve()
         return success, (fp.cost_at(x) if success else float("nan")), info.status
 
-    def epsilon(self, grasp, sub, w, holds=None):
+    def epsilon(self, grasp, sub, w, holds=None, torque_scale=None):
         if self.res is None:
             self.res = ResistanceProgram(grasp, w, solver=self.solver, solver_options=_BATCH_OPTIONS, subspaces=sub)
-        return active_epsilon(grasp, w, program=self.res, subspaces=sub, holds_w_ext=holds)
+        return active_epsilon(grasp, w, program=self.res, subspaces=sub, holds_w_ext=holds,
+                              torque_scale=torque_scale)
 
-    def row(self, item, w_default, cols) -> dict:
+    def row(self, item, w_default, torque_scale=None) -> dict:
         grasp, w = _as_grasp(item, w_default)
         row = {"num_contacts": grasp.num_contacts}
         m = self.metrics
@@ -155,7 +157,7 @@ class _Worker:
             if ok or "Infeasible" in status:
                 holds = (ok, status)
         if "active_epsilon" in m:
-            e = self.epsilon(grasp, sub, w, holds)
+            e = self.epsilon(grasp, sub, w, holds, torque_scale)
             row.update(active_epsilon=e.epsilon, active_epsilon_label=e.label,
                        active_epsilon_feasible=bool(e.feasible.all()))
             row.update({f"resistance_{k}": v for k, v in e.per_direction().items()})
@@ -176,7 +178,7 @@ def _quiet(record) -> bool:
 _QUIET = _quiet
 
 
-def _evaluate_chunk(source, start: int, stop: int, metrics, w_ext, solver) -> dict:
+def _evaluate_chunk(source, start: int, stop: int, metrics, w_ext, solver, torque_scale=None) -> dict:
     """Evaluates grasps start..stop-1 of ``source`` (a callable of the index, or the chunk's own items).
 
     Returns the chunk's columns as numpy arrays. The per-process worker (programs built once)
@@ -195,7 +197,7 @@ def _evaluate_chunk(source, start: int, stop: int, metrics, w_ext, solver) -> di
             row = {"index": i, "error": ""}
             try:
                 item = source(i) if callable(source) else source[k]
-                row.update(worker.row(item, w_ext, cols))
+                row.update(worker.row(item, w_ext, torque_scale))
             except Exception as exc:  # recorded, never raised: one bad grasp must not end a batch
                 row["error"] = f"{type(exc).__name__}: {exc}"[:200]
             rows.append(row)
@@ -280,7 +282,8 @@ def _progress(total, enabled):
 
 def evaluate_grasps(grasps_or_configurations, *, metrics=("closure", "problem6", "active_epsilon"), w_ext=None,
                     num: int | None = None, workers: int = 1, backend: str = "process", out=None,
-                    chunk_size: int = 64, progress: bool = True, client=None, solver: str = "clarabel") -> dict:
+                    chunk_size: int = 64, progress: bool = True, client=None, solver: str = "clarabel",
+                    torque_scale: float | None = None) -> dict:
     """Evaluates many grasps; streams one row per grasp to ``out``; returns a summary.
 
     Args:
@@ -301,6 +304,9 @@ def evaluate_grasps(grasps_or_configurations, *, metrics=("closure", "problem6",
         chunk_size: grasps per task. progress: a tqdm bar when tqdm is installed.
         client: a ``dask.distributed.Client`` for ``backend="dask"`` (default: a LocalCluster).
         solver: "clarabel" (default), "scs" or "csdp".
+        torque_scale: L [m] of the active ε's scaled metric for every grasp (default: each
+            grasp's own :func:`~drake_grasp.quality.default_torque_scale`; give one L to compare
+            the ε of many grasps on one scale). The per-axis resistances are in N·m / N either way.
 
     Returns:
         dict: ``num``, ``errors`` (rows with an error), ``seconds``, ``grasps_per_s``, ``out``,
@@ -341,7 +347,7 @@ def evaluate_grasps(grasps_or_configurations, *, metrics=("closure", "problem6",
     def task_args(b):
         start, stop = b
         src = source if callable(source) else source[start:stop]
-        return (src, start, stop, metrics, w_ext, solver)
+        return (src, start, stop, metrics, w_ext, solver, torque_scale)
 
     bar = _progress(total, progress)
     errors = 0
@@ -372,13 +378,30 @@ def evaluate_grasps(grasps_or_configurations, *, metrics=("closure", "problem6",
             "metrics": list(metrics), "columns": list(_columns(metrics))}
 
 
+@contextlib.contextmanager
+def _one_blas_thread():
+    """Sets OMP/OpenBLAS/MKL threads to 1 (where the caller has not) for the worker processes started inside.
+
+    Every worker is one process on one core; a BLAS pool per worker only oversubscribes them.
+    """
+    keys = ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS")
+    added = [k for k in keys if k not in os.environ]
+    for k in added:
+        os.environ[k] = "1"
+    try:
+        yield
+    finally:
+        for k in added:
+            os.environ.pop(k, None)
+
+
 def _run_pool(bounds, task_args, take, workers):
     import multiprocessing
     from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
 
     # spawn rather than fork: a forked copy of a process with pydrake and BLAS threads is not safe.
     ctx = multiprocessing.get_context("spawn")
-    with ProcessPoolExecutor(max_workers=workers, mp_context=ctx) as pool:
+    with _one_blas_thread(), ProcessPoolExecutor(max_workers=workers, mp_context=ctx) as pool:
         pending = set()
         it = iter(bounds)
         for b in it:
@@ -399,7 +422,8 @@ def _run_dask(bounds, task_args, take, workers, client):
     own = client is None
     cluster = None
     if own:
-        cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True, dashboard_address=None)
+        with _one_blas_thread():
+            cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True, dashboard_address=None)
         client = Client(cluster)
     try:
         window = 2 * max(1, sum(client.nthreads().values()))
@@ -531,9 +555,9 @@ def evaluate_perturbations(num: int = 10_000, workers: int = 1, backend: str = "
 
     Perturbs :func:`~drake_grasp.example.paper_example` (``mu``, its torque limits, its weight
     as w_ext) ``num`` times (:func:`perturbation_study`), evaluates closure, Problem 6 and the
-    active ε (:func:`evaluate_grasps`) to ``out`` (default ``perturbations.parquet``, or
-    ``.npz`` without pyarrow), and writes :func:`plot_batch_histograms` to ``figure_path`` if
-    given.
+    active ε (:func:`evaluate_grasps`; torques scaled by the nominal grasp's L for all) to
+    ``out`` (default ``perturbations.parquet``, or ``.npz`` without pyarrow), and writes
+    :func:`plot_batch_histograms` to ``figure_path`` if given.
 
     Returns:
         The :func:`evaluate_grasps` summary plus ``stats``: per metric the count of finite
@@ -546,7 +570,7 @@ def evaluate_perturbations(num: int = 10_000, workers: int = 1, backend: str = "
     if out is None:
         out = "perturbations.parquet" if _table_format("x.parquet") == "parquet" else "perturbations.npz"
     summary = evaluate_grasps(study, workers=workers, backend=backend, out=out, chunk_size=chunk_size,
-                              progress=progress, client=client)
+                              progress=progress, client=client, torque_scale=default_torque_scale(grasp))
     table = read_table(out)
     stats = {}
     for key in ("closure_margin", "problem6_cost", "active_epsilon"):

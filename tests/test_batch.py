@@ -121,10 +121,11 @@ def test_item_forms_and_shared_w_ext(tmp_path):
     grasp, w = paper_example()
     items = [grasp, (grasp.with_mu(0.8), 1.5 * w), (grasp.G, grasp.H, 1.2, grasp.tau_min, grasp.tau_max)]
     out = tmp_path / "forms.parquet"
-    evaluate_grasps(items, w_ext=w, metrics=("active_epsilon",), out=out, progress=False)
+    evaluate_grasps(items, w_ext=w, metrics=("active_epsilon",), out=out, progress=False, torque_scale=0.1)
     table = read_table(out)
-    expected = [active_epsilon(grasp, w).epsilon, active_epsilon(grasp.with_mu(0.8), 1.5 * w).epsilon,
-                active_epsilon(grasp.with_mu(1.2), w).epsilon]
+    expected = [active_epsilon(grasp, w, torque_scale=0.1).epsilon,
+                active_epsilon(grasp.with_mu(0.8), 1.5 * w, torque_scale=0.1).epsilon,
+                active_epsilon(grasp.with_mu(1.2), w, torque_scale=0.1).epsilon]
     np.testing.assert_allclose(table["active_epsilon"], expected, rtol=1e-6)
     assert "closure_margin" not in table
 
