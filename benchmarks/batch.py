@@ -42,7 +42,8 @@ TARGETS = {"batch_grasps_per_s": ">= 500 on 2 cores", "batch_speedup_2_workers":
 
 def _profile(study, n: int) -> dict:
     """Per-grasp time by part, in this process, with programs built once as the batch workers use them."""
-    from drake_grasp.problems import ForceProgram, force_closure
+    from drake_grasp.analysis import force_closure
+    from drake_grasp.programs import ForceProgram
     from drake_grasp.quality import ResistanceProgram, active_epsilon, axis_directions
     from drake_grasp.subspaces import decompose
 

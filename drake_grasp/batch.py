@@ -39,9 +39,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from drake_grasp.analysis import active_force_closure, force_closure
 from drake_grasp.errors import GraspInputError
 from drake_grasp.grasp import GraspModel
-from drake_grasp.problems import ForceProgram, force_closure
+from drake_grasp.programs import ForceProgram
 from drake_grasp.quality import AXIS_LABELS, ResistanceProgram, active_epsilon, default_torque_scale, grasp_quality
 from drake_grasp.subspaces import decompose
 
@@ -145,8 +146,6 @@ class _Worker:
             c = force_closure(grasp, solver=self.solver, subspaces=sub)
             row.update(closure_closed=c.closed, closure_margin=c.margin)
         if "active_closure" in m:
-            from drake_grasp.problems import active_force_closure
-
             c = active_force_closure(grasp, solver=self.solver, subspaces=sub)
             row.update(active_closure_closed=c.closed, active_closure_margin=c.margin)
         holds = None

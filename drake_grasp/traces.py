@@ -15,22 +15,21 @@ and :mod:`drake_grasp.figures` marks infeasible iterates with hollow markers.
 
 :func:`solve_problem6_reduced` is Problem 6 as the paper writes it, over
 z_AI instead of over x with ``V_PI^T x = 0`` (the paper's Remark 1); its
-trace is problem "6z". :func:`_to_jsonable` lives here because
-:meth:`IterationTrace.to_dict` is its first user in the import order
-(traces <- report <- figures).
+trace is problem "6z". :meth:`IterationTrace.to_dict` makes its arrays JSON-friendly with
+:func:`drake_grasp.export.to_jsonable`.
 """
 
 from __future__ import annotations
 
-import math
 import time
 from dataclasses import dataclass
 
 import numpy as np
-from pydrake.solvers import MathematicalProgram
 
+from drake_grasp.analysis import ForceSolution, optimize_forces
+from drake_grasp.export import to_jsonable
 from drake_grasp.grasp import GraspModel, friction_cone_ratio
-from drake_grasp.problems import ForceProgram, ForceSolution, optimize_forces
+from drake_grasp.programs import ForceProgram, ReducedForceProgram
 from drake_grasp.solvers import make_solver, solve_info
 from drake_grasp.subspaces import Subspaces, decompose
 
@@ -45,28 +44,6 @@ TRACE_METHOD = (
     "Clarabel re-solved from scratch with max_iter = k (k = 0..K) on the same MathematicalProgram; "
     "Drake returns the capped iterate (kIterationLimit)."
 )
-
-
-def _to_jsonable(value):
-    """Numpy scalars/arrays, tuples and non-finite floats → JSON-friendly Python values."""
-    if isinstance(value, dict):
-        return {str(k): _to_jsonable(v) for k, v in value.items()}
-    if isinstance(value, (list, tuple)):
-        return [_to_jsonable(v) for v in value]
-    if isinstance(value, np.ndarray):
-        return _to_jsonable(value.tolist())
-    if isinstance(value, (np.bool_, bool)):
-        return bool(value)
-    if isinstance(value, (np.integer,)):
-        return int(value)
-    if isinstance(value, (float, np.floating)):
-        v = float(value)
-        if math.isnan(v):
-            return None
-        if math.isinf(v):
-            return "inf" if v > 0 else "-inf"
-        return v
-    return value
 
 
 @dataclass(frozen=True)
@@ -115,7 +92,7 @@ class IterationTrace:
 
     def to_dict(self) -> dict:
         """JSON-friendly view (arrays as lists)."""
-        return _to_jsonable({
+        return to_jsonable({
             "problem": str(self.problem),
             "iterations": self.iterations,
             "cost": self.cost,
@@ -228,29 +205,13 @@ def _trace_from_rows(problem, rows, K, final, final_cost, replay) -> IterationTr
     )
 
 
-def _reduced_program(grasp: GraspModel, w: np.ndarray, sub: Subspaces):
+def _reduced_program(grasp: GraspModel, w: np.ndarray, sub: Subspaces) -> ReducedForceProgram:
     """Problem 6 as the paper writes it: variables z_AI (l = dim U_AI), x = x0 + V_AI z."""
-    x0 = -np.linalg.pinv(grasp.G) @ w
-    V = sub.V_AI
-    n, q, dim_ai = grasp.num_contacts, grasp.num_actuators, V.shape[1]
-    prog = MathematicalProgram()
-    z = prog.NewContinuousVariables(dim_ai, "z_AI")
-    s = prog.NewContinuousVariables(1, "s_tau")
-    prog.AddLinearCost([1.0], 0.0, s)
-    A = np.zeros((1 + q, 1 + dim_ai))
-    A[0, 0] = 1.0
-    A[1:, 1:] = grasp.H @ V
-    b = np.concatenate([[0.0], grasp.H @ x0])
-    prog.AddLorentzConeConstraint(A, b, np.concatenate([s, z])).evaluator().set_description("||H x|| <= s_tau")
-    for i in range(n):
-        M = np.array([[0.0, 0.0, grasp.mu[i]], [1.0, 0.0, 0.0], [0.0, 1.0, 0.0]])
-        c = prog.AddLorentzConeConstraint(M @ V[3 * i : 3 * i + 3], M @ x0[3 * i : 3 * i + 3], z)
-        c.evaluator().set_description(f"friction cone {i}")
-    if grasp.has_torque_limits and q:
-        HV = grasp.H @ V
-        prog.AddLinearConstraint(HV, grasp.tau_min - grasp.H @ x0, grasp.tau_max - grasp.H @ x0,
-                                 z).evaluator().set_description("joint torque limits")
-    return prog, z, x0, V
+    fp = ReducedForceProgram(grasp.num_contacts, grasp.num_actuators, mu=grasp.mu,
+                             torque_limits=grasp.has_torque_limits, num_passive_internal=sub.V_PI.shape[1],
+                             num_active_internal=sub.V_AI.shape[1])
+    fp.update_reduced(grasp.H, sub.V_AI, grasp.object_force(w), grasp.tau_min, grasp.tau_max)
+    return fp
 
 
 def solve_problem6_reduced(grasp: GraspModel, w_ext, *, subspaces: Subspaces | None = None,
@@ -265,13 +226,13 @@ def solve_problem6_reduced(grasp: GraspModel, w_ext, *, subspaces: Subspaces | N
     """
     w = grasp.check_wrench(w_ext)
     sub = subspaces if subspaces is not None else decompose(grasp)
-    prog, z, x0, V = _reduced_program(grasp, w, sub)
+    fp = _reduced_program(grasp, w, sub)
     s, opts = make_solver(solver, solver_options)
     t0 = time.perf_counter()
-    result = s.Solve(prog, None, opts)
+    result = s.Solve(fp.prog, None, opts)
     wall = time.perf_counter() - t0
     info = solve_info(solver, result)
-    x = x0 + V @ result.GetSolution(z) if info.success else np.full(grasp.num_forces, np.nan)
+    x = fp.invert(result.GetSolution(fp.z)) if info.success else np.full(grasp.num_forces, np.nan)
     tau = grasp.H @ x
     return {
         "success": info.success,
@@ -284,7 +245,7 @@ def solve_problem6_reduced(grasp: GraspModel, w_ext, *, subspaces: Subspaces | N
         "max_cone_ratio": float(np.max(friction_cone_ratio(x))) if info.success else float("nan"),
         "iterations": info.iterations,
         "solve_time": wall,
-        "num_variables": prog.num_vars(),
+        "num_variables": fp.prog.num_vars(),
         "passive_internal_norm": float(np.linalg.norm(sub.V_PI.T @ x)) if info.success else float("nan"),
     }
 
@@ -293,9 +254,9 @@ def _reduced_trace(grasp, w, sub, solver_options, max_iterations) -> IterationTr
     final = solve_problem6_reduced(grasp, w, subspaces=sub, solver_options=solver_options)
     if not final["success"]:
         raise ValueError(f"Problem 6 (over z_AI) did not solve ({final['status']}); no trace to record")
-    prog, z, x0, V = _reduced_program(grasp, w, sub)
+    fp = _reduced_program(grasp, w, sub)
     K = final["iterations"] if max_iterations is None else min(final["iterations"], int(max_iterations))
-    rows = _capped_solves(prog, lambda r: x0 + V @ r.GetSolution(z), grasp, w, sub,
+    rows = _capped_solves(fp.prog, lambda r: fp.invert(r.GetSolution(fp.z)), grasp, w, sub,
                           lambda x: float(np.linalg.norm(grasp.H @ x)), K, solver_options)
     replay = float(np.max(np.abs(rows[-1][-1] - final["x"]))) if K == final["iterations"] else float("nan")
     return _trace_from_rows("6z", rows, final["iterations"], None, final["cost"], replay)

@@ -7,6 +7,7 @@ matplotlib.use("Agg")
 import numpy as np
 import pytest
 
+from drake_grasp.analysis import force_closure, optimize_forces
 from drake_grasp.batch import (
     evaluate_grasps,
     evaluate_perturbations,
@@ -17,7 +18,6 @@ from drake_grasp.batch import (
 from drake_grasp.errors import GraspInputError
 from drake_grasp.example import paper_example
 from drake_grasp.grasp import GraspModel
-from drake_grasp.problems import force_closure, optimize_forces
 from drake_grasp.quality import active_epsilon
 
 N = 40

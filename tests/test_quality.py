@@ -9,10 +9,10 @@ import pytest
 from scipy.optimize import linprog
 from scipy.spatial.transform import Rotation
 
+from drake_grasp.analysis import active_feasibility
 from drake_grasp.errors import GraspInputError
 from drake_grasp.example import paper_example
 from drake_grasp.grasp import GraspModel, contact_frame_from_normal, contact_grasp_block
-from drake_grasp.problems import active_feasibility
 from drake_grasp.quality import (
     AXIS_LABELS,
     ActiveEpsilon,
@@ -191,7 +191,7 @@ def test_quality_bad_input():
 
 
 @pytest.fixture(scope="module")
-def paper():
+def paper_grasp():
     return paper_example()
 
 
@@ -205,10 +205,10 @@ def _bisect(holds, lo, hi, tol=1e-6):
 
 
 @pytest.mark.parametrize("sign", [1.0, -1.0])
-def test_resistance_matches_problem2_bisection(paper, sign):
+def test_resistance_matches_problem2_bisection(paper_grasp, sign):
     # Along d = ±w/|w|, holding w + t d is holding k w with k = 1 ± t/|w|; Problem 2
     # (active_feasibility, the same feasible set) flips where k leaves its interval.
-    grasp, w = paper
+    grasp, w = paper_grasp
     wn = np.linalg.norm(w)
     r = active_wrench_resistance(grasp, w, sign * w / wn)
     assert r.success and r.feasible and not r.capped
@@ -219,8 +219,8 @@ def test_resistance_matches_problem2_bisection(paper, sign):
     assert np.all(r.tau <= grasp.tau_max + 1e-6) and np.all(r.tau >= grasp.tau_min - 1e-6)
 
 
-def test_passive_at_least_active(paper):
-    grasp, w = paper
+def test_passive_at_least_active(paper_grasp):
+    grasp, w = paper_grasp
     act = active_epsilon(grasp, w)
     pas = active_epsilon(grasp, w, passive=True)
     assert np.all(pas.t >= act.t - 1e-6 * np.maximum(1.0, act.t))
@@ -230,16 +230,16 @@ def test_passive_at_least_active(paper):
 
 
 @pytest.mark.skipif("scs" not in available_solvers(), reason="SCS not available")
-def test_clarabel_and_scs_agree(paper):
-    grasp, w = paper
+def test_clarabel_and_scs_agree(paper_grasp):
+    grasp, w = paper_grasp
     a = active_epsilon(grasp, w, solver="clarabel")
     b = active_epsilon(grasp, w, solver="scs")
     np.testing.assert_allclose(b.t, a.t, rtol=1e-4)
 
 
-def test_axis_resistance_symmetry(paper):
-    # The paper hand is symmetric under a 90° turn about z and a mirror in x and y.
-    grasp, w = paper
+def test_axis_resistance_symmetry(paper_grasp):
+    # The paper_grasp hand is symmetric under a 90° turn about z and a mirror in x and y.
+    grasp, w = paper_grasp
     e = active_epsilon(grasp, w)
     per = e.per_direction()
     for a, b in (("+tx", "-tx"), ("+tx", "+ty"), ("+tz", "-tz"), ("+fx", "-fy"), ("+fx", "+fy")):
@@ -258,15 +258,15 @@ def test_infeasible_at_zero_reports_zero():
     assert e.epsilon == 0.0 and not e.feasible.any()
 
 
-def test_cap_binds_without_torque_limits(paper):
-    grasp, w = paper
+def test_cap_binds_without_torque_limits(paper_grasp):
+    grasp, w = paper_grasp
     free = GraspModel(grasp.G, grasp.H, grasp.mu)  # no torque limits: active closure is unbounded
     r = active_wrench_resistance(free, w, [0, 0, 0, 1, 0, 0], t_max=500.0)
     assert r.capped and r.t == pytest.approx(500.0, rel=1e-6)
 
 
-def test_program_reuse_matches_fresh(paper):
-    grasp, w = paper
+def test_program_reuse_matches_fresh(paper_grasp):
+    grasp, w = paper_grasp
     prog = ResistanceProgram(grasp, w)
     other = grasp.with_mu(0.8)
     prog.update(other, 2 * w)
@@ -276,8 +276,8 @@ def test_program_reuse_matches_fresh(paper):
     np.testing.assert_allclose(reused.t, fresh.t, rtol=1e-6)
 
 
-def test_mu_safety_lowers_resistance(paper):
-    grasp, w = paper
+def test_mu_safety_lowers_resistance(paper_grasp):
+    grasp, w = paper_grasp
     a = active_wrench_resistance(grasp, w, [0, 0, 0, 1, 0, 0])
     b = active_wrench_resistance(grasp, w, [0, 0, 0, 1, 0, 0], mu_safety=1.3)
     assert b.t < a.t
@@ -293,8 +293,8 @@ def test_direction_sets():
     assert D.shape == (12, 6) and D[1, 0] == -1 and D[11, 5] == -1
 
 
-def test_array_directions_scaled(paper):
-    grasp, w = paper
+def test_array_directions_scaled(paper_grasp):
+    grasp, w = paper_grasp
     e = active_epsilon(grasp, w, directions=np.array([[0, 0, 2.0, 0, 0, 0], [0, 0, 0, 3.0, 0, 0]]))
     axes = active_epsilon(grasp, w)
     np.testing.assert_allclose(e.t, [axes.t[AXIS_LABELS.index("+tz")], axes.t[AXIS_LABELS.index("+fx")]],
@@ -302,8 +302,8 @@ def test_array_directions_scaled(paper):
     assert e.kind == "array" and e.labels == ("d0", "d1")
 
 
-def test_resistance_bad_input(paper):
-    grasp, w = paper
+def test_resistance_bad_input(paper_grasp):
+    grasp, w = paper_grasp
     with pytest.raises(GraspInputError, match="direction must be nonzero"):
         active_wrench_resistance(grasp, w, np.zeros(6))
     with pytest.raises(GraspInputError, match="direction has non-finite"):
@@ -330,8 +330,8 @@ def test_resistance_bad_input(paper):
         active_epsilon(grasp, w, directions="sphere", num_samples=0)
 
 
-def test_plot_resistance(paper, tmp_path):
-    grasp, w = paper
+def test_plot_resistance(paper_grasp, tmp_path):
+    grasp, w = paper_grasp
     p = plot_resistance(active_epsilon(grasp, w), tmp_path / "axes.png")
     assert p.exists() and p.stat().st_size > 10_000
     e = active_epsilon(grasp, w, directions="sphere", num_samples=16)
