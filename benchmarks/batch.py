@@ -147,6 +147,8 @@ def main(argv=None) -> dict:
     res["runs"] = runs
     res["batch_grasps_per_s"] = runs["process_2"]["grasps_per_s"]
     res["batch_grasps_per_s_serial"] = runs["serial"]["grasps_per_s"]
+    # Robust to a shared machine: grasps per CPU second (x2 is what two free cores would give).
+    res["batch_grasps_per_cpu_s"] = {k: num / r["cpu_seconds"] for k, r in runs.items() if r and "cpu_seconds" in r}
     res["batch_speedup_2_workers"] = runs["process_2"]["grasps_per_s"] / runs["serial"]["grasps_per_s"]
     steady = runs["process_2"]["seconds"] - res["process_startup_s"]
     res["batch_speedup_2_workers_without_startup"] = runs["serial"]["seconds"] / steady if steady > 0 else None
