@@ -11,16 +11,20 @@ NaN metrics; nothing is raised for it.
 
 * Work is cut into chunks of ``chunk_size`` grasps; one worker evaluates one chunk with
   programs built once per worker process and updated per grasp (rebuilt only when the sizes
-  change), and returns the chunk's columns (a few hundred bytes a grasp; forces are not kept).
+  change), and returns the chunk's columns (~1.3 kB a grasp as numpy columns, most of it
+  the fixed-width error and status strings; forces are not kept).
   At most ``2 × workers`` chunks are in flight, so memory stays bounded whatever ``num``.
-* ``backend="process"``: :class:`concurrent.futures.ProcessPoolExecutor` (``workers=1`` runs
-  in this process). ``backend="dask"``: the same chunk function on a ``dask.distributed``
+* ``backend="process"``: :class:`concurrent.futures.ProcessPoolExecutor` with spawned
+  processes, one BLAS thread each (``workers=1`` runs in this process). Spawning re-imports
+  the caller's main module: a script must call :func:`evaluate_grasps` under
+  ``if __name__ == "__main__":``. Start-up is ~0.5-1 s for two workers (importing pydrake).
+  ``backend="dask"``: the same chunk function on a ``dask.distributed``
   Client: ``client=`` one you made (``Client("tcp://host:8786")`` for a real scheduler, whose
   workers need drake_grasp installed), or a ``LocalCluster(n_workers=workers,
   threads_per_worker=1)`` made and closed here.
 * Output: Parquet (pyarrow) streamed one row group per chunk, or, without pyarrow or for a path
-  ending ``.npz``, a NumPy ``.npz`` written at the end (the scalar columns are held in memory
-  until then: ~300 bytes a grasp). Rows are written as chunks finish (not in index order);
+  ending ``.npz``, a NumPy ``.npz`` written at the end (the columns are held in memory
+  until then: ~1.3 kB a grasp). Rows are written as chunks finish (not in index order);
   :func:`read_table` returns them sorted by ``index``.
 
 The Dask and pyarrow pieces, and tqdm's progress bar, come with the ``scale`` extra

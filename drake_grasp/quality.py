@@ -781,13 +781,16 @@ def active_epsilon(grasp: GraspModel, w_ext, *, directions="axes", num_samples: 
         r = program.solve(D[j])
         t[j], capped[j], feasible[j] = r.t, r.capped, r.feasible
         status.append(r.status)
-    if not feasible.any() and np.all(t == 0):
-        eps, arg = 0.0, 0
-    else:
+    unheld = (~feasible) & (t == 0)  # w_ext alone not held: every direction reports that
+    if unheld.any():
+        arg = int(np.flatnonzero(unheld)[0])
+        eps = 0.0
+    elif np.all(np.isfinite(t)):
+        arg = int(np.argmin(t))
+        eps = float(t[arg])
+    else:  # a solver failure somewhere: no minimum to trust
         arg = int(np.nanargmin(t)) if np.any(np.isfinite(t)) else 0
-        eps = float(t[arg]) if np.all(np.isfinite(t)) else (0.0 if np.any((~feasible) & (t == 0)) else float("nan"))
-        if np.any((~feasible) & (t == 0)):
-            arg = int(np.flatnonzero((~feasible) & (t == 0))[0])
+        eps = float("nan")
     return ActiveEpsilon(
         epsilon=eps, argmin=arg, label=labels[arg], t=t, torque_magnitude=t * np.linalg.norm(D[:, :3], axis=1),
         force_magnitude=t * np.linalg.norm(D[:, 3:], axis=1), directions=U, labels=labels, capped=capped,
