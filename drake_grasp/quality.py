@@ -326,8 +326,9 @@ def grasp_quality(grasp: GraspModel, *, num_edges: int = 8, torque_scale: float 
         each step (the sum's vertices are sums of the summands' vertices). Exact, but the
         vertex count and Qhull's time explode with the contact count: 9 contacts with 4 edges
         end at ~22,000 vertices after ~3 min (measured), 8 edges is out of reach.
-        ``"auto"`` (default) uses it while the candidate points stay under ``max_points_linf``
-        (e.g. up to ~4-5 contacts) and falls back to the search otherwise.
+        ``"auto"`` (default) uses it when ``(num_edges + 1)^n <= max_points_linf`` (at most that
+        many points ever reach Qhull: e.g. 3 contacts with 8 edges, 4 with 6) and the search
+        otherwise.
       - ``"search"``: the support-function formulation. A facet ``u·y = 1`` of P is a vertex u
         of the polar ``P° = {u : h_P(u) <= 1}``, ``h_P(u) = Σ_i max(0, max_k u·w_ik)``, at
         distance ``1/|u|``. From the 12 axis directions and the ``linf_starts`` L1-facet normals
@@ -373,8 +374,9 @@ def grasp_quality(grasp: GraspModel, *, num_edges: int = 8, torque_scale: float 
     elif linf:
         method = _check_linf_method(linf_method)
         verts = None
-        if method in ("auto", "exact"):
-            verts = _minkowski_vertices(W, rtol, max_points_linf if method == "auto" else None)
+        # auto: exact only when even the unreduced sum, (m + 1)^n points, is small.
+        if method == "exact" or (method == "auto" and float(m + 1) ** n <= max_points_linf):
+            verts = _minkowski_vertices(W, rtol, None)
         if verts is not None:
             num_inf, exact = int(verts.shape[0]), True
             eps_inf, vol_inf = _ball_and_volume(verts, rtol)[:2]
