@@ -822,9 +822,17 @@ def plot_resistance(result: ActiveEpsilon, path=None):
                                           (axes[1], slice(6, 12), "N", result.force_magnitude, "tab:blue")):
             vals = mags[sl]
             hatch = ["//" if c else "" for c in result.capped[sl]]
-            bars = ax.bar(result.labels[sl], vals, color=color, alpha=0.8)
-            for b, h in zip(bars, hatch, strict=True):
+            cap = result.capped[sl]
+            top = 1.3 * max([*vals[~cap], result.epsilon * (L if unit == "N·m" else 1.0)])
+            shown = np.where(cap, top / 1.05, vals) if cap.any() else vals  # a capped bar would dwarf the rest
+            bars = ax.bar(result.labels[sl], shown, color=color, alpha=0.8)
+            for b, h, c in zip(bars, hatch, cap, strict=True):
                 b.set_hatch(h)
+                if c:
+                    ax.text(b.get_x() + b.get_width() / 2, top / 1.05, "≥ t_max", ha="center", va="bottom",
+                            fontsize=7)
+            if cap.any():
+                ax.set_ylim(0, top)
             eps_unit = result.epsilon * (L if unit == "N·m" else 1.0)
             ax.axhline(eps_unit, color="k", ls="--", lw=1, label=f"active ε = {result.epsilon:.3g} N"
                        + (f" (= {eps_unit:.3g} N·m at L)" if unit == "N·m" else ""))
@@ -839,6 +847,9 @@ def plot_resistance(result: ActiveEpsilon, path=None):
         share = np.sum(result.directions[:, 3:] ** 2, axis=1)
         sc = ax.scatter(np.arange(order.size), result.t[order], c=share[order], cmap="viridis", vmin=0, vmax=1, s=14)
         fig.colorbar(sc, ax=ax, label="force share |u_f|² of the direction")
+        capped = np.flatnonzero(result.capped[order])
+        if capped.size:
+            ax.plot(capped, result.t[order][capped], "kx", ms=7, label="capped at t_max")
         ax.axhline(result.epsilon, color="k", ls="--", lw=1, label=f"active ε = {result.epsilon:.3g} N")
         ax.set_xlabel("direction (sorted by resistance)")
         ax.set_ylabel("resistance t [N]")
@@ -846,8 +857,8 @@ def plot_resistance(result: ActiveEpsilon, path=None):
         ax.legend(fontsize=8)
     caption = (f"Largest extra wrench t·d the grasp holds on top of w_ext ({mode} forces, friction cones, torque "
                f"limits), per direction d; torques scaled by L = {L:.3g} m. Look at the shortest bar/point: that "
-               f"direction (here {result.label}) is the active ε. Hatched: capped at t_max = {result.t_max:.3g} "
-               f"(unbounded there).")
+               f"direction (here {result.label}) is the active ε. {'Hatched' if result.kind == 'axes' else 'Crossed'}: "
+               f"capped at t_max = {result.t_max:.3g} (unbounded there).")
     fig.text(0.01, 0.01, textwrap.fill(caption, int(fig.get_figwidth() * 17)), fontsize=7, ha="left",
              va="bottom", color="0.25")
     fig.tight_layout(rect=(0, 0.12, 1, 1))
