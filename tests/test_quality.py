@@ -113,13 +113,15 @@ def test_epsilon_agrees_with_ray_shooting_lp():
         assert ray_length(W, d / np.linalg.norm(d)) >= q.epsilon_l1 * (1 - 1e-7)
 
 
-def test_linf_search_matches_exact_on_small_grasp():
-    grasp = sphere_grasp(TETRA, mu=0.8)
+@pytest.mark.parametrize("points, mu", [(TETRA, 0.8), pytest.param(TETRA + [(0, 0, -1)], 0.5, marks=pytest.mark.slow)])
+def test_linf_search_matches_exact_on_small_grasp(points, mu):
+    grasp = sphere_grasp(points, mu=mu)
     exact = grasp_quality(grasp, num_edges=4, linf_method="exact")
     search = grasp_quality(grasp, num_edges=4, linf_method="search")
     assert exact.linf_exact and exact.epsilon_linf > 0
     np.testing.assert_allclose(search.epsilon_linf, exact.epsilon_linf, rtol=1e-6)
-    assert exact.epsilon_l1 <= exact.epsilon_linf <= 4 * exact.epsilon_l1 + 1e-12
+    n = len(points)
+    assert exact.epsilon_l1 <= exact.epsilon_linf <= n * exact.epsilon_l1 + 1e-12
     assert exact.volume_linf >= exact.volume
 
 
