@@ -185,3 +185,23 @@ def test_evaluate_perturbations_and_histograms(tmp_path):
     assert stats["closed_fraction"] == 1.0 and stats["active_epsilon"]["finite"] == 12
     assert stats["active_epsilon"]["p05"] <= stats["active_epsilon"]["median"] <= stats["active_epsilon"]["p95"]
     assert len(plot_batch_histograms(out).axes) == 3
+
+
+@pytest.mark.slow
+def test_batch_benchmark_quick_writes_the_keys(tmp_path):
+    import json
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    script = Path(__file__).resolve().parents[1] / "benchmarks" / "batch.py"
+    out = tmp_path / "batch.json"
+    proc = subprocess.run([sys.executable, str(script), "--quick", "--out", str(out)], capture_output=True, text=True,
+                          timeout=300)
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    res = json.loads(out.read_text())
+    for key in ("batch_grasps_per_s", "batch_speedup_2_workers", "dask_over_process", "profile", "targets",
+                "batch_grasps_per_cpu_s", "process_startup_s"):
+        assert key in res, key
+    assert all(res["results_equal_serial"].values())
+    assert res["runs"]["serial"]["errors"] == 0
