@@ -4,4 +4,5 @@ import sys
 
 from drake_grasp.cli import main
 
-sys.exit(main())
+if __name__ == "__main__":  # batch workers are spawned processes: they import this module, not run it
+    sys.exit(main())
