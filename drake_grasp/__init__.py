@@ -21,6 +21,7 @@ from drake_grasp.analysis import (
     mu_threshold,
     optimize_forces,
 )
+from drake_grasp.batch import evaluate_grasps, evaluate_perturbations, perturbation_study, read_table
 from drake_grasp.closing import ClosedGrasp, close_hand
 from drake_grasp.comparison import SolverComparison, solver_comparison
 from drake_grasp.compliance import GraspCompliance
@@ -47,6 +48,15 @@ from drake_grasp.mjcf import Coupling
 from drake_grasp.prediction import CompliancePrediction, predict_contact_forces, predict_contact_history
 from drake_grasp.preload import closing_actuation_for_preload, closing_preload
 from drake_grasp.programs import ForceProgram, ReducedForceProgram
+from drake_grasp.quality import (
+    ActiveEpsilon,
+    GraspQuality,
+    ResistanceResult,
+    active_epsilon,
+    active_wrench_resistance,
+    grasp_quality,
+    plot_resistance,
+)
 from drake_grasp.report import GraspAnalysis, PaperReport, analyze_grasp, paper_report, simulation_verdict
 from drake_grasp.robust import RobustProblem6, RobustStep, optimize_forces_robust
 from drake_grasp.scene import BUILTIN_MODELS, GraspScene, make_grasp_scene, models_dir, object_weight_wrench
@@ -66,6 +76,10 @@ __all__ = [
     "ClosureReport", "FeasibilityReport", "ForceSolution", "force_closure", "active_force_closure",
     "active_feasibility", "mu_threshold", "optimize_forces", "ForceProgram", "ReducedForceProgram",
     "available_solvers", "fast_options", "solver_preset",
+    # grasp quality and scale
+    "GraspQuality", "grasp_quality", "ResistanceResult", "active_wrench_resistance", "ActiveEpsilon",
+    "active_epsilon", "plot_resistance", "evaluate_grasps", "evaluate_perturbations", "perturbation_study",
+    "read_table",
     # passive forces predicted
     "GraspCompliance", "CompliancePrediction", "predict_contact_forces", "predict_contact_history",
     "RobustProblem6", "RobustStep", "optimize_forces_robust",

@@ -12,6 +12,8 @@ Subcommands (the README's synopsis lists every option; ``tests/test_readme.py`` 
                                  [--disturbance-start T] [--unknown-disturbance] [--meshcat] [--wait]
                                  [--record FILE.html] [--json]
     drake-grasp compare-solvers [--mu MU] [--json]
+    drake-grasp evaluate [--num N] [--workers N] [--backend process|dask] [--scheduler ADDRESS] [--out FILE]
+                         [--figure FILE.png] [--mu MU] [--sigma-position M] [--sigma-normal RAD] [--seed S] [--json]
 
 MODEL is ``paper_hand``, ``three_finger_hand``, the path of a URDF/SDFormat file (then ``--object``
 names the object's body), or a third-party hand of :data:`drake_grasp.hands.HAND_MODELS`
@@ -91,6 +93,16 @@ def _positive(text: str) -> float:
         raise argparse.ArgumentTypeError(f"expected a positive number; got {text!r}") from None
     if not value > 0 or value == float("inf"):
         raise argparse.ArgumentTypeError(f"expected a positive number; got {text!r}")
+    return value
+
+
+def _count(text: str) -> int:
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a positive integer; got {text!r}") from None
+    if value < 1:
+        raise argparse.ArgumentTypeError(f"expected a positive integer; got {text!r}")
     return value
 
 
@@ -232,6 +244,30 @@ def build_parser() -> argparse.ArgumentParser:
                     "iterations and solve times.")
     cmp.add_argument("--mu", type=_positive, default=1.0, help="friction coefficient (default: %(default)s)")
     cmp.add_argument("--json", action="store_true", help="print JSON instead of text")
+
+    ev = sub.add_parser(
+        "evaluate", parents=[debug], help="a perturbation study: closure, Problem 6 and active epsilon of many grasps",
+        description="Perturbs the paper example's contact points and normals NUM times and evaluates each grasp's "
+                    "closure margin, Problem 6 cost and active epsilon (the least active wrench resistance over the "
+                    "12 axis directions), streamed to a table file (Parquet, or .npz without pyarrow), with a "
+                    "histogram figure. Errors are recorded per grasp, not raised. Needs the scale extra for Dask "
+                    "and Parquet: pip install \"drake_grasp[scale]\".")
+    ev.add_argument("--num", type=_count, default=10_000, help="number of perturbed grasps (default: %(default)s)")
+    ev.add_argument("--workers", type=_count, default=1, help="worker processes (default: %(default)s)")
+    ev.add_argument("--backend", choices=("process", "dask"), default="process",
+                    help="process pool on this machine, or a dask.distributed cluster (default: %(default)s)")
+    ev.add_argument("--scheduler", default=None, metavar="ADDRESS",
+                    help="with --backend dask: a running scheduler, e.g. tcp://host:8786 (default: a local cluster)")
+    ev.add_argument("--out", type=Path, default=Path("perturbations.parquet"), metavar="FILE",
+                    help="the table (.parquet or .npz; default: %(default)s)")
+    ev.add_argument("--figure", type=Path, default=None, metavar="FILE.png", help="write the histograms here")
+    ev.add_argument("--mu", type=_positive, default=1.0, help="friction coefficient (default: %(default)s)")
+    ev.add_argument("--sigma-position", type=_positive, default=2e-3, metavar="M",
+                    help="std of the contact-point perturbation [m] (default: %(default)s)")
+    ev.add_argument("--sigma-normal", type=_positive, default=0.05, metavar="RAD",
+                    help="std of the normal perturbation [rad] (default: %(default)s)")
+    ev.add_argument("--seed", type=int, default=0, help="random seed (default: %(default)s)")
+    ev.add_argument("--json", action="store_true", help="print the summary as JSON")
     return parser
 
 
@@ -566,7 +602,54 @@ def _cmd_compare(args) -> int:
     return 0
 
 
-_COMMANDS = {"demo": _cmd_demo, "analyze": _cmd_analyze, "simulate": _cmd_simulate, "compare-solvers": _cmd_compare}
+def _cmd_evaluate(args) -> int:
+    from drake_grasp.batch import evaluate_perturbations
+    from drake_grasp.export import to_jsonable
+
+    _check_output_file(args.out, "--out", (".parquet", ".npz"))
+    _check_output_file(args.figure, "--figure", (".png", ".pdf", ".svg"))
+    if args.scheduler is not None and args.backend != "dask":
+        raise ValueError("--scheduler needs --backend dask")
+    client = None
+    if args.backend == "dask" and args.scheduler is not None:
+        try:
+            from dask.distributed import Client
+        except ImportError as exc:
+            raise ValueError('the dask backend needs the scale extra: pip install "drake_grasp[scale]"') from exc
+        client = Client(args.scheduler, timeout="10s")
+    _progress(f"evaluating {args.num} perturbed grasps on {args.workers} worker(s), backend {args.backend}")
+    try:
+        summary = evaluate_perturbations(args.num, args.workers, args.backend, str(args.out),
+                                         None if args.figure is None else str(args.figure), mu=args.mu,
+                                         sigma_position=args.sigma_position, sigma_normal=args.sigma_normal,
+                                         seed=args.seed, progress=not args.json, client=client)
+    finally:
+        if client is not None:
+            client.close()
+    if args.json:
+        print(json.dumps(to_jsonable(summary), indent=2))
+        return 0
+    stats = summary["stats"]
+    print(f"{args.num} perturbed grasps of the paper example (sigma {args.sigma_position:g} m, "
+          f"{args.sigma_normal:g} rad) -> {args.out}")
+    print(f"  in force closure: {stats['closed_fraction']:.1%}; Problem 6 feasible: "
+          f"{stats['problem6_feasible_fraction']:.1%}")
+    for key, label in (("closure_margin", "closure margin"), ("problem6_cost", "Problem 6 cost [N*m]"),
+                       ("active_epsilon", "active epsilon [N]")):
+        st = stats[key]
+        print(f"  {label:22s} median {st['median']:.4g}  (5-95 %: {st['p05']:.4g} .. {st['p95']:.4g}; "
+              f"{st['finite']} finite)")
+    for key in ("errors", "num_errors"):
+        if key in summary:
+            print(f"  errors recorded: {summary[key] if isinstance(summary[key], int) else len(summary[key])}")
+            break
+    if "figure" in summary:
+        print(f"  figure: {summary['figure']}")
+    return 0
+
+
+_COMMANDS = {"demo": _cmd_demo, "analyze": _cmd_analyze, "simulate": _cmd_simulate, "compare-solvers": _cmd_compare,
+             "evaluate": _cmd_evaluate}
 
 
 def _one_line(exc: BaseException) -> str:

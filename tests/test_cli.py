@@ -369,3 +369,27 @@ def test_simulate_shadow_hand_short(capsys):
     assert s["all_finite"] and s["solve_failures"] == 0
     assert s["num_controller_contacts"] == len(hand["contacts"]["touching"])  # the controller runs at the closed grasp
     assert s["max_drift_m"] < 1e-3
+
+
+def test_evaluate_json_and_table(tmp_path, capsys):
+    out = tmp_path / "p.npz"
+    assert main(["evaluate", "--num", "12", "--out", str(out), "--json", "--seed", "3"]) == 0
+    summary = json.loads(capsys.readouterr().out)
+    stats = summary["stats"]
+    assert stats["closure_margin"]["finite"] == 12 and stats["closed_fraction"] == 1.0
+    assert 0 < stats["problem6_cost"]["median"] < 1.0 and stats["active_epsilon"]["median"] > 0
+    from drake_grasp.batch import read_table
+
+    table = read_table(out)
+    assert len(table["closure_margin"]) == 12
+
+
+@pytest.mark.parametrize("argv, match", [
+    (["evaluate", "--num", "0"], "expected a positive integer"),
+    (["evaluate", "--out", "x.csv"], "expected a file ending in .parquet or .npz"),
+    (["evaluate", "--scheduler", "tcp://127.0.0.1:1"], "--scheduler needs --backend dask"),
+])
+def test_evaluate_errors_are_one_line(argv, match, capsys):
+    assert main(argv) != 0
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and match in err[0]

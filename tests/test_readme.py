@@ -60,6 +60,6 @@ def _help_options(argv) -> set:
 
 def test_readme_synopsis_matches_help():
     synopsis = _synopsis()
-    assert set(synopsis) == {"", "demo", "analyze", "simulate", "compare-solvers"}
+    assert set(synopsis) == {"", "demo", "analyze", "simulate", "compare-solvers", "evaluate"}
     for command, options in synopsis.items():
         assert options == _help_options([command] if command else []), command
