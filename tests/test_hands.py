@@ -353,3 +353,35 @@ def test_a_urdf_hand_keeps_drakes_semantics_and_exposes_its_mimic(tmp_path, cach
     context = scene.create_context()
     X_WO = scene.plant.EvalBodyPoseInWorld(scene.plant.GetMyContextFromRoot(context), scene.object_body)
     assert X_WO.translation()[1] == pytest.approx(-0.0111 - 0.04)  # over the palm face, in the palm frame
+
+
+def test_controller_on_the_closed_shadow_grasp(closed_sphere):
+    """Couplings enter the controller's H (equal to coupled_grasp's), idle actuators are named and left
+    out of the reduced basis, so the fast path holds (no per-step SVDs); the first step is Problem 6."""
+    from drake_grasp.controller import WholeHandGraspController
+    from drake_grasp.couplings import coupled_grasp
+
+    scene, closed, context = closed_sphere
+    ctrl = WholeHandGraspController(scene.plant, scene.object_body, contacts=closed.contacts,
+                                    couplings=scene.couplings, grasp_positions=scene.q0)
+    cg = coupled_grasp(scene.plant, context, scene.object_body, couplings=scene.couplings, contacts=closed.contacts)
+    np.testing.assert_allclose(ctrl.nominal_grasp.H, cg.grasp.H, atol=1e-12)
+    assert set(ctrl.idle_actuators) == set(cg.idle_actuators) and ctrl.idle_actuators
+    assert ctrl.programs[6].form == "z" and ctrl.problem_order == (6, 5)
+    c = ctrl.CreateDefaultContext()
+    x = np.concatenate([scene.q0, np.zeros(scene.plant.num_velocities())])
+    ctrl.get_plant_state_input_port().FixValue(c, x)
+    diag = ctrl.step(c)
+    assert diag.status == "ok" and diag.problem == 6
+    u = ctrl.get_actuation_output_port().Eval(c)
+    assert np.all(np.abs(u) <= ctrl.tau_max + 1e-12)
+
+
+@pytest.mark.slow
+def test_shadow_hand_holds_the_sphere_in_closed_loop():
+    from drake_grasp.simulation import simulate
+
+    s = simulate("shadow_hand", duration=1.0).summary()
+    assert s["all_finite"] and s["solve_failures"] == 0
+    assert s["max_drift_m"] < 1e-3
+    assert s["min_contacts"] >= 0.8 * s["num_controller_contacts"]
