@@ -403,6 +403,22 @@ for known, lg in runs.items():
 ax.axvline(push["start"], color="m", ls=":")
 ax.set_xlabel("time [s]"); ax.set_ylabel("object drift [mm]"); ax.legend(); ax.grid(alpha=0.3);""",
     """fg.plot_simulation(runs[True]);""",
+    """md:## A 3D replay
+
+`simulate(..., record=path)` records the run in Meshcat (a local server, no network) and writes a self-contained page:
+the hand, the object, each contact's force as arrows (the optimizer's active and passive parts and the simulated
+force, at the scale the legend states) and the design and true friction cones. It plays in the notebook below; open
+the file in a browser for a full window.""",
+    """import pathlib
+import tempfile
+
+from IPython.display import IFrame, display
+
+# Beside the notebook (Jupyter serves it to the frame below; *.html is not committed); a temporary folder in tests.
+replay = (pathlib.Path(tempfile.mkdtemp()) if TEST_MODE else pathlib.Path()) / "paper_hand_push.html"
+simulate(scene="paper_hand", duration=0.2 if TEST_MODE else 1.0, disturbance=push, record=replay)
+print(f"replay: {replay.resolve()} ({replay.stat().st_size / 1e6:.1f} MB)")
+display(IFrame(src=str(replay), width=760, height=460))""",
     """md:## How much of the real force is passive internal?
 
 The energy share of `x_sim - x_opt` in each subspace over the run (`summary()["diff_energy_fractions"]`).""",
