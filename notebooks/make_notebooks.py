@@ -676,12 +676,90 @@ for k in parts:
 ax.set_xlabel("time [s]"); ax.set_ylabel("[N]"); ax.legend(fontsize=8); ax.grid(alpha=0.3);""",
 ]
 
+PASSIVE = [
+    """md:# 6. Passive forces predicted: a compliance model against the simulator
+
+In a whole-hand grasp part of the contact force is passive: the torques do not set it, the compliance of the hand
+and the contacts and the grasp's history do. `GraspCompliance.from_plant` builds the quasistatic stiffness model
+(SynGrasp's, in this project's conventions) from the plant's own contact parameters; `predict_contact_forces`
+predicts the forces for given torques and wrench, and `predict_contact_history` follows SAP's creep over time.
+Here: the model against the closed-loop simulation of the paper hand, the error split into the four subspaces, the
+creep of the passive internal part, and a robust Problem 6 that designs for the predicted total force. The
+equations are in `docs/compliance.md`. Every number in the text is printed by the code next to it.
+
+Conventions: `x_i = (t1, t2, n)` is the force the hand applies on the object in contact frame i, `n` into the
+object; wrenches `[torque; force]` in W about the object origin; `G x + w_ext = 0`; `tau = H x`.""",
+    SETUP,
+    """from drake_grasp import GraspCompliance, decompose, make_grasp_scene, simulate
+from drake_grasp.prediction import predict_contact_forces, predict_contact_history
+
+duration = 0.5 if TEST_MODE else 2.0
+log = simulate("paper_hand", duration=duration)
+scene = make_grasp_scene("paper_hand")
+context = scene.create_context()
+grasp = scene.grasp(context)  # the contacts the controller found, at the nominal configuration
+sub = decompose(grasp)
+sap = GraspCompliance.from_plant(scene.plant, context, grasp, tangential_ratio=0.0)  # SAP: no tangential spring
+print(f"{grasp.num_contacts} contacts; normal stiffness {sap.k_normal.min():.3g} N/m; SAP stiction damping "
+      f"c_t {sap.c_tangential.min():.3g}..{sap.c_tangential.max():.3g} N·s/m")""",
+    """md:## Predicted vs simulated contact forces
+
+The model is fed what the controller applied at each logged step (`log.tau`, `log.w_ext`). The table gives the
+relative error `||x_pred - x_sim|| / ||x_sim||` and its part in each subspace, shortly after contact onset and at the
+end of the run. The active parts (AO, AI: set by the torques and the wrench) agree; the error lives in U_PI.""",
+    """hist = predict_contact_history(grasp, log.times, log.tau, log.w_ext, sap)
+print(f"{'t [s]':>6} {'error':>7}" + "".join(f"{p:>8}" for p in ("AO", "PO", "AI", "PI")))
+for t in (0.1, log.times[-1]):
+    k = int(np.argmin(np.abs(log.times - t)))
+    x_sim = log.x_sim[k]
+    parts = sub.split(hist.x[k] - x_sim)
+    scale = np.linalg.norm(x_sim)
+    print(f"{log.times[k]:6.2f} {np.linalg.norm(hist.x[k] - x_sim) / scale:7.1%}"
+          + "".join(f"{np.linalg.norm(parts[p]) / scale:8.1%}" for p in ("AO", "PO", "AI", "PI")))""",
+    """md:## The passive internal part grows: SAP's regularized stiction
+
+SAP regularizes stiction as a very stiff damper with no spring, so a loaded contact creeps at `f_t / c_t`: the passive
+internal part of the simulated force keeps growing while the object stays put. The creep model follows it; a
+static, elastic model (a real pad, tangential stiffness near the normal one) does not creep.""",
+    """pi_sim = [np.linalg.norm(sub.split(x)["PI"]) for x in log.x_sim]
+pi_pred = [np.linalg.norm(sub.split(x)["PI"]) for x in hist.x]
+elastic = GraspCompliance.from_plant(scene.plant, context, grasp, tangential_ratio=0.8)
+static = predict_contact_forces(grasp, log.tau[-1], log.w_ext[-1], elastic)
+print(f"U_PI part at {log.times[-1]:.2f} s: simulated {pi_sim[-1]:.2f} N, creep model {pi_pred[-1]:.2f} N, "
+      f"elastic static model {np.linalg.norm(static.parts['PI']):.2f} N")
+fig, ax = plt.subplots(figsize=(7, 3.4))
+ax.plot(log.times, pi_sim, label="simulated (SAP)")
+ax.plot(log.times, pi_pred, "--", label="compliance model with SAP's creep")
+ax.axhline(np.linalg.norm(static.parts["PI"]), color="gray", ls=":", label="elastic pads (static model)")
+ax.set_xlabel("time [s]"); ax.set_ylabel("||x_PI|| [N]"); ax.legend(); ax.grid(alpha=0.3)
+ax.set_title("Look at: the simulated passive internal force creeps, and the model follows it");""",
+    """md:## A robust Problem 6
+
+With servoed joints (stiffness `kq` about the grasp posture) part of every torque goes into the servo springs, and the
+forces the hand really applies leave the cones Problem 6 designed for. `optimize_forces_robust` constrains the
+PREDICTED total force instead. The table gives the largest predicted `|f_t|/f_n` against the design mu.""",
+    """from drake_grasp import optimize_forces, optimize_forces_robust, paper_example
+
+g, w = paper_example(mu=1.0)
+design = dict(mu_safety=1.5, min_normal_force=0.5)
+plain = optimize_forces(g, w, problem=6, **design)
+print(f"design mu {1.0 / design['mu_safety']:.3f}")
+print(f"{'kq [N·m/rad]':>12} {'plain: predicted max ratio':>27} {'robust: predicted max ratio':>28} {'robust cost':>12}")
+for kq in (0.0, 1.0, 10.0):
+    comp = GraspCompliance.from_grasp(g, k_normal=1e4, joint_stiffness=kq)
+    pred = predict_contact_forces(g, g.H @ plain.x, w, comp)
+    rob = optimize_forces_robust(g, w, comp, **design)
+    print(f"{kq:12.1f} {pred.cone_ratio.max():27.3f} {rob.cone_ratio_pred.max():28.3f} {rob.cost:12.4f}")""",
+]
+
+
 NOTEBOOKS = {
     "01_paper_reproduction.ipynb": REPRODUCTION,
     "02_your_own_hand.ipynb": OWN_HAND,
     "03_controller_simulation.ipynb": CONTROLLER,
     "04_solver_comparison.ipynb": SOLVERS,
     "05_real_hand.ipynb": REAL_HAND,
+    "06_passive_forces.ipynb": PASSIVE,
 }
 
 
