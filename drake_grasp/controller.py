@@ -32,42 +32,30 @@ from __future__ import annotations
 
 import math
 import time
-from functools import partial
 
 import numpy as np
 from pydrake.common.value import AbstractValue
+from pydrake.geometry import QueryObject
 from pydrake.multibody.plant import MultibodyPlant
 from pydrake.systems.framework import EventStatus, LeafSystem
 
-from drake_grasp._bases import FixedDimensionBases, ObjectFrameBasis
-from drake_grasp.analysis import active_force_closure
+from drake_grasp._bases import FixedDimensionBases
 from drake_grasp.contacts import Contact, find_contacts, grasp_from_plant
 from drake_grasp.couplings import actuation_map
-from drake_grasp.diagnostics import (
-    STATUS_FALLBACK,
-    STATUS_HOLD,
-    STATUS_INVALID,
-    STATUS_OK,
-    GraspDiagnostics,
-    LazyParts,
-)
+from drake_grasp.diagnostics import STATUS_GRASP_LOST, STATUS_INVALID, GraspDiagnostics, status_of
 from drake_grasp.errors import GraspInputError, ModelError
-from drake_grasp.grasp import GraspModel, weight_wrench_map
-from drake_grasp.kinematics import ContactKinematics
-from drake_grasp.programs import ForceProgram, ReducedForceProgram
+from drake_grasp.force_step import DEFAULT_SOLVER_OPTIONS, ForceStep, ResidualTolerance, StepSettings, make_plan
+from drake_grasp.grasp import GraspModel
+from drake_grasp.regulation import REGULATOR_STATE_SIZE, ObjectImpedance, impedance_gains
 from drake_grasp.scene import resolve_body
-from drake_grasp.solvers import solver_preset
-from drake_grasp.subspaces import decompose
+from drake_grasp.tracking import ContactSet, ContactTracker
 
 __all__ = ["DEFAULT_SOLVER_OPTIONS", "GraspDiagnostics", "WholeHandGraspController"]
 
-# The controller's solver settings (solvers.solver_preset(name, "controller")); with fast=True the
-# programs put them on top of the fast preset.
-DEFAULT_SOLVER_OPTIONS = {"clarabel": solver_preset("clarabel", "controller")}
-
 _SUCCEEDED = EventStatus.Succeeded()
 # The loop memory (a discrete state vector): its entries.
-_STEP, _FAILURES, _SKIPS, _HOLD0 = 0, 1, 2, 3  # _HOLD0 + k: guard-row holds of program k
+_STEP, _FAILURES, _SKIPS, _REBUILDS, _HOLD0 = 0, 1, 2, 3, 4  # _HOLD0 + k: guard-row holds of program k
+_ABSURD = 1e6  # |q| or |v| beyond this is not a state (Drake aborts the process on ~1e154 m)
 
 
 def _baked_discovery_context(plant: MultibodyPlant, scene_graph, q):
@@ -105,49 +93,6 @@ def _torque_limits(torque_limits, grasp: GraspModel, nu: int):
     if np.isnan(lo).any() or np.isnan(hi).any() or not np.all(lo < hi):
         raise GraspInputError(f"torque_limits need tau_min < tau_max; got {lo}, {hi}")
     return lo, hi
-
-
-def _make_programs(grasp: GraspModel, kinematics: ContactKinematics, *, problem, solver, solver_options, weights,
-                   mu_safety, min_normal_force, fast, torque_limited) -> dict:
-    """The controller's bases (dimensions fixed now) and programs, built once at the nominal grasp.
-
-    Returns a dict: subspaces, bases (FixedDimensionBases), frame_basis (ObjectFrameBasis or None),
-    solver_options, closure (the "auto" test, or None), programs {problem: program}, problem_order.
-    """
-    nu = grasp.num_actuators
-    sub = decompose(grasp)
-    bases = FixedDimensionBases(sub.rank_G, sub.V_PO.shape[1], sub.V_PI.shape[1])
-    if solver_options is None:
-        solver_options = DEFAULT_SOLVER_OPTIONS.get(str(solver).lower(), {})
-    solver_options = dict(solver_options)
-    mu = np.array(grasp.mu)
-    if problem == "auto":
-        closure = active_force_closure(grasp.with_mu(mu / mu_safety), subspaces=sub)
-        primary, fallback = (6, 5) if closure.closed else (5, None)
-    else:
-        closure = None
-        primary, fallback = int(problem), None
-    common = dict(solver=solver, solver_options=solver_options, mu=mu, mu_safety=mu_safety,
-                  min_normal_force=min_normal_force, fast=fast, torque_limits=torque_limited,
-                  num_passive_internal=sub.V_PI.shape[1])
-    # The reduced form needs Lorentz cones (Clarabel/SCS) and rank G = 6; the cheap basis (constant
-    # projector onto Ker G in the object frame) applies when dim U_AI = nu at the nominal grasp
-    # (else SVDs every step).
-    # Idle actuators (zero rows of H: no contact on any link they move) are left out of the basis.
-    active = np.flatnonzero(np.abs(grasp.H).max(axis=1) > 0) if grasp.H.size else np.zeros(0, dtype=int)
-    frame_basis = None
-    if sub.rank_G == 6 and sub.V_AI.shape[1] == active.size:
-        candidate = ObjectFrameBasis(kinematics.G_O, grasp.H, rows=None if active.size == nu else active)
-        if candidate.full_rank(grasp.H):
-            frame_basis = candidate
-    reduced = fast and primary == 6 and sub.rank_G == 6 and str(solver).lower() != "csdp"
-    n = grasp.num_contacts
-    programs = {primary: ReducedForceProgram(n, nu, num_active_internal=sub.V_AI.shape[1], **common) if reduced
-                else ForceProgram(n, nu, problem=primary, weights=weights, **common)}
-    if fallback is not None:
-        programs[fallback] = ForceProgram(n, nu, problem=fallback, weights=weights, **common)
-    return dict(subspaces=sub, bases=bases, frame_basis=frame_basis, solver_options=solver_options, closure=closure,
-                programs=programs, problem_order=(primary,) if fallback is None else (primary, fallback))
 
 
 def _grasp_positions(plant: MultibodyPlant, q) -> np.ndarray:
@@ -190,6 +135,10 @@ class WholeHandGraspController(LeafSystem):
         input ``plant_state`` (nq + nv): the plant's state ``[q; v]``.
         input ``external_wrench`` (6): ``[torque; force]`` on the object about its origin, in W
             [N·m; N], weight included. Unconnected: the object's weight from the plant.
+        input ``geometry_query`` (abstract, optional): the SceneGraph's QueryObject, for contact
+            tracking. Unconnected: no tracking (the nominal contacts are assumed present).
+        input ``object_pose`` (7, optional): the desired object pose ``[p_WO; quat_WO (w, x, y, z)]``
+            (a commanded pose, or one from vision). Unconnected: the pose of the first update.
         output ``actuation`` (nu): joint torques [N·m] for the plant's actuation input.
         output ``diagnostics`` (abstract): a :class:`~drake_grasp.diagnostics.GraspDiagnostics`.
 
@@ -240,6 +189,18 @@ class WholeHandGraspController(LeafSystem):
             are taken at (e.g. ``close_hand(...).q``); default the plant's default positions,
             which :attr:`grasp_positions` then records.
 
+        regulation_bandwidth: ω [rad/s] of the object impedance (:mod:`drake_grasp.regulation`:
+            gains critically damped on the object's mass and inertia); None or 0: no regulation.
+        regulation_limits: (max_torque [N·m], max_force [N]) of the restoring wrench; default
+            force 20 m g, torque that force times the largest contact lever arm.
+        lost_tolerance: (position [m], angle [rad]) from the desired pose beyond which the grasp
+            is reported lost.
+        tracking_period: contact tracking every this many seconds (rounded to whole control
+            periods) while ``geometry_query`` is connected [s].
+        tracking_distances: (add, drop) signed distances of :class:`~drake_grasp.tracking.ContactTracker` [m].
+        residual_tolerance: ``rel`` of :class:`~drake_grasp.force_step.ResidualTolerance`.
+        regulation_integral: add the integral term (triple pole); default PD (double pole).
+
     Attributes (beyond the arguments): ``nominal_grasp``, ``contacts``, ``idle_actuators``
     (actuators with no contact on any link they move: zero rows of H), ``closure`` (the
     "auto" test), ``programs``, ``problem_order``.
@@ -247,15 +208,18 @@ class WholeHandGraspController(LeafSystem):
     Raises:
         ModelError: no contacts (and no scene graph to find them), an unknown object body or a
             coupling naming a joint the plant does not have.
-        GraspInputError: a bad period, mu_safety, min_normal_force, problem, torque_limits or
-            grasp_positions.
+        GraspInputError: a bad period, mu_safety, min_normal_force, problem, torque_limits,
+            grasp_positions, regulation or tracking setting, or solver options the solver rejects.
     """
 
     def __init__(self, plant: MultibodyPlant, object_body, *, problem="auto", period: float = 1e-3,
                  mu_safety: float = 1.5, min_normal_force: float = 0.5, solver: str = "clarabel",
                  solver_options: dict | None = None, contacts=None, scene_graph=None, mu=None,
                  weights=(1.0, 10.0), gravity_compensation: bool = True, torque_limits=None,
-                 fast: bool = True, fallback_hold_steps: int = 20, couplings=(), grasp_positions=None):
+                 fast: bool = True, fallback_hold_steps: int = 20, couplings=(), grasp_positions=None,
+                 regulation_bandwidth: float | None = 100.0, regulation_limits=None,
+                 lost_tolerance=(5e-3, 0.25), tracking_period: float = 0.01, tracking_distances=(1e-4, 5e-4),
+                 residual_tolerance: float = 1e-4, regulation_integral: bool = False):
         super().__init__()
         if not isinstance(plant, MultibodyPlant) or not plant.is_finalized():
             raise ModelError("plant must be a finalized MultibodyPlant")
@@ -264,13 +228,20 @@ class WholeHandGraspController(LeafSystem):
         self.period = _check_number("period", period, allow_zero=False, unit=" [s]")
         self.mu_safety = _check_number("mu_safety", mu_safety, allow_zero=False)
         self.min_normal_force = _check_number("min_normal_force", min_normal_force, allow_zero=True, unit=" [N]")
-        if isinstance(fallback_hold_steps, bool) or int(fallback_hold_steps) != fallback_hold_steps \
-                or fallback_hold_steps < 0:
+        if isinstance(fallback_hold_steps, bool) or not isinstance(fallback_hold_steps, (int, float, np.integer)) \
+                or int(fallback_hold_steps) != fallback_hold_steps or fallback_hold_steps < 0:
             raise GraspInputError(f"fallback_hold_steps must be an integer >= 0; got {fallback_hold_steps!r}")
         self.fallback_hold_steps = int(fallback_hold_steps)
+        self.lost_tolerance = _pair("lost_tolerance", lost_tolerance, " [m, rad]")
+        self.tracking_period = _check_number("tracking_period", tracking_period, allow_zero=False, unit=" [s]")
+        self._track_every = max(1, int(round(self.tracking_period / self.period)))
+        residuals = ResidualTolerance(_check_number("residual_tolerance", residual_tolerance, allow_zero=False))
         self._plant = plant
         self._context = plant.CreateDefaultContext()  # scratch: every step sets its state first
+        self._track_context = plant.CreateDefaultContext()  # scratch of the tracking steps
         self.object_body = resolve_body(plant, object_body)
+        self.tracker = ContactTracker(plant, self.object_body, *_pair("tracking_distances", tracking_distances,
+                                                                        " [m]", allow_zero=True))
         self.grasp_positions = _grasp_positions(plant, grasp_positions)
         plant.SetPositions(self._context, self.grasp_positions)
         self.couplings = tuple(couplings or ())
@@ -279,36 +250,44 @@ class WholeHandGraspController(LeafSystem):
         self.gravity_compensation = bool(gravity_compensation)
         self.fast = bool(fast)
 
-        # Contacts and the nominal grasp.
+        # Contacts, the nominal grasp and its plan (kinematics, bases, programs).
         grasp = _nominal_grasp(plant, self._context, self.object_body, contacts, scene_graph, mu)
-        self.kinematics = ContactKinematics.from_grasp(plant, self.object_body, grasp, actuation=self.actuation)
-        grasp = self.kinematics.grasp(self._context)  # H with the couplings
+        nu = plant.num_actuators()
+        self.tau_min, self.tau_max = _torque_limits(torque_limits, grasp, nu)
+        self._plan_args = dict(actuation=self.actuation, problem=problem, solver=solver,
+                               solver_options=solver_options, weights=weights, mu_safety=self.mu_safety,
+                               min_normal_force=self.min_normal_force, fast=self.fast,
+                               torque_limited=bool(np.isfinite(self.tau_min).any() or np.isfinite(self.tau_max).any()))
+        plan = make_plan(plant, self._context, self.object_body, grasp.contacts, grasp=grasp, **self._plan_args)
+        self._plan_args["mu"] = mu
+        self.kinematics, grasp = plan.kinematics, plan.grasp
         names = [plant.get_joint_actuator(i).name() for i in plant.GetJointActuatorIndices()]
         self.idle_actuators = tuple(nm for nm, row in zip(names, grasp.H, strict=True) if not np.abs(row).max() > 0)
-        self.contacts = self.kinematics.contacts
-        self.contact_names = grasp.contact_names
-        self.nominal_grasp = grasp
-        n, nu = grasp.num_contacts, plant.num_actuators()
-        self.num_contacts = n
-        self.tau_min, self.tau_max = _torque_limits(torque_limits, grasp, nu)
-        made = _make_programs(grasp, self.kinematics, problem=problem, solver=solver, solver_options=solver_options,
-                              weights=weights, mu_safety=self.mu_safety, min_normal_force=self.min_normal_force,
-                              fast=self.fast, torque_limited=bool(np.isfinite(self.tau_min).any()
-                                                                 or np.isfinite(self.tau_max).any()))
-        self.nominal_subspaces, self._bases, self._frame_basis = made["subspaces"], made["bases"], made["frame_basis"]
-        self.solver_options, self.closure = made["solver_options"], made["closure"]
-        self.programs, self.problem_order = made["programs"], made["problem_order"]
-        self.problem = self.problem_order[0]
-        self.mu = np.array(grasp.mu)
-        self._compute = _ForceStep(self)
+        self.contacts, self.contact_names = self.kinematics.contacts, grasp.contact_names
+        self.nominal_grasp, self.num_contacts = grasp, grasp.num_contacts
+        self.nominal_subspaces, self._bases = plan.subspaces, plan.bases
+        self.solver_options, self.closure = plan.solver_options, plan.closure
+        self.programs, self.problem_order = plan.programs, plan.problem_order
+        self.problem, self.mu = self.problem_order[0], np.array(grasp.mu)
+        self._settings = StepSettings(plant, self._context, self.object_body, self.tau_min, self.tau_max,
+                                      self.actuation, self.gravity_compensation, self.fallback_hold_steps, residuals)
+        self._steps = {frozenset(self.contact_names): ForceStep(self._settings, plan)}  # one per contact set
+        self._nominal_set = ContactSet(self.contacts)
+        self.regulator = _make_regulator(plant, self.object_body, self._context, regulation_bandwidth,
+                                         regulation_limits, self.period, grasp, bool(regulation_integral))
+        _check_solver_runs(self, plan)
 
         # Ports and state (all loop memory in the Context).
         nx = plant.num_positions() + plant.num_velocities()
         self._state_port = self.DeclareVectorInputPort(name="plant_state", size=nx)
         self._wrench_port = self.DeclareVectorInputPort(name="external_wrench", size=6)
+        self._query_port = self.DeclareAbstractInputPort("geometry_query", AbstractValue.Make(QueryObject()))
+        self._pose_port = self.DeclareVectorInputPort(name="object_pose", size=7)
         self._u_index = self.DeclareDiscreteState(np.zeros(nu))
-        self._memory_index = self.DeclareDiscreteState(np.zeros(_HOLD0 + len(self.problem_order)))
+        self._memory_index = self.DeclareDiscreteState(np.zeros(_HOLD0 + 2))
+        self._regulator_index = self.DeclareDiscreteState(np.zeros(REGULATOR_STATE_SIZE))
         self._diag_index = self.DeclareAbstractState(AbstractValue.Make(GraspDiagnostics()))
+        self._set_index = self.DeclareAbstractState(AbstractValue.Make(self._nominal_set))
         self._actuation_port = self.DeclareStateOutputPort("actuation", self._u_index)
         self._diagnostics_port = self.DeclareStateOutputPort("diagnostics", self._diag_index)
         self.DeclarePeriodicUnrestrictedUpdateEvent(period_sec=self.period, offset_sec=0.0, update=self._update)
@@ -327,10 +306,16 @@ class WholeHandGraspController(LeafSystem):
     def get_diagnostics_output_port(self):
         return self._diagnostics_port
 
+    def get_geometry_query_input_port(self):
+        return self._query_port
+
+    def get_object_pose_input_port(self):
+        return self._pose_port
+
     @property
     def build_count(self) -> int:
         """Total (re)builds of the controller's MathematicalPrograms (one per program if none since)."""
-        return sum(fp.build_count for fp in self.programs.values())
+        return sum(fp.build_count for step in self._steps.values() for fp in step.programs.values())
 
     def calc_update(self, context, state) -> None:
         """Runs one control update now: reads ``context`` (a context of this system) and writes
@@ -354,6 +339,10 @@ class WholeHandGraspController(LeafSystem):
         if plant_context is None:
             G, H = self.nominal_grasp.G, self.nominal_grasp.H
         else:
+            try:
+                self._plant.ValidateContext(plant_context)
+            except (RuntimeError, TypeError) as exc:
+                raise ModelError("plant_context must be a context of the controller's plant") from exc
             G, H = self.kinematics.update(plant_context)
         return FixedDimensionBases.split(x, *self._bases(G, H))
 
@@ -362,127 +351,155 @@ class WholeHandGraspController(LeafSystem):
         t_start = time.perf_counter()
         memory = context.get_discrete_state(self._memory_index).value()
         step, failures, skips = int(memory[_STEP]) + 1, int(memory[_FAILURES]), int(memory[_SKIPS])
-        holds = [int(h) for h in memory[_HOLD0:]]
+        rebuilds, holds = int(memory[_REBUILDS]), [int(h) for h in memory[_HOLD0:]]
         w = self._wrench_port.Eval(context) if self._wrench_port.HasValue(context) else None
         u_prev = context.get_discrete_state(self._u_index).value()
-        u, diag, skips, holds = self._compute(self._state_port.Eval(context), w, skips, holds, u_prev)
+        x_state = self._state_port.Eval(context)
+        reg_memory = context.get_discrete_state(self._regulator_index).value()
+        contact_set = context.get_abstract_state(int(self._set_index)).get_value()
+        tracked = self._query_port.HasValue(context)
+        tracking_time = 0.0
+        problem_state = _invalid_state(x_state, self.regulator)
+        if problem_state is None and self._pose_port.HasValue(context):
+            desired = self._pose_port.Eval(context)
+            if not (math.isfinite(desired.sum()) and 0.5 < np.linalg.norm(desired[3:]) < 2.0):
+                problem_state = "object_pose must be finite with a unit quaternion"
+        else:
+            desired = None
+        if problem_state is not None:
+            step_fn = self._steps[frozenset(contact_set.names)]
+            u, diag = step_fn.hold(u_prev), step_fn.failed(STATUS_INVALID, problem_state)
+        else:
+            if tracked and (step - 1) % self._track_every == 0:
+                t_track = time.perf_counter()
+                new_set = self._track(context, x_state, contact_set)
+                if new_set is not None:
+                    contact_set, rebuilds = new_set, rebuilds + 1
+                    self._step_for(contact_set)  # builds the new set's programs now (counted in the step)
+                tracking_time = time.perf_counter() - t_track
+            u, diag, skips, holds, reg_memory = self._control(x_state, w, desired, reg_memory, contact_set, skips,
+                                                              holds, u_prev, tracked)
         failures = 0 if diag["success"] else failures + 1
         state.get_mutable_discrete_state(self._u_index).SetFromVector(u)
         state.get_mutable_discrete_state(self._memory_index).SetFromVector(
-            np.array([step, failures, skips, *holds], dtype=float))
+            np.array([step, failures, skips, rebuilds, *holds], dtype=float))
+        state.get_mutable_discrete_state(self._regulator_index).SetFromVector(reg_memory)
+        state.get_mutable_abstract_state(int(self._set_index)).set_value(contact_set)
         diag.update(time=context.get_time(), tau=u, step=step, step_time=time.perf_counter() - t_start,
-                    consecutive_failures=failures, primary_skips_left=skips)
+                    consecutive_failures=failures, primary_skips_left=skips, rebuilds=rebuilds,
+                    tracking_time=tracking_time)
         state.get_mutable_abstract_state(self._diag_index).set_value(GraspDiagnostics(**diag))
         return _SUCCEEDED
 
-
-class _ForceStep:
-    """The computation of one control step, apart from the systems framework.
-
-    ``step(x_state, w, skips, holds, u_prev) -> (u, diagnostics fields, skips, holds)``: the plant
-    state ``[q; v]``, the external wrench (None: the weight), the loop memory read from the
-    Context (fallback steps left, guard-row holds per program) and the last command; it returns
-    the command (finite, clipped), the diagnostics' fields and the memory to write back. It keeps
-    no memory of its own; its plant context and programs are scratch, fully set each step.
-    """
-
-    def __init__(self, ctrl: WholeHandGraspController):
-        self.plant, self.context, self.object_body = ctrl._plant, ctrl._context, ctrl.object_body
-        self.kinematics, self.bases, self.frame_basis = ctrl.kinematics, ctrl._bases, ctrl._frame_basis
-        self.programs, self.order = ctrl.programs, ctrl.problem_order
-        self.tau_min, self.tau_max = ctrl.tau_min, ctrl.tau_max
-        # Finite stand-ins for clipping (an unlimited actuator is clipped at ±1e6 N·m).
-        self.clip_lo = np.where(np.isfinite(ctrl.tau_min), ctrl.tau_min, -1e6)
-        self.clip_hi = np.where(np.isfinite(ctrl.tau_max), ctrl.tau_max, 1e6)
-        self.minus_BT = -np.ascontiguousarray(ctrl.actuation)  # u_g = -E tau_g (E = B^T without couplings)
-        self.gravity_compensation = ctrl.gravity_compensation
-        self.fallback_hold_steps = ctrl.fallback_hold_steps
-        self.n = ctrl.num_contacts
-        # The default weight uses the object's default mass and centre of mass.
-        body, plant = self.object_body, self.plant
-        f_W = body.get_mass(self.context) * plant.gravity_field().gravity_vector()
-        self.weight_A, self.weight_c = weight_wrench_map(body.CalcCenterOfMassInBodyFrame(self.context), f_W)
-
-    def hold(self, u_prev) -> np.ndarray:
-        """The last command, finite and clipped."""
-        u = np.asarray(u_prev, dtype=float)
-        return np.clip(np.where(np.isfinite(u), u, 0.0), self.clip_lo, self.clip_hi)
-
-    def failed(self, status: str, message: str) -> dict:
-        nan = np.full(3 * self.n, np.nan)
-        return dict(status=status, problem=None, success=False, x=nan,
-                    parts={k: nan for k in ("AO", "PO", "AI", "PI")}, solver_status=message)
-
-    def __call__(self, x_state, w, skips, holds, u_prev):
-        plant, ctx = self.plant, self.context
-        if not math.isfinite(x_state.sum()):  # NaN or inf anywhere (or an absurd 1e308)
-            return self.hold(u_prev), self.failed(STATUS_INVALID, "plant_state has non-finite entries"), skips, holds
-        t0 = time.perf_counter()
-        plant.SetPositionsAndVelocities(ctx, x_state)
-        R_WO = plant.EvalBodyPoseInWorld(ctx, self.object_body).GetAsMatrix34()[:, :3]  # one call, not three
-        if w is None:
-            w = self.weight_A @ R_WO.ravel() + self.weight_c  # = weight_wrench(R_WO, p_BoBcm_B, f_W)
-        if not math.isfinite(w.sum()):
-            return self.hold(u_prev), self.failed(STATUS_INVALID, "external_wrench has non-finite entries"), skips, \
-                holds
-        # G = diag(R_WO, R_WO) G_O: the fast basis needs only G_O and R_WO, so G is made when used.
-        H = self.kinematics.update_H(ctx)
-        G = None if self.frame_basis is not None else self.kinematics.G_at(R_WO)
-        u_g = self.minus_BT @ plant.CalcGravityGeneralizedForces(ctx) if self.gravity_compensation else \
-            np.zeros(plant.num_actuators())
-        t1 = time.perf_counter()
-        order = self.order[1:] if skips > 0 and len(self.order) > 1 else self.order
-        V_AI = x0 = V_PI = None
-        if self.programs[order[0]].form == "z":  # the reduced basis, only if that program is tried
-            if self.frame_basis is not None:
-                V_AI, x0 = self.frame_basis(R_WO, H, w)  # V_PI only if Problem 5 runs
-            else:  # dim U_AI != nu at the nominal grasp: SVDs, fixed dimensions
-                V_AI, x0, V_PI = self.bases.problem6_z(G, H, w)
+    def _control(self, x_state, w, desired, reg_memory, contact_set, skips, holds, u_prev, tracked):
+        """Regulation, the lost checks and the force step of the current contact set."""
+        if self.regulator is not None:
+            w_restore, reg_memory, e_p, e_a = self.regulator(x_state, reg_memory, desired)
         else:
-            if G is None:
-                G = self.kinematics.G_at(R_WO)
-            V_PI = self.bases(G, H)[3]
-        t2 = time.perf_counter()
-        statuses, solve_time = [], 0.0
-        for problem in order:
-            fp, k = self.programs[problem], self.order.index(problem)
-            t_solve = time.perf_counter()
-            if fp.form == "z":
-                fp.update_reduced(H, V_AI, x0, self.tau_min, self.tau_max, u_g)
-            else:
-                if G is None:
-                    G = self.kinematics.G_at(R_WO)
-                if V_PI is None:
-                    V_PI = self.bases(G, H)[3]
-                fp.update(G, H, w, V_PI, self.tau_min, self.tau_max, u_g)
-            fp.rows_hold = holds[k]  # the guard-row memory of this Context
-            x, success, info, _ = fp.solve(details=False)
-            holds[k] = fp.rows_hold
-            solve_time += time.perf_counter() - t_solve  # update + solve
-            statuses.append(f"P{problem}: {info.status}")
-            if success and math.isfinite(x.sum()):
-                break
+            w_restore, e_p, e_a = None, 0.0, 0.0
+        lost = tuple(nm for nm in self.contact_names if nm not in set(contact_set.names))
+        step_fn = self._step_for(contact_set)
+        reason = ""
+        if e_p > self.lost_tolerance[0] or e_a > self.lost_tolerance[1]:
+            reason = f"object {e_p * 1e3:.2f} mm / {e_a:.3f} rad from its desired pose"
+        elif step_fn.plan is None:
+            reason = "no contact left" if not len(contact_set) else f"contact set unusable ({step_fn.message})"
+        elif self.closure_nominal and not step_fn.plan.force_closed:
+            reason = f"contacts {list(contact_set.names)} are not in force closure"
+        # Untracked, an object far beyond the tolerance has no contact the controller could know of.
+        far = not tracked and e_p > 10 * self.lost_tolerance[0]
+        if step_fn.plan is None or far:
+            # Nothing to push on (no contact, or the object far away): no contact force at all.
+            u, diag = step_fn.release(x_state, w, reason, STATUS_GRASP_LOST)
         else:
-            kwargs = self.failed(STATUS_HOLD, "; ".join(statuses))
-            kwargs.update(tau_gravity=u_g, w_ext=w, kinematics_time=t1 - t0, subspace_time=t2 - t1,
-                          solve_time=solve_time)
-            return self.hold(u_prev), kwargs, skips, holds
-        tau = fp.tau  # H x
-        u = tau + u_g
-        if not math.isfinite(u.sum()):
-            u = np.where(np.isfinite(u), u, self.hold(u_prev))
-        np.minimum(np.maximum(u, self.clip_lo, out=u), self.clip_hi, out=u)  # u is ours: clipped in place
-        primary = problem == self.order[0]
-        if primary:
-            skips = 0
-        elif skips > 0:  # the primary was skipped this step
-            skips -= 1
-        else:  # the primary failed this step and the fallback solved
-            skips = self.fallback_hold_steps
-        cost = fp.cost_at(x) if problem == 5 else math.sqrt(tau @ tau)  # ||H x|| for 4 and 6
-        parts = LazyParts(self.bases, G if G is not None else partial(self.kinematics.G_at, R_WO), H, x)
-        return u, dict(
-            status=STATUS_OK if primary else STATUS_FALLBACK, problem=problem, success=True, cost=cost, x=x,
-            parts=parts, mu_design=fp.mu_design, tau_gravity=u_g, w_ext=w, solver_status="; ".join(statuses),
-            kinematics_time=t1 - t0, subspace_time=t2 - t1, solve_time=solve_time,
-        ), skips, holds
+            u, diag, skips, holds = step_fn(x_state, w, w_restore, skips, holds, u_prev)
+        status = status_of(diag["status"], clipped=diag.get("clipped", False), lost_contacts=lost,
+                           grasp_lost=bool(reason))
+        diag.update(status=status, lost_contacts=lost, grasp_lost=bool(reason), grasp_lost_reason=reason,
+                    contact_names=contact_set.names, position_error=e_p, angle_error=e_a)
+        diag.setdefault("w_restore", np.zeros(6))
+        return u, diag, skips, holds, reg_memory
+
+    def _track(self, context, x_state, contact_set):
+        """The next contact set from the geometry (None: unchanged)."""
+        ctx = self._track_context
+        self._plant.SetPositionsAndVelocities(ctx, x_state)
+        self._plant.get_geometry_query_input_port().FixValue(ctx, self._query_port.Eval(context))
+        try:
+            found = self.tracker.find(ctx)
+        except (RuntimeError, ValueError, ModelError):
+            return None
+        return self.tracker.next_set(contact_set, found)
+
+    def _step_for(self, contact_set) -> ForceStep:
+        """The ForceStep of a contact set, its plan built on first use (a rebuild)."""
+        key = frozenset(contact_set.names)
+        step_fn = self._steps.get(key)
+        if step_fn is None:
+            plan, message = None, "no contacts"
+            if len(contact_set):
+                try:
+                    plan = make_plan(self._plant, self._track_context, self.object_body, contact_set.contacts,
+                                     **self._plan_args)
+                except (RuntimeError, ValueError, ModelError, GraspInputError, np.linalg.LinAlgError) as exc:
+                    message = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
+            step_fn = ForceStep(self._settings, plan, message)
+            self._steps[key] = step_fn
+        return step_fn
+
+    @property
+    def closure_nominal(self) -> bool:
+        """The nominal contacts are in force closure (Proposition 1, true mu)."""
+        return self._steps[frozenset(self.contact_names)].plan.force_closed
+
+
+def _invalid_state(x_state, regulator) -> str | None:
+    """Why ``x_state`` is not a state the update can use, or None."""
+    total = x_state.sum()
+    if not math.isfinite(total):
+        return "plant_state has non-finite entries"
+    if np.abs(x_state).max() > _ABSURD:
+        return f"plant_state has entries beyond {_ABSURD:g} (not a physical state)"
+    if regulator is not None:
+        nq = float(np.linalg.norm(regulator.pose(x_state)[1]))
+        if not 0.5 < nq < 2.0:
+            return f"plant_state: the object's quaternion has norm {nq:.3g} (not a rotation)"
+    return None
+
+
+def _pair(name: str, value, unit: str, allow_zero: bool = False) -> tuple[float, float]:
+    try:
+        a, b = (float(v) for v in value)
+    except (TypeError, ValueError):
+        raise GraspInputError(f"{name} must be a pair of numbers{unit}; got {value!r}") from None
+    for v in (a, b):
+        if not math.isfinite(v) or v < 0 or (v == 0 and not allow_zero):
+            raise GraspInputError(f"{name} must be finite and {'>= 0' if allow_zero else '> 0'}{unit}; got {value!r}")
+    return a, b
+
+
+def _make_regulator(plant, body, context, bandwidth, limits, period, grasp, integral) -> ObjectImpedance | None:
+    """The object impedance, or None (no bandwidth, or an object that is not a quaternion floating body)."""
+    if bandwidth is None or (not isinstance(bandwidth, str) and bandwidth == 0):
+        return None
+    if not (body.is_floating_base_body() and body.has_quaternion_dofs()):
+        return None
+    mass = body.get_mass(context)
+    inertia = body.CalcSpatialInertiaInBodyFrame(context).CalcRotationalInertia().CopyToFullMatrix3()
+    g = float(np.linalg.norm(plant.gravity_field().gravity_vector())) or 9.81
+    lever = max(float(np.max(np.linalg.norm([c.p_OC for c in grasp.contacts], axis=1))), 1e-3)
+    if limits is None:
+        limits = (20.0 * mass * g * lever, 20.0 * mass * g)
+    max_torque, max_force = _pair("regulation_limits", limits, " [N·m, N]")
+    gains = impedance_gains(mass, float(np.trace(inertia)) / 3.0, bandwidth, max_force=max_force,
+                            max_torque=max_torque, integral=integral)
+    return ObjectImpedance(gains, period, body.floating_positions_start(),
+                          plant.num_positions() + body.floating_velocities_start_in_v())
+
+
+def _check_solver_runs(ctrl: WholeHandGraspController, plan) -> None:
+    """One solve at the nominal grasp: options the solver rejects are a constructor error."""
+    for fp in plan.programs.values():
+        message = fp.check_options()
+        if message is not None:
+            raise GraspInputError(f"solver_options rejected: {message}")

@@ -2,11 +2,25 @@
 
 Statuses (``GraspDiagnostics.status``):
 
-* ``"ok"``: the primary problem solved and its torques were applied;
+* ``"ok"``: the primary problem solved, its residuals passed the check, its torques were applied
+  unclipped, every contact of the grasp (the nominal set) exists and the object is within the
+  tolerance of its desired pose;
 * ``"fallback"``: the primary failed (or is skipped after failing) and the fallback (Problem 5) solved;
-* ``"hold_last"``: every solve failed; the last good command, clipped, is held;
-* ``"invalid_input"``: a non-finite state or wrench; the last good command is held;
+* ``"clipped"``: a solve succeeded but its torques were beyond the limits and were clipped;
+* ``"hold_last"``: every solve failed (or its residuals broke the tolerance); the last good
+  command, clipped, is held;
+* ``"solver_error"``: as ``"hold_last"``, and a solver raised (its message is in ``solver_status``);
+* ``"contact_lost"``: a contact of the grasp is gone (``lost_contacts`` names them); the
+  controller commands force only at the contacts that exist;
+* ``"grasp_lost"``: the object is beyond the tolerance from its desired pose, or the contacts
+  left are not in force closure (``grasp_lost_reason`` says which);
+* ``"invalid_input"``: a non-finite or absurd state (|q| or |v| beyond 1e6, a quaternion far from
+  unit norm) or a non-finite wrench; the last good command is held;
 * ``"not_started"``: no update has run yet.
+
+When several apply, the status is the first of invalid_input, grasp_lost, contact_lost,
+solver_error, hold_last, clipped, fallback, ok; the flags (``clipped``, ``lost_contacts``,
+``grasp_lost``) say all that apply.
 
 Forces follow :mod:`drake_grasp.grasp` (x_i = (t1, t2, n), hand on object, n into the object).
 """
@@ -21,14 +35,19 @@ import numpy as np
 
 from drake_grasp._bases import FixedDimensionBases
 
-__all__ = ["STATUSES", "GraspDiagnostics", "LazyParts"]
+__all__ = ["STATUSES", "GraspDiagnostics", "LazyParts", "status_of"]
 
 STATUS_OK = "ok"
 STATUS_FALLBACK = "fallback"
 STATUS_HOLD = "hold_last"
 STATUS_INVALID = "invalid_input"
 STATUS_INIT = "not_started"
-STATUSES = (STATUS_OK, STATUS_FALLBACK, STATUS_HOLD, STATUS_INVALID, STATUS_INIT)
+STATUS_CLIPPED = "clipped"
+STATUS_SOLVER_ERROR = "solver_error"
+STATUS_CONTACT_LOST = "contact_lost"
+STATUS_GRASP_LOST = "grasp_lost"
+STATUSES = (STATUS_OK, STATUS_FALLBACK, STATUS_CLIPPED, STATUS_HOLD, STATUS_SOLVER_ERROR, STATUS_CONTACT_LOST,
+            STATUS_GRASP_LOST, STATUS_INVALID, STATUS_INIT)
 
 
 @dataclass(frozen=True)
@@ -37,7 +56,7 @@ class GraspDiagnostics:
 
     Attributes:
         time: context time of the step [s].
-        status: "ok", "fallback", "hold_last", "invalid_input" or "not_started".
+        status: one of :data:`STATUSES` (see the module docstring).
         problem: the problem whose solution is applied (4, 5, 6) or None when holding.
         success: a solve succeeded this step.
         cost: objective at x (NaN when no solve succeeded).
@@ -49,6 +68,18 @@ class GraspDiagnostics:
         tau: (nu,) the actuation output [N·m] (clipped, finite).
         tau_gravity: (nu,) the gravity-compensation part ``u_g`` [N·m].
         w_ext: (6,) the external wrench used ``[torque; force]`` about the object origin, in W.
+        w_design: (6,) the wrench the programs balanced, ``w_ext - w_restore`` (the regulator's
+            restoring wrench taken off), same frame.
+        w_restore: (6,) the regulator's restoring wrench the hand adds on the object, same frame.
+        position_error: distance of the object origin from its desired position [m].
+        angle_error: angle of the object's rotation from its desired orientation [rad].
+        contact_names: names of the contacts the step commanded force at (the tracked set).
+        lost_contacts: names of the grasp's (nominal) contacts that are gone.
+        clipped: the command was clipped at the torque limits (beyond the residual tolerance).
+        grasp_lost: the grasp is lost; grasp_lost_reason: why ("" when not).
+        rebuilds: program rebuilds so far in this Context (contact-set changes).
+        tracking_time: wall time of this step's contact tracking and any rebuild [s] (0 between
+            tracking steps).
         solver_status: the solver's status string(s) this step.
         kinematics_time: wall time for the plant context, G, H and gravity [s].
         subspace_time: wall time for V_PI (and the bases of the parts) [s].
@@ -79,6 +110,17 @@ class GraspDiagnostics:
     step: int = 0
     consecutive_failures: int = 0
     primary_skips_left: int = 0
+    w_design: np.ndarray = field(default_factory=lambda: np.zeros(6))
+    w_restore: np.ndarray = field(default_factory=lambda: np.zeros(6))
+    position_error: float = 0.0
+    angle_error: float = 0.0
+    contact_names: tuple = ()
+    lost_contacts: tuple = ()
+    clipped: bool = False
+    grasp_lost: bool = False
+    grasp_lost_reason: str = ""
+    rebuilds: int = 0
+    tracking_time: float = 0.0
 
     def __post_init__(self):
         if isinstance(self.parts, dict):  # a LazyParts is read-only already
@@ -86,7 +128,7 @@ class GraspDiagnostics:
                 if isinstance(value, np.ndarray):
                     value.setflags(write=False)
             object.__setattr__(self, "parts", MappingProxyType(self.parts))
-        for value in (self.x, self.tau, self.tau_gravity, self.w_ext, self.mu_design):
+        for value in (self.x, self.tau, self.tau_gravity, self.w_ext, self.mu_design, self.w_design, self.w_restore):
             if isinstance(value, np.ndarray):
                 value.setflags(write=False)
 
@@ -145,3 +187,18 @@ class LazyParts(Mapping):
 
     def __deepcopy__(self, memo):
         return self
+
+
+def status_of(base: str, *, clipped: bool, lost_contacts: tuple, grasp_lost: bool) -> str:
+    """The step's status from the solve's own (``base``) and the flags (precedence in the module docstring)."""
+    if base == STATUS_INVALID:
+        return base
+    if grasp_lost:
+        return STATUS_GRASP_LOST
+    if lost_contacts:
+        return STATUS_CONTACT_LOST
+    if base in (STATUS_SOLVER_ERROR, STATUS_HOLD):
+        return base
+    if clipped:
+        return STATUS_CLIPPED
+    return base

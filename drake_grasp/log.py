@@ -130,6 +130,10 @@ class GraspLogger(LeafSystem):
                 status=diag.status, problem=-1 if diag.problem is None else diag.problem, success=diag.success,
                 solve_time=diag.solve_time, kinematics_time=diag.kinematics_time, subspace_time=diag.subspace_time,
                 step_time=diag.step_time, diff=diff, diff_parts=part_array, finite_state=finite_state,
+                w_restore=np.array(diag.w_restore), position_error=diag.position_error,
+                angle_error=diag.angle_error, grasp_lost=diag.grasp_lost, clipped=diag.clipped,
+                lost_contacts=diag.lost_contacts, tracked_contacts=len(diag.contact_names) if diag.step else n,
+                rebuilds=diag.rebuilds, tracking_time=diag.tracking_time,
             ))
         return rows
 
@@ -175,6 +179,15 @@ class SimulationLog:
     diff: np.ndarray
     diff_parts: np.ndarray
     finite_state: np.ndarray
+    w_restore: np.ndarray
+    position_error: np.ndarray
+    angle_error: np.ndarray
+    grasp_lost: np.ndarray
+    clipped: np.ndarray
+    lost_contacts: np.ndarray
+    tracked_contacts: np.ndarray
+    rebuilds: np.ndarray
+    tracking_time: np.ndarray
     contact_names: tuple
     mu: np.ndarray
     mu_design: np.ndarray
@@ -196,11 +209,18 @@ class SimulationLog:
 
         keys = ("time", "p_WO", "quat_WO", "num_contacts", "num_pairs", "x_sim", "x_opt", "cone_ratio",
                 "unmatched_force", "tau", "w_ext", "status", "problem", "success", "solve_time",
-                "kinematics_time", "subspace_time", "step_time", "diff", "diff_parts", "finite_state")
+                "kinematics_time", "subspace_time", "step_time", "diff", "diff_parts", "finite_state",
+                "w_restore", "position_error", "angle_error", "grasp_lost", "clipped", "lost_contacts",
+                "tracked_contacts", "rebuilds", "tracking_time")
         dtypes = {"num_contacts": int, "num_pairs": int, "status": object, "problem": int, "success": bool,
-                  "finite_state": bool}
-        data = {("times" if k == "time" else k): stack(k, dtypes.get(k, float)) for k in keys}
-        return cls(**data, **meta)
+                  "finite_state": bool, "grasp_lost": bool, "clipped": bool, "tracked_contacts": int,
+                  "rebuilds": int}
+        if rows and any(not isinstance(r["lost_contacts"], tuple) for r in rows):
+            raise ValueError("lost_contacts rows must be tuples")
+        lost = np.empty(len(rows), dtype=object)
+        lost[:] = [r["lost_contacts"] for r in rows]
+        data = {("times" if k == "time" else k): stack(k, dtypes.get(k, float)) for k in keys if k != "lost_contacts"}
+        return cls(**data, lost_contacts=lost, **meta)
 
     @property
     def diff_norms(self) -> dict:
@@ -219,6 +239,10 @@ class SimulationLog:
             settle_time: rows before this time [s] are left out of ``min_contacts``,
                 ``lost_contact`` and ``max_cone_ratio_settled``: the run starts at exact
                 tangency, with no penetration and so no contact force at t = 0.
+
+        ``held`` (bool) is True when no step reported ``grasp_lost`` and the run stayed finite;
+        ``verdict`` says it in words, ``grasp_lost_time`` is the first step that reported it [s]
+        (None if none): what a command-line tool exits non-zero on.
         """
         settled = self.times >= min(settle_time, self.times[-1])
         valid = np.all(np.isfinite(self.diff_parts), axis=(1, 2))
@@ -233,7 +257,15 @@ class SimulationLog:
         pushing = self.x_sim.reshape(len(self.times), -1, 3)[:, :, 2] > 1e-6
         cone = np.where(pushing, self.cone_ratio, 0.0)
         ok = self.success
+        lost = np.flatnonzero(self.grasp_lost)
         return {
+            "held": bool(lost.size == 0 and finite),
+            "verdict": "held" if lost.size == 0 and finite else "grasp lost",
+            "grasp_lost_time": float(self.times[lost[0]]) if lost.size else None,
+            "status_counts": {str(k): int(v) for k, v in zip(*np.unique(self.status.astype(str), return_counts=True),
+                                                             strict=True)},
+            "max_position_error_m": float(np.max(self.position_error)),
+            "rebuilds": int(np.max(self.rebuilds)) if self.rebuilds.size else 0,
             "scene": self.scene,
             "duration_s": self.duration,
             "steps": int(len(self.times)),

@@ -162,6 +162,19 @@ class _BuiltOnceProgram:
         if self._normal_guard:
             self._set_normal_rows(on)
 
+    def check_options(self) -> str | None:
+        """Solves a one-variable LP with this program's solver and options: None if the solver
+        accepts them, else its exception's message (e.g. an unknown option name)."""
+        prog = MathematicalProgram()
+        v = prog.NewContinuousVariables(1, "v")
+        prog.AddLinearCost([1.0], 0.0, v)
+        prog.AddBoundingBoxConstraint(0.0, 1.0, v)
+        for options in (self._options,):
+            result, info = safe_solve(self._solver, prog, options, self.solver_name)
+            if result is None:
+                return info.status
+        return None
+
     def _solve_once(self, options, details=True):
         result, info = safe_solve(self._solver, self.prog, options, self.solver_name, self._result)
         if result is None:

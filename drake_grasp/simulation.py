@@ -163,7 +163,7 @@ def simulate(scene: str | os.PathLike = "paper_hand", duration: float = 2.0, dis
              time_step: float = 1e-3, contact_approximation: str = "sap", object_body: str | None = None,
              q0=None, realtime_rate: float = 0.0, visualize_period: float = 1 / 64,
              progress: Callable[[float, float], None] | None = None, progress_period: float = 0.1,
-             scene_options: Mapping | None = None) -> SimulationLog:
+             scene_options: Mapping | None = None, track_contacts: bool = True) -> SimulationLog:
     """Simulates the controlled grasp and returns what happened.
 
     Args:
@@ -187,6 +187,8 @@ def simulate(scene: str | os.PathLike = "paper_hand", duration: float = 2.0, dis
             :func:`~drake_grasp.closing.close_hand`.
         scene_options: further keyword arguments of :func:`~drake_grasp.hands.make_hand_scene`
             for a third-party hand (e.g. ``{"object": "cylinder", "fix_wrist": False}``).
+        track_contacts: connect the scene graph's query to the controller's ``geometry_query``
+            input (contact tracking; False: the nominal contacts are assumed throughout).
         realtime_rate: Simulator target rate (0: as fast as possible).
         visualize_period: Meshcat publish period [s].
         progress: called as ``progress(simulated_time_s, wall_time_s)`` every
@@ -227,6 +229,8 @@ def simulate(scene: str | os.PathLike = "paper_hand", duration: float = 2.0, dis
     ctrl.set_name("grasp_controller")
     builder.Connect(plant.get_state_output_port(), ctrl.get_plant_state_input_port())
     builder.Connect(ctrl.get_actuation_output_port(), plant.get_actuation_input_port())
+    if track_contacts:  # contact tracking: the scene graph's query, hand-object pairs only (drake_grasp.tracking)
+        builder.Connect(gs.scene_graph.get_query_output_port(), ctrl.get_geometry_query_input_port())
     if dist is not None:  # without one, the controller's unconnected external_wrench is the weight
         source = builder.AddSystem(_WrenchSource(plant, gs.object_body, dist, known_disturbance))
         source.set_name("object_wrench")

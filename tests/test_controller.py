@@ -41,7 +41,9 @@ def _gravity_term(scene, x_state):
 
 def test_ports(scene, controller):
     plant = scene.plant
-    assert controller.num_input_ports() == 2 and controller.num_output_ports() == 2
+    assert controller.num_input_ports() == 4 and controller.num_output_ports() == 2
+    assert controller.GetInputPort("geometry_query").get_data_type() == PortDataType.kAbstractValued
+    assert controller.GetInputPort("object_pose").size() == 7
     state = controller.GetInputPort("plant_state")
     assert state.size() == plant.num_positions() + plant.num_velocities() == 29
     assert controller.GetInputPort("external_wrench").size() == 6
@@ -176,7 +178,7 @@ def test_garbage_inputs_give_finite_bounded_output(scene, controller, x_nominal)
         u, diag, ctx = _step(controller, x, wrench=w, context=ctx)
         assert np.all(np.isfinite(u)), diag.status
         assert np.all(np.abs(u) <= 2.0 + 1e-12), (u, diag.status)
-        assert diag.status in ("ok", "fallback", "hold_last", "invalid_input")
+        assert diag.status in ("ok", "fallback", "hold_last", "invalid_input", "grasp_lost", "clipped")
 
 
 def test_split_forces_sums(controller):
@@ -323,12 +325,25 @@ def test_two_contexts_keep_their_own_memory(scene, x_nominal):
     assert d_b2.step == 2 and d_b2.primary_skips_left == 2
 
 
-def test_a_solver_exception_is_a_failed_step(scene, x_nominal):
-    """An option the solver rejects raises inside Solve; the update reports it and holds."""
-    c = WholeHandGraspController(scene.plant, scene.object_body, scene_graph=scene.scene_graph,
+def test_rejected_solver_options_are_a_constructor_error(scene):
+    """An option the solver rejects is named at construction, not found out in the loop."""
+    with pytest.raises(GraspInputError, match="solver_options rejected.*no_such_option"):
+        WholeHandGraspController(scene.plant, scene.object_body, scene_graph=scene.scene_graph,
                                  solver_options={"no_such_option": 1.0})
+
+
+def test_a_solver_exception_is_a_failed_step(scene, x_nominal, monkeypatch):
+    """A solver raising inside Solve (safe_solve turns it into a failed solve, test_solvers checks
+    that part) is a failed step: the update reports "solver_error" and holds, nothing escapes."""
+    import drake_grasp.programs as programs
+    from drake_grasp.solvers import SolveInfo
+
+    c = WholeHandGraspController(scene.plant, scene.object_body, scene_graph=scene.scene_graph)
+    u_good, _, ctx = _step(c, x_nominal)
+    monkeypatch.setattr(programs, "safe_solve",
+                        lambda *a, **k: (None, SolveInfo(False, "SolverException (clarabel: injected)", None, None)))
     for _ in range(3):
-        u, diag, ctx = _step(c, x_nominal)
-        assert diag.status == "hold_last" and not diag.success
+        u, diag, ctx = _step(c, x_nominal, context=ctx)
+        assert diag.status == "solver_error" and not diag.success
         assert "SolverException" in diag.solver_status
-        assert np.all(np.isfinite(u))
+        np.testing.assert_array_equal(u, u_good)

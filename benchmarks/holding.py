@@ -1,0 +1,123 @@
+"""Holding benchmark: unknown and known pushes on the paper hand, long holds (paper, Shadow hand).
+
+Writes ``benchmarks/holding_results.json`` (gitignored) and prints a table.
+
+    python benchmarks/holding.py [--quick] [--jobs 2]
+
+* Unknown pushes (+x, -x, +y, +z, -z at 2, 5, 10, 15, 20, 30 N from t = 0.5 s, 1.5 s runs): held
+  means no ``grasp_lost`` step; the analysis verdict is Problem 5 at the nominal grasp with the
+  push known (design mu, the controller's min normal force and torque limits). Where the grasp is
+  lost, ``detect_ms`` is the time from the object passing the lost tolerance to the first
+  ``grasp_lost`` step.
+* Known pushes: the largest push Problem 5 calls holdable per direction (bisection on the
+  magnitude), and a simulation at 80 % of it with the push known to the controller.
+* Long holds: the paper hand for 90 s, the Shadow hand (closed on its sphere) for 10 s.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import time
+from multiprocessing import Pool
+from pathlib import Path
+
+import numpy as np
+
+DIRS = {"+x": (1, 0, 0), "-x": (-1, 0, 0), "+y": (0, 1, 0), "+z": (0, 0, 1), "-z": (0, 0, -1)}
+MAGS = (2, 5, 10, 15, 20, 30)
+OUT = Path(__file__).with_name("holding_results.json")
+
+
+def _run(args):
+    from drake_grasp.simulation import simulate
+
+    name, scene, duration, force, known = args
+    t0 = time.perf_counter()
+    dist = None if force is None else dict(force=force, start=0.5)
+    log = simulate(scene, duration=duration, disturbance=dist, known_disturbance=known)
+    s = log.summary()
+    after = log.times >= 0.5 if force is not None else log.times >= 0.05
+    tol = 5e-3
+    passed = np.flatnonzero(log.position_error > tol)
+    lost = np.flatnonzero(log.grasp_lost)
+    detect = None
+    if lost.size and passed.size:
+        detect = float((log.times[lost[0]] - log.times[passed[0]]) * 1e3)
+    return name, dict(
+        scene=scene, duration_s=duration, force=force, known=known, held=s["held"],
+        grasp_lost_time=s["grasp_lost_time"], detect_ms=detect,
+        max_drift_mm=float(np.max(log.drift[after]) * 1e3), final_drift_mm=float(log.drift[-1] * 1e3),
+        min_sim_contacts=int(np.min(log.num_contacts[after])), num_contacts=len(log.contact_names),
+        min_tracked_contacts=int(np.min(log.tracked_contacts[after])), status_counts=s["status_counts"],
+        all_ok=bool(np.all(log.status[1:] == "ok")), rebuilds=s["rebuilds"],
+        step_median_ms=s["step_time_median_ms"], step_p95_ms=s["step_time_p95_ms"],
+        tracking_median_ms=float(np.median(log.tracking_time[log.tracking_time > 0]) * 1e3)
+        if np.any(log.tracking_time > 0) else None,
+        wall_s=time.perf_counter() - t0)
+
+
+def _holdable(direction, hi=400.0, tol=1.0):
+    """The largest push [N] along ``direction`` Problem 5 holds at the nominal grasp (bisection)."""
+    from drake_grasp.analysis import optimize_forces
+    from drake_grasp.contacts import grasp_from_plant
+    from drake_grasp.scene import make_grasp_scene
+
+    scene = make_grasp_scene("paper_hand")
+    grasp = grasp_from_plant(scene.plant, scene.create_context(), scene.object_body)
+    weight = scene.object_weight()
+
+    def ok(f):
+        w = weight + np.concatenate([np.zeros(3), f * np.asarray(direction, dtype=float)])
+        return optimize_forces(grasp, w, problem=5, mu_safety=1.5, min_normal_force=0.5).success
+
+    lo = 0.0
+    if ok(hi):
+        return hi
+    while hi - lo > tol:
+        mid = 0.5 * (lo + hi)
+        lo, hi = (mid, hi) if ok(mid) else (lo, mid)
+    return lo
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("--quick", action="store_true", help="short long-holds (10 s paper, 2 s Shadow)")
+    ap.add_argument("--jobs", type=int, default=2)
+    args = ap.parse_args(argv)
+    holdable = {d: _holdable(v) for d, v in DIRS.items()}
+    verdict = {}
+    from drake_grasp.analysis import optimize_forces
+    from drake_grasp.contacts import grasp_from_plant
+    from drake_grasp.scene import make_grasp_scene
+
+    scene = make_grasp_scene("paper_hand")
+    grasp = grasp_from_plant(scene.plant, scene.create_context(), scene.object_body)
+    for d, v in DIRS.items():
+        for m in MAGS:
+            w = scene.object_weight() + np.concatenate([np.zeros(3), m * np.asarray(v, dtype=float)])
+            verdict[f"{d} {m}"] = bool(optimize_forces(grasp, w, problem=5, mu_safety=1.5,
+                                                       min_normal_force=0.5).success)
+    jobs = [("hold paper", "paper_hand", 10.0 if args.quick else 90.0, None, True),
+            ("hold shadow", "shadow_hand", 2.0 if args.quick else 10.0, None, True)]
+    jobs += [(f"unknown {d} {m}", "paper_hand", 1.5, [m * c for c in v], False) for d, v in DIRS.items() for m in MAGS]
+    jobs += [(f"known {d} 80%", "paper_hand", 1.5, [0.8 * holdable[d] * c for c in v], True) for d, v in DIRS.items()]
+    with Pool(args.jobs) as pool:
+        results = dict(pool.map(_run, jobs, chunksize=1))
+    for d in DIRS:
+        for m in MAGS:
+            results[f"unknown {d} {m}"]["analysis_holdable"] = verdict[f"{d} {m}"]
+    out = dict(holdable_known_N=holdable, runs=results)
+    OUT.write_text(json.dumps(out, indent=2) + "\n")
+    print(f"{'run':22s} {'held':5s} {'an.':5s} {'drift mm':>9s} {'contacts':>9s} {'lost t':>7s} {'det ms':>7s} "
+          "statuses")
+    for name, r in results.items():
+        print(f"{name:22s} {r['held']!s:5s} {r.get('analysis_holdable', '')!s:5s} {r['max_drift_mm']:9.3f} "
+              f"{r['min_sim_contacts']:>4d}/{r['num_contacts']:<4d} {r['grasp_lost_time'] or '':>7} "
+              f"{'' if r['detect_ms'] is None else round(r['detect_ms'], 1)!s:>7} {r['status_counts']}")
+    print("largest holdable known push (Problem 5) [N]:", holdable)
+    return out
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,178 @@
+"""Object pose regulation: :class:`ObjectImpedance`, the wrench that brings the object back.
+
+The grasp controller distributes a designed wrench over the contacts (Problem 6 or 5). Without
+a pose term that wrench only balances the known external wrench, so an unknown push or a slow
+creep of the contacts moves the object and nothing brings it back. This module adds an
+impedance with integral action on the object's pose error:
+
+    F_r = -K_p e_p - D_p v_WO - K_i ∫ e_p dt          (force on the object, W) [N]
+    T_r = -K_r e_R - D_r w_WO - K_ri ∫ e_R dt         (torque about the object origin, W) [N·m]
+
+with ``e_p = p_WO - p_WO_des`` [m], ``e_R`` the rotation vector of ``R_WO R_WO_des^T`` [rad],
+``v_WO``, ``w_WO`` the object's translational and angular velocity in W. The hand is asked to
+apply ``[T_r; F_r]`` on top of balancing the external wrench: the programs receive
+``w_design = w_ext - [T_r; F_r]`` (equilibrium ``G x + w_design = 0``).
+
+Gains (:func:`impedance_gains`): with a bandwidth ``ω`` [rad/s], the object's mass m and its
+rotational inertia about its origin I_O (a scalar, the mean of the principal moments),
+
+    K_p = 3 m ω²,  D_p = 3 m ω,  K_i = m ω³    (and the same with I_O for the rotation),
+
+(``integral=False``: the PD gains ``K = m ω²``, ``D = 2 m ω``, a double pole at ``-ω``),
+so the closed loop of a free object pushed by the commanded wrench, ``m s³ + D_p s² + K_p s +
+K_i``, is ``m (s + ω)³``: a triple real pole at ``-ω``, critically damped (no overshoot), and
+the integral term removes the steady error a constant unknown push or creep would leave. The
+argument holds while (a) the loop is fast against ω: the control period T gives a phase lag of
+about ``ω T`` rad at the crossover (choose ``ω T`` well below 1), (b) the contact stiffness k_c
+is stiff against ω: the contact mode ``sqrt(k_c / m)`` sits well above ω, so the fingers and the
+object move as one body at the loop's frequencies, and (c) the fingers add little mass (they
+add to m along the directions they move with the object, which only lowers the real
+bandwidth). The restoring force and torque are saturated (``max_force``, ``max_torque``, norms)
+and the integrators are clamped to the same bounds (anti-windup), so a large error asks for a
+bounded, feasible wrench.
+
+Poses are read from the plant state of a floating object: ``q = [quat_WO (w, x, y, z); p_WO]``
+and ``v = [w_WO; v_WO]`` (Drake's quaternion floating joint, both in W).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from drake_grasp.errors import GraspInputError
+
+__all__ = ["REGULATOR_STATE_SIZE", "ImpedanceGains", "ObjectImpedance", "impedance_gains", "rotation_error"]
+
+# The regulator's memory in a controller Context: [initialized, p_des (3), quat_des (4), ∫e_p (3), ∫e_R (3)].
+REGULATOR_STATE_SIZE = 14
+_P, _Q, _IP, _IR = slice(1, 4), slice(4, 8), slice(8, 11), slice(11, 14)
+
+
+@dataclass(frozen=True)
+class ImpedanceGains:
+    """Gains of :class:`ObjectImpedance` (SI units: N/m, N·s/m, N/(m·s); N·m/rad, ...).
+
+    Attributes:
+        kp, dp, ki: translational stiffness, damping and integral gain.
+        kr, dr, ki_r: rotational stiffness, damping and integral gain.
+        max_force: bound on ``||F_r||`` [N]; max_torque: bound on ``||T_r||`` [N·m].
+        bandwidth: ω [rad/s] the gains were made from.
+    """
+
+    kp: float
+    dp: float
+    ki: float
+    kr: float
+    dr: float
+    ki_r: float
+    max_force: float
+    max_torque: float
+    bandwidth: float
+
+
+def impedance_gains(mass: float, inertia: float, bandwidth: float, *, max_force: float,
+                    max_torque: float, integral: bool = True) -> ImpedanceGains:
+    """Critically damped gains (triple pole at ``-bandwidth``) for a body of ``mass`` [kg] and
+    rotational inertia ``inertia`` [kg·m²] about its origin; see the module docstring."""
+    values = {"mass": mass, "inertia": inertia, "regulation_bandwidth": bandwidth, "max_force": max_force,
+              "max_torque": max_torque}
+    for name, value in values.items():
+        try:
+            ok = math.isfinite(float(value)) and float(value) > 0
+        except (TypeError, ValueError):
+            ok = False
+        if not ok:
+            raise GraspInputError(f"{name} must be a finite number > 0; got {value!r}")
+    m, j, w = float(mass), float(inertia), float(bandwidth)
+    if not integral:  # PD, critically damped: m s² + D s + K = m (s + ω)²
+        return ImpedanceGains(m * w * w, 2 * m * w, 0.0, j * w * w, 2 * j * w, 0.0, float(max_force),
+                              float(max_torque), w)
+    return ImpedanceGains(3 * m * w * w, 3 * m * w, m * w ** 3, 3 * j * w * w, 3 * j * w, j * w ** 3,
+                          float(max_force), float(max_torque), w)
+
+
+def rotation_error(quat, quat_des) -> np.ndarray:
+    """The rotation vector [rad] (3,) of ``R(quat) R(quat_des)^T``, in W (quaternions (w, x, y, z))."""
+    q = np.asarray(quat, dtype=float)
+    d = np.asarray(quat_des, dtype=float)
+    q = q / math.sqrt(q @ q)
+    d = d / math.sqrt(d @ d)
+    # q ⊗ conj(d)
+    w = q[0] * d[0] + q[1:] @ d[1:]
+    v = d[0] * q[1:] - q[0] * d[1:] - np.cross(q[1:], d[1:])
+    if w < 0:
+        w, v = -w, -v
+    s = math.sqrt(v @ v)
+    if s < 1e-12:
+        return 2.0 * v
+    return (2.0 * math.atan2(s, w) / s) * v
+
+
+def _clamp(v: np.ndarray, bound: float) -> np.ndarray:
+    n = math.sqrt(v @ v)
+    return v if n <= bound else v * (bound / n)
+
+
+class ObjectImpedance:
+    """The restoring wrench of the object's pose error (see the module docstring).
+
+    Args:
+        gains: :class:`ImpedanceGains`.
+        period: the control period T [s] (the integrators' step).
+        q_start, v_start: where the object's quaternion and velocities start in the plant state ``[q; v]``
+            (``v_start`` counts the nq positions).
+
+    Call ``impedance(x_state, memory, desired=None)`` with the plant state ``[q; v]``, the
+    regulator memory (:data:`REGULATOR_STATE_SIZE`,) read from a Context and an optional desired
+    pose ``[p_WO; quat_WO]`` (7,); it returns ``(w_restore (6,) [torque; force], new memory,
+    position error [m], angle error [rad])``. An uninitialized memory (first entry 0) takes the
+    current pose as the desired one (a grasp holds where it starts).
+    """
+
+    def __init__(self, gains: ImpedanceGains, period: float, q_start: int, v_start: int):
+        self.gains = gains
+        self.period = float(period)
+        self._q = slice(q_start, q_start + 4)
+        self._p = slice(q_start + 4, q_start + 7)
+        self._w = slice(v_start, v_start + 3)
+        self._v = slice(v_start + 3, v_start + 6)
+        self._nq = None
+
+    def pose(self, x_state) -> tuple[np.ndarray, np.ndarray]:
+        """(p_WO (3,), quat_WO (4,)) from a plant state."""
+        return x_state[self._p], x_state[self._q]
+
+    def initial_memory(self, x_state) -> np.ndarray:
+        """A memory holding the pose of ``x_state`` as the desired one, integrators at zero."""
+        memory = np.zeros(REGULATOR_STATE_SIZE)
+        memory[0] = 1.0
+        memory[_P], memory[_Q] = self.pose(x_state)
+        return memory
+
+    def errors(self, x_state, memory) -> tuple[float, float]:
+        """(position error [m], angle error [rad]) from the desired pose of ``memory``."""
+        p, quat = self.pose(x_state)
+        return float(np.linalg.norm(p - memory[_P])), float(np.linalg.norm(rotation_error(quat, memory[_Q])))
+
+    def __call__(self, x_state, memory, desired=None):
+        g = self.gains
+        memory = np.array(memory, dtype=float)
+        if memory[0] == 0.0:
+            memory = self.initial_memory(x_state)
+        if desired is not None:
+            memory[_P], memory[_Q] = desired[:3], desired[3:7]
+        p, quat = self.pose(x_state)
+        nq = math.sqrt(quat @ quat)
+        e_p = p - memory[_P]
+        e_r = rotation_error(quat / nq, memory[_Q])
+        T = self.period
+        if g.ki > 0:
+            memory[_IP] = _clamp(memory[_IP] + T * e_p, g.max_force / g.ki)
+        if g.ki_r > 0:
+            memory[_IR] = _clamp(memory[_IR] + T * e_r, g.max_torque / g.ki_r)
+        force = _clamp(-g.kp * e_p - g.dp * x_state[self._v] - g.ki * memory[_IP], g.max_force)
+        torque = _clamp(-g.kr * e_r - g.dr * x_state[self._w] - g.ki_r * memory[_IR], g.max_torque)
+        return np.concatenate([torque, force]), memory, math.sqrt(e_p @ e_p), math.sqrt(e_r @ e_r)
