@@ -17,7 +17,8 @@ from dataclasses import dataclass
 import numpy as np
 from pydrake.solvers import MathematicalProgram
 
-from drake_grasp.grasp import GraspModel, friction_cone_ratio
+from drake_grasp.errors import GraspInputError
+from drake_grasp.grasp import GraspModel, cone_residual, friction_cone_ratio
 from drake_grasp.programs import ForceProgram, add_friction_cone, check_cone, check_positive
 from drake_grasp.solvers import make_solver, solve_info
 from drake_grasp.subspaces import Subspaces, decompose
@@ -32,6 +33,32 @@ __all__ = [
     "mu_threshold",
     "optimize_forces",
 ]
+
+# Relative residual tolerance of a solver's answer (equilibrium, cones), times the force scale.
+RESIDUAL_TOLERANCE = 1e-5
+
+
+def _subspaces(grasp: GraspModel, subspaces) -> Subspaces:
+    """``subspaces`` checked against ``grasp`` (shapes; U_PI in Ker G and Ker H), or decompose(grasp)."""
+    if not isinstance(grasp, GraspModel):
+        raise GraspInputError(f"grasp must be a GraspModel; got {type(grasp).__name__}")
+    if subspaces is None:
+        return decompose(grasp)
+    if not isinstance(subspaces, Subspaces):
+        raise GraspInputError(f"subspaces must be a Subspaces from decompose(grasp); got {type(subspaces).__name__}")
+    m = grasp.num_forces
+    bases = (subspaces.V_AO, subspaces.V_PO, subspaces.V_AI, subspaces.V_PI)
+    if any(np.shape(V)[0] != m for V in bases) or sum(np.shape(V)[1] for V in bases) != m:
+        raise GraspInputError(f"subspaces do not belong to this grasp: bases of {[np.shape(V) for V in bases]} for "
+                              f"{m} forces; pass decompose(grasp) of this grasp")
+    V = subspaces.V_PI
+    scale = max(1.0, float(np.abs(grasp.G).max()), float(np.abs(grasp.H).max()) if grasp.H.size else 1.0)
+    if V.size and (np.abs(grasp.G @ V).max() > 1e-6 * scale
+                   or (grasp.H.size and np.abs(grasp.H @ V).max() > 1e-6 * scale)):
+        raise GraspInputError("subspaces do not belong to this grasp: V_PI is not in Ker G ∩ Ker H; "
+                              "pass decompose(grasp) of this grasp")
+    return subspaces
+
 
 def _solve_with_fallback(prog, solver: str, fallbacks=("scs", "csdp"), options=None):
     """Solves; if the first solver hits a numerical error, tries the fallbacks."""
@@ -51,7 +78,7 @@ class ClosureReport:
     """Result of :func:`force_closure` / :func:`active_force_closure`.
 
     Attributes:
-        closed: rank(G) = 6 and margin > tol.
+        closed: rank(G) = 6 and margin > tol · min(mu) (a tolerance relative to the cones).
         margin: the largest t such that every ``P_i(x) ⪰ t I`` for an internal
             force x (active internal, for active closure) whose mean normal
             force is 1 N; dimensionless, at most min(mu). ``nan`` if unsolved.
@@ -73,7 +100,7 @@ class ClosureReport:
 
 def _closure(grasp: GraspModel, active: bool, solver: str, cone: str, tol: float, subspaces):
     check_cone(cone)
-    sub = subspaces if subspaces is not None else decompose(grasp)
+    sub = _subspaces(grasp, subspaces)
     n, m = grasp.num_contacts, grasp.num_forces
     prog = MathematicalProgram()
     x = prog.NewContinuousVariables(m, "x")
@@ -97,7 +124,9 @@ def _closure(grasp: GraspModel, active: bool, solver: str, cone: str, tol: float
         xs = result.GetSolution(x)
     else:
         margin, xs = float("nan"), np.full(m, np.nan)
-    closed = sub.rank_G == 6 and info.success and margin > tol
+    # Relative to the cones: the margin is at most min(mu) (mean normal force 1 N), so a fixed
+    # tolerance would call any grasp open at a tiny mu and hide a broken cone at a large one.
+    closed = sub.rank_G == 6 and info.success and margin > tol * float(np.min(grasp.mu))
     return ClosureReport(closed, margin, xs, sub.rank_G, active, status, name)
 
 
@@ -119,7 +148,9 @@ class FeasibilityReport:
 
     Attributes:
         feasible: an actively generated x = x0 + V_AI z meets the cones and
-            torque limits (margin >= -tol).
+            torque limits: margin >= -tol · min(mu) · s and the equilibrium residual
+            ``max |G x + w|`` <= tol · s, with the force scale ``s = max(1 N, ||w_ext||)``
+            (relative tolerances: checked on the answer, not assumed from the solver's status).
         margin: the largest t with every ``P_i(x) ⪰ t I`` [N], capped at
             ``margin_cap``; ``nan`` when the problem has no solution at all.
         x: (3n,) the maximizing force [N] (NaN if none), tau: (q,) = H x [N·m].
@@ -145,10 +176,10 @@ def active_feasibility(grasp: GraspModel, w_ext, *, solver: str = "clarabel", co
         margin_cap: bound on the margin [N] so the problem stays bounded when
             the torque limits do not bound the internal force.
     """
+    sub = _subspaces(grasp, subspaces)
     w = grasp.check_wrench(w_ext)
     check_cone(cone)
     check_positive("margin_cap", margin_cap)
-    sub = subspaces if subspaces is not None else decompose(grasp)
     n, m = grasp.num_contacts, grasp.num_forces
     prog = MathematicalProgram()
     x = prog.NewContinuousVariables(m, "x")
@@ -170,7 +201,17 @@ def active_feasibility(grasp: GraspModel, w_ext, *, solver: str = "clarabel", co
         margin, xs = float(result.GetSolution(t)[0]), result.GetSolution(x)
     else:
         margin, xs = float("nan"), np.full(m, np.nan)
-    return FeasibilityReport(bool(info.success and margin >= -tol), margin, xs, grasp.H @ xs, status, name)
+    scale = max(1.0, float(np.linalg.norm(w)))
+    feasible = bool(info.success and margin >= -tol * float(np.min(grasp.mu)) * scale)
+    if feasible:
+        residual = float(np.max(np.abs(A_eq @ xs - b_eq)))
+        cone = float(np.min(cone_residual(xs, grasp.mu)))
+        limits = grasp.has_torque_limits and bool(
+            np.any(grasp.H @ xs > grasp.tau_max + tol * scale) or np.any(grasp.H @ xs < grasp.tau_min - tol * scale))
+        if residual > tol * scale or cone < -tol * scale or limits:
+            feasible = False
+            status += f"; residuals beyond tolerance (equilibrium {residual:.3g}, cone {cone:.3g})"
+    return FeasibilityReport(feasible, margin, xs, grasp.H @ xs, status, name)
 
 
 def mu_threshold(grasp: GraspModel, test: str = "active_closure", w_ext=None, *, lo: float = 1e-3,
@@ -278,8 +319,8 @@ def optimize_forces(grasp: GraspModel, w_ext, problem: int = 6, weights=(1.0, 10
     """
     if not isinstance(grasp, GraspModel):
         raise TypeError(f"grasp must be a GraspModel; got {type(grasp).__name__}")
+    sub = _subspaces(grasp, subspaces)
     w = grasp.check_wrench(w_ext)
-    sub = subspaces if subspaces is not None else decompose(grasp)
     fp = ForceProgram(grasp.num_contacts, grasp.num_actuators, problem=problem, weights=weights, solver=solver,
                       solver_options=solver_options, cone=cone, mu=grasp.mu, mu_safety=mu_safety,
                       min_normal_force=min_normal_force, torque_limits=grasp.has_torque_limits,
@@ -290,16 +331,25 @@ def optimize_forces(grasp: GraspModel, w_ext, problem: int = 6, weights=(1.0, 10
 
 
 def _solution(fp: ForceProgram, grasp, sub: Subspaces, w, x, success, info, wall) -> ForceSolution:
+    status = info.status
     if success:
         xt = x.reshape(-1, 3)
         cone_margin = float(np.min(fp.mu_design * xt[:, 2] - np.linalg.norm(xt[:, :2], axis=1)))
-        parts = sub.split(x)
         residual = float(np.max(np.abs(grasp.G @ x + w)))
+        # Checked, not assumed (e.g. SCS "solved inaccurate" is reported as solved): relative to
+        # the force scale s = max(1 N, ||w||, sum of normal forces).
+        tol = RESIDUAL_TOLERANCE * max(1.0, float(np.linalg.norm(w)), float(np.abs(xt[:, 2]).sum()))
+        if residual > tol or cone_margin < -tol:
+            success = False
+            status = f"{status}; residuals beyond tolerance {tol:.3g} (equilibrium {residual:.3g} N, " \
+                     f"cone {cone_margin:.3g} N)"
+    if success:
+        parts = sub.split(x)
         cost = fp.cost_at(x)
     else:
         nan = np.full(grasp.num_forces, np.nan)
         parts = {k: nan for k in ("AO", "PO", "AI", "PI")}
         cone_margin = residual = cost = float("nan")
-    return ForceSolution(x=x, tau=grasp.H @ x, cost=cost, parts=parts, success=success, status=info.status,
+    return ForceSolution(x=x, tau=grasp.H @ x, cost=cost, parts=parts, success=success, status=status,
                          solver=fp.solver_name, cone=fp.cone, problem=fp.problem, iterations=info.iterations,
                          solve_time=wall, solver_time=info.solver_time, residual=residual, cone_margin=cone_margin)

@@ -199,7 +199,10 @@ class WholeHandGraspController(LeafSystem):
             periods) while ``geometry_query`` is connected [s].
         tracking_distances: (add, drop) signed distances of :class:`~drake_grasp.tracking.ContactTracker` [m].
         residual_tolerance: ``rel`` of :class:`~drake_grasp.force_step.ResidualTolerance`.
-        regulation_integral: add the integral term (triple pole); default PD (double pole).
+        regulation_integral: the integral term (triple pole, the default); False: PD (double pole).
+        regulation_mode: "torque" or "wrench" (:class:`~drake_grasp.force_step.StepSettings`).
+        regulation_settle_time: the desired pose follows the object for this long after the first
+            update (the contacts take the weight), then holds [s].
 
     Attributes (beyond the arguments): ``nominal_grasp``, ``contacts``, ``idle_actuators``
     (actuators with no contact on any link they move: zero rows of H), ``closure`` (the
@@ -217,9 +220,10 @@ class WholeHandGraspController(LeafSystem):
                  solver_options: dict | None = None, contacts=None, scene_graph=None, mu=None,
                  weights=(1.0, 10.0), gravity_compensation: bool = True, torque_limits=None,
                  fast: bool = True, fallback_hold_steps: int = 20, couplings=(), grasp_positions=None,
-                 regulation_bandwidth: float | None = 100.0, regulation_limits=None,
-                 lost_tolerance=(5e-3, 0.25), tracking_period: float = 0.01, tracking_distances=(1e-4, 5e-4),
-                 residual_tolerance: float = 1e-4, regulation_integral: bool = False):
+                 regulation_bandwidth: float | None = 250.0, regulation_limits=None,
+                 lost_tolerance=(5e-3, 0.25), tracking_period: float = 0.01, tracking_distances=(0.0, 2e-6),
+                 residual_tolerance: float = 1e-4, regulation_integral: bool = True,
+                 regulation_mode: str = "torque", regulation_settle_time: float = 0.05):
         super().__init__()
         if not isinstance(plant, MultibodyPlant) or not plant.is_finalized():
             raise ModelError("plant must be a finalized MultibodyPlant")
@@ -235,6 +239,8 @@ class WholeHandGraspController(LeafSystem):
         self.lost_tolerance = _pair("lost_tolerance", lost_tolerance, " [m, rad]")
         self.tracking_period = _check_number("tracking_period", tracking_period, allow_zero=False, unit=" [s]")
         self._track_every = max(1, int(round(self.tracking_period / self.period)))
+        if regulation_mode not in ("torque", "wrench"):
+            raise GraspInputError(f"regulation_mode must be 'torque' or 'wrench'; got {regulation_mode!r}")
         residuals = ResidualTolerance(_check_number("residual_tolerance", residual_tolerance, allow_zero=False))
         self._plant = plant
         self._context = plant.CreateDefaultContext()  # scratch: every step sets its state first
@@ -270,11 +276,14 @@ class WholeHandGraspController(LeafSystem):
         self.programs, self.problem_order = plan.programs, plan.problem_order
         self.problem, self.mu = self.problem_order[0], np.array(grasp.mu)
         self._settings = StepSettings(plant, self._context, self.object_body, self.tau_min, self.tau_max,
-                                      self.actuation, self.gravity_compensation, self.fallback_hold_steps, residuals)
+                                      self.actuation, self.gravity_compensation, self.fallback_hold_steps, residuals,
+                                      regulation_mode)
         self._steps = {frozenset(self.contact_names): ForceStep(self._settings, plan)}  # one per contact set
         self._nominal_set = ContactSet(self.contacts)
         self.regulator = _make_regulator(plant, self.object_body, self._context, regulation_bandwidth,
-                                         regulation_limits, self.period, grasp, bool(regulation_integral))
+                                         regulation_limits, self.period, grasp, bool(regulation_integral),
+                                         _check_number("regulation_settle_time", regulation_settle_time,
+                                                       allow_zero=True, unit=" [s]"))
         _check_solver_runs(self, plan)
 
         # Ports and state (all loop memory in the Context).
@@ -478,7 +487,8 @@ def _pair(name: str, value, unit: str, allow_zero: bool = False) -> tuple[float,
     return a, b
 
 
-def _make_regulator(plant, body, context, bandwidth, limits, period, grasp, integral) -> ObjectImpedance | None:
+def _make_regulator(plant, body, context, bandwidth, limits, period, grasp, integral,
+                    settle_time) -> ObjectImpedance | None:
     """The object impedance, or None (no bandwidth, or an object that is not a quaternion floating body)."""
     if bandwidth is None or (not isinstance(bandwidth, str) and bandwidth == 0):
         return None
@@ -494,7 +504,8 @@ def _make_regulator(plant, body, context, bandwidth, limits, period, grasp, inte
     gains = impedance_gains(mass, float(np.trace(inertia)) / 3.0, bandwidth, max_force=max_force,
                             max_torque=max_torque, integral=integral)
     return ObjectImpedance(gains, period, body.floating_positions_start(),
-                          plant.num_positions() + body.floating_velocities_start_in_v())
+                          plant.num_positions() + body.floating_velocities_start_in_v(),
+                          settle_steps=int(round(settle_time / period)))
 
 
 def _check_solver_runs(ctrl: WholeHandGraspController, plan) -> None:

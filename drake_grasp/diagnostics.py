@@ -71,6 +71,8 @@ class GraspDiagnostics:
         w_design: (6,) the wrench the programs balanced, ``w_ext - w_restore`` (the regulator's
             restoring wrench taken off), same frame.
         w_restore: (6,) the regulator's restoring wrench the hand adds on the object, same frame.
+        restore_scale: the factor (0..1) the restoring force was scaled by to stay in the cones
+            and torque limits (1: in full).
         position_error: distance of the object origin from its desired position [m].
         angle_error: angle of the object's rotation from its desired orientation [rad].
         contact_names: names of the contacts the step commanded force at (the tracked set).
@@ -121,6 +123,7 @@ class GraspDiagnostics:
     grasp_lost_reason: str = ""
     rebuilds: int = 0
     tracking_time: float = 0.0
+    restore_scale: float = 1.0
 
     def __post_init__(self):
         if isinstance(self.parts, dict):  # a LazyParts is read-only already

@@ -166,6 +166,13 @@ class StepSettings:
         actuation: (nu, nv) ``E`` with ``u_g = -E tau_g``.
         gravity_compensation: add ``u_g``. fallback_hold_steps: see the controller.
         residuals: the :class:`ResidualTolerance`.
+        restore_mode: how the regulator's restoring wrench reaches the hand: "torque" (default)
+            adds ``x_r = H^T y``, ``G H^T y = w_restore``, to the programs' optimum for the
+            external wrench: a force the finger torques produce, so the object feels it (with an
+            isotropic contact stiffness a torque change ``dtau`` changes the contact forces by
+            ``H^+ dtau``, NOTES §7); "wrench": the programs balance ``w_ext - w_restore``
+            themselves, which lets Problem 6 meet the restoring part with passive forces (the
+            palm, link tangents in Ker H) that no torque produces, so the object never feels it.
     """
 
     plant: MultibodyPlant
@@ -177,6 +184,7 @@ class StepSettings:
     gravity_compensation: bool
     fallback_hold_steps: int
     residuals: ResidualTolerance
+    restore_mode: str = "torque"
 
 
 class ForceStep:
@@ -201,6 +209,7 @@ class ForceStep:
         self.clip_hi = np.where(np.isfinite(s.tau_max), s.tau_max, 1e6)
         self.tau_slack = s.residuals.rel * np.maximum(1.0, np.maximum(np.abs(self.clip_lo), np.abs(self.clip_hi)))
         self.rel = s.residuals.rel
+        self.restore_mode = s.restore_mode
         self.minus_BT = -np.ascontiguousarray(s.actuation)  # u_g = -E tau_g (E = B^T without couplings)
         self.gravity_compensation = s.gravity_compensation
         self.fallback_hold_steps = s.fallback_hold_steps
@@ -261,7 +270,7 @@ class ForceStep:
             return self.hold(u_prev), self.failed(STATUS_INVALID, "external_wrench has non-finite entries"), skips, \
                 holds
         w_ext = w
-        if w_restore is not None:  # its active part (ControlPlan.active_wrench_map), rotated O -> W
+        if w_restore is not None and self.restore_mode == "wrench":  # its active part, rotated O -> W
             R_T = R_WO.T
             a = self.active_map @ np.concatenate([R_T @ w_restore[:3], R_T @ w_restore[3:]])
             w_restore = np.concatenate([R_WO @ a[:3], R_WO @ a[3:]])
@@ -315,7 +324,12 @@ class ForceStep:
             kwargs.update(tau_gravity=u_g, w_ext=w_ext, w_design=w, kinematics_time=t1 - t0, subspace_time=t2 - t1,
                           solve_time=solve_time, w_restore=np.zeros(6) if w_restore is None else w_restore)
             return self.hold(u_prev), kwargs, skips, holds
-        tau = fp.tau  # H x
+        scale = 1.0
+        if w_restore is not None and self.restore_mode == "torque" and w_restore.any():
+            if G is None:
+                G = self.kinematics.G_at(R_WO)
+            x, u, w_restore, scale = self.torque_restore(fp, x, u, G, H, w_restore)
+        tau = u - u_g  # H x
         lo, hi = self.clip_lo, self.clip_hi
         clipped = bool((u < lo - self.tau_slack).any() or (u > hi + self.tau_slack).any())
         np.minimum(np.maximum(u, lo, out=u), hi, out=u)  # u is ours: clipped in place
@@ -332,5 +346,27 @@ class ForceStep:
             status=STATUS_OK if primary else STATUS_FALLBACK, problem=problem, success=True, cost=cost, x=x,
             parts=parts, mu_design=fp.mu_design, tau_gravity=u_g, w_ext=w_ext, w_design=w, clipped=clipped,
             solver_status="; ".join(statuses), kinematics_time=t1 - t0, subspace_time=t2 - t1,
-            solve_time=solve_time, w_restore=np.zeros(6) if w_restore is None else w_restore,
+            solve_time=solve_time, w_restore=np.zeros(6) if w_restore is None else w_restore, restore_scale=scale,
         ), skips, holds
+
+    def torque_restore(self, fp, x, u, G, H, w_restore):
+        """Adds the restoring wrench as torque: ``x_r = H^T y`` with ``G H^T y = w_restore`` (least
+        norm; the wrenches finger torques produce, see :class:`StepSettings`), scaled by the
+        largest ``a`` in (0, 1] (halving) that keeps ``x + a x_r`` in the true cones (``mu``: the
+        regulator may use the ``mu_safety`` margin the optimum keeps) and
+        ``u + a H x_r`` within the torque limits. Returns (x, u, applied restoring wrench, a)."""
+        HT = H.T
+        y = np.linalg.lstsq(G @ HT, w_restore, rcond=1e-6)[0]
+        x_r = HT @ y
+        du = H @ x_r
+        mu_true = fp.mu_design * fp.mu_safety
+        a = 1.0
+        for _ in range(8):
+            xa = x + a * x_r
+            xt = xa.reshape(-1, 3)
+            ua = u + a * du
+            if (mu_true * xt[:, 2] - np.hypot(xt[:, 0], xt[:, 1])).min() >= 0 and \
+                    (ua <= self.clip_hi).all() and (ua >= self.clip_lo).all():
+                return xa, ua, a * (G @ x_r), a
+            a *= 0.5
+        return x, u, np.zeros(6), 0.0

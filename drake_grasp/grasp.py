@@ -215,7 +215,10 @@ class GraspModel:
                 f"H must have as many columns as G (3n = {G.shape[1]}); got H shape {H.shape} "
                 f"and G shape {G.shape}"
             )
-        mu = np.asarray(self.mu, dtype=float) if self.mu is not None else None
+        try:
+            mu = np.asarray(self.mu, dtype=float) if self.mu is not None else None
+        except (TypeError, ValueError):
+            raise GraspInputError(f"mu must be a number or ({n},) numbers (one per contact); got {self.mu!r}") from None
         if mu is None or mu.ndim > 1 or (mu.ndim == 1 and mu.shape != (n,)):
             raise GraspInputError(
                 f"mu must be a scalar or have shape ({n},) (one per contact); got {self.mu!r}"

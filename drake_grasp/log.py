@@ -75,6 +75,24 @@ class GraspLogger(LeafSystem):
                 pairs.append((a, b, info.contact_force(), info.contact_point(), info.point_pair().nhat_BA_W))
         return pairs
 
+    def _nominal_order(self, diag, n: int) -> np.ndarray:
+        """The step's optimal forces in the controller's nominal contact order (3n,): zero at a
+        nominal contact the step did not command (lost), a contact it added is left out; NaN
+        without a solution."""
+        names = tuple(diag.contact_names)
+        nominal = tuple(self._controller.contact_names)
+        x = np.asarray(diag.x)
+        if not names or names == nominal:
+            return x.copy() if x.size == 3 * n else np.full(3 * n, np.nan)
+        if x.size != 3 * len(names):
+            return np.full(3 * n, np.nan)
+        out = np.zeros(3 * n)
+        index = {nm: k for k, nm in enumerate(names)}
+        for i, nm in enumerate(nominal):
+            if nm in index:
+                out[3 * i : 3 * i + 3] = x[3 * index[nm] : 3 * index[nm] + 3]
+        return out
+
     def process(self) -> list[dict]:
         """Rows of logged quantities in the controller's conventions (see :class:`SimulationLog`)."""
         plant, ctrl = self._plant, self._controller
@@ -114,7 +132,7 @@ class GraspLogger(LeafSystem):
                 ft = float(np.linalg.norm(f - fn * n_in))
                 cone[i] = max(cone[i], ft / fn if fn > 0 else (np.inf if ft > 0 else 0.0))
             x_sim = np.einsum("nji,nj->ni", R_WC, f_W).reshape(-1)  # R_WC^T f per contact
-            x_opt = np.asarray(diag.x) if diag.x.size == 3 * n else np.full(3 * n, np.nan)
+            x_opt = self._nominal_order(diag, n)
             diff = x_sim - x_opt
             if np.all(np.isfinite(diff)):
                 parts = ctrl.split_forces(diff, ctx)

@@ -19,7 +19,7 @@ import numpy as np
 from pydrake.solvers import MathematicalProgram, MathematicalProgramResult
 
 from drake_grasp._bases import active_internal_basis
-from drake_grasp.errors import GraspInputError
+from drake_grasp.errors import GraspInputError, ModelError
 from drake_grasp.grasp import GraspModel
 from drake_grasp.solvers import (
     GuardPolicy,
@@ -93,6 +93,11 @@ class _BuiltOnceProgram:
                min_normal_force, torque_limits, fast):
         self.problem = int(problem)
         self.n, self.q = int(num_contacts), int(num_actuators)
+        if self.q < 1:
+            raise ModelError("the force programs need at least one actuator (a grasp with no actuators has no "
+                             "active forces: every force is passive, see force_closure)")
+        if self.n < 1:
+            raise ModelError("the force programs need at least one contact")
         mu = np.broadcast_to(np.asarray(mu, dtype=float), (self.n,))
         if not np.all(np.isfinite(mu)) or np.any(mu <= 0):
             raise GraspInputError(f"mu must be finite and > 0; got {mu!r}")
@@ -283,7 +288,10 @@ class ForceProgram(_BuiltOnceProgram):
             raise ValueError(f"problem must be one of {PROBLEMS}; got {problem!r}")
         self.form = "x"
         self.cone = check_cone(cone)
-        w1, w2 = (float(v) for v in weights)
+        try:
+            w1, w2 = (float(v) for v in weights)
+        except (TypeError, ValueError):
+            raise GraspInputError(f"weights must be a pair (W1, W2) of numbers; got {weights!r}") from None
         if not (np.isfinite(w1) and np.isfinite(w2) and w1 > 0 and w2 >= 0):
             raise GraspInputError(f"weights must be (W1 > 0, W2 >= 0), finite; got {weights!r}")
         self.weights = (w1, w2)

@@ -46,7 +46,8 @@ from drake_grasp.errors import GraspInputError
 
 __all__ = ["REGULATOR_STATE_SIZE", "ImpedanceGains", "ObjectImpedance", "impedance_gains", "rotation_error"]
 
-# The regulator's memory in a controller Context: [initialized, p_des (3), quat_des (4), ∫e_p (3), ∫e_R (3)].
+# The regulator's memory in a controller Context: [updates so far (capped), p_des (3), quat_des (4), ∫e_p (3),
+# ∫e_R (3)].
 REGULATOR_STATE_SIZE = 14
 _P, _Q, _IP, _IR = slice(1, 4), slice(4, 8), slice(8, 11), slice(11, 14)
 
@@ -128,13 +129,18 @@ class ObjectImpedance:
     Call ``impedance(x_state, memory, desired=None)`` with the plant state ``[q; v]``, the
     regulator memory (:data:`REGULATOR_STATE_SIZE`,) read from a Context and an optional desired
     pose ``[p_WO; quat_WO]`` (7,); it returns ``(w_restore (6,) [torque; force], new memory,
-    position error [m], angle error [rad])``. An uninitialized memory (first entry 0) takes the
-    current pose as the desired one (a grasp holds where it starts).
+    position error [m], angle error [rad])``. For the first ``settle_steps`` updates after an
+    uninitialized memory (first entry 0: it counts the updates) the desired pose is the current
+    one and the integrators stay at zero: the grasp's start is where the object settles once the
+    contacts have taken its weight (it starts at exact tangency, with no contact force), not
+    the pose at t = 0 that the contact compliance cannot keep (holding that pose would lift the
+    object off a passive palm).
     """
 
-    def __init__(self, gains: ImpedanceGains, period: float, q_start: int, v_start: int):
+    def __init__(self, gains: ImpedanceGains, period: float, q_start: int, v_start: int, settle_steps: int = 0):
         self.gains = gains
         self.period = float(period)
+        self.settle_steps = int(settle_steps)
         self._q = slice(q_start, q_start + 4)
         self._p = slice(q_start + 4, q_start + 7)
         self._w = slice(v_start, v_start + 3)
@@ -148,7 +154,7 @@ class ObjectImpedance:
     def initial_memory(self, x_state) -> np.ndarray:
         """A memory holding the pose of ``x_state`` as the desired one, integrators at zero."""
         memory = np.zeros(REGULATOR_STATE_SIZE)
-        memory[0] = 1.0
+        memory[0] = self.settle_steps + 1.0
         memory[_P], memory[_Q] = self.pose(x_state)
         return memory
 
@@ -160,8 +166,10 @@ class ObjectImpedance:
     def __call__(self, x_state, memory, desired=None):
         g = self.gains
         memory = np.array(memory, dtype=float)
-        if memory[0] == 0.0:
+        if memory[0] <= self.settle_steps:  # the grasp's start: the desired pose follows the object
+            steps = memory[0]
             memory = self.initial_memory(x_state)
+            memory[0] = steps + 1.0
         if desired is not None:
             memory[_P], memory[_Q] = desired[:3], desired[3:7]
         p, quat = self.pose(x_state)
