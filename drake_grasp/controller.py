@@ -221,7 +221,7 @@ class WholeHandGraspController(LeafSystem):
                  weights=(1.0, 10.0), gravity_compensation: bool = True, torque_limits=None,
                  fast: bool = True, fallback_hold_steps: int = 20, couplings=(), grasp_positions=None,
                  regulation_bandwidth: float | None = 250.0, regulation_limits=None,
-                 lost_tolerance=(5e-3, 0.25), tracking_period: float = 0.01, tracking_distances=(0.0, 2e-6),
+                 lost_tolerance=(5e-3, 0.25), tracking_period: float = 0.01, tracking_distances=(1e-7, 2e-6),
                  residual_tolerance: float = 1e-4, regulation_integral: bool = True,
                  regulation_mode: str = "torque", regulation_settle_time: float = 0.05):
         super().__init__()
@@ -416,7 +416,7 @@ class WholeHandGraspController(LeafSystem):
         elif self.closure_nominal and not step_fn.plan.force_closed:
             reason = f"contacts {list(contact_set.names)} are not in force closure"
         # Untracked, an object far beyond the tolerance has no contact the controller could know of.
-        far = not tracked and e_p > 10 * self.lost_tolerance[0]
+        far = not tracked and e_p > 4 * self.lost_tolerance[0]
         if step_fn.plan is None or far:
             # Nothing to push on (no contact, or the object far away): no contact force at all.
             u, diag = step_fn.release(x_state, w, reason, STATUS_GRASP_LOST)

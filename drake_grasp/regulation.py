@@ -166,7 +166,7 @@ class ObjectImpedance:
     def __call__(self, x_state, memory, desired=None):
         g = self.gains
         memory = np.array(memory, dtype=float)
-        if memory[0] <= self.settle_steps:  # the grasp's start: the desired pose follows the object
+        if memory[0] == 0.0 or memory[0] < self.settle_steps:  # the grasp's start: the desired pose follows
             steps = memory[0]
             memory = self.initial_memory(x_state)
             memory[0] = steps + 1.0

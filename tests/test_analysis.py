@@ -194,3 +194,48 @@ def test_squared_norms_in_problem5_do_not_zero_the_passive_part(example, referen
     assert np.linalg.norm(sub.V_PI.T @ x_sq) > 1e-3  # ~0.012 N: traded against torque
     assert np.linalg.norm(grasp.H @ x_sq) < reference[6].cost - 1e-3  # less torque than Problem 6
     assert reference[5].passive_internal_norm < 1e-6  # the norm form is exact
+
+
+def test_problem2_tolerance_is_relative_to_the_cones():
+    """At mu = 1e-9 Problem 6 is infeasible; Problem 2 must not call it feasible (an absolute
+    tolerance did: its margin is -1.8e-9 N, inside 1e-7 N)."""
+    from drake_grasp.analysis import active_feasibility, optimize_forces
+    from drake_grasp.example import paper_example
+
+    g, w = paper_example(mu=1e-9)
+    assert not optimize_forces(g, w, problem=6).success
+    assert not active_feasibility(g, w).feasible
+    g, w = paper_example(mu=1.0)
+    assert active_feasibility(g, w).feasible
+
+
+def test_subspaces_of_another_grasp_are_named(example, three):
+    from drake_grasp.analysis import active_feasibility, active_force_closure, optimize_forces
+    from drake_grasp.errors import GraspInputError
+    from drake_grasp.grasp import GraspModel
+
+    grasp, w, _ = example
+    other = decompose(three[2])
+    for call in (lambda: optimize_forces(grasp, w, subspaces=other),
+                 lambda: active_force_closure(grasp, subspaces=other),
+                 lambda: active_feasibility(grasp, w, subspaces=other)):
+        with pytest.raises(GraspInputError, match="subspaces do not belong to this grasp"):
+            call()
+    same_shape = decompose(GraspModel(grasp.G, np.roll(grasp.H, 3, axis=1), 1.0))  # another H, same shapes
+    with pytest.raises(GraspInputError, match="V_PI is not in"):
+        optimize_forces(grasp, w, subspaces=same_shape)
+
+
+def test_inaccurate_scs_is_checked(example):
+    """SCS stopped early may report "solved"; optimize_forces checks the residuals itself."""
+    from drake_grasp.analysis import RESIDUAL_TOLERANCE
+
+    grasp, w, sub = example
+    for iters in (10, 30, 100):
+        sol = optimize_forces(grasp, w, problem=5, solver="scs", subspaces=sub,
+                              solver_options={"max_iters": iters, "eps_abs": 1e-2, "eps_rel": 1e-2})
+        if sol.success:
+            scale = max(1.0, np.linalg.norm(w), np.abs(sol.x[2::3]).sum())
+            assert sol.residual <= RESIDUAL_TOLERANCE * scale and sol.cone_margin >= -RESIDUAL_TOLERANCE * scale
+        else:
+            assert sol.status

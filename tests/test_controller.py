@@ -347,3 +347,221 @@ def test_a_solver_exception_is_a_failed_step(scene, x_nominal, monkeypatch):
         assert diag.status == "solver_error" and not diag.success
         assert "SolverException" in diag.solver_status
         np.testing.assert_array_equal(u, u_good)
+
+
+# ---------------------------------------------------------------------------------------------
+# Holding for real: regulation, tracking, honest statuses, fault cases (issue 13).
+from drake_grasp.diagnostics import STATUSES  # noqa: E402
+
+
+@pytest.fixture(scope="module")
+def held(scene):
+    """A controller whose desired pose is the first state's (no settle), no tracking."""
+    return WholeHandGraspController(scene.plant, scene.object_body, scene_graph=scene.scene_graph,
+                                    regulation_settle_time=0.0)
+
+
+@pytest.fixture(scope="module")
+def tracked():
+    """(scene, controller, diagram) with the controller's geometry_query connected; tracking every step."""
+    s = make_grasp_scene("paper_hand")
+    c = s.builder.AddSystem(WholeHandGraspController(s.plant, s.object_body, scene_graph=s.scene_graph,
+                                                     regulation_settle_time=0.0, tracking_period=1e-3))
+    s.builder.Connect(s.plant.get_state_output_port(), c.get_plant_state_input_port())
+    s.builder.Connect(s.scene_graph.get_query_output_port(), c.get_geometry_query_input_port())
+    return s, c, s.build()
+
+
+def _tracked_step(setup, q, context=None):
+    s, c, diagram = setup
+    context = diagram.CreateDefaultContext() if context is None else context
+    s.plant.SetPositions(s.plant.GetMyMutableContextFromRoot(context), q)
+    cc = c.GetMyMutableContextFromRoot(context)
+    diag = c.step(cc)
+    return c.get_actuation_output_port().Eval(cc).copy(), diag, context
+
+
+def _within_limits(u, c):
+    return np.all(np.isfinite(u)) and np.all(u <= c.tau_max + 1e-12) and np.all(u >= c.tau_min - 1e-12)
+
+
+def test_regulation_pushes_the_object_back(scene, held, x_nominal):
+    _, d0, ctx = _step(held, x_nominal)
+    assert d0.status == "ok" and d0.position_error == 0.0 and np.allclose(d0.w_restore, 0)
+    x = x_nominal.copy()
+    x[12] += 1e-3  # 1 mm along +x
+    _, d1, ctx = _step(held, x, context=ctx)
+    assert d1.position_error == pytest.approx(1e-3) and d1.success
+    assert d1.w_restore[3] < 0 and abs(d1.w_restore[3]) > 10 * np.abs(d1.w_restore[4:]).max()
+    assert 0 < d1.restore_scale <= 1
+    # the command carries it: G x = -w_ext + w_restore (x from Problem 6 plus the torque increment)
+    G = held.kinematics.update(_plant_context(scene, x))[0]
+    np.testing.assert_allclose(G @ d1.x, -d1.w_ext + d1.w_restore, atol=1e-5)
+
+
+def _plant_context(scene, x_state):
+    ctx = scene.plant.CreateDefaultContext()
+    scene.plant.SetPositionsAndVelocities(ctx, x_state)
+    return ctx
+
+
+def test_desired_pose_lives_in_the_context(held, x_nominal):
+    x = x_nominal.copy()
+    x[14] += 1e-3
+    _, _, ctx_a = _step(held, x_nominal)  # A starts at the grasp
+    _, _, ctx_b = _step(held, x)  # B starts 1 mm higher
+    _, d_a, _ = _step(held, x_nominal, context=ctx_a)
+    _, d_b, _ = _step(held, x_nominal, context=ctx_b)
+    assert d_a.position_error == 0.0 and d_b.position_error == pytest.approx(1e-3)
+
+
+def test_commanded_object_pose(held, x_nominal):
+    ctx = held.CreateDefaultContext()
+    desired = np.concatenate([x_nominal[12:15] + [0.0, 0.0, 2e-3], x_nominal[8:12]])
+    held.get_object_pose_input_port().FixValue(ctx, desired)
+    _, diag, _ = _step(held, x_nominal, context=ctx)
+    assert diag.position_error == pytest.approx(2e-3) and diag.w_restore[5] > 0
+    held.get_object_pose_input_port().FixValue(ctx, np.full(7, np.nan))
+    _, diag, _ = _step(held, x_nominal, context=ctx)
+    assert diag.status == "invalid_input" and "object_pose" in diag.solver_status
+
+
+@pytest.mark.parametrize("offset", [0.05, 1.0])
+def test_teleported_object_untracked_commands_no_contact_force(scene, held, x_nominal, offset):
+    _, _, ctx = _step(held, x_nominal)
+    x = x_nominal.copy()
+    x[12] += offset
+    u, diag, _ = _step(held, x, context=ctx)
+    assert diag.status == "grasp_lost" and diag.grasp_lost and "desired pose" in diag.grasp_lost_reason
+    assert not diag.success and _within_limits(u, held)
+    np.testing.assert_allclose(u, np.clip(_gravity_term(scene, x), held.tau_min, held.tau_max), atol=1e-12)
+
+
+@pytest.mark.parametrize("offset", [0.2, 1.0])
+def test_teleported_object_tracked_every_contact_lost(tracked, offset):
+    s, c, _ = tracked
+    _, d0, context = _tracked_step(tracked, s.q0)
+    assert d0.status == "ok" and d0.contact_names == c.contact_names and d0.rebuilds == 0
+    q = np.array(s.q0)
+    q[14] += offset  # up, out of the hand
+    u, diag, _ = _tracked_step(tracked, q, context)
+    assert diag.status == "grasp_lost" and set(diag.lost_contacts) == set(c.contact_names)
+    assert diag.contact_names == () and diag.rebuilds == 1 and _within_limits(u, c)
+
+
+def test_lifted_off_the_palm_is_not_force_closure(tracked):
+    s, c, _ = tracked
+    _, _, context = _tracked_step(tracked, s.q0)
+    q = np.array(s.q0)
+    q[14] += 1e-4  # 0.1 mm up: only the four link-2 pads, all above the equator, touch
+    u, diag, _ = _tracked_step(tracked, q, context)
+    assert diag.status == "grasp_lost" and "force closure" in diag.grasp_lost_reason
+    assert len(diag.contact_names) == 4 and _within_limits(u, c)
+
+
+def test_tracking_drops_and_restores_contacts(tracked):
+    s, c, _ = tracked
+    _, d0, context = _tracked_step(tracked, s.q0)
+    q = np.array(s.q0)
+    q[12] += 3e-4  # 0.3 mm along +x: finger 3 (at azimuth 180°) separates
+    builds = c.build_count
+    u, d1, context = _tracked_step(tracked, q, context)
+    assert d1.status == "contact_lost" and set(d1.lost_contacts) == {"finger3_link1", "finger3_link2"}
+    assert d1.rebuilds == 1 and not d1.grasp_lost
+    assert "finger3_link1" not in d1.contact_names and d1.x.size == 3 * 7  # no force where there is no contact
+    assert c.build_count > builds and _within_limits(u, c)
+    _, d2, context = _tracked_step(tracked, s.q0, context)
+    assert set(d2.contact_names) == set(c.contact_names) and d2.rebuilds == 2 and not d2.lost_contacts
+    assert d2.status in ("ok", "fallback")
+    builds = c.build_count
+    _, d3, context = _tracked_step(tracked, q, context)  # the same smaller set again: its programs exist
+    assert d3.rebuilds == 3 and c.build_count == builds
+
+
+@pytest.mark.parametrize("what", ["zero_quaternion", "tiny_quaternion", "huge_position", "inf_velocity",
+                                  "nan_position"])
+def test_absurd_states_are_invalid_input(scene, held, x_nominal, what):
+    u_good, _, ctx = _step(held, x_nominal)
+    x = x_nominal.copy()
+    if what == "zero_quaternion":
+        x[8:12] = 0.0
+    elif what == "tiny_quaternion":
+        x[8:12] = [1e-300, 0, 0, 0]
+    elif what == "huge_position":
+        x[12] = 1e154
+    elif what == "inf_velocity":
+        x[20] = np.inf
+    else:
+        x[13] = np.nan
+    u, diag, _ = _step(held, x, context=ctx)
+    assert diag.status == "invalid_input" and "plant_state" in diag.solver_status
+    np.testing.assert_array_equal(u, u_good)
+
+
+def test_infeasible_wrench_holds_within_limits(scene, held, x_nominal):
+    u_good, _, ctx = _step(held, x_nominal)
+    u, diag, _ = _step(held, x_nominal, wrench=gravity_wrench(scene.mass) + [0, 0, 0, 1e4, 0, 0], context=ctx)
+    assert diag.status == "hold_last" and not diag.success and "P5" in diag.solver_status
+    np.testing.assert_array_equal(u, u_good)
+
+
+def test_random_states_near_the_grasp(scene, x_nominal):
+    """1,000 states near the grasp (fingers ±0.02 rad, object ±1 mm / ±0.02 rad, velocities) and
+    wrenches near the weight: no exception, finite, within the limits, a known status."""
+    c = WholeHandGraspController(scene.plant, scene.object_body, scene_graph=scene.scene_graph,
+                                 regulation_settle_time=0.0)
+    rng = np.random.default_rng(13)
+    ctx = c.CreateDefaultContext()
+    counts = {}
+    _step(c, x_nominal, context=ctx)
+    for _ in range(1000):
+        x = x_nominal.copy()
+        x[:8] += rng.uniform(-0.02, 0.02, 8)
+        quat = x[8:12] + rng.uniform(-0.01, 0.01, 4)
+        x[8:12] = quat / np.linalg.norm(quat)
+        x[12:15] += rng.uniform(-1e-3, 1e-3, 3)
+        x[15:] = rng.normal(scale=0.05, size=14)
+        w = gravity_wrench(scene.mass) + np.concatenate([rng.normal(scale=0.05, size=3), rng.normal(scale=2.0, size=3)])
+        u, diag, ctx = _step(c, x, wrench=w, context=ctx)
+        assert _within_limits(u, c), diag.status
+        assert diag.status in STATUSES
+        counts[diag.status] = counts.get(diag.status, 0) + 1
+    print("statuses of 1,000 random states:", counts)
+    assert counts.get("ok", 0) + counts.get("fallback", 0) > 900
+
+
+def test_inaccurate_answers_are_checked(scene, x_nominal):
+    """SCS stopped after a few iterations may say "solved": the controller checks the residuals."""
+    c = WholeHandGraspController(scene.plant, scene.object_body, scene_graph=scene.scene_graph, solver="scs",
+                                 fast=False, solver_options={"max_iters": 25, "eps_abs": 1e-2, "eps_rel": 1e-2},
+                                 regulation_bandwidth=None)
+    u, diag, _ = _step(c, x_nominal)
+    assert _within_limits(u, c)
+    if diag.success:  # whatever SCS said, an applied answer meets the tolerance
+        G, _ = c.kinematics.update(_plant_context(scene, x_nominal))
+        xt = diag.x.reshape(-1, 3)
+        scale = max(1.0, np.linalg.norm(diag.w_ext), xt[:, 2].sum())
+        assert np.abs(G @ diag.x + diag.w_ext).max() <= 1e-4 * scale
+        assert (diag.mu_design * xt[:, 2] - np.hypot(xt[:, 0], xt[:, 1])).min() >= -1e-4 * scale
+    else:
+        assert "residual" in diag.solver_status or "P5" in diag.solver_status
+    print("SCS, 25 iterations:", diag.status, diag.solver_status)
+
+
+def test_new_arguments_are_checked(scene):
+    kw = dict(scene_graph=scene.scene_graph)
+    for bad, match in [(dict(lost_tolerance=(0.0, 1.0)), "lost_tolerance"),
+                       (dict(tracking_period=-1.0), "tracking_period"),
+                       (dict(tracking_distances=(1e-3, 1e-4)), "add_distance"),
+                       (dict(regulation_bandwidth=-5.0), "regulation_bandwidth"),
+                       (dict(regulation_limits=(1.0,)), "regulation_limits"),
+                       (dict(regulation_mode="x"), "regulation_mode"),
+                       (dict(residual_tolerance=0.0), "residual_tolerance")]:
+        with pytest.raises(GraspInputError, match=match):
+            WholeHandGraspController(scene.plant, scene.object_body, **kw, **bad)
+
+
+def test_split_forces_names_a_foreign_context(controller):
+    other = make_grasp_scene("three_finger_hand")
+    with pytest.raises(ModelError, match="plant_context"):
+        controller.split_forces(np.zeros(27), other.plant.CreateDefaultContext())

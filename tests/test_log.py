@@ -14,6 +14,12 @@ def gravity_log():
     return simulate("paper_hand", duration=1.0)
 
 
+@pytest.fixture(scope="module")
+def force_only_log():
+    """Pure force control (no pose regulation): x_opt balances exactly the weight."""
+    return simulate("paper_hand", duration=1.0, controller={"regulation_bandwidth": None})
+
+
 def test_rows_and_fields(gravity_log):
     log = gravity_log
     assert isinstance(log, SimulationLog) and PARTS == ("AO", "PO", "AI", "PI")
@@ -23,13 +29,37 @@ def test_rows_and_fields(gravity_log):
     assert np.all(log.drift >= 0) and log.drift[0] == 0
 
 
-def test_sim_forces_balance_the_weight(gravity_log):
+def test_sim_forces_balance_the_weight(force_only_log):
     # At rest, G x_sim + w = 0; x_sim and x_opt share their Ker G^⊥ part (AO + PO), so the
     # difference is internal: tiny AO/PO parts are a check on frames, signs and matching.
-    rows = gravity_log.times >= 0.5
-    dn = gravity_log.diff_norms
+    rows = force_only_log.times >= 0.5
+    dn = force_only_log.diff_norms
     assert np.max(dn["AO"][rows] + dn["PO"][rows]) < 0.05  # [N], vs ~5 N of internal difference
     assert np.mean(dn["PI"][rows]) > 10 * np.mean(dn["AO"][rows] + 1e-9)
+
+
+def test_regulated_forces_differ_by_the_restoring_wrench(gravity_log):
+    # With pose regulation x_opt carries the restoring wrench w_r on top of the weight: at rest
+    # G (x_sim - x_opt) = -w_r, so the Ker G^⊥ part of the difference is G^+ (-w_r) (nominal G: the
+    # object moves by micrometres).
+    from drake_grasp.contacts import grasp_from_plant
+    from drake_grasp.scene import make_grasp_scene
+
+    scene = make_grasp_scene("paper_hand")
+    G = grasp_from_plant(scene.plant, scene.create_context(), scene.object_body).G
+    log = gravity_log
+    rows = log.times >= 0.5
+    ker_perp = log.diff_parts[rows, 0] + log.diff_parts[rows, 1]  # AO + PO
+    expected = -(np.linalg.pinv(G) @ log.w_restore[rows].T).T
+    assert np.max(np.abs(log.w_restore[rows])) > 0.1  # the regulator is at work (fighting the creep)
+    assert np.max(np.linalg.norm(ker_perp - expected, axis=1)) < 0.05
+
+
+def test_summary_says_held(gravity_log):
+    s = gravity_log.summary()
+    assert s["held"] is True and s["verdict"] == "held" and s["grasp_lost_time"] is None
+    assert s["status_counts"] == {"ok": len(gravity_log.times)}
+    assert s["max_position_error_m"] < 1e-4 and s["rebuilds"] == 0
 
 
 def test_passive_story_decomposition(gravity_log):

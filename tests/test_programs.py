@@ -205,3 +205,25 @@ def test_force_program_tau_offset_shifts_limits(example):
     x, ok, _, _ = fp.solve()
     assert ok
     assert np.all(grasp.H @ x + offset <= grasp.tau_max + 1e-7)
+
+
+def test_programs_name_bad_sizes_and_weights():
+    from drake_grasp.errors import GraspInputError, ModelError
+    from drake_grasp.programs import ForceProgram
+
+    with pytest.raises(ModelError, match="at least one actuator"):
+        ForceProgram(9, 0, problem=6)
+    with pytest.raises(ModelError, match="at least one contact"):
+        ForceProgram(0, 2, problem=6)
+    with pytest.raises(GraspInputError, match="weights must be a pair"):
+        ForceProgram(9, 8, problem=5, weights=(1,))
+    with pytest.raises(GraspInputError, match="weights must be a pair"):
+        ForceProgram(9, 8, problem=5, weights="ab")
+
+
+def test_check_options():
+    from drake_grasp.programs import ForceProgram
+
+    assert ForceProgram(9, 8, problem=6).check_options() is None
+    bad = ForceProgram(9, 8, problem=6, solver_options={"no_such_option": 1.0})
+    assert "SolverException" in bad.check_options() and "no_such_option" in bad.check_options()

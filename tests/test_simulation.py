@@ -179,3 +179,29 @@ def test_progress_is_reported():
     times = [t for t, _ in seen]
     assert times == pytest.approx([0.02, 0.04, 0.05])
     assert all(w > 0 for _, w in seen)
+
+
+@pytest.mark.slow
+def test_a_lost_grasp_is_reported_in_time():
+    """An unknown 30 N upward push takes the sphere out of the hand: grasp_lost, within 20 ms of
+    the object passing the lost tolerance, and the summary says it was not held."""
+    log = simulate("paper_hand", duration=1.0, disturbance=dict(force=(0.0, 0.0, 30.0), start=0.5),
+                   known_disturbance=False)
+    s = log.summary()
+    assert s["held"] is False and s["verdict"] == "grasp lost" and s["grasp_lost_time"] >= 0.5
+    passed = log.times[np.flatnonzero(log.position_error > 5e-3)[0]]
+    assert s["grasp_lost_time"] - passed <= 0.02
+    assert "grasp_lost" in s["status_counts"] and s["all_finite"]
+    assert np.all(np.abs(log.tau) <= log.tau_limit + 1e-12)
+
+
+@pytest.mark.slow
+def test_unknown_push_is_rejected_by_the_regulator(unknown_push_log):
+    s = unknown_push_log.summary()
+    assert s["held"] and s["max_drift_m"] < 1e-4 and s["min_contacts"] == 9  # 2 N: back within 0.1 mm
+
+
+@pytest.mark.slow
+def test_tracking_without_geometry_port():
+    log = simulate("paper_hand", duration=0.2, track_contacts=False)
+    assert np.all(log.tracking_time == 0) and log.summary()["held"]

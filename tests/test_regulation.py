@@ -1,0 +1,93 @@
+"""ObjectImpedance: gains with the poles they promise, rotation errors, the restoring wrench."""
+
+import numpy as np
+import pytest
+
+from drake_grasp.errors import GraspInputError
+from drake_grasp.regulation import REGULATOR_STATE_SIZE, ObjectImpedance, impedance_gains, rotation_error
+
+M, J, W = 0.5, 5e-4, 100.0
+
+
+def _state(p=(0.0, 0.0, 0.0), quat=(1.0, 0.0, 0.0, 0.0), w=(0.0, 0.0, 0.0), v=(0.0, 0.0, 0.0)):
+    # a lone floating body: q = [quat; p], v = [w; v]
+    return np.array([*quat, *p, *w, *v], dtype=float)
+
+
+def _impedance(settle=0, integral=True, max_force=100.0):
+    gains = impedance_gains(M, J, W, max_force=max_force, max_torque=1.0, integral=integral)
+    return ObjectImpedance(gains, 1e-3, 0, 7, settle_steps=settle)
+
+
+def test_gains_place_the_poles_at_minus_bandwidth():
+    g = impedance_gains(M, J, W, max_force=10.0, max_torque=1.0)
+    np.testing.assert_allclose(np.roots([M, g.dp, g.kp, g.ki]), [-W] * 3, rtol=1e-4)  # (s + w)^3
+    np.testing.assert_allclose(np.roots([J, g.dr, g.kr, g.ki_r]), [-W] * 3, rtol=1e-4)
+    pd = impedance_gains(M, J, W, max_force=10.0, max_torque=1.0, integral=False)
+    assert pd.ki == pd.ki_r == 0.0
+    np.testing.assert_allclose(np.roots([M, pd.dp, pd.kp]), [-W] * 2, rtol=1e-6)  # (s + w)^2
+
+
+@pytest.mark.parametrize("kwargs", [dict(mass=0.0), dict(mass=float("nan")), dict(inertia=-1.0),
+                                    dict(bandwidth="abc"), dict(max_force=0.0)])
+def test_bad_gains_are_named(kwargs):
+    args = dict(mass=M, inertia=J, bandwidth=W, max_force=1.0, max_torque=1.0) | kwargs
+    with pytest.raises(GraspInputError, match="must be a finite number > 0"):
+        impedance_gains(args.pop("mass"), args.pop("inertia"), args.pop("bandwidth"), **args)
+
+
+def test_rotation_error():
+    assert np.allclose(rotation_error([1, 0, 0, 0], [1, 0, 0, 0]), 0)
+    a = 0.3
+    q = [np.cos(a / 2), 0, 0, np.sin(a / 2)]  # about z
+    np.testing.assert_allclose(rotation_error(q, [1, 0, 0, 0]), [0, 0, a], atol=1e-12)
+    np.testing.assert_allclose(rotation_error(-np.array(q), [1, 0, 0, 0]), [0, 0, a], atol=1e-12)  # -q: same
+    np.testing.assert_allclose(rotation_error([1, 0, 0, 0], q), [0, 0, -a], atol=1e-12)
+
+
+def test_restoring_wrench_opposes_the_error():
+    imp = _impedance(integral=False)
+    memory = np.zeros(REGULATOR_STATE_SIZE)
+    w, memory, e_p, e_a = imp(_state(), memory)  # first call: the desired pose is this one
+    assert np.allclose(w, 0) and e_p == e_a == 0.0
+    g = imp.gains
+    w, memory, e_p, _ = imp(_state(p=(1e-3, 0, 0)), memory)
+    np.testing.assert_allclose(w[3:], [-g.kp * 1e-3, 0, 0], rtol=1e-12)
+    assert e_p == pytest.approx(1e-3)
+    w, _, _, _ = imp(_state(v=(0, 0.01, 0)), memory)
+    np.testing.assert_allclose(w[3:], [0, -g.dp * 0.01, 0], rtol=1e-12)
+    a = 0.01
+    w, _, _, e_a = imp(_state(quat=(np.cos(a / 2), np.sin(a / 2), 0, 0)), memory)
+    np.testing.assert_allclose(w[:3], [-g.kr * a, 0, 0], rtol=1e-6)
+    assert e_a == pytest.approx(a)
+
+
+def test_integral_and_saturation():
+    imp = _impedance(max_force=5.0)
+    memory = imp.initial_memory(_state())
+    for _ in range(10):
+        w, memory, _, _ = imp(_state(p=(0, 0, -1e-5)), memory)
+    np.testing.assert_allclose(memory[8:11], [0, 0, -1e-7], atol=1e-18)  # 10 steps of T e
+    assert w[5] > imp.gains.kp * 1e-5  # the integral adds to the proportional push back
+    w, memory, _, _ = imp(_state(p=(0.1, 0, 0)), memory)  # 10 cm: saturated
+    assert np.linalg.norm(w[3:]) == pytest.approx(5.0)
+    assert np.linalg.norm(imp.gains.ki * memory[8:11]) <= 5.0 + 1e-12  # anti-windup
+
+
+def test_desired_pose_follows_during_the_settle_then_holds():
+    imp = _impedance(settle=3, integral=False)
+    memory = np.zeros(REGULATOR_STATE_SIZE)
+    for k in range(3):  # the object sinks while the contacts take its weight
+        w, memory, e_p, _ = imp(_state(p=(0, 0, -1e-6 * (k + 1))), memory)
+        assert e_p == 0.0 and np.allclose(w, 0)
+    w, memory, e_p, _ = imp(_state(p=(0, 0, -4e-6)), memory)
+    assert e_p == pytest.approx(1e-6) and w[5] > 0  # held from the settled pose on
+
+
+def test_commanded_pose():
+    imp = _impedance(integral=False)
+    memory = imp.initial_memory(_state())
+    desired = np.array([0, 0, 0.01, 1, 0, 0, 0])
+    w, memory, e_p, _ = imp(_state(), memory, desired)
+    assert e_p == pytest.approx(0.01) and w[5] > 0
+    np.testing.assert_array_equal(memory[1:4], desired[:3])
