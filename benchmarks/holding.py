@@ -10,7 +10,11 @@ Writes ``benchmarks/holding_results.json`` (gitignored) and prints a table.
   lost, ``detect_ms`` is the time from the object passing the lost tolerance to the first
   ``grasp_lost`` step.
 * Known pushes: the largest push Problem 5 calls holdable per direction (bisection on the
-  magnitude), and a simulation at 80 % of it with the push known to the controller.
+  magnitude), a simulation at 80 % of it with the push known to the controller, and a grid of
+  known pushes (+x, +z, -z; -x and +y are +x by the hand's symmetry) to find the largest held
+  with all contacts. ``preload_penetration_um``: the smallest contact penetration before the push
+  (simulated normal force / the point stiffness 2e5 N/m of models/paper_hand.urdf); a contact
+  separates once the object moves away from it by more than its penetration.
 * Long holds: the paper hand for 90 s, the Shadow hand (closed on its sphere) for 10 s.
 """
 
@@ -44,7 +48,11 @@ def _run(args):
     detect = None
     if lost.size and passed.size:
         detect = float((log.times[lost[0]] - log.times[passed[0]]) * 1e3)
+    before = np.flatnonzero(log.times < 0.5)[-1] if force is not None else 0
+    normals = log.x_sim[before].reshape(-1, 3)[:, 2]
     return name, dict(
+        preload_penetration_um=float(np.min(normals) / 2e5 * 1e6) if scene == "paper_hand" else None,
+        displacement_um=float(np.max(log.drift[after]) * 1e6),
         scene=scene, duration_s=duration, force=force, known=known, held=s["held"],
         grasp_lost_time=s["grasp_lost_time"], detect_ms=detect,
         max_drift_mm=float(np.max(log.drift[after]) * 1e3), final_drift_mm=float(log.drift[-1] * 1e3),
@@ -102,20 +110,28 @@ def main(argv=None):
             ("hold shadow", "shadow_hand", 2.0 if args.quick else 10.0, None, True)]
     jobs += [(f"unknown {d} {m}", "paper_hand", 1.5, [m * c for c in v], False) for d, v in DIRS.items() for m in MAGS]
     jobs += [(f"known {d} 80%", "paper_hand", 1.5, [0.8 * holdable[d] * c for c in v], True) for d, v in DIRS.items()]
+    grid = {"+x": (20, 30, 40, 50, 60, 80, 100), "+z": (20, 40, 60, 80, 100), "-z": (40, 80, 120, 160, 240)}
+    jobs += [(f"known {d} {m}", "paper_hand", 1.5, [m * c for c in DIRS[d]], True) for d, ms in grid.items()
+             for m in ms]
     with Pool(args.jobs) as pool:
         results = dict(pool.map(_run, jobs, chunksize=1))
     for d in DIRS:
         for m in MAGS:
             results[f"unknown {d} {m}"]["analysis_holdable"] = verdict[f"{d} {m}"]
-    out = dict(holdable_known_N=holdable, runs=results)
+    all_contacts = {d: max([m for m in ms if results[f"known {d} {m}"]["held"]
+                            and results[f"known {d} {m}"]["min_sim_contacts"] == 9
+                            and results[f"known {d} {m}"]["max_drift_mm"] < 1.0] or [0]) for d, ms in grid.items()}
+    out = dict(holdable_known_N=holdable, known_held_all_contacts_N=all_contacts, runs=results)
     OUT.write_text(json.dumps(out, indent=2) + "\n")
     print(f"{'run':22s} {'held':5s} {'an.':5s} {'drift mm':>9s} {'contacts':>9s} {'lost t':>7s} {'det ms':>7s} "
           "statuses")
     for name, r in results.items():
         print(f"{name:22s} {r['held']!s:5s} {r.get('analysis_holdable', '')!s:5s} {r['max_drift_mm']:9.3f} "
               f"{r['min_sim_contacts']:>4d}/{r['num_contacts']:<4d} {r['grasp_lost_time'] or '':>7} "
-              f"{'' if r['detect_ms'] is None else round(r['detect_ms'], 1)!s:>7} {r['status_counts']}")
+              f"{'' if r['detect_ms'] is None else round(r['detect_ms'], 1)!s:>7} {r['status_counts']} "
+              f"pen {r['preload_penetration_um'] or 0:.0f} um")
     print("largest holdable known push (Problem 5) [N]:", holdable)
+    print("largest known push of the grid held with all 9 contacts, drift < 1 mm [N]:", all_contacts)
     return out
 
 

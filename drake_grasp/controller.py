@@ -39,14 +39,20 @@ from pydrake.geometry import QueryObject
 from pydrake.multibody.plant import MultibodyPlant
 from pydrake.systems.framework import EventStatus, LeafSystem
 
+import drake_grasp.controller_setup as setup
 from drake_grasp._bases import FixedDimensionBases
-from drake_grasp.contacts import Contact, find_contacts, grasp_from_plant
 from drake_grasp.couplings import actuation_map
 from drake_grasp.diagnostics import STATUS_GRASP_LOST, STATUS_INVALID, GraspDiagnostics, status_of
 from drake_grasp.errors import GraspInputError, ModelError
-from drake_grasp.force_step import DEFAULT_SOLVER_OPTIONS, ForceStep, ResidualTolerance, StepSettings, make_plan
-from drake_grasp.grasp import GraspModel
-from drake_grasp.regulation import REGULATOR_STATE_SIZE, ObjectImpedance, impedance_gains
+from drake_grasp.force_step import (
+    DEFAULT_SOLVER_OPTIONS,
+    ContactPlans,
+    ForceStep,
+    ResidualTolerance,
+    StepSettings,
+    make_plan,
+)
+from drake_grasp.regulation import REGULATOR_STATE_SIZE
 from drake_grasp.scene import resolve_body
 from drake_grasp.tracking import ContactSet, ContactTracker
 
@@ -55,77 +61,6 @@ __all__ = ["DEFAULT_SOLVER_OPTIONS", "GraspDiagnostics", "WholeHandGraspControll
 _SUCCEEDED = EventStatus.Succeeded()
 # The loop memory (a discrete state vector): its entries.
 _STEP, _FAILURES, _SKIPS, _REBUILDS, _HOLD0 = 0, 1, 2, 3, 4  # _HOLD0 + k: guard-row holds of program k
-_ABSURD = 1e6  # |q| or |v| beyond this is not a state (Drake aborts the process on ~1e154 m)
-
-
-def _baked_discovery_context(plant: MultibodyPlant, scene_graph, q):
-    """A plant context at positions q whose geometry-query port holds a baked QueryObject."""
-    plant_context = plant.CreateDefaultContext()
-    plant.SetPositions(plant_context, q)
-    sg_context = scene_graph.CreateDefaultContext()
-    poses = plant.get_geometry_pose_output_port().Eval(plant_context)
-    scene_graph.get_source_pose_port(plant.get_source_id()).FixValue(sg_context, poses)
-    query = scene_graph.get_query_output_port().Eval(sg_context)
-    plant.get_geometry_query_input_port().FixValue(plant_context, query)  # a copy is "baked"
-    return plant_context
-
-
-def _check_number(name: str, value, *, allow_zero: bool, unit: str = "") -> float:
-    try:
-        value = float(value)
-    except (TypeError, ValueError) as exc:
-        raise GraspInputError(f"{name} must be a number{unit}; got {value!r}") from exc
-    if not (math.isfinite(value) and (value >= 0 if allow_zero else value > 0)):
-        raise GraspInputError(f"{name} must be finite and {'>= 0' if allow_zero else '> 0'}{unit}; got {value!r}")
-    return value
-
-
-def _torque_limits(torque_limits, grasp: GraspModel, nu: int):
-    if torque_limits is None:
-        return np.array(grasp.tau_min), np.array(grasp.tau_max)
-    try:
-        lo, hi = (np.broadcast_to(np.asarray(v, dtype=float), (nu,)).copy() for v in torque_limits)
-    except (TypeError, ValueError) as exc:
-        raise GraspInputError(
-            f"torque_limits must be (tau_min, tau_max), each a scalar or shape ({nu},) [N·m] "
-            f"(one per actuator); got {torque_limits!r}"
-        ) from exc
-    if np.isnan(lo).any() or np.isnan(hi).any() or not np.all(lo < hi):
-        raise GraspInputError(f"torque_limits need tau_min < tau_max; got {lo}, {hi}")
-    return lo, hi
-
-
-def _grasp_positions(plant: MultibodyPlant, q) -> np.ndarray:
-    if q is None:
-        return plant.GetDefaultPositions()
-    try:
-        q = np.asarray(q, dtype=float).reshape(-1)
-    except (TypeError, ValueError):
-        raise GraspInputError(f"grasp_positions must be numeric ({plant.num_positions()},); got {q!r}") from None
-    if q.shape != (plant.num_positions(),) or not np.all(np.isfinite(q)):
-        raise GraspInputError(f"grasp_positions must be finite with shape ({plant.num_positions()},); "
-                              f"got shape {q.shape}")
-    return q
-
-
-def _nominal_grasp(plant: MultibodyPlant, plant_context, object_body, contacts, scene_graph, mu) -> GraspModel:
-    """The grasp at the plant's default positions from the given or discovered contacts."""
-    if isinstance(contacts, GraspModel):
-        if contacts.contacts is None or not all(isinstance(c, Contact) for c in contacts.contacts):
-            raise ModelError("contacts= GraspModel must come from grasp_from_plant (with .contacts)")
-        contacts = contacts.contacts
-    if contacts is None:
-        if scene_graph is None:
-            raise ModelError(
-                "WholeHandGraspController needs contacts= (a GraspModel from grasp_from_plant or a list of "
-                "Contact) or scene_graph= to discover them at the plant's default positions"
-            )
-        q = plant.GetPositions(plant_context)
-        contacts = find_contacts(plant, _baked_discovery_context(plant, scene_graph, q), object_body)
-        if not contacts:
-            raise ModelError(f"no hand contact found on '{object_body.name()}' at the grasp positions")
-    # Re-evaluate G and H at the grasp positions from the body-fixed contacts.
-    return grasp_from_plant(plant, plant_context, object_body, mu=mu, contacts=list(contacts))
 
 
 class WholeHandGraspController(LeafSystem):
@@ -229,26 +164,25 @@ class WholeHandGraspController(LeafSystem):
             raise ModelError("plant must be a finalized MultibodyPlant")
         if problem not in ("auto", 4, 5, 6):
             raise GraspInputError(f"problem must be 'auto', 4, 5 or 6; got {problem!r}")
-        self.period = _check_number("period", period, allow_zero=False, unit=" [s]")
-        self.mu_safety = _check_number("mu_safety", mu_safety, allow_zero=False)
-        self.min_normal_force = _check_number("min_normal_force", min_normal_force, allow_zero=True, unit=" [N]")
+        self.period = setup.check_number("period", period, allow_zero=False, unit=" [s]")
+        self.mu_safety = setup.check_number("mu_safety", mu_safety, allow_zero=False)
+        self.min_normal_force = setup.check_number("min_normal_force", min_normal_force, allow_zero=True, unit=" [N]")
         if isinstance(fallback_hold_steps, bool) or not isinstance(fallback_hold_steps, (int, float, np.integer)) \
                 or int(fallback_hold_steps) != fallback_hold_steps or fallback_hold_steps < 0:
             raise GraspInputError(f"fallback_hold_steps must be an integer >= 0; got {fallback_hold_steps!r}")
         self.fallback_hold_steps = int(fallback_hold_steps)
-        self.lost_tolerance = _pair("lost_tolerance", lost_tolerance, " [m, rad]")
-        self.tracking_period = _check_number("tracking_period", tracking_period, allow_zero=False, unit=" [s]")
+        self.lost_tolerance = setup.check_pair("lost_tolerance", lost_tolerance, " [m, rad]")
+        self.tracking_period = setup.check_number("tracking_period", tracking_period, allow_zero=False, unit=" [s]")
         self._track_every = max(1, int(round(self.tracking_period / self.period)))
         if regulation_mode not in ("torque", "wrench"):
             raise GraspInputError(f"regulation_mode must be 'torque' or 'wrench'; got {regulation_mode!r}")
-        residuals = ResidualTolerance(_check_number("residual_tolerance", residual_tolerance, allow_zero=False))
+        residuals = ResidualTolerance(setup.check_number("residual_tolerance", residual_tolerance, allow_zero=False))
         self._plant = plant
         self._context = plant.CreateDefaultContext()  # scratch: every step sets its state first
-        self._track_context = plant.CreateDefaultContext()  # scratch of the tracking steps
         self.object_body = resolve_body(plant, object_body)
-        self.tracker = ContactTracker(plant, self.object_body, *_pair("tracking_distances", tracking_distances,
-                                                                        " [m]", allow_zero=True))
-        self.grasp_positions = _grasp_positions(plant, grasp_positions)
+        distances = setup.check_pair("tracking_distances", tracking_distances, " [m]", allow_zero=True)
+        self.tracker = ContactTracker(plant, self.object_body, *distances)
+        self.grasp_positions = setup.grasp_positions(plant, grasp_positions)
         plant.SetPositions(self._context, self.grasp_positions)
         self.couplings = tuple(couplings or ())
         self.actuation = actuation_map(plant, self.couplings).E if self.couplings else \
@@ -257,9 +191,9 @@ class WholeHandGraspController(LeafSystem):
         self.fast = bool(fast)
 
         # Contacts, the nominal grasp and its plan (kinematics, bases, programs).
-        grasp = _nominal_grasp(plant, self._context, self.object_body, contacts, scene_graph, mu)
+        grasp = setup.nominal_grasp(plant, self._context, self.object_body, contacts, scene_graph, mu)
         nu = plant.num_actuators()
-        self.tau_min, self.tau_max = _torque_limits(torque_limits, grasp, nu)
+        self.tau_min, self.tau_max = setup.torque_limits(torque_limits, grasp, nu)
         self._plan_args = dict(actuation=self.actuation, problem=problem, solver=solver,
                                solver_options=solver_options, weights=weights, mu_safety=self.mu_safety,
                                min_normal_force=self.min_normal_force, fast=self.fast,
@@ -278,11 +212,11 @@ class WholeHandGraspController(LeafSystem):
         self._settings = StepSettings(plant, self._context, self.object_body, self.tau_min, self.tau_max,
                                       self.actuation, self.gravity_compensation, self.fallback_hold_steps, residuals,
                                       regulation_mode)
-        self._steps = {frozenset(self.contact_names): ForceStep(self._settings, plan)}  # one per contact set
+        self._plans = ContactPlans(self._settings, self.tracker, self._plan_args, ForceStep(self._settings, plan))
         self._nominal_set = ContactSet(self.contacts)
-        self.regulator = _make_regulator(plant, self.object_body, self._context, regulation_bandwidth,
+        self.regulator = setup.make_regulator(plant, self.object_body, self._context, regulation_bandwidth,
                                          regulation_limits, self.period, grasp, bool(regulation_integral),
-                                         _check_number("regulation_settle_time", regulation_settle_time,
+                                         setup.check_number("regulation_settle_time", regulation_settle_time,
                                                        allow_zero=True, unit=" [s]"))
         _check_solver_runs(self, plan)
 
@@ -297,6 +231,9 @@ class WholeHandGraspController(LeafSystem):
         self._regulator_index = self.DeclareDiscreteState(np.zeros(REGULATOR_STATE_SIZE))
         self._diag_index = self.DeclareAbstractState(AbstractValue.Make(GraspDiagnostics()))
         self._set_index = self.DeclareAbstractState(AbstractValue.Make(self._nominal_set))
+        # The grasp's contacts, the reference of "contact_lost": the nominal set, or the set the first
+        # tracking step finds (a contact found near but not touching at the start was never there).
+        self._grasp_set_index = self.DeclareAbstractState(AbstractValue.Make(self._nominal_set))
         self._actuation_port = self.DeclareStateOutputPort("actuation", self._u_index)
         self._diagnostics_port = self.DeclareStateOutputPort("diagnostics", self._diag_index)
         self.DeclarePeriodicUnrestrictedUpdateEvent(period_sec=self.period, offset_sec=0.0, update=self._update)
@@ -324,7 +261,7 @@ class WholeHandGraspController(LeafSystem):
     @property
     def build_count(self) -> int:
         """Total (re)builds of the controller's MathematicalPrograms (one per program if none since)."""
-        return sum(fp.build_count for step in self._steps.values() for fp in step.programs.values())
+        return self._plans.build_count
 
     def calc_update(self, context, state) -> None:
         """Runs one control update now: reads ``context`` (a context of this system) and writes
@@ -366,9 +303,10 @@ class WholeHandGraspController(LeafSystem):
         x_state = self._state_port.Eval(context)
         reg_memory = context.get_discrete_state(self._regulator_index).value()
         contact_set = context.get_abstract_state(int(self._set_index)).get_value()
+        grasp_set = context.get_abstract_state(int(self._grasp_set_index)).get_value()
         tracked = self._query_port.HasValue(context)
         tracking_time = 0.0
-        problem_state = _invalid_state(x_state, self.regulator)
+        problem_state = setup.invalid_state(x_state, self.regulator)
         if problem_state is None and self._pose_port.HasValue(context):
             desired = self._pose_port.Eval(context)
             if not (math.isfinite(desired.sum()) and 0.5 < np.linalg.norm(desired[3:]) < 2.0):
@@ -376,7 +314,7 @@ class WholeHandGraspController(LeafSystem):
         else:
             desired = None
         if problem_state is not None:
-            step_fn = self._steps[frozenset(contact_set.names)]
+            step_fn = self._plans.step_for(contact_set)
             u, diag = step_fn.hold(u_prev), step_fn.failed(STATUS_INVALID, problem_state)
         else:
             if tracked and (step - 1) % self._track_every == 0:
@@ -385,28 +323,32 @@ class WholeHandGraspController(LeafSystem):
                 if new_set is not None:
                     contact_set, rebuilds = new_set, rebuilds + 1
                     self._step_for(contact_set)  # builds the new set's programs now (counted in the step)
+                if step == 1:
+                    grasp_set = contact_set
                 tracking_time = time.perf_counter() - t_track
             u, diag, skips, holds, reg_memory = self._control(x_state, w, desired, reg_memory, contact_set, skips,
-                                                              holds, u_prev, tracked)
+                                                              holds, u_prev, tracked, grasp_set)
         failures = 0 if diag["success"] else failures + 1
         state.get_mutable_discrete_state(self._u_index).SetFromVector(u)
         state.get_mutable_discrete_state(self._memory_index).SetFromVector(
             np.array([step, failures, skips, rebuilds, *holds], dtype=float))
         state.get_mutable_discrete_state(self._regulator_index).SetFromVector(reg_memory)
         state.get_mutable_abstract_state(int(self._set_index)).set_value(contact_set)
+        state.get_mutable_abstract_state(int(self._grasp_set_index)).set_value(grasp_set)
         diag.update(time=context.get_time(), tau=u, step=step, step_time=time.perf_counter() - t_start,
                     consecutive_failures=failures, primary_skips_left=skips, rebuilds=rebuilds,
                     tracking_time=tracking_time)
         state.get_mutable_abstract_state(self._diag_index).set_value(GraspDiagnostics(**diag))
         return _SUCCEEDED
 
-    def _control(self, x_state, w, desired, reg_memory, contact_set, skips, holds, u_prev, tracked):
+    def _control(self, x_state, w, desired, reg_memory, contact_set, skips, holds, u_prev, tracked, grasp_set):
         """Regulation, the lost checks and the force step of the current contact set."""
         if self.regulator is not None:
             w_restore, reg_memory, e_p, e_a = self.regulator(x_state, reg_memory, desired)
         else:
             w_restore, e_p, e_a = None, 0.0, 0.0
-        lost = tuple(nm for nm in self.contact_names if nm not in set(contact_set.names))
+        present = set(contact_set.names)
+        lost = tuple(nm for nm in grasp_set.names if nm not in present)
         step_fn = self._step_for(contact_set)
         reason = ""
         if e_p > self.lost_tolerance[0] or e_a > self.lost_tolerance[1]:
@@ -431,81 +373,15 @@ class WholeHandGraspController(LeafSystem):
 
     def _track(self, context, x_state, contact_set):
         """The next contact set from the geometry (None: unchanged)."""
-        ctx = self._track_context
-        self._plant.SetPositionsAndVelocities(ctx, x_state)
-        self._plant.get_geometry_query_input_port().FixValue(ctx, self._query_port.Eval(context))
-        try:
-            found = self.tracker.find(ctx)
-        except (RuntimeError, ValueError, ModelError):
-            return None
-        return self.tracker.next_set(contact_set, found)
+        return self._plans.track(self._query_port.Eval(context), x_state, contact_set)
 
     def _step_for(self, contact_set) -> ForceStep:
-        """The ForceStep of a contact set, its plan built on first use (a rebuild)."""
-        key = frozenset(contact_set.names)
-        step_fn = self._steps.get(key)
-        if step_fn is None:
-            plan, message = None, "no contacts"
-            if len(contact_set):
-                try:
-                    plan = make_plan(self._plant, self._track_context, self.object_body, contact_set.contacts,
-                                     **self._plan_args)
-                except (RuntimeError, ValueError, ModelError, GraspInputError, np.linalg.LinAlgError) as exc:
-                    message = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
-            step_fn = ForceStep(self._settings, plan, message)
-            self._steps[key] = step_fn
-        return step_fn
+        return self._plans.step_for(contact_set)
 
     @property
     def closure_nominal(self) -> bool:
         """The nominal contacts are in force closure (Proposition 1, true mu)."""
-        return self._steps[frozenset(self.contact_names)].plan.force_closed
-
-
-def _invalid_state(x_state, regulator) -> str | None:
-    """Why ``x_state`` is not a state the update can use, or None."""
-    total = x_state.sum()
-    if not math.isfinite(total):
-        return "plant_state has non-finite entries"
-    if np.abs(x_state).max() > _ABSURD:
-        return f"plant_state has entries beyond {_ABSURD:g} (not a physical state)"
-    if regulator is not None:
-        nq = float(np.linalg.norm(regulator.pose(x_state)[1]))
-        if not 0.5 < nq < 2.0:
-            return f"plant_state: the object's quaternion has norm {nq:.3g} (not a rotation)"
-    return None
-
-
-def _pair(name: str, value, unit: str, allow_zero: bool = False) -> tuple[float, float]:
-    try:
-        a, b = (float(v) for v in value)
-    except (TypeError, ValueError):
-        raise GraspInputError(f"{name} must be a pair of numbers{unit}; got {value!r}") from None
-    for v in (a, b):
-        if not math.isfinite(v) or v < 0 or (v == 0 and not allow_zero):
-            raise GraspInputError(f"{name} must be finite and {'>= 0' if allow_zero else '> 0'}{unit}; got {value!r}")
-    return a, b
-
-
-def _make_regulator(plant, body, context, bandwidth, limits, period, grasp, integral,
-                    settle_time) -> ObjectImpedance | None:
-    """The object impedance, or None (no bandwidth, or an object that is not a quaternion floating body)."""
-    if bandwidth is None or (not isinstance(bandwidth, str) and bandwidth == 0):
-        return None
-    if not (body.is_floating_base_body() and body.has_quaternion_dofs()):
-        return None
-    mass = body.get_mass(context)
-    inertia = body.CalcSpatialInertiaInBodyFrame(context).CalcRotationalInertia().CopyToFullMatrix3()
-    g = float(np.linalg.norm(plant.gravity_field().gravity_vector())) or 9.81
-    lever = max(float(np.max(np.linalg.norm([c.p_OC for c in grasp.contacts], axis=1))), 1e-3)
-    if limits is None:
-        limits = (20.0 * mass * g * lever, 20.0 * mass * g)
-    max_torque, max_force = _pair("regulation_limits", limits, " [N·m, N]")
-    gains = impedance_gains(mass, float(np.trace(inertia)) / 3.0, bandwidth, max_force=max_force,
-                            max_torque=max_torque, integral=integral)
-    return ObjectImpedance(gains, period, body.floating_positions_start(),
-                          plant.num_positions() + body.floating_velocities_start_in_v(),
-                          settle_steps=int(round(settle_time / period)))
+        return self._plans.nominal.plan.force_closed
 
 
 def _check_solver_runs(ctrl: WholeHandGraspController, plan) -> None:

@@ -10,8 +10,8 @@ Statuses (``GraspDiagnostics.status``):
 * ``"hold_last"``: every solve failed (or its residuals broke the tolerance); the last good
   command, clipped, is held;
 * ``"solver_error"``: as ``"hold_last"``, and a solver raised (its message is in ``solver_status``);
-* ``"contact_lost"``: a contact of the grasp is gone (``lost_contacts`` names them); the
-  controller commands force only at the contacts that exist;
+* ``"contact_lost"``: a contact of the grasp (those touching at the first update) is gone
+  (``lost_contacts`` names them); the controller commands force only at the contacts that exist;
 * ``"grasp_lost"``: the object is beyond the tolerance from its desired pose, or the contacts
   left are not in force closure (``grasp_lost_reason`` says which);
 * ``"invalid_input"``: a non-finite or absurd state (|q| or |v| beyond 1e6, a quaternion far from
@@ -76,7 +76,8 @@ class GraspDiagnostics:
         position_error: distance of the object origin from its desired position [m].
         angle_error: angle of the object's rotation from its desired orientation [rad].
         contact_names: names of the contacts the step commanded force at (the tracked set).
-        lost_contacts: names of the grasp's (nominal) contacts that are gone.
+        lost_contacts: names of the grasp's contacts that are gone (the grasp's contacts: the
+            nominal ones, or with tracking those the first update found touching).
         clipped: the command was clipped at the torque limits (beyond the residual tolerance).
         grasp_lost: the grasp is lost; grasp_lost_reason: why ("" when not).
         rebuilds: program rebuilds so far in this Context (contact-set changes).

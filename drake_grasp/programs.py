@@ -24,6 +24,7 @@ from drake_grasp.grasp import GraspModel
 from drake_grasp.solvers import (
     GuardPolicy,
     SolveInfo,
+    check_options,
     fast_options,
     make_solver,
     quiet_solver_log,
@@ -168,17 +169,8 @@ class _BuiltOnceProgram:
             self._set_normal_rows(on)
 
     def check_options(self) -> str | None:
-        """Solves a one-variable LP with this program's solver and options: None if the solver
-        accepts them, else its exception's message (e.g. an unknown option name)."""
-        prog = MathematicalProgram()
-        v = prog.NewContinuousVariables(1, "v")
-        prog.AddLinearCost([1.0], 0.0, v)
-        prog.AddBoundingBoxConstraint(0.0, 1.0, v)
-        for options in (self._options,):
-            result, info = safe_solve(self._solver, prog, options, self.solver_name)
-            if result is None:
-                return info.status
-        return None
+        """None if the solver accepts this program's options, else why (:func:`~drake_grasp.solvers.check_options`)."""
+        return check_options(self._solver, self._options, self.solver_name)
 
     def _solve_once(self, options, details=True):
         result, info = safe_solve(self._solver, self.prog, options, self.solver_name, self._result)

@@ -29,6 +29,7 @@ __all__ = [
     "GuardPolicy",
     "SolveInfo",
     "available_solvers",
+    "check_options",
     "fast_options",
     "make_solver",
     "quiet_solver_log",
@@ -176,6 +177,20 @@ def safe_solve(solver, prog, options, name: str, result=None):
         message = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
         return None, SolveInfo(False, f"SolverException ({name}: {message})", None, None)
     return result, None
+
+
+def check_options(solver, options, name: str) -> str | None:
+    """Solves a one-variable LP with ``solver`` and ``options`` (SolverOptions): None if the
+    solver accepts them, else the status naming its exception (e.g. an unknown option name).
+    Drake checks option names only inside Solve; a controller checks them at construction."""
+    from pydrake.solvers import MathematicalProgram
+
+    prog = MathematicalProgram()
+    v = prog.NewContinuousVariables(1, "v")
+    prog.AddLinearCost([1.0], 0.0, v)
+    prog.AddBoundingBoxConstraint(0.0, 1.0, v)
+    result, info = safe_solve(solver, prog, options, name)
+    return None if result is not None else info.status
 
 
 class _DropSolverStatus(logging.Filter):

@@ -1,0 +1,139 @@
+"""Construction helpers of :class:`~drake_grasp.controller.WholeHandGraspController`.
+
+Argument checks (each names the argument), the nominal grasp and its discovery context, the
+object impedance from the object's inertia, and the check of a plant state before the update
+uses it. Conventions as in :mod:`drake_grasp.controller`.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from pydrake.multibody.plant import MultibodyPlant
+
+from drake_grasp.contacts import Contact, find_contacts, grasp_from_plant
+from drake_grasp.errors import GraspInputError, ModelError
+from drake_grasp.grasp import GraspModel
+from drake_grasp.regulation import ObjectImpedance, impedance_gains
+
+__all__ = ["ABSURD", "baked_discovery_context", "check_number", "check_pair", "grasp_positions", "invalid_state",
+           "make_regulator", "nominal_grasp", "torque_limits"]
+
+ABSURD = 1e6  # |q| or |v| beyond this is not a state (Drake aborts the process on ~1e154 m)
+
+
+def baked_discovery_context(plant: MultibodyPlant, scene_graph, q):
+    """A plant context at positions q whose geometry-query port holds a baked QueryObject."""
+    plant_context = plant.CreateDefaultContext()
+    plant.SetPositions(plant_context, q)
+    sg_context = scene_graph.CreateDefaultContext()
+    poses = plant.get_geometry_pose_output_port().Eval(plant_context)
+    scene_graph.get_source_pose_port(plant.get_source_id()).FixValue(sg_context, poses)
+    query = scene_graph.get_query_output_port().Eval(sg_context)
+    plant.get_geometry_query_input_port().FixValue(plant_context, query)  # a copy is "baked"
+    return plant_context
+
+
+def check_number(name: str, value, *, allow_zero: bool, unit: str = "") -> float:
+    try:
+        value = float(value)
+    except (TypeError, ValueError) as exc:
+        raise GraspInputError(f"{name} must be a number{unit}; got {value!r}") from exc
+    if not (math.isfinite(value) and (value >= 0 if allow_zero else value > 0)):
+        raise GraspInputError(f"{name} must be finite and {'>= 0' if allow_zero else '> 0'}{unit}; got {value!r}")
+    return value
+
+
+def torque_limits(torque_limits, grasp: GraspModel, nu: int):
+    if torque_limits is None:
+        return np.array(grasp.tau_min), np.array(grasp.tau_max)
+    try:
+        lo, hi = (np.broadcast_to(np.asarray(v, dtype=float), (nu,)).copy() for v in torque_limits)
+    except (TypeError, ValueError) as exc:
+        raise GraspInputError(
+            f"torque_limits must be (tau_min, tau_max), each a scalar or shape ({nu},) [N·m] "
+            f"(one per actuator); got {torque_limits!r}"
+        ) from exc
+    if np.isnan(lo).any() or np.isnan(hi).any() or not np.all(lo < hi):
+        raise GraspInputError(f"torque_limits need tau_min < tau_max; got {lo}, {hi}")
+    return lo, hi
+
+
+def grasp_positions(plant: MultibodyPlant, q) -> np.ndarray:
+    if q is None:
+        return plant.GetDefaultPositions()
+    try:
+        q = np.asarray(q, dtype=float).reshape(-1)
+    except (TypeError, ValueError):
+        raise GraspInputError(f"grasp_positions must be numeric ({plant.num_positions()},); got {q!r}") from None
+    if q.shape != (plant.num_positions(),) or not np.all(np.isfinite(q)):
+        raise GraspInputError(f"grasp_positions must be finite with shape ({plant.num_positions()},); "
+                              f"got shape {q.shape}")
+    return q
+
+
+def nominal_grasp(plant: MultibodyPlant, plant_context, object_body, contacts, scene_graph, mu) -> GraspModel:
+    """The grasp at the plant's default positions from the given or discovered contacts."""
+    if isinstance(contacts, GraspModel):
+        if contacts.contacts is None or not all(isinstance(c, Contact) for c in contacts.contacts):
+            raise ModelError("contacts= GraspModel must come from grasp_from_plant (with .contacts)")
+        contacts = contacts.contacts
+    if contacts is None:
+        if scene_graph is None:
+            raise ModelError(
+                "WholeHandGraspController needs contacts= (a GraspModel from grasp_from_plant or a list of "
+                "Contact) or scene_graph= to discover them at the plant's default positions"
+            )
+        q = plant.GetPositions(plant_context)
+        contacts = find_contacts(plant, baked_discovery_context(plant, scene_graph, q), object_body)
+        if not contacts:
+            raise ModelError(f"no hand contact found on '{object_body.name()}' at the grasp positions")
+    # Re-evaluate G and H at the grasp positions from the body-fixed contacts.
+    return grasp_from_plant(plant, plant_context, object_body, mu=mu, contacts=list(contacts))
+
+
+def invalid_state(x_state, regulator) -> str | None:
+    """Why ``x_state`` is not a state the update can use, or None."""
+    total = x_state.sum()
+    if not math.isfinite(total):
+        return "plant_state has non-finite entries"
+    if np.abs(x_state).max() > ABSURD:
+        return f"plant_state has entries beyond {ABSURD:g} (not a physical state)"
+    if regulator is not None:
+        nq = float(np.linalg.norm(regulator.pose(x_state)[1]))
+        if not 0.5 < nq < 2.0:
+            return f"plant_state: the object's quaternion has norm {nq:.3g} (not a rotation)"
+    return None
+
+
+def check_pair(name: str, value, unit: str, allow_zero: bool = False) -> tuple[float, float]:
+    try:
+        a, b = (float(v) for v in value)
+    except (TypeError, ValueError):
+        raise GraspInputError(f"{name} must be a pair of numbers{unit}; got {value!r}") from None
+    for v in (a, b):
+        if not math.isfinite(v) or v < 0 or (v == 0 and not allow_zero):
+            raise GraspInputError(f"{name} must be finite and {'>= 0' if allow_zero else '> 0'}{unit}; got {value!r}")
+    return a, b
+
+
+def make_regulator(plant, body, context, bandwidth, limits, period, grasp, integral,
+                    settle_time) -> ObjectImpedance | None:
+    """The object impedance, or None (no bandwidth, or an object that is not a quaternion floating body)."""
+    if bandwidth is None or (not isinstance(bandwidth, str) and bandwidth == 0):
+        return None
+    if not (body.is_floating_base_body() and body.has_quaternion_dofs()):
+        return None
+    mass = body.get_mass(context)
+    inertia = body.CalcSpatialInertiaInBodyFrame(context).CalcRotationalInertia().CopyToFullMatrix3()
+    g = float(np.linalg.norm(plant.gravity_field().gravity_vector())) or 9.81
+    lever = max(float(np.max(np.linalg.norm([c.p_OC for c in grasp.contacts], axis=1))), 1e-3)
+    if limits is None:
+        limits = (20.0 * mass * g * lever, 20.0 * mass * g)
+    max_torque, max_force = check_pair("regulation_limits", limits, " [N·m, N]")
+    gains = impedance_gains(mass, float(np.trace(inertia)) / 3.0, bandwidth, max_force=max_force,
+                            max_torque=max_torque, integral=integral)
+    return ObjectImpedance(gains, period, body.floating_positions_start(),
+                          plant.num_positions() + body.floating_velocities_start_in_v(),
+                          settle_steps=int(round(settle_time / period)))
