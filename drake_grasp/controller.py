@@ -2,30 +2,44 @@
 
 Every ``period`` seconds the controller reads the plant state, recomputes the
 grasp map ``G`` and the force-to-torque map ``H`` from body-fixed contacts
-(:class:`~drake_grasp.kinematics.ContactKinematics`, no scene-graph query), the
-subspace bases it needs (dimensions fixed at construction) and solves the paper's
-Problem 6 (or 5) with programs built once in the constructor; only coefficients
-change per step. The command is
+(:class:`~drake_grasp.kinematics.ContactKinematics`), the subspace bases it needs
+and solves the paper's Problem 6 (or 5) for the external wrench with programs built
+once per contact set (:mod:`drake_grasp.force_step`); only coefficients change per
+step. The command is
 
-    u = H x* + u_g,    u_g = -B^T tau_g(q)
+    u = H (x* + x_r) + u_g,    u_g = -B^T tau_g(q)
 
 with ``x*`` the optimal contact forces (hand on object, contact frames
-``(t1, t2, n)``, ``n`` into the object), ``tau_g`` the plant's gravity
-generalized forces and ``B`` its actuation matrix: ``u_g`` holds the fingers
-up against their own weight. The torque limits apply to the sum.
+``(t1, t2, n)``, ``n`` into the object), ``x_r`` the force the finger torques add to
+bring the object back to its desired pose (:mod:`drake_grasp.regulation`: an
+impedance with integral action, critically damped on the object's mass and inertia),
+``tau_g`` the plant's gravity generalized forces and ``B`` its actuation matrix. The
+torque limits apply to the sum.
+
+Contact tracking: with the ``geometry_query`` input connected, every
+``tracking_period`` the contacts are re-derived from the geometry, hand-object pairs
+only (:mod:`drake_grasp.tracking`); a contact that separates is dropped (no force is
+commanded there), one that appears is added, and the programs of a new set are built
+once (``rebuilds`` in the diagnostics). Diagnostics say honestly what happened
+(:mod:`drake_grasp.diagnostics`): "ok" only when the optimum was applied unclipped,
+every contact of the grasp exists and the object is within the tolerance of its
+desired pose; "contact_lost", "grasp_lost", "clipped", "hold_last", "solver_error" and
+"invalid_input" otherwise. A solver's answer counts only if its residuals pass
+(:class:`~drake_grasp.force_step.ResidualTolerance`).
 
 State: everything the loop remembers lives in the system's Context: the held
-actuation and a small memory vector (steps run, failures in a row, fallback
-steps left, guard-row holds of each program) as discrete state, and the last
+actuation, a small memory vector (steps run, failures in a row, fallback steps left,
+rebuilds, guard-row holds of each program) and the regulator's memory (desired pose,
+integrators) as discrete state; the contact set, the grasp's contact set and the last
 step's :class:`~drake_grasp.diagnostics.GraspDiagnostics` as abstract state. One
 periodic unrestricted update (and the same update at initialization) writes them.
-The Python objects the update uses (the programs, a plant context) are scratch:
-each step sets every coefficient and plant value it reads, so two Contexts of one
-controller never see each other's memory.
+The Python objects the update uses (the programs, plant contexts, the per-set cache)
+are scratch or memos: each step sets every coefficient and plant value it reads, so
+two Contexts of one controller never see each other's memory.
 
-A failed or infeasible step (or a non-finite input) keeps the last good
-command, clipped to the effort limits, and says so in the diagnostics; the
-output is never NaN and never beyond the limits.
+A failed or infeasible step (or an absurd input) keeps the last good command,
+clipped to the effort limits, and says so in the diagnostics; the output is never
+NaN and never beyond the limits.
 """
 
 from __future__ import annotations
@@ -236,6 +250,8 @@ class WholeHandGraspController(LeafSystem):
         self._grasp_set_index = self.DeclareAbstractState(AbstractValue.Make(self._nominal_set))
         self._actuation_port = self.DeclareStateOutputPort("actuation", self._u_index)
         self._diagnostics_port = self.DeclareStateOutputPort("diagnostics", self._diag_index)
+        self._set_i, self._grasp_set_i = int(self._set_index), int(self._grasp_set_index)
+        self._closure_nominal = self._plans.nominal.plan.force_closed
         self.DeclarePeriodicUnrestrictedUpdateEvent(period_sec=self.period, offset_sec=0.0, update=self._update)
         self.DeclareInitializationUnrestrictedUpdateEvent(update=self._update)
 
@@ -267,7 +283,7 @@ class WholeHandGraspController(LeafSystem):
         """Runs one control update now: reads ``context`` (a context of this system) and writes
         the next actuation, memory and diagnostics into ``state`` (e.g. ``context`` 's own
         ``get_mutable_state()``, or a State of a clone). The periodic event runs the same."""
-        self._update(context, state)
+        self._update(context, state, True)
 
     def step(self, context) -> GraspDiagnostics:
         """Runs one control update on ``context`` in place; returns its diagnostics."""
@@ -293,7 +309,9 @@ class WholeHandGraspController(LeafSystem):
         return FixedDimensionBases.split(x, *self._bases(G, H))
 
     # ----------------------------------------------------------------------------------------
-    def _update(self, context, state):
+    def _update(self, context, state, full: bool = False):
+        # full: write every state entry (calc_update into any State); Drake's own update starts
+        # from a copy of the Context's state, so the event writes only the entries that changed.
         t_start = time.perf_counter()
         memory = context.get_discrete_state(self._memory_index).value()
         step, failures, skips = int(memory[_STEP]) + 1, int(memory[_FAILURES]), int(memory[_SKIPS])
@@ -302,8 +320,8 @@ class WholeHandGraspController(LeafSystem):
         u_prev = context.get_discrete_state(self._u_index).value()
         x_state = self._state_port.Eval(context)
         reg_memory = context.get_discrete_state(self._regulator_index).value()
-        contact_set = context.get_abstract_state(int(self._set_index)).get_value()
-        grasp_set = context.get_abstract_state(int(self._grasp_set_index)).get_value()
+        contact_set = context.get_abstract_state(self._set_i).get_value()
+        grasp_set = context.get_abstract_state(self._grasp_set_i).get_value()
         tracked = self._query_port.HasValue(context)
         tracking_time = 0.0
         problem_state = setup.invalid_state(x_state, self.regulator)
@@ -333,8 +351,11 @@ class WholeHandGraspController(LeafSystem):
         state.get_mutable_discrete_state(self._memory_index).SetFromVector(
             np.array([step, failures, skips, rebuilds, *holds], dtype=float))
         state.get_mutable_discrete_state(self._regulator_index).SetFromVector(reg_memory)
-        state.get_mutable_abstract_state(int(self._set_index)).set_value(contact_set)
-        state.get_mutable_abstract_state(int(self._grasp_set_index)).set_value(grasp_set)
+        # (the State an unrestricted update gets starts as a copy of the Context's: write what changed)
+        if full or contact_set is not context.get_abstract_state(self._set_i).get_value():
+            state.get_mutable_abstract_state(self._set_i).set_value(contact_set)
+        if full or step == 1:
+            state.get_mutable_abstract_state(self._grasp_set_i).set_value(grasp_set)
         diag.update(time=context.get_time(), tau=u, step=step, step_time=time.perf_counter() - t_start,
                     consecutive_failures=failures, primary_skips_left=skips, rebuilds=rebuilds,
                     tracking_time=tracking_time)
@@ -347,15 +368,15 @@ class WholeHandGraspController(LeafSystem):
             w_restore, reg_memory, e_p, e_a = self.regulator(x_state, reg_memory, desired)
         else:
             w_restore, e_p, e_a = None, 0.0, 0.0
-        present = set(contact_set.names)
-        lost = tuple(nm for nm in grasp_set.names if nm not in present)
+        present = contact_set.names
+        lost = () if present == grasp_set.names else tuple(nm for nm in grasp_set.names if nm not in set(present))
         step_fn = self._step_for(contact_set)
         reason = ""
         if e_p > self.lost_tolerance[0] or e_a > self.lost_tolerance[1]:
             reason = f"object {e_p * 1e3:.2f} mm / {e_a:.3f} rad from its desired pose"
         elif step_fn.plan is None:
             reason = "no contact left" if not len(contact_set) else f"contact set unusable ({step_fn.message})"
-        elif self.closure_nominal and not step_fn.plan.force_closed:
+        elif self._closure_nominal and not step_fn.plan.force_closed:
             reason = f"contacts {list(contact_set.names)} are not in force closure"
         # Untracked, an object far beyond the tolerance has no contact the controller could know of.
         far = not tracked and e_p > 4 * self.lost_tolerance[0]

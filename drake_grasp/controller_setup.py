@@ -95,13 +95,14 @@ def nominal_grasp(plant: MultibodyPlant, plant_context, object_body, contacts, s
 
 def invalid_state(x_state, regulator) -> str | None:
     """Why ``x_state`` is not a state the update can use, or None."""
-    total = x_state.sum()
-    if not math.isfinite(total):
+    largest = float(np.abs(x_state).max())
+    if not math.isfinite(largest):
         return "plant_state has non-finite entries"
-    if np.abs(x_state).max() > ABSURD:
+    if largest > ABSURD:
         return f"plant_state has entries beyond {ABSURD:g} (not a physical state)"
     if regulator is not None:
-        nq = float(np.linalg.norm(regulator.pose(x_state)[1]))
+        qw, qx, qy, qz = regulator.pose(x_state)[1].tolist()
+        nq = math.sqrt(qw * qw + qx * qx + qy * qy + qz * qz)
         if not 0.5 < nq < 2.0:
             return f"plant_state: the object's quaternion has norm {nq:.3g} (not a rotation)"
     return None

@@ -239,14 +239,15 @@ class ForceStep:
     def residual_error(self, fp, x, G, w) -> str | None:
         """None when x meets equilibrium and the design cones within the :class:`ResidualTolerance`,
         else what it breaks (torques beyond the limits are clipped and reported as such)."""
-        xt = x.reshape(-1, 3)
-        scale = max(1.0, math.sqrt(w @ w), float(np.abs(xt[:, 2]).sum()))
+        n = x[2::3]
+        scale = max(1.0, math.sqrt(w @ w), float(np.abs(n).sum()))
         tol = self.rel * scale
         if fp.form != "z":  # the z-form meets G x = -w by construction (x0 + V z, V in Ker G)
             eq = float(np.abs(G @ x + w).max())
             if eq > tol:
                 return f"equilibrium residual {eq:.3g} N > {tol:.3g} N"
-        cone = float((fp.mu_design * xt[:, 2] - np.hypot(xt[:, 0], xt[:, 1])).min())
+        t1, t2 = x[0::3], x[1::3]
+        cone = float((fp.mu_design * n - np.sqrt(t1 * t1 + t2 * t2)).min())
         if cone < -tol:
             return f"friction cone broken by {-cone:.3g} N > {tol:.3g} N"
         return None
@@ -407,9 +408,9 @@ class ContactPlans:
         """The ForceStep of ``contact_set`` (a :class:`~drake_grasp.tracking.ContactSet`), its plan
         made at the last tracked positions on first use; a set that cannot be planned (or no
         contact) gets a ForceStep without a plan, whose ``message`` says why."""
-        key = frozenset(contact_set.names)
-        step_fn = self.steps.get(key)
+        step_fn = self.steps.get(contact_set.key)
         if step_fn is None:
+            key = contact_set.key
             plan, message = None, "no contacts"
             if len(contact_set):
                 try:

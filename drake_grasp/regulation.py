@@ -97,24 +97,31 @@ def impedance_gains(mass: float, inertia: float, bandwidth: float, *, max_force:
 
 def rotation_error(quat, quat_des) -> np.ndarray:
     """The rotation vector [rad] (3,) of ``R(quat) R(quat_des)^T``, in W (quaternions (w, x, y, z))."""
-    q = np.asarray(quat, dtype=float)
-    d = np.asarray(quat_des, dtype=float)
-    q = q / math.sqrt(q @ q)
-    d = d / math.sqrt(d @ d)
-    # q ⊗ conj(d)
-    w = q[0] * d[0] + q[1:] @ d[1:]
-    v = d[0] * q[1:] - q[0] * d[1:] - np.cross(q[1:], d[1:])
+    return np.array(_rotation_error(*(float(v) for v in quat), *(float(v) for v in quat_des)))
+
+
+def _rotation_error(qw, qx, qy, qz, dw, dx, dy, dz) -> tuple[float, float, float]:
+    """:func:`rotation_error` on floats (the per-step path: no array temporaries)."""
+    nq = math.sqrt(qw * qw + qx * qx + qy * qy + qz * qz)
+    nd = math.sqrt(dw * dw + dx * dx + dy * dy + dz * dz)
+    qw, qx, qy, qz = qw / nq, qx / nq, qy / nq, qz / nq
+    dw, dx, dy, dz = dw / nd, dx / nd, dy / nd, dz / nd
+    # q ⊗ conj(d): w = q·d, v = dw q_v - qw d_v - q_v × d_v
+    w = qw * dw + qx * dx + qy * dy + qz * dz
+    vx = dw * qx - qw * dx - (qy * dz - qz * dy)
+    vy = dw * qy - qw * dy - (qz * dx - qx * dz)
+    vz = dw * qz - qw * dz - (qx * dy - qy * dx)
     if w < 0:
-        w, v = -w, -v
-    s = math.sqrt(v @ v)
-    if s < 1e-12:
-        return 2.0 * v
-    return (2.0 * math.atan2(s, w) / s) * v
+        w, vx, vy, vz = -w, -vx, -vy, -vz
+    s = math.sqrt(vx * vx + vy * vy + vz * vz)
+    k = 2.0 if s < 1e-12 else 2.0 * math.atan2(s, w) / s
+    return k * vx, k * vy, k * vz
 
 
-def _clamp(v: np.ndarray, bound: float) -> np.ndarray:
-    n = math.sqrt(v @ v)
-    return v if n <= bound else v * (bound / n)
+def _clamp3(v: list, bound: float) -> list:
+    """A 3-list scaled to norm <= bound."""
+    n = math.sqrt(v[0] * v[0] + v[1] * v[1] + v[2] * v[2])
+    return v if n <= bound else [c * (bound / n) for c in v]
 
 
 class ObjectImpedance:
@@ -163,24 +170,28 @@ class ObjectImpedance:
         p, quat = self.pose(x_state)
         return float(np.linalg.norm(p - memory[_P])), float(np.linalg.norm(rotation_error(quat, memory[_Q])))
 
+
     def __call__(self, x_state, memory, desired=None):
         g = self.gains
-        memory = np.array(memory, dtype=float)
-        if memory[0] == 0.0 or memory[0] < self.settle_steps:  # the grasp's start: the desired pose follows
-            steps = memory[0]
-            memory = self.initial_memory(x_state)
-            memory[0] = steps + 1.0
+        m = memory.tolist()
+        if m[0] == 0.0 or m[0] < self.settle_steps:  # the grasp's start: the desired pose follows
+            steps = m[0]
+            m = self.initial_memory(x_state).tolist()
+            m[0] = steps + 1.0
         if desired is not None:
-            memory[_P], memory[_Q] = desired[:3], desired[3:7]
-        p, quat = self.pose(x_state)
-        nq = math.sqrt(quat @ quat)
-        e_p = p - memory[_P]
-        e_r = rotation_error(quat / nq, memory[_Q])
+            m[1:8] = desired[:7].tolist()
+        q = x_state[self._q].tolist()
+        p = x_state[self._p].tolist()
+        w = x_state[self._w].tolist()
+        v = x_state[self._v].tolist()
+        e = (p[0] - m[1], p[1] - m[2], p[2] - m[3])
+        r = _rotation_error(*q, *m[4:8])
         T = self.period
         if g.ki > 0:
-            memory[_IP] = _clamp(memory[_IP] + T * e_p, g.max_force / g.ki)
+            m[8:11] = _clamp3([m[8 + k] + T * e[k] for k in range(3)], g.max_force / g.ki)
         if g.ki_r > 0:
-            memory[_IR] = _clamp(memory[_IR] + T * e_r, g.max_torque / g.ki_r)
-        force = _clamp(-g.kp * e_p - g.dp * x_state[self._v] - g.ki * memory[_IP], g.max_force)
-        torque = _clamp(-g.kr * e_r - g.dr * x_state[self._w] - g.ki_r * memory[_IR], g.max_torque)
-        return np.concatenate([torque, force]), memory, math.sqrt(e_p @ e_p), math.sqrt(e_r @ e_r)
+            m[11:14] = _clamp3([m[11 + k] + T * r[k] for k in range(3)], g.max_torque / g.ki_r)
+        force = _clamp3([-g.kp * e[k] - g.dp * v[k] - g.ki * m[8 + k] for k in range(3)], g.max_force)
+        torque = _clamp3([-g.kr * r[k] - g.dr * w[k] - g.ki_r * m[11 + k] for k in range(3)], g.max_torque)
+        return np.array(torque + force), np.array(m), math.sqrt(e[0] ** 2 + e[1] ** 2 + e[2] ** 2), \
+            math.sqrt(r[0] ** 2 + r[1] ** 2 + r[2] ** 2)

@@ -33,11 +33,12 @@ class ContactSet:
     copy returns itself (no deep copy of the contacts' arrays per step).
     """
 
-    __slots__ = ("contacts", "names")
+    __slots__ = ("contacts", "key", "names")
 
     def __init__(self, contacts=()):
         self.contacts = tuple(contacts)
         self.names = tuple(c.name for c in self.contacts)
+        self.key = frozenset(self.names)  # the set's identity (names, any order)
 
     def __len__(self):
         return len(self.contacts)
