@@ -13,7 +13,9 @@ from drake_grasp.subspaces import decompose
 @pytest.mark.slow
 @pytest.mark.parametrize("scene", ["paper_hand", "three_finger_hand"])
 def test_sap_creep_model_predicts_the_simulated_forces(scene):
-    log = simulate(scene, duration=2.0)
+    # Pure force control (no pose regulation): the creep this test measures is the one the
+    # regulator's integral would otherwise fight.
+    log = simulate(scene, duration=2.0, controller={"regulation_bandwidth": None})
     gs = make_grasp_scene(scene)
     ctx = gs.create_context()
     grasp = gs.grasp(ctx)  # the contacts the controller discovers at the nominal configuration
