@@ -19,11 +19,12 @@ import numpy as np
 from pydrake.solvers import MathematicalProgram, MathematicalProgramResult
 
 from drake_grasp._bases import active_internal_basis
-from drake_grasp.errors import GraspInputError
+from drake_grasp.errors import GraspInputError, ModelError
 from drake_grasp.grasp import GraspModel
 from drake_grasp.solvers import (
     GuardPolicy,
     SolveInfo,
+    check_options,
     fast_options,
     make_solver,
     quiet_solver_log,
@@ -93,6 +94,11 @@ class _BuiltOnceProgram:
                min_normal_force, torque_limits, fast):
         self.problem = int(problem)
         self.n, self.q = int(num_contacts), int(num_actuators)
+        if self.q < 1:
+            raise ModelError("the force programs need at least one actuator (a grasp with no actuators has no "
+                             "active forces: every force is passive, see force_closure)")
+        if self.n < 1:
+            raise ModelError("the force programs need at least one contact")
         mu = np.broadcast_to(np.asarray(mu, dtype=float), (self.n,))
         if not np.all(np.isfinite(mu)) or np.any(mu <= 0):
             raise GraspInputError(f"mu must be finite and > 0; got {mu!r}")
@@ -161,6 +167,10 @@ class _BuiltOnceProgram:
             self._set_torque_rows(on)
         if self._normal_guard:
             self._set_normal_rows(on)
+
+    def check_options(self) -> str | None:
+        """None if the solver accepts this program's options, else why (:func:`~drake_grasp.solvers.check_options`)."""
+        return check_options(self._solver, self._options, self.solver_name)
 
     def _solve_once(self, options, details=True):
         result, info = safe_solve(self._solver, self.prog, options, self.solver_name, self._result)
@@ -270,7 +280,10 @@ class ForceProgram(_BuiltOnceProgram):
             raise ValueError(f"problem must be one of {PROBLEMS}; got {problem!r}")
         self.form = "x"
         self.cone = check_cone(cone)
-        w1, w2 = (float(v) for v in weights)
+        try:
+            w1, w2 = (float(v) for v in weights)
+        except (TypeError, ValueError):
+            raise GraspInputError(f"weights must be a pair (W1, W2) of numbers; got {weights!r}") from None
         if not (np.isfinite(w1) and np.isfinite(w2) and w1 > 0 and w2 >= 0):
             raise GraspInputError(f"weights must be (W1 > 0, W2 >= 0), finite; got {weights!r}")
         self.weights = (w1, w2)

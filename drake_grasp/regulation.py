@@ -1,0 +1,197 @@
+"""Object pose regulation: :class:`ObjectImpedance`, the wrench that brings the object back.
+
+The grasp controller distributes a designed wrench over the contacts (Problem 6 or 5). Without
+a pose term that wrench only balances the known external wrench, so an unknown push or a slow
+creep of the contacts moves the object and nothing brings it back. This module adds an
+impedance with integral action on the object's pose error:
+
+    F_r = -K_p e_p - D_p v_WO - K_i ∫ e_p dt          (force on the object, W) [N]
+    T_r = -K_r e_R - D_r w_WO - K_ri ∫ e_R dt         (torque about the object origin, W) [N·m]
+
+with ``e_p = p_WO - p_WO_des`` [m], ``e_R`` the rotation vector of ``R_WO R_WO_des^T`` [rad],
+``v_WO``, ``w_WO`` the object's translational and angular velocity in W. The hand is asked to
+apply ``[T_r; F_r]`` on top of balancing the external wrench: the programs receive
+``w_design = w_ext - [T_r; F_r]`` (equilibrium ``G x + w_design = 0``).
+
+Gains (:func:`impedance_gains`): with a bandwidth ``ω`` [rad/s], the object's mass m and its
+rotational inertia about its origin I_O (a scalar, the mean of the principal moments),
+
+    K_p = 3 m ω²,  D_p = 3 m ω,  K_i = m ω³    (and the same with I_O for the rotation),
+
+(``integral=False``: the PD gains ``K = m ω²``, ``D = 2 m ω``, a double pole at ``-ω``),
+so the closed loop of a free object pushed by the commanded wrench, ``m s³ + D_p s² + K_p s +
+K_i``, is ``m (s + ω)³``: a triple real pole at ``-ω``, critically damped (no overshoot), and
+the integral term removes the steady error a constant unknown push or creep would leave. The
+argument holds while (a) the loop is fast against ω: the control period T gives a phase lag of
+about ``ω T`` rad at the crossover (choose ``ω T`` well below 1), (b) the contact stiffness k_c
+is stiff against ω: the contact mode ``sqrt(k_c / m)`` sits well above ω, so the fingers and the
+object move as one body at the loop's frequencies, and (c) the fingers add little mass (they
+add to m along the directions they move with the object, which only lowers the real
+bandwidth). The restoring force and torque are saturated (``max_force``, ``max_torque``, norms)
+and the integrators are clamped to the same bounds (anti-windup), so a large error asks for a
+bounded, feasible wrench.
+
+Poses are read from the plant state of a floating object: ``q = [quat_WO (w, x, y, z); p_WO]``
+and ``v = [w_WO; v_WO]`` (Drake's quaternion floating joint, both in W).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from drake_grasp.errors import GraspInputError
+
+__all__ = ["REGULATOR_STATE_SIZE", "ImpedanceGains", "ObjectImpedance", "impedance_gains", "rotation_error"]
+
+# The regulator's memory in a controller Context: [updates so far (capped), p_des (3), quat_des (4), ∫e_p (3),
+# ∫e_R (3)].
+REGULATOR_STATE_SIZE = 14
+_P, _Q, _IP, _IR = slice(1, 4), slice(4, 8), slice(8, 11), slice(11, 14)
+
+
+@dataclass(frozen=True)
+class ImpedanceGains:
+    """Gains of :class:`ObjectImpedance` (SI units: N/m, N·s/m, N/(m·s); N·m/rad, ...).
+
+    Attributes:
+        kp, dp, ki: translational stiffness, damping and integral gain.
+        kr, dr, ki_r: rotational stiffness, damping and integral gain.
+        max_force: bound on ``||F_r||`` [N]; max_torque: bound on ``||T_r||`` [N·m].
+        bandwidth: ω [rad/s] the gains were made from.
+    """
+
+    kp: float
+    dp: float
+    ki: float
+    kr: float
+    dr: float
+    ki_r: float
+    max_force: float
+    max_torque: float
+    bandwidth: float
+
+
+def impedance_gains(mass: float, inertia: float, bandwidth: float, *, max_force: float,
+                    max_torque: float, integral: bool = True) -> ImpedanceGains:
+    """Critically damped gains (triple pole at ``-bandwidth``) for a body of ``mass`` [kg] and
+    rotational inertia ``inertia`` [kg·m²] about its origin; see the module docstring."""
+    values = {"mass": mass, "inertia": inertia, "regulation_bandwidth": bandwidth, "max_force": max_force,
+              "max_torque": max_torque}
+    for name, value in values.items():
+        try:
+            ok = math.isfinite(float(value)) and float(value) > 0
+        except (TypeError, ValueError):
+            ok = False
+        if not ok:
+            raise GraspInputError(f"{name} must be a finite number > 0; got {value!r}")
+    m, j, w = float(mass), float(inertia), float(bandwidth)
+    if not integral:  # PD, critically damped: m s² + D s + K = m (s + ω)²
+        return ImpedanceGains(m * w * w, 2 * m * w, 0.0, j * w * w, 2 * j * w, 0.0, float(max_force),
+                              float(max_torque), w)
+    return ImpedanceGains(3 * m * w * w, 3 * m * w, m * w ** 3, 3 * j * w * w, 3 * j * w, j * w ** 3,
+                          float(max_force), float(max_torque), w)
+
+
+def rotation_error(quat, quat_des) -> np.ndarray:
+    """The rotation vector [rad] (3,) of ``R(quat) R(quat_des)^T``, in W (quaternions (w, x, y, z))."""
+    return np.array(_rotation_error(*(float(v) for v in quat), *(float(v) for v in quat_des)))
+
+
+def _rotation_error(qw, qx, qy, qz, dw, dx, dy, dz) -> tuple[float, float, float]:
+    """:func:`rotation_error` on floats (the per-step path: no array temporaries)."""
+    nq = math.sqrt(qw * qw + qx * qx + qy * qy + qz * qz)
+    nd = math.sqrt(dw * dw + dx * dx + dy * dy + dz * dz)
+    qw, qx, qy, qz = qw / nq, qx / nq, qy / nq, qz / nq
+    dw, dx, dy, dz = dw / nd, dx / nd, dy / nd, dz / nd
+    # q ⊗ conj(d): w = q·d, v = dw q_v - qw d_v - q_v × d_v
+    w = qw * dw + qx * dx + qy * dy + qz * dz
+    vx = dw * qx - qw * dx - (qy * dz - qz * dy)
+    vy = dw * qy - qw * dy - (qz * dx - qx * dz)
+    vz = dw * qz - qw * dz - (qx * dy - qy * dx)
+    if w < 0:
+        w, vx, vy, vz = -w, -vx, -vy, -vz
+    s = math.sqrt(vx * vx + vy * vy + vz * vz)
+    k = 2.0 if s < 1e-12 else 2.0 * math.atan2(s, w) / s
+    return k * vx, k * vy, k * vz
+
+
+def _clamp3(v: list, bound: float) -> list:
+    """A 3-list scaled to norm <= bound."""
+    n = math.sqrt(v[0] * v[0] + v[1] * v[1] + v[2] * v[2])
+    return v if n <= bound else [c * (bound / n) for c in v]
+
+
+class ObjectImpedance:
+    """The restoring wrench of the object's pose error (see the module docstring).
+
+    Args:
+        gains: :class:`ImpedanceGains`.
+        period: the control period T [s] (the integrators' step).
+        q_start, v_start: where the object's quaternion and velocities start in the plant state ``[q; v]``
+            (``v_start`` counts the nq positions).
+
+    Call ``impedance(x_state, memory, desired=None)`` with the plant state ``[q; v]``, the
+    regulator memory (:data:`REGULATOR_STATE_SIZE`,) read from a Context and an optional desired
+    pose ``[p_WO; quat_WO]`` (7,); it returns ``(w_restore (6,) [torque; force], new memory,
+    position error [m], angle error [rad])``. For the first ``settle_steps`` updates after an
+    uninitialized memory (first entry 0: it counts the updates) the desired pose is the current
+    one and the integrators stay at zero: the grasp's start is where the object settles once the
+    contacts have taken its weight (it starts at exact tangency, with no contact force), not
+    the pose at t = 0 that the contact compliance cannot keep (holding that pose would lift the
+    object off a passive palm).
+    """
+
+    def __init__(self, gains: ImpedanceGains, period: float, q_start: int, v_start: int, settle_steps: int = 0):
+        self.gains = gains
+        self.period = float(period)
+        self.settle_steps = int(settle_steps)
+        self._q = slice(q_start, q_start + 4)
+        self._p = slice(q_start + 4, q_start + 7)
+        self._w = slice(v_start, v_start + 3)
+        self._v = slice(v_start + 3, v_start + 6)
+        self._nq = None
+
+    def pose(self, x_state) -> tuple[np.ndarray, np.ndarray]:
+        """(p_WO (3,), quat_WO (4,)) from a plant state."""
+        return x_state[self._p], x_state[self._q]
+
+    def initial_memory(self, x_state) -> np.ndarray:
+        """A memory holding the pose of ``x_state`` as the desired one, integrators at zero."""
+        memory = np.zeros(REGULATOR_STATE_SIZE)
+        memory[0] = self.settle_steps + 1.0
+        memory[_P], memory[_Q] = self.pose(x_state)
+        return memory
+
+    def errors(self, x_state, memory) -> tuple[float, float]:
+        """(position error [m], angle error [rad]) from the desired pose of ``memory``."""
+        p, quat = self.pose(x_state)
+        return float(np.linalg.norm(p - memory[_P])), float(np.linalg.norm(rotation_error(quat, memory[_Q])))
+
+
+    def __call__(self, x_state, memory, desired=None):
+        g = self.gains
+        m = memory.tolist()
+        if m[0] == 0.0 or m[0] < self.settle_steps:  # the grasp's start: the desired pose follows
+            steps = m[0]
+            m = self.initial_memory(x_state).tolist()
+            m[0] = steps + 1.0
+        if desired is not None:
+            m[1:8] = desired[:7].tolist()
+        q = x_state[self._q].tolist()
+        p = x_state[self._p].tolist()
+        w = x_state[self._w].tolist()
+        v = x_state[self._v].tolist()
+        e = (p[0] - m[1], p[1] - m[2], p[2] - m[3])
+        r = _rotation_error(*q, *m[4:8])
+        T = self.period
+        if g.ki > 0:
+            m[8:11] = _clamp3([m[8 + k] + T * e[k] for k in range(3)], g.max_force / g.ki)
+        if g.ki_r > 0:
+            m[11:14] = _clamp3([m[11 + k] + T * r[k] for k in range(3)], g.max_torque / g.ki_r)
+        force = _clamp3([-g.kp * e[k] - g.dp * v[k] - g.ki * m[8 + k] for k in range(3)], g.max_force)
+        torque = _clamp3([-g.kr * r[k] - g.dr * w[k] - g.ki_r * m[11 + k] for k in range(3)], g.max_torque)
+        return np.array(torque + force), np.array(m), math.sqrt(e[0] ** 2 + e[1] ** 2 + e[2] ** 2), \
+            math.sqrt(r[0] ** 2 + r[1] ** 2 + r[2] ** 2)
