@@ -40,10 +40,11 @@ def _import_old(rev: str, folder: Path):
     return importlib.import_module("drake_grasp_ab")
 
 
-def _step_fn(ctrl, context, new: bool):
-    """A callable running one update of ``ctrl`` into a State of a clone of ``context``."""
+def _step_fn(ctrl, context):
+    """A callable running one update of ``ctrl`` into a State of a clone of ``context``: its
+    ``calc_update`` where it has one, else the forced update older revisions declared."""
     out = context.Clone()
-    if new:
+    if hasattr(ctrl, "calc_update"):
         return lambda: ctrl.calc_update(context, out.get_mutable_state()), out
     return lambda: ctrl.CalcForcedUnrestrictedUpdate(context, out.get_mutable_state()), out
 
@@ -73,9 +74,9 @@ def main(argv=None) -> dict:
             states.append(np.concatenate([q, np.zeros(nv)]))
             wrenches.append(weight + np.concatenate([rng.uniform(-0.02, 0.02, 3), rng.uniform(-1.0, 1.0, 3)]))
         runs = {}
-        for name, ctrl, new in (("new", ctrl_new, True), ("old", ctrl_old, False)):
+        for name, ctrl in (("new", ctrl_new), ("old", ctrl_old)):
             c = ctrl.CreateDefaultContext()
-            f, out = _step_fn(ctrl, c, new)
+            f, out = _step_fn(ctrl, c)
             runs[name] = dict(ctrl=ctrl, context=c, step=f, out=out, times=[], x=[])
         for k in range(args.steps):
             for name in (("new", "old") if k % 2 == 0 else ("old", "new")):

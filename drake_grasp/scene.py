@@ -348,6 +348,12 @@ def make_grasp_scene(
         )
     if contact_model not in _CONTACT_MODELS:
         raise ModelError(f"contact_model must be one of {_CONTACT_MODELS}; got {contact_model!r}")
+    if builtin is not None and object_model is not None:
+        raise ModelError(f"object_model applies to a user model file, not the built-in {model!r} (it brings "
+                         "its own object)")
+    if object_model is not None and not os.fspath(object_model).startswith("package://") \
+            and not Path(os.fspath(object_model)).expanduser().is_file():
+        raise ModelError(f"object_model file not found: {object_model}")
     builder = DiagramBuilder() if builder is None else builder
     config = MultibodyPlantConfig(
         time_step=float(time_step),

@@ -163,7 +163,8 @@ def simulate(scene: str | os.PathLike = "paper_hand", duration: float = 2.0, dis
              time_step: float = 1e-3, contact_approximation: str = "sap", object_body: str | None = None,
              q0=None, realtime_rate: float = 0.0, visualize_period: float = 1 / 64,
              progress: Callable[[float, float], None] | None = None, progress_period: float = 0.1,
-             scene_options: Mapping | None = None, track_contacts: bool = True) -> SimulationLog:
+             scene_options: Mapping | None = None, track_contacts: bool = True,
+             object_model: str | os.PathLike | None = None) -> SimulationLog:
     """Simulates the controlled grasp and returns what happened.
 
     Args:
@@ -185,6 +186,8 @@ def simulate(scene: str | os.PathLike = "paper_hand", duration: float = 2.0, dis
         object_body, q0: passed to :func:`~drake_grasp.scene.make_grasp_scene`. A third-party hand
             (``"shadow_hand"``, ...) without ``q0`` is first closed on its object with
             :func:`~drake_grasp.closing.close_hand`.
+        object_model: an extra model file holding the object, for a user hand model (as
+            :func:`~drake_grasp.scene.make_grasp_scene`).
         scene_options: further keyword arguments of :func:`~drake_grasp.hands.make_hand_scene`
             for a third-party hand (e.g. ``{"object": "cylinder", "fix_wrist": False}``).
         track_contacts: connect the scene graph's query to the controller's ``geometry_query``
@@ -214,7 +217,8 @@ def simulate(scene: str | os.PathLike = "paper_hand", duration: float = 2.0, dis
     if scene_options is not None and not isinstance(scene_options, Mapping):
         raise GraspInputError(f"scene_options must be None or a dict; got {type(scene_options).__name__}")
     gs = make_grasp_scene(scene, time_step=time_step, contact_approximation=contact_approximation,
-                          contact_model="point", object_body=object_body, q0=q0, **dict(scene_options or {}))
+                          contact_model="point", object_body=object_body, object_model=object_model, q0=q0,
+                          **dict(scene_options or {}))
     if getattr(gs, "couplings", None) is not None and q0 is None:  # a third-party hand: close it first
         from drake_grasp.closing import close_hand  # closing builds on hands, which builds on scenes
 
@@ -244,21 +248,17 @@ def simulate(scene: str | os.PathLike = "paper_hand", duration: float = 2.0, dis
     builder.Connect(plant.get_contact_results_output_port(), logger.get_input_port(1))
     builder.Connect(ctrl.get_diagnostics_output_port(), logger.get_input_port(2))
 
-    visualizer = None
+    visualizer = views = None
     if record is not None and meshcat is None:
         meshcat = True
     if meshcat is not None and meshcat is not False:
-        from pydrake.geometry import MeshcatVisualizer, MeshcatVisualizerParams, StartMeshcat
-        from pydrake.multibody.meshcat import ContactVisualizer, ContactVisualizerParams
+        from pydrake.geometry import StartMeshcat
+
+        from drake_grasp.views import add_grasp_views  # force arrows, friction cones, a framed camera
 
         if meshcat is True:
             meshcat = StartMeshcat()
-        visualizer = MeshcatVisualizer.AddToBuilder(
-            builder, gs.scene_graph, meshcat, MeshcatVisualizerParams(publish_period=visualize_period)
-        )
-        ContactVisualizer.AddToBuilder(
-            builder, plant, meshcat, ContactVisualizerParams(publish_period=visualize_period, newtons_per_meter=40.0)
-        )
+        visualizer, views = add_grasp_views(builder, gs, ctrl, meshcat, publish_period=visualize_period)
     diagram = gs.build()
     simulator = Simulator(diagram)
     simulator.set_target_realtime_rate(realtime_rate)
@@ -283,7 +283,7 @@ def simulate(scene: str | os.PathLike = "paper_hand", duration: float = 2.0, dis
         visualizer.PublishRecording()
         html = os.fspath(record)
         with open(html, "w", encoding="utf-8") as fh:
-            fh.write(meshcat.StaticHtml())
+            fh.write(views.static_html())  # the page with the views' legend
     return SimulationLog.from_rows(
         logger.process(),
         contact_names=tuple(ctrl.contact_names),

@@ -100,3 +100,10 @@ def test_committed_models_are_what_the_generator_writes(tmp_path):
     gen.main(tmp_path)
     for name in ("paper_hand.urdf", "sphere_object.sdf", "three_finger_hand.urdf", "cylinder_object.sdf"):
         assert (tmp_path / name).read_text() == (models / name).read_text(), name
+
+
+def test_object_model_is_checked(tmp_path):
+    with pytest.raises(ModelError, match="object_model applies to a user model file, not the built-in"):
+        make_grasp_scene("paper_hand", object_model=tmp_path / "x.sdf")
+    with pytest.raises(ModelError, match="object_model file not found"):
+        make_grasp_scene(tmp_path / "hand.urdf", object_body="ball", object_model=tmp_path / "missing.sdf")

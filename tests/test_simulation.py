@@ -205,3 +205,15 @@ def test_unknown_push_is_rejected_by_the_regulator(unknown_push_log):
 def test_tracking_without_geometry_port():
     log = simulate("paper_hand", duration=0.2, track_contacts=False)
     assert np.all(log.tracking_time == 0) and log.summary()["held"]
+
+
+@pytest.mark.slow
+def test_user_model_with_a_separate_object_file():
+    """A hand file and an object file (here the three-finger hand's, loaded as a user would)."""
+    from drake_grasp.scene import BUILTIN_MODELS, models_dir
+
+    log = simulate(models_dir() / "three_finger_hand.urdf", duration=0.3, object_body="cylinder",
+                   object_model=models_dir() / "cylinder_object.sdf",
+                   q0=dict(BUILTIN_MODELS["three_finger_hand"].q0_joints))
+    s = log.summary()
+    assert s["num_controller_contacts"] == 10 and s["max_drift_m"] < 1e-3 and s["all_finite"]
