@@ -44,7 +44,7 @@ def _profile(study, n: int) -> dict:
     """Per-grasp time by part, in this process, with programs built once as the batch workers use them."""
     from drake_grasp.analysis import force_closure
     from drake_grasp.programs import ForceProgram
-    from drake_grasp.quality import ResistanceProgram, active_epsilon, axis_directions
+    from drake_grasp.resistance import ResistanceProgram, active_epsilon, axis_directions
     from drake_grasp.subspaces import decompose
 
     options = {"equilibrate_enable": 0, "iterative_refinement_enable": 0}  # batch.py's resistance settings
@@ -94,8 +94,9 @@ def main(argv=None) -> dict:
     args = ap.parse_args(argv)
     num = 40 if args.quick else args.num
 
-    from drake_grasp.batch import evaluate_grasps, perturbation_study, read_table
+    from drake_grasp.batch import evaluate_grasps, read_table
     from drake_grasp.example import paper_example
+    from drake_grasp.perturbation import perturbation_study
 
     grasp, w = paper_example()
     study = perturbation_study(grasp, w, num, seed=0)

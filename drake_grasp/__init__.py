@@ -21,7 +21,7 @@ from drake_grasp.analysis import (
     mu_threshold,
     optimize_forces,
 )
-from drake_grasp.batch import evaluate_grasps, evaluate_perturbations, perturbation_study, read_table
+from drake_grasp.batch import evaluate_grasps, read_table
 from drake_grasp.closing import ClosedGrasp, close_hand
 from drake_grasp.comparison import SolverComparison, solver_comparison
 from drake_grasp.compliance import GraspCompliance
@@ -45,19 +45,19 @@ from drake_grasp.hands import HAND_MODELS, HandScene, find_hand_contacts, make_h
 from drake_grasp.kinematics import ContactKinematics
 from drake_grasp.log import GraspLogger, SimulationLog
 from drake_grasp.mjcf import Coupling
+from drake_grasp.perturbation import evaluate_perturbations, perturbation_study
 from drake_grasp.prediction import CompliancePrediction, predict_contact_forces, predict_contact_history
 from drake_grasp.preload import closing_actuation_for_preload, closing_preload
 from drake_grasp.programs import ForceProgram, ReducedForceProgram
-from drake_grasp.quality import (
+from drake_grasp.quality import GraspQuality, grasp_quality
+from drake_grasp.report import GraspAnalysis, PaperReport, analyze_grasp, paper_report, simulation_verdict
+from drake_grasp.resistance import (
     ActiveEpsilon,
-    GraspQuality,
     ResistanceResult,
     active_epsilon,
     active_wrench_resistance,
-    grasp_quality,
     plot_resistance,
 )
-from drake_grasp.report import GraspAnalysis, PaperReport, analyze_grasp, paper_report, simulation_verdict
 from drake_grasp.robust import RobustProblem6, RobustStep, optimize_forces_robust
 from drake_grasp.scene import BUILTIN_MODELS, GraspScene, make_grasp_scene, models_dir, object_weight_wrench
 from drake_grasp.simulation import Disturbance, simulate

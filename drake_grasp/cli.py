@@ -603,8 +603,8 @@ def _cmd_compare(args) -> int:
 
 
 def _cmd_evaluate(args) -> int:
-    from drake_grasp.batch import evaluate_perturbations
     from drake_grasp.export import to_jsonable
+    from drake_grasp.perturbation import evaluate_perturbations
 
     _check_output_file(args.out, "--out", (".parquet", ".npz"))
     _check_output_file(args.figure, "--figure", (".png", ".pdf", ".svg"))

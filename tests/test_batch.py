@@ -8,17 +8,12 @@ import numpy as np
 import pytest
 
 from drake_grasp.analysis import force_closure, optimize_forces
-from drake_grasp.batch import (
-    evaluate_grasps,
-    evaluate_perturbations,
-    perturbation_study,
-    plot_batch_histograms,
-    read_table,
-)
+from drake_grasp.batch import evaluate_grasps, read_table
 from drake_grasp.errors import GraspInputError
 from drake_grasp.example import paper_example
 from drake_grasp.grasp import GraspModel
-from drake_grasp.quality import active_epsilon
+from drake_grasp.perturbation import evaluate_perturbations, perturbation_study, plot_batch_histograms
+from drake_grasp.resistance import active_epsilon
 
 N = 40
 

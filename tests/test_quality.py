@@ -13,20 +13,19 @@ from drake_grasp.analysis import active_feasibility
 from drake_grasp.errors import GraspInputError
 from drake_grasp.example import paper_example
 from drake_grasp.grasp import GraspModel, contact_frame_from_normal, contact_grasp_block
-from drake_grasp.quality import (
+from drake_grasp.quality import edge_wrenches, grasp_quality
+from drake_grasp.resistance import (
     AXIS_LABELS,
     ActiveEpsilon,
     ResistanceProgram,
     active_epsilon,
     active_wrench_resistance,
     axis_directions,
-    default_torque_scale,
-    edge_wrenches,
-    grasp_quality,
     plot_resistance,
     sphere_directions,
 )
 from drake_grasp.solvers import available_solvers
+from drake_grasp.wrench_metric import default_torque_scale
 
 
 def cross_polytope_grasp(a=0.7):

@@ -1,0 +1,206 @@
+"""A perturbation study: many randomly perturbed copies of a grasp, evaluated in batch.
+
+:func:`perturbation_study` makes a picklable generator of grasps whose contact points and
+frames are perturbed (Gaussian offsets in the world frame W [m], rotations about Gaussian
+rotation vectors [rad]); :func:`evaluate_perturbations` runs one on the paper example through
+:func:`~drake_grasp.batch.evaluate_grasps` (the ``drake-grasp evaluate`` command) and
+:func:`plot_batch_histograms` draws the resulting table.
+
+Conventions: G's contact blocks are ``[p× R_WC; R_WC]`` (wrenches ``[torque; force]`` in W
+about the object origin), ``H_i = J_i^T R_WC`` maps contact-frame forces to joint torques.
+"""
+
+from __future__ import annotations
+
+import os
+from dataclasses import dataclass
+
+import numpy as np
+
+from drake_grasp.batch import evaluate_grasps, read_table, table_format
+from drake_grasp.errors import GraspInputError
+from drake_grasp.grasp import GraspModel
+from drake_grasp.wrench_metric import default_torque_scale
+
+__all__ = ["PerturbationStudy", "evaluate_perturbations", "perturbation_study", "plot_batch_histograms"]
+
+
+def _blocks(G: np.ndarray):
+    """Contact points p_i (n, 3) [m] and frames R_WC (n, 3, 3) read back from G's blocks [p× R; R]."""
+    n = G.shape[1] // 3
+    p = np.zeros((n, 3))
+    R = np.zeros((n, 3, 3))
+    for i in range(n):
+        Ri = G[3:, 3 * i : 3 * i + 3]
+        P = G[:3, 3 * i : 3 * i + 3] @ Ri.T
+        R[i] = Ri
+        p[i] = (P[2, 1], P[0, 2], P[1, 0])
+    return p, R
+
+
+def _rotation(rotvec: np.ndarray) -> np.ndarray:
+    theta = np.linalg.norm(rotvec)
+    if theta < 1e-15:
+        return np.eye(3)
+    k = rotvec / theta
+    K = np.array([[0.0, -k[2], k[1]], [k[2], 0.0, -k[0]], [-k[1], k[0], 0.0]])
+    return np.eye(3) + np.sin(theta) * K + (1 - np.cos(theta)) * (K @ K)
+
+
+@dataclass(frozen=True)
+class PerturbationStudy:
+    """A picklable generator of perturbed grasps: ``study(i) -> (GraspModel, w_ext)``; ``len(study) = num``.
+
+    Grasp i perturbs every contact of the nominal grasp: its point by a Gaussian offset
+    (std ``sigma_position`` [m] per axis, world frame) and its frame by a rotation about a
+    Gaussian rotation vector (std ``sigma_normal`` [rad] per axis), so the normal tilts by
+    about ``sigma_normal · √2``. G is rebuilt from
+    :func:`~drake_grasp.grasp.contact_grasp_block`; H keeps the nominal world-frame Jacobian
+    rows ``J_i^T = H_i R_i^T`` re-expressed in the new frame, ``H_i' = J_i^T R_i'`` (exact for
+    the frame rotation; for the moved point it keeps the nominal point's Jacobian, an error of
+    order ``sigma_position`` over the link length). mu, the torque limits and w_ext stay.
+    The random numbers of grasp i come from ``default_rng([seed, i])``: the same grasps
+    whatever the workers or the chunking.
+    """
+
+    G: np.ndarray
+    H: np.ndarray
+    mu: np.ndarray
+    tau_min: np.ndarray
+    tau_max: np.ndarray
+    contact_names: tuple
+    w_ext: np.ndarray
+    num: int
+    sigma_position: float
+    sigma_normal: float
+    seed: int
+
+    def __len__(self) -> int:
+        return self.num
+
+    def __call__(self, i: int):
+        rng = np.random.default_rng([self.seed, int(i)])
+        p, R = _blocks(self.G)
+        n = p.shape[0]
+        dp = rng.normal(scale=self.sigma_position, size=(n, 3))
+        rv = rng.normal(scale=self.sigma_normal, size=(n, 3))
+        from drake_grasp.grasp import contact_grasp_block
+
+        blocks, H = [], self.H.copy()
+        for c in range(n):
+            Rc = _rotation(rv[c]) @ R[c]
+            blocks.append(contact_grasp_block(p[c] + dp[c], Rc))
+            JT = self.H[:, 3 * c : 3 * c + 3] @ R[c].T
+            H[:, 3 * c : 3 * c + 3] = JT @ Rc
+        grasp = GraspModel(np.hstack(blocks), H, self.mu, self.tau_min, self.tau_max, self.contact_names)
+        return grasp, self.w_ext
+
+
+def perturbation_study(grasp: GraspModel, w_ext, num: int = 10_000, *, sigma_position: float = 2e-3,
+                       sigma_normal: float = 0.05, seed: int = 0) -> PerturbationStudy:
+    """Random perturbations of a grasp's contact points and normals (see :class:`PerturbationStudy`).
+
+    Args:
+        grasp: the nominal grasp; its G must be made of contact blocks ``[p× R_WC; R_WC]``
+            (as every grasp from :func:`~drake_grasp.example.paper_example` or a plant is).
+        w_ext: (6,) external wrench [N·m; N], kept for every grasp.
+        num: number of grasps. sigma_position: [m] per axis. sigma_normal: [rad] per axis.
+        seed: the study's seed.
+
+    Raises:
+        GraspInputError: a bad argument, or a G whose force blocks are not rotations.
+    """
+    if not isinstance(grasp, GraspModel):
+        raise GraspInputError(f"grasp must be a GraspModel; got {type(grasp).__name__}")
+    w = grasp.check_wrench(w_ext)
+    for name, v in (("sigma_position", sigma_position), ("sigma_normal", sigma_normal)):
+        if not (np.isfinite(v) and v >= 0):
+            raise GraspInputError(f"{name} must be finite and >= 0; got {v!r}")
+    if isinstance(num, bool) or not isinstance(num, (int, np.integer)) or num < 1:
+        raise GraspInputError(f"num must be an integer >= 1; got {num!r}")
+    _, R = _blocks(grasp.G)
+    err = np.abs(np.einsum("nij,nik->njk", R, R) - np.eye(3)).max()
+    if err > 1e-6:
+        raise GraspInputError(f"grasp.G's force blocks must be contact frames (rotations); off by {err:.2g}")
+    return PerturbationStudy(grasp.G, grasp.H, grasp.mu, grasp.tau_min, grasp.tau_max, grasp.contact_names, w,
+                             int(num), float(sigma_position), float(sigma_normal), int(seed))
+
+
+def evaluate_perturbations(num: int = 10_000, workers: int = 1, backend: str = "process", out=None,
+                           figure_path=None, *, mu: float = 1.0, sigma_position: float = 2e-3,
+                           sigma_normal: float = 0.05, seed: int = 0, chunk_size: int = 64, progress: bool = True,
+                           client=None) -> dict:
+    """The ``drake-grasp evaluate`` entry: a perturbation study of the paper example, its table and figure.
+
+    Perturbs :func:`~drake_grasp.example.paper_example` (``mu``, its torque limits, its weight
+    as w_ext) ``num`` times (:func:`perturbation_study`), evaluates closure, Problem 6 and the
+    active ε (:func:`evaluate_grasps`; torques scaled by the nominal grasp's L for all) to
+    ``out`` (default ``perturbations.parquet``, or ``.npz`` without pyarrow), and writes
+    :func:`plot_batch_histograms` to ``figure_path`` if given.
+
+    Returns:
+        The :func:`evaluate_grasps` summary plus ``stats``: per metric the count of finite
+        values, median, 5th and 95th percentiles, and the fraction closed / feasible.
+    """
+    from drake_grasp.example import paper_example
+
+    grasp, w = paper_example(mu)
+    study = perturbation_study(grasp, w, num, sigma_position=sigma_position, sigma_normal=sigma_normal, seed=seed)
+    if out is None:
+        out = "perturbations.parquet" if table_format("x.parquet") == "parquet" else "perturbations.npz"
+    summary = evaluate_grasps(study, workers=workers, backend=backend, out=out, chunk_size=chunk_size,
+                              progress=progress, client=client, torque_scale=default_torque_scale(grasp))
+    table = read_table(out)
+    stats = {}
+    for key in ("closure_margin", "problem6_cost", "active_epsilon"):
+        v = table[key][np.isfinite(table[key])]
+        stats[key] = {"finite": int(v.size), "median": float(np.median(v)) if v.size else float("nan"),
+                      "p05": float(np.percentile(v, 5)) if v.size else float("nan"),
+                      "p95": float(np.percentile(v, 95)) if v.size else float("nan")}
+    stats["closed_fraction"] = float(np.mean(table["closure_closed"]))
+    stats["problem6_feasible_fraction"] = float(np.mean(table["problem6_success"]))
+    summary["stats"] = stats
+    summary["sigma_position"], summary["sigma_normal"], summary["mu"], summary["seed"] = (
+        sigma_position, sigma_normal, mu, seed)
+    if figure_path is not None:
+        summary["figure"] = os.fspath(plot_batch_histograms(out, figure_path))
+    return summary
+
+
+def plot_batch_histograms(table_path, path=None):
+    """Histograms of closure margin, Problem 6 cost and active ε from a batch table.
+
+    Returns the figure, or writes a PNG and returns ``path``. matplotlib is imported lazily.
+    """
+    import textwrap
+
+    import matplotlib.pyplot as plt
+
+    t = read_table(table_path)
+    panels = [("closure_margin", "force-closure margin (Prop. 1) [-]", "tab:green"),
+              ("problem6_cost", "Problem 6 cost min ||tau|| [N·m]", "tab:orange"),
+              ("active_epsilon", "active ε (12 axis directions) [N]", "tab:blue")]
+    panels = [p for p in panels if p[0] in t]
+    fig, axes = plt.subplots(1, len(panels), figsize=(4.0 * len(panels), 3.8), squeeze=False)
+    n = t["index"].size
+    for ax, (key, label, color) in zip(axes[0], panels, strict=True):
+        v = t[key]
+        ok = np.isfinite(v)
+        ax.hist(v[ok], bins=40, color=color, alpha=0.85)
+        ax.set_xlabel(label)
+        ax.set_ylabel("grasps")
+        ax.set_title(f"{int(ok.sum())} of {n} finite", fontsize=9)
+        ax.grid(True, alpha=0.3)
+    errors = int(np.count_nonzero(t["error"] != ""))
+    caption = (f"{n} grasps, {errors} with errors. Problem 6 cost is NaN where the active problem is infeasible; "
+               "active ε is 0 where the weight alone cannot be held actively. Look for the spread and for mass at 0.")
+    fig.text(0.01, 0.01, textwrap.fill(caption, int(fig.get_figwidth() * 17)), fontsize=7, ha="left", va="bottom",
+             color="0.25")
+    fig.tight_layout(rect=(0, 0.1, 1, 1))
+    if path is None:
+        return fig
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+    return path
+
+
