@@ -26,6 +26,7 @@ button "grasp forces: optimizer / simulated / both" cycles them. Poses, lengths 
 visibility are set with ``time_in_recording``, so a ``MeshcatVisualizer`` recording
 animates them; :meth:`GraspForceVisualizer.static_html` adds the legend to the saved page.
 Colours (:data:`COLORS`) avoid the built-in hands' blue, orange, green and the red object.
+The pure geometry (arrow and cone poses, sizes, the camera) is in :mod:`drake_grasp.view_geometry`.
 """
 
 from __future__ import annotations
@@ -42,9 +43,21 @@ from pydrake.systems.framework import LeafSystem
 
 from drake_grasp.controller import WholeHandGraspController
 from drake_grasp.errors import GraspInputError
+from drake_grasp.view_geometry import (
+    arrow_pose,
+    beside_offset,
+    cone_pose,
+    frame_camera,
+    friction_cone_shape,
+    nice_scale,
+    object_size,
+    scale_bar_pose,
+    simulated_forces,
+)
 
 __all__ = ["COLORS", "GraspForceVisualizer", "add_grasp_views", "arrow_pose", "cone_pose",
-           "friction_cone_shape", "frame_camera", "nice_scale", "object_size", "wait_for_user"]
+           "friction_cone_shape", "frame_camera", "legend_html", "legend_lines", "nice_scale", "object_size",
+           "wait_for_user"]
 
 #: Colours (r, g, b, a) of the views.
 COLORS = {
@@ -63,110 +76,58 @@ def _rgba(key: str) -> Rgba:
     return Rgba(*COLORS[key])
 
 
-def nice_scale(value: float, *, rounding: str = "nearest") -> float:
-    """A round number 1, 2 or 5 × 10^k near ``value`` (> 0).
+def legend_lines(newtons_per_meter: float, scale_bar_newtons: float, mu, mu_safety: float) -> list[str]:
+    """The views' legend, one line per entry: colours, the arrow scale [N/m], the cones' mu ((n,) true mu)."""
+    mu = np.asarray(mu, dtype=float)
+    mu_design = mu / mu_safety
 
-    Args:
-        rounding: "nearest" (in log scale: within a factor 1.6 of ``value``), "down"
-            (the largest one <= value) or "up" (the smallest one >= value).
+    def span(v):
+        return f"{v.min():.3g}" if np.ptp(v) < 1e-12 else f"{v.min():.3g}-{v.max():.3g}"
+
+    bar_cm = 100 * scale_bar_newtons / newtons_per_meter
+    return [
+        f"Contact forces on the object, {newtons_per_meter:g} N per m "
+        f"(scale bar {scale_bar_newtons:g} N = {bar_cm:.3g} cm); tip at the contact",
+        "yellow: optimizer, active part (AO+AI)",
+        "purple: optimizer, passive part (PO+PI)",
+        "cyan (thin): simulated",
+        f"white cones: design mu {span(mu_design)} (mu / {mu_safety:g}); "
+        f"grey cones: true mu {span(mu)}",
+    ]
+
+
+def legend_html(page: str, lines) -> str:
+    """``page`` (a Meshcat static HTML page) with ``lines`` drawn as a legend box over the view.
+
+    A line starting with a colour name of :data:`COLORS`' arrows gets a swatch of that colour.
     """
-    value = float(value)
-    if not (math.isfinite(value) and value > 0):
-        raise GraspInputError(f"nice_scale needs a finite value > 0; got {value!r}")
-    if rounding not in ("nearest", "down", "up"):
-        raise GraspInputError(f"rounding must be 'nearest', 'down' or 'up'; got {rounding!r}")
-    k = math.floor(math.log10(value))
-    candidates = [m * 10.0**e for e in (k - 1, k, k + 1) for m in (1.0, 2.0, 5.0)]
-    tol = 1e-12 * value
-    if rounding == "down":
-        return max(c for c in candidates if c <= value + tol)
-    if rounding == "up":
-        return min(c for c in candidates if c >= value - tol)
-    return min(candidates, key=lambda c: abs(math.log(c / value)))
+    import html
+
+    colors = {"yellow": COLORS["active"], "purple": COLORS["passive"], "cyan": COLORS["simulated"]}
+    rows = []
+    for line in lines:
+        text = html.escape(line)
+        for word, rgba in colors.items():
+            if text.startswith(word):
+                r, g, b = (int(255 * c) for c in rgba[:3])
+                text = f'<span style="color:rgb({r},{g},{b});font-weight:bold">&#9632;</span> ' + text
+        rows.append(text)
+    legend = ('<div id="grasp-legend" style="position:fixed;left:8px;bottom:8px;z-index:10;'
+              'background:rgba(255,255,255,0.82);padding:6px 9px;border-radius:4px;'
+              'font:12px sans-serif;line-height:1.45;color:#222;pointer-events:none">'
+              + "<br>".join(rows) + "</div>")
+    at = page.rfind("</body>")
+    return page[:at] + legend + page[at:] if at >= 0 else page + legend
 
 
-def arrow_pose(p_W, f_W, newtons_per_meter: float) -> tuple[RigidTransform, float]:
-    """Pose ``X_WA`` and length [m] of the arrow of force ``f_W`` [N] pushing at point ``p_W`` [m].
-
-    Frame A: origin at the arrow's tip (the contact point), +z from the tip toward the tail,
-    i.e. ``-f / |f|``; the tail is at ``p_W - f_W / newtons_per_meter``. A zero force gives
-    the identity rotation and length 0.
-    """
-    p_W, f_W = np.asarray(p_W, dtype=float).reshape(3), np.asarray(f_W, dtype=float).reshape(3)
-    norm = float(np.linalg.norm(f_W))
-    if not norm > 0:
-        return RigidTransform(p_W), 0.0
-    return RigidTransform(RotationMatrix.MakeFromOneVector(-f_W / norm, 2), p_W), norm / newtons_per_meter
-
-
-def cone_pose(p_OC, R_OC) -> RigidTransform:
-    """Pose ``X_OK`` of a friction cone drawn at contact C: apex at ``p_OC``, +z along ``-n``.
-
-    ``R_OC`` has columns (t1, t2, n) in the object frame O, ``n`` into the object; the cone
-    frame K keeps t1 and flips t2 and n (a proper rotation), so a Meshcat cone (apex at the
-    origin, opening along +z) opens outward, around the forces the hand may push with.
-    """
-    R = np.asarray(R_OC, dtype=float) @ np.diag([1.0, -1.0, -1.0])
-    return RigidTransform(RotationMatrix(R), np.asarray(p_OC, dtype=float).reshape(3))
-
-
-def friction_cone_shape(mu: float, height: float) -> MeshcatCone:
-    """A cone of half-angle ``atan(mu)`` and the given height [m] (base radius ``mu * height``)."""
-    if not (math.isfinite(mu) and mu > 0):
-        raise GraspInputError(f"mu must be finite and > 0; got {mu!r}")
-    return MeshcatCone(height, mu * height, mu * height)
-
-
-_SHAPE_SIZES = {  # largest extent [m] of a primitive shape
-    "Sphere": lambda g: 2 * g.radius(), "Box": lambda g: float(np.linalg.norm(g.size())),
-    "Cylinder": lambda g: math.hypot(2 * g.radius(), g.length()),
-    "Capsule": lambda g: 2 * g.radius() + g.length(), "Ellipsoid": lambda g: 2 * max(g.a(), g.b(), g.c()),
-}
-
-
-def object_size(plant, object_body, *, scene_graph=None, contacts=None) -> float:
-    """A characteristic size [m] of the object (its diameter for a sphere).
-
-    The largest extent of its collision shapes (with ``scene_graph``), else twice the largest
-    distance of a contact point from the object origin (``contacts``: objects with ``p_OC``),
-    else ``2 sqrt(5/2)`` times its radius of gyration (a solid sphere's diameter).
-    """
-    if scene_graph is not None:
-        inspector = scene_graph.model_inspector()
-        shapes = [inspector.GetShape(g) for g in plant.GetCollisionGeometriesForBody(object_body)]
-        sizes = [_SHAPE_SIZES[type(g).__name__](g) for g in shapes if type(g).__name__ in _SHAPE_SIZES]
-        if sizes:
-            return float(max(sizes))
-    if contacts:
-        return float(2 * max(np.linalg.norm(c.p_OC) for c in contacts))
-    ctx = plant.CreateDefaultContext()
-    mass = object_body.get_mass(ctx)
-    inertia = object_body.CalcSpatialInertiaInBodyFrame(ctx).CalcRotationalInertia()
-    trace = float(np.trace(inertia.CopyToFullMatrix3()))
-    radius_of_gyration = math.sqrt(trace / (3 * mass)) if mass > 0 and trace > 0 else 0.05
-    return 2 * math.sqrt(5 / 2) * radius_of_gyration
-
-
-def frame_camera(meshcat: Meshcat, plant, plant_context, object_body, *, size: float | None = None,
-                 scene_graph=None, distance_factor: float = 2.5, azimuth_deg: float = -55.0,
-                 elevation_deg: float = 35.0) -> tuple[np.ndarray, np.ndarray]:
-    """Points the Meshcat camera at the object from an oblique view.
-
-    The camera sits ``distance_factor`` object sizes (:func:`object_size`) from the object
-    origin, at the given azimuth (from +Wx toward +Wy) and elevation above the Wx-Wy plane,
-    looking at the origin, with +Wz up.
-
-    Returns:
-        (p_W_camera, p_W_target) [m], both (3,).
-    """
-    if size is None:
-        size = object_size(plant, object_body, scene_graph=scene_graph)
-    p_WO = plant.EvalBodyPoseInWorld(plant_context, object_body).translation()
-    az, el = math.radians(azimuth_deg), math.radians(elevation_deg)
-    direction = np.array([math.cos(el) * math.cos(az), math.cos(el) * math.sin(az), math.sin(el)])
-    camera = p_WO + distance_factor * size * direction
-    meshcat.SetCameraPose(camera, p_WO)
-    return camera, np.array(p_WO)
+def nominal_max_force(controller: WholeHandGraspController, plant) -> float:
+    """Largest |x_i| [N] of one controller step at its grasp positions (1 N if it fails or is 0)."""
+    ctx = controller.CreateDefaultContext()
+    nv = plant.num_velocities()
+    controller.get_plant_state_input_port().FixValue(ctx, np.concatenate([controller.grasp_positions, np.zeros(nv)]))
+    x = np.asarray(controller.step(ctx).x).reshape(-1, 3)
+    norms = np.linalg.norm(x, axis=1) if x.size else np.zeros(0)
+    return float(norms.max()) if norms.size and np.all(np.isfinite(norms)) and norms.max() > 0 else 1.0
 
 
 class GraspForceVisualizer(LeafSystem):
@@ -223,7 +184,7 @@ class GraspForceVisualizer(LeafSystem):
         self._object_index = int(controller.object_body.index())
         self.size = float(size) if size is not None else object_size(plant, controller.object_body, contacts=contacts)
         if newtons_per_meter is None:
-            newtons_per_meter = nice_scale(self._nominal_max_force() / self.size)
+            newtons_per_meter = nice_scale(nominal_max_force(controller, plant) / self.size)
         self.newtons_per_meter = float(newtons_per_meter)
         self.scale_bar_newtons = nice_scale(0.6 * self.size * self.newtons_per_meter, rounding="down")
         self._show = show
@@ -261,53 +222,12 @@ class GraspForceVisualizer(LeafSystem):
 
     def legend_text(self) -> list[str]:
         """The legend, one line per entry (colours, the arrow scale and the cones' mu)."""
-        mu = np.asarray(self._controller.mu, dtype=float)
-        mu_design = mu / self._controller.mu_safety
-
-        def span(v):
-            return f"{v.min():.3g}" if np.ptp(v) < 1e-12 else f"{v.min():.3g}-{v.max():.3g}"
-
-        bar_cm = 100 * self.scale_bar_newtons / self.newtons_per_meter
-        return [
-            f"Contact forces on the object, {self.newtons_per_meter:g} N per m "
-            f"(scale bar {self.scale_bar_newtons:g} N = {bar_cm:.3g} cm); tip at the contact",
-            "yellow: optimizer, active part (AO+AI)",
-            "purple: optimizer, passive part (PO+PI)",
-            "cyan (thin): simulated",
-            f"white cones: design mu {span(mu_design)} (mu / {self._controller.mu_safety:g}); "
-            f"grey cones: true mu {span(mu)}",
-        ]
+        return legend_lines(self.newtons_per_meter, self.scale_bar_newtons, self._controller.mu,
+                            self._controller.mu_safety)
 
     def static_html(self) -> str:
         """``meshcat.StaticHtml()`` with the legend (:meth:`legend_text`) drawn over the view."""
-        import html
-
-        colors = {"yellow": COLORS["active"], "purple": COLORS["passive"], "cyan": COLORS["simulated"]}
-        lines = []
-        for line in self.legend_text():
-            text = html.escape(line)
-            for word, rgba in colors.items():
-                if text.startswith(word):
-                    r, g, b = (int(255 * c) for c in rgba[:3])
-                    text = f'<span style="color:rgb({r},{g},{b});font-weight:bold">&#9632;</span> ' + text
-            lines.append(text)
-        legend = ('<div id="grasp-legend" style="position:fixed;left:8px;bottom:8px;z-index:10;'
-                  'background:rgba(255,255,255,0.82);padding:6px 9px;border-radius:4px;'
-                  'font:12px sans-serif;line-height:1.45;color:#222;pointer-events:none">'
-                  + "<br>".join(lines) + "</div>")
-        page = self._meshcat.StaticHtml()
-        at = page.rfind("</body>")
-        return page[:at] + legend + page[at:] if at >= 0 else page + legend
-
-    def _nominal_max_force(self) -> float:
-        """Largest |x_i| [N] of one controller step at its grasp positions (1 N if it fails)."""
-        ctrl, plant = self._controller, self._plant
-        ctx = ctrl.CreateDefaultContext()
-        nv = plant.num_velocities()
-        ctrl.get_plant_state_input_port().FixValue(ctx, np.concatenate([ctrl.grasp_positions, np.zeros(nv)]))
-        x = np.asarray(ctrl.step(ctx).x).reshape(-1, 3)
-        norms = np.linalg.norm(x, axis=1) if x.size else np.zeros(0)
-        return float(norms.max()) if norms.size and np.all(np.isfinite(norms)) and norms.max() > 0 else 1.0
+        return legend_html(self._meshcat.StaticHtml(), self.legend_text())
 
     # ----------------------------------------------------------------------------------------
     def _draw_once(self):
@@ -344,11 +264,7 @@ class GraspForceVisualizer(LeafSystem):
             mc.SetTransform(f"{bar}/tick {end:+.3f}", RigidTransform([end, 0, 0]))
         self._plant.SetPositions(self._context, self._controller.grasp_positions)
         p_WO = self._plant.EvalBodyPoseInWorld(self._context, self._controller.object_body).translation()
-        sight = p_WO - self.view_point if self.view_point is not None else np.array([-0.57, 0.82, -0.57])
-        right = np.cross(sight, [0.0, 0.0, 1.0])  # screen-right, seen along the line of sight
-        right = right / np.linalg.norm(right) if np.linalg.norm(right) > 0 else np.array([1.0, 0.0, 0.0])
-        self._bar_pose = RigidTransform(RotationMatrix.MakeZRotation(math.atan2(right[1], right[0])),
-                                        (1.2 * right - np.array([0.0, 0.0, 0.9])) * s)
+        self._bar_pose = scale_bar_pose(p_WO, self.view_point, s)
         self._bar_path = bar
         try:
             mc.AddButton(_BUTTON)
@@ -377,26 +293,6 @@ class GraspForceVisualizer(LeafSystem):
         head = min(1.0, length / self._head_length)
         mc.SetProperty(f"{path}/head", "scale", [head, head, head], t)
         mc.SetProperty(f"{path}/offset/shaft", "scale", [1.0, 1.0, max(length - self._head_length, 1e-6)], t)
-
-    def _simulated_forces(self, results, p_WC):
-        """(n, 3) force on the object [N] and (n, 3) application points [m] per controller contact, in W."""
-        f_W, weighted, weight = np.zeros((self._n, 3)), np.zeros((self._n, 3)), np.zeros(self._n)
-        for k in range(results.num_point_pair_contacts()):
-            info = results.point_pair_contact_info(k)
-            a, b = int(info.bodyA_index()), int(info.bodyB_index())
-            if self._object_index not in (a, b):
-                continue
-            hand, f = (a, np.asarray(info.contact_force())) if b == self._object_index else \
-                (b, -np.asarray(info.contact_force()))  # contact_force acts on B
-            candidates = np.flatnonzero(self._bodies == hand)
-            if candidates.size == 0:
-                continue
-            point = np.asarray(info.contact_point())
-            i = candidates[np.argmin(np.linalg.norm(p_WC[candidates] - point, axis=1))]
-            w = float(np.linalg.norm(f))
-            f_W[i], weighted[i], weight[i] = f_W[i] + f, weighted[i] + w * point, weight[i] + w
-        points = np.where(weight[:, None] > 0, weighted / np.maximum(weight, 1e-300)[:, None], p_WC)
-        return f_W, points
 
     def _publish(self, context):
         if not self._drawn:
@@ -428,17 +324,10 @@ class GraspForceVisualizer(LeafSystem):
             for i, path in enumerate(self._arrow_paths[key]):
                 f_W = R_WC[i] @ parts[key][3 * i:3 * i + 3] if ok else np.zeros(3)
                 self._set_arrow(path, p_WC[i], f_W, t)
-        f_sim, points = self._simulated_forces(self._results_port.Eval(context), p_WC)
+        f_sim, points = simulated_forces(self._results_port.Eval(context), p_WC, self._object_index, self._bodies)
         for i, path in enumerate(self._arrow_paths["simulated"]):
-            self._set_arrow(path, points[i] + self._beside(points[i], f_sim[i]), f_sim[i], t)
-
-    def _beside(self, p_W, f_W) -> np.ndarray:
-        """The shift [m] of a simulated arrow so it shows beside the optimizer's, seen from ``view_point``."""
-        if self.view_point is None:
-            return np.zeros(3)
-        across = np.cross(f_W, self.view_point - p_W)
-        norm = np.linalg.norm(across)
-        return np.zeros(3) if not norm > 0 else (0.034 * self.size / norm) * across
+            shift = beside_offset(points[i], f_sim[i], self.view_point, self.size)
+            self._set_arrow(path, points[i] + shift, f_sim[i], t)
 
 
 def add_grasp_views(builder, scene, controller: WholeHandGraspController, meshcat: Meshcat, *,
