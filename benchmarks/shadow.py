@@ -35,7 +35,8 @@ sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 
 from drake_grasp.closing import close_hand  # noqa: E402
 from drake_grasp.couplings import compare_verdicts, coupled_grasp  # noqa: E402
-from drake_grasp.hands import find_hand_contacts, make_hand_scene  # noqa: E402
+from drake_grasp.hand_contacts import find_hand_contacts  # noqa: E402
+from drake_grasp.hands import make_hand_scene  # noqa: E402
 
 
 def run_case(hand: str, obj: str, repeat: int, *, fix_wrist: bool = True) -> dict:

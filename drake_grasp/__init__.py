@@ -41,7 +41,8 @@ from drake_grasp.grasp import (
     weight_wrench,
 )
 from drake_grasp.hand_analysis import HandAnalysis, analyze_hand
-from drake_grasp.hands import HAND_MODELS, HandScene, find_hand_contacts, make_hand_scene
+from drake_grasp.hand_contacts import find_hand_contacts
+from drake_grasp.hands import HAND_MODELS, HandScene, make_hand_scene
 from drake_grasp.kinematics import ContactKinematics
 from drake_grasp.log import GraspLogger, SimulationLog
 from drake_grasp.mjcf import Coupling

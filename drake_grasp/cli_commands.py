@@ -261,7 +261,7 @@ def _hand_for_simulation(args, simulate, kwargs) -> dict:
     """Closes a third-party hand, points ``kwargs`` at the closed grasp; returns the result's "hand" section."""
     from drake_grasp.couplings import coupled_grasp
     from drake_grasp.hand_analysis import closing_summary, contact_summary, coupled_actuators
-    from drake_grasp.hands import find_hand_contacts
+    from drake_grasp.hand_contacts import find_hand_contacts
 
     if "scene_options" not in inspect.signature(simulate).parameters:
         raise ValueError(f"simulate {args.model}: this version's drake_grasp.simulation.simulate() takes no "

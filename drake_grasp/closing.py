@@ -36,7 +36,8 @@ from pydrake.solvers import ClarabelSolver, MathematicalProgram
 
 from drake_grasp.couplings import actuation_map
 from drake_grasp.errors import ModelError
-from drake_grasp.hands import HandScene, find_hand_contacts, make_hand_scene
+from drake_grasp.hand_contacts import find_hand_contacts
+from drake_grasp.hands import HandScene, make_hand_scene
 from drake_grasp.proximity import hand_object_distances
 
 __all__ = ["ClosedGrasp", "close_hand"]

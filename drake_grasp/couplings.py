@@ -27,7 +27,8 @@ from drake_grasp.contacts import grasp_from_plant
 from drake_grasp.errors import ModelError
 from drake_grasp.example import gravity_wrench
 from drake_grasp.grasp import GraspModel
-from drake_grasp.hands import as_couplings, find_hand_contacts
+from drake_grasp.hand_contacts import find_hand_contacts
+from drake_grasp.hands import as_couplings
 from drake_grasp.kinematics import ContactKinematics
 from drake_grasp.scene import plant_context_of
 from drake_grasp.subspaces import decompose

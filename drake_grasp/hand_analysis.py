@@ -24,7 +24,8 @@ from drake_grasp.closing import ClosedGrasp, close_hand
 from drake_grasp.couplings import CoupledGrasp, compare_verdicts, coupled_grasp
 from drake_grasp.errors import ModelError
 from drake_grasp.export import to_jsonable
-from drake_grasp.hands import ContactReport, HandScene, find_hand_contacts
+from drake_grasp.hand_contacts import ContactReport, find_hand_contacts
+from drake_grasp.hands import HandScene
 from drake_grasp.report import GraspAnalysis, analyze_grasp
 
 __all__ = ["HandAnalysis", "analyze_hand", "closing_summary", "contact_summary", "coupled_actuators"]

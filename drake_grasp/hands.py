@@ -48,15 +48,13 @@ from pydrake.geometry import (
 from pydrake.math import RigidTransform, RotationMatrix
 from pydrake.multibody.parsing import Parser
 from pydrake.multibody.plant import AddMultibodyPlant, CoulombFriction, MultibodyPlantConfig
-from pydrake.multibody.tree import BodyIndex, SpatialInertia
+from pydrake.multibody.tree import SpatialInertia
 from pydrake.systems.framework import DiagramBuilder
 
-from drake_grasp.contacts import Contact
 from drake_grasp.errors import ModelError
-from drake_grasp.grasp import contact_frame_from_normal
+from drake_grasp.hand_contacts import ContactReport, find_hand_contacts
 from drake_grasp.mjcf import Coupling, MjcfModel, prepare_mjcf, require_extra
-from drake_grasp.proximity import hand_object_distances
-from drake_grasp.scene import GraspScene, plant_context_of
+from drake_grasp.scene import GraspScene
 
 __all__ = [
     "HAND_MODELS",
@@ -423,112 +421,3 @@ def make_hand_scene(
                      mass=float(obj.default_mass()), model=str(model), couplings=tuple(chosen),
                      fixed_joints=tuple(wrist) if fix_wrist else (), wrist_joints=tuple(wrist), palm_body=palm_body,
                      changes=tuple(changes), mjcf=mj, options=dict(options, model=model))
-
-
-# --------------------------------------------------------------------------------------------
-# Contacts
-
-
-@dataclass(frozen=True)
-class ContactReport:
-    """Hand–object contacts found by per-pair queries.
-
-    Attributes:
-        touching: Contacts with distance <= ``distance_tol`` (penetrations included), palm first.
-        near: Contacts with ``distance_tol`` < distance <= ``near_distance``.
-        skipped: ``(hand geometry name, object geometry name, reason)`` of pairs Drake could not answer.
-        max_penetration: largest penetration among the pairs [m] (0 if none).
-    """
-
-    touching: tuple
-    near: tuple
-    skipped: tuple
-    max_penetration: float
-
-
-def _hand_geometries(plant, object_body):
-    instances = {plant.get_joint_actuator(i).joint().model_instance() for i in plant.GetJointActuatorIndices()}
-    out = []
-    for inst in sorted(instances, key=int):
-        for b in plant.GetBodyIndices(inst):
-            if b == object_body.index():
-                continue
-            for k, gid in enumerate(plant.GetCollisionGeometriesForBody(plant.get_body(b))):
-                out.append((gid, int(b), k))
-    return out
-
-
-def _contact(plant, plant_context, object_body, body, p_WC, n_W, name, distance, mu, ids) -> Contact:
-    n_W = np.asarray(n_W, dtype=float) / np.linalg.norm(n_W)
-    hint = np.array([1.0, 0.0, 0.0]) if abs(n_W[2]) > 0.9 else np.array([0.0, 0.0, 1.0])
-    R_WC = contact_frame_from_normal(n_W, hint)
-    X_WB = plant.EvalBodyPoseInWorld(plant_context, body)
-    X_WO = plant.EvalBodyPoseInWorld(plant_context, object_body)
-    R_WO = X_WO.rotation().matrix()
-    return Contact(name=name, body_name=body.name(), body_index=int(body.index()), p_WC=p_WC, n_W=n_W, R_WC=R_WC,
-                   p_BC=X_WB.inverse().multiply(p_WC), n_B=X_WB.rotation().matrix().T @ n_W,
-                   p_OC=X_WO.inverse().multiply(p_WC), R_OC=R_WO.T @ R_WC, distance=float(distance), mu=mu,
-                   hand_geometry=ids[0], object_geometry=ids[1])
-
-
-def _friction(inspector, gid):
-    props = inspector.GetProximityProperties(gid)
-    if props is None or not props.HasProperty("material", "coulomb_friction"):
-        return None
-    return float(props.GetProperty("material", "coulomb_friction").dynamic_friction())
-
-
-def find_hand_contacts(plant, plant_context, object_body, *, distance_tol: float = 1e-3,
-                       near_distance: float = 5e-3, object_first: bool = False) -> ContactReport:
-    """Hand–object contacts of a plant connected to a SceneGraph, never querying hand–hand pairs.
-
-    Args:
-        plant: finalized plant; hand = the model instances owning an actuator.
-        plant_context: the plant's context inside a diagram context (geometry port connected).
-        object_body: the object RigidBody.
-        distance_tol: a pair at signed distance <= this is touching [m].
-        near_distance: pairs up to this distance are reported as near [m].
-        object_first: the order the pairs are asked in (the answer does not depend on it).
-
-    Returns:
-        A :class:`ContactReport`; Contacts have ``p_WC`` on the object, ``n_W`` into it.
-    """
-    if not (0 <= distance_tol <= near_distance):
-        raise ModelError(f"need 0 <= distance_tol <= near_distance; got {distance_tol}, {near_distance}")
-    plant_context = plant_context_of(plant, plant_context)
-    query = plant.get_geometry_query_input_port().Eval(plant_context)
-    inspector = query.inspector()
-    hand = _hand_geometries(plant, object_body)
-    where = {gid: (b, k) for gid, b, k in hand}
-    obj_ids = list(plant.GetCollisionGeometriesForBody(object_body))
-    pairs, skipped = hand_object_distances(query, [g for g, _, _ in hand], obj_ids, max_distance=near_distance,
-                                           object_first=object_first)
-    welded = {int(b.index()) for b in plant.GetBodiesWeldedTo(plant.world_body())}
-    obj_rank = {g: k for k, g in enumerate(obj_ids)}
-    pairs.sort(key=lambda p: (0 if where[p.hand_id][0] in welded else 1, *where[p.hand_id], obj_rank[p.object_id]))
-    groups = {"touching": [], "near": []}
-    for p in pairs:
-        groups["touching" if p.distance <= distance_tol else "near"].append(p)
-    out = {}
-    for key, items in groups.items():
-        counts: dict[int, int] = {}
-        for p in items:
-            counts[where[p.hand_id][0]] = counts.get(where[p.hand_id][0], 0) + 1
-        seen: dict[int, int] = {}
-        contacts = []
-        for p in items:
-            b = where[p.hand_id][0]
-            body = plant.get_body(BodyIndex(b))
-            seen[b] = seen.get(b, 0) + 1
-            name = body.name() if counts[b] == 1 else f"{body.name()}[{seen[b]}]"
-            if not np.all(np.isfinite(p.n_W)):
-                skipped.append((p.hand_id, p.object_id, "no normal at this distance"))
-                continue
-            mu_a, mu_b = _friction(inspector, p.hand_id), _friction(inspector, p.object_id)
-            mu = mu_a if mu_b is None else mu_b if mu_a is None else 2 * mu_a * mu_b / (mu_a + mu_b)
-            contacts.append(_contact(plant, plant_context, object_body, body, p.p_WCo, p.n_W, name, p.distance, mu,
-                                     (p.hand_id, p.object_id)))
-        out[key] = tuple(contacts)
-    pen = max([0.0] + [-p.distance for p in pairs])
-    skipped_named = tuple((inspector.GetName(h), inspector.GetName(o), why) for h, o, why in skipped)
-    return ContactReport(out["touching"], out["near"], skipped_named, pen)

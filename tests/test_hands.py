@@ -19,7 +19,8 @@ from drake_grasp.closing import close_hand  # noqa: E402
 from drake_grasp.contacts import find_contacts  # noqa: E402
 from drake_grasp.couplings import actuation_map, coupled_grasp  # noqa: E402
 from drake_grasp.errors import ModelError  # noqa: E402
-from drake_grasp.hands import find_hand_contacts, make_hand_scene  # noqa: E402
+from drake_grasp.hand_contacts import find_hand_contacts  # noqa: E402
+from drake_grasp.hands import make_hand_scene  # noqa: E402
 from drake_grasp.mjcf import prepare_mjcf  # noqa: E402
 from drake_grasp.scene import make_grasp_scene  # noqa: E402
 from drake_grasp.subspaces import decompose  # noqa: E402
