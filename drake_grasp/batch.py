@@ -17,7 +17,7 @@ NaN metrics; nothing is raised for it.
 * ``backend="process"``: :class:`concurrent.futures.ProcessPoolExecutor` with spawned
   processes, one BLAS thread each (``workers=1`` runs in this process). Spawning re-imports
   the caller's main module: a script must call :func:`evaluate_grasps` under
-  ``if __name__ == "__main__":``. Start-up is ~0.5-1 s for two workers (importing pydrake).
+  ``if __name__ == "__main__":``. Each worker pays one pydrake import at start-up.
   ``backend="dask"``: the same chunk function on a ``dask.distributed``
   Client: ``client=`` one you made (``Client("tcp://host:8786")`` for a real scheduler, whose
   workers need drake_grasp installed), or a ``LocalCluster(n_workers=workers,
@@ -296,7 +296,7 @@ def evaluate_grasps(grasps_or_configurations, *, metrics=("closure", "problem6",
             "active_closure" (Proposition 2), "problem6" (the min ||tau|| [N·m] with active forces,
             with its status), "active_epsilon" (N; the 12 axis resistances, N·m for torque axes
             and N for force axes, see :func:`~drake_grasp.resistance.active_epsilon`), "quality"
-            (:func:`~drake_grasp.quality.grasp_quality` with the L∞ search: ~0.3 s a grasp).
+            (:func:`~drake_grasp.quality.grasp_quality` with the L∞ search: the slowest metric).
         w_ext: (6,) external wrench [N·m; N] for items that carry none.
         num: number of grasps for a callable source.
         workers: processes (or Dask workers for a LocalCluster made here).

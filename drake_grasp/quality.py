@@ -270,9 +270,8 @@ def grasp_quality(grasp: GraspModel, *, num_edges: int = 8, torque_scale: float 
 
       - ``"exact"``: a hull of sums, one contact at a time, keeping only the hull vertices after
         each step (the sum's vertices are sums of the summands' vertices). Exact, but the
-        vertex count and Qhull's time explode with the contact count: the paper example (9
-        contacts) with 4 edges ends at 22,471 vertices after 3-7 min (measured), 8 edges is
-        out of reach.
+        vertex count and Qhull's time grow exponentially with the contact count: it suits
+        grasps with few contacts and coarse cones.
         ``"auto"`` (default) uses it when ``(num_edges + 1)^n <= max_points_linf`` (at most that
         many points ever reach Qhull: e.g. 3 contacts with 8 edges, 4 with 6) and the search
         otherwise.
@@ -283,8 +282,8 @@ def grasp_quality(grasp: GraspModel, *, num_edges: int = 8, torque_scale: float 
         to a vertex of P° (``u+ = argmax_{u∈P°} u·u_k``, never decreasing |u|). Each end point
         is an exact facet distance, so the result is an UPPER bound on ε_L∞, equal to it when
         the nearest facet is among those found; ``linf_exact`` says which. It matched the
-        exact method on the grasps tested, the paper example with 4 edges included (ε_L∞ =
-        4.000 both ways: 0.8 s against 440 s). ~0.2-1 s for the paper example.
+        exact method on the grasps tested, the paper example with 4 edges included, at a small
+        fraction of its time (a few dozen small LPs).
 
     * ε: the smallest distance from the origin to a facet of the hull (Qhull's facet
       equations); 0 when the origin is not strictly inside. A GWS of rank < 6 (e.g. two
