@@ -20,6 +20,7 @@ import numpy as np
 from drake_grasp.batch import evaluate_grasps, read_table, table_format
 from drake_grasp.errors import GraspInputError
 from drake_grasp.grasp import GraspModel
+from drake_grasp.plotting import finish_figure
 from drake_grasp.wrench_metric import default_torque_scale
 
 __all__ = ["PerturbationStudy", "evaluate_perturbations", "perturbation_study", "plot_batch_histograms"]
@@ -172,8 +173,6 @@ def plot_batch_histograms(table_path, path=None):
 
     Returns the figure, or writes a PNG and returns ``path``. matplotlib is imported lazily.
     """
-    import textwrap
-
     import matplotlib.pyplot as plt
 
     t = read_table(table_path)
@@ -194,13 +193,6 @@ def plot_batch_histograms(table_path, path=None):
     errors = int(np.count_nonzero(t["error"] != ""))
     caption = (f"{n} grasps, {errors} with errors. Problem 6 cost is NaN where the active problem is infeasible; "
                "active ε is 0 where the weight alone cannot be held actively. Look for the spread and for mass at 0.")
-    fig.text(0.01, 0.01, textwrap.fill(caption, int(fig.get_figwidth() * 17)), fontsize=7, ha="left", va="bottom",
-             color="0.25")
-    fig.tight_layout(rect=(0, 0.1, 1, 1))
-    if path is None:
-        return fig
-    fig.savefig(path, dpi=120)
-    plt.close(fig)
-    return path
+    return finish_figure(fig, caption, path, bottom=0.1)
 
 

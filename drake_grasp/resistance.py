@@ -24,6 +24,7 @@ from pydrake.solvers import MathematicalProgram
 
 from drake_grasp.errors import GraspInputError
 from drake_grasp.grasp import GraspModel
+from drake_grasp.plotting import finish_figure
 from drake_grasp.solvers import make_solver, solve_info
 from drake_grasp.subspaces import Subspaces, decompose
 from drake_grasp.wrench_metric import (
@@ -423,8 +424,6 @@ def plot_resistance(result: ActiveEpsilon, path=None):
     """
     if not isinstance(result, ActiveEpsilon):
         raise GraspInputError(f"result must be an ActiveEpsilon; got {type(result).__name__}")
-    import textwrap
-
     import matplotlib.pyplot as plt
 
     L = result.torque_scale
@@ -472,12 +471,5 @@ def plot_resistance(result: ActiveEpsilon, path=None):
                f"limits), per direction d; torques scaled by L = {L:.3g} m. Look at the shortest bar/point: that "
                f"direction (here {result.label}) is the active ε. {'Hatched' if result.kind == 'axes' else 'Crossed'}: "
                f"capped at t_max = {result.t_max:.3g} (unbounded there).")
-    fig.text(0.01, 0.01, textwrap.fill(caption, int(fig.get_figwidth() * 17)), fontsize=7, ha="left",
-             va="bottom", color="0.25")
-    fig.tight_layout(rect=(0, 0.12, 1, 1))
-    if path is None:
-        return fig
-    fig.savefig(path, dpi=120)
-    plt.close(fig)
-    return path
+    return finish_figure(fig, caption, path, bottom=0.12)
 
