@@ -2,7 +2,7 @@
 
     python benchmarks/batch.py [--num N] [--quick] [--out FILE]
 
-The workload is :func:`drake_grasp.batch.perturbation_study` of the paper example (9 contacts,
+The workload is :func:`drake_grasp.perturbation.perturbation_study` of the paper example (9 contacts,
 8 actuators: "paper-hand-size" grasps), each grasp evaluated for force closure (Proposition 1),
 Problem 6 and the active ε over the 12 axis directions (:func:`drake_grasp.batch.evaluate_grasps`'s
 default metrics). Measured in one run:

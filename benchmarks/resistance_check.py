@@ -3,7 +3,7 @@
     python benchmarks/resistance_check.py [--duration 2.0] [--factors 0.8 1.2] [--out FILE]
 
 On the paper hand: the predicted active resistance t*(d) along the six force axis directions
-(``quality.active_wrench_resistance`` on the plant's grasp, the weight as w_ext, the controller's
+(``resistance.active_wrench_resistance`` on the plant's grasp, the weight as w_ext, the controller's
 design mu = mu / 1.5), then a step push of ``factor * t*(d) * d`` from t = 0.5 s, known to the
 controller (``simulate(..., known_disturbance=True)``, default controller: Problem 6, Problem 5
 as fallback). Per run: the object's drift, the contacts kept, the problems the controller used
@@ -18,7 +18,7 @@ from pathlib import Path
 
 import numpy as np
 
-from drake_grasp.quality import active_wrench_resistance
+from drake_grasp.resistance import active_wrench_resistance
 from drake_grasp.scene import make_grasp_scene
 from drake_grasp.simulation import simulate
 

@@ -5,7 +5,7 @@ Run: ``python benchmarks/shadow.py [--out benchmarks/shadow_results.json] [--rep
 
 Per hand and object (sphere r = 4 cm, cylinder, box; 0.1 kg; wrist fixed):
 - ``import_s``: make_hand_scene with a warm cache (meshes already converted);
-- ``discovery_ms_median`` / ``_max``: :func:`drake_grasp.hands.find_hand_contacts` on the
+- ``discovery_ms_median`` / ``_max``: :func:`drake_grasp.hand_contacts.find_hand_contacts` on the
   closed grasp (per-pair queries, hand-object pairs only), ``--repeat`` calls;
 - ``close_s``: :func:`drake_grasp.closing.close_hand` wall time, iterations, penetration;
 - the analysis: G/H shapes and ranks, the four subspace dims, idle actuators, and the
