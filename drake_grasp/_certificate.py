@@ -14,6 +14,7 @@ Conventions: x (3n,) [N] stacks contact forces ``(t1, t2, n)`` in the contact fr
 
 from __future__ import annotations
 
+import functools
 import math
 
 import numpy as np
@@ -24,6 +25,14 @@ from scipy.optimize import nnls
 from drake_grasp.solvers import make_solver
 
 __all__ = ["bounds", "check", "feasible", "multipliers", "refine", "square", "squeeze", "squeeze_direction"]
+
+
+@functools.cache
+def _identity(d: int) -> np.ndarray:
+    """The (d, d) identity, made once per size (read-only: LAPACK gets it as the right-hand side)."""
+    eye = np.eye(d)
+    eye.flags.writeable = False
+    return eye
 
 
 def feasible(sk, x, tau, lo, hi):
@@ -327,7 +336,7 @@ def square(sk, active, mem, H, V, x0, lo, hi, z, M):
         if not feasible(sk, x, tau, lo, hi):
             return z, x, tau, "infeasible", math.inf, math.inf, math.inf, t
     # y = M^{-T} C^T beta is 2 tau_r up to the solve's rounding: computed, not assumed.
-    _, _, Minv, info = _dgesv(M, np.eye(sk.d))
+    _, _, Minv, info = _dgesv(M, _identity(sk.d))
     if info != 0:
         return z, x, tau, "singular", math.inf, math.inf, math.inf, t
     y = Minv.T @ (C.T @ beta)
