@@ -5,7 +5,7 @@ Run: ``python benchmarks/shadow.py [--out benchmarks/shadow_results.json] [--rep
 
 Per hand and object (sphere r = 4 cm, cylinder, box; 0.1 kg; wrist fixed):
 - ``import_s``: make_hand_scene with a warm cache (meshes already converted);
-- ``discovery_ms_median`` / ``_max``: :func:`drake_grasp.hands.find_hand_contacts` on the
+- ``discovery_ms_median`` / ``_max``: :func:`drake_grasp.hand_contacts.find_hand_contacts` on the
   closed grasp (per-pair queries, hand-object pairs only), ``--repeat`` calls;
 - ``close_s``: :func:`drake_grasp.closing.close_hand` wall time, iterations, penetration;
 - the analysis: G/H shapes and ranks, the four subspace dims, idle actuators, and the
@@ -35,7 +35,8 @@ sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 
 from drake_grasp.closing import close_hand  # noqa: E402
 from drake_grasp.couplings import compare_verdicts, coupled_grasp  # noqa: E402
-from drake_grasp.hands import find_hand_contacts, make_hand_scene  # noqa: E402
+from drake_grasp.hand_contacts import find_hand_contacts  # noqa: E402
+from drake_grasp.hands import make_hand_scene  # noqa: E402
 
 
 def run_case(hand: str, obj: str, repeat: int, *, fix_wrist: bool = True) -> dict:
