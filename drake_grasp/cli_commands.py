@@ -94,6 +94,9 @@ def _check_model(args) -> None:
     extra = getattr(args, "object_model", None)
     if extra is not None and not str(extra).startswith("package://") and not Path(extra).is_file():
         raise FileNotFoundError(f"--object-model file not found: {extra}")
+    if extra is not None and model in BUILTIN_MODELS:
+        raise ValueError(f"--object-model applies to a user model file, not the built-in {model} (it brings its "
+                         "own object)")
 
 
 def check_output_file(path: Path | None, option: str, suffixes=None) -> None:

@@ -204,15 +204,10 @@ def test_simulate_lost_grasp_exits_3(capsys):
     assert "LOST" in out and "contacts lost" in out and "onset transient" in out
 
 
-def test_simulate_object_model(tmp_path, capsys):
-    import inspect
-
-    from drake_grasp.simulation import simulate
-
-    if "object_model" in inspect.signature(simulate).parameters:
-        pytest.skip("simulate() takes object_model: covered by the simulation tests")
+def test_simulate_object_model_on_a_builtin_is_one_line(capsys):
+    # A built-in scene brings its own object: --object-model is refused before any work.
     assert main(["simulate", "paper_hand", "--object-model", __file__]) == 1
-    assert "--object-model" in _error_line(capsys)
+    assert "--object-model applies to a user model file" in _error_line(capsys)
 
 
 def test_python_dash_m(tmp_path):
