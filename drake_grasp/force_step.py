@@ -359,7 +359,16 @@ class ForceStep:
         regulator may use the ``mu_safety`` margin the optimum keeps) and
         ``u + a H x_r`` within the torque limits. Returns (x, u, applied restoring wrench, a)."""
         HT = H.T
-        y = np.linalg.lstsq(G @ HT, w_restore, rcond=1e-6)[0]
+        A = G @ HT  # (6, q): the wrench finger torques make
+        AAT = A @ A.T
+        try:  # the least-norm y = A^T (A A^T)^{-1} w: one 6x6 Cholesky instead of an SVD each step
+            L = np.linalg.cholesky(AAT)
+            d = L.diagonal()
+            if d.min() <= 1e-6 * d.max():
+                raise np.linalg.LinAlgError("A A^T is nearly singular")
+            y = A.T @ np.linalg.solve(L.T, np.linalg.solve(L, w_restore))
+        except np.linalg.LinAlgError:  # some wrench directions no torque makes: least squares
+            y = np.linalg.lstsq(A, w_restore, rcond=1e-6)[0]
         x_r = HT @ y
         du = H @ x_r
         mu_true = fp.mu_design * fp.mu_safety
