@@ -305,13 +305,15 @@ CONTROLLER = [
 
 `WholeHandGraspController` is a Drake `LeafSystem`: every period it re-solves Problem 6 from the plant state and
 commands `u = H x* + u_g`. This notebook wires it to the paper hand in a `MultibodyPlant` (SAP contact) by hand, with
-Drake's `VectorLogSink` recording the plant state and the torques, then runs `drake_grasp.simulate`, which builds the
-same diagram plus a contact-force logger and an optional push.""",
+a Meshcat visualizer (force arrows, friction cones) and Drake's `VectorLogSink` recording the plant state and the
+torques, then runs `drake_grasp.simulate`, which builds the same diagram plus a contact-force logger and an optional
+push.""",
     SETUP,
-    """from pydrake.systems.analysis import Simulator
+    """from pydrake.geometry import StartMeshcat
+from pydrake.systems.analysis import Simulator
 from pydrake.systems.primitives import LogVectorOutput
 
-from drake_grasp import WholeHandGraspController, make_grasp_scene
+from drake_grasp import WholeHandGraspController, add_grasp_views, make_grasp_scene
 
 scene = make_grasp_scene("paper_hand", time_step=1e-3, contact_approximation="sap")
 builder, plant = scene.builder, scene.plant
@@ -320,6 +322,11 @@ controller = builder.AddSystem(WholeHandGraspController(plant, scene.object_body
 controller.set_name("grasp_controller")
 builder.Connect(plant.get_state_output_port(), controller.get_plant_state_input_port())
 builder.Connect(controller.get_actuation_output_port(), plant.get_actuation_input_port())
+# Contact tracking: the controller re-derives its contacts from the scene graph's geometry (hand-object pairs only).
+builder.Connect(scene.scene_graph.get_query_output_port(), controller.get_geometry_query_input_port())
+# A visualizer: Meshcat (a local server, no network) with the grasp's force arrows and friction cones.
+meshcat = StartMeshcat()
+visualizer, views = add_grasp_views(builder, scene, controller, meshcat)
 state_log = LogVectorOutput(plant.get_state_output_port(), builder, publish_period=1e-3)
 state_log.set_name("state_logger")
 torque_log = LogVectorOutput(controller.get_actuation_output_port(), builder, publish_period=1e-3)
