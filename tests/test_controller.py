@@ -335,7 +335,7 @@ def test_rejected_solver_options_are_a_constructor_error(scene):
 def test_a_solver_exception_is_a_failed_step(scene, x_nominal, monkeypatch):
     """A solver raising inside Solve (safe_solve turns it into a failed solve, test_solvers checks
     that part) is a failed step: the update reports "solver_error" and holds, nothing escapes."""
-    import drake_grasp.programs as programs
+    import drake_grasp.program_base as programs  # where the programs call safe_solve
     from drake_grasp.solvers import SolveInfo
 
     c = WholeHandGraspController(scene.plant, scene.object_body, scene_graph=scene.scene_graph)
