@@ -218,6 +218,7 @@ class SimulationLog:
     problem_order: tuple
     closure_margin: float | None
     html: str | None = None
+    x_pred: np.ndarray | None = None
 
     @classmethod
     def from_rows(cls, rows, **meta) -> SimulationLog:

@@ -164,7 +164,7 @@ def simulate(scene: str | os.PathLike = "paper_hand", duration: float = 2.0, dis
              q0=None, realtime_rate: float = 0.0, visualize_period: float = 1 / 64,
              progress: Callable[[float, float], None] | None = None, progress_period: float = 0.1,
              scene_options: Mapping | None = None, track_contacts: bool = True,
-             object_model: str | os.PathLike | None = None) -> SimulationLog:
+             object_model: str | os.PathLike | None = None, predict_forces: bool = False) -> SimulationLog:
     """Simulates the controlled grasp and returns what happened.
 
     Args:
@@ -188,6 +188,12 @@ def simulate(scene: str | os.PathLike = "paper_hand", duration: float = 2.0, dis
             :func:`~drake_grasp.closing.close_hand`.
         object_model: an extra model file holding the object, for a user hand model (as
             :func:`~drake_grasp.scene.make_grasp_scene`).
+        predict_forces: also predict the contact forces with the compliance model
+            (:class:`~drake_grasp.compliance.GraspCompliance` from the plant's SAP parameters, no
+            tangential spring, and :func:`~drake_grasp.prediction.predict_contact_history` fed each
+            row's applied actuation and wrench): ``log.x_pred`` (N, 3n) beside ``log.x_sim``. Needs the
+            contacts found at the grasp's configuration to be the controller's (else ``x_pred`` stays
+            None).
         scene_options: further keyword arguments of :func:`~drake_grasp.hands.make_hand_scene`
             for a third-party hand (e.g. ``{"object": "cylinder", "fix_wrist": False}``).
         track_contacts: connect the scene graph's query to the controller's ``geometry_query``
@@ -284,7 +290,7 @@ def simulate(scene: str | os.PathLike = "paper_hand", duration: float = 2.0, dis
         html = os.fspath(record)
         with open(html, "w", encoding="utf-8") as fh:
             fh.write(views.static_html())  # the page with the views' legend
-    return SimulationLog.from_rows(
+    log = SimulationLog.from_rows(
         logger.process(),
         contact_names=tuple(ctrl.contact_names),
         mu=np.array(ctrl.mu),
@@ -299,3 +305,21 @@ def simulate(scene: str | os.PathLike = "paper_hand", duration: float = 2.0, dis
         closure_margin=None if ctrl.closure is None else float(ctrl.closure.margin),
         html=html,
     )
+    if predict_forces:
+        log.x_pred = _predicted_forces(gs, ctrl, log)
+    return log
+
+
+def _predicted_forces(gs, ctrl, log):
+    """x_pred (N, 3n) from the compliance model with SAP's parameters, or None when the contacts found
+    at the grasp's configuration are not the controller's (the model needs their geometries)."""
+    from drake_grasp.compliance import GraspCompliance  # the compliance model builds on contacts and scenes
+    from drake_grasp.prediction import predict_contact_history
+
+    context = gs.create_context()
+    gs.plant.SetPositions(gs.plant_context(context), ctrl.grasp_positions)
+    grasp = gs.grasp(context)
+    if tuple(grasp.contact_names) != tuple(log.contact_names):
+        return None
+    compliance = GraspCompliance.from_plant(gs.plant, context, grasp, tangential_ratio=0.0)
+    return predict_contact_history(grasp, log.times, log.tau, log.w_ext, compliance).x

@@ -217,3 +217,13 @@ def test_user_model_with_a_separate_object_file():
                    q0=dict(BUILTIN_MODELS["three_finger_hand"].q0_joints))
     s = log.summary()
     assert s["num_controller_contacts"] == 10 and s["max_drift_m"] < 1e-3 and s["all_finite"]
+
+
+@pytest.mark.slow
+def test_predicted_forces_beside_the_simulated_ones():
+    """simulate(predict_forces=True): the compliance model's x_pred per row, within 15 % of x_sim after onset."""
+    log = simulate("paper_hand", duration=0.3, predict_forces=True)
+    assert log.x_pred is not None and log.x_pred.shape == log.x_sim.shape
+    k = int(np.argmin(np.abs(log.times - 0.1)))
+    assert np.linalg.norm(log.x_pred[k] - log.x_sim[k]) < 0.15 * np.linalg.norm(log.x_sim[k])
+    assert simulate("paper_hand", duration=0.05).x_pred is None  # off by default
