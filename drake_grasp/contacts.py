@@ -236,8 +236,10 @@ def find_contacts(
 def _declared_to_contacts(plant, plant_context, object_body, contacts, inspector=None) -> list[Contact]:
     out = []
     for k, c in enumerate(contacts):
+        ids = (None, None)
         if isinstance(c, Contact):
             body, p_BC, n_B, name, mu = plant.get_body(BodyIndex(c.body_index)), c.p_BC, c.n_B, c.name, c.mu
+            ids = (c.hand_geometry, c.object_geometry)  # the same geometry pair, re-evaluated here
         elif isinstance(c, DeclaredContact):
             body = resolve_body(plant, c.body, what=f"contacts[{k}].body")
             p_BC, n_B, name, mu = c.p_BC, c.n_B, c.name or body.name(), None
@@ -267,7 +269,7 @@ def _declared_to_contacts(plant, plant_context, object_body, contacts, inspector
         p_WC = X_WB.multiply(p_BC)
         n_W = X_WB.rotation().matrix() @ n_B
         out.append(
-            _make_contact(plant, plant_context, object_body, body, p_WC, n_W, name, 0.0, mu, (None, None))
+            _make_contact(plant, plant_context, object_body, body, p_WC, n_W, name, 0.0, mu, ids)
         )
     return out
 

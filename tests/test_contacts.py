@@ -204,3 +204,13 @@ def test_user_model_and_friction_combination(tmp_path):
     np.testing.assert_allclose(grasp.mu, 2 * 0.5 * 1.0 / 1.5)  # Drake's combination rule
     np.testing.assert_allclose(grasp.tau_max, 3.0)
     np.testing.assert_allclose(grasp.contacts[0].n_W, [0, 0, 1], atol=1e-12)
+
+
+def test_reevaluated_contacts_keep_their_geometry_pair(paper):
+    """grasp_from_plant(contacts=<found Contacts>) keeps each contact's geometry pair, so a grasp a
+    controller re-evaluates still names the geometries (the compliance model reads their properties)."""
+    scene, context, grasp = paper
+    again = grasp_from_plant(scene.plant, context, scene.object_body, contacts=grasp.contacts)
+    assert [(c.hand_geometry, c.object_geometry) for c in again.contacts] == \
+        [(c.hand_geometry, c.object_geometry) for c in grasp.contacts]
+    assert all(c.hand_geometry is not None for c in again.contacts)
