@@ -85,34 +85,28 @@ def _vector3(text: str):
     return values
 
 
-def _positive(text: str) -> float:
-    try:
-        value = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected a positive number; got {text!r}") from None
-    if not value > 0 or value == float("inf"):
-        raise argparse.ArgumentTypeError(f"expected a positive number; got {text!r}")
-    return value
+def _number(kind: str):
+    """An argparse type: "positive" (a finite number > 0), "time" (finite, >= 0 [s]) or "count" (an integer >= 1)."""
+    convert, ok, what = {
+        "positive": (float, lambda v: 0 < v < float("inf"), "a positive number"),
+        "time": (float, lambda v: 0 <= v < float("inf"), "a time >= 0 [s]"),
+        "count": (int, lambda v: v >= 1, "a positive integer"),
+    }[kind]
+
+    def parse(text: str):
+        try:
+            value = convert(text)
+        except ValueError:
+            value = None
+        if value is None or not ok(value):
+            raise argparse.ArgumentTypeError(f"expected {what}; got {text!r}")
+        return value
+
+    parse.__name__ = kind  # argparse names the type in its messages
+    return parse
 
 
-def _count(text: str) -> int:
-    try:
-        value = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected a positive integer; got {text!r}") from None
-    if value < 1:
-        raise argparse.ArgumentTypeError(f"expected a positive integer; got {text!r}")
-    return value
-
-
-def _nonnegative(text: str) -> float:
-    try:
-        value = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected a time >= 0 [s]; got {text!r}") from None
-    if not value >= 0 or value == float("inf"):
-        raise argparse.ArgumentTypeError(f"expected a time >= 0 [s]; got {text!r}")
-    return value
+_positive, _nonnegative, _count = _number("positive"), _number("time"), _number("count")
 
 
 def _joint_values(text: str) -> dict:
