@@ -7,17 +7,14 @@ import json
 import numpy as np
 import pytest
 
-pytest.importorskip("trimesh")
-pytest.importorskip("mujoco")
-if __import__("importlib.util").util.find_spec("gymnasium_robotics") is None:
-    pytest.skip("gymnasium-robotics (the hands extra) is not installed", allow_module_level=True)
+from tests.hand_cases import R_J0, require_hands_extra
+
+require_hands_extra()
 
 from drake_grasp.closing import close_hand  # noqa: E402
 from drake_grasp.errors import ModelError  # noqa: E402
 from drake_grasp.hand_analysis import analyze_hand, coupled_actuators  # noqa: E402
 from drake_grasp.hands import make_hand_scene  # noqa: E402
-
-R_J0 = 0.00805 / 0.00705  # Shadow's T_FFJ1c: q_J0 = 1.1418 q_J1
 
 
 @pytest.fixture(scope="module")

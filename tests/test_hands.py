@@ -7,10 +7,9 @@ import sys
 import numpy as np
 import pytest
 
-pytest.importorskip("trimesh")
-pytest.importorskip("mujoco")
-if __import__("importlib.util").util.find_spec("gymnasium_robotics") is None:
-    pytest.skip("gymnasium-robotics (the hands extra) is not installed", allow_module_level=True)
+from tests.hand_cases import R_J0, require_hands_extra
+
+require_hands_extra()
 
 from pydrake.multibody.tree import BodyIndex, JacobianWrtVariable  # noqa: E402
 
@@ -24,8 +23,6 @@ from drake_grasp.hands import make_hand_scene  # noqa: E402
 from drake_grasp.mjcf import prepare_mjcf  # noqa: E402
 from drake_grasp.scene import make_grasp_scene  # noqa: E402
 from drake_grasp.subspaces import decompose  # noqa: E402
-
-R_J0 = 0.00805 / 0.00705  # Shadow's T_FFJ1c: q_J0 = 1.1418 q_J1
 
 
 @pytest.fixture(scope="module")
