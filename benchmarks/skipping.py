@@ -15,12 +15,12 @@ Clarabel and cvxpy, on the paper hand's closed-loop data; and the robust Problem
 3. **Time**, interleaved round-robin per step (the order rotating each step), medians after
    a warm-up:
 
-   - ``step_skip``: "the controller step with skipping" = that step's G/H/basis part (the
-     controller's own timers from the replay update of the same round) + ``SolveSkipper.step``
-     (the check, and the update + solve of a ``ReducedForceProgram`` with the controller's
-     settings when it solves). Not timed: the controller's framework overhead around
-     ``_ForceStep`` (port evaluation, state writes, diagnostics), which the every-step
-     ``step_every`` below includes;
+   - ``ctrl_skip`` / ``ctrl_every``: the controller itself, ``WholeHandGraspController.step``
+     (the whole update, diagnostics included) with ``solve_skipping`` on and off, each on its
+     own Context (loop memory carried), same inputs: THE controller step with skipping;
+   - ``step_skip``: the skipper path alone = that step's G/H/basis part (the controller's own
+     timers from the replay update of the same round) + ``SolveSkipper.step`` (the check, and
+     the update + solve when it solves), without the framework and regulation around it;
    - ``step_every``: the controller's whole forced update (``calc_update``, solving every step);
    - ``solve_every``: update + solve of the same ReducedForceProgram every step (no G/H);
    - ``raw_clarabel``: ``methods.RawClarabelProblem6Z`` (built once, ``update``) on the same data;
@@ -29,8 +29,10 @@ Clarabel and cvxpy, on the paper hand's closed-loop data; and the robust Problem
      reduced Problem 6 (``ReducedForceProgram`` update + solve) on the same per-step inputs
      (H, V_AI, x0, w, limits, u_g), the prediction maps held at the nominal grasp.
 
-Keys: ``ratio_step_over_raw`` (step_skip / raw_clarabel medians; target <= 1.0),
-``ratio_cvxpy_over_step`` (cvxpy_z / step_skip; target >= 12), ``kept_fraction``,
+Keys: ``ratio_step_over_raw`` (ctrl_skip / raw_clarabel medians; target <= 1.0),
+``ratio_cvxpy_over_step`` (cvxpy_z / ctrl_skip; target >= 12), ``controller`` (the twins:
+their medians, kept fraction and largest x / tau differences), the skipper path's own ratios
+(``ratio_skipper_path_over_raw``, ``ratio_cvxpy_over_skipper_path``), ``kept_fraction``,
 ``max_force_dev_N`` / ``max_torque_dev_Nm`` (skipping vs the every-step answers, 2-norms),
 ``robust_step_ms_median`` and ``ratio_robust_over_plain_step`` (target <= 1.5). Writes JSON
 (gitignored) and prints it; asserts nothing.
@@ -239,7 +241,33 @@ def run(duration: float = 2.0, warmup: int = 50) -> dict:
         out["robust_ok"][k] = sol.success
         return dt
 
-    methods = {"step_every": m_step_every, "step_skip": m_step_skip, "solve_every": m_solve_every,
+    # The controllers themselves, each stepped in place on its own Context (loop memory carried):
+    # solve_skipping on, and a twin solving every step, on the same inputs.
+    skip_opts = dict(tolerance_N=TOL_N, tolerance_Nm=TOL_NM, max_skip_steps=10)
+    twins = {}
+    for name, opts in (("ctrl_skip", skip_opts), ("ctrl_every", None)):
+        cc = WholeHandGraspController(plant, gs.object_body, scene_graph=gs.scene_graph, grasp_positions=gs.q0,
+                                      solve_skipping=opts)
+        twins[name] = dict(ctrl=cc, context=cc.CreateDefaultContext(), x=[None] * num, tau=[None] * num,
+                           skipped=[False] * num, ok=[False] * num)
+
+    def twin_step(name):
+        tw = twins[name]
+        cc, ctx = tw["ctrl"], tw["context"]
+
+        def f(k):
+            cc.get_plant_state_input_port().FixValue(ctx, X[k])
+            cc.get_external_wrench_input_port().FixValue(ctx, W[k])
+            t0 = time.perf_counter()
+            diag = cc.step(ctx)
+            dt = time.perf_counter() - t0
+            tw["x"][k], tw["tau"][k], tw["skipped"][k] = diag.x, diag.tau, diag.solve_skipped
+            tw["ok"][k] = diag.problem == 6
+            return dt
+        return f
+
+    methods = {"ctrl_skip": twin_step("ctrl_skip"), "ctrl_every": twin_step("ctrl_every"),
+               "step_every": m_step_every, "step_skip": m_step_skip, "solve_every": m_solve_every,
                "raw_clarabel": m_raw, "cvxpy_z": m_cvx, "plain_step": m_plain, "robust_step": m_robust}
     names = list(methods)
     times = {k: [] for k in names}
@@ -294,12 +322,26 @@ def run(duration: float = 2.0, warmup: int = 50) -> dict:
             warm_kept.append(dt)
     for k in sel:
         warm_raw.append(m_raw(k))
+    both = [k for k in range(num) if twins["ctrl_skip"]["ok"][k] and twins["ctrl_every"]["ok"][k]]
+    tw_dx = max(float(np.linalg.norm(twins["ctrl_skip"]["x"][k] - twins["ctrl_every"]["x"][k])) for k in both)
+    tw_dtau = max(float(np.linalg.norm(twins["ctrl_skip"]["tau"][k] - twins["ctrl_every"]["tau"][k])) for k in both)
+    controller = {
+        "step_skip_ms_median": m["ctrl_skip"], "step_every_ms_median": m["ctrl_every"],
+        "ratio_skip_over_every": m["ctrl_skip"] / m["ctrl_every"],
+        "kept_fraction": float(np.mean([twins["ctrl_skip"]["skipped"][k] for k in sel])),
+        "max_force_dev_N": tw_dx, "max_torque_dev_Nm": tw_dtau, "steps_compared": len(both),
+        "note": "the whole controller update (WholeHandGraspController.step, diagnostics included), "
+                "solve_skipping on vs off, each on its own Context, same inputs",
+    }
     return {
         "machine": {"platform": platform.platform(), "cores": os.cpu_count(), "python": platform.python_version()},
+        "controller": controller,
+        "ratio_step_over_raw": m["ctrl_skip"] / m["raw_clarabel"],
+        "ratio_cvxpy_over_step": m["cvxpy_z"] / m["ctrl_skip"],
+        "ratio_skipper_path_over_raw": m["step_skip"] / m["raw_clarabel"],
+        "ratio_cvxpy_over_skipper_path": m["cvxpy_z"] / m["step_skip"],
         "duration_s": duration, "steps": num, "record_wall_s": wall, "problems_used": dict(problems),
         "timed_steps": len(sel), "times": med,
-        "ratio_step_over_raw": m["step_skip"] / m["raw_clarabel"],
-        "ratio_cvxpy_over_step": m["cvxpy_z"] / m["step_skip"],
         "ratio_every_step_over_raw": m["step_every"] / m["raw_clarabel"],
         "ratio_solve_every_over_raw": m["solve_every"] / m["raw_clarabel"],
         "kept_fraction": float(kept[usable].mean()),

@@ -152,6 +152,14 @@ class WholeHandGraspController(LeafSystem):
         regulation_mode: "torque" or "wrench" (:class:`~drake_grasp.force_step.StepSettings`).
         regulation_settle_time: the desired pose follows the object for this long after the first
             update (the contacts take the weight), then holds [s].
+        solve_skipping: solve less (issue 15): None/False solves Problem 6 every step; True or a
+            dict of :class:`~drake_grasp.skipping.SolveSkipper` options (``tolerance_N``,
+            ``tolerance_Nm``, ``gap_tolerance``, ``max_skip_steps``, ``max_x0_change_N``, ...) keeps
+            the previous optimum while it is feasible and certified within those tolerances of
+            the step's optimum, and solves otherwise and at least every ``max_skip_steps + 1``
+            steps (the rule and its proof: :mod:`drake_grasp.skipping`). Needs the fast reduced
+            Problem 6 (``fast=True``, problem "auto" or 6, rank G = 6); the skipper's memory is
+            the Context's, per contact set; ``solve_skipped``/``skip_reason`` in the diagnostics.
 
     Attributes (beyond the arguments): ``nominal_grasp``, ``contacts``, ``idle_actuators``
     (actuators with no contact on any link they move: zero rows of H), ``closure`` (the
@@ -172,7 +180,8 @@ class WholeHandGraspController(LeafSystem):
                  regulation_bandwidth: float | None = 250.0, regulation_limits=None,
                  lost_tolerance=(5e-3, 0.25), tracking_period: float = 0.01, tracking_distances=(1e-7, 2e-6),
                  residual_tolerance: float = 1e-4, regulation_integral: bool = True,
-                 regulation_mode: str = "torque", regulation_settle_time: float = 0.05):
+                 regulation_mode: str = "torque", regulation_settle_time: float = 0.05,
+                 solve_skipping=None):
         super().__init__()
         if not isinstance(plant, MultibodyPlant) or not plant.is_finalized():
             raise ModelError("plant must be a finalized MultibodyPlant")
@@ -211,8 +220,13 @@ class WholeHandGraspController(LeafSystem):
         self._plan_args = dict(actuation=self.actuation, problem=problem, solver=solver,
                                solver_options=solver_options, weights=weights, mu_safety=self.mu_safety,
                                min_normal_force=self.min_normal_force, fast=self.fast,
-                               torque_limited=bool(np.isfinite(self.tau_min).any() or np.isfinite(self.tau_max).any()))
+                               torque_limited=bool(np.isfinite(self.tau_min).any() or np.isfinite(self.tau_max).any()),
+                               skipping=setup.skipping_options(solve_skipping))
         plan = make_plan(plant, self._context, self.object_body, grasp.contacts, grasp=grasp, **self._plan_args)
+        if self._plan_args["skipping"] is not None and plan.skipper is None:
+            raise GraspInputError("solve_skipping needs the reduced Problem 6 (fast=True, problem 'auto' or 6 with "
+                                  "active closure at the nominal grasp, clarabel or scs, rank G = 6)")
+        self.solve_skipping = self._plan_args["skipping"]
         self._plan_args["mu"] = mu
         self.kinematics, grasp = plan.kinematics, plan.grasp
         names = [plant.get_joint_actuator(i).name() for i in plant.GetJointActuatorIndices()]
@@ -248,6 +262,7 @@ class WholeHandGraspController(LeafSystem):
         # The grasp's contacts, the reference of "contact_lost": the nominal set, or the set the first
         # tracking step finds (a contact found near but not touching at the start was never there).
         self._grasp_set_index = self.DeclareAbstractState(AbstractValue.Make(self._nominal_set))
+        self._skip_i = int(self.DeclareAbstractState(AbstractValue.Make(setup.SkipMemory())))
         self._actuation_port = self.DeclareStateOutputPort("actuation", self._u_index)
         self._diagnostics_port = self.DeclareStateOutputPort("diagnostics", self._diag_index)
         self._set_i, self._grasp_set_i = int(self._set_index), int(self._grasp_set_index)
@@ -344,8 +359,13 @@ class WholeHandGraspController(LeafSystem):
                 if step == 1:
                     grasp_set = contact_set
                 tracking_time = time.perf_counter() - t_track
-            u, diag, skips, holds, reg_memory = self._control(x_state, w, desired, reg_memory, contact_set, skips,
-                                                              holds, u_prev, tracked, grasp_set)
+            skip = context.get_abstract_state(self._skip_i).get_value()
+            u, diag, skips, holds, reg_memory, skip_memory = self._control(
+                x_state, w, desired, reg_memory, contact_set, skips, holds, u_prev, tracked, grasp_set,
+                skip.memory if skip.key == contact_set.key else None)
+            if skip_memory is not None or full:
+                state.get_mutable_abstract_state(self._skip_i).set_value(setup.SkipMemory(contact_set.key,
+                                                                                          skip_memory))
         failures = 0 if diag["success"] else failures + 1
         state.get_mutable_discrete_state(self._u_index).SetFromVector(u)
         state.get_mutable_discrete_state(self._memory_index).SetFromVector(
@@ -362,8 +382,10 @@ class WholeHandGraspController(LeafSystem):
         state.get_mutable_abstract_state(self._diag_index).set_value(GraspDiagnostics(**diag))
         return _SUCCEEDED
 
-    def _control(self, x_state, w, desired, reg_memory, contact_set, skips, holds, u_prev, tracked, grasp_set):
-        """Regulation, the lost checks and the force step of the current contact set."""
+    def _control(self, x_state, w, desired, reg_memory, contact_set, skips, holds, u_prev, tracked, grasp_set,
+                 skip_memory):
+        """Regulation, the lost checks and the force step of the current contact set (``skip_memory``:
+        the skipper's memory of this set, None for a fresh one)."""
         if self.regulator is not None:
             w_restore, reg_memory, e_p, e_a = self.regulator(x_state, reg_memory, desired)
         else:
@@ -371,6 +393,8 @@ class WholeHandGraspController(LeafSystem):
         present = contact_set.names
         lost = () if present == grasp_set.names else tuple(nm for nm in grasp_set.names if nm not in set(present))
         step_fn = self._step_for(contact_set)
+        if skip_memory is None:
+            skip_memory = step_fn.initial_skip_memory()
         reason = ""
         if e_p > self.lost_tolerance[0] or e_a > self.lost_tolerance[1]:
             reason = f"object {e_p * 1e3:.2f} mm / {e_a:.3f} rad from its desired pose"
@@ -384,13 +408,13 @@ class WholeHandGraspController(LeafSystem):
             # Nothing to push on (no contact, or the object far away): no contact force at all.
             u, diag = step_fn.release(x_state, w, reason, STATUS_GRASP_LOST)
         else:
-            u, diag, skips, holds = step_fn(x_state, w, w_restore, skips, holds, u_prev)
+            u, diag, skips, holds, skip_memory = step_fn(x_state, w, w_restore, skips, holds, u_prev, skip_memory)
         status = status_of(diag["status"], clipped=diag.get("clipped", False), lost_contacts=lost,
                            grasp_lost=bool(reason))
         diag.update(status=status, lost_contacts=lost, grasp_lost=bool(reason), grasp_lost_reason=reason,
                     contact_names=contact_set.names, position_error=e_p, angle_error=e_a)
         diag.setdefault("w_restore", np.zeros(6))
-        return u, diag, skips, holds, reg_memory
+        return u, diag, skips, holds, reg_memory, skip_memory
 
     def _track(self, context, x_state, contact_set):
         """The next contact set from the geometry (None: unchanged)."""

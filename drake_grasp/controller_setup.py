@@ -8,6 +8,7 @@ uses it. Conventions as in :mod:`drake_grasp.controller`.
 from __future__ import annotations
 
 import math
+from collections.abc import Mapping
 
 import numpy as np
 from pydrake.multibody.plant import MultibodyPlant
@@ -138,3 +139,44 @@ def make_regulator(plant, body, context, bandwidth, limits, period, grasp, integ
     return ObjectImpedance(gains, period, body.floating_positions_start(),
                           plant.num_positions() + body.floating_velocities_start_in_v(),
                           settle_steps=int(round(settle_time / period)))
+
+
+# The SolveSkipper keywords a controller's ``solve_skipping`` may set (the program, the squeeze
+# basis and the idle rows come from each contact set's plan).
+SKIPPING_KEYS = ("tolerance_N", "tolerance_Nm", "gap_tolerance", "max_skip_steps", "feasibility_tol_N", "carry",
+                 "squeeze", "active_tol", "refine_iterations", "max_x0_change_N")
+
+
+def skipping_options(value) -> dict | None:
+    """``solve_skipping`` as SolveSkipper keywords: None/False → None (solve every step), True → {}
+    (the defaults), a mapping → its copy (unknown keys are an error; values are checked when the
+    skipper is built)."""
+    if value is None or value is False:
+        return None
+    if value is True:
+        return {}
+    if not isinstance(value, Mapping):
+        raise GraspInputError(f"solve_skipping must be None, a bool or a dict of SolveSkipper options; got {value!r}")
+    unknown = sorted(set(value) - set(SKIPPING_KEYS))
+    if unknown:
+        raise GraspInputError(f"solve_skipping: unknown option(s) {unknown}; known: {list(SKIPPING_KEYS)}")
+    return dict(value)
+
+
+class SkipMemory:
+    """The skipper's loop memory in the controller's Context (abstract state): the contact set
+    it belongs to (``key``) and the flat vector (read-only; immutable, so a copy is itself)."""
+
+    __slots__ = ("key", "memory")
+
+    def __init__(self, key=None, memory=None):
+        self.key = key
+        self.memory = memory
+        if memory is not None:
+            memory.setflags(write=False)
+
+    def __deepcopy__(self, memo):
+        return self
+
+    def __copy__(self):
+        return self

@@ -92,6 +92,13 @@ class GraspDiagnostics:
         consecutive_failures: steps in a row without a successful solve.
         primary_skips_left: steps for which the primary problem (6 under "auto") is skipped
             after it failed and the fallback (5) solved; 0 when the primary is tried.
+        solve_skipped: with the controller's ``solve_skipping``, the previous Problem 6 optimum (or
+            its update on the previous active set) was applied instead of a solve: certified
+            feasible and within ``skip_force_bound`` [N] / ``skip_torque_bound`` [N·m] of this
+            step's optimum (:mod:`drake_grasp.skipping`). A kept step counts as "ok" (the optimum
+            within the stated tolerance).
+        skip_reason: the skipper's reason ("kept", "refined", or why it solved: "first", "jump",
+            "max_skip_steps", "infeasible", "force_bound", ...); "" without skipping.
     """
 
     time: float = 0.0
@@ -125,6 +132,10 @@ class GraspDiagnostics:
     rebuilds: int = 0
     tracking_time: float = 0.0
     restore_scale: float = 1.0
+    solve_skipped: bool = False
+    skip_reason: str = ""
+    skip_force_bound: float = float("nan")
+    skip_torque_bound: float = float("nan")
 
     def __post_init__(self):
         if isinstance(self.parts, dict):  # a LazyParts is read-only already

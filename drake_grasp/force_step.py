@@ -38,6 +38,7 @@ from drake_grasp.errors import GraspInputError, ModelError
 from drake_grasp.grasp import GraspModel, weight_wrench_map
 from drake_grasp.kinematics import ContactKinematics
 from drake_grasp.programs import ForceProgram, ReducedForceProgram
+from drake_grasp.skipping import SolveSkipper
 from drake_grasp.solvers import solver_preset
 from drake_grasp.subspaces import decompose
 
@@ -80,6 +81,8 @@ class ControlPlan:
             ``w = G x_AO + G x_PO``. The regulator's restoring wrench goes through it: a passive
             direction (U_PO, e.g. the palm pushing the object up) cannot be commanded, and asking
             for it would only wind up the integrator and push Problem 6 out of its cones.
+        skipper: the :class:`~drake_grasp.skipping.SolveSkipper` of the primary Problem 6 (the
+            controller's ``solve_skipping``), or None: solve every step.
     """
 
     contacts: tuple
@@ -94,6 +97,7 @@ class ControlPlan:
     force_closed: bool
     solver_options: dict
     active_wrench_map: np.ndarray
+    skipper: SolveSkipper | None = None
 
     @property
     def contact_names(self) -> tuple:
@@ -106,12 +110,16 @@ class ControlPlan:
 
 def make_plan(plant: MultibodyPlant, plant_context, object_body, contacts, *, actuation, problem, solver,
               solver_options, weights, mu_safety, min_normal_force, fast, torque_limited, mu=None,
-              grasp: GraspModel | None = None) -> ControlPlan:
+              grasp: GraspModel | None = None, skipping: dict | None = None) -> ControlPlan:
     """Builds the plan of a contact set at the positions of ``plant_context``.
 
     Args:
         contacts: a non-empty sequence of Contact. grasp: their grasp already made (else made here).
         actuation: (nu, nv) map from generalized forces to actuator torques (couplings).
+        skipping: keyword arguments of :class:`~drake_grasp.skipping.SolveSkipper` (None: solve
+            every step). Applies when the primary program is the reduced Problem 6; its squeeze
+            direction comes from this grasp's basis, and ``carry`` is "z" on the object-frame
+            basis (columns continuous in time) and "x" on the SVD one, unless given.
         Others: the controller's settings (see :class:`~drake_grasp.controller.WholeHandGraspController`).
     """
     contacts = tuple(contacts)
@@ -154,8 +162,27 @@ def make_plan(plant: MultibodyPlant, plant_context, object_body, contacts, *, ac
     order = (primary,) if fallback is None else (primary, fallback)
     G_O = kinematics.G_O
     active_map = G_O @ sub.V_AO @ (sub.V_AO.T @ np.linalg.pinv(G_O))
+    skipper = None
+    if skipping is not None and isinstance(programs[primary], ReducedForceProgram):
+        R_WO = plant.EvalBodyPoseInWorld(plant_context, object_body).rotation().matrix()
+        skipper = _make_skipper(programs[primary], R_WO, grasp, frame_basis, bases, active, dict(skipping))
     return ControlPlan(contacts, grasp, kinematics, sub, bases, frame_basis, programs, order, closure, closed,
-                       solver_options, active_map)
+                       solver_options, active_map, skipper)
+
+
+def _make_skipper(program, R_WO, grasp, frame_basis, bases, active, kwargs) -> SolveSkipper:
+    """The plan's SolveSkipper: V_nominal in the coordinates the steps' V will have (the same basis
+    at this grasp), the certificate on the actuators with contacts (idle rows of H carry no torque)."""
+    w0 = np.zeros(6)
+    if frame_basis is not None:
+        V = frame_basis(R_WO, grasp.H, w0)[0]
+        kwargs.setdefault("carry", "z")
+    else:
+        V = bases.problem6_z(grasp.G, grasp.H, w0)[0]
+        kwargs.setdefault("carry", "x")  # SVD columns may rotate or flip between steps
+    if active.size < grasp.num_actuators:
+        kwargs.setdefault("rows", active)
+    return SolveSkipper(program, V_nominal=V, **kwargs)
 
 
 @dataclass(frozen=True)
@@ -192,12 +219,19 @@ class StepSettings:
 class ForceStep:
     """One control step of a :class:`ControlPlan`, apart from the systems framework.
 
-    ``step(x_state, w, w_restore, skips, holds, u_prev) -> (u, fields, skips, holds)``: the plant
-    state ``[q; v]``, the external wrench (None: the weight), the restoring wrench the hand is to
-    add (6,) (None: none), the loop memory read from the Context (fallback steps left, guard-row
-    holds per program) and the last command. It returns the command (finite, clipped), the
-    diagnostics' fields and the memory to write back. The programs get
-    ``w_design = w - w_restore``.
+    ``step(x_state, w, w_restore, skips, holds, u_prev, skip_memory) -> (u, fields, skips, holds,
+    skip_memory)``: the plant state ``[q; v]``, the external wrench (None: the weight), the
+    restoring wrench the hand is to add (6,) (None: none), the loop memory read from the Context
+    (fallback steps left, guard-row holds per program, the plan's
+    :class:`~drake_grasp.skipping.SolveSkipper` memory or None) and the last command. It returns
+    the command (finite, clipped), the diagnostics' fields and the memory to write back. The
+    programs get ``w_design = w - w_restore``.
+
+    With a skipper, the primary Problem 6 goes through :meth:`SolveSkipper.step
+    <drake_grasp.skipping.SolveSkipper.step>`: a kept answer (certified feasible and within the
+    skipper's tolerances of this step's optimum) passes the same residual check as a solve,
+    and is re-solved if it does not; a step on the fallback clears the memory (the next
+    primary step solves).
     """
 
     def __init__(self, settings: StepSettings, plan: ControlPlan | None, message: str = ""):
@@ -220,8 +254,9 @@ class ForceStep:
             self.programs, self.order = plan.programs, plan.problem_order
             self.n = plan.grasp.num_contacts
             self.active_map = plan.active_wrench_map
+            self.skipper = plan.skipper
         else:
-            self.programs, self.order, self.n = {}, (), 0
+            self.programs, self.order, self.n, self.skipper = {}, (), 0, None
         body, plant = self.object_body, self.plant
         f_W = body.get_mass(self.context) * plant.gravity_field().gravity_vector()
         self.weight_A, self.weight_c = weight_wrench_map(body.CalcCenterOfMassInBodyFrame(self.context), f_W)
@@ -262,7 +297,11 @@ class ForceStep:
         kwargs.update(tau_gravity=u_g, w_ext=np.zeros(6) if w is None else w)
         return np.clip(u_g, self.clip_lo, self.clip_hi), kwargs
 
-    def __call__(self, x_state, w, w_restore, skips, holds, u_prev):
+    def initial_skip_memory(self):
+        """The skipper's memory before this plan's first step (None: no skipper)."""
+        return None if self.skipper is None else self.skipper.initial_memory()
+
+    def __call__(self, x_state, w, w_restore, skips, holds, u_prev, skip_memory=None):
         plant, ctx = self.plant, self.context
         t0 = time.perf_counter()
         plant.SetPositionsAndVelocities(ctx, x_state)
@@ -271,7 +310,7 @@ class ForceStep:
             w = self.weight_A @ R_WO.ravel() + self.weight_c  # = weight_wrench(R_WO, p_BoBcm_B, f_W)
         if not math.isfinite(w.sum()):
             return self.hold(u_prev), self.failed(STATUS_INVALID, "external_wrench has non-finite entries"), skips, \
-                holds
+                holds, skip_memory
         w_ext = w
         if w_restore is not None and self.restore_mode == "wrench":  # its active part, rotated O -> W
             R_T = R_WO.T
@@ -297,25 +336,38 @@ class ForceStep:
             V_PI = self.bases(G, H)[3]
         t2 = time.perf_counter()
         statuses, solve_time, raised = [], 0.0, False
+        skip_stats = None
+        skipper = self.skipper if skip_memory is not None and order[0] == self.order[0] else None
         for problem in order:
             fp, k = self.programs[problem], self.order.index(problem)
             t_solve = time.perf_counter()
-            if fp.form == "z":
-                fp.update_reduced(H, V_AI, x0, self.tau_min, self.tau_max, u_g)
-            else:
-                if G is None:
-                    G = self.kinematics.G_at(R_WO)
-                if V_PI is None:
-                    V_PI = self.bases(G, H)[3]
-                fp.update(G, H, w, V_PI, self.tau_min, self.tau_max, u_g)
             fp.rows_hold = holds[k]  # the guard-row memory of this Context
-            x, success, info, _ = fp.solve(details=False)
+            if skipper is not None and k == 0:
+                x, tau, skip_memory, skip_stats = skipper.step(skip_memory, H, V_AI, x0, self.tau_min, self.tau_max,
+                                                               u_g)
+                success = skip_stats.success
+                status = skip_stats.solver_status if not skip_stats.kept else f"kept ({skip_stats.reason})"
+                if skip_stats.kept and self.residual_error(fp, x, G, w) is not None:  # not expected: re-solve
+                    skip_memory = skipper.invalidate(skip_memory)
+                    x, tau, skip_memory, skip_stats = skipper.step(skip_memory, H, V_AI, x0, self.tau_min,
+                                                                   self.tau_max, u_g)
+                    success, status = skip_stats.success, skip_stats.solver_status
+            else:
+                if fp.form == "z":
+                    fp.update_reduced(H, V_AI, x0, self.tau_min, self.tau_max, u_g)
+                else:
+                    if G is None:
+                        G = self.kinematics.G_at(R_WO)
+                    if V_PI is None:
+                        V_PI = self.bases(G, H)[3]
+                    fp.update(G, H, w, V_PI, self.tau_min, self.tau_max, u_g)
+                x, success, info, _ = fp.solve(details=False)
+                tau, status = fp.tau, info.status
             holds[k] = fp.rows_hold
             solve_time += time.perf_counter() - t_solve  # update + solve
-            status = info.status
             raised = raised or status.startswith("SolverException")
             if success and math.isfinite(x.sum()):
-                u = fp.tau + u_g
+                u = tau + u_g
                 bad = self.residual_error(fp, x, G, w)
                 if bad is None:
                     statuses.append(f"P{problem}: {status}")
@@ -326,7 +378,11 @@ class ForceStep:
             kwargs = self.failed(STATUS_SOLVER_ERROR if raised else STATUS_HOLD, "; ".join(statuses))
             kwargs.update(tau_gravity=u_g, w_ext=w_ext, w_design=w, kinematics_time=t1 - t0, subspace_time=t2 - t1,
                           solve_time=solve_time, w_restore=np.zeros(6) if w_restore is None else w_restore)
-            return self.hold(u_prev), kwargs, skips, holds
+            if skip_memory is not None and self.skipper is not None:
+                skip_memory = self.skipper.invalidate(skip_memory)
+            return self.hold(u_prev), kwargs, skips, holds, skip_memory
+        if skip_memory is not None and problem != self.order[0]:
+            skip_memory = self.skipper.invalidate(skip_memory)  # the fallback ran: the next primary step solves
         scale = 1.0
         if w_restore is not None and self.restore_mode == "torque" and w_restore.any():
             if G is None:
@@ -350,7 +406,7 @@ class ForceStep:
             parts=parts, mu_design=fp.mu_design, tau_gravity=u_g, w_ext=w_ext, w_design=w, clipped=clipped,
             solver_status="; ".join(statuses), kinematics_time=t1 - t0, subspace_time=t2 - t1,
             solve_time=solve_time, w_restore=np.zeros(6) if w_restore is None else w_restore, restore_scale=scale,
-        ), skips, holds
+            **_skip_fields(skip_stats)), skips, holds, skip_memory
 
     def torque_restore(self, fp, x, u, G, H, w_restore):
         """Adds the restoring wrench as torque: ``x_r = H^T y`` with ``G H^T y = w_restore`` (least
@@ -382,6 +438,14 @@ class ForceStep:
                 return xa, ua, a * (G @ x_r), a
             a *= 0.5
         return x, u, np.zeros(6), 0.0
+
+
+def _skip_fields(stats) -> dict:
+    """The diagnostics' solve-skipping fields of a step (none without a skipper)."""
+    if stats is None:
+        return {}
+    return dict(solve_skipped=stats.kept, skip_reason=stats.reason, skip_force_bound=stats.force_bound_N,
+                skip_torque_bound=stats.torque_bound_Nm)
 
 
 class ContactPlans:

@@ -119,6 +119,7 @@ class SkipStats:
         squeeze: the squeeze step t applied to the candidate (0 if none) [N per unit of u_s].
         kept_in_row: steps kept in a row after this step (0 after a solve).
         success: the answer is usable (a kept answer, or a successful solve).
+        solver_status: the solve's status ("" when kept).
     """
 
     kept: bool
@@ -129,6 +130,7 @@ class SkipStats:
     squeeze: float
     kept_in_row: int
     success: bool
+    solver_status: str = ""
 
 
 def _check_tol(name, value):
@@ -159,6 +161,10 @@ class SolveSkipper:
         V_nominal: (3n, d) a basis at the nominal grasp for the squeeze direction (None: no squeeze).
         active_tol: relative slack under which a constraint counts as active for the multipliers.
         refine_iterations: Newton steps of the active-set refinement (0: keep the previous optimum as is).
+        rows: indices of the torque rows that depend on x (default all). Idle actuators (zero rows
+            of H: no contact on a link they move) carry ``H x = 0`` whatever x; the certificate
+            works on the other rows (``M = H[rows] V`` square when ``d = len(rows)``) and the
+            idle rows are checked once per step (``lo <= 0 <= hi`` within ``feasibility_tol_N``).
         max_x0_change_N: re-solve when ``||x0 - x0_prev||_2`` exceeds this [N] (a wrench jump:
             outside the region where the previous active set is worth trying).
 
@@ -174,7 +180,7 @@ class SolveSkipper:
     def __init__(self, program: ReducedForceProgram, *, tolerance_N: float = 0.05, tolerance_Nm: float = 0.005,
                  gap_tolerance: float = math.inf, max_skip_steps: int = 10, feasibility_tol_N: float = 1e-9,
                  carry: str = "z", squeeze: bool = True, V_nominal=None, active_tol: float = 1e-4,
-                 refine_iterations: int = 2, max_x0_change_N: float = 0.1):
+                 refine_iterations: int = 2, max_x0_change_N: float = 0.1, rows=None):
         if not isinstance(program, ReducedForceProgram):
             raise GraspInputError(f"program must be a ReducedForceProgram; got {type(program).__name__}")
         if carry not in CARRIES:
@@ -194,7 +200,18 @@ class SolveSkipper:
         self.refine_iterations = int(refine_iterations)
         self.carry = carry
         n, q, d = program.n, program.q, program.d
-        self.n, self.q, self.d = n, q, d
+        self.rows = self.idle = None
+        if rows is not None:
+            rows = np.asarray(rows)
+            if rows.ndim != 1 or rows.size == 0 or rows.dtype.kind not in "iu" or rows.min() < 0 or \
+                    rows.max() >= q or np.unique(rows).size != rows.size:
+                raise GraspInputError(f"rows must be distinct actuator indices in [0, {q}); got {rows!r}")
+            if rows.size < q:
+                self.rows = np.sort(rows)
+                self.idle = np.setdiff1d(np.arange(q), self.rows)
+                q = rows.size
+        self.q_program = program.q
+        self.n, self.q, self.d = n, q, d  # q: the rows the certificate uses
         self.mu = np.asarray(program.mu_design, dtype=float)
         self.f_min = float(program.min_normal_force)
         # Memory: [valid, kept_in_row, z (d), x (3n), a (3n), mu_lo (q), mu_hi (q), sum(nu), the active
@@ -269,10 +286,16 @@ class SolveSkipper:
         """
         fp = self.program
         mem = np.array(memory, dtype=float)
-        q = self.q
+        q = self.q_program
         off = np.zeros(q) if tau_offset is None else tau_offset
         lo = (np.full(q, -np.inf) if tau_min is None else tau_min) - off
         hi = (np.full(q, np.inf) if tau_max is None else tau_max) - off
+        H_full = H
+        idle_ok = True
+        if self.rows is not None:  # the certificate on the rows that depend on x
+            tol = self.feasibility_tol_N
+            idle_ok = bool((lo[self.idle] <= tol).all() and (hi[self.idle] >= -tol).all())
+            H, lo, hi = H[self.rows], lo[self.rows], hi[self.rows]
         inf = math.inf
         kept_in_row = int(mem[1])
         reason, fb, tb, gap, t = "first", inf, inf, inf, 0.0
@@ -280,6 +303,8 @@ class SolveSkipper:
         mem[self.layout["x0"]] = x0
         if mem[0] != 0 and kept_in_row >= self.max_skip_steps:
             reason = "max_skip_steps"
+        elif mem[0] != 0 and not idle_ok:
+            reason = "infeasible"
         elif mem[0] != 0 and math.sqrt(float(dx0 @ dx0)) > self.max_x0_change_N:
             reason = "jump"
         elif mem[0] != 0 and self.d != self.q:  # M = H V not square: no certificate here
@@ -294,7 +319,7 @@ class SolveSkipper:
                 mem[1] = kept_in_row + 1
                 mem[self.layout["z"]] = z
                 mem[self.layout["x"]] = x
-                return x, tau, mem, SkipStats(True, "refined", fb, tb, gap, t, kept_in_row + 1, True)
+                return x, self._full(tau), mem, SkipStats(True, "refined", fb, tb, gap, t, kept_in_row + 1, True)
             if self.refine_iterations > 0:  # the previous active set's optimum at this step's data
                 refined = refine(self, mem, H, V, x0, lo, hi, z, M)
                 if refined is not None:
@@ -311,9 +336,9 @@ class SolveSkipper:
                 mem[1] = kept_in_row + 1
                 mem[self.layout["z"]] = z
                 mem[self.layout["x"]] = x
-                return x, tau, mem, SkipStats(True, reason, fb, tb, gap, t, kept_in_row + 1, True)
-        fp.update_reduced(H, V, x0, tau_min, tau_max, tau_offset)
-        x, success, _, _ = fp.solve(details=False)
+                return x, self._full(tau), mem, SkipStats(True, reason, fb, tb, gap, t, kept_in_row + 1, True)
+        fp.update_reduced(H_full, V, x0, tau_min, tau_max, tau_offset)
+        x, success, info, _ = fp.solve(details=False)
         tau = fp.tau
         mem[1] = 0
         if success and math.isfinite(x.sum()):
@@ -321,10 +346,19 @@ class SolveSkipper:
             mem[self.layout["x"]] = x
             # z of x: V^T V z = V^T (x - x0) (V has full column rank whenever M is invertible).
             mem[self.layout["z"]] = np.linalg.lstsq(V, x - x0, rcond=None)[0]
-            multipliers(self, mem, x, tau, H, V, lo, hi, H @ V)
+            tau_c = tau if self.rows is None else tau[self.rows]
+            multipliers(self, mem, x, tau_c, H, V, lo, hi, H @ V)
         else:
             mem[0] = 0
-        return x, tau, mem, SkipStats(False, reason, fb, tb, gap, 0.0, 0, bool(success))
+        return x, tau, mem, SkipStats(False, reason, fb, tb, gap, 0.0, 0, bool(success), info.status)
+
+    def _full(self, tau):
+        """(q,) torques of every actuator from those of the certificate's rows (idle rows: 0)."""
+        if self.rows is None:
+            return tau
+        full = np.zeros(self.q_program)
+        full[self.rows] = tau
+        return full
 
 
 class SkippingProgram:

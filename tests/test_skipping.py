@@ -197,3 +197,40 @@ def test_invalidate_forces_a_solve(hand):
     _, _, m, _ = sk.step(sk.initial_memory(), d0["H"], d0["V"], d0["x0"], d0["lo"], d0["hi"])
     _, _, _, s = sk.step(sk.invalidate(m), d1["H"], d1["V"], d1["x0"], d1["lo"], d1["hi"])
     assert not s.kept and s.reason == "first"
+
+
+def test_idle_rows_are_left_out_of_the_certificate(hand):
+    """An actuator with no contact (a zero row of H, as the Shadow hand's idle joints) makes M = H V
+    non-square; with ``rows`` the certificate works on the others and skips as without it."""
+    ctrl, data = hand
+    fp = ctrl.programs[6]
+    q = fp.q
+    padded = [dict(d, H=np.vstack([d["H"], np.zeros((1, d["H"].shape[1]))]), lo=np.r_[d["lo"], -1.0],
+                   hi=np.r_[d["hi"], 1.0]) for d in data]
+    program = ReducedForceProgram(fp.n, q + 1, solver_options=ctrl.solver_options, mu=fp.mu_design * fp.mu_safety,
+                                  mu_safety=fp.mu_safety, min_normal_force=fp.min_normal_force,
+                                  num_passive_internal=fp.r, fast=True, num_active_internal=fp.d)
+    without = SkippingProgram(program, V_nominal=data[0]["V"], tolerance_N=TOL_N, tolerance_Nm=TOL_NM)
+    with_rows = SkippingProgram(program, V_nominal=data[0]["V"], tolerance_N=TOL_N, tolerance_Nm=TOL_NM,
+                                rows=np.arange(q))
+    ref, _, _ = _run(ctrl, data)
+    for d in padded:
+        without.solve(d["H"], d["V"], d["x0"], d["lo"], d["hi"])
+        x, tau, st = with_rows.solve(d["H"], d["V"], d["x0"], d["lo"], d["hi"])
+        assert tau.shape == (q + 1,) and tau[q] == 0.0
+        np.testing.assert_allclose(tau, d["H"] @ x, atol=1e-9)
+    assert without.kept_fraction == 0.0  # M = H V is (q + 1) x q: no certificate, every step solves
+    assert {s.reason for s in without.stats} <= {"first", "singular", "jump"}
+    assert with_rows.kept_fraction == ref.kept_fraction > 0.5
+    # an idle actuator whose limits exclude zero torque: nothing may be kept
+    bad = SkippingProgram(program, V_nominal=data[0]["V"], rows=np.arange(q))
+    for d in padded[:20]:
+        bad.solve(d["H"], d["V"], d["x0"], np.r_[d["lo"][:q], 0.1], np.r_[d["hi"][:q], 1.0])
+    assert bad.kept_fraction == 0.0
+
+
+@pytest.mark.parametrize("rows", [[], [0, 0], [-1], [99], [0.5]])
+def test_bad_rows(hand, rows):
+    ctrl, _ = hand
+    with pytest.raises(GraspInputError, match="rows"):
+        SolveSkipper(_program_like(ctrl), rows=np.array(rows))
