@@ -226,6 +226,10 @@ def build_parser() -> argparse.ArgumentParser:
     sim.add_argument("--wait", action="store_true",
                      help="with --meshcat: keep the Meshcat server up after the run until Enter or Ctrl-C "
                           "(returns at once when stdin is not a terminal)")
+    sim.add_argument("--solve-skipping", action="store_true",
+                     help="keep the previous Problem 6 optimum while it is certified feasible and within 0.05 N / "
+                          "0.005 N·m of the step's optimum; solve at least every 11 steps "
+                          "(WholeHandGraspController's solve_skipping)")
     sim.add_argument("--json", action="store_true", help="print the summary as JSON")
 
     cmp = sub.add_parser(

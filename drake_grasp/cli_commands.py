@@ -252,6 +252,8 @@ def _simulate_kwargs(args, simulate) -> dict:
         kwargs["progress"] = SimulationProgress(args.duration)
     if args.mu is not None:
         kwargs["controller"] = {"mu": args.mu}
+    if getattr(args, "solve_skipping", False):
+        kwargs.setdefault("controller", {})["solve_skipping"] = True
     if args.object_model is not None:
         if "object_model" not in params:
             raise ValueError("simulate --object-model: this version's drake_grasp.simulation.simulate() cannot load "
