@@ -160,6 +160,15 @@ class WholeHandGraspController(LeafSystem):
             steps (the rule and its proof: :mod:`drake_grasp.skipping`). Needs the fast reduced
             Problem 6 (``fast=True``, problem "auto" or 6, rank G = 6); the skipper's memory is
             the Context's, per contact set; ``solve_skipped``/``skip_reason`` in the diagnostics.
+        robust: the robust Problem 6 (issue 14, :mod:`drake_grasp.robust`): None/False the paper's
+            Problem 6; True or a dict of :meth:`GraspCompliance.from_plant
+            <drake_grasp.compliance.GraspCompliance.from_plant>` options (``tangential_ratio``,
+            ``joint_stiffness``, ``k_normal``, ...) replaces the primary Problem 6 by one whose
+            cones and normal bounds hold on the PREDICTED total force ``x_pred = L_u u + L_w w +
+            l0`` of each contact set's compliance (all contacts sticking, linearized at the set's
+            plan; read from the plant's contact parameters, which needs ``scene_graph`` for the
+            nominal set). The residual check then tests ``x_pred`` (``diagnostics.x_pred``). Needs
+            the reduced Problem 6; not with couplings or ``solve_skipping``.
 
     Attributes (beyond the arguments): ``nominal_grasp``, ``contacts``, ``idle_actuators``
     (actuators with no contact on any link they move: zero rows of H), ``closure`` (the
@@ -181,7 +190,7 @@ class WholeHandGraspController(LeafSystem):
                  lost_tolerance=(5e-3, 0.25), tracking_period: float = 0.01, tracking_distances=(1e-7, 2e-6),
                  residual_tolerance: float = 1e-4, regulation_integral: bool = True,
                  regulation_mode: str = "torque", regulation_settle_time: float = 0.05,
-                 solve_skipping=None):
+                 solve_skipping=None, robust=None):
         super().__init__()
         if not isinstance(plant, MultibodyPlant) or not plant.is_finalized():
             raise ModelError("plant must be a finalized MultibodyPlant")
@@ -222,11 +231,17 @@ class WholeHandGraspController(LeafSystem):
                                min_normal_force=self.min_normal_force, fast=self.fast,
                                torque_limited=bool(np.isfinite(self.tau_min).any() or np.isfinite(self.tau_max).any()),
                                skipping=setup.skipping_options(solve_skipping))
+        self._plan_args.update(robust=setup.robust_options(robust, couplings=self.couplings,
+                                                           skipping=self._plan_args["skipping"]),
+                               scene_graph=scene_graph)
         plan = make_plan(plant, self._context, self.object_body, grasp.contacts, grasp=grasp, **self._plan_args)
         if self._plan_args["skipping"] is not None and plan.skipper is None:
             raise GraspInputError("solve_skipping needs the reduced Problem 6 (fast=True, problem 'auto' or 6 with "
                                   "active closure at the nominal grasp, clarabel or scs, rank G = 6)")
-        self.solve_skipping = self._plan_args["skipping"]
+        if self._plan_args["robust"] is not None and plan.robust is None:
+            raise GraspInputError("robust needs the reduced Problem 6 (fast=True, problem 'auto' or 6 with active "
+                                  "closure at the nominal grasp, clarabel or scs, rank G = 6)")
+        self.solve_skipping, self.robust = self._plan_args["skipping"], plan.robust
         self._plan_args["mu"] = mu
         self.kinematics, grasp = plan.kinematics, plan.grasp
         names = [plant.get_joint_actuator(i).name() for i in plant.GetJointActuatorIndices()]

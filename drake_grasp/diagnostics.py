@@ -99,6 +99,9 @@ class GraspDiagnostics:
             within the stated tolerance).
         skip_reason: the skipper's reason ("kept", "refined", or why it solved: "first", "jump",
             "max_skip_steps", "infeasible", "force_bound", ...); "" without skipping.
+        x_pred: (3n,) with the controller's ``robust``, the compliance model's predicted total
+            contact force for the commanded x (whose cones the robust Problem 6 constrains) [N];
+            empty otherwise (and on a fallback step).
     """
 
     time: float = 0.0
@@ -136,6 +139,7 @@ class GraspDiagnostics:
     skip_reason: str = ""
     skip_force_bound: float = float("nan")
     skip_torque_bound: float = float("nan")
+    x_pred: np.ndarray = field(default_factory=lambda: np.zeros(0))
 
     def __post_init__(self):
         if isinstance(self.parts, dict):  # a LazyParts is read-only already
@@ -143,7 +147,8 @@ class GraspDiagnostics:
                 if isinstance(value, np.ndarray):
                     value.setflags(write=False)
             object.__setattr__(self, "parts", MappingProxyType(self.parts))
-        for value in (self.x, self.tau, self.tau_gravity, self.w_ext, self.mu_design, self.w_design, self.w_restore):
+        for value in (self.x, self.tau, self.tau_gravity, self.w_ext, self.mu_design, self.w_design, self.w_restore,
+                      self.x_pred):
             if isinstance(value, np.ndarray):
                 value.setflags(write=False)
 

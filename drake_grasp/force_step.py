@@ -38,6 +38,7 @@ from drake_grasp.errors import GraspInputError, ModelError
 from drake_grasp.grasp import GraspModel, weight_wrench_map
 from drake_grasp.kinematics import ContactKinematics
 from drake_grasp.programs import ForceProgram, ReducedForceProgram
+from drake_grasp.robust import RobustStep
 from drake_grasp.skipping import SolveSkipper
 from drake_grasp.solvers import solver_preset
 from drake_grasp.subspaces import decompose
@@ -83,6 +84,8 @@ class ControlPlan:
             for it would only wind up the integrator and push Problem 6 out of its cones.
         skipper: the :class:`~drake_grasp.skipping.SolveSkipper` of the primary Problem 6 (the
             controller's ``solve_skipping``), or None: solve every step.
+        robust: the :class:`~drake_grasp.robust.RobustStep` that replaces the primary Problem 6
+            (the controller's ``robust``: cones on the predicted total force), or None.
     """
 
     contacts: tuple
@@ -98,6 +101,7 @@ class ControlPlan:
     solver_options: dict
     active_wrench_map: np.ndarray
     skipper: SolveSkipper | None = None
+    robust: RobustStep | None = None
 
     @property
     def contact_names(self) -> tuple:
@@ -110,7 +114,8 @@ class ControlPlan:
 
 def make_plan(plant: MultibodyPlant, plant_context, object_body, contacts, *, actuation, problem, solver,
               solver_options, weights, mu_safety, min_normal_force, fast, torque_limited, mu=None,
-              grasp: GraspModel | None = None, skipping: dict | None = None) -> ControlPlan:
+              grasp: GraspModel | None = None, skipping: dict | None = None, robust: dict | None = None,
+              scene_graph=None, strict: bool = True) -> ControlPlan:
     """Builds the plan of a contact set at the positions of ``plant_context``.
 
     Args:
@@ -120,6 +125,12 @@ def make_plan(plant: MultibodyPlant, plant_context, object_body, contacts, *, ac
             every step). Applies when the primary program is the reduced Problem 6; its squeeze
             direction comes from this grasp's basis, and ``carry`` is "z" on the object-frame
             basis (columns continuous in time) and "x" on the SVD one, unless given.
+        robust: keyword arguments of :meth:`GraspCompliance.from_plant
+            <drake_grasp.compliance.GraspCompliance.from_plant>` (None: the paper's Problem 6): the
+            primary reduced Problem 6 is replaced by a :class:`~drake_grasp.robust.RobustStep` on
+            this set's compliance (read from the plant's contact parameters through
+            ``scene_graph`` or the context's geometry query). ``strict=False`` (a tracked set): a
+            compliance that cannot be made leaves the plan with the plain Problem 6.
         Others: the controller's settings (see :class:`~drake_grasp.controller.WholeHandGraspController`).
     """
     contacts = tuple(contacts)
@@ -166,8 +177,27 @@ def make_plan(plant: MultibodyPlant, plant_context, object_body, contacts, *, ac
     if skipping is not None and isinstance(programs[primary], ReducedForceProgram):
         R_WO = plant.EvalBodyPoseInWorld(plant_context, object_body).rotation().matrix()
         skipper = _make_skipper(programs[primary], R_WO, grasp, frame_basis, bases, active, dict(skipping))
+    robust_step = None
+    if robust is not None and isinstance(programs[primary], ReducedForceProgram):
+        robust_step = _make_robust(plant, plant_context, object_body, grasp, robust, scene_graph, strict,
+                                   mu_safety=mu_safety, min_normal_force=min_normal_force, solver=solver,
+                                   solver_options=solver_options, fast=fast, torque_limits=torque_limited)
     return ControlPlan(contacts, grasp, kinematics, sub, bases, frame_basis, programs, order, closure, closed,
-                       solver_options, active_map, skipper)
+                       solver_options, active_map, skipper, robust_step)
+
+
+def _make_robust(plant, plant_context, object_body, grasp, kwargs, scene_graph, strict, **settings):
+    """The plan's RobustStep on this grasp's compliance (None when not strict and it cannot be made)."""
+    from drake_grasp.compliance import GraspCompliance  # compliance builds on contacts and SAP's parameters
+
+    try:
+        compliance = GraspCompliance.from_plant(plant, plant_context, grasp, object_body=object_body,
+                                                scene_graph=scene_graph, **kwargs)
+        return RobustStep(grasp, compliance, **settings)
+    except (ModelError, GraspInputError) as exc:
+        if strict:
+            raise type(exc)(f"robust: {exc}") from exc
+        return None
 
 
 def _make_skipper(program, R_WO, grasp, frame_basis, bases, active, kwargs) -> SolveSkipper:
@@ -254,9 +284,9 @@ class ForceStep:
             self.programs, self.order = plan.programs, plan.problem_order
             self.n = plan.grasp.num_contacts
             self.active_map = plan.active_wrench_map
-            self.skipper = plan.skipper
+            self.skipper, self.robust = plan.skipper, plan.robust
         else:
-            self.programs, self.order, self.n, self.skipper = {}, (), 0, None
+            self.programs, self.order, self.n, self.skipper, self.robust = {}, (), 0, None, None
         body, plant = self.object_body, self.plant
         f_W = body.get_mass(self.context) * plant.gravity_field().gravity_vector()
         self.weight_A, self.weight_c = weight_wrench_map(body.CalcCenterOfMassInBodyFrame(self.context), f_W)
@@ -271,13 +301,14 @@ class ForceStep:
         return dict(status=status, problem=None, success=False, x=nan,
                     parts={k: nan for k in ("AO", "PO", "AI", "PI")}, solver_status=message)
 
-    def residual_error(self, fp, x, G, w) -> str | None:
+    def residual_error(self, fp, x, G, w, cones_only: bool = False) -> str | None:
         """None when x meets equilibrium and the design cones within the :class:`ResidualTolerance`,
-        else what it breaks (torques beyond the limits are clipped and reported as such)."""
+        else what it breaks (torques beyond the limits are clipped and reported as such).
+        ``cones_only``: the cones only (a robust step checks them on its predicted force)."""
         n = x[2::3]
         scale = max(1.0, math.sqrt(w @ w), float(np.abs(n).sum()))
         tol = self.rel * scale
-        if fp.form != "z":  # the z-form meets G x = -w by construction (x0 + V z, V in Ker G)
+        if fp.form != "z" and not cones_only:  # the z-form meets G x = -w by construction (x0 + V z, V in Ker G)
             eq = float(np.abs(G @ x + w).max())
             if eq > tol:
                 return f"equilibrium residual {eq:.3g} N > {tol:.3g} N"
@@ -336,13 +367,15 @@ class ForceStep:
             V_PI = self.bases(G, H)[3]
         t2 = time.perf_counter()
         statuses, solve_time, raised = [], 0.0, False
-        skip_stats = None
+        skip_stats = x_pred = None
         skipper = self.skipper if skip_memory is not None and order[0] == self.order[0] else None
         for problem in order:
             fp, k = self.programs[problem], self.order.index(problem)
             t_solve = time.perf_counter()
             fp.rows_hold = holds[k]  # the guard-row memory of this Context
-            if skipper is not None and k == 0:
+            if self.robust is not None and k == 0:  # cones on the predicted total force
+                x, tau, success, status, x_pred = self._robust(H, V_AI, x0, w, u_g)
+            elif skipper is not None and k == 0:
                 x, tau, skip_memory, skip_stats = skipper.step(skip_memory, H, V_AI, x0, self.tau_min, self.tau_max,
                                                                u_g)
                 success = skip_stats.success
@@ -368,7 +401,8 @@ class ForceStep:
             raised = raised or status.startswith("SolverException")
             if success and math.isfinite(x.sum()):
                 u = tau + u_g
-                bad = self.residual_error(fp, x, G, w)
+                bad = self.residual_error(fp, x, G, w) if x_pred is None or k != 0 else \
+                    self.residual_error(fp, x_pred, G, w, cones_only=True)
                 if bad is None:
                     statuses.append(f"P{problem}: {status}")
                     break
@@ -406,7 +440,18 @@ class ForceStep:
             parts=parts, mu_design=fp.mu_design, tau_gravity=u_g, w_ext=w_ext, w_design=w, clipped=clipped,
             solver_status="; ".join(statuses), kinematics_time=t1 - t0, subspace_time=t2 - t1,
             solve_time=solve_time, w_restore=np.zeros(6) if w_restore is None else w_restore, restore_scale=scale,
+            x_pred=x_pred if x_pred is not None and primary else np.zeros(0),
             **_skip_fields(skip_stats)), skips, holds, skip_memory
+
+    def _robust(self, H, V_AI, x0, w, u_g):
+        """The robust Problem 6 of this step: (x, tau, success, status, x_pred); an exception is a failed solve."""
+        try:
+            sol = self.robust.solve(H, V_AI, x0, w, self.tau_min, self.tau_max, u_g)
+        except (RuntimeError, ValueError) as exc:
+            nan = np.full(3 * self.n, np.nan)
+            return nan, np.full(H.shape[0], np.nan), False, f"SolverException: {exc}", nan
+        status = "robust: " + ("kSolutionFound" if sol.success else sol.status)
+        return sol.x, sol.tau, sol.success, status, sol.x_pred
 
     def torque_restore(self, fp, x, u, G, H, w_restore):
         """Adds the restoring wrench as torque: ``x_r = H^T y`` with ``G H^T y = w_restore`` (least
@@ -488,7 +533,7 @@ class ContactPlans:
             if len(contact_set):
                 try:
                     plan = make_plan(self.plant, self.context, self.settings.object_body, contact_set.contacts,
-                                     **self.plan_args)
+                                     strict=False, **self.plan_args)
                 except (RuntimeError, ValueError, ModelError, GraspInputError, np.linalg.LinAlgError) as exc:
                     message = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
             step_fn = ForceStep(self.settings, plan, message)
