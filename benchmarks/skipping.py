@@ -34,7 +34,9 @@ Keys: ``ratio_step_over_raw`` (ctrl_skip / raw_clarabel medians; target <= 1.0),
 their medians, kept fraction and largest x / tau differences), the skipper path's own ratios
 (``ratio_skipper_path_over_raw``, ``ratio_cvxpy_over_skipper_path``), ``kept_fraction``,
 ``max_force_dev_N`` / ``max_torque_dev_Nm`` (skipping vs the every-step answers, 2-norms),
-``robust_step_ms_median`` and ``ratio_robust_over_plain_step`` (target <= 1.5). Writes JSON
+``ratio_robust_over_plain_step`` (the controller with ``robust=True`` over the plain one, whole
+steps, same inputs; target <= 1.5) and ``ratio_robust_over_plain_program`` (RobustStep over the
+plain program's update + solve). Writes JSON
 (gitignored) and prints it; asserts nothing.
 """
 
@@ -245,9 +247,10 @@ def run(duration: float = 2.0, warmup: int = 50) -> dict:
     # solve_skipping on, and a twin solving every step, on the same inputs.
     skip_opts = dict(tolerance_N=TOL_N, tolerance_Nm=TOL_NM, max_skip_steps=10)
     twins = {}
-    for name, opts in (("ctrl_skip", skip_opts), ("ctrl_every", None)):
+    for name, opts in (("ctrl_skip", dict(solve_skipping=skip_opts)), ("ctrl_every", {}),
+                       ("ctrl_robust", dict(robust=True))):
         cc = WholeHandGraspController(plant, gs.object_body, scene_graph=gs.scene_graph, grasp_positions=gs.q0,
-                                      solve_skipping=opts)
+                                      **opts)
         twins[name] = dict(ctrl=cc, context=cc.CreateDefaultContext(), x=[None] * num, tau=[None] * num,
                            skipped=[False] * num, ok=[False] * num)
 
@@ -267,6 +270,7 @@ def run(duration: float = 2.0, warmup: int = 50) -> dict:
         return f
 
     methods = {"ctrl_skip": twin_step("ctrl_skip"), "ctrl_every": twin_step("ctrl_every"),
+               "ctrl_robust": twin_step("ctrl_robust"),
                "step_every": m_step_every, "step_skip": m_step_skip, "solve_every": m_solve_every,
                "raw_clarabel": m_raw, "cvxpy_z": m_cvx, "plain_step": m_plain, "robust_step": m_robust}
     names = list(methods)
@@ -328,6 +332,8 @@ def run(duration: float = 2.0, warmup: int = 50) -> dict:
     controller = {
         "step_skip_ms_median": m["ctrl_skip"], "step_every_ms_median": m["ctrl_every"],
         "ratio_skip_over_every": m["ctrl_skip"] / m["ctrl_every"],
+        "step_robust_ms_median": m["ctrl_robust"],
+        "ratio_robust_over_plain_step": m["ctrl_robust"] / m["ctrl_every"],
         "kept_fraction": float(np.mean([twins["ctrl_skip"]["skipped"][k] for k in sel])),
         "max_force_dev_N": tw_dx, "max_torque_dev_Nm": tw_dtau, "steps_compared": len(both),
         "note": "the whole controller update (WholeHandGraspController.step, diagnostics included), "
@@ -358,7 +364,8 @@ def run(duration: float = 2.0, warmup: int = 50) -> dict:
                       "ratio_gh_plus_check_over_raw": (m["gh_part"] + float(np.median(warm_kept) * 1e3))
                       / float(np.median(warm_raw) * 1e3)},
         "robust_step_ms_median": m["robust_step"], "plain_step_ms_median": m["plain_step"],
-        "ratio_robust_over_plain_step": m["robust_step"] / m["plain_step"],
+        "ratio_robust_over_plain_step": m["ctrl_robust"] / m["ctrl_every"],
+        "ratio_robust_over_plain_program": m["robust_step"] / m["plain_step"],
         "robust_failures": int(sum(1 for k in sel if not out["robust_ok"][k])),
         "targets": {"ratio_step_over_raw": "<= 1.0", "ratio_cvxpy_over_step": ">= 12",
                     "ratio_robust_over_plain_step": "<= 1.5"},
