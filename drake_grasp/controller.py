@@ -23,7 +23,7 @@ commanded there), one that appears is added, and the programs of a new set are b
 once (``rebuilds`` in the diagnostics). Diagnostics say honestly what happened
 (:mod:`drake_grasp.diagnostics`): "ok" only when the optimum was applied unclipped,
 every contact of the grasp exists and the object is within the tolerance of its
-desired pose; "contact_lost", "grasp_lost", "clipped", "hold_last", "solver_error" and
+desired pose; "contact_lost", "grasp_lost", "clipped", "held_last", "solver_error" and
 "invalid_input" otherwise. A solver's answer counts only if its residuals pass
 (:class:`~drake_grasp.force_step.ResidualTolerance`).
 

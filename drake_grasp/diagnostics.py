@@ -7,9 +7,9 @@ Statuses (``GraspDiagnostics.status``):
   tolerance of its desired pose;
 * ``"fallback"``: the primary failed (or is skipped after failing) and the fallback (Problem 5) solved;
 * ``"clipped"``: a solve succeeded but its torques were beyond the limits and were clipped;
-* ``"hold_last"``: every solve failed (or its residuals broke the tolerance); the last good
+* ``"held_last"``: every solve failed (or its residuals broke the tolerance); the last good
   command, clipped, is held;
-* ``"solver_error"``: as ``"hold_last"``, and a solver raised (its message is in ``solver_status``);
+* ``"solver_error"``: as ``"held_last"``, and a solver raised (its message is in ``solver_status``);
 * ``"contact_lost"``: a contact of the grasp (those touching at the first update) is gone
   (``lost_contacts`` names them); the controller commands force only at the contacts that exist;
 * ``"grasp_lost"``: the object is beyond the tolerance from its desired pose, or the contacts
@@ -19,7 +19,7 @@ Statuses (``GraspDiagnostics.status``):
 * ``"not_started"``: no update has run yet.
 
 When several apply, the status is the first of invalid_input, grasp_lost, contact_lost,
-solver_error, hold_last, clipped, fallback, ok; the flags (``clipped``, ``lost_contacts``,
+solver_error, held_last, clipped, fallback, ok; the flags (``clipped``, ``lost_contacts``,
 ``grasp_lost``) say all that apply.
 
 Forces follow :mod:`drake_grasp.grasp` (x_i = (t1, t2, n), hand on object, n into the object).
@@ -39,7 +39,7 @@ __all__ = ["STATUSES", "GraspDiagnostics", "LazyParts", "status_of"]
 
 STATUS_OK = "ok"
 STATUS_FALLBACK = "fallback"
-STATUS_HOLD = "hold_last"
+STATUS_HOLD = "held_last"
 STATUS_INVALID = "invalid_input"
 STATUS_INIT = "not_started"
 STATUS_CLIPPED = "clipped"

@@ -92,7 +92,7 @@ def test_infeasible_holds_last_good(scene, controller, x_nominal):
     huge = np.array([0, 0, 0, 500.0, 0, 0])
     for k in range(3):
         u, diag, ctx = _step(controller, x_nominal, wrench=huge, context=ctx)
-        assert diag.status == "hold_last" and not diag.success and diag.problem is None
+        assert diag.status == "held_last" and not diag.success and diag.problem is None
         assert diag.consecutive_failures == k + 1
         assert "P6" in diag.solver_status and "P5" in diag.solver_status
         np.testing.assert_array_equal(u, u_good)
@@ -107,7 +107,7 @@ def test_named_problem_infeasible_outputs_zero_without_history(scene, x_nominal)
                                  mu_safety=1.9)
     assert c.problem_order == (6,)
     u, diag, _ = _step(c, x_nominal)
-    assert diag.status == "hold_last" and "Infeasible" in diag.solver_status
+    assert diag.status == "held_last" and "Infeasible" in diag.solver_status
     np.testing.assert_array_equal(u, np.zeros(8))  # no good command yet: 0
 
 
@@ -178,7 +178,7 @@ def test_garbage_inputs_give_finite_bounded_output(scene, controller, x_nominal)
         u, diag, ctx = _step(controller, x, wrench=w, context=ctx)
         assert np.all(np.isfinite(u)), diag.status
         assert np.all(np.abs(u) <= 2.0 + 1e-12), (u, diag.status)
-        assert diag.status in ("ok", "fallback", "hold_last", "invalid_input", "grasp_lost", "clipped")
+        assert diag.status in ("ok", "fallback", "held_last", "invalid_input", "grasp_lost", "clipped")
 
 
 def test_split_forces_sums(controller):
@@ -289,7 +289,7 @@ def test_fast_controller_failures_hold(scene, controllers):
     x_nom = np.concatenate([scene.q0, np.zeros(scene.plant.num_velocities())])
     u_good, _, ctx = _step(fast, x_nom)
     u, diag, ctx = _step(fast, x_nom, wrench=np.array([0, 0, 0, 500.0, 0, 0]), context=ctx)
-    assert diag.status == "hold_last" and "P6" in diag.solver_status and "P5" in diag.solver_status
+    assert diag.status == "held_last" and "P6" in diag.solver_status and "P5" in diag.solver_status
     np.testing.assert_array_equal(u, u_good)
     assert np.all(np.isnan(diag.x)) and np.all(np.isnan(diag.parts["PI"]))
     bad = x_nom.copy()
@@ -501,7 +501,7 @@ def test_absurd_states_are_invalid_input(scene, held, x_nominal, what):
 def test_infeasible_wrench_holds_within_limits(scene, held, x_nominal):
     u_good, _, ctx = _step(held, x_nominal)
     u, diag, _ = _step(held, x_nominal, wrench=gravity_wrench(scene.mass) + [0, 0, 0, 1e4, 0, 0], context=ctx)
-    assert diag.status == "hold_last" and not diag.success and "P5" in diag.solver_status
+    assert diag.status == "held_last" and not diag.success and "P5" in diag.solver_status
     np.testing.assert_array_equal(u, u_good)
 
 

@@ -18,7 +18,7 @@ def test_diagnostics_are_immutable():
     with pytest.raises(TypeError):
         d.parts["PI"] = np.zeros(27)
     with pytest.raises(AttributeError):
-        d.status = "hold_last"
+        d.status = "held_last"
     assert copy.deepcopy(d) is d
     assert d.friction_margin == pytest.approx(float((0.5 * np.arange(27.0)[2::3]
                                                      - np.hypot(np.arange(27.0)[0::3], np.arange(27.0)[1::3])).min()))
@@ -31,7 +31,7 @@ def test_status_precedence():
     assert status_of("ok", clipped=False, lost_contacts=(), grasp_lost=False) == "ok"
     assert status_of("ok", clipped=True, lost_contacts=(), grasp_lost=False) == "clipped"
     assert status_of("fallback", clipped=True, lost_contacts=("a",), grasp_lost=False) == "contact_lost"
-    assert status_of("hold_last", clipped=False, lost_contacts=(), grasp_lost=False) == "hold_last"
+    assert status_of("held_last", clipped=False, lost_contacts=(), grasp_lost=False) == "held_last"
     assert status_of("solver_error", clipped=False, lost_contacts=("a",), grasp_lost=True) == "grasp_lost"
     assert status_of("invalid_input", clipped=True, lost_contacts=("a",), grasp_lost=True) == "invalid_input"
-    assert {"clipped", "solver_error", "contact_lost", "grasp_lost", "hold_last"} <= set(STATUSES)
+    assert {"clipped", "solver_error", "contact_lost", "grasp_lost", "held_last"} <= set(STATUSES)
