@@ -757,6 +757,32 @@ for kq in (0.0, 1.0, 10.0):
     pred = predict_contact_forces(g, g.H @ plain.x, w, comp)
     rob = optimize_forces_robust(g, w, comp, **design)
     print(f"{kq:12.1f} {pred.cone_ratio.max():27.3f} {rob.cone_ratio_pred.max():28.3f} {rob.cost:12.4f}")""",
+    """md:## The robust option in the controller, in closed loop
+
+`WholeHandGraspController(..., robust=True)` (here through `simulate(controller=...)`) solves the robust Problem 6 each
+step on the compliance the plant's own contact parameters give. Under SAP the simulated cone ratios are set by things
+the static model does not hold: the onset transient (SAP's stiff regularized stiction at first contact puts the
+link-1 contacts on their true cone; no torque fits the design cones in that regime) and the pose regulation, whose
+restoring force may use the `mu_safety` margin. The plot shows each run's worst contact over time against the design
+mu and the 5 % band; `docs/compliance.md` has the full table (`benchmarks/robust_closed_loop.py`).""",
+    """runs = {
+    "Problem 6": {},
+    "robust (k_t = k_n)": {"robust": {"tangential_ratio": 1.0}},
+    "Problem 6, no regulation": {"regulation_bandwidth": None},
+    "robust, no regulation": {"robust": {"tangential_ratio": 1.0}, "regulation_bandwidth": None},
+}
+fig, ax = plt.subplots(figsize=(7, 3.4))
+for name, ctrl in runs.items():
+    lg = simulate("paper_hand", duration=duration, controller=ctrl)
+    worst = np.nan_to_num(lg.cone_ratio, nan=0.0).max(axis=1)
+    after = lg.times >= 0.2
+    print(f"{name:26s} statuses {lg.summary()['status_counts']}, worst ratio after 0.2 s {worst[after].max():.3f}")
+    ax.plot(lg.times, worst, label=name)
+mu_d = float(lg.mu_design.max())
+ax.axhline(mu_d, color="k", ls=":", label="design mu")
+ax.axhline(1.05 * mu_d, color="gray", ls="--", label="design mu + 5 %")
+ax.set_xlabel("time [s]"); ax.set_ylabel("max |f_t|/f_n over contacts"); ax.legend(fontsize=8); ax.grid(alpha=0.3)
+ax.set_title("Look at: after the onset, the regulation, not Problem 6, lifts the cone ratio");""",
 ]
 
 
