@@ -5,8 +5,9 @@
 The paper hand under gravity (SAP at 1 ms, 1 kHz control, contact tracking on), the default
 ``WholeHandGraspController`` beside ``robust=`` with compliance models of several tangential
 stiffness ratios (``GraspCompliance.from_plant``: the plant's own normal stiffness, SAP's
-near-rigid regime, torque control), each with the object-pose regulation on (the default) and
-off. Per run: the largest simulated ``|f_t|/f_n`` per contact after 0.1, 0.2 and 0.5 s, the
+near-rigid regime, torque control), each with the object-pose regulation's restoring force in
+the true cones (the default), in the design cones + 5 % (``regulation_mu_safety``) and off.
+Per run: the largest simulated ``|f_t|/f_n`` per contact after 0.1, 0.2 and 0.5 s, the
 time after which every contact stays within the design cone + 5 % (``settle_time_s``; None if
 never), the object's drift, the statuses and the control step's median. Writes JSON; asserts
 nothing.
@@ -28,10 +29,14 @@ import numpy as np
 from drake_grasp.simulation import simulate
 
 RATIOS = (None, 1.0, 0.3, 0.1, 3.0)  # None: the paper's Problem 6
+# How the pose regulation's restoring force may use the cones: the true ones (the default), the design
+# cones + 5 % (regulation_mu_safety = mu_safety / 1.05), or no regulation at all.
+REGULATION = {"true cones": {}, "design cones + 5 %": {"regulation_mu_safety": 1.5 / 1.05},
+              "off": {"regulation_bandwidth": None}}
 
 
-def _run(robust, regulation: bool, duration: float) -> dict:
-    ctrl = {} if regulation else {"regulation_bandwidth": None}
+def _run(robust, regulation: str, duration: float) -> dict:
+    ctrl = dict(REGULATION[regulation])
     if robust is not None:
         ctrl["robust"] = {"tangential_ratio": robust}
     t0 = time.perf_counter()
@@ -60,12 +65,12 @@ def main(argv=None) -> dict:
     ap.add_argument("--out", default=str(Path(__file__).resolve().parent / "robust_closed_loop_results.json"))
     args = ap.parse_args(argv)
     runs = []
-    for regulation in (True, False):
+    for regulation in REGULATION:
         for ratio in RATIOS:
             r = _run(ratio, regulation, args.duration)
             runs.append(r)
             worst = max(r["max_cone_ratio_after"]["0.2"].values())
-            print(f"regulation={regulation!s:5} robust={ratio!s:5} settle={r['settle_time_s']} "
+            print(f"regulation={regulation:18s} robust={ratio!s:5} settle={r['settle_time_s']} "
                   f"max ratio after 0.2 s={worst:.3f} statuses={r['status_counts']}", flush=True)
     out = {"machine": {"platform": platform.platform(), "python": platform.python_version()},
            "duration_s": args.duration, "runs": runs,

@@ -150,6 +150,10 @@ class WholeHandGraspController(LeafSystem):
         residual_tolerance: ``rel`` of :class:`~drake_grasp.force_step.ResidualTolerance`.
         regulation_integral: the integral term (triple pole, the default); False: PD (double pole).
         regulation_mode: "torque" or "wrench" (:class:`~drake_grasp.force_step.StepSettings`).
+        regulation_mu_safety: the "torque" restoring force keeps the commanded forces inside the
+            cones ``mu / regulation_mu_safety``: 1 (the default) lets it use the whole margin
+            ``mu_safety`` leaves (the true cones); ``mu_safety / 1.05`` keeps it within the design
+            cones + 5 % (cone-safe, at the cost of restoring authority: see ``docs/compliance.md``).
         regulation_settle_time: the desired pose follows the object for this long after the first
             update (the contacts take the weight), then holds [s].
         solve_skipping: solve less (issue 15): None/False solves Problem 6 every step; True or a
@@ -190,7 +194,7 @@ class WholeHandGraspController(LeafSystem):
                  lost_tolerance=(5e-3, 0.25), tracking_period: float = 0.01, tracking_distances=(1e-7, 2e-6),
                  residual_tolerance: float = 1e-4, regulation_integral: bool = True,
                  regulation_mode: str = "torque", regulation_settle_time: float = 0.05,
-                 solve_skipping=None, robust=None):
+                 solve_skipping=None, robust=None, regulation_mu_safety: float = 1.0):
         super().__init__()
         if not isinstance(plant, MultibodyPlant) or not plant.is_finalized():
             raise ModelError("plant must be a finalized MultibodyPlant")
@@ -254,7 +258,7 @@ class WholeHandGraspController(LeafSystem):
         self.problem, self.mu = self.problem_order[0], np.array(grasp.mu)
         self._settings = StepSettings(plant, self._context, self.object_body, self.tau_min, self.tau_max,
                                       self.actuation, self.gravity_compensation, self.fallback_hold_steps, residuals,
-                                      regulation_mode)
+                                      regulation_mode, self._restore_mu_safety(regulation_mu_safety))
         self._plans = ContactPlans(self._settings, self.tracker, self._plan_args, ForceStep(self._settings, plan))
         self._nominal_set = ContactSet(self.contacts)
         self.regulator = setup.make_regulator(plant, self.object_body, self._context, regulation_bandwidth,
@@ -284,6 +288,13 @@ class WholeHandGraspController(LeafSystem):
         self._closure_nominal = self._plans.nominal.plan.force_closed
         self.DeclarePeriodicUnrestrictedUpdateEvent(period_sec=self.period, offset_sec=0.0, update=self._update)
         self.DeclareInitializationUnrestrictedUpdateEvent(update=self._update)
+
+    def _restore_mu_safety(self, value) -> float:
+        value = setup.check_number("regulation_mu_safety", value, allow_zero=False)
+        if value < 1.0 or value > self.mu_safety:
+            raise GraspInputError(f"regulation_mu_safety must be in [1, mu_safety = {self.mu_safety:g}] (between the "
+                                  f"true and the design cones); got {value!r}")
+        return value
 
     # Port accessors (Drake style).
     def get_plant_state_input_port(self):

@@ -232,6 +232,9 @@ class StepSettings:
             ``H^+ dtau``, NOTES §7); "wrench": the programs balance ``w_ext - w_restore``
             themselves, which lets Problem 6 meet the restoring part with passive forces (the
             palm, link tangents in Ker H) that no torque produces, so the object never feels it.
+        restore_mu_safety: the "torque" restoring force keeps ``x* + x_r`` inside the cones
+            ``mu / restore_mu_safety`` (1: the true cones, the margin ``mu_safety`` leaves is
+            the regulator's; ``mu_safety / 1.05``: the design cones + 5 %).
     """
 
     plant: MultibodyPlant
@@ -244,6 +247,7 @@ class StepSettings:
     fallback_hold_steps: int
     residuals: ResidualTolerance
     restore_mode: str = "torque"
+    restore_mu_safety: float = 1.0
 
 
 class ForceStep:
@@ -276,6 +280,7 @@ class ForceStep:
         self.tau_slack = s.residuals.rel * np.maximum(1.0, np.maximum(np.abs(self.clip_lo), np.abs(self.clip_hi)))
         self.rel = s.residuals.rel
         self.restore_mode = s.restore_mode
+        self.restore_mu_safety = s.restore_mu_safety
         self.minus_BT = -np.ascontiguousarray(s.actuation)  # u_g = -E tau_g (E = B^T without couplings)
         self.gravity_compensation = s.gravity_compensation
         self.fallback_hold_steps = s.fallback_hold_steps
@@ -456,8 +461,9 @@ class ForceStep:
     def torque_restore(self, fp, x, u, G, H, w_restore):
         """Adds the restoring wrench as torque: ``x_r = H^T y`` with ``G H^T y = w_restore`` (least
         norm; the wrenches finger torques produce, see :class:`StepSettings`), scaled by the
-        largest ``a`` in (0, 1] (halving) that keeps ``x + a x_r`` in the true cones (``mu``: the
-        regulator may use the ``mu_safety`` margin the optimum keeps) and
+        largest ``a`` in (0, 1] (halving) that keeps ``x + a x_r`` in the cones ``mu /
+        restore_mu_safety`` (1 by default: the true cones, the regulator may use the ``mu_safety``
+        margin the optimum keeps) and
         ``u + a H x_r`` within the torque limits. Returns (x, u, applied restoring wrench, a)."""
         HT = H.T
         A = G @ HT  # (6, q): the wrench finger torques make
@@ -472,7 +478,7 @@ class ForceStep:
             y = np.linalg.lstsq(A, w_restore, rcond=1e-6)[0]
         x_r = HT @ y
         du = H @ x_r
-        mu_true = fp.mu_design * fp.mu_safety
+        mu_true = fp.mu_design * (fp.mu_safety / self.restore_mu_safety)
         a = 1.0
         for _ in range(8):
             xa = x + a * x_r

@@ -112,3 +112,27 @@ def test_robust_without_contact_parameters_names_the_option(paper_scene):
     # contacts given, no scene graph: the compliance has no proximity properties to read
     with pytest.raises(ModelError, match="robust: .*k_normal"):
         _controller(gs, contacts=grasp, scene_graph=None, robust=True)
+
+
+def test_closed_loop_cone_ratios_after_the_onset():
+    """Under SAP (paper hand, 0.5 s): with the restoring force kept in the design cones + 5 %, every
+    simulated contact force is within 1.05 x the design mu from 0.2 s on (after the onset
+    transient), with the robust option on; the default regulation (true cones) goes beyond it."""
+    from drake_grasp.simulation import simulate
+
+    def worst_after(log, t0=0.2):
+        return float(np.nan_to_num(log.cone_ratio)[log.times >= t0].max())
+
+    safe = simulate("paper_hand", duration=0.5, controller=dict(robust=True, regulation_mu_safety=1.5 / 1.05))
+    default = simulate("paper_hand", duration=0.5)
+    mu_d = float(safe.mu_design.max())
+    assert safe.summary()["held"] and set(safe.summary()["status_counts"]) == {"ok"}
+    assert worst_after(safe) <= 1.05 * mu_d
+    assert worst_after(default) > 1.05 * mu_d  # the regulator used the true cones' margin
+    assert safe.summary()["max_drift_m"] < 1e-4
+
+
+@pytest.mark.parametrize("value", [0.5, 2.0, float("nan"), "a"])
+def test_bad_regulation_mu_safety(paper_scene, value):
+    with pytest.raises(GraspInputError, match="regulation_mu_safety"):
+        _controller(paper_scene, regulation_mu_safety=value)
