@@ -1,8 +1,9 @@
 """The README's speed table, written from a benchmark results file.
 
     python benchmarks/table.py [benchmarks/results.json] [--shadow benchmarks/shadow_results.json]
+        [--skipping benchmarks/skipping_results.json]
 
-Prints a Markdown table of the headline keys of ``run.py`` (and ``shadow.py``), each with what
+Prints a Markdown table of the headline keys of ``run.py`` (and ``shadow.py``, ``skipping.py``), each with what
 it measures; paste it into the README's Speed section. Keys missing from the file are skipped.
 """
 
@@ -37,6 +38,17 @@ SHADOW_ROWS = (
     (("shadow_plant_only_rtf",), "", "the Shadow plant alone holding the grasp's first command"),
 )
 
+SKIPPING_ROWS = (
+    (("controller", "step_skip_ms_median"), "ms", "controller step, `solve_skipping=True` (paper hand, whole update)"),
+    (("controller", "step_every_ms_median"), "ms", "  its twin solving every step, same inputs, same run"),
+    (("controller", "kept_fraction"), "", "  steps that kept the previous optimum"),
+    (("controller", "max_force_dev_N"), "N", "  largest force difference from the twin (tolerance 0.05 N)"),
+    (("ratio_step_over_raw",), "×", "skipping step over a raw Clarabel solve, same run (target <= 1)"),
+    (("ratio_cvxpy_over_step",), "×", "cvxpy (reduced form) over the skipping step (target >= 12)"),
+    (("ratio_skipper_path_over_raw",), "×", "  the skipper's own path (G/H + certificate or solve) over raw Clarabel"),
+    (("controller", "ratio_robust_over_plain_step"), "×", "controller step with `robust=True` over the plain one"),
+)
+
 
 def _get(data: dict, path):
     for key in path:
@@ -65,6 +77,7 @@ def main(argv=None) -> str:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("results", nargs="?", default=str(HERE / "results.json"))
     ap.add_argument("--shadow", default=str(HERE / "shadow_results.json"))
+    ap.add_argument("--skipping", default=str(HERE / "skipping_results.json"))
     args = ap.parse_args(argv)
     res = json.loads(Path(args.results).read_text())
     m = res.get("machine", {})
@@ -74,6 +87,9 @@ def main(argv=None) -> str:
     shadow = Path(args.shadow)
     if shadow.is_file():
         lines += table(json.loads(shadow.read_text()), SHADOW_ROWS)
+    skipping = Path(args.skipping)
+    if skipping.is_file():
+        lines += table(json.loads(skipping.read_text()), SKIPPING_ROWS)
     text = "\n".join(lines)
     print(text)
     return text
