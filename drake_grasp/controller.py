@@ -151,9 +151,11 @@ class WholeHandGraspController(LeafSystem):
         regulation_integral: the integral term (triple pole, the default); False: PD (double pole).
         regulation_mode: "torque" or "wrench" (:class:`~drake_grasp.force_step.StepSettings`).
         regulation_mu_safety: the "torque" restoring force keeps the commanded forces inside the
-            cones ``mu / regulation_mu_safety``: 1 (the default) lets it use the whole margin
-            ``mu_safety`` leaves (the true cones); ``mu_safety / 1.05`` keeps it within the design
-            cones + 5 % (cone-safe, at the cost of restoring authority: see ``docs/compliance.md``).
+            cones ``mu / regulation_mu_safety``: 1 lets it use the whole margin ``mu_safety``
+            leaves (the true cones); ``mu_safety / 1.05`` keeps it within the design cones + 5 %
+            (cone-safe, at the cost of restoring authority: see ``docs/compliance.md``). None (the
+            default): 1, or ``mu_safety / 1.05`` with ``robust`` (whose point is that the real
+            forces stay in the design cones).
         regulation_settle_time: the desired pose follows the object for this long after the first
             update (the contacts take the weight), then holds [s].
         solve_skipping: solve less (issue 15): None/False solves Problem 6 every step; True or a
@@ -194,7 +196,7 @@ class WholeHandGraspController(LeafSystem):
                  lost_tolerance=(5e-3, 0.25), tracking_period: float = 0.01, tracking_distances=(1e-7, 2e-6),
                  residual_tolerance: float = 1e-4, regulation_integral: bool = True,
                  regulation_mode: str = "torque", regulation_settle_time: float = 0.05,
-                 solve_skipping=None, robust=None, regulation_mu_safety: float = 1.0):
+                 solve_skipping=None, robust=None, regulation_mu_safety: float | None = None):
         super().__init__()
         if not isinstance(plant, MultibodyPlant) or not plant.is_finalized():
             raise ModelError("plant must be a finalized MultibodyPlant")
@@ -256,9 +258,10 @@ class WholeHandGraspController(LeafSystem):
         self.solver_options, self.closure = plan.solver_options, plan.closure
         self.programs, self.problem_order = plan.programs, plan.problem_order
         self.problem, self.mu = self.problem_order[0], np.array(grasp.mu)
+        self.regulation_mu_safety = self._restore_mu_safety(regulation_mu_safety, self._plan_args["robust"])
         self._settings = StepSettings(plant, self._context, self.object_body, self.tau_min, self.tau_max,
                                       self.actuation, self.gravity_compensation, self.fallback_hold_steps, residuals,
-                                      regulation_mode, self._restore_mu_safety(regulation_mu_safety))
+                                      regulation_mode, self.regulation_mu_safety)
         self._plans = ContactPlans(self._settings, self.tracker, self._plan_args, ForceStep(self._settings, plan))
         self._nominal_set = ContactSet(self.contacts)
         self.regulator = setup.make_regulator(plant, self.object_body, self._context, regulation_bandwidth,
@@ -289,7 +292,9 @@ class WholeHandGraspController(LeafSystem):
         self.DeclarePeriodicUnrestrictedUpdateEvent(period_sec=self.period, offset_sec=0.0, update=self._update)
         self.DeclareInitializationUnrestrictedUpdateEvent(update=self._update)
 
-    def _restore_mu_safety(self, value) -> float:
+    def _restore_mu_safety(self, value, robust) -> float:
+        if value is None:
+            return 1.0 if robust is None else max(1.0, self.mu_safety / 1.05)
         value = setup.check_number("regulation_mu_safety", value, allow_zero=False)
         if value < 1.0 or value > self.mu_safety:
             raise GraspInputError(f"regulation_mu_safety must be in [1, mu_safety = {self.mu_safety:g}] (between the "

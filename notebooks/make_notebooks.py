@@ -763,14 +763,14 @@ for kq in (0.0, 1.0, 10.0):
 step on the compliance the plant's own contact parameters give. Under SAP the simulated cone ratios are set by things
 the static model does not hold: the onset transient (SAP's stiff regularized stiction at first contact puts the
 link-1 contacts on their true cone; no torque fits the design cones in that regime) and the pose regulation, whose
-restoring force may use the `mu_safety` margin (`regulation_mu_safety=mu_safety/1.05` keeps it within the design
-cones + 5 %). The plot shows each run's worst contact over time against the design mu and the 5 % band;
+restoring force may use the `mu_safety` margin (`regulation_mu_safety=mu_safety/1.05`, the default with `robust`,
+keeps it within the design cones + 5 %). The plot shows each run's worst contact over time against the design mu and the 5 % band;
 `docs/compliance.md` has the full table (`benchmarks/robust_closed_loop.py`).""",
     """runs = {
     "Problem 6": {},
-    "robust (k_t = k_n)": {"robust": {"tangential_ratio": 1.0}},
+    "robust, restore in the true cones": {"robust": {"tangential_ratio": 1.0}, "regulation_mu_safety": 1.0},
     "Problem 6, no regulation": {"regulation_bandwidth": None},
-    "robust, restore in design cones + 5 %": {"robust": {"tangential_ratio": 1.0}, "regulation_mu_safety": 1.5 / 1.05},
+    "robust (restore in the design cones + 5 %)": {"robust": {"tangential_ratio": 1.0}},
 }
 fig, ax = plt.subplots(figsize=(7, 3.4))
 for name, ctrl in runs.items():

@@ -115,21 +115,28 @@ def test_robust_without_contact_parameters_names_the_option(paper_scene):
 
 
 def test_closed_loop_cone_ratios_after_the_onset():
-    """Under SAP (paper hand, 0.5 s): with the restoring force kept in the design cones + 5 %, every
-    simulated contact force is within 1.05 x the design mu from 0.2 s on (after the onset
-    transient), with the robust option on; the default regulation (true cones) goes beyond it."""
+    """Under SAP (paper hand, 0.5 s): with the robust option (whose restoring force then stays in the
+    design cones + 5 %), every simulated contact force is within 1.05 x the design mu from 0.2 s on
+    (after the onset transient); the plain controller's regulation (true cones) goes beyond it."""
     from drake_grasp.simulation import simulate
 
     def worst_after(log, t0=0.2):
         return float(np.nan_to_num(log.cone_ratio)[log.times >= t0].max())
 
-    safe = simulate("paper_hand", duration=0.5, controller=dict(robust=True, regulation_mu_safety=1.5 / 1.05))
+    safe = simulate("paper_hand", duration=0.5, controller=dict(robust=True))
     default = simulate("paper_hand", duration=0.5)
     mu_d = float(safe.mu_design.max())
     assert safe.summary()["held"] and set(safe.summary()["status_counts"]) == {"ok"}
     assert worst_after(safe) <= 1.05 * mu_d
     assert worst_after(default) > 1.05 * mu_d  # the regulator used the true cones' margin
     assert safe.summary()["max_drift_m"] < 1e-4
+
+
+def test_robust_keeps_the_restoring_force_in_the_design_cones(paper_scene):
+    gs = paper_scene
+    assert _controller(gs, robust=True).regulation_mu_safety == pytest.approx(1.5 / 1.05)
+    assert _controller(gs).regulation_mu_safety == 1.0
+    assert _controller(gs, robust=True, regulation_mu_safety=1.0).regulation_mu_safety == 1.0
 
 
 @pytest.mark.parametrize("value", [0.5, 2.0, float("nan"), "a"])
