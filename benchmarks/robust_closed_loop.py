@@ -31,7 +31,7 @@ from drake_grasp.simulation import simulate
 RATIOS = (None, 1.0, 0.3, 0.1, 3.0)  # None: the paper's Problem 6
 # How the pose regulation's restoring force may use the cones: the true ones (the default), the design
 # cones + 5 % (regulation_mu_safety = mu_safety / 1.05), or no regulation at all.
-REGULATION = {"true cones": {}, "design cones + 5 %": {"regulation_mu_safety": 1.5 / 1.05},
+REGULATION = {"true cones": {"regulation_mu_safety": 1.0}, "design cones + 5 %": {"regulation_mu_safety": 1.5 / 1.05},
               "off": {"regulation_bandwidth": None}}
 
 
