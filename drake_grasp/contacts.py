@@ -186,22 +186,38 @@ def find_contacts(
     """
     object_body = resolve_body(plant, object_body)
     plant_context = plant_context_of(plant, context)
-    query = _query_object(plant, plant_context)
-    inspector = query.inspector()
+    return _contacts_from_query(plant, plant_context, _query_object(plant, plant_context), object_body,
+                                float(distance_tol), stacklevel=3)
+
+
+def _geometry_layout(plant: MultibodyPlant, object_body):
+    """``(hand_ids, object_ids, welded)``: hand GeometryId -> (body index, k-th geometry of the body),
+    object GeometryId -> its rank on the object body, and the bodies welded to the world. The pairs
+    are asked in the order of ``hand_ids`` then ``object_ids``."""
     object_ids = {gid: k for k, gid in enumerate(plant.GetCollisionGeometriesForBody(object_body))}
     hand_ids = {}
     for b in _hand_bodies(plant, object_body):
         for k, gid in enumerate(plant.GetCollisionGeometriesForBody(plant.get_body(BodyIndex(b)))):
             hand_ids[gid] = (b, k)
     welded = {int(b.index()) for b in plant.GetBodiesWeldedTo(plant.world_body())}
+    return hand_ids, object_ids, welded
+
+
+def _contacts_from_query(plant, plant_context, query, object_body, distance_tol: float, *, stacklevel: int = 2,
+                         layout=None) -> list[Contact]:
+    """:func:`find_contacts` with the QueryObject given (e.g. a controller's live ``geometry_query``
+    input, instead of a copy fixed into ``plant_context``'s port); body poses from ``plant_context``.
+    ``layout``: :func:`_geometry_layout` of the plant, if the caller keeps it."""
+    inspector = query.inspector()
+    hand_ids, object_ids, welded = layout if layout is not None else _geometry_layout(plant, object_body)
     found = []
     # Per (hand, object) pair: the all-pairs query visits hand-hand pairs too, and Drake's
     # capsule-capsule distance can hang on a real hand (drake_grasp.proximity).
-    pairs, skipped = hand_object_distances(query, hand_ids, object_ids, max_distance=float(distance_tol))
+    pairs, skipped = hand_object_distances(query, hand_ids, object_ids, max_distance=distance_tol)
     if skipped:
         warnings.warn(f"find_contacts: Drake cannot compute the signed distance of {len(skipped)} hand-object "
                       f"pair(s), skipped: {[(inspector.GetName(h), inspector.GetName(o)) for h, o, _ in skipped]}",
-                      stacklevel=2)
+                      stacklevel=stacklevel)
     for pd in pairs:
         obj_id, hand_id, n_W, p_WC = pd.object_id, pd.hand_id, pd.n_W, pd.p_WCo
         if not np.all(np.isfinite(n_W)):

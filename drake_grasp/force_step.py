@@ -406,12 +406,10 @@ class ContactPlans:
     def track(self, query, x_state, contact_set):
         """The next contact set from a QueryObject at ``x_state`` (None: unchanged or no answer)."""
         self.plant.SetPositionsAndVelocities(self.context, x_state)
-        self.plant.get_geometry_query_input_port().FixValue(self.context, query)
-        try:
-            found = self.tracker.find(self.context)
+        try:  # the query itself, not a copy fixed into the context (copying one costs ~1.5-3 ms)
+            return self.tracker.track(query, self.context, contact_set)
         except (RuntimeError, ValueError, ModelError):
             return None
-        return self.tracker.next_set(contact_set, found)
 
     def step_for(self, contact_set) -> ForceStep:
         """The ForceStep of ``contact_set`` (a :class:`~drake_grasp.tracking.ContactSet`), its plan

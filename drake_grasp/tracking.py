@@ -12,15 +12,25 @@ distance is at most ``drop_distance``; a new pair joins when it is at most ``add
 named by its hand body (``body[k]`` when a body has several), as :func:`find_contacts` names
 it; a set with the same names is the same set (its body-fixed points are kept), so the
 programs are rebuilt only when a name joins or leaves.
+
+The controller's path (:meth:`ContactTracker.track`) asks the controller's live QueryObject
+for each pair's signed distance only and derives the names from those; the full
+:class:`~drake_grasp.contacts.Contact` objects (witness points, frames, body-fixed points) are
+made only when the set changes. Same pairs, same order, same hysteresis as
+:meth:`~ContactTracker.find` + :meth:`~ContactTracker.next_set` (tested), at a fraction of
+the cost: on the Shadow hand the signed distances of its 22 hand–object pairs take ~35 µs in
+Drake, the Contact objects ~2 ms in Python (``benchmarks/shadow.py``).
 """
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 from pydrake.multibody.plant import MultibodyPlant
+from pydrake.multibody.tree import BodyIndex
 
-from drake_grasp.contacts import find_contacts
+from drake_grasp.contacts import _contacts_from_query, _geometry_layout, find_contacts
 from drake_grasp.errors import GraspInputError
 
 __all__ = ["ContactSet", "ContactTracker"]
@@ -80,6 +90,62 @@ class ContactTracker:
         if self.add_distance > self.drop_distance:
             raise GraspInputError(f"tracking add_distance ({self.add_distance}) must be <= drop_distance "
                                   f"({self.drop_distance}) [m]")
+
+    def _pairs(self):
+        """The hand-object geometry pairs in the order :func:`find_contacts` asks them, each with its
+        sort key and body; made once (the plant's geometry does not change)."""
+        layout = self.__dict__.get("_layout")
+        if layout is None:
+            hand_ids, object_ids, welded = _geometry_layout(self.plant, self.object_body)
+            names = {b: self.plant.get_body(BodyIndex(b)).name() for b, _ in hand_ids.values()}
+            pairs = tuple((h, o, (0 if b in welded else 1, b, k, rank), b)
+                          for h, (b, k) in hand_ids.items() for o, rank in object_ids.items())
+            layout = ((hand_ids, object_ids, welded), pairs, names)
+            object.__setattr__(self, "_layout", layout)  # a memo of the plant, not tracking state
+        return layout
+
+    def track(self, query, plant_context, current: ContactSet) -> ContactSet | None:
+        """:meth:`next_set` of :meth:`find`'s contacts, from a QueryObject (e.g. a controller's live
+        ``geometry_query`` input) at the positions of ``plant_context`` (a plant context; its geometry
+        port is not read). Contacts are made only when the set changes; None when it does not.
+
+        Raises:
+            ModelError: as :func:`~drake_grasp.contacts.find_contacts` (a pair within the drop
+                distance with no normal); a pair Drake cannot answer warns as there.
+        """
+        layout, pairs, body_names = self._pairs()
+        drop = float(self.drop_distance)
+        near = []
+        for h, o, key, b in pairs:
+            try:
+                d = query.ComputeSignedDistancePairClosestPoints(h, o)
+            except RuntimeError:
+                # a pair Drake rejects in this order: find_contacts' own path (the retry with the
+                # geometries swapped, the warning when that fails too)
+                return self._next_from_contacts(query, plant_context, current, layout)
+            if d.distance <= drop:
+                if not math.isfinite(sum(d.nhat_BA_W)):  # no normal: its fallback, or its error
+                    return self._next_from_contacts(query, plant_context, current, layout)
+                near.append((key, b, d.distance))
+        near.sort(key=lambda item: item[0])
+        counts: dict[int, int] = {}
+        for _, b, _ in near:
+            counts[b] = counts.get(b, 0) + 1
+        seen: dict[int, int] = {}
+        keep, add, chosen = current.key, self.add_distance, set()
+        for _, b, distance in near:
+            seen[b] = seen.get(b, 0) + 1
+            name = body_names[b] if counts[b] == 1 else f"{body_names[b]}[{seen[b]}]"
+            if name in keep or distance <= add:
+                chosen.add(name)
+        if chosen == keep:
+            return None
+        return self._next_from_contacts(query, plant_context, current, layout)
+
+    def _next_from_contacts(self, query, plant_context, current, layout):
+        found = _contacts_from_query(self.plant, plant_context, query, self.object_body, float(self.drop_distance),
+                                     stacklevel=4, layout=layout)
+        return self.next_set(current, found)
 
     def find(self, plant_context) -> list:
         """Contacts within ``drop_distance`` at ``plant_context`` (whose geometry port holds a query)."""

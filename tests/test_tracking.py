@@ -72,3 +72,31 @@ def test_hysteresis(setup):
     assert tracker.next_set(nominal, found) is None  # within the drop distance: kept
     without_palm = ContactSet([c for c in grasp.contacts if c.name != "palm"])
     assert tracker.next_set(without_palm, found) is None  # beyond the add distance: does not join
+
+
+def test_track_from_the_query_equals_find_and_next_set(setup):
+    """The controller's path (distances only, contacts made on a change) gives the same sets and
+    the same contacts as find + next_set, over random hand and object displacements."""
+    scene, grasp = setup
+    tracker = ContactTracker(scene.plant, scene.object_body, add_distance=1e-7, drop_distance=2e-6)
+    rng = np.random.default_rng(3)
+    sets, changes = [ContactSet(grasp.contacts)], 0
+    for _ in range(40):
+        _, plant_context = _plant_context(scene, dz=rng.choice([0.0, 3e-4, -1e-4]), dx=rng.choice([0.0, 2e-4]))
+        q = scene.plant.GetPositions(plant_context)
+        q[:8] += rng.normal(0.0, 1e-3, 8) * (rng.random(8) < 0.3)
+        scene.plant.SetPositions(plant_context, q)
+        current = sets[rng.integers(len(sets))]
+        expected = tracker.next_set(current, tracker.find(plant_context))
+        query = scene.plant.get_geometry_query_input_port().Eval(plant_context)
+        got = tracker.track(query, plant_context, current)
+        assert (got is None) == (expected is None)
+        if expected is not None:
+            changes += 1
+            sets.append(got)
+            assert got.names == expected.names
+            for a, b in zip(got.contacts, expected.contacts, strict=True):
+                for field in ("name", "body_index", "p_WC", "n_W", "R_WC", "p_BC", "n_B", "p_OC", "R_OC", "distance",
+                              "mu", "hand_geometry", "object_geometry"):
+                    np.testing.assert_array_equal(getattr(a, field), getattr(b, field))
+    assert changes >= 5  # the comparison saw set changes, not only unchanged sets
