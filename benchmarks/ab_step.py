@@ -77,7 +77,7 @@ def main(argv=None) -> dict:
         for name, ctrl in (("new", ctrl_new), ("old", ctrl_old)):
             c = ctrl.CreateDefaultContext()
             f, out = _step_fn(ctrl, c)
-            runs[name] = dict(ctrl=ctrl, context=c, step=f, out=out, times=[], x=[])
+            runs[name] = dict(ctrl=ctrl, context=c, step=f, out=out, times=[], x=[], parts=[])
         for k in range(args.steps):
             for name in (("new", "old") if k % 2 == 0 else ("old", "new")):
                 r = runs[name]
@@ -86,11 +86,21 @@ def main(argv=None) -> dict:
                 t0 = time.perf_counter()
                 r["step"]()
                 r["times"].append(time.perf_counter() - t0)
-                r["x"].append(np.array(r["ctrl"].get_diagnostics_output_port().Eval(r["out"]).x))
+                diag = r["ctrl"].get_diagnostics_output_port().Eval(r["out"])
+                r["x"].append(np.array(diag.x))
+                r["parts"].append((diag.kinematics_time, diag.subspace_time, diag.solve_time))
         med = {name: float(np.median(r["times"][args.warmup:])) * 1e3 for name, r in runs.items()}
+        # The step's own timers (kinematics, basis, update + solve) and the rest of the update.
+        parts = {}
+        for name, r in runs.items():
+            p = np.array(r["parts"][args.warmup:]) * 1e3
+            kin, sub, solve = (float(np.median(p[:, k])) for k in range(3))
+            rest = float(np.median(np.array(r["times"][args.warmup:]) * 1e3 - p.sum(axis=1)))
+            parts[name] = {"kinematics_ms": kin, "basis_ms": sub, "solve_ms": solve, "rest_ms": rest}
         dx = float(np.max(np.abs(np.array(runs["new"]["x"]) - np.array(runs["old"]["x"]))))
         result = {"old_rev": args.old, "steps": args.steps, "warmup": args.warmup,
-                  "step_ms_median": med, "ratio_new_over_old": med["new"] / med["old"], "max_abs_dx_N": dx}
+                  "step_ms_median": med, "ratio_new_over_old": med["new"] / med["old"], "max_abs_dx_N": dx,
+                  "parts_ms_median": parts}
     print(json.dumps(result, indent=2))
     if args.out:
         Path(args.out).write_text(json.dumps(result, indent=2) + "\n")
