@@ -38,6 +38,7 @@ from drake_grasp.errors import GraspInputError, ModelError
 from drake_grasp.grasp import GraspModel, weight_wrench_map
 from drake_grasp.kinematics import ContactKinematics
 from drake_grasp.programs import ForceProgram, ReducedForceProgram
+from drake_grasp.regulation import restore_by_torque
 from drake_grasp.solvers import solver_preset
 from drake_grasp.subspaces import decompose
 
@@ -358,30 +359,7 @@ class ForceStep:
         largest ``a`` in (0, 1] (halving) that keeps ``x + a x_r`` in the true cones (``mu``: the
         regulator may use the ``mu_safety`` margin the optimum keeps) and
         ``u + a H x_r`` within the torque limits. Returns (x, u, applied restoring wrench, a)."""
-        HT = H.T
-        A = G @ HT  # (6, q): the wrench finger torques make
-        AAT = A @ A.T
-        try:  # the least-norm y = A^T (A A^T)^{-1} w: one 6x6 Cholesky instead of an SVD each step
-            L = np.linalg.cholesky(AAT)
-            d = L.diagonal()
-            if d.min() <= 1e-6 * d.max():
-                raise np.linalg.LinAlgError("A A^T is nearly singular")
-            y = A.T @ np.linalg.solve(L.T, np.linalg.solve(L, w_restore))
-        except np.linalg.LinAlgError:  # some wrench directions no torque makes: least squares
-            y = np.linalg.lstsq(A, w_restore, rcond=1e-6)[0]
-        x_r = HT @ y
-        du = H @ x_r
-        mu_true = fp.mu_design * fp.mu_safety
-        a = 1.0
-        for _ in range(8):
-            xa = x + a * x_r
-            xt = xa.reshape(-1, 3)
-            ua = u + a * du
-            if (mu_true * xt[:, 2] - np.hypot(xt[:, 0], xt[:, 1])).min() >= 0 and \
-                    (ua <= self.clip_hi).all() and (ua >= self.clip_lo).all():
-                return xa, ua, a * (G @ x_r), a
-            a *= 0.5
-        return x, u, np.zeros(6), 0.0
+        return restore_by_torque(x, u, G, H, w_restore, fp.mu_design * fp.mu_safety, self.clip_lo, self.clip_hi)
 
 
 class ContactPlans:

@@ -41,10 +41,12 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
+from scipy.linalg import lapack
 
 from drake_grasp.errors import GraspInputError
 
-__all__ = ["REGULATOR_STATE_SIZE", "ImpedanceGains", "ObjectImpedance", "impedance_gains", "rotation_error"]
+__all__ = ["REGULATOR_STATE_SIZE", "ImpedanceGains", "ObjectImpedance", "impedance_gains", "restore_by_torque",
+           "rotation_error"]
 
 # The regulator's memory in a controller Context: [updates so far (capped), p_des (3), quat_des (4), ∫e_p (3),
 # ∫e_R (3)].
@@ -195,3 +197,71 @@ class ObjectImpedance:
         torque = _clamp3([-g.kr * r[k] - g.dr * w[k] - g.ki_r * m[11 + k] for k in range(3)], g.max_torque)
         return np.array(torque + force), np.array(m), math.sqrt(e[0] ** 2 + e[1] ** 2 + e[2] ** 2), \
             math.sqrt(r[0] ** 2 + r[1] ** 2 + r[2] ** 2)
+
+
+_HALVINGS = 2.0 ** -np.arange(8)  # the scales a = 1, 1/2, ..., 1/128 tried by restore_by_torque
+_GELSD_WORK: dict = {}  # (rows, cols) -> dgelsd's work sizes
+
+
+def _least_squares(A: np.ndarray, b: np.ndarray, rcond: float) -> np.ndarray:
+    """``np.linalg.lstsq(A, b, rcond)[0]`` through LAPACK's dgelsd directly (the same routine,
+    without numpy's wrapper: ~10 µs instead of ~18 µs at 6 x 20)."""
+    m, n = A.shape
+    work = _GELSD_WORK.get((m, n))
+    if work is None:
+        lwork, iwork, info = lapack.dgelsd_lwork(m, n, 1, rcond)
+        work = _GELSD_WORK[(m, n)] = (int(lwork), int(iwork)) if info == 0 else None
+    if work is None or not np.isfinite(A).all():
+        return np.linalg.lstsq(A, b, rcond=rcond)[0]
+    rhs = np.zeros(max(m, n))
+    rhs[:m] = b
+    x, _, _, info = lapack.dgelsd(A, rhs, work[0], work[1], rcond)
+    if info != 0:  # the SVD did not converge: numpy's own path (and its error)
+        return np.linalg.lstsq(A, b, rcond=rcond)[0]
+    return x[:n]
+
+
+def restore_by_torque(x, u, G, H, w_restore, mu, lo, hi):
+    """The regulator's restoring wrench added as finger torque (the controller's "torque" mode).
+
+    ``x_r = H^T y`` with ``G H^T y = w_restore`` (least norm: ``y = A^T (A A^T)^{-1} w_restore``,
+    ``A = G H^T``, by a 6x6 Cholesky; least squares with ``rcond = 1e-6`` when ``A A^T`` is
+    singular or its Cholesky pivots spread beyond 1e6, e.g. a passive palm), scaled by the largest
+    ``a`` of 1, 1/2, ..., 1/128 that keeps ``x + a x_r`` in the cones ``mu n >= |f_t|`` and
+    ``u + a H x_r`` within ``[lo, hi]``.
+
+    Args:
+        x: (3n,) contact forces [N] (hand on object, contact frames); u: (nu,) command [N·m].
+        G: (6, 3n) grasp map; H: (nu, 3n); w_restore: (6,) ``[torque; force]`` in W.
+        mu: friction coefficient(s) of the cones (scalar or (n,)); lo, hi: (nu,) finite limits [N·m].
+
+    Returns:
+        ``(x + a x_r, u + a H x_r, a G x_r, a)``, or ``(x, u, 0, 0.0)`` when no scale fits.
+    """
+    HT = H.T
+    A = G @ HT  # (6, q): the wrench finger torques make
+    L, info = lapack.dpotrf(A @ A.T, lower=1, clean=1)
+    d = L.diagonal()
+    if info == 0 and not d.min() <= 1e-6 * d.max():
+        y = A.T @ lapack.dpotrs(L, w_restore, lower=1)[0]
+    else:  # some wrench directions no torque makes: least squares
+        y = _least_squares(A, w_restore, 1e-6)
+    x_r = HT @ y
+    du = H @ x_r
+    # a = 1 first (one candidate); else the other seven at once, the same products and sums as one
+    # at a time, so the one chosen is the one a halving loop would choose.
+    xa = x + x_r
+    ua = u + du
+    if (mu * xa[2::3] >= np.hypot(xa[0::3], xa[1::3])).all() and (ua <= hi).all() and (ua >= lo).all():
+        return xa, ua, G @ x_r, 1.0
+    h = _HALVINGS[1:, None]
+    xa = x + h * x_r
+    ua = u + h * du
+    fits = np.logical_and.reduce(mu * xa[:, 2::3] >= np.hypot(xa[:, 0::3], xa[:, 1::3]), axis=1)
+    fits &= np.logical_and.reduce(ua <= hi, axis=1)
+    fits &= np.logical_and.reduce(ua >= lo, axis=1)
+    if not fits.any():
+        return x, u, np.zeros(6), 0.0
+    k = int(fits.argmax())
+    a = float(h[k, 0])
+    return xa[k], ua[k], a * (G @ x_r), a

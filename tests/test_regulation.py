@@ -4,7 +4,13 @@ import numpy as np
 import pytest
 
 from drake_grasp.errors import GraspInputError
-from drake_grasp.regulation import REGULATOR_STATE_SIZE, ObjectImpedance, impedance_gains, rotation_error
+from drake_grasp.regulation import (
+    REGULATOR_STATE_SIZE,
+    ObjectImpedance,
+    impedance_gains,
+    restore_by_torque,
+    rotation_error,
+)
 
 M, J, W = 0.5, 5e-4, 100.0
 
@@ -91,3 +97,47 @@ def test_commanded_pose():
     w, memory, e_p, _ = imp(_state(), memory, desired)
     assert e_p == pytest.approx(0.01) and w[5] > 0
     np.testing.assert_array_equal(memory[1:4], desired[:3])
+
+
+def _restore_reference(x, u, G, H, w, mu, lo, hi):
+    """The restoring step as first written: numpy's Cholesky / lstsq and a halving loop."""
+    A = G @ H.T
+    try:
+        L = np.linalg.cholesky(A @ A.T)
+        d = L.diagonal()
+        if d.min() <= 1e-6 * d.max():
+            raise np.linalg.LinAlgError("nearly singular")
+        y = A.T @ np.linalg.solve(L.T, np.linalg.solve(L, w))
+    except np.linalg.LinAlgError:
+        y = np.linalg.lstsq(A, w, rcond=1e-6)[0]
+    x_r = H.T @ y
+    a = 1.0
+    for _ in range(8):
+        xa, ua = x + a * x_r, u + a * (H @ x_r)
+        if (mu * xa[2::3] - np.hypot(xa[0::3], xa[1::3])).min() >= 0 and (ua <= hi).all() and (ua >= lo).all():
+            return xa, ua, a * (G @ x_r), a
+        a *= 0.5
+    return x, u, np.zeros(6), 0.0
+
+
+@pytest.mark.parametrize("rank", [6, 5])
+def test_restore_by_torque_matches_the_halving_loop(rank):
+    """Same scale as the loop (every candidate a = 1 ... 1/128, and none), forces to rounding; a
+    rank-deficient A = G H^T (a passive palm) takes the least-squares path."""
+    rng = np.random.default_rng(rank)
+    n, nu, scales = 9, 8, set()
+    for _ in range(300):
+        G = rng.normal(size=(6, 3 * n))
+        H = rng.normal(size=(nu, 3 * n))
+        if rank < 6:
+            G[5] = G[4]  # two rows alike: A A^T singular
+        x = np.tile([0.0, 0.0, 1.0], n) + rng.normal(0.0, 0.2, 3 * n) * np.tile([1.0, 1.0, 0.0], n)
+        u = rng.uniform(-0.5, 0.5, nu)
+        w = rng.normal(size=6) * 10.0 ** rng.uniform(-4, 0)
+        mu, lo, hi = np.full(n, 0.8), np.full(nu, -1.0), np.full(nu, 1.0)
+        got, ref = restore_by_torque(x, u, G, H, w, mu, lo, hi), _restore_reference(x, u, G, H, w, mu, lo, hi)
+        assert got[3] == ref[3]
+        scales.add(ref[3])
+        for a, b in zip(got[:3], ref[:3], strict=True):
+            np.testing.assert_allclose(a, b, rtol=1e-12, atol=1e-12)
+    assert {1.0, 0.0} <= scales and len(scales) >= 5  # the cases were exercised
