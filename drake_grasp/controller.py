@@ -313,14 +313,14 @@ class WholeHandGraspController(LeafSystem):
         # full: write every state entry (calc_update into any State); Drake's own update starts
         # from a copy of the Context's state, so the event writes only the entries that changed.
         t_start = time.perf_counter()
-        memory = context.get_discrete_state(self._memory_index).value()
-        step, failures, skips = int(memory[_STEP]) + 1, int(memory[_FAILURES]), int(memory[_SKIPS])
-        rebuilds, holds = int(memory[_REBUILDS]), [int(h) for h in memory[_HOLD0:]]
+        memory = [int(m) for m in context.get_discrete_state(self._memory_index).value().tolist()]
+        step, failures, skips = memory[_STEP] + 1, memory[_FAILURES], memory[_SKIPS]
+        rebuilds, holds = memory[_REBUILDS], memory[_HOLD0:]
         w = self._wrench_port.Eval(context) if self._wrench_port.HasValue(context) else None
         u_prev = context.get_discrete_state(self._u_index).value()
         x_state = self._state_port.Eval(context)
         reg_memory = context.get_discrete_state(self._regulator_index).value()
-        contact_set = context.get_abstract_state(self._set_i).get_value()
+        contact_set = set_read = context.get_abstract_state(self._set_i).get_value()
         grasp_set = context.get_abstract_state(self._grasp_set_i).get_value()
         tracked = self._query_port.HasValue(context)
         tracking_time = 0.0
@@ -352,14 +352,14 @@ class WholeHandGraspController(LeafSystem):
             np.array([step, failures, skips, rebuilds, *holds], dtype=float))
         state.get_mutable_discrete_state(self._regulator_index).SetFromVector(reg_memory)
         # (the State an unrestricted update gets starts as a copy of the Context's: write what changed)
-        if full or contact_set is not context.get_abstract_state(self._set_i).get_value():
+        if full or contact_set is not set_read:
             state.get_mutable_abstract_state(self._set_i).set_value(contact_set)
         if full or step == 1:
             state.get_mutable_abstract_state(self._grasp_set_i).set_value(grasp_set)
         diag.update(time=context.get_time(), tau=u, step=step, step_time=time.perf_counter() - t_start,
                     consecutive_failures=failures, primary_skips_left=skips, rebuilds=rebuilds,
                     tracking_time=tracking_time)
-        state.get_mutable_abstract_state(self._diag_index).set_value(GraspDiagnostics(**diag))
+        state.get_mutable_abstract_state(self._diag_index).set_value(GraspDiagnostics.from_fields(diag))
         return _SUCCEEDED
 
     def _control(self, x_state, w, desired, reg_memory, contact_set, skips, holds, u_prev, tracked, grasp_set):

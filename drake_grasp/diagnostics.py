@@ -28,7 +28,7 @@ Forces follow :mod:`drake_grasp.grasp` (x_i = (t1, t2, n), hand on object, n int
 from __future__ import annotations
 
 from collections.abc import Mapping
-from dataclasses import dataclass, field
+from dataclasses import MISSING, dataclass, field, fields
 from types import MappingProxyType
 
 import numpy as np
@@ -126,6 +126,28 @@ class GraspDiagnostics:
     tracking_time: float = 0.0
     restore_scale: float = 1.0
 
+    @classmethod
+    def from_fields(cls, values: Mapping) -> GraspDiagnostics:
+        """``GraspDiagnostics(**values)`` without the dataclass ``__init__`` (33 keyword arguments
+        set one by one cost more than the rest of the construction): the same object, the same
+        read-only arrays; the controller makes one each step this way.
+
+        Raises:
+            TypeError: a key that is not a field (as the constructor would).
+        """
+        unknown = values.keys() - _FIELD_NAMES
+        if unknown:
+            raise TypeError(f"GraspDiagnostics got unexpected fields {sorted(unknown)}")
+        obj = object.__new__(cls)
+        attrs = obj.__dict__
+        attrs.update(_DEFAULTS)
+        for name, factory in _FACTORIES:
+            if name not in values:
+                attrs[name] = factory()
+        attrs.update(values)
+        obj.__post_init__()
+        return obj
+
     def __post_init__(self):
         if isinstance(self.parts, dict):  # a LazyParts is read-only already
             for value in self.parts.values():
@@ -153,6 +175,11 @@ class GraspDiagnostics:
 
     def __copy__(self):
         return self
+
+
+_FIELD_NAMES = frozenset(f.name for f in fields(GraspDiagnostics))
+_DEFAULTS = {f.name: f.default for f in fields(GraspDiagnostics) if f.default is not MISSING}
+_FACTORIES = tuple((f.name, f.default_factory) for f in fields(GraspDiagnostics) if f.default_factory is not MISSING)
 
 
 class LazyParts(Mapping):

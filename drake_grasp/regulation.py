@@ -174,29 +174,30 @@ class ObjectImpedance:
 
 
     def __call__(self, x_state, memory, desired=None):
+        # Floats and lists throughout (the per-step path: no array temporaries); the pose is
+        # x_state[q_start : q_start + 7] = [quat; p], the velocities [w; v] are contiguous too.
         g = self.gains
         m = memory.tolist()
+        pose = x_state[self._q.start : self._p.stop].tolist()
         if m[0] == 0.0 or m[0] < self.settle_steps:  # the grasp's start: the desired pose follows
-            steps = m[0]
-            m = self.initial_memory(x_state).tolist()
-            m[0] = steps + 1.0
+            m = [m[0] + 1.0, *pose[4:], *pose[:4], 0.0, 0.0, 0.0, 0.0, 0.0, 0.0]  # as initial_memory
         if desired is not None:
             m[1:8] = desired[:7].tolist()
-        q = x_state[self._q].tolist()
-        p = x_state[self._p].tolist()
-        w = x_state[self._w].tolist()
-        v = x_state[self._v].tolist()
-        e = (p[0] - m[1], p[1] - m[2], p[2] - m[3])
-        r = _rotation_error(*q, *m[4:8])
+        w0, w1, w2, v0, v1, v2 = x_state[self._w.start : self._v.stop].tolist()
+        e0, e1, e2 = pose[4] - m[1], pose[5] - m[2], pose[6] - m[3]
+        r0, r1, r2 = _rotation_error(*pose[:4], *m[4:8])
         T = self.period
         if g.ki > 0:
-            m[8:11] = _clamp3([m[8 + k] + T * e[k] for k in range(3)], g.max_force / g.ki)
+            m[8:11] = _clamp3([m[8] + T * e0, m[9] + T * e1, m[10] + T * e2], g.max_force / g.ki)
         if g.ki_r > 0:
-            m[11:14] = _clamp3([m[11 + k] + T * r[k] for k in range(3)], g.max_torque / g.ki_r)
-        force = _clamp3([-g.kp * e[k] - g.dp * v[k] - g.ki * m[8 + k] for k in range(3)], g.max_force)
-        torque = _clamp3([-g.kr * r[k] - g.dr * w[k] - g.ki_r * m[11 + k] for k in range(3)], g.max_torque)
-        return np.array(torque + force), np.array(m), math.sqrt(e[0] ** 2 + e[1] ** 2 + e[2] ** 2), \
-            math.sqrt(r[0] ** 2 + r[1] ** 2 + r[2] ** 2)
+            m[11:14] = _clamp3([m[11] + T * r0, m[12] + T * r1, m[13] + T * r2], g.max_torque / g.ki_r)
+        kp, dp, ki, kr, dr, ki_r = g.kp, g.dp, g.ki, g.kr, g.dr, g.ki_r
+        force = _clamp3([-kp * e0 - dp * v0 - ki * m[8], -kp * e1 - dp * v1 - ki * m[9],
+                         -kp * e2 - dp * v2 - ki * m[10]], g.max_force)
+        torque = _clamp3([-kr * r0 - dr * w0 - ki_r * m[11], -kr * r1 - dr * w1 - ki_r * m[12],
+                          -kr * r2 - dr * w2 - ki_r * m[13]], g.max_torque)
+        return np.array(torque + force), np.array(m), math.sqrt(e0 ** 2 + e1 ** 2 + e2 ** 2), \
+            math.sqrt(r0 ** 2 + r1 ** 2 + r2 ** 2)
 
 
 _HALVINGS = 2.0 ** -np.arange(8)  # the scales a = 1, 1/2, ..., 1/128 tried by restore_by_torque
