@@ -7,6 +7,10 @@ one by one (A, B, A, B, ...): machine drift and load hit both alike. Reported: t
 of each and their ratio B/A, and the largest difference of their contact forces.
 
     python benchmarks/ab_step.py --old 3b449fe --steps 2000 [--out ab.json]
+
+``--loop SCENE`` instead runs whole closed loops (``simulate(SCENE, --duration)``) of the two
+revisions in turn, ``--repeats`` each (A, B, B, A, ...), and reports the medians of their
+real-time factors and their ratio (the revision must have ``simulate`` for that scene).
 """
 
 from __future__ import annotations
@@ -49,18 +53,46 @@ def _step_fn(ctrl, context):
     return lambda: ctrl.CalcForcedUnrestrictedUpdate(context, out.get_mutable_state()), out
 
 
+def _loop_ab(old_pkg, new_pkg, scene: str, duration: float, repeats: int) -> dict:
+    """Closed loops of the two revisions, interleaved: RTF medians and ratio, and the final drift of each."""
+    import logging
+
+    logging.getLogger("drake").setLevel(logging.ERROR)  # the hand models' parser warnings, each build
+    sims = {"new": new_pkg.simulation.simulate, "old": old_pkg.simulation.simulate}
+    rtf, drift = {"new": [], "old": []}, {}
+    for k in range(repeats):
+        for name in (("new", "old") if k % 2 == 0 else ("old", "new")):
+            summary = sims[name](scene, duration=duration).summary()
+            rtf[name].append(summary["real_time_factor"])
+            drift[name] = summary["max_drift_m"]
+    med = {name: float(np.median(v)) for name, v in rtf.items()}
+    return {"scene": scene, "duration_s": duration, "repeats": repeats, "rtf_median": med, "rtf_runs": rtf,
+            "ratio_new_over_old": med["new"] / med["old"], "max_drift_m": drift}
+
+
 def main(argv=None) -> dict:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--old", default="HEAD~1", help="the earlier revision (default %(default)s)")
     ap.add_argument("--steps", type=int, default=2000)
     ap.add_argument("--warmup", type=int, default=100)
     ap.add_argument("--out", default=None, help="write the result as JSON here")
+    ap.add_argument("--loop", default=None, metavar="SCENE", help="closed loops of SCENE instead of steps")
+    ap.add_argument("--duration", type=float, default=2.0, help="--loop: simulated time per run [s]")
+    ap.add_argument("--repeats", type=int, default=3, help="--loop: runs of each revision")
     args = ap.parse_args(argv)
 
     import drake_grasp as new_pkg
+    import drake_grasp.simulation  # noqa: F401  (new_pkg.simulation for --loop)
 
     with tempfile.TemporaryDirectory() as tmp:
         old_pkg = _import_old(args.old, Path(tmp))
+        if args.loop is not None:
+            importlib.import_module("drake_grasp_ab.simulation")
+            result = {"old_rev": args.old, **_loop_ab(old_pkg, new_pkg, args.loop, args.duration, args.repeats)}
+            print(json.dumps(result, indent=2))
+            if args.out:
+                Path(args.out).write_text(json.dumps(result, indent=2) + "\n")
+            return result
         scene = new_pkg.make_grasp_scene("paper_hand")
         plant = scene.plant
         ctrl_new = new_pkg.WholeHandGraspController(plant, scene.object_body, scene_graph=scene.scene_graph)

@@ -16,8 +16,15 @@ The controller on the closed Shadow grasp (sphere, wrist fixed), ``--no-control`
   the reduced Problem 6) on states within ±2 mrad of the grasp and wrenches within ±0.2 N of the
   weight, each step's data new;
 - ``shadow_real_time_factor``: ``simulate("shadow_hand", 2 s)`` (SAP, 1 kHz control, the
-  closing not timed), and ``shadow_plant_only_rtf``: the same plant holding the grasp's first
-  command with no controller (the floor the controller adds to).
+  closing not timed; the median of ``--loop-repeats`` runs), and ``shadow_plant_only_rtf``: the
+  same plant holding the grasp's first command with no controller (the floor the controller adds to);
+- ``shadow_wall_split_ms_per_s``: where that run's wall time went, ms per simulated second
+  (``closed_loop.wall_split``): ``plant_and_framework`` (SAP and the systems framework: the wall
+  time outside the controller's update and the logger's publish), ``controller_step`` (the update
+  without the tracking) with its parts ``solve`` / ``kinematics`` / ``basis`` / ``step_other``,
+  ``tracking``, ``logger``; ``shadow_rtf_without_solve``: the RTF with the solve part taken out
+  (the floor a solve-skipping option can approach); ``shadow_plant_replay_rtf``: the plant alone
+  driven by the run's recorded torques (C++ only: the SAP cost of that command sequence).
 """
 
 from __future__ import annotations
@@ -75,12 +82,12 @@ def run_case(hand: str, obj: str, repeat: int, *, fix_wrist: bool = True) -> dic
     }
 
 
-def controller_case(steps: int, duration: float) -> dict:
+def controller_case(steps: int, duration: float, loop_repeats: int = 3) -> dict:
+    from closed_loop import replay_rtf, wall_split
     from pydrake.systems.analysis import Simulator
     from pydrake.systems.primitives import ConstantVectorSource
 
     from drake_grasp.controller import WholeHandGraspController
-    from drake_grasp.simulation import simulate
 
     scene = make_hand_scene("shadow_hand", object="sphere")
     close_hand(scene)
@@ -103,8 +110,11 @@ def controller_case(steps: int, duration: float) -> dict:
         times.append(time.perf_counter() - t)
         statuses.append(diag.status)
     warm = max(1, steps // 10)
-    log = simulate("shadow_hand", duration=duration)
+    runs = [wall_split("shadow_hand", duration) for _ in range(max(1, loop_repeats))]
+    rtfs = [split["real_time_factor"] for split, _ in runs]
+    split, log = runs[int(np.argsort(rtfs)[len(rtfs) // 2])]  # the median run
     summary = log.summary()
+    replay, replay_dev = replay_rtf("shadow_hand", log, duration, scene.q0)
     # The floor: the same plant with the first command held and no controller.
     floor = make_hand_scene("shadow_hand", object="sphere")
     floor.plant.SetDefaultPositions(scene.q0)
@@ -119,7 +129,11 @@ def controller_case(steps: int, duration: float) -> dict:
         "shadow_step_ms_p90": float(np.percentile(times[warm:], 90) * 1e3),
         "shadow_step_statuses": sorted(set(statuses)),
         "shadow_real_time_factor": summary["real_time_factor"],
+        "shadow_real_time_factor_runs": rtfs,
         "shadow_plant_only_rtf": plant_only,
+        "shadow_plant_replay_rtf": replay, "shadow_replay_max_dev_m": replay_dev,
+        "shadow_wall_split_ms_per_s": split,
+        "shadow_rtf_without_solve": split["rtf_without_solve"],
         "shadow_hold": {k: summary[k] for k in ("max_drift_m", "min_contacts", "num_controller_contacts",
                                                 "solve_failures", "step_time_median_ms", "problems_used")},
         "idle_actuators": list(ctrl.idle_actuators), "couplings": len(ctrl.couplings),
@@ -136,13 +150,14 @@ def main(argv=None) -> dict:
     ap.add_argument("--no-control", action="store_true", help="skip the controller step and closed loop")
     ap.add_argument("--steps", type=int, default=1000, help="controller steps timed")
     ap.add_argument("--duration", type=float, default=2.0, help="closed-loop simulated time [s]")
+    ap.add_argument("--loop-repeats", type=int, default=3, help="closed-loop runs (the median is reported)")
     args = ap.parse_args(argv)
     cases = [run_case(h, o, args.repeat) for h in args.hands for o in args.objects]
     if "shadow_hand" in args.hands:
         cases.append(run_case("shadow_hand", "sphere", args.repeat, fix_wrist=False))
     res = {"machine": platform.platform(), "python": platform.python_version(), "cases": cases}
     if not args.no_control:
-        res.update(controller_case(args.steps, args.duration))
+        res.update(controller_case(args.steps, args.duration, args.loop_repeats))
     with open(args.out, "w") as f:
         json.dump(res, f, indent=2)
     for c in cases:
@@ -159,6 +174,11 @@ def main(argv=None) -> dict:
         print(f"controller step {res['shadow_step_ms_median']:.3f} ms (p90 {res['shadow_step_ms_p90']:.3f}); "
               f"closed loop RTF {res['shadow_real_time_factor']:.2f} (plant alone {res['shadow_plant_only_rtf']:.2f}); "
               f"hold {res['shadow_hold']}")
+        sp = res["shadow_wall_split_ms_per_s"]
+        print("wall per simulated s [ms]: " + ", ".join(f"{k} {sp[k]:.0f}" for k in (
+              "plant_and_framework", "controller_step", "solve", "kinematics", "basis", "step_other", "tracking",
+              "logger", "total")) + f"; RTF without the solve {sp['rtf_without_solve']:.2f}, plant replaying the "
+              f"torques {res['shadow_plant_replay_rtf']:.2f}")
     return res
 
 

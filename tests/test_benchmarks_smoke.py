@@ -33,3 +33,5 @@ def test_quick_benchmark_writes_the_keys(tmp_path):
     assert warm["times"]["step"]["n"] > 0 and warm["step_ms_median"] > 0
     assert set(warm["times"]) >= {"step", "cvxpy", "raw_clarabel", "step_gh", "step_solve"}
     assert len(res["closed_loop"]["real_time_factor_runs"]) == res["closed_loop"]["repeats"] == 1
+    split = res["closed_loop"]["wall_split_ms_per_s"]  # where the closed loop's wall time went
+    assert {"plant_and_framework", "controller_step", "solve", "tracking", "logger", "total"} <= set(split)
