@@ -58,16 +58,23 @@ def _loop_ab(old_pkg, new_pkg, scene: str, duration: float, repeats: int) -> dic
     import logging
 
     logging.getLogger("drake").setLevel(logging.ERROR)  # the hand models' parser warnings, each build
-    sims = {"new": new_pkg.simulation.simulate, "old": old_pkg.simulation.simulate}
-    rtf, drift = {"new": [], "old": []}, {}
+    sys.path.insert(0, str(Path(__file__).resolve().parent))
+    from closed_loop import wall_split
+
+    packages = {"new": new_pkg, "old": old_pkg}
+    rtf, drift, splits = {"new": [], "old": []}, {}, {"new": [], "old": []}
     for k in range(repeats):
         for name in (("new", "old") if k % 2 == 0 else ("old", "new")):
-            summary = sims[name](scene, duration=duration).summary()
-            rtf[name].append(summary["real_time_factor"])
-            drift[name] = summary["max_drift_m"]
+            split, log = wall_split(scene, duration, package=packages[name])
+            rtf[name].append(split["real_time_factor"])
+            splits[name].append(split)
+            drift[name] = log.summary()["max_drift_m"]
     med = {name: float(np.median(v)) for name, v in rtf.items()}
+    # each part's median over the runs, ms of wall per simulated s (closed_loop.wall_split)
+    parts = {name: {key: float(np.median([sp[key] for sp in runs])) for key in runs[0]}
+             for name, runs in splits.items()}
     return {"scene": scene, "duration_s": duration, "repeats": repeats, "rtf_median": med, "rtf_runs": rtf,
-            "ratio_new_over_old": med["new"] / med["old"], "max_drift_m": drift}
+            "ratio_new_over_old": med["new"] / med["old"], "max_drift_m": drift, "wall_split_ms_per_s": parts}
 
 
 def main(argv=None) -> dict:
@@ -87,7 +94,8 @@ def main(argv=None) -> dict:
     with tempfile.TemporaryDirectory() as tmp:
         old_pkg = _import_old(args.old, Path(tmp))
         if args.loop is not None:
-            importlib.import_module("drake_grasp_ab.simulation")
+            for module in ("controller", "log", "simulation"):
+                importlib.import_module(f"drake_grasp_ab.{module}")
             result = {"old_rev": args.old, **_loop_ab(old_pkg, new_pkg, args.loop, args.duration, args.repeats)}
             print(json.dumps(result, indent=2))
             if args.out:

@@ -11,6 +11,7 @@ SAP cost of that very command sequence. Used by ``shadow.py`` and ``run.py``.
 from __future__ import annotations
 
 import contextlib
+import sys
 import time
 
 import numpy as np
@@ -107,7 +108,8 @@ def _timed(cls, name: str, totals: dict, key: str):
         setattr(cls, name, original)
 
 
-def wall_split(scene: str = "shadow_hand", duration: float = 2.0, **simulate_kwargs) -> tuple[dict, object]:
+def wall_split(scene: str = "shadow_hand", duration: float = 2.0, *, package=None,
+               **simulate_kwargs) -> tuple[dict, object]:
     """One ``simulate(scene, duration, ...)`` run and where its wall time went.
 
     Returns ``(split, log)``: ``split`` in ms of wall time per simulated second (keys ``plant_and_framework``,
@@ -116,11 +118,15 @@ def wall_split(scene: str = "shadow_hand", duration: float = 2.0, **simulate_kwa
     torque restore, residual checks, diagnostics, state writes, port reads), then ``tracking``
     (contact tracking and rebuilds), ``logger`` (its per-step publish) and ``total``), plus
     ``real_time_factor`` and ``rtf_without_solve`` (the run's RTF with the solve part taken out:
-    the floor a solve-skipping option can approach).
+    the floor a solve-skipping option can approach). ``package``: another revision's ``drake_grasp``
+    (``ab_step.py --loop``), with ``controller``, ``log`` and ``simulation`` imported.
     """
-    from drake_grasp.controller import WholeHandGraspController
-    from drake_grasp.log import GraspLogger
-    from drake_grasp.simulation import simulate
+    if package is None:
+        import drake_grasp.simulation  # noqa: F401  (imports controller and log too)
+
+        package = sys.modules["drake_grasp"]
+    WholeHandGraspController = package.controller.WholeHandGraspController
+    GraspLogger, simulate = package.log.GraspLogger, package.simulation.simulate
 
     totals: dict = {}
     with _timed(WholeHandGraspController, "_update", totals, "update"), \
