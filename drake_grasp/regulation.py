@@ -242,8 +242,8 @@ def restore_by_torque(x, u, G, H, w_restore, mu, lo, hi):
     HT = H.T
     A = G @ HT  # (6, q): the wrench finger torques make
     L, info = lapack.dpotrf(A @ A.T, lower=1, clean=1)
-    d = L.diagonal()
-    if info == 0 and not d.min() <= 1e-6 * d.max():
+    d = L.diagonal().tolist()
+    if info == 0 and not min(d) <= 1e-6 * max(d):
         y = A.T @ lapack.dpotrs(L, w_restore, lower=1)[0]
     else:  # some wrench directions no torque makes: least squares
         y = _least_squares(A, w_restore, 1e-6)
@@ -259,10 +259,9 @@ def restore_by_torque(x, u, G, H, w_restore, mu, lo, hi):
     xa = x + h * x_r
     ua = u + h * du
     fits = np.logical_and.reduce(mu * xa[:, 2::3] >= np.hypot(xa[:, 0::3], xa[:, 1::3]), axis=1)
-    fits &= np.logical_and.reduce(ua <= hi, axis=1)
-    fits &= np.logical_and.reduce(ua >= lo, axis=1)
-    if not fits.any():
-        return x, u, np.zeros(6), 0.0
+    fits &= np.logical_and.reduce((ua <= hi) & (ua >= lo), axis=1)
     k = int(fits.argmax())
+    if not fits[k]:  # none fits
+        return x, u, np.zeros(6), 0.0
     a = float(h[k, 0])
     return xa[k], ua[k], a * (G @ x_r), a
