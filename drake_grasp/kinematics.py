@@ -21,6 +21,8 @@ from drake_grasp.scene import resolve_body
 
 __all__ = ["ContactKinematics"]
 
+_KV = JacobianWrtVariable.kV
+
 
 
 def _object_velocity_indices(plant: MultibodyPlant, object_body) -> np.ndarray:
@@ -203,14 +205,12 @@ class ContactKinematics:
         """H (nu, 3n) at ``plant_context`` (new array)."""
         if not self._moving.size:
             return np.zeros((self._nu, 3 * self._n))
-        plant, J, frame_O = self._plant, self._J, self._object_frame
+        plant, J, frame_O, world = self._plant, self._J, self._object_frame, self._world
+        points, jacobian = plant.CalcPointsPositions, plant.CalcJacobianTranslationalVelocity  # bound once
         for frame, p_OC, rows in self._chains:
             # The contact points in the leaf frame L, then the velocity in W of the points of L
             # there, expressed in O.
-            p_LC = plant.CalcPointsPositions(plant_context, frame_O, p_OC, frame)
-            J[rows] = plant.CalcJacobianTranslationalVelocity(
-                plant_context, JacobianWrtVariable.kV, frame, p_LC, self._world, frame_O
-            )
+            J[rows] = jacobian(plant_context, _KV, frame, points(plant_context, frame_O, p_OC, frame), world, frame_O)
         np.multiply(J, self._mask, out=J)
         return np.matmul(self._BT @ J.T, self._RT)
 
