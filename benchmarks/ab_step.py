@@ -8,9 +8,10 @@ of each and their ratio B/A, and the largest difference of their contact forces.
 
     python benchmarks/ab_step.py --old 3b449fe --steps 2000 [--out ab.json]
 
-``--loop SCENE`` instead runs whole closed loops (``simulate(SCENE, --duration)``) of the two
-revisions in turn, ``--repeats`` each (A, B, B, A, ...), and reports the medians of their
-real-time factors and their ratio (the revision must have ``simulate`` for that scene).
+``--loop SCENE`` instead runs whole closed loops (``simulate(SCENE, --duration)``, controller
+keyword arguments ``--controller JSON`` for both) of the two revisions in turn, ``--repeats`` each
+(A, B, B, A, ...), and reports the medians of their real-time factors, their ratio and each one's
+wall split (the revision must have ``simulate`` for that scene).
 """
 
 from __future__ import annotations
@@ -53,7 +54,7 @@ def _step_fn(ctrl, context):
     return lambda: ctrl.CalcForcedUnrestrictedUpdate(context, out.get_mutable_state()), out
 
 
-def _loop_ab(old_pkg, new_pkg, scene: str, duration: float, repeats: int) -> dict:
+def _loop_ab(old_pkg, new_pkg, scene: str, duration: float, repeats: int, controller=None) -> dict:
     """Closed loops of the two revisions, interleaved: RTF medians and ratio, and the final drift of each."""
     import logging
 
@@ -65,7 +66,7 @@ def _loop_ab(old_pkg, new_pkg, scene: str, duration: float, repeats: int) -> dic
     rtf, drift, splits = {"new": [], "old": []}, {}, {"new": [], "old": []}
     for k in range(repeats):
         for name in (("new", "old") if k % 2 == 0 else ("old", "new")):
-            split, log = wall_split(scene, duration, package=packages[name])
+            split, log = wall_split(scene, duration, package=packages[name], controller=controller)
             rtf[name].append(split["real_time_factor"])
             splits[name].append(split)
             drift[name] = log.summary()["max_drift_m"]
@@ -73,7 +74,8 @@ def _loop_ab(old_pkg, new_pkg, scene: str, duration: float, repeats: int) -> dic
     # each part's median over the runs, ms of wall per simulated s (closed_loop.wall_split)
     parts = {name: {key: float(np.median([sp[key] for sp in runs])) for key in runs[0]}
              for name, runs in splits.items()}
-    return {"scene": scene, "duration_s": duration, "repeats": repeats, "rtf_median": med, "rtf_runs": rtf,
+    return {"scene": scene, "duration_s": duration, "repeats": repeats, "controller": controller,
+            "rtf_median": med, "rtf_runs": rtf,
             "ratio_new_over_old": med["new"] / med["old"], "max_drift_m": drift, "wall_split_ms_per_s": parts}
 
 
@@ -86,6 +88,8 @@ def main(argv=None) -> dict:
     ap.add_argument("--loop", default=None, metavar="SCENE", help="closed loops of SCENE instead of steps")
     ap.add_argument("--duration", type=float, default=2.0, help="--loop: simulated time per run [s]")
     ap.add_argument("--repeats", type=int, default=3, help="--loop: runs of each revision")
+    ap.add_argument("--controller", type=json.loads, default=None,
+                    help="--loop: controller keyword arguments for both, as JSON (e.g. '{\"solve_skipping\": true}')")
     args = ap.parse_args(argv)
 
     import drake_grasp as new_pkg
@@ -96,7 +100,8 @@ def main(argv=None) -> dict:
         if args.loop is not None:
             for module in ("controller", "log", "simulation"):
                 importlib.import_module(f"drake_grasp_ab.{module}")
-            result = {"old_rev": args.old, **_loop_ab(old_pkg, new_pkg, args.loop, args.duration, args.repeats)}
+            result = {"old_rev": args.old, **_loop_ab(old_pkg, new_pkg, args.loop, args.duration, args.repeats,
+                                                      args.controller)}
             print(json.dumps(result, indent=2))
             if args.out:
                 Path(args.out).write_text(json.dumps(result, indent=2) + "\n")
