@@ -151,7 +151,7 @@ class GraspLogger(LeafSystem):
                 w_restore=np.array(diag.w_restore), position_error=diag.position_error,
                 angle_error=diag.angle_error, grasp_lost=diag.grasp_lost, clipped=diag.clipped,
                 lost_contacts=diag.lost_contacts, tracked_contacts=len(diag.contact_names) if diag.step else n,
-                rebuilds=diag.rebuilds, tracking_time=diag.tracking_time,
+                rebuilds=diag.rebuilds, tracking_time=diag.tracking_time, solve_skipped=diag.solve_skipped,
             ))
         return rows
 
@@ -174,6 +174,9 @@ class SimulationLog:
         contact_names, mu (n,) true friction, mu_design (n,), wall_time [s], duration [s],
         scene, disturbance, known_disturbance, problem_order, closure_margin.
         html: path of the saved Meshcat recording, or None.
+        x_pred (N, 3n) or None: the compliance model's forces (``simulate(predict_forces=True)``).
+        solve_skipped (N,) bool or None: the step kept the previous optimum (the controller's
+            ``solve_skipping``); ``summary()["solve_skipped_fraction"]``.
     """
 
     times: np.ndarray
@@ -219,6 +222,7 @@ class SimulationLog:
     closure_margin: float | None
     html: str | None = None
     x_pred: np.ndarray | None = None
+    solve_skipped: np.ndarray | None = None
 
     @classmethod
     def from_rows(cls, rows, **meta) -> SimulationLog:
@@ -239,6 +243,8 @@ class SimulationLog:
         lost = np.empty(len(rows), dtype=object)
         lost[:] = [r["lost_contacts"] for r in rows]
         data = {("times" if k == "time" else k): stack(k, dtypes.get(k, float)) for k in keys if k != "lost_contacts"}
+        if rows and "solve_skipped" in rows[0]:
+            meta.setdefault("solve_skipped", stack("solve_skipped", bool))
         return cls(**data, lost_contacts=lost, **meta)
 
     @property
@@ -285,6 +291,8 @@ class SimulationLog:
                                                              strict=True)},
             "max_position_error_m": float(np.max(self.position_error)),
             "rebuilds": int(np.max(self.rebuilds)) if self.rebuilds.size else 0,
+            "solve_skipped_fraction": float(np.mean(self.solve_skipped)) if self.solve_skipped is not None
+            and self.solve_skipped.size else 0.0,
             "scene": self.scene,
             "duration_s": self.duration,
             "steps": int(len(self.times)),

@@ -55,6 +55,7 @@ _SIM_KEYS = (
     ("fallback_steps", "fallback steps", "d"),
     ("problems_used", "problems used", ""),
     ("step_time_median_ms", "control step median [ms]", ".3g"),
+    ("solve_skipped_fraction", "steps that kept the previous optimum", ".2f"),
     ("real_time_factor", "real-time factor", ".2f"),
     ("passive_internal_fraction", "share of (x_sim - x_opt) in U_PI", ".3f"),
 )

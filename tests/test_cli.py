@@ -195,6 +195,15 @@ def test_simulate_json_with_model_options(capsys):
     assert "simulated 0.05 s in" in err  # progress on stderr
 
 
+def test_simulate_solve_skipping(capsys):
+    pytest.importorskip("drake_grasp.simulation")
+    assert main(["simulate", "paper_hand", "--duration", "0.05", "--solve-skipping", "--json"]) == 0
+    data = json.loads(capsys.readouterr().out)
+    assert data["summary"]["solve_skipped_fraction"] > 0.5  # the option reached the controller
+    assert main(["simulate", "paper_hand", "--duration", "0.02", "--json"]) == 0
+    assert json.loads(capsys.readouterr().out)["summary"]["solve_skipped_fraction"] == 0.0
+
+
 def test_simulate_lost_grasp_exits_3(capsys):
     pytest.importorskip("drake_grasp.simulation")
     code = main(["simulate", "--duration", "0.3", "--disturbance", "30,0,0", "--disturbance-start", "0.05",
