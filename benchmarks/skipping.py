@@ -53,11 +53,7 @@ from collections import Counter
 from pathlib import Path
 
 import numpy as np
-from pydrake.common.value import AbstractValue
-from pydrake.multibody.math import SpatialForce
-from pydrake.multibody.plant import ExternallyAppliedSpatialForce
 from pydrake.systems.analysis import Simulator
-from pydrake.systems.framework import LeafSystem
 from pydrake.systems.primitives import VectorLogSink
 
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
@@ -66,11 +62,10 @@ from methods import CvxpyProblem6Z, RawClarabelProblem6Z  # noqa: E402
 
 from drake_grasp.compliance import GraspCompliance  # noqa: E402
 from drake_grasp.controller import WholeHandGraspController  # noqa: E402
-from drake_grasp.grasp import weight_wrench  # noqa: E402
 from drake_grasp.programs import ReducedForceProgram  # noqa: E402
 from drake_grasp.robust import RobustStep  # noqa: E402
 from drake_grasp.scene import make_grasp_scene  # noqa: E402
-from drake_grasp.simulation import Disturbance  # noqa: E402
+from drake_grasp.simulation import Disturbance, ObjectWrenchSource  # noqa: E402
 from drake_grasp.skipping import SolveSkipper  # noqa: E402
 from drake_grasp.solvers import fast_options  # noqa: E402
 
@@ -80,41 +75,13 @@ DISTURBANCES = (Disturbance(profile="step", force=(2.0, 0.0, 0.0), start=0.5),
                             period=0.5))
 
 
-class _Wrench(LeafSystem):
-    """The disturbances on the object (plant) and weight + disturbances (controller), as simulate() does."""
-
-    def __init__(self, plant, body, disturbances):
-        super().__init__()
-        self._dist, self._index = disturbances, body.index()
-        ctx = plant.CreateDefaultContext()
-        self._f_W = body.get_mass(ctx) * plant.gravity_field().gravity_vector()
-        self._p = np.array(body.CalcCenterOfMassInBodyFrame(ctx))
-        self._poses = self.DeclareAbstractInputPort("body_poses", plant.get_body_poses_output_port().Allocate())
-        self.DeclareAbstractOutputPort("spatial_forces", lambda: AbstractValue.Make([ExternallyAppliedSpatialForce()]),
-                                       self._forces)
-        self.DeclareVectorOutputPort("external_wrench", 6, self._wrench)
-
-    def _w(self, t):
-        return sum((d.wrench(t) for d in self._dist), np.zeros(6))
-
-    def _forces(self, context, output):
-        w = self._w(context.get_time())
-        f = ExternallyAppliedSpatialForce()
-        f.body_index, f.p_BoBq_B, f.F_Bq_W = self._index, np.zeros(3), SpatialForce(tau=w[:3], f=w[3:])
-        output.set_value([f])
-
-    def _wrench(self, context, output):
-        X_WO = self._poses.Eval(context)[int(self._index)]
-        output.SetFromVector(weight_wrench(X_WO.rotation().matrix(), self._p, self._f_W) + self._w(context.get_time()))
-
-
 def record(duration: float):
     """The closed loop with the every-step controller: (states (N, nx), wrenches (N, 6), wall s)."""
     gs = make_grasp_scene("paper_hand", time_step=1e-3, contact_approximation="sap", contact_model="point")
     builder, plant = gs.builder, gs.plant
     ctrl = builder.AddSystem(WholeHandGraspController(plant, gs.object_body, scene_graph=gs.scene_graph,
                                                       grasp_positions=gs.q0))
-    src = builder.AddSystem(_Wrench(plant, gs.object_body, DISTURBANCES))
+    src = builder.AddSystem(ObjectWrenchSource(plant, gs.object_body, DISTURBANCES))
     builder.Connect(plant.get_state_output_port(), ctrl.get_plant_state_input_port())
     builder.Connect(ctrl.get_actuation_output_port(), plant.get_actuation_input_port())
     builder.Connect(plant.get_body_poses_output_port(), src.get_input_port(0))

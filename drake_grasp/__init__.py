@@ -61,7 +61,7 @@ from drake_grasp.resistance import (
 )
 from drake_grasp.robust import RobustProblem6, RobustStep, optimize_forces_robust
 from drake_grasp.scene import BUILTIN_MODELS, GraspScene, make_grasp_scene, models_dir, object_weight_wrench
-from drake_grasp.simulation import Disturbance, simulate
+from drake_grasp.simulation import Disturbance, ObjectWrenchSource, simulate
 from drake_grasp.skipping import SkippingProgram, SkipStats, SolveSkipper
 from drake_grasp.solvers import available_solvers, fast_options, solver_preset
 from drake_grasp.subspaces import Subspaces, decompose
@@ -91,7 +91,8 @@ __all__ = [
     "make_hand_scene", "find_hand_contacts", "Coupling", "CoupledGrasp", "actuation_map", "coupled_grasp",
     "compare_verdicts", "heaviest_held", "ClosedGrasp", "close_hand", "HandAnalysis", "analyze_hand",
     # the controller and the closed loop
-    "WholeHandGraspController", "GraspDiagnostics", "Disturbance", "simulate", "SimulationLog", "GraspLogger",
+    "WholeHandGraspController", "GraspDiagnostics", "Disturbance", "ObjectWrenchSource", "simulate", "SimulationLog",
+    "GraspLogger",
     # Meshcat views of the analysis
     "GraspForceVisualizer", "add_grasp_views", "frame_camera", "wait_for_user",
     # reports and export

@@ -35,7 +35,7 @@ from drake_grasp.grasp import weight_wrench
 from drake_grasp.log import GraspLogger, SimulationLog
 from drake_grasp.scene import make_grasp_scene
 
-__all__ = ["Disturbance", "SimulationLog", "simulate"]
+__all__ = ["Disturbance", "ObjectWrenchSource", "SimulationLog", "simulate"]
 
 
 def _time(name: str, value, *, allow_none: bool = False, positive: bool = False):
@@ -122,13 +122,33 @@ class Disturbance:
         return self.scale(t) * np.concatenate([self.torque, self.force])
 
 
-class _WrenchSource(LeafSystem):
-    """Outputs the disturbance for the plant and (weight + known disturbance) for the controller."""
+class ObjectWrenchSource(LeafSystem):
+    """A disturbance on the object, and the wrench a controller is told (for your own diagrams).
 
-    def __init__(self, plant, object_body, disturbance: Disturbance | None, known: bool):
+    Ports: input ``body_poses`` (the plant's body poses); output ``spatial_forces`` (the
+    disturbance as an ExternallyAppliedSpatialForce list, for the plant's applied spatial force
+    input) and ``external_wrench`` (6,): the object's weight plus, when ``known``, the
+    disturbance, ``[torque; force]`` about the object origin in W (for the controller's
+    ``external_wrench`` input). ``simulate()`` wires one the same way.
+
+    Args:
+        plant, object_body: the finalized plant and the object's body.
+        disturbance: None, a :class:`Disturbance`, or a sequence of them (their sum).
+        known: add the disturbance to ``external_wrench``.
+    """
+
+    def __init__(self, plant, object_body, disturbance=None, known: bool = True):
         super().__init__()
-        self._disturbance = disturbance
-        self._known = known
+        if disturbance is None or isinstance(disturbance, Disturbance):
+            parts = () if disturbance is None else (disturbance,)
+        else:
+            try:
+                parts = tuple(Disturbance.from_spec(d) for d in disturbance)
+            except TypeError:
+                raise GraspInputError("disturbance must be None, a Disturbance or a sequence of them; got "
+                                      f"{type(disturbance).__name__}") from None
+        self._disturbances = parts
+        self._known = bool(known)
         self._index = object_body.index()
         context = plant.CreateDefaultContext()
         self._f_W = object_body.get_mass(context) * plant.gravity_field().gravity_vector()
@@ -140,7 +160,10 @@ class _WrenchSource(LeafSystem):
         self.DeclareVectorOutputPort("external_wrench", 6, self._calc_wrench)
 
     def _disturbance_at(self, t):
-        return np.zeros(6) if self._disturbance is None else self._disturbance.wrench(t)
+        w = np.zeros(6)
+        for d in self._disturbances:
+            w += d.wrench(t)
+        return w
 
     def _calc_forces(self, context, output):
         w = self._disturbance_at(context.get_time())
@@ -242,7 +265,7 @@ def simulate(scene: str | os.PathLike = "paper_hand", duration: float = 2.0, dis
     if track_contacts:  # contact tracking: the scene graph's query, hand-object pairs only (drake_grasp.tracking)
         builder.Connect(gs.scene_graph.get_query_output_port(), ctrl.get_geometry_query_input_port())
     if dist is not None:  # without one, the controller's unconnected external_wrench is the weight
-        source = builder.AddSystem(_WrenchSource(plant, gs.object_body, dist, known_disturbance))
+        source = builder.AddSystem(ObjectWrenchSource(plant, gs.object_body, dist, known_disturbance))
         source.set_name("object_wrench")
         builder.Connect(plant.get_body_poses_output_port(), source.get_input_port(0))
         builder.Connect(source.get_output_port(0), plant.get_applied_spatial_force_input_port())

@@ -3,47 +3,14 @@ sees the same plant state; the kept answers stay within the skipper's tolerances
 
 import numpy as np
 import pytest
-from pydrake.common.value import AbstractValue
-from pydrake.multibody.math import SpatialForce
-from pydrake.multibody.plant import ExternallyAppliedSpatialForce
 from pydrake.systems.analysis import Simulator
-from pydrake.systems.framework import LeafSystem
 
 from drake_grasp.controller import WholeHandGraspController
 from drake_grasp.errors import GraspInputError
-from drake_grasp.grasp import weight_wrench
 from drake_grasp.scene import make_grasp_scene
+from drake_grasp.simulation import Disturbance, ObjectWrenchSource
 
 TOL_N, TOL_NM = 0.05, 0.005
-
-
-class _Push(LeafSystem):
-    """A sinusoidal sideways push on the object (plant) and weight + push (controller's wrench)."""
-
-    def __init__(self, plant, body):
-        super().__init__()
-        self._index = body.index()
-        ctx = plant.CreateDefaultContext()
-        self._f_W = body.get_mass(ctx) * plant.gravity_field().gravity_vector()
-        self._p = np.array(body.CalcCenterOfMassInBodyFrame(ctx))
-        self._poses = self.DeclareAbstractInputPort("body_poses", plant.get_body_poses_output_port().Allocate())
-        self.DeclareAbstractOutputPort("forces", lambda: AbstractValue.Make([ExternallyAppliedSpatialForce()]),
-                                       self._forces)
-        self.DeclareVectorOutputPort("wrench", 6, self._wrench)
-
-    @staticmethod
-    def _w(t):
-        return np.array([0, 0, 0.01 * np.sin(20 * t), 1.5 * np.sin(15 * t), 0.0, 0.0])
-
-    def _forces(self, context, output):
-        w = self._w(context.get_time())
-        f = ExternallyAppliedSpatialForce()
-        f.body_index, f.p_BoBq_B, f.F_Bq_W = self._index, np.zeros(3), SpatialForce(tau=w[:3], f=w[3:])
-        output.set_value([f])
-
-    def _wrench(self, context, output):
-        X_WO = self._poses.Eval(context)[int(self._index)]
-        output.SetFromVector(weight_wrench(X_WO.rotation().matrix(), self._p, self._f_W) + self._w(context.get_time()))
 
 
 @pytest.fixture(scope="module")
@@ -56,7 +23,10 @@ def twin_run():
     skip = b.AddSystem(WholeHandGraspController(plant, gs.object_body, solve_skipping=dict(
         tolerance_N=TOL_N, tolerance_Nm=TOL_NM, max_skip_steps=10), **common))
     every = b.AddSystem(WholeHandGraspController(plant, gs.object_body, **common))
-    push = b.AddSystem(_Push(plant, gs.object_body))
+    # a sinusoidal push known to both controllers: 1.5 N along x, 0.01 N·m about z
+    push = b.AddSystem(ObjectWrenchSource(plant, gs.object_body, [
+        Disturbance(profile="sinusoid", force=(1.5, 0, 0), start=0.0, period=2 * np.pi / 15),
+        Disturbance(profile="sinusoid", torque=(0, 0, 0.01), start=0.0, period=2 * np.pi / 20)]))
     b.Connect(plant.get_body_poses_output_port(), push.get_input_port(0))
     b.Connect(push.get_output_port(0), plant.get_applied_spatial_force_input_port())
     for c in (skip, every):
