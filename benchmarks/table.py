@@ -36,6 +36,9 @@ SHADOW_ROWS = (
     (("shadow_step_ms_median",), "ms", "controller step on the closed Shadow grasp (couplings, 2 idle actuators)"),
     (("shadow_real_time_factor",), "", "Shadow closed loop `simulate()`, SAP, 1 kHz control"),
     (("shadow_plant_only_rtf",), "", "the Shadow plant alone holding the grasp's first command"),
+    (("shadow_real_time_factor_skipping",), "", "Shadow closed loop with `solve_skipping=True`"),
+    (("shadow_kept_fraction",), "", "  its steps that kept the previous optimum"),
+    (("shadow_rtf_without_solve",), "", "Shadow closed loop with the solve time taken out (the floor skipping nears)"),
 )
 
 SKIPPING_ROWS = (
