@@ -45,6 +45,18 @@ change; ``converged`` says whether it did (False after ``max_iterations`` or whe
 the iteration is not guaranteed to converge for degenerate grasps, e.g. fingers under zero torque
 that can carry load through their joint axes; the last solve is then returned with its residuals).
 
+Joint couplings (``q_j0 = r q_j1 + offset``, e.g. the Shadow hand's J0–J1 tendons, which the
+plant enforces with coupler constraints): the hand moves in the coupled subspace
+``Δq = T Δq_ind`` (``T`` of :func:`~drake_grasp.couplings.actuation_map`, restricted to the hand's
+velocities), and the hand equilibrium is the one of the independent coordinates, the rows above
+projected with ``Tᵀ``. :meth:`GraspCompliance.from_plant` with ``couplings=`` then stores the
+coupled quantities under the same names: ``J ← J T``, ``B ← Tᵀ B``, ``Kq ← Tᵀ Kq T``,
+``τ_g ← Tᵀ τ_g``, ``Δq`` is ``Δq_ind`` (``coupling_map`` is ``T``: ``T Δq_ind`` gives every hand
+joint), and ``H`` is the coupled H, ``H_A = (Tᵀ B)_A⁺ (Tᵀ Jᵀ)_A`` on the actuated independent
+coordinates A (an actuator with no contact on the links it moves has a zero row; nothing divides
+by a row of H). An independent coordinate with no actuator is a free joint: its row of the hand
+equilibrium says ``(J T)ᵀ λ = Tᵀ τ_g`` (no actuator torque), as the plant does.
+
 SAP's contact parameters, as :meth:`GraspCompliance.from_plant` reads them from a plant, are in
 :mod:`drake_grasp.sap_contact`.
 """
@@ -98,11 +110,22 @@ class GraspCompliance:
         H: (nu, 3n) ``(J B)ᵀ``.
         B: (nv, nu) actuation matrix on the hand velocities.
         tau_gravity: (nv,) the hand's gravity generalized forces [N·m] (0 if not from a plant).
+        (With couplings, nv is the number of independent hand coordinates and J, B, Kq,
+        tau_gravity are the coupled ones; see the module docstring.)
         c_normal: (n,) normal damping [N·s/m] (SAP: ``τ_d k``), used by :func:`predict_contact_history`.
         c_tangential: (n,) tangential damping [N·s/m] (SAP's regularized stiction ``1/(σ w δt)``;
             0: none), used by :func:`predict_contact_history`.
-        velocity_names: nv names of the hand velocities (for reports).
+        velocity_names: nv names of the hand velocities (for reports; with couplings, the
+            independent coordinates' joints).
         info: how the values were obtained (per-contact geometry values, SAP regime, ...).
+        coupling_map: None (no couplings), or (nv_hand, nv) ``T``: the hand joints' displacement
+            is ``T Δq`` (rows in the plant's velocity order of the hand joints,
+            ``info["hand_velocity_names"]``).
+        inertia: None, or (6 + nv, 6 + nv) the mass matrix on ``y = [Δu; Δq]``: the object's
+            spatial inertia about its origin in W (``[δθ; δp]`` order) and the hand's mass
+            matrix (``Tᵀ M T`` with couplings); object–hand blocks 0. Used by
+            :func:`~drake_grasp.prediction.predict_contact_history` with ``dynamics=True``.
+        joint_damping: None, or (nv, nv) the hand's joint damping [N·m·s/rad] (``Tᵀ D T``), idem.
     """
 
     k_normal: np.ndarray
@@ -117,6 +140,9 @@ class GraspCompliance:
     c_tangential: np.ndarray
     velocity_names: tuple = ()
     info: dict = field(default_factory=dict, compare=False)
+    coupling_map: np.ndarray | None = field(default=None, compare=False)
+    inertia: np.ndarray | None = field(default=None, compare=False)
+    joint_damping: np.ndarray | None = field(default=None, compare=False)
 
     def __post_init__(self):
         G = np.asarray(self.G, dtype=float)
@@ -152,6 +178,19 @@ class GraspCompliance:
             v.setflags(write=False)
             object.__setattr__(self, key, v)
         object.__setattr__(self, "velocity_names", tuple(self.velocity_names))
+        if self.coupling_map is not None:
+            T = np.array(self.coupling_map, dtype=float)
+            if T.ndim != 2 or T.shape[1] != nv or not np.all(np.isfinite(T)):
+                raise GraspInputError(f"coupling_map must be a finite (nv_hand, {nv}) matrix; got shape {T.shape}")
+            T.setflags(write=False)
+            object.__setattr__(self, "coupling_map", T)
+        for key, shape in (("inertia", (6 + nv, 6 + nv)), ("joint_damping", (nv, nv))):
+            if getattr(self, key) is not None:
+                v = np.array(getattr(self, key), dtype=float)
+                if v.shape != shape or not np.all(np.isfinite(v)):
+                    raise GraspInputError(f"{key} must be a finite {shape} matrix; got shape {v.shape}")
+                v.setflags(write=False)
+                object.__setattr__(self, key, v)
 
     # ------------------------------------------------------------------------------------
     @property
@@ -185,7 +224,7 @@ class GraspCompliance:
             self.k_tangential if k_tangential is None else k_tangential,
             self.Kq if joint_stiffness is None else joint_stiffness,
             self.J, self.G, self.H, self.B, self.tau_gravity, self.c_normal, self.c_tangential,
-            self.velocity_names, dict(self.info),
+            self.velocity_names, dict(self.info), self.coupling_map, self.inertia, self.joint_damping,
         )
 
     def with_grasp(self, grasp: GraspModel, J=None) -> GraspCompliance:
@@ -197,7 +236,7 @@ class GraspCompliance:
             J = grasp.H.T
         return GraspCompliance(self.k_normal, self.k_tangential, self.Kq, J, grasp.G, grasp.H, self.B,
                                self.tau_gravity, self.c_normal, self.c_tangential, self.velocity_names,
-                               dict(self.info))
+                               dict(self.info), self.coupling_map, self.inertia, self.joint_damping)
 
     # ------------------------------------------------------------------------------------
     @classmethod
@@ -225,7 +264,8 @@ class GraspCompliance:
     @classmethod
     def from_plant(cls, plant, plant_context, grasp: GraspModel, *, joint_stiffness=None,
                    tangential_ratio: float | None = None, k_normal=None, k_tangential=None, scene_graph=None,
-                   object_body=None, gravity: bool = True, sigma: float = SAP_SIGMA) -> GraspCompliance:
+                   object_body=None, gravity: bool = True, sigma: float = SAP_SIGMA,
+                   couplings=()) -> GraspCompliance:
         """The compliance of a plant's grasp, from the plant's own contact parameters.
 
         Contact stiffness per contact (pair of ``hand_geometry``, ``object_geometry`` of
@@ -256,10 +296,17 @@ class GraspCompliance:
                 left out (and ``c_t = 0`` where nothing remains, e.g. a declared palm contact).
             gravity: include the hand's gravity generalized forces ``τ_g``.
             sigma: SAP's friction regularization (1e-3 in Drake 1.51).
+            couplings: joint couplings the plant enforces (``HandScene.couplings``, Coupling objects
+                or ``(joint0, joint1, ratio[, offset])``); default none. With couplings the model
+                lives in the coupled subspace (module docstring), ``grasp.H`` must be the coupled
+                H (:func:`~drake_grasp.couplings.coupled_grasp` ``(...).grasp`` or the controller's
+                ``nominal_grasp``) and ``joint_stiffness`` is given on the hand velocities (nv_hand)
+                before the projection.
 
         Raises:
             ModelError: no contacts in ``grasp``, declared contacts or missing properties with no
-                explicit stiffness, a context of another plant.
+                explicit stiffness, a context of another plant, a ``grasp.H`` that is not the plant's
+                (coupled) H at ``plant_context``, a coupling naming a joint the plant does not have.
         """
         if not isinstance(grasp, GraspModel):
             raise GraspInputError(f"grasp must be a GraspModel; got {type(grasp).__name__}")
@@ -297,11 +344,73 @@ class GraspCompliance:
             info["joint_stiffness"] = "user"
         nv = hj.v_idx.size
         tau_g = plant.CalcGravityGeneralizedForces(context)[hj.v_idx] if gravity else np.zeros(nv)
-        H = (hj.J @ hj.B).T
-        if H.shape == grasp.H.shape and not np.allclose(H, grasp.H, atol=1e-9 * max(1.0, np.abs(grasp.H).max())):
-            raise ModelError("grasp.H does not match the plant's Jacobians at plant_context: evaluate the grasp "
-                             "at the same configuration")
-        return cls(kn, kt, Kq, hj.J, grasp.G, grasp.H, hj.B, tau_g, c_n, sap.c_t, hj.v_names, info)
+        if couplings is None or len(couplings) == 0:
+            H = (hj.J @ hj.B).T
+            if H.shape == grasp.H.shape and not np.allclose(H, grasp.H, atol=1e-9 * max(1.0, np.abs(grasp.H).max())):
+                raise ModelError("grasp.H does not match the plant's Jacobians at plant_context: evaluate the grasp "
+                                 "at the same configuration")
+            return cls(kn, kt, Kq, hj.J, grasp.G, grasp.H, hj.B, tau_g, c_n, sap.c_t, hj.v_names, info, None,
+                       *_dynamics(plant, context, hj, np.eye(nv)))
+        T, names, chosen = _hand_coupling_map(plant, hj, couplings)
+        J, B = hj.J @ T, T.T @ hj.B
+        H = _coupled_H(J, B)
+        atol = 1e-9 * max(1.0, np.abs(grasp.H).max())
+        if H.shape == grasp.H.shape and not np.allclose(H, grasp.H, atol=atol):
+            H_free = (hj.J @ hj.B).T
+            uncoupled = H_free.shape == grasp.H.shape and np.allclose(H_free, grasp.H, atol=atol)
+            hint = (" (it is the uncoupled H (J B)ᵀ: use coupled_grasp(...).grasp or the controller's nominal_grasp)"
+                    if uncoupled else ": evaluate the grasp at the same configuration and couplings")
+            raise ModelError(f"grasp.H does not match the plant's coupled H at plant_context{hint}")
+        info.update(couplings=[(c.joint0, c.joint1, c.ratio) for c in chosen], hand_velocity_names=list(hj.v_names))
+        return cls(kn, kt, T.T @ Kq @ T, J, grasp.G, grasp.H, B, T.T @ tau_g, c_n, sap.c_t, names, info, T,
+                   *_dynamics(plant, context, hj, T))
+
+
+def _dynamics(plant, context, hj, T):
+    """(inertia (6 + n, 6 + n), joint damping (n, n)) on ``[Δu; Δq_ind]``, ``Δq = T Δq_ind``; the object's
+    block is its spatial inertia about its origin in W (zeros without an object body)."""
+    n = T.shape[1]
+    inertia = np.zeros((6 + n, 6 + n))
+    if hj.object_body is not None:
+        R_WB = plant.EvalBodyPoseInWorld(context, hj.object_body).rotation()
+        M_BBo_W = hj.object_body.CalcSpatialInertiaInBodyFrame(context).ReExpress(R_WB)
+        inertia[:6, :6] = M_BBo_W.CopyToFullMatrix6()  # [ω; v] order about Bo, in W
+    M = plant.CalcMassMatrix(context)[np.ix_(hj.v_idx, hj.v_idx)]
+    inertia[6:, 6:] = T.T @ M @ T
+    damping = np.zeros(plant.num_velocities())
+    for j in plant.GetJointIndices():
+        joint = plant.get_joint(j)
+        if joint.num_velocities():
+            damping[joint.velocity_start(): joint.velocity_start() + joint.num_velocities()] = \
+                joint.GetDampingVector(context)
+    D = T.T @ np.diag(damping[hj.v_idx]) @ T
+    return inertia, D
+
+
+def _hand_coupling_map(plant, hj, couplings):
+    """``T`` (nv_hand, n_ind) of :func:`~drake_grasp.couplings.actuation_map` on the hand's velocities, the
+    independent coordinates' names and the couplings."""
+    from drake_grasp.couplings import actuation_map  # couplings builds on the analysis and the scenes
+
+    amap = actuation_map(plant, couplings)
+    dependent = {plant.GetJointByName(c.joint0).velocity_start() for c in amap.couplings}
+    independent = [i for i in range(plant.num_velocities()) if i not in dependent]  # actuation_map's columns
+    pos = {int(v): k for k, v in enumerate(hj.v_idx)}
+    cols = [k for k, i in enumerate(independent) if i in pos]
+    others = np.setdiff1d(np.arange(plant.num_velocities()), hj.v_idx)
+    if np.any(amap.T[np.ix_(others, cols)]) or np.any(amap.T[np.ix_(hj.v_idx, [k for k in range(len(independent))
+                                                                              if k not in set(cols)])]):
+        raise ModelError("couplings must couple hand joints (joints of the model instances with actuators) only")
+    T = amap.T[np.ix_(hj.v_idx, cols)]
+    names = tuple(hj.v_names[pos[independent[k]]] for k in cols)
+    return T, names, amap.couplings
+
+
+def _coupled_H(J: np.ndarray, B: np.ndarray) -> np.ndarray:
+    """(nu, 3n) the coupled H of coupled ``J`` (3n, n_ind) and ``B`` (n_ind, nu): ``B_A⁺ (Jᵀ)_A`` on the
+    actuated coordinates A (rows of B not zero), as :func:`~drake_grasp.couplings.actuation_map`'s E."""
+    act = np.flatnonzero(np.any(B != 0.0, axis=1))
+    return np.linalg.pinv(B[act]) @ J.T[act]
 
 
 def _tangential(kn: np.ndarray, k_tangential, tangential_ratio) -> np.ndarray:

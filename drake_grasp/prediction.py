@@ -98,10 +98,96 @@ def _contact_law(state, t_hat, k_t, k_n, mu, lam0):
     return c, M
 
 
-def _solve(A, M, c, Kq, f):
+def _solve(A, M, c, Kq, f, K_extra=None):
     K = A.T @ M @ A
     K[6:, 6:] += Kq
+    if K_extra is not None:
+        K += K_extra
     return np.linalg.lstsq(K, f - A.T @ c, rcond=1e-12)[0]
+
+
+def _cone_projection(z, m, mu):
+    """SAP's projection of trial forces onto the friction cones, per contact.
+
+    ``z`` (n, 3) trial forces (t1, t2, n), ``m`` (n, 3) the element stiffness (diagonal),
+    ``mu`` (n,). Returns ``λ`` (n, 3), its Jacobian ``dλ/dz`` (n, 3, 3) and the states
+    (0 stick, 1 slide, 2 released): ``λ`` is the projection of ``z`` onto the cone
+    ``‖λ_t‖ <= μ λ_n`` in the ``m⁻¹`` metric (Drake's SapFrictionConeConstraint with ``R = m⁻¹``).
+    """
+    s = np.sqrt(m)  # z̃ = z / s lives where the projection is Euclidean, onto the cone of μ̃
+    zt = z / s
+    mt = mu * s[:, 2] / s[:, 0]
+    t = zt[:, :2]
+    nrm = np.linalg.norm(t, axis=1)
+    zn = zt[:, 2]
+    lam_t = zt.copy()
+    D = np.broadcast_to(np.eye(3), (z.shape[0], 3, 3)).copy()
+    state = np.zeros(z.shape[0], dtype=int)
+    polar = (mt * nrm <= -zn) & (zn < 0)  # the apex z = 0 counts as stick (the Newton step needs a Hessian)
+    lam_t[polar] = 0.0
+    D[polar] = 0.0
+    state[polar] = 2
+    cone = ~polar & (nrm > mt * zn)
+    for i in np.flatnonzero(cone):
+        that = t[i] / nrm[i]
+        a = 1.0 + mt[i] ** 2
+        nn = (zn[i] + mt[i] * nrm[i]) / a
+        lam_t[i, :2] = mt[i] * nn * that
+        lam_t[i, 2] = nn
+        Dt = (mt[i] ** 2 / a) * np.outer(that, that) + (mt[i] * nn / nrm[i]) * (np.eye(2) - np.outer(that, that))
+        D[i, :2, :2] = Dt
+        D[i, :2, 2] = mt[i] * that / a
+        D[i, 2, :2] = mt[i] * that / a
+        D[i, 2, 2] = 1.0 / a
+        state[i] = 1
+    lam = lam_t * s
+    # dλ/dz = S D S⁻¹ in the original variables (S = diag(s)); symmetric after the δ chain rule.
+    J = s[:, :, None] * D / s[:, None, :]
+    return lam, J, state
+
+
+def _convex_step(A, c, m, mu, K_extra, f, y0, *, max_newton: int = 100):
+    """One step of the contact law as SAP solves it: minimizes the convex
+    ``Σ_i ½‖λ_i‖²_{m_i⁻¹} + ½ yᵀ K̃ y − fᵀ y`` (``λ_i`` the cone projection of ``c_i + m_i δ_i``,
+    ``δ = A y``) by Newton's method with a backtracking line search.
+    Returns ``(y, λ (3n,), states (n,), converged)``."""
+    n = c.size // 3
+    C = c.reshape(n, 3)
+    Mm = m.reshape(n, 3)
+
+    def evaluate(y):
+        z = C + Mm * (A @ y).reshape(n, 3)
+        lam, dlam, st = _cone_projection(z, Mm, mu)
+        phi = 0.5 * float(np.sum(lam * lam / Mm)) + 0.5 * y @ K_extra @ y - f @ y
+        return phi, lam.reshape(-1), dlam, st, z
+
+    y = y0.copy()
+    phi, lam, dlam, st, _ = evaluate(y)
+    scale = max(1.0, float(np.abs(f).max()), float(np.abs(A.T @ lam).max()))
+    converged = False
+    for _ in range(max_newton):
+        g = A.T @ lam + K_extra @ y - f
+        if float(np.abs(g).max()) <= 1e-10 * scale:
+            converged = True
+            break
+        W = np.zeros((3 * n, 3 * n))
+        for i in range(n):
+            W[3 * i: 3 * i + 3, 3 * i: 3 * i + 3] = dlam[i] * Mm[i][None, :]  # dλ/dδ = (dλ/dz) diag(m)
+        Hs = A.T @ W @ A + K_extra
+        dy = -np.linalg.lstsq(Hs, g, rcond=1e-13)[0]
+        slope = float(g @ dy)
+        if slope >= 0:  # not a descent direction (singular Hessian): a gradient step
+            dy = -g / max(float(np.abs(np.diag(Hs)).max()), float(m.max()) * float(np.abs(A).max()) ** 2)
+            slope = float(g @ dy)
+        alpha = 1.0
+        for _ in range(40):
+            trial = evaluate(y + alpha * dy)
+            if trial[0] <= phi + 1e-4 * alpha * slope + 1e-14 * abs(phi):
+                break
+            alpha *= 0.5
+        y = y + alpha * dy
+        phi, lam, dlam, st, _ = trial
+    return y, lam, st, converged
 
 
 def predict_contact_forces(grasp: GraspModel, actuation, w_ext, compliance: GraspCompliance, *, preload=None,
@@ -245,7 +331,8 @@ class ComplianceHistory:
 
 
 def predict_contact_history(grasp: GraspModel, times, actuation, w_ext, compliance: GraspCompliance, *,
-                            preload=None, mu=None, max_iterations: int = 20) -> ComplianceHistory:
+                            preload=None, mu=None, max_iterations: int = 20, dynamics: bool = False,
+                            contact_law: str = "active_set") -> ComplianceHistory:
     """The quasistatic model with the contact dampers, integrated over time (implicit Euler).
 
     Per contact ``λ = λ0 + Kc δ + Cc δ̇`` (``Cc = blkdiag(c_t, c_t, c_n)``): with SAP's
@@ -255,7 +342,13 @@ def predict_contact_history(grasp: GraspModel, times, actuation, w_ext, complian
     at every time; each step solves
     ``(Aᵀ (Kc + Cc/h) A + Kq̃) y_k = f_k − Aᵀ λ0 + Aᵀ (Cc/h) A y_{k−1}``,
     then the same release/sliding tests on that step's force (a sliding contact's
-    tangential force is ``μ λ_n`` along its trial direction). Inertia is neglected.
+    tangential force is ``μ λ_n`` along its trial direction). Inertia is neglected unless
+    ``dynamics``: then the object's and the hand's inertia and the hand's joint damping
+    (``compliance.inertia``, ``compliance.joint_damping``, from :meth:`GraspCompliance.from_plant`)
+    enter each step by implicit Euler, ``K̃ += M/h² + blkdiag(0, D/h)`` and the right-hand side
+    ``+= M (y_{k−1}/h² + v_{k−1}/h) + blkdiag(0, D/h) y_{k−1}`` (``v`` the previous step's rate; at
+    rest at ``times[0]``), so a finger whose contacts all release accelerates instead of leaving
+    the quasistatic system singular.
 
     Args:
         grasp: the grasp at the linearization configuration (G and mu used).
@@ -265,6 +358,14 @@ def predict_contact_history(grasp: GraspModel, times, actuation, w_ext, complian
         compliance: a :class:`GraspCompliance` (damping from ``c_normal``, ``c_tangential``).
         preload: (3n,) ``λ0`` [N] (default 0). mu: true friction (default ``grasp.mu``).
         max_iterations: active-set solves per step.
+        dynamics: include inertia and joint damping (see above; needs a compliance with
+            ``inertia`` and ``joint_damping``, e.g. from :meth:`GraspCompliance.from_plant`).
+        contact_law: "active_set" (the release/sliding tests above, radial return: the
+            normal stays elastic) or "sap": each step minimizes the convex energy whose
+            stationarity is the equilibrium with every contact force the projection of its
+            trial force onto its friction cone in the metric of the element's stiffness (SAP's
+            own contact law, ``R = (K + C/h)⁻¹``; Newton with a line search), so release and
+            sliding follow from one convex problem and cannot cycle.
 
     Returns:
         :class:`ComplianceHistory`.
@@ -286,7 +387,12 @@ def predict_contact_history(grasp: GraspModel, times, actuation, w_ext, complian
     A = np.hstack([-grasp.G.T, compliance.J])
     kt, kn, ct, cn = compliance.k_tangential, compliance.k_normal, compliance.c_tangential, compliance.c_normal
     nv = compliance.num_velocities
+    if contact_law not in ("active_set", "sap"):
+        raise GraspInputError(f"contact_law must be 'active_set' or 'sap'; got {contact_law!r}")
+    if dynamics and (compliance.inertia is None or compliance.joint_damping is None):
+        raise GraspInputError("dynamics=True needs a compliance with inertia and joint_damping (from_plant)")
     y = np.zeros(6 + nv)
+    rate = np.zeros(6 + nv)  # previous step's dy/dt (dynamics)
     out_x = np.zeros((t.size, 3 * n))
     out_y = np.zeros((t.size, 6 + nv))
     slip = np.zeros((t.size, n))
@@ -301,11 +407,31 @@ def predict_contact_history(grasp: GraspModel, times, actuation, w_ext, complian
         delta_prev = A @ y
         k_stick_t = kt + ct / h  # the damper's implicit-Euler stiffness
         k_stick_n = kn + cn / h
-        for _ in range(max(1, int(max_iterations))):
+        if dynamics:
+            K_extra = compliance.inertia / h**2
+            K_extra[6:, 6:] += compliance.joint_damping / h
+            inertial_rhs = compliance.inertia @ (y / h**2 + rate / h)
+            inertial_rhs[6:] += compliance.joint_damping @ y[6:] / h
+        if contact_law == "sap":
+            K_tilde = np.zeros((6 + nv, 6 + nv))
+            K_tilde[6:, 6:] = compliance.Kq
+            rhs = f
+            if dynamics:
+                K_tilde = K_tilde + K_extra
+                rhs = f + inertial_rhs
+            lam0_eff = lam0 - np.column_stack([ct / h, ct / h, cn / h]).reshape(-1) * delta_prev
+            m_diag = np.column_stack([k_stick_t, k_stick_t, k_stick_n]).reshape(-1)
+            m_diag = np.maximum(m_diag, 1e-12 * np.repeat(k_stick_n, 3))  # no zero-stiffness axis in the metric
+            y_new, lam, state, _ = _convex_step(A, lam0_eff, m_diag, mu, K_tilde, rhs, y)
+            delta = A @ y_new
+        for _ in range(max(1, int(max_iterations)) if contact_law == "active_set" else 0):
             # λ = λ0 + K δ + C (δ − δ_prev)/h = c' + M δ with c' = λ0 − (C/h) δ_prev (stick).
             lam0_eff = lam0 - np.column_stack([ct / h, ct / h, cn / h]).reshape(-1) * delta_prev
             c, M = _contact_law(state, t_hat, k_stick_t, k_stick_n, mu, lam0_eff)
-            y_new = _solve(A, M, c, compliance.Kq, f)
+            if dynamics:
+                y_new = _solve(A, M, c, compliance.Kq, f + inertial_rhs, K_extra)
+            else:
+                y_new = _solve(A, M, c, compliance.Kq, f)
             delta = A @ y_new
             lam = c + M @ delta
             trial = lam0_eff + np.diag(np.column_stack([k_stick_t, k_stick_t, k_stick_n]).reshape(-1)) @ delta
@@ -325,6 +451,7 @@ def predict_contact_history(grasp: GraspModel, times, actuation, w_ext, complian
             if np.array_equal(new_state, state) and np.allclose(new_t, t_hat, atol=1e-9):
                 break
             state, t_hat = new_state, new_t
+        rate = (y_new - y) / h
         y = y_new
         out_x[k] = lam
         out_y[k] = y
