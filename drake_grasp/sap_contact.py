@@ -32,8 +32,8 @@ from pydrake.multibody.tree import BodyIndex, JacobianWrtVariable
 
 from drake_grasp.errors import ModelError
 
-__all__ = ["SAP_SIGMA", "HandJacobians", "SapParameters", "actuator_joint_stiffness", "geometry_parameters",
-           "hand_jacobians", "sap_parameters", "series_stiffness"]
+__all__ = ["SAP_SIGMA", "HandJacobians", "SapParameters", "actuator_joint_stiffness", "contact_penetrations",
+           "geometry_parameters", "hand_jacobians", "sap_parameters", "series_stiffness"]
 
 SAP_SIGMA = 1.0e-3
 """SAP's friction regularization σ (``sap_driver.cc``, not exposed by MultibodyPlant)."""
@@ -211,3 +211,21 @@ def actuator_joint_stiffness(plant, v_idx: np.ndarray) -> np.ndarray:
                 r = pos[joint.velocity_start() + k]
                 Kq[r, r] += float(act.get_controller_gains().p)
     return Kq
+
+
+def contact_penetrations(plant, context, object_body, contacts: Sequence, *, max_distance: float = 5e-3) -> np.ndarray:
+    """(n,) penetration depth [m] (``max(0, −signed distance)``) of each contact's hand geometry into the
+    object at ``context`` (a root context of the scene's diagram, or a plant context whose geometry port
+    is connected): what a kinematic closing (:func:`~drake_grasp.closing.close_hand`) leaves, and what
+    :func:`~drake_grasp.prediction.predict_contact_history` takes as the preload ``λ0_n = k_n · depth``.
+    Contacts are matched to the hand–object pairs by their ``hand_geometry`` (the deepest pair of that
+    geometry); a contact without a geometry or without a pair within ``max_distance`` gets 0.
+    ``grasp_from_plant`` re-evaluates contacts at distance 0, so ask the geometry here."""
+    from drake_grasp.hand_contacts import find_hand_contacts  # hand_contacts builds on scenes and proximity
+
+    found = find_hand_contacts(plant, context, object_body, distance_tol=max_distance, near_distance=max_distance)
+    deepest: dict = {}
+    for c in list(found.touching) + list(found.near):
+        deepest[c.hand_geometry] = min(deepest.get(c.hand_geometry, np.inf), float(c.distance))
+    return np.array([max(0.0, -deepest.get(c.hand_geometry, 0.0)) if c.hand_geometry is not None else 0.0
+                     for c in contacts])

@@ -245,3 +245,124 @@ def test_from_plant_pd_actuators_give_joint_stiffness():
     assert comp.info["joint_stiffness"] == "PD gains"
     np.testing.assert_allclose(comp.Kq, np.diag(1.0 + np.arange(8)))  # actuator k on joint k (velocity order)
     np.testing.assert_allclose(GraspCompliance.from_plant(plant, ctx, grasp, joint_stiffness=0.0).Kq, 0.0)
+
+
+# ------------------------------------------------------------------------------------------
+# Couplings (q_j0 = r q_j1, e.g. the Shadow hand's J0-J1 tendons) and SAP's contact law
+
+# On the paper hand: each finger's joint 2 follows its joint 1 (both keep their actuators, which
+# then share the coupled coordinate's generalized force: the min-norm split of actuation_map).
+PAPER_COUPLINGS = tuple((f"finger{i}_joint2", f"finger{i}_joint1", 0.8) for i in range(1, 5))
+
+
+@pytest.fixture(scope="module")
+def coupled_paper(paper_scene):
+    from drake_grasp.couplings import coupled_grasp
+
+    gs, ctx, grasp = paper_scene
+    cg = coupled_grasp(gs.plant, ctx, gs.object_body, couplings=PAPER_COUPLINGS, contacts=list(grasp.contacts))
+    comp = GraspCompliance.from_plant(gs.plant, ctx, cg.grasp, couplings=PAPER_COUPLINGS)
+    return gs, ctx, cg.grasp, comp
+
+
+def test_no_couplings_reproduces_the_uncoupled_model_exactly(paper_scene):
+    gs, ctx, grasp = paper_scene
+    for kw in (dict(), dict(tangential_ratio=0.0), dict(joint_stiffness=2.0, tangential_ratio=0.5)):
+        a = GraspCompliance.from_plant(gs.plant, ctx, grasp, **kw)
+        b = GraspCompliance.from_plant(gs.plant, ctx, grasp, couplings=(), **kw)
+        for key in ("k_normal", "k_tangential", "Kq", "J", "G", "H", "B", "tau_gravity", "c_normal", "c_tangential"):
+            assert np.array_equal(getattr(a, key), getattr(b, key)), key
+        assert a.velocity_names == b.velocity_names and b.coupling_map is None
+    w = np.array([0, 0, 0, 0, 0, -0.5 * 9.81])
+    u = np.linspace(0.05, 0.2, 8)
+    pa = predict_contact_forces(grasp, u, w, a)
+    pb = predict_contact_forces(grasp, u, w, b)
+    assert np.array_equal(pa.x, pb.x) and np.array_equal(pa.delta_q, pb.delta_q)
+
+
+def test_coupled_compliance_is_the_projected_model(coupled_paper):
+    gs, ctx, grasp, comp = coupled_paper
+    T = comp.coupling_map
+    assert T.shape == (8, 4) and comp.J.shape == (27, 4) and comp.B.shape == (4, 8)
+    assert comp.velocity_names == tuple(f"finger{i}_joint1" for i in range(1, 5))
+    np.testing.assert_allclose(T[1::2].sum(axis=1), 0.8)  # joint 2 rows: 0.8 × their joint 1
+    uncoupled = GraspCompliance.from_plant(gs.plant, ctx, gs.grasp(ctx))
+    np.testing.assert_allclose(comp.J, uncoupled.J @ T, atol=1e-15)
+    np.testing.assert_allclose(comp.tau_gravity, T.T @ uncoupled.tau_gravity, atol=1e-15)
+    np.testing.assert_allclose(comp.inertia[6:, 6:], T.T @ uncoupled.inertia[6:, 6:] @ T, atol=1e-15)
+    # The coupled H the controller uses (coupled_grasp): H = B_A^+ (J_c^T)_A.
+    np.testing.assert_allclose(np.linalg.pinv(comp.B) @ comp.J.T, grasp.H, atol=1e-9 * np.abs(grasp.H).max())
+
+
+@pytest.mark.parametrize("ratio", [1.0, 0.3])
+def test_coupled_prediction_holds_both_equilibria(coupled_paper, ratio):
+    gs, ctx, grasp, comp = coupled_paper
+    comp = comp.with_stiffness(k_tangential=ratio * comp.k_normal)
+    w = np.array([0, 0, 0, 0, 0, -0.5 * 9.81])
+    sub = decompose(grasp)  # one dof per finger: Problem 6 is infeasible, any equilibrium force will do
+    x_any = -np.linalg.pinv(grasp.G) @ w + sub.V_G @ np.random.default_rng(5).normal(size=sub.V_G.shape[1])
+    u_g = -np.linalg.pinv(comp.B) @ comp.tau_gravity  # the coupled gravity compensation
+    u = grasp.H @ x_any + u_g
+    pred = _linear(grasp, u, w, comp)
+    assert max(pred.residual) < 1e-9
+    np.testing.assert_allclose(grasp.G @ pred.x + w, 0.0, atol=1e-9)
+    np.testing.assert_allclose(grasp.H @ pred.x, u - u_g, atol=1e-9)  # the coupled H x = applied torques
+    if ratio == 1.0:  # isotropic, torque control: pinv([G; H]) [-w; tau] (NOTES §7), U_PI = 0
+        ref = np.linalg.pinv(np.vstack([grasp.G, grasp.H])) @ np.concatenate([-w, grasp.H @ x_any])
+        np.testing.assert_allclose(pred.x, ref, atol=1e-8)
+        assert np.linalg.norm(pred.parts["PI"]) < 1e-8
+    else:
+        assert np.linalg.norm(pred.parts["PI"]) > 1e-3
+    L_u, L_w, l0 = prediction_map(grasp, comp)  # robust.py's map works on the coupled compliance
+    np.testing.assert_allclose(L_u @ u + L_w @ w + l0, pred.x, atol=1e-9)
+
+
+def test_coupled_compliance_errors_name_the_joint_and_the_uncoupled_H(paper_scene):
+    gs, ctx, grasp = paper_scene
+    with pytest.raises(ModelError, match="'finger9_joint2'"):
+        GraspCompliance.from_plant(gs.plant, ctx, grasp, couplings=[("finger9_joint2", "finger1_joint1", 1.0)])
+    with pytest.raises(ModelError, match="uncoupled H"):
+        GraspCompliance.from_plant(gs.plant, ctx, grasp, couplings=PAPER_COUPLINGS)
+    with pytest.raises(ModelError, match="does not match"):  # a coupled H without couplings=
+        from drake_grasp.couplings import coupled_grasp
+
+        cg = coupled_grasp(gs.plant, ctx, gs.object_body, couplings=PAPER_COUPLINGS, contacts=list(grasp.contacts))
+        GraspCompliance.from_plant(gs.plant, ctx, cg.grasp)
+
+
+def test_sap_contact_law_with_springs_only_is_the_static_prediction(paper6):
+    grasp, w, x6 = paper6
+    comp = GraspCompliance.from_grasp(grasp, k_normal=1e5, tangential_ratio=0.3)
+    hist = predict_contact_history(grasp, [0.0, 0.5, 1.0], grasp.H @ x6, w, comp, contact_law="sap")
+    static = predict_contact_forces(grasp, grasp.H @ x6, w, comp)
+    assert not static.sliding.any() and not static.released.any()
+    np.testing.assert_allclose(hist.x[-1], static.x, atol=1e-8)
+
+
+@pytest.mark.parametrize("mu", [0.9, 0.5])
+def test_sap_contact_law_keeps_every_force_in_its_cone(mu):
+    grasp, w = paper_example(mu=1.0)
+    sol = optimize_forces(grasp, w, problem=6)  # design mu = 1: on the cone edge
+    comp = GraspCompliance.from_grasp(grasp, k_normal=1e4, tangential_ratio=0.0, c_normal=10.0, c_tangential=1e5)
+    hist = predict_contact_history(grasp, np.linspace(0.0, 0.2, 201), grasp.H @ sol.x, w, comp, mu=mu,
+                                   contact_law="sap")
+    f = hist.x.reshape(hist.x.shape[0], -1, 3)
+    assert np.all(f[..., 2] >= -1e-12)
+    assert np.all(np.linalg.norm(f[..., :2], axis=2) <= mu * f[..., 2] * (1 + 1e-9) + 1e-12)
+    assert hist.sliding[1:].any()
+    # Quasistatic (no inertia): the object balance holds at every step.
+    np.testing.assert_allclose(np.einsum("ij,kj->ki", grasp.G, hist.x[1:]) + w, 0.0, atol=1e-7)
+
+
+def test_dynamics_needs_the_plant_inertia(paper6, paper_scene):
+    grasp, w, x6 = paper6
+    comp = GraspCompliance.from_grasp(grasp, k_normal=1e5)
+    with pytest.raises(GraspInputError, match="dynamics=True needs"):
+        predict_contact_history(grasp, [0.0, 1e-3], grasp.H @ x6, w, comp, dynamics=True)
+    with pytest.raises(GraspInputError, match="contact_law must be"):
+        predict_contact_history(grasp, [0.0, 1e-3], grasp.H @ x6, w, comp, contact_law="lcp")
+    gs, ctx, g = paper_scene
+    plant_comp = GraspCompliance.from_plant(gs.plant, ctx, g)
+    m = gs.object_body.default_mass()
+    np.testing.assert_allclose(plant_comp.inertia[3:6, 3:6], m * np.eye(3), rtol=1e-12)
+    assert np.all(np.linalg.eigvalsh(plant_comp.inertia[6:, 6:]) > 0)
