@@ -146,7 +146,15 @@ def sap_preload(gs, ctx, grasp, compliance) -> np.ndarray:
     return lam0
 
 
-def validate(scene: str, duration: float, controller=None) -> dict:
+ABLATION = {  # which ingredient of history_sap does what (--ablation)
+    "active_set+dynamics+preload": dict(dynamics=True, preload=True, contact_law="active_set"),
+    "sap_law": dict(dynamics=False, preload=False, contact_law="sap"),
+    "sap_law+preload": dict(dynamics=False, preload=True, contact_law="sap"),
+    "sap_law+dynamics": dict(dynamics=True, preload=False, contact_law="sap"),
+}
+
+
+def validate(scene: str, duration: float, controller=None, ablation: bool = False) -> dict:
     t0 = time.perf_counter()
     q0 = closed_q0(scene)
     log = simulate(scene, duration=duration, q0=q0, controller=controller)
@@ -166,6 +174,13 @@ def validate(scene: str, duration: float, controller=None) -> dict:
     # Joint drift: the hand's generalized positions relative to t = 0 (revolute joints: q = angle),
     # on the model's coordinates (the independent ones with couplings).
     v_idx = [gs.plant.GetJointByName(name).position_start() for name in sap.velocity_names]
+    variants = {}
+    if ablation:
+        for label, opt in ABLATION.items():
+            variants[label] = predict_contact_history(grasp, log.times, log.tau, log.w_ext, sap,
+                                                      preload=lam0 if opt["preload"] else None,
+                                                      dynamics=opt["dynamics"], contact_law=opt["contact_law"]).x
+        k_static = sap.with_stiffness(k_tangential=0.3 * sap.k_normal)
     rows = []
     for T in REPORT_TIMES:
         if T > duration + 1e-9:
@@ -199,6 +214,10 @@ def validate(scene: str, duration: float, controller=None) -> dict:
             normal_sim=x_sim.reshape(-1, 3)[:, 2].tolist(),
             normal_history=hist.x[k].reshape(-1, 3)[:, 2].tolist(),
         ))
+        if ablation:
+            rows[-1]["error_ablation"] = {label: _rel_parts(sub, xv[k], x_sim) for label, xv in variants.items()}
+            rows[-1]["error_ablation"]["static_kt0.3+preload"] = _rel_parts(
+                sub, predict_contact_forces(grasp, log.tau[k], log.w_ext[k], k_static, preload=lam0).x, x_sim)
     return dict(
         scene=scene, duration_s=duration, contact_names=list(grasp.contact_names),
         joint_names=list(sap.velocity_names),
@@ -218,13 +237,15 @@ def main(argv=None):
     parser.add_argument("--scenes", nargs="+", default=["paper_hand", "three_finger_hand"],
                         choices=["paper_hand", "three_finger_hand", "shadow_hand"])
     parser.add_argument("--duration", type=float, default=5.0)
+    parser.add_argument("--ablation", action="store_true",
+                        help="also the history_sap variants without one of its ingredients (slower)")
     parser.add_argument("--no-regulation", action="store_true",
                         help="pure force control (regulation_bandwidth=None), as the tests run it")
     default_out = Path(__file__).resolve().parent / "compliance_results.json"
     parser.add_argument("--out", default=str(default_out))
     args = parser.parse_args(argv)
     controller = {"regulation_bandwidth": None} if args.no_regulation else None
-    results = [validate(s, args.duration, controller) for s in args.scenes]
+    results = [validate(s, args.duration, controller, args.ablation) for s in args.scenes]
     Path(args.out).parent.mkdir(parents=True, exist_ok=True)
     Path(args.out).write_text(json.dumps(results, indent=1))
     for r in results:
@@ -241,6 +262,8 @@ def main(argv=None):
                   f"{max(map(abs, row['joint_drift_history_mrad'])):.2f} / sap-law "
                   f"{max(map(abs, row['joint_drift_history_sap_mrad'])):.2f} mrad, slip sap-law "
                   f"{max(row['slip_speed_history_sap_mm_s']):.4f} mm/s")
+            if "error_ablation" in row:
+                print("    ablation: " + "  ".join(f"{k} {v['total']:.3f}" for k, v in row["error_ablation"].items()))
 
 
 if __name__ == "__main__":
