@@ -4,7 +4,10 @@
   friction (an active-set iteration; the equations are in :mod:`drake_grasp.compliance`);
 * :func:`prediction_map`: the affine map from actuation and wrench to the predicted forces
   for a fixed contact state (what a robust Problem 6 constrains);
-* :func:`predict_contact_history`: SAP's creep over time (regularized stiction as a damper).
+* :func:`predict_contact_history`: SAP's creep over time (regularized stiction as a damper);
+  ``contact_law="sap"`` solves each step's contact state as SAP does (cone projection, one convex
+  problem), ``dynamics=True`` adds the inertia and joint damping (needed on the Shadow hand:
+  ``docs/compliance.md``).
 
 Conventions of :mod:`drake_grasp.grasp`: x_i = (t1, t2, n), the hand's force on the object,
 n into the object; wrenches [torque; force] about the object origin, in W.
