@@ -335,14 +335,27 @@ def simulate(scene: str | os.PathLike = "paper_hand", duration: float = 2.0, dis
 
 def _predicted_forces(gs, ctrl, log):
     """x_pred (N, 3n) from the compliance model with SAP's parameters, or None when the contacts found
-    at the grasp's configuration are not the controller's (the model needs their geometries)."""
+    at the grasp's configuration are not the controller's (the model needs their geometries).
+
+    Built-in hands: the quasistatic history model (``docs/compliance.md``). A hand with couplings
+    (the Shadow hand): the coupled model on the controller's nominal grasp, with SAP's contact law,
+    the hand's and the object's inertia and the preload the closing's penetration leaves (the
+    model that predicts it within 15 %, docs/compliance.md's Shadow section)."""
     from drake_grasp.compliance import GraspCompliance  # the compliance model builds on contacts and scenes
     from drake_grasp.prediction import predict_contact_history
 
     context = gs.create_context()
     gs.plant.SetPositions(gs.plant_context(context), ctrl.grasp_positions)
-    grasp = gs.grasp(context)
+    couplings = tuple(ctrl.couplings)
+    grasp = ctrl.nominal_grasp if couplings else gs.grasp(context)
     if tuple(grasp.contact_names) != tuple(log.contact_names):
         return None
-    compliance = GraspCompliance.from_plant(gs.plant, context, grasp, tangential_ratio=0.0)
-    return predict_contact_history(grasp, log.times, log.tau, log.w_ext, compliance).x
+    compliance = GraspCompliance.from_plant(gs.plant, context, grasp, tangential_ratio=0.0, couplings=couplings)
+    if not couplings:
+        return predict_contact_history(grasp, log.times, log.tau, log.w_ext, compliance).x
+    from drake_grasp.sap_contact import contact_penetrations
+
+    preload = np.zeros(grasp.num_forces)
+    preload[2::3] = compliance.k_normal * contact_penetrations(gs.plant, context, gs.object_body, grasp.contacts)
+    return predict_contact_history(grasp, log.times, log.tau, log.w_ext, compliance, preload=preload,
+                                   dynamics=True, contact_law="sap").x
