@@ -174,7 +174,8 @@ class WholeHandGraspController(LeafSystem):
             l0`` of each contact set's compliance (all contacts sticking, linearized at the set's
             plan; read from the plant's contact parameters, which needs ``scene_graph`` for the
             nominal set). The residual check then tests ``x_pred`` (``diagnostics.x_pred``). Needs
-            the reduced Problem 6; not with couplings or ``solve_skipping``.
+            the reduced Problem 6; not with ``solve_skipping``. With ``couplings`` the compliance
+            is the coupled one (``GraspCompliance.from_plant(..., couplings=)``).
 
     Attributes (beyond the arguments): ``nominal_grasp``, ``contacts``, ``idle_actuators``
     (actuators with no contact on any link they move: zero rows of H), ``closure`` (the
@@ -237,9 +238,10 @@ class WholeHandGraspController(LeafSystem):
                                min_normal_force=self.min_normal_force, fast=self.fast,
                                torque_limited=bool(np.isfinite(self.tau_min).any() or np.isfinite(self.tau_max).any()),
                                skipping=setup.skipping_options(solve_skipping))
-        self._plan_args.update(robust=setup.robust_options(robust, couplings=self.couplings,
-                                                           skipping=self._plan_args["skipping"]),
-                               scene_graph=scene_graph)
+        robust = setup.robust_options(robust, skipping=self._plan_args["skipping"])
+        if robust is not None and self.couplings:
+            robust.setdefault("couplings", self.couplings)  # the compliance in the coupled subspace
+        self._plan_args.update(robust=robust, scene_graph=scene_graph)
         plan = make_plan(plant, self._context, self.object_body, grasp.contacts, grasp=grasp, **self._plan_args)
         if self._plan_args["skipping"] is not None and plan.skipper is None:
             raise GraspInputError("solve_skipping needs the reduced Problem 6 (fast=True, problem 'auto' or 6 with "

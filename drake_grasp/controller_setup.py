@@ -186,7 +186,7 @@ class SkipMemory:
 ROBUST_KEYS = ("joint_stiffness", "tangential_ratio", "k_normal", "k_tangential", "gravity", "sigma")
 
 
-def robust_options(value, *, couplings, skipping) -> dict | None:
+def robust_options(value, *, skipping) -> dict | None:
     """``robust`` as GraspCompliance.from_plant keywords: None/False → None (the paper's Problem 6),
     True → {} (the plant's contact parameters, isotropic elastic contacts), a mapping → its copy."""
     if value is None or value is False:
@@ -199,9 +199,6 @@ def robust_options(value, *, couplings, skipping) -> dict | None:
     unknown = sorted(set(value) - set(ROBUST_KEYS))
     if unknown:
         raise GraspInputError(f"robust: unknown option(s) {unknown}; known: {list(ROBUST_KEYS)}")
-    if couplings:
-        raise GraspInputError("robust: the compliance model has no joint couplings yet (the plant's coupler "
-                              "constraints are not in it); use robust=None with couplings")
     if skipping is not None:
         raise GraspInputError("robust and solve_skipping cannot be combined (the skipper certifies the plain "
                               "Problem 6)")

@@ -60,6 +60,7 @@ class HandJacobians:
         v_idx: (nv,) plant velocity indices of the hand (joints of model instances with actuators).
         v_names: their names. B: (nv, nu) the actuation matrix's rows of those velocities.
         inspector: the SceneGraph inspector, or None. object_body: the object body, or None.
+        geometry_context: the SceneGraph context the inspector reads (kept alive with it), or None.
     """
 
     J: np.ndarray
@@ -69,16 +70,21 @@ class HandJacobians:
     B: np.ndarray
     inspector: Any
     object_body: Any
+    geometry_context: Any = None
 
 
 def hand_jacobians(plant, context, contacts: Sequence, *, object_body=None, scene_graph=None) -> HandJacobians:
     """:class:`HandJacobians` of ``contacts`` (Contact objects) at the plant ``context``."""
-    inspector = None
+    inspector = geometry_context = None
     port = plant.get_geometry_query_input_port()
     if port.HasValue(context):
         inspector = port.Eval(context).inspector()
     elif scene_graph is not None:
-        inspector = scene_graph.model_inspector()
+        # A context's inspector, not model_inspector(): the SceneGraph fills in the proximity
+        # properties a model leaves out (its config's default point stiffness, ...) in the geometry
+        # state of a context, which is what SAP then uses (e.g. every MJCF hand geometry).
+        geometry_context = scene_graph.CreateDefaultContext()
+        inspector = scene_graph.get_query_output_port().Eval(geometry_context).inspector()
     # Hand velocities: those of the joints of model instances that own an actuator.
     instances = {plant.get_joint_actuator(i).joint().model_instance() for i in plant.GetJointActuatorIndices()}
     v_idx, v_names = [], []
@@ -115,7 +121,7 @@ def hand_jacobians(plant, context, contacts: Sequence, *, object_body=None, scen
             Jo = plant.CalcJacobianTranslationalVelocity(context, JacobianWrtVariable.kV,
                                                          object_body.body_frame(), p_OC, world, world)
             J_rel[i] = J_rel[i] - Jo
-    return HandJacobians(J, J_rel, v_idx, v_names, B, inspector, object_body)
+    return HandJacobians(J, J_rel, v_idx, v_names, B, inspector, object_body, geometry_context)
 
 
 def geometry_parameters(inspector, contacts: Sequence):

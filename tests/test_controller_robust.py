@@ -143,3 +143,24 @@ def test_robust_keeps_the_restoring_force_in_the_design_cones(paper_scene):
 def test_bad_regulation_mu_safety(paper_scene, value):
     with pytest.raises(GraspInputError, match="regulation_mu_safety"):
         _controller(paper_scene, regulation_mu_safety=value)
+
+
+def test_robust_with_couplings_builds_the_coupled_compliance():
+    """The Shadow hand (couplings, idle actuators, an MJCF with no contact stiffness of its own):
+    robust=True builds on the coupled compliance and its step runs."""
+    from tests.hand_cases import require_hands_extra
+
+    require_hands_extra()
+    from drake_grasp.closing import close_hand
+    from drake_grasp.scene import make_grasp_scene
+
+    gs = make_grasp_scene("shadow_hand")
+    close_hand(gs)
+    ctrl = WholeHandGraspController(gs.plant, gs.object_body, scene_graph=gs.scene_graph, couplings=gs.couplings,
+                                    grasp_positions=gs.q0, robust=True)
+    assert ctrl.robust is not None and ctrl.regulation_mu_safety == pytest.approx(1.5 / 1.05)
+    ctx = ctrl.CreateDefaultContext()
+    ctrl.get_plant_state_input_port().FixValue(ctx, np.concatenate([gs.q0, np.zeros(gs.plant.num_velocities())]))
+    d = ctrl.step(ctx)
+    assert d.problem == 6 and d.success and d.x_pred.shape == d.x.shape
+    assert (np.abs(d.tau) <= ctrl.tau_max + 1e-9).all()
