@@ -41,48 +41,71 @@ TARGETS = {"batch_grasps_per_s": ">= 500 on 2 cores", "batch_speedup_2_workers":
 
 
 def _profile(study, n: int) -> dict:
-    """Per-grasp time by part, in this process, with programs built once as the batch workers use them."""
-    from drake_grasp.analysis import force_closure
-    from drake_grasp.programs import ForceProgram
-    from drake_grasp.resistance import ResistanceProgram, active_epsilon, axis_directions
-    from drake_grasp.subspaces import decompose
+    """Per-grasp CPU time by part in this process, with the batch worker's own programs.
 
-    options = {"equilibrate_enable": 0, "iterative_refinement_enable": 0}  # batch.py's resistance settings
-    grasp0, w0 = study(0)
-    sub0 = decompose(grasp0)
-    p6 = ForceProgram(grasp0.num_contacts, grasp0.num_actuators, problem=6, fast=True, mu=grasp0.mu,
-                      num_passive_internal=sub0.V_PI.shape[1])
-    res = ResistanceProgram(grasp0, w0, solver_options=options, subspaces=sub0)
-    parts = dict.fromkeys(("make_grasp", "decompose", "closure", "problem6", "active_epsilon"), 0.0)
+    ``direct``: the default path with the ``clarabel`` package (closure margin, Problem 6 and
+    the 12 resistances handed to Clarabel directly, :mod:`drake_grasp.batch_programs`);
+    ``drake``: the same metrics through Drake's MathematicalProgram (the fallback path). The
+    two are interleaved grasp by grasp, so a busy machine slows both alike. CPU seconds
+    (``time.process_time``), not wall seconds.
+    """
+    from drake_grasp import batch_programs
+    from drake_grasp._bases import active_internal_basis
+    from drake_grasp.analysis import force_closure
+    from drake_grasp.batch import _AXES, _Worker
+    from drake_grasp.subspaces import decompose
+    from drake_grasp.wrench_metric import default_torque_scale
+
+    clock = time.process_time
+    metrics = ("closure", "problem6", "active_epsilon")
+    drake = _Worker(metrics, "clarabel", direct=False)
+    direct = batch_programs.BatchPrograms() if batch_programs.available() else None
+    parts = {"direct": dict.fromkeys(("make_grasp", "closure", "basis", "problem6", "active_epsilon"), 0.0),
+             "drake": dict.fromkeys(("decompose", "closure", "problem6", "active_epsilon"), 0.0)}
     for i in range(n + 5):
-        t0 = time.perf_counter()
+        t0 = clock()
         grasp, w = study(i)
-        t1 = time.perf_counter()
+        t1 = clock()
+        if direct is not None:
+            direct.closure_margin(grasp.G, grasp.mu)
+            t2 = clock()
+            V, x0 = active_internal_basis(grasp.G, grasp.H, w)
+            direct.set_grasp(grasp.H, grasp.mu, grasp.tau_min, grasp.tau_max, V, x0)
+            t3 = clock()
+            direct.problem6()
+            t4 = clock()
+            L = default_torque_scale(grasp)
+            direct.resistances(grasp.G, _AXES * np.array([L, L, L, 1.0, 1.0, 1.0]))
+            t5 = clock()
+            if i >= 5:  # the first five warm up
+                for k, dt in zip(parts["direct"], (t1 - t0, t2 - t1, t3 - t2, t4 - t3, t5 - t4), strict=True):
+                    parts["direct"][k] += dt
+        t5 = clock()
         sub = decompose(grasp)
-        t2 = time.perf_counter()
+        t6 = clock()
         force_closure(grasp, subspaces=sub)
-        t3 = time.perf_counter()
-        p6.update(grasp.G, grasp.H, w, sub.V_PI, grasp.tau_min, grasp.tau_max)
-        _, ok, info, _ = p6.solve()
-        t4 = time.perf_counter()
-        active_epsilon(grasp, w, program=res, subspaces=sub, holds_w_ext=(ok, info.status))
-        t5 = time.perf_counter()
-        if i >= 5:  # the first five warm up
-            for k, dt in zip(parts, (t1 - t0, t2 - t1, t3 - t2, t4 - t3, t5 - t4), strict=True):
-                parts[k] += dt
-    D = axis_directions() * np.r_[[0.05] * 3, [1.0] * 3]
-    reps = max(5, n // 10)
-    t0 = time.perf_counter()
-    for _ in range(reps):
-        for d in D:
-            res.solve(d)
-    solve_ms = 1e3 * (time.perf_counter() - t0) / (reps * len(D))
-    total = sum(parts.values())
-    return {"grasps": n, "ms_per_grasp": 1e3 * total / n,
-            "ms_per_grasp_by_part": {k: 1e3 * v / n for k, v in parts.items()},
-            "resistance_solve_ms": solve_ms,
-            "solves_per_grasp": {"closure": 1, "problem6": 1, "active_epsilon": 12,
-                                 "note": "the check that w_ext alone is held reuses Problem 6's answer"}}
+        t7 = clock()
+        ok, _, status = drake.problem6(grasp, sub, w)
+        t8 = clock()
+        drake.epsilon(grasp, sub, w, (ok, status))
+        t9 = clock()
+        if i >= 5:
+            for k, dt in zip(parts["drake"], (t6 - t5, t7 - t6, t8 - t7, t9 - t8), strict=True):
+                parts["drake"][k] += dt
+    out = {"grasps": n, "clock": "CPU seconds of this process (time.process_time)"}
+    for path, p in parts.items():
+        if path == "direct" and direct is None:
+            out[path] = None
+            continue
+        total = sum(p.values()) + (parts["direct"]["make_grasp"] if path == "drake" else 0.0)
+        out[path] = {"ms_per_grasp": 1e3 * total / n, "ms_per_grasp_by_part": {k: 1e3 * v / n for k, v in p.items()}}
+    if direct is not None:
+        out["direct"]["retries"] = {"closure": direct._closure.retries, "problem6": direct._p6.retries,
+                                    "resistance": direct._res.retries}
+    out["drake"]["note"] = "make_grasp as on the direct path; decompose is needed on this path only"
+    out["solves_per_grasp"] = {"closure": 1, "problem6": 1, "active_epsilon": 12,
+                               "note": "the check that w_ext alone is held reuses Problem 6's answer"}
+    return out
 
 
 def main(argv=None) -> dict:

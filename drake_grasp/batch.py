@@ -42,13 +42,16 @@ from collections.abc import Sequence
 
 import numpy as np
 
+from drake_grasp import batch_programs
+from drake_grasp._bases import active_internal_basis
 from drake_grasp.analysis import active_force_closure, force_closure
 from drake_grasp.errors import GraspInputError
 from drake_grasp.grasp import GraspModel
 from drake_grasp.programs import ForceProgram
 from drake_grasp.quality import grasp_quality
-from drake_grasp.resistance import AXIS_LABELS, ResistanceProgram, active_epsilon
+from drake_grasp.resistance import AXIS_LABELS, ResistanceProgram, active_epsilon, axis_directions
 from drake_grasp.subspaces import decompose
+from drake_grasp.wrench_metric import default_torque_scale
 
 __all__ = [
     "BACKENDS",
@@ -64,6 +67,14 @@ BACKENDS = ("process", "dask")
 # Clarabel without equilibration and iterative refinement: about half the time per solve on
 # these small, well-scaled problems, the same resistances to ~1e-9 (measured on the paper example).
 _BATCH_OPTIONS = {"equilibrate_enable": 0, "iterative_refinement_enable": 0}
+_RANK_RTOL = 1e-9  # decompose's default rtol for rank G
+_CLOSURE_TOL = 1e-6  # force_closure's default tol (relative to min mu)
+_AXES = axis_directions()  # (12, 6) unit axis directions in AXIS_LABELS order
+
+
+def _axis_unit_scale(L: float) -> np.ndarray:
+    """(12,) factor from t [N] to each axis's own unit: L for torque axes (N·m), 1 for force axes (N)."""
+    return np.where(np.arange(12) < 6, L, 1.0)
 
 
 def _columns(metrics) -> dict:
@@ -112,12 +123,23 @@ def _as_grasp(item, w_default):
 
 
 class _Worker:
-    """Per-process state: programs built once and updated per grasp (rebuilt when sizes change)."""
+    """Per-process state: programs built once and updated per grasp (rebuilt when sizes change).
 
-    def __init__(self, metrics, solver):
+    With the ``clarabel`` package and ``solver="clarabel"`` the closure margin, Problem 6 and the
+    resistances go to Clarabel directly (:class:`~drake_grasp.batch_programs.BatchPrograms`:
+    the same programs, Problem 6 and the resistance in the reduced z-form); a grasp the direct
+    path does not cover (rank G < 6, dim U_AI != q, a solve not ending Solved) falls back, per
+    metric, to the Drake programs below. ``direct=False`` uses the Drake programs only.
+    """
+
+    def __init__(self, metrics, solver, direct: bool = True):
         self.metrics, self.solver = tuple(metrics), solver
         self.p6 = None
         self.res = None
+        self.direct = None
+        if direct and solver == "clarabel" and batch_programs.available():
+            self.direct = batch_programs.BatchPrograms()
+        self.fallbacks = 0  # grasps (metrics) the direct path handed to the Drake programs
 
     def problem6(self, grasp, sub, w):
         r = sub.V_PI.shape[1]
@@ -135,32 +157,80 @@ class _Worker:
     def epsilon(self, grasp, sub, w, holds=None, torque_scale=None):
         if self.res is None:
             self.res = ResistanceProgram(grasp, w, solver=self.solver, solver_options=_BATCH_OPTIONS, subspaces=sub)
-        return active_epsilon(grasp, w, program=self.res, subspaces=sub, holds_w_ext=holds,
-                              torque_scale=torque_scale)
+        e = active_epsilon(grasp, w, program=self.res, subspaces=sub, holds_w_ext=holds, torque_scale=torque_scale)
+        return e.epsilon, e.label, bool(e.feasible.all()), e.per_direction()
+
+    def _closure(self, grasp, subspaces, active: bool):
+        if not active and self.direct is not None:
+            s = np.linalg.svd(grasp.G, compute_uv=False)
+            rank = int(np.sum(s > _RANK_RTOL * s[0])) if s[0] > 0 else 0  # decompose's rule for rank G
+            ok, margin, _ = self.direct.closure_margin(grasp.G, grasp.mu)
+            if ok:
+                return rank == 6 and margin > _CLOSURE_TOL * float(np.min(grasp.mu)), margin
+            self.fallbacks += 1
+        f = active_force_closure if active else force_closure
+        c = f(grasp, solver=self.solver, subspaces=subspaces())
+        return c.closed, c.margin
+
+    def _direct_epsilon(self, grasp, holds, torque_scale):
+        """(epsilon, label, feasible, per-direction dict) on the direct path, or None to fall back."""
+        L = default_torque_scale(grasp) if torque_scale is None else float(torque_scale)
+        if not holds[0]:  # w_ext alone not held: every direction resists 0 (as active_epsilon reports)
+            return 0.0, AXIS_LABELS[0], False, dict.fromkeys(AXIS_LABELS, 0.0)
+        ok, t, _ = self.direct.resistances(grasp.G, _AXES * np.array([L, L, L, 1.0, 1.0, 1.0]))
+        if not ok:
+            return None
+        arg = int(np.argmin(t))
+        mags = t * _axis_unit_scale(L)  # N·m for torque axes (t L), N for force axes
+        return float(t[arg]), AXIS_LABELS[arg], True, dict(zip(AXIS_LABELS, mags.tolist(), strict=True))
 
     def row(self, item, w_default, torque_scale=None) -> dict:
         grasp, w = _as_grasp(item, w_default)
         row = {"num_contacts": grasp.num_contacts}
         m = self.metrics
-        sub = decompose(grasp)
+        cache = []
+
+        def subspaces():  # decompose only where a metric needs it (the Drake path, active closure)
+            if not cache:
+                cache.append(decompose(grasp))
+            return cache[0]
+
         if "closure" in m:
-            c = force_closure(grasp, solver=self.solver, subspaces=sub)
-            row.update(closure_closed=c.closed, closure_margin=c.margin)
+            row["closure_closed"], row["closure_margin"] = self._closure(grasp, subspaces, False)
         if "active_closure" in m:
-            c = active_force_closure(grasp, solver=self.solver, subspaces=sub)
-            row.update(active_closure_closed=c.closed, active_closure_margin=c.margin)
+            row["active_closure_closed"], row["active_closure_margin"] = self._closure(grasp, subspaces, True)
+        basis = None
+        if self.direct is not None and ("problem6" in m or "active_epsilon" in m):
+            basis = active_internal_basis(grasp.G, grasp.H, w)
+            if basis is not None:
+                self.direct.set_grasp(grasp.H, grasp.mu, grasp.tau_min, grasp.tau_max, *basis)
+            else:
+                self.fallbacks += 1
         holds = None
-        if "problem6" in m:
-            ok, cost, status = self.problem6(grasp, sub, w)
-            row.update(problem6_success=ok, problem6_cost=cost, problem6_status=status[:80])
+        if "problem6" in m or (basis is not None and "active_epsilon" in m):
+            ok = None
+            if basis is not None:
+                ok, cost, status = self.direct.problem6()
+                if not ok and "Infeasible" not in status:
+                    ok = None
+                    self.fallbacks += 1
+            if ok is None:
+                ok, cost, status = self.problem6(grasp, subspaces(), w)
+            if "problem6" in m:
+                row.update(problem6_success=ok, problem6_cost=cost, problem6_status=status[:80])
             # Problem 6's feasible set is the resistance program's at t = 0: its answer saves a solve.
             if ok or "Infeasible" in status:
                 holds = (ok, status)
         if "active_epsilon" in m:
-            e = self.epsilon(grasp, sub, w, holds, torque_scale)
-            row.update(active_epsilon=e.epsilon, active_epsilon_label=e.label,
-                       active_epsilon_feasible=bool(e.feasible.all()))
-            row.update({f"resistance_{k}": v for k, v in e.per_direction().items()})
+            e = None
+            if basis is not None and holds is not None:
+                e = self._direct_epsilon(grasp, holds, torque_scale)
+                if e is None:
+                    self.fallbacks += 1
+            if e is None:
+                e = self.epsilon(grasp, subspaces(), w, holds, torque_scale)
+            row["active_epsilon"], row["active_epsilon_label"], row["active_epsilon_feasible"] = e[:3]
+            row.update({f"resistance_{k}": v for k, v in e[3].items()})
         if "quality" in m:
             q = grasp_quality(grasp, linf_method="search")
             row.update(epsilon_l1=q.epsilon_l1, epsilon_linf=q.epsilon_linf, volume=q.volume,

@@ -19,7 +19,7 @@ import numpy as np
 
 from drake_grasp.batch import evaluate_grasps, read_table, table_format
 from drake_grasp.errors import GraspInputError
-from drake_grasp.grasp import GraspModel
+from drake_grasp.grasp import GraspModel, skew
 from drake_grasp.plotting import finish_figure
 from drake_grasp.wrench_metric import default_torque_scale
 
@@ -28,24 +28,24 @@ __all__ = ["PerturbationStudy", "evaluate_perturbations", "perturbation_study", 
 
 def _blocks(G: np.ndarray):
     """Contact points p_i (n, 3) [m] and frames R_WC (n, 3, 3) read back from G's blocks [p× R; R]."""
-    n = G.shape[1] // 3
-    p = np.zeros((n, 3))
-    R = np.zeros((n, 3, 3))
-    for i in range(n):
-        Ri = G[3:, 3 * i : 3 * i + 3]
-        P = G[:3, 3 * i : 3 * i + 3] @ Ri.T
-        R[i] = Ri
-        p[i] = (P[2, 1], P[0, 2], P[1, 0])
-    return p, R
+    B = G.reshape(6, -1, 3).transpose(1, 0, 2)  # (n, 6, 3)
+    R = B[:, 3:].copy()
+    P = B[:, :3] @ R.transpose(0, 2, 1)  # p× = (p× R) R^T
+    return np.stack([P[:, 2, 1], P[:, 0, 2], P[:, 1, 0]], axis=1), R
 
 
-def _rotation(rotvec: np.ndarray) -> np.ndarray:
-    theta = np.linalg.norm(rotvec)
-    if theta < 1e-15:
-        return np.eye(3)
-    k = rotvec / theta
-    K = np.array([[0.0, -k[2], k[1]], [k[2], 0.0, -k[0]], [-k[1], k[0], 0.0]])
-    return np.eye(3) + np.sin(theta) * K + (1 - np.cos(theta)) * (K @ K)
+def _rotations(rotvecs: np.ndarray) -> np.ndarray:
+    """(n, 3, 3) rotation matrices of (n, 3) rotation vectors [rad] (Rodrigues' formula, all at once)."""
+    theta = np.linalg.norm(rotvecs, axis=1)
+    small = theta < 1e-15
+    k = rotvecs / np.where(small, 1.0, theta)[:, None]
+    K = np.zeros((rotvecs.shape[0], 3, 3))
+    K[:, 0, 1], K[:, 0, 2], K[:, 1, 2] = -k[:, 2], k[:, 1], -k[:, 0]
+    K[:, 1, 0], K[:, 2, 0], K[:, 2, 1] = k[:, 2], -k[:, 1], k[:, 0]
+    s, c = np.sin(theta)[:, None, None], (1.0 - np.cos(theta))[:, None, None]
+    R = np.eye(3) + s * K + c * (K @ K)
+    R[small] = np.eye(3)
+    return R
 
 
 @dataclass(frozen=True)
@@ -85,15 +85,13 @@ class PerturbationStudy:
         n = p.shape[0]
         dp = rng.normal(scale=self.sigma_position, size=(n, 3))
         rv = rng.normal(scale=self.sigma_normal, size=(n, 3))
-        from drake_grasp.grasp import contact_grasp_block
-
-        blocks, H = [], self.H.copy()
-        for c in range(n):
-            Rc = _rotation(rv[c]) @ R[c]
-            blocks.append(contact_grasp_block(p[c] + dp[c], Rc))
-            JT = self.H[:, 3 * c : 3 * c + 3] @ R[c].T
-            H[:, 3 * c : 3 * c + 3] = JT @ Rc
-        grasp = GraspModel(np.hstack(blocks), H, self.mu, self.tau_min, self.tau_max, self.contact_names)
+        Rc = _rotations(rv) @ R  # (n, 3, 3) the perturbed contact frames R_WC'
+        # G_i = [p_i'× R_i'; R_i'] for all contacts at once (contact_grasp_block, stacked)
+        G = np.concatenate([skew(p + dp) @ Rc, Rc], axis=1).transpose(1, 0, 2).reshape(6, 3 * n)
+        # H_i' = J_i^T R_i' with J_i^T = H_i R_i^T
+        Hb = self.H.reshape(-1, n, 3).transpose(1, 0, 2)  # (n, q, 3)
+        H = (Hb @ R.transpose(0, 2, 1) @ Rc).transpose(1, 0, 2).reshape(-1, 3 * n)
+        grasp = GraspModel(G, H, self.mu, self.tau_min, self.tau_max, self.contact_names)
         return grasp, self.w_ext
 
 

@@ -59,12 +59,11 @@ def default_torque_scale(grasp: GraspModel) -> float:
     undefined (every contact at the origin, or a synthetic G with zero force rows).
     """
     G = check_grasp(grasp).G
-    best = 0.0
-    for i in range(grasp.num_contacts):
-        block = G[:, 3 * i : 3 * i + 3]
-        f = np.linalg.norm(block[3:], 2)
-        if f > 1e-12:
-            best = max(best, np.linalg.norm(block[:3], 2) / f)
+    blocks = G.reshape(6, -1, 3).transpose(1, 0, 2)  # (n, 6, 3): contact i's columns
+    f = np.linalg.norm(blocks[:, 3:], 2, axis=(1, 2))  # one batched SVD for all contacts
+    tau = np.linalg.norm(blocks[:, :3], 2, axis=(1, 2))
+    keep = f > 1e-12
+    best = float(np.max(tau[keep] / f[keep])) if keep.any() else 0.0
     return float(best) if best > 1e-12 else 1.0
 
 

@@ -1,0 +1,297 @@
+"""The batch worker's conic programs handed to Clarabel directly (the optional ``clarabel`` package).
+
+:func:`~drake_grasp.batch.evaluate_grasps` solves, per grasp, the force-closure margin
+(Proposition 1), the paper's Problem 6 and 12 axis resistances: 14 small conic programs. Through
+Drake's ``MathematicalProgram`` every ``Solve`` re-reads the program's bindings before Clarabel
+runs, which costs about what Clarabel itself does on problems this small. Here the same programs
+are given to Clarabel's own Python API with their sparsity fixed once (rebuilt only when the
+sizes or the pattern of finite torque limits change) and only the numbers updated per solve,
+single-threaded (``max_threads=1``: one worker process per core).
+
+Problem 6 and the resistance are written in the reduced form ``x = x0 + V z`` with V (3n, d)
+an orthonormal basis of U_AI and ``x0 = -G^+ w_ext`` (from
+:func:`~drake_grasp._bases.active_internal_basis`, two Cholesky factorizations, no SVD): every
+z gives an equilibrium force with no passive internal part, so the equality rows
+``G x = -w_ext, V_PI^T x = 0`` disappear and d + 1 variables replace 3n + 1 (9 for 28 on the
+paper hand). For the resistance along d the disturbance adds ``-t G^+ d`` to x. The
+force-closure margin keeps the x-form with ``G x = 0`` (Clarabel failed on a dense-basis form
+of it, NOTES §4). Which problems these are, constraint by constraint:
+
+* closure: maximize t s.t. ``G x = 0``, ``sum n_i = n``, ``||(t1, t2)_i|| <= mu_i n_i - t``
+  (:func:`~drake_grasp.analysis.force_closure`);
+* Problem 6: minimize ``||H x||²`` (the minimizer of ``||H x||``; H is injective on U_AI) s.t.
+  cones and ``tau_min <= H x <= tau_max`` (:class:`~drake_grasp.programs.ForceProgram`,
+  ``problem=6``); its feasibility is whether ``w_ext`` alone is held;
+* resistance: maximize t s.t. cones, torque limits and ``0 <= t <= t_max`` on
+  ``x = x0 - t G^+ d + V z`` (:class:`~drake_grasp.resistance.ResistanceProgram`).
+
+Conventions (as everywhere in drake_grasp): contact force ``x_i = (t1, t2, n)`` [N], the force
+the hand applies ON the object in contact frame C_i, n the unit normal INTO the object; wrenches
+``[torque; force]`` [N·m; N] in W about the object origin; ``G x + w_ext = 0``; ``tau = H x``.
+
+A solve that ends in anything but Clarabel's ``Solved`` (or ``PrimalInfeasible`` where that is
+an answer) is reported as not ``ok``; the caller then uses the Drake programs for that grasp.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+__all__ = ["BatchPrograms", "available"]
+
+# Statuses as Drake's solve_info spells them, so a table's status column reads the same either way.
+_STATUS = {"Solved": "kSolutionFound (Solved)", "PrimalInfeasible": "kInfeasibleConstraints (PrimalInfeasible)"}
+
+
+def available() -> bool:
+    """True when the ``clarabel`` package imports (``pip install drake_grasp[scale]``)."""
+    try:
+        import clarabel  # noqa: F401
+    except ImportError:
+        return False
+    return True
+
+
+def _settings(equilibrate: bool, refine: bool = False):
+    """Clarabel settings: tolerances 1e-8 (Clarabel's and Drake's default), one thread, no presolve
+    or chordal decomposition (either would forbid the data updates), no iterative refinement.
+
+    Equilibration only where it pays: on the resistance it saves iterations (and the answers
+    move by < 1e-7 relative); on the closure margin and Problem 6 it costs more than it saves.
+    ``refine``: both on, for the retry of a solve that ended short of Solved.
+    """
+    import clarabel
+
+    s = clarabel.DefaultSettings()
+    s.verbose = False
+    s.max_threads = 1
+    s.presolve_enable = False
+    s.chordal_decomposition_enable = False
+    s.direct_solve_method = "qdldl"
+    s.iterative_refinement_enable = bool(refine)
+    s.equilibrate_enable = bool(equilibrate)
+    return s
+
+
+class _FixedConic:
+    """``min ½ vᵀ P v + qᵀ v  s.t.  A v + s = b, s ∈ K`` with A's and P's sparsity fixed at build.
+
+    ``A`` and ``P`` are written into dense Fortran-ordered buffers (``self.A``, ``self.P``, upper
+    triangle); :meth:`solve` gathers the structural entries in CSC order and hands Clarabel the
+    numbers only. K: ``zero`` equality rows, then ``nonneg`` rows, then ``soc`` cones of size 3.
+    """
+
+    def __init__(self, A_mask: np.ndarray, P_mask: np.ndarray | None, zero: int, nonneg: int, soc: int,
+                 equilibrate: bool):
+        import clarabel
+        import scipy.sparse as sp
+
+        self.rows, self.cols = A_mask.shape
+        self.A = np.zeros(A_mask.shape, order="F")
+        self.P = np.zeros((self.cols, self.cols), order="F")
+        self.b = np.zeros(self.rows)
+        self.q = np.zeros(self.cols)
+        A_pat = sp.csc_matrix(A_mask.astype(float))
+        A_pat.sort_indices()
+        self._A_csc = A_pat
+        self._A_pos = self._positions(A_pat, self.rows)
+        self._col_index = [np.arange(A_pat.indptr[c], A_pat.indptr[c + 1]) for c in range(self.cols)]
+        P_mask = np.zeros((self.cols, self.cols), bool) if P_mask is None else np.triu(P_mask)
+        P_pat = sp.csc_matrix(P_mask.astype(float))
+        P_pat.sort_indices()
+        self._P_csc = P_pat
+        self._P_pos = self._positions(P_pat, self.cols)
+        self._cones = ([clarabel.ZeroConeT(zero)] if zero else []) + ([clarabel.NonnegativeConeT(nonneg)] if nonneg
+                                                                      else []) + [clarabel.SecondOrderConeT(3)] * soc
+        assert zero + nonneg + 3 * soc == self.rows
+        self._settings = _settings(equilibrate)
+        self.equilibrate = bool(equilibrate)
+        self._solver = None
+        self.retries = 0
+
+    def new_data(self):
+        """Marks a new grasp: with equilibration the next solve makes a new Clarabel solver.
+
+        Clarabel keeps the equilibration scaling of its first data through later updates, so
+        without this an answer would depend on which grasp a worker saw first (the same grasp
+        must give the same row whatever the chunking).
+        """
+        if self.equilibrate:
+            self._solver = None
+
+    @staticmethod
+    def _positions(pattern, rows: int) -> np.ndarray:
+        cols = np.repeat(np.arange(pattern.shape[1]), np.diff(pattern.indptr))
+        return cols * rows + pattern.indices
+
+    def solve(self, column: int | None = None):
+        """Solves with the buffers' current numbers; returns ``(v, clarabel status name)``.
+
+        ``column``: only that column of A changed since the last solve (and not P, q, b): a
+        partial update of its entries only.
+        """
+        if self._solver is None:
+            import clarabel
+
+            self._A_csc.data[:] = self.A.ravel(order="F")[self._A_pos]
+            self._P_csc.data[:] = self.P.ravel(order="F")[self._P_pos]
+            self._solver = clarabel.DefaultSolver(self._P_csc, self.q, self._A_csc, self.b, self._cones,
+                                                  self._settings)
+        elif column is not None:
+            lo, hi = self._A_csc.indptr[column], self._A_csc.indptr[column + 1]
+            self._solver.update(A=(self._col_index[column], self.A[self._A_csc.indices[lo:hi], column]))
+        else:
+            kw = {"A": self.A.ravel(order="F")[self._A_pos], "q": self.q, "b": self.b}
+            if self._P_pos.size:
+                kw["P"] = self.P.ravel(order="F")[self._P_pos]
+            self._solver.update(**kw)
+        sol = self._solver.solve()
+        status = str(sol.status)
+        if status not in ("Solved", "PrimalInfeasible"):
+            # Near Clarabel's tolerance (e.g. AlmostSolved, ~0.1 % of the resistance solves on the
+            # perturbation study): again from scratch with iterative refinement, equilibration
+            # toggled first (each of the two settled cases the other missed).
+            import clarabel
+
+            self._A_csc.data[:] = self.A.ravel(order="F")[self._A_pos]
+            self._P_csc.data[:] = self.P.ravel(order="F")[self._P_pos]
+            for equilibrate in (not self.equilibrate, self.equilibrate):
+                self.retries += 1
+                sol = clarabel.DefaultSolver(self._P_csc, self.q, self._A_csc, self.b, self._cones,
+                                             _settings(equilibrate, refine=True)).solve()
+                status = str(sol.status)
+                if status in ("Solved", "PrimalInfeasible"):
+                    break
+        return np.asarray(sol.x), status
+
+
+def _cone_map(mu: np.ndarray) -> np.ndarray:
+    """K (3n, 3n): ``K x`` stacks ``(mu_i n_i, t1_i, t2_i)``, the Lorentz-cone order per contact."""
+    n = mu.size
+    K = np.zeros((3 * n, 3 * n))
+    i3 = 3 * np.arange(n)
+    K[i3, i3 + 2] = mu
+    K[i3 + 1, i3] = 1.0
+    K[i3 + 2, i3 + 1] = 1.0
+    return K
+
+
+class BatchPrograms:
+    """Closure margin, Problem 6 and resistances of one grasp at a time, on Clarabel directly.
+
+    Built once per worker; each program is rebuilt only when its sizes (n, q, d) or the pattern
+    of finite torque limits change. Methods return ``ok`` False when Clarabel did not end in a
+    status that answers the question (the caller falls back to the Drake programs).
+
+    Args:
+        t_max: cap on the resistance t (as :class:`~drake_grasp.resistance.ResistanceProgram`).
+    """
+
+    def __init__(self, t_max: float = 1e4):
+        self.t_max = float(t_max)
+        self._closure = self._p6 = self._res = None
+        self._keys = {}
+
+    # ---------------------------------------------------------------- closure (x-form)
+    def closure_margin(self, G: np.ndarray, mu: np.ndarray):
+        """Proposition 1's margin: ``(ok, margin, status)``; margin dimensionless (mean normal force 1 N)."""
+        m = G.shape[1]
+        n = m // 3
+        if self._keys.get("closure") != n:
+            A = np.zeros((7 + m, m + 1), bool)
+            A[:6, :m] = True
+            A[6, 2:m:3] = True
+            i3 = 3 * np.arange(n)
+            A[7 + i3, i3 + 2] = A[7 + i3, m] = True
+            A[8 + i3, i3] = A[9 + i3, i3 + 1] = True
+            self._closure = _FixedConic(A, None, zero=7, nonneg=0, soc=n, equilibrate=False)
+            c = self._closure
+            c.A[6, 2:m:3] = 1.0
+            c.b[6] = n
+            c.A[7 + i3, m] = 1.0  # s = mu n - t
+            c.A[8 + i3, i3] = c.A[9 + i3, i3 + 1] = -1.0
+            c.q[m] = -1.0
+            self._keys["closure"] = n
+        c = self._closure
+        c.A[:6, :m] = G
+        c.A[7 + 3 * np.arange(n), 3 * np.arange(n) + 2] = -mu
+        v, status = c.solve()
+        ok = status == "Solved"
+        return ok, (float(v[m]) if ok else float("nan")), _STATUS.get(status, status)
+
+    # ---------------------------------------------------------------- the reduced form
+    @staticmethod
+    def _limit_rows(tau_min, tau_max):
+        hi, lo = np.flatnonzero(np.isfinite(tau_max)), np.flatnonzero(np.isfinite(tau_min))
+        return hi, lo
+
+    def set_grasp(self, H, mu, tau_min, tau_max, V, x0):
+        """Sets the reduced data shared by Problem 6 and the resistance: H (q, 3n), mu (n,),
+        limits (q,) [N·m] (±inf allowed), V (3n, d) spanning U_AI, x0 (3n,) = ``-G^+ w_ext`` [N]."""
+        K = _cone_map(np.asarray(mu, dtype=float))
+        self._H, self._V, self._x0 = H, V, x0
+        self._KV, self._Kx0 = K @ V, K @ x0
+        self._M, self._tau0 = H @ V, H @ x0
+        self._K = K
+        self._hi, self._lo = self._limit_rows(tau_min, tau_max)
+        self._b_hi, self._b_lo = tau_max[self._hi] - self._tau0[self._hi], self._tau0[self._lo] - tau_min[self._lo]
+        self._pattern = (V.shape[0], V.shape[1], tuple(self._hi), tuple(self._lo))
+
+    def problem6(self):
+        """``(ok, cost ||H x|| [N·m], status)``; ok False (status PrimalInfeasible) when w_ext is not held."""
+        m, d = self._V.shape
+        nh, nl = self._hi.size, self._lo.size
+        if self._keys.get("p6") != self._pattern:
+            A = np.ones((nh + nl + m, d), bool)
+            self._p6 = _FixedConic(A, np.ones((d, d), bool), zero=0, nonneg=nh + nl, soc=m // 3, equilibrate=False)
+            self._keys["p6"] = self._pattern
+        p = self._p6
+        M = self._M
+        p.A[:nh] = M[self._hi]
+        p.A[nh:nh + nl] = -M[self._lo]
+        p.A[nh + nl:] = -self._KV
+        p.b[:nh], p.b[nh:nh + nl], p.b[nh + nl:] = self._b_hi, self._b_lo, self._Kx0
+        # ||tau0 + M z||² less its constant: P = 2 MᵀM, q = 2 Mᵀ tau0.
+        p.P[:] = 2.0 * (M.T @ M)
+        p.q[:] = 2.0 * (M.T @ self._tau0)
+        v, status = p.solve()
+        if status == "Solved":
+            x = self._x0 + self._V @ v
+            return True, float(np.linalg.norm(self._H @ x)), _STATUS[status]
+        return False, float("nan"), _STATUS.get(status, status)
+
+    def resistances(self, G, D: np.ndarray):
+        """The resistance t along each row of D (k, 6) [torque; force], w_ext held (t = 0 feasible).
+
+        Returns ``(ok, t (k,), capped (k,))``; ok is False if any direction did not end Solved.
+        """
+        m, d = self._V.shape
+        nh, nl = self._hi.size, self._lo.size
+        if self._keys.get("res") != self._pattern:
+            A = np.ones((nh + nl + 2 + m, d + 1), bool)
+            A[nh + nl:nh + nl + 2, :d] = False
+            r = self._res = _FixedConic(A, None, zero=0, nonneg=nh + nl + 2, soc=m // 3, equilibrate=True)
+            r.A[nh + nl, d], r.A[nh + nl + 1, d] = 1.0, -1.0  # t <= t_max, -t <= 0
+            r.q[d] = -1.0
+            self._keys["res"] = self._pattern
+        r = self._res
+        r.new_data()
+        r.A[:nh, :d] = self._M[self._hi]
+        r.A[nh:nh + nl, :d] = -self._M[self._lo]
+        r.A[nh + nl + 2:, :d] = -self._KV
+        r.b[:nh], r.b[nh:nh + nl], r.b[nh + nl] = self._b_hi, self._b_lo, self.t_max
+        r.b[nh + nl + 2:] = self._Kx0
+        # x = x0 + V z - t g with g = G^+ d = Gᵀ (G Gᵀ)^{-1} d (G has full row rank here).
+        Gd = G.T @ np.linalg.solve(G @ G.T, D.T)
+        HGd, KGd = self._H @ Gd, self._K @ Gd
+        k = D.shape[0]
+        t = np.empty(k)
+        for j in range(k):
+            r.A[:nh, d] = -HGd[self._hi, j]
+            r.A[nh:nh + nl, d] = HGd[self._lo, j]
+            r.A[nh + nl + 2:, d] = KGd[:, j]
+            v, status = r.solve(column=d if j else None)  # directions differ in t's column only
+            if status != "Solved":
+                return False, None, None
+            t[j] = max(float(v[d]), 0.0)
+        return True, t, t >= self.t_max * (1.0 - 1e-6)
