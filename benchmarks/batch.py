@@ -1,6 +1,6 @@
 """Speed of batch grasp evaluation (issue 15): grasps per second, 2-worker speedup, Dask vs processes.
 
-    python benchmarks/batch.py [--num N] [--quick] [--out FILE]
+    python benchmarks/batch.py [--num N] [--repeats R] [--quick] [--chunk-size C] [--out FILE]
 
 The workload is :func:`drake_grasp.perturbation.perturbation_study` of the paper example (9 contacts,
 8 actuators: "paper-hand-size" grasps), each grasp evaluated for force closure (Proposition 1),
@@ -8,17 +8,21 @@ Problem 6 and the active ε over the 12 axis directions (:func:`drake_grasp.batc
 default metrics). Measured in one run:
 
 * ``serial``: ``workers=1`` (in this process, no pool);
-* ``process_2``: ``backend="process", workers=2`` (spawned processes: the time includes their
-  start-up, reported on its own as ``process_startup_s``);
+* ``process_2``: ``backend="process", workers=2`` (one spawned process and this one: the time
+  includes the spawned worker's start-up, reported on its own as ``process_startup_s``);
 * ``dask_2``: ``backend="dask"`` on a ``LocalCluster(n_workers=2, threads_per_worker=1)`` made
   beforehand (its start-up is ``dask_cluster_startup_s``, not in the run's time);
-* ``profile``: where one grasp's time goes in one process (decompose, closure, Problem 6,
-  active ε, making the grasp), and the solves per grasp with their mean time.
+* ``profile``: where one grasp's CPU time goes in one process, by part, on the direct Clarabel
+  path (make the grasp, closure, the U_AI basis, Problem 6, the 12 resistances) and on the
+  Drake MathematicalProgram path (decompose, closure, Problem 6, active ε).
 
-Keys: ``batch_grasps_per_s`` (the 2-process rate), ``batch_speedup_2_workers`` (process_2 over
-serial), ``dask_over_process`` (Dask's rate over the process backend's, 1.0 = equal), with the
-issue's targets beside them. Writes JSON (default ``benchmarks/batch_results.json``; not for
-committing) and prints a summary. The 2-core machine may be shared: the load average before and
+The three runs are repeated ``--repeats`` times in interleaved rounds (serial, process_2,
+dask_2, serial, ...). Keys: ``batch_grasps_per_s`` (the 2-process rate, median round),
+``batch_speedup_2_workers`` (process_2 over serial, the median of the per-round ratios),
+``dask_over_process`` (Dask's rate over the process backend's, 1.0 = equal, median of the
+per-round ratios), with the issue's targets beside them; ``rounds`` has every round's rate.
+The default size, 10,000 grasps, is the issue's study. Writes JSON (default
+``benchmarks/batch_results.json``; not for committing) and prints a summary. The 2-core machine may be shared: the load average before and
 after, and each run's CPU seconds over wall seconds (``cpu_per_wall``: ~2 for two busy workers
 that had both cores) are recorded.
 """
@@ -108,58 +112,75 @@ def _profile(study, n: int) -> dict:
     return out
 
 
+def _timed(evaluate_grasps, study, out, chunk_size, **kwargs) -> dict:
+    cpu0, kids0 = time.process_time(), resource.getrusage(resource.RUSAGE_CHILDREN)
+    s = evaluate_grasps(study, out=out, chunk_size=chunk_size, progress=False, **kwargs)
+    kids1 = resource.getrusage(resource.RUSAGE_CHILDREN)
+    cpu = (time.process_time() - cpu0) + (kids1.ru_utime + kids1.ru_stime - kids0.ru_utime - kids0.ru_stime)
+    # CPU seconds of this process and its (reaped) workers: cpu / seconds near the worker
+    # count means the run had its cores; well below it, the cores were busy with others.
+    # (Dask's workers are not children of this process: no CPU figure for them.)
+    r = {"seconds": s["seconds"], "grasps_per_s": s["grasps_per_s"], "errors": s["errors"]}
+    if kwargs.get("backend", "process") == "process":
+        r.update(cpu_seconds=cpu, cpu_per_wall=cpu / s["seconds"])
+    return r
+
+
 def main(argv=None) -> dict:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    ap.add_argument("--num", type=int, default=3000, help="grasps per backend run")
+    ap.add_argument("--num", type=int, default=10_000, help="grasps per backend run (the issue's study size)")
+    ap.add_argument("--repeats", type=int, default=3, help="rounds of serial / process_2 / dask_2, interleaved")
     ap.add_argument("--quick", action="store_true", help="tiny counts (a smoke test, not a measurement)")
     ap.add_argument("--chunk-size", type=int, default=64)
     ap.add_argument("--out", default=os.path.join(os.path.dirname(os.path.abspath(__file__)), "batch_results.json"))
     args = ap.parse_args(argv)
     num = 40 if args.quick else args.num
+    repeats = 1 if args.quick else max(1, args.repeats)
 
     from drake_grasp.batch import evaluate_grasps, read_table
+    from drake_grasp.batch_programs import available
     from drake_grasp.example import paper_example
     from drake_grasp.perturbation import perturbation_study
+
+    try:
+        from dask.distributed import Client, LocalCluster
+    except ImportError:
+        Client = LocalCluster = None
 
     grasp, w = paper_example()
     study = perturbation_study(grasp, w, num, seed=0)
     res = {"machine": {"cpu": platform.processor() or platform.machine(), "cores": os.cpu_count(),
                        "python": sys.version.split()[0], "load_average_before": list(os.getloadavg())},
-           "num": num, "chunk_size": args.chunk_size, "targets": TARGETS}
+           "num": num, "repeats": repeats, "chunk_size": args.chunk_size, "targets": TARGETS,
+           "direct_clarabel": available()}
+    names = ("serial", "process_2", "dask_2")
+    rounds = {k: [] for k in names}
+    startups = {"process_startup_s": [], "dask_cluster_startup_s": []}
+    tables = {}
     with tempfile.TemporaryDirectory() as tmp:
-        runs = {}
-        tables = {}
-        for name, kwargs in (("serial", {"workers": 1}), ("process_2", {"workers": 2})):
-            out = os.path.join(tmp, f"{name}.parquet")
-            cpu0, kids0 = time.process_time(), resource.getrusage(resource.RUSAGE_CHILDREN)
-            s = evaluate_grasps(study, out=out, chunk_size=args.chunk_size, progress=False, **kwargs)
-            kids1 = resource.getrusage(resource.RUSAGE_CHILDREN)
-            cpu = (time.process_time() - cpu0) + (kids1.ru_utime + kids1.ru_stime - kids0.ru_utime - kids0.ru_stime)
-            # CPU seconds of this process and its (reaped) workers: cpu / seconds near the worker
-            # count means the run had its cores; well below it, the cores were busy with others.
-            runs[name] = {"seconds": s["seconds"], "grasps_per_s": s["grasps_per_s"], "errors": s["errors"],
-                          "cpu_seconds": cpu, "cpu_per_wall": cpu / s["seconds"]}
-            tables[name] = read_table(out)
-        # process start-up alone: a 2-grasp run through a fresh pool of 2
-        t0 = time.perf_counter()
-        evaluate_grasps(study, num=2, workers=2, chunk_size=1, progress=False)
-        res["process_startup_s"] = time.perf_counter() - t0
-        try:
-            from dask.distributed import Client, LocalCluster
-        except ImportError:
-            runs["dask_2"] = None
-        else:
+        for rep in range(repeats):  # interleaved rounds: a busy spell slows one round, not one backend
+            for name, kwargs in (("serial", {"workers": 1}), ("process_2", {"workers": 2})):
+                out = os.path.join(tmp, f"{name}.parquet")
+                rounds[name].append(_timed(evaluate_grasps, study, out, args.chunk_size, **kwargs))
+                if rep == 0:
+                    tables[name] = read_table(out)
+            # process start-up alone: a 2-grasp run through a fresh pool (one spawned worker)
+            t0 = time.perf_counter()
+            evaluate_grasps(study, num=2, workers=2, chunk_size=1, progress=False)
+            startups["process_startup_s"].append(time.perf_counter() - t0)
+            if LocalCluster is None:
+                continue
             t0 = time.perf_counter()
             cluster = LocalCluster(n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None)
             client = Client(cluster)
             client.submit(sum, [1, 2]).result()
-            res["dask_cluster_startup_s"] = time.perf_counter() - t0
+            startups["dask_cluster_startup_s"].append(time.perf_counter() - t0)
             try:
                 out = os.path.join(tmp, "dask_2.parquet")
-                s = evaluate_grasps(study, backend="dask", client=client, out=out, chunk_size=args.chunk_size,
-                                    progress=False)
-                runs["dask_2"] = {"seconds": s["seconds"], "grasps_per_s": s["grasps_per_s"], "errors": s["errors"]}
-                tables["dask_2"] = read_table(out)
+                rounds["dask_2"].append(_timed(evaluate_grasps, study, out, args.chunk_size, backend="dask",
+                                               client=client))
+                if rep == 0:
+                    tables["dask_2"] = read_table(out)
             finally:
                 client.close()
                 cluster.close()
@@ -168,16 +189,30 @@ def main(argv=None) -> dict:
         k: bool(all(np.allclose(t[c], ref[c], rtol=1e-9, equal_nan=True) if t[c].dtype.kind == "f"
                     else np.array_equal(t[c], ref[c]) for c in ref))
         for k, t in tables.items() if k != "serial"}
+
+    def median_run(rs):  # the round with the median rate, whole (its CPU figures with it)
+        return sorted(rs, key=lambda r: r["grasps_per_s"])[len(rs) // 2] if rs else None
+
+    runs = {k: median_run(v) for k, v in rounds.items()}
     res["runs"] = runs
+    res["rounds"] = {k: [r["grasps_per_s"] for r in v] for k, v in rounds.items()}
+    for k, v in startups.items():
+        if v:
+            res[k] = float(np.median(v))
     res["batch_grasps_per_s"] = runs["process_2"]["grasps_per_s"]
     res["batch_grasps_per_s_serial"] = runs["serial"]["grasps_per_s"]
     # Robust to a shared machine: grasps per CPU second (x2 is what two free cores would give).
     res["batch_grasps_per_cpu_s"] = {k: num / r["cpu_seconds"] for k, r in runs.items() if r and "cpu_seconds" in r}
-    res["batch_speedup_2_workers"] = runs["process_2"]["grasps_per_s"] / runs["serial"]["grasps_per_s"]
-    steady = runs["process_2"]["seconds"] - res["process_startup_s"]
-    res["batch_speedup_2_workers_without_startup"] = runs["serial"]["seconds"] / steady if steady > 0 else None
-    if runs.get("dask_2"):
-        res["dask_over_process"] = runs["dask_2"]["grasps_per_s"] / runs["process_2"]["grasps_per_s"]
+    # Ratios within each round (the two runs of a round saw about the same machine), then the median.
+    ratio = [p["grasps_per_s"] / s["grasps_per_s"] for s, p in zip(rounds["serial"], rounds["process_2"], strict=True)]
+    res["batch_speedup_2_workers"] = float(np.median(ratio))
+    steady = [s["seconds"] / (p["seconds"] - st) for s, p, st in
+              zip(rounds["serial"], rounds["process_2"], startups["process_startup_s"], strict=True)
+              if p["seconds"] > st]
+    res["batch_speedup_2_workers_without_startup"] = float(np.median(steady)) if steady else None
+    if rounds["dask_2"]:
+        res["dask_over_process"] = float(np.median([d["grasps_per_s"] / p["grasps_per_s"] for p, d in
+                                                    zip(rounds["process_2"], rounds["dask_2"], strict=True)]))
     res["profile"] = _profile(study, 20 if args.quick else 300)
     res["machine"]["load_average_after"] = list(os.getloadavg())
     with open(args.out, "w") as f:

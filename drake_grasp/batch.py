@@ -9,13 +9,15 @@ standard measures of :func:`~drake_grasp.quality.grasp_quality`. One row per gra
 that fails (bad matrices, a solver exception) gets its message in the ``error`` column and
 NaN metrics; nothing is raised for it.
 
-* Work is cut into chunks of ``chunk_size`` grasps; one worker evaluates one chunk with
+* Work is cut into chunks of ``chunk_size`` grasps (smaller ones at the end, so the workers
+  finish together); one worker evaluates one chunk with
   programs built once per worker process and updated per grasp (rebuilt only when the sizes
   change), and returns the chunk's columns (~1.3 kB a grasp as numpy columns, most of it
   the fixed-width error and status strings; forces are not kept).
   At most ``2 × workers`` chunks are in flight, so memory stays bounded whatever ``num``.
-* ``backend="process"``: :class:`concurrent.futures.ProcessPoolExecutor` with spawned
-  processes, one BLAS thread each (``workers=1`` runs in this process). Spawning re-imports
+* ``backend="process"``: ``workers - 1`` spawned processes of a
+  :class:`concurrent.futures.ProcessPoolExecutor`, one BLAS thread each, and this process
+  (``workers=1`` runs in this process only). Spawning re-imports
   the caller's main module: a script must call :func:`evaluate_grasps` under
   ``if __name__ == "__main__":``. Each worker pays one pydrake import at start-up.
   ``backend="dask"``: the same chunk function on a ``dask.distributed``
@@ -413,7 +415,7 @@ def evaluate_grasps(grasps_or_configurations, *, metrics=("closure", "problem6",
     total = int(total)
     fmt = table_format(out)
     writer = _TableWriter(None if out is None else os.fspath(out), fmt)
-    bounds = [(s, min(s + chunk_size, total)) for s in range(0, total, chunk_size)]
+    bounds = _chunk_bounds(total, int(chunk_size), int(workers))
 
     def task_args(b):
         start, stop = b
@@ -449,6 +451,21 @@ def evaluate_grasps(grasps_or_configurations, *, metrics=("closure", "problem6",
             "metrics": list(metrics), "columns": list(_columns(metrics))}
 
 
+def _chunk_bounds(total: int, chunk_size: int, workers: int) -> list:
+    """``(start, stop)`` chunks of ``chunk_size`` grasps, shrinking near the end (guided scheduling).
+
+    A chunk is at most a quarter of what is left per worker (at least 8 grasps, or chunk_size if
+    smaller), so the workers finish within a few grasps of each other instead of one chunk.
+    """
+    bounds, start = [], 0
+    while start < total:
+        left = total - start
+        size = min(chunk_size, max(min(8, chunk_size), -(-left // (4 * workers))))
+        bounds.append((start, min(start + size, total)))
+        start += size
+    return bounds
+
+
 @contextlib.contextmanager
 def _one_blas_thread():
     """Sets OMP/OpenBLAS/MKL threads to 1 (where the caller has not) for the worker processes started inside.
@@ -467,21 +484,38 @@ def _one_blas_thread():
 
 
 def _run_pool(bounds, task_args, take, workers):
+    """``workers - 1`` spawned processes and this one evaluate the chunks.
+
+    This process works too rather than only collecting: a spawned worker spends its first
+    ~0.8 s importing drake_grasp (pydrake, scipy), and this process, which has them already,
+    evaluates chunks meanwhile; afterwards collecting and writing a chunk's rows costs it well
+    under 1 % of evaluating one. Results do not depend on which process evaluated a grasp.
+    """
     import multiprocessing
-    from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
+    from concurrent.futures import ProcessPoolExecutor
 
     # spawn rather than fork: a forked copy of a process with pydrake and BLAS threads is not safe.
     ctx = multiprocessing.get_context("spawn")
-    with _one_blas_thread(), ProcessPoolExecutor(max_workers=workers, mp_context=ctx) as pool:
-        pending = set()
-        it = iter(bounds)
-        for b in it:
-            pending.add(pool.submit(_evaluate_chunk, *task_args(b)))
-            if len(pending) >= 2 * workers:
-                done, pending = wait(pending, return_when=FIRST_COMPLETED)
-                for f in done:
-                    take(f.result())
-        for f in pending:
+    children = workers - 1
+    it = iter(bounds)
+    with _one_blas_thread(), ProcessPoolExecutor(max_workers=children, mp_context=ctx) as pool:
+        pending = []  # (bounds, future)
+        exhausted = False
+        while True:
+            while not exhausted and len(pending) < 2 * children:  # keep each child two chunks ahead
+                b = next(it, None)
+                if b is None:
+                    exhausted = True
+                else:
+                    pending.append((b, pool.submit(_evaluate_chunk, *task_args(b))))
+            for item in [p for p in pending if p[1].done()]:
+                pending.remove(item)
+                take(item[1].result())
+            b = None if exhausted else next(it, None)
+            if b is None:
+                break
+            take(_evaluate_chunk(*task_args(b)))
+        for _, f in pending:
             take(f.result())
 
 

@@ -39,6 +39,10 @@ import numpy as np
 
 __all__ = ["BatchPrograms", "available"]
 
+# The resistance's Clarabel tolerance: its t within ~1e-7 relative of a 1e-10 solve on the
+# perturbation study (1e-8 measured 6 % more time for ~2e-8); the table is compared at 1e-6.
+_RESISTANCE_TOL = 1e-7
+
 # Statuses as Drake's solve_info spells them, so a table's status column reads the same either way.
 _STATUS = {"Solved": "kSolutionFound (Solved)", "PrimalInfeasible": "kInfeasibleConstraints (PrimalInfeasible)"}
 
@@ -52,13 +56,13 @@ def available() -> bool:
     return True
 
 
-def _settings(equilibrate: bool, refine: bool = False):
-    """Clarabel settings: tolerances 1e-8 (Clarabel's and Drake's default), one thread, no presolve
-    or chordal decomposition (either would forbid the data updates), no iterative refinement.
+def _settings(equilibrate: bool, refine: bool = False, tol: float = 1e-8):
+    """Clarabel settings: tolerances ``tol`` (1e-8: Clarabel's and Drake's default), one thread, no
+    presolve or chordal decomposition (either would forbid the data updates), no iterative refinement.
 
-    Equilibration only where it pays: on the resistance it saves iterations (and the answers
-    move by < 1e-7 relative); on the closure margin and Problem 6 it costs more than it saves.
-    ``refine``: both on, for the retry of a solve that ended short of Solved.
+    Equilibration only where it pays: on the resistance it saves iterations; on the closure
+    margin and Problem 6 it costs more than it saves. ``refine``: both on and tolerance 1e-8, for
+    the retry of a solve that ended short of Solved.
     """
     import clarabel
 
@@ -70,6 +74,8 @@ def _settings(equilibrate: bool, refine: bool = False):
     s.direct_solve_method = "qdldl"
     s.iterative_refinement_enable = bool(refine)
     s.equilibrate_enable = bool(equilibrate)
+    if not refine:
+        s.tol_gap_abs = s.tol_gap_rel = s.tol_feas = float(tol)
     return s
 
 
@@ -82,7 +88,7 @@ class _FixedConic:
     """
 
     def __init__(self, A_mask: np.ndarray, P_mask: np.ndarray | None, zero: int, nonneg: int, soc: int,
-                 equilibrate: bool):
+                 equilibrate: bool, tol: float = 1e-8):
         import clarabel
         import scipy.sparse as sp
 
@@ -104,7 +110,7 @@ class _FixedConic:
         self._cones = ([clarabel.ZeroConeT(zero)] if zero else []) + ([clarabel.NonnegativeConeT(nonneg)] if nonneg
                                                                       else []) + [clarabel.SecondOrderConeT(3)] * soc
         assert zero + nonneg + 3 * soc == self.rows
-        self._settings = _settings(equilibrate)
+        self._settings = _settings(equilibrate, tol=tol)
         self.equilibrate = bool(equilibrate)
         self._solver = None
         self.retries = 0
@@ -165,15 +171,14 @@ class _FixedConic:
         return np.asarray(sol.x), status
 
 
-def _cone_map(mu: np.ndarray) -> np.ndarray:
-    """K (3n, 3n): ``K x`` stacks ``(mu_i n_i, t1_i, t2_i)``, the Lorentz-cone order per contact."""
+def _cone_map(mu: np.ndarray):
+    """``(perm, scale)`` with ``x[perm] * scale`` (rows of ``X[perm] * scale[:, None]``) stacking
+    ``(mu_i n_i, t1_i, t2_i)`` per contact, the Lorentz-cone order (a row permutation and scaling)."""
     n = mu.size
-    K = np.zeros((3 * n, 3 * n))
-    i3 = 3 * np.arange(n)
-    K[i3, i3 + 2] = mu
-    K[i3 + 1, i3] = 1.0
-    K[i3 + 2, i3 + 1] = 1.0
-    return K
+    perm = (3 * np.arange(n)[:, None] + np.array([2, 0, 1])).ravel()
+    scale = np.ones(3 * n)
+    scale[0::3] = mu
+    return perm, scale
 
 
 class BatchPrograms:
@@ -228,11 +233,10 @@ class BatchPrograms:
     def set_grasp(self, H, mu, tau_min, tau_max, V, x0):
         """Sets the reduced data shared by Problem 6 and the resistance: H (q, 3n), mu (n,),
         limits (q,) [N·m] (±inf allowed), V (3n, d) spanning U_AI, x0 (3n,) = ``-G^+ w_ext`` [N]."""
-        K = _cone_map(np.asarray(mu, dtype=float))
+        perm, scale = self._cone = _cone_map(np.asarray(mu, dtype=float))
         self._H, self._V, self._x0 = H, V, x0
-        self._KV, self._Kx0 = K @ V, K @ x0
+        self._KV, self._Kx0 = V[perm] * scale[:, None], x0[perm] * scale
         self._M, self._tau0 = H @ V, H @ x0
-        self._K = K
         self._hi, self._lo = self._limit_rows(tau_min, tau_max)
         self._b_hi, self._b_lo = tau_max[self._hi] - self._tau0[self._hi], self._tau0[self._lo] - tau_min[self._lo]
         self._pattern = (V.shape[0], V.shape[1], tuple(self._hi), tuple(self._lo))
@@ -270,7 +274,8 @@ class BatchPrograms:
         if self._keys.get("res") != self._pattern:
             A = np.ones((nh + nl + 2 + m, d + 1), bool)
             A[nh + nl:nh + nl + 2, :d] = False
-            r = self._res = _FixedConic(A, None, zero=0, nonneg=nh + nl + 2, soc=m // 3, equilibrate=True)
+            r = self._res = _FixedConic(A, None, zero=0, nonneg=nh + nl + 2, soc=m // 3, equilibrate=True,
+                                      tol=_RESISTANCE_TOL)
             r.A[nh + nl, d], r.A[nh + nl + 1, d] = 1.0, -1.0  # t <= t_max, -t <= 0
             r.q[d] = -1.0
             self._keys["res"] = self._pattern
@@ -283,7 +288,8 @@ class BatchPrograms:
         r.b[nh + nl + 2:] = self._Kx0
         # x = x0 + V z - t g with g = G^+ d = Gᵀ (G Gᵀ)^{-1} d (G has full row rank here).
         Gd = G.T @ np.linalg.solve(G @ G.T, D.T)
-        HGd, KGd = self._H @ Gd, self._K @ Gd
+        perm, scale = self._cone
+        HGd, KGd = self._H @ Gd, Gd[perm] * scale[:, None]
         k = D.shape[0]
         t = np.empty(k)
         for j in range(k):
