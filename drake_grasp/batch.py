@@ -9,6 +9,13 @@ standard measures of :func:`~drake_grasp.quality.grasp_quality`. One row per gra
 that fails (bad matrices, a solver exception) gets its message in the ``error`` column and
 NaN metrics; nothing is raised for it.
 
+* With the ``clarabel`` package (the ``scale`` extra) and ``solver="clarabel"``, the closure
+  margin, Problem 6 and the resistances are handed to Clarabel directly
+  (:mod:`drake_grasp.batch_programs`: the same programs, Problem 6 and the resistance in the
+  reduced z-form, no :func:`~drake_grasp.subspaces.decompose`); a grasp or solve that path does
+  not cover falls back to the Drake programs, metric by metric. The table is the same either
+  way to the solvers' tolerance (~1e-7 relative; ``tests/test_batch_programs.py``).
+
 * Work is cut into chunks of ``chunk_size`` grasps (smaller ones at the end, so the workers
   finish together); one worker evaluates one chunk with
   programs built once per worker process and updated per grasp (rebuilt only when the sizes
