@@ -60,7 +60,7 @@ from drake_grasp.programs import ForceProgram
 from drake_grasp.quality import grasp_quality
 from drake_grasp.resistance import AXIS_LABELS, ResistanceProgram, active_epsilon, axis_directions
 from drake_grasp.subspaces import decompose
-from drake_grasp.wrench_metric import default_torque_scale
+from drake_grasp.wrench_metric import check_positive, default_torque_scale
 
 __all__ = [
     "BACKENDS",
@@ -183,7 +183,7 @@ class _Worker:
 
     def _direct_epsilon(self, grasp, holds, torque_scale):
         """(epsilon, label, feasible, per-direction dict) on the direct path, or None to fall back."""
-        L = default_torque_scale(grasp) if torque_scale is None else float(torque_scale)
+        L = default_torque_scale(grasp) if torque_scale is None else check_positive("torque_scale", torque_scale)
         if not holds[0]:  # w_ext alone not held: every direction resists 0 (as active_epsilon reports)
             return 0.0, AXIS_LABELS[0], False, dict.fromkeys(AXIS_LABELS, 0.0)
         ok, t, _ = self.direct.resistances(grasp.G, _AXES * np.array([L, L, L, 1.0, 1.0, 1.0]))

@@ -101,7 +101,9 @@ class _FixedConic:
         A_pat.sort_indices()
         self._A_csc = A_pat
         self._A_pos = self._positions(A_pat, self.rows)
-        self._col_index = [np.arange(A_pat.indptr[c], A_pat.indptr[c + 1]) for c in range(self.cols)]
+        # per column: (positions in A's data, rows), for a partial update of that column
+        self._col_index = [(np.arange(A_pat.indptr[c], A_pat.indptr[c + 1]),
+                            A_pat.indices[A_pat.indptr[c]:A_pat.indptr[c + 1]].copy()) for c in range(self.cols)]
         P_mask = np.zeros((self.cols, self.cols), bool) if P_mask is None else np.triu(P_mask)
         P_pat = sp.csc_matrix(P_mask.astype(float))
         P_pat.sort_indices()
@@ -144,8 +146,8 @@ class _FixedConic:
             self._solver = clarabel.DefaultSolver(self._P_csc, self.q, self._A_csc, self.b, self._cones,
                                                   self._settings)
         elif column is not None:
-            lo, hi = self._A_csc.indptr[column], self._A_csc.indptr[column + 1]
-            self._solver.update(A=(self._col_index[column], self.A[self._A_csc.indices[lo:hi], column]))
+            index, rows = self._col_index[column]
+            self._solver.update(A=(index, self.A[rows, column]))
         else:
             kw = {"A": self.A.ravel(order="F")[self._A_pos], "q": self.q, "b": self.b}
             if self._P_pos.size:
