@@ -22,9 +22,9 @@ dask_2, serial, ...). Keys: ``batch_grasps_per_s`` (the 2-process rate, median r
 ``dask_over_process`` (Dask's rate over the process backend's, 1.0 = equal, median of the
 per-round ratios), with the issue's targets beside them; ``rounds`` has every round's rate.
 The default size, 10,000 grasps, is the issue's study. Writes JSON (default
-``benchmarks/batch_results.json``; not for committing) and prints a summary. The 2-core machine may be shared: the load average before and
-after, and each run's CPU seconds over wall seconds (``cpu_per_wall``: ~2 for two busy workers
-that had both cores) are recorded.
+``benchmarks/batch_results.json``; not for committing) and prints a summary. The 2-core
+machine may be shared: the load average before and after, and each run's CPU seconds over wall
+seconds (``cpu_per_wall``: ~2 for two busy workers that had both cores) are recorded.
 """
 
 from __future__ import annotations

@@ -211,9 +211,8 @@ class _Worker:
         basis = None
         if self.direct is not None and ("problem6" in m or "active_epsilon" in m):
             basis = active_internal_basis(grasp.G, grasp.H, w)
-            if basis is not None:
-                self.direct.set_grasp(grasp.H, grasp.mu, grasp.tau_min, grasp.tau_max, *basis)
-            else:
+            if basis is None or not self.direct.set_grasp(grasp.H, grasp.mu, grasp.tau_min, grasp.tau_max, *basis):
+                basis = None
                 self.fallbacks += 1
         holds = None
         if "problem6" in m or (basis is not None and "active_epsilon" in m):

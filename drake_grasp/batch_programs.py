@@ -8,19 +8,22 @@ are given to Clarabel's own Python API with their sparsity fixed once (rebuilt o
 sizes or the pattern of finite torque limits change) and only the numbers updated per solve,
 single-threaded (``max_threads=1``: one worker process per core).
 
-Problem 6 and the resistance are written in the reduced form ``x = x0 + V z`` with V (3n, d)
-an orthonormal basis of U_AI and ``x0 = -G^+ w_ext`` (from
-:func:`~drake_grasp._bases.active_internal_basis`, two Cholesky factorizations, no SVD): every
-z gives an equilibrium force with no passive internal part, so the equality rows
-``G x = -w_ext, V_PI^T x = 0`` disappear and d + 1 variables replace 3n + 1 (9 for 28 on the
-paper hand). For the resistance along d the disturbance adds ``-t G^+ d`` to x. The
+Problem 6 and the resistance are written over the joint torques ``u = H x`` [N·m]: with V
+(3n, q) a basis of U_AI and ``x0 = -G^+ w_ext`` (from
+:func:`~drake_grasp._bases.active_internal_basis`, two Cholesky factorizations, no SVD), every
+``x = x0 + V z`` is an equilibrium force with no passive internal part, and ``M = H V`` (q, q) is
+invertible (H is injective on U_AI), so ``z = M^{-1} (u - H x0)``. The equality rows
+``G x = -w_ext, V_PI^T x = 0`` disappear, q + 1 variables replace 3n + 1 (9 for 28 on the paper
+hand), the torque limits become bounds on u (one entry a row) and Problem 6's cost is ``||u||²``.
+For the resistance along d the disturbance adds ``-t G^+ d`` to x. (Measured on the
+perturbation study: ~10 % less time per resistance solve than the same program over z.) The
 force-closure margin keeps the x-form with ``G x = 0`` (Clarabel failed on a dense-basis form
 of it, NOTES §4). Which problems these are, constraint by constraint:
 
 * closure: maximize t s.t. ``G x = 0``, ``sum n_i = n``, ``||(t1, t2)_i|| <= mu_i n_i - t``
   (:func:`~drake_grasp.analysis.force_closure`);
-* Problem 6: minimize ``||H x||²`` (the minimizer of ``||H x||``; H is injective on U_AI) s.t.
-  cones and ``tau_min <= H x <= tau_max`` (:class:`~drake_grasp.programs.ForceProgram`,
+* Problem 6: minimize ``||H x||²`` (the minimizer of ``||H x||``) s.t. cones and
+  ``tau_min <= H x <= tau_max`` (:class:`~drake_grasp.programs.ForceProgram`,
   ``problem=6``); its feasibility is whether ``w_ext`` alone is held;
 * resistance: maximize t s.t. cones, torque limits and ``0 <= t <= t_max`` on
   ``x = x0 - t G^+ d + V z`` (:class:`~drake_grasp.resistance.ResistanceProgram`).
@@ -226,80 +229,101 @@ class BatchPrograms:
         ok = status == "Solved"
         return ok, (float(v[m]) if ok else float("nan")), _STATUS.get(status, status)
 
-    # ---------------------------------------------------------------- the reduced form
-    @staticmethod
-    def _limit_rows(tau_min, tau_max):
-        hi, lo = np.flatnonzero(np.isfinite(tau_max)), np.flatnonzero(np.isfinite(tau_min))
-        return hi, lo
+    # ---------------------------------------------------------------- the torque form
+    def set_grasp(self, H, mu, tau_min, tau_max, V, x0) -> bool:
+        """Sets the data Problem 6 and the resistance share; False if the torque form does not apply.
 
-    def set_grasp(self, H, mu, tau_min, tau_max, V, x0):
-        """Sets the reduced data shared by Problem 6 and the resistance: H (q, 3n), mu (n,),
-        limits (q,) [N·m] (±inf allowed), V (3n, d) spanning U_AI, x0 (3n,) = ``-G^+ w_ext`` [N]."""
+        Args: H (q, 3n); mu (n,); tau_min, tau_max (q,) [N·m] (±inf allowed); V (3n, q) spanning
+        U_AI; x0 (3n,) = ``-G^+ w_ext`` [N]. The variables are the joint torques ``u = H x``
+        [N·m]: ``M = H V`` is invertible (H is injective on U_AI, and dim U_AI = q here), so
+        ``z = M^{-1} (u - H x0)`` and the torque limits become bounds on u. Returns False when
+        M is singular to 1e-9 relative (the caller uses the Drake programs then).
+        """
+        M, tau0 = H @ V, H @ x0
+        if M.shape[0] != M.shape[1]:
+            return False
+        sv = np.linalg.svd(M, compute_uv=False)
+        if not sv[-1] > 1e-9 * sv[0]:
+            return False
         perm, scale = self._cone = _cone_map(np.asarray(mu, dtype=float))
-        self._H, self._V, self._x0 = H, V, x0
-        self._KV, self._Kx0 = V[perm] * scale[:, None], x0[perm] * scale
-        self._M, self._tau0 = H @ V, H @ x0
-        self._hi, self._lo = self._limit_rows(tau_min, tau_max)
-        self._b_hi, self._b_lo = tau_max[self._hi] - self._tau0[self._hi], self._tau0[self._lo] - tau_min[self._lo]
-        self._pattern = (V.shape[0], V.shape[1], tuple(self._hi), tuple(self._lo))
+        # Cone rows K x = K x0 + K V z = c0 + KVM u, with KVM = K V M^{-1} and c0 = K x0 - KVM tau0.
+        self._KVM = np.linalg.solve(M.T, (V[perm] * scale[:, None]).T).T
+        self._c0 = x0[perm] * scale - self._KVM @ tau0
+        self._H = H
+        self._hi, self._lo = np.flatnonzero(np.isfinite(tau_max)), np.flatnonzero(np.isfinite(tau_min))
+        self._b_hi, self._b_lo = tau_max[self._hi], -tau_min[self._lo]
+        self._pattern = (V.shape[0], M.shape[0], tuple(self._hi), tuple(self._lo))
+        return True
+
+    def _torque_rows(self, A_mask, conic_A):
+        """Marks (mask) and writes (the conic's A, once) the bound rows u_i <= hi_i, -u_i <= -lo_i."""
+        nh = self._hi.size
+        A_mask[np.arange(nh), self._hi] = True
+        A_mask[nh + np.arange(self._lo.size), self._lo] = True
+        if conic_A is not None:
+            conic_A[np.arange(nh), self._hi] = 1.0
+            conic_A[nh + np.arange(self._lo.size), self._lo] = -1.0
 
     def problem6(self):
-        """``(ok, cost ||H x|| [N·m], status)``; ok False (status PrimalInfeasible) when w_ext is not held."""
-        m, d = self._V.shape
-        nh, nl = self._hi.size, self._lo.size
+        """``(ok, cost ||H x|| [N·m], status)``; ok False (status PrimalInfeasible) when w_ext is not held.
+
+        Minimizes ``||u||²`` (P = 2 I) over the torques u: the minimizer of ``||H x||``.
+        """
+        m, q = self._KVM.shape
+        nb = self._hi.size + self._lo.size
         if self._keys.get("p6") != self._pattern:
-            A = np.ones((nh + nl + m, d), bool)
-            self._p6 = _FixedConic(A, np.ones((d, d), bool), zero=0, nonneg=nh + nl, soc=m // 3, equilibrate=False)
+            A = np.zeros((nb + m, q), bool)
+            self._torque_rows(A, None)
+            A[nb:] = True
+            p = self._p6 = _FixedConic(A, np.eye(q, dtype=bool), zero=0, nonneg=nb, soc=m // 3,
+                                       equilibrate=False)
+            self._torque_rows(A, p.A)
+            p.P[:] = 2.0 * np.eye(q)
             self._keys["p6"] = self._pattern
         p = self._p6
-        M = self._M
-        p.A[:nh] = M[self._hi]
-        p.A[nh:nh + nl] = -M[self._lo]
-        p.A[nh + nl:] = -self._KV
-        p.b[:nh], p.b[nh:nh + nl], p.b[nh + nl:] = self._b_hi, self._b_lo, self._Kx0
-        # ||tau0 + M z||² less its constant: P = 2 MᵀM, q = 2 Mᵀ tau0.
-        p.P[:] = 2.0 * (M.T @ M)
-        p.q[:] = 2.0 * (M.T @ self._tau0)
+        p.A[nb:] = -self._KVM
+        p.b[:self._hi.size], p.b[self._hi.size:nb], p.b[nb:] = self._b_hi, self._b_lo, self._c0
         v, status = p.solve()
         if status == "Solved":
-            x = self._x0 + self._V @ v
-            return True, float(np.linalg.norm(self._H @ x)), _STATUS[status]
+            return True, float(np.linalg.norm(v)), _STATUS[status]
         return False, float("nan"), _STATUS.get(status, status)
 
     def resistances(self, G, D: np.ndarray):
         """The resistance t along each row of D (k, 6) [torque; force], w_ext held (t = 0 feasible).
 
+        With ``x = x0 - t G^+ d + V z`` the torques are ``u = H x``, so z = M^{-1} (u - H x0 + t H G^+ d)
+        and the cone rows gain the t column ``KVM H G^+ d - K G^+ d``; the bounds stay on u.
+
         Returns ``(ok, t (k,), capped (k,))``; ok is False if any direction did not end Solved.
         """
-        m, d = self._V.shape
-        nh, nl = self._hi.size, self._lo.size
+        m, q = self._KVM.shape
+        nb = self._hi.size + self._lo.size
         if self._keys.get("res") != self._pattern:
-            A = np.ones((nh + nl + 2 + m, d + 1), bool)
-            A[nh + nl:nh + nl + 2, :d] = False
-            r = self._res = _FixedConic(A, None, zero=0, nonneg=nh + nl + 2, soc=m // 3, equilibrate=True,
+            A = np.zeros((nb + 2 + m, q + 1), bool)
+            self._torque_rows(A, None)
+            A[nb:nb + 2, q] = True
+            A[nb + 2:] = True
+            r = self._res = _FixedConic(A, None, zero=0, nonneg=nb + 2, soc=m // 3, equilibrate=True,
                                       tol=_RESISTANCE_TOL)
-            r.A[nh + nl, d], r.A[nh + nl + 1, d] = 1.0, -1.0  # t <= t_max, -t <= 0
-            r.q[d] = -1.0
+            self._torque_rows(A, r.A)
+            r.A[nb, q], r.A[nb + 1, q] = 1.0, -1.0  # t <= t_max, -t <= 0
+            r.q[q] = -1.0
             self._keys["res"] = self._pattern
         r = self._res
         r.new_data()
-        r.A[:nh, :d] = self._M[self._hi]
-        r.A[nh:nh + nl, :d] = -self._M[self._lo]
-        r.A[nh + nl + 2:, :d] = -self._KV
-        r.b[:nh], r.b[nh:nh + nl], r.b[nh + nl] = self._b_hi, self._b_lo, self.t_max
-        r.b[nh + nl + 2:] = self._Kx0
-        # x = x0 + V z - t g with g = G^+ d = Gᵀ (G Gᵀ)^{-1} d (G has full row rank here).
+        r.A[nb + 2:, :q] = -self._KVM
+        r.b[:self._hi.size], r.b[self._hi.size:nb], r.b[nb] = self._b_hi, self._b_lo, self.t_max
+        r.b[nb + 2:] = self._c0
+        # g = G^+ d = Gᵀ (G Gᵀ)^{-1} d (G has full row rank here).
         Gd = G.T @ np.linalg.solve(G @ G.T, D.T)
         perm, scale = self._cone
-        HGd, KGd = self._H @ Gd, Gd[perm] * scale[:, None]
+        T = self._KVM @ (self._H @ Gd) - Gd[perm] * scale[:, None]  # (m, k): s = c0 + KVM u + t T
         k = D.shape[0]
         t = np.empty(k)
         for j in range(k):
-            r.A[:nh, d] = -HGd[self._hi, j]
-            r.A[nh:nh + nl, d] = HGd[self._lo, j]
-            r.A[nh + nl + 2:, d] = KGd[:, j]
-            v, status = r.solve(column=d if j else None)  # directions differ in t's column only
+            r.A[nb + 2:, q] = -T[:, j]
+            v, status = r.solve(column=q if j else None)  # directions differ in t's column only
             if status != "Solved":
                 return False, None, None
-            t[j] = max(float(v[d]), 0.0)
+            t[j] = max(float(v[q]), 0.0)
         return True, t, t >= self.t_max * (1.0 - 1e-6)
