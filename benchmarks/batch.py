@@ -20,7 +20,9 @@ The three runs are repeated ``--repeats`` times in interleaved rounds (serial, p
 dask_2, serial, ...). Keys: ``batch_grasps_per_s`` (the 2-process rate, median round),
 ``batch_speedup_2_workers`` (process_2 over serial, the median of the per-round ratios),
 ``dask_over_process`` (Dask's rate over the process backend's, 1.0 = equal, median of the
-per-round ratios), with the issue's targets beside them; ``rounds`` has every round's rate.
+per-round ratios), with the issue's targets beside them; ``rounds`` has every round's rate,
+with its CPU-over-wall and load average; ``quiet`` the same keys over the rounds that had the
+machine (process_2 at >= 1.85 CPU seconds per second, serial at >= 0.95).
 The default size, 10,000 grasps, is the issue's study. Writes JSON (default
 ``benchmarks/batch_results.json``; not for committing) and prints a summary. The 2-core
 machine may be shared: the load average before and after, and each run's CPU seconds over wall
@@ -157,8 +159,10 @@ def main(argv=None) -> dict:
     rounds = {k: [] for k in names}
     startups = {"process_startup_s": [], "dask_cluster_startup_s": []}
     tables = {}
+    load = []  # 1-minute load average at the start of each round
     with tempfile.TemporaryDirectory() as tmp:
         for rep in range(repeats):  # interleaved rounds: a busy spell slows one round, not one backend
+            load.append(os.getloadavg()[0])
             for name, kwargs in (("serial", {"workers": 1}), ("process_2", {"workers": 2})):
                 out = os.path.join(tmp, f"{name}.parquet")
                 rounds[name].append(_timed(evaluate_grasps, study, out, args.chunk_size, **kwargs))
@@ -177,8 +181,10 @@ def main(argv=None) -> dict:
             startups["dask_cluster_startup_s"].append(time.perf_counter() - t0)
             try:
                 out = os.path.join(tmp, "dask_2.parquet")
-                rounds["dask_2"].append(_timed(evaluate_grasps, study, out, args.chunk_size, backend="dask",
-                                               client=client))
+                cpu0 = sum(client.run(time.process_time).values())  # the Dask workers' CPU seconds
+                r = _timed(evaluate_grasps, study, out, args.chunk_size, backend="dask", client=client)
+                r["cpu_per_wall"] = (sum(client.run(time.process_time).values()) - cpu0) / r["seconds"]
+                rounds["dask_2"].append(r)
                 if rep == 0:
                     tables["dask_2"] = read_table(out)
             finally:
@@ -196,6 +202,24 @@ def main(argv=None) -> dict:
     runs = {k: median_run(v) for k, v in rounds.items()}
     res["runs"] = runs
     res["rounds"] = {k: [r["grasps_per_s"] for r in v] for k, v in rounds.items()}
+    res["rounds_cpu_per_wall"] = {k: [r.get("cpu_per_wall") for r in v] for k, v in rounds.items()}
+    res["rounds_load_average"] = load
+    # Rounds that had the machine: both processes of process_2 busy (cpu/wall >= 1.85) and the serial
+    # run on its core (>= 0.95). Their medians are the figures for an unshared 2-core machine; the
+    # keys above are over all rounds.
+    quiet = [i for i in range(repeats) if rounds["process_2"][i]["cpu_per_wall"] >= 1.85
+             and rounds["serial"][i]["cpu_per_wall"] >= 0.95]
+    res["quiet_rounds"] = quiet
+    if quiet:
+        res["quiet"] = {
+            "batch_grasps_per_s": float(np.median([rounds["process_2"][i]["grasps_per_s"] for i in quiet])),
+            "batch_speedup_2_workers": float(np.median([rounds["process_2"][i]["grasps_per_s"]
+                                                        / rounds["serial"][i]["grasps_per_s"] for i in quiet])),
+        }
+        if rounds["dask_2"]:
+            res["quiet"]["dask_over_process"] = float(np.median([rounds["dask_2"][i]["grasps_per_s"]
+                                                                 / rounds["process_2"][i]["grasps_per_s"]
+                                                                 for i in quiet]))
     for k, v in startups.items():
         if v:
             res[k] = float(np.median(v))
