@@ -320,10 +320,28 @@ class BatchPrograms:
         T = self._KVM @ (self._H @ Gd) - Gd[perm] * scale[:, None]  # (m, k): s = c0 + KVM u + t T
         k = D.shape[0]
         t = np.empty(k)
-        for j in range(k):
-            r.A[nb + 2:, q] = -T[:, j]
-            v, status = r.solve(column=q if j else None)  # directions differ in t's column only
-            if status != "Solved":
-                return False, None, None
-            t[j] = max(float(v[q]), 0.0)
+        r.A[nb + 2:, q] = -T[:, 0]
+        v, status = r.solve()
+        if status != "Solved":
+            return False, None, None
+        t[0] = v[q]
+        # The other directions differ in t's column only: its entries (t's two bound rows, then the
+        # cone rows, CSC order) as one partial update each, straight to the solver.
+        index, rows = r._col_index[q]
+        assert rows[0] == nb and rows[1] == nb + 1 and rows.size == m + 2
+        cols = np.empty((k, m + 2))
+        cols[:, 0], cols[:, 1], cols[:, 2:] = 1.0, -1.0, -T.T
+        solver = r._solver
+        for j in range(1, k):
+            solver.update(A=(index, cols[j]))
+            sol = solver.solve()
+            if str(sol.status) != "Solved":  # the retries (and the buffers they read) go through r.solve
+                r.A[nb + 2:, q] = -T[:, j]
+                v, status = r.solve(column=q)
+                if status != "Solved":
+                    return False, None, None
+                t[j] = v[q]
+            else:
+                t[j] = sol.x[q]
+        np.maximum(t, 0.0, out=t)
         return True, t, t >= self.t_max * (1.0 - 1e-6)
