@@ -11,9 +11,9 @@ NaN metrics; nothing is raised for it.
 
 * With the ``clarabel`` package (the ``scale`` extra) and ``solver="clarabel"``, the closure
   margin, Problem 6 and the resistances are handed to Clarabel directly
-  (:mod:`drake_grasp.batch_programs`: the same programs, Problem 6 and the resistance in the
-  reduced z-form, no :func:`~drake_grasp.subspaces.decompose`); a grasp or solve that path does
-  not cover falls back to the Drake programs, metric by metric. The table is the same either
+  (:mod:`drake_grasp.batch_programs`: the same programs, Problem 6 and the resistance with the
+  joint torques u = H x as variables, no :func:`~drake_grasp.subspaces.decompose`); a grasp or
+  solve that path does not cover falls back to the Drake programs, metric by metric. The table is the same either
   way to the solvers' tolerance (~1e-7 relative; ``tests/test_batch_programs.py``).
 
 * Work is cut into chunks of ``chunk_size`` grasps (smaller ones at the end, so the workers
@@ -136,9 +136,9 @@ class _Worker:
 
     With the ``clarabel`` package and ``solver="clarabel"`` the closure margin, Problem 6 and the
     resistances go to Clarabel directly (:class:`~drake_grasp.batch_programs.BatchPrograms`:
-    the same programs, Problem 6 and the resistance in the reduced z-form); a grasp the direct
-    path does not cover (rank G < 6, dim U_AI != q, a solve not ending Solved) falls back, per
-    metric, to the Drake programs below. ``direct=False`` uses the Drake programs only.
+    the same programs, Problem 6 and the resistance over the joint torques u = H x); a grasp the
+    direct path does not cover (rank G < 6, dim U_AI != q, a solve not ending Solved after its
+    retries) falls back, per metric, to the Drake programs below. ``direct=False`` uses the Drake programs only.
     """
 
     def __init__(self, metrics, solver, direct: bool = True):

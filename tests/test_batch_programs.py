@@ -1,7 +1,7 @@
 """The batch worker's direct Clarabel path gives the answers of the public Drake-based functions.
 
 The batch table's closure margin, Problem 6 cost and per-direction resistances come from
-:mod:`drake_grasp.batch_programs` (z-form, Clarabel's own API) when the ``clarabel`` package is
+:mod:`drake_grasp.batch_programs` (over the joint torques, Clarabel's own API) when the ``clarabel`` package is
 installed; these tests compare them with :func:`active_wrench_resistance`,
 :func:`active_epsilon`, :func:`force_closure` and :func:`optimize_forces` on grasps that cover
 the branches: perturbed grasps, infinite torque limits, an infeasible Problem 6 (low mu), and a
