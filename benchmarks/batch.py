@@ -1,6 +1,6 @@
 """Speed of batch grasp evaluation (issue 15): grasps per second, 2-worker speedup, Dask vs processes.
 
-    python benchmarks/batch.py [--num N] [--quick] [--out FILE]
+    python benchmarks/batch.py [--num N] [--repeats R] [--quick] [--chunk-size C] [--out FILE]
 
 The workload is :func:`drake_grasp.perturbation.perturbation_study` of the paper example (9 contacts,
 8 actuators: "paper-hand-size" grasps), each grasp evaluated for force closure (Proposition 1),
@@ -8,19 +8,25 @@ Problem 6 and the active ε over the 12 axis directions (:func:`drake_grasp.batc
 default metrics). Measured in one run:
 
 * ``serial``: ``workers=1`` (in this process, no pool);
-* ``process_2``: ``backend="process", workers=2`` (spawned processes: the time includes their
-  start-up, reported on its own as ``process_startup_s``);
+* ``process_2``: ``backend="process", workers=2`` (one spawned process and this one: the time
+  includes the spawned worker's start-up, reported on its own as ``process_startup_s``);
 * ``dask_2``: ``backend="dask"`` on a ``LocalCluster(n_workers=2, threads_per_worker=1)`` made
   beforehand (its start-up is ``dask_cluster_startup_s``, not in the run's time);
-* ``profile``: where one grasp's time goes in one process (decompose, closure, Problem 6,
-  active ε, making the grasp), and the solves per grasp with their mean time.
+* ``profile``: where one grasp's CPU time goes in one process, by part, on the direct Clarabel
+  path (make the grasp, closure, the U_AI basis, Problem 6, the 12 resistances) and on the
+  Drake MathematicalProgram path (decompose, closure, Problem 6, active ε).
 
-Keys: ``batch_grasps_per_s`` (the 2-process rate), ``batch_speedup_2_workers`` (process_2 over
-serial), ``dask_over_process`` (Dask's rate over the process backend's, 1.0 = equal), with the
-issue's targets beside them. Writes JSON (default ``benchmarks/batch_results.json``; not for
-committing) and prints a summary. The 2-core machine may be shared: the load average before and
-after, and each run's CPU seconds over wall seconds (``cpu_per_wall``: ~2 for two busy workers
-that had both cores) are recorded.
+The three runs are repeated ``--repeats`` times in interleaved rounds (serial, process_2,
+dask_2, serial, ...). Keys: ``batch_grasps_per_s`` (the 2-process rate, median round),
+``batch_speedup_2_workers`` (process_2 over serial, the median of the per-round ratios),
+``dask_over_process`` (Dask's rate over the process backend's, 1.0 = equal, median of the
+per-round ratios), with the issue's targets beside them; ``rounds`` has every round's rate,
+with its CPU-over-wall and load average; ``quiet`` the same keys over the rounds that had the
+machine (process_2 at >= 1.85 CPU seconds per second, serial at >= 0.95).
+The default size, 10,000 grasps, is the issue's study. Writes JSON (default
+``benchmarks/batch_results.json``; not for committing) and prints a summary. The 2-core
+machine may be shared: the load average before and after, and each run's CPU seconds over wall
+seconds (``cpu_per_wall``: ~2 for two busy workers that had both cores) are recorded.
 """
 
 from __future__ import annotations
@@ -41,102 +47,146 @@ TARGETS = {"batch_grasps_per_s": ">= 500 on 2 cores", "batch_speedup_2_workers":
 
 
 def _profile(study, n: int) -> dict:
-    """Per-grasp time by part, in this process, with programs built once as the batch workers use them."""
-    from drake_grasp.analysis import force_closure
-    from drake_grasp.programs import ForceProgram
-    from drake_grasp.resistance import ResistanceProgram, active_epsilon, axis_directions
-    from drake_grasp.subspaces import decompose
+    """Per-grasp CPU time by part in this process, with the batch worker's own programs.
 
-    options = {"equilibrate_enable": 0, "iterative_refinement_enable": 0}  # batch.py's resistance settings
-    grasp0, w0 = study(0)
-    sub0 = decompose(grasp0)
-    p6 = ForceProgram(grasp0.num_contacts, grasp0.num_actuators, problem=6, fast=True, mu=grasp0.mu,
-                      num_passive_internal=sub0.V_PI.shape[1])
-    res = ResistanceProgram(grasp0, w0, solver_options=options, subspaces=sub0)
-    parts = dict.fromkeys(("make_grasp", "decompose", "closure", "problem6", "active_epsilon"), 0.0)
+    ``direct``: the default path with the ``clarabel`` package (closure margin, Problem 6 and
+    the 12 resistances handed to Clarabel directly, :mod:`drake_grasp.batch_programs`);
+    ``drake``: the same metrics through Drake's MathematicalProgram (the fallback path). The
+    two are interleaved grasp by grasp, so a busy machine slows both alike. CPU seconds
+    (``time.process_time``), not wall seconds.
+    """
+    from drake_grasp import batch_programs
+    from drake_grasp._bases import active_internal_basis
+    from drake_grasp.analysis import force_closure
+    from drake_grasp.batch import _AXES, _Worker
+    from drake_grasp.subspaces import decompose
+    from drake_grasp.wrench_metric import default_torque_scale
+
+    clock = time.process_time
+    metrics = ("closure", "problem6", "active_epsilon")
+    drake = _Worker(metrics, "clarabel", direct=False)
+    direct = batch_programs.BatchPrograms() if batch_programs.available() else None
+    parts = {"direct": dict.fromkeys(("make_grasp", "closure", "basis", "problem6", "active_epsilon"), 0.0),
+             "drake": dict.fromkeys(("decompose", "closure", "problem6", "active_epsilon"), 0.0)}
     for i in range(n + 5):
-        t0 = time.perf_counter()
+        t0 = clock()
         grasp, w = study(i)
-        t1 = time.perf_counter()
+        t1 = clock()
+        if direct is not None:
+            direct.closure_margin(grasp.G, grasp.mu)
+            t2 = clock()
+            V, x0 = active_internal_basis(grasp.G, grasp.H, w)
+            direct.set_grasp(grasp.H, grasp.mu, grasp.tau_min, grasp.tau_max, V, x0)
+            t3 = clock()
+            direct.problem6()
+            t4 = clock()
+            L = default_torque_scale(grasp)
+            direct.resistances(grasp.G, _AXES * np.array([L, L, L, 1.0, 1.0, 1.0]))
+            t5 = clock()
+            if i >= 5:  # the first five warm up
+                for k, dt in zip(parts["direct"], (t1 - t0, t2 - t1, t3 - t2, t4 - t3, t5 - t4), strict=True):
+                    parts["direct"][k] += dt
+        t5 = clock()
         sub = decompose(grasp)
-        t2 = time.perf_counter()
+        t6 = clock()
         force_closure(grasp, subspaces=sub)
-        t3 = time.perf_counter()
-        p6.update(grasp.G, grasp.H, w, sub.V_PI, grasp.tau_min, grasp.tau_max)
-        _, ok, info, _ = p6.solve()
-        t4 = time.perf_counter()
-        active_epsilon(grasp, w, program=res, subspaces=sub, holds_w_ext=(ok, info.status))
-        t5 = time.perf_counter()
-        if i >= 5:  # the first five warm up
-            for k, dt in zip(parts, (t1 - t0, t2 - t1, t3 - t2, t4 - t3, t5 - t4), strict=True):
-                parts[k] += dt
-    D = axis_directions() * np.r_[[0.05] * 3, [1.0] * 3]
-    reps = max(5, n // 10)
-    t0 = time.perf_counter()
-    for _ in range(reps):
-        for d in D:
-            res.solve(d)
-    solve_ms = 1e3 * (time.perf_counter() - t0) / (reps * len(D))
-    total = sum(parts.values())
-    return {"grasps": n, "ms_per_grasp": 1e3 * total / n,
-            "ms_per_grasp_by_part": {k: 1e3 * v / n for k, v in parts.items()},
-            "resistance_solve_ms": solve_ms,
-            "solves_per_grasp": {"closure": 1, "problem6": 1, "active_epsilon": 12,
-                                 "note": "the check that w_ext alone is held reuses Problem 6's answer"}}
+        t7 = clock()
+        ok, _, status = drake.problem6(grasp, sub, w)
+        t8 = clock()
+        drake.epsilon(grasp, sub, w, (ok, status))
+        t9 = clock()
+        if i >= 5:
+            for k, dt in zip(parts["drake"], (t6 - t5, t7 - t6, t8 - t7, t9 - t8), strict=True):
+                parts["drake"][k] += dt
+    out = {"grasps": n, "clock": "CPU seconds of this process (time.process_time)"}
+    for path, p in parts.items():
+        if path == "direct" and direct is None:
+            out[path] = None
+            continue
+        total = sum(p.values()) + (parts["direct"]["make_grasp"] if path == "drake" else 0.0)
+        out[path] = {"ms_per_grasp": 1e3 * total / n, "ms_per_grasp_by_part": {k: 1e3 * v / n for k, v in p.items()}}
+    if direct is not None:
+        out["direct"]["retries"] = {"closure": direct._closure.retries, "problem6": direct._p6.retries,
+                                    "resistance": direct._res.retries}
+    out["drake"]["note"] = "make_grasp as on the direct path; decompose is needed on this path only"
+    out["solves_per_grasp"] = {"closure": 1, "problem6": 1, "active_epsilon": 12,
+                               "note": "the check that w_ext alone is held reuses Problem 6's answer"}
+    return out
+
+
+def _timed(evaluate_grasps, study, out, chunk_size, **kwargs) -> dict:
+    cpu0, kids0 = time.process_time(), resource.getrusage(resource.RUSAGE_CHILDREN)
+    s = evaluate_grasps(study, out=out, chunk_size=chunk_size, progress=False, **kwargs)
+    kids1 = resource.getrusage(resource.RUSAGE_CHILDREN)
+    cpu = (time.process_time() - cpu0) + (kids1.ru_utime + kids1.ru_stime - kids0.ru_utime - kids0.ru_stime)
+    # CPU seconds of this process and its (reaped) workers: cpu / seconds near the worker
+    # count means the run had its cores; well below it, the cores were busy with others.
+    # (Dask's workers are not children of this process: no CPU figure for them.)
+    r = {"seconds": s["seconds"], "grasps_per_s": s["grasps_per_s"], "errors": s["errors"]}
+    if kwargs.get("backend", "process") == "process":
+        r.update(cpu_seconds=cpu, cpu_per_wall=cpu / s["seconds"])
+    return r
 
 
 def main(argv=None) -> dict:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    ap.add_argument("--num", type=int, default=3000, help="grasps per backend run")
+    ap.add_argument("--num", type=int, default=10_000, help="grasps per backend run (the issue's study size)")
+    ap.add_argument("--repeats", type=int, default=3, help="rounds of serial / process_2 / dask_2, interleaved")
     ap.add_argument("--quick", action="store_true", help="tiny counts (a smoke test, not a measurement)")
     ap.add_argument("--chunk-size", type=int, default=64)
     ap.add_argument("--out", default=os.path.join(os.path.dirname(os.path.abspath(__file__)), "batch_results.json"))
     args = ap.parse_args(argv)
     num = 40 if args.quick else args.num
+    repeats = 1 if args.quick else max(1, args.repeats)
 
     from drake_grasp.batch import evaluate_grasps, read_table
+    from drake_grasp.batch_programs import available
     from drake_grasp.example import paper_example
     from drake_grasp.perturbation import perturbation_study
+
+    try:
+        from dask.distributed import Client, LocalCluster
+    except ImportError:
+        Client = LocalCluster = None
 
     grasp, w = paper_example()
     study = perturbation_study(grasp, w, num, seed=0)
     res = {"machine": {"cpu": platform.processor() or platform.machine(), "cores": os.cpu_count(),
                        "python": sys.version.split()[0], "load_average_before": list(os.getloadavg())},
-           "num": num, "chunk_size": args.chunk_size, "targets": TARGETS}
+           "num": num, "repeats": repeats, "chunk_size": args.chunk_size, "targets": TARGETS,
+           "direct_clarabel": available()}
+    names = ("serial", "process_2", "dask_2")
+    rounds = {k: [] for k in names}
+    startups = {"process_startup_s": [], "dask_cluster_startup_s": []}
+    tables = {}
+    load = []  # 1-minute load average at the start of each round
     with tempfile.TemporaryDirectory() as tmp:
-        runs = {}
-        tables = {}
-        for name, kwargs in (("serial", {"workers": 1}), ("process_2", {"workers": 2})):
-            out = os.path.join(tmp, f"{name}.parquet")
-            cpu0, kids0 = time.process_time(), resource.getrusage(resource.RUSAGE_CHILDREN)
-            s = evaluate_grasps(study, out=out, chunk_size=args.chunk_size, progress=False, **kwargs)
-            kids1 = resource.getrusage(resource.RUSAGE_CHILDREN)
-            cpu = (time.process_time() - cpu0) + (kids1.ru_utime + kids1.ru_stime - kids0.ru_utime - kids0.ru_stime)
-            # CPU seconds of this process and its (reaped) workers: cpu / seconds near the worker
-            # count means the run had its cores; well below it, the cores were busy with others.
-            runs[name] = {"seconds": s["seconds"], "grasps_per_s": s["grasps_per_s"], "errors": s["errors"],
-                          "cpu_seconds": cpu, "cpu_per_wall": cpu / s["seconds"]}
-            tables[name] = read_table(out)
-        # process start-up alone: a 2-grasp run through a fresh pool of 2
-        t0 = time.perf_counter()
-        evaluate_grasps(study, num=2, workers=2, chunk_size=1, progress=False)
-        res["process_startup_s"] = time.perf_counter() - t0
-        try:
-            from dask.distributed import Client, LocalCluster
-        except ImportError:
-            runs["dask_2"] = None
-        else:
+        for rep in range(repeats):  # interleaved rounds: a busy spell slows one round, not one backend
+            load.append(os.getloadavg()[0])
+            for name, kwargs in (("serial", {"workers": 1}), ("process_2", {"workers": 2})):
+                out = os.path.join(tmp, f"{name}.parquet")
+                rounds[name].append(_timed(evaluate_grasps, study, out, args.chunk_size, **kwargs))
+                if rep == 0:
+                    tables[name] = read_table(out)
+            # process start-up alone: a 2-grasp run through a fresh pool (one spawned worker)
+            t0 = time.perf_counter()
+            evaluate_grasps(study, num=2, workers=2, chunk_size=1, progress=False)
+            startups["process_startup_s"].append(time.perf_counter() - t0)
+            if LocalCluster is None:
+                continue
             t0 = time.perf_counter()
             cluster = LocalCluster(n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None)
             client = Client(cluster)
             client.submit(sum, [1, 2]).result()
-            res["dask_cluster_startup_s"] = time.perf_counter() - t0
+            startups["dask_cluster_startup_s"].append(time.perf_counter() - t0)
             try:
                 out = os.path.join(tmp, "dask_2.parquet")
-                s = evaluate_grasps(study, backend="dask", client=client, out=out, chunk_size=args.chunk_size,
-                                    progress=False)
-                runs["dask_2"] = {"seconds": s["seconds"], "grasps_per_s": s["grasps_per_s"], "errors": s["errors"]}
-                tables["dask_2"] = read_table(out)
+                cpu0 = sum(client.run(time.process_time).values())  # the Dask workers' CPU seconds
+                r = _timed(evaluate_grasps, study, out, args.chunk_size, backend="dask", client=client)
+                r["cpu_per_wall"] = (sum(client.run(time.process_time).values()) - cpu0) / r["seconds"]
+                rounds["dask_2"].append(r)
+                if rep == 0:
+                    tables["dask_2"] = read_table(out)
             finally:
                 client.close()
                 cluster.close()
@@ -145,16 +195,48 @@ def main(argv=None) -> dict:
         k: bool(all(np.allclose(t[c], ref[c], rtol=1e-9, equal_nan=True) if t[c].dtype.kind == "f"
                     else np.array_equal(t[c], ref[c]) for c in ref))
         for k, t in tables.items() if k != "serial"}
+
+    def median_run(rs):  # the round with the median rate, whole (its CPU figures with it)
+        return sorted(rs, key=lambda r: r["grasps_per_s"])[len(rs) // 2] if rs else None
+
+    runs = {k: median_run(v) for k, v in rounds.items()}
     res["runs"] = runs
+    res["rounds"] = {k: [r["grasps_per_s"] for r in v] for k, v in rounds.items()}
+    res["rounds_cpu_per_wall"] = {k: [r.get("cpu_per_wall") for r in v] for k, v in rounds.items()}
+    res["rounds_load_average"] = load
+    # Rounds that had the machine: both processes of process_2 busy (cpu/wall >= 1.85) and the serial
+    # run on its core (>= 0.95). Their medians are the figures for an unshared 2-core machine; the
+    # keys above are over all rounds.
+    quiet = [i for i in range(repeats) if rounds["process_2"][i]["cpu_per_wall"] >= 1.85
+             and rounds["serial"][i]["cpu_per_wall"] >= 0.95]
+    res["quiet_rounds"] = quiet
+    if quiet:
+        res["quiet"] = {
+            "batch_grasps_per_s": float(np.median([rounds["process_2"][i]["grasps_per_s"] for i in quiet])),
+            "batch_speedup_2_workers": float(np.median([rounds["process_2"][i]["grasps_per_s"]
+                                                        / rounds["serial"][i]["grasps_per_s"] for i in quiet])),
+        }
+        if rounds["dask_2"]:
+            res["quiet"]["dask_over_process"] = float(np.median([rounds["dask_2"][i]["grasps_per_s"]
+                                                                 / rounds["process_2"][i]["grasps_per_s"]
+                                                                 for i in quiet]))
+    for k, v in startups.items():
+        if v:
+            res[k] = float(np.median(v))
     res["batch_grasps_per_s"] = runs["process_2"]["grasps_per_s"]
     res["batch_grasps_per_s_serial"] = runs["serial"]["grasps_per_s"]
     # Robust to a shared machine: grasps per CPU second (x2 is what two free cores would give).
     res["batch_grasps_per_cpu_s"] = {k: num / r["cpu_seconds"] for k, r in runs.items() if r and "cpu_seconds" in r}
-    res["batch_speedup_2_workers"] = runs["process_2"]["grasps_per_s"] / runs["serial"]["grasps_per_s"]
-    steady = runs["process_2"]["seconds"] - res["process_startup_s"]
-    res["batch_speedup_2_workers_without_startup"] = runs["serial"]["seconds"] / steady if steady > 0 else None
-    if runs.get("dask_2"):
-        res["dask_over_process"] = runs["dask_2"]["grasps_per_s"] / runs["process_2"]["grasps_per_s"]
+    # Ratios within each round (the two runs of a round saw about the same machine), then the median.
+    ratio = [p["grasps_per_s"] / s["grasps_per_s"] for s, p in zip(rounds["serial"], rounds["process_2"], strict=True)]
+    res["batch_speedup_2_workers"] = float(np.median(ratio))
+    steady = [s["seconds"] / (p["seconds"] - st) for s, p, st in
+              zip(rounds["serial"], rounds["process_2"], startups["process_startup_s"], strict=True)
+              if p["seconds"] > st]
+    res["batch_speedup_2_workers_without_startup"] = float(np.median(steady)) if steady else None
+    if rounds["dask_2"]:
+        res["dask_over_process"] = float(np.median([d["grasps_per_s"] / p["grasps_per_s"] for p, d in
+                                                    zip(rounds["process_2"], rounds["dask_2"], strict=True)]))
     res["profile"] = _profile(study, 20 if args.quick else 300)
     res["machine"]["load_average_after"] = list(os.getloadavg())
     with open(args.out, "w") as f:
