@@ -24,7 +24,9 @@ The controller on the closed Shadow grasp (sphere, wrist fixed), ``--no-control`
   without the tracking) with its parts ``solve`` / ``kinematics`` / ``basis`` / ``step_other``,
   ``tracking``, ``logger``; ``shadow_rtf_without_solve``: the RTF with the solve part taken out
   (the floor a solve-skipping option can approach); ``shadow_plant_replay_rtf``: the plant alone
-  driven by the run's recorded torques (C++ only: the SAP cost of that command sequence).
+  driven by the run's recorded torques (C++ only: the SAP cost of that command sequence);
+- ``shadow_real_time_factor_skipping`` (its split, ``shadow_kept_fraction``): the same closed loop
+  with the controller's ``solve_skipping=True``, its runs interleaved with the every-step ones.
 """
 
 from __future__ import annotations
@@ -110,9 +112,16 @@ def controller_case(steps: int, duration: float, loop_repeats: int = 3) -> dict:
         times.append(time.perf_counter() - t)
         statuses.append(diag.status)
     warm = max(1, steps // 10)
-    runs = [wall_split("shadow_hand", duration) for _ in range(max(1, loop_repeats))]
+    # Every-step and solve-skipping closed loops, interleaved (the machine's load hits both alike).
+    runs, skip_runs = [], []
+    for _ in range(max(1, loop_repeats)):
+        runs.append(wall_split("shadow_hand", duration))
+        skip_runs.append(wall_split("shadow_hand", duration, controller={"solve_skipping": True}))
     rtfs = [split["real_time_factor"] for split, _ in runs]
     split, log = runs[int(np.argsort(rtfs)[len(rtfs) // 2])]  # the median run
+    skip_rtfs = [sp["real_time_factor"] for sp, _ in skip_runs]
+    skip_split, skip_log = skip_runs[int(np.argsort(skip_rtfs)[len(skip_rtfs) // 2])]
+    skip_summary = skip_log.summary()
     summary = log.summary()
     replay, replay_dev = replay_rtf("shadow_hand", log, duration, scene.q0)
     # The floor: the same plant with the first command held and no controller.
@@ -134,6 +143,11 @@ def controller_case(steps: int, duration: float, loop_repeats: int = 3) -> dict:
         "shadow_plant_replay_rtf": replay, "shadow_replay_max_dev_m": replay_dev,
         "shadow_wall_split_ms_per_s": split,
         "shadow_rtf_without_solve": split["rtf_without_solve"],
+        "shadow_real_time_factor_skipping": skip_summary["real_time_factor"],
+        "shadow_real_time_factor_skipping_runs": skip_rtfs,
+        "shadow_wall_split_skipping_ms_per_s": skip_split,
+        "shadow_kept_fraction": skip_summary["solve_skipped_fraction"],
+        "shadow_hold_skipping": {k: skip_summary[k] for k in ("max_drift_m", "min_contacts", "status_counts")},
         "shadow_hold": {k: summary[k] for k in ("max_drift_m", "min_contacts", "num_controller_contacts",
                                                 "solve_failures", "step_time_median_ms", "problems_used")},
         "idle_actuators": list(ctrl.idle_actuators), "couplings": len(ctrl.couplings),
