@@ -227,3 +227,28 @@ def test_predicted_forces_beside_the_simulated_ones():
     k = int(np.argmin(np.abs(log.times - 0.1)))
     assert np.linalg.norm(log.x_pred[k] - log.x_sim[k]) < 0.15 * np.linalg.norm(log.x_sim[k])
     assert simulate("paper_hand", duration=0.05).x_pred is None  # off by default
+
+
+def test_object_wrench_source_sums_its_disturbances(paper_scene):
+    from drake_grasp.simulation import ObjectWrenchSource
+
+    gs = paper_scene
+    a = Disturbance(force=(1.0, 0, 0), start=0.0)
+    b = Disturbance(profile="ramp", torque=(0, 0, 0.2), start=0.0, ramp_time=1.0)
+    src = ObjectWrenchSource(gs.plant, gs.object_body, [a, b], known=True)
+    ctx = src.CreateDefaultContext()
+    ctx.SetTime(0.5)
+    plant_ctx = gs.plant.CreateDefaultContext()
+    src.get_input_port(0).FixValue(ctx, gs.plant.get_body_poses_output_port().Eval(plant_ctx))
+    forces = src.get_output_port(0).Eval(ctx)
+    assert len(forces) == 1 and forces[0].body_index == gs.object_body.index()
+    np.testing.assert_allclose(forces[0].F_Bq_W.translational(), [1.0, 0, 0])
+    np.testing.assert_allclose(forces[0].F_Bq_W.rotational(), [0, 0, 0.1])
+    weight = gs.object_weight()
+    np.testing.assert_allclose(src.get_output_port(1).Eval(ctx), weight + np.r_[0, 0, 0.1, 1.0, 0, 0], atol=1e-12)
+    unknown = ObjectWrenchSource(gs.plant, gs.object_body, a, known=False)
+    uctx = unknown.CreateDefaultContext()
+    unknown.get_input_port(0).FixValue(uctx, gs.plant.get_body_poses_output_port().Eval(plant_ctx))
+    np.testing.assert_allclose(unknown.get_output_port(1).Eval(uctx), weight, atol=1e-12)
+    with pytest.raises(GraspInputError, match="disturbance"):
+        ObjectWrenchSource(gs.plant, gs.object_body, 3.0)
