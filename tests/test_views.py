@@ -162,21 +162,28 @@ def test_views_reject_bad_arguments(meshcat):
 
 # ---- a recorded replay rendered in headless Chromium ------------------------------------------
 def _screenshot(chromium, html_path, png_path, user_dir):
-    """Renders a local page (no network) in headless Chromium; one retry with a fresh profile."""
-    for attempt in range(2):
+    """Renders a local page (no network) in headless Chromium; two retries with a fresh profile.
+
+    A failure names what Chromium said (its exit code and the end of its stderr): a crash of the
+    browser (e.g. its shared memory under a loaded machine) is not a failure of the replay."""
+    said = []
+    for attempt in range(3):
         # --enable-unsafe-swiftshader: software WebGL (no GPU here), which newer Chromium no longer
-        # falls back to by itself.
+        # falls back to by itself; --disable-dev-shm-usage: /tmp instead of a small /dev/shm.
         cmd = [chromium, "--headless", "--no-sandbox", "--disable-gpu", "--enable-unsafe-swiftshader",
-               "--disable-quic", "--no-first-run", "--disable-background-networking", "--disable-component-update",
-               "--disable-sync", f"--user-data-dir={user_dir}{attempt}", "--window-size=800,600",
-               "--virtual-time-budget=5000", f"--screenshot={png_path}", f"file://{html_path}"]
+               "--disable-dev-shm-usage", "--disable-quic", "--no-first-run", "--disable-background-networking",
+               "--disable-component-update", "--disable-sync", f"--user-data-dir={user_dir}{attempt}",
+               "--window-size=800,600", "--virtual-time-budget=5000", f"--screenshot={png_path}",
+               f"file://{html_path}"]
         try:
-            subprocess.run(cmd, capture_output=True, timeout=90, check=False)
+            run = subprocess.run(cmd, capture_output=True, timeout=90, check=False, text=True)
+            said.append(f"attempt {attempt}: exit {run.returncode}: {run.stderr[-300:]!r}")
         except subprocess.TimeoutExpired:
+            said.append(f"attempt {attempt}: timed out after 90 s")
             continue
         if png_path.exists():
             break
-    assert png_path.exists(), f"chromium wrote no screenshot: {' '.join(cmd)}"
+    assert png_path.exists(), f"chromium wrote no screenshot: {' '.join(cmd)}\n" + "\n".join(said)
     import matplotlib.image
 
     return matplotlib.image.imread(png_path)[:, :, :3]  # (600, 800, 3) floats in [0, 1]
