@@ -74,6 +74,7 @@ from drake_grasp.sap_contact import (
     actuator_joint_stiffness,
     geometry_parameters,
     hand_jacobians,
+    joint_damping_vector,
     sap_parameters,
 )
 from drake_grasp.scene import plant_context_of
@@ -377,12 +378,7 @@ def _dynamics(plant, context, hj, T):
         inertia[:6, :6] = M_BBo_W.CopyToFullMatrix6()  # [ω; v] order about Bo, in W
     M = plant.CalcMassMatrix(context)[np.ix_(hj.v_idx, hj.v_idx)]
     inertia[6:, 6:] = T.T @ M @ T
-    damping = np.zeros(plant.num_velocities())
-    for j in plant.GetJointIndices():
-        joint = plant.get_joint(j)
-        if joint.num_velocities():
-            damping[joint.velocity_start(): joint.velocity_start() + joint.num_velocities()] = \
-                joint.GetDampingVector(context)
+    damping = joint_damping_vector(plant, context)
     D = T.T @ np.diag(damping[hj.v_idx]) @ T
     return inertia, D
 

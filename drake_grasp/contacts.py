@@ -34,7 +34,7 @@ from drake_grasp.grasp import GraspModel, contact_frame_from_normal
 from drake_grasp.proximity import hand_object_distances
 from drake_grasp.scene import plant_context_of, resolve_body
 
-__all__ = ["Contact", "DeclaredContact", "find_contacts", "grasp_from_plant"]
+__all__ = ["Contact", "DeclaredContact", "contacts_from_query", "find_contacts", "geometry_layout", "grasp_from_plant"]
 
 
 
@@ -186,11 +186,11 @@ def find_contacts(
     """
     object_body = resolve_body(plant, object_body)
     plant_context = plant_context_of(plant, context)
-    return _contacts_from_query(plant, plant_context, _query_object(plant, plant_context), object_body,
+    return contacts_from_query(plant, plant_context, _query_object(plant, plant_context), object_body,
                                 float(distance_tol), stacklevel=3)
 
 
-def _geometry_layout(plant: MultibodyPlant, object_body):
+def geometry_layout(plant: MultibodyPlant, object_body):
     """``(hand_ids, object_ids, welded)``: hand GeometryId -> (body index, k-th geometry of the body),
     object GeometryId -> its rank on the object body, and the bodies welded to the world. The pairs
     are asked in the order of ``hand_ids`` then ``object_ids``."""
@@ -203,13 +203,13 @@ def _geometry_layout(plant: MultibodyPlant, object_body):
     return hand_ids, object_ids, welded
 
 
-def _contacts_from_query(plant, plant_context, query, object_body, distance_tol: float, *, stacklevel: int = 2,
+def contacts_from_query(plant, plant_context, query, object_body, distance_tol: float, *, stacklevel: int = 2,
                          layout=None) -> list[Contact]:
     """:func:`find_contacts` with the QueryObject given (e.g. a controller's live ``geometry_query``
     input, instead of a copy fixed into ``plant_context``'s port); body poses from ``plant_context``.
-    ``layout``: :func:`_geometry_layout` of the plant, if the caller keeps it."""
+    ``layout``: :func:`geometry_layout` of the plant, if the caller keeps it."""
     inspector = query.inspector()
-    hand_ids, object_ids, welded = layout if layout is not None else _geometry_layout(plant, object_body)
+    hand_ids, object_ids, welded = layout if layout is not None else geometry_layout(plant, object_body)
     found = []
     # Per (hand, object) pair: the all-pairs query visits hand-hand pairs too, and Drake's
     # capsule-capsule distance can hang on a real hand (drake_grasp.proximity).

@@ -55,12 +55,12 @@ from pydrake.systems.framework import EventStatus, LeafSystem
 
 import drake_grasp.controller_setup as setup
 from drake_grasp._bases import FixedDimensionBases
+from drake_grasp.contact_plans import ContactPlans
 from drake_grasp.couplings import actuation_map
 from drake_grasp.diagnostics import STATUS_GRASP_LOST, STATUS_INVALID, GraspDiagnostics, status_of
 from drake_grasp.errors import GraspInputError, ModelError
 from drake_grasp.force_step import (
     DEFAULT_SOLVER_OPTIONS,
-    ContactPlans,
     ForceStep,
     ResidualTolerance,
     StepSettings,

@@ -44,7 +44,7 @@ from drake_grasp.skipping import SolveSkipper
 from drake_grasp.solvers import solver_preset
 from drake_grasp.subspaces import decompose
 
-__all__ = ["DEFAULT_SOLVER_OPTIONS", "ContactPlans", "ControlPlan", "ForceStep", "ResidualTolerance", "StepSettings",
+__all__ = ["DEFAULT_SOLVER_OPTIONS", "ControlPlan", "ForceStep", "ResidualTolerance", "StepSettings",
            "make_plan"]
 
 # The controller's solver settings (solvers.solver_preset(name, "controller")); with fast=True the
@@ -476,49 +476,3 @@ def _skip_fields(stats) -> dict:
         return {}
     return dict(solve_skipped=stats.kept, skip_reason=stats.reason, skip_force_bound=stats.force_bound_N,
                 skip_torque_bound=stats.torque_bound_Nm)
-
-
-class ContactPlans:
-    """The controller's ForceStep per contact set (built on first use: a rebuild) and its tracking.
-
-    The cache is a memo of a pure function of the set (its plan), not loop memory: which set a
-    Context is on lives in that Context. Args: the shared :class:`StepSettings`, a
-    :class:`~drake_grasp.tracking.ContactTracker`, the keyword arguments of :func:`make_plan`
-    (``mu`` included) and the nominal set's ForceStep.
-    """
-
-    def __init__(self, settings: StepSettings, tracker, plan_args: dict, nominal: ForceStep):
-        self.settings, self.tracker, self.plan_args, self.nominal = settings, tracker, plan_args, nominal
-        self.plant = settings.plant
-        self.context = self.plant.CreateDefaultContext()  # scratch of the tracking steps and rebuilds
-        self.steps = {frozenset(nominal.plan.contact_names): nominal}
-
-    @property
-    def build_count(self) -> int:
-        return sum(fp.build_count for step in self.steps.values() for fp in step.programs.values())
-
-    def track(self, query, x_state, contact_set):
-        """The next contact set from a QueryObject at ``x_state`` (None: unchanged or no answer)."""
-        self.plant.SetPositionsAndVelocities(self.context, x_state)
-        try:  # the query itself, not a copy fixed into the context (copying one costs ~1.5-3 ms)
-            return self.tracker.track(query, self.context, contact_set)
-        except (RuntimeError, ValueError, ModelError):
-            return None
-
-    def step_for(self, contact_set) -> ForceStep:
-        """The ForceStep of ``contact_set`` (a :class:`~drake_grasp.tracking.ContactSet`), its plan
-        made at the last tracked positions on first use; a set that cannot be planned (or no
-        contact) gets a ForceStep without a plan, whose ``message`` says why."""
-        step_fn = self.steps.get(contact_set.key)
-        if step_fn is None:
-            key = contact_set.key
-            plan, message = None, "no contacts"
-            if len(contact_set):
-                try:
-                    plan = make_plan(self.plant, self.context, self.settings.object_body, contact_set.contacts,
-                                     strict=False, **self.plan_args)
-                except (RuntimeError, ValueError, ModelError, GraspInputError, np.linalg.LinAlgError) as exc:
-                    message = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
-            step_fn = ForceStep(self.settings, plan, message)
-            self.steps[key] = step_fn
-        return step_fn

@@ -33,7 +33,7 @@ from pydrake.multibody.tree import BodyIndex, JacobianWrtVariable
 from drake_grasp.errors import ModelError
 
 __all__ = ["SAP_SIGMA", "HandJacobians", "SapParameters", "actuator_joint_stiffness", "contact_penetrations",
-           "geometry_parameters", "hand_jacobians", "sap_parameters", "series_stiffness"]
+           "geometry_parameters", "hand_jacobians", "joint_damping_vector", "sap_parameters", "series_stiffness"]
 
 SAP_SIGMA = 1.0e-3
 """SAP's friction regularization σ (``sap_driver.cc``, not exposed by MultibodyPlant)."""
@@ -124,6 +124,17 @@ def hand_jacobians(plant, context, contacts: Sequence, *, object_body=None, scen
     return HandJacobians(J, J_rel, v_idx, v_names, B, inspector, object_body, geometry_context)
 
 
+def joint_damping_vector(plant, context) -> np.ndarray:
+    """(nv,) every joint's viscous damping [N·m·s/rad or N·s/m] on the plant's velocities (0 where none)."""
+    damping = np.zeros(plant.num_velocities())
+    for j in plant.GetJointIndices():
+        joint = plant.get_joint(j)
+        if joint.num_velocities():
+            start = joint.velocity_start()
+            damping[start : start + joint.num_velocities()] = joint.GetDampingVector(context)
+    return damping
+
+
 def geometry_parameters(inspector, contacts: Sequence):
     """Per contact: the series ``point_contact_stiffness`` of its two geometries (NaN if unknown),
     the sum of their ``relaxation_time`` (NaN without geometries) and what was read (a dict)."""
@@ -183,12 +194,7 @@ def sap_parameters(plant, context, kn: np.ndarray, tau_d: np.ndarray, J_rel, *, 
     if not sap:
         return SapParameters(None, taud, np.zeros(n), info)
     M = plant.CalcMassMatrix(context)
-    damping = np.zeros(plant.num_velocities())
-    for j in plant.GetJointIndices():
-        joint = plant.get_joint(j)
-        if joint.num_velocities():
-            damping[joint.velocity_start(): joint.velocity_start() + joint.num_velocities()] = \
-                joint.GetDampingVector(context)
+    damping = joint_damping_vector(plant, context)
     A_inv = 1.0 / (np.diag(M) + time_step * damping)
     beta = float(plant.get_sap_near_rigid_threshold())
     w = np.array([np.linalg.norm((Jr * A_inv) @ Jr.T) / 3.0 for Jr in J_rel])

@@ -30,7 +30,7 @@ from dataclasses import dataclass
 from pydrake.multibody.plant import MultibodyPlant
 from pydrake.multibody.tree import BodyIndex
 
-from drake_grasp.contacts import _contacts_from_query, _geometry_layout, find_contacts
+from drake_grasp.contacts import contacts_from_query, find_contacts, geometry_layout
 from drake_grasp.errors import GraspInputError
 
 __all__ = ["ContactSet", "ContactTracker"]
@@ -96,7 +96,7 @@ class ContactTracker:
         sort key and body; made once (the plant's geometry does not change)."""
         layout = self.__dict__.get("_layout")
         if layout is None:
-            hand_ids, object_ids, welded = _geometry_layout(self.plant, self.object_body)
+            hand_ids, object_ids, welded = geometry_layout(self.plant, self.object_body)
             names = {b: self.plant.get_body(BodyIndex(b)).name() for b, _ in hand_ids.values()}
             pairs = tuple((h, o, (0 if b in welded else 1, b, k, rank), b)
                           for h, (b, k) in hand_ids.items() for o, rank in object_ids.items())
@@ -143,7 +143,7 @@ class ContactTracker:
         return self._next_from_contacts(query, plant_context, current, layout)
 
     def _next_from_contacts(self, query, plant_context, current, layout):
-        found = _contacts_from_query(self.plant, plant_context, query, self.object_body, float(self.drop_distance),
+        found = contacts_from_query(self.plant, plant_context, query, self.object_body, float(self.drop_distance),
                                      stacklevel=4, layout=layout)
         return self.next_set(current, found)
 
