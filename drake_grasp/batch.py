@@ -54,6 +54,7 @@ import numpy as np
 from drake_grasp import batch_programs
 from drake_grasp._bases import active_internal_basis
 from drake_grasp.analysis import active_force_closure, force_closure
+from drake_grasp.batch_table import TableWriter, read_table, table_format
 from drake_grasp.errors import GraspInputError
 from drake_grasp.grasp import GraspModel
 from drake_grasp.programs import ForceProgram
@@ -284,71 +285,6 @@ def _evaluate_chunk(source, start: int, stop: int, metrics, w_ext, solver, torqu
     return {name: np.array([r.get(name, _empty(dt)) for r in rows], dtype=dt) for name, dt in cols.items()}
 
 
-class _TableWriter:
-    """Streams chunks to Parquet (one row group each) or collects them for one .npz at the end."""
-
-    def __init__(self, path, fmt):
-        self.path, self.fmt = path, fmt
-        self._writer = None
-        self._parts = []
-
-    def write(self, chunk: dict):
-        if self.path is None:
-            return
-        if self.fmt == "parquet":
-            import pyarrow as pa
-            import pyarrow.parquet as pq
-
-            table = pa.table({k: v for k, v in chunk.items()})
-            if self._writer is None:
-                self._writer = pq.ParquetWriter(self.path, table.schema)
-            self._writer.write_table(table)
-        else:
-            self._parts.append(chunk)
-
-    def close(self):
-        if self.path is None:
-            return
-        if self.fmt == "parquet":
-            if self._writer is not None:
-                self._writer.close()
-        elif self._parts:
-            keys = self._parts[0].keys()
-            np.savez(self.path, **{k: np.concatenate([p[k] for p in self._parts]) for k in keys})
-            self._parts = []
-
-
-def table_format(out) -> str:
-    """The format :func:`evaluate_grasps` writes to ``out``: "none", "npz" (.npz path or no pyarrow) or "parquet"."""
-    if out is None:
-        return "none"
-    if str(out).endswith(".npz"):
-        return "npz"
-    try:
-        import pyarrow  # noqa: F401
-    except ImportError:
-        return "npz"
-    return "parquet"
-
-
-def read_table(path) -> dict:
-    """Reads a table written by :func:`evaluate_grasps` (Parquet or .npz): column -> array, sorted by index."""
-    path = os.fspath(path)
-    if path.endswith(".npz"):
-        with np.load(path) as data:
-            cols = {k: data[k] for k in data.files}
-    else:
-        import pyarrow.parquet as pq
-
-        table = pq.read_table(path)
-        cols = {k: table.column(k).to_numpy(zero_copy_only=False) for k in table.column_names}
-        for k, v in cols.items():
-            if v.dtype == object:
-                cols[k] = v.astype(str)
-    order = np.argsort(cols["index"], kind="stable")
-    return {k: v[order] for k, v in cols.items()}
-
-
 def _progress(total, enabled):
     if not enabled:
         return None
@@ -420,7 +356,7 @@ def evaluate_grasps(grasps_or_configurations, *, metrics=("closure", "problem6",
         total = len(source) if num is None else min(int(num), len(source))
     total = int(total)
     fmt = table_format(out)
-    writer = _TableWriter(None if out is None else os.fspath(out), fmt)
+    writer = TableWriter(None if out is None else os.fspath(out), fmt)
     bounds = _chunk_bounds(total, int(chunk_size), int(workers))
 
     def task_args(b):

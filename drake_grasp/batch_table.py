@@ -1,0 +1,80 @@
+"""The batch table's file formats: Parquet streamed one row group per chunk, or one NumPy .npz.
+
+:func:`~drake_grasp.batch.evaluate_grasps` writes its rows through a :class:`TableWriter`
+(columns are numpy arrays of one chunk each); :func:`read_table` reads either format back,
+sorted by the ``index`` column. Parquet needs pyarrow (the ``scale`` extra); without it the
+table is an .npz written at the end.
+"""
+
+from __future__ import annotations
+
+import os
+
+import numpy as np
+
+__all__ = ["TableWriter", "read_table", "table_format"]
+
+
+class TableWriter:
+    """Streams chunks to Parquet (one row group each) or collects them for one .npz at the end."""
+
+    def __init__(self, path, fmt):
+        self.path, self.fmt = path, fmt
+        self._writer = None
+        self._parts = []
+
+    def write(self, chunk: dict):
+        if self.path is None:
+            return
+        if self.fmt == "parquet":
+            import pyarrow as pa
+            import pyarrow.parquet as pq
+
+            table = pa.table({k: v for k, v in chunk.items()})
+            if self._writer is None:
+                self._writer = pq.ParquetWriter(self.path, table.schema)
+            self._writer.write_table(table)
+        else:
+            self._parts.append(chunk)
+
+    def close(self):
+        if self.path is None:
+            return
+        if self.fmt == "parquet":
+            if self._writer is not None:
+                self._writer.close()
+        elif self._parts:
+            keys = self._parts[0].keys()
+            np.savez(self.path, **{k: np.concatenate([p[k] for p in self._parts]) for k in keys})
+            self._parts = []
+
+
+def table_format(out) -> str:
+    """The format :func:`evaluate_grasps` writes to ``out``: "none", "npz" (.npz path or no pyarrow) or "parquet"."""
+    if out is None:
+        return "none"
+    if str(out).endswith(".npz"):
+        return "npz"
+    try:
+        import pyarrow  # noqa: F401
+    except ImportError:
+        return "npz"
+    return "parquet"
+
+
+def read_table(path) -> dict:
+    """Reads a table written by :func:`evaluate_grasps` (Parquet or .npz): column -> array, sorted by index."""
+    path = os.fspath(path)
+    if path.endswith(".npz"):
+        with np.load(path) as data:
+            cols = {k: data[k] for k in data.files}
+    else:
+        import pyarrow.parquet as pq
+
+        table = pq.read_table(path)
+        cols = {k: table.column(k).to_numpy(zero_copy_only=False) for k in table.column_names}
+        for k, v in cols.items():
+            if v.dtype == object:
+                cols[k] = v.astype(str)
+    order = np.argsort(cols["index"], kind="stable")
+    return {k: v[order] for k, v in cols.items()}
