@@ -379,6 +379,7 @@ class ForceStep:
             fp, k = self.programs[problem], self.order.index(problem)
             t_solve = time.perf_counter()
             fp.rows_hold = holds[k]  # the guard-row memory of this Context
+            bad = ""  # the residual check's verdict when already made ("": not yet)
             if self.robust is not None and k == 0:  # cones on the predicted total force
                 x, tau, success, status, x_pred = self._robust(H, V_AI, x0, w, u_g)
             elif skipper is not None and k == 0:
@@ -386,11 +387,13 @@ class ForceStep:
                                                                u_g)
                 success = skip_stats.success
                 status = skip_stats.solver_status if not skip_stats.kept else f"kept ({skip_stats.reason})"
-                if skip_stats.kept and self.residual_error(fp, x, G, w) is not None:  # not expected: re-solve
-                    skip_memory = skipper.invalidate(skip_memory)
-                    x, tau, skip_memory, skip_stats = skipper.step(skip_memory, H, V_AI, x0, self.tau_min,
-                                                                   self.tau_max, u_g)
-                    success, status = skip_stats.success, skip_stats.solver_status
+                if skip_stats.kept:  # a kept answer that fails the check (not expected) is re-solved
+                    bad = self.residual_error(fp, x, G, w)
+                    if bad is not None:
+                        skip_memory = skipper.invalidate(skip_memory)
+                        x, tau, skip_memory, skip_stats = skipper.step(skip_memory, H, V_AI, x0, self.tau_min,
+                                                                       self.tau_max, u_g)
+                        success, status, bad = skip_stats.success, skip_stats.solver_status, ""
             else:
                 if fp.form == "z":
                     fp.update_reduced(H, V_AI, x0, self.tau_min, self.tau_max, u_g)
@@ -407,8 +410,9 @@ class ForceStep:
             raised = raised or status.startswith("SolverException")
             if success and math.isfinite(x.sum()):
                 u = tau + u_g
-                bad = self.residual_error(fp, x, G, w) if x_pred is None or k != 0 else \
-                    self.residual_error(fp, x_pred, G, w, cones_only=True)
+                if bad == "":
+                    bad = self.residual_error(fp, x, G, w) if x_pred is None or k != 0 else \
+                        self.residual_error(fp, x_pred, G, w, cones_only=True)
                 if bad is None:
                     statuses.append(f"P{problem}: {status}")
                     break
