@@ -36,10 +36,10 @@ OUT = Path(__file__).with_name("holding_results.json")
 def _run(args):
     from drake_grasp.simulation import simulate
 
-    name, scene, duration, force, known = args
+    name, scene, duration, force, known, controller = args
     t0 = time.perf_counter()
     dist = None if force is None else dict(force=force, start=0.5)
-    log = simulate(scene, duration=duration, disturbance=dist, known_disturbance=known)
+    log = simulate(scene, duration=duration, disturbance=dist, known_disturbance=known, controller=controller)
     s = log.summary()
     after = log.times >= 0.5 if force is not None else log.times >= 0.05
     tol = 5e-3
@@ -65,7 +65,17 @@ def _run(args):
         wall_s=time.perf_counter() - t0)
 
 
-def _holdable(direction, hi=400.0, tol=1.0):
+def _controller_min_normal_force(ctrl: dict) -> float:
+    """The min normal force [N] the paper-hand controller uses with ``ctrl`` (resolves "auto")."""
+    from drake_grasp.controller import WholeHandGraspController
+    from drake_grasp.scene import make_grasp_scene
+
+    scene = make_grasp_scene("paper_hand")
+    return WholeHandGraspController(scene.plant, scene.object_body, scene_graph=scene.scene_graph,
+                                    **ctrl).min_normal_force
+
+
+def _holdable(direction, min_normal_force, hi=400.0, tol=1.0):
     """The largest push [N] along ``direction`` Problem 5 holds at the nominal grasp (bisection)."""
     from drake_grasp.analysis import optimize_forces
     from drake_grasp.contacts import grasp_from_plant
@@ -77,7 +87,7 @@ def _holdable(direction, hi=400.0, tol=1.0):
 
     def ok(f):
         w = weight + np.concatenate([np.zeros(3), f * np.asarray(direction, dtype=float)])
-        return optimize_forces(grasp, w, problem=5, mu_safety=1.5, min_normal_force=0.5).success
+        return optimize_forces(grasp, w, problem=5, mu_safety=1.5, min_normal_force=min_normal_force).success
 
     lo = 0.0
     if ok(hi):
@@ -92,8 +102,16 @@ def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--quick", action="store_true", help="short long-holds (10 s paper, 2 s Shadow)")
     ap.add_argument("--jobs", type=int, default=2)
+    ap.add_argument("--min-normal-force", default="0.5",
+                    help="the controller's (and the analysis') squeeze margin [N], or 'auto' (default %(default)s, "
+                         "the controller's)")
+    ap.add_argument("--only", choices=("unknown", "known", "hold"), default=None, help="run one group only")
+    ap.add_argument("--out", default=str(OUT))
     args = ap.parse_args(argv)
-    holdable = {d: _holdable(v) for d, v in DIRS.items()}
+    ctrl = {"min_normal_force": args.min_normal_force if args.min_normal_force == "auto" else
+            float(args.min_normal_force)}
+    f_min = _controller_min_normal_force(ctrl)
+    holdable = {d: _holdable(v, f_min) for d, v in DIRS.items()}
     verdict = {}
     from drake_grasp.analysis import optimize_forces
     from drake_grasp.contacts import grasp_from_plant
@@ -105,24 +123,31 @@ def main(argv=None):
         for m in MAGS:
             w = scene.object_weight() + np.concatenate([np.zeros(3), m * np.asarray(v, dtype=float)])
             verdict[f"{d} {m}"] = bool(optimize_forces(grasp, w, problem=5, mu_safety=1.5,
-                                                       min_normal_force=0.5).success)
-    jobs = [("hold paper", "paper_hand", 10.0 if args.quick else 90.0, None, True),
-            ("hold shadow", "shadow_hand", 2.0 if args.quick else 10.0, None, True)]
-    jobs += [(f"unknown {d} {m}", "paper_hand", 1.5, [m * c for c in v], False) for d, v in DIRS.items() for m in MAGS]
-    jobs += [(f"known {d} 80%", "paper_hand", 1.5, [0.8 * holdable[d] * c for c in v], True) for d, v in DIRS.items()]
+                                                       min_normal_force=f_min).success)
+    groups = {"hold": [("hold paper", "paper_hand", 10.0 if args.quick else 90.0, None, True, ctrl),
+                       ("hold shadow", "shadow_hand", 2.0 if args.quick else 10.0, None, True, ctrl)]}
+    groups["unknown"] = [(f"unknown {d} {m}", "paper_hand", 1.5, [m * c for c in v], False, ctrl)
+                         for d, v in DIRS.items() for m in MAGS]
     grid = {"+x": (20, 30, 40, 50, 60, 80, 100), "+z": (20, 40, 60, 80, 100), "-z": (40, 80, 120, 160, 240)}
-    jobs += [(f"known {d} {m}", "paper_hand", 1.5, [m * c for c in DIRS[d]], True) for d, ms in grid.items()
-             for m in ms]
+    groups["known"] = [(f"known {d} 80%", "paper_hand", 1.5, [0.8 * holdable[d] * c for c in v], True, ctrl)
+                       for d, v in DIRS.items()]
+    groups["known"] += [(f"known {d} {m}", "paper_hand", 1.5, [m * c for c in DIRS[d]], True, ctrl)
+                        for d, ms in grid.items() for m in ms]
+    jobs = [job for name, group in groups.items() if args.only in (None, name) for job in group]
     with Pool(args.jobs) as pool:
         results = dict(pool.map(_run, jobs, chunksize=1))
     for d in DIRS:
         for m in MAGS:
-            results[f"unknown {d} {m}"]["analysis_holdable"] = verdict[f"{d} {m}"]
+            if f"unknown {d} {m}" in results:
+                results[f"unknown {d} {m}"]["analysis_holdable"] = verdict[f"{d} {m}"]
     all_contacts = {d: max([m for m in ms if results[f"known {d} {m}"]["held"]
                             and results[f"known {d} {m}"]["min_sim_contacts"] == 9
-                            and results[f"known {d} {m}"]["max_drift_mm"] < 1.0] or [0]) for d, ms in grid.items()}
-    out = dict(holdable_known_N=holdable, known_held_all_contacts_N=all_contacts, runs=results)
-    OUT.write_text(json.dumps(out, indent=2) + "\n")
+                            and results[f"known {d} {m}"]["max_drift_mm"] < 1.0] or [0]) for d, ms in grid.items()
+                    if f"known {d} {ms[0]}" in results}
+    out = dict(min_normal_force=args.min_normal_force, min_normal_force_N=f_min, holdable_known_N=holdable,
+               known_held_all_contacts_N=all_contacts,
+               runs=results)
+    Path(args.out).write_text(json.dumps(out, indent=2) + "\n")
     print(f"{'run':22s} {'held':5s} {'an.':5s} {'drift mm':>9s} {'contacts':>9s} {'lost t':>7s} {'det ms':>7s} "
           "statuses")
     for name, r in results.items():

@@ -20,6 +20,7 @@ from drake_grasp.analysis import (
     force_closure,
     mu_threshold,
     optimize_forces,
+    squeeze_limit,
 )
 from drake_grasp.batch import evaluate_grasps, read_table
 from drake_grasp.closing import ClosedGrasp, close_hand
@@ -75,7 +76,7 @@ __all__ = [
     "friction_cone_ratio", "skew", "weight_wrench", "paper_example", "paper_geometry", "gravity_wrench",
     # the analysis and the convex problems
     "ClosureReport", "FeasibilityReport", "ForceSolution", "force_closure", "active_force_closure",
-    "active_feasibility", "mu_threshold", "optimize_forces", "ForceProgram", "ReducedForceProgram",
+    "active_feasibility", "mu_threshold", "optimize_forces", "squeeze_limit", "ForceProgram", "ReducedForceProgram",
     "available_solvers", "fast_options", "solver_preset",
     # grasp quality and scale
     "GraspQuality", "grasp_quality", "ResistanceResult", "active_wrench_resistance", "ActiveEpsilon",

@@ -32,6 +32,7 @@ __all__ = [
     "force_closure",
     "mu_threshold",
     "optimize_forces",
+    "squeeze_limit",
 ]
 
 # Relative residual tolerance of a solver's answer (equilibrium, cones), times the force scale.
@@ -321,13 +322,86 @@ def optimize_forces(grasp: GraspModel, w_ext, problem: int = 6, weights=(1.0, 10
         raise TypeError(f"grasp must be a GraspModel; got {type(grasp).__name__}")
     sub = _subspaces(grasp, subspaces)
     w = grasp.check_wrench(w_ext)
+    fp = _force_program(grasp, sub, w, problem, weights, solver, cone, min_normal_force, mu_safety, solver_options)
+    x, success, info, wall = fp.solve()
+    return _solution(fp, grasp, sub, w, x, success, info, wall)
+
+
+def _force_program(grasp, sub, w, problem, weights, solver, cone, min_normal_force, mu_safety, solver_options,
+                   tau_offset=None) -> ForceProgram:
+    """A ForceProgram of ``problem`` with the grasp's coefficients set (the torque rows on H x + tau_offset)."""
     fp = ForceProgram(grasp.num_contacts, grasp.num_actuators, problem=problem, weights=weights, solver=solver,
                       solver_options=solver_options, cone=cone, mu=grasp.mu, mu_safety=mu_safety,
                       min_normal_force=min_normal_force, torque_limits=grasp.has_torque_limits,
                       num_passive_internal=sub.V_PI.shape[1])
-    fp.update(grasp.G, grasp.H, w, sub.V_PI, grasp.tau_min, grasp.tau_max)
-    x, success, info, wall = fp.solve()
-    return _solution(fp, grasp, sub, w, x, success, info, wall)
+    fp.update(grasp.G, grasp.H, w, sub.V_PI, grasp.tau_min, grasp.tau_max, tau_offset)
+    return fp
+
+
+def squeeze_limit(grasp: GraspModel, w_ext, problem: int = 6, *, mu_safety: float = 1.0, tau_offset=None,
+                  weights=(1.0, 10.0), solver: str = "clarabel", rtol: float = 1e-3, max_solves: int = 60,
+                  subspaces: Subspaces | None = None) -> float:
+    """The largest squeeze: the largest ``min_normal_force`` [N] at which Problem ``problem`` (4,
+    5 or 6, as :func:`optimize_forces`) is still feasible for ``w_ext``.
+
+    A larger lower bound on every normal force keeps contacts pressed against pushes the
+    controller does not know of (a contact opens once the object moves away from it by more
+    than the contact's compression); the torque limits bound it: every actuator's torque
+    ``H x + tau_offset`` must stay within ``[tau_min, tau_max]`` (the grasp's) while every
+    normal force grows. The controller's ``min_normal_force="auto"`` uses a fraction of this
+    limit at its nominal grasp.
+
+    Args:
+        grasp: the grasp (G, H, mu, torque limits).
+        w_ext: (6,) external wrench ``[torque; force]`` on the object about its origin, in W
+            [N·m; N] (e.g. its weight).
+        problem: 4, 5 or 6. mu_safety: the cones use ``mu / mu_safety``.
+        tau_offset: (q,) torque the actuators carry besides ``H x`` (e.g. the gravity
+            compensation) [N·m]; default zero.
+        rtol: relative tolerance of the bisection; max_solves: bound on the feasibility solves
+            (doubling, then bisection; the search is cut short there and its lower end returned).
+
+    Returns:
+        The limit [N] (to within ``rtol``); ``inf`` when nothing bounds it (feasible at every
+        doubling up to 2^20 N ~ 1e6 N, beyond any physical squeeze); ``-inf`` when the problem
+        is infeasible even with no squeeze (``min_normal_force = 0``).
+
+    Raises:
+        GraspInputError: a bad problem, mu_safety, rtol, max_solves or tau_offset shape.
+    """
+    if not isinstance(grasp, GraspModel):
+        raise TypeError(f"grasp must be a GraspModel; got {type(grasp).__name__}")
+    if problem not in (4, 5, 6):
+        raise GraspInputError(f"problem must be 4, 5 or 6; got {problem!r}")
+    rtol = check_positive("rtol", rtol)
+    if isinstance(max_solves, bool) or not isinstance(max_solves, (int, np.integer)) or max_solves < 2:
+        raise GraspInputError(f"max_solves must be an integer >= 2; got {max_solves!r}")
+    if tau_offset is not None:
+        tau_offset = np.asarray(tau_offset, dtype=float)
+        if tau_offset.shape != (grasp.num_actuators,) or not np.isfinite(tau_offset).all():
+            raise GraspInputError(f"tau_offset must be a finite ({grasp.num_actuators},) vector [N·m]; "
+                                  f"got shape {tau_offset.shape}")
+    sub = _subspaces(grasp, subspaces)
+    w = grasp.check_wrench(w_ext)
+    solves = 0
+
+    def feasible(f):
+        nonlocal solves
+        solves += 1
+        fp = _force_program(grasp, sub, w, problem, weights, solver, "lorentz", f, mu_safety, None, tau_offset)
+        return fp.solve(details=False)[1]
+
+    if not feasible(0.0):
+        return -float("inf")
+    lo, hi = 0.0, 1.0
+    while feasible(hi):  # doubling to a bracket
+        lo, hi = hi, 2.0 * hi
+        if hi > 2.0 ** 20 or solves >= max_solves:
+            return float("inf") if hi > 2.0 ** 20 else lo
+    while hi - lo > rtol * hi and solves < max_solves:
+        mid = 0.5 * (lo + hi)
+        lo, hi = (mid, hi) if feasible(mid) else (lo, mid)
+    return lo
 
 
 def _solution(fp: ForceProgram, grasp, sub: Subspaces, w, x, success, info, wall) -> ForceSolution:

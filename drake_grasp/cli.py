@@ -10,7 +10,7 @@ Subcommands (the README's synopsis lists every option; ``tests/test_readme.py`` 
     drake-grasp simulate [MODEL] [--object BODY|KIND] [--object-model FILE] [--object-body BODY] [--wrist fixed|free]
                                  [--mu MU] [--q0 JOINT=VALUE,...] [--duration S] [--disturbance FX,FY,FZ]
                                  [--disturbance-start T] [--unknown-disturbance] [--meshcat] [--wait]
-                                 [--record FILE.html] [--json]
+                                 [--record FILE.html] [--solve-skipping] [--min-normal-force N|auto] [--json]
     drake-grasp compare-solvers [--mu MU] [--json]
     drake-grasp evaluate [--num N] [--workers N] [--backend process|dask] [--scheduler ADDRESS] [--out FILE]
                          [--figure FILE.png] [--mu MU] [--sigma-position M] [--sigma-normal RAD] [--seed S] [--json]
@@ -107,6 +107,19 @@ def _number(kind: str):
 
 
 _positive, _nonnegative, _count = _number("positive"), _number("time"), _number("count")
+
+
+def _squeeze(text: str):
+    """An argparse type: "auto" or a finite force >= 0 [N]."""
+    if text == "auto":
+        return text
+    try:
+        value = float(text)
+    except ValueError:
+        value = None
+    if value is None or not 0 <= value < float("inf"):
+        raise argparse.ArgumentTypeError(f"expected 'auto' or a force >= 0 [N]; got {text!r}")
+    return value
 
 
 def _joint_values(text: str) -> dict:
@@ -230,6 +243,10 @@ def build_parser() -> argparse.ArgumentParser:
                      help="keep the previous Problem 6 optimum while it is certified feasible and within 0.05 N / "
                           "0.005 N·m of the step's optimum; solve at least every 11 steps "
                           "(WholeHandGraspController's solve_skipping)")
+    sim.add_argument("--min-normal-force", type=_squeeze, default=None, metavar="N|auto",
+                     help="the controller's squeeze: a lower bound on every normal force [N] (default 0.5), or "
+                          "'auto': 80%% of the largest one Problem 6 admits under the torque limits, which keeps the "
+                          "contacts pressed against pushes the controller is not told of")
     sim.add_argument("--json", action="store_true", help="print the summary as JSON")
 
     cmp = sub.add_parser(

@@ -254,6 +254,8 @@ def _simulate_kwargs(args, simulate) -> dict:
         kwargs["controller"] = {"mu": args.mu}
     if getattr(args, "solve_skipping", False):
         kwargs.setdefault("controller", {})["solve_skipping"] = True
+    if getattr(args, "min_normal_force", None) is not None:
+        kwargs.setdefault("controller", {})["min_normal_force"] = args.min_normal_force
     if args.object_model is not None:
         if "object_model" not in params:
             raise ValueError("simulate --object-model: this version's drake_grasp.simulation.simulate() cannot load "

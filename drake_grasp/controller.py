@@ -70,7 +70,9 @@ from drake_grasp.regulation import REGULATOR_STATE_SIZE
 from drake_grasp.scene import resolve_body
 from drake_grasp.tracking import ContactSet, ContactTracker
 
-__all__ = ["DEFAULT_SOLVER_OPTIONS", "GraspDiagnostics", "WholeHandGraspController"]
+__all__ = ["AUTO_SQUEEZE_FRACTION", "DEFAULT_SOLVER_OPTIONS", "GraspDiagnostics", "WholeHandGraspController"]
+
+AUTO_SQUEEZE_FRACTION = setup.AUTO_SQUEEZE_FRACTION
 
 _SUCCEEDED = EventStatus.Succeeded()
 # The loop memory (a discrete state vector): its entries.
@@ -101,7 +103,13 @@ class WholeHandGraspController(LeafSystem):
         mu_safety: friction safety factor; the programs use ``mu / mu_safety`` (>= 1 narrows the
             cones; Problem 6 stays feasible only while the design mu exceeds the grasp's
             threshold, see :func:`~drake_grasp.analysis.mu_threshold`).
-        min_normal_force: squeeze margin, lower bound on every normal force [N].
+        min_normal_force: squeeze margin, lower bound on every normal force [N]; or "auto":
+            :data:`AUTO_SQUEEZE_FRACTION` of the largest squeeze the primary problem admits at
+            the nominal grasp under the weight, the torque limits and the gravity compensation
+            (:func:`~drake_grasp.analysis.squeeze_limit`; kept in ``squeeze_limit``). A larger
+            squeeze keeps the contacts pressed against pushes the controller does not know
+            of, at the price of larger torques and less torque left for known pushes
+            (``benchmarks/holding.py``; README "Holding").
         solver: "clarabel", "scs" or "csdp".
         solver_options: options for SetOption; default :data:`DEFAULT_SOLVER_OPTIONS` for the solver.
         contacts: the contacts to control: a GraspModel from
@@ -189,7 +197,7 @@ class WholeHandGraspController(LeafSystem):
     """
 
     def __init__(self, plant: MultibodyPlant, object_body, *, problem="auto", period: float = 1e-3,
-                 mu_safety: float = 1.5, min_normal_force: float = 0.5, solver: str = "clarabel",
+                 mu_safety: float = 1.5, min_normal_force: float | str = 0.5, solver: str = "clarabel",
                  solver_options: dict | None = None, contacts=None, scene_graph=None, mu=None,
                  weights=(1.0, 10.0), gravity_compensation: bool = True, torque_limits=None,
                  fast: bool = True, fallback_hold_steps: int = 20, couplings=(), grasp_positions=None,
@@ -205,7 +213,10 @@ class WholeHandGraspController(LeafSystem):
             raise GraspInputError(f"problem must be 'auto', 4, 5 or 6; got {problem!r}")
         self.period = setup.check_number("period", period, allow_zero=False, unit=" [s]")
         self.mu_safety = setup.check_number("mu_safety", mu_safety, allow_zero=False)
-        self.min_normal_force = setup.check_number("min_normal_force", min_normal_force, allow_zero=True, unit=" [N]")
+        auto_squeeze = isinstance(min_normal_force, str) and min_normal_force == "auto"
+        self.min_normal_force = 0.0 if auto_squeeze else \
+            setup.check_number("min_normal_force", min_normal_force, allow_zero=True, unit=" [N]")
+        self.squeeze_limit = None
         if isinstance(fallback_hold_steps, bool) or not isinstance(fallback_hold_steps, (int, float, np.integer)) \
                 or int(fallback_hold_steps) != fallback_hold_steps or fallback_hold_steps < 0:
             raise GraspInputError(f"fallback_hold_steps must be an integer >= 0; got {fallback_hold_steps!r}")
@@ -243,6 +254,13 @@ class WholeHandGraspController(LeafSystem):
             robust.setdefault("couplings", self.couplings)  # the compliance in the coupled subspace
         self._plan_args.update(robust=robust, scene_graph=scene_graph)
         plan = make_plan(plant, self._context, self.object_body, grasp.contacts, grasp=grasp, **self._plan_args)
+        if auto_squeeze:  # a fraction of the largest squeeze the primary problem admits, then the plan with it
+            self.squeeze_limit = setup.auto_squeeze_limit(plant, self._context, self.object_body, plan,
+                                                          self.tau_min, self.tau_max, self.actuation,
+                                                          self.gravity_compensation, self.mu_safety)
+            self.min_normal_force = AUTO_SQUEEZE_FRACTION * self.squeeze_limit
+            self._plan_args["min_normal_force"] = self.min_normal_force
+            plan = make_plan(plant, self._context, self.object_body, grasp.contacts, grasp=grasp, **self._plan_args)
         if self._plan_args["skipping"] is not None and plan.skipper is None:
             raise GraspInputError("solve_skipping needs the reduced Problem 6 (fast=True, problem 'auto' or 6 with "
                                   "active closure at the nominal grasp, clarabel or scs, rank G = 6)")

@@ -18,10 +18,37 @@ from drake_grasp.errors import GraspInputError, ModelError
 from drake_grasp.grasp import GraspModel
 from drake_grasp.regulation import ObjectImpedance, impedance_gains
 
-__all__ = ["ABSURD", "baked_discovery_context", "check_number", "check_pair", "grasp_positions", "invalid_state",
+__all__ = ["ABSURD", "AUTO_SQUEEZE_FRACTION", "auto_squeeze_limit", "baked_discovery_context", "check_number",
+           "check_pair", "grasp_positions", "invalid_state",
            "make_regulator", "nominal_grasp", "torque_limits"]
 
 ABSURD = 1e6  # |q| or |v| beyond this is not a state (Drake aborts the process on ~1e154 m)
+
+# min_normal_force="auto": this fraction of the largest squeeze the primary problem admits at the
+# nominal grasp. The rest of the torque range is left to the pose regulation and known pushes.
+AUTO_SQUEEZE_FRACTION = 0.8
+
+
+def auto_squeeze_limit(plant, context, body, plan, tau_min, tau_max, actuation, gravity_compensation,
+                       mu_safety) -> float:
+    """The largest min normal force [N] the plan's primary problem admits at the positions of
+    ``context`` under the object's weight, the torque limits and the gravity compensation
+    (:func:`~drake_grasp.analysis.squeeze_limit`); 0 when it is infeasible even without one.
+
+    Raises:
+        GraspInputError: no torque limit bounds the squeeze (``"auto"`` has nothing to scale).
+    """
+    from drake_grasp.analysis import squeeze_limit  # (analysis imports no controller module)
+    from drake_grasp.scene import object_weight_wrench
+
+    w = object_weight_wrench(plant, context, body)
+    u_g = -np.asarray(actuation) @ plant.CalcGravityGeneralizedForces(context) if gravity_compensation else None
+    grasp = plan.grasp.with_limits(tau_min, tau_max)
+    limit = squeeze_limit(grasp, w, plan.problem_order[0], mu_safety=mu_safety, tau_offset=u_g)
+    if limit == math.inf:
+        raise GraspInputError('min_normal_force="auto" needs torque limits (torque_limits= or the model\'s '
+                              'effort limits): without them no squeeze is too large')
+    return max(limit, 0.0)
 
 
 def baked_discovery_context(plant: MultibodyPlant, scene_graph, q):

@@ -239,3 +239,60 @@ def test_inaccurate_scs_is_checked(example):
             assert sol.residual <= RESIDUAL_TOLERANCE * scale and sol.cone_margin >= -RESIDUAL_TOLERANCE * scale
         else:
             assert sol.status
+
+
+# --- squeeze_limit: the largest min normal force a problem admits ----------------------------------
+
+
+def _limited_two_contacts(T: float = 2.0):
+    """Two opposed fingertips (alpha = 0), tau = x (H = I), |tau| <= T: squeezing with n >= f
+    needs tau_n = n >= f, so the largest squeeze without load is exactly T."""
+    g = two_contact_grasp(0.0, 0.5)
+    return g.with_limits(-T * np.ones(6), T * np.ones(6))
+
+
+@pytest.mark.parametrize("problem", [4, 5, 6])
+def test_squeeze_limit_is_the_torque_limit_on_the_two_contact_grasp(problem):
+    from drake_grasp import squeeze_limit
+
+    grasp = _limited_two_contacts(2.0)
+    f = squeeze_limit(grasp, np.zeros(6), problem, rtol=1e-4)
+    assert f == pytest.approx(2.0, rel=2e-4)
+    # A torque offset on the normal rows (e.g. gravity compensation) takes its share of the range.
+    offset = np.zeros(6)
+    offset[[2, 5]] = 0.5
+    assert squeeze_limit(grasp, np.zeros(6), problem, tau_offset=offset, rtol=1e-4) == pytest.approx(1.5, rel=2e-4)
+
+
+def test_squeeze_limit_bounds_feasibility_on_the_paper_example(example):
+    from drake_grasp import squeeze_limit
+
+    grasp, w, sub = example
+    grasp = grasp.with_limits(-0.5 * np.ones(grasp.num_actuators), 0.5 * np.ones(grasp.num_actuators))
+    f = squeeze_limit(grasp, w, 6, mu_safety=1.5, subspaces=sub)
+    assert 0 < f < np.inf
+    assert optimize_forces(grasp, w, problem=6, mu_safety=1.5, min_normal_force=0.99 * f, subspaces=sub).success
+    assert not optimize_forces(grasp, w, problem=6, mu_safety=1.5, min_normal_force=1.01 * f, subspaces=sub).success
+
+
+def test_squeeze_limit_unbounded_and_infeasible_cases():
+    from drake_grasp import squeeze_limit
+
+    assert squeeze_limit(two_contact_grasp(0.0, 0.5), np.zeros(6), 4) == np.inf  # no torque limits
+    # A torque about the line joining the two contacts: no contact force resists it, whatever the squeeze.
+    w = np.array([1.0, 0.0, 0.0, 0.0, 0.0, 0.0])
+    assert squeeze_limit(_limited_two_contacts(), w, 4) == -np.inf
+
+
+@pytest.mark.parametrize("kwargs, match", [
+    (dict(problem=7), "problem"),
+    (dict(rtol=0.0), "rtol"),
+    (dict(max_solves=1), "max_solves"),
+    (dict(tau_offset=np.zeros(3)), "tau_offset"),
+    (dict(tau_offset=np.full(6, np.nan)), "tau_offset"),
+])
+def test_squeeze_limit_rejects_bad_arguments(kwargs, match):
+    from drake_grasp import squeeze_limit
+
+    with pytest.raises(GraspInputError, match=match):
+        squeeze_limit(_limited_two_contacts(), np.zeros(6), **kwargs)

@@ -397,3 +397,14 @@ def test_evaluate_errors_are_one_line(argv, match, capsys):
     assert main(argv) != 0
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and match in err[0]
+
+
+def test_simulate_auto_squeeze_holds_the_unknown_push_the_default_loses(capsys):
+    """The push of test_simulate_lost_grasp_exits_3 (30 N sideways, unknown), with --min-normal-force auto."""
+    pytest.importorskip("drake_grasp.simulation")
+    code = main(["simulate", "--duration", "0.3", "--disturbance", "30,0,0", "--disturbance-start", "0.05",
+                 "--unknown-disturbance", "--min-normal-force", "auto", "--json"])
+    data = json.loads(capsys.readouterr().out)
+    assert code == 0 and data["verdict"]["verdict"] == "held"
+    assert main(["simulate", "--min-normal-force", "-1"]) == 2
+    assert "expected 'auto' or a force >= 0" in capsys.readouterr().err

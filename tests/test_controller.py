@@ -565,3 +565,37 @@ def test_split_forces_names_a_foreign_context(controller):
     other = make_grasp_scene("three_finger_hand")
     with pytest.raises(ModelError, match="plant_context"):
         controller.split_forces(np.zeros(27), other.plant.CreateDefaultContext())
+
+
+def test_auto_squeeze_is_a_fraction_of_the_primary_problems_limit(scene, x_nominal):
+    """min_normal_force="auto": AUTO_SQUEEZE_FRACTION of squeeze_limit at the nominal grasp (weight,
+    torque limits, gravity offset); the step holds every normal force at it, and a squeeze past the
+    limit leaves Problem 6 infeasible (the step falls back to Problem 5)."""
+    from drake_grasp.analysis import squeeze_limit
+    from drake_grasp.controller import AUTO_SQUEEZE_FRACTION
+
+    make = lambda f: WholeHandGraspController(scene.plant, scene.object_body,  # noqa: E731
+                                              scene_graph=scene.scene_graph, mu_safety=MU_SAFETY, min_normal_force=f)
+    c = make("auto")
+    assert 1.0 < c.squeeze_limit < 50.0
+    assert c.min_normal_force == pytest.approx(AUTO_SQUEEZE_FRACTION * c.squeeze_limit)
+    grasp = c.nominal_grasp.with_limits(c.tau_min, c.tau_max)
+    f = squeeze_limit(grasp, scene.object_weight(), 6, mu_safety=MU_SAFETY, tau_offset=_gravity_term(scene, x_nominal))
+    assert c.squeeze_limit == pytest.approx(f, rel=2e-3)
+    _, diag, _ = _step(c, x_nominal)
+    assert diag.status == "ok" and diag.problem == 6
+    assert diag.x[2::3].min() >= c.min_normal_force * (1 - 1e-4)
+    assert diag.x[2::3].min() > 5 * MIN_NORMAL  # the default squeeze is far below
+    _, beyond, _ = _step(make(1.02 * c.squeeze_limit), x_nominal)
+    assert beyond.status == "fallback" and beyond.problem == 5
+    _, below, _ = _step(make(0.98 * c.squeeze_limit), x_nominal)
+    assert below.status == "ok" and below.problem == 6
+
+
+def test_auto_squeeze_errors(scene):
+    make = lambda **kw: WholeHandGraspController(scene.plant, scene.object_body,  # noqa: E731
+                                                 scene_graph=scene.scene_graph, **kw)
+    with pytest.raises(GraspInputError, match="min_normal_force must be a number"):
+        make(min_normal_force="automatic")
+    with pytest.raises(GraspInputError, match="needs torque limits"):
+        make(min_normal_force="auto", torque_limits=(-np.inf, np.inf))
