@@ -42,8 +42,6 @@ The Dask and pyarrow pieces, and tqdm's progress bar, come with the ``scale`` ex
 
 from __future__ import annotations
 
-import contextlib
-import itertools
 import logging
 import os
 import time
@@ -54,6 +52,7 @@ import numpy as np
 from drake_grasp import batch_programs
 from drake_grasp._bases import active_internal_basis
 from drake_grasp.analysis import active_force_closure, force_closure
+from drake_grasp.batch_backends import chunk_bounds, run_dask, run_pool
 from drake_grasp.batch_table import TableWriter, read_table, table_format
 from drake_grasp.errors import GraspInputError
 from drake_grasp.grasp import GraspModel
@@ -357,7 +356,7 @@ def evaluate_grasps(grasps_or_configurations, *, metrics=("closure", "problem6",
     total = int(total)
     fmt = table_format(out)
     writer = TableWriter(None if out is None else os.fspath(out), fmt)
-    bounds = _chunk_bounds(total, int(chunk_size), int(workers))
+    bounds = chunk_bounds(total, int(chunk_size), int(workers))
 
     def task_args(b):
         start, stop = b
@@ -380,9 +379,9 @@ def evaluate_grasps(grasps_or_configurations, *, metrics=("closure", "problem6",
             for b in bounds:
                 take(_evaluate_chunk(*task_args(b)))
         elif backend == "process":
-            _run_pool(bounds, task_args, take, workers)
+            run_pool(_evaluate_chunk, bounds, task_args, take, workers)
         else:
-            _run_dask(bounds, task_args, take, workers, client)
+            run_dask(_evaluate_chunk, bounds, task_args, take, workers, client)
     finally:
         writer.close()
         if bar is not None:
@@ -391,102 +390,6 @@ def evaluate_grasps(grasps_or_configurations, *, metrics=("closure", "problem6",
     return {"num": total, "errors": errors, "seconds": seconds, "grasps_per_s": total / seconds if seconds else 0.0,
             "out": None if out is None else os.fspath(out), "format": fmt, "backend": backend, "workers": int(workers),
             "metrics": list(metrics), "columns": list(_columns(metrics))}
-
-
-def _chunk_bounds(total: int, chunk_size: int, workers: int) -> list:
-    """``(start, stop)`` chunks of ``chunk_size`` grasps, shrinking near the end (guided scheduling).
-
-    A chunk is at most a quarter of what is left per worker (at least 8 grasps, or chunk_size if
-    smaller), so the workers finish within a few grasps of each other instead of one chunk.
-    """
-    bounds, start = [], 0
-    while start < total:
-        left = total - start
-        size = min(chunk_size, max(min(8, chunk_size), -(-left // (4 * workers))))
-        bounds.append((start, min(start + size, total)))
-        start += size
-    return bounds
-
-
-@contextlib.contextmanager
-def _one_blas_thread():
-    """Sets OMP/OpenBLAS/MKL threads to 1 (where the caller has not) for the worker processes started inside.
-
-    Every worker is one process on one core; a BLAS pool per worker only oversubscribes them.
-    """
-    keys = ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS")
-    added = [k for k in keys if k not in os.environ]
-    for k in added:
-        os.environ[k] = "1"
-    try:
-        yield
-    finally:
-        for k in added:
-            os.environ.pop(k, None)
-
-
-def _run_pool(bounds, task_args, take, workers):
-    """``workers - 1`` spawned processes and this one evaluate the chunks.
-
-    This process works too rather than only collecting: a spawned worker spends its first
-    ~0.8 s importing drake_grasp (pydrake, scipy), and this process, which has them already,
-    evaluates chunks meanwhile; afterwards collecting and writing a chunk's rows costs it well
-    under 1 % of evaluating one. Results do not depend on which process evaluated a grasp.
-    """
-    import multiprocessing
-    from concurrent.futures import ProcessPoolExecutor
-
-    # spawn rather than fork: a forked copy of a process with pydrake and BLAS threads is not safe.
-    ctx = multiprocessing.get_context("spawn")
-    children = workers - 1
-    it = iter(bounds)
-    with _one_blas_thread(), ProcessPoolExecutor(max_workers=children, mp_context=ctx) as pool:
-        pending = []  # (bounds, future)
-        exhausted = False
-        while True:
-            while not exhausted and len(pending) < 2 * children:  # keep each child two chunks ahead
-                b = next(it, None)
-                if b is None:
-                    exhausted = True
-                else:
-                    pending.append((b, pool.submit(_evaluate_chunk, *task_args(b))))
-            for item in [p for p in pending if p[1].done()]:
-                pending.remove(item)
-                take(item[1].result())
-            b = None if exhausted else next(it, None)
-            if b is None:
-                break
-            take(_evaluate_chunk(*task_args(b)))
-        for _, f in pending:
-            take(f.result())
-
-
-def _run_dask(bounds, task_args, take, workers, client):
-    try:
-        from dask.distributed import Client, LocalCluster, as_completed
-    except ImportError as exc:
-        raise GraspInputError("backend='dask' needs dask[distributed]: pip install drake_grasp[scale]") from exc
-    own = client is None
-    cluster = None
-    if own:
-        with _one_blas_thread():
-            cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True, dashboard_address=None)
-        client = Client(cluster)
-    try:
-        window = 2 * max(1, sum(client.nthreads().values()))
-        it = iter(bounds)
-        futures = [client.submit(_evaluate_chunk, *task_args(b), pure=False) for b in itertools.islice(it, window)]
-        ac = as_completed(futures)
-        for f in ac:
-            take(f.result())
-            f.release()
-            b = next(it, None)
-            if b is not None:
-                ac.add(client.submit(_evaluate_chunk, *task_args(b), pure=False))
-    finally:
-        if own:
-            client.close()
-            cluster.close()
 
 
 _MOVED = ("PerturbationStudy", "evaluate_perturbations", "perturbation_study", "plot_batch_histograms")

@@ -295,8 +295,8 @@ def cmd_simulate(args) -> int:
     hand = _is_hand(args)
     kwargs = _simulate_kwargs(args, simulate)
     from drake_grasp.export import to_jsonable
-    from drake_grasp.report import simulation_extras, simulation_verdict
     from drake_grasp.text import format_simulation
+    from drake_grasp.verdict import simulation_extras, simulation_verdict
 
     meshcat = None
     if args.meshcat or args.record is not None:

@@ -1,4 +1,5 @@
-"""The analysis reports as typed results: the paper's Section VI, any hand, a closed-loop run's verdict.
+"""The analysis reports as typed results: the paper's Section VI and any hand (a closed-loop run's verdict,
+:mod:`drake_grasp.verdict`, is re-exported here).
 
 Each function returns a dataclass whose public attributes hold the live objects
 (:class:`~drake_grasp.grasp.GraspModel`, :class:`~drake_grasp.subspaces.Subspaces`,
@@ -42,6 +43,7 @@ from drake_grasp.text import (
     format_solver_comparison,
 )
 from drake_grasp.traces import iteration_trace, solve_problem6_reduced
+from drake_grasp.verdict import SimulationVerdict, simulation_extras, simulation_verdict
 
 __all__ = [
     "PAPER_VALUES",
@@ -82,113 +84,6 @@ ZERO_ANGLE_DEG = 1e-3
 
 def _noop(_msg: str) -> None:
     pass
-
-
-# ---------------------------------------------------------------------------------------------------------------------
-# a closed-loop run: held or lost
-
-
-@dataclass(frozen=True)
-class SimulationVerdict:
-    """Whether a closed-loop run held the object, and its friction use after the contact-onset transient.
-
-    Computed from a :class:`~drake_grasp.simulation.SimulationLog`'s public arrays by :func:`simulation_verdict`.
-
-    Attributes:
-        held: every state finite, max drift < ``drift_limit_m`` and every contact pushing (f_n > 0) at
-            every row from ``settle_time_s`` on; else the grasp is "lost".
-        max_drift_m, drift_limit_m: the object origin's largest distance from its start, and the limit [m].
-        settle_time_s: rows before it are left out of the contact check (the run starts at exact tangency,
-            with no contact force yet) [s].
-        num_contacts, min_contacts: the controller's contacts, and the fewest pushing after settling.
-        lost_contacts: names of the contacts that stopped pushing at some row after settling.
-        onset_s: the contact-onset transient is the window ``t < onset_s`` [s]: the fingers close on the
-            object and the friction forces build up, touching the cone's edge (|f_t|/f_n up to 1 = mu).
-        max_cone_ratio_onset: the largest |f_t|/f_n within the onset window.
-        max_cone_ratio_after: the largest |f_t|/f_n after it (NaN for a run shorter than ``onset_s``),
-            ``max_cone_ratio_after_time_s`` when, ``cone_ratio_after`` per contact.
-        max_cone_ratio_final: the largest |f_t|/f_n at the last row (where the run ends up).
-        mu, mu_design: the true friction and the one the controller designs with (mu / safety factor).
-        over_design: contacts whose ratio after the onset exceeds the design mu (they use the safety margin).
-        slipping: contacts whose ratio after the onset reaches the true mu (sliding).
-    """
-
-    held: bool
-    max_drift_m: float
-    drift_limit_m: float
-    settle_time_s: float
-    num_contacts: int
-    min_contacts: int
-    lost_contacts: tuple
-    onset_s: float
-    max_cone_ratio_onset: float
-    max_cone_ratio_after: float
-    max_cone_ratio_after_time_s: float
-    cone_ratio_after: dict
-    max_cone_ratio_final: float
-    mu: float
-    mu_design: float
-    over_design: tuple
-    slipping: tuple
-
-    @property
-    def verdict(self) -> str:
-        """"held" or "lost"."""
-        return "held" if self.held else "lost"
-
-    def to_dict(self) -> dict:
-        out = {k: getattr(self, k) for k in self.__dataclass_fields__}
-        out["verdict"] = self.verdict
-        return to_jsonable(out)
-
-
-def simulation_verdict(log, *, drift_limit: float = 1e-3, settle_time: float = 0.05,
-                       onset: float = 0.1) -> SimulationVerdict:
-    """Held (drift < ``drift_limit`` [m] and every contact kept after ``settle_time`` [s]) or lost, and the
-    friction-cone ratios after the contact-onset window ``t < onset`` [s] (see :class:`SimulationVerdict`)."""
-    t = np.asarray(log.times)
-    names = tuple(log.contact_names)
-    n = len(names)
-    fn = np.asarray(log.x_sim).reshape(len(t), n, 3)[:, :, 2]
-    pushing = fn > 1e-6
-    ratio = np.where(pushing, np.asarray(log.cone_ratio), 0.0)
-    settled = t >= min(settle_time, t[-1])
-    lost = tuple(name for i, name in enumerate(names) if not np.all(pushing[settled, i]))
-    drift = np.linalg.norm(np.asarray(log.p_WO) - np.asarray(log.p_WO)[0], axis=1)
-    finite = bool(np.all(np.isfinite(log.p_WO)) and np.all(np.isfinite(log.x_sim)) and np.all(np.isfinite(log.tau)))
-    max_drift = float(np.max(drift)) if finite else float("inf")
-    mu, mu_design = float(np.min(log.mu)), float(np.min(log.mu_design))
-    during, after = t < onset, t >= onset
-    per_contact = {name: float(np.max(ratio[after, i])) for i, name in enumerate(names)} if after.any() else {}
-    if after.any():
-        k = int(np.argmax(np.max(ratio[after], axis=1)))
-        max_after, when = float(np.max(ratio[after])), float(t[after][k])
-    else:
-        max_after, when = float("nan"), float("nan")
-    return SimulationVerdict(
-        held=finite and max_drift < drift_limit and not lost, max_drift_m=max_drift, drift_limit_m=drift_limit,
-        settle_time_s=settle_time, num_contacts=n, min_contacts=int(np.min(np.sum(pushing[settled], axis=1))),
-        lost_contacts=lost, onset_s=onset,
-        max_cone_ratio_onset=float(np.max(ratio[during])) if during.any() else float("nan"),
-        max_cone_ratio_after=max_after, max_cone_ratio_after_time_s=when, cone_ratio_after=per_contact,
-        max_cone_ratio_final=float(np.max(ratio[-1])) if n else 0.0,
-        mu=mu, mu_design=mu_design,
-        over_design=tuple(k for k, v in per_contact.items() if v > mu_design),
-        slipping=tuple(k for k, v in per_contact.items() if v >= mu * (1 - 1e-3)))
-
-
-def simulation_extras(log, *, settle_time: float = 0.01) -> dict:
-    """Numbers the summary leaves out: contact count after the first ``settle_time`` s (at t = 0 the
-    discrete contact results are still empty) and the final passive-internal part of x_sim - x_opt."""
-    t = np.asarray(log.times)
-    after = t >= settle_time
-    pi = log.diff_norms["PI"]
-    return to_jsonable({
-        "settle_time_s": settle_time,
-        "min_contacts_after_settle": int(np.min(log.num_contacts[after])) if after.any() else None,
-        "final_passive_internal_diff_N": float(pi[-1]),
-        "max_passive_internal_diff_N": float(np.nanmax(pi)),
-    })
 
 
 class _Sections:
