@@ -24,7 +24,11 @@ from scipy.optimize import nnls
 
 from drake_grasp.solvers import make_solver
 
-__all__ = ["bounds", "check", "feasible", "multipliers", "refine", "square", "squeeze", "squeeze_direction"]
+__all__ = ["ActiveSet", "bounds", "check", "feasible", "multipliers", "refine", "square", "squeeze",
+           "squeeze_direction"]
+
+
+_NO_INDEX = np.zeros(0, dtype=int)
 
 
 @functools.cache
@@ -112,47 +116,51 @@ def multipliers(sk, mem, x, tau, H, V, lo, hi, M):
     n, sl = sk.n, sk.layout
     X = x.reshape(-1, 3)
     mu = sk.mu
-    tn = np.hypot(X[:, 0], X[:, 1])
-    scale = 1.0 + np.abs(X[:, 2])
-    cone = np.flatnonzero(mu * X[:, 2] - tn <= sk.active_tol * scale)
-    normal = np.flatnonzero(X[:, 2] - sk.f_min <= sk.active_tol * scale) if sk.f_min > 0 else \
-        np.zeros(0, dtype=int)
-    span = np.maximum(1.0, np.abs(tau))
-    t_lo = np.flatnonzero(np.isfinite(lo) & (tau - lo <= sk.active_tol * span))
-    t_hi = np.flatnonzero(np.isfinite(hi) & (hi - tau <= sk.active_tol * span))
+    Xn = X[:, 2]
+    tol = sk.active_tol * (1.0 + np.abs(Xn))
+    cone = np.flatnonzero(mu * Xn - np.hypot(X[:, 0], X[:, 1]) <= tol)
+    normal = np.flatnonzero(Xn - sk.f_min <= tol) if sk.f_min > 0 else _NO_INDEX
+    span = sk.active_tol * np.maximum(1.0, np.abs(tau))
+    t_lo = np.flatnonzero(np.isfinite(lo) & (tau - lo <= span))
+    t_hi = np.flatnonzero(np.isfinite(hi) & (hi - tau <= span))
+    nc, nn = cone.size, normal.size
+    k = nc + nn
     # Columns in x-space: cone i: K_i^T J s_i, s_i = (mu n, t1, t2), J = diag(1, -1, -1):
     # K_i^T (mu n, -t1, -t2) = (-t1, -t2, mu^2 n) at rows 3i..3i+2; normal i: e_{3i+2}.
-    A = np.zeros((3 * n, cone.size + normal.size))
-    for j, i in enumerate(cone):
-        A[3 * i : 3 * i + 3, j] = (-X[i, 0], -X[i, 1], mu[i] ** 2 * X[i, 2])
-    for j, i in enumerate(normal):
-        A[3 * i + 2, cone.size + j] = 1.0
-    try:
-        W = np.linalg.solve(M.T, V.T @ A) if A.shape[1] else np.zeros((sk.q, 0))
-    except np.linalg.LinAlgError:
-        W = None
-    for name in ("a", "act_cone", "act_normal", "act_lo", "act_hi"):
-        mem[sl[name]] = 0.0
-    mem[sl["mu_lo"]] = 0.0
-    mem[sl["mu_hi"]] = 0.0
-    mem[sl["nu"]] = 0.0
-    if W is None:
+    A = np.zeros((3 * n, k))
+    j = np.arange(nc)
+    Xc = X[cone]
+    A[3 * cone, j] = -Xc[:, 0]
+    A[3 * cone + 1, j] = -Xc[:, 1]
+    A[3 * cone + 2, j] = mu[cone] ** 2 * Xc[:, 2]
+    A[3 * normal + 2, nc + np.arange(nn)] = 1.0
+    # a, mu_lo, mu_hi, nu and the masks are one stretch of the layout: cleared at once.
+    mem[sl["a"].start : sl["act_hi"].stop] = 0.0
+    if M.shape[0] != M.shape[1]:  # no multipliers without an invertible M (d != q)
         return
-    Eq = np.eye(sk.q)
-    cols = np.hstack([W, Eq[:, t_lo], -Eq[:, t_hi]])
+    if k:
+        _, _, W, info = _dgesv(M.T, V.T @ A)  # M^T W = V^T A
+        if info != 0:
+            return
+    else:
+        W = np.zeros((sk.q, 0))
+    if t_lo.size or t_hi.size:
+        Eq = _identity(sk.q)
+        cols = np.hstack([W, Eq[:, t_lo], -Eq[:, t_hi]])
+    else:
+        cols = W
     if cols.shape[1] == 0:
         return
     beta, _ = nnls(cols, 2.0 * tau)
-    k = A.shape[1]
-    for name, idx, b in (("act_cone", cone, beta[: cone.size]), ("act_normal", normal, beta[cone.size : k]),
-                         ("act_lo", t_lo, beta[k : k + t_lo.size]), ("act_hi", t_hi, beta[k + t_lo.size :])):
-        mask = np.zeros(sk.layout[name].stop - sk.layout[name].start)
-        mask[idx[b > 0]] = 1.0
-        mem[sk.layout[name]] = mask
+    nl = t_lo.size
+    mem[sl["act_cone"]][cone[beta[:nc] > 0]] = 1.0
+    mem[sl["act_normal"]][normal[beta[nc:k] > 0]] = 1.0
+    mem[sl["act_lo"]][t_lo[beta[k : k + nl] > 0]] = 1.0
+    mem[sl["act_hi"]][t_hi[beta[k + nl :] > 0]] = 1.0
     mem[sl["a"]] = A @ beta[:k]
-    mem[sl["nu"]] = beta[cone.size:k].sum()
-    mem[sl["mu_lo"]][t_lo] = beta[k : k + t_lo.size]
-    mem[sl["mu_hi"]][t_hi] = beta[k + t_lo.size :]
+    mem[sl["nu"]] = beta[nc:k].sum()
+    mem[sl["mu_lo"]][t_lo] = beta[k : k + nl]
+    mem[sl["mu_hi"]][t_hi] = beta[k + nl :]
 
 
 def refine(sk, mem, H, V, x0, lo, hi, z, M):
@@ -237,7 +245,36 @@ def refine(sk, mem, H, V, x0, lo, hi, z, M):
     return z, (a, mu_lo, mu_hi, float(beta[nc : nc + nn].sum())), active
 
 
-def square(sk, active, mem, H, V, x0, lo, hi, z, M):
+class ActiveSet:
+    """A stored active set decoded once (a cache entry of the skipper, not state): its index
+    arrays and the constants :func:`square` reads, so a kept step does no decoding.
+
+    Attributes:
+        cone, normal, t_lo, t_hi: the active cones, normal bounds and torque rows (index arrays).
+        mu: (nc,) the active cones' design friction; cn: their normal rows of x (``3 cone + 2``).
+        nc, nn, nl, m: counts (cones, normal bounds, lower torque rows, all); applies: the fast
+        path applies (``0 < nc`` and ``m <= d``); square: ``m == d``.
+        rows: (3 nc,) the rows of x of the active cones, t1 rows, then t2 rows, then n rows;
+        rows_n: (nn,) the normal rows of the active normal bounds (``3 normal + 2``).
+    """
+
+    __slots__ = ("cone", "normal", "t_lo", "t_hi", "mu", "cn", "nc", "nn", "nl", "m", "applies", "square",
+                 "rows", "rows_n", "mu_col")
+
+    def __init__(self, d: int, mu_all, cone, normal, t_lo, t_hi):
+        self.cone, self.normal, self.t_lo, self.t_hi = cone, normal, t_lo, t_hi
+        self.mu = mu_all[cone]
+        self.mu_col = self.mu[:, None]
+        self.cn = 3 * cone + 2
+        self.nc, self.nn, self.nl = cone.size, normal.size, t_lo.size
+        self.m = self.nc + self.nn + self.nl + t_hi.size
+        self.applies = 0 < self.nc and self.m <= d
+        self.square = self.m == d
+        self.rows = np.concatenate([3 * cone, 3 * cone + 1, self.cn])
+        self.rows_n = 3 * normal + 2
+
+
+def square(sk, active: ActiveSet, mem, H, V, x0, lo, hi, z, M):
     """The fast path of :func:`refine` (m <= d active constraints, at least one cone):
     with exactly d they alone fix z (Newton steps on them, the multipliers from
     stationarity ``C^T beta = 2 M^T tau``); with fewer, Newton steps on the KKT system
@@ -251,76 +288,98 @@ def square(sk, active, mem, H, V, x0, lo, hi, z, M):
     the path does not apply (more than d constraints or no cone, a singular system, a negative
     multiplier: the active set changed), else ``(z, x, tau, reason, fb, tb, gap, t)``.
     """
-    cone, normal, t_lo, t_hi, mu, cn = active
-    nc, nn, nl = cone.size, normal.size, t_lo.size
-    d = sk.d
-    m = nc + nn + nl + t_hi.size
-    if m > d or nc == 0:
+    if not active.applies:
         return None
+    nc, nn, nl, m, mu = active.nc, active.nn, active.nl, active.m, active.mu
+    t_lo, t_hi = active.t_lo, active.t_hi
+    d = sk.d
+    nc2 = 2 * nc
     tau0 = H @ x0
-    V3 = V.reshape(sk.n, 3, d)
-    Vc = V3[cone]
-    X0c = x0.reshape(-1, 3)[cone]
+    # The active cones' rows of V and x0 gathered once: t1 rows, t2 rows, n rows.
+    Vg = V[active.rows]
+    x0g = x0[active.rows]
+    Vt1, Vt2 = Vg[:nc], Vg[nc:nc2]
+    muVn = active.mu_col * Vg[nc2:]
     C = np.empty((m, d))
     e = np.empty(m)
-    if m > nc:  # the linear rows (constant in z): n - f_min, tau - lo, hi - tau
-        C[nc : nc + nn] = V3[normal, 2]
+    # The linear rows (constant in z): n - f_min, tau - lo, hi - tau.
+    if nn:
+        C[nc : nc + nn] = V[active.rows_n]
+        e[nc : nc + nn] = x0[active.rows_n] - sk.f_min
+    if nl:
         C[nc + nn : nc + nn + nl] = M[t_lo]
-        C[nc + nn + nl :] = -M[t_hi]
-        e[nc : nc + nn] = x0[3 * normal + 2] - sk.f_min
         e[nc + nn : nc + nn + nl] = tau0[t_lo] - lo[t_lo]
+    if t_hi.size:
+        C[nc + nn + nl :] = -M[t_hi]
         e[nc + nn + nl :] = hi[t_hi] - tau0[t_hi]
-    square = m == d
-    if not square:  # the KKT system [[Hess L, -C^T], [C, 0]] [dz; beta] = [-grad f; -r]
-        Q = 2.0 * (M.T @ M)
-        K = np.zeros((d + m, d + m))
+    is_square = active.square
+    if not is_square:  # the KKT system [[Hess L, -C^T], [C, 0]] [dz; beta] = [-grad f; -r]
+        MT = M.T
+        Q = MT @ M
+        Q *= 2.0
+        grad0 = MT @ tau0  # -grad f = -2 M^T (tau0 + M z) = grad0 - Q z
+        grad0 *= -2.0
+        # Fortran order: LAPACK factors it in place (every block is set again each iteration).
+        K = np.zeros((d + m, d + m), order="F")
         rhs = np.empty(d + m)
-        beta = np.maximum(mem[sk.layout["a"]][cn] / mu, 0.0)  # cone multipliers of the last step
-        if m > nc:
-            beta = np.concatenate([beta, np.zeros(m - nc)])
+        beta = np.zeros(m)
+        np.maximum(mem[sk.layout["a"]][active.cn] / mu, 0.0, out=beta[:nc])  # cone multipliers of the last step
+        # The Hessian's curvature rows: the cones' t1 and t2 rows of V, then t_hat . t (set per iteration).
+        S = np.empty((3 * nc, d))
+        S[:nc2] = Vg[:nc2]
+        Ct = S[nc2:]
+        ww = np.empty(3 * nc)
+    else:
+        Ct = np.empty((nc, d))
     for it in range(sk.refine_iterations):
-        Xc = X0c + Vc @ z
-        tn = np.hypot(Xc[:, 0], Xc[:, 1])
-        th0, th1 = Xc[:, 0] / tn, Xc[:, 1] / tn
-        Ct = th0[:, None] * Vc[:, 0] + th1[:, None] * Vc[:, 1]  # t_hat . t in z
-        C[:nc] = mu[:, None] * Vc[:, 2] - Ct
+        Xg = x0g + Vg @ z
+        X1, X2 = Xg[:nc], Xg[nc:nc2]
+        tn = np.hypot(X1, X2)
+        th0, th1 = X1 / tn, X2 / tn
+        np.multiply(th0[:, None], Vt1, out=Ct)  # t_hat . t in z
+        Ct += th1[:, None] * Vt2
+        np.subtract(muVn, Ct, out=C[:nc])
         # Residuals: mu n - |t| of the cones; C z + e of the linear rows.
         r = C @ z
-        r[:nc] = mu * Xc[:, 2] - tn
+        r[:nc] = mu * Xg[nc2:] - tn
         if m > nc:
             r[nc:] += e[nc:]
         if it > 0 and np.abs(r).max() <= 1e-12 * (1.0 + tn.max()):
             break  # converged: the active set's constraints hold to rounding
-        if square:
+        if is_square:
             _, _, dz, info = _dgesv(C, r)
             if info != 0:
                 return None
             z = z - dz
             continue
-        # Hessian of the Lagrangian: Q + sum beta_i Vt_i^T (I - th th^T) Vt_i / |t_i| (the cones' curvature).
-        wsq = np.sqrt(np.maximum(beta[:nc], 0.0) / tn)
-        Vw = (Vc[:, :2] * wsq[:, None, None]).reshape(-1, d)
-        Cw = Ct * wsq[:, None]
-        K[:d, :d] = Q + Vw.T @ Vw - Cw.T @ Cw
-        K[:d, d:] = -C.T
+        # Hessian of the Lagrangian: Q + sum w_i (Vt_i^T Vt_i - (V_i^T t_hat)(t_hat^T V_i)), w_i = beta_i / |t_i|
+        # (the cones' curvature), as S^T diag(w, w, -w) S.
+        w = np.maximum(beta[:nc], 0.0) / tn
+        ww[:nc] = w
+        ww[nc:nc2] = w
+        np.negative(w, out=ww[nc2:])
+        if it > 0:
+            K[d:, d:] = 0.0  # the LU of the last iteration overwrote it
+        np.add(Q, (S.T * ww) @ S, out=K[:d, :d])
+        np.negative(C.T, out=K[:d, d:])
         K[d:, :d] = C
-        rhs[:d] = -2.0 * (M.T @ (tau0 + M @ z))
-        rhs[d:] = -r
-        _, _, sol, info = _dgesv(K, rhs)
+        np.subtract(grad0, Q @ z, out=rhs[:d])
+        np.negative(r, out=rhs[d:])
+        _, _, sol, info = _dgesv(K, rhs, overwrite_a=1, overwrite_b=1)
         if info != 0:
             return None
         z = z + sol[:d]
         beta = sol[d:]
     tau_r = tau0 + M @ z
-    if square:
-        _, _, beta, info = _dgesv(C.T.copy(), 2.0 * (M.T @ tau_r))
+    if is_square:
+        _, _, beta, info = _dgesv(C.T, 2.0 * (M.T @ tau_r))
         if info != 0:
             return None
     if beta.min() < 0:
         return None
     # The cones relaxed to half-spaces mu n - t_hat . t >= 0 with the last iteration's t_hat (valid
     # for any unit t_hat; C's cone rows are these): their constant part in z.
-    e[:nc] = mu * X0c[:, 2] - th0 * X0c[:, 0] - th1 * X0c[:, 1]
+    e[:nc] = mu * x0g[nc2:] - th0 * x0g[:nc] - th1 * x0g[nc:nc2]
     x = x0 + V @ z
     tau = tau_r
     t = 0.0
@@ -335,17 +394,18 @@ def square(sk, active, mem, H, V, x0, lo, hi, z, M):
         tau = H @ x
         if not feasible(sk, x, tau, lo, hi):
             return z, x, tau, "infeasible", math.inf, math.inf, math.inf, t
-    # y = M^{-T} C^T beta is 2 tau_r up to the solve's rounding: computed, not assumed.
-    _, _, Minv, info = _dgesv(M, _identity(sk.d))
+    # y = M^{-T} C^T beta is 2 tau_r up to the solve's rounding: computed, not assumed. M^T is
+    # M's memory in Fortran order: LAPACK reads it as is; MinvT = M^{-T}.
+    _, _, MinvT, info = _dgesv(M.T, _identity(d))
     if info != 0:
         return z, x, tau, "singular", math.inf, math.inf, math.inf, t
-    y = Minv.T @ (C.T @ beta)
+    y = MinvT @ (C.T @ beta)
     L1 = float(y @ tau0 - beta @ e)
     yy = float(y @ y)
     g = L1 * L1 / yy if (L1 > 0 and yy > 0) else 0.0
     cost2 = float(tau @ tau)
     tb = math.sqrt(max(cost2 - g, 0.0))
-    F = (V @ Minv).ravel()
+    F = (V @ MinvT.T).ravel()
     fb = math.sqrt(float(F @ F)) * tb
     cost = math.sqrt(cost2)
     gap = (cost - math.sqrt(g)) / cost if cost > 0 else 0.0
@@ -353,18 +413,18 @@ def square(sk, active, mem, H, V, x0, lo, hi, z, M):
         "gap" if gap > sk.gap_tolerance else "kept"
     if reason == "kept":  # the multipliers for the next step, in the layout of a
         sl = sk.layout
-        a = np.zeros(3 * sk.n)
-        a3 = a.reshape(-1, 3)
+        a = mem[sl["a"]]
+        a[:] = 0.0
         bc = beta[:nc]
-        a3[cone, 0], a3[cone, 1], a3[cone, 2] = -bc * th0, -bc * th1, bc * mu
-        a3[normal, 2] += beta[nc : nc + nn]
-        mem[sl["a"]] = a
+        a[active.rows] = np.concatenate([-bc * th0, -bc * th1, bc * mu])
+        if nn:
+            a[active.rows_n] += beta[nc : nc + nn]
         mem[sl["nu"]] = float(beta[nc : nc + nn].sum())
-        mu_lo, mu_hi = mem[sl["mu_lo"]], mem[sl["mu_hi"]]
-        mu_lo[:] = 0.0
-        mu_hi[:] = 0.0
-        mu_lo[t_lo] = beta[nc + nn : nc + nn + nl]
-        mu_hi[t_hi] = beta[nc + nn + nl :]
+        mem[sl["mu_lo"]] = 0.0
+        mem[sl["mu_hi"]] = 0.0
+        if m > nc + nn:
+            mem[sl["mu_lo"]][t_lo] = beta[nc + nn : nc + nn + nl]
+            mem[sl["mu_hi"]][t_hi] = beta[nc + nn + nl :]
     return z, x, tau, reason, fb, tb, gap, t
 
 

@@ -94,8 +94,9 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
+from scipy.linalg.lapack import dgels as _dgels
 
-from drake_grasp._certificate import check, multipliers, refine, square, squeeze_direction
+from drake_grasp._certificate import ActiveSet, check, multipliers, refine, square, squeeze_direction
 from drake_grasp.errors import GraspInputError
 from drake_grasp.programs import ReducedForceProgram
 
@@ -141,6 +142,23 @@ def _check_tol(name, value):
     if math.isnan(value) or value < 0:
         raise GraspInputError(f"{name} must be >= 0 (inf allowed); got {value!r}")
     return value
+
+
+class _Slices:
+    """The memory layout's slices as attributes (the hot path reads them without dict lookups)."""
+
+    def __init__(self, layout):
+        for name, sl in layout.items():
+            setattr(self, name, sl)
+
+
+def _z_of(V, dx):
+    """z with ``V z = dx`` (least squares; V (3n, d) of full column rank whenever M = H V is
+    invertible): a QR solve (LAPACK gels), the SVD one (numpy's lstsq) if gels finds V rank-deficient."""
+    _, sol, info = _dgels(V, dx)
+    if info == 0:
+        return sol[: V.shape[1]]
+    return np.linalg.lstsq(V, dx, rcond=None)[0]
 
 
 class SolveSkipper:
@@ -223,6 +241,7 @@ class SolveSkipper:
             self.layout[name] = slice(i, i + size)
             i += size
         self.memory_size = i
+        self._sl = _Slices(self.layout)
         self._active_cache = {}
         self.u_squeeze = None
         if squeeze and V_nominal is not None:
@@ -248,12 +267,11 @@ class SolveSkipper:
         sl = self.layout
         mem[sl["a"]], mem[sl["mu_lo"]], mem[sl["mu_hi"]], mem[sl["nu"]] = a, mu_lo, mu_hi, nu
 
-    def _candidate(self, mem, V, x0):
+    def _candidate_z(self, mem, V, x0):
+        """z of the candidate (its force is ``x0 + V z``): the previous z, or the previous force's internal part."""
         if self.carry == "z":
-            z = mem[self.layout["z"]]
-        else:
-            z = np.linalg.lstsq(V, mem[self.layout["x"]] - x0, rcond=None)[0]
-        return z, x0 + V @ z
+            return mem[self._sl.z]
+        return np.linalg.lstsq(V, mem[self._sl.x] - x0, rcond=None)[0]
 
     def _active(self, mem):
         """The stored active set as index arrays (decoded once per distinct set: a cache, not state)."""
@@ -263,10 +281,8 @@ class SolveSkipper:
         if hit is None:
             if len(self._active_cache) > 256:
                 self._active_cache.clear()
-            cone = np.flatnonzero(mem[sl["act_cone"]])
-            normal = np.flatnonzero(mem[sl["act_normal"]])
-            t_lo, t_hi = np.flatnonzero(mem[sl["act_lo"]]), np.flatnonzero(mem[sl["act_hi"]])
-            hit = (cone, normal, t_lo, t_hi, self.mu[cone], 3 * cone + 2)
+            hit = ActiveSet(self.d, self.mu, np.flatnonzero(mem[sl["act_cone"]]), np.flatnonzero(mem[sl["act_normal"]]),
+                            np.flatnonzero(mem[sl["act_lo"]]), np.flatnonzero(mem[sl["act_hi"]]))
             self._active_cache[key] = hit
         return hit
 
@@ -287,39 +303,45 @@ class SolveSkipper:
         fp = self.program
         mem = np.array(memory, dtype=float)
         q = self.q_program
-        off = np.zeros(q) if tau_offset is None else tau_offset
-        lo = (np.full(q, -np.inf) if tau_min is None else tau_min) - off
-        hi = (np.full(q, np.inf) if tau_max is None else tau_max) - off
+        lo = np.full(q, -np.inf) if tau_min is None else tau_min
+        hi = np.full(q, np.inf) if tau_max is None else tau_max
+        if tau_offset is not None:
+            lo, hi = lo - tau_offset, hi - tau_offset
         H_full = H
         idle_ok = True
         if self.rows is not None:  # the certificate on the rows that depend on x
             tol = self.feasibility_tol_N
-            idle_ok = bool((lo[self.idle] <= tol).all() and (hi[self.idle] >= -tol).all())
-            H, lo, hi = H[self.rows], lo[self.rows], hi[self.rows]
-        inf = math.inf
+            idle = self.idle
+            idle_ok = bool(lo[idle].max() <= tol and hi[idle].min() >= -tol)  # False on NaN too
+            rows = self.rows
+            H, lo, hi = H[rows], lo[rows], hi[rows]
         kept_in_row = int(mem[1])
-        reason, fb, tb, gap, t = "first", inf, inf, inf, 0.0
-        dx0 = x0 - mem[self.layout["x0"]]
-        mem[self.layout["x0"]] = x0
-        if mem[0] != 0 and kept_in_row >= self.max_skip_steps:
+        sl = self._sl
+        valid = mem[0] != 0
+        dx0 = x0 - mem[sl.x0]
+        mem[sl.x0] = x0
+        reason, fb, tb, gap, t = "first", math.inf, math.inf, math.inf, 0.0
+        if valid and kept_in_row >= self.max_skip_steps:
             reason = "max_skip_steps"
-        elif mem[0] != 0 and not idle_ok:
+        elif valid and not idle_ok:
             reason = "infeasible"
-        elif mem[0] != 0 and math.sqrt(float(dx0 @ dx0)) > self.max_x0_change_N:
+        elif valid and math.sqrt(float(dx0 @ dx0)) > self.max_x0_change_N:
             reason = "jump"
-        elif mem[0] != 0 and self.d != self.q:  # M = H V not square: no certificate here
+        elif valid and self.d != self.q:  # M = H V not square: no certificate here
             reason = "singular"
-        elif mem[0] != 0:
-            z, x = self._candidate(mem, V, x0)
+        elif valid:
+            z = self._candidate_z(mem, V, x0)
             M = H @ V
+            if self.refine_iterations > 0:
+                fast = square(self, self._active(mem), mem, H, V, x0, lo, hi, z, M)
+                if fast is not None and fast[3] == "kept":
+                    z, x, tau, _, fb, tb, gap, t = fast
+                    mem[1] = kept_in_row + 1
+                    mem[sl.z] = z
+                    mem[sl.x] = x
+                    return x, self._full(tau), mem, SkipStats(True, "refined", fb, tb, gap, t, kept_in_row + 1, True)
+            x = x0 + V @ z
             duals = None
-            fast = square(self, self._active(mem), mem, H, V, x0, lo, hi, z, M) if self.refine_iterations > 0 else None
-            if fast is not None and fast[3] == "kept":
-                z, x, tau, _, fb, tb, gap, t = fast
-                mem[1] = kept_in_row + 1
-                mem[self.layout["z"]] = z
-                mem[self.layout["x"]] = x
-                return x, self._full(tau), mem, SkipStats(True, "refined", fb, tb, gap, t, kept_in_row + 1, True)
             if self.refine_iterations > 0:  # the previous active set's optimum at this step's data
                 refined = refine(self, mem, H, V, x0, lo, hi, z, M)
                 if refined is not None:
@@ -334,8 +356,8 @@ class SolveSkipper:
                     mem[self.layout[name]][idx] = 1.0
             if reason in ("kept", "refined"):
                 mem[1] = kept_in_row + 1
-                mem[self.layout["z"]] = z
-                mem[self.layout["x"]] = x
+                mem[sl.z] = z
+                mem[sl.x] = x
                 return x, self._full(tau), mem, SkipStats(True, reason, fb, tb, gap, t, kept_in_row + 1, True)
         fp.update_reduced(H_full, V, x0, tau_min, tau_max, tau_offset)
         x, success, info, _ = fp.solve(details=False)
@@ -343,9 +365,8 @@ class SolveSkipper:
         mem[1] = 0
         if success and math.isfinite(x.sum()):
             mem[0] = 1
-            mem[self.layout["x"]] = x
-            # z of x: V^T V z = V^T (x - x0) (V has full column rank whenever M is invertible).
-            mem[self.layout["z"]] = np.linalg.lstsq(V, x - x0, rcond=None)[0]
+            mem[sl.x] = x
+            mem[sl.z] = _z_of(V, x - x0)
             tau_c = tau if self.rows is None else tau[self.rows]
             multipliers(self, mem, x, tau_c, H, V, lo, hi, H @ V)
         else:
