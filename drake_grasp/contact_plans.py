@@ -37,9 +37,15 @@ class ContactPlans:
         return sum(fp.build_count for step in self.steps.values() for fp in step.programs.values())
 
     def track(self, query, x_state, contact_set):
-        """The next contact set from a QueryObject at ``x_state`` (None: unchanged or no answer)."""
-        self.plant.SetPositionsAndVelocities(self.context, x_state)
+        """The next contact set from a QueryObject at ``x_state`` (None: unchanged or no answer).
+
+        The signed distances decide most steps alone (:meth:`ContactTracker.unchanged`); the
+        scratch context gets ``x_state`` (for the contacts and a new set's plan) only when they do not.
+        """
         try:  # the query itself, not a copy fixed into the context (copying one costs ~1.5-3 ms)
+            if self.tracker.unchanged(query, contact_set):
+                return None
+            self.plant.SetPositionsAndVelocities(self.context, x_state)
             return self.tracker.track(query, self.context, contact_set)
         except (RuntimeError, ValueError, ModelError):
             return None

@@ -113,20 +113,32 @@ class ContactTracker:
             ModelError: as :func:`~drake_grasp.contacts.find_contacts` (a pair within the drop
                 distance with no normal); a pair Drake cannot answer warns as there.
         """
-        layout, pairs, body_names = self._pairs()
+        if self.unchanged(query, current):
+            return None
+        return self._next_from_contacts(query, plant_context, current, self._pairs()[0])
+
+    def unchanged(self, query, current: ContactSet) -> bool:
+        """True when :meth:`track` would return None (the set stays), from the signed distances of
+        the hand-object pairs alone; False when the set changes or the distances do not decide it
+        (a pair Drake rejects in this order, a near pair with no normal): :meth:`track` then
+        makes the contacts. Needs no plant context (a caller sets one only when this is False)."""
+        _, pairs, body_names = self._pairs()
         drop = float(self.drop_distance)
+        distance_of = query.ComputeSignedDistancePairClosestPoints
         near = []
         for h, o, key, b in pairs:
             try:
-                d = query.ComputeSignedDistancePairClosestPoints(h, o)
+                d = distance_of(h, o)
             except RuntimeError:
                 # a pair Drake rejects in this order: find_contacts' own path (the retry with the
                 # geometries swapped, the warning when that fails too)
-                return self._next_from_contacts(query, plant_context, current, layout)
-            if d.distance <= drop:
-                if not math.isfinite(sum(d.nhat_BA_W)):  # no normal: its fallback, or its error
-                    return self._next_from_contacts(query, plant_context, current, layout)
-                near.append((key, b, d.distance))
+                return False
+            distance = d.distance
+            if distance <= drop:
+                nhat = d.nhat_BA_W
+                if not math.isfinite(nhat[0] + nhat[1] + nhat[2]):  # no normal: its fallback, or its error
+                    return False
+                near.append((key, b, distance))
         near.sort(key=lambda item: item[0])
         counts: dict[int, int] = {}
         for _, b, _ in near:
@@ -138,9 +150,7 @@ class ContactTracker:
             name = body_names[b] if counts[b] == 1 else f"{body_names[b]}[{seen[b]}]"
             if name in keep or distance <= add:
                 chosen.add(name)
-        if chosen == keep:
-            return None
-        return self._next_from_contacts(query, plant_context, current, layout)
+        return chosen == keep
 
     def _next_from_contacts(self, query, plant_context, current, layout):
         found = contacts_from_query(self.plant, plant_context, query, self.object_body, float(self.drop_distance),
