@@ -1,7 +1,8 @@
 """Shadow hand (and Adroit) benchmark: import, contact discovery, closing, coupled vs uncoupled analysis.
 
 Run: ``python benchmarks/shadow.py [--out benchmarks/shadow_results.json] [--repeat 20]``
-(needs ``pip install ".[hands]"``). Writes JSON (not for committing) and prints a summary.
+(needs ``pip install ".[hands]"``; ``--loop-only``: the controller step and the closed loops
+alone). Writes JSON (not for committing) and prints a summary.
 
 Per hand and object (sphere r = 4 cm, cylinder, box; 0.1 kg; wrist fixed):
 - ``import_s``: make_hand_scene with a warm cache (meshes already converted);
@@ -162,12 +163,14 @@ def main(argv=None) -> dict:
     ap.add_argument("--hands", nargs="+", default=["shadow_hand", "adroit_hand"])
     ap.add_argument("--objects", nargs="+", default=["sphere", "cylinder", "box"])
     ap.add_argument("--no-control", action="store_true", help="skip the controller step and closed loop")
+    ap.add_argument("--loop-only", action="store_true",
+                    help="only the controller step and the closed loops (no import/discovery/closing cases)")
     ap.add_argument("--steps", type=int, default=1000, help="controller steps timed")
     ap.add_argument("--duration", type=float, default=2.0, help="closed-loop simulated time [s]")
     ap.add_argument("--loop-repeats", type=int, default=3, help="closed-loop runs (the median is reported)")
     args = ap.parse_args(argv)
-    cases = [run_case(h, o, args.repeat) for h in args.hands for o in args.objects]
-    if "shadow_hand" in args.hands:
+    cases = [] if args.loop_only else [run_case(h, o, args.repeat) for h in args.hands for o in args.objects]
+    if "shadow_hand" in args.hands and not args.loop_only:
         cases.append(run_case("shadow_hand", "sphere", args.repeat, fix_wrist=False))
     res = {"machine": platform.platform(), "python": platform.python_version(), "cases": cases}
     if not args.no_control:

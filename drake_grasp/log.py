@@ -59,10 +59,11 @@ class GraspLogger(LeafSystem):
         self.DeclarePeriodicPublishEvent(period_sec=period, offset_sec=0.0, publish=self._publish)
 
     def _publish(self, context):
-        # A copy of the ContactResults (one C++ copy, ~1 us) rather than reading its point
-        # pairs here (~65 us a step on the paper hand): process() reads them after the run.
-        self.raw.append((context.get_time(), np.array(self._state.Eval(context)),
-                         copy.copy(self._results.Eval(context)), self._diagnostics.Eval(context)))
+        # A copy of the ContactResults (one C++ copy) rather than reading its point pairs here
+        # (~65 us a step on the paper hand): process() reads them after the run. Its Eval returns
+        # the cached value itself (the next step overwrites it), a vector port's Eval a new array.
+        self.raw.append((context.get_time(), self._state.Eval(context), copy.copy(self._results.Eval(context)),
+                         self._diagnostics.Eval(context)))
 
     def _object_pairs(self, results) -> list[tuple]:
         """(bodyA, bodyB, force on B [N], point [m], nhat_BA_W) of the point pairs touching the object, in W."""
