@@ -259,7 +259,7 @@ class ActiveSet:
     """
 
     __slots__ = ("cone", "normal", "t_lo", "t_hi", "mu", "cn", "nc", "nn", "nl", "m", "applies", "square",
-                 "rows", "rows_n", "mu_col")
+                 "rows", "rows_n", "rows_all", "mu_col")
 
     def __init__(self, d: int, mu_all, cone, normal, t_lo, t_hi):
         self.cone, self.normal, self.t_lo, self.t_hi = cone, normal, t_lo, t_hi
@@ -272,6 +272,7 @@ class ActiveSet:
         self.square = self.m == d
         self.rows = np.concatenate([3 * cone, 3 * cone + 1, self.cn])
         self.rows_n = 3 * normal + 2
+        self.rows_all = np.concatenate([self.rows, self.rows_n])  # one gather of both
 
 
 def square(sk, active: ActiveSet, mem, H, V, x0, lo, hi, z, M):
@@ -295,17 +296,19 @@ def square(sk, active: ActiveSet, mem, H, V, x0, lo, hi, z, M):
     d = sk.d
     nc2 = 2 * nc
     tau0 = H @ x0
-    # The active cones' rows of V and x0 gathered once: t1 rows, t2 rows, n rows.
-    Vg = V[active.rows]
-    x0g = x0[active.rows]
+    # The active cones' rows of V and x0 gathered once: t1 rows, t2 rows, n rows (then the normal rows).
+    nc3 = 3 * nc
+    VG = V[active.rows_all]
+    x0G = x0[active.rows_all]
+    Vg, x0g = VG[:nc3], x0G[:nc3]
     Vt1, Vt2 = Vg[:nc], Vg[nc:nc2]
     muVn = active.mu_col * Vg[nc2:]
     C = np.empty((m, d))
     e = np.empty(m)
     # The linear rows (constant in z): n - f_min, tau - lo, hi - tau.
     if nn:
-        C[nc : nc + nn] = V[active.rows_n]
-        e[nc : nc + nn] = x0[active.rows_n] - sk.f_min
+        C[nc : nc + nn] = VG[nc3:]
+        np.subtract(x0G[nc3:], sk.f_min, out=e[nc : nc + nn])
     if nl:
         C[nc + nn : nc + nn + nl] = M[t_lo]
         e[nc + nn : nc + nn + nl] = tau0[t_lo] - lo[t_lo]
@@ -416,12 +419,12 @@ def square(sk, active: ActiveSet, mem, H, V, x0, lo, hi, z, M):
         a = mem[sl["a"]]
         a[:] = 0.0
         bc = beta[:nc]
-        a[active.rows] = np.concatenate([-bc * th0, -bc * th1, bc * mu])
+        nbc = -bc
+        a[active.rows] = np.concatenate([nbc * th0, nbc * th1, bc * mu])
         if nn:
             a[active.rows_n] += beta[nc : nc + nn]
         mem[sl["nu"]] = float(beta[nc : nc + nn].sum())
-        mem[sl["mu_lo"]] = 0.0
-        mem[sl["mu_hi"]] = 0.0
+        mem[sl["mu_lo"].start : sl["mu_hi"].stop] = 0.0  # adjacent in the layout
         if m > nc + nn:
             mem[sl["mu_lo"]][t_lo] = beta[nc + nn : nc + nn + nl]
             mem[sl["mu_hi"]][t_hi] = beta[nc + nn + nl :]
