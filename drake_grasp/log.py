@@ -17,6 +17,7 @@ diagnostics of its most recent update (the one at t - period; at t = 0 the initi
 from __future__ import annotations
 
 import copy
+import math
 from dataclasses import dataclass
 from typing import TYPE_CHECKING
 
@@ -103,6 +104,8 @@ class GraspLogger(LeafSystem):
         p_OC = np.array([c.p_OC for c in contacts])
         R_OC = np.array([c.R_OC for c in contacts])
         contact_body = np.array([c.body_index for c in contacts])
+        # The controller contacts on each hand body, found once (a body with one is matched without a search).
+        on_body = {int(bi): np.flatnonzero(contact_body == bi) for bi in set(contact_body.tolist())}
         n, nu = len(contacts), plant.num_actuators()
         rows = []
         for t, state, results, diag in self.raw:
@@ -122,15 +125,17 @@ class GraspLogger(LeafSystem):
                     hand, f, n_in = a, np.asarray(force), -np.asarray(nhat_BA_W)
                 else:
                     hand, f, n_in = b, -np.asarray(force), np.asarray(nhat_BA_W)
-                candidates = np.flatnonzero(contact_body == hand)
-                if candidates.size == 0:
-                    unmatched_force += float(np.linalg.norm(f))
+                candidates = on_body.get(hand)
+                if candidates is None:
+                    unmatched_force += math.sqrt(float(f @ f))  # = np.linalg.norm(f)
                     continue
-                i = candidates[np.argmin(np.linalg.norm(p_WC[candidates] - np.asarray(point), axis=1))]
+                i = candidates[0] if candidates.size == 1 else \
+                    candidates[np.argmin(np.linalg.norm(p_WC[candidates] - np.asarray(point), axis=1))]
                 f_W[i] += f
                 matched[i] = True
                 fn = float(f @ n_in)
-                ft = float(np.linalg.norm(f - fn * n_in))
+                f_t = f - fn * n_in
+                ft = math.sqrt(float(f_t @ f_t))  # = np.linalg.norm(f_t)
                 cone[i] = max(cone[i], ft / fn if fn > 0 else (np.inf if ft > 0 else 0.0))
             x_sim = np.einsum("nji,nj->ni", R_WC, f_W).reshape(-1)  # R_WC^T f per contact
             x_opt = self._nominal_order(diag, n)
