@@ -136,10 +136,10 @@ def multipliers(sk, mem, x, tau, H, V, lo, hi, M):
     A[3 * normal + 2, nc + np.arange(nn)] = 1.0
     # a, mu_lo, mu_hi, nu and the masks are one stretch of the layout: cleared at once.
     mem[sl["a"].start : sl["act_hi"].stop] = 0.0
-    if M.shape[0] != M.shape[1]:  # no multipliers without an invertible M (d != q)
-        return
     if k:
-        _, _, W, info = _dgesv(M.T, V.T @ A)  # M^T W = V^T A
+        if M.shape[0] != M.shape[1]:  # M^T W = V^T A has no solution to take (d != q)
+            return
+        _, _, W, info = _dgesv(M.T, V.T @ A)
         if info != 0:
             return
     else:
