@@ -73,8 +73,9 @@ from drake_grasp.tracking import ContactSet, ContactTracker
 __all__ = ["DEFAULT_SOLVER_OPTIONS", "GraspDiagnostics", "WholeHandGraspController"]
 
 _SUCCEEDED = EventStatus.Succeeded()
-# The loop memory (a discrete state vector): its entries.
+# The loop memory (a discrete state vector): its entries, then the regulator's memory from _REG0.
 _STEP, _FAILURES, _SKIPS, _REBUILDS, _HOLD0 = 0, 1, 2, 3, 4  # _HOLD0 + k: guard-row holds of program k
+_REG0 = _HOLD0 + 2  # (primary, fallback): at most two programs
 
 
 class WholeHandGraspController(LeafSystem):
@@ -278,18 +279,18 @@ class WholeHandGraspController(LeafSystem):
         self._wrench_port = self.DeclareVectorInputPort(name="external_wrench", size=6)
         self._query_port = self.DeclareAbstractInputPort("geometry_query", AbstractValue.Make(QueryObject()))
         self._pose_port = self.DeclareVectorInputPort(name="object_pose", size=7)
+        # Two discrete groups and two abstract entries (each read and written once a step): the held
+        # actuation (its own group: the actuation port outputs it as state, no calc), the loop memory
+        # with the regulator's after it, the diagnostics and the loop's abstract memory (contact set,
+        # grasp set, skipper memory: setup.LoopMemory).
         self._u_index = self.DeclareDiscreteState(np.zeros(nu))
-        self._memory_index = self.DeclareDiscreteState(np.zeros(_HOLD0 + 2))
-        self._regulator_index = self.DeclareDiscreteState(np.zeros(REGULATOR_STATE_SIZE))
+        self._memory_index = self.DeclareDiscreteState(np.zeros(_REG0 + REGULATOR_STATE_SIZE))
         self._diag_index = self.DeclareAbstractState(AbstractValue.Make(GraspDiagnostics()))
-        self._set_index = self.DeclareAbstractState(AbstractValue.Make(self._nominal_set))
-        # The grasp's contacts, the reference of "contact_lost": the nominal set, or the set the first
-        # tracking step finds (a contact found near but not touching at the start was never there).
-        self._grasp_set_index = self.DeclareAbstractState(AbstractValue.Make(self._nominal_set))
-        self._skip_i = int(self.DeclareAbstractState(AbstractValue.Make(setup.SkipMemory())))
+        self._loop_i = int(self.DeclareAbstractState(AbstractValue.Make(
+            setup.LoopMemory(self._nominal_set, self._nominal_set))))
         self._actuation_port = self.DeclareStateOutputPort("actuation", self._u_index)
         self._diagnostics_port = self.DeclareStateOutputPort("diagnostics", self._diag_index)
-        self._set_i, self._grasp_set_i = int(self._set_index), int(self._grasp_set_index)
+        self._diag_i = int(self._diag_index)
         self._closure_nominal = self._plans.nominal.plan.force_closed
         self.DeclarePeriodicUnrestrictedUpdateEvent(period_sec=self.period, offset_sec=0.0, update=self._update)
         self.DeclareInitializationUnrestrictedUpdateEvent(update=self._update)
@@ -337,7 +338,7 @@ class WholeHandGraspController(LeafSystem):
         """Runs one control update on ``context`` in place; returns its diagnostics."""
         state = context.get_mutable_state()
         self._update(context, state)
-        return state.get_abstract_state(int(self._diag_index)).get_value()
+        return state.get_abstract_state(self._diag_i).get_value()
 
     def split_forces(self, x, plant_context=None) -> dict:
         """The AO, PO, AI, PI parts (dict of (3n,)) of a contact force ``x`` (3n,) at the
@@ -361,15 +362,18 @@ class WholeHandGraspController(LeafSystem):
         # full: write every state entry (calc_update into any State); Drake's own update starts
         # from a copy of the Context's state, so the event writes only the entries that changed.
         t_start = time.perf_counter()
-        memory = [int(m) for m in context.get_discrete_state(self._memory_index).value().tolist()]
-        step, failures, skips = memory[_STEP] + 1, memory[_FAILURES], memory[_SKIPS]
-        rebuilds, holds = memory[_REBUILDS], memory[_HOLD0:]
+        memory = context.get_discrete_state(self._memory_index).value().tolist()
+        step, failures, skips = int(memory[_STEP]) + 1, int(memory[_FAILURES]), int(memory[_SKIPS])
+        rebuilds, holds, reg_memory = int(memory[_REBUILDS]), [int(h) for h in memory[_HOLD0:_REG0]], memory[_REG0:]
         w = self._wrench_port.Eval(context) if self._wrench_port.HasValue(context) else None
-        u_prev = context.get_discrete_state(self._u_index).value()
+        u_index = self._u_index
+
+        def u_prev():  # the held command, read only when a step holds it
+            return context.get_discrete_state(u_index).value()
+
         x_state = self._state_port.Eval(context)
-        reg_memory = context.get_discrete_state(self._regulator_index).value()
-        contact_set = set_read = context.get_abstract_state(self._set_i).get_value()
-        grasp_set = context.get_abstract_state(self._grasp_set_i).get_value()
+        loop = loop_read = context.get_abstract_state(self._loop_i).get_value()
+        contact_set, grasp_set = loop.contact_set, loop.grasp_set
         tracked = self._query_port.HasValue(context)
         tracking_time = 0.0
         problem_state = setup.invalid_state(x_state, self.regulator)
@@ -381,7 +385,7 @@ class WholeHandGraspController(LeafSystem):
             desired = None
         if problem_state is not None:
             step_fn = self._plans.step_for(contact_set)
-            u, diag = step_fn.hold(u_prev), step_fn.failed(STATUS_INVALID, problem_state)
+            u, diag = step_fn.hold(u_prev()), step_fn.failed(STATUS_INVALID, problem_state)
         else:
             if tracked and (step - 1) % self._track_every == 0:
                 t_track = time.perf_counter()
@@ -392,27 +396,24 @@ class WholeHandGraspController(LeafSystem):
                 if step == 1:
                     grasp_set = contact_set
                 tracking_time = time.perf_counter() - t_track
-            skip = context.get_abstract_state(self._skip_i).get_value()
             u, diag, skips, holds, reg_memory, skip_memory = self._control(
                 x_state, w, desired, reg_memory, contact_set, skips, holds, u_prev, tracked, grasp_set,
-                skip.memory if skip.key == contact_set.key else None)
-            if skip_memory is not None or full:
-                state.get_mutable_abstract_state(self._skip_i).set_value(setup.SkipMemory(contact_set.key,
-                                                                                          skip_memory))
+                loop.skip_memory if loop.skip_key == contact_set.key else None)
+            if skip_memory is not None:
+                loop = setup.LoopMemory(contact_set, grasp_set, contact_set.key, skip_memory)
+        if loop is loop_read and (contact_set is not loop.contact_set or grasp_set is not loop.grasp_set):
+            loop = setup.LoopMemory(contact_set, grasp_set, loop.skip_key, loop.skip_memory)
         failures = 0 if diag["success"] else failures + 1
-        state.get_mutable_discrete_state(self._u_index).SetFromVector(u)
+        state.get_mutable_discrete_state(u_index).SetFromVector(u)
         state.get_mutable_discrete_state(self._memory_index).SetFromVector(
-            np.array([step, failures, skips, rebuilds, *holds], dtype=float))
-        state.get_mutable_discrete_state(self._regulator_index).SetFromVector(reg_memory)
+            np.array([step, failures, skips, rebuilds, *holds, *reg_memory], dtype=float))
         # (the State an unrestricted update gets starts as a copy of the Context's: write what changed)
-        if full or contact_set is not set_read:
-            state.get_mutable_abstract_state(self._set_i).set_value(contact_set)
-        if full or step == 1:
-            state.get_mutable_abstract_state(self._grasp_set_i).set_value(grasp_set)
+        if full or loop is not loop_read:
+            state.get_mutable_abstract_state(self._loop_i).set_value(loop)
         diag.update(time=context.get_time(), tau=u, step=step, step_time=time.perf_counter() - t_start,
                     consecutive_failures=failures, primary_skips_left=skips, rebuilds=rebuilds,
                     tracking_time=tracking_time)
-        state.get_mutable_abstract_state(self._diag_index).set_value(GraspDiagnostics.from_fields(diag))
+        state.get_mutable_abstract_state(self._diag_i).set_value(GraspDiagnostics.from_fields(diag))
         return _SUCCEEDED
 
     def _control(self, x_state, w, desired, reg_memory, contact_set, skips, holds, u_prev, tracked, grasp_set,
@@ -420,7 +421,7 @@ class WholeHandGraspController(LeafSystem):
         """Regulation, the lost checks and the force step of the current contact set (``skip_memory``:
         the skipper's memory of this set, None for a fresh one)."""
         if self.regulator is not None:
-            w_restore, reg_memory, e_p, e_a = self.regulator(x_state, reg_memory, desired)
+            w_restore, reg_memory, e_p, e_a = self.regulator.update(x_state, reg_memory, desired)
         else:
             w_restore, e_p, e_a = None, 0.0, 0.0
         present = contact_set.names

@@ -22,6 +22,7 @@ __all__ = ["ABSURD", "baked_discovery_context", "check_number", "check_pair", "g
            "make_regulator", "nominal_grasp", "torque_limits"]
 
 ABSURD = 1e6  # |q| or |v| beyond this is not a state (Drake aborts the process on ~1e154 m)
+_ABSURD2 = ABSURD * ABSURD
 
 
 def baked_discovery_context(plant: MultibodyPlant, scene_graph, q):
@@ -96,14 +97,17 @@ def nominal_grasp(plant: MultibodyPlant, plant_context, object_body, contacts, s
 
 def invalid_state(x_state, regulator) -> str | None:
     """Why ``x_state`` is not a state the update can use, or None."""
-    largest = float(np.abs(x_state).max())
-    if not math.isfinite(largest):
-        return "plant_state has non-finite entries"
-    if largest > ABSURD:
-        return f"plant_state has entries beyond {ABSURD:g} (not a physical state)"
+    # One dot product first: ||x||^2 <= ABSURD^2 means every entry is finite and within ABSURD
+    # (NaN and overflow fail the comparison); only otherwise the entries are looked at.
+    if not float(x_state @ x_state) <= _ABSURD2:
+        largest = float(np.abs(x_state).max())
+        if not math.isfinite(largest):
+            return "plant_state has non-finite entries"
+        if largest > ABSURD:
+            return f"plant_state has entries beyond {ABSURD:g} (not a physical state)"
     if regulator is not None:
-        qw, qx, qy, qz = regulator.pose(x_state)[1].tolist()
-        nq = math.sqrt(qw * qw + qx * qx + qy * qy + qz * qz)
+        quat = regulator.pose(x_state)[1]
+        nq = math.sqrt(float(quat @ quat))
         if not 0.5 < nq < 2.0:
             return f"plant_state: the object's quaternion has norm {nq:.3g} (not a rotation)"
     return None
@@ -163,17 +167,20 @@ def skipping_options(value) -> dict | None:
     return dict(value)
 
 
-class SkipMemory:
-    """The skipper's loop memory in the controller's Context (abstract state): the contact set
-    it belongs to (``key``) and the flat vector (read-only; immutable, so a copy is itself)."""
+class LoopMemory:
+    """The controller's abstract loop memory in its Context (one abstract state entry, written only
+    when it changes; immutable, so a copy is itself): the contact set the steps are on, the grasp's
+    contact set (the reference of "contact_lost": the nominal set, or the set the first tracking
+    step finds) and the skipper's memory (a read-only flat vector, or None) with the key of the
+    contact set it belongs to (``skip_key``)."""
 
-    __slots__ = ("key", "memory")
+    __slots__ = ("contact_set", "grasp_set", "skip_key", "skip_memory")
 
-    def __init__(self, key=None, memory=None):
-        self.key = key
-        self.memory = memory
-        if memory is not None:
-            memory.setflags(write=False)
+    def __init__(self, contact_set, grasp_set, skip_key=None, skip_memory=None):
+        self.contact_set, self.grasp_set = contact_set, grasp_set
+        self.skip_key, self.skip_memory = skip_key, skip_memory
+        if skip_memory is not None:
+            skip_memory.setflags(write=False)
 
     def __deepcopy__(self, memo):
         return self

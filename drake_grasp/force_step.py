@@ -258,7 +258,8 @@ class ForceStep:
     skip_memory)``: the plant state ``[q; v]``, the external wrench (None: the weight), the
     restoring wrench the hand is to add (6,) (None: none), the loop memory read from the Context
     (fallback steps left, guard-row holds per program, the plan's
-    :class:`~drake_grasp.skipping.SolveSkipper` memory or None) and the last command. It returns
+    :class:`~drake_grasp.skipping.SolveSkipper` memory or None) and the last command (or a
+    callable returning it, called only when the step holds it). It returns
     the command (finite, clipped), the diagnostics' fields and the memory to write back. The
     programs get ``w_design = w - w_restore``.
 
@@ -298,8 +299,9 @@ class ForceStep:
         self.weight_A, self.weight_c = weight_wrench_map(body.CalcCenterOfMassInBodyFrame(self.context), f_W)
 
     def hold(self, u_prev) -> np.ndarray:
-        """The last command, finite and clipped."""
-        u = np.asarray(u_prev, dtype=float)
+        """The last command (nu,) (or a callable returning it: the controller reads it only to
+        hold it), finite and clipped."""
+        u = np.asarray(u_prev() if callable(u_prev) else u_prev, dtype=float)
         return np.clip(np.where(np.isfinite(u), u, 0.0), self.clip_lo, self.clip_hi)
 
     def failed(self, status: str, message: str) -> dict:

@@ -174,10 +174,17 @@ class ObjectImpedance:
 
 
     def __call__(self, x_state, memory, desired=None):
+        w_restore, m, e_p, e_a = self.update(x_state, memory.tolist(), desired)
+        return w_restore, np.array(m), e_p, e_a
+
+    def update(self, x_state, memory: list, desired=None):
+        """As calling it, with the memory a list of floats in and out (the controller's path: its
+        memory vector is read and written as one list): ``(w_restore (6,), new memory (list),
+        position error [m], angle error [rad])``; ``memory`` itself is not changed."""
         # Floats and lists throughout (the per-step path: no array temporaries); the pose is
         # x_state[q_start : q_start + 7] = [quat; p], the velocities [w; v] are contiguous too.
         g = self.gains
-        m = memory.tolist()
+        m = list(memory)
         pose = x_state[self._q.start : self._p.stop].tolist()
         if m[0] == 0.0 or m[0] < self.settle_steps:  # the grasp's start: the desired pose follows
             m = [m[0] + 1.0, *pose[4:], *pose[:4], 0.0, 0.0, 0.0, 0.0, 0.0, 0.0]  # as initial_memory
@@ -196,7 +203,7 @@ class ObjectImpedance:
                          -kp * e2 - dp * v2 - ki * m[10]], g.max_force)
         torque = _clamp3([-kr * r0 - dr * w0 - ki_r * m[11], -kr * r1 - dr * w1 - ki_r * m[12],
                           -kr * r2 - dr * w2 - ki_r * m[13]], g.max_torque)
-        return np.array(torque + force), np.array(m), math.sqrt(e0 ** 2 + e1 ** 2 + e2 ** 2), \
+        return np.array(torque + force), m, math.sqrt(e0 ** 2 + e1 ** 2 + e2 ** 2), \
             math.sqrt(r0 ** 2 + r1 ** 2 + r2 ** 2)
 
 
