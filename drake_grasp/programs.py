@@ -259,11 +259,14 @@ class ReducedForceProgram(BuiltOnceProgram):
         K[i3 + 1, i3] = 1.0
         K[i3 + 2, i3 + 1] = 1.0
         self._cone_map = K
+        self._mu_column = np.ascontiguousarray(self.mu_design[:, None])  # (n, 1)
         cones = [prog.AddLorentzConeConstraint(np.zeros((3, d)), np.zeros(3), self.z) for _ in range(n)]
         for i, c in enumerate(cones):
             c.evaluator().set_description(f"friction cone {i}")
-        self._cone_A, self._cone_b = np.zeros((3 * n, d)), np.zeros(3 * n)
-        self._cone_updates = [(c.evaluator().UpdateCoefficients, self._cone_A[3 * i : 3 * i + 3],
+        # K V is written as (n, d, 3): cone i's (3, d) block is then _cone_AT[i].T, column-major,
+        # which the binding takes without a transposing copy (~0.3 us less per cone).
+        self._cone_AT, self._cone_b = np.zeros((n, d, 3)), np.zeros(3 * n)
+        self._cone_updates = [(c.evaluator().UpdateCoefficients, self._cone_AT[i].T,
                                self._cone_b[3 * i : 3 * i + 3]) for i, c in enumerate(cones)]
         self._normal_bound = None
         if self.min_normal_force > 0.0:  # the cones already give n >= 0
@@ -298,7 +301,11 @@ class ReducedForceProgram(BuiltOnceProgram):
             self._A_tau[1:, 1:] = M
             self._b_tau[1:] = tau0
             self._tau_cone.evaluator().UpdateCoefficients(self._A_tau, self._b_tau)
-        np.matmul(self._cone_map, V, out=self._cone_A)
+        # K V without the product: its rows are mu_i V[3i+2], V[3i], V[3i+1] (the same values)
+        Vr, AT = V.reshape(self.n, 3, -1), self._cone_AT
+        np.multiply(Vr[:, 2], self._mu_column, out=AT[:, :, 0])
+        AT[:, :, 1] = Vr[:, 0]
+        AT[:, :, 2] = Vr[:, 1]
         np.matmul(self._cone_map, x0, out=self._cone_b)
         for update, A_i, b_i in self._cone_updates:
             update(A_i, b_i)
