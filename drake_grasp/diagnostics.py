@@ -28,7 +28,8 @@ Forces follow :mod:`drake_grasp.grasp` (x_i = (t1, t2, n), hand on object, n int
 from __future__ import annotations
 
 from collections.abc import Mapping
-from dataclasses import MISSING, dataclass, field, fields
+from dataclasses import dataclass, field, fields
+from operator import attrgetter
 from types import MappingProxyType
 
 import numpy as np
@@ -144,21 +145,18 @@ class GraspDiagnostics:
     @classmethod
     def from_fields(cls, values: Mapping) -> GraspDiagnostics:
         """``GraspDiagnostics(**values)`` without the dataclass ``__init__`` (33 keyword arguments
-        set one by one cost more than the rest of the construction): the same object, the same
-        read-only arrays; the controller makes one each step this way.
+        set one by one cost more than the rest of the construction): the same fields and values,
+        the same read-only arrays (a field not in ``values`` gets its default; the defaults'
+        arrays are made once and shared, read-only); the controller makes one each step this way.
 
         Raises:
             TypeError: a key that is not a field (as the constructor would).
         """
-        unknown = values.keys() - _FIELD_NAMES
-        if unknown:
-            raise TypeError(f"GraspDiagnostics got unexpected fields {sorted(unknown)}")
+        if not values.keys() <= _FIELD_NAMES:
+            raise TypeError(f"GraspDiagnostics got unexpected fields {sorted(values.keys() - _FIELD_NAMES)}")
         obj = object.__new__(cls)
         attrs = obj.__dict__
-        attrs.update(_DEFAULTS)
-        for name, factory in _FACTORIES:
-            if name not in values:
-                attrs[name] = factory()
+        attrs.update(_BASE)  # the defaults, the factories' values made once (read-only, so shared)
         attrs.update(values)
         obj.__post_init__()
         return obj
@@ -169,8 +167,7 @@ class GraspDiagnostics:
                 if isinstance(value, np.ndarray):
                     value.setflags(write=False)
             object.__setattr__(self, "parts", MappingProxyType(self.parts))
-        for value in (self.x, self.tau, self.tau_gravity, self.w_ext, self.mu_design, self.w_design, self.w_restore,
-                      self.x_pred):
+        for value in _ARRAY_FIELDS(self):
             if isinstance(value, np.ndarray):
                 value.setflags(write=False)
 
@@ -194,8 +191,11 @@ class GraspDiagnostics:
 
 
 _FIELD_NAMES = frozenset(f.name for f in fields(GraspDiagnostics))
-_DEFAULTS = {f.name: f.default for f in fields(GraspDiagnostics) if f.default is not MISSING}
-_FACTORIES = tuple((f.name, f.default_factory) for f in fields(GraspDiagnostics) if f.default_factory is not MISSING)
+# The array fields __post_init__ makes read-only (one C call gets them all).
+_ARRAY_FIELDS = attrgetter("x", "tau", "tau_gravity", "w_ext", "mu_design", "w_design", "w_restore", "x_pred")
+# Every field's default for from_fields; the factory-made ones once, read-only (as __post_init__ leaves
+# them), so each diagnostics object can share them.
+_BASE = vars(GraspDiagnostics()).copy()
 
 
 class LazyParts(Mapping):
