@@ -65,6 +65,7 @@ def add_friction_cone(prog, x_i, mu: float, cone: str, margin_var=None):
 
 
 _SOLVED = SolveInfo(True, "kSolutionFound", None, None)  # solve(details=False) after a success
+_NOT_CHECKED = (None, None)
 _GUARDS = GuardPolicy()
 
 
@@ -110,6 +111,7 @@ class BuiltOnceProgram:
         self._inf_q_lo, self._inf_q_hi = np.full(self.q, -np.inf), np.full(self.q, np.inf)
         self._inf_n, self._minus_inf_n = np.full(self.n, np.inf), np.full(self.n, -np.inf)
         self._H = None
+        self._tau_of = _NOT_CHECKED  # (x, H x) of the last guard check in this solve
 
     def _add_torque_rows(self, variables):
         """The torque-limit rows over ``variables`` (x or z); coefficients set by update/solve.
@@ -146,6 +148,7 @@ class BuiltOnceProgram:
         if self._torque is not None and self._limits is not None:
             lo, hi, offset = self._limits
             tau = self._H @ x
+            self._tau_of = (x, tau)  # solve() takes it when x is the answer
             u = tau if offset is None else tau + offset
             if (u < lo).any() or (u > hi).any():
                 return True
@@ -216,7 +219,9 @@ class BuiltOnceProgram:
         if x is None:
             x, self.tau = np.full(3 * self.n, np.nan), np.full(self.q, np.nan)
         else:
-            self.tau = self._H @ x
+            checked, tau = self._tau_of
+            self.tau = tau if checked is x else self._H @ x
+        self._tau_of = _NOT_CHECKED
         return x, info.success, info, time.perf_counter() - t0
 
 
