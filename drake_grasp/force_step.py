@@ -51,6 +51,11 @@ __all__ = ["DEFAULT_SOLVER_OPTIONS", "ControlPlan", "ForceStep", "ResidualTolera
 # programs put them on top of the fast preset.
 DEFAULT_SOLVER_OPTIONS = {"clarabel": solver_preset("clarabel", "controller")}
 
+# Read-only constants the steps' diagnostics share (each step's own arrays are made read-only there).
+_ZEROS6, _EMPTY = np.zeros(6), np.zeros(0)
+_ZEROS6.setflags(write=False)
+_EMPTY.setflags(write=False)
+
 
 @dataclass(frozen=True)
 class ResidualTolerance:
@@ -280,6 +285,8 @@ class ForceStep:
         self.clip_lo = np.where(np.isfinite(s.tau_min), s.tau_min, -1e6)
         self.clip_hi = np.where(np.isfinite(s.tau_max), s.tau_max, 1e6)
         self.tau_slack = s.residuals.rel * np.maximum(1.0, np.maximum(np.abs(self.clip_lo), np.abs(self.clip_hi)))
+        # "clipped": the command beyond these (the limits widened by the slack)
+        self._clip_lo_slack, self._clip_hi_slack = self.clip_lo - self.tau_slack, self.clip_hi + self.tau_slack
         self.rel = s.residuals.rel
         self.restore_mode = s.restore_mode
         self.restore_mu_safety = s.restore_mu_safety
@@ -320,8 +327,7 @@ class ForceStep:
             eq = float(np.abs(G @ x + w).max())
             if eq > tol:
                 return f"equilibrium residual {eq:.3g} N > {tol:.3g} N"
-        t1, t2 = x[0::3], x[1::3]
-        cone = float((fp.mu_design * n - np.sqrt(t1 * t1 + t2 * t2)).min())
+        cone = float((fp.mu_design * n - np.hypot(x[0::3], x[1::3])).min())
         if cone < -tol:
             return f"friction cone broken by {-cone:.3g} N > {tol:.3g} N"
         return None
@@ -435,9 +441,8 @@ class ForceStep:
                 G = self.kinematics.G_at(R_WO)
             x, u, w_restore, scale = self.torque_restore(fp, x, u, G, H, w_restore)
         tau = u - u_g  # H x
-        lo, hi = self.clip_lo, self.clip_hi
-        clipped = bool((u < lo - self.tau_slack).any() or (u > hi + self.tau_slack).any())
-        np.minimum(np.maximum(u, lo, out=u), hi, out=u)  # u is ours: clipped in place
+        clipped = bool((u < self._clip_lo_slack).any() or (u > self._clip_hi_slack).any())
+        np.minimum(np.maximum(u, self.clip_lo, out=u), self.clip_hi, out=u)  # u is ours: clipped in place
         primary = problem == self.order[0]
         if primary:
             skips = 0
@@ -447,13 +452,15 @@ class ForceStep:
             skips = self.fallback_hold_steps
         cost = fp.cost_at(x) if problem == 5 else math.sqrt(tau @ tau)  # ||H x|| for 4 and 6
         parts = LazyParts(self.bases, G if G is not None else partial(self.kinematics.G_at, R_WO), H, x)
-        return u, dict(
+        fields = dict(
             status=STATUS_OK if primary else STATUS_FALLBACK, problem=problem, success=True, cost=cost, x=x,
             parts=parts, mu_design=fp.mu_design, tau_gravity=u_g, w_ext=w_ext, w_design=w, clipped=clipped,
-            solver_status="; ".join(statuses), kinematics_time=t1 - t0, subspace_time=t2 - t1,
-            solve_time=solve_time, w_restore=np.zeros(6) if w_restore is None else w_restore, restore_scale=scale,
-            x_pred=x_pred if x_pred is not None and primary else np.zeros(0),
-            **_skip_fields(skip_stats)), skips, holds, skip_memory
+            solver_status="; ".join(statuses), kinematics_time=t1 - t0,
+            subspace_time=t2 - t1, solve_time=solve_time, w_restore=_ZEROS6 if w_restore is None else w_restore,
+            restore_scale=scale, x_pred=x_pred if x_pred is not None and primary else _EMPTY)
+        if skip_stats is not None:
+            fields.update(_skip_fields(skip_stats))
+        return u, fields, skips, holds, skip_memory
 
     def _robust(self, H, V_AI, x0, w, u_g):
         """The robust Problem 6 of this step: (x, tau, success, status, x_pred); an exception is a failed solve."""
