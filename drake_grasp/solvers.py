@@ -7,7 +7,6 @@ cones); CSDP solves a real SDP.
 
 from __future__ import annotations
 
-import contextlib
 import logging
 from dataclasses import dataclass
 
@@ -206,7 +205,30 @@ _DROP = _DropSolverStatus()
 logging.getLogger("drake").addFilter(_DROP)
 
 
-@contextlib.contextmanager
+class _QuietSolverLog:
+    """The context manager :func:`quiet_solver_log` returns (its count lives in ``_DROP``, so one
+    instance serves nested and repeated blocks; a class, not a generator: a controller enters
+    one every solve)."""
+
+    __slots__ = ("active",)
+
+    def __init__(self, active: bool):
+        self.active = active
+
+    def __enter__(self):
+        if self.active:
+            _DROP.depth += 1
+        return None
+
+    def __exit__(self, *exc_info):
+        if self.active:
+            _DROP.depth -= 1
+        return False
+
+
+_QUIET, _NOT_QUIET = _QuietSolverLog(True), _QuietSolverLog(False)
+
+
 def quiet_solver_log(active: bool = True):
     """Silences Drake's "Clarabel returns <status>" INFO line inside the block (when ``active``).
 
@@ -215,14 +237,7 @@ def quiet_solver_log(active: bool = True):
     Without this a controller on such a stretch logs a line every period. Only that message is
     dropped, only inside the block; the retry outside it logs as usual.
     """
-    if not active:
-        yield
-        return
-    _DROP.depth += 1
-    try:
-        yield
-    finally:
-        _DROP.depth -= 1
+    return _QUIET if active else _NOT_QUIET
 
 
 @dataclass(frozen=True)
