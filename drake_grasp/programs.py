@@ -294,9 +294,10 @@ class ReducedForceProgram(BuiltOnceProgram):
         M = H @ V  # tau = H x0 + M z
         tau0 = H @ x0
         if self._squared:
-            MT = M.T
-            # ||M z + tau0||^2 less its constant (the same minimizer): Q = 2 M^T M, b = 2 M^T tau0.
-            self._quad_update(2.0 * (MT @ M), 2.0 * (MT @ tau0), 0.0, True)
+            # ||M z + tau0||^2 less its constant (the same minimizer): Q = 2 M^T M, b = 2 M^T tau0
+            # (the factor on M^T first: scaling by 2 is exact, so the same values, one product less).
+            MT2 = 2.0 * M.T
+            self._quad_update(MT2 @ M, MT2 @ tau0, 0.0, True)
         else:
             self._A_tau[1:, 1:] = M
             self._b_tau[1:] = tau0
