@@ -73,6 +73,8 @@ from drake_grasp.tracking import ContactSet, ContactTracker
 __all__ = ["DEFAULT_SOLVER_OPTIONS", "GraspDiagnostics", "WholeHandGraspController"]
 
 _SUCCEEDED = EventStatus.Succeeded()
+_ZEROS6 = np.zeros(6)
+_ZEROS6.setflags(write=False)  # a diagnostics default, shared (read-only)
 # The loop memory (a discrete state vector): its entries, then the regulator's memory from _REG0.
 _STEP, _FAILURES, _SKIPS, _REBUILDS, _HOLD0 = 0, 1, 2, 3, 4  # _HOLD0 + k: guard-row holds of program k
 _REG0 = _HOLD0 + 2  # (primary, fallback): at most two programs
@@ -362,14 +364,14 @@ class WholeHandGraspController(LeafSystem):
         # full: write every state entry (calc_update into any State); Drake's own update starts
         # from a copy of the Context's state, so the event writes only the entries that changed.
         t_start = time.perf_counter()
-        memory = context.get_discrete_state(self._memory_index).value().tolist()
+        memory = context.get_discrete_state(self._memory_index).get_value().tolist()
         step, failures, skips = int(memory[_STEP]) + 1, int(memory[_FAILURES]), int(memory[_SKIPS])
         rebuilds, holds, reg_memory = int(memory[_REBUILDS]), [int(h) for h in memory[_HOLD0:_REG0]], memory[_REG0:]
         w = self._wrench_port.Eval(context) if self._wrench_port.HasValue(context) else None
         u_index = self._u_index
 
         def u_prev():  # the held command, read only when a step holds it
-            return context.get_discrete_state(u_index).value()
+            return context.get_discrete_state(u_index).get_value()
 
         x_state = self._state_port.Eval(context)
         loop = loop_read = context.get_abstract_state(self._loop_i).get_value()
@@ -404,9 +406,10 @@ class WholeHandGraspController(LeafSystem):
         if loop is loop_read and (contact_set is not loop.contact_set or grasp_set is not loop.grasp_set):
             loop = setup.LoopMemory(contact_set, grasp_set, loop.skip_key, loop.skip_memory)
         failures = 0 if diag["success"] else failures + 1
-        state.get_mutable_discrete_state(u_index).SetFromVector(u)
-        state.get_mutable_discrete_state(self._memory_index).SetFromVector(
-            np.array([step, failures, skips, rebuilds, *holds, *reg_memory], dtype=float))
+        discrete = state.get_mutable_discrete_state()
+        discrete.set_value(u_index, u)
+        discrete.set_value(self._memory_index, np.array([step, failures, skips, rebuilds, *holds, *reg_memory],
+                                                        dtype=float))
         # (the State an unrestricted update gets starts as a copy of the Context's: write what changed)
         if full or loop is not loop_read:
             state.get_mutable_abstract_state(self._loop_i).set_value(loop)
@@ -426,7 +429,7 @@ class WholeHandGraspController(LeafSystem):
             w_restore, e_p, e_a = None, 0.0, 0.0
         present = contact_set.names
         lost = () if present == grasp_set.names else tuple(nm for nm in grasp_set.names if nm not in set(present))
-        step_fn = self._step_for(contact_set)
+        step_fn = self._plans.step_for(contact_set)
         if skip_memory is None:
             skip_memory = step_fn.initial_skip_memory()
         reason = ""
@@ -447,7 +450,7 @@ class WholeHandGraspController(LeafSystem):
                            grasp_lost=bool(reason))
         diag.update(status=status, lost_contacts=lost, grasp_lost=bool(reason), grasp_lost_reason=reason,
                     contact_names=contact_set.names, position_error=e_p, angle_error=e_a)
-        diag.setdefault("w_restore", np.zeros(6))
+        diag.setdefault("w_restore", _ZEROS6)
         return u, diag, skips, holds, reg_memory, skip_memory
 
     def _track(self, context, x_state, contact_set):
