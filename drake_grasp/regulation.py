@@ -120,12 +120,6 @@ def _rotation_error(qw, qx, qy, qz, dw, dx, dy, dz) -> tuple[float, float, float
     return k * vx, k * vy, k * vz
 
 
-def _clamp3(v: list, bound: float) -> list:
-    """A 3-list scaled to norm <= bound."""
-    n = math.sqrt(v[0] * v[0] + v[1] * v[1] + v[2] * v[2])
-    return v if n <= bound else [c * (bound / n) for c in v]
-
-
 class ObjectImpedance:
     """The restoring wrench of the object's pose error (see the module docstring).
 
@@ -181,29 +175,41 @@ class ObjectImpedance:
         """As calling it, with the memory a list of floats in and out (the controller's path: its
         memory vector is read and written as one list): ``(w_restore (6,), new memory (list),
         position error [m], angle error [rad])``; ``memory`` itself is not changed."""
-        # Floats and lists throughout (the per-step path: no array temporaries); the pose is
-        # x_state[q_start : q_start + 7] = [quat; p], the velocities [w; v] are contiguous too.
+        # Floats throughout (the per-step path: no array temporaries, the norm bounds written
+        # out); the pose is x_state[q_start : q_start + 7] = [quat; p], the velocities
+        # [w; v] are contiguous too.
         g = self.gains
         m = list(memory)
-        pose = x_state[self._q.start : self._p.stop].tolist()
+        q0 = self._q.start
+        qw, qx, qy, qz, px, py, pz = x_state[q0 : q0 + 7].tolist()
         if m[0] == 0.0 or m[0] < self.settle_steps:  # the grasp's start: the desired pose follows
-            m = [m[0] + 1.0, *pose[4:], *pose[:4], 0.0, 0.0, 0.0, 0.0, 0.0, 0.0]  # as initial_memory
+            m = [m[0] + 1.0, px, py, pz, qw, qx, qy, qz, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0]  # as initial_memory
         if desired is not None:
             m[1:8] = desired[:7].tolist()
-        w0, w1, w2, v0, v1, v2 = x_state[self._w.start : self._v.stop].tolist()
-        e0, e1, e2 = pose[4] - m[1], pose[5] - m[2], pose[6] - m[3]
-        r0, r1, r2 = _rotation_error(*pose[:4], *m[4:8])
+        i_v = self._w.start
+        w0, w1, w2, v0, v1, v2 = x_state[i_v : i_v + 6].tolist()
+        e0, e1, e2 = px - m[1], py - m[2], pz - m[3]
+        r0, r1, r2 = _rotation_error(qw, qx, qy, qz, m[4], m[5], m[6], m[7])
         T = self.period
-        if g.ki > 0:
-            m[8:11] = _clamp3([m[8] + T * e0, m[9] + T * e1, m[10] + T * e2], g.max_force / g.ki)
-        if g.ki_r > 0:
-            m[11:14] = _clamp3([m[11] + T * r0, m[12] + T * r1, m[13] + T * r2], g.max_torque / g.ki_r)
         kp, dp, ki, kr, dr, ki_r = g.kp, g.dp, g.ki, g.kr, g.dr, g.ki_r
-        force = _clamp3([-kp * e0 - dp * v0 - ki * m[8], -kp * e1 - dp * v1 - ki * m[9],
-                         -kp * e2 - dp * v2 - ki * m[10]], g.max_force)
-        torque = _clamp3([-kr * r0 - dr * w0 - ki_r * m[11], -kr * r1 - dr * w1 - ki_r * m[12],
-                          -kr * r2 - dr * w2 - ki_r * m[13]], g.max_torque)
-        return np.array(torque + force), m, math.sqrt(e0 ** 2 + e1 ** 2 + e2 ** 2), \
+        if ki > 0:  # the integrators, clamped to the bound their term can use (anti-windup)
+            a, b, c = m[8] + T * e0, m[9] + T * e1, m[10] + T * e2
+            n, bound = math.sqrt(a * a + b * b + c * c), g.max_force / ki
+            m[8:11] = (a, b, c) if n <= bound else (a * (bound / n), b * (bound / n), c * (bound / n))
+        if ki_r > 0:
+            a, b, c = m[11] + T * r0, m[12] + T * r1, m[13] + T * r2
+            n, bound = math.sqrt(a * a + b * b + c * c), g.max_torque / ki_r
+            m[11:14] = (a, b, c) if n <= bound else (a * (bound / n), b * (bound / n), c * (bound / n))
+        fx, fy, fz = -kp * e0 - dp * v0 - ki * m[8], -kp * e1 - dp * v1 - ki * m[9], -kp * e2 - dp * v2 - ki * m[10]
+        n, bound = math.sqrt(fx * fx + fy * fy + fz * fz), g.max_force
+        if n > bound:
+            fx, fy, fz = fx * (bound / n), fy * (bound / n), fz * (bound / n)
+        tx, ty, tz = (-kr * r0 - dr * w0 - ki_r * m[11], -kr * r1 - dr * w1 - ki_r * m[12],
+                      -kr * r2 - dr * w2 - ki_r * m[13])
+        n, bound = math.sqrt(tx * tx + ty * ty + tz * tz), g.max_torque
+        if n > bound:
+            tx, ty, tz = tx * (bound / n), ty * (bound / n), tz * (bound / n)
+        return np.array((tx, ty, tz, fx, fy, fz)), m, math.sqrt(e0 ** 2 + e1 ** 2 + e2 ** 2), \
             math.sqrt(r0 ** 2 + r1 ** 2 + r2 ** 2)
 
 
