@@ -77,7 +77,7 @@ _ZEROS6 = np.zeros(6)
 _ZEROS6.setflags(write=False)  # a diagnostics default, shared (read-only)
 # The loop memory (a discrete state vector): its entries, then the regulator's memory from _REG0.
 _STEP, _FAILURES, _SKIPS, _REBUILDS, _HOLD0 = 0, 1, 2, 3, 4  # _HOLD0 + k: guard-row holds of program k
-_REG0 = _HOLD0 + 2  # (primary, fallback): at most two programs
+_REG0 = _HOLD0 + 2  # (primary, fallback): at most two programs (_update unpacks the entries in this order)
 
 
 class WholeHandGraspController(LeafSystem):
@@ -364,9 +364,11 @@ class WholeHandGraspController(LeafSystem):
         # full: write every state entry (calc_update into any State); Drake's own update starts
         # from a copy of the Context's state, so the event writes only the entries that changed.
         t_start = time.perf_counter()
-        memory = context.get_discrete_state(self._memory_index).get_value().tolist()
-        step, failures, skips = int(memory[_STEP]) + 1, int(memory[_FAILURES]), int(memory[_SKIPS])
-        rebuilds, holds, reg_memory = int(memory[_REBUILDS]), [int(h) for h in memory[_HOLD0:_REG0]], memory[_REG0:]
+        # [step, failures, skips, rebuilds, hold0, hold1, regulator memory...] (_STEP ... _REG0)
+        step, failures, skips, rebuilds, hold0, hold1, *reg_memory = \
+            context.get_discrete_state(self._memory_index).get_value().tolist()
+        step, failures, skips, rebuilds, holds = int(step) + 1, int(failures), int(skips), int(rebuilds), \
+            [int(hold0), int(hold1)]
         w = self._wrench_port.Eval(context) if self._wrench_port.HasValue(context) else None
         u_index = self._u_index
 
