@@ -51,6 +51,9 @@ __all__ = ["DEFAULT_SOLVER_OPTIONS", "ControlPlan", "ForceStep", "ResidualTolera
 # programs put them on top of the fast preset.
 DEFAULT_SOLVER_OPTIONS = {"clarabel": solver_preset("clarabel", "controller")}
 
+# The per-step reductions on a few entries: ndarray.sum() and .any() go through numpy's Python
+# wrappers (~0.3-0.5 us each); add.reduce is the same sum, count_nonzero the same "any".
+_sum, _count = np.add.reduce, np.count_nonzero
 # Read-only constants the steps' diagnostics share (each step's own arrays are made read-only there).
 _ZEROS6, _EMPTY = np.zeros(6), np.zeros(0)
 _ZEROS6.setflags(write=False)
@@ -321,15 +324,17 @@ class ForceStep:
         else what it breaks (torques beyond the limits are clipped and reported as such).
         ``cones_only``: the cones only (a robust step checks them on its predicted force)."""
         n = x[2::3]
-        scale = max(1.0, math.sqrt(w @ w), float(np.abs(n).sum()))
+        scale = max(1.0, math.sqrt(w @ w), float(_sum(np.abs(n))))
         tol = self.rel * scale
         if fp.form != "z" and not cones_only:  # the z-form meets G x = -w by construction (x0 + V z, V in Ker G)
             eq = float(np.abs(G @ x + w).max())
             if eq > tol:
                 return f"equilibrium residual {eq:.3g} N > {tol:.3g} N"
-        cone = float((fp.mu_design * n - np.hypot(x[0::3], x[1::3])).min())
-        if cone < -tol:
-            return f"friction cone broken by {-cone:.3g} N > {tol:.3g} N"
+        margin = fp.mu_design * n - np.hypot(x[0::3], x[1::3])
+        if _count(margin < -tol):  # then the smallest margin, as the check (a NaN margin passes it)
+            cone = float(margin.min())
+            if cone < -tol:
+                return f"friction cone broken by {-cone:.3g} N > {tol:.3g} N"
         return None
 
     def release(self, x_state, w, message: str, status: str):
@@ -353,7 +358,7 @@ class ForceStep:
         R_WO = plant.EvalBodyPoseInWorld(ctx, self.object_body).GetAsMatrix34()[:, :3]  # one call, not three
         if w is None:
             w = self.weight_A @ R_WO.ravel() + self.weight_c  # = weight_wrench(R_WO, p_BoBcm_B, f_W)
-        if not math.isfinite(w.sum()):
+        if not math.isfinite(_sum(w)):
             return self.hold(u_prev), self.failed(STATUS_INVALID, "external_wrench has non-finite entries"), skips, \
                 holds, skip_memory
         w_ext = w
@@ -416,7 +421,7 @@ class ForceStep:
             holds[k] = fp.rows_hold
             solve_time += time.perf_counter() - t_solve  # update + solve
             raised = raised or status.startswith("SolverException")
-            if success and math.isfinite(x.sum()):
+            if success and math.isfinite(_sum(x)):
                 u = tau + u_g
                 if bad == "":
                     bad = self.residual_error(fp, x, G, w) if x_pred is None or k != 0 else \
@@ -436,12 +441,12 @@ class ForceStep:
         if skip_memory is not None and problem != self.order[0]:
             skip_memory = self.skipper.invalidate(skip_memory)  # the fallback ran: the next primary step solves
         scale = 1.0
-        if w_restore is not None and self.restore_mode == "torque" and w_restore.any():
+        if w_restore is not None and self.restore_mode == "torque" and _count(w_restore):
             if G is None:
                 G = self.kinematics.G_at(R_WO)
             x, u, w_restore, scale = self.torque_restore(fp, x, u, G, H, w_restore)
         tau = u - u_g  # H x
-        clipped = bool((u < self._clip_lo_slack).any() or (u > self._clip_hi_slack).any())
+        clipped = bool(_count(u < self._clip_lo_slack) or _count(u > self._clip_hi_slack))
         np.minimum(np.maximum(u, self.clip_lo, out=u), self.clip_hi, out=u)  # u is ours: clipped in place
         primary = problem == self.order[0]
         if primary:

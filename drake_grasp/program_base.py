@@ -66,6 +66,7 @@ def add_friction_cone(prog, x_i, mu: float, cone: str, margin_var=None):
 
 _SOLVED = SolveInfo(True, "kSolutionFound", None, None)  # solve(details=False) after a success
 _NOT_CHECKED = (None, None)
+_count = np.count_nonzero
 _GUARDS = GuardPolicy()
 
 
@@ -150,9 +151,10 @@ class BuiltOnceProgram:
             tau = self._H @ x
             self._tau_of = (x, tau)  # solve() takes it when x is the answer
             u = tau if offset is None else tau + offset
-            if (u < lo).any() or (u > hi).any():
+            if _count(u < lo) or _count(u > hi):
                 return True
-        return self._normal_guard and x[2::3].min() < self.min_normal_force
+        # "some n_i < f_min": for a finite x the test min() < f_min was (count_nonzero: no numpy Python wrapper)
+        return self._normal_guard and bool(_count(x[2::3] < self.min_normal_force))
 
     def _set_guard_rows(self, on: bool):
         if self._torque is not None and self._limits is not None:
