@@ -432,7 +432,7 @@ class WholeHandGraspController(LeafSystem):
         present = contact_set.names
         lost = () if present == grasp_set.names else tuple(nm for nm in grasp_set.names if nm not in set(present))
         step_fn = self._plans.step_for(contact_set)
-        if skip_memory is None:
+        if skip_memory is None and step_fn.skipper is not None:
             skip_memory = step_fn.initial_skip_memory()
         reason = ""
         if e_p > self.lost_tolerance[0] or e_a > self.lost_tolerance[1]:

@@ -115,11 +115,15 @@ class BuiltOnceProgram:
         self._tau_of = _NOT_CHECKED  # (x, H x) of the last guard check in this solve
 
     def _add_torque_rows(self, variables):
-        """The torque-limit rows over ``variables`` (x or z); coefficients set by update/solve.
+        """The torque-limit rows over ``variables`` (x or z); coefficients set by update/solve. Called
+        last in a build (it also records whether the min-normal-force rows are a guard).
 
         Rows with both bounds infinite reach no solver: that is how a fast solve leaves them out.
         """
         self._torque = None
+        # The min-normal-force rows are a guard of a fast program (the subclasses' _build set
+        # _normal_bound before adding the torque rows, last).
+        self._normal_guard = self.fast and self._normal_bound is not None
         if self.torque_limits and self.q > 0:
             self._torque = self.prog.AddLinearConstraint(np.zeros((self.q, len(variables))), self._inf_q_lo,
                                                          self._inf_q_hi, variables)
@@ -136,10 +140,6 @@ class BuiltOnceProgram:
         """(lo, hi) of the torque rows on H x: the limits less the offset."""
         lo, hi, offset = self._limits
         return (lo, hi) if offset is None else (lo - offset, hi - offset)
-
-    @property
-    def _normal_guard(self) -> bool:
-        return self.fast and self._normal_bound is not None
 
     def _has_guards(self) -> bool:
         """Fast mode with guard rows to apply: torque limits (given to update) or min normal forces."""
