@@ -259,7 +259,8 @@ class ReducedForceProgram(BuiltOnceProgram):
         K[i3 + 1, i3] = 1.0
         K[i3 + 2, i3 + 1] = 1.0
         self._cone_map = K
-        self._mu_column = np.ascontiguousarray(self.mu_design[:, None])  # (n, 1)
+        self._cone_blocks_T = np.ascontiguousarray(
+            np.stack([K[3 * i : 3 * i + 3, 3 * i : 3 * i + 3].T for i in range(n)]))  # (n, 3, 3): K_i^T
         cones = [prog.AddLorentzConeConstraint(np.zeros((3, d)), np.zeros(3), self.z) for _ in range(n)]
         for i, c in enumerate(cones):
             c.evaluator().set_description(f"friction cone {i}")
@@ -302,11 +303,9 @@ class ReducedForceProgram(BuiltOnceProgram):
             self._A_tau[1:, 1:] = M
             self._b_tau[1:] = tau0
             self._tau_cone.evaluator().UpdateCoefficients(self._A_tau, self._b_tau)
-        # K V without the product: its rows are mu_i V[3i+2], V[3i], V[3i+1] (the same values)
-        Vr, AT = V.reshape(self.n, 3, -1), self._cone_AT
-        np.multiply(Vr[:, 2], self._mu_column, out=AT[:, :, 0])
-        AT[:, :, 1] = Vr[:, 0]
-        AT[:, :, 2] = Vr[:, 1]
+        # (K V)^T per cone, (V_i^T K_i^T) for the 3-row blocks V_i, as one stacked product (K_i has one
+        # non-zero per row, so the values are those of K V)
+        np.matmul(V.reshape(self.n, 3, -1).transpose(0, 2, 1), self._cone_blocks_T, out=self._cone_AT)
         np.matmul(self._cone_map, x0, out=self._cone_b)
         for update, A_i, b_i in self._cone_updates:
             update(A_i, b_i)
