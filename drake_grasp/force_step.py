@@ -324,14 +324,19 @@ class ForceStep:
         else what it breaks (torques beyond the limits are clipped and reported as such).
         ``cones_only``: the cones only (a robust step checks them on its predicted force)."""
         n = x[2::3]
-        scale = max(1.0, math.sqrt(w @ w), float(_sum(np.abs(n))))
-        tol = self.rel * scale
+        floor = max(1.0, math.sqrt(w @ w))
+        tol = None  # rel * max(floor, sum |n_i|), made when needed
         if fp.form != "z" and not cones_only:  # the z-form meets G x = -w by construction (x0 + V z, V in Ker G)
+            tol = self.rel * max(floor, float(_sum(np.abs(n))))
             eq = float(np.abs(G @ x + w).max())
             if eq > tol:
                 return f"equilibrium residual {eq:.3g} N > {tol:.3g} N"
         margin = fp.mu_design * n - np.hypot(x[0::3], x[1::3])
-        if _count(margin < -tol):  # then the smallest margin, as the check (a NaN margin passes it)
+        # Within rel * floor <= tol the cones pass whatever tol is (the common case: no sum needed);
+        # else the smallest margin against the tolerance, as the check (a NaN margin passes it).
+        if _count(margin < -self.rel * floor):
+            if tol is None:
+                tol = self.rel * max(floor, float(_sum(np.abs(n))))
             cone = float(margin.min())
             if cone < -tol:
                 return f"friction cone broken by {-cone:.3g} N > {tol:.3g} N"
