@@ -180,7 +180,7 @@ class LoopMemory:
         self.contact_set, self.grasp_set = contact_set, grasp_set
         self.skip_key, self.skip_memory = skip_key, skip_memory
         if skip_memory is not None:
-            skip_memory.setflags(write=False)
+            skip_memory.setflags(False)  # write=False
 
     def __deepcopy__(self, memo):
         return self

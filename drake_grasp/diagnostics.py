@@ -169,7 +169,7 @@ class GraspDiagnostics:
             object.__setattr__(self, "parts", MappingProxyType(self.parts))
         for value in _ARRAY_FIELDS(self):
             if isinstance(value, np.ndarray):
-                value.setflags(write=False)
+                value.setflags(False)  # write=False (positional: numpy parses a keyword at twice the cost)
 
     @property
     def friction_margin(self) -> float:
