@@ -28,11 +28,13 @@ desired pose; "contact_lost", "grasp_lost", "clipped", "held_last", "solver_erro
 (:class:`~drake_grasp.force_step.ResidualTolerance`).
 
 State: everything the loop remembers lives in the system's Context: the held
-actuation, a small memory vector (steps run, failures in a row, fallback steps left,
-rebuilds, guard-row holds of each program) and the regulator's memory (desired pose,
-integrators) as discrete state; the contact set, the grasp's contact set and the last
-step's :class:`~drake_grasp.diagnostics.GraspDiagnostics` as abstract state. One
-periodic unrestricted update (and the same update at initialization) writes them.
+actuation (one discrete group, the ``actuation`` port's) and one memory vector (steps run,
+failures in a row, fallback steps left, rebuilds, guard-row holds of each program, then the
+regulator's memory: desired pose, integrators) as discrete state; the last step's
+:class:`~drake_grasp.diagnostics.GraspDiagnostics` and one
+:class:`~drake_grasp.controller_setup.LoopMemory` (the contact set, the grasp's contact set,
+the skipper's memory) as abstract state. One periodic unrestricted update (and the same
+update at initialization) writes them.
 The Python objects the update uses (the programs, plant contexts, the per-set cache)
 are scratch or memos: each step sets every coefficient and plant value it reads, so
 two Contexts of one controller never see each other's memory.
