@@ -171,7 +171,8 @@ class LoopMemory:
     """The controller's abstract loop memory in its Context (one abstract state entry, written only
     when it changes; immutable, so a copy is itself): the contact set the steps are on, the grasp's
     contact set (the reference of "contact_lost": the nominal set, or the set the first tracking
-    step finds) and the skipper's memory (a read-only flat vector, or None) with the key of the
+    step finds: a contact found near but not touching at the start was never there) and the
+    skipper's memory (a read-only flat vector, or None) with the key of the
     contact set it belongs to (``skip_key``)."""
 
     __slots__ = ("contact_set", "grasp_set", "skip_key", "skip_memory")
