@@ -51,6 +51,14 @@ __all__ = ["DEFAULT_SOLVER_OPTIONS", "ControlPlan", "ForceStep", "ResidualTolera
 # programs put them on top of the fast preset.
 DEFAULT_SOLVER_OPTIONS = {"clarabel": solver_preset("clarabel", "controller")}
 
+# The per-step reductions on a few entries: ndarray.sum() and .any() go through numpy's Python
+# wrappers (~0.3-0.5 us each); add.reduce is the same sum, count_nonzero the same "any".
+_sum, _count = np.add.reduce, np.count_nonzero
+# Read-only constants the steps' diagnostics share (each step's own arrays are made read-only there).
+_ZEROS6, _EMPTY = np.zeros(6), np.zeros(0)
+_ZEROS6.setflags(write=False)
+_EMPTY.setflags(write=False)
+
 
 @dataclass(frozen=True)
 class ResidualTolerance:
@@ -258,7 +266,8 @@ class ForceStep:
     skip_memory)``: the plant state ``[q; v]``, the external wrench (None: the weight), the
     restoring wrench the hand is to add (6,) (None: none), the loop memory read from the Context
     (fallback steps left, guard-row holds per program, the plan's
-    :class:`~drake_grasp.skipping.SolveSkipper` memory or None) and the last command. It returns
+    :class:`~drake_grasp.skipping.SolveSkipper` memory or None) and the last command (or a
+    callable returning it, called only when the step holds it). It returns
     the command (finite, clipped), the diagnostics' fields and the memory to write back. The
     programs get ``w_design = w - w_restore``.
 
@@ -279,6 +288,8 @@ class ForceStep:
         self.clip_lo = np.where(np.isfinite(s.tau_min), s.tau_min, -1e6)
         self.clip_hi = np.where(np.isfinite(s.tau_max), s.tau_max, 1e6)
         self.tau_slack = s.residuals.rel * np.maximum(1.0, np.maximum(np.abs(self.clip_lo), np.abs(self.clip_hi)))
+        # "clipped": the command beyond these (the limits widened by the slack)
+        self._clip_lo_slack, self._clip_hi_slack = self.clip_lo - self.tau_slack, self.clip_hi + self.tau_slack
         self.rel = s.residuals.rel
         self.restore_mode = s.restore_mode
         self.restore_mu_safety = s.restore_mu_safety
@@ -298,8 +309,9 @@ class ForceStep:
         self.weight_A, self.weight_c = weight_wrench_map(body.CalcCenterOfMassInBodyFrame(self.context), f_W)
 
     def hold(self, u_prev) -> np.ndarray:
-        """The last command, finite and clipped."""
-        u = np.asarray(u_prev, dtype=float)
+        """The last command (nu,) (or a callable returning it: the controller reads it only to
+        hold it), finite and clipped."""
+        u = np.asarray(u_prev() if callable(u_prev) else u_prev, dtype=float)
         return np.clip(np.where(np.isfinite(u), u, 0.0), self.clip_lo, self.clip_hi)
 
     def failed(self, status: str, message: str) -> dict:
@@ -312,16 +324,22 @@ class ForceStep:
         else what it breaks (torques beyond the limits are clipped and reported as such).
         ``cones_only``: the cones only (a robust step checks them on its predicted force)."""
         n = x[2::3]
-        scale = max(1.0, math.sqrt(w @ w), float(np.abs(n).sum()))
-        tol = self.rel * scale
+        floor = max(1.0, math.sqrt(w @ w))
+        tol = None  # rel * max(floor, sum |n_i|), made when needed
         if fp.form != "z" and not cones_only:  # the z-form meets G x = -w by construction (x0 + V z, V in Ker G)
+            tol = self.rel * max(floor, float(_sum(np.abs(n))))
             eq = float(np.abs(G @ x + w).max())
             if eq > tol:
                 return f"equilibrium residual {eq:.3g} N > {tol:.3g} N"
-        t1, t2 = x[0::3], x[1::3]
-        cone = float((fp.mu_design * n - np.sqrt(t1 * t1 + t2 * t2)).min())
-        if cone < -tol:
-            return f"friction cone broken by {-cone:.3g} N > {tol:.3g} N"
+        margin = fp.mu_design * n - np.hypot(x[0::3], x[1::3])
+        # Within rel * floor <= tol the cones pass whatever tol is (the common case: no sum needed);
+        # else the smallest margin against the tolerance, as the check (a NaN margin passes it).
+        if _count(margin < -self.rel * floor):
+            if tol is None:
+                tol = self.rel * max(floor, float(_sum(np.abs(n))))
+            cone = float(margin.min())
+            if cone < -tol:
+                return f"friction cone broken by {-cone:.3g} N > {tol:.3g} N"
         return None
 
     def release(self, x_state, w, message: str, status: str):
@@ -345,7 +363,7 @@ class ForceStep:
         R_WO = plant.EvalBodyPoseInWorld(ctx, self.object_body).GetAsMatrix34()[:, :3]  # one call, not three
         if w is None:
             w = self.weight_A @ R_WO.ravel() + self.weight_c  # = weight_wrench(R_WO, p_BoBcm_B, f_W)
-        if not math.isfinite(w.sum()):
+        if not math.isfinite(_sum(w)):
             return self.hold(u_prev), self.failed(STATUS_INVALID, "external_wrench has non-finite entries"), skips, \
                 holds, skip_memory
         w_ext = w
@@ -408,7 +426,7 @@ class ForceStep:
             holds[k] = fp.rows_hold
             solve_time += time.perf_counter() - t_solve  # update + solve
             raised = raised or status.startswith("SolverException")
-            if success and math.isfinite(x.sum()):
+            if success and math.isfinite(_sum(x)):
                 u = tau + u_g
                 if bad == "":
                     bad = self.residual_error(fp, x, G, w) if x_pred is None or k != 0 else \
@@ -428,14 +446,13 @@ class ForceStep:
         if skip_memory is not None and problem != self.order[0]:
             skip_memory = self.skipper.invalidate(skip_memory)  # the fallback ran: the next primary step solves
         scale = 1.0
-        if w_restore is not None and self.restore_mode == "torque" and w_restore.any():
+        if w_restore is not None and self.restore_mode == "torque" and _count(w_restore):
             if G is None:
                 G = self.kinematics.G_at(R_WO)
             x, u, w_restore, scale = self.torque_restore(fp, x, u, G, H, w_restore)
         tau = u - u_g  # H x
-        lo, hi = self.clip_lo, self.clip_hi
-        clipped = bool((u < lo - self.tau_slack).any() or (u > hi + self.tau_slack).any())
-        np.minimum(np.maximum(u, lo, out=u), hi, out=u)  # u is ours: clipped in place
+        clipped = bool(_count(u < self._clip_lo_slack) or _count(u > self._clip_hi_slack))
+        np.minimum(np.maximum(u, self.clip_lo, out=u), self.clip_hi, out=u)  # u is ours: clipped in place
         primary = problem == self.order[0]
         if primary:
             skips = 0
@@ -445,13 +462,15 @@ class ForceStep:
             skips = self.fallback_hold_steps
         cost = fp.cost_at(x) if problem == 5 else math.sqrt(tau @ tau)  # ||H x|| for 4 and 6
         parts = LazyParts(self.bases, G if G is not None else partial(self.kinematics.G_at, R_WO), H, x)
-        return u, dict(
+        fields = dict(
             status=STATUS_OK if primary else STATUS_FALLBACK, problem=problem, success=True, cost=cost, x=x,
             parts=parts, mu_design=fp.mu_design, tau_gravity=u_g, w_ext=w_ext, w_design=w, clipped=clipped,
-            solver_status="; ".join(statuses), kinematics_time=t1 - t0, subspace_time=t2 - t1,
-            solve_time=solve_time, w_restore=np.zeros(6) if w_restore is None else w_restore, restore_scale=scale,
-            x_pred=x_pred if x_pred is not None and primary else np.zeros(0),
-            **_skip_fields(skip_stats)), skips, holds, skip_memory
+            solver_status="; ".join(statuses), kinematics_time=t1 - t0,
+            subspace_time=t2 - t1, solve_time=solve_time, w_restore=_ZEROS6 if w_restore is None else w_restore,
+            restore_scale=scale, x_pred=x_pred if x_pred is not None and primary else _EMPTY)
+        if skip_stats is not None:
+            fields.update(_skip_fields(skip_stats))
+        return u, fields, skips, holds, skip_memory
 
     def _robust(self, H, V_AI, x0, w, u_g):
         """The robust Problem 6 of this step: (x, tau, success, status, x_pred); an exception is a failed solve."""

@@ -65,6 +65,8 @@ def add_friction_cone(prog, x_i, mu: float, cone: str, margin_var=None):
 
 
 _SOLVED = SolveInfo(True, "kSolutionFound", None, None)  # solve(details=False) after a success
+_NOT_CHECKED = (None, None)
+_count = np.count_nonzero
 _GUARDS = GuardPolicy()
 
 
@@ -110,13 +112,18 @@ class BuiltOnceProgram:
         self._inf_q_lo, self._inf_q_hi = np.full(self.q, -np.inf), np.full(self.q, np.inf)
         self._inf_n, self._minus_inf_n = np.full(self.n, np.inf), np.full(self.n, -np.inf)
         self._H = None
+        self._tau_of = _NOT_CHECKED  # (x, H x) of the last guard check in this solve
 
     def _add_torque_rows(self, variables):
-        """The torque-limit rows over ``variables`` (x or z); coefficients set by update/solve.
+        """The torque-limit rows over ``variables`` (x or z); coefficients set by update/solve. Called
+        last in a build (it also records whether the min-normal-force rows are a guard).
 
         Rows with both bounds infinite reach no solver: that is how a fast solve leaves them out.
         """
         self._torque = None
+        # The min-normal-force rows are a guard of a fast program (the subclasses' _build set
+        # _normal_bound before adding the torque rows, last).
+        self._normal_guard = self.fast and self._normal_bound is not None
         if self.torque_limits and self.q > 0:
             self._torque = self.prog.AddLinearConstraint(np.zeros((self.q, len(variables))), self._inf_q_lo,
                                                          self._inf_q_hi, variables)
@@ -134,10 +141,6 @@ class BuiltOnceProgram:
         lo, hi, offset = self._limits
         return (lo, hi) if offset is None else (lo - offset, hi - offset)
 
-    @property
-    def _normal_guard(self) -> bool:
-        return self.fast and self._normal_bound is not None
-
     def _has_guards(self) -> bool:
         """Fast mode with guard rows to apply: torque limits (given to update) or min normal forces."""
         return self.fast and ((self._torque is not None and self._limits is not None) or self._normal_guard)
@@ -146,10 +149,12 @@ class BuiltOnceProgram:
         if self._torque is not None and self._limits is not None:
             lo, hi, offset = self._limits
             tau = self._H @ x
+            self._tau_of = (x, tau)  # solve() takes it when x is the answer
             u = tau if offset is None else tau + offset
-            if (u < lo).any() or (u > hi).any():
+            if _count(u < lo) or _count(u > hi):
                 return True
-        return self._normal_guard and x[2::3].min() < self.min_normal_force
+        # "some n_i < f_min": for a finite x the test min() < f_min was (count_nonzero: no numpy Python wrapper)
+        return self._normal_guard and bool(_count(x[2::3] < self.min_normal_force))
 
     def _set_guard_rows(self, on: bool):
         if self._torque is not None and self._limits is not None:
@@ -216,7 +221,9 @@ class BuiltOnceProgram:
         if x is None:
             x, self.tau = np.full(3 * self.n, np.nan), np.full(self.q, np.nan)
         else:
-            self.tau = self._H @ x
+            checked, tau = self._tau_of
+            self.tau = tau if checked is x else self._H @ x
+        self._tau_of = _NOT_CHECKED
         return x, info.success, info, time.perf_counter() - t0
 
 

@@ -259,11 +259,15 @@ class ReducedForceProgram(BuiltOnceProgram):
         K[i3 + 1, i3] = 1.0
         K[i3 + 2, i3 + 1] = 1.0
         self._cone_map = K
+        self._cone_blocks_T = np.ascontiguousarray(
+            np.stack([K[3 * i : 3 * i + 3, 3 * i : 3 * i + 3].T for i in range(n)]))  # (n, 3, 3): K_i^T
         cones = [prog.AddLorentzConeConstraint(np.zeros((3, d)), np.zeros(3), self.z) for _ in range(n)]
         for i, c in enumerate(cones):
             c.evaluator().set_description(f"friction cone {i}")
-        self._cone_A, self._cone_b = np.zeros((3 * n, d)), np.zeros(3 * n)
-        self._cone_updates = [(c.evaluator().UpdateCoefficients, self._cone_A[3 * i : 3 * i + 3],
+        # K V is written as (n, d, 3): cone i's (3, d) block is then _cone_AT[i].T, column-major,
+        # which the binding takes without a transposing copy (~0.3 us less per cone).
+        self._cone_AT, self._cone_b = np.zeros((n, d, 3)), np.zeros(3 * n)
+        self._cone_updates = [(c.evaluator().UpdateCoefficients, self._cone_AT[i].T,
                                self._cone_b[3 * i : 3 * i + 3]) for i, c in enumerate(cones)]
         self._normal_bound = None
         if self.min_normal_force > 0.0:  # the cones already give n >= 0
@@ -291,14 +295,17 @@ class ReducedForceProgram(BuiltOnceProgram):
         M = H @ V  # tau = H x0 + M z
         tau0 = H @ x0
         if self._squared:
-            MT = M.T
-            # ||M z + tau0||^2 less its constant (the same minimizer): Q = 2 M^T M, b = 2 M^T tau0.
-            self._quad_update(2.0 * (MT @ M), 2.0 * (MT @ tau0), 0.0, True)
+            # ||M z + tau0||^2 less its constant (the same minimizer): Q = 2 M^T M, b = 2 M^T tau0
+            # (the factor on M^T first: scaling by 2 is exact, so the same values, one product less).
+            MT2 = 2.0 * M.T
+            self._quad_update(MT2 @ M, MT2 @ tau0, 0.0, True)
         else:
             self._A_tau[1:, 1:] = M
             self._b_tau[1:] = tau0
             self._tau_cone.evaluator().UpdateCoefficients(self._A_tau, self._b_tau)
-        np.matmul(self._cone_map, V, out=self._cone_A)
+        # (K V)^T per cone, (V_i^T K_i^T) for the 3-row blocks V_i, as one stacked product (K_i has one
+        # non-zero per row, so the values are those of K V)
+        np.matmul(V.reshape(self.n, 3, -1).transpose(0, 2, 1), self._cone_blocks_T, out=self._cone_AT)
         np.matmul(self._cone_map, x0, out=self._cone_b)
         for update, A_i, b_i in self._cone_updates:
             update(A_i, b_i)
