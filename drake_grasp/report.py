@@ -30,6 +30,7 @@ from drake_grasp.analysis import (
     force_closure,
     mu_threshold,
     optimize_forces,
+    squeeze_limit,
 )
 from drake_grasp.comparison import SolverComparison, solver_comparison
 from drake_grasp.errors import SolverUnavailableError
@@ -363,7 +364,9 @@ class GraspAnalysis(_Sections):
         grasp, w_ext, subspaces: the inputs and the decomposition.
         solutions: ``{6: ForceSolution, 5: ForceSolution}`` against ``w_ext``.
         sections: JSON-friendly "name", "num_contacts", "num_actuators", "contact_names", "w_ext", "mu",
-            "subspaces", "closure", "problems".
+            "subspaces", "closure", "problems", "squeeze_limit_N" (the largest min normal force [N]
+            Problems 6 and 5 admit under the torque limits, :func:`~drake_grasp.analysis.squeeze_limit`;
+            None without torque limits, or for a problem infeasible without one).
     """
 
     grasp: GraspModel
@@ -392,9 +395,13 @@ def analyze_grasp(grasp: GraspModel, w_ext, *, weights=(1.0, 10.0), name: str = 
     w = grasp.check_wrench(w_ext)
     sub = decompose(grasp)
     sols = {p: optimize_forces(grasp, w, problem=p, weights=weights, subspaces=sub) for p in (6, 5)}
+    # The squeeze headroom: the largest min normal force each problem admits under the torque limits.
+    squeeze = {str(p): squeeze_limit(grasp, w, p, weights=weights, subspaces=sub) if sols[p].success else None
+               for p in (6, 5)} if grasp.has_torque_limits else None
     sections = {"name": name, "num_contacts": grasp.num_contacts, "num_actuators": grasp.num_actuators,
                 "contact_names": list(grasp.contact_names), "w_ext": w, "mu": grasp.mu,
                 "subspaces": _subspace_section(grasp, sub),
                 "closure": _closure_section(grasp, w, sub, _noop, thresholds=False),
-                "problems": {str(p): solution_summary(s, sub) for p, s in sols.items()}}
+                "problems": {str(p): solution_summary(s, sub) for p, s in sols.items()},
+                "squeeze_limit_N": squeeze}
     return GraspAnalysis(grasp=grasp, w_ext=w, subspaces=sub, solutions=sols, sections=to_jsonable(sections))

@@ -275,6 +275,11 @@ def format_analysis(a) -> str:
                          f"tau = [" + ", ".join(f"{t:+.3f}" for t in r["tau"]) + "]")
         else:
             lines.append(f"  Problem {p}: {_missing(r['status'])} ({r['status']})")
+    squeeze = a.get("squeeze_limit_N")
+    if squeeze:
+        lines.append("  largest squeeze under the torque limits (min normal force still feasible): "
+                     + ", ".join(f"Problem {p} {_fmt(squeeze[p], '.3g')} N" for p in ("6", "5") if squeeze.get(p))
+                     + ' (the controller\'s min_normal_force="auto" takes 80 % of it with its mu safety)')
     return "\n".join(lines)
 
 

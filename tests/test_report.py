@@ -175,3 +175,18 @@ def test_verdict_of_a_run_shorter_than_the_onset():
     v = rp.simulation_verdict(_log(np.ones((5, 1)), np.ones((5, 1)), np.zeros((5, 3))))
     assert np.isnan(v.max_cone_ratio_after) and v.cone_ratio_after == {} and v.over_design == ()
     assert v.to_dict()["max_cone_ratio_after"] is None
+
+
+def test_analyze_grasp_reports_the_squeeze_headroom():
+    """With torque limits, the largest min normal force Problems 6 and 5 admit (squeeze_limit); None without."""
+    from drake_grasp import squeeze_limit
+    from drake_grasp.text import format_analysis
+
+    grasp, w = paper_example(1.0)
+    a = rp.analyze_grasp(grasp.with_limits(-0.5 * np.ones(8), 0.5 * np.ones(8)), w, name="paper")
+    f6, f5 = a["squeeze_limit_N"]["6"], a["squeeze_limit_N"]["5"]
+    assert 0 < f6 <= f5 < np.inf  # Problem 5 may lean on passive forces too: never less room
+    assert f6 == pytest.approx(squeeze_limit(a.grasp, w, 6), rel=2e-3)
+    assert "largest squeeze under the torque limits" in format_analysis(a)
+    unlimited = rp.analyze_grasp(grasp.with_limits(np.full(8, -np.inf), np.full(8, np.inf)), w)
+    assert unlimited["squeeze_limit_N"] is None and "largest squeeze" not in format_analysis(unlimited)
