@@ -114,7 +114,7 @@ class WholeHandGraspController(LeafSystem):
             (:func:`~drake_grasp.analysis.squeeze_limit`; kept in ``squeeze_limit``). A larger
             squeeze keeps the contacts pressed against pushes the controller does not know
             of, at the price of larger torques and less torque left for known pushes
-            (``benchmarks/holding.py``; README "Holding").
+            (``benchmarks/holding.py``; the README's holding table).
         solver: "clarabel", "scs" or "csdp".
         solver_options: options for SetOption; default :data:`DEFAULT_SOLVER_OPTIONS` for the solver.
         contacts: the contacts to control: a GraspModel from
