@@ -410,6 +410,30 @@ for known, lg in runs.items():
 ax.axvline(push["start"], color="m", ls=":")
 ax.set_xlabel("time [s]"); ax.set_ylabel("object drift [mm]"); ax.legend(); ax.grid(alpha=0.3);""",
     """fg.plot_simulation(runs[True]);""",
+    """md:## Pushes the controller does not know of: the squeeze
+
+A step push unknown to the controller opens a contact as soon as the object moves farther than that contact is
+pressed in, within a control period, before the pose regulation can act. The default squeeze
+(`min_normal_force=0.5` N, the paper's least-torque design) presses the paper hand's contacts in a few micrometres;
+`min_normal_force="auto"` squeezes at 80 % of the largest normal force Problem 6 admits under the torque limits
+(`squeeze_limit`). Here an unknown 20 N push upward, which lifts the sphere off the passive palm: lost with the light
+squeeze, held with all contacts with the strong one (the README's holding table has the whole grid, and what the
+strong squeeze costs on long holds).""",
+    """up = {"profile": "step", "force": [0.0, 0.0, 20.0], "start": 0.1 if TEST_MODE else 0.5}
+squeezes = {}
+print(f"{'min_normal_force':<18} {'verdict':<8} {'max drift [mm]':>15} {'min contacts':>13} {'statuses'}")
+for f_min in (0.5, "auto"):
+    lg = squeezes[f_min] = simulate(scene="paper_hand", duration=duration, disturbance=up, known_disturbance=False,
+                                    controller={"min_normal_force": f_min})
+    s, v = lg.summary(), rp.simulation_verdict(lg)
+    print(f"{f_min!s:<18} {v.verdict:<8} {1e3 * s['max_drift_m']:15.4f} {s['min_contacts']:13d} {s['status_counts']}")
+fig, axes = plt.subplots(1, 2, figsize=(10, 3.2))
+for f_min, lg in squeezes.items():
+    axes[0].semilogy(lg.times, np.maximum(1e3 * lg.drift, 1e-4), label=f"min_normal_force={f_min!s}")
+    axes[1].plot(lg.times, lg.num_contacts, label=f"min_normal_force={f_min!s}")
+for ax, label in zip(axes, ("object drift [mm]", "contacts pushing")):
+    ax.axvline(up["start"], color="m", ls=":"); ax.set_xlabel("time [s]"); ax.set_ylabel(label); ax.grid(alpha=0.3)
+axes[0].legend();""",
     """md:## A 3D replay
 
 `simulate(..., record=path)` records the run in Meshcat (a local server, no network) and writes a self-contained page:
