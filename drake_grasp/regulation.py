@@ -214,6 +214,7 @@ class ObjectImpedance:
 
 
 _HALVINGS = 2.0 ** -np.arange(8)  # the scales a = 1, 1/2, ..., 1/128 tried by restore_by_torque
+_HALVINGS_COL = _HALVINGS[:, None]
 _GELSD_WORK: dict = {}  # (rows, cols) -> dgelsd's work sizes
 
 
@@ -262,19 +263,18 @@ def restore_by_torque(x, u, G, H, w_restore, mu, lo, hi):
         y = _least_squares(A, w_restore, 1e-6)
     x_r = HT @ y
     du = H @ x_r
-    # a = 1 first (one candidate); else the other seven at once, the same products and sums as one
-    # at a time, so the one chosen is the one a halving loop would choose.
-    xa = x + x_r
-    ua = u + du
-    if (mu * xa[2::3] >= np.hypot(xa[0::3], xa[1::3])).all() and (ua <= hi).all() and (ua >= lo).all():
-        return xa, ua, G @ x_r, 1.0
-    h = _HALVINGS[1:, None]
-    xa = x + h * x_r
-    ua = u + h * du
+    # The eight scales a = 1, 1/2, ..., 1/128 at once (most steps need a < 1: one vectorized check
+    # of all eight costs less than a = 1 alone and then the other seven): the same products and
+    # sums as one at a time (1.0 * v == v exactly), so the first that fits is the one a halving
+    # loop would choose.
+    xa = x + _HALVINGS_COL * x_r
+    ua = u + _HALVINGS_COL * du
     fits = np.logical_and.reduce(mu * xa[:, 2::3] >= np.hypot(xa[:, 0::3], xa[:, 1::3]), axis=1)
     fits &= np.logical_and.reduce((ua <= hi) & (ua >= lo), axis=1)
     k = int(fits.argmax())
     if not fits[k]:  # none fits
         return x, u, np.zeros(6), 0.0
-    a = float(h[k, 0])
+    if k == 0:
+        return xa[0], ua[0], G @ x_r, 1.0
+    a = float(_HALVINGS[k])
     return xa[k], ua[k], a * (G @ x_r), a
