@@ -141,7 +141,6 @@ class ContactKinematics:
             row += 3 * len(members)
         m = len(order)
         self._J = np.zeros((3 * m, nv))  # v_W of the hand points at the contacts, in O, stacked
-        self._EJ = np.zeros((self._nu, 3 * m))  # work buffer of E (J ∘ mask)^T
         # 1 where velocity j moves the contact's own body (the path mask), 0 for the columns of
         # joints between it and the chain's leaf.
         self._mask = np.repeat(np.array([path[contacts[i].body_index] for i in order], dtype=float), 3, axis=0)
@@ -213,7 +212,7 @@ class ContactKinematics:
             # there, expressed in O.
             J[rows] = jacobian(plant_context, _KV, frame, points(plant_context, frame_O, p_OC, frame), world, frame_O)
         np.multiply(J, self._mask, out=J)
-        return np.matmul(np.matmul(self._BT, J.T, out=self._EJ), self._RT)  # (E J^T) R^T into a work buffer
+        return np.matmul(self._BT @ J.T, self._RT)
 
     def grasp(self, plant_context) -> GraspModel:
         """A validated :class:`GraspModel` at ``plant_context`` (slower than :meth:`update`)."""
