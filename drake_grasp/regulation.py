@@ -255,10 +255,11 @@ def restore_by_torque(x, u, G, H, w_restore, mu, lo, hi):
     """
     HT = H.T
     A = G @ HT  # (6, q): the wrench finger torques make
-    L, info = lapack.dpotrf(A @ A.T, lower=1, clean=1)
+    # (f2py's wrappers parse positional arguments faster: dpotrf(a, lower, clean), dpotrs(c, b, lower))
+    L, info = lapack.dpotrf(A @ A.T, 1, 1)
     d = L.diagonal().tolist()
     if info == 0 and not min(d) <= 1e-6 * max(d):
-        y = A.T @ lapack.dpotrs(L, w_restore, lower=1)[0]
+        y = A.T @ lapack.dpotrs(L, w_restore, 1)[0]
     else:  # some wrench directions no torque makes: least squares
         y = _least_squares(A, w_restore, 1e-6)
     x_r = HT @ y
