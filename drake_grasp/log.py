@@ -183,6 +183,7 @@ class SimulationLog:
         x_pred (N, 3n) or None: the compliance model's forces (``simulate(predict_forces=True)``).
         solve_skipped (N,) bool or None: the step kept the previous optimum (the controller's
             ``solve_skipping``); ``summary()["solve_skipped_fraction"]``.
+        min_normal_force: the controller's squeeze [N] (``"auto"`` resolved), or None.
     """
 
     times: np.ndarray
@@ -229,6 +230,7 @@ class SimulationLog:
     html: str | None = None
     x_pred: np.ndarray | None = None
     solve_skipped: np.ndarray | None = None
+    min_normal_force: float | None = None
 
     @classmethod
     def from_rows(cls, rows, **meta) -> SimulationLog:
@@ -313,6 +315,7 @@ class SimulationLog:
             "max_cone_ratio_per_contact": dict(zip(self.contact_names, np.max(cone, axis=0).tolist(), strict=True)),
             "mu": float(np.min(self.mu)),
             "mu_design": float(np.min(self.mu_design)),
+            "min_normal_force": self.min_normal_force,
             "max_abs_tau": float(np.max(np.abs(self.tau))),
             "tau_limit": float(np.min(self.tau_limit)),
             "all_finite": finite,

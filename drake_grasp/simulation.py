@@ -327,6 +327,7 @@ def simulate(scene: str | os.PathLike = "paper_hand", duration: float = 2.0, dis
         problem_order=tuple(ctrl.problem_order),
         closure_margin=None if ctrl.closure is None else float(ctrl.closure.margin),
         html=html,
+        min_normal_force=float(ctrl.min_normal_force),
     )
     if predict_forces:
         log.x_pred = _predicted_forces(gs, ctrl, log)

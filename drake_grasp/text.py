@@ -48,6 +48,7 @@ _SIM_KEYS = (
     ("min_contacts", "min contacts (pushing)", "d"),
     ("max_cone_ratio", "max |f_t|/f_n incl. onset transient", ".3f"),
     ("mu_design", "design mu (mu / safety)", ".3g"),
+    ("min_normal_force", "squeeze (min normal force) [N]", ".3g"),
     ("max_abs_tau", "max |tau| [N*m]", ".3g"),
     ("tau_limit", "torque limit [N*m]", ".3g"),
     ("all_finite", "all finite", ""),

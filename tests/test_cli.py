@@ -406,5 +406,6 @@ def test_simulate_auto_squeeze_holds_the_unknown_push_the_default_loses(capsys):
                  "--unknown-disturbance", "--min-normal-force", "auto", "--json"])
     data = json.loads(capsys.readouterr().out)
     assert code == 0 and data["verdict"]["verdict"] == "held"
+    assert data["summary"]["min_normal_force"] > 4 * 0.5  # "auto" resolved, far above the default
     assert main(["simulate", "--min-normal-force", "-1"]) == 2
     assert "expected 'auto' or a force >= 0" in capsys.readouterr().err
