@@ -57,17 +57,11 @@ from pydrake.systems.framework import EventStatus, LeafSystem
 
 import drake_grasp.controller_setup as setup
 from drake_grasp._bases import FixedDimensionBases
-from drake_grasp.contact_plans import ContactPlans
+from drake_grasp.contact_plans import ContactPlans, make_plan
 from drake_grasp.couplings import actuation_map
 from drake_grasp.diagnostics import STATUS_GRASP_LOST, STATUS_INVALID, GraspDiagnostics, status_of
 from drake_grasp.errors import GraspInputError, ModelError
-from drake_grasp.force_step import (
-    DEFAULT_SOLVER_OPTIONS,
-    ForceStep,
-    ResidualTolerance,
-    StepSettings,
-    make_plan,
-)
+from drake_grasp.force_step import DEFAULT_SOLVER_OPTIONS, ForceStep, ResidualTolerance, StepSettings
 from drake_grasp.regulation import REGULATOR_STATE_SIZE
 from drake_grasp.scene import resolve_body
 from drake_grasp.tracking import ContactSet, ContactTracker

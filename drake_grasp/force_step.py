@@ -1,11 +1,8 @@
-"""The controller's per-step computation: :class:`ForceStep` over a :class:`ControlPlan`.
+"""The controller's per-step computation: :class:`ForceStep` over a
+:class:`~drake_grasp.contact_plans.ControlPlan` (everything built once for one contact set,
+:func:`~drake_grasp.contact_plans.make_plan`).
 
-A :class:`ControlPlan` is everything built once for one contact set: the per-step kinematics
-(:class:`~drake_grasp.kinematics.ContactKinematics`), the fixed-dimension bases and the
-built-once programs (Problem 6 and its Problem 5 fallback, or one named problem). The
-controller builds one for its nominal contacts and, when contact tracking changes the set, one
-for the new set (:func:`make_plan`; only then, so the per-step path builds no program). A
-:class:`ForceStep` runs one step of a plan: plant state, external wrench, the regulator's
+A :class:`ForceStep` runs one step of a plan: plant state, external wrench, the regulator's
 restoring wrench and the loop memory in; command, diagnostics fields and memory out. It keeps
 nothing between steps (its plant context and programs are scratch, fully set every step).
 
@@ -19,13 +16,11 @@ import math
 import time
 from dataclasses import dataclass
 from functools import partial
+from typing import TYPE_CHECKING
 
 import numpy as np
 from pydrake.multibody.plant import MultibodyPlant
 
-from drake_grasp._bases import FixedDimensionBases, ObjectFrameBasis
-from drake_grasp.analysis import active_force_closure, force_closure
-from drake_grasp.contacts import grasp_from_plant
 from drake_grasp.diagnostics import (
     STATUS_FALLBACK,
     STATUS_HOLD,
@@ -34,18 +29,14 @@ from drake_grasp.diagnostics import (
     STATUS_SOLVER_ERROR,
     LazyParts,
 )
-from drake_grasp.errors import GraspInputError, ModelError
-from drake_grasp.grasp import GraspModel, weight_wrench_map
-from drake_grasp.kinematics import ContactKinematics
-from drake_grasp.programs import ForceProgram, ReducedForceProgram
+from drake_grasp.grasp import weight_wrench_map
 from drake_grasp.regulation import restore_by_torque
-from drake_grasp.robust import RobustStep
-from drake_grasp.skipping import SolveSkipper
 from drake_grasp.solvers import solver_preset
-from drake_grasp.subspaces import decompose
 
-__all__ = ["DEFAULT_SOLVER_OPTIONS", "ControlPlan", "ForceStep", "ResidualTolerance", "StepSettings",
-           "make_plan"]
+if TYPE_CHECKING:
+    from drake_grasp.contact_plans import ControlPlan
+
+__all__ = ["DEFAULT_SOLVER_OPTIONS", "ForceStep", "ResidualTolerance", "StepSettings"]
 
 # The controller's solver settings (solvers.solver_preset(name, "controller")); with fast=True the
 # programs put them on top of the fast preset.
@@ -72,156 +63,6 @@ class ResidualTolerance:
     """
 
     rel: float = 1e-4
-
-
-@dataclass(frozen=True)
-class ControlPlan:
-    """What a controller builds once for one contact set (see the module docstring).
-
-    Attributes:
-        contacts: the contacts (tuple of :class:`~drake_grasp.contacts.Contact`), in the order of x.
-        grasp: the GraspModel at the configuration the plan was built in.
-        kinematics, subspaces, bases, frame_basis: per-step G and H, and the bases.
-        programs: {problem: program}; problem_order: (primary,) or (primary, fallback).
-        closure: the active-closure test of ``problem="auto"`` (or None).
-        force_closed: the contact set is in force closure with the true mu (Proposition 1).
-        solver_options: the options the programs got.
-        active_wrench_map: (6, 6) ``A_O = G_O P_AO G_O^+`` in the object frame: the part of a
-            wrench the hand produces with ACTIVE object forces (U_AO), along the oblique split
-            ``w = G x_AO + G x_PO``. The regulator's restoring wrench goes through it: a passive
-            direction (U_PO, e.g. the palm pushing the object up) cannot be commanded, and asking
-            for it would only wind up the integrator and push Problem 6 out of its cones.
-        skipper: the :class:`~drake_grasp.skipping.SolveSkipper` of the primary Problem 6 (the
-            controller's ``solve_skipping``), or None: solve every step.
-        robust: the :class:`~drake_grasp.robust.RobustStep` that replaces the primary Problem 6
-            (the controller's ``robust``: cones on the predicted total force), or None.
-    """
-
-    contacts: tuple
-    grasp: GraspModel
-    kinematics: ContactKinematics
-    subspaces: object
-    bases: FixedDimensionBases
-    frame_basis: ObjectFrameBasis | None
-    programs: dict
-    problem_order: tuple
-    closure: object
-    force_closed: bool
-    solver_options: dict
-    active_wrench_map: np.ndarray
-    skipper: SolveSkipper | None = None
-    robust: RobustStep | None = None
-
-    @property
-    def contact_names(self) -> tuple:
-        return tuple(c.name for c in self.contacts)
-
-    @property
-    def build_count(self) -> int:
-        return sum(fp.build_count for fp in self.programs.values())
-
-
-def make_plan(plant: MultibodyPlant, plant_context, object_body, contacts, *, actuation, problem, solver,
-              solver_options, weights, mu_safety, min_normal_force, fast, torque_limited, mu=None,
-              grasp: GraspModel | None = None, skipping: dict | None = None, robust: dict | None = None,
-              scene_graph=None, strict: bool = True) -> ControlPlan:
-    """Builds the plan of a contact set at the positions of ``plant_context``.
-
-    Args:
-        contacts: a non-empty sequence of Contact. grasp: their grasp already made (else made here).
-        actuation: (nu, nv) map from generalized forces to actuator torques (couplings).
-        skipping: keyword arguments of :class:`~drake_grasp.skipping.SolveSkipper` (None: solve
-            every step). Applies when the primary program is the reduced Problem 6; its squeeze
-            direction comes from this grasp's basis, and ``carry`` is "z" on the object-frame
-            basis (columns continuous in time) and "x" on the SVD one, unless given.
-        robust: keyword arguments of :meth:`GraspCompliance.from_plant
-            <drake_grasp.compliance.GraspCompliance.from_plant>` (None: the paper's Problem 6): the
-            primary reduced Problem 6 is replaced by a :class:`~drake_grasp.robust.RobustStep` on
-            this set's compliance (read from the plant's contact parameters through
-            ``scene_graph`` or the context's geometry query). ``strict=False`` (a tracked set): a
-            compliance that cannot be made leaves the plan with the plain Problem 6.
-        Others: the controller's settings (see :class:`~drake_grasp.controller.WholeHandGraspController`).
-    """
-    contacts = tuple(contacts)
-    if grasp is None:
-        grasp = grasp_from_plant(plant, plant_context, object_body, mu=mu, contacts=list(contacts))
-    kinematics = ContactKinematics.from_grasp(plant, object_body, grasp, actuation=actuation)
-    grasp = kinematics.grasp(plant_context)  # H with the couplings
-    nu = grasp.num_actuators
-    sub = decompose(grasp)
-    bases = FixedDimensionBases(sub.rank_G, sub.V_PO.shape[1], sub.V_PI.shape[1])
-    if solver_options is None:
-        solver_options = DEFAULT_SOLVER_OPTIONS.get(str(solver).lower(), {})
-    solver_options = dict(solver_options)
-    mu_arr = np.array(grasp.mu)
-    closed = force_closure(grasp, subspaces=sub).closed
-    if problem == "auto":
-        closure = active_force_closure(grasp.with_mu(mu_arr / mu_safety), subspaces=sub)
-        primary, fallback = (6, 5) if closure.closed else (5, None)
-    else:
-        closure = None
-        primary, fallback = int(problem), None
-    common = dict(solver=solver, solver_options=solver_options, mu=mu_arr, mu_safety=mu_safety,
-                  min_normal_force=min_normal_force, fast=fast, torque_limits=torque_limited,
-                  num_passive_internal=sub.V_PI.shape[1])
-    # The reduced form needs Lorentz cones (Clarabel/SCS) and rank G = 6; the cheap basis (constant
-    # projector onto Ker G in the object frame) applies when dim U_AI = nu at the plan's grasp (else
-    # SVDs every step). Idle actuators (zero rows of H) are left out of the basis.
-    active = np.flatnonzero(np.abs(grasp.H).max(axis=1) > 0) if grasp.H.size else np.zeros(0, dtype=int)
-    frame_basis = None
-    if sub.rank_G == 6 and active.size and sub.V_AI.shape[1] == active.size:
-        candidate = ObjectFrameBasis(kinematics.G_O, grasp.H, rows=None if active.size == nu else active)
-        if candidate.full_rank(grasp.H):
-            frame_basis = candidate
-    reduced = fast and primary == 6 and sub.rank_G == 6 and str(solver).lower() != "csdp" and sub.V_AI.shape[1]
-    n = grasp.num_contacts
-    programs = {primary: ReducedForceProgram(n, nu, num_active_internal=sub.V_AI.shape[1], **common) if reduced
-                else ForceProgram(n, nu, problem=primary, weights=weights, **common)}
-    if fallback is not None:
-        programs[fallback] = ForceProgram(n, nu, problem=fallback, weights=weights, **common)
-    order = (primary,) if fallback is None else (primary, fallback)
-    G_O = kinematics.G_O
-    active_map = G_O @ sub.V_AO @ (sub.V_AO.T @ np.linalg.pinv(G_O))
-    skipper = None
-    if skipping is not None and isinstance(programs[primary], ReducedForceProgram):
-        R_WO = plant.EvalBodyPoseInWorld(plant_context, object_body).rotation().matrix()
-        skipper = _make_skipper(programs[primary], R_WO, grasp, frame_basis, bases, active, dict(skipping))
-    robust_step = None
-    if robust is not None and isinstance(programs[primary], ReducedForceProgram):
-        robust_step = _make_robust(plant, plant_context, object_body, grasp, robust, scene_graph, strict,
-                                   mu_safety=mu_safety, min_normal_force=min_normal_force, solver=solver,
-                                   solver_options=solver_options, fast=fast, torque_limits=torque_limited)
-    return ControlPlan(contacts, grasp, kinematics, sub, bases, frame_basis, programs, order, closure, closed,
-                       solver_options, active_map, skipper, robust_step)
-
-
-def _make_robust(plant, plant_context, object_body, grasp, kwargs, scene_graph, strict, **settings):
-    """The plan's RobustStep on this grasp's compliance (None when not strict and it cannot be made)."""
-    from drake_grasp.compliance import GraspCompliance  # compliance builds on contacts and SAP's parameters
-
-    try:
-        compliance = GraspCompliance.from_plant(plant, plant_context, grasp, object_body=object_body,
-                                                scene_graph=scene_graph, **kwargs)
-        return RobustStep(grasp, compliance, **settings)
-    except (ModelError, GraspInputError) as exc:
-        if strict:
-            raise type(exc)(f"robust: {exc}") from exc
-        return None
-
-
-def _make_skipper(program, R_WO, grasp, frame_basis, bases, active, kwargs) -> SolveSkipper:
-    """The plan's SolveSkipper: V_nominal in the coordinates the steps' V will have (the same basis
-    at this grasp), the certificate on the actuators with contacts (idle rows of H carry no torque)."""
-    w0 = np.zeros(6)
-    if frame_basis is not None:
-        V = frame_basis(R_WO, grasp.H, w0)[0]
-        kwargs.setdefault("carry", "z")
-    else:
-        V = bases.problem6_z(grasp.G, grasp.H, w0)[0]
-        kwargs.setdefault("carry", "x")  # SVD columns may rotate or flip between steps
-    if active.size < grasp.num_actuators:
-        kwargs.setdefault("rows", active)
-    return SolveSkipper(program, V_nominal=V, **kwargs)
 
 
 @dataclass(frozen=True)

@@ -3,8 +3,9 @@
 import numpy as np
 import pytest
 
+from drake_grasp.contact_plans import make_plan
 from drake_grasp.controller import WholeHandGraspController
-from drake_grasp.force_step import ForceStep, ResidualTolerance, StepSettings, make_plan
+from drake_grasp.force_step import ForceStep, ResidualTolerance, StepSettings
 
 
 @pytest.fixture(scope="module")
