@@ -10,6 +10,16 @@ from drake_grasp.simulation import simulate
 from drake_grasp.subspaces import decompose
 
 
+def _prediction_error(log, hist, sub, t, label):
+    """(row k at time t, x_sim there, the model's relative error, the error's four parts); printed."""
+    k = int(np.argmin(np.abs(log.times - t)))
+    x_sim = log.x_sim[k]
+    err = np.linalg.norm(hist.x[k] - x_sim) / np.linalg.norm(x_sim)
+    parts = sub.split(hist.x[k] - x_sim)
+    print(label, t, err, {p: np.linalg.norm(v) / np.linalg.norm(x_sim) for p, v in parts.items()})
+    return k, x_sim, err, parts
+
+
 @pytest.mark.slow
 @pytest.mark.parametrize("scene", ["paper_hand", "three_finger_hand"])
 def test_sap_creep_model_predicts_the_simulated_forces(scene):
@@ -24,11 +34,7 @@ def test_sap_creep_model_predicts_the_simulated_forces(scene):
     hist = predict_contact_history(grasp, log.times, log.tau, log.w_ext, sap)
     sub = decompose(grasp)
     for t in (0.1, 2.0):
-        k = int(np.argmin(np.abs(log.times - t)))
-        x_sim = log.x_sim[k]
-        err = np.linalg.norm(hist.x[k] - x_sim) / np.linalg.norm(x_sim)
-        parts = sub.split(hist.x[k] - x_sim)
-        print(scene, t, err, {p: np.linalg.norm(v) / np.linalg.norm(x_sim) for p, v in parts.items()})
+        k, x_sim, err, parts = _prediction_error(log, hist, sub, t, scene)
         assert err < 0.15
         # The active part is fixed by the torques and the wrench: the error lives in U_PI.
         assert np.linalg.norm(parts["AI"] + parts["AO"] + parts["PO"]) < 0.02 * np.linalg.norm(x_sim)
@@ -69,11 +75,7 @@ def test_coupled_sap_model_predicts_the_shadow_hand():
                                    contact_law="sap")
     sub = decompose(grasp)
     for t in (0.1, 2.0):
-        k = int(np.argmin(np.abs(log.times - t)))
-        x_sim = log.x_sim[k]
-        err = np.linalg.norm(hist.x[k] - x_sim) / np.linalg.norm(x_sim)
-        parts = sub.split(hist.x[k] - x_sim)
-        print("shadow_hand", t, err, {p: np.linalg.norm(v) / np.linalg.norm(x_sim) for p, v in parts.items()})
+        k, x_sim, err, parts = _prediction_error(log, hist, sub, t, "shadow_hand")
         assert err < 0.15
         assert np.linalg.norm(parts["AO"] + parts["PO"]) < 0.02 * np.linalg.norm(x_sim)
         # The passive internal force is the closing's preload, relaxing by creep: the model follows it.
