@@ -8,8 +8,9 @@ Problem 6 and the active ε over the 12 axis directions (:func:`drake_grasp.batc
 default metrics). Measured in one run:
 
 * ``serial``: ``workers=1`` (in this process, no pool);
-* ``process_2``: ``backend="process", workers=2`` (one spawned process and this one: the time
-  includes the spawned worker's start-up, reported on its own as ``process_startup_s``);
+* ``process_2``: ``backend="process", workers=2`` (two spawned processes, this one
+  collecting: the time includes the workers' start-up, reported on its own as
+  ``process_startup_s``);
 * ``dask_2``: ``backend="dask"`` on a ``LocalCluster(n_workers=2, threads_per_worker=1)`` made
   beforehand (its start-up is ``dask_cluster_startup_s``, not in the run's time);
 * ``profile``: where one grasp's CPU time goes in one process, by part, on the direct Clarabel
@@ -168,7 +169,7 @@ def main(argv=None) -> dict:
                 rounds[name].append(_timed(evaluate_grasps, study, out, args.chunk_size, **kwargs))
                 if rep == 0:
                     tables[name] = read_table(out)
-            # process start-up alone: a 2-grasp run through a fresh pool (one spawned worker)
+            # process start-up alone: a 2-grasp run through a fresh pool (two spawned workers)
             t0 = time.perf_counter()
             evaluate_grasps(study, num=2, workers=2, chunk_size=1, progress=False)
             startups["process_startup_s"].append(time.perf_counter() - t0)

@@ -22,9 +22,9 @@ NaN metrics; nothing is raised for it.
   change), and returns the chunk's columns (~1.3 kB a grasp as numpy columns, most of it
   the fixed-width error and status strings; forces are not kept).
   At most ``2 × workers`` chunks are in flight, so memory stays bounded whatever ``num``.
-* ``backend="process"``: ``workers - 1`` spawned processes of a
-  :class:`concurrent.futures.ProcessPoolExecutor`, one BLAS thread each, and this process
-  (``workers=1`` runs in this process only). Spawning re-imports
+* ``backend="process"``: ``workers`` spawned processes of a
+  :class:`concurrent.futures.ProcessPoolExecutor`, one BLAS thread each, this process
+  submitting and collecting (``workers=1`` runs in this process only). Spawning re-imports
   the caller's main module: a script must call :func:`evaluate_grasps` under
   ``if __name__ == "__main__":``. Each worker pays one pydrake import at start-up.
   ``backend="dask"``: the same chunk function on a ``dask.distributed``

@@ -49,40 +49,33 @@ def one_blas_thread():
 
 
 def run_pool(evaluate, bounds, task_args, take, workers):
-    """``workers - 1`` spawned processes and this one evaluate the chunks: ``take(evaluate(*task_args(b)))``
-    for every chunk ``b`` of ``bounds`` (``evaluate`` a module-level function, so it pickles).
+    """``workers`` spawned processes evaluate the chunks: ``take(evaluate(*task_args(b)))`` for
+    every chunk ``b`` of ``bounds`` (``evaluate`` a module-level function, so it pickles).
 
-    This process works too rather than only collecting: a spawned worker spends its first
-    ~0.8 s importing drake_grasp (pydrake, scipy), and this process, which has them already,
-    evaluates chunks meanwhile; afterwards collecting and writing a chunk's rows costs it well
-    under 1 % of evaluating one. Results do not depend on which process evaluated a grasp.
+    This process only submits chunks and collects their results (``take`` in the order they
+    finish), keeping at most ``2 × workers`` in flight. It used to evaluate chunks too, between
+    collections; measured on 2 cores (5,000 paper-hand grasps) that starved the spawned
+    worker, whose next chunk waited on this busy process: 1.79–1.81 CPU s per s and 504–549
+    grasps/s, against 1.98 and 618–620 grasps/s with two spawned workers and this process
+    collecting (collecting and writing a chunk's rows cost well under 1 % of evaluating it).
+    Results do not depend on which process evaluated a grasp.
     """
     import multiprocessing
-    from concurrent.futures import ProcessPoolExecutor
+    from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
 
     # spawn rather than fork: a forked copy of a process with pydrake and BLAS threads is not safe.
     ctx = multiprocessing.get_context("spawn")
-    children = workers - 1
+    window = 2 * workers
     it = iter(bounds)
-    with one_blas_thread(), ProcessPoolExecutor(max_workers=children, mp_context=ctx) as pool:
-        pending = []  # (bounds, future)
-        exhausted = False
-        while True:
-            while not exhausted and len(pending) < 2 * children:  # keep each child two chunks ahead
+    with one_blas_thread(), ProcessPoolExecutor(max_workers=workers, mp_context=ctx) as pool:
+        pending = {pool.submit(evaluate, *task_args(b)) for b in itertools.islice(it, window)}
+        while pending:
+            done, pending = wait(pending, return_when=FIRST_COMPLETED)
+            for future in done:
                 b = next(it, None)
-                if b is None:
-                    exhausted = True
-                else:
-                    pending.append((b, pool.submit(evaluate, *task_args(b))))
-            for item in [p for p in pending if p[1].done()]:
-                pending.remove(item)
-                take(item[1].result())
-            b = None if exhausted else next(it, None)
-            if b is None:
-                break
-            take(evaluate(*task_args(b)))
-        for _, f in pending:
-            take(f.result())
+                if b is not None:  # refill first: the worker is not kept waiting on take()
+                    pending.add(pool.submit(evaluate, *task_args(b)))
+                take(future.result())
 
 
 def run_dask(evaluate, bounds, task_args, take, workers, client):
