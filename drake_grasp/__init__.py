@@ -11,62 +11,54 @@ hand applies on the object in contact frame i, n into the object; wrenches are
 tau = H x.
 """
 
-from drake_grasp.analysis import (
-    ClosureReport,
-    FeasibilityReport,
-    ForceSolution,
-    active_feasibility,
-    active_force_closure,
-    force_closure,
-    mu_threshold,
-    optimize_forces,
-    squeeze_limit,
-)
-from drake_grasp.batch import evaluate_grasps, read_table
-from drake_grasp.closing import ClosedGrasp, close_hand
-from drake_grasp.comparison import SolverComparison, solver_comparison
-from drake_grasp.compliance import GraspCompliance
-from drake_grasp.contacts import Contact, DeclaredContact, find_contacts, grasp_from_plant
-from drake_grasp.controller import GraspDiagnostics, WholeHandGraspController
-from drake_grasp.couplings import CoupledGrasp, actuation_map, compare_verdicts, coupled_grasp, heaviest_held
-from drake_grasp.errors import GraspInputError, ModelError, SolverUnavailableError
-from drake_grasp.example import gravity_wrench, paper_example, paper_geometry
-from drake_grasp.export import load_grasp, load_subspaces, save_grasp, save_subspaces, to_jsonable
-from drake_grasp.grasp import (
-    GraspModel,
-    cone_residual,
-    contact_frame_from_normal,
-    contact_grasp_block,
-    friction_cone_ratio,
-    skew,
-    weight_wrench,
-)
-from drake_grasp.hand_analysis import HandAnalysis, analyze_hand
-from drake_grasp.hand_contacts import find_hand_contacts
-from drake_grasp.hands import HAND_MODELS, HandScene, make_hand_scene
-from drake_grasp.kinematics import ContactKinematics
-from drake_grasp.log import GraspLogger, SimulationLog
-from drake_grasp.mjcf import Coupling
-from drake_grasp.perturbation import evaluate_perturbations, perturbation_study
-from drake_grasp.prediction import CompliancePrediction, predict_contact_forces, predict_contact_history
-from drake_grasp.preload import closing_actuation_for_preload, closing_preload
-from drake_grasp.programs import ForceProgram, ReducedForceProgram
-from drake_grasp.quality import GraspQuality, grasp_quality
-from drake_grasp.report import GraspAnalysis, PaperReport, analyze_grasp, paper_report, simulation_verdict
-from drake_grasp.resistance import (
-    ActiveEpsilon,
-    ResistanceResult,
-    active_epsilon,
-    active_wrench_resistance,
-    plot_resistance,
-)
-from drake_grasp.robust import RobustProblem6, RobustStep, optimize_forces_robust
-from drake_grasp.scene import BUILTIN_MODELS, GraspScene, make_grasp_scene, models_dir, object_weight_wrench
-from drake_grasp.simulation import Disturbance, ObjectWrenchSource, simulate
-from drake_grasp.skipping import SkippingProgram, SkipStats, SolveSkipper
-from drake_grasp.solvers import available_solvers, fast_options, solver_preset
-from drake_grasp.subspaces import Subspaces, decompose
-from drake_grasp.views import GraspForceVisualizer, add_grasp_views, frame_camera, wait_for_user
+import importlib
+
+# Public name -> the module that defines it, imported on first use (PEP 562): ``import drake_grasp``
+# loads no submodule, so a batch worker (``import drake_grasp.batch``) or the CLI pays for what
+# it uses only (the whole package, pydrake.multibody and pydrake.systems included, is ~1 s).
+_EXPORTS = {
+    "analysis": (
+        "ClosureReport", "FeasibilityReport", "ForceSolution", "active_feasibility", "active_force_closure",
+        "force_closure", "mu_threshold", "optimize_forces", "squeeze_limit",
+    ),
+    "batch": ("evaluate_grasps", "read_table"),
+    "closing": ("ClosedGrasp", "close_hand"),
+    "comparison": ("SolverComparison", "solver_comparison"),
+    "compliance": ("GraspCompliance",),
+    "contacts": ("Contact", "DeclaredContact", "find_contacts", "grasp_from_plant"),
+    "controller": ("GraspDiagnostics", "WholeHandGraspController"),
+    "couplings": ("CoupledGrasp", "actuation_map", "compare_verdicts", "coupled_grasp", "heaviest_held"),
+    "errors": ("GraspInputError", "ModelError", "SolverUnavailableError"),
+    "example": ("gravity_wrench", "paper_example", "paper_geometry"),
+    "export": ("load_grasp", "load_subspaces", "save_grasp", "save_subspaces", "to_jsonable"),
+    "grasp": (
+        "GraspModel", "cone_residual", "contact_frame_from_normal", "contact_grasp_block", "friction_cone_ratio",
+        "skew", "weight_wrench",
+    ),
+    "hand_analysis": ("HandAnalysis", "analyze_hand"),
+    "hand_contacts": ("find_hand_contacts",),
+    "hands": ("HAND_MODELS", "HandScene", "make_hand_scene"),
+    "kinematics": ("ContactKinematics",),
+    "log": ("GraspLogger", "SimulationLog"),
+    "mjcf": ("Coupling",),
+    "perturbation": ("evaluate_perturbations", "perturbation_study"),
+    "prediction": ("CompliancePrediction", "predict_contact_forces", "predict_contact_history"),
+    "preload": ("closing_actuation_for_preload", "closing_preload"),
+    "programs": ("ForceProgram", "ReducedForceProgram"),
+    "quality": ("GraspQuality", "grasp_quality"),
+    "report": ("GraspAnalysis", "PaperReport", "analyze_grasp", "paper_report", "simulation_verdict"),
+    "resistance": (
+        "ActiveEpsilon", "ResistanceResult", "active_epsilon", "active_wrench_resistance", "plot_resistance",
+    ),
+    "robust": ("RobustProblem6", "RobustStep", "optimize_forces_robust"),
+    "scene": ("BUILTIN_MODELS", "GraspScene", "make_grasp_scene", "models_dir", "object_weight_wrench"),
+    "simulation": ("Disturbance", "ObjectWrenchSource", "simulate"),
+    "skipping": ("SkippingProgram", "SkipStats", "SolveSkipper"),
+    "solvers": ("available_solvers", "fast_options", "solver_preset"),
+    "subspaces": ("Subspaces", "decompose"),
+    "views": ("GraspForceVisualizer", "add_grasp_views", "frame_camera", "wait_for_user"),
+}
+_MODULE_OF = {name: module for module, names in _EXPORTS.items() for name in names}
 
 __version__ = "0.1.0"
 
@@ -102,3 +94,24 @@ __all__ = [
     # errors
     "GraspInputError", "ModelError", "SolverUnavailableError",
 ]
+
+
+def __getattr__(name):
+    module = _MODULE_OF.get(name)
+    if module is not None:
+        value = getattr(importlib.import_module(f"drake_grasp.{module}"), name)
+    elif not name.startswith("_"):  # a submodule, as ``drake_grasp.analysis`` was with eager imports
+        try:
+            value = importlib.import_module(f"drake_grasp.{name}")
+        except ModuleNotFoundError as exc:
+            if exc.name != f"drake_grasp.{name}":
+                raise
+            raise AttributeError(f"module 'drake_grasp' has no attribute {name!r}") from None
+    else:
+        raise AttributeError(f"module 'drake_grasp' has no attribute {name!r}")
+    globals()[name] = value  # later lookups skip this function
+    return value
+
+
+def __dir__():
+    return sorted(set(globals()) | set(_MODULE_OF))
