@@ -2,7 +2,8 @@
 
 Writes ``benchmarks/holding_results.json`` (gitignored) and prints a table.
 
-    python benchmarks/holding.py [--quick] [--jobs 2]
+    python benchmarks/holding.py [--quick] [--jobs 2] [--only unknown|known|hold]
+                                 [--min-normal-force N|auto] [--ramp SECONDS] [--out FILE]
 
 * Unknown pushes (+x, -x, +y, +z, -z at 2, 5, 10, 15, 20, 30 N from t = 0.5 s, 1.5 s runs): held
   means no ``grasp_lost`` step; the analysis verdict is Problem 5 at the nominal grasp with the
@@ -16,6 +17,8 @@ Writes ``benchmarks/holding_results.json`` (gitignored) and prints a table.
   (simulated normal force / the point stiffness 2e5 N/m of models/paper_hand.urdf); a contact
   separates once the object moves away from it by more than its penetration.
 * Long holds: the paper hand for 90 s, the Shadow hand (closed on its sphere) for 10 s.
+* ``--ramp T``: every push ramps from 0 at 0.5 s to full at 0.5 s + T (runs T longer), instead
+  of a step: what a step's transient costs (contacts open while the compliance catches up).
 """
 
 from __future__ import annotations
@@ -36,9 +39,12 @@ OUT = Path(__file__).with_name("holding_results.json")
 def _run(args):
     from drake_grasp.simulation import simulate
 
-    name, scene, duration, force, known, controller = args
+    name, scene, duration, force, known, controller, ramp = args
     t0 = time.perf_counter()
     dist = None if force is None else dict(force=force, start=0.5)
+    if dist is not None and ramp > 0:
+        dist.update(profile="ramp", ramp_time=ramp)
+        duration += ramp  # the full push for as long as a step's
     log = simulate(scene, duration=duration, disturbance=dist, known_disturbance=known, controller=controller)
     s = log.summary()
     after = log.times >= 0.5 if force is not None else log.times >= 0.05
@@ -106,6 +112,8 @@ def main(argv=None):
                     help="the controller's (and the analysis') squeeze margin [N], or 'auto' (default %(default)s, "
                          "the controller's)")
     ap.add_argument("--only", choices=("unknown", "known", "hold"), default=None, help="run one group only")
+    ap.add_argument("--ramp", type=float, default=0.0,
+                    help="pushes ramp from 0 at 0.5 s to full over this many seconds (default 0: steps)")
     ap.add_argument("--out", default=str(OUT))
     args = ap.parse_args(argv)
     ctrl = {"min_normal_force": args.min_normal_force if args.min_normal_force == "auto" else
@@ -133,7 +141,7 @@ def main(argv=None):
                        for d, v in DIRS.items()]
     groups["known"] += [(f"known {d} {m}", "paper_hand", 1.5, [m * c for c in DIRS[d]], True, ctrl)
                         for d, ms in grid.items() for m in ms]
-    jobs = [job for name, group in groups.items() if args.only in (None, name) for job in group]
+    jobs = [(*job, args.ramp) for name, group in groups.items() if args.only in (None, name) for job in group]
     with Pool(args.jobs) as pool:
         results = dict(pool.map(_run, jobs, chunksize=1))
     for d in DIRS:
@@ -144,7 +152,8 @@ def main(argv=None):
                             and results[f"known {d} {m}"]["min_sim_contacts"] == 9
                             and results[f"known {d} {m}"]["max_drift_mm"] < 1.0] or [0]) for d, ms in grid.items()
                     if f"known {d} {ms[0]}" in results}
-    out = dict(min_normal_force=args.min_normal_force, min_normal_force_N=f_min, holdable_known_N=holdable,
+    out = dict(min_normal_force=args.min_normal_force, min_normal_force_N=f_min, ramp_s=args.ramp,
+               holdable_known_N=holdable,
                known_held_all_contacts_N=all_contacts,
                runs=results)
     Path(args.out).write_text(json.dumps(out, indent=2) + "\n")
