@@ -3,7 +3,8 @@
 Writes ``benchmarks/holding_results.json`` (gitignored) and prints a table.
 
     python benchmarks/holding.py [--quick] [--jobs 2] [--only unknown|known|hold]
-                                 [--min-normal-force N|auto] [--ramp SECONDS] [--out FILE]
+                                 [--min-normal-force N|auto] [--controller JSON] [--ramp SECONDS]
+                                 [--out FILE]
 
 * Unknown pushes (+x, -x, +y, +z, -z at 2, 5, 10, 15, 20, 30 N from t = 0.5 s, 1.5 s runs): held
   means no ``grasp_lost`` step; the analysis verdict is Problem 5 at the nominal grasp with the
@@ -112,12 +113,14 @@ def main(argv=None):
                     help="the controller's (and the analysis') squeeze margin [N], or 'auto' (default %(default)s, "
                          "the controller's)")
     ap.add_argument("--only", choices=("unknown", "known", "hold"), default=None, help="run one group only")
+    ap.add_argument("--controller", type=json.loads, default={},
+                    help='more WholeHandGraspController options as JSON, e.g. \'{"regulation_mode": "wrench"}\'')
     ap.add_argument("--ramp", type=float, default=0.0,
                     help="pushes ramp from 0 at 0.5 s to full over this many seconds (default 0: steps)")
     ap.add_argument("--out", default=str(OUT))
     args = ap.parse_args(argv)
     ctrl = {"min_normal_force": args.min_normal_force if args.min_normal_force == "auto" else
-            float(args.min_normal_force)}
+            float(args.min_normal_force), **args.controller}
     f_min = _controller_min_normal_force(ctrl)
     holdable = {d: _holdable(v, f_min) for d, v in DIRS.items()}
     verdict = {}
@@ -153,6 +156,7 @@ def main(argv=None):
                             and results[f"known {d} {m}"]["max_drift_mm"] < 1.0] or [0]) for d, ms in grid.items()
                     if f"known {d} {ms[0]}" in results}
     out = dict(min_normal_force=args.min_normal_force, min_normal_force_N=f_min, ramp_s=args.ramp,
+               controller=args.controller,
                holdable_known_N=holdable,
                known_held_all_contacts_N=all_contacts,
                runs=results)
