@@ -156,7 +156,16 @@ class WholeHandGraspController(LeafSystem):
         tracking_distances: (add, drop) signed distances of :class:`~drake_grasp.tracking.ContactTracker` [m].
         residual_tolerance: ``rel`` of :class:`~drake_grasp.force_step.ResidualTolerance`.
         regulation_integral: the integral term (triple pole, the default); False: PD (double pole).
-        regulation_mode: "torque" or "wrench" (:class:`~drake_grasp.force_step.StepSettings`).
+        regulation_mode: "torque", "wrench" (:class:`~drake_grasp.force_step.StepSettings`) or
+            "switch": "torque", except for ``regulation_switch_hold`` seconds after the object moved
+            faster than ``regulation_switch_speed``, when the programs balance the restoring wrench
+            ("wrench"). A push sets the object moving at ~0.1 m/s within a control period, while
+            the creep of a quiet hold is ~10 µm/s, so long holds stay on "torque" (which keeps the
+            passive contacts loaded over tens of seconds) and pushes get "wrench" (which keeps more
+            of them held; ``benchmarks/holding.py --controller '{"regulation_mode": "switch"}'``).
+            ``diagnostics.restore_mode`` says which ran.
+        regulation_switch_speed: the "switch" mode's trigger, the object's speed [m/s] (default 0.01).
+        regulation_switch_hold: how long "wrench" lasts after the last trigger [s] (default 0.5).
         regulation_mu_safety: the "torque" restoring force keeps the commanded forces inside the
             cones ``mu / regulation_mu_safety``: 1 lets it use the whole margin ``mu_safety``
             leaves (the true cones); ``mu_safety / 1.05`` keeps it within the design cones + 5 %
@@ -204,7 +213,8 @@ class WholeHandGraspController(LeafSystem):
                  lost_tolerance=(5e-3, 0.25), tracking_period: float = 0.01, tracking_distances=(1e-7, 2e-6),
                  residual_tolerance: float = 1e-4, regulation_integral: bool = True,
                  regulation_mode: str = "torque", regulation_settle_time: float = 0.05,
-                 solve_skipping=None, robust=None, regulation_mu_safety: float | None = None):
+                 solve_skipping=None, robust=None, regulation_mu_safety: float | None = None,
+                 regulation_switch_speed: float = 0.01, regulation_switch_hold: float = 0.5):
         super().__init__()
         if not isinstance(plant, MultibodyPlant) or not plant.is_finalized():
             raise ModelError("plant must be a finalized MultibodyPlant")
@@ -223,8 +233,12 @@ class WholeHandGraspController(LeafSystem):
         self.lost_tolerance = setup.check_pair("lost_tolerance", lost_tolerance, " [m, rad]")
         self.tracking_period = setup.check_number("tracking_period", tracking_period, allow_zero=False, unit=" [s]")
         self._track_every = max(1, int(round(self.tracking_period / self.period)))
-        if regulation_mode not in ("torque", "wrench"):
-            raise GraspInputError(f"regulation_mode must be 'torque' or 'wrench'; got {regulation_mode!r}")
+        if not isinstance(regulation_mode, str) or regulation_mode not in ("torque", "wrench", "switch"):
+            raise GraspInputError(f"regulation_mode must be 'torque', 'wrench' or 'switch'; got {regulation_mode!r}")
+        self.regulation_mode = regulation_mode
+        switch = (setup.check_number("regulation_switch_speed", regulation_switch_speed, allow_zero=False,
+                                     unit=" [m/s]"),
+                  setup.check_number("regulation_switch_hold", regulation_switch_hold, allow_zero=False, unit=" [s]"))
         residuals = ResidualTolerance(setup.check_number("residual_tolerance", residual_tolerance, allow_zero=False))
         self._plant = plant
         self._context = plant.CreateDefaultContext()  # scratch: every step sets its state first
@@ -280,13 +294,15 @@ class WholeHandGraspController(LeafSystem):
         self.regulation_mu_safety = self._restore_mu_safety(regulation_mu_safety, self._plan_args["robust"])
         self._settings = StepSettings(plant, self._context, self.object_body, self.tau_min, self.tau_max,
                                       self.actuation, self.gravity_compensation, self.fallback_hold_steps, residuals,
-                                      regulation_mode, self.regulation_mu_safety)
+                                      "torque" if regulation_mode == "switch" else regulation_mode,
+                                      self.regulation_mu_safety)
         self._plans = ContactPlans(self._settings, self.tracker, self._plan_args, ForceStep(self._settings, plan))
         self._nominal_set = ContactSet(self.contacts)
         self.regulator = setup.make_regulator(plant, self.object_body, self._context, regulation_bandwidth,
                                          regulation_limits, self.period, grasp, bool(regulation_integral),
                                          setup.check_number("regulation_settle_time", regulation_settle_time,
-                                                       allow_zero=True, unit=" [s]"))
+                                                       allow_zero=True, unit=" [s]"),
+                                         *(switch if regulation_mode == "switch" else (None,)))
         _check_solver_runs(self, plan)
 
         # Ports and state (all loop memory in the Context).
@@ -439,8 +455,11 @@ class WholeHandGraspController(LeafSystem):
                  skip_memory):
         """Regulation, the lost checks and the force step of the current contact set (``skip_memory``:
         the skipper's memory of this set, None for a fresh one)."""
+        mode = None  # the plan's restore mode
         if self.regulator is not None:
             w_restore, reg_memory, e_p, e_a = self.regulator.update(x_state, reg_memory, desired)
+            if self.regulator.switch_speed is not None:
+                mode = "wrench" if self.regulator.wrench_mode(reg_memory) else "torque"
         else:
             w_restore, e_p, e_a = None, 0.0, 0.0
         present = contact_set.names
@@ -461,7 +480,8 @@ class WholeHandGraspController(LeafSystem):
             # Nothing to push on (no contact, or the object far away): no contact force at all.
             u, diag = step_fn.release(x_state, w, reason, STATUS_GRASP_LOST)
         else:
-            u, diag, skips, holds, skip_memory = step_fn(x_state, w, w_restore, skips, holds, u_prev, skip_memory)
+            u, diag, skips, holds, skip_memory = step_fn(x_state, w, w_restore, skips, holds, u_prev, skip_memory,
+                                                         restore_mode=mode)
         status = status_of(diag["status"], clipped=diag.get("clipped", False), lost_contacts=lost,
                            grasp_lost=bool(reason))
         diag.update(status=status, lost_contacts=lost, grasp_lost=bool(reason), grasp_lost_reason=reason,

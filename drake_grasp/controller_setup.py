@@ -152,8 +152,9 @@ def check_pair(name: str, value, unit: str, allow_zero: bool = False) -> tuple[f
 
 
 def make_regulator(plant, body, context, bandwidth, limits, period, grasp, integral,
-                    settle_time) -> ObjectImpedance | None:
-    """The object impedance, or None (no bandwidth, or an object that is not a quaternion floating body)."""
+                   settle_time, switch_speed=None, switch_hold=0.5) -> ObjectImpedance | None:
+    """The object impedance, or None (no bandwidth, or an object that is not a quaternion floating body);
+    ``switch_speed`` [m/s] and ``switch_hold`` [s]: the "switch" restore mode's trigger (None: not switching)."""
     if bandwidth is None or (not isinstance(bandwidth, str) and bandwidth == 0):
         return None
     if not (body.is_floating_base_body() and body.has_quaternion_dofs()):
@@ -169,7 +170,8 @@ def make_regulator(plant, body, context, bandwidth, limits, period, grasp, integ
                             max_torque=max_torque, integral=integral)
     return ObjectImpedance(gains, period, body.floating_positions_start(),
                           plant.num_positions() + body.floating_velocities_start_in_v(),
-                          settle_steps=int(round(settle_time / period)))
+                          settle_steps=int(round(settle_time / period)), switch_speed=switch_speed,
+                          switch_hold=switch_hold)
 
 
 # The SolveSkipper keywords a controller's ``solve_skipping`` may set (the program, the squeeze

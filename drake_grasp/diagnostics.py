@@ -74,6 +74,9 @@ class GraspDiagnostics:
         w_restore: (6,) the regulator's restoring wrench the hand adds on the object, same frame.
         restore_scale: the factor (0..1) the restoring force was scaled by to stay in the cones
             and torque limits (1: in full).
+        restore_mode: how the restoring wrench was applied this step, "torque" or "wrench" (the
+            controller's ``regulation_mode``; with "switch", the one it switched to); "" without
+            regulation or when no force step ran.
         position_error: distance of the object origin from its desired position [m].
         angle_error: angle of the object's rotation from its desired orientation [rad].
         contact_names: names of the contacts the step commanded force at (the tracked set).
@@ -136,6 +139,7 @@ class GraspDiagnostics:
     rebuilds: int = 0
     tracking_time: float = 0.0
     restore_scale: float = 1.0
+    restore_mode: str = ""
     solve_skipped: bool = False
     skip_reason: str = ""
     skip_force_bound: float = float("nan")

@@ -103,14 +103,15 @@ class StepSettings:
 class ForceStep:
     """One control step of a :class:`ControlPlan`, apart from the systems framework.
 
-    ``step(x_state, w, w_restore, skips, holds, u_prev, skip_memory) -> (u, fields, skips, holds,
-    skip_memory)``: the plant state ``[q; v]``, the external wrench (None: the weight), the
+    ``step(x_state, w, w_restore, skips, holds, u_prev, skip_memory, restore_mode=None) -> (u, fields,
+    skips, holds, skip_memory)``: the plant state ``[q; v]``, the external wrench (None: the weight), the
     restoring wrench the hand is to add (6,) (None: none), the loop memory read from the Context
     (fallback steps left, guard-row holds per program, the plan's
     :class:`~drake_grasp.skipping.SolveSkipper` memory or None) and the last command (or a
     callable returning it, called only when the step holds it). It returns
     the command (finite, clipped), the diagnostics' fields and the memory to write back. The
-    programs get ``w_design = w - w_restore``.
+    programs get ``w_design = w - w_restore``; ``restore_mode`` ("torque" or "wrench", None:
+    the settings' ``restore_mode``) is how this step applies the restoring wrench.
 
     With a skipper, the primary Problem 6 goes through :meth:`SolveSkipper.step
     <drake_grasp.skipping.SolveSkipper.step>`: a kept answer (certified feasible and within the
@@ -197,8 +198,9 @@ class ForceStep:
         """The skipper's memory before this plan's first step (None: no skipper)."""
         return None if self.skipper is None else self.skipper.initial_memory()
 
-    def __call__(self, x_state, w, w_restore, skips, holds, u_prev, skip_memory=None):
+    def __call__(self, x_state, w, w_restore, skips, holds, u_prev, skip_memory=None, restore_mode=None):
         plant, ctx = self.plant, self.context
+        restore_mode = self.restore_mode if restore_mode is None else restore_mode  # the "switch" mode's choice
         t0 = time.perf_counter()
         plant.SetPositionsAndVelocities(ctx, x_state)
         R_WO = plant.EvalBodyPoseInWorld(ctx, self.object_body).GetAsMatrix34()[:, :3]  # one call, not three
@@ -208,7 +210,7 @@ class ForceStep:
             return self.hold(u_prev), self.failed(STATUS_INVALID, "external_wrench has non-finite entries"), skips, \
                 holds, skip_memory
         w_ext = w
-        if w_restore is not None and self.restore_mode == "wrench":  # its active part, rotated O -> W
+        if w_restore is not None and restore_mode == "wrench":  # its active part, rotated O -> W
             R_T = R_WO.T
             a = self.active_map @ np.concatenate([R_T @ w_restore[:3], R_T @ w_restore[3:]])
             w_restore = np.concatenate([R_WO @ a[:3], R_WO @ a[3:]])
@@ -287,7 +289,7 @@ class ForceStep:
         if skip_memory is not None and problem != self.order[0]:
             skip_memory = self.skipper.invalidate(skip_memory)  # the fallback ran: the next primary step solves
         scale = 1.0
-        if w_restore is not None and self.restore_mode == "torque" and _count(w_restore):
+        if w_restore is not None and restore_mode == "torque" and _count(w_restore):
             if G is None:
                 G = self.kinematics.G_at(R_WO)
             x, u, w_restore, scale = self.torque_restore(fp, x, u, G, H, w_restore)
@@ -308,7 +310,8 @@ class ForceStep:
             parts=parts, mu_design=fp.mu_design, tau_gravity=u_g, w_ext=w_ext, w_design=w, clipped=clipped,
             solver_status="; ".join(statuses), kinematics_time=t1 - t0,
             subspace_time=t2 - t1, solve_time=solve_time, w_restore=_ZEROS6 if w_restore is None else w_restore,
-            restore_scale=scale, x_pred=x_pred if x_pred is not None and primary else _EMPTY)
+            restore_scale=scale, restore_mode="" if w_restore is None else restore_mode,
+            x_pred=x_pred if x_pred is not None and primary else _EMPTY)
         if skip_stats is not None:
             fields.update(_skip_fields(skip_stats))
         return u, fields, skips, holds, skip_memory

@@ -158,6 +158,7 @@ class GraspLogger(LeafSystem):
                 angle_error=diag.angle_error, grasp_lost=diag.grasp_lost, clipped=diag.clipped,
                 lost_contacts=diag.lost_contacts, tracked_contacts=len(diag.contact_names) if diag.step else n,
                 rebuilds=diag.rebuilds, tracking_time=diag.tracking_time, solve_skipped=diag.solve_skipped,
+                restore_mode=diag.restore_mode,
             ))
         return rows
 
@@ -183,6 +184,8 @@ class SimulationLog:
         x_pred (N, 3n) or None: the compliance model's forces (``simulate(predict_forces=True)``).
         solve_skipped (N,) bool or None: the step kept the previous optimum (the controller's
             ``solve_skipping``); ``summary()["solve_skipped_fraction"]``.
+        restore_mode (N,) str or None: how the step applied the restoring wrench, "torque",
+            "wrench" or "" (``GraspDiagnostics.restore_mode``); ``summary()["restore_wrench_fraction"]``.
         min_normal_force: the controller's squeeze [N] (``"auto"`` resolved), or None.
     """
 
@@ -230,6 +233,7 @@ class SimulationLog:
     html: str | None = None
     x_pred: np.ndarray | None = None
     solve_skipped: np.ndarray | None = None
+    restore_mode: np.ndarray | None = None
     min_normal_force: float | None = None
 
     @classmethod
@@ -253,6 +257,8 @@ class SimulationLog:
         data = {("times" if k == "time" else k): stack(k, dtypes.get(k, float)) for k in keys if k != "lost_contacts"}
         if rows and "solve_skipped" in rows[0]:
             meta.setdefault("solve_skipped", stack("solve_skipped", bool))
+        if rows and "restore_mode" in rows[0]:
+            meta.setdefault("restore_mode", stack("restore_mode", object))
         return cls(**data, lost_contacts=lost, **meta)
 
     @property
@@ -301,6 +307,8 @@ class SimulationLog:
             "rebuilds": int(np.max(self.rebuilds)) if self.rebuilds.size else 0,
             "solve_skipped_fraction": float(np.mean(self.solve_skipped)) if self.solve_skipped is not None
             and self.solve_skipped.size else 0.0,
+            "restore_wrench_fraction": float(np.mean(self.restore_mode == "wrench")) if self.restore_mode is not None
+            and self.restore_mode.size else 0.0,
             "scene": self.scene,
             "duration_s": self.duration,
             "steps": int(len(self.times)),

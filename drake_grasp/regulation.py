@@ -49,9 +49,10 @@ __all__ = ["REGULATOR_STATE_SIZE", "ImpedanceGains", "ObjectImpedance", "impedan
            "rotation_error"]
 
 # The regulator's memory in a controller Context: [updates so far (capped), p_des (3), quat_des (4), ∫e_p (3),
-# ∫e_R (3)].
-REGULATOR_STATE_SIZE = 14
+# ∫e_R (3), steps left in the "wrench" restore mode (the "switch" mode's timer)].
+REGULATOR_STATE_SIZE = 15
 _P, _Q, _IP, _IR = slice(1, 4), slice(4, 8), slice(8, 11), slice(11, 14)
+_SWITCH = 14
 
 
 @dataclass(frozen=True)
@@ -140,10 +141,15 @@ class ObjectImpedance:
     object off a passive palm).
     """
 
-    def __init__(self, gains: ImpedanceGains, period: float, q_start: int, v_start: int, settle_steps: int = 0):
+    def __init__(self, gains: ImpedanceGains, period: float, q_start: int, v_start: int, settle_steps: int = 0,
+                 switch_speed: float | None = None, switch_hold: float = 0.5):
         self.gains = gains
         self.period = float(period)
         self.settle_steps = int(settle_steps)
+        # The "switch" restore mode: "wrench" for switch_hold [s] after the object moved faster than
+        # switch_speed [m/s] (a push; creep is orders of magnitude slower), "torque" otherwise.
+        self.switch_speed = None if switch_speed is None else float(switch_speed)
+        self.switch_steps = max(1, int(round(float(switch_hold) / self.period)))
         self._q = slice(q_start, q_start + 4)
         self._p = slice(q_start + 4, q_start + 7)
         self._w = slice(v_start, v_start + 3)
@@ -160,6 +166,11 @@ class ObjectImpedance:
         memory[0] = self.settle_steps + 1.0
         memory[_P], memory[_Q] = self.pose(x_state)
         return memory
+
+    @staticmethod
+    def wrench_mode(memory) -> bool:
+        """Whether the "switch" restore mode is in its "wrench" phase in this memory (list or array)."""
+        return memory[_SWITCH] > 0.0
 
     def errors(self, x_state, memory) -> tuple[float, float]:
         """(position error [m], angle error [rad]) from the desired pose of ``memory``."""
@@ -182,12 +193,16 @@ class ObjectImpedance:
         m = list(memory)
         q0 = self._q.start
         qw, qx, qy, qz, px, py, pz = x_state[q0 : q0 + 7].tolist()
-        if m[0] == 0.0 or m[0] < self.settle_steps:  # the grasp's start: the desired pose follows
-            m = [m[0] + 1.0, px, py, pz, qw, qx, qy, qz, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0]  # as initial_memory
+        settling = m[0] == 0.0 or m[0] < self.settle_steps
+        if settling:  # the grasp's start: the desired pose follows
+            m = [m[0] + 1.0, px, py, pz, qw, qx, qy, qz, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0]  # as initial_memory
         if desired is not None:
             m[1:8] = desired[:7].tolist()
         i_v = self._w.start
         w0, w1, w2, v0, v1, v2 = x_state[i_v : i_v + 6].tolist()
+        if self.switch_speed is not None and not settling:
+            fast = v0 * v0 + v1 * v1 + v2 * v2 > self.switch_speed * self.switch_speed
+            m[_SWITCH] = float(self.switch_steps) if fast else max(m[_SWITCH] - 1.0, 0.0)
         e0, e1, e2 = px - m[1], py - m[2], pz - m[3]
         r0, r1, r2 = _rotation_error(qw, qx, qy, qz, m[4], m[5], m[6], m[7])
         T = self.period

@@ -556,6 +556,9 @@ def test_new_arguments_are_checked(scene):
                        (dict(regulation_bandwidth=-5.0), "regulation_bandwidth"),
                        (dict(regulation_limits=(1.0,)), "regulation_limits"),
                        (dict(regulation_mode="x"), "regulation_mode"),
+                       (dict(regulation_mode=["switch"]), "regulation_mode"),
+                       (dict(regulation_mode="switch", regulation_switch_speed=0.0), "regulation_switch_speed"),
+                       (dict(regulation_switch_hold=float("nan")), "regulation_switch_hold"),
                        (dict(residual_tolerance=0.0), "residual_tolerance")]:
         with pytest.raises(GraspInputError, match=match):
             WholeHandGraspController(scene.plant, scene.object_body, **kw, **bad)

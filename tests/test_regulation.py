@@ -141,3 +141,21 @@ def test_restore_by_torque_matches_the_halving_loop(rank):
         for a, b in zip(got[:3], ref[:3], strict=True):
             np.testing.assert_allclose(a, b, rtol=1e-12, atol=1e-12)
     assert {1.0, 0.0} <= scales and len(scales) >= 5  # the cases were exercised
+
+
+def test_switch_timer_starts_on_a_fast_object_and_runs_down():
+    gains = impedance_gains(M, J, W, max_force=100.0, max_torque=1.0)
+    imp = ObjectImpedance(gains, 1e-3, 0, 7, switch_speed=0.01, switch_hold=0.003)  # 3 steps
+    mem = imp.initial_memory(_state())
+    assert mem.size == REGULATOR_STATE_SIZE and not imp.wrench_mode(mem)
+    _, m, _, _ = imp.update(_state(v=(0.0, 0.0, 0.009)), mem.tolist())  # slower than the trigger
+    assert not imp.wrench_mode(m)
+    _, m, _, _ = imp.update(_state(v=(0.0, 0.008, 0.008)), m)  # 11.3 mm/s: fires
+    seen = [imp.wrench_mode(m)]
+    for _ in range(4):
+        _, m, _, _ = imp.update(_state(), m)
+        seen.append(imp.wrench_mode(m))
+    assert seen == [True, True, True, False, False]  # the hold's 3 steps, then "torque" again
+    plain = _impedance()  # no switch_speed: never in the "wrench" phase
+    _, m, _, _ = plain.update(_state(v=(1.0, 0.0, 0.0)), plain.initial_memory(_state()).tolist())
+    assert not plain.wrench_mode(m)

@@ -252,3 +252,23 @@ def test_object_wrench_source_sums_its_disturbances(paper_scene):
     np.testing.assert_allclose(unknown.get_output_port(1).Eval(uctx), weight, atol=1e-12)
     with pytest.raises(GraspInputError, match="disturbance"):
         ObjectWrenchSource(gs.plant, gs.object_body, 3.0)
+
+
+def test_switch_mode_keeps_the_unknown_upward_push_the_torque_mode_drops():
+    """+z 20 N, unknown, from 0.3 s: the default ("torque") loses the grasp; "switch" balances the
+    restoring wrench in the programs while the object moves and keeps it, with every contact back."""
+    push = dict(force=[0.0, 0.0, 20.0], start=0.3)
+    torque = simulate("paper_hand", duration=1.0, disturbance=push, known_disturbance=False)
+    switch = simulate("paper_hand", duration=1.0, disturbance=push, known_disturbance=False,
+                      controller={"regulation_mode": "switch"})
+    assert not torque.summary()["held"] and "wrench" not in set(torque.restore_mode)
+    s = switch.summary()
+    assert s["held"] and np.max(switch.drift) < 1e-3 and switch.num_contacts[-1] == len(switch.contact_names)
+    before, after = switch.times < 0.3, switch.times > 0.31
+    assert set(switch.restore_mode[1:][before[1:]]) == {"torque"}  # quiet until the push
+    assert 0.3 < s["restore_wrench_fraction"] and np.any(switch.restore_mode[after] == "wrench")
+
+
+def test_switch_mode_stays_on_torque_in_a_quiet_hold():
+    log = simulate("paper_hand", duration=1.0, controller={"regulation_mode": "switch"})
+    assert log.summary()["restore_wrench_fraction"] == 0.0 and set(log.status[1:]) == {"ok"}
