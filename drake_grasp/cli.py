@@ -10,7 +10,8 @@ Subcommands (the README's synopsis lists every option; ``tests/test_readme.py`` 
     drake-grasp simulate [MODEL] [--object BODY|KIND] [--object-model FILE] [--object-body BODY] [--wrist fixed|free]
                                  [--mu MU] [--q0 JOINT=VALUE,...] [--duration S] [--disturbance FX,FY,FZ]
                                  [--disturbance-start T] [--unknown-disturbance] [--meshcat] [--wait]
-                                 [--record FILE.html] [--solve-skipping] [--min-normal-force N|auto] [--json]
+                                 [--record FILE.html] [--solve-skipping] [--min-normal-force N|auto]
+                                 [--regulation-mode torque|wrench|switch] [--json]
     drake-grasp compare-solvers [--mu MU] [--json]
     drake-grasp evaluate [--num N] [--workers N] [--backend process|dask] [--scheduler ADDRESS] [--out FILE]
                          [--figure FILE.png] [--mu MU] [--sigma-position M] [--sigma-normal RAD] [--seed S] [--json]
@@ -247,6 +248,10 @@ def build_parser() -> argparse.ArgumentParser:
                      help="the controller's squeeze: a lower bound on every normal force [N] (default 0.5), or "
                           "'auto': 80%% of the largest one Problem 6 admits under the torque limits, which keeps the "
                           "contacts pressed against pushes the controller is not told of")
+    sim.add_argument("--regulation-mode", choices=("torque", "wrench", "switch"), default=None,
+                     help="how the pose regulation's restoring wrench reaches the hand (default torque); 'switch': "
+                          "torque in quiet holds, through the force problems for 0.5 s after the object moves "
+                          "faster than 1 cm/s (keeps unknown upward pushes the default loses)")
     sim.add_argument("--json", action="store_true", help="print the summary as JSON")
 
     cmp = sub.add_parser(

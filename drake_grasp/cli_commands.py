@@ -256,6 +256,8 @@ def _simulate_kwargs(args, simulate) -> dict:
         kwargs.setdefault("controller", {})["solve_skipping"] = True
     if getattr(args, "min_normal_force", None) is not None:
         kwargs.setdefault("controller", {})["min_normal_force"] = args.min_normal_force
+    if getattr(args, "regulation_mode", None) is not None:
+        kwargs.setdefault("controller", {})["regulation_mode"] = args.regulation_mode
     if args.object_model is not None:
         if "object_model" not in params:
             raise ValueError("simulate --object-model: this version's drake_grasp.simulation.simulate() cannot load "

@@ -409,3 +409,18 @@ def test_simulate_auto_squeeze_holds_the_unknown_push_the_default_loses(capsys):
     assert data["summary"]["min_normal_force"] > 4 * 0.5  # "auto" resolved, far above the default
     assert main(["simulate", "--min-normal-force", "-1"]) == 2
     assert "expected 'auto' or a force >= 0" in capsys.readouterr().err
+
+
+def test_simulate_switch_regulation_keeps_the_object_under_an_unknown_upward_push(capsys):
+    """+z 20 N unknown from 0.3 s, --regulation-mode switch: the object stays within 1 mm (the default
+    loses it, test_simulation's twin), but five contacts open for a while, so the verdict is still
+    LOST (every contact must keep pushing) and the exit code 3; the summary says how often the
+    restoring wrench went through the force problems."""
+    pytest.importorskip("drake_grasp.simulation")
+    code = main(["simulate", "--duration", "1.0", "--disturbance", "0,0,20", "--disturbance-start", "0.3",
+                 "--unknown-disturbance", "--regulation-mode", "switch", "--json"])
+    data = json.loads(capsys.readouterr().out)
+    assert code == EXIT_LOST and data["summary"]["held"] and data["summary"]["max_drift_m"] < 1e-3
+    assert 0.3 < data["summary"]["restore_wrench_fraction"] < 1.0
+    assert main(["simulate", "--regulation-mode", "fast"]) == 2
+    assert "invalid choice" in capsys.readouterr().err
