@@ -236,9 +236,10 @@ class WholeHandGraspController(LeafSystem):
         if not isinstance(regulation_mode, str) or regulation_mode not in ("torque", "wrench", "switch"):
             raise GraspInputError(f"regulation_mode must be 'torque', 'wrench' or 'switch'; got {regulation_mode!r}")
         self.regulation_mode = regulation_mode
-        switch = (setup.check_number("regulation_switch_speed", regulation_switch_speed, allow_zero=False,
-                                     unit=" [m/s]"),
-                  setup.check_number("regulation_switch_hold", regulation_switch_hold, allow_zero=False, unit=" [s]"))
+        switch_speed = setup.check_number("regulation_switch_speed", regulation_switch_speed, allow_zero=False,
+                                          unit=" [m/s]")
+        switch_hold = setup.check_number("regulation_switch_hold", regulation_switch_hold, allow_zero=False,
+                                         unit=" [s]")
         residuals = ResidualTolerance(setup.check_number("residual_tolerance", residual_tolerance, allow_zero=False))
         self._plant = plant
         self._context = plant.CreateDefaultContext()  # scratch: every step sets its state first
@@ -302,7 +303,8 @@ class WholeHandGraspController(LeafSystem):
                                          regulation_limits, self.period, grasp, bool(regulation_integral),
                                          setup.check_number("regulation_settle_time", regulation_settle_time,
                                                        allow_zero=True, unit=" [s]"),
-                                         *(switch if regulation_mode == "switch" else (None,)))
+                                         switch_speed=switch_speed if regulation_mode == "switch" else None,
+                                         switch_hold=switch_hold)
         _check_solver_runs(self, plan)
 
         # Ports and state (all loop memory in the Context).
