@@ -418,19 +418,24 @@ pressed in, within a control period, before the pose regulation can act. The def
 `min_normal_force="auto"` squeezes at 80 % of the largest normal force Problem 6 admits under the torque limits
 (`squeeze_limit`). Here an unknown 20 N push upward, which lifts the sphere off the passive palm: lost with the light
 squeeze, held with all contacts with the strong one (the README's holding table has the whole grid, and what the
-strong squeeze costs on long holds).""",
+strong squeeze costs on long holds). The third run keeps the light squeeze and changes how the pose regulation acts:
+`regulation_mode="switch"` lets the force problems balance the restoring wrench for 0.5 s once the object moves
+faster than 1 cm/s (a push; a quiet hold creeps at ~10 µm/s and stays on the default). The object stays in the hand,
+but the contacts the push opened take a while to close again.""",
     """up = {"profile": "step", "force": [0.0, 0.0, 20.0], "start": 0.1 if TEST_MODE else 0.5}
 squeezes = {}
-print(f"{'min_normal_force':<18} {'verdict':<8} {'max drift [mm]':>15} {'min contacts':>13} {'statuses'}")
-for f_min in (0.5, "auto"):
-    lg = squeezes[f_min] = simulate(scene="paper_hand", duration=duration, disturbance=up, known_disturbance=False,
-                                    controller={"min_normal_force": f_min})
+print(f"{'controller':<30} {'verdict':<8} {'max drift [mm]':>15} {'min contacts':>13} {'statuses'}")
+for label, options in {"min_normal_force=0.5": {"min_normal_force": 0.5},
+                       "min_normal_force=auto": {"min_normal_force": "auto"},
+                       "0.5, regulation_mode=switch": {"regulation_mode": "switch"}}.items():
+    lg = squeezes[label] = simulate(scene="paper_hand", duration=duration, disturbance=up, known_disturbance=False,
+                                    controller=options)
     s, v = lg.summary(), rp.simulation_verdict(lg)
-    print(f"{f_min!s:<18} {v.verdict:<8} {1e3 * s['max_drift_m']:15.4f} {s['min_contacts']:13d} {s['status_counts']}")
+    print(f"{label:<30} {v.verdict:<8} {1e3 * s['max_drift_m']:15.4f} {s['min_contacts']:13d} {s['status_counts']}")
 fig, axes = plt.subplots(1, 2, figsize=(10, 3.2))
-for f_min, lg in squeezes.items():
-    axes[0].semilogy(lg.times, np.maximum(1e3 * lg.drift, 1e-4), label=f"min_normal_force={f_min!s}")
-    axes[1].plot(lg.times, lg.num_contacts, label=f"min_normal_force={f_min!s}")
+for label, lg in squeezes.items():
+    axes[0].semilogy(lg.times, np.maximum(1e3 * lg.drift, 1e-4), label=label)
+    axes[1].plot(lg.times, lg.num_contacts, label=label)
 for ax, label in zip(axes, ("object drift [mm]", "contacts pushing")):
     ax.axvline(up["start"], color="m", ls=":"); ax.set_xlabel("time [s]"); ax.set_ylabel(label); ax.grid(alpha=0.3)
 axes[0].legend();""",
