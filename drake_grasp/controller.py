@@ -163,6 +163,9 @@ class WholeHandGraspController(LeafSystem):
             the creep of a quiet hold is ~10 µm/s, so long holds stay on "torque" (which keeps the
             passive contacts loaded over tens of seconds) and pushes get "wrench" (which keeps more
             of them held; ``benchmarks/holding.py --controller '{"regulation_mode": "switch"}'``).
+            A jump of the known ``external_wrench`` (an entry by more than 0.1 N or N·m in a step)
+            keeps it on "torque" for ``regulation_switch_hold``: that push is in the force problems
+            already, and the motion after it is the compliance taking it up.
             ``diagnostics.restore_mode`` says which ran.
         regulation_switch_speed: the "switch" mode's trigger, the object's speed [m/s] (default 0.01).
         regulation_switch_hold: how long "wrench" lasts after the last trigger [s] (default 0.5).
@@ -459,7 +462,7 @@ class WholeHandGraspController(LeafSystem):
         the skipper's memory of this set, None for a fresh one)."""
         mode = None  # the plan's restore mode
         if self.regulator is not None:
-            w_restore, reg_memory, e_p, e_a = self.regulator.update(x_state, reg_memory, desired)
+            w_restore, reg_memory, e_p, e_a = self.regulator.update(x_state, reg_memory, desired, w)
             if self.regulator.switch_speed is not None:
                 mode = "wrench" if self.regulator.wrench_mode(reg_memory) else "torque"
         else:

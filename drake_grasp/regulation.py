@@ -49,10 +49,12 @@ __all__ = ["REGULATOR_STATE_SIZE", "ImpedanceGains", "ObjectImpedance", "impedan
            "rotation_error"]
 
 # The regulator's memory in a controller Context: [updates so far (capped), p_des (3), quat_des (4), ∫e_p (3),
-# ∫e_R (3), steps left in the "wrench" restore mode (the "switch" mode's timer)].
-REGULATOR_STATE_SIZE = 15
+# ∫e_R (3), steps left in the "wrench" restore mode (the "switch" mode's timer), steps left in which a fast
+# object does not switch (a known wrench changed), the last known external wrench (6)].
+REGULATOR_STATE_SIZE = 22
 _P, _Q, _IP, _IR = slice(1, 4), slice(4, 8), slice(8, 11), slice(11, 14)
-_SWITCH = 14
+_SWITCH, _QUIET, _W = 14, 15, slice(16, 22)
+KNOWN_CHANGE = 0.1  # a known external wrench entry changing by more than this in a step [N or N·m]
 
 
 @dataclass(frozen=True)
@@ -147,7 +149,9 @@ class ObjectImpedance:
         self.period = float(period)
         self.settle_steps = int(settle_steps)
         # The "switch" restore mode: "wrench" for switch_hold [s] after the object moved faster than
-        # switch_speed [m/s] (a push; creep is orders of magnitude slower), "torque" otherwise.
+        # switch_speed [m/s] (a push; creep is orders of magnitude slower), "torque" otherwise; not
+        # for switch_hold after the known external wrench jumped (that push is in the force problems
+        # already: the motion after it is the compliance taking it up).
         self.switch_speed = None if switch_speed is None else float(switch_speed)
         self.switch_steps = max(1, int(round(float(switch_hold) / self.period)))
         self._q = slice(q_start, q_start + 4)
@@ -182,10 +186,11 @@ class ObjectImpedance:
         w_restore, m, e_p, e_a = self.update(x_state, memory.tolist(), desired)
         return w_restore, np.array(m), e_p, e_a
 
-    def update(self, x_state, memory: list, desired=None):
+    def update(self, x_state, memory: list, desired=None, w_ext=None):
         """As calling it, with the memory a list of floats in and out (the controller's path: its
         memory vector is read and written as one list): ``(w_restore (6,), new memory (list),
-        position error [m], angle error [rad])``; ``memory`` itself is not changed."""
+        position error [m], angle error [rad])``; ``memory`` itself is not changed. ``w_ext``:
+        the known external wrench (6,) of this step, or None (the "switch" mode watches it)."""
         # Floats throughout (the per-step path: no array temporaries, the norm bounds written
         # out); the pose is x_state[q_start : q_start + 7] = [quat; p], the velocities
         # [w; v] are contiguous too.
@@ -195,14 +200,23 @@ class ObjectImpedance:
         qw, qx, qy, qz, px, py, pz = x_state[q0 : q0 + 7].tolist()
         settling = m[0] == 0.0 or m[0] < self.settle_steps
         if settling:  # the grasp's start: the desired pose follows
-            m = [m[0] + 1.0, px, py, pz, qw, qx, qy, qz, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0]  # as initial_memory
+            m = [m[0] + 1.0, px, py, pz, qw, qx, qy, qz, *m[8:]]
+            m[8:16] = [0.0] * 8  # integrators and timers as initial_memory (the last known wrench kept)
         if desired is not None:
             m[1:8] = desired[:7].tolist()
         i_v = self._w.start
         w0, w1, w2, v0, v1, v2 = x_state[i_v : i_v + 6].tolist()
-        if self.switch_speed is not None and not settling:
+        if self.switch_speed is not None:
+            quiet = max(m[_QUIET] - 1.0, 0.0)
+            if w_ext is not None:
+                w_list = w_ext.tolist()
+                if not settling and max(abs(a - b) for a, b in zip(w_list, m[_W], strict=True)) > KNOWN_CHANGE:
+                    quiet = float(self.switch_steps)
+                m[_W] = w_list
+            m[_QUIET] = quiet
             fast = v0 * v0 + v1 * v1 + v2 * v2 > self.switch_speed * self.switch_speed
-            m[_SWITCH] = float(self.switch_steps) if fast else max(m[_SWITCH] - 1.0, 0.0)
+            m[_SWITCH] = float(self.switch_steps) if fast and not settling and quiet == 0.0 else \
+                max(m[_SWITCH] - 1.0, 0.0)
         e0, e1, e2 = px - m[1], py - m[2], pz - m[3]
         r0, r1, r2 = _rotation_error(qw, qx, qy, qz, m[4], m[5], m[6], m[7])
         T = self.period

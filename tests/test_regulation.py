@@ -159,3 +159,22 @@ def test_switch_timer_starts_on_a_fast_object_and_runs_down():
     plain = _impedance()  # no switch_speed: never in the "wrench" phase
     _, m, _, _ = plain.update(_state(v=(1.0, 0.0, 0.0)), plain.initial_memory(_state()).tolist())
     assert not plain.wrench_mode(m)
+
+
+def test_a_known_wrench_jump_keeps_the_switch_off_for_the_hold():
+    gains = impedance_gains(M, J, W, max_force=100.0, max_torque=1.0)
+    imp = ObjectImpedance(gains, 1e-3, 0, 7, switch_speed=0.01, switch_hold=0.003)  # 3 steps
+    weight = np.array([0.0, 0.0, 0.0, 0.0, 0.0, -M * 9.81])
+    m = np.zeros(REGULATOR_STATE_SIZE).tolist()  # a fresh Context: the first update settles
+    _, m, _, _ = imp.update(_state(), m, w_ext=weight)
+    _, m, _, _ = imp.update(_state(), m, w_ext=weight + 0.05)  # a small change (a sinusoid's step): no effect
+    pushed = weight + np.array([0.0, 0.0, 0.0, 20.0, 0.0, 0.0])  # a known 20 N step
+    fast = _state(v=(0.05, 0.0, 0.0))
+    seen = []
+    for w in (pushed, pushed, pushed, pushed):
+        _, m, _, _ = imp.update(fast, m, w_ext=w)
+        seen.append(imp.wrench_mode(m))
+    assert seen == [False, False, False, True]  # the jump's 3 quiet steps, then the fast object switches
+    _, m2, _, _ = imp.update(fast, m, w_ext=weight)  # the known push ends: quiet again at once
+    _, m2, _, _ = imp.update(_state(), m2, w_ext=weight)
+    assert imp.wrench_mode(m2)  # the switch already made runs its own hold down
