@@ -131,6 +131,10 @@ class ObjectImpedance:
         period: the control period T [s] (the integrators' step).
         q_start, v_start: where the object's quaternion and velocities start in the plant state ``[q; v]``
             (``v_start`` counts the nq positions).
+        settle_steps: updates at the grasp's start during which the desired pose follows the object.
+        switch_speed: the controller's ``regulation_mode="switch"`` trigger, the object's speed [m/s]
+            (None: no switching); switch_hold: how long [s] a trigger (and a jump of the known
+            wrench, which suppresses triggers) lasts. :meth:`wrench_mode` reads the result.
 
     Call ``impedance(x_state, memory, desired=None)`` with the plant state ``[q; v]``, the
     regulator memory (:data:`REGULATOR_STATE_SIZE`,) read from a Context and an optional desired
