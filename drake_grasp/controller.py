@@ -157,18 +157,10 @@ class WholeHandGraspController(LeafSystem):
         residual_tolerance: ``rel`` of :class:`~drake_grasp.force_step.ResidualTolerance`.
         regulation_integral: the integral term (triple pole, the default); False: PD (double pole).
         regulation_mode: "torque", "wrench" (:class:`~drake_grasp.force_step.StepSettings`) or
-            "switch": "torque", except for ``regulation_switch_hold`` seconds after the object moved
-            faster than ``regulation_switch_speed``, when the programs balance the restoring wrench
-            ("wrench"). A push sets the object moving at ~0.1 m/s within a control period, while
-            the creep of a quiet hold is ~10 µm/s, so long holds stay on "torque" (which keeps the
-            passive contacts loaded over tens of seconds) and pushes get "wrench" (which keeps more
-            of them held; ``benchmarks/holding.py --controller '{"regulation_mode": "switch"}'``).
-            A jump of the known ``external_wrench`` (an entry by more than 0.1 N or N·m in a step)
-            keeps it on "torque" for ``regulation_switch_hold``: that push is in the force problems
-            already, and the motion after it is the compliance taking it up.
-            ``diagnostics.restore_mode`` says which ran.
-        regulation_switch_speed: the "switch" mode's trigger, the object's speed [m/s] (default 0.01).
-        regulation_switch_hold: how long "wrench" lasts after the last trigger [s] (default 0.5).
+            "switch": "wrench" for ``regulation_switch_hold`` [s] after the object moved faster than
+            ``regulation_switch_speed`` [m/s] (not after a known wrench jump), else "torque"
+            (:mod:`drake_grasp.regulation` says why); ``diagnostics.restore_mode`` says which ran.
+        regulation_switch_speed, regulation_switch_hold: defaults 0.01 m/s and 0.5 s.
         regulation_mu_safety: the "torque" restoring force keeps the commanded forces inside the
             cones ``mu / regulation_mu_safety``: 1 lets it use the whole margin ``mu_safety``
             leaves (the true cones); ``mu_safety / 1.05`` keeps it within the design cones + 5 %
@@ -236,13 +228,8 @@ class WholeHandGraspController(LeafSystem):
         self.lost_tolerance = setup.check_pair("lost_tolerance", lost_tolerance, " [m, rad]")
         self.tracking_period = setup.check_number("tracking_period", tracking_period, allow_zero=False, unit=" [s]")
         self._track_every = max(1, int(round(self.tracking_period / self.period)))
-        if not isinstance(regulation_mode, str) or regulation_mode not in ("torque", "wrench", "switch"):
-            raise GraspInputError(f"regulation_mode must be 'torque', 'wrench' or 'switch'; got {regulation_mode!r}")
+        switch = setup.switch_settings(regulation_mode, regulation_switch_speed, regulation_switch_hold)
         self.regulation_mode = regulation_mode
-        switch_speed = setup.check_number("regulation_switch_speed", regulation_switch_speed, allow_zero=False,
-                                          unit=" [m/s]")
-        switch_hold = setup.check_number("regulation_switch_hold", regulation_switch_hold, allow_zero=False,
-                                         unit=" [s]")
         residuals = ResidualTolerance(setup.check_number("residual_tolerance", residual_tolerance, allow_zero=False))
         self._plant = plant
         self._context = plant.CreateDefaultContext()  # scratch: every step sets its state first
@@ -305,9 +292,7 @@ class WholeHandGraspController(LeafSystem):
         self.regulator = setup.make_regulator(plant, self.object_body, self._context, regulation_bandwidth,
                                          regulation_limits, self.period, grasp, bool(regulation_integral),
                                          setup.check_number("regulation_settle_time", regulation_settle_time,
-                                                       allow_zero=True, unit=" [s]"),
-                                         switch_speed=switch_speed if regulation_mode == "switch" else None,
-                                         switch_hold=switch_hold)
+                                                       allow_zero=True, unit=" [s]"), switch)
         _check_solver_runs(self, plan)
 
         # Ports and state (all loop memory in the Context).
@@ -460,13 +445,11 @@ class WholeHandGraspController(LeafSystem):
                  skip_memory):
         """Regulation, the lost checks and the force step of the current contact set (``skip_memory``:
         the skipper's memory of this set, None for a fresh one)."""
-        mode = None  # the plan's restore mode
         if self.regulator is not None:
             w_restore, reg_memory, e_p, e_a = self.regulator.update(x_state, reg_memory, desired, w)
-            if self.regulator.switch_speed is not None:
-                mode = "wrench" if self.regulator.wrench_mode(reg_memory) else "torque"
+            mode = self.regulator.restore_mode(reg_memory)  # None (the plan's) unless "switch"
         else:
-            w_restore, e_p, e_a = None, 0.0, 0.0
+            w_restore, e_p, e_a, mode = None, 0.0, 0.0, None
         present = contact_set.names
         lost = () if present == grasp_set.names else tuple(nm for nm in grasp_set.names if nm not in set(present))
         step_fn = self._plans.step_for(contact_set)

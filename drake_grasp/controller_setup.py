@@ -151,10 +151,20 @@ def check_pair(name: str, value, unit: str, allow_zero: bool = False) -> tuple[f
     return a, b
 
 
+def switch_settings(mode, speed, hold) -> tuple:
+    """``(switch_speed or None, switch_hold)`` of :class:`ObjectImpedance` for a controller's checked
+    ``regulation_mode``, ``regulation_switch_speed`` [m/s] and ``regulation_switch_hold`` [s]."""
+    if not isinstance(mode, str) or mode not in ("torque", "wrench", "switch"):
+        raise GraspInputError(f"regulation_mode must be 'torque', 'wrench' or 'switch'; got {mode!r}")
+    speed = check_number("regulation_switch_speed", speed, allow_zero=False, unit=" [m/s]")
+    hold = check_number("regulation_switch_hold", hold, allow_zero=False, unit=" [s]")
+    return (speed if mode == "switch" else None), hold
+
+
 def make_regulator(plant, body, context, bandwidth, limits, period, grasp, integral,
-                   settle_time, switch_speed=None, switch_hold=0.5) -> ObjectImpedance | None:
+                   settle_time, switch=(None, 0.5)) -> ObjectImpedance | None:
     """The object impedance, or None (no bandwidth, or an object that is not a quaternion floating body);
-    ``switch_speed`` [m/s] and ``switch_hold`` [s]: the "switch" restore mode's trigger (None: not switching)."""
+    ``switch``: ``(switch_speed [m/s] or None, switch_hold [s])``, the "switch" restore mode's trigger."""
     if bandwidth is None or (not isinstance(bandwidth, str) and bandwidth == 0):
         return None
     if not (body.is_floating_base_body() and body.has_quaternion_dofs()):
@@ -170,8 +180,8 @@ def make_regulator(plant, body, context, bandwidth, limits, period, grasp, integ
                             max_torque=max_torque, integral=integral)
     return ObjectImpedance(gains, period, body.floating_positions_start(),
                           plant.num_positions() + body.floating_velocities_start_in_v(),
-                          settle_steps=int(round(settle_time / period)), switch_speed=switch_speed,
-                          switch_hold=switch_hold)
+                          settle_steps=int(round(settle_time / period)), switch_speed=switch[0],
+                          switch_hold=switch[1])
 
 
 # The SolveSkipper keywords a controller's ``solve_skipping`` may set (the program, the squeeze

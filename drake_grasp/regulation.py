@@ -31,6 +31,16 @@ bandwidth). The restoring force and torque are saturated (``max_force``, ``max_t
 and the integrators are clamped to the same bounds (anti-windup), so a large error asks for a
 bounded, feasible wrench.
 
+The controller's ``regulation_mode`` says how the restoring wrench reaches the hand: "torque"
+adds it as finger torque on top of the optimum (keeps the passive contacts loaded over long holds),
+"wrench" lets the force programs balance it (keeps more contacts under pushes the controller is
+not told of), "switch" uses "wrench" for ``switch_hold`` after the object moved faster than
+``switch_speed`` and "torque" otherwise. A push sets the object moving at ~0.1 m/s within a
+control period, the creep of a quiet hold is ~10 µm/s; a jump of the known external wrench (an
+entry by more than :data:`KNOWN_CHANGE` in a step) suppresses triggers for ``switch_hold``: that
+push is in the force programs already, the motion after it is the compliance taking it up
+(``benchmarks/holding.py --controller '{"regulation_mode": "switch"}'``).
+
 Poses are read from the plant state of a floating object: ``q = [quat_WO (w, x, y, z); p_WO]``
 and ``v = [w_WO; v_WO]`` (Drake's quaternion floating joint, both in W).
 """
@@ -179,6 +189,12 @@ class ObjectImpedance:
     def wrench_mode(memory) -> bool:
         """Whether the "switch" restore mode is in its "wrench" phase in this memory (list or array)."""
         return memory[_SWITCH] > 0.0
+
+    def restore_mode(self, memory) -> str | None:
+        """The "switch" mode's choice in this memory ("wrench" or "torque"), None when not switching."""
+        if self.switch_speed is None:
+            return None
+        return "wrench" if self.wrench_mode(memory) else "torque"
 
     def errors(self, x_state, memory) -> tuple[float, float]:
         """(position error [m], angle error [rad]) from the desired pose of ``memory``."""
