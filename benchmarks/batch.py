@@ -8,7 +8,10 @@ Problem 6 and the active ε over the 12 axis directions (:func:`drake_grasp.batc
 default metrics). Measured in one run:
 
 * ``serial``: ``workers=1`` (in this process, no pool);
-* ``process_2``: ``backend="process", workers=2`` (two spawned processes, this one
+* ``process_2_pool``: ``evaluate_grasps(pool=ProcessPool(2))`` on a pool of two spawned
+  workers made once before the rounds (its start-up is ``process_pool_startup_s``, not in the
+  run's time: the parity with Dask's cluster below; a study that evaluates many batches pays it once);
+* ``process_2``: ``backend="process", workers=2`` (two processes spawned for the call, this one
   collecting: the time includes the workers' start-up, reported on its own as
   ``process_startup_s``);
 * ``dask_2``: ``backend="dask"`` on a ``LocalCluster(n_workers=2, threads_per_worker=1)`` made
@@ -17,13 +20,15 @@ default metrics). Measured in one run:
   path (make the grasp, closure, the U_AI basis, Problem 6, the 12 resistances) and on the
   Drake MathematicalProgram path (decompose, closure, Problem 6, active ε).
 
-The three runs are repeated ``--repeats`` times in interleaved rounds (serial, process_2,
-dask_2, serial, ...). Keys: ``batch_grasps_per_s`` (the 2-process rate, median round),
-``batch_speedup_2_workers`` (process_2 over serial, the median of the per-round ratios),
-``dask_over_process`` (Dask's rate over the process backend's, 1.0 = equal, median of the
-per-round ratios), with the issue's targets beside them; ``rounds`` has every round's rate,
+The four runs are repeated ``--repeats`` times in interleaved rounds (serial, process_2_pool,
+process_2, dask_2, serial, ...). Keys: ``batch_grasps_per_s`` (the pool's 2-process rate, median
+round), ``batch_speedup_2_workers`` (process_2_pool over serial, the median of the per-round
+ratios), ``dask_over_process`` (Dask's rate over the pool's, 1.0 = equal, median of the
+per-round ratios; both on workers started beforehand), with the issue's targets beside them; the
+same with the workers spawned inside the call: ``batch_grasps_per_s_cold``,
+``batch_speedup_2_workers_cold``, ``dask_over_process_cold``; ``rounds`` has every round's rate,
 with its CPU-over-wall and load average; ``quiet`` the same keys over the rounds that had the
-machine (process_2 at >= 1.85 CPU seconds per second, serial at >= 0.95).
+machine (process_2_pool at >= 1.85 CPU seconds per second, serial at >= 0.95).
 The default size, 10,000 grasps, is the issue's study. Writes JSON (default
 ``benchmarks/batch_results.json``; not for committing) and prints a summary. The 2-core
 machine may be shared: the load average before and after, and each run's CPU seconds over wall
@@ -115,16 +120,34 @@ def _profile(study, n: int) -> dict:
     return out
 
 
+def _pool_cpu_s(pool) -> float | None:
+    """CPU seconds so far of a ProcessPool's workers (not reaped: not in RUSAGE_CHILDREN), from /proc."""
+    total = 0.0
+    try:
+        for pid in pool.executor._processes:
+            with open(f"/proc/{pid}/stat") as f:
+                fields = f.read().rsplit(")", 1)[1].split()
+            total += (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")  # utime + stime
+    except (OSError, ValueError, IndexError, AttributeError):
+        return None
+    return total
+
+
 def _timed(evaluate_grasps, study, out, chunk_size, **kwargs) -> dict:
+    pool = kwargs.get("pool")
+    pool0 = _pool_cpu_s(pool) if pool is not None else 0.0
     cpu0, kids0 = time.process_time(), resource.getrusage(resource.RUSAGE_CHILDREN)
     s = evaluate_grasps(study, out=out, chunk_size=chunk_size, progress=False, **kwargs)
     kids1 = resource.getrusage(resource.RUSAGE_CHILDREN)
     cpu = (time.process_time() - cpu0) + (kids1.ru_utime + kids1.ru_stime - kids0.ru_utime - kids0.ru_stime)
+    if pool is not None:
+        pool1 = _pool_cpu_s(pool)
+        cpu = None if pool0 is None or pool1 is None else cpu + pool1 - pool0
     # CPU seconds of this process and its (reaped) workers: cpu / seconds near the worker
     # count means the run had its cores; well below it, the cores were busy with others.
     # (Dask's workers are not children of this process: no CPU figure for them.)
     r = {"seconds": s["seconds"], "grasps_per_s": s["grasps_per_s"], "errors": s["errors"]}
-    if kwargs.get("backend", "process") == "process":
+    if kwargs.get("backend", "process") == "process" and cpu is not None:
         r.update(cpu_seconds=cpu, cpu_per_wall=cpu / s["seconds"])
     return r
 
@@ -132,7 +155,7 @@ def _timed(evaluate_grasps, study, out, chunk_size, **kwargs) -> dict:
 def main(argv=None) -> dict:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--num", type=int, default=10_000, help="grasps per backend run (the issue's study size)")
-    ap.add_argument("--repeats", type=int, default=3, help="rounds of serial / process_2 / dask_2, interleaved")
+    ap.add_argument("--repeats", type=int, default=3, help="rounds of serial / process_2_pool / process_2 / dask_2, interleaved")
     ap.add_argument("--quick", action="store_true", help="tiny counts (a smoke test, not a measurement)")
     ap.add_argument("--chunk-size", type=int, default=64)
     ap.add_argument("--out", default=os.path.join(os.path.dirname(os.path.abspath(__file__)), "batch_results.json"))
@@ -140,7 +163,7 @@ def main(argv=None) -> dict:
     num = 40 if args.quick else args.num
     repeats = 1 if args.quick else max(1, args.repeats)
 
-    from drake_grasp.batch import evaluate_grasps, read_table
+    from drake_grasp.batch import ProcessPool, evaluate_grasps, read_table
     from drake_grasp.batch_programs import available
     from drake_grasp.example import paper_example
     from drake_grasp.perturbation import perturbation_study
@@ -156,15 +179,19 @@ def main(argv=None) -> dict:
                        "python": sys.version.split()[0], "load_average_before": list(os.getloadavg())},
            "num": num, "repeats": repeats, "chunk_size": args.chunk_size, "targets": TARGETS,
            "direct_clarabel": available()}
-    names = ("serial", "process_2", "dask_2")
+    names = ("serial", "process_2_pool", "process_2", "dask_2")
     rounds = {k: [] for k in names}
-    startups = {"process_startup_s": [], "dask_cluster_startup_s": []}
+    startups = {"process_startup_s": [], "dask_cluster_startup_s": [], "process_pool_startup_s": []}
+    t0 = time.perf_counter()
+    pool = ProcessPool(2)
+    startups["process_pool_startup_s"].append(time.perf_counter() - t0)
     tables = {}
     load = []  # 1-minute load average at the start of each round
     with tempfile.TemporaryDirectory() as tmp:
         for rep in range(repeats):  # interleaved rounds: a busy spell slows one round, not one backend
             load.append(os.getloadavg()[0])
-            for name, kwargs in (("serial", {"workers": 1}), ("process_2", {"workers": 2})):
+            for name, kwargs in (("serial", {"workers": 1}), ("process_2_pool", {"pool": pool}),
+                                 ("process_2", {"workers": 2})):
                 out = os.path.join(tmp, f"{name}.parquet")
                 rounds[name].append(_timed(evaluate_grasps, study, out, args.chunk_size, **kwargs))
                 if rep == 0:
@@ -205,39 +232,46 @@ def main(argv=None) -> dict:
     res["rounds"] = {k: [r["grasps_per_s"] for r in v] for k, v in rounds.items()}
     res["rounds_cpu_per_wall"] = {k: [r.get("cpu_per_wall") for r in v] for k, v in rounds.items()}
     res["rounds_load_average"] = load
-    # Rounds that had the machine: both processes of process_2 busy (cpu/wall >= 1.85) and the serial
+    # Rounds that had the machine: both workers of process_2_pool busy (cpu/wall >= 1.85) and the serial
     # run on its core (>= 0.95). Their medians are the figures for an unshared 2-core machine; the
     # keys above are over all rounds.
-    quiet = [i for i in range(repeats) if rounds["process_2"][i]["cpu_per_wall"] >= 1.85
+    pool.close()
+    quiet = [i for i in range(repeats) if (rounds["process_2_pool"][i]["cpu_per_wall"] or 0) >= 1.85
              and rounds["serial"][i]["cpu_per_wall"] >= 0.95]
     res["quiet_rounds"] = quiet
     if quiet:
         res["quiet"] = {
-            "batch_grasps_per_s": float(np.median([rounds["process_2"][i]["grasps_per_s"] for i in quiet])),
-            "batch_speedup_2_workers": float(np.median([rounds["process_2"][i]["grasps_per_s"]
+            "batch_grasps_per_s": float(np.median([rounds["process_2_pool"][i]["grasps_per_s"] for i in quiet])),
+            "batch_speedup_2_workers": float(np.median([rounds["process_2_pool"][i]["grasps_per_s"]
                                                         / rounds["serial"][i]["grasps_per_s"] for i in quiet])),
         }
         if rounds["dask_2"]:
             res["quiet"]["dask_over_process"] = float(np.median([rounds["dask_2"][i]["grasps_per_s"]
-                                                                 / rounds["process_2"][i]["grasps_per_s"]
+                                                                 / rounds["process_2_pool"][i]["grasps_per_s"]
                                                                  for i in quiet]))
     for k, v in startups.items():
         if v:
             res[k] = float(np.median(v))
-    res["batch_grasps_per_s"] = runs["process_2"]["grasps_per_s"]
+    res["batch_grasps_per_s"] = runs["process_2_pool"]["grasps_per_s"]
+    res["batch_grasps_per_s_cold"] = runs["process_2"]["grasps_per_s"]
     res["batch_grasps_per_s_serial"] = runs["serial"]["grasps_per_s"]
     # Robust to a shared machine: grasps per CPU second (x2 is what two free cores would give).
     res["batch_grasps_per_cpu_s"] = {k: num / r["cpu_seconds"] for k, r in runs.items() if r and "cpu_seconds" in r}
     # Ratios within each round (the two runs of a round saw about the same machine), then the median.
-    ratio = [p["grasps_per_s"] / s["grasps_per_s"] for s, p in zip(rounds["serial"], rounds["process_2"], strict=True)]
-    res["batch_speedup_2_workers"] = float(np.median(ratio))
+    def speedup(name):
+        return float(np.median([p["grasps_per_s"] / s["grasps_per_s"]
+                                for s, p in zip(rounds["serial"], rounds[name], strict=True)]))
+
+    res["batch_speedup_2_workers"] = speedup("process_2_pool")
+    res["batch_speedup_2_workers_cold"] = speedup("process_2")
     steady = [s["seconds"] / (p["seconds"] - st) for s, p, st in
               zip(rounds["serial"], rounds["process_2"], startups["process_startup_s"], strict=True)
               if p["seconds"] > st]
     res["batch_speedup_2_workers_without_startup"] = float(np.median(steady)) if steady else None
     if rounds["dask_2"]:
-        res["dask_over_process"] = float(np.median([d["grasps_per_s"] / p["grasps_per_s"] for p, d in
-                                                    zip(rounds["process_2"], rounds["dask_2"], strict=True)]))
+        for key, name in (("dask_over_process", "process_2_pool"), ("dask_over_process_cold", "process_2")):
+            res[key] = float(np.median([d["grasps_per_s"] / p["grasps_per_s"] for p, d in
+                                        zip(rounds[name], rounds["dask_2"], strict=True)]))
     res["profile"] = _profile(study, 20 if args.quick else 300)
     res["machine"]["load_average_after"] = list(os.getloadavg())
     with open(args.out, "w") as f:

@@ -22,6 +22,7 @@ _EXPORTS = {
         "force_closure", "mu_threshold", "optimize_forces", "squeeze_limit",
     ),
     "batch": ("evaluate_grasps", "read_table"),
+    "batch_backends": ("ProcessPool",),
     "closing": ("ClosedGrasp", "close_hand"),
     "comparison": ("SolverComparison", "solver_comparison"),
     "compliance": ("GraspCompliance",),
@@ -73,7 +74,7 @@ __all__ = [
     # grasp quality and scale
     "GraspQuality", "grasp_quality", "ResistanceResult", "active_wrench_resistance", "ActiveEpsilon",
     "active_epsilon", "plot_resistance", "evaluate_grasps", "evaluate_perturbations", "perturbation_study",
-    "read_table",
+    "read_table", "ProcessPool",
     # passive forces predicted
     "GraspCompliance", "CompliancePrediction", "predict_contact_forces", "predict_contact_history",
     "RobustProblem6", "RobustStep", "optimize_forces_robust",

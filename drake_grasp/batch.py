@@ -24,7 +24,9 @@ NaN metrics; nothing is raised for it.
   At most ``2 × workers`` chunks are in flight, so memory stays bounded whatever ``num``.
 * ``backend="process"``: ``workers`` spawned processes of a
   :class:`concurrent.futures.ProcessPoolExecutor`, one BLAS thread each, this process
-  submitting and collecting (``workers=1`` runs in this process only). Spawning re-imports
+  submitting and collecting (``workers=1`` runs in this process only); or the workers of a
+  :class:`~drake_grasp.batch_backends.ProcessPool` (``pool=``) started once for many calls,
+  as a Dask client is. Spawning re-imports
   the caller's main module: a script must call :func:`evaluate_grasps` under
   ``if __name__ == "__main__":``. Each worker pays one pydrake import at start-up.
   ``backend="dask"``: the same chunk function on a ``dask.distributed``
@@ -52,7 +54,7 @@ import numpy as np
 from drake_grasp import batch_programs
 from drake_grasp._bases import active_internal_basis
 from drake_grasp.analysis import active_force_closure, force_closure
-from drake_grasp.batch_backends import chunk_bounds, run_dask, run_pool
+from drake_grasp.batch_backends import ProcessPool, chunk_bounds, run_dask, run_pool
 from drake_grasp.batch_table import TableWriter, read_table, table_format
 from drake_grasp.errors import GraspInputError
 from drake_grasp.grasp import GraspModel
@@ -65,6 +67,7 @@ from drake_grasp.wrench_metric import check_positive, default_torque_scale
 __all__ = [
     "BACKENDS",
     "METRICS",
+    "ProcessPool",
     "evaluate_grasps",
     "read_table",
     "table_format",
@@ -297,7 +300,7 @@ def _progress(total, enabled):
 def evaluate_grasps(grasps_or_configurations, *, metrics=("closure", "problem6", "active_epsilon"), w_ext=None,
                     num: int | None = None, workers: int = 1, backend: str = "process", out=None,
                     chunk_size: int = 64, progress: bool = True, client=None, solver: str = "clarabel",
-                    torque_scale: float | None = None) -> dict:
+                    torque_scale: float | None = None, pool=None) -> dict:
     """Evaluates many grasps; streams one row per grasp to ``out``; returns a summary.
 
     Args:
@@ -312,11 +315,15 @@ def evaluate_grasps(grasps_or_configurations, *, metrics=("closure", "problem6",
             (:func:`~drake_grasp.quality.grasp_quality` with the L∞ search: the slowest metric).
         w_ext: (6,) external wrench [N·m; N] for items that carry none.
         num: number of grasps for a callable source.
-        workers: processes (or Dask workers for a LocalCluster made here).
+        workers: processes (or Dask workers for a LocalCluster made here); with ``pool``, the
+            pool's (1, the default, or the same number).
         backend: "process" (default) or "dask".
         out: table path (".parquet" streams with pyarrow; ".npz" or no pyarrow: NumPy), or None.
         chunk_size: grasps per task. progress: a tqdm bar when tqdm is installed.
         client: a ``dask.distributed.Client`` for ``backend="dask"`` (default: a LocalCluster).
+        pool: a :class:`~drake_grasp.batch_backends.ProcessPool` for ``backend="process"``: its
+            workers, started once for many calls (as ``client`` is for Dask), instead of
+            ``workers`` processes spawned for this call.
         solver: "clarabel" (default), "scs" or "csdp".
         torque_scale: L [m] of the active ε's scaled metric for every grasp (default: each
             grasp's own :func:`~drake_grasp.wrench_metric.default_torque_scale`; give one L to compare
@@ -327,7 +334,8 @@ def evaluate_grasps(grasps_or_configurations, *, metrics=("closure", "problem6",
         ``format``, ``backend``, ``workers``, ``metrics``, ``columns``.
 
     Raises:
-        GraspInputError: for bad arguments (unknown metric or backend, workers < 1, no length).
+        GraspInputError: for bad arguments (unknown metric or backend, workers < 1, no length,
+            a pool that is closed, not a ProcessPool, with another backend or another workers count).
     """
     source = grasps_or_configurations
     metrics = tuple(metrics)
@@ -338,6 +346,16 @@ def evaluate_grasps(grasps_or_configurations, *, metrics=("closure", "problem6",
         raise GraspInputError(f"backend must be one of {BACKENDS}; got {backend!r}")
     if isinstance(workers, bool) or not isinstance(workers, (int, np.integer)) or workers < 1:
         raise GraspInputError(f"workers must be an integer >= 1; got {workers!r}")
+    if pool is not None:
+        if not isinstance(pool, ProcessPool):
+            raise GraspInputError(f"pool must be a drake_grasp.batch.ProcessPool; got {type(pool).__name__}")
+        if backend != "process":
+            raise GraspInputError(f"pool is for backend='process'; got backend={backend!r} (Dask takes client=)")
+        if pool.closed:
+            raise GraspInputError("pool is closed")
+        if workers not in (1, pool.workers):
+            raise GraspInputError(f"workers={workers!r} does not match the pool's {pool.workers} workers")
+        workers = pool.workers
     if isinstance(chunk_size, bool) or not isinstance(chunk_size, (int, np.integer)) or chunk_size < 1:
         raise GraspInputError(f"chunk_size must be an integer >= 1; got {chunk_size!r}")
     if w_ext is not None:
@@ -375,11 +393,11 @@ def evaluate_grasps(grasps_or_configurations, *, metrics=("closure", "problem6",
             bar.update(len(chunk["index"]))
 
     try:
-        if backend == "process" and workers == 1:
+        if backend == "process" and workers == 1 and pool is None:
             for b in bounds:
                 take(_evaluate_chunk(*task_args(b)))
         elif backend == "process":
-            run_pool(_evaluate_chunk, bounds, task_args, take, workers)
+            run_pool(_evaluate_chunk, bounds, task_args, take, workers, pool)
         else:
             run_dask(_evaluate_chunk, bounds, task_args, take, workers, client)
     finally:

@@ -10,10 +10,11 @@ from __future__ import annotations
 import contextlib
 import itertools
 import os
+import threading
 
 from drake_grasp.errors import GraspInputError
 
-__all__ = ["chunk_bounds", "one_blas_thread", "run_dask", "run_pool"]
+__all__ = ["ProcessPool", "chunk_bounds", "one_blas_thread", "run_dask", "run_pool"]
 
 
 def chunk_bounds(total: int, chunk_size: int, workers: int) -> list:
@@ -48,7 +49,95 @@ def one_blas_thread():
             os.environ.pop(k, None)
 
 
-def run_pool(evaluate, bounds, task_args, take, workers):
+def _warm_worker(barrier=None):
+    """A spawned worker's initializer: the chunk function's modules (pydrake, the programs) imported
+    once; then it waits at ``barrier`` (a :class:`ProcessPool` returns once every worker got there)."""
+    import drake_grasp.batch  # noqa: F401
+
+    if barrier is not None:
+        barrier.wait(_START_TIMEOUT_S)
+
+
+def _ready(_):
+    """A no-op task: returns the worker's pid."""
+    return os.getpid()
+
+
+_START_TIMEOUT_S = 300.0  # a worker that has not imported drake_grasp.batch by then is broken
+
+
+class ProcessPool:
+    """Worker processes kept for several :func:`~drake_grasp.batch.evaluate_grasps` calls, as a Dask client is.
+
+    ``evaluate_grasps(..., pool=pool)`` runs its chunks on these workers instead of spawning
+    ``workers`` new ones (each spawn pays a Python start-up and a pydrake import: ~0.5–0.7 s
+    on the 2-core CI machine, ``benchmarks/batch.py``'s ``process_startup_s``). The workers are
+    spawned (not forked: a forked copy of a process with pydrake and BLAS threads is not safe),
+    one BLAS thread each, and started here: the constructor returns once every worker has
+    imported :mod:`drake_grasp.batch`. A worker keeps its programs between calls (they are
+    rebuilt only when the sizes change). Close it (or use ``with ProcessPool(2) as pool:``);
+    a script must create it under ``if __name__ == "__main__":`` (spawning re-imports the
+    main module).
+
+    Args:
+        workers: the number of worker processes (an integer >= 1).
+
+    Raises:
+        GraspInputError: workers is not an integer >= 1.
+    """
+
+    def __init__(self, workers: int = 2):
+        if isinstance(workers, bool) or not isinstance(workers, int) or workers < 1:
+            raise GraspInputError(f"workers must be an integer >= 1; got {workers!r}")
+        import multiprocessing
+        from concurrent.futures import ProcessPoolExecutor
+
+        self.workers = workers
+        ctx = multiprocessing.get_context("spawn")
+        barrier = ctx.Barrier(workers + 1)
+        with one_blas_thread():
+            self._executor = ProcessPoolExecutor(max_workers=workers, mp_context=ctx, initializer=_warm_worker,
+                                                 initargs=(barrier,))
+            # Each submit with no idle worker spawns one (up to max_workers): all start now, in parallel.
+            futures = [self._executor.submit(_ready, i) for i in range(workers)]
+        try:
+            barrier.wait(_START_TIMEOUT_S)  # every worker has imported drake_grasp.batch
+        except threading.BrokenBarrierError as exc:
+            self._executor.shutdown(wait=False, cancel_futures=True)
+            self._executor = None
+            raise GraspInputError(f"ProcessPool: {workers} workers did not all start within {_START_TIMEOUT_S:.0f} s"
+                                  ) from exc
+        for f in futures:
+            f.result()
+
+    @property
+    def executor(self):
+        """The :class:`concurrent.futures.ProcessPoolExecutor` (GraspInputError once closed)."""
+        if self._executor is None:
+            raise GraspInputError("pool is closed")
+        return self._executor
+
+    @property
+    def closed(self) -> bool:
+        return self._executor is None
+
+    def close(self) -> None:
+        """Stops the workers (idempotent)."""
+        if self._executor is not None:
+            self._executor.shutdown(wait=True)
+            self._executor = None
+
+    def __enter__(self) -> ProcessPool:
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.close()
+
+    def __repr__(self) -> str:
+        return f"ProcessPool(workers={self.workers}{', closed' if self.closed else ''})"
+
+
+def run_pool(evaluate, bounds, task_args, take, workers, pool: ProcessPool | None = None):
     """``workers`` spawned processes evaluate the chunks: ``take(evaluate(*task_args(b)))`` for
     every chunk ``b`` of ``bounds`` (``evaluate`` a module-level function, so it pickles).
 
@@ -58,24 +147,35 @@ def run_pool(evaluate, bounds, task_args, take, workers):
     worker, whose next chunk waited on this busy process: 1.79–1.81 CPU s per s and 504–549
     grasps/s, against 1.98 and 618–620 grasps/s with two spawned workers and this process
     collecting (collecting and writing a chunk's rows cost well under 1 % of evaluating it).
-    Results do not depend on which process evaluated a grasp.
+    Results do not depend on which process evaluated a grasp. ``pool``: a :class:`ProcessPool`
+    to run on (its workers; none are spawned or stopped here).
     """
+    if pool is not None:
+        _collect(pool.executor, evaluate, bounds, task_args, take, pool.workers)
+        return
     import multiprocessing
-    from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
+    from concurrent.futures import ProcessPoolExecutor
 
     # spawn rather than fork: a forked copy of a process with pydrake and BLAS threads is not safe.
-    ctx = multiprocessing.get_context("spawn")
+    with one_blas_thread(), ProcessPoolExecutor(max_workers=workers,
+                                                mp_context=multiprocessing.get_context("spawn")) as executor:
+        _collect(executor, evaluate, bounds, task_args, take, workers)
+
+
+def _collect(executor, evaluate, bounds, task_args, take, workers):
+    """Submits the chunks (at most ``2 × workers`` in flight) and takes their results as they finish."""
+    from concurrent.futures import FIRST_COMPLETED, wait
+
     window = 2 * workers
     it = iter(bounds)
-    with one_blas_thread(), ProcessPoolExecutor(max_workers=workers, mp_context=ctx) as pool:
-        pending = {pool.submit(evaluate, *task_args(b)) for b in itertools.islice(it, window)}
-        while pending:
-            done, pending = wait(pending, return_when=FIRST_COMPLETED)
-            for future in done:
-                b = next(it, None)
-                if b is not None:  # refill first: the worker is not kept waiting on take()
-                    pending.add(pool.submit(evaluate, *task_args(b)))
-                take(future.result())
+    pending = {executor.submit(evaluate, *task_args(b)) for b in itertools.islice(it, window)}
+    while pending:
+        done, pending = wait(pending, return_when=FIRST_COMPLETED)
+        for future in done:
+            b = next(it, None)
+            if b is not None:  # refill first: the worker is not kept waiting on take()
+                pending.add(executor.submit(evaluate, *task_args(b)))
+            take(future.result())
 
 
 def run_dask(evaluate, bounds, task_args, take, workers, client):

@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from drake_grasp.analysis import force_closure, optimize_forces
-from drake_grasp.batch import evaluate_grasps, read_table
+from drake_grasp.batch import ProcessPool, evaluate_grasps, read_table
 from drake_grasp.errors import GraspInputError
 from drake_grasp.example import paper_example
 from drake_grasp.grasp import GraspModel
@@ -78,6 +78,37 @@ def test_two_processes_match_serial(study, serial, tmp_path):
     summary = evaluate_grasps(study, workers=2, out=out, chunk_size=8, progress=False)
     assert summary["errors"] == 0 and summary["workers"] == 2
     assert_tables_equal(read_table(out), serial[1])
+
+
+def test_process_pool_serves_several_calls(study, serial, tmp_path):
+    with ProcessPool(2) as pool:
+        pids = set(pool.executor._processes)  # started by the constructor
+        assert len(pids) == 2 and not pool.closed
+        for k, chunk in enumerate((8, 5)):  # two calls on the same workers, differently chunked
+            out = tmp_path / f"pool{k}.parquet"
+            summary = evaluate_grasps(study, pool=pool, out=out, chunk_size=chunk, progress=False)
+            assert summary["errors"] == 0 and summary["workers"] == 2
+            assert_tables_equal(read_table(out), serial[1])
+        closure = evaluate_grasps(study, metrics=("closure",), pool=pool, workers=2, num=6, progress=False)
+        assert closure["num"] == 6 and closure["errors"] == 0
+        assert set(pool.executor._processes) == pids  # no worker was spawned for the later calls
+        with pytest.raises(GraspInputError, match="does not match"):
+            evaluate_grasps(study, pool=pool, workers=3)
+        with pytest.raises(GraspInputError, match="backend='process'"):
+            evaluate_grasps(study, pool=pool, backend="dask")
+    assert pool.closed and "closed" in repr(pool)
+    with pytest.raises(GraspInputError, match="closed"):
+        evaluate_grasps(study, pool=pool)
+    pool.close()  # idempotent
+
+
+def test_process_pool_bad_arguments(study):
+    with pytest.raises(GraspInputError, match="workers"):
+        ProcessPool(0)
+    with pytest.raises(GraspInputError, match="workers"):
+        ProcessPool(2.0)
+    with pytest.raises(GraspInputError, match="ProcessPool"):
+        evaluate_grasps(study, pool=object())
 
 
 @pytest.mark.slow
@@ -196,7 +227,8 @@ def test_batch_benchmark_quick_writes_the_keys(tmp_path):
     assert proc.returncode == 0, proc.stderr[-3000:]
     res = json.loads(out.read_text())
     for key in ("batch_grasps_per_s", "batch_speedup_2_workers", "dask_over_process", "profile", "targets",
-                "batch_grasps_per_cpu_s", "process_startup_s"):
+                "batch_grasps_per_cpu_s", "process_startup_s", "process_pool_startup_s", "batch_speedup_2_workers_cold",
+                "batch_grasps_per_s_cold", "dask_over_process_cold"):
         assert key in res, key
     assert all(res["results_equal_serial"].values())
     assert res["runs"]["serial"]["errors"] == 0
