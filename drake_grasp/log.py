@@ -158,7 +158,7 @@ class GraspLogger(LeafSystem):
                 angle_error=diag.angle_error, grasp_lost=diag.grasp_lost, clipped=diag.clipped,
                 lost_contacts=diag.lost_contacts, tracked_contacts=len(diag.contact_names) if diag.step else n,
                 rebuilds=diag.rebuilds, tracking_time=diag.tracking_time, solve_skipped=diag.solve_skipped,
-                restore_mode=diag.restore_mode,
+                restore_mode=diag.restore_mode, restore_scale=diag.restore_scale,
             ))
         return rows
 
@@ -186,6 +186,8 @@ class SimulationLog:
             ``solve_skipping``); ``summary()["solve_skipped_fraction"]``.
         restore_mode (N,) str or None: how the step applied the restoring wrench, "torque",
             "wrench" or "" (``GraspDiagnostics.restore_mode``); ``summary()["restore_wrench_fraction"]``.
+        restore_scale (N,) or None: the factor (0..1) the "torque" mode scaled the restoring force by to
+            keep the cones and limits (``GraspDiagnostics.restore_scale``; 1 where it was not scaled).
         min_normal_force: the controller's squeeze [N] (``"auto"`` resolved), or None.
     """
 
@@ -234,6 +236,7 @@ class SimulationLog:
     x_pred: np.ndarray | None = None
     solve_skipped: np.ndarray | None = None
     restore_mode: np.ndarray | None = None
+    restore_scale: np.ndarray | None = None
     min_normal_force: float | None = None
 
     @classmethod
@@ -259,6 +262,8 @@ class SimulationLog:
             meta.setdefault("solve_skipped", stack("solve_skipped", bool))
         if rows and "restore_mode" in rows[0]:
             meta.setdefault("restore_mode", stack("restore_mode", object))
+        if rows and "restore_scale" in rows[0]:
+            meta.setdefault("restore_scale", stack("restore_scale"))
         return cls(**data, lost_contacts=lost, **meta)
 
     @property
