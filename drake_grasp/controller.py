@@ -156,10 +156,11 @@ class WholeHandGraspController(LeafSystem):
         tracking_distances: (add, drop) signed distances of :class:`~drake_grasp.tracking.ContactTracker` [m].
         residual_tolerance: ``rel`` of :class:`~drake_grasp.force_step.ResidualTolerance`.
         regulation_integral: the integral term (triple pole, the default); False: PD (double pole).
-        regulation_mode: "torque", "wrench" (:class:`~drake_grasp.force_step.StepSettings`) or
-            "switch": "wrench" for ``regulation_switch_hold`` [s] after the object moved faster than
-            ``regulation_switch_speed`` [m/s] (not after a known wrench jump), else "torque"
-            (:mod:`drake_grasp.regulation` says why); ``diagnostics.restore_mode`` says which ran.
+        regulation_mode: "switch" (the default): "wrench" for ``regulation_switch_hold`` [s] after
+            the object moved faster than ``regulation_switch_speed`` [m/s] (not after a known
+            wrench jump), else "torque"; or always "torque" or always "wrench"
+            (:class:`~drake_grasp.force_step.StepSettings`; :mod:`drake_grasp.regulation` says
+            why); ``diagnostics.restore_mode`` says which ran.
         regulation_switch_speed, regulation_switch_hold: defaults 0.01 m/s and 0.5 s.
         regulation_mu_safety: the "torque" restoring force keeps the commanded forces inside the
             cones ``mu / regulation_mu_safety``: 1 lets it use the whole margin ``mu_safety``
@@ -207,7 +208,7 @@ class WholeHandGraspController(LeafSystem):
                  regulation_bandwidth: float | None = 250.0, regulation_limits=None,
                  lost_tolerance=(5e-3, 0.25), tracking_period: float = 0.01, tracking_distances=(1e-7, 2e-6),
                  residual_tolerance: float = 1e-4, regulation_integral: bool = True,
-                 regulation_mode: str = "torque", regulation_settle_time: float = 0.05,
+                 regulation_mode: str = "switch", regulation_settle_time: float = 0.05,
                  solve_skipping=None, robust=None, regulation_mu_safety: float | None = None,
                  regulation_switch_speed: float = 0.01, regulation_switch_hold: float = 0.5):
         super().__init__()

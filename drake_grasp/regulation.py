@@ -34,9 +34,11 @@ bounded, feasible wrench.
 The controller's ``regulation_mode`` says how the restoring wrench reaches the hand: "torque"
 adds it as finger torque on top of the optimum (keeps the passive contacts loaded over long holds),
 "wrench" lets the force programs balance it (keeps more contacts under pushes the controller is
-not told of), "switch" uses "wrench" for ``switch_hold`` after the object moved faster than
-``switch_speed`` and "torque" otherwise. A push sets the object moving at ~0.1 m/s within a
-control period, the creep of a quiet hold is ~10 µm/s; a jump of the known external wrench (an
+not told of), "switch" (the controller's default) uses "wrench" for ``switch_hold`` after the
+object moved faster than ``switch_speed`` and "torque" otherwise. A push sets the object moving
+at ~0.1 m/s within a control period, the creep of a quiet hold is ~10 µm/s (at most 0.4 mm/s
+on the Shadow hand, 8 mm/s for a 10 N unknown upward push on the paper hand, which therefore
+stays on "torque"); a jump of the known external wrench (an
 entry by more than :data:`KNOWN_CHANGE` in a step) suppresses triggers for ``switch_hold``: that
 push is in the force programs already, the motion after it is the compliance taking it up
 (``benchmarks/holding.py --controller '{"regulation_mode": "switch"}'``).

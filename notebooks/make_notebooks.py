@@ -416,18 +416,19 @@ A step push unknown to the controller opens a contact as soon as the object move
 pressed in, within a control period, before the pose regulation can act. The default squeeze
 (`min_normal_force=0.5` N, the paper's least-torque design) presses the paper hand's contacts in a few micrometres;
 `min_normal_force="auto"` squeezes at 80 % of the largest normal force Problem 6 admits under the torque limits
-(`squeeze_limit`). Here an unknown 20 N push upward, which lifts the sphere off the passive palm: lost with the light
-squeeze, held with all contacts with the strong one (the README's holding table has the whole grid, and what the
-strong squeeze costs on long holds). The third run keeps the light squeeze and changes how the pose regulation acts:
-`regulation_mode="switch"` lets the force problems balance the restoring wrench for 0.5 s once the object moves
-faster than 1 cm/s (a push; a quiet hold creeps at ~10 µm/s and stays on the default). The object stays in the hand,
-but the contacts the push opened take a while to close again.""",
+(`squeeze_limit`). Here an unknown 20 N push upward, which lifts the sphere off the passive palm. How the pose
+regulation acts matters as much: the default `regulation_mode="switch"` lets the force problems balance the restoring
+wrench for 0.5 s once the object moves faster than 1 cm/s (a push; a quiet hold creeps at ~10 µm/s and keeps the
+restoring wrench as finger torque), and keeps the sphere in the hand, though the contacts the push opened take about
+half a second to close again; `regulation_mode="torque"` (finger torque always) loses it with the light squeeze; the
+strong squeeze holds it with every contact (the README's holding tables have the whole grid, and what the strong
+squeeze costs on long holds).""",
     """up = {"profile": "step", "force": [0.0, 0.0, 20.0], "start": 0.1 if TEST_MODE else 0.5}
 squeezes = {}
 print(f"{'controller':<30} {'verdict':<8} {'max drift [mm]':>15} {'min contacts':>13} {'statuses'}")
-for label, options in {"min_normal_force=0.5": {"min_normal_force": 0.5},
-                       "min_normal_force=auto": {"min_normal_force": "auto"},
-                       "0.5, regulation_mode=switch": {"regulation_mode": "switch"}}.items():
+for label, options in {"0.5, switch (the defaults)": {},
+                       "0.5, regulation_mode=torque": {"regulation_mode": "torque"},
+                       "min_normal_force=auto": {"min_normal_force": "auto"}}.items():
     lg = squeezes[label] = simulate(scene="paper_hand", duration=duration, disturbance=up, known_disturbance=False,
                                     controller=options)
     s, v = lg.summary(), rp.simulation_verdict(lg)

@@ -385,6 +385,19 @@ def _within_limits(u, c):
     return np.all(np.isfinite(u)) and np.all(u <= c.tau_max + 1e-12) and np.all(u >= c.tau_min - 1e-12)
 
 
+def test_default_regulation_switches_to_wrench_when_the_object_moves(scene, held, x_nominal):
+    assert held.regulation_mode == "switch"
+    _, d0, ctx = _step(held, x_nominal)
+    assert d0.restore_mode == "torque"  # at rest: the restoring wrench as finger torque
+    x = x_nominal.copy()
+    v_obj = scene.plant.num_positions() + scene.object_body.floating_velocities_start_in_v() + 3  # v_WO
+    x[v_obj] = 0.02  # 2 cm/s along +x, above the 1 cm/s trigger
+    _, d1, ctx = _step(held, x, context=ctx)
+    assert d1.restore_mode == "wrench" and d1.success
+    _, d2, ctx = _step(held, x_nominal, context=ctx)  # at rest again: still "wrench" for the hold time
+    assert d2.restore_mode == "wrench"
+
+
 def test_regulation_pushes_the_object_back(scene, held, x_nominal):
     _, d0, ctx = _step(held, x_nominal)
     assert d0.status == "ok" and d0.position_error == 0.0 and np.allclose(d0.w_restore, 0)

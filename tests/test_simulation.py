@@ -183,10 +183,11 @@ def test_progress_is_reported():
 
 @pytest.mark.slow
 def test_a_lost_grasp_is_reported_in_time():
-    """An unknown 30 N upward push takes the sphere out of the hand: grasp_lost, within 20 ms of
-    the object passing the lost tolerance, and the summary says it was not held."""
+    """An unknown 30 N upward push takes the sphere out of the hand with the "torque" regulation mode
+    (the default "switch" keeps it): grasp_lost, within 20 ms of the object passing the lost
+    tolerance, and the summary says it was not held."""
     log = simulate("paper_hand", duration=1.0, disturbance=dict(force=(0.0, 0.0, 30.0), start=0.5),
-                   known_disturbance=False)
+                   known_disturbance=False, controller={"regulation_mode": "torque"})
     s = log.summary()
     assert s["held"] is False and s["verdict"] == "grasp lost" and s["grasp_lost_time"] >= 0.5
     passed = log.times[np.flatnonzero(log.position_error > 5e-3)[0]]
@@ -255,12 +256,12 @@ def test_object_wrench_source_sums_its_disturbances(paper_scene):
 
 
 def test_switch_mode_keeps_the_unknown_upward_push_the_torque_mode_drops():
-    """+z 20 N, unknown, from 0.3 s: the default ("torque") loses the grasp; "switch" balances the
+    """+z 20 N, unknown, from 0.3 s: "torque" loses the grasp; "switch" (the default) balances the
     restoring wrench in the programs while the object moves and keeps it, with every contact back."""
     push = dict(force=[0.0, 0.0, 20.0], start=0.3)
-    torque = simulate("paper_hand", duration=1.0, disturbance=push, known_disturbance=False)
-    switch = simulate("paper_hand", duration=1.0, disturbance=push, known_disturbance=False,
-                      controller={"regulation_mode": "switch"})
+    torque = simulate("paper_hand", duration=1.0, disturbance=push, known_disturbance=False,
+                      controller={"regulation_mode": "torque"})
+    switch = simulate("paper_hand", duration=1.0, disturbance=push, known_disturbance=False)
     assert not torque.summary()["held"] and "wrench" not in set(torque.restore_mode)
     s = switch.summary()
     assert s["held"] and np.max(switch.drift) < 1e-3 and switch.num_contacts[-1] == len(switch.contact_names)
@@ -270,5 +271,5 @@ def test_switch_mode_keeps_the_unknown_upward_push_the_torque_mode_drops():
 
 
 def test_switch_mode_stays_on_torque_in_a_quiet_hold():
-    log = simulate("paper_hand", duration=1.0, controller={"regulation_mode": "switch"})
+    log = simulate("paper_hand", duration=1.0)  # the default mode is "switch"
     assert log.summary()["restore_wrench_fraction"] == 0.0 and set(log.status[1:]) == {"ok"}
