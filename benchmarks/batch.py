@@ -155,7 +155,8 @@ def _timed(evaluate_grasps, study, out, chunk_size, **kwargs) -> dict:
 def main(argv=None) -> dict:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--num", type=int, default=10_000, help="grasps per backend run (the issue's study size)")
-    ap.add_argument("--repeats", type=int, default=3, help="rounds of serial / process_2_pool / process_2 / dask_2, interleaved")
+    ap.add_argument("--repeats", type=int, default=3,
+                    help="rounds of serial / process_2_pool / process_2 / dask_2, interleaved")
     ap.add_argument("--quick", action="store_true", help="tiny counts (a smoke test, not a measurement)")
     ap.add_argument("--chunk-size", type=int, default=64)
     ap.add_argument("--out", default=os.path.join(os.path.dirname(os.path.abspath(__file__)), "batch_results.json"))

@@ -65,6 +65,7 @@ def _run(args):
         max_drift_mm=float(np.max(log.drift[after]) * 1e3), final_drift_mm=float(log.drift[-1] * 1e3),
         min_sim_contacts=int(np.min(log.num_contacts[after])), num_contacts=len(log.contact_names),
         final_sim_contacts=int(log.num_contacts[-1]), recovered_ms=_recovered_ms(log, after),
+        lost_report_ms=_lost_report_ms(log, after),
         min_tracked_contacts=int(np.min(log.tracked_contacts[after])), status_counts=s["status_counts"],
         all_ok=bool(np.all(log.status[1:] == "ok")), rebuilds=s["rebuilds"],
         step_median_ms=s["step_time_median_ms"], step_p95_ms=s["step_time_p95_ms"],
@@ -83,6 +84,20 @@ def _recovered_ms(log, after) -> float | None:
     if short[-1] == len(log.times) - 1:
         return None
     return float((log.times[short[-1] + 1] - log.times[short[0]]) * 1e3)
+
+
+def _lost_report_ms(log, after) -> float | None:
+    """ms from the first step after the push with fewer simulated contacts than before it to the
+    first step that reports a lost contact (``lost_contacts`` or a lost status); None: none opened
+    or none reported."""
+    before = int(log.num_contacts[np.flatnonzero(~after)[-1]]) if (~after).any() else int(log.num_contacts[0])
+    short = np.flatnonzero(after & (log.num_contacts < before))
+    if short.size == 0:
+        return None
+    told = np.flatnonzero(after & ((log.status == "contact_lost") | (log.status == "grasp_lost")
+                                   | np.array([len(c) > 0 for c in log.lost_contacts])))
+    told = told[told >= short[0]] if told.size else told
+    return float((log.times[told[0]] - log.times[short[0]]) * 1e3) if told.size else None
 
 
 def _controller_min_normal_force(ctrl: dict) -> float:
@@ -179,7 +194,8 @@ def main(argv=None):
     for name, r in results.items():
         print(f"{name:22s} {r['held']!s:5s} {r.get('analysis_holdable', '')!s:5s} {r['max_drift_mm']:9.3f} "
               f"{r['min_sim_contacts']:>4d}/{r['num_contacts']:<4d} {r['final_sim_contacts']:>3d} "
-              f"{'never' if r['recovered_ms'] is None else round(r['recovered_ms'])!s:>7} {r['grasp_lost_time'] or '':>7} "
+              f"{'never' if r['recovered_ms'] is None else round(r['recovered_ms'])!s:>7} "
+              f"{r['grasp_lost_time'] or '':>7} "
               f"{'' if r['detect_ms'] is None else round(r['detect_ms'], 1)!s:>7} {r['status_counts']} "
               f"pen {r['preload_penetration_um'] or 0:.0f} um")
     print("largest holdable known push (Problem 5) [N]:", holdable)

@@ -39,6 +39,7 @@ _EXPORTS = {
     "hand_analysis": ("HandAnalysis", "analyze_hand"),
     "hand_contacts": ("find_hand_contacts",),
     "hands": ("HAND_MODELS", "HandScene", "make_hand_scene"),
+    "push_response": ("PushResponse", "unknown_push_response"),
     "kinematics": ("ContactKinematics",),
     "log": ("GraspLogger", "SimulationLog"),
     "mjcf": ("Coupling",),
@@ -77,6 +78,7 @@ __all__ = [
     "read_table", "ProcessPool",
     # passive forces predicted
     "GraspCompliance", "CompliancePrediction", "predict_contact_forces", "predict_contact_history",
+    "PushResponse", "unknown_push_response",
     "RobustProblem6", "RobustStep", "optimize_forces_robust",
     "SolveSkipper", "SkippingProgram", "SkipStats", "closing_preload", "closing_actuation_for_preload",
     # plants: scenes, contacts, kinematics, third-party hands
