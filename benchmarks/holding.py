@@ -40,13 +40,14 @@ OUT = Path(__file__).with_name("holding_results.json")
 def _run(args):
     from drake_grasp.simulation import simulate
 
-    name, scene, duration, force, known, controller, ramp = args
+    name, scene, duration, force, known, controller, ramp, *q0 = args  # q0: a closed third-party grasp
     t0 = time.perf_counter()
     dist = None if force is None else dict(force=force, start=0.5)
     if dist is not None and ramp > 0:
         dist.update(profile="ramp", ramp_time=ramp)
         duration += ramp  # the full push for as long as a step's
-    log = simulate(scene, duration=duration, disturbance=dist, known_disturbance=known, controller=controller)
+    log = simulate(scene, duration=duration, disturbance=dist, known_disturbance=known, controller=controller,
+                   q0=q0[0] if q0 else None)
     s = log.summary()
     after = log.times >= 0.5 if force is not None else log.times >= 0.05
     tol = 5e-3
@@ -64,6 +65,7 @@ def _run(args):
         grasp_lost_time=s["grasp_lost_time"], detect_ms=detect,
         max_drift_mm=float(np.max(log.drift[after]) * 1e3), final_drift_mm=float(log.drift[-1] * 1e3),
         min_sim_contacts=int(np.min(log.num_contacts[after])), num_contacts=len(log.contact_names),
+        contacts_before=int(log.num_contacts[before]),
         final_sim_contacts=int(log.num_contacts[-1]), recovered_ms=_recovered_ms(log, after),
         lost_report_ms=_lost_report_ms(log, after),
         min_tracked_contacts=int(np.min(log.tracked_contacts[after])), status_counts=s["status_counts"],

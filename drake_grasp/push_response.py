@@ -17,7 +17,9 @@ hold the push once the controller knows it; this says whether every contact surv
 The window is a measured choice, not a derivation: on the paper hand
 (``benchmarks/unknown_push_prediction.py``: the holding grid's 30 unknown pushes at four squeezes,
 against the closed-loop SAP simulation) a window of 3 control periods (the default) to 6 names
-exactly the pushes that open a contact in the simulation; 2 periods miss some.
+exactly the pushes that open a contact in the simulation; 2 periods miss some. On the Shadow
+hand's lightly loaded power grasp it does not predict the simulation (whose contacts flicker in a
+quiet hold already): treat it as checked on the paper hand only.
 
 Conventions of :mod:`drake_grasp.grasp`: ``x_i = (t1, t2, n)``, the hand's force on the object in
 contact frame C_i, ``n`` into the object; wrenches ``[torque; force]`` about the object origin, in W.
@@ -45,7 +47,8 @@ class PushResponse:
     Attributes:
         times: (K + 1,) [s]: the push's onset (the history's last time), then the window's steps.
         x: (K + 1, 3n) predicted contact forces [N] (hand on object, contact frames).
-        opened: (n,) bool: the contact's force is released at some step of the window.
+        opened: (n,) bool: the contact pushes at the onset and its force is released at some step
+            of the window (a contact already released at the onset is not counted).
         min_normal: (n,) the smallest predicted normal force over the window [N].
         contact_names: the grasp's contact names (or indices as strings).
     """
@@ -118,7 +121,8 @@ def unknown_push_response(grasp: GraspModel, compliance: GraspCompliance, times,
     hist = predict_contact_history(grasp, all_t, all_U, all_W, compliance, dynamics=True, contact_law="sap")
     x = hist.x[t.size - 1:]
     normals = x[1:, 2::3]
-    opened = hist.released[t.size:].any(axis=0) | (normals.min(axis=0) <= 0.0)
+    loaded = ~hist.released[t.size - 1] & (x[0, 2::3] > 0.0)
+    opened = loaded & (hist.released[t.size:].any(axis=0) | (normals.min(axis=0) <= 0.0))
     names = tuple(grasp.contact_names) if getattr(grasp, "contact_names", None) else \
         tuple(str(i) for i in range(grasp.num_contacts))
     return PushResponse(times=np.concatenate([t[-1:], window]), x=x, opened=opened, min_normal=normals.min(axis=0),
