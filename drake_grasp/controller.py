@@ -157,8 +157,8 @@ class WholeHandGraspController(LeafSystem):
         residual_tolerance: ``rel`` of :class:`~drake_grasp.force_step.ResidualTolerance`.
         regulation_integral: the integral term (triple pole, the default); False: PD (double pole).
         regulation_mode: "switch" (the default): "wrench" for ``regulation_switch_hold`` [s] after
-            the object moved faster than ``regulation_switch_speed`` [m/s] (not after a known
-            wrench jump), else "torque"; or always "torque" or always "wrench"
+            the object moved faster than ``regulation_switch_speed`` [m/s] or lost a contact (not
+            after a known wrench jump), else "torque"; or always "torque" or always "wrench"
             (:class:`~drake_grasp.force_step.StepSettings`; :mod:`drake_grasp.regulation` says
             why); ``diagnostics.restore_mode`` says which ran.
         regulation_switch_speed, regulation_switch_hold: defaults 0.01 m/s and 0.5 s.
@@ -446,13 +446,13 @@ class WholeHandGraspController(LeafSystem):
                  skip_memory):
         """Regulation, the lost checks and the force step of the current contact set (``skip_memory``:
         the skipper's memory of this set, None for a fresh one)."""
+        present = contact_set.names
+        lost = () if present == grasp_set.names else tuple(nm for nm in grasp_set.names if nm not in set(present))
         if self.regulator is not None:
-            w_restore, reg_memory, e_p, e_a = self.regulator.update(x_state, reg_memory, desired, w)
+            w_restore, reg_memory, e_p, e_a = self.regulator.update(x_state, reg_memory, desired, w, bool(lost))
             mode = self.regulator.restore_mode(reg_memory)  # None (the plan's) unless "switch"
         else:
             w_restore, e_p, e_a, mode = None, 0.0, 0.0, None
-        present = contact_set.names
-        lost = () if present == grasp_set.names else tuple(nm for nm in grasp_set.names if nm not in set(present))
         step_fn = self._plans.step_for(contact_set)
         if skip_memory is None and step_fn.skipper is not None:
             skip_memory = step_fn.initial_skip_memory()

@@ -35,7 +35,9 @@ The controller's ``regulation_mode`` says how the restoring wrench reaches the h
 adds it as finger torque on top of the optimum (keeps the passive contacts loaded over long holds),
 "wrench" lets the force programs balance it (keeps more contacts under pushes the controller is
 not told of), "switch" (the controller's default) uses "wrench" for ``switch_hold`` after the
-object moved faster than ``switch_speed`` and "torque" otherwise. A push sets the object moving
+object moved faster than ``switch_speed`` or while a contact of the grasp is lost (the torque-made
+restoring force counts on the contacts being there; the force programs redistribute over the
+ones left), and "torque" otherwise. A push sets the object moving
 at ~0.1 m/s within a control period, the creep of a quiet hold is ~10 µm/s (at most 0.4 mm/s
 on the Shadow hand, 8 mm/s for a 10 N unknown upward push on the paper hand, which therefore
 stays on "torque"); a jump of the known external wrench (an
@@ -208,11 +210,13 @@ class ObjectImpedance:
         w_restore, m, e_p, e_a = self.update(x_state, memory.tolist(), desired)
         return w_restore, np.array(m), e_p, e_a
 
-    def update(self, x_state, memory: list, desired=None, w_ext=None):
+    def update(self, x_state, memory: list, desired=None, w_ext=None, contact_lost: bool = False):
         """As calling it, with the memory a list of floats in and out (the controller's path: its
         memory vector is read and written as one list): ``(w_restore (6,), new memory (list),
         position error [m], angle error [rad])``; ``memory`` itself is not changed. ``w_ext``:
-        the known external wrench (6,) of this step, or None (the "switch" mode watches it)."""
+        the known external wrench (6,) of this step, or None (the "switch" mode watches it).
+        ``contact_lost``: a contact of the grasp is missing this step (the "switch" mode's
+        second trigger, as a fast object)."""
         # Floats throughout (the per-step path: no array temporaries, the norm bounds written
         # out); the pose is x_state[q_start : q_start + 7] = [quat; p], the velocities
         # [w; v] are contiguous too.
@@ -236,7 +240,7 @@ class ObjectImpedance:
                     quiet = float(self.switch_steps)
                 m[_W] = w_list
             m[_QUIET] = quiet
-            fast = v0 * v0 + v1 * v1 + v2 * v2 > self.switch_speed * self.switch_speed
+            fast = contact_lost or v0 * v0 + v1 * v1 + v2 * v2 > self.switch_speed * self.switch_speed
             m[_SWITCH] = float(self.switch_steps) if fast and not settling and quiet == 0.0 else \
                 max(m[_SWITCH] - 1.0, 0.0)
         e0, e1, e2 = px - m[1], py - m[2], pz - m[3]

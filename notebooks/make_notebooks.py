@@ -418,8 +418,8 @@ pressed in, within a control period, before the pose regulation can act. The def
 `min_normal_force="auto"` squeezes at 80 % of the largest normal force Problem 6 admits under the torque limits
 (`squeeze_limit`). Here an unknown 20 N push upward, which lifts the sphere off the passive palm. How the pose
 regulation acts matters as much: the default `regulation_mode="switch"` lets the force problems balance the restoring
-wrench for 0.5 s once the object moves faster than 1 cm/s (a push; a quiet hold creeps at ~10 µm/s and keeps the
-restoring wrench as finger torque), and keeps the sphere in the hand, though the contacts the push opened take about
+wrench for 0.5 s once the object moves faster than 1 cm/s or loses a contact (a push; a quiet hold creeps at
+~10 µm/s and keeps the restoring wrench as finger torque), and keeps the sphere in the hand, though the contacts the push opened take about
 half a second to close again; `regulation_mode="torque"` (finger torque always) loses it with the light squeeze; the
 strong squeeze holds it with every contact (the README's holding tables have the whole grid, and what the strong
 squeeze costs on long holds).""",

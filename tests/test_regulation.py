@@ -161,6 +161,20 @@ def test_switch_timer_starts_on_a_fast_object_and_runs_down():
     assert not plain.wrench_mode(m)
 
 
+def test_a_lost_contact_holds_the_switch_on_while_it_lasts():
+    gains = impedance_gains(M, J, W, max_force=100.0, max_torque=1.0)
+    imp = ObjectImpedance(gains, 1e-3, 0, 7, switch_speed=0.01, switch_hold=0.003)  # 3 steps
+    m = imp.initial_memory(_state()).tolist()
+    seen = []
+    for lost in (False, True, True, True, True, False, False, False, False):  # an object at rest throughout
+        _, m, _, _ = imp.update(_state(), m, contact_lost=lost)
+        seen.append(imp.wrench_mode(m))
+    assert seen == [False, True, True, True, True, True, True, False, False]  # lost, then the 3-step hold
+    plain = _impedance()  # no switch_speed: the flag changes nothing
+    _, m, _, _ = plain.update(_state(), plain.initial_memory(_state()).tolist(), contact_lost=True)
+    assert not plain.wrench_mode(m)
+
+
 def test_a_known_wrench_jump_keeps_the_switch_off_for_the_hold():
     gains = impedance_gains(M, J, W, max_force=100.0, max_torque=1.0)
     imp = ObjectImpedance(gains, 1e-3, 0, 7, switch_speed=0.01, switch_hold=0.003)  # 3 steps
