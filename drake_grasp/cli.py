@@ -251,8 +251,8 @@ def build_parser() -> argparse.ArgumentParser:
     sim.add_argument("--regulation-mode", choices=("torque", "wrench", "switch"), default=None,
                      help="how the pose regulation's restoring wrench reaches the hand (default switch: as "
                           "finger torque in quiet holds, through the force problems for 0.5 s after the object "
-                          "moves faster than 1 cm/s or loses a contact; torque or wrench: always that way; torque loses unknown "
-                          "upward pushes of 15 N and more that switch keeps)")
+                          "moves faster than 1 cm/s or loses a contact; torque or wrench: always that way; "
+                          "torque loses unknown upward pushes of 15 N and more that switch keeps)")
     sim.add_argument("--json", action="store_true", help="print the summary as JSON")
 
     cmp = sub.add_parser(
