@@ -12,6 +12,8 @@ import itertools
 import os
 import threading
 
+import numpy as np
+
 from drake_grasp.errors import GraspInputError
 
 __all__ = ["ProcessPool", "chunk_bounds", "one_blas_thread", "run_dask", "run_pool"]
@@ -70,7 +72,7 @@ class ProcessPool:
     """Worker processes kept for several :func:`~drake_grasp.batch.evaluate_grasps` calls, as a Dask client is.
 
     ``evaluate_grasps(..., pool=pool)`` runs its chunks on these workers instead of spawning
-    ``workers`` new ones (each spawn pays a Python start-up and a pydrake import: ~0.5–0.7 s
+    ``workers`` new ones (each spawn pays a Python start-up and a pydrake import: 0.4–0.7 s
     on the 2-core CI machine, ``benchmarks/batch.py``'s ``process_startup_s``). The workers are
     spawned (not forked: a forked copy of a process with pydrake and BLAS threads is not safe),
     one BLAS thread each, and started here: the constructor returns once every worker has
@@ -87,8 +89,9 @@ class ProcessPool:
     """
 
     def __init__(self, workers: int = 2):
-        if isinstance(workers, bool) or not isinstance(workers, int) or workers < 1:
+        if isinstance(workers, bool) or not isinstance(workers, (int, np.integer)) or workers < 1:
             raise GraspInputError(f"workers must be an integer >= 1; got {workers!r}")
+        workers = int(workers)
         import multiprocessing
         from concurrent.futures import ProcessPoolExecutor
 
