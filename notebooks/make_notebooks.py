@@ -440,6 +440,26 @@ for label, lg in squeezes.items():
 for ax, label in zip(axes, ("object drift [mm]", "contacts pushing")):
     ax.axvline(up["start"], color="m", ls=":"); ax.set_xlabel("time [s]"); ax.set_ylabel(label); ax.grid(alpha=0.3)
 axes[0].legend();""",
+    """md:### Which unknown pushes open a contact, before simulating them
+
+For the first milliseconds of an unknown push the hand holds about its last command: whether every contact survives
+that is the compliance's business. `unknown_push_response` runs the compliance model (SAP's parameters and contact
+law, the inertia) through a hold's command (a log's `tau` and `w_ext`), then for 3 control periods with the push added
+and the command held, and names the contacts it releases. On the paper hand it names exactly the pushes of the
+README's unknown-push grid that open a contact in closed loop (`benchmarks/unknown_push_prediction.py`; it is not
+validated on the Shadow hand). Here, from the first run above's quiet stretch before the push:""",
+    """from drake_grasp.compliance import GraspCompliance
+from drake_grasp.push_response import unknown_push_response
+
+gs = make_grasp_scene("paper_hand"); ctx = gs.create_context(); grasp = gs.grasp(ctx)
+sap = GraspCompliance.from_plant(gs.plant, ctx, grasp, tangential_ratio=0.0)
+quiet = squeezes["0.5, switch (the defaults)"]
+k = int(np.searchsorted(quiet.times, up["start"]))  # the hold before the push
+for direction, unit in {"+x": (1, 0, 0), "+z": (0, 0, 1), "-z": (0, 0, -1)}.items():
+    for magnitude in (10.0, 20.0):
+        w_push = np.concatenate([np.zeros(3), magnitude * np.asarray(unit, dtype=float)])  # [torque; force]
+        r = unknown_push_response(grasp, sap, quiet.times[:k], quiet.tau[:k], quiet.w_ext[:k], w_push)
+        print(f"{direction} {magnitude:4.0f} N: {'keeps every contact' if r.keeps_every_contact else 'opens ' + ', '.join(r.opened_names)}")""",
     """md:## A 3D replay
 
 `simulate(..., record=path)` records the run in Meshcat (a local server, no network) and writes a self-contained page:
