@@ -444,8 +444,7 @@ class WholeHandGraspController(LeafSystem):
 
     def _control(self, x_state, w, desired, reg_memory, contact_set, skips, holds, u_prev, tracked, grasp_set,
                  skip_memory):
-        """Regulation, the lost checks and the force step of the current contact set (``skip_memory``:
-        the skipper's memory of this set, None for a fresh one)."""
+        """Regulation, the lost checks and the force step of a contact set (``skip_memory``: its skipper's, or None)."""
         present = contact_set.names
         lost = () if present == grasp_set.names else tuple(nm for nm in grasp_set.names if nm not in set(present))
         if self.regulator is not None:
@@ -471,6 +470,8 @@ class WholeHandGraspController(LeafSystem):
         else:
             u, diag, skips, holds, skip_memory = step_fn(x_state, w, w_restore, skips, holds, u_prev, skip_memory,
                                                          restore_mode=mode)
+            if mode is not None:  # what the "torque" restore applied, for the next switch to "wrench"
+                self.regulator.applied(reg_memory, diag.get("restore_mode", ""), diag.get("restore_scale", 1.0))
         status = status_of(diag["status"], clipped=diag.get("clipped", False), lost_contacts=lost,
                            grasp_lost=bool(reason))
         diag.update(status=status, lost_contacts=lost, grasp_lost=bool(reason), grasp_lost_reason=reason,

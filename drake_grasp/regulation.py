@@ -37,7 +37,11 @@ adds it as finger torque on top of the optimum (keeps the passive contacts loade
 not told of), "switch" (the controller's default) uses "wrench" for ``switch_hold`` after the
 object moved faster than ``switch_speed`` or while a contact of the grasp is lost (the torque-made
 restoring force counts on the contacts being there; the force programs redistribute over the
-ones left), and "torque" otherwise. A push sets the object moving
+ones left), and "torque" otherwise. Going to "wrench", the integrators are scaled by the fraction
+of its request the last "torque" step applied (the cones let it apply 1/128–1 of it, and the
+integrators wind up meanwhile): the force programs start from the restoring wrench the hand was
+exerting, not from a wound-up one they cannot balance (measured on the Shadow hand: a 2 N
+unknown push lost without it, held with it). A push sets the object moving
 at ~0.1 m/s within a control period, the creep of a quiet hold is ~10 µm/s (at most 0.4 mm/s
 on the Shadow hand, 8 mm/s for a 10 N unknown upward push on the paper hand, which therefore
 stays on "torque"); a jump of the known external wrench (an
@@ -64,10 +68,11 @@ __all__ = ["REGULATOR_STATE_SIZE", "ImpedanceGains", "ObjectImpedance", "impedan
 
 # The regulator's memory in a controller Context: [updates so far (capped), p_des (3), quat_des (4), ∫e_p (3),
 # ∫e_R (3), steps left in the "wrench" restore mode (the "switch" mode's timer), steps left in which a fast
-# object does not switch (a known wrench changed), the last known external wrench (6)].
-REGULATOR_STATE_SIZE = 22
+# object does not switch (a known wrench changed), the last known external wrench (6), the scale the last
+# step's "torque" restore applied (1 after a "wrench" step; :meth:`ObjectImpedance.applied`)].
+REGULATOR_STATE_SIZE = 23
 _P, _Q, _IP, _IR = slice(1, 4), slice(4, 8), slice(8, 11), slice(11, 14)
-_SWITCH, _QUIET, _W = 14, 15, slice(16, 22)
+_SWITCH, _QUIET, _W, _SCALE = 14, 15, slice(16, 22), 22
 KNOWN_CHANGE = 0.1  # a known external wrench entry changing by more than this in a step [N or N·m]
 
 
@@ -187,12 +192,19 @@ class ObjectImpedance:
         memory = np.zeros(REGULATOR_STATE_SIZE)
         memory[0] = self.settle_steps + 1.0
         memory[_P], memory[_Q] = self.pose(x_state)
+        memory[_SCALE] = 1.0
         return memory
 
     @staticmethod
     def wrench_mode(memory) -> bool:
         """Whether the "switch" restore mode is in its "wrench" phase in this memory (list or array)."""
         return memory[_SWITCH] > 0.0
+
+    @staticmethod
+    def applied(memory: list, mode: str, scale: float) -> None:
+        """Records in ``memory`` (in place) the scale the step's restore applied: ``scale`` after a
+        "torque" step, 1 otherwise (read when the "switch" mode next goes to "wrench")."""
+        memory[_SCALE] = float(scale) if mode == "torque" else 1.0
 
     def restore_mode(self, memory) -> str | None:
         """The "switch" mode's choice in this memory ("wrench" or "torque"), None when not switching."""
@@ -228,6 +240,7 @@ class ObjectImpedance:
         if settling:  # the grasp's start: the desired pose follows
             m = [m[0] + 1.0, px, py, pz, qw, qx, qy, qz, *m[8:]]
             m[8:16] = [0.0] * 8  # integrators and timers as initial_memory (the last known wrench kept)
+            m[_SCALE] = 1.0
         if desired is not None:
             m[1:8] = desired[:7].tolist()
         i_v = self._w.start
@@ -241,8 +254,14 @@ class ObjectImpedance:
                 m[_W] = w_list
             m[_QUIET] = quiet
             fast = contact_lost or v0 * v0 + v1 * v1 + v2 * v2 > self.switch_speed * self.switch_speed
+            was = m[_SWITCH] > 0.0
             m[_SWITCH] = float(self.switch_steps) if fast and not settling and quiet == 0.0 else \
                 max(m[_SWITCH] - 1.0, 0.0)
+            scale = m[_SCALE]
+            if m[_SWITCH] > 0.0 and not was and 0.0 <= scale < 1.0:
+                # Into "wrench": the integrators wound up while "torque" applied only `scale` of their
+                # request (the cones); the force programs start from what the hand was applying.
+                m[8:14] = [v * scale for v in m[8:14]]
         e0, e1, e2 = px - m[1], py - m[2], pz - m[3]
         r0, r1, r2 = _rotation_error(qw, qx, qy, qz, m[4], m[5], m[6], m[7])
         T = self.period

@@ -175,6 +175,30 @@ def test_a_lost_contact_holds_the_switch_on_while_it_lasts():
     assert not plain.wrench_mode(m)
 
 
+def test_going_to_wrench_starts_from_what_the_torque_restore_applied():
+    """The integrators wound up while "torque" applied a quarter of their request: the switch to
+    "wrench" scales them to that quarter (and only at the switch, only after a scaled "torque" step)."""
+    gains = impedance_gains(M, J, W, max_force=100.0, max_torque=1.0)
+    imp = ObjectImpedance(gains, 1e-3, 0, 7, switch_speed=0.01, switch_hold=0.003)
+    off = _state(p=(1e-3, 0.0, 0.0))  # 1 mm off the desired pose: the integrator grows
+    results = {}
+    for mode, scale in (("torque", 0.25), ("wrench", 0.25), ("torque", 1.0)):
+        m = imp.initial_memory(_state()).tolist()
+        for _ in range(50):
+            _, m, _, _ = imp.update(off, m)
+        wound = m[8]
+        imp.applied(m, mode, scale)
+        _, m, _, _ = imp.update(_state(p=(1e-3, 0.0, 0.0), v=(0.05, 0.0, 0.0)), m)  # fast: "wrench" from now
+        assert imp.wrench_mode(m)
+        results[(mode, scale)] = (m[8] - 1e-6) / wound  # (this step adds T e_p = 1e-6 after the scaling)
+        _, m2, _, _ = imp.update(off, m)  # already in "wrench": no second scaling
+        assert m2[8] == pytest.approx(m[8] + 1e-6, rel=1e-12)
+    assert wound > 1e-5
+    assert results[("torque", 0.25)] == pytest.approx(0.25, rel=1e-9)
+    assert results[("wrench", 0.25)] == pytest.approx(1.0, rel=1e-9)
+    assert results[("torque", 1.0)] == pytest.approx(1.0, rel=1e-9)
+
+
 def test_a_known_wrench_jump_keeps_the_switch_off_for_the_hold():
     gains = impedance_gains(M, J, W, max_force=100.0, max_torque=1.0)
     imp = ObjectImpedance(gains, 1e-3, 0, 7, switch_speed=0.01, switch_hold=0.003)  # 3 steps
