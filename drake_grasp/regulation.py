@@ -43,8 +43,8 @@ integrators wind up meanwhile): the force programs start from the restoring wren
 exerting, not from a wound-up one they cannot balance (measured on the Shadow hand: a 2 N
 unknown push lost without it, held with it). A push sets the object moving
 at ~0.1 m/s within a control period, the creep of a quiet hold is ~10 µm/s (at most 0.4 mm/s
-on the Shadow hand, 8 mm/s for a 10 N unknown upward push on the paper hand, which therefore
-stays on "torque"); a jump of the known external wrench (an
+on the Shadow hand; a 10 N unknown upward push on the paper hand moves it at 8 mm/s, which the
+speed trigger misses and the lost-contact trigger catches once the palm goes); a jump of the known external wrench (an
 entry by more than :data:`KNOWN_CHANGE` in a step) suppresses triggers for ``switch_hold``: that
 push is in the force programs already, the motion after it is the compliance taking it up
 (``benchmarks/holding.py --controller '{"regulation_mode": "switch"}'``).
