@@ -33,7 +33,9 @@ Keys: ``ratio_step_over_raw`` (ctrl_skip / raw_clarabel medians; target <= 1.0),
 ``ratio_cvxpy_over_step`` (cvxpy_z / ctrl_skip; target >= 12), ``controller`` (the twins:
 their medians, kept fraction and largest x / tau differences), the skipper path's own ratios
 (``ratio_skipper_path_over_raw``, ``ratio_cvxpy_over_skipper_path``), ``kept_fraction``,
-``max_force_dev_N`` / ``max_torque_dev_Nm`` (skipping vs the every-step answers, 2-norms),
+``max_force_dev_N`` / ``max_torque_dev_Nm`` (the skipper's answers vs Problem 6 solved every step on the same
+coefficients, 2-norms; before, against the controller's applied force, which adds the torque-made restoring
+force to the optimum: 30.7 N of that, not of skipping),
 ``ratio_robust_over_plain_step`` (the controller with ``robust=True`` over the plain one, whole
 steps, same inputs; target <= 1.5) and ``ratio_robust_over_plain_program`` (RobustStep over the
 plain program's update + solve). Writes JSON
@@ -126,8 +128,11 @@ def run(duration: float = 2.0, warmup: int = 50) -> dict:
     c, c_out = ctrl.CreateDefaultContext(), None
     c_out = c.Clone()
     num = len(X)
-    # Pass 1 (untimed): the every-step answers and the data of every step.
+    # Pass 1 (untimed): the every-step answers and the data of every step. ``x`` is the controller's
+    # applied force (its Problem 6 optimum plus the torque-made restoring force); ``x_p6`` the
+    # optimum alone, from a separate program on the same coefficients: what the skipper is compared with.
     data = []
+    reference = _program_like(ctrl)
     for k in range(num):
         ctrl.get_plant_state_input_port().FixValue(c, X[k])
         ctrl.get_external_wrench_input_port().FixValue(c, W[k])
@@ -136,6 +141,9 @@ def run(duration: float = 2.0, warmup: int = 50) -> dict:
         coef = fp_ctrl.coefficients()
         data.append(dict(coef, V_AI=coef["V"], x=np.array(diag.x), tau=coef["H"] @ diag.x, problem=diag.problem,
                          w=np.array(W[k]), u_g=np.array(diag.tau_gravity)))
+        reference.update_reduced(coef["H"], coef["V"], coef["x0"], coef["lo"], coef["hi"])
+        x_p6, ok, _, _ = reference.solve(details=False)
+        data[-1].update(x_p6=np.array(x_p6) if ok else np.full(3 * fp_ctrl.n, np.nan), tau_p6=np.array(reference.tau))
     problems = Counter(int(d["problem"]) for d in data if d["problem"] is not None)
     usable = [d["problem"] == 6 for d in data]
 
@@ -257,7 +265,7 @@ def run(duration: float = 2.0, warmup: int = 50) -> dict:
     stats_all, xs_all = stats, out["skip_x"]
     kept = np.array([s.kept for s in stats])
     xs, taus = np.array(out["skip_x"]), np.array(out["skip_tau"])
-    x_ref, tau_ref = np.array([d["x"] for d in data]), np.array([d["tau"] for d in data])
+    x_ref, tau_ref = np.array([d["x_p6"] for d in data]), np.array([d["tau_p6"] for d in data])
     dx = np.linalg.norm(xs - x_ref, axis=1)[usable]
     dtau = np.linalg.norm(taus - tau_ref, axis=1)[usable]
     kept_times = [times["step_skip"][k] for k in sel if kept[k]]
