@@ -76,11 +76,16 @@ def _run(args):
         wall_s=time.perf_counter() - t0)
 
 
+def _short_steps(log, after) -> np.ndarray:
+    """Indices of the steps in ``after`` with fewer simulated contacts than the last step before it."""
+    before = int(log.num_contacts[np.flatnonzero(~after)[-1]]) if (~after).any() else int(log.num_contacts[0])
+    return np.flatnonzero(after & (log.num_contacts < before))
+
+
 def _recovered_ms(log, after) -> float | None:
     """ms from the first step after the push with fewer simulated contacts than before it to the
     first step from which every later one has them all again (0: none lost; None: not back by the end)."""
-    before = int(log.num_contacts[np.flatnonzero(~after)[-1]]) if (~after).any() else int(log.num_contacts[0])
-    short = np.flatnonzero(after & (log.num_contacts < before))
+    short = _short_steps(log, after)
     if short.size == 0:
         return 0.0
     if short[-1] == len(log.times) - 1:
@@ -92,8 +97,7 @@ def _lost_report_ms(log, after) -> float | None:
     """ms from the first step after the push with fewer simulated contacts than before it to the
     first step that reports a lost contact (``lost_contacts`` or a lost status); None: none opened
     or none reported."""
-    before = int(log.num_contacts[np.flatnonzero(~after)[-1]]) if (~after).any() else int(log.num_contacts[0])
-    short = np.flatnonzero(after & (log.num_contacts < before))
+    short = _short_steps(log, after)
     if short.size == 0:
         return None
     told = np.flatnonzero(after & ((log.status == "contact_lost") | (log.status == "grasp_lost")
