@@ -54,7 +54,7 @@ from pydrake.systems.framework import DiagramBuilder
 from drake_grasp.errors import ModelError
 from drake_grasp.hand_contacts import ContactReport, find_hand_contacts
 from drake_grasp.mjcf import Coupling, MjcfModel, prepare_mjcf, require_extra
-from drake_grasp.scene import GraspScene
+from drake_grasp.scene import GraspScene, check_model_xml, check_object_body, check_within_limits, resolve_body
 
 __all__ = [
     "HAND_MODELS",
@@ -374,8 +374,9 @@ def make_hand_scene(
         plant.SetDefaultFloatingBaseBodyPose(body, RigidTransform())
     else:
         try:
+            object_masses = check_model_xml(obj_path)
             parser.AddModels(str(obj_path))
-        except RuntimeError as exc:
+        except (RuntimeError, SystemExit) as exc:
             raise ModelError(f"cannot parse the object file {obj_path}: {str(exc).splitlines()[0]}") from exc
     # Couplings (validated before Finalize).
     for k, c in enumerate(chosen):
@@ -408,13 +409,18 @@ def make_hand_scene(
         X_WPfile = plant.EvalBodyPoseInWorld(ctx, plant.GetBodyByName(palm_body, hand_instance))
         plant.SetDefaultFloatingBaseBodyPose(plant.GetBodyByName(object, obj_instance),
                                              X_WPfile.multiply(RigidTransform(RotationMatrix(_R_WP.T), p_PO)))
-    obj = plant.GetBodyByName(object if builtin_object else object_body)
+    if builtin_object:
+        obj = plant.GetBodyByName(object)
+    else:
+        obj = resolve_body(plant, object_body)
+        check_object_body(plant, obj, object_masses.get(obj.name()))
     if q0 is None:
         q0 = plant.GetDefaultPositions().copy()
     else:
         q0 = np.asarray(q0, dtype=float).reshape(-1)
         if q0.shape != (plant.num_positions(),) or not np.all(np.isfinite(q0)):
             raise ModelError(f"q0 must be a finite ({plant.num_positions()},) vector; got shape {q0.shape}")
+        check_within_limits(plant, q0)
         plant.SetDefaultPositions(q0)
     return HandScene(builder=builder, plant=plant, scene_graph=scene_graph, object_body=obj,
                      hand_model_instance=hand_instance, object_model_instance=obj.model_instance(), q0=q0,

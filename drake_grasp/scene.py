@@ -17,6 +17,7 @@ from collections.abc import Mapping
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
+from xml.etree import ElementTree
 
 import numpy as np
 from pydrake.geometry import SceneGraph
@@ -127,16 +128,65 @@ def configure_parser(parser: Parser) -> Parser:
     return parser
 
 
-def _add_model(parser: Parser, model: str | os.PathLike) -> list:
+def check_model_xml(path: Path) -> dict:
+    """Checks a URDF or SDF file before Drake's parser sees it; returns its links' masses {name: kg}.
+
+    A joint whose lower position limit is above its upper one is a ModelError naming the joint
+    (Drake's parser would end the process on it). Other files, and files that are not XML, are
+    left to Drake's parser and its messages (empty dict)."""
+    suffix = path.suffix.lower()
+    if suffix not in (".urdf", ".sdf"):
+        return {}
+    try:
+        root = ElementTree.parse(path).getroot()
+    except (ElementTree.ParseError, OSError):
+        return {}
+    for joint in root.iter("joint"):
+        if suffix == ".urdf":
+            limit = joint.find("limit")
+            pairs = [] if limit is None else [(limit.get("lower"), limit.get("upper"))]
+        else:
+            pairs = [(lim.findtext("lower"), lim.findtext("upper")) for lim in joint.iter("limit")]
+        for lower, upper in pairs:
+            try:
+                lo, hi = float(lower), float(upper)
+            except (TypeError, ValueError):
+                continue
+            if lo > hi:
+                raise ModelError(f"{path}: joint '{joint.get('name')}' has lower limit {lo:g} above its "
+                                 f"upper limit {hi:g}")
+    masses = {}
+    for link in root.iter("link"):
+        inertial = link.find("inertial")
+        if inertial is None:
+            continue
+        text = inertial.find("mass").get("value") if suffix == ".urdf" and inertial.find("mass") is not None \
+            else inertial.findtext("mass")
+        try:
+            masses[link.get("name")] = float(text)
+        except (TypeError, ValueError):
+            continue
+    return masses
+
+
+def _add_model(parser: Parser, model: str | os.PathLike, masses: dict | None = None) -> list:
+    """Adds a model file (or package:// URL) to ``parser``; ``masses`` collects its links' masses
+    from the file (URDF/SDF) when given."""
     text = os.fspath(model)
     try:
         if text.startswith("package://"):
             return list(parser.AddModels(url=text))
         path = Path(text).expanduser()
+        if path.is_dir():
+            raise ModelError(f"model file {path} is a directory, not a file")
         if not path.is_file():
             raise ModelError(f"model file not found: {path}")
+        found = check_model_xml(path)
+        if masses is not None:
+            masses.update(found)
         return list(parser.AddModels(str(path)))
-    except RuntimeError as exc:
+    except (RuntimeError, SystemExit) as exc:  # Drake ends the process (SystemExit) on some models, e.g.
+        # a joint whose lower limit is above its upper one: a failed DRAKE_DEMAND, not a parse error
         lines = [line for line in str(exc).strip().splitlines() if line.strip()]
         first = lines[0] if lines else type(exc).__name__
         raise ModelError(f"cannot parse model file {text}: {first}") from exc
@@ -150,6 +200,19 @@ def _bodies(plant: MultibodyPlant) -> list:
 
 def _body_names(plant: MultibodyPlant) -> list[str]:
     return [b.name() for b in _bodies(plant)]
+
+
+def check_object_body(plant: MultibodyPlant, body, file_mass: float | None = None) -> None:
+    """The object must be a free (floating) body of positive, finite mass: a ModelError otherwise.
+
+    ``file_mass``: the mass its model file gives [kg], if known (Drake replaces a mass <= 0 by
+    1 kg with only a warning, so the plant alone cannot tell)."""
+    if not body.is_floating_base_body():
+        raise ModelError(f"object_body '{body.name()}' is not a free body (it is welded or jointed to "
+                         "another body): the object must be a floating body the hand holds")
+    mass = body.default_mass() if file_mass is None else file_mass
+    if not (np.isfinite(mass) and mass > 0):
+        raise ModelError(f"object_body '{body.name()}' has mass {mass:g} kg in its model file; it must be > 0")
 
 
 def resolve_body(plant: MultibodyPlant, body, what: str = "object_body"):
@@ -335,10 +398,14 @@ def make_grasp_scene(
                                          contact_model=contact_model, builder=builder, **hand_options)
     if builtin is None:
         text = os.fspath(model)
+        if not text.startswith("package://") and Path(text).expanduser().is_dir():
+            raise ModelError(f"model file {text} is a directory, not a file")
         if not text.startswith("package://") and Path(text).suffix.lower() not in (".urdf", ".sdf", ".xml"):
+            from drake_grasp.hands import HAND_MODELS
+
             raise ModelError(
-                f"unknown model {text!r}: expected one of {sorted(BUILTIN_MODELS)} or the path of a "
-                ".urdf/.sdf file"
+                f"unknown model {text!r}: expected one of {[*sorted(BUILTIN_MODELS), *HAND_MODELS]} or the path "
+                "of a .urdf/.sdf file"
             )
         if object_body is None:
             raise ModelError(f"object_body is required for the user model {text!r}: name the object's body")
@@ -362,18 +429,20 @@ def make_grasp_scene(
     )
     plant, scene_graph = AddMultibodyPlant(config, builder)
     parser = configure_parser(Parser(plant))
+    masses: dict = {}
     if builtin is not None:
         _add_model(parser, builtin.hand_url)
         _add_model(parser, builtin.object_url)
         object_body = builtin.object_body if object_body is None else object_body
         name = str(model)
     else:
-        _add_model(parser, model)
+        _add_model(parser, model, masses)
         if object_model is not None:
-            _add_model(parser, object_model)
+            _add_model(parser, object_model, masses)
         name = os.fspath(model)
     plant.Finalize()
     body = resolve_body(plant, object_body)
+    check_object_body(plant, body, masses.get(body.name()))
     if plant.num_actuators() == 0:
         raise ModelError(
             f"model {name} has no actuators: declare a <transmission> (URDF) or <drake:actuator> "
@@ -395,6 +464,7 @@ def make_grasp_scene(
                     f"mapping of joint names; got shape {np.shape(q0)}"
                 )
             q_nominal = q
+        check_within_limits(plant, q_nominal)
     plant.SetDefaultPositions(q_nominal)
     return GraspScene(
         builder=builder,
@@ -407,6 +477,24 @@ def make_grasp_scene(
         mass=float(body.default_mass()),
         model=name,
     )
+
+
+LIMIT_SLACK = 1e-4  # [rad or m] a q0 this far beyond a joint limit still passes (e.g. a state SAP ended in)
+
+
+def check_within_limits(plant: MultibodyPlant, q) -> None:
+    """A ModelError naming the first joint whose position in ``q`` (nq,) lies beyond its limits by more
+    than :data:`LIMIT_SLACK` (a q0 the hand cannot take: its simulation would start by snapping back)."""
+    lower, upper = plant.GetPositionLowerLimits(), plant.GetPositionUpperLimits()
+    bad = np.flatnonzero((q < lower - LIMIT_SLACK) | (q > upper + LIMIT_SLACK))
+    if bad.size:
+        k = int(bad[0])
+        for i in plant.GetJointIndices():
+            joint = plant.get_joint(i)
+            if joint.position_start() <= k < joint.position_start() + joint.num_positions():
+                raise ModelError(f"q0 puts joint '{joint.name()}' at {q[k]:g}, outside its limits "
+                                 f"[{lower[k]:g}, {upper[k]:g}]")
+        raise ModelError(f"q0[{k}] = {q[k]:g} is outside its limits [{lower[k]:g}, {upper[k]:g}]")
 
 
 def _apply_joint_positions(plant, q, joint_positions: Mapping[str, Any]) -> np.ndarray:

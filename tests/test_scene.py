@@ -10,7 +10,7 @@ from drake_grasp.contacts import grasp_from_plant
 from drake_grasp.errors import ModelError
 from drake_grasp.example import paper_geometry
 from drake_grasp.scene import BUILTIN_MODELS, configure_parser, make_grasp_scene, models_dir, package_xml_path
-from tests.plant_cases import TINY_URDF, moved_context
+from tests.plant_cases import TINY_URDF, TRANSMISSION, moved_context
 
 
 def test_models_resolve_as_a_package():
@@ -86,6 +86,27 @@ def test_errors_name_the_problem(tmp_path, paper):
         make_grasp_scene("paper_hand", contact_approximation="foo")
     with pytest.raises(ModelError, match=r"q0 must be a finite \(15,\) vector"):
         make_grasp_scene("paper_hand", q0=np.zeros(3))
+
+
+def test_model_checks_before_drake(tmp_path):
+    """What Drake's parser would end the process on, or load silently wrong, is a ModelError naming it."""
+    inverted = tmp_path / "inverted.urdf"
+    inverted.write_text(TINY_URDF.format(transmission=TRANSMISSION).replace('lower="-1" upper="1"',
+                                                                            'lower="1" upper="-1"'))
+    with pytest.raises(ModelError, match=r"joint 'slide' has lower limit 1 above its upper limit -1"):
+        make_grasp_scene(inverted, object_body="ball")
+    weightless = tmp_path / "weightless.urdf"  # Drake would load a 0 kg ball as 1 kg, with a warning only
+    weightless.write_text(TINY_URDF.format(transmission=TRANSMISSION).replace('<mass value="0.1"/>',
+                                                                              '<mass value="0"/>'))
+    with pytest.raises(ModelError, match=r"object_body 'ball' has mass 0 kg in its model file; it must be > 0"):
+        make_grasp_scene(weightless, object_body="ball")
+    hand, ball = models_dir() / "paper_hand.urdf", models_dir() / "sphere_object.sdf"
+    with pytest.raises(ModelError, match=r"object_body 'palm' is not a free body"):
+        make_grasp_scene(hand, object_body="palm", object_model=ball)
+    with pytest.raises(ModelError, match=r"is a directory, not a file"):
+        make_grasp_scene(tmp_path, object_body="ball")
+    scene = make_grasp_scene(hand, object_body="sphere", object_model=ball)  # the same files, right: loads
+    assert scene.mass > 0
 
 
 def test_committed_models_are_what_the_generator_writes(tmp_path):
