@@ -33,6 +33,8 @@ Drake's parser warnings (silenced otherwise while a third-party hand loads).
 from __future__ import annotations
 
 import argparse
+import math
+import os
 import sys
 import time
 from pathlib import Path
@@ -81,17 +83,20 @@ def _vector3(text: str):
         values = [float(p) for p in parts]
     except ValueError:
         raise argparse.ArgumentTypeError(f"expected FX,FY,FZ (three numbers in N); got {text!r}") from None
-    if len(values) != 3:
-        raise argparse.ArgumentTypeError(f"expected FX,FY,FZ (three numbers in N); got {text!r}")
+    if len(values) != 3 or not all(math.isfinite(v) for v in values):
+        raise argparse.ArgumentTypeError(f"expected FX,FY,FZ (three finite numbers in N); got {text!r}")
     return values
 
 
 def _number(kind: str):
-    """An argparse type: "positive" (a finite number > 0), "time" (finite, >= 0 [s]) or "count" (an integer >= 1)."""
+    """An argparse type: "positive" (a finite number > 0), "time" (finite, >= 0 [s]), "count" (an integer >= 1)
+    "seed" (an integer >= 0) or "nonnegative" (finite, >= 0)."""
     convert, ok, what = {
         "positive": (float, lambda v: 0 < v < float("inf"), "a positive number"),
         "time": (float, lambda v: 0 <= v < float("inf"), "a time >= 0 [s]"),
         "count": (int, lambda v: v >= 1, "a positive integer"),
+        "seed": (int, lambda v: v >= 0, "an integer >= 0"),
+        "nonnegative": (float, lambda v: 0 <= v < float("inf"), "a finite number >= 0"),
     }[kind]
 
     def parse(text: str):
@@ -107,7 +112,8 @@ def _number(kind: str):
     return parse
 
 
-_positive, _nonnegative, _count = _number("positive"), _number("time"), _number("count")
+_positive, _nonnegative, _count, _seed = _number("positive"), _number("time"), _number("count"), _number("seed")
+_at_least_zero = _number("nonnegative")
 
 
 def _squeeze(text: str):
@@ -128,11 +134,14 @@ def _joint_values(text: str) -> dict:
     for item in filter(None, text.replace(" ", "").split(",")):
         name, sep, value = item.partition("=")
         try:
-            if not (sep and name):
+            if not (sep and name) or not math.isfinite(float(value)):
                 raise ValueError
-            out[name] = float(value)
         except ValueError:
-            raise argparse.ArgumentTypeError(f"expected JOINT=VALUE,... (radians or metres); got {text!r}") from None
+            raise argparse.ArgumentTypeError(f"expected JOINT=VALUE,... (finite radians or metres); got {text!r}") \
+                from None
+        if name in out:
+            raise argparse.ArgumentTypeError(f"joint {name!r} given twice in {text!r}")
+        out[name] = float(value)
     if not out:
         raise argparse.ArgumentTypeError(f"expected JOINT=VALUE,... (radians or metres); got {text!r}")
     return out
@@ -219,10 +228,11 @@ def build_parser() -> argparse.ArgumentParser:
     sim = sub.add_parser(
         "simulate", parents=[debug], help="closed-loop simulation of the whole-hand grasp controller",
         description="Simulates the hand holding the object under WholeHandGraspController (SAP contact, 1 kHz "
-                    "control), optionally pushing the object. Prints a verdict (held: drift < 1 mm and every "
-                    f"contact kept; else lost, exit status {EXIT_LOST}), the friction use after the contact-onset "
-                    "transient, and the run's headline numbers. A third-party hand is first closed onto its object; "
-                    "the controller's idle and coupled actuators are named.")
+                    "control), optionally pushing the object. Prints a verdict (held: drift < 1 mm and the "
+                    "controller not reporting grasp_lost at the end, 'held, contacts opened' when some contacts "
+                    f"stopped pushing for a while; else lost, exit status {EXIT_LOST}), the friction use after "
+                    "the contact-onset transient, and the run's headline numbers. A third-party hand is first "
+                    "closed onto its object; the controller's idle and coupled actuators are named.")
     _add_model_options(sim, model_required=False,
                        mu_help="friction coefficient the controller assumes, before its safety factor 1.5 "
                                "(default: from the model's geometry; the simulated contacts keep the model's)")
@@ -280,11 +290,11 @@ def build_parser() -> argparse.ArgumentParser:
                     help="the table (.parquet or .npz; default: %(default)s)")
     ev.add_argument("--figure", type=Path, default=None, metavar="FILE.png", help="write the histograms here")
     ev.add_argument("--mu", type=_positive, default=1.0, help="friction coefficient (default: %(default)s)")
-    ev.add_argument("--sigma-position", type=_positive, default=2e-3, metavar="M",
+    ev.add_argument("--sigma-position", type=_at_least_zero, default=2e-3, metavar="M",
                     help="std of the contact-point perturbation [m] (default: %(default)s)")
-    ev.add_argument("--sigma-normal", type=_positive, default=0.05, metavar="RAD",
+    ev.add_argument("--sigma-normal", type=_at_least_zero, default=0.05, metavar="RAD",
                     help="std of the normal perturbation [rad] (default: %(default)s)")
-    ev.add_argument("--seed", type=int, default=0, help="random seed (default: %(default)s)")
+    ev.add_argument("--seed", type=_seed, default=0, help="random seed, an integer >= 0 (default: %(default)s)")
     ev.add_argument("--json", action="store_true", help="print the summary as JSON")
     return parser
 
@@ -344,6 +354,12 @@ def main(argv=None) -> int:
         return int(exc.code) if isinstance(exc.code, int) else 2
     try:
         return _COMMANDS[args.command](args)
+    except BrokenPipeError:  # the reader went away (`drake-grasp ... | head`): stop quietly, as a shell tool does
+        try:
+            sys.stdout = open(os.devnull, "w")  # (else Python reports the pipe again at exit)
+        except OSError:
+            pass
+        return 141
     except _USER_ERRORS as exc:
         if args.debug:
             raise
@@ -352,6 +368,11 @@ def main(argv=None) -> int:
     except KeyboardInterrupt:
         print(f"{PROG}: error: interrupted", file=sys.stderr)
         return 130
+    except SystemExit as exc:  # Drake ends the process on some failed internal checks: one line, not an exit
+        if args.debug:
+            raise
+        print(f"{PROG}: error: internal error (Drake stopped): {_one_line(exc)}", file=sys.stderr)
+        return 1
     except Exception as exc:  # a bug or a Drake failure: still one line unless --debug
         if args.debug:
             raise

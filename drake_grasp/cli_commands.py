@@ -90,7 +90,10 @@ def _check_model(args) -> None:
         if value is not None:
             raise ValueError(f"{option} applies to a third-party hand (shadow_hand, adroit_hand), not {model}")
     if model not in BUILTIN_MODELS and not str(model).startswith("package://") and not Path(model).is_file():
-        raise FileNotFoundError(f"model file not found: {model} (built-in models: {', '.join(BUILTIN_MODELS)})")
+        from drake_grasp.hands import HAND_MODELS
+
+        what = "is a directory, not a model file" if Path(model).is_dir() else "model file not found"
+        raise FileNotFoundError(f"{what}: {model} (built-in models: {', '.join([*BUILTIN_MODELS, *HAND_MODELS])})")
     extra = getattr(args, "object_model", None)
     if extra is not None and not str(extra).startswith("package://") and not Path(extra).is_file():
         raise FileNotFoundError(f"--object-model file not found: {extra}")
@@ -205,6 +208,7 @@ def cmd_analyze(args) -> int:
     scene = _scene(args)
     context = scene.create_context()
     grasp = scene.grasp(context, mu=args.mu)
+    _warn_deep_contacts(grasp)
     result = rp.analyze_grasp(grasp, scene.object_weight(context), name=f"{scene.model} / {scene.object_body.name()}")
     if args.export is not None:
         grasp.save(args.export)
@@ -220,6 +224,19 @@ def cmd_analyze(args) -> int:
         if path is not None:
             print(f"  saved {path}")
     return 0
+
+
+DEEP_CONTACT_M = 1e-3  # a contact penetrating deeper than this is not a resting grasp: warned about
+
+
+def _warn_deep_contacts(grasp) -> None:
+    """A warning on stderr for each contact penetrating the object more than 1 mm (e.g. a --q0 that
+    pushes a finger into it): the analysis still treats it as a contact, the simulation would not."""
+    for c in grasp.contacts or ():
+        if c.distance < -DEEP_CONTACT_M:
+            print(f"{PROG}: warning: {c.name} penetrates the object {-1e3 * c.distance:.1f} mm (more than "
+                  f"{1e3 * DEEP_CONTACT_M:g} mm): the configuration is not a resting grasp (check --q0)",
+                  file=sys.stderr)
 
 
 class SimulationProgress:
@@ -287,6 +304,20 @@ def _hand_for_simulation(args, simulate, kwargs) -> dict:
             "coupled_actuators": list(coupled_actuators(scene.plant, scene.couplings))}
 
 
+def _check_simulate_options(args) -> None:
+    """Options that would do nothing are errors; a push that starts after the run is a warning."""
+    if args.disturbance is None:
+        for option, given in (("--unknown-disturbance", args.unknown_disturbance),
+                              ("--disturbance-start", args.disturbance_start is not None)):
+            if given:
+                raise ValueError(f"{option} needs --disturbance FX,FY,FZ (there is no push to apply)")
+    elif args.disturbance_start is not None and args.disturbance_start >= args.duration:
+        print(f"{PROG}: warning: --disturbance-start {args.disturbance_start:g} s is not before the end of the "
+              f"run (--duration {args.duration:g} s): the push never happens", file=sys.stderr)
+    if args.wait and not args.meshcat:
+        raise ValueError("--wait needs --meshcat (there is no viewer to wait on)")
+
+
 def cmd_simulate(args) -> int:
     try:
         from drake_grasp.simulation import simulate
@@ -294,6 +325,7 @@ def cmd_simulate(args) -> int:
         raise ValueError(f"simulation is unavailable in this installation ({exc})") from exc
     _check_model(args)
     check_output_file(args.record, "--record", (".html",))
+    _check_simulate_options(args)
     hand = _is_hand(args)
     kwargs = _simulate_kwargs(args, simulate)
     from drake_grasp.export import to_jsonable
@@ -346,6 +378,10 @@ def cmd_evaluate(args) -> int:
     check_output_file(args.figure, "--figure", (".png", ".pdf", ".svg"))
     if args.scheduler is not None and args.backend != "dask":
         raise ValueError("--scheduler needs --backend dask")
+    cores = os.cpu_count() or 1
+    if args.backend == "process" and args.workers > cores:
+        print(f"{PROG}: warning: --workers {args.workers} is more than this machine's {cores} cores: the extra "
+              "workers only share them", file=sys.stderr)
     client = None
     if args.backend == "dask" and args.scheduler is not None:
         try:
@@ -368,8 +404,8 @@ def cmd_evaluate(args) -> int:
     stats = summary["stats"]
     print(f"{args.num} perturbed grasps of the paper example (sigma {args.sigma_position:g} m, "
           f"{args.sigma_normal:g} rad) -> {args.out}")
-    print(f"  in force closure: {stats['closed_fraction']:.1%}; Problem 6 feasible: "
-          f"{stats['problem6_feasible_fraction']:.1%}")
+    print(f"  of the {stats['evaluated']} evaluated without error: in force closure {stats['closed_fraction']:.1%}; "
+          f"Problem 6 feasible {stats['problem6_feasible_fraction']:.1%}")
     for key, label in (("closure_margin", "closure margin"), ("problem6_cost", "Problem 6 cost [N*m]"),
                        ("active_epsilon", "active epsilon [N]")):
         st = stats[key]

@@ -104,7 +104,7 @@ def perturbation_study(grasp: GraspModel, w_ext, num: int = 10_000, *, sigma_pos
             (as every grasp from :func:`~drake_grasp.example.paper_example` or a plant is).
         w_ext: (6,) external wrench [N·m; N], kept for every grasp.
         num: number of grasps. sigma_position: [m] per axis. sigma_normal: [rad] per axis.
-        seed: the study's seed.
+        seed: the study's seed, an integer >= 0.
 
     Raises:
         GraspInputError: a bad argument, or a G whose force blocks are not rotations.
@@ -117,6 +117,8 @@ def perturbation_study(grasp: GraspModel, w_ext, num: int = 10_000, *, sigma_pos
             raise GraspInputError(f"{name} must be finite and >= 0; got {v!r}")
     if isinstance(num, bool) or not isinstance(num, (int, np.integer)) or num < 1:
         raise GraspInputError(f"num must be an integer >= 1; got {num!r}")
+    if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or seed < 0:
+        raise GraspInputError(f"seed must be an integer >= 0; got {seed!r}")
     _, R = _blocks(grasp.G)
     err = np.abs(np.einsum("nij,nik->njk", R, R) - np.eye(3)).max()
     if err > 1e-6:
@@ -156,8 +158,11 @@ def evaluate_perturbations(num: int = 10_000, workers: int = 1, backend: str = "
         stats[key] = {"finite": int(v.size), "median": float(np.median(v)) if v.size else float("nan"),
                       "p05": float(np.percentile(v, 5)) if v.size else float("nan"),
                       "p95": float(np.percentile(v, 95)) if v.size else float("nan")}
-    stats["closed_fraction"] = float(np.mean(table["closure_closed"]))
-    stats["problem6_feasible_fraction"] = float(np.mean(table["problem6_success"]))
+    # Fractions of the grasps evaluated without error (an errored row is neither closed nor feasible).
+    ok = np.asarray(table["error"]) == ""
+    stats["evaluated"] = int(np.count_nonzero(ok))
+    stats["closed_fraction"] = float(np.mean(table["closure_closed"][ok])) if ok.any() else float("nan")
+    stats["problem6_feasible_fraction"] = float(np.mean(table["problem6_success"][ok])) if ok.any() else float("nan")
     summary["stats"] = stats
     summary["sigma_position"], summary["sigma_normal"], summary["mu"], summary["seed"] = (
         sigma_position, sigma_normal, mu, seed)

@@ -83,12 +83,13 @@ def format_verdict(verdict) -> list[str]:
     """Lines for a :class:`~drake_grasp.report.SimulationVerdict` (or its dict): held/lost, then the friction use
     in the contact-onset transient and after it, beside the design mu."""
     v = verdict if isinstance(verdict, dict) else verdict.to_dict()
-    kept = f"{v['min_contacts']} of {v['num_contacts']} contacts pushing after {v['settle_time_s']:g} s"
+    kept = (f"{v['min_contacts']} of {v['num_contacts']} contacts pushing at worst after {v['settle_time_s']:g} s, "
+            f"{v.get('final_contacts', '?')} at the end")
     why = (f"max drift {_fmt(v['max_drift_m'], '.2g')} m {'<' if v['held'] else 'vs'} "
            f"{_fmt(1e3 * v['drift_limit_m'], 'g')} mm; {kept}")
     lines = [f"  {'verdict':<38} {v['verdict'].upper()} ({why})"]
     if v["lost_contacts"]:
-        lines.append(f"  {'contacts lost':<38} {', '.join(v['lost_contacts'])}")
+        lines.append(f"  {'contacts that stopped pushing':<38} {', '.join(v['lost_contacts'])}")
     lines.append(f"  {'|f_t|/f_n in the onset transient':<38} {_fmt(v['max_cone_ratio_onset'], '.3f')} "
                  f"(t < {v['onset_s']:g} s: the fingers close on the object, friction builds up)")
     if v["max_cone_ratio_after"] is None:

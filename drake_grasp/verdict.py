@@ -24,13 +24,18 @@ class SimulationVerdict:
     Computed from a :class:`~drake_grasp.simulation.SimulationLog`'s public arrays by :func:`simulation_verdict`.
 
     Attributes:
-        held: every state finite, max drift < ``drift_limit_m`` and every contact pushing (f_n > 0) at
-            every row from ``settle_time_s`` on; else the grasp is "lost".
+        held: the object stayed in the hand: every state finite, max drift < ``drift_limit_m`` and the
+            controller not reporting ``grasp_lost`` at the last step; else the grasp is "lost".
+        all_contacts_kept: every contact pushing (f_n > 0) at every row from ``settle_time_s`` on.
+            The verdict is "held" with it, "held, contacts opened" without it (some contacts stopped
+            pushing for a while, ``lost_contacts`` names them, while the object stayed), else "lost".
         max_drift_m, drift_limit_m: the object origin's largest distance from its start, and the limit [m].
         settle_time_s: rows before it are left out of the contact check (the run starts at exact tangency,
             with no contact force yet) [s].
-        num_contacts, min_contacts: the controller's contacts, and the fewest pushing after settling.
-        lost_contacts: names of the contacts that stopped pushing at some row after settling.
+        num_contacts, min_contacts: the controller's contacts, and the fewest pushing at once after settling.
+        final_contacts: the contacts pushing at the last row.
+        lost_contacts: names of the contacts that stopped pushing at some row after settling (not
+            necessarily at the same time: ``min_contacts`` is the fewest at once).
         onset_s: the contact-onset transient is the window ``t < onset_s`` [s]: the fingers close on the
             object and the friction forces build up, touching the cone's edge (|f_t|/f_n up to 1 = mu).
         max_cone_ratio_onset: the largest |f_t|/f_n within the onset window.
@@ -43,11 +48,13 @@ class SimulationVerdict:
     """
 
     held: bool
+    all_contacts_kept: bool
     max_drift_m: float
     drift_limit_m: float
     settle_time_s: float
     num_contacts: int
     min_contacts: int
+    final_contacts: int
     lost_contacts: tuple
     onset_s: float
     max_cone_ratio_onset: float
@@ -62,8 +69,10 @@ class SimulationVerdict:
 
     @property
     def verdict(self) -> str:
-        """"held" or "lost"."""
-        return "held" if self.held else "lost"
+        """"held" (every contact kept), "held, contacts opened" or "lost"."""
+        if not self.held:
+            return "lost"
+        return "held" if self.all_contacts_kept else "held, contacts opened"
 
     def to_dict(self) -> dict:
         out = {k: getattr(self, k) for k in self.__dataclass_fields__}
@@ -73,8 +82,9 @@ class SimulationVerdict:
 
 def simulation_verdict(log, *, drift_limit: float = 1e-3, settle_time: float = 0.05,
                        onset: float = 0.1) -> SimulationVerdict:
-    """Held (drift < ``drift_limit`` [m] and every contact kept after ``settle_time`` [s]) or lost, and the
-    friction-cone ratios after the contact-onset window ``t < onset`` [s] (see :class:`SimulationVerdict`)."""
+    """Held (drift < ``drift_limit`` [m], no ``grasp_lost`` at the end), with or without every contact
+    kept after ``settle_time`` [s], or lost; and the friction-cone ratios after the contact-onset window
+    ``t < onset`` [s] (see :class:`SimulationVerdict`)."""
     t = np.asarray(log.times)
     names = tuple(log.contact_names)
     n = len(names)
@@ -94,10 +104,13 @@ def simulation_verdict(log, *, drift_limit: float = 1e-3, settle_time: float = 0
         max_after, when = float(np.max(ratio[after])), float(t[after][k])
     else:
         max_after, when = float("nan"), float("nan")
+    status = getattr(log, "status", None)  # the controller's per-step status, when the log has it
+    lost_at_end = status is not None and len(status) > 0 and str(np.asarray(status)[-1]) == "grasp_lost"
     return SimulationVerdict(
-        held=finite and max_drift < drift_limit and not lost, max_drift_m=max_drift, drift_limit_m=drift_limit,
+        held=finite and max_drift < drift_limit and not lost_at_end, all_contacts_kept=not lost,
+        max_drift_m=max_drift, drift_limit_m=drift_limit,
         settle_time_s=settle_time, num_contacts=n, min_contacts=int(np.min(np.sum(pushing[settled], axis=1))),
-        lost_contacts=lost, onset_s=onset,
+        final_contacts=int(np.sum(pushing[-1])) if n else 0, lost_contacts=lost, onset_s=onset,
         max_cone_ratio_onset=float(np.max(ratio[during])) if during.any() else float("nan"),
         max_cone_ratio_after=max_after, max_cone_ratio_after_time_s=when, cone_ratio_after=per_contact,
         max_cone_ratio_final=float(np.max(ratio[-1])) if n else 0.0,

@@ -198,6 +198,9 @@ def test_perturbation_study():
         perturbation_study(grasp, w, 5, sigma_normal=-1.0)
     with pytest.raises(GraspInputError, match="num"):
         perturbation_study(grasp, w, 0)
+    for seed in (-1, 1.5, True):  # numpy's generator would raise on every grasp, recorded as 100 % errors
+        with pytest.raises(GraspInputError, match="seed must be an integer >= 0"):
+            perturbation_study(grasp, w, 5, seed=seed)
     with pytest.raises(GraspInputError, match="rotations"):
         perturbation_study(GraspModel(2 * grasp.G, grasp.H, 1.0), w, 5)
 

@@ -119,6 +119,24 @@ def test_analyze_bad_path(tmp_path, capsys):
     assert ".npz or .mat" in _error_line(capsys)
 
 
+def test_q0_beyond_limits_is_an_error_and_deep_contacts_are_warned(capsys):
+    assert main(["analyze", "paper_hand", "--q0", "finger1_joint1=100"]) == 1
+    assert "'finger1_joint1' at 100, outside its limits [-0.5, 1.5]" in _error_line(capsys)
+    # Within the limits but 40 mm into the sphere: analysed, with a warning per deep contact.
+    assert main(["analyze", "paper_hand", "--q0", "finger1_joint1=1", "--json"]) == 0
+    err = capsys.readouterr().err
+    assert "warning: finger1_link1 penetrates the object 40.4 mm" in err and "finger2" not in err
+
+
+def test_simulate_options_that_would_do_nothing(capsys):
+    assert main(["simulate", "--unknown-disturbance"]) == 1
+    assert "--unknown-disturbance needs --disturbance" in _error_line(capsys)
+    assert main(["simulate", "--disturbance-start", "0.1"]) == 1
+    assert "--disturbance-start needs --disturbance" in _error_line(capsys)
+    assert main(["simulate", "--wait"]) == 1
+    assert "--wait needs --meshcat" in _error_line(capsys)
+
+
 def test_analyze_unparsable_file(tmp_path, capsys):
     bad = tmp_path / "bad.urdf"
     bad.write_text("<robot name='x'><link name='a'>")
@@ -146,6 +164,13 @@ def test_bad_arguments_exit_2_with_one_line(capsys):
     assert "FX,FY,FZ" in line and "simulate --help" in line
     assert main(["simulate", "--q0", "finger1_joint1"]) == 2
     assert "JOINT=VALUE" in _error_line(capsys)
+    # Non-finite numbers and repeated joints are argument errors naming the option, not user errors later on.
+    assert main(["simulate", "--disturbance", "nan,0,0"]) == 2
+    assert "--disturbance" in _error_line(capsys)
+    assert main(["analyze", "paper_hand", "--q0", "finger1_joint1=inf"]) == 2
+    assert "--q0" in _error_line(capsys)
+    assert main(["analyze", "paper_hand", "--q0", "finger1_joint1=0.1,finger1_joint1=0.2"]) == 2
+    assert "given twice" in _error_line(capsys)
     assert main([]) == 2
     _error_line(capsys)
 
@@ -205,12 +230,25 @@ def test_simulate_solve_skipping(capsys):
 
 
 def test_simulate_lost_grasp_exits_3(capsys):
+    """An unknown +z 200 N push throws the sphere out of the hand: lost, exit status 3."""
     pytest.importorskip("drake_grasp.simulation")
-    code = main(["simulate", "--duration", "0.3", "--disturbance", "30,0,0", "--disturbance-start", "0.05",
+    code = main(["simulate", "--duration", "0.3", "--disturbance", "0,0,200", "--disturbance-start", "0.05",
                  "--unknown-disturbance"])
     out = capsys.readouterr().out
     assert code == EXIT_LOST == 3
-    assert "LOST" in out and "contacts lost" in out and "onset transient" in out
+    assert "LOST" in out and "contacts that stopped pushing" in out and "onset transient" in out
+
+
+def test_simulate_held_with_contacts_opened_exits_0(capsys):
+    """An unknown 30 N sideways push opens a few contacts for a while but the sphere stays (drift well under
+    1 mm): "held, contacts opened", exit 0, the opened contacts named (the palm among them)."""
+    pytest.importorskip("drake_grasp.simulation")
+    code = main(["simulate", "--duration", "0.3", "--disturbance", "30,0,0", "--disturbance-start", "0.05",
+                 "--unknown-disturbance", "--json"])
+    v = json.loads(capsys.readouterr().out)["verdict"]
+    assert code == 0 and v["verdict"] == "held, contacts opened" and v["held"] and not v["all_contacts_kept"]
+    assert "palm" in v["lost_contacts"] and v["max_drift_m"] < 1e-3
+    assert v["min_contacts"] < v["num_contacts"] and v["final_contacts"] >= v["min_contacts"]
 
 
 def test_simulate_object_model_on_a_builtin_is_one_line(capsys):
@@ -354,6 +392,9 @@ def test_analyze_shadow_hand_object_file(tmp_path, capsys):
     data = json.loads(capsys.readouterr().out)
     assert data["object_body"] == "ball" and data["closing"]["power_grasp"]
     assert data["verdicts"]["coupled"]["G_rank"] == 6
+    assert main(["analyze", "shadow_hand", "--object", str(sdf), "--object-body", "nope"]) == 1
+    err = capsys.readouterr().err.strip().splitlines()  # (after the "loading" progress line)
+    assert "object_body 'nope' is not a body" in err[-1] and "internal error" not in err[-1]
 
 
 @needs_hands
@@ -364,7 +405,7 @@ def test_simulate_shadow_hand_short(capsys):
     assert code in (0, EXIT_LOST)
     assert "warning" not in err.lower() and "simulated 0.2 s in" in err
     data = json.loads(out)
-    assert data["verdict"]["verdict"] == ("held" if code == 0 else "lost")
+    assert data["verdict"]["verdict"] in (("held", "held, contacts opened") if code == 0 else ("lost",))
     hand = data["hand"]
     assert hand["object"] == "sphere" and hand["wrist"] == "fixed" and hand["closing"]["power_grasp"]
     assert {c["actuator"] for c in hand["coupled_actuators"]} == {f"robot0:A_{f}FJ1" for f in ("F", "M", "R", "L")}
@@ -390,6 +431,8 @@ def test_evaluate_json_and_table(tmp_path, capsys):
 
 @pytest.mark.parametrize("argv, match", [
     (["evaluate", "--num", "0"], "expected a positive integer"),
+    (["evaluate", "--seed=-1"], "argument --seed: expected an integer >= 0"),
+    (["evaluate", "--sigma-position=-1e-3"], "argument --sigma-position: expected a finite number >= 0"),
     (["evaluate", "--out", "x.csv"], "expected a file ending in .parquet or .npz"),
     (["evaluate", "--scheduler", "tcp://127.0.0.1:1"], "--scheduler needs --backend dask"),
 ])
@@ -412,15 +455,15 @@ def test_simulate_auto_squeeze_holds_the_unknown_push_the_default_loses(capsys):
 
 
 def test_simulate_switch_regulation_keeps_the_object_under_an_unknown_upward_push(capsys):
-    """+z 20 N unknown from 0.3 s, --regulation-mode switch: the object stays within 1 mm (the default
-    loses it, test_simulation's twin), but five contacts open for a while, so the verdict is still
-    LOST (every contact must keep pushing) and the exit code 3; the summary says how often the
-    restoring wrench went through the force problems."""
+    """+z 20 N unknown from 0.3 s, --regulation-mode switch: the object stays within 1 mm (the "torque"
+    mode loses it, test_simulation's twin), but five contacts open for a while: "held, contacts opened",
+    exit 0; the summary says how often the restoring wrench went through the force problems."""
     pytest.importorskip("drake_grasp.simulation")
     code = main(["simulate", "--duration", "1.0", "--disturbance", "0,0,20", "--disturbance-start", "0.3",
                  "--unknown-disturbance", "--regulation-mode", "switch", "--json"])
     data = json.loads(capsys.readouterr().out)
-    assert code == EXIT_LOST and data["summary"]["held"] and data["summary"]["max_drift_m"] < 1e-3
+    assert code == 0 and data["verdict"]["verdict"] == "held, contacts opened"
+    assert data["summary"]["held"] and data["summary"]["max_drift_m"] < 1e-3
     assert 0.3 < data["summary"]["restore_wrench_fraction"] < 1.0
     assert main(["simulate", "--regulation-mode", "fast"]) == 2
     assert "invalid choice" in capsys.readouterr().err

@@ -163,9 +163,14 @@ def test_verdict_lost_by_drift_or_contact():
     drift[-1, 0] = 2e-3
     assert not rp.simulation_verdict(_log(np.ones((N, 2)), np.zeros((N, 2)), drift)).held
     fn = np.ones((N, 2))
-    fn[20:, 1] = 0.0  # contact c1 stops pushing after settling
+    fn[20:30, 1] = 0.0  # contact c1 stops pushing for a while after settling: the object stays, held
     v = rp.simulation_verdict(_log(fn, np.zeros((N, 2)), np.zeros((N, 3))))
-    assert not v.held and v.lost_contacts == ("c1",) and v.min_contacts == 1
+    assert v.held and not v.all_contacts_kept and v.verdict == "held, contacts opened"
+    assert v.lost_contacts == ("c1",) and v.min_contacts == 1 and v.final_contacts == 2
+    log = _log(fn, np.zeros((N, 2)), np.zeros((N, 3)))
+    log.status = np.array(["ok"] * (N - 1) + ["grasp_lost"])  # the controller says lost at the end: lost
+    v = rp.simulation_verdict(log)
+    assert not v.held and v.verdict == "lost"
     fn = np.ones((N, 2))
     fn[:3, 1] = 0.0  # no force before the settle time is not a lost contact
     assert rp.simulation_verdict(_log(fn, np.zeros((N, 2)), np.zeros((N, 3)))).held
