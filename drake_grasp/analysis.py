@@ -294,8 +294,11 @@ class ForceSolution:
 
     @property
     def cone_ratio(self) -> np.ndarray:
-        """|f_t| / f_n per contact."""
-        return friction_cone_ratio(self.x)
+        """|f_t| / f_n per contact; 0 at a contact carrying no force (norm within 1e-7 of the largest
+        force entry, or of 1 N: the solver's tolerance, not a pulling force)."""
+        x = np.asarray(self.x, dtype=float)
+        scale = float(np.max(np.abs(x))) if x.size and np.all(np.isfinite(x)) else 1.0
+        return friction_cone_ratio(x, floor=1e-7 * max(1.0, scale))
 
 
 def optimize_forces(grasp: GraspModel, w_ext, problem: int = 6, weights=(1.0, 10.0), solver: str = "clarabel",

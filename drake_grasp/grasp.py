@@ -180,11 +180,13 @@ def contact_grasp_block(p_BoC_W, R_WC) -> np.ndarray:
     return np.vstack([skew(np.asarray(p_BoC_W, dtype=float).reshape(3)) @ R, R])
 
 
-def friction_cone_ratio(x, n_contacts: int | None = None) -> np.ndarray:
+def friction_cone_ratio(x, n_contacts: int | None = None, floor: float = 0.0) -> np.ndarray:
     """``|f_t| / f_n`` per contact for stacked contact forces ``x`` (3n,).
 
     Returns ``inf`` where ``f_n <= 0`` and the tangential part is nonzero
-    (a pulling or purely tangential force lies outside every cone).
+    (a pulling or purely tangential force lies outside every cone). A contact whose
+    force has norm ``<= floor`` [N] carries none: ratio 0 (a solver's ~1e-11 N of noise
+    at an unloaded contact is not a pulling force).
     """
     x = np.asarray(x, dtype=float).reshape(-1, 3)
     if n_contacts is not None and x.shape[0] != n_contacts:
@@ -193,6 +195,8 @@ def friction_cone_ratio(x, n_contacts: int | None = None) -> np.ndarray:
     fn = x[:, 2]
     with np.errstate(divide="ignore", invalid="ignore"):
         ratio = np.where(fn > 0, ft / np.where(fn > 0, fn, 1.0), np.where(ft > 0, np.inf, 0.0))
+    if floor > 0:
+        ratio[np.hypot(ft, fn) <= floor] = 0.0
     return ratio
 
 

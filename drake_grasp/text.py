@@ -195,8 +195,9 @@ def format_report(report) -> str:
     paper_it = paper["iterations"]
     for label, key, spec in _PROBLEM_ROWS:
         vals = [_problem_cell(pro[p], key, spec) for p in ("4", "5", "6", "6z")]
-        extra = f"{paper_it['4']}/{paper_it['5']}/{paper_it['6']}" if key == "iterations" else ""
+        extra = f"{paper_it['4']}/{paper_it['5']}/{paper_it['6']}" if key == "iterations" else "-"
         lines.append(f"  {label:<26}" + "".join(f"{v:>14}" for v in vals) + f"{extra:>12}")
+    lines.append("  (the paper prints iteration counts only; its costs and ||x_PI|| are the curves of Figs. 5-7)")
     for p in ("4", "5", "6"):
         r = pro[p]
         text = _vector(r["tau"]) if r["success"] else f"{_missing(r['status'])} ({r['status']})"

@@ -85,6 +85,11 @@ def test_grasp_block_is_rigid_body_wrench():
 def test_friction_cone_ratio():
     x = np.array([0.3, 0.4, 1.0, 0.0, 0.0, 0.0, 1.0, 0.0, -1.0])
     np.testing.assert_allclose(friction_cone_ratio(x), [0.5, 0.0, np.inf])
+    # A solver's noise at an unloaded contact (1e-12 N tangential, -4e-11 N normal) is no force under a floor,
+    # while a real pull (1 N) stays outside every cone.
+    noisy = np.array([0.3, 0.4, 1.0, 1e-12, 0.0, -4e-11, 1.0, 0.0, -1.0])
+    assert friction_cone_ratio(noisy)[1] == np.inf
+    np.testing.assert_allclose(friction_cone_ratio(noisy, floor=1e-7), [0.5, 0.0, np.inf])
 
 
 def test_paper_example_shapes_ranks_and_gravity():
