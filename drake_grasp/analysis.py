@@ -12,6 +12,7 @@ problem is reported, never raised.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -37,6 +38,7 @@ __all__ = [
 
 # Relative residual tolerance of a solver's answer (equilibrium, cones), times the force scale.
 RESIDUAL_TOLERANCE = 1e-5
+_MAX_BISECTIONS = 200  # mu_threshold's bound: 200 halvings reach any tol > 0 on [lo, hi] in floats
 
 
 def _subspaces(grasp: GraspModel, subspaces) -> Subspaces:
@@ -101,6 +103,7 @@ class ClosureReport:
 
 def _closure(grasp: GraspModel, active: bool, solver: str, cone: str, tol: float, subspaces):
     check_cone(cone)
+    tol = check_positive("tol", tol, allow_zero=True)  # (a negative tol would call a non-closure grasp closed)
     sub = _subspaces(grasp, subspaces)
     n, m = grasp.num_contacts, grasp.num_forces
     prog = MathematicalProgram()
@@ -181,6 +184,7 @@ def active_feasibility(grasp: GraspModel, w_ext, *, solver: str = "clarabel", co
     w = grasp.check_wrench(w_ext)
     check_cone(cone)
     check_positive("margin_cap", margin_cap)
+    tol = check_positive("tol", tol, allow_zero=True)
     n, m = grasp.num_contacts, grasp.num_forces
     prog = MathematicalProgram()
     x = prog.NewContinuousVariables(m, "x")
@@ -229,11 +233,16 @@ def mu_threshold(grasp: GraspModel, test: str = "active_closure", w_ext=None, *,
         ``lo`` if it already holds at ``lo``.
     """
     if test not in ("closure", "active_closure", "active_feasibility"):
-        raise ValueError(f"test must be 'closure', 'active_closure' or 'active_feasibility'; got {test!r}")
+        raise GraspInputError(f"test must be 'closure', 'active_closure' or 'active_feasibility'; got {test!r}")
     if test == "active_feasibility" and w_ext is None:
-        raise ValueError("w_ext is required for test='active_feasibility'")
-    if not (0 < lo < hi):
-        raise ValueError(f"need 0 < lo < hi; got lo={lo!r}, hi={hi!r}")
+        raise GraspInputError("w_ext is required for test='active_feasibility'")
+    try:
+        ok = 0 < lo < hi < math.inf
+    except TypeError:
+        ok = False
+    if not ok:
+        raise GraspInputError(f"need 0 < lo < hi < inf; got lo={lo!r}, hi={hi!r}")
+    tol = check_positive("tol", tol)
     sub = decompose(grasp)
 
     def holds(mu):
@@ -248,8 +257,12 @@ def mu_threshold(grasp: GraspModel, test: str = "active_closure", w_ext=None, *,
         return lo
     if not holds(hi):
         return float("inf")
-    while hi - lo > tol:
+    for _ in range(_MAX_BISECTIONS):  # (a tol below float spacing would never be reached)
+        if hi - lo <= tol:
+            break
         mid = 0.5 * (lo + hi)
+        if not lo < mid < hi:
+            break
         lo, hi = (lo, mid) if holds(mid) else (mid, hi)
     return hi
 
@@ -322,7 +335,7 @@ def optimize_forces(grasp: GraspModel, w_ext, problem: int = 6, weights=(1.0, 10
         ``success=False`` and the solver's status; it does not raise.
     """
     if not isinstance(grasp, GraspModel):
-        raise TypeError(f"grasp must be a GraspModel; got {type(grasp).__name__}")
+        raise GraspInputError(f"grasp must be a GraspModel; got {type(grasp).__name__}")
     sub = _subspaces(grasp, subspaces)
     w = grasp.check_wrench(w_ext)
     fp = _force_program(grasp, sub, w, problem, weights, solver, cone, min_normal_force, mu_safety, solver_options)
@@ -373,7 +386,7 @@ def squeeze_limit(grasp: GraspModel, w_ext, problem: int = 6, *, mu_safety: floa
         GraspInputError: a bad problem, mu_safety, rtol, max_solves or tau_offset shape.
     """
     if not isinstance(grasp, GraspModel):
-        raise TypeError(f"grasp must be a GraspModel; got {type(grasp).__name__}")
+        raise GraspInputError(f"grasp must be a GraspModel; got {type(grasp).__name__}")
     if problem not in (4, 5, 6):
         raise GraspInputError(f"problem must be 4, 5 or 6; got {problem!r}")
     rtol = check_positive("rtol", rtol)
@@ -407,19 +420,47 @@ def squeeze_limit(grasp: GraspModel, w_ext, problem: int = 6, *, mu_safety: floa
     return lo
 
 
+def check_residuals(grasp: GraspModel, w, x, mu_design,
+                    min_normal_force: float = 0.0) -> tuple[str | None, float, float]:
+    """A solver's answer checked, not assumed (e.g. SCS "solved inaccurate" or Clarabel "AlmostSolved"
+    is reported as solved): equilibrium ``G x + w = 0`` and the normal bound relative to the force
+    scale ``max(1 N, ||w||, sum of normal forces)``, the design cones ``mu_design n >= |f_t|``
+    relative to the friction scale ``max(1 N, ||w||, sum of mu_design n)``, the torque limits
+    relative to theirs (``max(1 N·m, the largest finite limit)``), each times
+    :data:`RESIDUAL_TOLERANCE`.
+
+    Returns ``(problem, equilibrium residual [N], smallest cone margin [N])``: ``problem`` is None
+    when every residual is within its tolerance, else what is beyond it (for the status).
+    """
+    xt = x.reshape(-1, 3)
+    cone_margin = float(np.min(mu_design * xt[:, 2] - np.linalg.norm(xt[:, :2], axis=1)))
+    residual = float(np.max(np.abs(grasp.G @ x + w)))
+    load = max(1.0, float(np.linalg.norm(w)))
+    tol = RESIDUAL_TOLERANCE * max(load, float(np.abs(xt[:, 2]).sum()))
+    # The cones against the friction the contacts can carry (sum of mu n), not the normal forces: at
+    # mu = 1e-6 a 0.25 N tangential excess is small beside 1e5 N of squeeze but 2.5x what friction holds.
+    cone_tol = RESIDUAL_TOLERANCE * max(load, float(np.abs(mu_design * xt[:, 2]).sum()))
+    normal_margin = float(np.min(xt[:, 2])) - min_normal_force
+    over, tau_tol = 0.0, math.inf
+    if grasp.has_torque_limits and grasp.num_actuators:
+        tau = grasp.H @ x
+        over = float(max(np.max(tau - grasp.tau_max), np.max(grasp.tau_min - tau)))
+        limits = np.abs(np.concatenate([grasp.tau_min, grasp.tau_max]))
+        tau_tol = RESIDUAL_TOLERANCE * max(1.0, float(np.max(limits[np.isfinite(limits)], initial=1.0)))
+    if residual > tol or cone_margin < -cone_tol or normal_margin < -tol or over > tau_tol:
+        return (f"residuals beyond tolerance {tol:.3g} N (cones {cone_tol:.3g} N, torques {tau_tol:.3g} N·m): "
+                f"equilibrium {residual:.3g} N, cone {cone_margin:.3g} N, normal bound {normal_margin:.3g} N, "
+                f"torque limits {over:.3g} N·m"), residual, cone_margin
+    return None, residual, cone_margin
+
+
 def _solution(fp: ForceProgram, grasp, sub: Subspaces, w, x, success, info, wall) -> ForceSolution:
     status = info.status
     if success:
-        xt = x.reshape(-1, 3)
-        cone_margin = float(np.min(fp.mu_design * xt[:, 2] - np.linalg.norm(xt[:, :2], axis=1)))
-        residual = float(np.max(np.abs(grasp.G @ x + w)))
-        # Checked, not assumed (e.g. SCS "solved inaccurate" is reported as solved): relative to
-        # the force scale s = max(1 N, ||w||, sum of normal forces).
-        tol = RESIDUAL_TOLERANCE * max(1.0, float(np.linalg.norm(w)), float(np.abs(xt[:, 2]).sum()))
-        if residual > tol or cone_margin < -tol:
+        problem, residual, cone_margin = check_residuals(grasp, w, x, fp.mu_design, fp.min_normal_force)
+        if problem is not None:
             success = False
-            status = f"{status}; residuals beyond tolerance {tol:.3g} (equilibrium {residual:.3g} N, " \
-                     f"cone {cone_margin:.3g} N)"
+            status = f"{status}; {problem}"
     if success:
         parts = sub.split(x)
         cost = fp.cost_at(x)

@@ -53,7 +53,7 @@ import numpy as np
 
 from drake_grasp import batch_programs
 from drake_grasp._bases import active_internal_basis
-from drake_grasp.analysis import active_force_closure, force_closure
+from drake_grasp.analysis import active_force_closure, check_residuals, force_closure
 from drake_grasp.batch_backends import ProcessPool, chunk_bounds, run_dask, run_pool
 from drake_grasp.batch_table import TableWriter, read_table, table_format
 from drake_grasp.errors import GraspInputError
@@ -154,17 +154,28 @@ class _Worker:
         self.fallbacks = 0  # grasps (metrics) the direct path handed to the Drake programs
 
     def problem6(self, grasp, sub, w):
+        """``(ok, cost, status)`` of Problem 6: the controller's fast preset first (with its retry at
+        default settings on a numerical failure); an answer beyond the residual tolerances (as
+        :func:`~drake_grasp.analysis.optimize_forces` checks them) or an infeasibility claim is solved
+        again at Clarabel's default settings, whose answer stands (the fast preset called a grasp
+        with mu = 1e-5 infeasible that the default settings solve)."""
         r = sub.V_PI.shape[1]
         key = (grasp.num_contacts, grasp.num_actuators, tuple(grasp.mu), grasp.has_torque_limits)
         if self.p6 is None or self.p6[0] != key:
-            # fast=True: the controller's preset, with its retry at default settings on a numerical failure.
-            fp = ForceProgram(grasp.num_contacts, grasp.num_actuators, problem=6, solver=self.solver, fast=True,
-                              mu=grasp.mu, torque_limits=grasp.has_torque_limits, num_passive_internal=r)
-            self.p6 = (key, fp)
-        fp = self.p6[1]
-        fp.update(grasp.G, grasp.H, w, sub.V_PI, grasp.tau_min, grasp.tau_max)
-        x, success, info, _ = fp.solve()
-        return success, (fp.cost_at(x) if success else float("nan")), info.status
+            self.p6 = (key, *(ForceProgram(grasp.num_contacts, grasp.num_actuators, problem=6, solver=self.solver,
+                                           fast=fast, mu=grasp.mu, torque_limits=grasp.has_torque_limits,
+                                           num_passive_internal=r) for fast in (True, False)))
+        status = ""
+        for fp in self.p6[1:]:
+            fp.update(grasp.G, grasp.H, w, sub.V_PI, grasp.tau_min, grasp.tau_max)
+            x, success, info, _ = fp.solve()
+            status = f"{status}; then {info.status}" if status else info.status
+            if success:
+                problem, _, _ = check_residuals(grasp, w, x, fp.mu_design, fp.min_normal_force)
+                if problem is None:
+                    return True, fp.cost_at(x), status
+                status = f"{status}; {problem}"
+        return False, float("nan"), status
 
     def epsilon(self, grasp, sub, w, holds=None, torque_scale=None):
         if self.res is None:
@@ -229,8 +240,9 @@ class _Worker:
                 ok, cost, status = self.problem6(grasp, subspaces(), w)
             if "problem6" in m:
                 row.update(problem6_success=ok, problem6_cost=cost, problem6_status=status[:80])
-            # Problem 6's feasible set is the resistance program's at t = 0: its answer saves a solve.
-            if ok or "Infeasible" in status:
+            # Problem 6's feasible set is the resistance program's at t = 0: its answer saves a solve
+            # (the last solve's verdict: "...; then ..." when the default settings solved again).
+            if ok or "Infeasible" in status.rsplit("; then ", 1)[-1]:
                 holds = (ok, status)
         if "active_epsilon" in m:
             e = None

@@ -8,6 +8,7 @@ a fast program (:class:`~drake_grasp.solvers.GuardPolicy`) and the solve with it
 from __future__ import annotations
 
 import time
+from collections.abc import Mapping
 
 import numpy as np
 
@@ -35,7 +36,7 @@ _F_T2 = np.array([[0.0, 1.0], [1.0, 0.0]])
 
 def check_cone(cone: str) -> str:
     if cone not in CONES:
-        raise ValueError(f"cone must be one of {CONES}; got {cone!r}")
+        raise GraspInputError(f"cone must be one of {CONES}; got {cone!r}")
     return cone
 
 
@@ -99,6 +100,8 @@ class BuiltOnceProgram:
         self.torque_limits = bool(torque_limits)
         self.fast = bool(fast)
         self.solver_name = solver
+        if solver_options is not None and not isinstance(solver_options, Mapping):
+            raise GraspInputError(f"solver_options must be a dict of option names to values; got {solver_options!r}")
         options = dict(fast_options(solver)) if self.fast else {}
         options.update(solver_options or {})
         self._solver, self._options = make_solver(solver, options)

@@ -78,7 +78,7 @@ class ForceProgram(BuiltOnceProgram):
                  mu=1.0, mu_safety: float = 1.0, min_normal_force: float = 0.0, torque_limits: bool = True,
                  num_passive_internal: int = 0, fast: bool = False, form: str = "x"):
         if problem not in PROBLEMS:
-            raise ValueError(f"problem must be one of {PROBLEMS}; got {problem!r}")
+            raise GraspInputError(f"problem must be one of {PROBLEMS}; got {problem!r}")
         self.form = "x"
         self.cone = check_cone(cone)
         try:

@@ -8,6 +8,7 @@ cones); CSDP solves a real SDP.
 from __future__ import annotations
 
 import logging
+from collections.abc import Mapping
 from dataclasses import dataclass
 
 from pydrake.solvers import (
@@ -20,7 +21,7 @@ from pydrake.solvers import (
     SolverOptions,
 )
 
-from drake_grasp.errors import SolverUnavailableError
+from drake_grasp.errors import GraspInputError, SolverUnavailableError
 
 __all__ = [
     "PRESETS",
@@ -68,7 +69,7 @@ PRESETS = ("default", "controller", "fast")
 def _solver_key(name) -> str:
     key = str(name).lower()
     if key not in SOLVERS:
-        raise ValueError(f"solver must be one of {sorted(SOLVERS)}; got {name!r}")
+        raise GraspInputError(f"solver must be one of {sorted(SOLVERS)}; got {name!r}")
     return key
 
 
@@ -111,13 +112,16 @@ def make_solver(name: str, options: dict | None = None):
             override drake_grasp's defaults; booleans become 0/1).
 
     Raises:
-        ValueError: for an unknown name. SolverUnavailableError: when the
+        GraspInputError (a ValueError): an unknown name, or options that are not a mapping.
+        SolverUnavailableError: when the
         solver is not available in this pydrake build.
     """
     key = _solver_key(name)
     solver = SOLVERS[key]()
     if not (solver.available() and solver.enabled()):
         raise SolverUnavailableError(f"solver {key!r} is not available in this pydrake build")
+    if options is not None and not isinstance(options, Mapping):
+        raise GraspInputError(f"solver_options must be a dict of option names to values; got {options!r}")
     opts = SolverOptions()
     merged = dict(_DEFAULT_OPTIONS[key])
     merged.update(options or {})

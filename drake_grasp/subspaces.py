@@ -23,6 +23,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from drake_grasp.errors import GraspInputError
 from drake_grasp.grasp import GraspModel
 
 __all__ = ["Subspaces", "decompose", "null_space", "range_space"]
@@ -115,7 +116,7 @@ class Subspaces:
     def projector(self, key: str) -> np.ndarray:
         """Orthogonal projector (3n×3n) onto subspace ``key`` ("AO", "PO", "AI" or "PI")."""
         if key not in ("AO", "PO", "AI", "PI"):
-            raise ValueError(f"key must be one of 'AO', 'PO', 'AI', 'PI'; got {key!r}")
+            raise GraspInputError(f"key must be one of 'AO', 'PO', 'AI', 'PI'; got {key!r}")
         V = getattr(self, f"V_{key}")
         return V @ V.T
 
@@ -123,7 +124,7 @@ class Subspaces:
         """The four orthogonal parts of a force x (3n,): dict "AO", "PO", "AI", "PI" → (3n,)."""
         x = np.asarray(x, dtype=float).reshape(-1)
         if x.shape != (self.V_AO.shape[0],):
-            raise ValueError(f"x must have shape ({self.V_AO.shape[0]},); got {x.shape}")
+            raise GraspInputError(f"x must have shape ({self.V_AO.shape[0]},); got {x.shape}")
         return {k: getattr(self, f"V_{k}") @ (getattr(self, f"V_{k}").T @ x) for k in ("AO", "PO", "AI", "PI")}
 
     def norms(self, x) -> dict:
@@ -158,9 +159,13 @@ def decompose(grasp: GraspModel, rtol: float = 1e-9) -> Subspaces:
         docstring, plus the strict dimensions and principal angles.
     """
     if not isinstance(grasp, GraspModel):
-        raise TypeError(f"grasp must be a GraspModel; got {type(grasp).__name__}")
-    if not (0 < rtol < 1):
-        raise ValueError(f"rtol must be in (0, 1); got {rtol!r}")
+        raise GraspInputError(f"grasp must be a GraspModel; got {type(grasp).__name__}")
+    try:
+        ok = 0 < rtol < 1
+    except TypeError:
+        ok = False
+    if not ok:
+        raise GraspInputError(f"rtol must be in (0, 1); got {rtol!r}")
     G, H = grasp.G, grasp.H
     KG, RG = null_space(G, rtol), range_space(G, rtol)
     if H.shape[0] == 0:  # no actuators: every force is passive

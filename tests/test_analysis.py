@@ -5,6 +5,7 @@ import pytest
 
 from drake_grasp import (
     GraspInputError,
+    GraspModel,
     active_feasibility,
     active_force_closure,
     available_solvers,
@@ -164,14 +165,48 @@ def test_optimize_forces_errors(example, kwargs, exc, match):
 
 def test_other_errors(example):
     grasp, w, _ = example
-    with pytest.raises(TypeError, match="grasp must be a GraspModel"):
+    with pytest.raises(GraspInputError, match="grasp must be a GraspModel"):
         optimize_forces(grasp.G, w)
-    with pytest.raises(ValueError, match="test must be"):
+    with pytest.raises(GraspInputError, match="test must be"):
         mu_threshold(grasp, "bogus")
-    with pytest.raises(ValueError, match="w_ext is required"):
+    with pytest.raises(GraspInputError, match="w_ext is required"):
         mu_threshold(grasp, "active_feasibility")
     with pytest.raises(GraspInputError, match="margin_cap must be finite and > 0"):
         active_feasibility(grasp, w, margin_cap=-1)
+    # A tol <= 0 (or below float spacing) never ended the bisection; a negative closure tol called
+    # a non-closure grasp closed; NaN silently answered "no".
+    for tol in (0.0, -1.0, float("nan")):
+        with pytest.raises(GraspInputError, match="tol must be finite and > 0"):
+            mu_threshold(grasp, tol=tol)
+    for fn in (force_closure, active_force_closure):
+        with pytest.raises(GraspInputError, match="tol must be finite and >= 0"):
+            fn(grasp, tol=-1.0)
+    with pytest.raises(GraspInputError, match="tol must be finite and >= 0"):
+        active_feasibility(grasp, w, tol=float("nan"))
+    with pytest.raises(GraspInputError, match="solver must be one of"):
+        optimize_forces(grasp, w, solver="gurobi")
+    with pytest.raises(GraspInputError, match="cone must be one of"):
+        optimize_forces(grasp, w, cone="psd")
+    with pytest.raises(GraspInputError, match="solver_options must be a dict"):
+        optimize_forces(grasp, w, solver_options="fast")
+
+
+def test_mu_threshold_with_a_tol_at_float_spacing_ends(example):
+    grasp, _, _ = example
+    assert mu_threshold(grasp, tol=1e-300) == pytest.approx(mu_threshold(grasp, tol=1e-6), abs=1e-6)
+
+
+def test_an_inaccurate_solve_beyond_the_torque_limits_is_not_a_success(example):
+    """SCS stopped early (50 iterations, "solved inaccurate") with limits of +-0.1 N·m that Problem 6 needs
+    0.098 of: its answer breaks the limits by ~1e-4 N·m; the check reports it as a failure, with its status."""
+    grasp, w, _ = example
+    tight = GraspModel(grasp.G, grasp.H, grasp.mu, -0.1 * np.ones(grasp.num_actuators),
+                       0.1 * np.ones(grasp.num_actuators))
+    loose = optimize_forces(tight, w, solver="scs", solver_options={"max_iters": 50})
+    over = float(np.max(np.abs(tight.H @ loose.x))) - 0.1
+    assert over > 1e-5 and not loose.success and "torque limits" in loose.status
+    exact = optimize_forces(tight, w)  # Clarabel to its default tolerances: within the limits, a success
+    assert exact.success and np.max(np.abs(exact.tau)) <= 0.1 + 1e-9
 
 
 def test_squared_norms_in_problem5_do_not_zero_the_passive_part(example, reference):

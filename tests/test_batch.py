@@ -235,3 +235,26 @@ def test_batch_benchmark_quick_writes_the_keys(tmp_path):
         assert key in res, key
     assert all(res["results_equal_serial"].values())
     assert res["runs"]["serial"]["errors"] == 0
+
+
+def test_problem6_at_a_tiny_mu_agrees_with_optimize_forces(tmp_path):
+    """Three equator contacts holding 0.2 kg by friction alone, H = I, no torque limits: Problem 6 needs
+    ~1/mu of squeeze. The fast preset called mu = 1e-5 infeasible and answered mu = 1e-6 "AlmostSolved"
+    beyond the cones (0.25 N of tangential force over 0.1 N of friction); the batch checks the residuals
+    as optimize_forces does and solves again at the default settings: the same verdict and cost."""
+    from drake_grasp import contact_frame_from_normal, contact_grasp_block, optimize_forces
+
+    blocks = []
+    for k in range(3):
+        a = 2 * np.pi * k / 3
+        p = 0.05 * np.array([np.cos(a), np.sin(a), 0.0])
+        blocks.append(contact_grasp_block(p, contact_frame_from_normal(-p)))
+    G, w = np.hstack(blocks), np.array([0.0, 0.0, 0.0, 0.0, 0.0, -9.81 * 0.2])
+    items = [(GraspModel(G, np.eye(9), mu), w) for mu in (1e-2, 1e-5, 1e-6)]
+    out = tmp_path / "tiny.npz"
+    evaluate_grasps(items, metrics=("problem6",), progress=False, out=out)
+    table = read_table(out)
+    for i, (g, wi) in enumerate(items):
+        ref = optimize_forces(g, wi, 6)
+        assert ref.success and table["problem6_success"][i], table["problem6_status"][i]
+        assert table["problem6_cost"][i] == pytest.approx(ref.cost, rel=1e-4)
