@@ -254,7 +254,7 @@ class GraspQuality:
 
 def grasp_quality(grasp: GraspModel, *, num_edges: int = 8, torque_scale: float | None = None,
                   linf: bool = True, linf_method: str = "auto", max_points_linf: int = 3_000,
-                  linf_starts: int = 32, rtol: float = 1e-9) -> GraspQuality:
+                  linf_starts: int = 128, rtol: float = 1e-9) -> GraspQuality:
     """Ferrari–Canny ε (L1 and L∞), GWS volume, σ_min(G) and isotropy of G.
 
     Each contact's friction cone is linearized by ``num_edges`` edges on the cone surface
@@ -282,8 +282,11 @@ def grasp_quality(grasp: GraspModel, *, num_edges: int = 8, torque_scale: float 
         to a vertex of P° (``u+ = argmax_{u∈P°} u·u_k``, never decreasing |u|). Each end point
         is an exact facet distance, so the result is an UPPER bound on ε_L∞, equal to it when
         the nearest facet is among those found; ``linf_exact`` says which. It matched the
-        exact method on the grasps tested, the paper example with 4 edges included, at a small
-        fraction of its time (a few dozen small LPs).
+        exact method on the grasps tested, the paper example with 4 edges included. It depends
+        on its starts: on the paper example with 8 edges, 32 starts ended at 5.21 while 100 or
+        more find 4.968 (below the smallest of 200,000 random directions' ``h_P(u)``, 5.09;
+        ``tests/test_quality.py`` checks the default against such a sample), hence 128 by
+        default (about 0.8 s there; the exact hull of 9 contacts is out of reach).
 
     * ε: the smallest distance from the origin to a facet of the hull (Qhull's facet
       equations); 0 when the origin is not strictly inside. A GWS of rank < 6 (e.g. two

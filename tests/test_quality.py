@@ -129,6 +129,14 @@ def test_linf_bounds_on_paper_example():
     q = grasp_quality(grasp, num_edges=8)
     assert not q.linf_exact  # 9 contacts: the search
     assert q.epsilon_l1 <= q.epsilon_linf <= 9 * q.epsilon_l1
+    # Every unit direction u bounds eps_Linf from above by h_P(u) (the support function of the L-inf GWS):
+    # the search's answer must not be beaten by a random sample of them (32 starts ended at 5.21; 50,000
+    # directions find 5.1, the default 128 starts 4.968).
+    W = edge_wrenches(grasp, 8, q.torque_scale)
+    U = np.random.default_rng(3).normal(size=(50_000, 6))
+    U /= np.linalg.norm(U, axis=1)[:, None]
+    sampled = np.maximum(np.einsum("nkj,dj->dnk", W, U).max(axis=2), 0.0).sum(axis=1).min()
+    assert q.epsilon_linf <= sampled
 
 
 def test_rotation_invariance():
