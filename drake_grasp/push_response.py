@@ -39,6 +39,8 @@ from drake_grasp.prediction import predict_contact_history
 
 __all__ = ["PushResponse", "unknown_push_response"]
 
+MAX_WINDOW_STEPS = 100_000  # the model steps after the onset a call may take (step=1e-12 asked for 3e9)
+
 
 @dataclass(frozen=True)
 class PushResponse:
@@ -90,10 +92,14 @@ def unknown_push_response(grasp: GraspModel, compliance: GraspCompliance, times,
         :class:`PushResponse`.
 
     Raises:
-        GraspInputError: bad shapes, non-finite values, a reaction_time or step that is not > 0.
+        GraspInputError: bad shapes, non-finite values, a compliance that is not a GraspCompliance, a
+            reaction_time or step that is not > 0, or more than :data:`MAX_WINDOW_STEPS` steps in the window.
     """
     if not isinstance(grasp, GraspModel):
         raise GraspInputError(f"grasp must be a GraspModel; got {type(grasp).__name__}")
+    if not isinstance(compliance, GraspCompliance):
+        raise GraspInputError(f"compliance must be a GraspCompliance (GraspCompliance.from_plant); got "
+                              f"{type(compliance).__name__}")
     t = np.asarray(times, dtype=float).reshape(-1)
     if t.size < 2 or not np.all(np.isfinite(t)) or not np.all(np.diff(t) > 0):
         raise GraspInputError("times must hold at least 2 finite, strictly increasing values [s]")
@@ -111,9 +117,13 @@ def unknown_push_response(grasp: GraspModel, compliance: GraspCompliance, times,
             raise GraspInputError(f"{name} has non-finite entries")
     h = float(t[-1] - t[-2]) if step is None else step
     for name, v in (("reaction_time", reaction_time), ("step", h)):
-        if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v) or v <= 0:
+        if isinstance(v, (bool, np.bool_)) or not isinstance(v, (int, float, np.integer, np.floating)) \
+                or not math.isfinite(v) or v <= 0:
             raise GraspInputError(f"{name} must be a finite number > 0 [s]; got {v!r}")
-    k = max(1, int(math.ceil(reaction_time / h - 1e-9)))
+    k = max(1, int(math.ceil(float(reaction_time) / float(h) - 1e-9)))
+    if k > MAX_WINDOW_STEPS:
+        raise GraspInputError(f"reaction_time / step = {k} model steps (reaction_time {reaction_time!r} s, step "
+                              f"{h!r} s); at most {MAX_WINDOW_STEPS}: take a larger step")
     window = t[-1] + h * np.arange(1, k + 1)
     all_t = np.concatenate([t, window])
     all_U = np.vstack([U, np.repeat(U[-1:], k, axis=0)])

@@ -37,6 +37,14 @@ def test_an_upward_push_opens_the_palm_a_downward_one_nothing(hold):
     np.testing.assert_allclose(none.x[-1], none.x[0], atol=0.05)  # no push: the hold goes on
 
 
+def test_numpy_scalars_are_numbers(hold):
+    grasp, sap, log = hold
+    push = np.array([0.0, 0.0, 0.0, 0.0, 0.0, -5.0])
+    a = unknown_push_response(grasp, sap, log.times, log.tau, log.w_ext, push, reaction_time=np.float32(3e-3))
+    b = unknown_push_response(grasp, sap, log.times, log.tau, log.w_ext, push, reaction_time=3e-3)
+    np.testing.assert_array_equal(a.opened, b.opened)
+
+
 def test_the_window_length_matters_sideways(hold):
     """A 20 N sideways push opens the palm within three periods of held command, not within two."""
     grasp, sap, log = hold
@@ -56,6 +64,8 @@ def test_the_window_length_matters_sideways(hold):
     (dict(step=-1e-3), "step"),
     (dict(actuation=np.zeros((2, 3))), "actuation"),
     (dict(grasp="paper"), "grasp"),
+    (dict(compliance=None), "compliance must be a GraspCompliance"),
+    (dict(step=1e-12), "at most 100000"),  # 3e9 steps asked: refused, not a 22 GiB allocation
 ])
 def test_bad_inputs_name_the_argument(hold, kwargs, match):
     grasp, sap, log = hold
