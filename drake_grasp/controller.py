@@ -1,47 +1,41 @@
 """A whole-hand grasp controller as a Drake LeafSystem: :class:`WholeHandGraspController`.
 
-Every ``period`` seconds the controller reads the plant state, recomputes the
-grasp map ``G`` and the force-to-torque map ``H`` from body-fixed contacts
-(:class:`~drake_grasp.kinematics.ContactKinematics`), the subspace bases it needs
-and solves the paper's Problem 6 (or 5) for the external wrench with programs built
-once per contact set (:mod:`drake_grasp.force_step`); only coefficients change per
-step. The command is
+Every ``period`` seconds the controller reads the plant state, recomputes the grasp map ``G`` and
+the force-to-torque map ``H`` from body-fixed contacts (:class:`~drake_grasp.kinematics.ContactKinematics`),
+the subspace bases it needs and solves the paper's Problem 6 (or 5) for the external wrench with
+programs built once per contact set (:mod:`drake_grasp.force_step`); only coefficients change. The command is
 
     u = H (x* + x_r) + u_g,    u_g = -B^T tau_g(q)
 
-with ``x*`` the optimal contact forces (hand on object, contact frames
-``(t1, t2, n)``, ``n`` into the object), ``x_r`` the force the finger torques add to
-bring the object back to its desired pose (:mod:`drake_grasp.regulation`: an
-impedance with integral action, critically damped on the object's mass and inertia),
-``tau_g`` the plant's gravity generalized forces and ``B`` its actuation matrix. The
-torque limits apply to the sum.
+with ``x*`` the optimal contact forces (hand on object, contact frames ``(t1, t2, n)``, ``n`` into
+the object), ``x_r`` the force the finger torques add to bring the object back to its desired pose
+(:mod:`drake_grasp.regulation`: an impedance with integral action, critically damped on the object's
+mass and inertia), ``tau_g`` the plant's gravity generalized forces and ``B`` its actuation matrix.
+The torque limits apply to the sum.
 
-Contact tracking: with the ``geometry_query`` input connected, every
-``tracking_period`` the contacts are re-derived from the geometry, hand-object pairs
-only (:mod:`drake_grasp.tracking`); a contact that separates is dropped (no force is
-commanded there), one that appears is added, and the programs of a new set are built
-once (``rebuilds`` in the diagnostics). Diagnostics say honestly what happened
-(:mod:`drake_grasp.diagnostics`): "ok" only when the optimum was applied unclipped,
-every contact of the grasp exists and the object is within the tolerance of its
+Contact tracking: with the ``geometry_query`` input connected, every ``tracking_period`` the
+contacts are re-derived from the geometry, hand-object pairs only (:mod:`drake_grasp.tracking`);
+a contact that separates is dropped (no force is commanded there), one that appears is added,
+and the programs of a new set are built once (``rebuilds`` in the diagnostics). Diagnostics say
+honestly what happened (:mod:`drake_grasp.diagnostics`): "ok" only when the optimum was applied
+unclipped, every contact of the grasp exists and the object is within the tolerance of its
 desired pose; "contact_lost", "grasp_lost", "clipped", "held_last", "solver_error" and
 "invalid_input" otherwise. A solver's answer counts only if its residuals pass
 (:class:`~drake_grasp.force_step.ResidualTolerance`).
 
-State: everything the loop remembers lives in the system's Context: the held
-actuation (one discrete group, the ``actuation`` port's) and one memory vector (steps run,
-failures in a row, fallback steps left, rebuilds, guard-row holds of each program, then the
-regulator's memory: desired pose, integrators) as discrete state; the last step's
+State: everything the loop remembers lives in the system's Context: the held actuation (one
+discrete group, the ``actuation`` port's) and one memory vector (steps run, failures in a row,
+fallback steps left, rebuilds, guard-row holds of each program, then the regulator's memory:
+desired pose, integrators) as discrete state; the last step's
 :class:`~drake_grasp.diagnostics.GraspDiagnostics` and one
-:class:`~drake_grasp.controller_setup.LoopMemory` (the contact set, the grasp's contact set,
-the skipper's memory) as abstract state. One periodic unrestricted update (and the same
-update at initialization) writes them.
-The Python objects the update uses (the programs, plant contexts, the per-set cache)
-are scratch or memos: each step sets every coefficient and plant value it reads, so
-two Contexts of one controller never see each other's memory.
+:class:`~drake_grasp.controller_setup.LoopMemory` (the contact set, the grasp's contact set, the
+skipper's memory) as abstract state, written by one periodic unrestricted update (and the same
+at initialization). The Python objects the update uses (programs, plant contexts, the per-set
+cache) are scratch or memos: each step sets every coefficient and plant value it reads, so two
+Contexts of one controller never see each other's memory.
 
-A failed or infeasible step (or an absurd input) keeps the last good command,
-clipped to the effort limits, and says so in the diagnostics; the output is never
-NaN and never beyond the limits.
+A failed or infeasible step (or an absurd input) keeps the last good command, clipped to the
+effort limits, and says so in the diagnostics; the output is never NaN nor beyond the limits.
 """
 
 from __future__ import annotations
@@ -150,7 +144,8 @@ class WholeHandGraspController(LeafSystem):
         regulation_limits: (max_torque [N·m], max_force [N]) of the restoring wrench; default
             force 20 m g, torque that force times the largest contact lever arm.
         lost_tolerance: (position [m], angle [rad]) from the desired pose beyond which the grasp
-            is reported lost.
+            is reported lost; untracked, also 4x the position from the object's place in the
+            grasp (``grasp_positions``): the desired pose follows an object that starts elsewhere.
         tracking_period: contact tracking every this many seconds (rounded to whole control
             periods) while ``geometry_query`` is connected [s].
         tracking_distances: (add, drop) signed distances of :class:`~drake_grasp.tracking.ContactTracker` [m].
@@ -283,7 +278,8 @@ class WholeHandGraspController(LeafSystem):
         self.solver_options, self.closure = plan.solver_options, plan.closure
         self.programs, self.problem_order = plan.programs, plan.problem_order
         self.problem, self.mu = self.problem_order[0], np.array(grasp.mu)
-        self.regulation_mu_safety = self._restore_mu_safety(regulation_mu_safety, self._plan_args["robust"])
+        self.regulation_mu_safety = setup.restore_mu_safety(regulation_mu_safety, self._plan_args["robust"],
+                                                             self.mu_safety)
         self._settings = StepSettings(plant, self._context, self.object_body, self.tau_min, self.tau_max,
                                       self.actuation, self.gravity_compensation, self.fallback_hold_steps, residuals,
                                       "torque" if regulation_mode == "switch" else regulation_mode,
@@ -315,17 +311,12 @@ class WholeHandGraspController(LeafSystem):
         self._diagnostics_port = self.DeclareStateOutputPort("diagnostics", self._diag_index)
         self._diag_i = int(self._diag_index)
         self._closure_nominal = self._plans.nominal.plan.force_closed
+        # Where the object sits in the nominal grasp (W): untracked, the desired pose (which follows the
+        # object at the start) must be near it, or the object is not in the hand (started 1 m away).
+        i_p = self.object_body.floating_positions_start() + 4
+        self._p_index, self._p_WO_nominal = slice(i_p, i_p + 3), self.grasp_positions[i_p : i_p + 3].tolist()
         self.DeclarePeriodicUnrestrictedUpdateEvent(period_sec=self.period, offset_sec=0.0, update=self._update)
         self.DeclareInitializationUnrestrictedUpdateEvent(update=self._update)
-
-    def _restore_mu_safety(self, value, robust) -> float:
-        if value is None:
-            return 1.0 if robust is None else max(1.0, self.mu_safety / 1.05)
-        value = setup.check_number("regulation_mu_safety", value, allow_zero=False)
-        if value < 1.0 or value > self.mu_safety:
-            raise GraspInputError(f"regulation_mu_safety must be in [1, mu_safety = {self.mu_safety:g}] (between the "
-                                  f"true and the design cones); got {value!r}")
-        return value
 
     # Port accessors (Drake style).
     def get_plant_state_input_port(self):
@@ -462,8 +453,13 @@ class WholeHandGraspController(LeafSystem):
             reason = "no contact left" if not len(contact_set) else f"contact set unusable ({step_fn.message})"
         elif self._closure_nominal and not step_fn.plan.force_closed:
             reason = f"contacts {list(contact_set.names)} are not in force closure"
-        # Untracked, an object far beyond the tolerance has no contact the controller could know of.
-        far = not tracked and e_p > 4 * self.lost_tolerance[0]
+        # Untracked, an object far beyond the tolerance (from its desired pose, or with it from the grasp) has no
+        # contact the controller could know of.
+        placed = math.dist(reg_memory[1:4] if self.regulator is not None else x_state[self._p_index],
+                           self._p_WO_nominal) if not tracked else 0.0
+        far = not tracked and max(e_p, placed) > 4 * self.lost_tolerance[0]
+        if far and not reason:
+            reason = f"object {placed * 1e3:.1f} mm from its place in the grasp (untracked: no contacts known)"
         if step_fn.plan is None or far:
             # Nothing to push on (no contact, or the object far away): no contact force at all.
             u, diag = step_fn.release(x_state, w, reason, STATUS_GRASP_LOST)

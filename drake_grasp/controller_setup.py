@@ -140,6 +140,18 @@ def invalid_state(x_state, regulator) -> str | None:
     return None
 
 
+def restore_mu_safety(value, robust, mu_safety: float) -> float:
+    """The controller's ``regulation_mu_safety``: None gives 1 (the true cones), or ``mu_safety / 1.05``
+    with ``robust``; else a number in [1, mu_safety] (between the true and the design cones)."""
+    if value is None:
+        return 1.0 if robust is None else max(1.0, mu_safety / 1.05)
+    value = check_number("regulation_mu_safety", value, allow_zero=False)
+    if value < 1.0 or value > mu_safety:
+        raise GraspInputError(f"regulation_mu_safety must be in [1, mu_safety = {mu_safety:g}] (between the "
+                              f"true and the design cones); got {value!r}")
+    return value
+
+
 def check_pair(name: str, value, unit: str, allow_zero: bool = False) -> tuple[float, float]:
     try:
         a, b = (float(v) for v in value)

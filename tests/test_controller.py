@@ -450,6 +450,24 @@ def test_teleported_object_untracked_commands_no_contact_force(scene, held, x_no
     np.testing.assert_allclose(u, np.clip(_gravity_term(scene, x), held.tau_min, held.tau_max), atol=1e-12)
 
 
+@pytest.mark.parametrize("offset", [0.05, 1.0])
+def test_object_starting_away_from_the_grasp_untracked_is_lost(scene, held, x_nominal, offset):
+    """The desired pose follows the object at the start, so it says nothing about an object that starts
+    elsewhere: untracked, the object's place in the grasp does (before: "fallback", forces at contacts that
+    were not there)."""
+    x = x_nominal.copy()
+    x[12] += offset
+    u, diag, ctx = _step(held, x)  # the very first step, in a fresh Context
+    assert diag.status == "grasp_lost" and "from its place in the grasp" in diag.grasp_lost_reason
+    assert diag.position_error == 0.0 and _within_limits(u, held)
+    np.testing.assert_allclose(u, np.clip(_gravity_term(scene, x), held.tau_min, held.tau_max), atol=1e-12)
+    for _ in range(80):  # past the settle window, the desired pose now there: still lost
+        u, diag, ctx = _step(held, x, context=ctx)
+    assert diag.status == "grasp_lost"
+    _, diag, _ = _step(held, x_nominal)  # at its place: no such report
+    assert not diag.grasp_lost
+
+
 @pytest.mark.parametrize("offset", [0.2, 1.0])
 def test_teleported_object_tracked_every_contact_lost(tracked, offset):
     s, c, _ = tracked

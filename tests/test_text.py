@@ -34,7 +34,7 @@ def test_format_report_infeasible_problem6():
     out = text.format_report(rep)
     assert "tau P6 [N*m]: infeasible (kInfeasibleConstraints" in out
     cost_row = next(line for line in out.splitlines() if line.strip().startswith("cost"))
-    assert cost_row.split()[-2:] == ["infeasible", "infeasible"]  # Problem 6 and 6 over z_AI
+    assert cost_row.split()[-3:] == ["infeasible", "infeasible", "-"]  # Problem 6, 6 over z_AI; the paper: -
     assert "no trace for Problem 6, 6z" in out
     assert "active feasibility (Problem 2)  no" in out
 
