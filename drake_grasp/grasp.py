@@ -39,7 +39,17 @@ __all__ = [
 ]
 
 
+def _real(name: str, value) -> None:
+    """Strings, booleans and complex numbers are not the real numbers the analysis takes (numpy would
+    convert "1.0" and True, and drop an imaginary part with only a warning)."""
+    kind = np.asarray(value).dtype.kind if not isinstance(value, (str, bytes)) else "U"
+    if kind in "USbc" or (kind == "O" and any(isinstance(v, (str, bytes, bool, complex))
+                                               for v in np.asarray(value, dtype=object).ravel())):
+        raise GraspInputError(f"{name} must hold real numbers; got {value!r}")
+
+
 def _finite_matrix(name: str, value, shape_hint: str) -> np.ndarray:
+    _real(name, value)
     try:
         array = np.asarray(value, dtype=float)
     except (TypeError, ValueError) as exc:
@@ -52,6 +62,7 @@ def _finite_matrix(name: str, value, shape_hint: str) -> np.ndarray:
 
 
 def _finite_vector(name: str, value, size: int) -> np.ndarray:
+    _real(name, value)
     try:
         array = np.asarray(value, dtype=float)
     except (TypeError, ValueError) as exc:
@@ -200,7 +211,7 @@ def friction_cone_ratio(x, n_contacts: int | None = None, floor: float = 0.0) ->
     return ratio
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False)
 class GraspModel:
     """A grasp at one configuration, as matrices (knows nothing of plants).
 
@@ -241,6 +252,8 @@ class GraspModel:
                 f"H must have as many columns as G (3n = {G.shape[1]}); got H shape {H.shape} "
                 f"and G shape {G.shape}"
             )
+        if self.mu is not None:
+            _real("mu", self.mu)
         try:
             mu = np.asarray(self.mu, dtype=float) if self.mu is not None else None
         except (TypeError, ValueError):
@@ -267,6 +280,9 @@ class GraspModel:
             )
         if self.contact_names is None:
             names = tuple(f"c{i}" for i in range(n))
+        elif isinstance(self.contact_names, (str, bytes)):
+            raise GraspInputError(f"contact_names must be a sequence of {n} names, not one string; got "
+                                  f"{self.contact_names!r}")
         else:
             names = tuple(str(s) for s in self.contact_names)
             if len(names) != n:
@@ -281,6 +297,16 @@ class GraspModel:
         object.__setattr__(self, "contact_names", names)
         if self.contacts is not None:
             object.__setattr__(self, "contacts", tuple(self.contacts))
+
+    def __eq__(self, other) -> bool:
+        """Equal G, H, mu, torque limits (exactly, as arrays) and contact names; ``contacts`` (the plant's
+        records) are not compared. Unhashable, as its arrays are."""
+        if not isinstance(other, GraspModel):
+            return NotImplemented
+        return self.contact_names == other.contact_names and all(
+            np.array_equal(getattr(self, k), getattr(other, k)) for k in ("G", "H", "mu", "tau_min", "tau_max"))
+
+    __hash__ = None
 
     @property
     def num_contacts(self) -> int:

@@ -34,6 +34,11 @@ H_OK = np.eye(2, 6)
         (dict(tau_min=[0.0, 0.0, 0.0]), r"tau_min must have shape \(2,\)"),
         (dict(tau_max=[np.nan, 1.0]), r"tau_max has NaN"),
         (dict(contact_names=["a"]), r"contact_names must have 2 entries"),
+        (dict(contact_names="ab"), r"contact_names must be a sequence of 2 names, not one string"),
+        (dict(mu="0.5"), r"mu must hold real numbers"),  # numpy would take it as 0.5
+        (dict(mu=True), r"mu must hold real numbers"),
+        (dict(G=G_OK.astype(complex)), r"G must hold real numbers"),  # numpy would drop the imaginary part
+        (dict(tau_max=["1", "1"]), r"tau_max must hold real numbers"),
     ],
 )
 def test_grasp_model_rejects_bad_input(kwargs, match):
@@ -52,6 +57,10 @@ def test_grasp_model_is_a_value_error_and_defaults():
     np.testing.assert_array_equal(g.mu, [0.5, 0.5])
     with pytest.raises(ValueError):
         g.G[0, 0] = 1.0  # read-only
+    # Equality compares the arrays (a save/load round trip is ==); unhashable, as its arrays are.
+    assert g == GraspModel(G_OK.copy(), H_OK.copy(), 0.5) and g != g.with_mu(0.6) and g != "grasp"
+    with pytest.raises(TypeError):
+        hash(g)
 
 
 @pytest.mark.parametrize("w, match", [(np.zeros(5), r"shape \(6,\)"), ([0, 0, 0, 0, 0, np.inf], "non-finite")])
