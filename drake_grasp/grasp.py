@@ -98,6 +98,23 @@ def nonnegative_vector(name: str, value, size: int, *, allow_zero: bool = True) 
     return v
 
 
+def _shaped(name: str, value, shape: tuple, what: str) -> np.ndarray:
+    """``value`` as a float array of ``shape`` (-1: any length; a (3,)/(3, 3) also taken flat), or a
+    GraspInputError naming it (never numpy's reshape or matmul message)."""
+    _real(name, value)
+    try:
+        array = np.asarray(value, dtype=float)
+    except (TypeError, ValueError):
+        raise GraspInputError(f"{name} must be {what}; got {value!r}") from None
+    if -1 in shape:  # (as reshape(shape) did: a (n, 3) or stacked rows are taken too)
+        if array.ndim == 0 or (shape == (-1, 3) and array.size % 3):
+            raise GraspInputError(f"{name} must be {what}; got shape {array.shape}")
+        return array.reshape(shape)
+    if array.size != int(np.prod(shape)) or array.ndim > len(shape):
+        raise GraspInputError(f"{name} must be {what}; got shape {array.shape}")
+    return array.reshape(shape)
+
+
 def skew(v) -> np.ndarray:
     """The cross-product matrix ``[v]×`` (so ``skew(v) @ w == np.cross(v, w)``).
 
@@ -107,7 +124,11 @@ def skew(v) -> np.ndarray:
     Returns:
         (3, 3), or (m, 3, 3) for stacked rows.
     """
-    v = np.asarray(v, dtype=float)
+    _real("v", v)
+    try:
+        v = np.asarray(v, dtype=float)
+    except (TypeError, ValueError):
+        raise GraspInputError(f"v must be numbers of shape (3,) or (m, 3); got {v!r}") from None
     if v.shape[-1:] != (3,):
         raise GraspInputError(f"v must have shape (3,) or (m, 3); got {v.shape}")
     S = np.zeros(v.shape[:-1] + (3, 3))
@@ -124,8 +145,8 @@ def weight_wrench(R_WO, p_BoBcm_B, f_W) -> np.ndarray:
         p_BoBcm_B: (3,) its centre of mass from Bo, in its own frame [m].
         f_W: (3,) its weight ``m g`` in W [N] (pointing down for ``g`` down).
     """
-    f = np.asarray(f_W, dtype=float).reshape(3)
-    r = np.asarray(R_WO, dtype=float) @ np.asarray(p_BoBcm_B, dtype=float).reshape(3)
+    f = _shaped("f_W", f_W, (3,), "a (3,) force [N]")
+    r = _shaped("R_WO", R_WO, (3, 3), "a (3, 3) rotation") @ _shaped("p_BoBcm_B", p_BoBcm_B, (3,), "a (3,) point [m]")
     return np.concatenate([np.cross(r, f), f])
 
 
@@ -135,9 +156,9 @@ def weight_wrench_map(p_BoBcm_B, f_W) -> tuple[np.ndarray, np.ndarray]:
     The torque ``(R p) × f = -[f]× R p`` is linear in R (row-major ravel), so a
     controller evaluates the weight at a new orientation with one (6, 9) product.
     """
-    f = np.asarray(f_W, dtype=float).reshape(3)
+    f = _shaped("f_W", f_W, (3,), "a (3,) force [N]")
     A = np.zeros((6, 9))
-    A[:3] = -skew(f) @ np.kron(np.eye(3), np.asarray(p_BoBcm_B, dtype=float).reshape(1, 3))
+    A[:3] = -skew(f) @ np.kron(np.eye(3), _shaped("p_BoBcm_B", p_BoBcm_B, (3,), "a (3,) point [m]")[None])
     return A, np.concatenate([np.zeros(3), f])
 
 
@@ -148,8 +169,11 @@ def cone_residual(x, mu) -> np.ndarray:
         x: (3n,) contact forces ``(t1, t2, n)`` per contact [N].
         mu: scalar or (n,) friction coefficients of the cones.
     """
-    x = np.asarray(x, dtype=float).reshape(-1, 3)
-    return np.asarray(mu, dtype=float) * x[:, 2] - np.hypot(x[:, 0], x[:, 1])
+    x = _shaped("x", x, (-1, 3), "a (3n,) stack of contact forces [N]")
+    mu = _shaped("mu", mu, (-1,), f"a scalar or ({x.shape[0]},)") if np.ndim(mu) else _shaped("mu", mu, (), "a number")
+    if mu.ndim and mu.shape != (x.shape[0],):
+        raise GraspInputError(f"mu must be a scalar or ({x.shape[0]},) (one per contact); got shape {mu.shape}")
+    return mu * x[:, 2] - np.hypot(x[:, 0], x[:, 1])
 
 
 def contact_frame_from_normal(n_W, t1_hint_W=None) -> np.ndarray:
@@ -161,14 +185,14 @@ def contact_frame_from_normal(n_W, t1_hint_W=None) -> np.ndarray:
             give ``t1``. The default picks a world axis least aligned with ``n``,
             so the frame is deterministic.
     """
-    n = np.asarray(n_W, dtype=float).reshape(3)
+    n = _shaped("n_W", n_W, (3,), "a (3,) normal")
     norm = np.linalg.norm(n)
     if not np.isfinite(norm) or norm < 1e-12:
         raise GraspInputError(f"n_W must be a finite nonzero 3-vector; got {n_W!r}")
     n = n / norm
     if t1_hint_W is None:
         t1_hint_W = np.eye(3)[int(np.argmin(np.abs(n)))]
-    t1 = np.asarray(t1_hint_W, dtype=float).reshape(3)
+    t1 = _shaped("t1_hint_W", t1_hint_W, (3,), "a (3,) direction")
     t1 = t1 - n * (n @ t1)
     if np.linalg.norm(t1) < 1e-9:
         raise GraspInputError("t1_hint_W is parallel to the normal n_W")
@@ -187,8 +211,8 @@ def contact_grasp_block(p_BoC_W, R_WC) -> np.ndarray:
     Returns:
         ``[[p× R_WC], [R_WC]]``: rows ``[torque; force]`` about Bo, in W.
     """
-    R = np.asarray(R_WC, dtype=float).reshape(3, 3)
-    return np.vstack([skew(np.asarray(p_BoC_W, dtype=float).reshape(3)) @ R, R])
+    R = _shaped("R_WC", R_WC, (3, 3), "a (3, 3) contact frame")
+    return np.vstack([skew(_shaped("p_BoC_W", p_BoC_W, (3,), "a (3,) point [m]")) @ R, R])
 
 
 def friction_cone_ratio(x, n_contacts: int | None = None, floor: float = 0.0) -> np.ndarray:
@@ -199,7 +223,7 @@ def friction_cone_ratio(x, n_contacts: int | None = None, floor: float = 0.0) ->
     force has norm ``<= floor`` [N] carries none: ratio 0 (a solver's ~1e-11 N of noise
     at an unloaded contact is not a pulling force).
     """
-    x = np.asarray(x, dtype=float).reshape(-1, 3)
+    x = _shaped("x", x, (-1, 3), "a (3n,) stack of contact forces [N]")
     if n_contacts is not None and x.shape[0] != n_contacts:
         raise GraspInputError(f"x must have {3 * n_contacts} entries; got {x.size}")
     ft = np.linalg.norm(x[:, :2], axis=1)

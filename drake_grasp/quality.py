@@ -307,6 +307,11 @@ def grasp_quality(grasp: GraspModel, *, num_edges: int = 8, torque_scale: float 
     grasp = check_grasp(grasp)
     if isinstance(num_edges, bool) or not isinstance(num_edges, (int, np.integer)) or num_edges < 3:
         raise GraspInputError(f"num_edges must be an integer >= 3; got {num_edges!r}")
+    for name, value in (("linf_starts", linf_starts), ("max_points_linf", max_points_linf)):
+        if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < 0:
+            raise GraspInputError(f"{name} must be an integer >= 0; got {value!r}")
+    if not (isinstance(rtol, (int, float, np.floating)) and 0 < rtol < 1):
+        raise GraspInputError(f"rtol must be a number in (0, 1); got {rtol!r}")
     L = default_torque_scale(grasp) if torque_scale is None else check_positive("torque_scale", torque_scale)
     W = edge_wrenches(grasp, int(num_edges), L)
     n, m = W.shape[:2]

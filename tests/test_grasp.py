@@ -12,6 +12,7 @@ from drake_grasp import (
     paper_example,
     paper_geometry,
 )
+from drake_grasp.grasp import cone_residual, skew, weight_wrench
 
 G_OK = np.hstack([np.eye(6)[:, :3]] * 2)  # 6×6, two contacts
 H_OK = np.eye(2, 6)
@@ -89,6 +90,19 @@ def test_grasp_block_is_rigid_body_wrench():
     w = contact_grasp_block(p, R) @ f_C
     f_W = R @ f_C
     np.testing.assert_allclose(w, np.concatenate([np.cross(p, f_W), f_W]), atol=1e-14)
+
+
+@pytest.mark.parametrize("call, match", [
+    (lambda: cone_residual([1.0, 2.0], 1.0), r"x must be a \(3n,\) stack"),
+    (lambda: cone_residual(np.zeros(6), [1.0, 2.0, 3.0]), r"mu must be a scalar or \(2,\)"),
+    (lambda: friction_cone_ratio([1.0, 2.0]), r"x must be a \(3n,\) stack"),
+    (lambda: contact_grasp_block([1.0, 2.0], np.eye(3)), r"p_BoC_W must be a \(3,\) point"),
+    (lambda: weight_wrench(np.eye(3), [0.0, 0.0], [0.0, 0.0, -1.0]), r"p_BoBcm_B must be a \(3,\) point"),
+    (lambda: skew("abc"), r"v must hold real numbers"),
+])
+def test_helpers_name_their_bad_argument(call, match):
+    with pytest.raises(GraspInputError, match=match):
+        call()
 
 
 def test_friction_cone_ratio():

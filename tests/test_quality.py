@@ -193,6 +193,10 @@ def test_quality_bad_input():
         grasp_quality(grasp.G)
     with pytest.raises(GraspInputError, match="linf_method"):
         grasp_quality(grasp, linf_method="fast")
+    with pytest.raises(GraspInputError, match="linf_starts must be an integer >= 0"):
+        grasp_quality(grasp, linf_starts=-1)
+    with pytest.raises(GraspInputError, match="rtol must be a number in"):
+        grasp_quality(grasp, rtol=-1.0)
 
 
 # --------------------------------------------------------------------------------------------
