@@ -59,10 +59,13 @@ def _check_hand_extra(model: str) -> None:
 
 def _hand_options(args) -> dict:
     """make_hand_scene options of a third-party hand from --object, --object-body, --wrist (checked first)."""
-    for option, value in (("--q0", args.q0), ("--object-model", args.object_model)):
-        if value is not None:
-            raise ValueError(f"{option} does not apply to a third-party hand ({args.model}): it is closed onto "
-                             "its object by close_hand; give the object with --object sphere|cylinder|box|FILE")
+    if args.q0 is not None:
+        raise ValueError(f"--q0 does not apply to a third-party hand ({args.model}): its grasp configuration comes "
+                         "from close_hand, which closes the hand onto its object (in Python, pass q0 to "
+                         "make_grasp_scene or grasp_positions to the controller)")
+    if args.object_model is not None:
+        raise ValueError(f"--object-model does not apply to a third-party hand ({args.model}): give the object with "
+                         "--object sphere|cylinder|box|FILE (and --object-body for a file)")
     obj = "sphere" if args.object is None else args.object
     options = {"object": obj, "fix_wrist": args.wrist != "free"}
     if obj in HAND_OBJECTS:
