@@ -398,11 +398,11 @@ A step push along +x, once known to the controller (it re-solves with weight + p
 assuming the weight only).""",
     """push = {"profile": "step", "force": [2.0, 0.0, 0.0], "start": 0.1 if TEST_MODE else 0.5}
 runs = {}
-print(f"{'push':<10} {'verdict':<8} {'max drift [mm]':>15} {'max |tau| [N·m]':>16} {'solve failures':>15}")
+print(f"{'push':<10} {'verdict':<21} {'max drift [mm]':>15} {'max |tau| [N·m]':>16} {'solve failures':>15}")
 for known in (True, False):
     runs[known] = simulate(scene="paper_hand", duration=duration, disturbance=push, known_disturbance=known)
     s, v = runs[known].summary(), rp.simulation_verdict(runs[known])
-    print(f"{'known' if known else 'unknown':<10} {v.verdict:<8} {1e3 * s['max_drift_m']:15.4f} "
+    print(f"{'known' if known else 'unknown':<10} {v.verdict:<21} {1e3 * s['max_drift_m']:15.4f} "
           f"{s['max_abs_tau']:16.3f} {s['solve_failures']:15d}")
 fig, ax = plt.subplots(figsize=(7, 3.5))
 for known, lg in runs.items():
@@ -425,14 +425,14 @@ strong squeeze holds it with every contact (the README's holding tables have the
 squeeze costs on long holds).""",
     """up = {"profile": "step", "force": [0.0, 0.0, 20.0], "start": 0.1 if TEST_MODE else 0.5}
 squeezes = {}
-print(f"{'controller':<30} {'verdict':<8} {'max drift [mm]':>15} {'min contacts':>13} {'statuses'}")
+print(f"{'controller':<30} {'verdict':<21} {'max drift [mm]':>15} {'min contacts':>13} {'statuses'}")
 for label, options in {"0.5, switch (the defaults)": {},
                        "0.5, regulation_mode=torque": {"regulation_mode": "torque"},
                        "min_normal_force=auto": {"min_normal_force": "auto"}}.items():
     lg = squeezes[label] = simulate(scene="paper_hand", duration=duration, disturbance=up, known_disturbance=False,
                                     controller=options)
     s, v = lg.summary(), rp.simulation_verdict(lg)
-    print(f"{label:<30} {v.verdict:<8} {1e3 * s['max_drift_m']:15.4f} {s['min_contacts']:13d} {s['status_counts']}")
+    print(f"{label:<30} {v.verdict:<21} {1e3 * s['max_drift_m']:15.4f} {s['min_contacts']:13d} {s['status_counts']}")
 fig, axes = plt.subplots(1, 2, figsize=(10, 3.2))
 for label, lg in squeezes.items():
     axes[0].semilogy(lg.times, np.maximum(1e3 * lg.drift, 1e-4), label=label)
