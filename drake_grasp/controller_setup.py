@@ -65,6 +65,8 @@ def baked_discovery_context(plant: MultibodyPlant, scene_graph, q):
 
 
 def check_number(name: str, value, *, allow_zero: bool, unit: str = "") -> float:
+    if isinstance(value, (bool, np.bool_, str)):  # float(True) is 1.0, float("2") 2.0: not what was meant
+        raise GraspInputError(f"{name} must be a number{unit}; got {value!r}")
     try:
         value = float(value)
     except (TypeError, ValueError) as exc:

@@ -31,22 +31,26 @@ bandwidth). The restoring force and torque are saturated (``max_force``, ``max_t
 and the integrators are clamped to the same bounds (anti-windup), so a large error asks for a
 bounded, feasible wrench.
 
-The controller's ``regulation_mode`` says how the restoring wrench reaches the hand: "torque"
-adds it as finger torque on top of the optimum (keeps the passive contacts loaded over long holds),
-"wrench" lets the force programs balance it (keeps more contacts under pushes the controller is
-not told of), "switch" (the controller's default) uses "wrench" for ``switch_hold`` after the
-object moved faster than ``switch_speed`` or while a contact of the grasp is lost (the torque-made
-restoring force counts on the contacts being there; the force programs redistribute over the
-ones left), and "torque" otherwise. Going to "wrench", the integrators are scaled by the fraction
-of its request the last "torque" step applied (the cones let it apply 1/128–1 of it, and the
-integrators wind up meanwhile): the force programs start from the restoring wrench the hand was
-exerting, not from a wound-up one they cannot balance (measured on the Shadow hand: a 2 N
-unknown push lost without it, held with it). A push sets the object moving
-at ~0.1 m/s within a control period, the creep of a quiet hold is ~10 µm/s (at most 0.4 mm/s
-on the Shadow hand; a 10 N unknown upward push on the paper hand moves it at 8 mm/s, which the
-speed trigger misses and the lost-contact trigger catches once the palm goes); a jump of the known external wrench (an
-entry by more than :data:`KNOWN_CHANGE` in a step) suppresses triggers for ``switch_hold``: that
-push is in the force programs already, the motion after it is the compliance taking it up
+The controller's ``regulation_mode`` says how the restoring wrench reaches the hand: "torque" adds
+it as finger torque on top of the optimum (keeps the passive contacts loaded over long holds),
+"wrench" lets the force programs balance it (keeps more contacts under pushes the controller is not
+told of), "switch" (the controller's default) uses "wrench" for ``switch_hold`` after the object
+moved faster than ``switch_speed`` or while a contact of the grasp is lost (the torque-made
+restoring force counts on the contacts being there; the force programs redistribute over the ones
+left), and "torque" otherwise. A return to "torque" that loses a contact (or sets the object moving)
+again within ``switch_hold`` doubles the next hold, up to 16 times (:data:`MAX_BACKOFF`): under a
+sustained push the torque-made restoring force cannot carry what the integrators hold (the cones let
+it apply 1/4 of it on an unknown +z 20 N push), so each return re-opened the palm within 3 ms, every
+0.59 s; one that holds for ``switch_hold`` resets it. Going to "wrench", the integrators are scaled
+by the fraction of its request the last "torque" step applied (the cones let it apply 1/128–1 of it,
+and the integrators wind up meanwhile): the force programs start from the restoring wrench the hand
+was exerting, not from a wound-up one they cannot balance (measured on the Shadow hand: a 2 N
+unknown push lost without it, held with it). A push sets the object moving at ~0.1 m/s within a
+control period, the creep of a quiet hold is ~10 µm/s (at most 0.4 mm/s on the Shadow hand; a 10 N
+unknown upward push on the paper hand moves it at 8 mm/s, which the speed trigger misses and the
+lost-contact trigger catches once the palm goes); a jump of the known external wrench (an entry by
+more than :data:`KNOWN_CHANGE` in a step) suppresses triggers for ``switch_hold``: that push is in
+the force programs already, the motion after it is the compliance taking it up
 (``benchmarks/holding.py --controller '{"regulation_mode": "switch"}'``).
 
 Poses are read from the plant state of a floating object: ``q = [quat_WO (w, x, y, z); p_WO]``
@@ -69,10 +73,12 @@ __all__ = ["REGULATOR_STATE_SIZE", "ImpedanceGains", "ObjectImpedance", "impedan
 # The regulator's memory in a controller Context: [updates so far (capped), p_des (3), quat_des (4), ∫e_p (3),
 # ∫e_R (3), steps left in the "wrench" restore mode (the "switch" mode's timer), steps left in which a fast
 # object does not switch (a known wrench changed), the last known external wrench (6), the scale the last
-# step's "torque" restore applied (1 after a "wrench" step; :meth:`ObjectImpedance.applied`)].
-REGULATOR_STATE_SIZE = 23
+# step's "torque" restore applied (1 after a "wrench" step; :meth:`ObjectImpedance.applied`), steps left in which
+# a new "wrench" phase counts as the last return to "torque" failing, the hold's doublings (the backoff)].
+REGULATOR_STATE_SIZE = 25
 _P, _Q, _IP, _IR = slice(1, 4), slice(4, 8), slice(8, 11), slice(11, 14)
-_SWITCH, _QUIET, _W, _SCALE = 14, 15, slice(16, 22), 22
+_SWITCH, _QUIET, _W, _SCALE, _RETURNED, _BACKOFF = 14, 15, slice(16, 22), 22, 23, 24
+MAX_BACKOFF = 4  # the "wrench" hold doubles at most this often (16 x switch_hold)
 KNOWN_CHANGE = 0.1  # a known external wrench entry changing by more than this in a step [N or N·m]
 
 
@@ -255,8 +261,12 @@ class ObjectImpedance:
             m[_QUIET] = quiet
             fast = contact_lost or v0 * v0 + v1 * v1 + v2 * v2 > self.switch_speed * self.switch_speed
             was = m[_SWITCH] > 0.0
-            m[_SWITCH] = float(self.switch_steps) if fast and not settling and quiet == 0.0 else \
-                max(m[_SWITCH] - 1.0, 0.0)
+            trigger = fast and not settling and quiet == 0.0
+            if trigger and not was:  # into "wrench": the last return to "torque" failing within a hold doubles it
+                m[_BACKOFF] = min(m[_BACKOFF] + 1.0, MAX_BACKOFF) if m[_RETURNED] > 0.0 else 0.0
+            m[_SWITCH] = float(self.switch_steps << int(m[_BACKOFF])) if trigger else max(m[_SWITCH] - 1.0, 0.0)
+            if m[_SWITCH] == 0.0:  # "torque": a return from "wrench" starts the window in which it may fail
+                m[_RETURNED] = float(self.switch_steps) if was else max(m[_RETURNED] - 1.0, 0.0)
             scale = m[_SCALE]
             if m[_SWITCH] > 0.0 and not was and 0.0 <= scale < 1.0:
                 # Into "wrench": the integrators wound up while "torque" applied only `scale` of their

@@ -15,6 +15,8 @@ creeps slowly, and the U_PI part keeps growing for seconds while the object stay
 
 from __future__ import annotations
 
+import inspect
+import logging
 import math
 import os
 import time
@@ -243,11 +245,19 @@ def simulate(scene: str | os.PathLike = "paper_hand", duration: float = 2.0, dis
         raise GraspInputError(f"controller must be None or a dict of controller keyword arguments; got "
                               f"{type(controller).__name__}")
     kwargs = dict(controller or {})
+    known = set(inspect.signature(WholeHandGraspController.__init__).parameters) - {"self", "plant", "object_body"}
+    unknown = sorted(set(kwargs) - known)
+    if unknown:
+        raise GraspInputError(f"controller: unknown option(s) {unknown}; WholeHandGraspController takes "
+                              f"{sorted(known)}")
     if scene_options is not None and not isinstance(scene_options, Mapping):
         raise GraspInputError(f"scene_options must be None or a dict; got {type(scene_options).__name__}")
     gs = make_grasp_scene(scene, time_step=time_step, contact_approximation=contact_approximation,
                           contact_model="point", object_body=object_body, object_model=object_model, q0=q0,
                           **dict(scene_options or {}))
+    if dist is not None and dist.profile == "sinusoid" and 0 < float(time_step) and dist.period <= 2.0 * time_step:
+        raise GraspInputError(f"disturbance period {dist.period:g} s is at most twice the time step {time_step:g} s: "
+                              "sampled at the steps, the sinusoid vanishes or aliases")
     if getattr(gs, "couplings", None) is not None and q0 is None:  # a third-party hand: close it first
         from drake_grasp.closing import close_hand  # closing builds on hands, which builds on scenes
 
@@ -313,10 +323,19 @@ def simulate(scene: str | os.PathLike = "paper_hand", duration: float = 2.0, dis
         html = os.fspath(record)
         with open(html, "w", encoding="utf-8") as fh:
             fh.write(views.static_html())  # the page with the views' legend
+    # The true friction is the geometry's (a contact found in the plant knows it); the controller's mu
+    # may be a user's assumption, above it (then the design cones are wider than the real ones).
+    true_mu = np.array([m if c.mu is None else c.mu for c, m in zip(ctrl.contacts, ctrl.mu, strict=True)])
+    over = np.flatnonzero(np.asarray(ctrl.mu) / ctrl.mu_safety > true_mu * (1 + 1e-9))
+    if over.size:
+        logging.getLogger("drake_grasp").warning(
+            "the controller designs with mu %s / mu_safety %.3g above the true friction %s at %s: its forces may "
+            "slide", np.round(np.asarray(ctrl.mu)[over], 3).tolist(), ctrl.mu_safety,
+            np.round(true_mu[over], 3).tolist(), [ctrl.contact_names[i] for i in over])
     log = SimulationLog.from_rows(
         logger.process(),
         contact_names=tuple(ctrl.contact_names),
-        mu=np.array(ctrl.mu),
+        mu=true_mu,
         mu_design=np.array(ctrl.mu) / ctrl.mu_safety,
         tau_limit=np.array(ctrl.tau_max),
         wall_time=wall,

@@ -419,8 +419,9 @@ pressed in, within a control period, before the pose regulation can act. The def
 (`squeeze_limit`). Here an unknown 20 N push upward, which lifts the sphere off the passive palm. How the pose
 regulation acts matters as much: the default `regulation_mode="switch"` lets the force problems balance the restoring
 wrench for 0.5 s once the object moves faster than 1 cm/s or loses a contact (a push; a quiet hold creeps at
-~10 µm/s and keeps the restoring wrench as finger torque), and keeps the sphere in the hand, though the contacts the push opened take about
-half a second to close again; `regulation_mode="torque"` (finger torque always) loses it with the light squeeze; the
+~10 µm/s and keeps the restoring wrench as finger torque), and keeps the sphere in the hand, though the contacts the push opened
+close only after about 80 ms, and open for 80 ms again each time the regulation returns to finger torque while the push
+lasts (after 0.5 s, then 1 s, 2 s: a return that fails doubles the next hold); `regulation_mode="torque"` (finger torque always) loses it with the light squeeze; the
 strong squeeze holds it with every contact (the README's holding tables have the whole grid, and what the strong
 squeeze costs on long holds).""",
     """up = {"profile": "step", "force": [0.0, 0.0, 20.0], "start": 0.1 if TEST_MODE else 0.5}
@@ -693,8 +694,10 @@ print(f"active closure verdict flips with the coupling for: {', '.join(flips) if
 `simulate("shadow_hand", ...)` closes the hand, then runs the `WholeHandGraspController` (Problem 6 each millisecond,
 the couplings in its H and its gravity compensation, the idle actuators held by gravity compensation alone) on the
 plant with SAP contact at 1 ms. The verdict is "held" when the object drifts less than 1 mm and every contact keeps
-pushing, "lost" otherwise; the cell also prints how many contacts keep pushing and the drift, which tell a contact
-that lifted off (the palm is passive with the wrist fixed) from an object that slips. The run is shortened when the
+pushing, "held, contacts opened" when the object stays but some contacts stopped pushing for a while (the Shadow hand's
+lightly loaded ones do while the fingers settle), "lost" otherwise; the cell also prints how many contacts keep
+pushing and the drift, which tell a contact that lifted off (the palm is passive with the wrist fixed) from an object
+that slips. The run is shortened when the
 notebooks run as tests.""",
     """from drake_grasp import simulate, simulation_verdict
 from drake_grasp.text import format_verdict

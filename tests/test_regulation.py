@@ -216,3 +216,33 @@ def test_a_known_wrench_jump_keeps_the_switch_off_for_the_hold():
     _, m2, _, _ = imp.update(fast, m, w_ext=weight)  # the known push ends: quiet again at once
     _, m2, _, _ = imp.update(_state(), m2, w_ext=weight)
     assert imp.wrench_mode(m2)  # the switch already made runs its own hold down
+
+
+def test_a_return_to_torque_that_fails_doubles_the_wrench_hold():
+    """The limit cycle of a sustained unknown push (each return to "torque" re-opened the palm within 3 ms,
+    every switch_hold): a trigger within switch_hold of a return doubles the next hold, up to 16x; a return
+    that holds for switch_hold resets it."""
+    gains = impedance_gains(M, J, W, max_force=100.0, max_torque=1.0)
+    imp = ObjectImpedance(gains, 1e-3, 0, 7, switch_speed=0.01, switch_hold=0.004)  # 4 steps
+    m = np.zeros(REGULATOR_STATE_SIZE).tolist()
+    _, m, _, _ = imp.update(_state(), m)  # settles
+    quiet = _state()
+
+    def hold_after_trigger(m):
+        """The hold a triggering step (contact lost) arms: the updates until "torque" again."""
+        _, m, _, _ = imp.update(quiet, m, contact_lost=True)
+        steps = 0
+        while imp.wrench_mode(m):
+            _, m, _, _ = imp.update(quiet, m)
+            steps += 1
+        return steps, m
+
+    holds = []
+    for _ in range(6):  # each return fails at once (the contact is lost on the next step)
+        steps, m = hold_after_trigger(m)
+        holds.append(steps)
+    assert holds == [4, 8, 16, 32, 64, 64]
+    for _ in range(4):  # a return that holds for switch_hold: the next trigger starts from switch_hold again
+        _, m, _, _ = imp.update(quiet, m)
+    steps, m = hold_after_trigger(m)
+    assert steps == 4

@@ -121,6 +121,22 @@ def test_sinusoid_run_and_controller_kwargs():
 def test_bad_arguments():
     with pytest.raises(GraspInputError, match="duration must be"):
         simulate("paper_hand", duration=-1.0)
+    with pytest.raises(GraspInputError, match=r"controller: unknown option\(s\) \['nonsense'\]"):
+        simulate("paper_hand", duration=0.01, controller={"nonsense": 3})
+    with pytest.raises(GraspInputError, match="at most twice the time step"):  # sampled at 1 ms it would vanish
+        simulate("paper_hand", duration=0.01, disturbance={"profile": "sinusoid", "force": (0, 0, 20), "period": 2e-3})
+    with pytest.raises(GraspInputError, match="min_normal_force must be a number"):
+        simulate("paper_hand", duration=0.01, controller={"min_normal_force": True})
+
+
+def test_the_log_keeps_the_true_friction_and_a_design_above_it_is_warned(caplog):
+    """mu=1.6 given to the controller over geometry of mu 1: the log's mu (the verdict's "sliding" test) is the
+    geometry's, and the run warns that the design cones (1.6 / 1.5) are wider than the real ones."""
+    with caplog.at_level("WARNING", logger="drake_grasp"):
+        log = simulate("paper_hand", duration=0.05, controller={"mu": 1.6})
+    np.testing.assert_allclose(log.mu, 1.0)
+    np.testing.assert_allclose(log.mu_design, 1.6 / 1.5)
+    assert any("above the true friction" in r.getMessage() for r in caplog.records)
 
 
 @pytest.mark.slow
