@@ -18,6 +18,13 @@ Statuses (``GraspDiagnostics.status``):
   unit norm) or a non-finite wrench; the last good command is held;
 * ``"not_started"``: no update has run yet.
 
+A contact "exists" by the geometry, which is all the controller senses: with contact tracking, it
+is within the tracker's drop distance (2 µm of separation by default) at the last sample (every
+``tracking_period``); without, the nominal contacts are assumed while the object is near its place
+in the grasp. A contact that stops pushing without separating that far (it slides, or lifts by less
+than the drop distance) is not "lost": the simulation's own contact forces (the log's
+``num_contacts``, the verdict of ``drake-grasp simulate``) are what says whether it pushes.
+
 When several apply, the status is the first of invalid_input, grasp_lost, contact_lost,
 solver_error, held_last, clipped, fallback, ok; the flags (``clipped``, ``lost_contacts``,
 ``grasp_lost``) say all that apply.
