@@ -354,7 +354,8 @@ class SimulationLog:
             "disturbance": None if self.disturbance is None else {
                 "profile": self.disturbance.profile, "force": self.disturbance.force.tolist(),
                 "torque": self.disturbance.torque.tolist(), "start": self.disturbance.start,
-                "known": self.known_disturbance},
+                "stop": self.disturbance.stop, "period": self.disturbance.period,
+                "ramp_time": self.disturbance.ramp_time, "known": self.known_disturbance},
             "problem_order": list(self.problem_order),
             "closure_margin": self.closure_margin,
             "html": self.html,
