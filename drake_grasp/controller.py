@@ -384,8 +384,8 @@ class WholeHandGraspController(LeafSystem):
         w = self._wrench_port.Eval(context) if self._wrench_port.HasValue(context) else None
         u_index = self._u_index
 
-        def u_prev():  # the held command, read only when a step holds it
-            return context.get_discrete_state(u_index).get_value()
+        def u_prev():  # the held command, read only when a step holds it (None: no step has succeeded yet)
+            return None if failures == step - 1 else context.get_discrete_state(u_index).get_value()
 
         x_state = self._state_port.Eval(context)
         loop = loop_read = context.get_abstract_state(self._loop_i).get_value()

@@ -150,10 +150,14 @@ class ForceStep:
         f_W = body.get_mass(self.context) * plant.gravity_field().gravity_vector()
         self.weight_A, self.weight_c = weight_wrench_map(body.CalcCenterOfMassInBodyFrame(self.context), f_W)
 
-    def hold(self, u_prev) -> np.ndarray:
+    def hold(self, u_prev, u_none=None) -> np.ndarray:
         """The last command (nu,) (or a callable returning it: the controller reads it only to
-        hold it), finite and clipped."""
-        u = np.asarray(u_prev() if callable(u_prev) else u_prev, dtype=float)
+        hold it), finite and clipped; when it is None (no step has succeeded yet: nothing to hold),
+        ``u_none`` (e.g. the gravity compensation) or zeros."""
+        u = u_prev() if callable(u_prev) else u_prev
+        if u is None:
+            u = np.zeros(self.clip_lo.size) if u_none is None else u_none
+        u = np.asarray(u, dtype=float)
         return np.clip(np.where(np.isfinite(u), u, 0.0), self.clip_lo, self.clip_hi)
 
     def failed(self, status: str, message: str) -> dict:
@@ -285,7 +289,7 @@ class ForceStep:
                           solve_time=solve_time, w_restore=np.zeros(6) if w_restore is None else w_restore)
             if skip_memory is not None and self.skipper is not None:
                 skip_memory = self.skipper.invalidate(skip_memory)
-            return self.hold(u_prev), kwargs, skips, holds, skip_memory
+            return self.hold(u_prev, u_g), kwargs, skips, holds, skip_memory
         if skip_memory is not None and problem != self.order[0]:
             skip_memory = self.skipper.invalidate(skip_memory)  # the fallback ran: the next primary step solves
         scale = 1.0

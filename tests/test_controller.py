@@ -101,14 +101,19 @@ def test_infeasible_holds_last_good(scene, controller, x_nominal):
     assert diag.status == "ok" and diag.consecutive_failures == 0
 
 
-def test_named_problem_infeasible_outputs_zero_without_history(scene, x_nominal):
+def test_named_problem_infeasible_outputs_gravity_compensation_without_history(scene, x_nominal):
     # design mu = 1/1.9 < 0.568: Problem 6 is infeasible with gravity and ±2 N·m limits
     c = WholeHandGraspController(scene.plant, scene.object_body, scene_graph=scene.scene_graph, problem=6,
                                  mu_safety=1.9)
     assert c.problem_order == (6,)
-    u, diag, _ = _step(c, x_nominal)
+    u, diag, ctx = _step(c, x_nominal)
     assert diag.status == "held_last" and "Infeasible" in diag.solver_status
-    np.testing.assert_array_equal(u, np.zeros(8))  # no good command yet: 0
+    # No good command yet: the gravity compensation alone (no contact force), not a limp zero.
+    u_g = np.clip(_gravity_term(scene, x_nominal), c.tau_min, c.tau_max)
+    assert np.abs(u_g).max() > 0
+    np.testing.assert_allclose(u, u_g, atol=1e-12)
+    u, diag, _ = _step(c, x_nominal, context=ctx)  # still none: the same
+    np.testing.assert_allclose(u, u_g, atol=1e-12)
 
 
 def test_auto_falls_back_to_problem5(scene, x_nominal):
