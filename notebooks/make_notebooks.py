@@ -180,6 +180,7 @@ def origin(body):
 
 fig = plt.figure(figsize=(6, 6))
 ax = fig.add_subplot(projection="3d")
+ax.locator_params(nbins=4)  # fewer ticks: the 3D axes' labels otherwise run together
 for index in plant.GetJointIndices():
     joint = plant.get_joint(index)
     if joint.parent_body().index() == plant.world_body().index() or joint.child_body() == scene.object_body:
@@ -619,6 +620,7 @@ def origin(body):
 c0, half = origin(scene.object_body), 0.1  # a 20 cm cube about the object (the forearm reaches far beyond)
 fig = plt.figure(figsize=(7, 6))
 ax = fig.add_subplot(projection="3d")
+ax.locator_params(nbins=4)  # fewer ticks: the 3D axes' labels otherwise run together
 for index in plant.GetJointIndices():
     joint = plant.get_joint(index)
     if joint.parent_body().index() == plant.world_body().index() or joint.child_body() == scene.object_body:
