@@ -178,7 +178,9 @@ class SimulationLog:
         solve_time, kinematics_time, subspace_time, step_time (N,) [s] per control step.
         diff (N, 3n) = x_sim - x_opt; diff_parts (N, 4, 3n): its AO, PO, AI, PI parts.
         diff_norms: dict part → (N,) norms [N].
-        contact_names, mu (n,) true friction, mu_design (n,), wall_time [s], duration [s],
+        contact_names, mu (n,) true friction (the geometry's), mu_design (n,), tau_limit (nu,) the
+        controller's upper torque limits and tau_min (nu,) or None its lower ones [N·m]
+        (``summary()["torques_within_limits"]``), wall_time [s], duration [s],
         scene, disturbance, known_disturbance, problem_order, closure_margin.
         html: path of the saved Meshcat recording, or None.
         x_pred (N, 3n) or None: the compliance model's forces (``simulate(predict_forces=True)``).
@@ -238,6 +240,7 @@ class SimulationLog:
     restore_mode: np.ndarray | None = None
     restore_scale: np.ndarray | None = None
     min_normal_force: float | None = None
+    tau_min: np.ndarray | None = None
 
     @classmethod
     def from_rows(cls, rows, **meta) -> SimulationLog:
@@ -331,6 +334,9 @@ class SimulationLog:
             "min_normal_force": self.min_normal_force,
             "max_abs_tau": float(np.max(np.abs(self.tau))),
             "tau_limit": float(np.min(self.tau_limit)),
+            # Every command within [tau_min, tau_limit] per actuator (the limits may be asymmetric).
+            "torques_within_limits": bool(np.all(self.tau <= np.asarray(self.tau_limit) + 1e-12) and (
+                self.tau_min is None or np.all(self.tau >= np.asarray(self.tau_min) - 1e-12))),
             "all_finite": finite,
             "solve_failures": int(np.count_nonzero(~ok)),
             "fallback_steps": int(np.count_nonzero(self.status == "fallback")),

@@ -338,6 +338,7 @@ def simulate(scene: str | os.PathLike = "paper_hand", duration: float = 2.0, dis
         mu=true_mu,
         mu_design=np.array(ctrl.mu) / ctrl.mu_safety,
         tau_limit=np.array(ctrl.tau_max),
+        tau_min=np.array(ctrl.tau_min),
         wall_time=wall,
         duration=duration,
         scene=gs.model,

@@ -29,7 +29,7 @@ def _check_holds(summary, contacts):
     assert summary["max_drift_m"] < 1e-3
     assert summary["min_contacts"] == contacts and not summary["lost_contact"]
     assert summary["solve_failures"] == 0
-    assert summary["max_abs_tau"] <= summary["tau_limit"] + 1e-12
+    assert summary["max_abs_tau"] <= summary["tau_limit"] + 1e-12 and summary["torques_within_limits"]
 
 
 @pytest.mark.slow
@@ -127,6 +127,13 @@ def test_bad_arguments():
         simulate("paper_hand", duration=0.01, disturbance={"profile": "sinusoid", "force": (0, 0, 20), "period": 2e-3})
     with pytest.raises(GraspInputError, match="min_normal_force must be a number"):
         simulate("paper_hand", duration=0.01, controller={"min_normal_force": True})
+
+
+def test_asymmetric_limits_are_logged_and_kept():
+    log = simulate("paper_hand", duration=0.05, controller={"torque_limits": (-0.3, 2.0)})
+    np.testing.assert_allclose(log.tau_min, -0.3)
+    np.testing.assert_allclose(log.tau_limit, 2.0)
+    assert log.summary()["torques_within_limits"] and np.all(log.tau >= -0.3 - 1e-12)
 
 
 def test_the_log_keeps_the_true_friction_and_a_design_above_it_is_warned(caplog):
