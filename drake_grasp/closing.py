@@ -34,7 +34,7 @@ import numpy as np
 from pydrake.multibody.tree import JacobianWrtVariable
 from pydrake.solvers import ClarabelSolver, MathematicalProgram
 
-from drake_grasp.couplings import actuation_map
+from drake_grasp.couplings import actuation_map, satisfy_couplings
 from drake_grasp.errors import ModelError
 from drake_grasp.hand_contacts import find_hand_contacts
 from drake_grasp.hands import HandScene, make_hand_scene
@@ -212,6 +212,7 @@ def close_hand(
     q = np.array(q_start, dtype=float)
     if q.shape != (plant.num_positions(),):
         raise ModelError(f"q_start must have shape ({plant.num_positions()},); got {q.shape}")
+    q = satisfy_couplings(plant, q, scene.couplings)  # the closing moves along dq0 = r dq1: start on the constraint
     obj = twin.object_body
     amap = actuation_map(plant, scene.couplings)
     T = amap.T  # (nv, n_ind)

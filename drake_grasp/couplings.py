@@ -33,7 +33,8 @@ from drake_grasp.kinematics import ContactKinematics
 from drake_grasp.scene import plant_context_of
 from drake_grasp.subspaces import decompose
 
-__all__ = ["ActuationMap", "CoupledGrasp", "actuation_map", "compare_verdicts", "coupled_grasp", "heaviest_held"]
+__all__ = ["ActuationMap", "CoupledGrasp", "actuation_map", "compare_verdicts", "coupled_grasp", "heaviest_held",
+           "satisfy_couplings"]
 
 _ZERO_TORQUE = 1e-9  # [N·m] the "zero" torque limit of an unactuated, uncoupled joint
 
@@ -57,6 +58,20 @@ class ActuationMap:
     T: np.ndarray
     free_joints: tuple
     couplings: tuple
+
+
+def satisfy_couplings(plant, q, couplings: Sequence = ()) -> np.ndarray:
+    """``q`` (nq,) with every coupled joint set from its driver: ``q[joint0] = ratio q[joint1] + offset``
+    (a configuration the plant's coupler constraints accept; a closing that moves along
+    ``dq0 = ratio dq1`` from it keeps it so). Joints the plant does not have are left alone (the
+    couplings are checked where they are added)."""
+    q = np.array(q, dtype=float)
+    for c in as_couplings(couplings):
+        if plant.HasJointNamed(c.joint0) and plant.HasJointNamed(c.joint1):
+            j0, j1 = plant.GetJointByName(c.joint0), plant.GetJointByName(c.joint1)
+            if j0.num_positions() == 1 and j1.num_positions() == 1:
+                q[j0.position_start()] = c.ratio * q[j1.position_start()] + c.offset
+    return q
 
 
 def actuation_map(plant, couplings: Sequence = (), *, hand_instances=None) -> ActuationMap:

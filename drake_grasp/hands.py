@@ -158,12 +158,14 @@ def _validate_options(object, object_mass, object_size, time_step):
         raise ModelError(f"time_step must be >= 0; got {time_step}")
 
 
-def _palm_pose_mujoco(path: Path, palm: str) -> RigidTransform:
+def _palm_pose_mujoco(path: Path, palm: str, source) -> RigidTransform:
+    """The palm's pose in the prepared model at ``path`` (``source``: the user's file, for messages)."""
     mujoco = require_extra("mujoco")
     m = mujoco.MjModel.from_xml_path(str(path))
     bid = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_BODY, palm)
     if bid < 0:
-        raise ModelError(f"palm_body '{palm}' is not a body of {path}")
+        bodies = [mujoco.mj_id2name(m, mujoco.mjtObj.mjOBJ_BODY, i) for i in range(1, m.nbody)]
+        raise ModelError(f"palm_body '{palm}' is not a body of {source}; bodies: {bodies}")
     d = mujoco.MjData(m)
     mujoco.mj_kinematics(m, d)
     return RigidTransform(RotationMatrix(np.asarray(d.xmat[bid]).reshape(3, 3)), np.asarray(d.xpos[bid]))
@@ -336,7 +338,7 @@ def make_hand_scene(
             base, src, text, name = path.parent, path, None, None
         mj0 = prepare_mjcf(src, cache=cache, base_dir=base, text=text, fixed_joints=fixed,
                            torque_limits=torque_limits, model_name=name)
-        X_cur = _palm_pose_mujoco(mj0.path, palm_body)
+        X_cur = _palm_pose_mujoco(mj0.path, palm_body, src)
         X = X_WP.multiply(X_cur.inverse())
         quat = X.rotation().ToQuaternion()
         mj = prepare_mjcf(src, cache=cache, base_dir=base, text=text, fixed_joints=fixed,
@@ -414,8 +416,11 @@ def make_hand_scene(
     else:
         obj = resolve_body(plant, object_body)
         check_object_body(plant, obj, object_masses.get(obj.name()))
-    if q0 is None:
-        q0 = plant.GetDefaultPositions().copy()
+    if q0 is None:  # the defaults, with every coupled joint where its coupling puts it (offsets included)
+        from drake_grasp.couplings import satisfy_couplings  # (couplings builds on this module)
+
+        q0 = satisfy_couplings(plant, plant.GetDefaultPositions(), chosen)
+        plant.SetDefaultPositions(q0)
     else:
         q0 = np.asarray(q0, dtype=float).reshape(-1)
         if q0.shape != (plant.num_positions(),) or not np.all(np.isfinite(q0)):

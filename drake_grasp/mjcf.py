@@ -279,7 +279,8 @@ def prepare_mjcf(
     joints_found = {j.get("name") for j in root.iter("joint") if j.get("name")}
     missing = sorted(fixed - joints_found)
     if missing:
-        raise ModelError(f"fixed_joints names {missing}, not joints of {source}; joints: {sorted(joints_found)}")
+        raise ModelError(f"the wrist joints to weld (wrist_joints, fix_wrist) {missing} are not joints of {source}; "
+                         f"joints: {sorted(joints_found)}")
     if fixed:
         gone = set(fixed)
         refs = ("joint", "joint1", "joint2", "jointinparent", "actuator", "tendon", "tendon1", "tendon2")
@@ -304,6 +305,15 @@ def prepare_mjcf(
         wb = root.find("worldbody")
         if wb is None:
             raise ModelError(f"{source} has no <worldbody>")
+        # A free base (<freejoint>, or <joint type="free">, on a top-level body) cannot sit under the mount
+        # (MuJoCo allows it at the top level only) and has no base to react the grasp: welded at its pose.
+        for body in [c for c in wb if c.tag == "body"]:
+            free = [j for j in body if j.tag == "freejoint" or (j.tag == "joint" and j.get("type") == "free")]
+            for j in free:
+                body.remove(j)
+            if free:
+                changes.append(f"free base of body '{body.get('name')}' welded at its pose (the grasp needs a base "
+                               "that reacts it)")
         wrapper = ET.Element("body", name="drake_grasp_mount",
                              pos=" ".join(f"{v:.17g}" for v in pos), quat=" ".join(f"{v:.17g}" for v in quat))
         for child in [c for c in wb if c.tag in ("body", "geom", "site", "frame")]:

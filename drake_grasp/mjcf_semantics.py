@@ -95,10 +95,21 @@ def read_semantics(mujoco, m, torque_limits, source, changes) -> dict:
             lim, src = float(limits[aname]), "torque_limits"
             if not lim > 0:
                 raise ModelError(f"torque_limits['{aname}'] must be > 0; got {limits[aname]}")
-        elif m.actuator_forcelimited[a] and np.all(np.isfinite(m.actuator_forcerange[a])):
-            lim, src = float(np.max(np.abs(m.actuator_forcerange[a])) * abs(gear)), "forcerange"
-        elif m.jnt_actfrclimited[j]:
-            lim, src = float(np.max(np.abs(m.jnt_actfrcrange[j]))), "actuatorfrcrange"
+        elif (m.actuator_forcelimited[a] and np.all(np.isfinite(m.actuator_forcerange[a]))) or m.jnt_actfrclimited[j]:
+            # MuJoCo clamps both: the actuator's force to forcerange (times gear at the joint), then the
+            # joint's total actuator force to actuatorfrcrange; the smaller bound is the torque limit.
+            bounds = {}
+            if m.actuator_forcelimited[a] and np.all(np.isfinite(m.actuator_forcerange[a])):
+                bounds["forcerange"] = np.abs(m.actuator_forcerange[a]) * abs(gear)
+            if m.jnt_actfrclimited[j]:
+                bounds["actuatorfrcrange"] = np.abs(m.jnt_actfrcrange[j])
+            src = min(bounds, key=lambda k: float(np.max(bounds[k])))
+            lim = float(np.max(bounds[src]))
+            lo_hi = bounds[src]
+            if abs(float(lo_hi[0]) - float(lo_hi[1])) > 1e-12 * max(1.0, lim):
+                changes.append(f"actuator '{aname}': {src} of {lo_hi[0]:g} / {lo_hi[1]:g} N·m one way / the other "
+                               f"made symmetric at {lim:g} (Drake's effort limit is symmetric: pass "
+                               "torque_limits= to the controller for the tighter side)")
         elif int(m.actuator_biastype[a]) == 0 and m.actuator_ctrllimited[a]:
             lim = float(np.max(np.abs(m.actuator_ctrlrange[a])) * abs(gear) * abs(m.actuator_gainprm[a, 0]))
             src = "ctrlrange x gain"
@@ -128,6 +139,9 @@ def _couplings(mujoco, m, name, obj, changes) -> list[Coupling]:
     eq_tendon = {}
     for e in range(m.neq):
         typ = int(m.eq_type[e])
+        if not bool(m.eq_active0[e]):  # active="false": MuJoCo does not enforce it, nor do we
+            changes.append(f"inactive equality {e} ({name(obj.mjOBJ_EQUALITY, e) or 'unnamed'}) left out")
+            continue
         data = np.asarray(m.eq_data[e][:5], dtype=float)
         if typ == int(mujoco.mjtEq.mjEQ_JOINT) and m.eq_obj1id[e] >= 0 and m.eq_obj2id[e] >= 0:
             j0, j1 = int(m.eq_obj1id[e]), int(m.eq_obj2id[e])

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import sys
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -385,3 +386,62 @@ def test_shadow_hand_holds_the_sphere_in_closed_loop():
     assert s["max_drift_m"] < 1e-3
     # Contacts may flicker while the fingers settle; at the end >= 80 % of the grasp's still push.
     assert log.num_contacts[-1] >= 0.8 * s["num_controller_contacts"]
+
+
+# --------------------------------------------------------------------------------------------
+# A user-made MJCF hand (tests/data/user_hand.xml) and the MuJoCo semantics it exercises
+
+USER_HAND = Path(__file__).with_name("data") / "user_hand.xml"
+
+
+def _user_hand(tmp_path, cache, *edits, **options):
+    """The user hand with text ``edits`` ((old, new) pairs) made, loaded (wrist WRJ0 welded by default)."""
+    path = tmp_path / "user_hand.xml"
+    text = USER_HAND.read_text()
+    for old, new in edits:
+        assert old in text
+        text = text.replace(old, new)
+    path.write_text(text)
+    options.setdefault("wrist_joints", ["WRJ0"])
+    return make_hand_scene(path, palm_body="palm", cache=cache, **options)
+
+
+def _q(scene, q, joint):
+    return q[scene.plant.GetJointByName(joint).position_start()]
+
+
+def test_a_coupling_offset_holds_at_the_start_and_after_closing(tmp_path, cache):
+    """MFJ1 = 0.8 MFJ2 + 0.3 (a joint equality): the defaults and the closed grasp lie on it (closing moved
+    along dq0 = r dq1 from an all-zero start before, 0.3 rad off, and the controller lost its contacts)."""
+    scene = _user_hand(tmp_path, cache)
+    (c,) = scene.couplings
+    assert (c.joint0, c.joint1) == ("MFJ1", "MFJ2") and c.ratio == pytest.approx(0.8) and c.offset == pytest.approx(0.3)
+    closed = close_hand(scene)
+    for q in (scene.plant.GetDefaultPositions(), closed.q):
+        assert _q(scene, q, "MFJ1") == pytest.approx(0.8 * _q(scene, q, "MFJ2") + 0.3, abs=1e-9)
+    assert _q(scene, closed.q, "MFJ2") > 0.05  # the finger did close
+
+
+def test_an_inactive_equality_is_left_out(tmp_path, cache):
+    scene = _user_hand(tmp_path, cache, ('<joint name="eqFF"', '<joint name="eqFF" active="false"'))
+    assert scene.couplings == () and any("inactive equality" in c for c in scene.changes)
+
+
+def test_the_joint_actuator_force_range_bounds_the_torque_too(tmp_path, cache):
+    """MuJoCo clamps an actuator to its forcerange and the joint's total to actuatorfrcrange: the smaller wins."""
+    scene = _user_hand(tmp_path, cache, ('<joint name="MFJ2" type="hinge" axis="1 0 0" range="0 1.6"/>',
+                                         '<joint name="MFJ2" type="hinge" axis="1 0 0" range="0 1.6" '
+                                         'actuatorfrcrange="-0.2 0.2"/>'))
+    limits = {scene.plant.get_joint_actuator(i).name(): scene.plant.get_joint_actuator(i).effort_limit()
+              for i in scene.plant.GetJointActuatorIndices()}
+    assert limits["A_MFJ2"] == pytest.approx(0.2) and limits["A_FFJ2"] == pytest.approx(0.8)
+
+
+def test_a_free_base_is_welded(tmp_path, cache):
+    """A <freejoint> on the hand's top body (MuJoCo allows it there only) could not sit under the mount."""
+    scene = _user_hand(tmp_path, cache, ('<joint name="WRJ0" type="hinge" axis="0 1 0" range="-0.5 0.5"/>',
+                                         '<freejoint name="root"/>'),
+                       ('<position name="A_WRJ0" joint="WRJ0" kp="10" ctrlrange="-0.5 0.5" forcerange="-3 3"/>', ""),
+                       wrist_joints=[])
+    assert any("free base of body 'palm' welded" in c for c in scene.changes)
+    assert not scene.plant.HasJointNamed("root") and close_hand(scene).contacts
