@@ -46,6 +46,7 @@ from __future__ import annotations
 
 import logging
 import os
+import pickle
 import time
 from collections.abc import Sequence
 
@@ -55,12 +56,13 @@ from drake_grasp import batch_programs
 from drake_grasp._bases import active_internal_basis
 from drake_grasp.analysis import active_force_closure, check_residuals, force_closure
 from drake_grasp.batch_backends import ProcessPool, chunk_bounds, run_dask, run_pool
-from drake_grasp.batch_table import TableWriter, read_table, table_format
+from drake_grasp.batch_table import TableWriter, check_output, read_table, table_format
 from drake_grasp.errors import GraspInputError
 from drake_grasp.grasp import GraspModel
 from drake_grasp.programs import ForceProgram
 from drake_grasp.quality import grasp_quality
 from drake_grasp.resistance import AXIS_LABELS, ResistanceProgram, active_epsilon, axis_directions
+from drake_grasp.solvers import make_solver
 from drake_grasp.subspaces import decompose
 from drake_grasp.wrench_metric import check_positive, default_torque_scale
 
@@ -99,7 +101,8 @@ def _columns(metrics) -> dict:
     if "problem6" in metrics:
         cols.update({"problem6_success": np.bool_, "problem6_cost": np.float64, "problem6_status": "U80"})
     if "active_epsilon" in metrics:
-        cols.update({"active_epsilon": np.float64, "active_epsilon_label": "U8", "active_epsilon_feasible": np.bool_})
+        cols.update({"active_epsilon": np.float64, "active_epsilon_label": "U8", "active_epsilon_feasible": np.bool_,
+                     "active_epsilon_capped": np.bool_})
         cols.update({f"resistance_{lab}": np.float64 for lab in AXIS_LABELS})
     if "quality" in metrics:
         cols.update({k: np.float64 for k in ("epsilon_l1", "epsilon_linf", "volume", "sigma_min", "isotropy")})
@@ -181,7 +184,7 @@ class _Worker:
         if self.res is None:
             self.res = ResistanceProgram(grasp, w, solver=self.solver, solver_options=_BATCH_OPTIONS, subspaces=sub)
         e = active_epsilon(grasp, w, program=self.res, subspaces=sub, holds_w_ext=holds, torque_scale=torque_scale)
-        return e.epsilon, e.label, bool(e.feasible.all()), e.per_direction()
+        return e.epsilon, e.label, bool(e.feasible.all()), e.per_direction(), bool(e.capped[int(np.argmin(e.t))])
 
     def _closure(self, grasp, subspaces, active: bool):
         if not active and self.direct is not None:
@@ -199,13 +202,14 @@ class _Worker:
         """(epsilon, label, feasible, per-direction dict) on the direct path, or None to fall back."""
         L = default_torque_scale(grasp) if torque_scale is None else check_positive("torque_scale", torque_scale)
         if not holds[0]:  # w_ext alone not held: every direction resists 0 (as active_epsilon reports)
-            return 0.0, AXIS_LABELS[0], False, dict.fromkeys(AXIS_LABELS, 0.0)
-        ok, t, _ = self.direct.resistances(grasp.G, _AXES * np.array([L, L, L, 1.0, 1.0, 1.0]))
+            return 0.0, AXIS_LABELS[0], False, dict.fromkeys(AXIS_LABELS, 0.0), False
+        ok, t, capped = self.direct.resistances(grasp.G, _AXES * np.array([L, L, L, 1.0, 1.0, 1.0]))
         if not ok:
             return None
         arg = int(np.argmin(t))
         mags = t * _axis_unit_scale(L)  # N·m for torque axes (t L), N for force axes
-        return float(t[arg]), AXIS_LABELS[arg], True, dict(zip(AXIS_LABELS, mags.tolist(), strict=True))
+        return float(t[arg]), AXIS_LABELS[arg], True, dict(zip(AXIS_LABELS, mags.tolist(), strict=True)), \
+            bool(capped[arg])
 
     def row(self, item, w_default, torque_scale=None) -> dict:
         grasp, w = _as_grasp(item, w_default)
@@ -253,6 +257,7 @@ class _Worker:
             if e is None:
                 e = self.epsilon(grasp, subspaces(), w, holds, torque_scale)
             row["active_epsilon"], row["active_epsilon_label"], row["active_epsilon_feasible"] = e[:3]
+            row["active_epsilon_capped"] = e[4]  # the weakest direction reached the cap: epsilon is a lower bound
             row.update({f"resistance_{k}": v for k, v in e[3].items()})
         if "quality" in m:
             q = grasp_quality(grasp, linf_method="search")
@@ -319,7 +324,9 @@ def evaluate_grasps(grasps_or_configurations, *, metrics=("closure", "problem6",
         grasps_or_configurations: a sequence of GraspModel, ``(GraspModel, w_ext)`` or
             ``(G, H, mu, tau_min, tau_max[, w_ext])`` items; or a callable ``f(i)`` returning such
             an item for index i (with ``num``, or an object with ``__len__``): only indices
-            travel to the workers then. For ``workers > 1`` the items or the callable must pickle.
+            travel to the workers then, and memory stays bounded whatever ``num``; a generator or
+            another iterable is read into a list first. For ``workers > 1`` the items or the
+            callable must pickle (a callable is checked before any work).
         metrics: any of :data:`METRICS`: "closure" (Proposition 1 margin, dimensionless),
             "active_closure" (Proposition 2), "problem6" (the min ||tau|| [N·m] with active forces,
             with its status), "active_epsilon" (N; the 12 axis resistances, N·m for torque axes
@@ -330,7 +337,8 @@ def evaluate_grasps(grasps_or_configurations, *, metrics=("closure", "problem6",
         workers: processes (or Dask workers for a LocalCluster made here); with ``pool``, the
             pool's (1, the default, or the same number).
         backend: "process" (default) or "dask".
-        out: table path (".parquet" streams with pyarrow; ".npz" or no pyarrow: NumPy), or None.
+        out: table path (".parquet" streams with pyarrow; ".npz": NumPy, written at the end), or None;
+            checked before any work (suffix, folder). An empty input writes an empty table.
         chunk_size: grasps per task. progress: a tqdm bar when tqdm is installed.
         client: a ``dask.distributed.Client`` for ``backend="dask"`` (default: a LocalCluster).
         pool: a :class:`~drake_grasp.batch_backends.ProcessPool` for ``backend="process"``: its
@@ -341,16 +349,21 @@ def evaluate_grasps(grasps_or_configurations, *, metrics=("closure", "problem6",
             grasp's own :func:`~drake_grasp.wrench_metric.default_torque_scale`; give one L to compare
             the ε of many grasps on one scale). The per-axis resistances are in N·m / N either way.
 
+    The ``active_epsilon`` columns carry ``active_epsilon_capped``: the weakest direction reached the
+    resistance program's cap (no torque limit bounds it), so the value is a lower bound.
+
     Returns:
         dict: ``num``, ``errors`` (rows with an error), ``seconds``, ``grasps_per_s``, ``out``,
         ``format``, ``backend``, ``workers``, ``metrics``, ``columns``.
 
     Raises:
-        GraspInputError: for bad arguments (unknown metric or backend, workers < 1, no length,
-            a pool that is closed, not a ProcessPool, with another backend or another workers count).
+        GraspInputError: for bad arguments (unknown metric, backend or solver, workers < 1, num < 0,
+            no length, torque_scale <= 0, an ``out`` that cannot be written, a callable that does not
+            pickle for workers, a pool that is closed, not a ProcessPool, with another backend or
+            another workers count), before any grasp is evaluated.
     """
     source = grasps_or_configurations
-    metrics = tuple(metrics)
+    metrics = (metrics,) if isinstance(metrics, str) else tuple(metrics)
     bad = [m for m in metrics if m not in METRICS]
     if bad or not metrics:
         raise GraspInputError(f"metrics must be a nonempty subset of {METRICS}; got {metrics!r}")
@@ -374,6 +387,18 @@ def evaluate_grasps(grasps_or_configurations, *, metrics=("closure", "problem6",
         w_ext = np.asarray(w_ext, dtype=float)
         if w_ext.shape != (6,) or not np.all(np.isfinite(w_ext)):
             raise GraspInputError(f"w_ext must be a finite (6,) [torque; force]; got shape {w_ext.shape}")
+    if num is not None and (isinstance(num, bool) or not isinstance(num, (int, np.integer)) or num < 0):
+        raise GraspInputError(f"num must be None or an integer >= 0; got {num!r}")
+    if torque_scale is not None:
+        torque_scale = check_positive("torque_scale", torque_scale)
+    make_solver(solver)  # an unknown or unavailable solver is the call's error, not every row's
+    check_output(out)
+    if callable(source) and not isinstance(source, (GraspModel, Sequence)) and (workers > 1 or backend == "dask"):
+        try:
+            pickle.dumps(source)
+        except (pickle.PicklingError, AttributeError, TypeError) as exc:
+            raise GraspInputError(f"a callable source must pickle for workers > 1 or Dask (define it at module "
+                                  f"level, or use functools.partial): {exc}") from None
     if callable(source) and not isinstance(source, (GraspModel, Sequence)):
         total = num if num is not None else (len(source) if hasattr(source, "__len__") else None)
         if total is None:
@@ -385,7 +410,7 @@ def evaluate_grasps(grasps_or_configurations, *, metrics=("closure", "problem6",
         total = len(source) if num is None else min(int(num), len(source))
     total = int(total)
     fmt = table_format(out)
-    writer = TableWriter(None if out is None else os.fspath(out), fmt)
+    writer = TableWriter(None if out is None else os.fspath(out), fmt, _columns(metrics))
     bounds = chunk_bounds(total, int(chunk_size), int(workers))
 
     def task_args(b):

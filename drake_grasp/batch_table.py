@@ -8,18 +8,23 @@ table is an .npz written at the end.
 
 from __future__ import annotations
 
+import importlib.util
 import os
+from pathlib import Path
 
 import numpy as np
 
-__all__ = ["TableWriter", "read_table", "table_format"]
+from drake_grasp.errors import GraspInputError
+
+__all__ = ["TableWriter", "check_output", "read_table", "table_format"]
 
 
 class TableWriter:
     """Streams chunks to Parquet (one row group each) or collects them for one .npz at the end."""
 
-    def __init__(self, path, fmt):
-        self.path, self.fmt = path, fmt
+    def __init__(self, path, fmt, columns: dict | None = None):
+        """``columns``: name -> dtype of the table, for an empty input's empty table (none: no file)."""
+        self.path, self.fmt, self.columns = path, fmt, columns
         self._writer = None
         self._parts = []
 
@@ -40,20 +45,40 @@ class TableWriter:
     def close(self):
         if self.path is None:
             return
+        if self._writer is None and not self._parts and self.columns is not None:  # nothing evaluated: the columns
+            self.write({k: np.zeros(0, dtype=dt) for k, dt in self.columns.items()})
         if self.fmt == "parquet":
             if self._writer is not None:
                 self._writer.close()
         elif self._parts:
             keys = self._parts[0].keys()
-            np.savez(self.path, **{k: np.concatenate([p[k] for p in self._parts]) for k in keys})
+            with open(self.path, "wb") as fh:  # (a path numpy would extend with ".npz" unless it ends so exactly)
+                np.savez(fh, **{k: np.concatenate([p[k] for p in self._parts]) for k in keys})
             self._parts = []
+
+
+def check_output(out) -> None:
+    """A GraspInputError naming ``out`` before any work when the table cannot be written there: a suffix
+    other than .parquet or .npz (any case), a missing folder, a directory, or .parquet without pyarrow."""
+    if out is None:
+        return
+    path = Path(os.fspath(out)).expanduser()
+    suffix = path.suffix.lower()
+    if suffix not in (".parquet", ".npz"):
+        raise GraspInputError(f"out must end in .parquet or .npz; got {os.fspath(out)!r}")
+    if path.is_dir():
+        raise GraspInputError(f"out {os.fspath(out)!r} is a directory")
+    if not path.parent.is_dir():
+        raise GraspInputError(f"out {os.fspath(out)!r}: the folder {os.fspath(path.parent)!r} does not exist")
+    if suffix == ".parquet" and importlib.util.find_spec("pyarrow") is None:
+        raise GraspInputError('out: .parquet needs pyarrow (pip install "drake_grasp[scale]"); or write .npz')
 
 
 def table_format(out) -> str:
     """The format :func:`evaluate_grasps` writes to ``out``: "none", "npz" (.npz path or no pyarrow) or "parquet"."""
     if out is None:
         return "none"
-    if str(out).endswith(".npz"):
+    if str(out).lower().endswith(".npz"):
         return "npz"
     try:
         import pyarrow  # noqa: F401
@@ -65,7 +90,7 @@ def table_format(out) -> str:
 def read_table(path) -> dict:
     """Reads a table written by :func:`evaluate_grasps` (Parquet or .npz): column -> array, sorted by index."""
     path = os.fspath(path)
-    if path.endswith(".npz"):
+    if path.lower().endswith(".npz"):
         with np.load(path) as data:
             cols = {k: data[k] for k in data.files}
     else:

@@ -198,17 +198,29 @@ def _read(path, kind: str) -> dict:
     path = Path(os.fspath(path))
     if not path.is_file():
         raise FileNotFoundError(f"no such file: {path}")
-    if fmt == "npz":
-        with np.load(path, allow_pickle=False) as data:
-            raw = {k: data[k] for k in data.files}
-    else:
-        raw = {k: v for k, v in _scipy_io().loadmat(str(path), squeeze_me=False).items() if not k.startswith("__")}
-    if "drake_grasp_kind" not in raw:
+    try:
+        if fmt == "npz":
+            with np.load(path, allow_pickle=False) as data:
+                raw = {k: data[k] for k in data.files}
+        else:
+            raw = {k: v for k, v in _scipy_io().loadmat(str(path), squeeze_me=False).items() if not k.startswith("__")}
+    except (ValueError, OSError, EOFError) as exc:  # not a zip / MAT file (numpy's message blames pickles)
+        what = "not a NumPy .npz archive" if fmt == "npz" else f"{type(exc).__name__}: {exc}"
+        raise GraspInputError(f"{path} is not a readable .{fmt} file ({what})") from exc
+    if not isinstance(raw, dict) or "drake_grasp_kind" not in raw:
         raise GraspInputError(f"{path} is not a drake_grasp file (no variable 'drake_grasp_kind')")
     found = _string(raw["drake_grasp_kind"])
     if found != kind:
         raise GraspInputError(f"{path} holds a {found}, not a {kind}")
+    missing = [k for k in _REQUIRED.get(kind, ()) if k not in raw]
+    if missing:
+        raise GraspInputError(f"{path}: the {kind} file has no variable(s) {missing}")
     return raw
+
+
+_REQUIRED = {"GraspModel": ("G", "H", "mu", "tau_min", "tau_max", "contact_names"),
+             "Subspaces": ("V_AO", "V_PO", "V_AI", "V_PI", "V_G", "V_H", "rank_G", "rank_H", "strict_dims",
+                           "principal_angles", "rtol")}
 
 
 def _string(value) -> str:

@@ -258,3 +258,41 @@ def test_problem6_at_a_tiny_mu_agrees_with_optimize_forces(tmp_path):
         ref = optimize_forces(g, wi, 6)
         assert ref.success and table["problem6_success"][i], table["problem6_status"][i]
         assert table["problem6_cost"][i] == pytest.approx(ref.cost, rel=1e-4)
+
+
+def test_arguments_and_outputs_checked_before_any_work(tmp_path):
+    grasp, w = paper_example()
+    items = [(grasp, w)] * 3
+    for out, match in ((tmp_path / "missing" / "t.npz", "does not exist"), (tmp_path / "t.csv", "must end in"),
+                       (tmp_path, "must end in")):
+        with pytest.raises(GraspInputError, match=match):
+            evaluate_grasps(items, out=out, progress=False)
+    (tmp_path / "d.npz").mkdir()
+    with pytest.raises(GraspInputError, match="is a directory"):
+        evaluate_grasps(items, out=tmp_path / "d.npz", progress=False)
+    for kwargs, match in ((dict(solver="gurobi"), "solver must be one of"), (dict(torque_scale=0.0), "torque_scale"),
+                          (dict(num=-1), "num must be None or an integer >= 0")):
+        with pytest.raises(GraspInputError, match=match):
+            evaluate_grasps(items, progress=False, **kwargs)
+    with pytest.raises(GraspInputError, match="must pickle"):
+        evaluate_grasps(lambda i: (grasp, w), num=2, workers=2, progress=False)
+    # One metric given as a string; an upper-case suffix is the same format.
+    s = evaluate_grasps(items, metrics="closure", out=tmp_path / "T.NPZ", progress=False)
+    assert s["format"] == "npz" and read_table(tmp_path / "T.NPZ")["closure_closed"].all()
+
+
+def test_an_empty_input_writes_an_empty_table(tmp_path):
+    grasp, w = paper_example()
+    for name in ("empty.npz", "empty.parquet"):
+        s = evaluate_grasps([], w_ext=w, out=tmp_path / name, progress=False)
+        table = read_table(tmp_path / name)
+        assert s["num"] == 0 and set(table) == set(s["columns"]) and all(len(v) == 0 for v in table.values())
+
+
+def test_an_unbounded_resistance_is_marked_capped(tmp_path):
+    """No torque limits: nothing bounds the resistance; the table says the epsilon is the cap (a lower bound)."""
+    grasp, w = paper_example()
+    free = GraspModel(grasp.G, grasp.H, grasp.mu)
+    evaluate_grasps([(free, w), (grasp, w)], metrics=("active_epsilon",), out=tmp_path / "c.npz", progress=False)
+    table = read_table(tmp_path / "c.npz")
+    assert table["active_epsilon_capped"].tolist() == [True, False]

@@ -100,6 +100,14 @@ def test_bad_paths_and_kinds(paper, tmp_path):
     np.savez(tmp_path / "other.npz", a=np.zeros(3))
     with pytest.raises(GraspInputError, match="not a drake_grasp file"):
         load_grasp(tmp_path / "other.npz")
+    (tmp_path / "junk.npz").write_text("not a zip")  # numpy's own message would blame pickled data
+    with pytest.raises(GraspInputError, match="is not a readable .npz file"):
+        load_grasp(tmp_path / "junk.npz")
+    good = paper.save(tmp_path / "g.npz")
+    with np.load(good) as data:
+        np.savez(tmp_path / "no_mu.npz", **{k: data[k] for k in data.files if k != "mu"})
+    with pytest.raises(GraspInputError, match=r"has no variable\(s\) \['mu'\]"):
+        load_grasp(tmp_path / "no_mu.npz")
 
 
 def test_grasp_arrays_and_to_jsonable(paper):
