@@ -157,6 +157,9 @@ def _support_linf(W: np.ndarray, U: np.ndarray) -> np.ndarray:
     return np.maximum(dots.max(axis=2), 0.0).sum(axis=1)
 
 
+_RANDOM_POOL = 16  # random directions sampled per random start kept (by smallest support value)
+
+
 def _linf_search(W: np.ndarray, start_normals, num_starts: int, max_iterations: int = 20) -> float:
     """ε of the L∞ GWS P from facets found by local search on its polar (an upper bound; see grasp_quality).
 
@@ -172,6 +175,11 @@ def _linf_search(W: np.ndarray, start_normals, num_starts: int, max_iterations: 
     if start_normals is not None and len(start_normals):
         h = _support_linf(W, start_normals)
         starts.append(start_normals[np.argsort(h)[:num_starts]])
+    if num_starts > 0:  # random unit directions too (seeded), the most promising of a larger sample: the
+        # L1 facets' normals alone missed the nearest facet of a 6-contact cross (3.46 for 3.00)
+        R = np.random.default_rng(0).normal(size=(_RANDOM_POOL * num_starts, 6))
+        R /= np.linalg.norm(R, axis=1)[:, None]
+        starts.append(R[np.argsort(_support_linf(W, R))[: max(1, num_starts // 2)]])
     U0 = np.vstack(starts)
     # rows: w_ik·u - s_i <= 0 ; Σ s <= 1
     A = np.zeros((n * m + 1, 6 + n))
@@ -254,7 +262,7 @@ class GraspQuality:
 
 def grasp_quality(grasp: GraspModel, *, num_edges: int = 8, torque_scale: float | None = None,
                   linf: bool = True, linf_method: str = "auto", max_points_linf: int = 3_000,
-                  linf_starts: int = 128, rtol: float = 1e-9) -> GraspQuality:
+                  linf_starts: int = 64, rtol: float = 1e-9) -> GraspQuality:
     """Ferrari–Canny ε (L1 and L∞), GWS volume, σ_min(G) and isotropy of G.
 
     Each contact's friction cone is linearized by ``num_edges`` edges on the cone surface
@@ -283,10 +291,12 @@ def grasp_quality(grasp: GraspModel, *, num_edges: int = 8, torque_scale: float 
         is an exact facet distance, so the result is an UPPER bound on ε_L∞, equal to it when
         the nearest facet is among those found; ``linf_exact`` says which. It matched the
         exact method on the grasps tested, the paper example with 4 edges included. It depends
-        on its starts: on the paper example with 8 edges, 32 starts ended at 5.21 while 100 or
-        more find 4.968 (below the smallest of 200,000 random directions' ``h_P(u)``, 5.09;
-        ``tests/test_quality.py`` checks the default against such a sample), hence 128 by
-        default (about 0.8 s there; the exact hull of 9 contacts is out of reach).
+        on its starts: from the L1 facets' normals alone, 32 starts ended at 5.21 on the paper
+        example with 8 edges (100 found 4.968, below the smallest of 200,000 random directions'
+        ``h_P(u)``, 5.09) and even 2,000 at 3.46 on a six-contact cross whose exact ε_L∞ is 3.00.
+        So half as many seeded random directions (the most promising of 16 times as many) start
+        chains too: with them 32 starts already find 4.968 and 3.00; the default is 64 (about
+        0.7 s on the paper example). ``tests/test_quality.py`` checks both cases.
 
     * ε: the smallest distance from the origin to a facet of the hull (Qhull's facet
       equations); 0 when the origin is not strictly inside. A GWS of rank < 6 (e.g. two
@@ -298,7 +308,8 @@ def grasp_quality(grasp: GraspModel, *, num_edges: int = 8, torque_scale: float 
         torque_scale: L [m]; default :func:`default_torque_scale` (largest contact distance from the
             object origin). Pass 1.0 for unscaled [N·m; N].
         linf: compute the L∞ measures; linf_method: "auto", "exact" or "search" (above);
-        max_points_linf: the "auto" switch; linf_starts: extra starts of the search.
+        max_points_linf: the "auto" switch; linf_starts: L1-facet starts of the search (and half as
+            many random ones).
         rtol: relative tolerance for ranks and for "strictly inside".
 
     Returns:

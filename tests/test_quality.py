@@ -112,6 +112,20 @@ def test_epsilon_agrees_with_ray_shooting_lp():
         assert ray_length(W, d / np.linalg.norm(d)) >= q.epsilon_l1 * (1 - 1e-7)
 
 
+@pytest.mark.slow  # (the exact method takes ~5 s here)
+def test_linf_search_finds_the_exact_value_on_a_six_contact_cross():
+    """(4 + 1)^6 points: past the exact method's auto switch. From the L1 facets' normals alone the search ended
+    on a facet at 3.46 whatever the number of starts; with random starts it finds the exact 3.00."""
+    axes = np.vstack([np.eye(3), -np.eye(3)])
+    G = np.hstack([contact_grasp_block(a, contact_frame_from_normal(-a)) for a in axes])
+    cross = GraspModel(G, np.zeros((0, 18)), 1.0)
+    q = grasp_quality(cross, num_edges=4)
+    assert not q.linf_exact
+    exact = grasp_quality(cross, num_edges=4, linf_method="exact")
+    assert exact.linf_exact and exact.epsilon_linf == pytest.approx(3.0, rel=1e-9)
+    assert q.epsilon_linf == pytest.approx(exact.epsilon_linf, rel=1e-6)
+
+
 @pytest.mark.parametrize("points, mu", [(TETRA, 0.8), pytest.param(TETRA + [(0, 0, -1)], 0.5, marks=pytest.mark.slow)])
 def test_linf_search_matches_exact_on_small_grasp(points, mu):
     grasp = sphere_grasp(points, mu=mu)
@@ -130,8 +144,8 @@ def test_linf_bounds_on_paper_example():
     assert not q.linf_exact  # 9 contacts: the search
     assert q.epsilon_l1 <= q.epsilon_linf <= 9 * q.epsilon_l1
     # Every unit direction u bounds eps_Linf from above by h_P(u) (the support function of the L-inf GWS):
-    # the search's answer must not be beaten by a random sample of them (32 starts ended at 5.21; 50,000
-    # directions find 5.1, the default 128 starts 4.968).
+    # the search's answer must not be beaten by a random sample of them (from L1-facet starts only it ended at
+    # 5.21; 50,000 directions find 5.1, the default search 4.968).
     W = edge_wrenches(grasp, 8, q.torque_scale)
     U = np.random.default_rng(3).normal(size=(50_000, 6))
     U /= np.linalg.norm(U, axis=1)[:, None]
