@@ -207,17 +207,24 @@ def compare_verdicts(cg: CoupledGrasp, *, solver: str = "clarabel") -> dict:
     """Coupled vs uncoupled (coupled joints' rows dropped, as before) verdicts, side by side.
 
     Returns:
-        ``{"coupled": {...}, "uncoupled": {...}}`` each with ``active_closure_margin``
-        (at the grasp's mu), ``mu_threshold`` (smallest mu with active force closure),
-        ``heaviest_held_kg`` and ``dims`` (the four subspaces).
+        ``{"coupled": {...}, "uncoupled": {...}}`` each with ``active_closure`` (Proposition 2 at
+        the grasp's mu: rank G = 6 and a positive margin), ``active_closure_margin`` (the LMI's
+        margin, which can be positive while rank G < 6: then not closed), ``mu_threshold``
+        (smallest mu with active force closure), ``heaviest_held_kg``, ``heaviest_held_capped``
+        (the bisection's upper end, 50 kg, was held: a lower bound) and ``dims`` (the four subspaces).
     """
     out = {}
+    m_hi = 50.0
     for label, g in (("coupled", cg.grasp_with_zero_rows if cg.zero_rows.shape[0] else cg.grasp),
                      ("uncoupled", cg.uncoupled)):
+        closure = active_force_closure(g, solver=solver)
+        heaviest = heaviest_held(g, m_hi=m_hi, solver=solver)
         out[label] = {
-            "active_closure_margin": float(active_force_closure(g, solver=solver).margin),
+            "active_closure": bool(closure.closed),
+            "active_closure_margin": float(closure.margin),
             "mu_threshold": float(mu_threshold(g, solver=solver)),
-            "heaviest_held_kg": heaviest_held(g, solver=solver),
+            "heaviest_held_kg": heaviest,
+            "heaviest_held_capped": bool(heaviest >= m_hi),
             "dims": dict(decompose(g).dims),
         }
     return out

@@ -320,12 +320,19 @@ def format_hand_actuators(idle, coupled) -> list[str]:
             f"  {'coupled actuators (tau1 + r tau0)':<38} " + (", ".join(pairs) if pairs else "none")]
 
 
+def _closure_cell(v) -> str:
+    """'yes (0.3238)': Proposition 2's verdict and the LMI's margin (positive margins occur with rank G < 6)."""
+    verdict = f"{_fmt(v['active_closure'])} " if "active_closure" in v else ""
+    return f"{verdict}({_fmt(v['active_closure_margin'], '.4f')})"
+
+
 _VERDICT_ROWS = (("G", lambda v: f"{v['G_shape'][0]}x{v['G_shape'][1]} rank {v['G_rank']}"),
                  ("H", lambda v: f"{v['H_shape'][0]}x{v['H_shape'][1]} rank {v['H_rank']}"),
                  ("dims AO / PO / AI / PI", lambda v: " / ".join(str(v["dims"][k]) for k in ("AO", "PO", "AI", "PI"))),
-                 ("active closure margin", lambda v: _fmt(v["active_closure_margin"], ".4f")),
+                 ("active force closure (margin)", lambda v: _closure_cell(v)),
                  ("mu threshold (active closure)", lambda v: _threshold(v["mu_threshold"])),
-                 ("heaviest object held [kg]", lambda v: _fmt(v["heaviest_held_kg"], ".3f")))
+                 ("heaviest object held [kg]", lambda v: (">= " if v.get("heaviest_held_capped") else "")
+                  + _fmt(v["heaviest_held_kg"], ".3f")))
 
 
 def format_hand_analysis(h) -> str:

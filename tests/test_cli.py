@@ -372,7 +372,7 @@ def test_analyze_shadow_hand_text_box_wrist_free(tmp_path, capsys):
     assert "closed on a box" in out and "wrist free" in out
     for words in ("touching (", "near (", "distance [mm]", "max penetration hand-object", "idle actuators",
                   "coupled actuators", "robot0:A_FFJ1 (robot0:FFJ1 + 1.142 robot0:FFJ0)", "coupled", "uncoupled",
-                  "active closure margin", "mu threshold (active closure)", "heaviest object held [kg]",
+                  "active force closure (margin)", "mu threshold (active closure)", "heaviest object held [kg]",
                   "Problem 6"):
         assert words in out, words
     from drake_grasp.grasp import GraspModel

@@ -31,7 +31,9 @@ def test_contacts_and_verdicts(sphere):
     for label in ("coupled", "uncoupled"):
         v = h.verdicts[label]
         assert v["G_shape"] == [6, 3 * n] and v["G_rank"] == 6 and sum(v["dims"].values()) == 3 * n
-    assert h.verdicts["coupled"]["active_closure_margin"] > 0
+    assert h.verdicts["coupled"]["active_closure_margin"] > 0 and h.verdicts["coupled"]["active_closure"]
+    for v in h.verdicts.values():  # the heaviest held is below the bisection's 50 kg cap, and says whether it hit it
+        assert v["heaviest_held_capped"] == (v["heaviest_held_kg"] >= 50.0)
     # the coupled H differs from the uncoupled one exactly on the rows of the coupled actuators' fingers
     names = [scene.plant.get_joint_actuator(i).name() for i in scene.plant.GetJointActuatorIndices()]
     changed = {names[k] for k in np.flatnonzero(np.any(h.coupled.grasp.H != h.coupled.uncoupled.H, axis=1))}
