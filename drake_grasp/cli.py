@@ -4,13 +4,14 @@ Subcommands (the README's synopsis lists every option; ``tests/test_readme.py`` 
 
     drake-grasp [--version] [--debug] COMMAND ...
     drake-grasp demo [--out DIR] [--quick] [--mu MU] [--no-sim] [--sim-duration S] [--matrices]
-    drake-grasp analyze MODEL [--object BODY|KIND] [--object-model FILE] [--object-body BODY] [--wrist fixed|free]
-                              [--mu MU] [--q0 JOINT=VALUE,...] [--json] [--matrices] [--export FILE]
-                              [--export-subspaces FILE]
-    drake-grasp simulate [MODEL] [--object BODY|KIND] [--object-model FILE] [--object-body BODY] [--wrist fixed|free]
-                                 [--mu MU] [--q0 JOINT=VALUE,...] [--duration S] [--disturbance FX,FY,FZ]
-                                 [--disturbance-start T] [--unknown-disturbance] [--meshcat] [--wait]
-                                 [--record FILE.html] [--solve-skipping] [--min-normal-force N|auto]
+    drake-grasp analyze MODEL [--object BODY|KIND] [--object-model FILE] [--object-body BODY]
+                              [--palm-body BODY] [--wrist fixed|free] [--mu MU] [--q0 JOINT=VALUE,...]
+                              [--json] [--matrices] [--export FILE] [--export-subspaces FILE]
+    drake-grasp simulate [MODEL] [--object BODY|KIND] [--object-model FILE] [--object-body BODY]
+                                 [--palm-body BODY] [--wrist fixed|free] [--mu MU] [--q0 JOINT=VALUE,...]
+                                 [--duration S] [--disturbance FX,FY,FZ] [--disturbance-start T]
+                                 [--unknown-disturbance] [--meshcat] [--wait] [--record FILE.html]
+                                 [--solve-skipping] [--min-normal-force N|auto]
                                  [--regulation-mode torque|wrench|switch] [--json]
     drake-grasp compare-solvers [--mu MU] [--json]
     drake-grasp evaluate [--num N] [--workers N] [--backend process|dask] [--scheduler ADDRESS] [--out FILE]
@@ -168,6 +169,10 @@ def _add_model_options(p, *, model_required: bool, mu_help: str) -> None:
                    help="a URDF/SDF model: an extra file holding the object")
     p.add_argument("--object-body", default=None, metavar="BODY",
                    help="a third-party hand with --object FILE: the object's body in that file")
+    p.add_argument("--palm-body", default=None, metavar="BODY",
+                   help="your own hand file (MJCF, URDF or SDF) as a third-party hand: its palm body; the hand is "
+                        "imported (couplings, servos and torque limits, MuJoCo collision filters) and closed onto "
+                        "--object like shadow_hand")
     p.add_argument("--wrist", choices=("fixed", "free"), default=None,
                    help="a third-party hand: weld the wrist joints so the palm is passive (fixed, the default) or "
                         "keep them actuated (free)")

@@ -41,9 +41,10 @@ def progress(message: str) -> None:
 
 
 def _is_hand(args) -> bool:
+    """A built-in third-party hand, or a user's hand file given with --palm-body."""
     from drake_grasp.hands import HAND_MODELS
 
-    return args.model in HAND_MODELS
+    return args.model in HAND_MODELS or getattr(args, "palm_body", None) is not None
 
 
 def _check_hand_extra(model: str) -> None:
@@ -68,6 +69,14 @@ def _hand_options(args) -> dict:
                          "--object sphere|cylinder|box|FILE (and --object-body for a file)")
     obj = "sphere" if args.object is None else args.object
     options = {"object": obj, "fix_wrist": args.wrist != "free"}
+    if getattr(args, "palm_body", None) is not None:
+        from drake_grasp.hands import HAND_MODELS
+
+        if args.model in HAND_MODELS:
+            raise ValueError(f"--palm-body is for your own hand file; {args.model} knows its palm")
+        if not Path(args.model).is_file():
+            raise FileNotFoundError(f"hand file not found: {args.model}")
+        options["palm_body"] = args.palm_body
     if obj in HAND_OBJECTS:
         if args.object_body is not None:
             raise ValueError(f"--object-body names the body of an object file; --object {obj} is built in")

@@ -128,6 +128,18 @@ def configure_parser(parser: Parser) -> Parser:
     return parser
 
 
+def _is_mjcf(path: Path) -> bool:
+    """Whether ``path`` is an XML file whose root element is <mujoco>."""
+    if path.suffix.lower() != ".xml" or not path.is_file():
+        return False
+    try:
+        for _, element in ElementTree.iterparse(path, events=("start",)):
+            return element.tag == "mujoco"
+    except (ElementTree.ParseError, OSError):
+        return False
+    return False
+
+
 def check_model_xml(path: Path) -> dict:
     """Checks a URDF or SDF file before Drake's parser sees it; returns its links' masses {name: kg}.
 
@@ -430,6 +442,10 @@ def make_grasp_scene(
     plant, scene_graph = AddMultibodyPlant(config, builder)
     parser = configure_parser(Parser(plant))
     masses: dict = {}
+    if builtin is None and not os.fspath(model).startswith("package://") and _is_mjcf(Path(os.fspath(model))):
+        raise ModelError(f"{os.fspath(model)} is a MuJoCo (MJCF) model: load it as a hand, make_grasp_scene(path, "
+                         "palm_body=..., object=...) (drake-grasp: --palm-body BODY), which applies its tendons and "
+                         "equalities, servos and torque limits and collision filters (Drake's parser alone drops them)")
     if builtin is not None:
         _add_model(parser, builtin.hand_url)
         _add_model(parser, builtin.object_url)

@@ -445,3 +445,27 @@ def test_a_free_base_is_welded(tmp_path, cache):
                        wrist_joints=[])
     assert any("free base of body 'palm' welded" in c for c in scene.changes)
     assert not scene.plant.HasJointNamed("root") and close_hand(scene).contacts
+
+
+def test_an_mjcf_file_without_palm_body_is_pointed_to_the_hand_import(tmp_path, cache):
+    """Drake's MuJoCo parser alone drops tendons, servos' limits and collision filters: refused, with the way."""
+    path = tmp_path / "user_hand.xml"
+    path.write_text(USER_HAND.read_text())
+    with pytest.raises(ModelError, match=r"is a MuJoCo \(MJCF\) model: load it as a hand.*palm_body"):
+        make_grasp_scene(path, object_body="ball", object_model=path)
+
+
+def test_cli_analyzes_a_user_hand_file_with_palm_body(tmp_path, cache, monkeypatch, capsys):
+    import json
+
+    from drake_grasp.cli import main
+
+    monkeypatch.setenv("DRAKE_GRASP_CACHE", str(cache))
+    path = tmp_path / "user_hand.xml"
+    path.write_text(USER_HAND.read_text().replace('<joint name="eqFF"', '<joint name="eqFF" active="false"'))
+    assert main(["analyze", str(path), "--palm-body", "palm", "--object", "sphere", "--json"]) == 0
+    data = json.loads(capsys.readouterr().out)
+    assert data["contacts"]["touching"] and data["closing"]["iterations"] > 0
+    assert data["verdicts"]["coupled"]["G_rank"] == 6
+    assert main(["analyze", "shadow_hand", "--palm-body", "robot0:palm"]) == 1  # the built-in knows its palm
+    assert "--palm-body is for your own hand file" in capsys.readouterr().err
