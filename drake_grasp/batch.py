@@ -381,6 +381,8 @@ def evaluate_grasps(grasps_or_configurations, *, metrics=("closure", "problem6",
         if workers not in (1, pool.workers):
             raise GraspInputError(f"workers={workers!r} does not match the pool's {pool.workers} workers")
         workers = pool.workers
+    if client is not None and backend != "dask":
+        raise GraspInputError(f"client is for backend='dask'; got backend={backend!r} (the process backend: pool=)")
     if isinstance(chunk_size, bool) or not isinstance(chunk_size, (int, np.integer)) or chunk_size < 1:
         raise GraspInputError(f"chunk_size must be an integer >= 1; got {chunk_size!r}")
     if w_ext is not None:
@@ -442,6 +444,11 @@ def evaluate_grasps(grasps_or_configurations, *, metrics=("closure", "problem6",
         if bar is not None:
             bar.close()
     seconds = time.perf_counter() - t0
+    if client is not None:  # the cluster's workers, not the workers argument (unused with a client)
+        try:
+            workers = len(client.scheduler_info().get("workers", {})) or workers
+        except Exception:  # a client that cannot say: the argument's count stands
+            pass
     return {"num": total, "errors": errors, "seconds": seconds, "grasps_per_s": total / seconds if seconds else 0.0,
             "out": None if out is None else os.fspath(out), "format": fmt, "backend": backend, "workers": int(workers),
             "metrics": list(metrics), "columns": list(_columns(metrics))}

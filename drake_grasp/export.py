@@ -179,6 +179,10 @@ def _scipy_io():
 def _write(path, arrays: dict) -> str:
     fmt = _format(path)
     path = Path(os.fspath(path))
+    if path.is_dir():
+        raise GraspInputError(f"path {os.fspath(path)!r} is a directory")
+    if not path.parent.is_dir():
+        raise GraspInputError(f"path {os.fspath(path)!r}: the folder {os.fspath(path.parent)!r} does not exist")
     if fmt == "npz":
         with open(path, "wb") as fh:  # np.savez would append .npz to a name without it
             np.savez(fh, **arrays)

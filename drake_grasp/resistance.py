@@ -428,6 +428,7 @@ def plot_resistance(result: ActiveEpsilon, path=None):
 
     L = result.torque_scale
     mode = "active + passive" if result.passive else "active only"
+    eps_name = "ε with the passive part" if result.passive else "active ε"
     if result.kind == "axes":
         fig, axes = plt.subplots(1, 2, figsize=(9, 4.2))
         for ax, sl, unit, mags, color in ((axes[0], slice(0, 6), "N·m", result.torque_magnitude, "tab:purple"),
@@ -446,7 +447,7 @@ def plot_resistance(result: ActiveEpsilon, path=None):
             if cap.any():
                 ax.set_ylim(0, top)
             eps_unit = result.epsilon * (L if unit == "N·m" else 1.0)
-            ax.axhline(eps_unit, color="k", ls="--", lw=1, label=f"active ε = {result.epsilon:.3g} N"
+            ax.axhline(eps_unit, color="k", ls="--", lw=1, label=f"{eps_name} = {result.epsilon:.3g} N"
                        + (f" (= {eps_unit:.3g} N·m at L)" if unit == "N·m" else ""))
             ax.set_ylabel(f"resistance [{unit}]")
             ax.grid(True, axis="y", alpha=0.3)
@@ -462,14 +463,15 @@ def plot_resistance(result: ActiveEpsilon, path=None):
         capped = np.flatnonzero(result.capped[order])
         if capped.size:
             ax.plot(capped, result.t[order][capped], "kx", ms=7, label="capped at t_max")
-        ax.axhline(result.epsilon, color="k", ls="--", lw=1, label=f"active ε = {result.epsilon:.3g} N")
+        ax.axhline(result.epsilon, color="k", ls="--", lw=1, label=f"{eps_name} = {result.epsilon:.3g} N")
         ax.set_xlabel("direction (sorted by resistance)")
         ax.set_ylabel("resistance t [N]")
         ax.grid(True, alpha=0.3)
         ax.legend(fontsize=8)
     caption = (f"Largest extra wrench t·d the grasp holds on top of w_ext ({mode} forces, friction cones, torque "
                f"limits), per direction d; torques scaled by L = {L:.3g} m. Look at the shortest bar/point: that "
-               f"direction (here {result.label}) is the active ε. {'Hatched' if result.kind == 'axes' else 'Crossed'}: "
-               f"capped at t_max = {result.t_max:.3g} (unbounded there).")
+               f"direction (here {result.label}) is the {eps_name}."
+               + (f" {'Hatched' if result.kind == 'axes' else 'Crossed'}: capped at t_max = {result.t_max:.3g} "
+                  "(unbounded there)." if np.any(result.capped) else ""))
     return finish_figure(fig, caption, path, bottom=0.12)
 

@@ -121,7 +121,7 @@ def test_dask_local_cluster_matches_serial(study, serial, tmp_path):
             summary = evaluate_grasps(study, backend="dask", client=client, out=out, chunk_size=8, progress=False)
     finally:
         cluster.close()
-    assert summary["errors"] == 0 and summary["backend"] == "dask"
+    assert summary["errors"] == 0 and summary["backend"] == "dask" and summary["workers"] == 2  # the cluster's
     assert_tables_equal(read_table(out), serial[1])
 
 

@@ -92,6 +92,11 @@ def test_mat_file_has_the_documented_variables(paper, tmp_path):
 def test_bad_paths_and_kinds(paper, tmp_path):
     with pytest.raises(GraspInputError, match=r"\.npz or \.mat"):
         paper.save(tmp_path / "g.txt")
+    (tmp_path / "adir.npz").mkdir()
+    with pytest.raises(GraspInputError, match="is a directory"):
+        paper.save(tmp_path / "adir.npz")
+    with pytest.raises(GraspInputError, match="does not exist"):
+        paper.save(tmp_path / "missing" / "g.npz")
     with pytest.raises(FileNotFoundError):
         GraspModel.load(tmp_path / "missing.npz")
     sub_path = decompose(paper).save(tmp_path / "s.npz")
