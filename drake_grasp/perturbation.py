@@ -177,6 +177,7 @@ def plot_batch_histograms(table_path, path=None):
     Returns the figure, or writes a PNG and returns ``path``. matplotlib is imported lazily.
     """
     import matplotlib.pyplot as plt
+    from matplotlib.ticker import MaxNLocator
 
     t = read_table(table_path)
     panels = [("closure_margin", "force-closure margin (Prop. 1) [-]", "tab:green"),
@@ -188,7 +189,14 @@ def plot_batch_histograms(table_path, path=None):
     for ax, (key, label, color) in zip(axes[0], panels, strict=True):
         v = t[key]
         ok = np.isfinite(v)
-        ax.hist(v[ok], bins=40, color=color, alpha=0.85)
+        if ok.any():
+            ax.hist(v[ok], bins=40, color=color, alpha=0.85)
+            ax.yaxis.set_major_locator(MaxNLocator(integer=True))  # counts of grasps
+        else:  # e.g. Problem 6 infeasible for every grasp: say so, not an empty frame
+            ax.text(0.5, 0.5, "no finite value\n(every grasp infeasible or failed)", ha="center", va="center",
+                    transform=ax.transAxes, fontsize=9)
+            ax.set_xticks([])
+            ax.set_yticks([])
         ax.set_xlabel(label)
         ax.set_ylabel("grasps")
         ax.set_title(f"{int(ok.sum())} of {n} finite", fontsize=9)
