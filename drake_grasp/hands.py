@@ -54,7 +54,8 @@ from pydrake.systems.framework import DiagramBuilder
 from drake_grasp.errors import ModelError
 from drake_grasp.hand_contacts import ContactReport, find_hand_contacts
 from drake_grasp.mjcf import Coupling, MjcfModel, prepare_mjcf, require_extra
-from drake_grasp.scene import GraspScene, check_model_xml, check_object_body, check_within_limits, resolve_body
+from drake_grasp.model_checks import check_model_xml, check_object_body, check_within_limits
+from drake_grasp.scene import GraspScene, resolve_body
 
 __all__ = [
     "HAND_MODELS",

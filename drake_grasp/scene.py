@@ -17,7 +17,6 @@ from collections.abc import Mapping
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
-from xml.etree import ElementTree
 
 import numpy as np
 from pydrake.geometry import SceneGraph
@@ -28,6 +27,7 @@ from pydrake.systems.framework import Diagram, DiagramBuilder
 
 from drake_grasp.errors import ModelError
 from drake_grasp.grasp import GraspModel, weight_wrench
+from drake_grasp.model_checks import check_model_xml, check_object_body, check_within_limits, is_mjcf
 
 __all__ = [
     "BUILTIN_MODELS",
@@ -128,59 +128,6 @@ def configure_parser(parser: Parser) -> Parser:
     return parser
 
 
-def _is_mjcf(path: Path) -> bool:
-    """Whether ``path`` is an XML file whose root element is <mujoco>."""
-    if path.suffix.lower() != ".xml" or not path.is_file():
-        return False
-    try:
-        for _, element in ElementTree.iterparse(path, events=("start",)):
-            return element.tag == "mujoco"
-    except (ElementTree.ParseError, OSError):
-        return False
-    return False
-
-
-def check_model_xml(path: Path) -> dict:
-    """Checks a URDF or SDF file before Drake's parser sees it; returns its links' masses {name: kg}.
-
-    A joint whose lower position limit is above its upper one is a ModelError naming the joint
-    (Drake's parser would end the process on it). Other files, and files that are not XML, are
-    left to Drake's parser and its messages (empty dict)."""
-    suffix = path.suffix.lower()
-    if suffix not in (".urdf", ".sdf"):
-        return {}
-    try:
-        root = ElementTree.parse(path).getroot()
-    except (ElementTree.ParseError, OSError):
-        return {}
-    for joint in root.iter("joint"):
-        if suffix == ".urdf":
-            limit = joint.find("limit")
-            pairs = [] if limit is None else [(limit.get("lower"), limit.get("upper"))]
-        else:
-            pairs = [(lim.findtext("lower"), lim.findtext("upper")) for lim in joint.iter("limit")]
-        for lower, upper in pairs:
-            try:
-                lo, hi = float(lower), float(upper)
-            except (TypeError, ValueError):
-                continue
-            if lo > hi:
-                raise ModelError(f"{path}: joint '{joint.get('name')}' has lower limit {lo:g} above its "
-                                 f"upper limit {hi:g}")
-    masses = {}
-    for link in root.iter("link"):
-        inertial = link.find("inertial")
-        if inertial is None:
-            continue
-        text = inertial.find("mass").get("value") if suffix == ".urdf" and inertial.find("mass") is not None \
-            else inertial.findtext("mass")
-        try:
-            masses[link.get("name")] = float(text)
-        except (TypeError, ValueError):
-            continue
-    return masses
-
-
 def _add_model(parser: Parser, model: str | os.PathLike, masses: dict | None = None) -> list:
     """Adds a model file (or package:// URL) to ``parser``; ``masses`` collects its links' masses
     from the file (URDF/SDF) when given."""
@@ -212,19 +159,6 @@ def _bodies(plant: MultibodyPlant) -> list:
 
 def _body_names(plant: MultibodyPlant) -> list[str]:
     return [b.name() for b in _bodies(plant)]
-
-
-def check_object_body(plant: MultibodyPlant, body, file_mass: float | None = None) -> None:
-    """The object must be a free (floating) body of positive, finite mass: a ModelError otherwise.
-
-    ``file_mass``: the mass its model file gives [kg], if known (Drake replaces a mass <= 0 by
-    1 kg with only a warning, so the plant alone cannot tell)."""
-    if not body.is_floating_base_body():
-        raise ModelError(f"object_body '{body.name()}' is not a free body (it is welded or jointed to "
-                         "another body): the object must be a floating body the hand holds")
-    mass = body.default_mass() if file_mass is None else file_mass
-    if not (np.isfinite(mass) and mass > 0):
-        raise ModelError(f"object_body '{body.name()}' has mass {mass:g} kg in its model file; it must be > 0")
 
 
 def resolve_body(plant: MultibodyPlant, body, what: str = "object_body"):
@@ -442,7 +376,7 @@ def make_grasp_scene(
     plant, scene_graph = AddMultibodyPlant(config, builder)
     parser = configure_parser(Parser(plant))
     masses: dict = {}
-    if builtin is None and not os.fspath(model).startswith("package://") and _is_mjcf(Path(os.fspath(model))):
+    if builtin is None and not os.fspath(model).startswith("package://") and is_mjcf(Path(os.fspath(model))):
         raise ModelError(f"{os.fspath(model)} is a MuJoCo (MJCF) model: load it as a hand, make_grasp_scene(path, "
                          "palm_body=..., object=...) (drake-grasp: --palm-body BODY), which applies its tendons and "
                          "equalities, servos and torque limits and collision filters (Drake's parser alone drops them)")
@@ -493,24 +427,6 @@ def make_grasp_scene(
         mass=float(body.default_mass()),
         model=name,
     )
-
-
-LIMIT_SLACK = 1e-4  # [rad or m] a q0 this far beyond a joint limit still passes (e.g. a state SAP ended in)
-
-
-def check_within_limits(plant: MultibodyPlant, q) -> None:
-    """A ModelError naming the first joint whose position in ``q`` (nq,) lies beyond its limits by more
-    than :data:`LIMIT_SLACK` (a q0 the hand cannot take: its simulation would start by snapping back)."""
-    lower, upper = plant.GetPositionLowerLimits(), plant.GetPositionUpperLimits()
-    bad = np.flatnonzero((q < lower - LIMIT_SLACK) | (q > upper + LIMIT_SLACK))
-    if bad.size:
-        k = int(bad[0])
-        for i in plant.GetJointIndices():
-            joint = plant.get_joint(i)
-            if joint.position_start() <= k < joint.position_start() + joint.num_positions():
-                raise ModelError(f"q0 puts joint '{joint.name()}' at {q[k]:g}, outside its limits "
-                                 f"[{lower[k]:g}, {upper[k]:g}]")
-        raise ModelError(f"q0[{k}] = {q[k]:g} is outside its limits [{lower[k]:g}, {upper[k]:g}]")
 
 
 def _apply_joint_positions(plant, q, joint_positions: Mapping[str, Any]) -> np.ndarray:

@@ -1,0 +1,101 @@
+"""Checks of a model and a scene before Drake uses them, where Drake would end the process or load
+something wrong without saying so: a model file's XML (joint limits, link masses), an MJCF file
+sent to the plain parser, the object body (a free body of positive mass) and a ``q0`` beyond the
+joint limits. :mod:`drake_grasp.scene` and :mod:`drake_grasp.hands` call them.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+from xml.etree import ElementTree
+
+import numpy as np
+from pydrake.multibody.plant import MultibodyPlant
+
+from drake_grasp.errors import ModelError
+
+__all__ = ["LIMIT_SLACK", "check_model_xml", "check_object_body", "check_within_limits", "is_mjcf"]
+
+
+def is_mjcf(path: Path) -> bool:
+    """Whether ``path`` is an XML file whose root element is <mujoco>."""
+    if path.suffix.lower() != ".xml" or not path.is_file():
+        return False
+    try:
+        for _, element in ElementTree.iterparse(path, events=("start",)):
+            return element.tag == "mujoco"
+    except (ElementTree.ParseError, OSError):
+        return False
+    return False
+
+
+def check_model_xml(path: Path) -> dict:
+    """Checks a URDF or SDF file before Drake's parser sees it; returns its links' masses {name: kg}.
+
+    A joint whose lower position limit is above its upper one is a ModelError naming the joint
+    (Drake's parser would end the process on it). Other files, and files that are not XML, are
+    left to Drake's parser and its messages (empty dict)."""
+    suffix = path.suffix.lower()
+    if suffix not in (".urdf", ".sdf"):
+        return {}
+    try:
+        root = ElementTree.parse(path).getroot()
+    except (ElementTree.ParseError, OSError):
+        return {}
+    for joint in root.iter("joint"):
+        if suffix == ".urdf":
+            limit = joint.find("limit")
+            pairs = [] if limit is None else [(limit.get("lower"), limit.get("upper"))]
+        else:
+            pairs = [(lim.findtext("lower"), lim.findtext("upper")) for lim in joint.iter("limit")]
+        for lower, upper in pairs:
+            try:
+                lo, hi = float(lower), float(upper)
+            except (TypeError, ValueError):
+                continue
+            if lo > hi:
+                raise ModelError(f"{path}: joint '{joint.get('name')}' has lower limit {lo:g} above its "
+                                 f"upper limit {hi:g}")
+    masses = {}
+    for link in root.iter("link"):
+        inertial = link.find("inertial")
+        if inertial is None:
+            continue
+        text = inertial.find("mass").get("value") if suffix == ".urdf" and inertial.find("mass") is not None \
+            else inertial.findtext("mass")
+        try:
+            masses[link.get("name")] = float(text)
+        except (TypeError, ValueError):
+            continue
+    return masses
+
+
+def check_object_body(plant: MultibodyPlant, body, file_mass: float | None = None) -> None:
+    """The object must be a free (floating) body of positive, finite mass: a ModelError otherwise.
+
+    ``file_mass``: the mass its model file gives [kg], if known (Drake replaces a mass <= 0 by
+    1 kg with only a warning, so the plant alone cannot tell)."""
+    if not body.is_floating_base_body():
+        raise ModelError(f"object_body '{body.name()}' is not a free body (it is welded or jointed to "
+                         "another body): the object must be a floating body the hand holds")
+    mass = body.default_mass() if file_mass is None else file_mass
+    if not (np.isfinite(mass) and mass > 0):
+        raise ModelError(f"object_body '{body.name()}' has mass {mass:g} kg in its model file; it must be > 0")
+
+
+LIMIT_SLACK = 1e-4  # [rad or m] a q0 this far beyond a joint limit still passes (e.g. a state SAP ended in)
+
+
+def check_within_limits(plant: MultibodyPlant, q) -> None:
+    """A ModelError naming the first joint whose position in ``q`` (nq,) lies beyond its limits by more
+    than :data:`LIMIT_SLACK` (a q0 the hand cannot take: its simulation would start by snapping back)."""
+    lower, upper = plant.GetPositionLowerLimits(), plant.GetPositionUpperLimits()
+    bad = np.flatnonzero((q < lower - LIMIT_SLACK) | (q > upper + LIMIT_SLACK))
+    if bad.size:
+        k = int(bad[0])
+        for i in plant.GetJointIndices():
+            joint = plant.get_joint(i)
+            if joint.position_start() <= k < joint.position_start() + joint.num_positions():
+                raise ModelError(f"q0 puts joint '{joint.name()}' at {q[k]:g}, outside its limits "
+                                 f"[{lower[k]:g}, {upper[k]:g}]")
+        raise ModelError(f"q0[{k}] = {q[k]:g} is outside its limits [{lower[k]:g}, {upper[k]:g}]")
