@@ -31,9 +31,10 @@ actuator whose set point stays at q0). ``H = (J B)ᵀ``. Written as one symmetri
 
     (Aᵀ Kc A + blkdiag(0, Kq)) y = [w_ext; B u + τ_g] − Aᵀ λ0.
 
-With ``Kc = k I`` and ``Kq = 0`` the solution lies in ``Im Gᵀ + Im Hᵀ`` and equals
-``pinv([G; H]) [−w_ext; H-space torque]``: its U_PI part is zero (NOTES §7). Passive internal
-force comes from anisotropy (``k_t ≠ k_n``), joint stiffness, or the preload ``λ0``.
+With ``Kc = k I`` (one k at every contact) and ``Kq = 0`` the solution lies in ``Im Gᵀ + Im Hᵀ``
+and equals ``pinv([G; H]) [−w_ext; H-space torque]``: its U_PI part is zero (NOTES §7). Passive
+internal force comes from anisotropy (``k_t ≠ k_n``), contacts of different stiffness, or the
+preload ``λ0``; joint stiffness with ``Kc = k I`` makes none but moves the active internal part.
 
 Unilateral contact and friction: an active-set iteration (at most ``max_iterations``
 solves). A contact whose elastic trial normal force ``λ0_n + k_n δ_n`` is ``<= 0`` is released
@@ -215,8 +216,15 @@ class GraspCompliance:
 
     @property
     def is_isotropic(self) -> bool:
-        """True if ``k_t == k_n`` at every contact (no U_PI from anisotropy)."""
+        """True if ``k_t == k_n`` at every contact (no U_PI from anisotropy). The identities of an
+        isotropic contact (no U_PI at all, the prediction of Problem 6's torques = its force) need
+        more: the same k at every contact (:attr:`is_uniform`)."""
         return bool(np.allclose(self.k_tangential, self.k_normal, rtol=1e-12, atol=0.0))
+
+    @property
+    def is_uniform(self) -> bool:
+        """True if ``Kc = k I``: isotropic with one stiffness at every contact."""
+        return self.is_isotropic and bool(np.allclose(self.k_normal, self.k_normal[0], rtol=1e-12, atol=0.0))
 
     def with_stiffness(self, *, k_normal=None, k_tangential=None, joint_stiffness=None) -> GraspCompliance:
         """A copy with other stiffness values (None keeps the current ones)."""

@@ -60,6 +60,13 @@ class CompliancePrediction:
         return {k: float(np.linalg.norm(v)) for k, v in self.parts.items()}
 
 
+def _check_iterations(max_iterations) -> int:
+    """``max_iterations`` as an integer >= 1, or a GraspInputError naming it."""
+    if isinstance(max_iterations, bool) or not isinstance(max_iterations, (int, np.integer)) or max_iterations < 1:
+        raise GraspInputError(f"max_iterations must be an integer >= 1; got {max_iterations!r}")
+    return int(max_iterations)
+
+
 def _check_inputs(grasp, actuation, w_ext, compliance, preload):
     if not isinstance(grasp, GraspModel):
         raise GraspInputError(f"grasp must be a GraspModel; got {type(grasp).__name__}")
@@ -220,8 +227,7 @@ def predict_contact_forces(grasp: GraspModel, actuation, w_ext, compliance: Gras
         :class:`CompliancePrediction`.
     """
     u, w, lam0 = _check_inputs(grasp, actuation, w_ext, compliance, preload)
-    if isinstance(max_iterations, bool) or int(max_iterations) < 1:
-        raise GraspInputError(f"max_iterations must be an integer >= 1; got {max_iterations!r}")
+    _check_iterations(max_iterations)
     n = grasp.num_contacts
     mu = grasp.mu if mu is None else nonnegative_vector("mu", mu, n, allow_zero=False)
     A = np.hstack([-grasp.G.T, compliance.J])
@@ -385,6 +391,11 @@ def predict_contact_history(grasp: GraspModel, times, actuation, w_ext, complian
         raise GraspInputError(f"actuation must be (N, {nu}) and w_ext (N, 6) with N = {t.size}; got "
                               f"{U.shape} and {W.shape}")
     _, _, lam0 = _check_inputs(grasp, U[0], W[0], compliance, preload)
+    _check_iterations(max_iterations)
+    for name, a in (("actuation", U), ("w_ext", W)):  # every row, not only the first
+        bad = np.flatnonzero(~np.all(np.isfinite(a), axis=1))
+        if bad.size:
+            raise GraspInputError(f"{name} has non-finite entries at row(s) {bad[:5].tolist()}")
     n = grasp.num_contacts
     mu = grasp.mu if mu is None else nonnegative_vector("mu", mu, n, allow_zero=False)
     A = np.hstack([-grasp.G.T, compliance.J])

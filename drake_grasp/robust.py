@@ -21,8 +21,8 @@ wrenches ``[torque; force]`` about the object origin in W. Since ``x_pred`` stic
 contact, pushes (``f_min >= 0``) and lies inside the true cone (``mu_safety >= 1``), the
 all-stick map is self-consistent: the active-set prediction returns the same forces.
 
-With an isotropic contact stiffness and no joint stiffness, ``x_pred = x`` for every feasible
-``x`` (NOTES §7), and the robust problem is Problem 6.
+With one isotropic contact stiffness at every contact (``Kc = k I``) and no joint stiffness,
+``x_pred = x`` for every feasible ``x`` (NOTES §7), and the robust problem is Problem 6.
 
 :class:`RobustProblem6` is built once; :meth:`RobustProblem6.update` changes only coefficients
 (``UpdateCoefficients`` on the cones, the equality and the torque rows), so a controller can
@@ -111,8 +111,8 @@ class RobustProblem6:
         mu = np.broadcast_to(np.asarray(mu, dtype=float), (n,)).copy()
         if not np.all(np.isfinite(mu)) or np.any(mu <= 0):
             raise GraspInputError(f"mu must be finite and > 0; got {mu!r}")
-        if not (np.isfinite(mu_safety) and mu_safety > 0):
-            raise GraspInputError(f"mu_safety must be finite and > 0; got {mu_safety!r}")
+        if not (np.isfinite(mu_safety) and mu_safety >= 1):  # inside the true cone: the self-consistency argument
+            raise GraspInputError(f"mu_safety must be finite and >= 1; got {mu_safety!r}")
         if not (np.isfinite(min_normal_force) and min_normal_force >= 0):
             raise GraspInputError(f"min_normal_force must be finite and >= 0 [N]; got {min_normal_force!r}")
         self.n, self.q, self.r = n, q, r
@@ -377,11 +377,18 @@ def optimize_forces_robust(grasp: GraspModel, w_ext, compliance: GraspCompliance
     if not isinstance(compliance, GraspCompliance):
         raise GraspInputError(f"compliance must be a GraspCompliance; got {type(compliance).__name__}")
     w = grasp.check_wrench(w_ext)
+    if compliance.J.shape[0] != grasp.num_forces:
+        raise GraspInputError(f"compliance has {compliance.num_contacts} contacts, grasp {grasp.num_contacts}: "
+                              "build it from this grasp")
     sub = decompose(grasp)
     L_u, L_w, l0 = prediction_map(grasp, compliance, preload=preload)
     if u_g is None:
         B = compliance.B
         u_g = -np.linalg.pinv(B) @ compliance.tau_gravity if B.shape[0] == B.shape[1] else np.zeros(B.shape[1])
+    else:
+        u_g = np.asarray(u_g, dtype=float).reshape(-1)
+        if u_g.shape != (grasp.num_actuators,) or not np.all(np.isfinite(u_g)):
+            raise GraspInputError(f"u_g must be a finite ({grasp.num_actuators},) vector [N·m]; got {u_g.tolist()}")
     rp = RobustProblem6(grasp.num_contacts, grasp.num_actuators, num_passive_internal=sub.V_PI.shape[1],
                         mu=grasp.mu, mu_safety=mu_safety, min_normal_force=min_normal_force,
                         torque_limits=grasp.has_torque_limits, solver=solver, solver_options=solver_options,

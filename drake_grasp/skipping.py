@@ -203,13 +203,16 @@ class SolveSkipper:
             raise GraspInputError(f"program must be a ReducedForceProgram; got {type(program).__name__}")
         if carry not in CARRIES:
             raise GraspInputError(f"carry must be one of {CARRIES}; got {carry!r}")
-        if isinstance(max_skip_steps, bool) or int(max_skip_steps) != max_skip_steps or max_skip_steps < 0:
+        if isinstance(max_skip_steps, bool) or not isinstance(max_skip_steps, (int, np.integer, float)) \
+                or not math.isfinite(max_skip_steps) or int(max_skip_steps) != max_skip_steps or max_skip_steps < 0:
             raise GraspInputError(f"max_skip_steps must be an integer >= 0; got {max_skip_steps!r}")
         self.program = program
         self.tolerance_N = _check_tol("tolerance_N", tolerance_N)
         self.tolerance_Nm = _check_tol("tolerance_Nm", tolerance_Nm)
         self.gap_tolerance = _check_tol("gap_tolerance", gap_tolerance)
         self.feasibility_tol_N = _check_tol("feasibility_tol_N", feasibility_tol_N)
+        if not math.isfinite(self.feasibility_tol_N):  # the certificate's proof needs a feasible candidate
+            raise GraspInputError(f"feasibility_tol_N must be finite; got {feasibility_tol_N!r}")
         self.active_tol = _check_tol("active_tol", active_tol)
         self.max_x0_change_N = _check_tol("max_x0_change_N", max_x0_change_N)
         self.max_skip_steps = int(max_skip_steps)
@@ -246,8 +249,8 @@ class SolveSkipper:
         self.u_squeeze = None
         if squeeze and V_nominal is not None:
             V_nominal = np.asarray(V_nominal, dtype=float)
-            if V_nominal.shape != (3 * n, d):
-                raise GraspInputError(f"V_nominal must have shape ({3 * n}, {d}); got {V_nominal.shape}")
+            if V_nominal.shape != (3 * n, d) or not np.all(np.isfinite(V_nominal)):
+                raise GraspInputError(f"V_nominal must be a finite ({3 * n}, {d}) basis; got shape {V_nominal.shape}")
             self.u_squeeze = squeeze_direction(V_nominal, self.mu)
 
     def initial_memory(self) -> np.ndarray:

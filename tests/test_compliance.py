@@ -70,13 +70,30 @@ def test_anisotropy_gives_passive_internal_force(paper6, ratio):
     np.testing.assert_allclose(grasp.H @ pred.x, grasp.H @ x6, atol=1e-9)
 
 
-def test_joint_stiffness_gives_passive_internal_force_and_holds_equilibrium(paper6):
+def test_joint_stiffness_moves_the_active_internal_part_and_holds_equilibrium(paper6):
+    """With one isotropic k, joint stiffness takes torque from the contacts (Kq dq): the active internal part
+    moves, and no passive internal force appears (the solution stays in Im G^T + Im H^T)."""
     grasp, w, x6 = paper6
     comp = GraspCompliance.from_grasp(grasp, k_normal=1e5, joint_stiffness=5.0)
+    assert comp.is_uniform
     pred = _linear(grasp, grasp.H @ x6, w, comp)
     np.testing.assert_allclose(grasp.G @ pred.x + w, 0.0, atol=1e-9)
     np.testing.assert_allclose(grasp.H @ pred.x + 5.0 * pred.delta_q, grasp.H @ x6, atol=1e-9)
     assert np.linalg.norm(pred.delta_q) > 0
+    sub = decompose(grasp)
+    parts = sub.split(pred.x - x6)
+    assert np.linalg.norm(parts["AI"]) > 1e-2 and np.linalg.norm(parts["PI"]) < 1e-9
+
+
+def test_contacts_of_different_stiffness_make_passive_internal_force(paper6):
+    """Each contact isotropic but the palm twice as stiff: not Kc = k I, and the identity x_pred = x fails."""
+    grasp, w, x6 = paper6
+    k = np.full(grasp.num_contacts, 1e5)
+    k[0] = 2e5
+    comp = GraspCompliance.from_grasp(grasp, k_normal=k)
+    assert comp.is_isotropic and not comp.is_uniform
+    pred = _linear(grasp, grasp.H @ x6, w, comp)
+    assert np.linalg.norm(decompose(grasp).split(pred.x)["PI"]) > 0.1
 
 
 def test_signs_weight_pushes_on_the_palm_and_the_object_sinks():
@@ -170,6 +187,10 @@ def test_bad_inputs_name_the_argument(paper6):
         GraspCompliance.from_grasp(grasp, k_normal=1.0, k_tangential=1.0, tangential_ratio=1.0)
     with pytest.raises(GraspInputError, match="joint_stiffness must be"):
         GraspCompliance.from_grasp(grasp, k_normal=1.0, joint_stiffness=np.ones((3, 3)))
+    U = np.tile(grasp.H @ x6, (5, 1))
+    U[3, 0] = np.nan  # a later row (only the first was checked: NaN forces from row 3 on)
+    with pytest.raises(GraspInputError, match=r"actuation has non-finite entries at row\(s\) \[3\]"):
+        predict_contact_history(grasp, np.linspace(0.0, 0.4, 5), U, w, comp)
 
 
 # ------------------------------------------------------------------------------------------

@@ -7,6 +7,7 @@ from drake_grasp.analysis import optimize_forces
 from drake_grasp.compliance import GraspCompliance
 from drake_grasp.errors import GraspInputError
 from drake_grasp.example import paper_example
+from drake_grasp.grasp import GraspModel
 from drake_grasp.prediction import predict_contact_forces, prediction_map
 from drake_grasp.robust import RobustProblem6, RobustStep, optimize_forces_robust
 from drake_grasp.subspaces import decompose
@@ -83,6 +84,13 @@ def test_bad_input(paper6):
     comp = GraspCompliance.from_grasp(grasp, k_normal=1e4)
     with pytest.raises(GraspInputError, match="problem must be 6"):
         optimize_forces_robust(grasp, w, comp, problem=5)
+    with pytest.raises(GraspInputError, match="u_g must be a finite"):  # (reported PrimalInfeasible before)
+        optimize_forces_robust(grasp, w, comp, u_g=np.full(8, np.nan))
+    seven = GraspModel(grasp.G[:, :21], grasp.H[:, :21], grasp.mu[:7], grasp.tau_min, grasp.tau_max)
+    with pytest.raises(GraspInputError, match="compliance has 9 contacts, grasp 7"):  # (numpy's concatenate error)
+        optimize_forces_robust(seven, w, comp)
+    with pytest.raises(GraspInputError, match="mu_safety must be finite and >= 1"):
+        RobustProblem6(9, 8, num_passive_internal=13, mu_safety=0.5)
     rp = RobustProblem6(9, 8, num_passive_internal=13)
     with pytest.raises(GraspInputError, match="call update"):
         rp.solve()

@@ -188,6 +188,12 @@ def test_bad_arguments_name_themselves(hand):
         SolveSkipper(fp, carry="y")
     with pytest.raises(GraspInputError, match="V_nominal"):
         SolveSkipper(fp, V_nominal=np.zeros((3, 3)))
+    with pytest.raises(GraspInputError, match="max_skip_steps"):  # (int(inf) raised OverflowError)
+        SolveSkipper(fp, max_skip_steps=float("inf"))
+    with pytest.raises(GraspInputError, match="feasibility_tol_N must be finite"):  # (it switched the check off)
+        SolveSkipper(fp, feasibility_tol_N=float("inf"))
+    with pytest.raises(GraspInputError, match="V_nominal must be a finite"):  # (squeezing was silently off)
+        SolveSkipper(fp, V_nominal=np.full((3 * fp.n, fp.d), np.nan))
 
 
 def test_invalidate_forces_a_solve(hand):
