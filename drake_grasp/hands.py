@@ -193,9 +193,10 @@ def _mujoco_filters(plant, scene_graph, mj: MjcfModel, instance) -> int:
             bb, ctb, cab = mj.geoms[nb]
             if frozenset((na, nb)) in pairs:
                 continue
+            wa, wb = mj.weld.get(ba, ba), mj.weld.get(bb, bb)  # weld groups: MuJoCo's filter works on them
             collide = (
-                ba != bb
-                and not ((mj.parent.get(ba) == bb and bb != "world") or (mj.parent.get(bb) == ba and ba != "world"))
+                wa != wb
+                and not ((mj.parent.get(ba) == wb and wb != "world") or (mj.parent.get(bb) == wa and wa != "world"))
                 and frozenset((ba, bb)) not in excludes
                 and bool((cta & cab) or (ctb & caa))
             )

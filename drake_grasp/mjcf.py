@@ -91,7 +91,9 @@ class MjcfModel:
             for collision (contype or conaffinity nonzero).
         pairs: explicit ``<contact><pair>`` geom-name pairs (always collide).
         excludes: ``<contact><exclude>`` body-name pairs (never collide).
-        parent: ``{body name: parent body name}`` (MuJoCo filters parent–child pairs).
+        parent: ``{body name: the parent of its weld group}``; weld: ``{body name: its weld group}`` (a
+            body joined to its parent with no joint is in the parent's group). MuJoCo filters pairs
+            within a group and between a group and its parent group (the world excepted).
         actuators: the motors, in file order.
         couplings: couplings found in the file.
         joints: names of the remaining joints (hinge/slide), in file order.
@@ -105,6 +107,7 @@ class MjcfModel:
     pairs: tuple
     excludes: tuple
     parent: dict
+    weld: dict
     actuators: tuple
     couplings: tuple
     joints: tuple
@@ -363,7 +366,7 @@ def prepare_mjcf(
         geoms=sem["geoms"],
         pairs=sem["pairs"],
         excludes=sem["excludes"],
-        parent=sem["parent"],
+        parent=sem["parent"], weld=sem["weld"],
         actuators=tuple(sem["actuators"]),
         couplings=tuple(sem["couplings"]),
         joints=sem["joints"],

@@ -72,7 +72,14 @@ def read_semantics(mujoco, m, torque_limits, source, changes) -> dict:
     for e in range(m.nexclude):
         sig = int(m.exclude_signature[e])
         excludes.append((name(obj.mjOBJ_BODY, sig >> 16) or "world", name(obj.mjOBJ_BODY, sig & 0xFFFF) or "world"))
-    parent = {name(obj.mjOBJ_BODY, b): name(obj.mjOBJ_BODY, m.body_parentid[b]) or "world" for b in range(1, m.nbody)}
+    # MuJoCo filters by weld groups (bodies joined with no joint count as one): a pair within one group, or
+    # between a group and its parent's group (not the world's), never collides. ``parent`` maps each body to
+    # its weld group's parent group, both named by the group's root body.
+    def weld(b):
+        return name(obj.mjOBJ_BODY, int(m.body_weldid[b])) or "world"
+
+    parent = {name(obj.mjOBJ_BODY, b): weld(int(m.body_parentid[int(m.body_weldid[b])])) for b in range(1, m.nbody)}
+    welds = {name(obj.mjOBJ_BODY, b): weld(b) for b in range(1, m.nbody)}
     hinge_slide = (int(mujoco.mjtJoint.mjJNT_HINGE), int(mujoco.mjtJoint.mjJNT_SLIDE))
     joints = tuple(name(obj.mjOBJ_JOINT, j) for j in range(m.njnt) if int(m.jnt_type[j]) in hinge_slide)
 
@@ -129,7 +136,7 @@ def read_semantics(mujoco, m, torque_limits, source, changes) -> dict:
     changes.append("torque limits from " + ", ".join(
         f"{s} ({sum(a.limit_source == s for a in actuators)})" for s in srcs))
     couplings = _couplings(mujoco, m, name, obj, changes)
-    return dict(geoms=geoms, pairs=pairs, excludes=tuple(excludes), parent=parent, actuators=actuators,
+    return dict(geoms=geoms, pairs=pairs, excludes=tuple(excludes), parent=parent, weld=welds, actuators=actuators,
                 couplings=couplings, joints=joints)
 
 

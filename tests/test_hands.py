@@ -469,3 +469,17 @@ def test_cli_analyzes_a_user_hand_file_with_palm_body(tmp_path, cache, monkeypat
     assert data["verdicts"]["coupled"]["G_rank"] == 6
     assert main(["analyze", "shadow_hand", "--palm-body", "robot0:palm"]) == 1  # the built-in knows its palm
     assert "--palm-body is for your own hand file" in capsys.readouterr().err
+
+
+def test_a_body_welded_to_a_link_is_filtered_as_mujoco_does(tmp_path, cache):
+    """A joint-less tip body under FF3 belongs to FF3's weld group: MuJoCo filters it against FF2 (FF3's parent)."""
+    tip = ('<geom name="FF_g3" type="capsule" size="0.008" fromto="0 0 0 0 0 0.025" contype="1" conaffinity="0"/>',
+           '<geom name="FF_g3" type="capsule" size="0.008" fromto="0 0 0 0 0 0.025" contype="1" conaffinity="0"/>'
+           '<body name="FFtip" pos="0 0 0.025"><geom name="FF_tip" type="sphere" size="0.008" contype="1" '
+           'conaffinity="1"/></body>')
+    scene = _user_hand(tmp_path, cache, tip, ('conaffinity="0"/>\n      <body name="FF2"',
+                                              'conaffinity="1"/>\n      <body name="FF2"'))
+    insp = scene.scene_graph.model_inspector()
+    ids = {insp.GetName(g).split("::")[-1]: g for g in insp.GetAllGeometryIds()}
+    assert insp.CollisionFiltered(ids["FF_g2"], ids["FF_tip"])  # FF_tip (group FF3) against FF3's parent FF2
+    assert not insp.CollisionFiltered(ids["FF_g1"], ids["FF_tip"])  # two groups away: MuJoCo lets them collide
