@@ -270,11 +270,12 @@ def make_hand_scene(
         object_in_palm: the object centre in the palm frame P [m]: (3,) ``p_PO``, or (2,)
             offsets ``(dx, z_P)`` of the Shadow-style palm (face at y_P = -0.0111, centre
             x_P = 0.011; fingers along +z_P, palm normal -y_P), ``y_P`` then putting the
-            object against the face. Default per object, (0, 0.07) for the sphere. The hand
-            is posed so that this palm faces up, whatever its file says: a hand whose palm
-            frame is not Shadow-like (another normal, another face offset) needs ``(3,)`` here,
-            or the object lands beside the palm (a user's upright URDF hand held 1.2 kg that
-            way, 30 kg with the object in its palm).
+            object against the face. Default per object, (0, 0.07) for the sphere. (An MJCF
+            hand is re-posed so that this palm faces up; a URDF/SDF hand stays where its file
+            puts it, the object at ``p_PO`` in its palm frame.) A palm frame that is not
+            Shadow-like (another normal, another face offset) needs ``(3,)`` here, or the
+            object lands beside the palm (a user's upright URDF hand held 1.2 kg that way,
+            30 kg with the object in its palm).
         palm_body: palm body name (known for the built-in hands).
         fix_wrist: weld ``wrist_joints`` (MJCF: removed on import; URDF/SDF: not supported).
         wrist_joints: the base joints behind the palm (known for the built-in hands).
