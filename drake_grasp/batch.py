@@ -49,6 +49,7 @@ import os
 import pickle
 import time
 from collections.abc import Sequence
+from pathlib import Path
 
 import numpy as np
 
@@ -394,6 +395,8 @@ def evaluate_grasps(grasps_or_configurations, *, metrics=("closure", "problem6",
     if torque_scale is not None:
         torque_scale = check_positive("torque_scale", torque_scale)
     make_solver(solver)  # an unknown or unavailable solver is the call's error, not every row's
+    if out is not None:  # one path for the check and the writer ("~" expanded once)
+        out = Path(os.fspath(out)).expanduser()
     check_output(out)
     if callable(source) and not isinstance(source, (GraspModel, Sequence)) and (workers > 1 or backend == "dask"):
         try:

@@ -34,8 +34,9 @@ at initialization). The Python objects the update uses (programs, plant contexts
 cache) are scratch or memos: each step sets every coefficient and plant value it reads, so two
 Contexts of one controller never see each other's memory.
 
-A failed or infeasible step (or an absurd input) keeps the last good command, clipped to the
-effort limits, and says so in the diagnostics; the output is never NaN nor beyond the limits.
+A failed or infeasible step (or an absurd input) keeps the last good command (before any, the
+gravity compensation alone when the state allows it), clipped to the effort limits, and says so in
+the diagnostics; the output is never NaN nor beyond the limits.
 """
 
 from __future__ import annotations
@@ -456,7 +457,7 @@ class WholeHandGraspController(LeafSystem):
         # Untracked, an object far beyond the tolerance (from its desired pose, or with it from the grasp) has no
         # contact the controller could know of.
         placed = math.dist(reg_memory[1:4] if self.regulator is not None else x_state[self._p_index],
-                           self._p_WO_nominal) if not tracked else 0.0
+                           self._p_WO_nominal) if not tracked and desired is None else 0.0  # (not a commanded pose)
         far = not tracked and max(e_p, placed) > 4 * self.lost_tolerance[0]
         if far and not reason:
             reason = f"object {placed * 1e3:.1f} mm from its place in the grasp (untracked: no contacts known)"

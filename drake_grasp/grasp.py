@@ -42,7 +42,10 @@ __all__ = [
 def _real(name: str, value) -> None:
     """Strings, booleans and complex numbers are not the real numbers the analysis takes (numpy would
     convert "1.0" and True, and drop an imaginary part with only a warning)."""
-    kind = np.asarray(value).dtype.kind if not isinstance(value, (str, bytes)) else "U"
+    try:
+        kind = np.asarray(value).dtype.kind if not isinstance(value, (str, bytes)) else "U"
+    except ValueError:  # ragged nested lists: numpy's "inhomogeneous shape"
+        raise GraspInputError(f"{name} must be a rectangular array of numbers; got {value!r}") from None
     if kind in "USbc" or (kind == "O" and any(isinstance(v, (str, bytes, bool, complex))
                                                for v in np.asarray(value, dtype=object).ravel())):
         raise GraspInputError(f"{name} must hold real numbers; got {value!r}")
@@ -171,6 +174,8 @@ def cone_residual(x, mu) -> np.ndarray:
     """
     x = _shaped("x", x, (-1, 3), "a (3n,) stack of contact forces [N]")
     mu = _shaped("mu", mu, (-1,), f"a scalar or ({x.shape[0]},)") if np.ndim(mu) else _shaped("mu", mu, (), "a number")
+    if mu.ndim and mu.size == 1:  # a (1,) mu broadcasts, as it always did
+        mu = mu.reshape(())
     if mu.ndim and mu.shape != (x.shape[0],):
         raise GraspInputError(f"mu must be a scalar or ({x.shape[0]},) (one per contact); got shape {mu.shape}")
     return mu * x[:, 2] - np.hypot(x[:, 0], x[:, 1])

@@ -33,7 +33,7 @@ from pydrake.systems.framework import LeafSystem
 
 from drake_grasp.controller import WholeHandGraspController
 from drake_grasp.errors import GraspInputError
-from drake_grasp.grasp import weight_wrench
+from drake_grasp.grasp import weight_wrench_map
 from drake_grasp.log import GraspLogger, SimulationLog
 from drake_grasp.scene import make_grasp_scene
 
@@ -155,6 +155,7 @@ class ObjectWrenchSource(LeafSystem):
         context = plant.CreateDefaultContext()
         self._f_W = object_body.get_mass(context) * plant.gravity_field().gravity_vector()
         self._p_BoBcm_B = np.array(object_body.CalcCenterOfMassInBodyFrame(context))
+        self._weight_A, self._weight_c = weight_wrench_map(self._p_BoBcm_B, self._f_W)  # per step: one product
         self._poses = self.DeclareAbstractInputPort("body_poses", plant.get_body_poses_output_port().Allocate())
         self.DeclareAbstractOutputPort(
             "spatial_forces", lambda: AbstractValue.Make([ExternallyAppliedSpatialForce()]), self._calc_forces
@@ -177,7 +178,7 @@ class ObjectWrenchSource(LeafSystem):
 
     def _calc_wrench(self, context, output):
         X_WO = self._poses.Eval(context)[int(self._index)]
-        w = weight_wrench(X_WO.rotation().matrix(), self._p_BoBcm_B, self._f_W)
+        w = self._weight_A @ X_WO.rotation().matrix().ravel() + self._weight_c  # = weight_wrench(R_WO, p, f_W)
         if self._known:
             w = w + self._disturbance_at(context.get_time())
         output.SetFromVector(w)

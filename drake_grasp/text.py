@@ -87,6 +87,9 @@ def format_verdict(verdict) -> list[str]:
             f"{v.get('final_contacts', '?')} at the end")
     why = (f"max drift {_fmt(v['max_drift_m'], '.2g')} m {'<' if v['held'] else 'vs'} "
            f"{_fmt(1e3 * v['drift_limit_m'], 'g')} mm; {kept}")
+    drift = v["max_drift_m"]
+    if not v["held"] and isinstance(drift, (int, float)) and drift < v["drift_limit_m"]:  # the controller's own report
+        why += "; the controller reported grasp_lost at the end"
     lines = [f"  {'verdict':<38} {v['verdict'].upper()} ({why})"]
     if v["lost_contacts"]:
         lines.append(f"  {'contacts that stopped pushing':<38} {', '.join(v['lost_contacts'])}")

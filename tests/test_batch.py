@@ -260,7 +260,7 @@ def test_problem6_at_a_tiny_mu_agrees_with_optimize_forces(tmp_path):
         assert table["problem6_cost"][i] == pytest.approx(ref.cost, rel=1e-4)
 
 
-def test_arguments_and_outputs_checked_before_any_work(tmp_path):
+def test_arguments_and_outputs_checked_before_any_work(tmp_path, monkeypatch):
     grasp, w = paper_example()
     items = [(grasp, w)] * 3
     for out, match in ((tmp_path / "missing" / "t.npz", "does not exist"), (tmp_path / "t.csv", "must end in"),
@@ -276,6 +276,12 @@ def test_arguments_and_outputs_checked_before_any_work(tmp_path):
             evaluate_grasps(items, progress=False, **kwargs)
     with pytest.raises(GraspInputError, match="must pickle"):
         evaluate_grasps(lambda i: (grasp, w), num=2, workers=2, progress=False)
+    # "~" is expanded for the check and the writer alike (the writer got the raw path, after all the work).
+    home = tmp_path / "home"
+    home.mkdir()
+    monkeypatch.setenv("HOME", str(home))
+    evaluate_grasps(items, metrics="closure", out="~/t.npz", progress=False)
+    assert (home / "t.npz").is_file()
     # One metric given as a string; an upper-case suffix is the same format.
     s = evaluate_grasps(items, metrics="closure", out=tmp_path / "T.NPZ", progress=False)
     assert s["format"] == "npz" and read_table(tmp_path / "T.NPZ")["closure_closed"].all()

@@ -473,6 +473,18 @@ def test_object_starting_away_from_the_grasp_untracked_is_lost(scene, held, x_no
     assert not diag.grasp_lost
 
 
+def test_a_commanded_pose_far_from_the_grasp_is_not_lost(held, x_nominal):
+    """The placement check is for an object that starts elsewhere, not for a pose the user commands: an object
+    walked 30 mm up with its commanded pose stays held (it went grasp_lost at 21 mm and let go)."""
+    ctx = held.CreateDefaultContext()
+    x = x_nominal.copy()
+    for k in range(1, 11):
+        x[14] = x_nominal[14] + 3e-3 * k
+        held.get_object_pose_input_port().FixValue(ctx, np.concatenate([x[12:15], x[8:12]]))
+        _, diag, ctx = _step(held, x, context=ctx)
+    assert not diag.grasp_lost and diag.position_error < 1e-9
+
+
 @pytest.mark.parametrize("offset", [0.2, 1.0])
 def test_teleported_object_tracked_every_contact_lost(tracked, offset):
     s, c, _ = tracked

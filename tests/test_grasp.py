@@ -99,6 +99,7 @@ def test_grasp_block_is_rigid_body_wrench():
     (lambda: contact_grasp_block([1.0, 2.0], np.eye(3)), r"p_BoC_W must be a \(3,\) point"),
     (lambda: weight_wrench(np.eye(3), [0.0, 0.0], [0.0, 0.0, -1.0]), r"p_BoBcm_B must be a \(3,\) point"),
     (lambda: skew("abc"), r"v must hold real numbers"),
+    (lambda: GraspModel([[1.0, 2.0], [3.0]], np.zeros((1, 3)), 1.0), r"G must be a rectangular array"),
 ])
 def test_helpers_name_their_bad_argument(call, match):
     with pytest.raises(GraspInputError, match=match):
@@ -110,6 +111,7 @@ def test_friction_cone_ratio():
     np.testing.assert_allclose(friction_cone_ratio(x), [0.5, 0.0, np.inf])
     # A solver's noise at an unloaded contact (1e-12 N tangential, -4e-11 N normal) is no force under a floor,
     # while a real pull (1 N) stays outside every cone.
+    np.testing.assert_allclose(cone_residual(x, [0.5]), cone_residual(x, 0.5))  # a (1,) mu broadcasts
     noisy = np.array([0.3, 0.4, 1.0, 1e-12, 0.0, -4e-11, 1.0, 0.0, -1.0])
     assert friction_cone_ratio(noisy)[1] == np.inf
     np.testing.assert_allclose(friction_cone_ratio(noisy, floor=1e-7), [0.5, 0.0, np.inf])
