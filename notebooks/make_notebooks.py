@@ -263,7 +263,9 @@ print("||parts|| of Problem 5's force [N]:", {k: round(float(np.linalg.norm(v)),
 Problem 2 asks whether the hand can *actively* hold the object against a wrench within its torque limits; its
 margin is the largest `t` with every contact force at least `t` inside its friction cone. Push sideways with a
 growing force: the cell doubles the push until the margin is negative, then bisects for the push where it reaches
-zero, and reports the friction thresholds of the unpushed grasp.""",
+zero, and reports the friction thresholds of the unpushed grasp. (Near a threshold Clarabel may stop with a
+numerical error, which Drake logs as an INFO line; the analysis then solves the same problem with SCS, and the
+answer stands.)""",
     """from drake_grasp import active_feasibility, mu_threshold
 
 direction = np.array([0.0, 1.0, 0.0])  # push along +y [N], at the object origin
@@ -499,7 +501,9 @@ SOLVERS = [
 
 Problems 4, 5 and 6 on the paper's example under Clarabel, SCS and CSDP, with the friction cones written as Lorentz
 cones or as the paper's 2×2 LMIs (eq. (3)). Drake hands 2×2 LMIs to Clarabel and SCS as size-3 second-order cones,
-so only CSDP solves a real SDP. The objective deviation is measured against Clarabel with Lorentz cones.""",
+so only CSDP solves a real SDP. The objective deviation is measured against Clarabel with Lorentz cones. (Drake
+warns that CSDP cannot take free variables and rewrites them as differences of two non-negative ones, which can
+cost accuracy: the deviations below say how much.)""",
     SETUP,
     """from drake_grasp import available_solvers
 from drake_grasp import report as rp
