@@ -14,7 +14,7 @@ from pathlib import Path
 
 import numpy as np
 
-from drake_grasp.errors import GraspInputError
+from drake_grasp.errors import GraspInputError, check_output_path
 
 __all__ = ["TableWriter", "check_output", "read_table", "table_format"]
 
@@ -66,10 +66,7 @@ def check_output(out) -> None:
     suffix = path.suffix.lower()
     if suffix not in (".parquet", ".npz"):
         raise GraspInputError(f"out must end in .parquet or .npz; got {os.fspath(out)!r}")
-    if path.is_dir():
-        raise GraspInputError(f"out {os.fspath(out)!r} is a directory")
-    if not path.parent.is_dir():
-        raise GraspInputError(f"out {os.fspath(out)!r}: the folder {os.fspath(path.parent)!r} does not exist")
+    check_output_path(path, "out")
     if suffix == ".parquet" and importlib.util.find_spec("pyarrow") is None:
         raise GraspInputError('out: .parquet needs pyarrow (pip install "drake_grasp[scale]"); or write .npz')
 

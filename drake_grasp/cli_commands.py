@@ -20,7 +20,7 @@ import sys
 import time
 from pathlib import Path
 
-from drake_grasp.errors import ModelError
+from drake_grasp.errors import ModelError, check_output_path
 
 __all__ = ["EXIT_LOST", "HAND_OBJECTS", "PROG", "SimulationProgress", "check_output_dir", "check_output_file",
            "cmd_analyze", "cmd_evaluate", "cmd_simulate", "progress"]
@@ -120,13 +120,7 @@ def check_output_file(path: Path | None, option: str, suffixes=None) -> None:
     path = Path(path)
     if suffixes and path.suffix.lower() not in suffixes:
         raise ValueError(f"{option} {path}: expected a file ending in {' or '.join(suffixes)}")
-    if path.is_dir():
-        raise ValueError(f"{option} {path} is a directory; give a file name")
-    parent = path.parent if str(path.parent) else Path(".")
-    if not parent.is_dir():
-        raise FileNotFoundError(f"{option} {path}: the folder {parent} does not exist")
-    if not os.access(parent, os.W_OK) or (path.exists() and not os.access(path, os.W_OK)):
-        raise PermissionError(f"{option} {path}: not writable")
+    check_output_path(path, option)
 
 
 def check_output_dir(path: Path, option: str) -> None:

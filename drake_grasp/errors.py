@@ -5,6 +5,9 @@ Every error a user can trigger with bad input is a subclass of ``ValueError``
 where it applies, the shapes involved.
 """
 
+import os
+from pathlib import Path
+
 
 class GraspInputError(ValueError):
     """An argument given to the analysis core is malformed (shape, NaN/inf, range)."""
@@ -16,3 +19,18 @@ class ModelError(ValueError):
 
 class SolverUnavailableError(RuntimeError):
     """The requested MathematicalProgram solver is not available in this pydrake build."""
+
+
+def check_output_path(path, what: str) -> Path:
+    """``path`` (``~`` expanded) if a file can be written there, else a GraspInputError starting with
+    ``what`` (the argument's name): a directory, a folder that does not exist, or not writable. The
+    suffix is the caller's to check (each output has its own)."""
+    path = Path(os.fspath(path)).expanduser()
+    if path.is_dir():
+        raise GraspInputError(f"{what} {os.fspath(path)!r} is a directory; give a file name")
+    parent = path.parent if str(path.parent) else Path(".")
+    if not parent.is_dir():
+        raise GraspInputError(f"{what} {os.fspath(path)!r}: the folder {os.fspath(parent)!r} does not exist")
+    if not os.access(parent, os.W_OK) or (path.exists() and not os.access(path, os.W_OK)):
+        raise GraspInputError(f"{what} {os.fspath(path)!r}: not writable")
+    return path

@@ -48,7 +48,7 @@ from pathlib import Path
 
 import numpy as np
 
-from drake_grasp.errors import GraspInputError
+from drake_grasp.errors import GraspInputError, check_output_path
 from drake_grasp.grasp import GraspModel
 from drake_grasp.subspaces import Subspaces
 
@@ -178,11 +178,7 @@ def _scipy_io():
 
 def _write(path, arrays: dict) -> str:
     fmt = _format(path)
-    path = Path(os.fspath(path))
-    if path.is_dir():
-        raise GraspInputError(f"path {os.fspath(path)!r} is a directory")
-    if not path.parent.is_dir():
-        raise GraspInputError(f"path {os.fspath(path)!r}: the folder {os.fspath(path.parent)!r} does not exist")
+    path = check_output_path(path, "path")
     if fmt == "npz":
         with open(path, "wb") as fh:  # np.savez would append .npz to a name without it
             np.savez(fh, **arrays)
