@@ -13,11 +13,12 @@ problem is reported, never raised.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 from pydrake.solvers import MathematicalProgram
 
+from drake_grasp._records import array_equality
 from drake_grasp.errors import GraspInputError
 from drake_grasp.grasp import GraspModel, cone_residual, friction_cone_ratio
 from drake_grasp.programs import ForceProgram, add_friction_cone, check_cone, check_positive
@@ -76,6 +77,7 @@ def _solve_with_fallback(prog, solver: str, fallbacks=("scs", "csdp"), options=N
     return name, result, info, tried
 
 
+@array_equality
 @dataclass(frozen=True)
 class ClosureReport:
     """Result of :func:`force_closure` / :func:`active_force_closure`.
@@ -146,6 +148,7 @@ def active_force_closure(grasp: GraspModel, *, solver: str = "clarabel", cone: s
     return _closure(grasp, True, solver, cone, tol, subspaces)
 
 
+@array_equality
 @dataclass(frozen=True)
 class FeasibilityReport:
     """Result of :func:`active_feasibility` (Problem 2).
@@ -267,6 +270,7 @@ def mu_threshold(grasp: GraspModel, test: str = "active_closure", w_ext=None, *,
     return hi
 
 
+@array_equality
 @dataclass(frozen=True)
 class ForceSolution:
     """A grasp-force optimization result.
@@ -295,8 +299,8 @@ class ForceSolution:
     cone: str
     problem: int
     iterations: int | None
-    solve_time: float
-    solver_time: float | None
+    solve_time: float = field(compare=False)  # wall clock: not part of ==
+    solver_time: float | None = field(compare=False)
     residual: float
     cone_margin: float
 

@@ -28,12 +28,13 @@ from __future__ import annotations
 
 import os
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 from pydrake.multibody.tree import JacobianWrtVariable
 from pydrake.solvers import ClarabelSolver, MathematicalProgram
 
+from drake_grasp._records import array_equality
 from drake_grasp.couplings import actuation_map, satisfy_couplings
 from drake_grasp.errors import ModelError
 from drake_grasp.hand_contacts import find_hand_contacts
@@ -43,6 +44,7 @@ from drake_grasp.proximity import hand_object_distances
 __all__ = ["ClosedGrasp", "close_hand"]
 
 
+@array_equality
 @dataclass(frozen=True)
 class ClosedGrasp:
     """The result of :func:`close_hand`.
@@ -71,7 +73,7 @@ class ClosedGrasp:
     fingers_touching: tuple
     palm_touching: bool
     iterations: int
-    time_s: float
+    time_s: float = field(compare=False)  # wall clock: not part of ==
     converged: bool
     cut_short: str
     object: str = ""

@@ -68,6 +68,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from drake_grasp._records import array_equality
 from drake_grasp.errors import GraspInputError, ModelError
 from drake_grasp.grasp import GraspModel, nonnegative_vector
 from drake_grasp.sap_contact import (
@@ -99,6 +100,7 @@ def _joint_stiffness(value, nv: int) -> np.ndarray:
     return K
 
 
+@array_equality
 @dataclass(frozen=True)
 class GraspCompliance:
     """Contact and joint compliance of a grasp, with the Jacobians the model needs.

@@ -20,15 +20,17 @@ paper's example this gives exactly the frames of :func:`drake_grasp.example.pape
 
 from __future__ import annotations
 
+import copy
 import warnings
 from collections.abc import Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, fields, replace
 from typing import Any
 
 import numpy as np
 from pydrake.multibody.plant import MultibodyPlant
 from pydrake.multibody.tree import BodyIndex
 
+from drake_grasp._records import array_equality
 from drake_grasp.errors import ModelError
 from drake_grasp.grasp import GraspModel, contact_frame_from_normal
 from drake_grasp.proximity import hand_object_distances
@@ -38,6 +40,7 @@ __all__ = ["Contact", "DeclaredContact", "contacts_from_query", "find_contacts",
 
 
 
+@array_equality
 @dataclass(frozen=True)
 class DeclaredContact:
     """A contact a user knows: a point and normal fixed on a hand body.
@@ -55,6 +58,7 @@ class DeclaredContact:
     name: str | None = None
 
 
+@array_equality
 @dataclass(frozen=True)
 class Contact:
     """One hand–object contact at the configuration it was found or declared in.
@@ -91,6 +95,20 @@ class Contact:
     mu: float | None = None
     hand_geometry: Any = field(default=None, compare=False)
     object_geometry: Any = field(default=None, compare=False)
+
+    def __reduce__(self):
+        """Pickles without the GeometryIds, which pydrake cannot pickle (they name geometry of one
+        SceneGraph in one process): an unpickled Contact has ``hand_geometry = object_geometry =
+        None``, as a declared one. Copies (``copy.copy``, ``copy.deepcopy``) keep them."""
+        values = [getattr(self, f.name) for f in fields(self)]
+        return Contact, tuple(values[:-2]) + (None, None)
+
+    def __copy__(self):
+        return replace(self)
+
+    def __deepcopy__(self, memo):
+        return replace(self, **{f.name: copy.deepcopy(getattr(self, f.name), memo) for f in fields(self)
+                                if f.name not in ("hand_geometry", "object_geometry")})
 
 
 def _frame_hint(n_W: np.ndarray) -> np.ndarray:

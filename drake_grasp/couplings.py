@@ -22,6 +22,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from drake_grasp._records import array_equality
 from drake_grasp.analysis import active_feasibility, active_force_closure, mu_threshold
 from drake_grasp.contacts import grasp_from_plant
 from drake_grasp.errors import ModelError
@@ -39,6 +40,7 @@ __all__ = ["ActuationMap", "CoupledGrasp", "actuation_map", "compare_verdicts", 
 _ZERO_TORQUE = 1e-9  # [N·m] the "zero" torque limit of an unactuated, uncoupled joint
 
 
+@array_equality
 @dataclass(frozen=True)
 class ActuationMap:
     """From per-joint generalized forces to actuator torques, couplings included.
@@ -128,6 +130,7 @@ def actuation_map(plant, couplings: Sequence = (), *, hand_instances=None) -> Ac
                         couplings=couplings)
 
 
+@array_equality
 @dataclass(frozen=True)
 class CoupledGrasp:
     """A grasp whose H accounts for couplings.

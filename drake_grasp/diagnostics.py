@@ -42,6 +42,7 @@ from types import MappingProxyType
 import numpy as np
 
 from drake_grasp._bases import FixedDimensionBases
+from drake_grasp._records import array_equality
 
 __all__ = ["STATUSES", "GraspDiagnostics", "LazyParts", "status_of"]
 
@@ -58,6 +59,7 @@ STATUSES = (STATUS_OK, STATUS_FALLBACK, STATUS_CLIPPED, STATUS_HOLD, STATUS_SOLV
             STATUS_GRASP_LOST, STATUS_INVALID, STATUS_INIT)
 
 
+@array_equality
 @dataclass(frozen=True)
 class GraspDiagnostics:
     """What one control step did (the ``diagnostics`` output port's value).
@@ -127,10 +129,10 @@ class GraspDiagnostics:
     tau_gravity: np.ndarray = field(default_factory=lambda: np.zeros(0))
     w_ext: np.ndarray = field(default_factory=lambda: np.zeros(6))
     solver_status: str = ""
-    kinematics_time: float = 0.0
-    subspace_time: float = 0.0
-    solve_time: float = 0.0
-    step_time: float = 0.0
+    kinematics_time: float = field(default=0.0, compare=False)  # wall clock: not part of ==
+    subspace_time: float = field(default=0.0, compare=False)  # wall clock: not part of ==
+    solve_time: float = field(default=0.0, compare=False)  # wall clock: not part of ==
+    step_time: float = field(default=0.0, compare=False)  # wall clock: not part of ==
     step: int = 0
     consecutive_failures: int = 0
     primary_skips_left: int = 0
@@ -144,7 +146,7 @@ class GraspDiagnostics:
     grasp_lost: bool = False
     grasp_lost_reason: str = ""
     rebuilds: int = 0
-    tracking_time: float = 0.0
+    tracking_time: float = field(default=0.0, compare=False)  # wall clock: not part of ==
     restore_scale: float = 1.0
     restore_mode: str = ""
     solve_skipped: bool = False

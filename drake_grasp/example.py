@@ -27,6 +27,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from drake_grasp._records import array_equality
 from drake_grasp.errors import GraspInputError
 from drake_grasp.grasp import GraspModel, contact_grasp_block, weight_wrench
 
@@ -35,6 +36,7 @@ __all__ = ["PaperHandGeometry", "paper_example", "paper_geometry", "gravity_wren
 STANDARD_GRAVITY = 9.81  # [m/s²], the value MultibodyPlant uses by default
 
 
+@array_equality
 @dataclass(frozen=True)
 class PaperHandGeometry:
     """World-frame geometry of the paper's example (object origin at W's origin).

@@ -337,6 +337,10 @@ class GraspModel:
 
     __hash__ = None
 
+    def __reduce__(self):
+        """Pickles by its constructor's arguments, so an unpickled copy is checked and read-only too."""
+        return GraspModel, (self.G, self.H, self.mu, self.tau_min, self.tau_max, self.contact_names, self.contacts)
+
     @property
     def num_contacts(self) -> int:
         """n, the number of contacts."""

@@ -20,6 +20,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from drake_grasp._records import array_equality
 from drake_grasp.closing import ClosedGrasp, close_hand
 from drake_grasp.couplings import CoupledGrasp, compare_verdicts, coupled_grasp
 from drake_grasp.errors import ModelError
@@ -70,6 +71,7 @@ def contact_summary(report: ContactReport) -> dict:
                         "max_penetration_m": report.max_penetration})
 
 
+@array_equality
 @dataclass(frozen=True)
 class HandAnalysis:
     """What :func:`analyze_hand` computed.

@@ -15,6 +15,7 @@ from dataclasses import dataclass
 import numpy as np
 from pydrake.multibody.tree import BodyIndex
 
+from drake_grasp._records import array_equality
 from drake_grasp.contacts import Contact
 from drake_grasp.errors import ModelError
 from drake_grasp.grasp import contact_frame_from_normal
@@ -24,6 +25,7 @@ from drake_grasp.scene import plant_context_of
 __all__ = ["ContactReport", "find_hand_contacts"]
 
 
+@array_equality
 @dataclass(frozen=True)
 class ContactReport:
     """Hand–object contacts found by per-pair queries.

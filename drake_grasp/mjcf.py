@@ -37,6 +37,7 @@ from pathlib import Path
 
 import numpy as np
 
+from drake_grasp._records import array_equality
 from drake_grasp.errors import ModelError
 from drake_grasp.mjcf_semantics import COUPLING_BAND_RAD, Coupling, MjcfActuator, read_semantics
 
@@ -79,6 +80,7 @@ def cache_dir(path: str | os.PathLike | None = None) -> Path:
     return out
 
 
+@array_equality
 @dataclass(frozen=True)
 class MjcfModel:
     """A Drake-ready MJCF file and the semantics Drake's parser drops.

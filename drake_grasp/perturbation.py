@@ -17,6 +17,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from drake_grasp._records import array_equality
 from drake_grasp.batch import evaluate_grasps, read_table, table_format
 from drake_grasp.errors import GraspInputError
 from drake_grasp.grasp import GraspModel, skew
@@ -48,6 +49,7 @@ def _rotations(rotvecs: np.ndarray) -> np.ndarray:
     return R
 
 
+@array_equality
 @dataclass(frozen=True)
 class PerturbationStudy:
     """A picklable generator of perturbed grasps: ``study(i) -> (GraspModel, w_ext)``; ``len(study) = num``.

@@ -19,6 +19,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from drake_grasp._records import array_equality
 from drake_grasp.compliance import GraspCompliance
 from drake_grasp.errors import GraspInputError
 from drake_grasp.grasp import GraspModel, friction_cone_ratio, nonnegative_vector
@@ -29,6 +30,7 @@ __all__ = ["ComplianceHistory", "CompliancePrediction", "predict_contact_forces"
 
 
 
+@array_equality
 @dataclass(frozen=True)
 class CompliancePrediction:
     """What :func:`predict_contact_forces` predicts (n contacts, nv hand velocities).
@@ -320,6 +322,7 @@ def prediction_map(grasp: GraspModel, compliance: GraspCompliance, *, preload=No
 # SAP's creep: the quasistatic model with dampers, integrated in time
 
 
+@array_equality
 @dataclass(frozen=True)
 class ComplianceHistory:
     """What :func:`predict_contact_history` predicts at each time (N times).

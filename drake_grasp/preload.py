@@ -29,6 +29,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from drake_grasp._records import array_equality
 from drake_grasp.compliance import GraspCompliance
 from drake_grasp.errors import GraspInputError
 from drake_grasp.grasp import GraspModel
@@ -38,6 +39,7 @@ from drake_grasp.subspaces import decompose
 __all__ = ["PreloadDesign", "PreloadReport", "closing_actuation_for_preload", "closing_preload", "penetration_preload"]
 
 
+@array_equality
 @dataclass(frozen=True)
 class PreloadReport:
     """The state after a closing (and optional hold) phase.
@@ -56,6 +58,7 @@ class PreloadReport:
     released: np.ndarray
 
 
+@array_equality
 @dataclass(frozen=True)
 class PreloadDesign:
     """Closing actuation for a chosen preload.

@@ -23,9 +23,12 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from drake_grasp._records import array_equality
+
 __all__ = ["PairDistance", "hand_object_distances"]
 
 
+@array_equality
 @dataclass(frozen=True)
 class PairDistance:
     """Signed distance of one (hand geometry, object geometry) pair.

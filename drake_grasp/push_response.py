@@ -32,6 +32,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from drake_grasp._records import array_equality
 from drake_grasp.compliance import GraspCompliance
 from drake_grasp.errors import GraspInputError
 from drake_grasp.grasp import GraspModel
@@ -42,6 +43,7 @@ __all__ = ["PushResponse", "unknown_push_response"]
 MAX_WINDOW_STEPS = 100_000  # the model steps after the onset a call may take (step=1e-12 asked for 3e9)
 
 
+@array_equality
 @dataclass(frozen=True)
 class PushResponse:
     """What :func:`unknown_push_response` predicts (n contacts, K steps of the reaction window).

@@ -23,6 +23,7 @@ from dataclasses import asdict, dataclass, field
 
 import numpy as np
 
+from drake_grasp._records import array_equality
 from drake_grasp.errors import GraspInputError
 from drake_grasp.grasp import GraspModel
 
@@ -209,6 +210,7 @@ def _linf_search(W: np.ndarray, start_normals, num_starts: int, max_iterations: 
     return float(best)
 
 
+@array_equality
 @dataclass(frozen=True)
 class GraspQuality:
     """The standard grasp measures of :func:`grasp_quality`.

@@ -22,6 +22,7 @@ from dataclasses import asdict, dataclass
 import numpy as np
 from pydrake.solvers import MathematicalProgram
 
+from drake_grasp._records import array_equality
 from drake_grasp.errors import GraspInputError
 from drake_grasp.grasp import GraspModel
 from drake_grasp.plotting import finish_figure
@@ -56,6 +57,7 @@ __all__ = [
 # Active wrench resistance
 
 
+@array_equality
 @dataclass(frozen=True)
 class ResistanceResult:
     """The largest disturbance ``t d`` a grasp holds on top of ``w_ext`` (:func:`active_wrench_resistance`).
@@ -282,6 +284,7 @@ def active_wrench_resistance(grasp: GraspModel, w_ext, direction, *, passive: bo
 # Active ε: the resistance over a set of directions
 
 
+@array_equality
 @dataclass(frozen=True)
 class ActiveEpsilon:
     """The wrench resistance over a set of directions and its minimum (:func:`active_epsilon`).

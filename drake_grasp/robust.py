@@ -41,6 +41,7 @@ from dataclasses import dataclass
 import numpy as np
 from pydrake.solvers import MathematicalProgram
 
+from drake_grasp._records import array_equality
 from drake_grasp.compliance import GraspCompliance
 from drake_grasp.errors import GraspInputError
 from drake_grasp.grasp import GraspModel, friction_cone_ratio
@@ -51,6 +52,7 @@ from drake_grasp.subspaces import decompose
 __all__ = ["RobustProblem6", "RobustSolution", "RobustStep", "optimize_forces_robust"]
 
 
+@array_equality
 @dataclass(frozen=True)
 class RobustSolution:
     """The robust Problem 6's answer.

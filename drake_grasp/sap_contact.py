@@ -30,6 +30,7 @@ from typing import Any
 import numpy as np
 from pydrake.multibody.tree import BodyIndex, JacobianWrtVariable
 
+from drake_grasp._records import array_equality
 from drake_grasp.errors import ModelError
 
 __all__ = ["SAP_SIGMA", "HandJacobians", "SapParameters", "actuator_joint_stiffness", "contact_penetrations",
@@ -50,6 +51,7 @@ def series_stiffness(k1: float, k2: float) -> float:
     return k1 * k2 / (k1 + k2)
 
 
+@array_equality
 @dataclass(frozen=True)
 class HandJacobians:
     """The hand's velocity coordinates and the contacts' Jacobians at a configuration.
@@ -167,6 +169,7 @@ def geometry_parameters(inspector, contacts: Sequence):
     return k_geom, tau_d, info
 
 
+@array_equality
 @dataclass(frozen=True)
 class SapParameters:
     """SAP's effective contact parameters (None/zeros for a plant that is not discrete SAP).

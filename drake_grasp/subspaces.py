@@ -23,6 +23,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from drake_grasp._records import array_equality
 from drake_grasp.errors import GraspInputError
 from drake_grasp.grasp import GraspModel
 
@@ -75,6 +76,7 @@ def _complement_in(U: np.ndarray, V: np.ndarray, tol: float) -> np.ndarray:
     return u[:, :k]
 
 
+@array_equality
 @dataclass(frozen=True)
 class Subspaces:
     """Orthonormal bases of the four subspaces of R^{3n} (columns).

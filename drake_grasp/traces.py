@@ -26,6 +26,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from drake_grasp._records import array_equality
 from drake_grasp.analysis import ForceSolution, optimize_forces
 from drake_grasp.export import to_jsonable
 from drake_grasp.grasp import GraspModel, friction_cone_ratio
@@ -46,6 +47,7 @@ TRACE_METHOD = (
 )
 
 
+@array_equality
 @dataclass(frozen=True)
 class IterationTrace:
     """The iterates of one Clarabel solve of Problem 4, 5 or 6 (see the module docstring for how).

@@ -11,12 +11,14 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from drake_grasp._records import array_equality
 from drake_grasp.export import to_jsonable
 
 __all__ = ["SimulationVerdict", "simulation_extras", "simulation_verdict"]
 
 
 
+@array_equality
 @dataclass(frozen=True)
 class SimulationVerdict:
     """Whether a closed-loop run held the object, and its friction use after the contact-onset transient.

@@ -1,0 +1,49 @@
+"""Result records compare, copy and pickle as a user expects (arrays by value, plant grasps to workers)."""
+
+import copy
+import pickle
+
+import numpy as np
+import pytest
+
+import drake_grasp as dg
+from drake_grasp.example import paper_example
+from drake_grasp.scene import make_grasp_scene
+
+
+@pytest.fixture(scope="module")
+def plant_grasp():
+    scene = make_grasp_scene("paper_hand")
+    return scene.grasp(), scene.object_weight()
+
+
+def test_a_plant_grasp_pickles_without_its_geometry_ids(plant_grasp):
+    """Its Contacts carry pydrake GeometryIds, which do not pickle: batch workers got a raw TypeError."""
+    g, _ = plant_grasp
+    assert g.contacts[0].hand_geometry is not None
+    back = pickle.loads(pickle.dumps(g))
+    assert back == g and back.contacts[0].hand_geometry is None and back.contacts[0].object_geometry is None
+    assert back.contacts == g.contacts  # geometry ids are not compared
+    assert not back.G.flags.writeable  # checked and read-only, as any GraspModel
+    deep = copy.deepcopy(g)
+    assert deep == g and deep.contacts[0].hand_geometry == g.contacts[0].hand_geometry  # copies keep them
+    assert copy.copy(g.contacts[1]).hand_geometry == g.contacts[1].hand_geometry
+
+
+def test_batch_workers_take_plant_grasps(plant_grasp):
+    g, w = plant_grasp
+    summary = dg.evaluate_grasps([g] * 3, w_ext=w, workers=2, chunk_size=1, progress=False)
+    assert summary["num"] == 3 and summary["errors"] == 0
+
+
+def test_results_compare_by_value():
+    g, w = paper_example()
+    a, b = dg.optimize_forces(g, w), dg.optimize_forces(g, w)
+    assert a == b  # arrays by value, wall-clock times not compared
+    assert dg.decompose(g) == dg.decompose(g)
+    assert dg.force_closure(g) == dg.force_closure(g)
+    q = dg.grasp_quality(g, linf=False)
+    assert np.isnan(q.volume_linf) and q == dg.grasp_quality(g, linf=False)  # NaN where both are NaN
+    assert a != dg.optimize_forces(g, w, problem=4)
+    with pytest.raises(TypeError, match="unhashable"):
+        hash(a)
