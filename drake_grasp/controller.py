@@ -29,10 +29,12 @@ fallback steps left, rebuilds, guard-row holds of each program, then the regulat
 desired pose, integrators) as discrete state; the last step's
 :class:`~drake_grasp.diagnostics.GraspDiagnostics` and one
 :class:`~drake_grasp.controller_setup.LoopMemory` (the contact set, the grasp's contact set, the
-skipper's memory) as abstract state, written by one periodic unrestricted update (and the same
-at initialization). The Python objects the update uses (programs, plant contexts, the per-set
-cache) are scratch or memos: each step sets every coefficient and plant value it reads, so two
-Contexts of one controller never see each other's memory.
+skipper's memory) as abstract state, written by one periodic unrestricted update, the same as
+a forced one (``CalcForcedUnrestrictedUpdate``, for unit tests) and at initialization (the first
+command at t = 0; a Context that has run already keeps its state; the periodic event then runs
+at t = 0 too, so ``step`` counts 1 + one a period). The Python objects the update uses (programs,
+plant contexts, the per-set cache) are scratch or memos: each step sets every coefficient and
+plant value it reads, so two Contexts of one controller never see each other's memory.
 
 A failed or infeasible step (or an absurd input) keeps the last good command (before any, the
 gravity compensation alone when the state allows it), clipped to the effort limits, and says so in
@@ -58,7 +60,6 @@ from drake_grasp.diagnostics import STATUS_GRASP_LOST, STATUS_INVALID, GraspDiag
 from drake_grasp.errors import GraspInputError, ModelError
 from drake_grasp.force_step import DEFAULT_SOLVER_OPTIONS, ForceStep, ResidualTolerance, StepSettings
 from drake_grasp.regulation import REGULATOR_STATE_SIZE
-from drake_grasp.scene import resolve_body
 from drake_grasp.tracking import ContactSet, ContactTracker
 
 __all__ = ["AUTO_SQUEEZE_FRACTION", "DEFAULT_SOLVER_OPTIONS", "GraspDiagnostics", "WholeHandGraspController"]
@@ -83,7 +84,8 @@ class WholeHandGraspController(LeafSystem):
         input ``geometry_query`` (abstract, optional): the SceneGraph's QueryObject, for contact
             tracking. Unconnected: no tracking (the nominal contacts are assumed present).
         input ``object_pose`` (7, optional): the desired object pose ``[p_WO; quat_WO (w, x, y, z)]``
-            (a commanded pose, or one from vision). Unconnected: the pose of the first update.
+            (a commanded pose, or one from vision; held against creep and pushes, not reached from
+            a new place in the hand). Unconnected: the pose at the grasp's start.
         output ``actuation`` (nu): joint torques [N·m] for the plant's actuation input.
         output ``diagnostics`` (abstract): a :class:`~drake_grasp.diagnostics.GraspDiagnostics`.
 
@@ -115,21 +117,14 @@ class WholeHandGraspController(LeafSystem):
         weights: (W1, W2) of Problem 5.
         gravity_compensation: add ``u_g = -B^T tau_g``.
         torque_limits: (tau_min, tau_max) [N·m]; default ± the actuators' effort limits.
-        fallback_hold_steps: after the primary problem (6 under "auto") fails and the
-            fallback (5) solves, solve only the fallback for this many steps before trying
-            the primary again. Problem 5's optimum equals Problem 6's whenever 6 is feasible
-            (its passive-internal penalty is exact), so this saves solves on an infeasible
-            stretch (e.g. under a large push) and changes no torque; 0: try the primary
-            every step.
-        fast: the real-time path: ``fast=True`` programs (the solver's fast preset under
-            ``solver_options``) and Problem 6 as a
-            :class:`~drake_grasp.programs.ReducedForceProgram` (x = x0 + V_AI z) with V_AI and
-            x0 from the constant projector onto Ker G in the object frame (two matrix products
-            a step, no factorization) when rank G = 6 and dim U_AI = nu at the nominal grasp.
-            Same optimum as the default within an interior-point tolerance (the benchmark
-            asserts it), not to 1e-6. False: the x-form programs with ``solver_options`` as
-            given and SVD bases, equal to :func:`~drake_grasp.analysis.optimize_forces` to
-            solver precision.
+        fallback_hold_steps: after the primary problem (6 under "auto") fails and the fallback
+            (5) solves, solve only the fallback this many steps before trying the primary again
+            (Problem 5's optimum equals Problem 6's when 6 is feasible: no torque changes); 0: never.
+        fast: the real-time path: the solver's fast preset (under ``solver_options``) and Problem 6
+            as a :class:`~drake_grasp.programs.ReducedForceProgram` (x = x0 + V_AI z; V_AI, x0 from
+            the constant projector onto Ker G in the object frame when rank G = 6 and dim U_AI = nu),
+            the same optimum within an interior-point tolerance. False: the x-form programs and SVD
+            bases, equal to :func:`~drake_grasp.analysis.optimize_forces` to solver precision.
 
         couplings: joint couplings ``q0 = ratio q1 + offset`` the plant enforces (e.g. a
             :class:`~drake_grasp.hands.HandScene`'s ``couplings``: MuJoCo tendons as coupler
@@ -141,12 +136,16 @@ class WholeHandGraspController(LeafSystem):
             which :attr:`grasp_positions` then records.
 
         regulation_bandwidth: ω [rad/s] of the object impedance (:mod:`drake_grasp.regulation`:
-            gains critically damped on the object's mass and inertia); None or 0: no regulation.
+            gains critically damped on the object's mass and inertia); "auto": ``0.5 / period``,
+            at most 250 (250 at 1 and 2 ms); a given ω with ``ω · period > 1`` warns (the sampled
+            loop loses its damping: at 10 ms, 150 and 250 rad/s threw the object out). None or 0: no
+            regulation (the lost checks then measure from ``object_pose`` or the grasp's pose).
         regulation_limits: (max_torque [N·m], max_force [N]) of the restoring wrench; default
             force 20 m g, torque that force times the largest contact lever arm.
         lost_tolerance: (position [m], angle [rad]) from the desired pose beyond which the grasp
-            is reported lost; untracked, also 4x the position from the object's place in the
-            grasp (``grasp_positions``): the desired pose follows an object that starts elsewhere.
+            is reported lost; untracked, also the position from the object's place in the grasp
+            (``grasp_positions``; the desired pose follows an object that starts elsewhere), and
+            beyond 4x that no force is commanded (no contact can be there).
         tracking_period: contact tracking every this many seconds (rounded to whole control
             periods) while ``geometry_query`` is connected [s].
         tracking_distances: (add, drop) signed distances of :class:`~drake_grasp.tracking.ContactTracker` [m].
@@ -159,11 +158,8 @@ class WholeHandGraspController(LeafSystem):
             why); ``diagnostics.restore_mode`` says which ran.
         regulation_switch_speed, regulation_switch_hold: defaults 0.01 m/s and 0.5 s.
         regulation_mu_safety: the "torque" restoring force keeps the commanded forces inside the
-            cones ``mu / regulation_mu_safety``: 1 lets it use the whole margin ``mu_safety``
-            leaves (the true cones); ``mu_safety / 1.05`` keeps it within the design cones + 5 %
-            (cone-safe, at the cost of restoring authority: see ``docs/compliance.md``). None (the
-            default): 1, or ``mu_safety / 1.05`` with ``robust`` (whose point is that the real
-            forces stay in the design cones).
+            cones ``mu / regulation_mu_safety`` (1: the true cones; ``mu_safety / 1.05``: the design
+            cones + 5 %, ``docs/compliance.md``). None: 1, or ``mu_safety / 1.05`` with ``robust``.
         regulation_settle_time: the desired pose follows the object for this long after the first
             update (the contacts take the weight), then holds [s].
         solve_skipping: solve less (issue 15): None/False solves Problem 6 every step; True or a
@@ -185,13 +181,12 @@ class WholeHandGraspController(LeafSystem):
             the reduced Problem 6; not with ``solve_skipping``. With ``couplings`` the compliance
             is the coupled one (``GraspCompliance.from_plant(..., couplings=)``).
 
-    Attributes (beyond the arguments): ``nominal_grasp``, ``contacts``, ``idle_actuators``
-    (actuators with no contact on any link they move: zero rows of H), ``closure`` (the
-    "auto" test), ``programs``, ``problem_order``.
+    Attributes (beyond the arguments): ``nominal_grasp``, ``contacts``, ``idle_actuators`` (zero rows
+    of H: no contact on any link they move), ``closure`` ("auto"'s test), ``programs``, ``problem_order``.
 
     Raises:
-        ModelError: no contacts (and no scene graph to find them), an unknown object body or a
-            coupling naming a joint the plant does not have.
+        ModelError: no contacts (and no scene graph to find them), an unknown or non-free object
+            body, or a coupling naming a joint the plant does not have.
         GraspInputError: a bad period, mu_safety, min_normal_force, problem, torque_limits,
             grasp_positions, regulation or tracking setting, or solver options the solver rejects.
     """
@@ -201,7 +196,7 @@ class WholeHandGraspController(LeafSystem):
                  solver_options: dict | None = None, contacts=None, scene_graph=None, mu=None,
                  weights=(1.0, 10.0), gravity_compensation: bool = True, torque_limits=None,
                  fast: bool = True, fallback_hold_steps: int = 20, couplings=(), grasp_positions=None,
-                 regulation_bandwidth: float | None = 250.0, regulation_limits=None,
+                 regulation_bandwidth: float | str | None = "auto", regulation_limits=None,
                  lost_tolerance=(5e-3, 0.25), tracking_period: float = 0.01, tracking_distances=(1e-7, 2e-6),
                  residual_tolerance: float = 1e-4, regulation_integral: bool = True,
                  regulation_mode: str = "switch", regulation_settle_time: float = 0.05,
@@ -230,7 +225,7 @@ class WholeHandGraspController(LeafSystem):
         residuals = ResidualTolerance(setup.check_number("residual_tolerance", residual_tolerance, allow_zero=False))
         self._plant = plant
         self._context = plant.CreateDefaultContext()  # scratch: every step sets its state first
-        self.object_body = resolve_body(plant, object_body)
+        self.object_body = setup.free_object(plant, object_body)
         distances = setup.check_pair("tracking_distances", tracking_distances, " [m]", allow_zero=True)
         self.tracker = ContactTracker(plant, self.object_body, *distances)
         self.grasp_positions = setup.grasp_positions(plant, grasp_positions)
@@ -292,6 +287,7 @@ class WholeHandGraspController(LeafSystem):
                                          setup.check_number("regulation_settle_time", regulation_settle_time,
                                                        allow_zero=True, unit=" [s]"), switch)
         _check_solver_runs(self, plan)
+        setup.check_nominal(plan, self.mu_safety)
 
         # Ports and state (all loop memory in the Context).
         nx = plant.num_positions() + plant.num_velocities()
@@ -314,10 +310,12 @@ class WholeHandGraspController(LeafSystem):
         self._closure_nominal = self._plans.nominal.plan.force_closed
         # Where the object sits in the nominal grasp (W): untracked, the desired pose (which follows the
         # object at the start) must be near it, or the object is not in the hand (started 1 m away).
-        i_p = self.object_body.floating_positions_start() + 4
-        self._p_index, self._p_WO_nominal = slice(i_p, i_p + 3), self.grasp_positions[i_p : i_p + 3].tolist()
+        self._q_object = self.object_body.floating_positions_start()
+        self._p_index, self._p_WO_nominal = slice(self._q_object + 4, self._q_object + 7), \
+            self.grasp_positions[self._q_object + 4 : self._q_object + 7].tolist()
         self.DeclarePeriodicUnrestrictedUpdateEvent(period_sec=self.period, offset_sec=0.0, update=self._update)
-        self.DeclareInitializationUnrestrictedUpdateEvent(update=self._update)
+        self.DeclareInitializationUnrestrictedUpdateEvent(update=self._initialize)
+        self.DeclareForcedUnrestrictedUpdateEvent(update=self._update)  # CalcForcedUnrestrictedUpdate: one update
 
     # Port accessors (Drake style).
     def get_plant_state_input_port(self):
@@ -373,6 +371,10 @@ class WholeHandGraspController(LeafSystem):
         return FixedDimensionBases.split(x, *self._bases(G, H))
 
     # ----------------------------------------------------------------------------------------
+    def _initialize(self, context, state):  # the first update; a context already running keeps its state
+        step = context.get_discrete_state(self._memory_index).get_value()[0]
+        return _SUCCEEDED if step > 0 else self._update(context, state)
+
     def _update(self, context, state, full: bool = False):
         # full: write every state entry (calc_update into any State); Drake's own update starts
         # from a copy of the Context's state, so the event writes only the entries that changed.
@@ -442,8 +444,9 @@ class WholeHandGraspController(LeafSystem):
         if self.regulator is not None:
             w_restore, reg_memory, e_p, e_a = self.regulator.update(x_state, reg_memory, desired, w, bool(lost))
             mode = self.regulator.restore_mode(reg_memory)  # None (the plan's) unless "switch"
-        else:
-            w_restore, e_p, e_a, mode = None, 0.0, 0.0, None
+        else:  # no regulation: the lost checks against the commanded pose, else the grasp's
+            w_restore, mode = None, None
+            e_p, e_a = setup.pose_errors(x_state, self._q_object, desired, self.grasp_positions)
         step_fn = self._plans.step_for(contact_set)
         if skip_memory is None and step_fn.skipper is not None:
             skip_memory = step_fn.initial_skip_memory()
@@ -459,7 +462,7 @@ class WholeHandGraspController(LeafSystem):
         placed = math.dist(reg_memory[1:4] if self.regulator is not None else x_state[self._p_index],
                            self._p_WO_nominal) if not tracked and desired is None else 0.0  # (not a commanded pose)
         far = not tracked and max(e_p, placed) > 4 * self.lost_tolerance[0]
-        if far and not reason:
+        if placed > self.lost_tolerance[0] and not reason:
             reason = f"object {placed * 1e3:.1f} mm from its place in the grasp (untracked: no contacts known)"
         if step_fn.plan is None or far:
             # Nothing to push on (no contact, or the object far away): no contact force at all.

@@ -8,6 +8,7 @@ uses it. Conventions as in :mod:`drake_grasp.controller`.
 from __future__ import annotations
 
 import math
+import warnings
 from collections.abc import Mapping
 
 import numpy as np
@@ -16,11 +17,12 @@ from pydrake.multibody.plant import MultibodyPlant
 from drake_grasp.contacts import Contact, find_contacts, grasp_from_plant
 from drake_grasp.errors import GraspInputError, ModelError
 from drake_grasp.grasp import GraspModel
-from drake_grasp.regulation import ObjectImpedance, impedance_gains
+from drake_grasp.regulation import ObjectImpedance, impedance_gains, rotation_error
+from drake_grasp.scene import resolve_body
 
 __all__ = ["ABSURD", "AUTO_SQUEEZE_FRACTION", "auto_squeeze_limit", "baked_discovery_context", "check_number",
-           "check_pair", "grasp_positions", "invalid_state",
-           "make_regulator", "nominal_grasp", "torque_limits"]
+           "check_nominal", "check_pair", "free_object", "grasp_positions", "invalid_state",
+           "make_regulator", "nominal_grasp", "pose_errors", "torque_limits"]
 
 ABSURD = 1e6  # |q| or |v| beyond this is not a state (Drake aborts the process on ~1e154 m)
 _ABSURD2 = ABSURD * ABSURD
@@ -28,6 +30,38 @@ _ABSURD2 = ABSURD * ABSURD
 # min_normal_force="auto": this fraction of the largest squeeze the primary problem admits at the
 # nominal grasp. The rest of the torque range is left to the pose regulation and known pushes.
 AUTO_SQUEEZE_FRACTION = 0.8
+
+# regulation_bandwidth="auto": ω = AUTO_BANDWIDTH_PER_RATE / period, at most the cap (250 rad/s at 1 and
+# 2 ms, below the contact mode); a given ω beyond BANDWIDTH_WARN / period warns. Measured on the paper
+# hand under an unknown +z 15 N push: at 5 and 10 ms periods ω·period from 0.25 to 1 held the sphere
+# (the larger the better), 1.5 threw it out.
+AUTO_BANDWIDTH_PER_RATE, AUTO_BANDWIDTH_CAP, BANDWIDTH_WARN = 0.5, 250.0, 1.0
+
+
+def free_object(plant: MultibodyPlant, object_body):
+    """The object body (a name or a body of ``plant``), checked to be a free body with a quaternion."""
+    body = resolve_body(plant, object_body)
+    try:
+        mine = plant.get_body(body.index()) is body  # pydrake hands out one wrapper per body
+    except (AttributeError, TypeError, RuntimeError):
+        mine = False
+    if not mine:
+        raise ModelError(f"object_body must be a body of the controller's plant (or its name); got {object_body!r}")
+    if not (body.is_floating_base_body() and body.has_quaternion_dofs()):
+        raise ModelError(f"object_body '{body.name()}' must be a free body (a quaternion floating base, Drake's "
+                         f"default for an unjointed body); it is welded or jointed to the plant")
+    return body
+
+
+def pose_errors(x_state, q_start: int, desired, q_grasp) -> tuple[float, float]:
+    """(position [m], angle [rad]) of the object from ``desired`` ([p; quat]) or, if None, from its pose in
+    ``q_grasp`` (the grasp's positions); ``q_start``: where its quaternion starts in the positions."""
+    quat, p = x_state[q_start : q_start + 4], x_state[q_start + 4 : q_start + 7]
+    if desired is None:
+        p_des, quat_des = q_grasp[q_start + 4 : q_start + 7], q_grasp[q_start : q_start + 4]
+    else:
+        p_des, quat_des = desired[:3], desired[3:]
+    return math.dist(p, p_des), float(np.linalg.norm(rotation_error(quat, quat_des)))
 
 
 def auto_squeeze_limit(plant, context, body, plan, tau_min, tau_max, actuation, gravity_compensation,
@@ -58,7 +92,11 @@ def baked_discovery_context(plant: MultibodyPlant, scene_graph, q):
     plant.SetPositions(plant_context, q)
     sg_context = scene_graph.CreateDefaultContext()
     poses = plant.get_geometry_pose_output_port().Eval(plant_context)
-    scene_graph.get_source_pose_port(plant.get_source_id()).FixValue(sg_context, poses)
+    try:
+        port = scene_graph.get_source_pose_port(plant.get_source_id())
+    except (RuntimeError, AttributeError, TypeError) as exc:
+        raise ModelError("scene_graph must be the SceneGraph the plant registered its geometry with") from exc
+    port.FixValue(sg_context, poses)
     query = scene_graph.get_query_output_port().Eval(sg_context)
     plant.get_geometry_query_input_port().FixValue(plant_context, query)  # a copy is "baked"
     return plant_context
@@ -88,7 +126,23 @@ def torque_limits(torque_limits, grasp: GraspModel, nu: int):
         ) from exc
     if np.isnan(lo).any() or np.isnan(hi).any() or not np.all(lo < hi):
         raise GraspInputError(f"torque_limits need tau_min < tau_max; got {lo}, {hi}")
+    beyond = np.flatnonzero((lo < grasp.tau_min) | (hi > grasp.tau_max))
+    if beyond.size:
+        warnings.warn(f"torque_limits beyond the model's effort limits at actuators {beyond.tolist()} "
+                      f"(model {grasp.tau_min[beyond].tolist()} .. {grasp.tau_max[beyond].tolist()} N·m): the plant "
+                      f"clips its actuation to those, so commanded torques beyond them are not applied", stacklevel=4)
     return lo, hi
+
+
+def check_nominal(plan, mu_safety: float) -> None:
+    """Warnings a user should see at construction: a nominal grasp not in force closure, cones widened."""
+    if not plan.force_closed:
+        warnings.warn(f"the nominal contacts {list(plan.contact_names)} are not in force closure (Proposition 1): "
+                      f"the grasp cannot resist every wrench; are grasp_positions / the plant's default positions "
+                      f"the grasp's?", stacklevel=4)
+    if mu_safety < 1.0:
+        warnings.warn(f"mu_safety={mu_safety:g} < 1 widens the friction cones beyond the contacts' friction: "
+                      f"the commanded forces may slide", stacklevel=4)
 
 
 def grasp_positions(plant: MultibodyPlant, q) -> np.ndarray:
@@ -101,6 +155,11 @@ def grasp_positions(plant: MultibodyPlant, q) -> np.ndarray:
     if q.shape != (plant.num_positions(),) or not np.all(np.isfinite(q)):
         raise GraspInputError(f"grasp_positions must be finite with shape ({plant.num_positions()},); "
                               f"got shape {q.shape}")
+    for index in plant.GetFloatingBaseBodies():
+        body = plant.get_body(index)
+        i = body.floating_positions_start()
+        if body.has_quaternion_dofs() and not np.linalg.norm(q[i : i + 4]) > 1e-6:
+            raise GraspInputError(f"grasp_positions: the quaternion of '{body.name()}' (entries {i}..{i + 3}) is zero")
     return q
 
 
@@ -181,6 +240,14 @@ def make_regulator(plant, body, context, bandwidth, limits, period, grasp, integ
     ``switch``: ``(switch_speed [m/s] or None, switch_hold [s])``, the "switch" restore mode's trigger."""
     if bandwidth is None or (not isinstance(bandwidth, str) and bandwidth == 0):
         return None
+    if isinstance(bandwidth, str) and bandwidth == "auto":
+        bandwidth = min(AUTO_BANDWIDTH_CAP, AUTO_BANDWIDTH_PER_RATE / period)
+    elif isinstance(bandwidth, (int, float)) and not isinstance(bandwidth, bool) \
+            and bandwidth * period > BANDWIDTH_WARN:
+        warnings.warn(f"regulation_bandwidth={bandwidth:g} rad/s at period={period:g} s (ω·period = "
+                      f"{bandwidth * period:.2g} > {BANDWIDTH_WARN}): the sampled regulation loses its damping and "
+                      f"can throw the object; \"auto\" gives {AUTO_BANDWIDTH_PER_RATE / period:.3g} rad/s",
+                      stacklevel=4)
     if not (body.is_floating_base_body() and body.has_quaternion_dofs()):
         return None
     mass = body.get_mass(context)
