@@ -85,18 +85,36 @@ def table_format(out) -> str:
 
 
 def read_table(path) -> dict:
-    """Reads a table written by :func:`evaluate_grasps` (Parquet or .npz): column -> array, sorted by index."""
-    path = os.fspath(path)
-    if path.lower().endswith(".npz"):
-        with np.load(path) as data:
-            cols = {k: data[k] for k in data.files}
-    else:
-        import pyarrow.parquet as pq
+    """Reads a table written by :func:`evaluate_grasps` (Parquet or .npz): column -> array, sorted by index.
 
-        table = pq.read_table(path)
-        cols = {k: table.column(k).to_numpy(zero_copy_only=False) for k in table.column_names}
-        for k, v in cols.items():
-            if v.dtype == object:
-                cols[k] = v.astype(str)
+    Raises:
+        GraspInputError: a suffix other than .parquet/.npz, .parquet without pyarrow, a file that is
+            not readable as its suffix says, or one with no ``index`` column (not such a table).
+        FileNotFoundError: no such file.
+    """
+    path = Path(os.fspath(path)).expanduser()
+    suffix = path.suffix.lower()
+    if suffix not in (".parquet", ".npz"):
+        raise GraspInputError(f"path must end in .parquet or .npz (a table of evaluate_grasps); got {str(path)!r}")
+    if not path.is_file():
+        raise FileNotFoundError(f"no such file: {path}")
+    if suffix == ".parquet" and importlib.util.find_spec("pyarrow") is None:
+        raise GraspInputError('path: reading .parquet needs pyarrow (pip install "drake_grasp[scale]")')
+    try:
+        if suffix == ".npz":
+            with np.load(path, allow_pickle=False) as data:
+                cols = {k: data[k] for k in data.files}
+        else:
+            import pyarrow.parquet as pq
+
+            table = pq.read_table(path)
+            cols = {k: table.column(k).to_numpy(zero_copy_only=False) for k in table.column_names}
+            for k, v in cols.items():
+                if v.dtype == object:
+                    cols[k] = v.astype(str)
+    except Exception as exc:  # not a zip archive / not Parquet (numpy's and pyarrow's own errors)
+        raise GraspInputError(f"{path} is not a readable {suffix} table ({type(exc).__name__}: {exc})") from exc
+    if "index" not in cols:
+        raise GraspInputError(f"{path} is not a table of evaluate_grasps (no 'index' column)")
     order = np.argsort(cols["index"], kind="stable")
     return {k: v[order] for k, v in cols.items()}

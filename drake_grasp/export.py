@@ -42,6 +42,7 @@ A subspaces file holds ``V_AO, V_PO, V_AI, V_PI`` (3n × d, orthonormal columns)
 
 from __future__ import annotations
 
+import contextlib
 import math
 import os
 from pathlib import Path
@@ -195,7 +196,7 @@ def _write(path, arrays: dict) -> str:
 
 def _read(path, kind: str) -> dict:
     fmt = _format(path)
-    path = Path(os.fspath(path))
+    path = Path(os.fspath(path)).expanduser()
     if not path.is_file():
         raise FileNotFoundError(f"no such file: {path}")
     try:
@@ -204,7 +205,7 @@ def _read(path, kind: str) -> dict:
                 raw = {k: data[k] for k in data.files}
         else:
             raw = {k: v for k, v in _scipy_io().loadmat(str(path), squeeze_me=False).items() if not k.startswith("__")}
-    except (ValueError, OSError, EOFError) as exc:  # not a zip / MAT file (numpy's message blames pickles)
+    except Exception as exc:  # not a zip / MAT file (numpy's message blames pickles; scipy's MatReadError)
         what = "not a NumPy .npz archive" if fmt == "npz" else f"{type(exc).__name__}: {exc}"
         raise GraspInputError(f"{path} is not a readable .{fmt} file ({what})") from exc
     if not isinstance(raw, dict) or "drake_grasp_kind" not in raw:
@@ -261,16 +262,27 @@ def load_grasp(path) -> GraspModel:
     """Reads a grasp written by :func:`save_grasp` (``.npz`` or ``.mat``).
 
     Raises:
-        GraspInputError: the suffix is not .npz/.mat, or the file holds no GraspModel.
+        GraspInputError: the suffix is not .npz/.mat, the file is not readable, or it holds no
+            GraspModel or a malformed one (a variable of the wrong shape, non-finite G or H).
         FileNotFoundError: no such file.
     """
     raw = _read(path, "GraspModel")
-    G = _matrix(raw["G"])
-    n3 = G.shape[1]
-    H = _matrix(raw["H"], cols=n3)
-    contacts = _contacts_from(raw) if "contact_p_WC" in raw else None
-    return GraspModel(G, H, _vector(raw["mu"]), _vector(raw["tau_min"]), _vector(raw["tau_max"]),
-                      _strings(raw["contact_names"]), contacts)
+    with _malformed(path, "GraspModel"):
+        G = _matrix(raw["G"])
+        n3 = G.shape[1]
+        H = _matrix(raw["H"], cols=n3)
+        contacts = _contacts_from(raw) if "contact_p_WC" in raw else None
+        return GraspModel(G, H, _vector(raw["mu"]), _vector(raw["tau_min"]), _vector(raw["tau_max"]),
+                          _strings(raw["contact_names"]), contacts)
+
+
+@contextlib.contextmanager
+def _malformed(path, kind: str):
+    """A variable of the wrong shape or type in a file: a GraspInputError naming the file."""
+    try:
+        yield
+    except (ValueError, TypeError, IndexError, KeyError) as exc:
+        raise GraspInputError(f"{os.fspath(path)}: not a well-formed {kind} file ({exc})") from exc
 
 
 def _contacts_from(raw: dict):
@@ -298,11 +310,18 @@ def save_subspaces(sub: Subspaces, path) -> str:
 
 
 def load_subspaces(path) -> Subspaces:
-    """Reads subspaces written by :func:`save_subspaces` (``.npz`` or ``.mat``)."""
+    """Reads subspaces written by :func:`save_subspaces` (``.npz`` or ``.mat``).
+
+    Raises:
+        GraspInputError: the suffix is not .npz/.mat, the file is not readable, or it holds no
+            Subspaces or malformed ones.
+        FileNotFoundError: no such file.
+    """
     raw = _read(path, "Subspaces")
-    n3 = np.asarray(raw["V_G"]).shape[0]
-    bases = {key: _matrix(raw[key], rows=n3) for key in (*(f"V_{p}" for p in PARTS), "V_G", "V_H")}
-    strict = np.asarray(raw["strict_dims"]).reshape(-1)
-    return Subspaces(**bases, rank_G=int(_scalar(raw["rank_G"])), rank_H=int(_scalar(raw["rank_H"])),
-                     strict_dims={p: int(strict[k]) for k, p in enumerate(PARTS)},
-                     principal_angles=_vector(raw["principal_angles"]), rtol=float(_scalar(raw["rtol"])))
+    with _malformed(path, "Subspaces"):
+        n3 = np.asarray(raw["V_G"]).shape[0]
+        bases = {key: _matrix(raw[key], rows=n3) for key in (*(f"V_{p}" for p in PARTS), "V_G", "V_H")}
+        strict = np.asarray(raw["strict_dims"]).reshape(-1)
+        return Subspaces(**bases, rank_G=int(_scalar(raw["rank_G"])), rank_H=int(_scalar(raw["rank_H"])),
+                         strict_dims={p: int(strict[k]) for k, p in enumerate(PARTS)},
+                         principal_angles=_vector(raw["principal_angles"]), rtol=float(_scalar(raw["rtol"])))

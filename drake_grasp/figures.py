@@ -216,7 +216,9 @@ def plot_principal_angles(sub: Subspaces, path=None):
 def _finish(fig, path):
     if path is None:
         return fig
-    fig.savefig(path, dpi=110)
+    from drake_grasp.plotting import check_figure_path
+
+    fig.savefig(check_figure_path(path), dpi=110)
     import matplotlib.pyplot as plt
 
     plt.close(fig)

@@ -7,8 +7,23 @@ imported lazily by the callers; this module takes a figure and imports nothing o
 from __future__ import annotations
 
 import textwrap
+from pathlib import Path
 
-__all__ = ["finish_figure"]
+from drake_grasp.errors import GraspInputError, check_output_path
+
+__all__ = ["check_figure_path", "finish_figure"]
+
+# What Matplotlib's Agg, PDF, SVG and PS backends write (a suffix decides the format).
+FIGURE_SUFFIXES = (".png", ".pdf", ".svg", ".svgz", ".jpg", ".jpeg", ".tif", ".tiff", ".webp", ".eps", ".ps")
+
+
+def check_figure_path(path, what: str = "path") -> Path:
+    """``path`` (``~`` expanded) if a figure can be written there, else a GraspInputError naming ``what``:
+    a suffix Matplotlib cannot write (:data:`FIGURE_SUFFIXES`), a directory, a missing folder."""
+    path = check_output_path(path, what)
+    if path.suffix.lower() not in FIGURE_SUFFIXES:
+        raise GraspInputError(f"{what} {str(path)!r}: a figure file ends in one of {', '.join(FIGURE_SUFFIXES)}")
+    return path
 
 
 def finish_figure(fig, caption: str, path=None, *, bottom: float):
@@ -28,6 +43,6 @@ def finish_figure(fig, caption: str, path=None, *, bottom: float):
     fig.tight_layout(rect=(0, bottom, 1, 1))
     if path is None:
         return fig
-    fig.savefig(path, dpi=120)
+    fig.savefig(check_figure_path(path), dpi=120)
     plt.close(fig)
     return path

@@ -25,7 +25,7 @@ from pydrake.solvers import MathematicalProgram
 from drake_grasp._records import array_equality
 from drake_grasp.errors import GraspInputError
 from drake_grasp.grasp import GraspModel
-from drake_grasp.plotting import finish_figure
+from drake_grasp.plotting import check_figure_path, finish_figure
 from drake_grasp.solvers import make_solver, solve_info
 from drake_grasp.subspaces import Subspaces, decompose
 from drake_grasp.wrench_metric import (
@@ -427,6 +427,8 @@ def plot_resistance(result: ActiveEpsilon, path=None):
     """
     if not isinstance(result, ActiveEpsilon):
         raise GraspInputError(f"result must be an ActiveEpsilon; got {type(result).__name__}")
+    if path is not None:
+        check_figure_path(path)  # before the plotting work
     import matplotlib.pyplot as plt
 
     L = result.torque_scale

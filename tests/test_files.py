@@ -1,0 +1,56 @@
+"""Files a user hands back to the library: '~' paths, truncated or foreign files, figure suffixes."""
+
+import numpy as np
+import pytest
+
+import drake_grasp as dg
+from drake_grasp.errors import GraspInputError
+from drake_grasp.example import paper_example
+
+
+@pytest.fixture()
+def home(tmp_path, monkeypatch):
+    monkeypatch.setenv("HOME", str(tmp_path))
+    return tmp_path
+
+
+def test_loaders_expand_the_home_folder_as_the_savers_do(home):
+    g, w = paper_example()
+    dg.save_grasp(g, "~/g.npz")
+    assert dg.load_grasp("~/g.npz") == g
+    dg.save_subspaces(dg.decompose(g), "~/s.mat")
+    assert dg.load_subspaces("~/s.mat") == dg.decompose(g)
+    dg.evaluate_grasps([g], w_ext=w, out="~/t.npz", progress=False, metrics=("closure",))
+    assert dg.read_table("~/t.npz")["closure_closed"].tolist() == [True]
+
+
+def test_bad_files_are_input_errors_naming_the_file(tmp_path):
+    g, _ = paper_example()
+    (tmp_path / "junk.mat").write_bytes(b"MATLAB 5.0 truncated")
+    with pytest.raises(GraspInputError, match="junk.mat"):
+        dg.load_grasp(tmp_path / "junk.mat")
+    arrays = dict(np.load(dg.save_grasp(g, tmp_path / "g.npz")))
+    arrays["H"] = np.zeros(5)
+    np.savez(tmp_path / "bad.npz", **arrays)
+    with pytest.raises(GraspInputError, match="bad.npz: not a well-formed GraspModel"):
+        dg.load_grasp(tmp_path / "bad.npz")
+    with pytest.raises(GraspInputError, match="must end in .parquet or .npz"):
+        dg.read_table(tmp_path / "junk.mat")
+    with pytest.raises(GraspInputError, match="no 'index' column"):
+        dg.read_table(tmp_path / "g.npz")
+    (tmp_path / "t.npz").write_bytes(b"not a zip")
+    with pytest.raises(GraspInputError, match="not a readable .npz table"):
+        dg.read_table(tmp_path / "t.npz")
+    with pytest.raises(FileNotFoundError):
+        dg.read_table(tmp_path / "missing.npz")
+
+
+def test_figure_paths_are_checked_before_plotting(tmp_path, home):
+    g, w = paper_example()
+    eps = dg.active_epsilon(g, w)
+    with pytest.raises(GraspInputError, match="a figure file ends in one of"):
+        dg.plot_resistance(eps, tmp_path / "x.txt")
+    with pytest.raises(GraspInputError, match="does not exist"):
+        dg.plot_resistance(eps, tmp_path / "nowhere" / "x.png")
+    dg.plot_resistance(eps, "~/r.png")
+    assert (home / "r.png").stat().st_size > 0
