@@ -20,7 +20,7 @@ from pydrake.solvers import MathematicalProgram
 
 from drake_grasp._records import array_equality
 from drake_grasp.errors import GraspInputError
-from drake_grasp.grasp import GraspModel, cone_residual, friction_cone_ratio
+from drake_grasp.grasp import GraspModel, cone_residual, friction_cone_ratio, real_number
 from drake_grasp.programs import ForceProgram, add_friction_cone, check_cone, check_positive
 from drake_grasp.solvers import make_solver, solve_info
 from drake_grasp.subspaces import Subspaces, decompose
@@ -239,11 +239,8 @@ def mu_threshold(grasp: GraspModel, test: str = "active_closure", w_ext=None, *,
         raise GraspInputError(f"test must be 'closure', 'active_closure' or 'active_feasibility'; got {test!r}")
     if test == "active_feasibility" and w_ext is None:
         raise GraspInputError("w_ext is required for test='active_feasibility'")
-    try:
-        ok = 0 < lo < hi < math.inf
-    except TypeError:
-        ok = False
-    if not ok:
+    lo, hi = real_number("lo", lo), real_number("hi", hi)
+    if not 0 < lo < hi < math.inf:
         raise GraspInputError(f"need 0 < lo < hi < inf; got lo={lo!r}, hi={hi!r}")
     tol = check_positive("tol", tol)
     sub = decompose(grasp)

@@ -26,6 +26,7 @@ configuration (its object is not the one closed on).
 
 from __future__ import annotations
 
+import numbers
 import os
 import time
 from dataclasses import dataclass, field
@@ -191,10 +192,13 @@ def close_hand(
     """
     if not isinstance(scene, HandScene) or not scene.options:
         raise ModelError("close_hand needs a HandScene from make_hand_scene (it rebuilds a twin from its options)")
-    for name, v in (("max_time_s", max_time_s), ("step_m", step_m), ("max_step_rad", max_step_rad)):
-        if not (v > 0 and np.isfinite(v)):
-            raise ModelError(f"{name} must be a positive finite number; got {v}")
-    if not (isinstance(max_iters, int) and max_iters > 0):
+    for name, v in (("max_time_s", max_time_s), ("step_m", step_m), ("max_step_rad", max_step_rad),
+                    ("contact_tol", contact_tol), ("near_distance", near_distance)):
+        if isinstance(v, (bool, str)) or not isinstance(v, numbers.Real) or not (v > 0 and np.isfinite(v)):
+            raise ModelError(f"{name} must be a positive finite number; got {v!r}")
+    if contact_tol > near_distance:
+        raise ModelError(f"contact_tol ({contact_tol}) must be <= near_distance ({near_distance})")
+    if isinstance(max_iters, bool) or not (isinstance(max_iters, int) and max_iters > 0):
         raise ModelError(f"max_iters must be a positive int; got {max_iters!r}")
     opts, same_object = _twin_options(scene, object, object_body)
     if apply is None:

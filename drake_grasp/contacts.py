@@ -21,6 +21,7 @@ paper's example this gives exactly the frames of :func:`drake_grasp.example.pape
 from __future__ import annotations
 
 import copy
+import math
 import warnings
 from collections.abc import Sequence
 from dataclasses import dataclass, field, fields, replace
@@ -31,8 +32,8 @@ from pydrake.multibody.plant import MultibodyPlant
 from pydrake.multibody.tree import BodyIndex
 
 from drake_grasp._records import array_equality
-from drake_grasp.errors import ModelError
-from drake_grasp.grasp import GraspModel, contact_frame_from_normal
+from drake_grasp.errors import GraspInputError, ModelError
+from drake_grasp.grasp import GraspModel, contact_frame_from_normal, real_number
 from drake_grasp.proximity import hand_object_distances
 from drake_grasp.scene import plant_context_of, resolve_body
 
@@ -201,11 +202,19 @@ def find_contacts(
 
     Raises:
         ModelError: unknown object body, or a context whose geometry port is not connected.
+        GraspInputError: a distance_tol that is not a finite number.
     """
     object_body = resolve_body(plant, object_body)
     plant_context = plant_context_of(plant, context)
     return contacts_from_query(plant, plant_context, _query_object(plant, plant_context), object_body,
-                                float(distance_tol), stacklevel=3)
+                                _distance_tol(distance_tol), stacklevel=3)
+
+
+def _distance_tol(value) -> float:
+    value = real_number("distance_tol", value, " [m]")
+    if not math.isfinite(value):
+        raise GraspInputError(f"distance_tol must be a finite number [m]; got {value!r}")
+    return value
 
 
 def geometry_layout(plant: MultibodyPlant, object_body):
@@ -286,11 +295,15 @@ def _declared_to_contacts(plant, plant_context, object_body, contacts, inspector
                 )
         else:
             raise ModelError(f"contacts[{k}] must be a DeclaredContact or a Contact; got {type(c).__name__}")
-        p_BC = np.asarray(p_BC, dtype=float).reshape(-1)
-        n_B = np.asarray(n_B, dtype=float).reshape(-1)
+        try:
+            p_BC = np.asarray(p_BC, dtype=float).reshape(-1)
+            n_B = np.asarray(n_B, dtype=float).reshape(-1)
+        except (TypeError, ValueError):
+            raise ModelError(f"contacts[{k}] needs numeric p_BC (3,) and n_B (3,); got {p_BC!r}, {n_B!r}") from None
         if (
             p_BC.shape != (3,)
             or n_B.shape != (3,)
+            or not np.all(np.isfinite(p_BC))
             or not np.isfinite(np.linalg.norm(n_B))
             or np.linalg.norm(n_B) < 1e-12
         ):
@@ -348,12 +361,15 @@ def grasp_from_plant(
         raise ModelError("the plant has no actuators, so H would be empty; declare transmissions/actuators")
     plant_context = plant_context_of(plant, context)
     if contacts is None:
-        found = find_contacts(plant, plant_context, object_body, distance_tol=distance_tol)
+        found = find_contacts(plant, plant_context, object_body, distance_tol=_distance_tol(distance_tol))
         if not found:
             raise ModelError(
                 f"no hand contact within distance_tol={distance_tol} m of object body '{object_body.name()}'"
             )
     else:
+        if isinstance(contacts, (str, bytes, GraspModel)) or not isinstance(contacts, (Sequence, set, frozenset)):
+            raise ModelError(f"contacts must be a sequence of DeclaredContact or Contact; "
+                             f"got {type(contacts).__name__}")
         port = plant.get_geometry_query_input_port()
         inspector = port.Eval(plant_context).inspector() if port.HasValue(plant_context) else None
         found = _declared_to_contacts(plant, plant_context, object_body, contacts, inspector)

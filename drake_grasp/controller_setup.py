@@ -16,7 +16,7 @@ from pydrake.multibody.plant import MultibodyPlant
 
 from drake_grasp.contacts import Contact, find_contacts, grasp_from_plant
 from drake_grasp.errors import GraspInputError, ModelError
-from drake_grasp.grasp import GraspModel
+from drake_grasp.grasp import GraspModel, real_number
 from drake_grasp.regulation import ObjectImpedance, impedance_gains, rotation_error
 from drake_grasp.scene import resolve_body
 
@@ -40,13 +40,7 @@ AUTO_BANDWIDTH_PER_RATE, AUTO_BANDWIDTH_CAP, BANDWIDTH_WARN = 0.5, 250.0, 1.0
 
 def free_object(plant: MultibodyPlant, object_body):
     """The object body (a name or a body of ``plant``), checked to be a free body with a quaternion."""
-    body = resolve_body(plant, object_body)
-    try:
-        mine = plant.get_body(body.index()) is body  # pydrake hands out one wrapper per body
-    except (AttributeError, TypeError, RuntimeError):
-        mine = False
-    if not mine:
-        raise ModelError(f"object_body must be a body of the controller's plant (or its name); got {object_body!r}")
+    body = resolve_body(plant, object_body)  # (a body of this plant, or a ModelError)
     if not (body.is_floating_base_body() and body.has_quaternion_dofs()):
         raise ModelError(f"object_body '{body.name()}' must be a free body (a quaternion floating base, Drake's "
                          f"default for an unjointed body); it is welded or jointed to the plant")
@@ -103,12 +97,7 @@ def baked_discovery_context(plant: MultibodyPlant, scene_graph, q):
 
 
 def check_number(name: str, value, *, allow_zero: bool, unit: str = "") -> float:
-    if isinstance(value, (bool, np.bool_, str)):  # float(True) is 1.0, float("2") 2.0: not what was meant
-        raise GraspInputError(f"{name} must be a number{unit}; got {value!r}")
-    try:
-        value = float(value)
-    except (TypeError, ValueError) as exc:
-        raise GraspInputError(f"{name} must be a number{unit}; got {value!r}") from exc
+    value = real_number(name, value, unit)  # float(True) is 1.0, float("2") 2.0: not what was meant
     if not (math.isfinite(value) and (value >= 0 if allow_zero else value > 0)):
         raise GraspInputError(f"{name} must be finite and {'>= 0' if allow_zero else '> 0'}{unit}; got {value!r}")
     return value

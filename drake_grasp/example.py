@@ -23,13 +23,15 @@ the matrices here follow drake_grasp's conventions instead (see
 
 from __future__ import annotations
 
+import math
+import numbers
 from dataclasses import dataclass
 
 import numpy as np
 
 from drake_grasp._records import array_equality
 from drake_grasp.errors import GraspInputError
-from drake_grasp.grasp import GraspModel, contact_grasp_block, weight_wrench
+from drake_grasp.grasp import GraspModel, contact_grasp_block, real_number, weight_wrench
 
 __all__ = ["PaperHandGeometry", "paper_example", "paper_geometry", "gravity_wrench"]
 
@@ -73,9 +75,10 @@ def paper_geometry(radius: float = 0.05, *, num_fingers: int = 4) -> PaperHandGe
     ``num_fingers`` generalizes the paper's 4 fingers to k (finger i in the vertical plane at
     azimuth ``2 pi i / k``; the scaling benchmark uses it); 4 is the paper's hand.
     """
+    radius = real_number("radius", radius, " [m]")
     if not (np.isfinite(radius) and radius > 0):
         raise GraspInputError(f"radius must be finite and > 0 [m]; got {radius!r}")
-    if isinstance(num_fingers, bool) or int(num_fingers) != num_fingers or num_fingers < 1:
+    if isinstance(num_fingers, bool) or not isinstance(num_fingers, numbers.Integral) or num_fingers < 1:
         raise GraspInputError(f"num_fingers must be a positive integer; got {num_fingers!r}")
     R, k = float(radius), int(num_fingers)
     azimuths = 2 * np.pi * np.arange(k) / k
@@ -155,6 +158,10 @@ def paper_example(
                 J_W = np.cross(geo.axis_W[i], geo.p_WC[c] - geo.p_WJ[i, j])
                 H[row, 3 * c : 3 * c + 3] = geo.R_WC[c].T @ J_W
     q = H.shape[0]
+    if tau_min is None or tau_max is None:
+        tau_limit = real_number("tau_limit", tau_limit, " [N·m]")
+        if not (math.isfinite(tau_limit) and tau_limit > 0):
+            raise GraspInputError(f"tau_limit must be finite and > 0 [N·m]; got {tau_limit!r}")
     grasp = GraspModel(
         G,
         H,

@@ -33,13 +33,15 @@ __all__ = [
     "contact_grasp_block",
     "friction_cone_ratio",
     "nonnegative_vector",
+    "real_array",
+    "real_number",
     "skew",
     "weight_wrench",
     "weight_wrench_map",
 ]
 
 
-def _real(name: str, value) -> None:
+def real_array(name: str, value) -> None:
     """Strings, booleans and complex numbers are not the real numbers the analysis takes (numpy would
     convert "1.0" and True, and drop an imaginary part with only a warning)."""
     try:
@@ -51,8 +53,19 @@ def _real(name: str, value) -> None:
         raise GraspInputError(f"{name} must hold real numbers; got {value!r}")
 
 
+def real_number(name: str, value, unit: str = "") -> float:
+    """``value`` as a float, or a GraspInputError naming ``name`` for a non-number: booleans
+    (``float(True)`` is 1.0), strings (``float("2")`` is 2.0), complex numbers and arrays are refused."""
+    if isinstance(value, (bool, np.bool_, str, bytes, complex, np.complexfloating)) or np.ndim(value) != 0:
+        raise GraspInputError(f"{name} must be a number{unit}; got {value!r}")
+    try:
+        return float(value)
+    except (TypeError, ValueError) as exc:
+        raise GraspInputError(f"{name} must be a number{unit}; got {value!r}") from exc
+
+
 def _finite_matrix(name: str, value, shape_hint: str) -> np.ndarray:
-    _real(name, value)
+    real_array(name, value)
     try:
         array = np.asarray(value, dtype=float)
     except (TypeError, ValueError) as exc:
@@ -65,7 +78,7 @@ def _finite_matrix(name: str, value, shape_hint: str) -> np.ndarray:
 
 
 def _finite_vector(name: str, value, size: int) -> np.ndarray:
-    _real(name, value)
+    real_array(name, value)
     try:
         array = np.asarray(value, dtype=float)
     except (TypeError, ValueError) as exc:
@@ -104,7 +117,7 @@ def nonnegative_vector(name: str, value, size: int, *, allow_zero: bool = True) 
 def _shaped(name: str, value, shape: tuple, what: str) -> np.ndarray:
     """``value`` as a float array of ``shape`` (-1: any length; a (3,)/(3, 3) also taken flat), or a
     GraspInputError naming it (never numpy's reshape or matmul message)."""
-    _real(name, value)
+    real_array(name, value)
     try:
         array = np.asarray(value, dtype=float)
     except (TypeError, ValueError):
@@ -127,7 +140,7 @@ def skew(v) -> np.ndarray:
     Returns:
         (3, 3), or (m, 3, 3) for stacked rows.
     """
-    _real("v", v)
+    real_array("v", v)
     try:
         v = np.asarray(v, dtype=float)
     except (TypeError, ValueError):
@@ -282,7 +295,7 @@ class GraspModel:
                 f"and G shape {G.shape}"
             )
         if self.mu is not None:
-            _real("mu", self.mu)
+            real_array("mu", self.mu)
         try:
             mu = np.asarray(self.mu, dtype=float) if self.mu is not None else None
         except (TypeError, ValueError):
@@ -363,6 +376,7 @@ class GraspModel:
 
     def check_wrench(self, w_ext, name: str = "w_ext") -> np.ndarray:
         """Validates an external wrench ``[torque; force]`` (6,) and returns it as floats."""
+        real_array(name, w_ext)
         try:
             w = np.asarray(w_ext, dtype=float).reshape(-1)
         except (TypeError, ValueError) as exc:
@@ -377,7 +391,11 @@ class GraspModel:
 
     def check_force(self, x, name: str = "x") -> np.ndarray:
         """Validates a stacked contact force (3n,) and returns it as floats."""
-        x = np.asarray(x, dtype=float).reshape(-1)
+        real_array(name, x)
+        try:
+            x = np.asarray(x, dtype=float).reshape(-1)
+        except (TypeError, ValueError) as exc:
+            raise GraspInputError(f"{name} must be a numeric ({self.num_forces},) array; got {x!r}") from exc
         if x.shape != (self.num_forces,):
             raise GraspInputError(f"{name} must have shape ({self.num_forces},); got {x.shape}")
         if not np.all(np.isfinite(x)):

@@ -10,6 +10,8 @@ in m (negative: penetration). Re-exported by :mod:`drake_grasp.hands`.
 
 from __future__ import annotations
 
+import math
+import numbers
 from dataclasses import dataclass
 
 import numpy as np
@@ -90,6 +92,9 @@ def find_hand_contacts(plant, plant_context, object_body, *, distance_tol: float
     Returns:
         A :class:`ContactReport`; Contacts have ``p_WC`` on the object, ``n_W`` into it.
     """
+    for name, v in (("distance_tol", distance_tol), ("near_distance", near_distance)):
+        if isinstance(v, (bool, str)) or not isinstance(v, numbers.Real) or not math.isfinite(v):
+            raise ModelError(f"{name} must be a finite number [m]; got {v!r}")
     if not (0 <= distance_tol <= near_distance):
         raise ModelError(f"need 0 <= distance_tol <= near_distance; got {distance_tol}, {near_distance}")
     plant_context = plant_context_of(plant, plant_context)

@@ -29,6 +29,7 @@ from __future__ import annotations
 
 import importlib.util
 import math
+import numbers
 import os
 import xml.etree.ElementTree as ET
 from collections.abc import Mapping, Sequence
@@ -151,12 +152,19 @@ def _object_geometry(kind, size):
 
 
 def _validate_options(object, object_mass, object_size, time_step):
-    if not (isinstance(object_mass, int | float) and object_mass > 0 and math.isfinite(object_mass)):
+    if isinstance(object_mass, bool) or not (isinstance(object_mass, numbers.Real) and object_mass > 0
+                                             and math.isfinite(object_mass)):
         raise ModelError(f"object_mass must be a positive number [kg]; got {object_mass!r}")
-    if object_size is not None and not np.all(np.asarray(object_size, dtype=float) > 0):
-        raise ModelError(f"object_size must be positive [m]; got {object_size!r}")
-    if not (time_step >= 0):
-        raise ModelError(f"time_step must be >= 0; got {time_step}")
+    try:
+        size_ok = object_size is None or bool(np.all(np.asarray(object_size, dtype=float) > 0)
+                                              and np.all(np.isfinite(np.asarray(object_size, dtype=float))))
+    except (TypeError, ValueError):
+        size_ok = False
+    if not size_ok or isinstance(object_size, (bool, str)):
+        raise ModelError(f"object_size must be positive finite numbers [m]; got {object_size!r}")
+    if isinstance(time_step, bool) or not (isinstance(time_step, numbers.Real) and time_step >= 0
+                                           and math.isfinite(time_step)):
+        raise ModelError(f"time_step must be a finite number >= 0 [s]; got {time_step!r}")
 
 
 def _palm_pose_mujoco(path: Path, palm: str, source) -> RigidTransform:

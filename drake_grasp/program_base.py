@@ -13,6 +13,7 @@ from collections.abc import Mapping
 import numpy as np
 
 from drake_grasp.errors import GraspInputError, ModelError
+from drake_grasp.grasp import real_number
 from drake_grasp.solvers import (
     GuardPolicy,
     SolveInfo,
@@ -41,10 +42,7 @@ def check_cone(cone: str) -> str:
 
 
 def check_positive(name: str, value: float, allow_zero: bool = False) -> float:
-    try:
-        value = float(value)
-    except (TypeError, ValueError) as exc:
-        raise GraspInputError(f"{name} must be a number; got {value!r}") from exc
+    value = real_number(name, value)
     if not np.isfinite(value) or value < 0 or (value == 0 and not allow_zero):
         bound = ">= 0" if allow_zero else "> 0"
         raise GraspInputError(f"{name} must be finite and {bound}; got {value!r}")

@@ -23,6 +23,7 @@ SAP's contact model (Drake 1.51, ``multibody/contact_solvers/sap/sap_friction_co
 
 from __future__ import annotations
 
+import math
 from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import Any
@@ -31,7 +32,8 @@ import numpy as np
 from pydrake.multibody.tree import BodyIndex, JacobianWrtVariable
 
 from drake_grasp._records import array_equality
-from drake_grasp.errors import ModelError
+from drake_grasp.errors import GraspInputError, ModelError
+from drake_grasp.grasp import real_number
 
 __all__ = ["SAP_SIGMA", "HandJacobians", "SapParameters", "actuator_joint_stiffness", "contact_penetrations",
            "geometry_parameters", "hand_jacobians", "joint_damping_vector", "sap_parameters", "series_stiffness"]
@@ -87,6 +89,13 @@ def hand_jacobians(plant, context, contacts: Sequence, *, object_body=None, scen
         # state of a context, which is what SAP then uses (e.g. every MJCF hand geometry).
         geometry_context = scene_graph.CreateDefaultContext()
         inspector = scene_graph.get_query_output_port().Eval(geometry_context).inspector()
+    if inspector is not None:
+        known = set(inspector.GetAllGeometryIds())
+        foreign = [c.name for c in contacts for gid in (c.hand_geometry, c.object_geometry)
+                   if gid is not None and gid not in known]
+        if foreign:
+            raise ModelError(f"contacts {sorted(set(foreign))}: their geometry is not in this plant's SceneGraph "
+                             f"(a grasp of another scene?)")
     # Hand velocities: those of the joints of model instances that own an actuator.
     instances = {plant.get_joint_actuator(i).joint().model_instance() for i in plant.GetJointActuatorIndices()}
     v_idx, v_names = [], []
@@ -189,6 +198,9 @@ class SapParameters:
 def sap_parameters(plant, context, kn: np.ndarray, tau_d: np.ndarray, J_rel, *, sigma: float = SAP_SIGMA
                    ) -> SapParameters:
     """SAP's near-rigid regime, normal damping and regularized stiction for contacts of stiffness ``kn``."""
+    sigma = real_number("sigma", sigma)
+    if not (math.isfinite(sigma) and sigma > 0):
+        raise GraspInputError(f"sigma (SAP's friction regularization) must be finite and > 0; got {sigma!r}")
     n = kn.size
     time_step = float(plant.time_step())
     sap = time_step > 0 and "Sap" in str(plant.get_discrete_contact_approximation())
@@ -205,8 +217,8 @@ def sap_parameters(plant, context, kn: np.ndarray, tau_d: np.ndarray, J_rel, *, 
     Rn_rigid = beta**2 / (4 * np.pi**2) * w
     near_rigid = Rn_rigid > Rn_compliant
     k_eff = 1.0 / (time_step * (time_step + taud) * np.maximum(Rn_rigid, Rn_compliant))
-    with np.errstate(divide="ignore"):
-        c_t = np.where(w > 0, 1.0 / (float(sigma) * w * time_step), 0.0)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        c_t = np.where(w > 0, 1.0 / (sigma * w * time_step), 0.0)
     info.update(delassus=w.tolist(), near_rigid=near_rigid.tolist(), k_geometry=kn.tolist(),
                 dissipation_time_scale=taud.tolist(), near_rigid_threshold=beta,
                 creep_velocity_per_newton=(1.0 / c_t).tolist())

@@ -167,6 +167,12 @@ def resolve_body(plant: MultibodyPlant, body, what: str = "object_body"):
             f"{what} is required: name the object's body; available bodies: {_body_names(plant)}"
         )
     if not isinstance(body, str):
+        try:
+            mine = plant.get_body(body.index()) is body  # pydrake hands out one wrapper per body
+        except (AttributeError, TypeError, RuntimeError):
+            mine = False
+        if not mine:
+            raise ModelError(f"{what} must be a body of this plant or its name; got {body!r}")
         return body
     matches = [b for b in _bodies(plant) if b.name() == body]
     if not matches:
@@ -258,11 +264,11 @@ def plant_context_of(plant: MultibodyPlant, context):
     try:
         plant.ValidateContext(context)
         return context
-    except RuntimeError:
+    except (RuntimeError, TypeError):  # (TypeError: not a Context at all, e.g. None)
         pass
     try:
         return plant.GetMyContextFromRoot(context)
-    except (RuntimeError, ValueError) as exc:
+    except (RuntimeError, ValueError, TypeError) as exc:
         raise ModelError(
             "context is neither a context of this plant nor the root context of a diagram that contains it"
         ) from exc
@@ -321,7 +327,10 @@ def make_grasp_scene(
         ModelError: unknown model name, missing or unparsable file, unknown object
             body, a model without actuators, or a malformed ``q0``.
     """
-    try:  # checked here: Drake ends the process (SystemExit) on a negative or NaN time step
+    # checked here: Drake ends the process (SystemExit) on a negative or NaN time step
+    if isinstance(time_step, (bool, np.bool_, str, bytes)):  # float(True) would be a 1 s step
+        raise ModelError(f"time_step must be a number [s]; got {time_step!r}")
+    try:
         time_step = float(time_step)
     except (TypeError, ValueError):
         raise ModelError(f"time_step must be a number [s]; got {time_step!r}") from None

@@ -15,7 +15,7 @@ from __future__ import annotations
 import numpy as np
 
 from drake_grasp.errors import GraspInputError
-from drake_grasp.grasp import GraspModel
+from drake_grasp.grasp import GraspModel, real_array, real_number
 
 __all__ = [
     "AXIS_LABELS",
@@ -41,10 +41,7 @@ def check_grasp(grasp) -> GraspModel:
 
 def check_positive(name: str, value, allow_inf: bool = False) -> float:
     """``value`` as a float > 0 (finite unless ``allow_inf``); GraspInputError naming ``name`` otherwise."""
-    try:
-        value = float(value)
-    except (TypeError, ValueError) as exc:
-        raise GraspInputError(f"{name} must be a number; got {value!r}") from exc
+    value = real_number(name, value)
     if np.isnan(value) or value <= 0 or (np.isinf(value) and not allow_inf):
         raise GraspInputError(f"{name} must be {'> 0' if allow_inf else 'finite and > 0'}; got {value!r}")
     return value
@@ -74,6 +71,7 @@ def scale_weights(L: float) -> np.ndarray:
 
 def check_direction(direction, name: str = "direction") -> np.ndarray:
     """(6,) float wrench direction ``[torque; force]``, finite and nonzero; GraspInputError naming ``name``."""
+    real_array(name, direction)
     try:
         d = np.asarray(direction, dtype=float)
     except (TypeError, ValueError) as exc:

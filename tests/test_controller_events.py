@@ -67,7 +67,7 @@ def test_a_body_that_is_not_free_is_a_model_error(scene, body):
 
 def test_a_body_of_another_plant_is_a_model_error(scene):
     other = make_grasp_scene("paper_hand")
-    with pytest.raises(ModelError, match="body of the controller's plant"):
+    with pytest.raises(ModelError, match="must be a body of this plant"):
         WholeHandGraspController(scene.plant, other.object_body,
                                  scene_graph=scene.scene_graph)
     with pytest.raises(ModelError, match="object_body"):
