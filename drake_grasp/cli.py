@@ -153,7 +153,8 @@ def _joint_values(text: str) -> dict:
 
 
 _MODEL_HELP = ("paper_hand, three_finger_hand, a .urdf/.sdf file, or a third-party hand: shadow_hand, adroit_hand "
-               '(pip install "drake_grasp[hands]")')
+               '(pip install "drake_grasp[hands]"; its meshes are converted once into $DRAKE_GRASP_CACHE, else '
+               "$XDG_CACHE_HOME/drake_grasp, else ~/.cache/drake_grasp)")
 
 
 def _add_model_options(p, *, model_required: bool, mu_help: str) -> None:

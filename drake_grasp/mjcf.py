@@ -65,18 +65,21 @@ def cache_dir(path: str | os.PathLike | None = None) -> Path:
     """The cache folder for converted meshes and models.
 
     ``path`` if given, else ``$DRAKE_GRASP_CACHE``, else ``$XDG_CACHE_HOME/drake_grasp``,
-    else ``~/.cache/drake_grasp``. Created if missing.
+    else ``~/.cache/drake_grasp`` (an empty variable counts as unset). Created if missing; made
+    absolute (the prepared model names its meshes by this path, which MuJoCo would otherwise
+    resolve against the model's own folder).
     """
     if path is None:
-        path = os.environ.get(_CACHE_ENV)
+        path = os.environ.get(_CACHE_ENV) or None
     if path is None:
         base = os.environ.get("XDG_CACHE_HOME") or os.path.join(os.path.expanduser("~"), ".cache")
         path = os.path.join(base, "drake_grasp")
-    out = Path(path).expanduser()
+    out = Path(path).expanduser().absolute()
     try:
         out.mkdir(parents=True, exist_ok=True)
     except OSError as exc:
-        raise ModelError(f"cache_dir {out} cannot be created: {exc}") from exc
+        raise ModelError(f"the cache folder {out} cannot be created: {exc}; set {_CACHE_ENV} (or XDG_CACHE_HOME) "
+                         f"to a writable folder") from exc
     return out
 
 
@@ -155,18 +158,38 @@ def _convert_mesh(src: Path, meshes: Path) -> Path:
     except OSError as exc:
         raise ModelError(f"mesh file {src} cannot be read: {exc}") from exc
     out = meshes / f"{src.stem}-{_sha(data)}.obj"
-    if out.is_file():
+    check = out.with_name(out.name + ".sha")  # the .obj's own digest: a damaged entry is converted again
+    if out.is_file() and check.is_file() and _cached_intact(out, check):
         return out
     try:
         mesh = trimesh.load(str(src), force="mesh")
         if mesh.is_empty:
             raise ValueError("the mesh has no triangles")
-        tmp = out.with_suffix(f".tmp{os.getpid()}")
-        mesh.export(str(tmp), file_type="obj")
-        tmp.replace(out)
+        text = mesh.export(file_type="obj").encode()
     except Exception as exc:  # trimesh raises many types on bad files
         raise ModelError(f"mesh file {src} cannot be converted to .obj: {exc}") from exc
+    _write_atomic(out, text)
+    _write_atomic(check, _sha(text).encode())
     return out
+
+
+def _cached_intact(path: Path, check: Path) -> bool:
+    try:
+        return _sha(path.read_bytes()) == check.read_text().strip()
+    except OSError:
+        return False
+
+
+def _write_atomic(path: Path, data: bytes) -> None:
+    """Writes ``data`` to a temporary file beside ``path``, then renames it (readers never see a part)."""
+    tmp = path.with_name(f"{path.name}.tmp{os.getpid()}")
+    try:
+        tmp.write_bytes(data)
+        tmp.replace(path)
+    except OSError as exc:
+        tmp.unlink(missing_ok=True)
+        raise ModelError(f"the cache entry {path} cannot be written: {exc}; set {_CACHE_ENV} to a writable "
+                         f"folder") from exc
 
 
 def _remove_where(root: ET.Element, pred) -> int:
@@ -355,12 +378,14 @@ def prepare_mjcf(
             else:
                 motor.set("ctrllimited", "false")
             section.insert(k, motor)
-    digest = _sha(ET.tostring(root))
-    out = out_dir / f"{name.replace(':', '_').replace('/', '_')}-{digest}.xml"
-    if not out.is_file():
-        tmp = out.with_suffix(f".tmp{os.getpid()}")
-        ET.ElementTree(root).write(tmp, encoding="utf-8", xml_declaration=True)
-        tmp.replace(out)
+    text = ET.tostring(root, encoding="utf-8", xml_declaration=True)
+    out = out_dir / f"{name.replace(':', '_').replace('/', '_')}-{_sha(text)}.xml"
+    try:
+        intact = out.read_bytes() == text  # a damaged entry is written again
+    except OSError:
+        intact = False
+    if not intact:
+        _write_atomic(out, text)
     return MjcfModel(
         path=out,
         source=source,
