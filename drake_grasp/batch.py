@@ -47,7 +47,9 @@ from __future__ import annotations
 import logging
 import os
 import pickle
+import sys
 import time
+import warnings
 from collections.abc import Sequence
 from pathlib import Path
 
@@ -306,13 +308,40 @@ def _evaluate_chunk(source, start: int, stop: int, metrics, w_ext, solver, torqu
 
 
 def _progress(total, enabled):
+    """A tqdm bar on a terminal or in Jupyter; into a log or a pipe (no carriage-return redraws) one
+    line per 10 %."""
     if not enabled:
         return None
+    if not (getattr(sys.stderr, "isatty", lambda: False)() or "ipykernel" in sys.modules):
+        return _LineProgress(total)
     try:
         from tqdm.auto import tqdm
     except ImportError:
-        return None
+        return _LineProgress(total)
     return tqdm(total=total, unit="grasp", desc="evaluate_grasps")
+
+
+class _LineProgress:
+    """Progress as whole lines on stderr: at every 10 % of ``total`` and at the end."""
+
+    def __init__(self, total: int):
+        self.total, self.done, self._next, self._t0 = int(total), 0, 0.1, time.perf_counter()
+
+    def update(self, n: int) -> None:
+        self.done += int(n)
+        if self.total and self.done / self.total >= self._next - 1e-12 and self.done < self.total:
+            self._line()
+            while self._next <= self.done / self.total:
+                self._next += 0.1
+
+    def close(self) -> None:
+        self._line()
+
+    def _line(self) -> None:
+        wall = time.perf_counter() - self._t0
+        share = f" ({self.done / self.total:.0%})" if self.total else ""
+        print(f"evaluate_grasps: {self.done}/{self.total} grasps{share}, {wall:.1f} s"
+              + (f", {self.done / wall:.0f} grasp/s" if wall > 0 else ""), file=sys.stderr, flush=True)
 
 
 def evaluate_grasps(grasps_or_configurations, *, metrics=("closure", "problem6", "active_epsilon"), w_ext=None,
@@ -434,6 +463,7 @@ def evaluate_grasps(grasps_or_configurations, *, metrics=("closure", "problem6",
         if bar is not None:
             bar.update(len(chunk["index"]))
 
+    complete = False
     try:
         if backend == "process" and workers == 1 and pool is None:
             for b in bounds:
@@ -442,10 +472,16 @@ def evaluate_grasps(grasps_or_configurations, *, metrics=("closure", "problem6",
             run_pool(_evaluate_chunk, bounds, task_args, take, workers, pool)
         else:
             run_dask(_evaluate_chunk, bounds, task_args, take, workers, client)
+        complete = True
     finally:
-        writer.close()
+        written = writer.close(complete)
         if bar is not None:
             bar.close()
+        if not complete and out is not None:  # interrupted or failed: say what was kept, out untouched
+            warnings.warn(f"evaluate_grasps stopped after {writer.rows} of {total} grasps: "
+                          + (f"their rows are in {written}; " if written else "no rows kept; ")
+                          + f"{os.fspath(out)} was left as it was",
+                          stacklevel=2)
     seconds = time.perf_counter() - t0
     if client is not None:  # the cluster's workers, not the workers argument (unused with a client)
         try:

@@ -9,7 +9,10 @@ from __future__ import annotations
 
 import contextlib
 import itertools
+import logging
 import os
+import signal
+import sys
 import threading
 
 import numpy as np
@@ -32,6 +35,20 @@ def chunk_bounds(total: int, chunk_size: int, workers: int) -> list:
         bounds.append((start, min(start + size, total)))
         start += size
     return bounds
+
+
+@contextlib.contextmanager
+def workers_ignore_sigint():
+    """Worker processes started inside ignore SIGINT (Python keeps an inherited SIG_IGN), so a Ctrl-C
+    reaches only this process, which stops the work and closes them: no traceback from every worker."""
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    previous = signal.signal(signal.SIGINT, signal.SIG_IGN)
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGINT, previous)
 
 
 @contextlib.contextmanager
@@ -186,12 +203,13 @@ def run_dask(evaluate, bounds, task_args, take, workers, client):
     try:
         from dask.distributed import Client, LocalCluster, as_completed
     except ImportError as exc:
-        raise GraspInputError("backend='dask' needs dask[distributed]: pip install drake_grasp[scale]") from exc
+        raise GraspInputError('backend="dask" needs dask.distributed: pip install "drake_grasp[scale]"') from exc
     own = client is None
     cluster = None
     if own:
-        with one_blas_thread():
-            cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True, dashboard_address=None)
+        with one_blas_thread(), workers_ignore_sigint():
+            cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True, dashboard_address=None,
+                                   silence_logs=logging.ERROR)
         client = Client(cluster)
     try:
         window = 2 * max(1, sum(client.nthreads().values()))
@@ -206,5 +224,7 @@ def run_dask(evaluate, bounds, task_args, take, workers, client):
                 ac.add(client.submit(evaluate, *task_args(b), pure=False))
     finally:
         if own:
+            if sys.exc_info()[0] is KeyboardInterrupt:  # the cluster's shutdown warnings say nothing more then
+                logging.getLogger("distributed").setLevel(logging.CRITICAL)
             client.close()
             cluster.close()

@@ -20,41 +20,63 @@ __all__ = ["TableWriter", "check_output", "read_table", "table_format"]
 
 
 class TableWriter:
-    """Streams chunks to Parquet (one row group each) or collects them for one .npz at the end."""
+    """Streams chunks to Parquet (one row group each) or collects them for one .npz at the end.
+
+    Rows go to a temporary file beside ``path``, renamed to ``path`` only when the run completes:
+    an interrupted or failed run never leaves a partial table under the final name (nor replaces
+    an earlier complete one); its rows are kept as ``<stem>.partial<suffix>`` (see :meth:`close`).
+    """
 
     def __init__(self, path, fmt, columns: dict | None = None):
         """``columns``: name -> dtype of the table, for an empty input's empty table (none: no file)."""
         self.path, self.fmt, self.columns = path, fmt, columns
+        self._tmp = None if path is None else os.path.join(os.path.dirname(os.fspath(path)) or ".",
+                                                           f".{os.path.basename(os.fspath(path))}.{os.getpid()}.tmp")
         self._writer = None
         self._parts = []
+        self.rows = 0
 
     def write(self, chunk: dict):
         if self.path is None:
             return
+        self.rows += len(chunk["index"])
         if self.fmt == "parquet":
             import pyarrow as pa
             import pyarrow.parquet as pq
 
             table = pa.table({k: v for k, v in chunk.items()})
             if self._writer is None:
-                self._writer = pq.ParquetWriter(self.path, table.schema)
+                self._writer = pq.ParquetWriter(self._tmp, table.schema)
             self._writer.write_table(table)
         else:
             self._parts.append(chunk)
 
-    def close(self):
+    def close(self, complete: bool = True) -> str | None:
+        """Finishes the file; returns where it went: ``path`` when ``complete``, else the partial
+        file ``<stem>.partial<suffix>`` holding the rows written so far (None: no rows, no file)."""
         if self.path is None:
-            return
-        if self._writer is None and not self._parts and self.columns is not None:  # nothing evaluated: the columns
-            self.write({k: np.zeros(0, dtype=dt) for k, dt in self.columns.items()})
+            return None
+        if complete and self._writer is None and not self._parts and self.columns is not None:
+            self.write({k: np.zeros(0, dtype=dt) for k, dt in self.columns.items()})  # the columns, no rows
         if self.fmt == "parquet":
             if self._writer is not None:
                 self._writer.close()
+                self._writer = None
         elif self._parts:
             keys = self._parts[0].keys()
-            with open(self.path, "wb") as fh:  # (a path numpy would extend with ".npz" unless it ends so exactly)
+            with open(self._tmp, "wb") as fh:  # (a path numpy would extend with ".npz" unless it ends so exactly)
                 np.savez(fh, **{k: np.concatenate([p[k] for p in self._parts]) for k in keys})
             self._parts = []
+        if not os.path.exists(self._tmp):
+            return None
+        if not complete and self.rows == 0:
+            os.remove(self._tmp)
+            return None
+        target = Path(os.fspath(self.path))
+        if not complete:
+            target = target.with_name(f"{target.stem}.partial{target.suffix}")
+        os.replace(self._tmp, target)
+        return os.fspath(target)
 
 
 def check_output(out) -> None:

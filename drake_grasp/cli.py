@@ -38,6 +38,7 @@ import math
 import os
 import sys
 import time
+import warnings
 from pathlib import Path
 
 from drake_grasp.cli_commands import (
@@ -292,8 +293,9 @@ def build_parser() -> argparse.ArgumentParser:
                     help="process pool on this machine, or a dask.distributed cluster (default: %(default)s)")
     ev.add_argument("--scheduler", default=None, metavar="ADDRESS",
                     help="with --backend dask: a running scheduler, e.g. tcp://host:8786 (default: a local cluster)")
-    ev.add_argument("--out", type=Path, default=Path("perturbations.parquet"), metavar="FILE",
-                    help="the table (.parquet or .npz; default: %(default)s)")
+    ev.add_argument("--out", type=Path, default=None, metavar="FILE",
+                    help="the table (.parquet or .npz; default: perturbations.parquet, or perturbations.npz "
+                         "without pyarrow)")
     ev.add_argument("--figure", type=Path, default=None, metavar="FILE.png", help="write the histograms here")
     ev.add_argument("--mu", type=_positive, default=1.0, help="friction coefficient (default: %(default)s)")
     ev.add_argument("--sigma-position", type=_at_least_zero, default=2e-3, metavar="M",
@@ -358,6 +360,20 @@ def main(argv=None) -> int:
         args = parser.parse_args(argv)
     except SystemExit as exc:  # argparse printed its one-line error (or --help / --version)
         return int(exc.code) if isinstance(exc.code, int) else 2
+    previous = warnings.showwarning
+    if not args.debug:  # the library's warnings as the tool's own lines, not Python's file:line form
+        warnings.showwarning = _show_warning
+    try:
+        return _run(args)
+    finally:
+        warnings.showwarning = previous
+
+
+def _show_warning(message, category, filename, lineno, file=None, line=None):
+    print(f"{PROG}: warning: {_one_line(message)}", file=sys.stderr if file is None else file)
+
+
+def _run(args) -> int:
     try:
         return _COMMANDS[args.command](args)
     except BrokenPipeError:  # the reader went away (`drake-grasp ... | head`): stop quietly, as a shell tool does

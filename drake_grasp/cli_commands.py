@@ -128,6 +128,8 @@ def check_output_dir(path: Path, option: str) -> None:
     if path.exists() and not path.is_dir():
         raise ValueError(f"{option} {path} exists and is not a folder")
     parent = path.parent if str(path.parent) else Path(".")
+    if not path.exists() and parent.exists() and not parent.is_dir():
+        raise ValueError(f"{option} {path}: {parent} is a file, not a folder")
     if not path.exists() and not parent.is_dir():
         raise FileNotFoundError(f"{option} {path}: its parent folder {parent} does not exist")
     if not os.access(path if path.exists() else parent, os.W_OK):
@@ -380,8 +382,18 @@ def cmd_evaluate(args) -> int:
     from drake_grasp.export import to_jsonable
     from drake_grasp.perturbation import evaluate_perturbations
 
+    if args.out is None:  # Parquet when pyarrow is there (the scale extra), else the .npz the help promises
+        args.out = Path("perturbations.parquet" if importlib.util.find_spec("pyarrow") else "perturbations.npz")
+    elif args.out.suffix.lower() == ".parquet" and importlib.util.find_spec("pyarrow") is None:
+        raise ValueError('--out: .parquet needs pyarrow (pip install "drake_grasp[scale]"); or give --out FILE.npz')
     check_output_file(args.out, "--out", (".parquet", ".npz"))
     check_output_file(args.figure, "--figure", (".png", ".pdf", ".svg"))
+    if args.figure is not None:  # matplotlib's backend fails at the figure, after all the work: try it now
+        try:
+            import matplotlib.pyplot  # noqa: F401
+        except Exception as exc:
+            raise ValueError(f"--figure: matplotlib cannot start ({exc}; is MPLBACKEND set to a backend "
+                             f"this machine has?)") from exc
     if args.scheduler is not None and args.backend != "dask":
         raise ValueError("--scheduler needs --backend dask")
     cores = os.cpu_count() or 1

@@ -29,6 +29,9 @@ def check_output_path(path, what: str) -> Path:
     if path.is_dir():
         raise GraspInputError(f"{what} {os.fspath(path)!r} is a directory; give a file name")
     parent = path.parent if str(path.parent) else Path(".")
+    file_on_the_way = next((p for p in [parent, *parent.parents] if p.exists() and not p.is_dir()), None)
+    if file_on_the_way is not None:
+        raise GraspInputError(f"{what} {os.fspath(path)!r}: {os.fspath(file_on_the_way)!r} is a file, not a folder")
     if not parent.is_dir():
         raise GraspInputError(f"{what} {os.fspath(path)!r}: the folder {os.fspath(parent)!r} does not exist")
     if not os.access(parent, os.W_OK) or (path.exists() and not os.access(path, os.W_OK)):

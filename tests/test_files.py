@@ -54,3 +54,35 @@ def test_figure_paths_are_checked_before_plotting(tmp_path, home):
         dg.plot_resistance(eps, tmp_path / "nowhere" / "x.png")
     dg.plot_resistance(eps, "~/r.png")
     assert (home / "r.png").stat().st_size > 0
+
+
+class _Interrupting:
+    """A grasp source that is interrupted (Ctrl-C) at one index."""
+
+    def __init__(self, grasp, at):
+        self.grasp, self.at = grasp, at
+
+    def __call__(self, i):
+        if i == self.at:
+            raise KeyboardInterrupt
+        return self.grasp
+
+
+@pytest.mark.parametrize("suffix", [".npz", ".parquet"])
+def test_an_interrupted_batch_keeps_its_rows_apart_and_the_old_table(tmp_path, suffix):
+    """Ctrl-C used to leave a partial table under the final name, replacing the earlier complete one."""
+    pytest.importorskip("pyarrow") if suffix == ".parquet" else None
+    g, w = paper_example()
+    out = tmp_path / f"t{suffix}"
+    dg.evaluate_grasps([g] * 5, w_ext=w, out=out, progress=False, metrics=("closure",))
+    before = out.read_bytes()
+    with pytest.warns(UserWarning, match=r"stopped after \d+ of 50 grasps: their rows are in .*t\.partial") as seen:
+        with pytest.raises(KeyboardInterrupt):
+            dg.evaluate_grasps(_Interrupting(g, 30), num=50, w_ext=w, out=out, chunk_size=10, progress=False,
+                               metrics=("closure",))
+    assert out.read_bytes() == before
+    partial = dg.read_table(tmp_path / f"t.partial{suffix}")
+    kept = partial["index"].size
+    assert 0 < kept <= 30 and partial["index"].tolist() == list(range(kept))  # the whole chunks before the stop
+    assert f"stopped after {kept} of 50" in str(seen[0].message)
+    assert not [p for p in tmp_path.iterdir() if p.name.endswith(".tmp")]
