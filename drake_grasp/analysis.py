@@ -20,7 +20,7 @@ from pydrake.solvers import MathematicalProgram
 
 from drake_grasp._records import array_equality
 from drake_grasp.errors import GraspInputError
-from drake_grasp.grasp import GraspModel, cone_residual, friction_cone_ratio, real_number
+from drake_grasp.grasp import GraspModel, cone_residual, float_array, friction_cone_ratio, real_number
 from drake_grasp.programs import ForceProgram, add_friction_cone, check_cone, check_positive
 from drake_grasp.solvers import make_solver, solve_info
 from drake_grasp.subspaces import Subspaces, decompose
@@ -394,7 +394,7 @@ def squeeze_limit(grasp: GraspModel, w_ext, problem: int = 6, *, mu_safety: floa
     if isinstance(max_solves, bool) or not isinstance(max_solves, (int, np.integer)) or max_solves < 2:
         raise GraspInputError(f"max_solves must be an integer >= 2; got {max_solves!r}")
     if tau_offset is not None:
-        tau_offset = np.asarray(tau_offset, dtype=float)
+        tau_offset = float_array("tau_offset", tau_offset)
         if tau_offset.shape != (grasp.num_actuators,) or not np.isfinite(tau_offset).all():
             raise GraspInputError(f"tau_offset must be a finite ({grasp.num_actuators},) vector [N·m]; "
                                   f"got shape {tau_offset.shape}")

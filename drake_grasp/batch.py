@@ -61,7 +61,7 @@ from drake_grasp.analysis import active_force_closure, check_residuals, force_cl
 from drake_grasp.batch_backends import ProcessPool, chunk_bounds, run_dask, run_pool
 from drake_grasp.batch_table import TableWriter, check_output, read_table, table_format
 from drake_grasp.errors import GraspInputError
-from drake_grasp.grasp import GraspModel
+from drake_grasp.grasp import GraspModel, float_array
 from drake_grasp.programs import ForceProgram
 from drake_grasp.quality import grasp_quality
 from drake_grasp.resistance import AXIS_LABELS, ResistanceProgram, active_epsilon, axis_directions
@@ -312,13 +312,23 @@ def _progress(total, enabled):
     line per 10 %."""
     if not enabled:
         return None
-    if not (getattr(sys.stderr, "isatty", lambda: False)() or "ipykernel" in sys.modules):
+    if not (getattr(sys.stderr, "isatty", lambda: False)() or _in_jupyter()):
         return _LineProgress(total)
     try:
         from tqdm.auto import tqdm
     except ImportError:
         return _LineProgress(total)
     return tqdm(total=total, unit="grasp", desc="evaluate_grasps")
+
+
+def _in_jupyter() -> bool:
+    """Running in a Jupyter kernel (where tqdm draws a widget), not merely with ipykernel imported."""
+    ipython = sys.modules.get("IPython")
+    try:
+        shell = ipython.get_ipython() if ipython is not None else None
+    except Exception:  # an IPython too old or half-imported: not a notebook we can tell
+        return False
+    return type(shell).__name__ == "ZMQInteractiveShell"
 
 
 class _LineProgress:
@@ -393,6 +403,8 @@ def evaluate_grasps(grasps_or_configurations, *, metrics=("closure", "problem6",
             another workers count), before any grasp is evaluated.
     """
     source = grasps_or_configurations
+    if metrics is None or not isinstance(metrics, (str, Sequence, set, frozenset)):
+        raise GraspInputError(f"metrics must be names from {METRICS}; got {metrics!r}")
     metrics = (metrics,) if isinstance(metrics, str) else tuple(metrics)
     bad = [m for m in metrics if m not in METRICS]
     if bad or not metrics:
@@ -416,7 +428,7 @@ def evaluate_grasps(grasps_or_configurations, *, metrics=("closure", "problem6",
     if isinstance(chunk_size, bool) or not isinstance(chunk_size, (int, np.integer)) or chunk_size < 1:
         raise GraspInputError(f"chunk_size must be an integer >= 1; got {chunk_size!r}")
     if w_ext is not None:
-        w_ext = np.asarray(w_ext, dtype=float)
+        w_ext = float_array("w_ext", w_ext)
         if w_ext.shape != (6,) or not np.all(np.isfinite(w_ext)):
             raise GraspInputError(f"w_ext must be a finite (6,) [torque; force]; got shape {w_ext.shape}")
     if num is not None and (isinstance(num, bool) or not isinstance(num, (int, np.integer)) or num < 0):

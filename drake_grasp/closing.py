@@ -215,9 +215,12 @@ def close_hand(
     pc = plant.GetMyMutableContextFromRoot(context)
     if q_start is None:  # the scene's configuration, or the open hand for another object
         q_start = scene.q0 if same_object else twin.q0
-    q = np.array(q_start, dtype=float)
-    if q.shape != (plant.num_positions(),):
-        raise ModelError(f"q_start must have shape ({plant.num_positions()},); got {q.shape}")
+    try:
+        q = np.array(q_start, dtype=float).reshape(-1)
+    except (TypeError, ValueError):
+        raise ModelError(f"q_start must be ({plant.num_positions()},) numbers; got {q_start!r}") from None
+    if isinstance(q_start, str) or q.shape != (plant.num_positions(),) or not np.all(np.isfinite(q)):
+        raise ModelError(f"q_start must be a finite ({plant.num_positions()},) vector; got shape {q.shape}")
     q = satisfy_couplings(plant, q, scene.couplings)  # the closing moves along dq0 = r dq1: start on the constraint
     obj = twin.object_body
     amap = actuation_map(plant, scene.couplings)

@@ -70,7 +70,7 @@ import numpy as np
 
 from drake_grasp._records import array_equality
 from drake_grasp.errors import GraspInputError, ModelError
-from drake_grasp.grasp import GraspModel, nonnegative_vector
+from drake_grasp.grasp import GraspModel, float_array, nonnegative_vector
 from drake_grasp.sap_contact import (
     SAP_SIGMA,
     actuator_joint_stiffness,
@@ -84,11 +84,10 @@ from drake_grasp.scene import plant_context_of
 __all__ = ["SAP_SIGMA", "GraspCompliance"]
 
 
-
 def _joint_stiffness(value, nv: int) -> np.ndarray:
     if value is None:
         return np.zeros((nv, nv))
-    K = np.asarray(value, dtype=float)
+    K = float_array("joint_stiffness", value)
     if K.ndim == 0 or K.ndim == 1:
         K = np.diag(nonnegative_vector("joint_stiffness", K, nv))
     if K.shape != (nv, nv) or not np.all(np.isfinite(K)):
@@ -149,18 +148,18 @@ class GraspCompliance:
     joint_damping: np.ndarray | None = field(default=None, compare=False)
 
     def __post_init__(self):
-        G = np.asarray(self.G, dtype=float)
+        G = float_array("G", self.G)
         if G.ndim != 2 or G.shape[0] != 6 or G.shape[1] % 3 or G.shape[1] == 0:
             raise GraspInputError(f"G must have shape (6, 3n); got {G.shape}")
         n = G.shape[1] // 3
-        J = np.asarray(self.J, dtype=float)
+        J = float_array("J", self.J)
         if J.ndim != 2 or J.shape[0] != 3 * n:
             raise GraspInputError(f"J must have shape ({3 * n}, nv); got {J.shape}")
         nv = J.shape[1]
-        B = np.asarray(self.B, dtype=float)
+        B = float_array("B", self.B)
         if B.ndim != 2 or B.shape[0] != nv:
             raise GraspInputError(f"B must have shape ({nv}, nu); got {B.shape}")
-        H = np.asarray(self.H, dtype=float)
+        H = float_array("H", self.H)
         if H.shape != (B.shape[1], 3 * n):
             raise GraspInputError(f"H must have shape ({B.shape[1]}, {3 * n}); got {H.shape}")
         values = dict(
@@ -170,7 +169,7 @@ class GraspCompliance:
             c_normal=nonnegative_vector("c_normal", self.c_normal, n),
             c_tangential=nonnegative_vector("c_tangential", self.c_tangential, n),
             Kq=_joint_stiffness(self.Kq, nv),
-            tau_gravity=np.asarray(self.tau_gravity, dtype=float).reshape(-1),
+            tau_gravity=float_array("tau_gravity", self.tau_gravity).reshape(-1),
         )
         if values["tau_gravity"].shape != (nv,) or not np.all(np.isfinite(values["tau_gravity"])):
             raise GraspInputError(
@@ -241,6 +240,8 @@ class GraspCompliance:
     def with_grasp(self, grasp: GraspModel, J=None) -> GraspCompliance:
         """A copy at another configuration: ``G``, ``H`` from ``grasp``; ``J`` given, or ``Hᵀ``
         when ``B`` is the identity (matrix-only models)."""
+        if not isinstance(grasp, GraspModel):
+            raise GraspInputError(f"grasp must be a GraspModel; got {type(grasp).__name__}")
         if J is None:
             if self.B.shape[0] != self.B.shape[1] or not np.array_equal(self.B, np.eye(self.B.shape[0])):
                 raise GraspInputError("J is required when B is not the identity (a plant-made compliance)")

@@ -18,6 +18,7 @@ Conventions (used everywhere in drake_grasp):
 
 from __future__ import annotations
 
+import math
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 from typing import Any
@@ -31,6 +32,7 @@ __all__ = [
     "cone_residual",
     "contact_frame_from_normal",
     "contact_grasp_block",
+    "float_array",
     "friction_cone_ratio",
     "nonnegative_vector",
     "real_array",
@@ -51,6 +53,16 @@ def real_array(name: str, value) -> None:
     if kind in "USbc" or (kind == "O" and any(isinstance(v, (str, bytes, bool, complex))
                                                for v in np.asarray(value, dtype=object).ravel())):
         raise GraspInputError(f"{name} must hold real numbers; got {value!r}")
+
+
+def float_array(name: str, value) -> np.ndarray:
+    """``value`` as a float array, or a GraspInputError naming ``name`` (strings, booleans and complex
+    values refused; never numpy's conversion error). Shape and finiteness are the caller's to check."""
+    real_array(name, value)
+    try:
+        return np.asarray(value, dtype=float)
+    except (TypeError, ValueError):
+        raise GraspInputError(f"{name} must be numeric; got {value!r}") from None
 
 
 def real_number(name: str, value, unit: str = "") -> float:
@@ -242,6 +254,9 @@ def friction_cone_ratio(x, n_contacts: int | None = None, floor: float = 0.0) ->
     at an unloaded contact is not a pulling force).
     """
     x = _shaped("x", x, (-1, 3), "a (3n,) stack of contact forces [N]")
+    floor = real_number("floor", floor, " [N]")
+    if not (math.isfinite(floor) and floor >= 0):
+        raise GraspInputError(f"floor must be finite and >= 0 [N]; got {floor!r}")
     if n_contacts is not None and x.shape[0] != n_contacts:
         raise GraspInputError(f"x must have {3 * n_contacts} entries; got {x.size}")
     ft = np.linalg.norm(x[:, :2], axis=1)
@@ -326,11 +341,18 @@ class GraspModel:
             raise GraspInputError(f"contact_names must be a sequence of {n} names, not one string; got "
                                   f"{self.contact_names!r}")
         else:
-            names = tuple(str(s) for s in self.contact_names)
+            try:
+                names = tuple(str(s) for s in self.contact_names)
+            except TypeError:
+                raise GraspInputError(f"contact_names must be a sequence of {n} names; got {self.contact_names!r}") \
+                    from None
             if len(names) != n:
                 raise GraspInputError(
                     f"contact_names must have {n} entries (one per contact); got {len(names)}"
                 )
+        if self.contacts is not None and (isinstance(self.contacts, (str, bytes))
+                                          or not hasattr(self.contacts, "__len__")):
+            raise GraspInputError(f"contacts must be a sequence of {n} contact records; got {self.contacts!r}")
         if self.contacts is not None and len(self.contacts) != n:
             raise GraspInputError(f"contacts must have {n} entries; got {len(self.contacts)}")
         for key, value in (("G", G), ("H", H), ("mu", mu), ("tau_min", tau_min), ("tau_max", tau_max)):

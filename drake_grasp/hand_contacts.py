@@ -22,7 +22,7 @@ from drake_grasp.contacts import Contact
 from drake_grasp.errors import ModelError
 from drake_grasp.grasp import contact_frame_from_normal
 from drake_grasp.proximity import hand_object_distances
-from drake_grasp.scene import plant_context_of
+from drake_grasp.scene import plant_context_of, resolve_body
 
 __all__ = ["ContactReport", "find_hand_contacts"]
 
@@ -98,6 +98,7 @@ def find_hand_contacts(plant, plant_context, object_body, *, distance_tol: float
     if not (0 <= distance_tol <= near_distance):
         raise ModelError(f"need 0 <= distance_tol <= near_distance; got {distance_tol}, {near_distance}")
     plant_context = plant_context_of(plant, plant_context)
+    object_body = resolve_body(plant, object_body)  # (a name too, as find_contacts takes)
     query = plant.get_geometry_query_input_port().Eval(plant_context)
     inspector = query.inspector()
     hand = _hand_geometries(plant, object_body)

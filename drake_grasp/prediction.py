@@ -22,12 +22,11 @@ import numpy as np
 from drake_grasp._records import array_equality
 from drake_grasp.compliance import GraspCompliance
 from drake_grasp.errors import GraspInputError
-from drake_grasp.grasp import GraspModel, friction_cone_ratio, nonnegative_vector
+from drake_grasp.grasp import GraspModel, float_array, friction_cone_ratio, nonnegative_vector
 from drake_grasp.subspaces import decompose
 
 __all__ = ["ComplianceHistory", "CompliancePrediction", "predict_contact_forces", "predict_contact_history",
            "prediction_map"]
-
 
 
 @array_equality
@@ -69,13 +68,17 @@ def _check_iterations(max_iterations) -> int:
     return int(max_iterations)
 
 
-def _check_inputs(grasp, actuation, w_ext, compliance, preload):
+def _check_models(grasp, compliance) -> None:
     if not isinstance(grasp, GraspModel):
         raise GraspInputError(f"grasp must be a GraspModel; got {type(grasp).__name__}")
     if not isinstance(compliance, GraspCompliance):
         raise GraspInputError(f"compliance must be a GraspCompliance; got {type(compliance).__name__}")
     if compliance.J.shape[0] != grasp.num_forces:
         raise GraspInputError(f"compliance has {compliance.num_contacts} contacts, grasp {grasp.num_contacts}")
+
+
+def _check_inputs(grasp, actuation, w_ext, compliance, preload):
+    _check_models(grasp, compliance)
     nu = compliance.B.shape[1]
     try:
         u = np.asarray(actuation, dtype=float).reshape(-1)
@@ -296,16 +299,18 @@ def prediction_map(grasp: GraspModel, compliance: GraspCompliance, *, preload=No
     """The affine map of the all-stick (or given contact-state) prediction:
     ``x_pred = L_u u + L_w w_ext + l0``.
 
-    With every contact sticking (no release, no sliding) the prediction is linear in the
-    actuation and the wrench; this is what a controller puts in its cone constraints
-    (:class:`~drake_grasp.robust.RobustProblem6`). ``stick`` (n,) bool: contacts to keep
-    (others are treated as released); default all.
+    With every contact sticking the prediction is linear in the actuation and the wrench (what
+    :class:`~drake_grasp.robust.RobustProblem6` puts in its cones). ``stick`` (n,) bool: contacts
+    to keep (others released; default all); ``preload`` (3n,) [N]. Raises GraspInputError.
 
     Returns:
         ``(L_u (3n, nu), L_w (3n, 6), l0 (3n,))``; ``l0`` holds the preload and finger gravity.
     """
+    _check_models(grasp, compliance)
     n = grasp.num_contacts
     lam0 = np.zeros(grasp.num_forces) if preload is None else grasp.check_force(preload, "preload")
+    if stick is not None and np.shape(stick) != (n,):
+        raise GraspInputError(f"stick must be ({n},) booleans (one per contact); got shape {np.shape(stick)}")
     state = np.zeros(n, dtype=int) if stick is None else np.where(np.asarray(stick, dtype=bool), 0, 2)
     c, M = _contact_law(state, np.zeros((n, 2)), compliance.k_tangential, compliance.k_normal, np.ones(n), lam0)
     A = np.hstack([-grasp.G.T, compliance.J])
@@ -382,14 +387,18 @@ def predict_contact_history(grasp: GraspModel, times, actuation, w_ext, complian
     Returns:
         :class:`ComplianceHistory`.
     """
-    t = np.asarray(times, dtype=float).reshape(-1)
+    _check_models(grasp, compliance)
+    t = float_array("times", times).reshape(-1)
     if t.size < 2 or not np.all(np.diff(t) > 0):
         raise GraspInputError("times must hold at least 2 strictly increasing values [s]")
     nu = compliance.B.shape[1]
-    U = np.broadcast_to(np.asarray(actuation, dtype=float), (t.size, nu)) if np.ndim(actuation) <= 1 \
-        else np.asarray(actuation, dtype=float)
-    W = np.broadcast_to(np.asarray(w_ext, dtype=float), (t.size, 6)) if np.ndim(w_ext) <= 1 \
-        else np.asarray(w_ext, dtype=float)
+    U, W = float_array("actuation", actuation), float_array("w_ext", w_ext)
+    try:
+        U = np.broadcast_to(U, (t.size, nu)) if U.ndim <= 1 else U
+        W = np.broadcast_to(W, (t.size, 6)) if W.ndim <= 1 else W
+    except ValueError:
+        raise GraspInputError(f"actuation must be (N, {nu}) or ({nu},) and w_ext (N, 6) or (6,) with N = {t.size}; "
+                              f"got {U.shape} and {W.shape}") from None
     if U.shape != (t.size, nu) or W.shape != (t.size, 6):
         raise GraspInputError(f"actuation must be (N, {nu}) and w_ext (N, 6) with N = {t.size}; got "
                               f"{U.shape} and {W.shape}")

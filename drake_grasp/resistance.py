@@ -387,9 +387,13 @@ def active_epsilon(grasp: GraspModel, w_ext, *, directions="axes", num_samples: 
     if program is None:
         program = ResistanceProgram(grasp, w, passive=passive, mu_safety=mu_safety, solver=solver,
                                     solver_options=solver_options, t_max=t_max, subspaces=subspaces)
+    elif not isinstance(program, ResistanceProgram):
+        raise GraspInputError(f"program must be a ResistanceProgram (or None); got {type(program).__name__}")
     else:
         program.update(grasp, w, subspaces=subspaces)
     if holds_w_ext is not None:
+        if not (isinstance(holds_w_ext, tuple) and len(holds_w_ext) == 2 and isinstance(holds_w_ext[1], str)):
+            raise GraspInputError(f"holds_w_ext must be (feasible, status); got {holds_w_ext!r}")
         program.set_holds_w_ext(*holds_w_ext)
     D = U * np.concatenate([np.full(3, L), np.ones(3)])  # physical directions d = [L u_τ; u_f]
     k = U.shape[0]

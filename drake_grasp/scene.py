@@ -281,6 +281,7 @@ def object_weight_wrench(plant: MultibodyPlant, plant_context, object_body) -> n
     (a context of ``plant``).
     """
     object_body = resolve_body(plant, object_body)
+    plant_context = plant_context_of(plant, plant_context)  # (a root context too, as grasp_from_plant)
     f_W = object_body.get_mass(plant_context) * plant.gravity_field().gravity_vector()
     p_BoBcm_B = object_body.CalcCenterOfMassInBodyFrame(plant_context)
     R_WO = plant.EvalBodyPoseInWorld(plant_context, object_body).rotation().matrix()
@@ -336,6 +337,9 @@ def make_grasp_scene(
         raise ModelError(f"time_step must be a number [s]; got {time_step!r}") from None
     if not (np.isfinite(time_step) and time_step >= 0):
         raise ModelError(f"time_step must be finite and >= 0 [s] (0: a continuous plant); got {time_step!r}")
+    if not isinstance(model, (str, os.PathLike)):
+        raise ModelError(f"model must be a model name ({', '.join(BUILTIN_MODELS)}, shadow_hand, ...) or a "
+                         f"model file path; got {model!r}")
     builtin = BUILTIN_MODELS.get(str(model)) if isinstance(model, str) else None
     if builtin is not None and hand_options:
         raise ModelError(f"options {sorted(hand_options)} apply to third-party hands only, not {model!r}")
@@ -416,8 +420,11 @@ def make_grasp_scene(
         if isinstance(q0, Mapping):
             q_nominal = _apply_joint_positions(plant, q_nominal, q0)
         else:
-            q = np.asarray(q0, dtype=float).reshape(-1)
-            if q.shape != (plant.num_positions(),) or not np.all(np.isfinite(q)):
+            try:
+                q = np.asarray(q0, dtype=float).reshape(-1)
+            except (TypeError, ValueError):
+                q = np.zeros(0)
+            if isinstance(q0, str) or q.shape != (plant.num_positions(),) or not np.all(np.isfinite(q)):
                 raise ModelError(
                     f"q0 must be a finite ({plant.num_positions()},) vector of plant positions or a "
                     f"mapping of joint names; got shape {np.shape(q0)}"

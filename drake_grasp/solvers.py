@@ -84,7 +84,7 @@ def solver_preset(name: str, preset: str = "default") -> dict:
     """
     key = _solver_key(name)
     if preset not in PRESETS:
-        raise ValueError(f"preset must be one of {PRESETS}; got {preset!r}")
+        raise GraspInputError(f"preset must be one of {PRESETS}; got {preset!r}")
     table = {"default": {}, "controller": _CONTROLLER_OPTIONS[key], "fast": _FAST_OPTIONS[key]}
     return dict(table[preset])
 

@@ -25,7 +25,7 @@ import numpy as np
 
 from drake_grasp._records import array_equality
 from drake_grasp.errors import GraspInputError
-from drake_grasp.grasp import GraspModel
+from drake_grasp.grasp import GraspModel, float_array
 
 __all__ = ["Subspaces", "decompose", "null_space", "range_space"]
 
@@ -124,7 +124,7 @@ class Subspaces:
 
     def split(self, x) -> dict:
         """The four orthogonal parts of a force x (3n,): dict "AO", "PO", "AI", "PI" → (3n,)."""
-        x = np.asarray(x, dtype=float).reshape(-1)
+        x = float_array("x", x).reshape(-1)
         if x.shape != (self.V_AO.shape[0],):
             raise GraspInputError(f"x must have shape ({self.V_AO.shape[0]},); got {x.shape}")
         return {k: getattr(self, f"V_{k}") @ (getattr(self, f"V_{k}").T @ x) for k in ("AO", "PO", "AI", "PI")}

@@ -9,6 +9,7 @@ import drake_grasp as dg
 from drake_grasp.errors import GraspInputError, ModelError
 from drake_grasp.example import paper_example
 from drake_grasp.hands import _validate_options
+from drake_grasp.prediction import prediction_map
 
 
 @pytest.fixture(scope="module")
@@ -79,3 +80,46 @@ def test_example_arguments_are_named():
         dg.mu_threshold(paper_example()[0], lo=True)
     with pytest.raises(GraspInputError, match="radius"):
         dg.paper_geometry("a")
+
+
+@pytest.mark.parametrize("call, error, name", [
+    (lambda g, w: dg.GraspModel(g.G, g.H, contact_names=5), GraspInputError, "contact_names"),
+    (lambda g, w: dg.GraspModel(g.G, g.H, contacts=5), GraspInputError, "contacts"),
+    (lambda g, w: dg.friction_cone_ratio(np.ones(27), floor="a"), GraspInputError, "floor"),
+    (lambda g, w: dg.decompose(g).split("abc"), GraspInputError, "x"),
+    (lambda g, w: dg.squeeze_limit(g, w, tau_offset="abc"), GraspInputError, "tau_offset"),
+    (lambda g, w: dg.active_epsilon(g, w, holds_w_ext=True), GraspInputError, "holds_w_ext"),
+    (lambda g, w: dg.active_epsilon(g, w, program=5), GraspInputError, "program"),
+    (lambda g, w: dg.evaluate_grasps([g], metrics=None, progress=False), GraspInputError, "metrics"),
+    (lambda g, w: dg.evaluate_grasps([g], w_ext="abcdef", progress=False), GraspInputError, "w_ext"),
+    (lambda g, w: dg.make_grasp_scene(5), ModelError, "model"),
+    (lambda g, w: dg.make_grasp_scene("paper_hand", q0="abc"), ModelError, "q0"),
+])
+def test_raw_python_errors_became_named_ones(example, call, error, name):
+    g, w = example
+    with pytest.raises(error, match=name):
+        call(g, w)
+
+
+def test_compliance_and_prediction_inputs_are_named(example):
+    g, w = example
+    c = dg.GraspCompliance.from_grasp(g, k_normal=1e5)
+    with pytest.raises(GraspInputError, match="joint_stiffness"):
+        dg.GraspCompliance.from_grasp(g, k_normal=1e5, joint_stiffness="abc")
+    with pytest.raises(GraspInputError, match="grasp must be a GraspModel"):
+        c.with_grasp(None)
+    with pytest.raises(GraspInputError, match="compliance must be a GraspCompliance"):
+        dg.predict_contact_history(g, [0.0, 1e-3], np.zeros(8), w, None)
+    with pytest.raises(GraspInputError, match="w_ext"):
+        dg.predict_contact_history(g, [0.0, 1e-3], np.zeros(8), np.zeros(5), c)
+    with pytest.raises(GraspInputError, match="stick"):
+        prediction_map(g, c, stick=[True] * 3)
+
+
+def test_plant_helpers_take_what_their_siblings_take():
+    scene = dg.make_grasp_scene("paper_hand")
+    root = scene.create_context()
+    w = dg.object_weight_wrench(scene.plant, root, "sphere")  # a root context, as grasp_from_plant takes
+    np.testing.assert_allclose(w, [0, 0, 0, 0, 0, -0.5 * 9.81], atol=1e-12)
+    with pytest.raises(ModelError, match="object_body"):
+        dg.object_weight_wrench(scene.plant, root, 5)
