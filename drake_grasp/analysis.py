@@ -22,6 +22,7 @@ from drake_grasp._records import array_equality
 from drake_grasp.errors import GraspInputError
 from drake_grasp.grasp import GraspModel, cone_residual, float_array, friction_cone_ratio, real_number
 from drake_grasp.programs import ForceProgram, add_friction_cone, check_cone, check_positive
+from drake_grasp.residuals import check_residuals
 from drake_grasp.solvers import make_solver, solve_info
 from drake_grasp.subspaces import Subspaces, decompose
 
@@ -37,8 +38,6 @@ __all__ = [
     "squeeze_limit",
 ]
 
-# Relative residual tolerance of a solver's answer (equilibrium, cones), times the force scale.
-RESIDUAL_TOLERANCE = 1e-5
 _MAX_BISECTIONS = 200  # mu_threshold's bound: 200 halvings reach any tol > 0 on [lo, hi] in floats
 
 
@@ -138,13 +137,37 @@ def _closure(grasp: GraspModel, active: bool, solver: str, cone: str, tol: float
 
 def force_closure(grasp: GraspModel, *, solver: str = "clarabel", cone: str = "lorentz", tol: float = 1e-6,
                   subspaces: Subspaces | None = None) -> ClosureReport:
-    """Proposition 1: rank G = 6 and an internal force strictly inside every cone exists."""
+    """Proposition 1 (force closure): rank G = 6 and an internal force ``x`` (``G x = 0``) strictly
+    inside every friction cone exists, the margin ``max t`` with ``P_i(x_i) ⪰ t I`` and a mean
+    normal force of 1 N.
+
+    Args:
+        grasp: the grasp (G, mu; H is not used).
+        solver: "clarabel", "scs" or "csdp". cone: "lorentz" (second-order cones) or "lmi"
+            (the paper's 3×3 PSD form ``P_i(x_i) ⪰ t I``).
+        tol: the verdict's tolerance, relative to the force scale (the margin is dimensionless,
+            for a mean normal force of 1 N): closed when the margin exceeds ``tol``.
+        subspaces: the grasp's :func:`~drake_grasp.subspaces.decompose` if already made.
+
+    Returns:
+        :class:`ClosureReport`: ``closed``, the margin and the internal force that attains it.
+        A failed solve is ``closed=False`` with the solver's status; it does not raise.
+
+    Raises:
+        GraspInputError: a grasp that is not a GraspModel, an unknown solver or cone, a bad tol.
+    """
     return _closure(grasp, False, solver, cone, tol, subspaces)
 
 
 def active_force_closure(grasp: GraspModel, *, solver: str = "clarabel", cone: str = "lorentz",
                          tol: float = 1e-6, subspaces: Subspaces | None = None) -> ClosureReport:
-    """Proposition 2: rank G = 6 and an ACTIVE internal force (in U_AI) strictly inside every cone."""
+    """Proposition 2 (active force closure): rank G = 6 and an ACTIVE internal force (in U_AI, the
+    joint torques can produce it) strictly inside every friction cone. With the spanning split
+    of :func:`~drake_grasp.subspaces.decompose` (the strict one gives every palm force 0, so it
+    can never hold with a palm contact: README, "where the paper is loose").
+
+    Args, Returns, Raises: as :func:`force_closure` (``grasp`` with its H).
+    """
     return _closure(grasp, True, solver, cone, tol, subspaces)
 
 
@@ -179,9 +202,17 @@ def active_feasibility(grasp: GraspModel, w_ext, *, solver: str = "clarabel", co
 
     Args:
         grasp: the grasp. w_ext: (6,) external wrench ``[torque; force]`` on
-            the object about its origin, in W (gravity included).
+            the object about its origin, in W [N·m; N] (gravity included).
+        solver, cone: as :func:`force_closure`. tol: relative tolerance of the verdict (see
+            :class:`FeasibilityReport`). subspaces: the grasp's decomposition if made.
         margin_cap: bound on the margin [N] so the problem stays bounded when
             the torque limits do not bound the internal force.
+
+    Returns:
+        :class:`FeasibilityReport` (a failed solve is ``feasible=False`` with its status).
+
+    Raises:
+        GraspInputError: a bad grasp, w_ext, solver, cone, tol or margin_cap.
     """
     sub = _subspaces(grasp, subspaces)
     w = grasp.check_wrench(w_ext)
@@ -230,10 +261,15 @@ def mu_threshold(grasp: GraspModel, test: str = "active_closure", w_ext=None, *,
         test: "closure" (Prop. 1), "active_closure" (Prop. 2) or
             "active_feasibility" (Problem 2 against ``w_ext``, torque limits
             included).
+        lo, hi: the bracket, ``0 < lo < hi``. tol: the bracket's final width.
+        solver: as :func:`force_closure`.
 
     Returns:
         The threshold to within ``tol``; ``inf`` if the test fails at ``hi``,
         ``lo`` if it already holds at ``lo``.
+
+    Raises:
+        GraspInputError: an unknown test, no w_ext for "active_feasibility", a bad bracket or tol.
     """
     if test not in ("closure", "active_closure", "active_feasibility"):
         raise GraspInputError(f"test must be 'closure', 'active_closure' or 'active_feasibility'; got {test!r}")
@@ -330,10 +366,17 @@ def optimize_forces(grasp: GraspModel, w_ext, problem: int = 6, weights=(1.0, 10
         solver: "clarabel", "scs" or "csdp". cone: "lorentz" or "lmi".
         min_normal_force: lower bound on each normal force [N].
         mu_safety: the cones use ``mu / mu_safety``.
+        solver_options: options for the solver (``SetOption`` names, e.g. Clarabel's ``tol_gap_abs``).
+        subspaces: the grasp's :func:`~drake_grasp.subspaces.decompose` if already made.
 
     Returns:
         :class:`ForceSolution`. An infeasible or failed problem gives
-        ``success=False`` and the solver's status; it does not raise.
+        ``success=False`` and the solver's status; it does not raise. A solver's answer counts
+        only if its residuals pass :func:`~drake_grasp.residuals.check_residuals`.
+
+    Raises:
+        GraspInputError: a bad grasp, w_ext, problem, weights, solver, cone, min_normal_force,
+            mu_safety or solver_options (options the solver rejects included).
     """
     if not isinstance(grasp, GraspModel):
         raise GraspInputError(f"grasp must be a GraspModel; got {type(grasp).__name__}")
@@ -419,40 +462,6 @@ def squeeze_limit(grasp: GraspModel, w_ext, problem: int = 6, *, mu_safety: floa
         mid = 0.5 * (lo + hi)
         lo, hi = (mid, hi) if feasible(mid) else (lo, mid)
     return lo
-
-
-def check_residuals(grasp: GraspModel, w, x, mu_design,
-                    min_normal_force: float = 0.0) -> tuple[str | None, float, float]:
-    """A solver's answer checked, not assumed (e.g. SCS "solved inaccurate" or Clarabel "AlmostSolved"
-    is reported as solved): equilibrium ``G x + w = 0`` and the normal bound relative to the force
-    scale ``max(1 N, ||w||, sum of normal forces)``, the design cones ``mu_design n >= |f_t|``
-    relative to the friction scale ``max(1 N, ||w||, sum of mu_design n)``, the torque limits
-    relative to theirs (``max(1 N·m, the largest finite limit)``), each times
-    :data:`RESIDUAL_TOLERANCE`.
-
-    Returns ``(problem, equilibrium residual [N], smallest cone margin [N])``: ``problem`` is None
-    when every residual is within its tolerance, else what is beyond it (for the status).
-    """
-    xt = x.reshape(-1, 3)
-    cone_margin = float(np.min(mu_design * xt[:, 2] - np.linalg.norm(xt[:, :2], axis=1)))
-    residual = float(np.max(np.abs(grasp.G @ x + w)))
-    load = max(1.0, float(np.linalg.norm(w)))
-    tol = RESIDUAL_TOLERANCE * max(load, float(np.abs(xt[:, 2]).sum()))
-    # The cones against the friction the contacts can carry (sum of mu n), not the normal forces: at
-    # mu = 1e-6 a 0.25 N tangential excess is small beside 1e5 N of squeeze but 2.5x what friction holds.
-    cone_tol = RESIDUAL_TOLERANCE * max(load, float(np.abs(mu_design * xt[:, 2]).sum()))
-    normal_margin = float(np.min(xt[:, 2])) - min_normal_force
-    over, tau_tol = 0.0, math.inf
-    if grasp.has_torque_limits and grasp.num_actuators:
-        tau = grasp.H @ x
-        over = float(max(np.max(tau - grasp.tau_max), np.max(grasp.tau_min - tau)))
-        limits = np.abs(np.concatenate([grasp.tau_min, grasp.tau_max]))
-        tau_tol = RESIDUAL_TOLERANCE * max(1.0, float(np.max(limits[np.isfinite(limits)], initial=1.0)))
-    if residual > tol or cone_margin < -cone_tol or normal_margin < -tol or over > tau_tol:
-        return (f"residuals beyond tolerance {tol:.3g} N (cones {cone_tol:.3g} N, torques {tau_tol:.3g} N·m): "
-                f"equilibrium {residual:.3g} N, cone {cone_margin:.3g} N, normal bound {normal_margin:.3g} N, "
-                f"torque limits {over:.3g} N·m"), residual, cone_margin
-    return None, residual, cone_margin
 
 
 def _solution(fp: ForceProgram, grasp, sub: Subspaces, w, x, success, info, wall) -> ForceSolution:

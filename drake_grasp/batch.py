@@ -57,13 +57,14 @@ import numpy as np
 
 from drake_grasp import batch_programs
 from drake_grasp._bases import active_internal_basis
-from drake_grasp.analysis import active_force_closure, check_residuals, force_closure
+from drake_grasp.analysis import active_force_closure, force_closure
 from drake_grasp.batch_backends import ProcessPool, chunk_bounds, run_dask, run_pool
 from drake_grasp.batch_table import TableWriter, check_output, read_table, table_format
 from drake_grasp.errors import GraspInputError
 from drake_grasp.grasp import GraspModel, float_array
 from drake_grasp.programs import ForceProgram
 from drake_grasp.quality import grasp_quality
+from drake_grasp.residuals import check_residuals
 from drake_grasp.resistance import AXIS_LABELS, ResistanceProgram, active_epsilon, axis_directions
 from drake_grasp.solvers import make_solver
 from drake_grasp.subspaces import decompose

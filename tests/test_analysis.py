@@ -263,7 +263,7 @@ def test_subspaces_of_another_grasp_are_named(example, three):
 
 def test_inaccurate_scs_is_checked(example):
     """SCS stopped early may report "solved"; optimize_forces checks the residuals itself."""
-    from drake_grasp.analysis import RESIDUAL_TOLERANCE
+    from drake_grasp.residuals import RESIDUAL_TOLERANCE
 
     grasp, w, sub = example
     for iters in (10, 30, 100):
