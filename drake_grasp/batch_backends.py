@@ -139,6 +139,7 @@ class ProcessPool:
 
     @property
     def closed(self) -> bool:
+        """True once :meth:`close` ran (the pool takes no more work)."""
         return self._executor is None
 
     def close(self) -> None:

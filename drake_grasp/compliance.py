@@ -196,8 +196,16 @@ class GraspCompliance:
                 object.__setattr__(self, key, v)
 
     # ------------------------------------------------------------------------------------
+    def __repr__(self) -> str:
+        """A summary (sizes and stiffness ranges), not the matrices."""
+        kq = "none" if not np.any(self.Kq) else f"{np.min(np.diag(self.Kq)):g}..{np.max(np.diag(self.Kq)):g} N·m/rad"
+        return (f"GraspCompliance({self.num_contacts} contacts, {self.num_velocities} hand velocities, k_normal "
+                f"{self.k_normal.min():g}..{self.k_normal.max():g} N/m, k_tangential {self.k_tangential.min():g}.."
+                f"{self.k_tangential.max():g} N/m, joint stiffness {kq})")
+
     @property
     def num_contacts(self) -> int:
+        """n, the contacts."""
         return self.G.shape[1] // 3
 
     @property

@@ -286,7 +286,7 @@ class WholeHandGraspController(LeafSystem):
                                          regulation_limits, self.period, grasp, bool(regulation_integral),
                                          setup.check_number("regulation_settle_time", regulation_settle_time,
                                                        allow_zero=True, unit=" [s]"), switch)
-        _check_solver_runs(self, plan)
+        setup.check_solver_runs(plan)
         setup.check_nominal(plan, self.mu_safety)
 
         # Ports and state (all loop memory in the Context).
@@ -319,21 +319,27 @@ class WholeHandGraspController(LeafSystem):
 
     # Port accessors (Drake style).
     def get_plant_state_input_port(self):
+        """The ``plant_state`` input (nq + nv): the plant state ``[q; v]``."""
         return self._state_port
 
     def get_external_wrench_input_port(self):
+        """The ``external_wrench`` input (6) ``[torque; force]`` [N·m; N] on the object, in W."""
         return self._wrench_port
 
     def get_actuation_output_port(self):
+        """The ``actuation`` output (nu) [N·m], for the plant's actuation input."""
         return self._actuation_port
 
     def get_diagnostics_output_port(self):
+        """The ``diagnostics`` output (abstract :class:`GraspDiagnostics`)."""
         return self._diagnostics_port
 
     def get_geometry_query_input_port(self):
+        """The ``geometry_query`` input (abstract QueryObject), for contact tracking."""
         return self._query_port
 
     def get_object_pose_input_port(self):
+        """The ``object_pose`` input (7) ``[p_WO; quat_WO]``, the desired pose."""
         return self._pose_port
 
     @property
@@ -491,10 +497,3 @@ class WholeHandGraspController(LeafSystem):
         """The nominal contacts are in force closure (Proposition 1, true mu)."""
         return self._plans.nominal.plan.force_closed
 
-
-def _check_solver_runs(ctrl: WholeHandGraspController, plan) -> None:
-    """One solve at the nominal grasp: options the solver rejects are a constructor error."""
-    for fp in plan.programs.values():
-        message = fp.check_options()
-        if message is not None:
-            raise GraspInputError(f"solver_options rejected: {message}")

@@ -21,7 +21,7 @@ from drake_grasp.regulation import ObjectImpedance, impedance_gains, rotation_er
 from drake_grasp.scene import resolve_body
 
 __all__ = ["ABSURD", "AUTO_SQUEEZE_FRACTION", "auto_squeeze_limit", "baked_discovery_context", "check_number",
-           "check_nominal", "check_pair", "free_object", "grasp_positions", "invalid_state",
+           "check_nominal", "check_pair", "check_solver_runs", "free_object", "grasp_positions", "invalid_state",
            "make_regulator", "nominal_grasp", "pose_errors", "torque_limits"]
 
 ABSURD = 1e6  # |q| or |v| beyond this is not a state (Drake aborts the process on ~1e154 m)
@@ -121,6 +121,14 @@ def torque_limits(torque_limits, grasp: GraspModel, nu: int):
                       f"(model {grasp.tau_min[beyond].tolist()} .. {grasp.tau_max[beyond].tolist()} N·m): the plant "
                       f"clips its actuation to those, so commanded torques beyond them are not applied", stacklevel=4)
     return lo, hi
+
+
+def check_solver_runs(plan) -> None:
+    """One solve at the nominal grasp: options the solver rejects are a constructor error."""
+    for fp in plan.programs.values():
+        message = fp.check_options()
+        if message is not None:
+            raise GraspInputError(f"solver_options rejected: {message}")
 
 
 def check_nominal(plan, mu_safety: float) -> None:

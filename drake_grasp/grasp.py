@@ -372,6 +372,15 @@ class GraspModel:
 
     __hash__ = None
 
+    def __repr__(self) -> str:
+        """A summary (sizes, friction, limits, names), not the matrices: print ``G``/``H`` for those."""
+        mu = np.unique(self.mu)
+        mu_text = f"{mu[0]:g}" if mu.size == 1 else f"{mu.min():g}..{mu.max():g}"
+        lim = (f"{np.min(self.tau_min):g}..{np.max(self.tau_max):g} N·m" if self.has_torque_limits else "none")
+        names = ", ".join(self.contact_names[:4]) + (", ..." if self.num_contacts > 4 else "")
+        return (f"GraspModel({self.num_contacts} contacts [{names}], {self.num_actuators} actuators, mu {mu_text}, "
+                f"torque limits {lim}, G {self.G.shape}, H {self.H.shape})")
+
     def __reduce__(self):
         """Pickles by its constructor's arguments, so an unpickled copy is checked and read-only too."""
         return GraspModel, (self.G, self.H, self.mu, self.tau_min, self.tau_max, self.contact_names, self.contacts)

@@ -176,6 +176,7 @@ class ContactKinematics:
 
     @property
     def num_contacts(self) -> int:
+        """n, the contacts."""
         return self._n
 
     @property

@@ -58,6 +58,7 @@ class CompliancePrediction:
 
     @property
     def part_norms(self) -> dict:
+        """The 2-norms [N] of the AO, PO, AI, PI parts of ``x`` (dict)."""
         return {k: float(np.linalg.norm(v)) for k, v in self.parts.items()}
 
 

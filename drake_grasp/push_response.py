@@ -65,10 +65,12 @@ class PushResponse:
 
     @property
     def keeps_every_contact(self) -> bool:
+        """True when the model releases no contact in the window."""
         return not bool(self.opened.any())
 
     @property
     def opened_names(self) -> tuple:
+        """The names of the contacts the model releases (tuple)."""
         return tuple(nm for nm, o in zip(self.contact_names, self.opened, strict=True) if o)
 
 

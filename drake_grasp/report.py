@@ -376,6 +376,7 @@ class GraspAnalysis(_Sections):
     sections: dict
 
     def to_dict(self, *, matrices: bool = False) -> dict:
+        """The report as plain JSON-ready values (dict of sections)."""
         out = dict(self.sections)
         if matrices:
             out["matrices"] = matrices_section(self.grasp, self.subspaces)

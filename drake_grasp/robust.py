@@ -320,6 +320,7 @@ class RobustStep:
 
     @property
     def mu_design(self) -> np.ndarray:
+        """(n,) the design friction ``mu / mu_safety`` of the cones."""
         return self.problem.mu_design
 
     def solve(self, H, V_AI, x0, w_ext, tau_min=None, tau_max=None, u_g=None) -> RobustSolution:

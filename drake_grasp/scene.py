@@ -162,6 +162,8 @@ def _body_names(plant: MultibodyPlant) -> list[str]:
 
 
 def resolve_body(plant: MultibodyPlant, body, what: str = "object_body"):
+    """The body named ``body`` (or ``body`` itself, checked to be one of ``plant``'s); a ModelError
+    naming ``what`` otherwise."""
     if body is None:
         raise ModelError(
             f"{what} is required: name the object's body; available bodies: {_body_names(plant)}"

@@ -398,10 +398,12 @@ class SkippingProgram:
         self.stats: list[SkipStats] = []
 
     def solve(self, H, V, x0, tau_min=None, tau_max=None, tau_offset=None):
+        """One step: ``(x (3n,) [N], tau (q,) [N·m], SkipStats)``, kept or solved (see :class:`SolveSkipper`)."""
         x, tau, self.memory, st = self.skipper.step(self.memory, H, V, x0, tau_min, tau_max, tau_offset)
         self.stats.append(st)
         return x, tau, st
 
     @property
     def kept_fraction(self) -> float:
+        """The share of the steps so far that kept the previous optimum."""
         return float(np.mean([s.kept for s in self.stats])) if self.stats else 0.0

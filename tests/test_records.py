@@ -47,3 +47,11 @@ def test_results_compare_by_value():
     assert a != dg.optimize_forces(g, w, problem=4)
     with pytest.raises(TypeError, match="unhashable"):
         hash(a)
+
+
+def test_reprs_summarize_instead_of_dumping_arrays():
+    g, _ = paper_example()
+    text = repr(g)
+    assert len(text) < 200 and "9 contacts" in text and "8 actuators" in text and "-2..2 N·m" in text
+    c = dg.GraspCompliance.from_grasp(g, k_normal=1e5)
+    assert len(repr(c)) < 200 and "k_normal 100000..100000 N/m" in repr(c)
