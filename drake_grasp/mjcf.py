@@ -41,7 +41,8 @@ from drake_grasp._records import array_equality
 from drake_grasp.errors import ModelError
 from drake_grasp.mjcf_semantics import COUPLING_BAND_RAD, Coupling, MjcfActuator, read_semantics
 
-__all__ = ["COUPLING_BAND_RAD", "Coupling", "MjcfActuator", "MjcfModel", "cache_dir", "prepare_mjcf", "require_extra"]
+__all__ = ["COUPLING_BAND_RAD", "Coupling", "MjcfActuator", "MjcfModel", "cache_dir", "convert_mesh", "prepare_mjcf",
+           "require_extra"]
 
 _CACHE_ENV = "DRAKE_GRASP_CACHE"
 _DRAKE_MESHES = (".obj",)
@@ -151,7 +152,7 @@ def _flatten(elem: ET.Element, here: Path, main_dir: Path, depth: int = 0) -> No
             _flatten(child, here, main_dir, depth)
 
 
-def _convert_mesh(src: Path, meshes: Path) -> Path:
+def convert_mesh(src: Path, meshes: Path) -> Path:
     trimesh = require_extra("trimesh")
     try:
         data = src.read_bytes()
@@ -282,7 +283,7 @@ def prepare_mjcf(
         if mesh.get("name") is None:
             mesh.set("name", Path(name).stem)  # MuJoCo's implicit name, kept when the file changes
         if path.suffix.lower() not in _DRAKE_MESHES:
-            path = _convert_mesh(path, meshes)
+            path = convert_mesh(path, meshes)
             converted += 1
         mesh.set("file", str(path))
     if converted:

@@ -143,7 +143,9 @@ def _add_model(parser: Parser, model: str | os.PathLike, masses: dict | None = N
         found = check_model_xml(path)
         if masses is not None:
             masses.update(found)
-        return list(parser.AddModels(str(path)))
+        from drake_grasp.model_meshes import prepare_model_file  # (trimesh only for meshes Drake cannot read)
+
+        return list(parser.AddModels(str(prepare_model_file(path, parser.package_map()))))
     except (RuntimeError, SystemExit) as exc:  # Drake ends the process (SystemExit) on some models, e.g.
         # a joint whose lower limit is above its upper one: a failed DRAKE_DEMAND, not a parse error
         lines = [line for line in str(exc).strip().splitlines() if line.strip()]

@@ -1,0 +1,102 @@
+"""URDF and SDF hands whose meshes Drake's parser cannot read (``.stl``, ``.dae``, ``.ply``, ...).
+
+Third-party URDF hands (Allegro, Leap, ...) ship STL meshes; Drake 1.51 reads ``.obj``, ``.vtk``
+and ``.gltf`` only ("MakeConvexHull only applies to .obj, .vtk, and .gltf meshes"). For a model
+file with such meshes, :func:`prepare_model_file` writes a copy into the cache (never the user's
+tree: :func:`~drake_grasp.mjcf.cache_dir`) in which each such mesh names its ``.obj`` conversion
+(trimesh, once per file content, as for MJCF hands) and every other relative file reference is
+made absolute; a model with none is parsed as it is. ``package://`` and ``model://`` references
+are resolved with the parser's package map (unknown packages are left to Drake's parser, whose
+error names them). Collision geometry from a mesh is its convex hull in Drake, as from an .obj.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import os
+import xml.etree.ElementTree as ET
+from pathlib import Path
+
+from drake_grasp.errors import ModelError
+from drake_grasp.mjcf import cache_dir, convert_mesh
+
+__all__ = ["DRAKE_MESH_SUFFIXES", "prepare_model_file"]
+
+DRAKE_MESH_SUFFIXES = (".obj", ".vtk", ".gltf", ".glb")
+
+
+def prepare_model_file(path: Path, package_map=None, cache=None) -> Path:
+    """``path`` itself when Drake reads all of its meshes, else the cached copy with converted meshes.
+
+    Args:
+        path: a .urdf or .sdf file. package_map: a pydrake PackageMap for ``package://`` URIs.
+        cache: the cache folder (default :func:`~drake_grasp.mjcf.cache_dir`).
+
+    Raises:
+        ModelError: a mesh that is missing or cannot be converted, or the ``hands`` extra missing.
+    """
+    suffix = path.suffix.lower()
+    if suffix not in (".urdf", ".sdf"):
+        return path
+    try:
+        tree = ET.parse(path)
+    except (ET.ParseError, OSError):
+        return path  # Drake's parser reports it
+    refs = _references(tree.getroot(), suffix)
+    if not any(mesh and Path(_strip(text)).suffix.lower() not in DRAKE_MESH_SUFFIXES for _, _, text, mesh in refs):
+        return path
+    out_dir = cache_dir(cache)
+    mesh_dir = out_dir / "meshes"
+    mesh_dir.mkdir(parents=True, exist_ok=True)
+    for el, attr, text, mesh in refs:
+        source = _resolve(text, path.parent, package_map)
+        if source is None:
+            continue  # an unknown package: Drake's parser names it
+        if mesh and source.suffix.lower() not in DRAKE_MESH_SUFFIXES:
+            if not source.is_file():
+                raise ModelError(f"{path}: mesh {text!r} not found (looked for {source})")
+            source = convert_mesh(source, mesh_dir)
+        _set(el, attr, str(source))
+    data = ET.tostring(tree.getroot(), encoding="utf-8", xml_declaration=True)
+    out = out_dir / f"{path.stem}-{hashlib.sha256(data).hexdigest()[:20]}{suffix}"
+    try:
+        intact = out.read_bytes() == data
+    except OSError:
+        intact = False
+    if not intact:
+        tmp = out.with_name(f"{out.name}.tmp{os.getpid()}")
+        tmp.write_bytes(data)
+        tmp.replace(out)
+    return out
+
+
+def _references(root: ET.Element, suffix: str) -> list:
+    """(element, attribute or None for its text, the reference, whether a mesh) of every file reference."""
+    if suffix == ".urdf":
+        return [(el, "filename", el.get("filename"), True) for el in root.iter("mesh") if el.get("filename")]
+    mesh_uris = {id(u) for m in root.iter("mesh") for u in m.findall("uri")}
+    return [(el, None, el.text.strip(), id(el) in mesh_uris) for el in root.iter("uri") if el.text and el.text.strip()]
+
+
+def _strip(text: str) -> str:
+    return text[len("file://"):] if text.startswith("file://") else text
+
+
+def _resolve(text: str, here: Path, package_map) -> Path | None:
+    """The file a reference names, or None (an unknown package)."""
+    for scheme in ("package://", "model://"):
+        if text.startswith(scheme):
+            package, _, rest = text[len(scheme):].partition("/")
+            if package_map is None or not package_map.Contains(package):
+                return None
+            return Path(package_map.GetPath(package)) / rest
+    text = _strip(text)
+    p = Path(text).expanduser()
+    return p if p.is_absolute() else (here / p).resolve()
+
+
+def _set(el: ET.Element, attr, value: str) -> None:
+    if attr is None:
+        el.text = value
+    else:
+        el.set(attr, value)
