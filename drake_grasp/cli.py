@@ -355,6 +355,11 @@ def _one_line(exc: BaseException) -> str:
 
 def main(argv=None) -> int:
     """Runs the command line; returns the exit status (0 ok, 1 user error, 2 bad arguments, 3 grasp lost)."""
+    for stream in (sys.stdout, sys.stderr):  # an ASCII terminal (PYTHONIOENCODING=ascii, LANG=C) must not
+        try:  # end a run on "N·m" or a user's "ü" in a path: such characters print escaped there
+            stream.reconfigure(errors="backslashreplace")
+        except (AttributeError, ValueError, OSError):  # a stream that is not a TextIOWrapper (pytest's capture)
+            pass
     parser = build_parser()
     try:
         args = parser.parse_args(argv)

@@ -65,3 +65,11 @@ def test_library_warnings_are_tool_lines(tmp_path, monkeypatch, capsys):
     err = capsys.readouterr().err.splitlines()
     assert "drake-grasp: warning: evaluate_grasps stopped after 3 of 10 grasps" in err
     assert err[-1] == "drake-grasp: error: interrupted"
+
+
+def test_an_ascii_terminal_does_not_end_a_run(tmp_path):
+    """'N·m' in --help and a user's 'ü' in a path ended the run with UnicodeEncodeError on an ASCII terminal."""
+    env = dict(os.environ, PYTHONIOENCODING="ascii")
+    run = subprocess.run([sys.executable, "-m", "drake_grasp", "simulate", "--help"], env=env,
+                         capture_output=True, text=True, timeout=300)
+    assert run.returncode == 0 and "Traceback" not in run.stderr and "N\\xb7m" in run.stdout
