@@ -22,10 +22,14 @@ from collections.abc import Iterable
 from dataclasses import dataclass
 
 import numpy as np
+from pydrake.geometry import Convex, Mesh
 
 from drake_grasp._records import array_equality
 
-__all__ = ["PairDistance", "hand_object_distances"]
+__all__ = ["TANGENT_DISTANCE", "PairDistance", "hand_object_distances"]
+
+# |signed distance| [m] below which a mesh's normal is taken from the object's surface instead.
+TANGENT_DISTANCE = 5e-5
 
 
 @array_equality
@@ -62,13 +66,23 @@ def _one(query, hand_id, object_id, object_first: bool) -> PairDistance:
         out = PairDistance(hand_id, object_id, float(pair.distance), p_WA, p_WB, n, True)
     else:
         out = PairDistance(hand_id, object_id, float(pair.distance), p_WB, p_WA, -n, False)
-    if not np.all(np.isfinite(out.n_W)):
-        # At exact touching some pairs (box-cylinder) give no normal: use the object's
-        # surface normal at its witness point (minus the gradient of its signed distance).
+    tangent_mesh = abs(out.distance) <= TANGENT_DISTANCE and _is_mesh(query, hand_id)
+    if not np.all(np.isfinite(out.n_W)) or tangent_mesh:
+        # At exact touching some pairs (box-cylinder) give no normal, and a mesh's (GJK's) normal at
+        # tangency can be off by tens of degrees (36° for an STL box on a sphere, where 0.2 mm of gap or
+        # penetration gives 0.6°): use the object's surface normal at its witness point (minus the
+        # gradient of its signed distance) where SceneGraph has one (sphere, box, cylinder, ...).
         n_obj = _object_normal(query, object_id, out.p_WCo)
         if n_obj is not None:
             out = PairDistance(hand_id, object_id, out.distance, out.p_WCo, out.p_WCh, n_obj, out.object_was_a)
     return out
+
+
+def _is_mesh(query, geometry_id) -> bool:
+    try:
+        return isinstance(query.inspector().GetShape(geometry_id), (Convex, Mesh))
+    except RuntimeError:
+        return False
 
 
 def _object_normal(query, object_id, p_W):
