@@ -376,7 +376,10 @@ def optimize_forces(grasp: GraspModel, w_ext, problem: int = 6, weights=(1.0, 10
 
     Raises:
         GraspInputError: a bad grasp, w_ext, problem, weights, solver, cone, min_normal_force,
-            mu_safety or solver_options (options the solver rejects included).
+            mu_safety or solver_options that are not a mapping. Options the solver itself rejects
+            (an unknown name) give ``success=False`` with a status naming them (the controller
+            refuses them at construction); a reduced-accuracy answer (SCS stopped by ``max_iters``)
+            counts only with a small duality gap (:data:`~drake_grasp.solvers.INACCURATE_GAP_RTOL`).
     """
     if not isinstance(grasp, GraspModel):
         raise GraspInputError(f"grasp must be a GraspModel; got {type(grasp).__name__}")

@@ -10,6 +10,7 @@ import json
 from dataclasses import dataclass
 
 from drake_grasp.analysis import optimize_forces
+from drake_grasp.errors import GraspInputError
 from drake_grasp.export import to_jsonable
 from drake_grasp.grasp import GraspModel
 from drake_grasp.solvers import SOLVERS, available_solvers
@@ -78,7 +79,12 @@ def solver_comparison(grasp: GraspModel | None = None, w_ext=None, *, problems=(
         grasp, w_ext = paper_example(1.0)
     w = grasp.check_wrench(w_ext)
     sub = decompose(grasp)
-    solvers = list(solvers) if solvers is not None else list(SOLVERS)
+    if isinstance(solvers, str):
+        solvers = [solvers]
+    solvers = [str(name).lower() for name in solvers] if solvers is not None else list(SOLVERS)
+    unknown = [name for name in solvers if name not in SOLVERS]
+    if unknown:  # (e.g. "mosek": drake_grasp drives Clarabel, SCS and CSDP only, licensed or not)
+        raise GraspInputError(f"solvers must be among {sorted(SOLVERS)}; got {unknown}")
     avail = available_solvers()
     reference = {}
     if "clarabel" in avail:

@@ -25,6 +25,7 @@ import numpy as np
 from pydrake.systems.framework import LeafSystem
 
 from drake_grasp.controller import WholeHandGraspController
+from drake_grasp.verdict import simulation_verdict
 
 if TYPE_CHECKING:  # simulation builds on the log
     from drake_grasp.simulation import Disturbance
@@ -288,8 +289,10 @@ class SimulationLog:
                 tangency, with no penetration and so no contact force at t = 0.
 
         ``held`` (bool) is True when no step reported ``grasp_lost`` and the run stayed finite;
-        ``verdict`` says it in words, ``grasp_lost_time`` is the first step that reported it [s]
-        (None if none): what a command-line tool exits non-zero on.
+        ``grasp_lost_time`` is the first step that reported it [s] (None if none). ``verdict`` is
+        the command line's: "held" (drift < 1 mm, no ``grasp_lost`` at the end, every contact
+        kept), "held, contacts opened" or "lost" (:func:`~drake_grasp.verdict.simulation_verdict`).
+        ``tau_limit`` is the smallest upper limit [N·m] (the limits may differ per actuator).
         """
         settled = self.times >= min(settle_time, self.times[-1])
         valid = np.all(np.isfinite(self.diff_parts), axis=(1, 2))
@@ -307,7 +310,8 @@ class SimulationLog:
         lost = np.flatnonzero(self.grasp_lost)
         return {
             "held": bool(lost.size == 0 and finite),
-            "verdict": "held" if lost.size == 0 and finite else "grasp lost",
+            # The command line's words (verdict.simulation_verdict): drift and contacts as well.
+            "verdict": simulation_verdict(self).verdict,
             "grasp_lost_time": float(self.times[lost[0]]) if lost.size else None,
             "status_counts": {str(k): int(v) for k, v in zip(*np.unique(self.status.astype(str), return_counts=True),
                                                              strict=True)},

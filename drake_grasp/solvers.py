@@ -8,6 +8,7 @@ cones); CSDP solves a real SDP.
 from __future__ import annotations
 
 import logging
+import math
 from collections.abc import Mapping
 from dataclasses import dataclass
 
@@ -146,22 +147,45 @@ class SolveInfo:
 _RESULT_NAMES = {int(v): k for k, v in SolutionResult.__members__.items()}
 
 
+# A reduced-accuracy answer (SCS "solved inaccurate", scs_status 2, e.g. stopped by max_iters; CSDP's
+# partial success, return_code 3) counts as solved only if its primal and dual objectives agree to this,
+# relative to max(1, |objectives|): feasibility alone (check_residuals) does not make it the optimum
+# (an SCS capped at 100 iterations "solved" Problem 6 with cost 0.275 for 0.208).
+INACCURATE_GAP_RTOL = 1e-4
+
+
 def solve_info(name: str, result: MathematicalProgramResult) -> SolveInfo:
-    """Reads a result's status, iteration count and time uniformly across solvers."""
+    """Reads a result's status, iteration count and time uniformly across solvers (``name`` in any case)."""
+    name = str(name).lower()
     code = result.get_solution_result()
     sr = _RESULT_NAMES.get(int(code)) or code.name
     details = result.get_solver_details()
-    iterations, solver_time, native = None, None, None
+    iterations, solver_time, native, gap = None, None, None, None
     if name == "clarabel":
         iterations, solver_time, native = int(details.iterations), float(details.solve_time), details.status
     elif name == "scs":
         iterations = int(details.iter)
         solver_time = float(details.scs_solve_time) * 1e-3  # SCS reports milliseconds
         native = f"scs_status={details.scs_status}"
+        if int(details.scs_status) == 2:
+            gap = _relative_gap(details.primal_objective, details.dual_objective)
     elif name == "csdp":
         native = f"return_code={details.return_code}"
+        if int(details.return_code) == 3:
+            gap = _relative_gap(details.primal_objective, details.dual_objective)
     status = sr if native is None else f"{sr} ({native})"
-    return SolveInfo(code == SolutionResult.kSolutionFound, status, iterations, solver_time)
+    success = code == SolutionResult.kSolutionFound
+    if success and gap is not None and not gap <= INACCURATE_GAP_RTOL:
+        success = False
+        status += f"; reduced accuracy, not shown optimal: relative duality gap {gap:.2g} > {INACCURATE_GAP_RTOL:g}"
+    return SolveInfo(success, status, iterations, solver_time)
+
+
+def _relative_gap(primal, dual) -> float:
+    p, d = float(primal), float(dual)
+    if not (math.isfinite(p) and math.isfinite(d)):
+        return math.inf
+    return abs(p - d) / max(1.0, abs(p), abs(d))
 
 
 def safe_solve(solver, prog, options, name: str, result=None):
@@ -192,7 +216,7 @@ def check_options(solver, options, name: str) -> str | None:
     v = prog.NewContinuousVariables(1, "v")
     prog.AddLinearCost([1.0], 0.0, v)
     prog.AddBoundingBoxConstraint(0.0, 1.0, v)
-    result, info = safe_solve(solver, prog, options, name)
+    result, info = safe_solve(solver, prog, options, str(name).lower())
     return None if result is not None else info.status
 
 

@@ -196,12 +196,18 @@ def test_mu_threshold_with_a_tol_at_float_spacing_ends(example):
     assert mu_threshold(grasp, tol=1e-300) == pytest.approx(mu_threshold(grasp, tol=1e-6), abs=1e-6)
 
 
-def test_an_inaccurate_solve_beyond_the_torque_limits_is_not_a_success(example):
+def test_an_inaccurate_solve_beyond_the_torque_limits_is_not_a_success(example, monkeypatch):
     """SCS stopped early (50 iterations, "solved inaccurate") with limits of +-0.1 N·m that Problem 6 needs
-    0.098 of: its answer breaks the limits by ~1e-4 N·m; the check reports it as a failure, with its status."""
+    0.098 of: its duality gap already says it is no optimum; and its answer breaks the limits by ~1e-4 N·m,
+    which the residual check reports by itself (the gap check off)."""
+    import drake_grasp.solvers as solvers
+
     grasp, w, _ = example
     tight = GraspModel(grasp.G, grasp.H, grasp.mu, -0.1 * np.ones(grasp.num_actuators),
                        0.1 * np.ones(grasp.num_actuators))
+    loose = optimize_forces(tight, w, solver="scs", solver_options={"max_iters": 50})
+    assert not loose.success and "duality gap" in loose.status
+    monkeypatch.setattr(solvers, "INACCURATE_GAP_RTOL", float("inf"))
     loose = optimize_forces(tight, w, solver="scs", solver_options={"max_iters": 50})
     over = float(np.max(np.abs(tight.H @ loose.x))) - 0.1
     assert over > 1e-5 and not loose.success and "torque limits" in loose.status

@@ -212,7 +212,7 @@ def test_a_lost_grasp_is_reported_in_time():
     log = simulate("paper_hand", duration=1.0, disturbance=dict(force=(0.0, 0.0, 30.0), start=0.5),
                    known_disturbance=False, controller={"regulation_mode": "torque"})
     s = log.summary()
-    assert s["held"] is False and s["verdict"] == "grasp lost" and s["grasp_lost_time"] >= 0.5
+    assert s["held"] is False and s["verdict"] == "lost" and s["grasp_lost_time"] >= 0.5
     passed = log.times[np.flatnonzero(log.position_error > 5e-3)[0]]
     assert s["grasp_lost_time"] - passed <= 0.02
     assert "grasp_lost" in s["status_counts"] and s["all_finite"]

@@ -85,3 +85,24 @@ def test_guard_policy_holds_the_rows_after_a_violation():
     calls.clear()
     x, _, hold, resolved = policy.solve(lambda: (np.array([0.5]), ok), guarded, violates, 0)
     assert x[0] == 0.5 and hold == 0 and not resolved and calls == []
+
+
+def test_an_early_stopped_scs_is_not_an_optimum():
+    """SCS capped by max_iters says 'solved inaccurate' (kSolutionFound); its answer was feasible but
+    0.275 against the optimum 0.208 and was reported success=True."""
+    from drake_grasp.analysis import optimize_forces
+    from drake_grasp.example import paper_example
+
+    g, w = paper_example()
+    capped = optimize_forces(g, w, problem=6, solver="scs", solver_options={"max_iters": 100})
+    assert not capped.success and "duality gap" in capped.status and "scs_status=2" in capped.status
+    full = optimize_forces(g, w, problem=6, solver="SCS")  # any case: the same solver, its report kept
+    assert full.success and full.iterations is not None and "scs_status=1" in full.status
+
+
+def test_solver_comparison_names():
+    from drake_grasp.comparison import solver_comparison
+    from drake_grasp.errors import GraspInputError
+
+    with pytest.raises(GraspInputError, match="mosek"):
+        solver_comparison(solvers=["mosek"])
