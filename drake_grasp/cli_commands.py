@@ -222,10 +222,14 @@ def cmd_analyze(args) -> int:
         grasp.save(args.export)
     if args.export_subspaces is not None:
         result.subspaces.save(args.export_subspaces)
+    couplings = [f"{c.joint0} = {c.ratio:g} {c.joint1}" + (f" + {c.offset:g}" if c.offset else "") + f" ({c.source})"
+                 for c in scene.couplings]
     if args.json:
-        print(json.dumps(result.to_dict(matrices=args.matrices), indent=2))
+        print(json.dumps(dict(result.to_dict(matrices=args.matrices), couplings=couplings), indent=2))
         return 0
     print(format_analysis(result))
+    if couplings:
+        print(f"  couplings: {'; '.join(couplings)}: H carries each coupled pair's actuated generalized force")
     if args.matrices:
         _print_matrices(grasp, result.subspaces)
     for path in (args.export, args.export_subspaces):

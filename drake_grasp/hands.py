@@ -31,7 +31,6 @@ import importlib.util
 import math
 import numbers
 import os
-import xml.etree.ElementTree as ET
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -55,6 +54,7 @@ from pydrake.systems.framework import DiagramBuilder
 from drake_grasp.errors import ModelError
 from drake_grasp.hand_contacts import ContactReport, find_hand_contacts
 from drake_grasp.mjcf import Coupling, MjcfModel, prepare_mjcf, require_extra
+from drake_grasp.mjcf_semantics import urdf_mimics
 from drake_grasp.model_checks import check_model_xml, check_object_body, check_within_limits
 from drake_grasp.scene import GraspScene, resolve_body
 
@@ -230,20 +230,6 @@ def as_couplings(couplings, what="couplings") -> tuple:
     return tuple(out)
 
 
-def _urdf_mimics(path: Path) -> tuple:
-    try:
-        root = ET.parse(path).getroot()
-    except (OSError, ET.ParseError):
-        return ()
-    out = []
-    for j in root.iter("joint"):
-        m = j.find("mimic")
-        if m is not None:
-            out.append(Coupling(j.get("name"), m.get("joint"), float(m.get("multiplier", 1.0)),
-                                float(m.get("offset", 0.0)), "urdf mimic"))
-    return tuple(out)
-
-
 def make_hand_scene(
     model: str | os.PathLike = "shadow_hand",
     *,
@@ -364,7 +350,7 @@ def make_hand_scene(
     else:
         if fix_wrist and wrist:
             raise ModelError("fix_wrist with a URDF/SDF hand is not supported: weld the joints in the file")
-        hand_file, file_couplings = path, _urdf_mimics(path) if path.suffix.lower() == ".urdf" else ()
+        hand_file, file_couplings = path, urdf_mimics(path) if path.suffix.lower() == ".urdf" else ()
     chosen = file_couplings if couplings is None else as_couplings(couplings)
 
     builder = DiagramBuilder() if builder is None else builder
@@ -373,6 +359,11 @@ def make_hand_scene(
                                   contact_model=contact_model)
     plant, scene_graph = AddMultibodyPlant(config, builder)
     parser = Parser(plant)
+    if mj is None:  # a URDF/SDF hand: its package.xml, and meshes Drake cannot read converted (model_meshes)
+        from drake_grasp.model_meshes import add_nearby_packages, prepare_model_file
+
+        add_nearby_packages(parser.package_map(), hand_file)
+        hand_file = prepare_model_file(hand_file, parser.package_map(), cache)
     try:
         instances = parser.AddModels(str(hand_file))
     except (RuntimeError, SystemExit) as exc:  # validate first; Drake may exit on some input
@@ -437,7 +428,15 @@ def make_hand_scene(
         q0 = satisfy_couplings(plant, plant.GetDefaultPositions(), chosen)
         plant.SetDefaultPositions(q0)
     else:
-        q0 = np.asarray(q0, dtype=float).reshape(-1)
+        if isinstance(q0, Mapping):  # joint name -> position(s), the rest the defaults (as make_grasp_scene)
+            from drake_grasp.scene import _apply_joint_positions
+
+            q0 = _apply_joint_positions(plant, plant.GetDefaultPositions(), q0)
+        try:
+            q0 = np.asarray(q0, dtype=float).reshape(-1)
+        except (TypeError, ValueError):
+            raise ModelError(f"q0 must be a finite ({plant.num_positions()},) vector or a mapping of joint "
+                             f"names; got {q0!r}") from None
         if q0.shape != (plant.num_positions(),) or not np.all(np.isfinite(q0)):
             raise ModelError(f"q0 must be a finite ({plant.num_positions()},) vector; got shape {q0.shape}")
         check_within_limits(plant, q0)

@@ -9,12 +9,13 @@ torque limits and the couplings (two-joint fixed tendons held at a constant leng
 from __future__ import annotations
 
 from dataclasses import dataclass
+from xml.etree import ElementTree
 
 import numpy as np
 
 from drake_grasp.errors import ModelError
 
-__all__ = ["COUPLING_BAND_RAD", "Coupling", "MjcfActuator", "read_semantics"]
+__all__ = ["COUPLING_BAND_RAD", "Coupling", "MjcfActuator", "read_semantics", "urdf_mimics"]
 
 # A two-joint fixed tendon whose allowed length band is at most this wide in joint units [rad]
 # is a coupling (Shadow's T_FFJ1c: ±0.001 m over coef 0.00705 m/rad, i.e. ±0.14 rad).
@@ -194,3 +195,19 @@ def _couplings(mujoco, m, name, obj, changes) -> list[Coupling]:
         changes.append(f"{len(out)} coupling(s) from the file: "
                        + ", ".join(f"{c.joint0} = {c.ratio:.4g} {c.joint1}" for c in out))
     return out
+
+
+def urdf_mimics(path) -> tuple:
+    """The ``<mimic>`` joints of a URDF file as Couplings ``joint = multiplier * mimicked + offset`` (none if
+    the file does not parse: Drake's parser reports it)."""
+    try:
+        root = ElementTree.parse(path).getroot()
+    except (OSError, ElementTree.ParseError):
+        return ()
+    out = []
+    for j in root.iter("joint"):
+        m = j.find("mimic")
+        if m is not None:
+            out.append(Coupling(j.get("name"), m.get("joint"), float(m.get("multiplier", 1.0)),
+                                float(m.get("offset", 0.0)), "urdf mimic"))
+    return tuple(out)

@@ -6,6 +6,7 @@ joint limits. :mod:`drake_grasp.scene` and :mod:`drake_grasp.hands` call them.
 
 from __future__ import annotations
 
+import warnings
 from pathlib import Path
 from xml.etree import ElementTree
 
@@ -56,6 +57,8 @@ def check_model_xml(path: Path) -> dict:
             if lo > hi:
                 raise ModelError(f"{path}: joint '{joint.get('name')}' has lower limit {lo:g} above its "
                                  f"upper limit {hi:g}")
+    if suffix == ".urdf":
+        _warn_zero_effort(path, root)
     masses = {}
     for link in root.iter("link"):
         inertial = link.find("inertial")
@@ -68,6 +71,24 @@ def check_model_xml(path: Path) -> dict:
         except (TypeError, ValueError):
             continue
     return masses
+
+
+def _warn_zero_effort(path: Path, root) -> None:
+    """Drake's URDF parser makes no actuator for a transmission whose joint has effort 0 (a warning that
+    names a cache copy at best): the joint is then unactuated, its torque held at zero."""
+    driven = {j.get("name") for t in root.iter("transmission") for j in t.findall("joint")}
+    zero = []
+    for joint in root.iter("joint"):
+        limit = joint.find("limit")
+        try:
+            effort = float(limit.get("effort")) if limit is not None and limit.get("effort") is not None else None
+        except ValueError:
+            continue
+        if joint.get("name") in driven and effort == 0.0:
+            zero.append(joint.get("name"))
+    if zero:
+        warnings.warn(f"{path}: joints {zero} have a transmission but effort limit 0: Drake makes no actuator for "
+                      f"them, so they carry no torque (give them their real effort limits)", stacklevel=4)
 
 
 def check_object_body(plant: MultibodyPlant, body, file_mass: float | None = None) -> None:

@@ -20,7 +20,7 @@ from pathlib import Path
 from drake_grasp.errors import ModelError
 from drake_grasp.mjcf import cache_dir, convert_mesh
 
-__all__ = ["DRAKE_MESH_SUFFIXES", "prepare_model_file"]
+__all__ = ["DRAKE_MESH_SUFFIXES", "add_nearby_packages", "prepare_model_file"]
 
 DRAKE_MESH_SUFFIXES = (".obj", ".vtk", ".gltf", ".glb")
 
@@ -100,3 +100,25 @@ def _set(el: ET.Element, attr, value: str) -> None:
         el.text = value
     else:
         el.set(attr, value)
+
+
+def add_nearby_packages(package_map, path, levels: int = 3) -> list[str]:
+    """Adds the ``package.xml`` in ``path``'s folder and up to ``levels`` folders above it (a ROS-style
+    package the model's ``package://`` URIs name) and, if set, ``$ROS_PACKAGE_PATH``; returns the
+    packages added. A package the map knows already is left as it is."""
+    added = []
+    folder = Path(path).expanduser().resolve().parent
+    for d in [folder, *folder.parents][: levels + 1]:
+        xml = d / "package.xml"
+        if not xml.is_file():
+            continue
+        try:
+            name = ET.parse(xml).getroot().findtext("name")
+        except (ET.ParseError, OSError):
+            continue
+        if name and not package_map.Contains(name.strip()):
+            package_map.AddPackageXml(str(xml))
+            added.append(name.strip())
+    if os.environ.get("ROS_PACKAGE_PATH"):
+        package_map.PopulateFromRosPackagePath()
+    return added

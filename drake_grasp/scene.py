@@ -143,8 +143,9 @@ def _add_model(parser: Parser, model: str | os.PathLike, masses: dict | None = N
         found = check_model_xml(path)
         if masses is not None:
             masses.update(found)
-        from drake_grasp.model_meshes import prepare_model_file  # (trimesh only for meshes Drake cannot read)
+        from drake_grasp.model_meshes import add_nearby_packages, prepare_model_file  # (trimesh: meshes only)
 
+        add_nearby_packages(parser.package_map(), path)
         return list(parser.AddModels(str(prepare_model_file(path, parser.package_map()))))
     except (RuntimeError, SystemExit) as exc:  # Drake ends the process (SystemExit) on some models, e.g.
         # a joint whose lower limit is above its upper one: a failed DRAKE_DEMAND, not a parse error
@@ -213,6 +214,8 @@ class GraspScene:
         mass: object mass [kg].
         model: the model name or file it was made from.
         diagram: the built Diagram, or None before :meth:`build`.
+        couplings: the joint couplings in force (a user URDF's ``<mimic>`` joints, which Drake's
+            parser makes coupler constraints in a SAP plant): :meth:`grasp` then gives the coupled H.
     """
 
     builder: DiagramBuilder
@@ -225,6 +228,7 @@ class GraspScene:
     mass: float
     model: str
     diagram: Diagram | None = None
+    couplings: tuple = ()
 
     def build(self) -> Diagram:
         """Builds the diagram once (later calls return it); ``builder`` is spent afterwards."""
@@ -249,10 +253,19 @@ class GraspScene:
         context = self.create_context() if context is None else context
         return object_weight_wrench(self.plant, self.plant_context(context), self.object_body)
 
-    def grasp(self, context=None, **kwargs) -> GraspModel:
-        """:func:`grasp_from_plant` at ``context`` (default: a fresh nominal context)."""
+    def grasp(self, context=None, *, coupled: bool | None = None, **kwargs) -> GraspModel:
+        """:func:`grasp_from_plant` at ``context`` (default: a fresh nominal context).
+
+        ``coupled`` (default: whether the scene has ``couplings``): H of the actuated generalized
+        forces under the couplings (:func:`~drake_grasp.couplings.coupled_grasp`), as the controller
+        uses; False: each joint's own row (a coupled distal joint then counts as welded).
+        """
         if context is None:
             context = self.create_context()
+        if self.couplings and (coupled is None or coupled):
+            from drake_grasp.couplings import coupled_grasp  # couplings builds on scenes
+
+            return coupled_grasp(self.plant, context, self.object_body, couplings=self.couplings, **kwargs).grasp
         from drake_grasp.contacts import grasp_from_plant  # contacts builds on scenes
 
         return grasp_from_plant(self.plant, context, self.object_body, **kwargs)
@@ -393,6 +406,7 @@ def make_grasp_scene(
     plant, scene_graph = AddMultibodyPlant(config, builder)
     parser = configure_parser(Parser(plant))
     masses: dict = {}
+    couplings: tuple = ()
     if builtin is None and not os.fspath(model).startswith("package://") and is_mjcf(Path(os.fspath(model))):
         raise ModelError(f"{os.fspath(model)} is a MuJoCo (MJCF) model: load it as a hand, make_grasp_scene(path, "
                          "palm_body=..., object=...) (drake-grasp: --palm-body BODY), which applies its tendons and "
@@ -407,12 +421,17 @@ def make_grasp_scene(
         if object_model is not None:
             _add_model(parser, object_model, masses)
         name = os.fspath(model)
+        if Path(name).suffix.lower() == ".urdf" and not name.startswith("package://"):
+            from drake_grasp.mjcf_semantics import urdf_mimics
+
+            couplings = urdf_mimics(Path(name).expanduser())
     plant.Finalize()
     body = resolve_body(plant, object_body)
     check_object_body(plant, body, masses.get(body.name()))
     if plant.num_actuators() == 0:
         raise ModelError(
-            f"model {name} has no actuators: declare a <transmission> (URDF) or <drake:actuator> "
+            f"model {name} has no actuators: declare a <transmission> (URDF, with a nonzero effort limit) or "
+            f"<drake:actuator> "
             "(SDFormat) for every driven joint"
         )
     first_actuator = plant.get_joint_actuator(plant.GetJointActuatorIndices()[0])
@@ -435,6 +454,11 @@ def make_grasp_scene(
                 )
             q_nominal = q
         check_within_limits(plant, q_nominal)
+    if couplings and (q0 is None or isinstance(q0, Mapping)):  # each mimic joint q0 does not name where its
+        from drake_grasp.couplings import satisfy_couplings  # coupling puts it (Drake's defaults need not be)
+
+        named = set(q0) if isinstance(q0, Mapping) else set()
+        q_nominal = satisfy_couplings(plant, q_nominal, [c for c in couplings if c.joint0 not in named])
     plant.SetDefaultPositions(q_nominal)
     return GraspScene(
         builder=builder,
@@ -446,6 +470,7 @@ def make_grasp_scene(
         q0=q_nominal,
         mass=float(body.default_mass()),
         model=name,
+        couplings=tuple(couplings),
     )
 
 

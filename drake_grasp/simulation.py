@@ -259,7 +259,7 @@ def simulate(scene: str | os.PathLike = "paper_hand", duration: float = 2.0, dis
     if dist is not None and dist.profile == "sinusoid" and 0 < float(time_step) and dist.period <= 2.0 * time_step:
         raise GraspInputError(f"disturbance period {dist.period:g} s is at most twice the time step {time_step:g} s: "
                               "sampled at the steps, the sinusoid vanishes or aliases")
-    if getattr(gs, "couplings", None) is not None and q0 is None:  # a third-party hand: close it first
+    if getattr(gs, "palm_body", None) is not None and q0 is None:  # a third-party hand (HandScene): close it
         from drake_grasp.closing import close_hand  # closing builds on hands, which builds on scenes
 
         close_hand(gs)  # sets gs.q0 and the plant's default positions to the closed grasp

@@ -112,3 +112,65 @@ def test_a_mesh_touching_a_sphere_gets_the_spheres_normal(tmp_path, monkeypatch)
     assert finger_normal() < 0.1
     monkeypatch.setattr(proximity, "TANGENT_DISTANCE", -1.0)  # Drake's own normal: what users got before
     assert finger_normal() > 10.0
+
+
+def _mimic_hand(tmp_path):
+    """The STL three-finger hand as a user's package: finger i's distal joint a <mimic> of its middle one
+    (no transmission of its own), one mesh named by package://tfh/..., a package.xml beside the file."""
+    path, _ = _stl_hand(tmp_path)
+    text = path.read_text()
+    for i in (1, 2, 3):
+        joint = f'<joint name="finger{i}_joint3" type="revolute">'
+        text = text.replace(joint, joint + f'\n    <mimic joint="finger{i}_joint2" multiplier="1"/>')
+        text = re.sub(rf'  <transmission name="finger{i}_joint3_transmission">.*?</transmission>\n', "", text,
+                      flags=re.S)
+    text = text.replace('filename="meshes/box0.stl"', 'filename="package://tfh/meshes/box0.stl"', 1)
+    path.write_text(text)
+    (tmp_path / "package.xml").write_text('<?xml version="1.0"?><package format="2"><name>tfh</name>'
+                                          "<version>0.0.1</version><description>test</description>"
+                                          "<maintainer email='a@b.c'>a</maintainer><license>MIT</license></package>")
+    return path
+
+
+def test_a_user_urdf_with_mimic_joints_analyses_coupled(tmp_path, monkeypatch, capsys):
+    """The <mimic> was lost on make_grasp_scene's route: H treated each distal joint as welded."""
+    from drake_grasp.cli import main
+    from drake_grasp.couplings import coupled_grasp
+
+    monkeypatch.setenv("DRAKE_GRASP_CACHE", str(tmp_path / "cache"))
+    path = _mimic_hand(tmp_path / "model")
+    q0 = {k: v for k, v in BUILTIN_MODELS["three_finger_hand"].q0_joints.items() if not k.endswith("joint3")}
+    scene = dg.make_grasp_scene(path, object_body="cylinder", object_model=models_dir() / "cylinder_object.sdf",
+                                q0=q0)
+    assert [(c.joint0, c.joint1, c.ratio, c.source) for c in scene.couplings] == [
+        (f"finger{i}_joint3", f"finger{i}_joint2", 1.0, "urdf mimic") for i in (1, 2, 3)]
+    coupled, plain = scene.grasp(), scene.grasp(coupled=False)
+    cg = coupled_grasp(scene.plant, scene.create_context(), scene.object_body, couplings=scene.couplings)
+    np.testing.assert_allclose(coupled.H, cg.grasp.H, atol=1e-12)
+    assert coupled.H.shape == plain.H.shape == (6, 3 * coupled.num_contacts)
+    assert np.abs(coupled.H - plain.H).max() > 1e-3  # the middle joints' rows gain the distal rows
+    code = main(["analyze", str(path), "--object", "cylinder", "--object-model",
+                 str(models_dir() / "cylinder_object.sdf"), "--q0",
+                 ",".join(f"{k}={v}" for k, v in q0.items())])
+    out = capsys.readouterr().out
+    assert code == 0 and "couplings: finger1_joint3 = 1 finger1_joint2 (urdf mimic)" in out
+
+
+def test_a_user_urdf_hand_closes_with_stl_meshes_and_a_joint_mapping(tmp_path, monkeypatch):
+    """The palm_body route (make_hand_scene: closing, couplings) refused STL meshes, and a q0 mapping."""
+    from drake_grasp.hands import make_hand_scene
+
+    monkeypatch.setenv("DRAKE_GRASP_CACHE", str(tmp_path / "cache"))
+    path = _mimic_hand(tmp_path / "model")
+    scene = make_hand_scene(path, palm_body="palm", object=models_dir() / "cylinder_object.sdf",
+                            object_body="cylinder", q0={"finger1_joint1": 0.25})
+    assert len(scene.couplings) == 3 and scene.q0[0] == pytest.approx(0.25)
+
+
+def test_zero_effort_joints_are_named(tmp_path, monkeypatch):
+    monkeypatch.setenv("DRAKE_GRASP_CACHE", str(tmp_path / "cache"))
+    path, _ = _stl_hand(tmp_path / "model")
+    path.write_text(path.read_text().replace('<limit lower="-0.6" upper="1.6" effort="2"',
+                                             '<limit lower="-0.6" upper="1.6" effort="0"', 1))
+    with pytest.warns(UserWarning, match=r"joints \['finger1_joint\d'\] have a transmission but effort limit 0"):
+        dg.make_grasp_scene(path, object_body="cylinder", object_model=models_dir() / "cylinder_object.sdf")
