@@ -502,8 +502,8 @@ SOLVERS = [
 Problems 4, 5 and 6 on the paper's example under Clarabel, SCS and CSDP, with the friction cones written as Lorentz
 cones or as the paper's 2×2 LMIs (eq. (3)). Drake hands 2×2 LMIs to Clarabel and SCS as size-3 second-order cones,
 so only CSDP solves a real SDP. The objective deviation is measured against Clarabel with Lorentz cones. (Drake
-warns that CSDP cannot take free variables and rewrites them as differences of two non-negative ones, which can
-cost accuracy: the deviations below say how much.)""",
+warns that CSDP cannot take free variables and removes them by introducing a slack variable t with the Lorentz cone
+t >= ||s||, which can cost accuracy: the deviations below say how much.)""",
     SETUP,
     """from drake_grasp import available_solvers
 from drake_grasp import report as rp
@@ -547,7 +547,8 @@ print(f"Problem 6 over z_AI: {red['num_variables']} variables (dim U_AI = {sub.d
 assert red["num_variables"] == sub.dims["AI"] + 1
 t6 = iteration_trace(grasp, w_ext, 6, subspaces=sub)
 t6z = iteration_trace(grasp, w_ext, "6z", subspaces=sub)
-fg.plot_problem6_trace({"6": t6, "6z": t6z});""",
+t5 = iteration_trace(grasp, w_ext, 5, subspaces=sub)  # the caption's dashed line: Problem 5's cost
+fg.plot_problem6_trace({"6": t6, "6z": t6z, "5": t5});""",
 ]
 
 # ---------------------------------------------------------------------------------------------------------------------
