@@ -10,8 +10,10 @@ current configuration: the part in U_PI is force the hand did not command and ca
 change (statically indeterminate), set by the contact model and its history.
 
 Timing: the logger publishes at the end of each control period, so a row at time t
-holds the state at t, the contact forces of the step leaving t, and the controller's
-diagnostics of its most recent update (the one at t - period; at t = 0 the initial one).
+holds the state at t, the contact forces of the step that arrived at t (Drake samples the
+plant's outputs: those forces act over the step from t - period, computed at the geometry of
+q(t - period), up to a few µm from q(t)), and the controller's diagnostics of its most recent
+update (the one at t - period, whose command that step applied; at t = 0 the initial one).
 """
 
 from __future__ import annotations
