@@ -5,13 +5,15 @@ raises numpy's "truth value of an array ... is ambiguous" (or compares NaN resul
 when a user writes ``a == b``. :func:`array_equality` gives such a class an ``__eq__`` that
 compares field by field (the fields with ``compare=True``): arrays by shape and value, NaN equal
 to NaN at the same place (two solves of one failed problem give equal records), sequences,
-mappings and nested records element by element. The records stay unhashable, as their arrays are.
+mappings and nested records element by element. Hashing stays the dataclass's: a record holding
+arrays is unhashable, as its arrays are.
 """
 
 from __future__ import annotations
 
 import dataclasses
 import math
+from collections.abc import Mapping
 
 import numpy as np
 
@@ -35,12 +37,14 @@ def same_value(a, b) -> bool:
         return a == b or (math.isnan(a) and math.isnan(b))
     if isinstance(a, (tuple, list)) and isinstance(b, (tuple, list)):
         return type(a) is type(b) and len(a) == len(b) and all(same_value(x, y) for x, y in zip(a, b, strict=True))
-    if isinstance(a, dict) and isinstance(b, dict):
-        return a.keys() == b.keys() and all(same_value(a[k], b[k]) for k in a)
-    try:
-        return bool(a == b)
-    except (TypeError, ValueError):  # e.g. an object whose == returns an array
-        return False
+    if isinstance(a, Mapping) and isinstance(b, Mapping):  # dicts, MappingProxyType, lazy mappings
+        return set(a.keys()) == set(b.keys()) and all(same_value(a[k], b[k]) for k in a)
+    if dataclasses.is_dataclass(a) and not isinstance(a, type) and type(a) is type(b):
+        return all(same_value(getattr(a, f.name), getattr(b, f.name)) for f in dataclasses.fields(a) if f.compare)
+    result = a == b
+    if isinstance(result, np.ndarray):  # an object whose == compares element-wise
+        return bool(result.all())
+    return bool(result)
 
 
 def _eq(self, other) -> bool:
@@ -51,7 +55,7 @@ def _eq(self, other) -> bool:
 
 
 def array_equality(cls):
-    """Class decorator (above ``@dataclass``): field-wise, array-aware ``==``; unhashable."""
+    """Class decorator (above ``@dataclass``): field-wise, array-aware ``==``. Hashing is the
+    dataclass's own (a frozen record of hashable values hashes; one holding arrays raises)."""
     cls.__eq__ = _eq
-    cls.__hash__ = None
     return cls

@@ -47,7 +47,6 @@ from __future__ import annotations
 import logging
 import os
 import pickle
-import sys
 import time
 import warnings
 from collections.abc import Sequence
@@ -59,6 +58,7 @@ from drake_grasp import batch_programs
 from drake_grasp._bases import active_internal_basis
 from drake_grasp.analysis import active_force_closure, force_closure
 from drake_grasp.batch_backends import ProcessPool, chunk_bounds, run_dask, run_pool
+from drake_grasp.batch_progress import progress_bar
 from drake_grasp.batch_table import TableWriter, check_output, read_table, table_format
 from drake_grasp.errors import GraspInputError
 from drake_grasp.grasp import GraspModel, float_array
@@ -308,53 +308,6 @@ def _evaluate_chunk(source, start: int, stop: int, metrics, w_ext, solver, torqu
     return {name: np.array([r.get(name, _empty(dt)) for r in rows], dtype=dt) for name, dt in cols.items()}
 
 
-def _progress(total, enabled):
-    """A tqdm bar on a terminal or in Jupyter; into a log or a pipe (no carriage-return redraws) one
-    line per 10 %."""
-    if not enabled:
-        return None
-    if not (getattr(sys.stderr, "isatty", lambda: False)() or _in_jupyter()):
-        return _LineProgress(total)
-    try:
-        from tqdm.auto import tqdm
-    except ImportError:
-        return _LineProgress(total)
-    return tqdm(total=total, unit="grasp", desc="evaluate_grasps")
-
-
-def _in_jupyter() -> bool:
-    """Running in a Jupyter kernel (where tqdm draws a widget), not merely with ipykernel imported."""
-    ipython = sys.modules.get("IPython")
-    try:
-        shell = ipython.get_ipython() if ipython is not None else None
-    except Exception:  # an IPython too old or half-imported: not a notebook we can tell
-        return False
-    return type(shell).__name__ == "ZMQInteractiveShell"
-
-
-class _LineProgress:
-    """Progress as whole lines on stderr: at every 10 % of ``total`` and at the end."""
-
-    def __init__(self, total: int):
-        self.total, self.done, self._next, self._t0 = int(total), 0, 0.1, time.perf_counter()
-
-    def update(self, n: int) -> None:
-        self.done += int(n)
-        if self.total and self.done / self.total >= self._next - 1e-12 and self.done < self.total:
-            self._line()
-            while self._next <= self.done / self.total:
-                self._next += 0.1
-
-    def close(self) -> None:
-        self._line()
-
-    def _line(self) -> None:
-        wall = time.perf_counter() - self._t0
-        share = f" ({self.done / self.total:.0%})" if self.total else ""
-        print(f"evaluate_grasps: {self.done}/{self.total} grasps{share}, {wall:.1f} s"
-              + (f", {self.done / wall:.0f} grasp/s" if wall > 0 else ""), file=sys.stderr, flush=True)
-
-
 def evaluate_grasps(grasps_or_configurations, *, metrics=("closure", "problem6", "active_epsilon"), w_ext=None,
                     num: int | None = None, workers: int = 1, backend: str = "process", out=None,
                     chunk_size: int = 64, progress: bool = True, client=None, solver: str = "clarabel",
@@ -465,7 +418,7 @@ def evaluate_grasps(grasps_or_configurations, *, metrics=("closure", "problem6",
         src = source if callable(source) else source[start:stop]
         return (src, start, stop, metrics, w_ext, solver, torque_scale)
 
-    bar = _progress(total, progress)
+    bar = progress_bar(total, progress)
     errors = 0
     t0 = time.perf_counter()
 

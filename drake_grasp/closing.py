@@ -26,7 +26,7 @@ configuration (its object is not the one closed on).
 
 from __future__ import annotations
 
-import numbers
+import math
 import os
 import time
 from dataclasses import dataclass, field
@@ -37,7 +37,8 @@ from pydrake.solvers import ClarabelSolver, MathematicalProgram
 
 from drake_grasp._records import array_equality
 from drake_grasp.couplings import actuation_map, satisfy_couplings
-from drake_grasp.errors import ModelError
+from drake_grasp.errors import GraspInputError, ModelError
+from drake_grasp.grasp import real_number
 from drake_grasp.hand_contacts import find_hand_contacts
 from drake_grasp.hands import HandScene, make_hand_scene
 from drake_grasp.proximity import hand_object_distances
@@ -194,8 +195,13 @@ def close_hand(
         raise ModelError("close_hand needs a HandScene from make_hand_scene (it rebuilds a twin from its options)")
     for name, v in (("max_time_s", max_time_s), ("step_m", step_m), ("max_step_rad", max_step_rad),
                     ("contact_tol", contact_tol), ("near_distance", near_distance)):
-        if isinstance(v, (bool, str)) or not isinstance(v, numbers.Real) or not (v > 0 and np.isfinite(v)):
-            raise ModelError(f"{name} must be a positive finite number; got {v!r}")
+        try:
+            x = real_number(name, v)
+        except GraspInputError:
+            x = math.nan
+        if not (math.isfinite(x) and (x >= 0 if name == "contact_tol" else x > 0)):
+            raise ModelError(f"{name} must be a finite number {'>= 0' if name == 'contact_tol' else '> 0'}; "
+                             f"got {v!r}")
     if contact_tol > near_distance:
         raise ModelError(f"contact_tol ({contact_tol}) must be <= near_distance ({near_distance})")
     if isinstance(max_iters, bool) or not (isinstance(max_iters, int) and max_iters > 0):

@@ -367,9 +367,13 @@ def grasp_from_plant(
                 f"no hand contact within distance_tol={distance_tol} m of object body '{object_body.name()}'"
             )
     else:
-        if isinstance(contacts, (str, bytes, GraspModel)) or not isinstance(contacts, (Sequence, set, frozenset)):
+        try:
+            if isinstance(contacts, (str, bytes, GraspModel)):
+                raise TypeError
+            contacts = list(contacts)  # (a generator, dict.values(), ... as before)
+        except TypeError:
             raise ModelError(f"contacts must be a sequence of DeclaredContact or Contact; "
-                             f"got {type(contacts).__name__}")
+                             f"got {type(contacts).__name__}") from None
         port = plant.get_geometry_query_input_port()
         inspector = port.Eval(plant_context).inspector() if port.HasValue(plant_context) else None
         found = _declared_to_contacts(plant, plant_context, object_body, contacts, inspector)

@@ -458,7 +458,8 @@ class WholeHandGraspController(LeafSystem):
             skip_memory = step_fn.initial_skip_memory()
         reason = ""
         if e_p > self.lost_tolerance[0] or e_a > self.lost_tolerance[1]:
-            reason = f"object {e_p * 1e3:.2f} mm / {e_a:.3f} rad from its desired pose"
+            where = "desired pose" if self.regulator is not None or desired is not None else "pose in the grasp"
+            reason = f"object {e_p * 1e3:.2f} mm / {e_a:.3f} rad from its {where}"
         elif step_fn.plan is None:
             reason = "no contact left" if not len(contact_set) else f"contact set unusable ({step_fn.message})"
         elif self._closure_nominal and not step_fn.plan.force_closed:

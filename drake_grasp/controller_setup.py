@@ -8,6 +8,7 @@ uses it. Conventions as in :mod:`drake_grasp.controller`.
 from __future__ import annotations
 
 import math
+import numbers
 import warnings
 from collections.abc import Mapping
 
@@ -119,7 +120,7 @@ def torque_limits(torque_limits, grasp: GraspModel, nu: int):
     if beyond.size:
         warnings.warn(f"torque_limits beyond the model's effort limits at actuators {beyond.tolist()} "
                       f"(model {grasp.tau_min[beyond].tolist()} .. {grasp.tau_max[beyond].tolist()} N·m): the plant "
-                      f"clips its actuation to those, so commanded torques beyond them are not applied", stacklevel=4)
+                      f"clips its actuation to those, so commanded torques beyond them are not applied", stacklevel=3)
     return lo, hi
 
 
@@ -136,10 +137,10 @@ def check_nominal(plan, mu_safety: float) -> None:
     if not plan.force_closed:
         warnings.warn(f"the nominal contacts {list(plan.contact_names)} are not in force closure (Proposition 1): "
                       f"the grasp cannot resist every wrench; are grasp_positions / the plant's default positions "
-                      f"the grasp's?", stacklevel=4)
+                      f"the grasp's?", stacklevel=3)
     if mu_safety < 1.0:
         warnings.warn(f"mu_safety={mu_safety:g} < 1 widens the friction cones beyond the contacts' friction: "
-                      f"the commanded forces may slide", stacklevel=4)
+                      f"the commanded forces may slide", stacklevel=3)
 
 
 def grasp_positions(plant: MultibodyPlant, q) -> np.ndarray:
@@ -237,14 +238,14 @@ def make_regulator(plant, body, context, bandwidth, limits, period, grasp, integ
     ``switch``: ``(switch_speed [m/s] or None, switch_hold [s])``, the "switch" restore mode's trigger."""
     if bandwidth is None or (not isinstance(bandwidth, str) and bandwidth == 0):
         return None
-    if isinstance(bandwidth, str) and bandwidth == "auto":
+    if isinstance(bandwidth, str) and bandwidth.lower() == "auto":
         bandwidth = min(AUTO_BANDWIDTH_CAP, AUTO_BANDWIDTH_PER_RATE / period)
-    elif isinstance(bandwidth, (int, float)) and not isinstance(bandwidth, bool) \
+    elif isinstance(bandwidth, numbers.Real) and not isinstance(bandwidth, (bool, np.bool_)) \
             and bandwidth * period > BANDWIDTH_WARN:
         warnings.warn(f"regulation_bandwidth={bandwidth:g} rad/s at period={period:g} s (ω·period = "
                       f"{bandwidth * period:.2g} > {BANDWIDTH_WARN}): the sampled regulation loses its damping and "
                       f"can throw the object; \"auto\" gives {AUTO_BANDWIDTH_PER_RATE / period:.3g} rad/s",
-                      stacklevel=4)
+                      stacklevel=3)
     if not (body.is_floating_base_body() and body.has_quaternion_dofs()):
         return None
     mass = body.get_mass(context)

@@ -163,7 +163,8 @@ def coupled_grasp(plant, context, object_body, *, couplings=(), contacts=None, m
     """
     plant_context = plant_context_of(plant, context)
     if contacts is None:
-        contacts = find_hand_contacts(plant, plant_context, object_body, distance_tol=distance_tol).touching
+        contacts = find_hand_contacts(plant, plant_context, object_body, distance_tol=distance_tol,
+                                      near_distance=max(5e-3, distance_tol)).touching
         if not contacts:
             raise ModelError(f"no hand contact within distance_tol={distance_tol} m of the object")
     base = grasp_from_plant(plant, plant_context, object_body, mu=mu, contacts=contacts)

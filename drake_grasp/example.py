@@ -78,7 +78,8 @@ def paper_geometry(radius: float = 0.05, *, num_fingers: int = 4) -> PaperHandGe
     radius = real_number("radius", radius, " [m]")
     if not (np.isfinite(radius) and radius > 0):
         raise GraspInputError(f"radius must be finite and > 0 [m]; got {radius!r}")
-    if isinstance(num_fingers, bool) or not isinstance(num_fingers, numbers.Integral) or num_fingers < 1:
+    if isinstance(num_fingers, (bool, str)) or not isinstance(num_fingers, numbers.Real) \
+            or not float(num_fingers).is_integer() or num_fingers < 1:
         raise GraspInputError(f"num_fingers must be a positive integer; got {num_fingers!r}")
     R, k = float(radius), int(num_fingers)
     azimuths = 2 * np.pi * np.arange(k) / k

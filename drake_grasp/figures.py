@@ -216,12 +216,14 @@ def plot_principal_angles(sub: Subspaces, path=None):
 def _finish(fig, path):
     if path is None:
         return fig
-    from drake_grasp.plotting import check_figure_path
-
-    fig.savefig(check_figure_path(path), dpi=110)
     import matplotlib.pyplot as plt
 
-    plt.close(fig)
+    from drake_grasp.plotting import check_figure_path
+
+    try:
+        fig.savefig(check_figure_path(path), dpi=110)
+    finally:  # written or refused, the figure is not left open
+        plt.close(fig)
     return str(path)
 
 

@@ -11,7 +11,6 @@ in m (negative: penetration). Re-exported by :mod:`drake_grasp.hands`.
 from __future__ import annotations
 
 import math
-import numbers
 from dataclasses import dataclass
 
 import numpy as np
@@ -19,8 +18,8 @@ from pydrake.multibody.tree import BodyIndex
 
 from drake_grasp._records import array_equality
 from drake_grasp.contacts import Contact
-from drake_grasp.errors import ModelError
-from drake_grasp.grasp import contact_frame_from_normal
+from drake_grasp.errors import GraspInputError, ModelError
+from drake_grasp.grasp import contact_frame_from_normal, real_number
 from drake_grasp.proximity import hand_object_distances
 from drake_grasp.scene import plant_context_of, resolve_body
 
@@ -93,7 +92,11 @@ def find_hand_contacts(plant, plant_context, object_body, *, distance_tol: float
         A :class:`ContactReport`; Contacts have ``p_WC`` on the object, ``n_W`` into it.
     """
     for name, v in (("distance_tol", distance_tol), ("near_distance", near_distance)):
-        if isinstance(v, (bool, str)) or not isinstance(v, numbers.Real) or not math.isfinite(v):
+        try:
+            x = real_number(name, v)
+        except GraspInputError:
+            x = math.nan
+        if not math.isfinite(x):
             raise ModelError(f"{name} must be a finite number [m]; got {v!r}")
     if not (0 <= distance_tol <= near_distance):
         raise ModelError(f"need 0 <= distance_tol <= near_distance; got {distance_tol}, {near_distance}")

@@ -29,7 +29,6 @@ from __future__ import annotations
 
 import importlib.util
 import math
-import numbers
 import os
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
@@ -51,7 +50,8 @@ from pydrake.multibody.plant import AddMultibodyPlant, CoulombFriction, Multibod
 from pydrake.multibody.tree import SpatialInertia
 from pydrake.systems.framework import DiagramBuilder
 
-from drake_grasp.errors import ModelError
+from drake_grasp.errors import GraspInputError, ModelError
+from drake_grasp.grasp import real_number
 from drake_grasp.hand_contacts import ContactReport, find_hand_contacts
 from drake_grasp.mjcf import Coupling, MjcfModel, prepare_mjcf, require_extra
 from drake_grasp.mjcf_semantics import urdf_mimics
@@ -151,9 +151,17 @@ def _object_geometry(kind, size):
     raise ModelError(f"object must be one of {_OBJECTS} or a model file; got {kind!r}")
 
 
+def _number(value) -> float:
+    """``value`` as a float (0-d arrays and numpy scalars too), NaN for a non-number (bool, str, ...)."""
+    try:
+        return real_number("value", value)
+    except GraspInputError:
+        return math.nan
+
+
 def _validate_options(object, object_mass, object_size, time_step):
-    if isinstance(object_mass, bool) or not (isinstance(object_mass, numbers.Real) and object_mass > 0
-                                             and math.isfinite(object_mass)):
+    mass = _number(object_mass)
+    if not (math.isfinite(mass) and mass > 0):
         raise ModelError(f"object_mass must be a positive number [kg]; got {object_mass!r}")
     try:
         size_ok = object_size is None or bool(np.all(np.asarray(object_size, dtype=float) > 0)
@@ -162,8 +170,8 @@ def _validate_options(object, object_mass, object_size, time_step):
         size_ok = False
     if not size_ok or isinstance(object_size, (bool, str)):
         raise ModelError(f"object_size must be positive finite numbers [m]; got {object_size!r}")
-    if isinstance(time_step, bool) or not (isinstance(time_step, numbers.Real) and time_step >= 0
-                                           and math.isfinite(time_step)):
+    step = _number(time_step)
+    if not (math.isfinite(step) and step >= 0):
         raise ModelError(f"time_step must be a finite number >= 0 [s]; got {time_step!r}")
 
 

@@ -26,6 +26,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 from pydrake.systems.framework import LeafSystem
 
+from drake_grasp._records import array_equality
 from drake_grasp.controller import WholeHandGraspController
 from drake_grasp.verdict import simulation_verdict
 
@@ -166,6 +167,7 @@ class GraspLogger(LeafSystem):
         return rows
 
 
+@array_equality
 @dataclass
 class SimulationLog:
     """What :func:`simulate` recorded, one row per control period.

@@ -42,7 +42,7 @@ from drake_grasp.errors import ModelError
 from drake_grasp.mjcf_semantics import COUPLING_BAND_RAD, Coupling, MjcfActuator, read_semantics
 
 __all__ = ["COUPLING_BAND_RAD", "Coupling", "MjcfActuator", "MjcfModel", "cache_dir", "convert_mesh", "prepare_mjcf",
-           "require_extra"]
+           "require_extra", "write_atomic"]
 
 _CACHE_ENV = "DRAKE_GRASP_CACHE"
 _DRAKE_MESHES = (".obj",)
@@ -169,8 +169,8 @@ def convert_mesh(src: Path, meshes: Path) -> Path:
         text = mesh.export(file_type="obj").encode()
     except Exception as exc:  # trimesh raises many types on bad files
         raise ModelError(f"mesh file {src} cannot be converted to .obj: {exc}") from exc
-    _write_atomic(out, text)
-    _write_atomic(check, _sha(text).encode())
+    write_atomic(out, text)
+    write_atomic(check, _sha(text).encode())
     return out
 
 
@@ -181,7 +181,7 @@ def _cached_intact(path: Path, check: Path) -> bool:
         return False
 
 
-def _write_atomic(path: Path, data: bytes) -> None:
+def write_atomic(path: Path, data: bytes) -> None:
     """Writes ``data`` to a temporary file beside ``path``, then renames it (readers never see a part)."""
     tmp = path.with_name(f"{path.name}.tmp{os.getpid()}")
     try:
@@ -386,7 +386,7 @@ def prepare_mjcf(
     except OSError:
         intact = False
     if not intact:
-        _write_atomic(out, text)
+        write_atomic(out, text)
     return MjcfModel(
         path=out,
         source=source,

@@ -88,7 +88,7 @@ def _warn_zero_effort(path: Path, root) -> None:
             zero.append(joint.get("name"))
     if zero:
         warnings.warn(f"{path}: joints {zero} have a transmission but effort limit 0: Drake makes no actuator for "
-                      f"them, so they carry no torque (give them their real effort limits)", stacklevel=4)
+                      f"them, so they carry no torque (give them their real effort limits)", stacklevel=5)
 
 
 def check_object_body(plant: MultibodyPlant, body, file_mass: float | None = None) -> None:

@@ -18,11 +18,11 @@ import xml.etree.ElementTree as ET
 from pathlib import Path
 
 from drake_grasp.errors import ModelError
-from drake_grasp.mjcf import cache_dir, convert_mesh
+from drake_grasp.mjcf import cache_dir, convert_mesh, write_atomic
 
 __all__ = ["DRAKE_MESH_SUFFIXES", "add_nearby_packages", "prepare_model_file"]
 
-DRAKE_MESH_SUFFIXES = (".obj", ".vtk", ".gltf", ".glb")
+DRAKE_MESH_SUFFIXES = (".obj", ".vtk", ".gltf")
 
 
 def prepare_model_file(path: Path, package_map=None, cache=None) -> Path:
@@ -64,9 +64,7 @@ def prepare_model_file(path: Path, package_map=None, cache=None) -> Path:
     except OSError:
         intact = False
     if not intact:
-        tmp = out.with_name(f"{out.name}.tmp{os.getpid()}")
-        tmp.write_bytes(data)
-        tmp.replace(out)
+        write_atomic(out, data)
     return out
 
 
@@ -90,6 +88,8 @@ def _resolve(text: str, here: Path, package_map) -> Path | None:
             if package_map is None or not package_map.Contains(package):
                 return None
             return Path(package_map.GetPath(package)) / rest
+    if "://" in text and not text.startswith("file://"):
+        return None  # (https://, a Fuel URL, ...): left to Drake's parser
     text = _strip(text)
     p = Path(text).expanduser()
     return p if p.is_absolute() else (here / p).resolve()

@@ -6,8 +6,8 @@ imported lazily by the callers; this module takes a figure and imports nothing o
 
 from __future__ import annotations
 
+import os
 import textwrap
-from pathlib import Path
 
 from drake_grasp.errors import GraspInputError, check_output_path
 
@@ -17,11 +17,14 @@ __all__ = ["check_figure_path", "finish_figure"]
 FIGURE_SUFFIXES = (".png", ".pdf", ".svg", ".svgz", ".jpg", ".jpeg", ".tif", ".tiff", ".webp", ".eps", ".ps")
 
 
-def check_figure_path(path, what: str = "path") -> Path:
+def check_figure_path(path, what: str = "path"):
     """``path`` (``~`` expanded) if a figure can be written there, else a GraspInputError naming ``what``:
-    a suffix Matplotlib cannot write (:data:`FIGURE_SUFFIXES`), a directory, a missing folder."""
+    a suffix Matplotlib cannot write (:data:`FIGURE_SUFFIXES`; none is a PNG), a directory, a missing
+    folder. A file object (``io.BytesIO``, ...) is Matplotlib's to write: returned as it is."""
+    if not isinstance(path, (str, bytes, os.PathLike)):
+        return path
     path = check_output_path(path, what)
-    if path.suffix.lower() not in FIGURE_SUFFIXES:
+    if path.suffix and path.suffix.lower() not in FIGURE_SUFFIXES:
         raise GraspInputError(f"{what} {str(path)!r}: a figure file ends in one of {', '.join(FIGURE_SUFFIXES)}")
     return path
 
@@ -43,6 +46,8 @@ def finish_figure(fig, caption: str, path=None, *, bottom: float):
     fig.tight_layout(rect=(0, bottom, 1, 1))
     if path is None:
         return fig
-    fig.savefig(check_figure_path(path), dpi=120)
-    plt.close(fig)
+    try:
+        fig.savefig(check_figure_path(path), dpi=120)
+    finally:  # written or refused, the figure is not left open
+        plt.close(fig)
     return path

@@ -23,6 +23,7 @@ from typing import Any
 
 import numpy as np
 
+from drake_grasp._records import array_equality
 from drake_grasp.analysis import (
     ForceSolution,
     active_feasibility,
@@ -211,6 +212,7 @@ def _problems_section(grasp, w, sub, weights) -> tuple[dict, dict]:
 # the paper's example
 
 
+@array_equality
 @dataclass
 class PaperReport(_Sections):
     """What :func:`paper_report` computed.
@@ -356,6 +358,7 @@ def save_report_json(report: PaperReport, path, *, matrices: bool = False) -> No
 # any hand
 
 
+@array_equality
 @dataclass
 class GraspAnalysis(_Sections):
     """What :func:`analyze_grasp` computed (item access ``a["closure"]`` works as before).

@@ -73,3 +73,15 @@ def test_an_ascii_terminal_does_not_end_a_run(tmp_path):
     run = subprocess.run([sys.executable, "-m", "drake_grasp", "simulate", "--help"], env=env,
                          capture_output=True, text=True, timeout=300)
     assert run.returncode == 0 and "Traceback" not in run.stderr and "N\\xb7m" in run.stdout
+
+
+def test_line_progress_prints_each_tenth_once(capsys):
+    from drake_grasp.batch_progress import _LineProgress
+
+    for total, step in ((100, 1), (1000, 7), (10, 1), (3, 1)):
+        bar = _LineProgress(total)
+        for _ in range(0, total, step):
+            bar.update(min(step, total - bar.done))
+        bar.close()
+        lines = capsys.readouterr().err.splitlines()
+        assert len(lines) == min(total, 10) and len(set(lines)) == len(lines), (total, lines)

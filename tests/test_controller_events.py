@@ -85,7 +85,7 @@ def test_without_regulation_the_lost_check_still_measures(scene, x_nominal):
     x[14] += 8e-3
     _, diag, _ = _step(c, x, context=ctx)
     assert diag.position_error == pytest.approx(8e-3) and diag.status == "grasp_lost"
-    assert "desired pose" in diag.grasp_lost_reason
+    assert "from its pose in the grasp" in diag.grasp_lost_reason  # (no regulator, no commanded pose)
     desired = np.concatenate([x[12:15], x[8:12]])  # a commanded pose there: measured from it
     ctx2 = c.CreateDefaultContext()
     c.get_object_pose_input_port().FixValue(ctx2, desired)

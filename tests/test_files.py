@@ -86,3 +86,21 @@ def test_an_interrupted_batch_keeps_its_rows_apart_and_the_old_table(tmp_path, s
     assert 0 < kept <= 30 and partial["index"].tolist() == list(range(kept))  # the whole chunks before the stop
     assert f"stopped after {kept} of 50" in str(seen[0].message)
     assert not [p for p in tmp_path.iterdir() if p.name.endswith(".tmp")]
+
+
+def test_figures_go_to_file_objects_and_suffixless_names_and_never_stay_open(tmp_path):
+    import io
+
+    import matplotlib.pyplot as plt
+
+    g, w = paper_example()
+    eps = dg.active_epsilon(g, w)
+    buf = io.BytesIO()
+    dg.plot_resistance(eps, buf)
+    assert buf.getvalue()[:4] == b"\x89PNG"
+    dg.plot_resistance(eps, tmp_path / "no_suffix")
+    assert (tmp_path / "no_suffix.png").read_bytes()[:4] == b"\x89PNG"  # (Matplotlib appends .png)
+    before = len(plt.get_fignums())
+    with pytest.raises(GraspInputError):
+        dg.plot_resistance(eps, tmp_path / "nowhere" / "x.png")
+    assert len(plt.get_fignums()) == before

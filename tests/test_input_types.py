@@ -123,3 +123,19 @@ def test_plant_helpers_take_what_their_siblings_take():
     np.testing.assert_allclose(w, [0, 0, 0, 0, 0, -0.5 * 9.81], atol=1e-12)
     with pytest.raises(ModelError, match="object_body"):
         dg.object_weight_wrench(scene.plant, root, 5)
+
+
+def test_numpy_scalars_generators_and_integral_floats_are_taken():
+    """The stricter number checks must not refuse what worked: 0-d arrays, generators of contacts,
+    num_fingers=4.0, a zero contact tolerance."""
+    scene = dg.make_grasp_scene("paper_hand")
+    ctx = scene.create_context()
+    contacts = dg.grasp_from_plant(scene.plant, ctx, scene.object_body).contacts
+    assert dg.grasp_from_plant(scene.plant, ctx, scene.object_body,
+                               contacts=(c for c in contacts)).num_contacts == len(contacts)
+    assert dg.grasp_from_plant(scene.plant, ctx, scene.object_body,
+                               distance_tol=np.array(1e-3)).num_contacts == len(contacts)
+    assert dg.paper_geometry(num_fingers=4.0).p_WC.shape == (9, 3)
+    with pytest.raises(GraspInputError, match="num_fingers"):
+        dg.paper_geometry(num_fingers=4.5)
+    _validate_options("sphere", np.float32(0.1), None, np.array(1e-3))

@@ -148,6 +148,7 @@ def test_a_user_urdf_with_mimic_joints_analyses_coupled(tmp_path, monkeypatch, c
     cg = coupled_grasp(scene.plant, scene.create_context(), scene.object_body, couplings=scene.couplings)
     np.testing.assert_allclose(coupled.H, cg.grasp.H, atol=1e-12)
     assert coupled.H.shape == plain.H.shape == (6, 3 * coupled.num_contacts)
+    assert scene.grasp(distance_tol=1e-2).num_contacts >= coupled.num_contacts  # beyond coupled_grasp's near band
     assert np.abs(coupled.H - plain.H).max() > 1e-3  # the middle joints' rows gain the distal rows
     code = main(["analyze", str(path), "--object", "cylinder", "--object-model",
                  str(models_dir() / "cylinder_object.sdf"), "--q0",

@@ -55,3 +55,19 @@ def test_reprs_summarize_instead_of_dumping_arrays():
     assert len(text) < 200 and "9 contacts" in text and "8 actuators" in text and "-2..2 N·m" in text
     c = dg.GraspCompliance.from_grasp(g, k_normal=1e5)
     assert len(repr(c)) < 200 and "k_normal 100000..100000 N/m" in repr(c)
+
+
+def test_equal_diagnostics_compare_equal_and_hashable_records_stay_hashable():
+    """GraspDiagnostics.parts is a lazy Mapping, not a dict: two identical steps compared unequal; and
+    a DeclaredContact of tuples was hashable before the array-aware equality, and must stay so."""
+    from drake_grasp.controller import WholeHandGraspController
+    from tests.controller_steps import step
+
+    scene = make_grasp_scene("paper_hand")
+    c = WholeHandGraspController(scene.plant, scene.object_body, scene_graph=scene.scene_graph)
+    x = scene.plant.GetPositionsAndVelocities(scene.plant.CreateDefaultContext())
+    _, a, _ = step(c, x)
+    _, b, _ = step(c, x)
+    assert not isinstance(a.parts, dict) and a == b
+    d = dg.DeclaredContact("palm", (0.0, 0.0, 0.0), (0.0, 0.0, 1.0))
+    assert len({d, dg.DeclaredContact("palm", (0.0, 0.0, 0.0), (0.0, 0.0, 1.0))}) == 1
