@@ -437,9 +437,9 @@ def make_hand_scene(
         plant.SetDefaultPositions(q0)
     else:
         if isinstance(q0, Mapping):  # joint name -> position(s), the rest the defaults (as make_grasp_scene)
-            from drake_grasp.scene import _apply_joint_positions
+            from drake_grasp.scene import apply_joint_positions
 
-            q0 = _apply_joint_positions(plant, plant.GetDefaultPositions(), q0)
+            q0 = apply_joint_positions(plant, plant.GetDefaultPositions(), q0)
         try:
             q0 = np.asarray(q0, dtype=float).reshape(-1)
         except (TypeError, ValueError):

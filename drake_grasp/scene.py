@@ -33,6 +33,7 @@ __all__ = [
     "BUILTIN_MODELS",
     "GraspScene",
     "THREE_FINGER_Q0",
+    "apply_joint_positions",
     "configure_parser",
     "make_grasp_scene",
     "models_dir",
@@ -438,10 +439,10 @@ def make_grasp_scene(
     hand_instance = first_actuator.joint().model_instance()
     q_nominal = plant.GetDefaultPositions().copy()
     if builtin is not None:
-        q_nominal = _apply_joint_positions(plant, q_nominal, builtin.q0_joints)
+        q_nominal = apply_joint_positions(plant, q_nominal, builtin.q0_joints)
     if q0 is not None:
         if isinstance(q0, Mapping):
-            q_nominal = _apply_joint_positions(plant, q_nominal, q0)
+            q_nominal = apply_joint_positions(plant, q_nominal, q0)
         else:
             try:
                 q = np.asarray(q0, dtype=float).reshape(-1)
@@ -474,7 +475,9 @@ def make_grasp_scene(
     )
 
 
-def _apply_joint_positions(plant, q, joint_positions: Mapping[str, Any]) -> np.ndarray:
+def apply_joint_positions(plant, q, joint_positions: Mapping[str, Any]) -> np.ndarray:
+    """``q`` (nq,) with the named joints' positions set (a mapping joint name -> value(s) [rad or m]);
+    a ModelError names an unknown joint or a value of the wrong size."""
     q = np.array(q, dtype=float)
     for joint_name, value in joint_positions.items():
         if not plant.HasJointNamed(joint_name):
