@@ -132,8 +132,13 @@ def check_solver_runs(plan) -> None:
             raise GraspInputError(f"solver_options rejected: {message}")
 
 
-def check_nominal(plan, mu_safety: float) -> None:
-    """Warnings a user should see at construction: a nominal grasp not in force closure, cones widened."""
+def check_nominal(plan, mu_safety: float, free_joints=()) -> None:
+    """Warnings a user should see at construction: a nominal grasp not in force closure, cones widened,
+    hand joints with neither an actuator nor a coupling (the controller's H has no row for them: welded)."""
+    if free_joints:
+        warnings.warn(f"joints {list(free_joints)} have no actuator and no coupling: the controller treats them as "
+                      f"welded (a tendon-coupled hand needs couplings=, e.g. a HandScene's scene.couplings)",
+                      stacklevel=3)
     if not plan.force_closed:
         warnings.warn(f"the nominal contacts {list(plan.contact_names)} are not in force closure (Proposition 1): "
                       f"the grasp cannot resist every wrench; are grasp_positions / the plant's default positions "

@@ -483,3 +483,14 @@ def test_a_body_welded_to_a_link_is_filtered_as_mujoco_does(tmp_path, cache):
     ids = {insp.GetName(g).split("::")[-1]: g for g in insp.GetAllGeometryIds()}
     assert insp.CollisionFiltered(ids["FF_g2"], ids["FF_tip"])  # FF_tip (group FF3) against FF3's parent FF2
     assert not insp.CollisionFiltered(ids["FF_g1"], ids["FF_tip"])  # two groups away: MuJoCo lets them collide
+
+
+def test_a_controller_without_the_hands_couplings_warns(closed_sphere):
+    """Without couplings= the Shadow hand's tendon-coupled J0 joints have no actuator: the controller's
+    H would treat them as welded, silently before."""
+    from drake_grasp.controller import WholeHandGraspController
+
+    scene, closed, _ = closed_sphere
+    with pytest.warns(UserWarning, match=r"robot0:FFJ0.*no actuator and no coupling"):
+        WholeHandGraspController(scene.plant, scene.object_body, scene_graph=scene.scene_graph,
+                                 grasp_positions=closed.q)
