@@ -88,7 +88,11 @@ fg.plot_cost_traces(rep.traces);""",
 
 Problem 4 (min ||tau||) holds the sphere with almost no torque: the palm carries the weight as a passive force, and a
 large passive internal force is part of the solution. Problem 5 (W1 = 1, W2 = 10) and Problem 6 need some torque but
-no passive internal force: every normal force is produced actively. The cell prints the numbers.""",
+no passive internal force: every normal force is produced actively. The cell prints the numbers. In the figure below,
+Problem 4's palm force (the palm alone pushing the whole weight) shows an "active" share and the link-1 contacts
+opposite active and passive bars: the four-part split is of the force, not of what makes it. U_AO ⊕ U_AI is the
+complement of U_PO ⊕ U_PI, not Ker H^⊥, so a force no joint produces can have parts in the "active" subspaces
+(the README's "palm support" row).""",
     """s4, s5, s6 = (rep.solutions[p] for p in (4, 5, 6))
 print(f"Problem 4: ||tau|| = {np.linalg.norm(s4.tau):.2g} N·m, ||x_PI|| = {s4.passive_internal_norm:.3g} N")
 for p, s in ((5, s5), (6, s6)):
@@ -125,7 +129,7 @@ ax.set_xlabel("mu"); ax.set_ylabel("Problem 6 optimum ||tau|| [N·m]"); ax.legen
 | Problem 2 feasibility | not quantified | above a threshold mu that depends on the finger design and torque limits the paper omits |
 | Problem 4 | converges, large x_PI | the same qualitative story (Fig. 6a) |
 | Problems 5, 6 | same active force; x_PI → 0 | the same (Figs. 5b, 6b, 7) |
-| iterations P4/P5/P6 | 5 / 9 / 4 | solver-specific stopping rules and tolerances; the reduced Problem 6 takes fewer iterations than Problem 5, as Remark 1 says |
+| iterations P4/P5/P6 | 5 / 9 / 4 | solver-specific stopping rules and tolerances; Problem 6 written over z_AI (the number in brackets) takes fewer iterations than Problem 5, as Remark 1 says; written over x with V_PI^T x = 0 it takes more (17 > 13) |
 
 The next cell prints our side of the table from the report and checks its claims.""",
     """p, c, s = rep["problems"], rep["closure"], rep["subspaces"]
@@ -398,15 +402,20 @@ fg.plot_simulation(log);""",
     """md:## A push on the object
 
 A step push along +x, once known to the controller (it re-solves with weight + push) and once unknown (it keeps
-assuming the weight only).""",
+assuming the weight only). The table's last column is the object's largest move after the push starts, from where
+it was then (the whole run's drift includes the settling before the push): a 2 N push, both held.""",
     """push = {"profile": "step", "force": [2.0, 0.0, 0.0], "start": 0.1 if TEST_MODE else 0.5}
 runs = {}
-print(f"{'push':<10} {'verdict':<21} {'max drift [mm]':>15} {'max |tau| [N·m]':>16} {'solve failures':>15}")
+print(f"{'push':<10} {'verdict':<21} {'max drift [mm]':>15} {'max |tau| [N·m]':>16} {'solve failures':>15} "
+      f"{'move after push [um]':>21}")
 for known in (True, False):
     runs[known] = simulate(scene="paper_hand", duration=duration, disturbance=push, known_disturbance=known)
-    s, v = runs[known].summary(), rp.simulation_verdict(runs[known])
+    lg = runs[known]
+    s, v = lg.summary(), rp.simulation_verdict(lg)
+    after = lg.times >= push["start"]
+    moved = np.max(np.linalg.norm(lg.p_WO[after] - lg.p_WO[after][0], axis=1))
     print(f"{'known' if known else 'unknown':<10} {v.verdict:<21} {1e3 * s['max_drift_m']:15.4f} "
-          f"{s['max_abs_tau']:16.3f} {s['solve_failures']:15d}")
+          f"{s['max_abs_tau']:16.3f} {s['solve_failures']:15d} {1e6 * moved:21.2f}")
 fig, ax = plt.subplots(figsize=(7, 3.5))
 for known, lg in runs.items():
     ax.plot(lg.times, 1e3 * lg.drift, label=f"push {'known' if known else 'unknown'} to the controller")
@@ -422,7 +431,7 @@ pressed in, within a control period, before the pose regulation can act. The def
 (`squeeze_limit`). Here an unknown 20 N push upward, which lifts the sphere off the passive palm. How the pose
 regulation acts matters as much: the default `regulation_mode="switch"` lets the force problems balance the restoring
 wrench for 0.5 s once the object moves faster than 1 cm/s or loses a contact (a push; a quiet hold creeps at
-~10 µm/s and keeps the restoring wrench as finger torque), and keeps the sphere in the hand, though the contacts the push opened
+a few µm/s and keeps the restoring wrench as finger torque), and keeps the sphere in the hand, though the contacts the push opened
 close only after about 80 ms, and open for 80 ms again each time the regulation returns to finger torque while the push
 lasts (after 0.5 s, then 1 s, 2 s: a return that fails doubles the next hold); `regulation_mode="torque"` (finger torque always) loses it with the light squeeze; the
 strong squeeze holds it with every contact (the README's holding tables have the whole grid, and what the strong
@@ -449,9 +458,10 @@ axes[0].legend();""",
 For the first milliseconds of an unknown push the hand holds about its last command: whether every contact survives
 that is the compliance's business. `unknown_push_response` runs the compliance model (SAP's parameters and contact
 law, the inertia) through a hold's command (a log's `tau` and `w_ext`), then for 3 control periods with the push added
-and the command held, and names the contacts it releases. On the paper hand it names exactly the pushes of the
+and the command held, and names the contacts it releases first (the passive palm here; in closed loop more open while the regulation
+catches the push, as the run above shows). On the paper hand it names exactly the pushes of the
 README's unknown-push grid that open a contact in closed loop (`benchmarks/unknown_push_prediction.py`; it is not
-validated on the Shadow hand). Here, from the first run above's quiet stretch before the push:""",
+validated on the Shadow hand). Here, from the quiet stretch before the push of the first run in the table above:""",
     """from drake_grasp.compliance import GraspCompliance
 from drake_grasp.push_response import unknown_push_response
 
@@ -716,7 +726,7 @@ verdict = simulation_verdict(log)
 summary = log.summary()
 print("\\n".join(format_verdict(verdict)))
 print(f"{duration:g} s simulated in {log.wall_time:.1f} s wall (real-time factor {summary['real_time_factor']:.2f}); "
-      f"{verdict.min_contacts} of {verdict.num_contacts} contacts still pushing "
+      f"{verdict.min_contacts} of {verdict.num_contacts} contacts pushing at worst "
       f"({100 * verdict.min_contacts / verdict.num_contacts:.0f} %), max drift {1e3 * verdict.max_drift_m:.3f} mm")
 fig, axes = plt.subplots(1, 2, figsize=(11, 3.2))
 axes[0].plot(log.times, 1e3 * np.linalg.norm(log.p_WO - log.p_WO[0], axis=1))
