@@ -694,7 +694,9 @@ print(f"the coupling changes {len(rows)} rows of H: {', '.join(rows)}")""",
 
 The same hand closed on each object, analysed with the coupled and with the uncoupled H: the active closure margin
 (at the model's mu), the smallest mu with active force closure, and the heaviest object the hand holds actively
-against gravity within its torque limits (Problem 2, bisected).""",
+against gravity within its torque limits (Problem 2, bisected). "Actively" means with no passive part (x in
+x0 + U_AI): the welded palm still pushes in that answer, set by the fingers' forces through equilibrium, which is
+why a hand with sub-newton-metre joints can hold kilograms pressed into its palm.""",
     """hands = {"sphere": h}
 for obj in ("cylinder", "box"):
     hands[obj] = analyze_hand(make_grasp_scene("shadow_hand", object=obj))
