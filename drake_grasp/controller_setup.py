@@ -227,18 +227,25 @@ def check_pair(name: str, value, unit: str, allow_zero: bool = False) -> tuple[f
     return a, b
 
 
+# regulation_mode="wrench" (always): the integrators hold below these errors (m, rad). Measured on the
+# paper hand's 2 s quiet hold: without, the restoring force grew from 0.02 to 30.9 N (torques at their
+# limits, "fallback" at 966 steps); with, it stays under 0.59 N, "ok" at every step (drift 0.0126 mm).
+WRENCH_INTEGRAL_DEADBAND = (1e-5, 5e-4)
+
+
 def switch_settings(mode, speed, hold) -> tuple:
-    """``(switch_speed or None, switch_hold)`` of :class:`ObjectImpedance` for a controller's checked
-    ``regulation_mode``, ``regulation_switch_speed`` [m/s] and ``regulation_switch_hold`` [s]."""
+    """``(switch_speed or None, switch_hold, integral_deadband)`` of :class:`ObjectImpedance` for a
+    controller's checked ``regulation_mode``, ``regulation_switch_speed`` [m/s] and
+    ``regulation_switch_hold`` [s]."""
     if not isinstance(mode, str) or mode not in ("torque", "wrench", "switch"):
         raise GraspInputError(f"regulation_mode must be 'torque', 'wrench' or 'switch'; got {mode!r}")
     speed = check_number("regulation_switch_speed", speed, allow_zero=False, unit=" [m/s]")
     hold = check_number("regulation_switch_hold", hold, allow_zero=False, unit=" [s]")
-    return (speed if mode == "switch" else None), hold
+    return (speed if mode == "switch" else None), hold, (WRENCH_INTEGRAL_DEADBAND if mode == "wrench" else (0.0, 0.0))
 
 
 def make_regulator(plant, body, context, bandwidth, limits, period, grasp, integral,
-                   settle_time, switch=(None, 0.5)) -> ObjectImpedance | None:
+                   settle_time, switch=(None, 0.5, (0.0, 0.0))) -> ObjectImpedance | None:
     """The object impedance, or None (no bandwidth, or an object that is not a quaternion floating body);
     ``switch``: ``(switch_speed [m/s] or None, switch_hold [s])``, the "switch" restore mode's trigger."""
     if bandwidth is None or (not isinstance(bandwidth, str) and bandwidth == 0):
@@ -265,7 +272,7 @@ def make_regulator(plant, body, context, bandwidth, limits, period, grasp, integ
     return ObjectImpedance(gains, period, body.floating_positions_start(),
                           plant.num_positions() + body.floating_velocities_start_in_v(),
                           settle_steps=int(round(settle_time / period)), switch_speed=switch[0],
-                          switch_hold=switch[1])
+                          switch_hold=switch[1], integral_deadband=switch[2] if len(switch) > 2 else (0.0, 0.0))
 
 
 # The SolveSkipper keywords a controller's ``solve_skipping`` may set (the program, the squeeze

@@ -173,8 +173,12 @@ class ObjectImpedance:
     """
 
     def __init__(self, gains: ImpedanceGains, period: float, q_start: int, v_start: int, settle_steps: int = 0,
-                 switch_speed: float | None = None, switch_hold: float = 0.5):
+                 switch_speed: float | None = None, switch_hold: float = 0.5, integral_deadband=(0.0, 0.0)):
         self.gains = gains
+        # (position [m], angle [rad]) errors below which the integrators hold (the controller's always-
+        # "wrench" mode: the restoring wrench goes into the force problems, the object pressed against
+        # its passive contacts does not move, and the µm offset their compliance leaves wound them up).
+        self.deadband_p, self.deadband_r = (float(v) for v in integral_deadband)
         self.period = float(period)
         self.settle_steps = int(settle_steps)
         # The "switch" restore mode: "wrench" for switch_hold [s] after the object moved faster than
@@ -276,11 +280,12 @@ class ObjectImpedance:
         r0, r1, r2 = _rotation_error(qw, qx, qy, qz, m[4], m[5], m[6], m[7])
         T = self.period
         kp, dp, ki, kr, dr, ki_r = g.kp, g.dp, g.ki, g.kr, g.dr, g.ki_r
-        if ki > 0:  # the integrators, clamped to the bound their term can use (anti-windup)
+        if ki > 0 and e0 * e0 + e1 * e1 + e2 * e2 > self.deadband_p * self.deadband_p:
+            # the integrators, clamped to the bound their term can use (anti-windup)
             a, b, c = m[8] + T * e0, m[9] + T * e1, m[10] + T * e2
             n, bound = math.sqrt(a * a + b * b + c * c), g.max_force / ki
             m[8:11] = (a, b, c) if n <= bound else (a * (bound / n), b * (bound / n), c * (bound / n))
-        if ki_r > 0:
+        if ki_r > 0 and r0 * r0 + r1 * r1 + r2 * r2 > self.deadband_r * self.deadband_r:
             a, b, c = m[11] + T * r0, m[12] + T * r1, m[13] + T * r2
             n, bound = math.sqrt(a * a + b * b + c * c), g.max_torque / ki_r
             m[11:14] = (a, b, c) if n <= bound else (a * (bound / n), b * (bound / n), c * (bound / n))

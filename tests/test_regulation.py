@@ -246,3 +246,24 @@ def test_a_return_to_torque_that_fails_doubles_the_wrench_hold():
         _, m, _, _ = imp.update(quiet, m)
     steps, m = hold_after_trigger(m)
     assert steps == 4
+
+
+def test_the_wrench_modes_integrators_hold_within_their_deadband():
+    """Always-"wrench": the µm offset of a pressed contact's compliance no longer integrates (it wound
+    the paper hand's restoring force from 0.02 to 30.9 N in a 2 s quiet hold)."""
+    from drake_grasp.controller_setup import WRENCH_INTEGRAL_DEADBAND, switch_settings
+
+    gains = impedance_gains(M, J, W, max_force=100.0, max_torque=1.0)
+    band = ObjectImpedance(gains, 1e-3, 0, 7, integral_deadband=WRENCH_INTEGRAL_DEADBAND)
+    plain = ObjectImpedance(gains, 1e-3, 0, 7)
+    for imp in (band, plain):
+        m = imp.initial_memory(_state())
+        for _ in range(100):
+            _, m, _, _ = imp(_state(p=(5e-6, 0.0, 0.0)), m)  # 5 µm off: inside the 10 µm band
+        imp.inside = float(np.abs(m[8:11]).max())
+        for _ in range(10):
+            _, m, _, _ = imp(_state(p=(5e-5, 0.0, 0.0)), m)  # 50 µm off: integrates
+        imp.outside = float(np.abs(m[8:11]).max())
+    assert band.inside == 0.0 and plain.inside > 4e-7 and band.outside > 4e-7
+    assert switch_settings("wrench", 0.01, 0.5)[2] == WRENCH_INTEGRAL_DEADBAND
+    assert switch_settings("switch", 0.01, 0.5)[2] == switch_settings("torque", 0.01, 0.5)[2] == (0.0, 0.0)
