@@ -94,6 +94,8 @@ def _joint_stiffness(value, nv: int) -> np.ndarray:
         raise GraspInputError(
             f"joint_stiffness must be a scalar, ({nv},) or ({nv}, {nv}) [N·m/rad]; got shape {K.shape}"
         )
+    if np.abs(K - K.T).max() > 1e-9 * max(1.0, np.abs(K).max()):
+        raise GraspInputError("joint_stiffness must be symmetric (a stiffness matrix); got a non-symmetric matrix")
     if np.linalg.eigvalsh(0.5 * (K + K.T)).min() < -1e-9 * max(1.0, np.abs(K).max()):
         raise GraspInputError("joint_stiffness must be positive semidefinite")
     return K

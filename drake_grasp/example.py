@@ -112,8 +112,9 @@ def gravity_wrench(mass: float, p_BoBcm_W=(0.0, 0.0, 0.0), g: float = STANDARD_G
     """
     for name, value in (("mass", mass), ("g", g)):
         try:
-            ok = np.isfinite(float(value)) and float(value) >= 0
-        except (TypeError, ValueError):
+            v = real_number(name, value)  # (not True, not "2")
+            ok = np.isfinite(v) and v >= 0
+        except GraspInputError:
             ok = False
         if not ok:
             raise GraspInputError(f"{name} must be a finite number >= 0; got {value!r}")

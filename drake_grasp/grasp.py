@@ -126,9 +126,16 @@ def nonnegative_vector(name: str, value, size: int, *, allow_zero: bool = True) 
     return v
 
 
-def _shaped(name: str, value, shape: tuple, what: str) -> np.ndarray:
+def _shaped(name: str, value, shape: tuple, what: str, finite: bool = False) -> np.ndarray:
     """``value`` as a float array of ``shape`` (-1: any length; a (3,)/(3, 3) also taken flat), or a
-    GraspInputError naming it (never numpy's reshape or matmul message)."""
+    GraspInputError naming it (never numpy's reshape or matmul message); ``finite``: NaN/inf refused."""
+    array = _shaped_any(name, value, shape, what)
+    if finite and not np.all(np.isfinite(array)):
+        raise GraspInputError(f"{name} must be finite; got {array.tolist()}")
+    return array
+
+
+def _shaped_any(name: str, value, shape: tuple, what: str) -> np.ndarray:
     real_array(name, value)
     try:
         array = np.asarray(value, dtype=float)
@@ -159,6 +166,8 @@ def skew(v) -> np.ndarray:
         raise GraspInputError(f"v must be numbers of shape (3,) or (m, 3); got {v!r}") from None
     if v.shape[-1:] != (3,):
         raise GraspInputError(f"v must have shape (3,) or (m, 3); got {v.shape}")
+    if not np.all(np.isfinite(v)):
+        raise GraspInputError("v must be finite (NaN or inf given)")
     S = np.zeros(v.shape[:-1] + (3, 3))
     S[..., 0, 1], S[..., 0, 2], S[..., 1, 2] = -v[..., 2], v[..., 1], -v[..., 0]
     S[..., 1, 0], S[..., 2, 0], S[..., 2, 1] = v[..., 2], -v[..., 1], v[..., 0]
@@ -173,8 +182,9 @@ def weight_wrench(R_WO, p_BoBcm_B, f_W) -> np.ndarray:
         p_BoBcm_B: (3,) its centre of mass from Bo, in its own frame [m].
         f_W: (3,) its weight ``m g`` in W [N] (pointing down for ``g`` down).
     """
-    f = _shaped("f_W", f_W, (3,), "a (3,) force [N]")
-    r = _shaped("R_WO", R_WO, (3, 3), "a (3, 3) rotation") @ _shaped("p_BoBcm_B", p_BoBcm_B, (3,), "a (3,) point [m]")
+    f = _shaped("f_W", f_W, (3,), "a (3,) force [N]", finite=True)
+    R = _shaped("R_WO", R_WO, (3, 3), "a (3, 3) rotation", finite=True)
+    r = R @ _shaped("p_BoBcm_B", p_BoBcm_B, (3,), "a (3,) point [m]", finite=True)
     return np.concatenate([np.cross(r, f), f])
 
 
@@ -184,9 +194,9 @@ def weight_wrench_map(p_BoBcm_B, f_W) -> tuple[np.ndarray, np.ndarray]:
     The torque ``(R p) × f = -[f]× R p`` is linear in R (row-major ravel), so a
     controller evaluates the weight at a new orientation with one (6, 9) product.
     """
-    f = _shaped("f_W", f_W, (3,), "a (3,) force [N]")
+    f = _shaped("f_W", f_W, (3,), "a (3,) force [N]", finite=True)
     A = np.zeros((6, 9))
-    A[:3] = -skew(f) @ np.kron(np.eye(3), _shaped("p_BoBcm_B", p_BoBcm_B, (3,), "a (3,) point [m]")[None])
+    A[:3] = -skew(f) @ np.kron(np.eye(3), _shaped("p_BoBcm_B", p_BoBcm_B, (3,), "a (3,) point [m]", finite=True)[None])
     return A, np.concatenate([np.zeros(3), f])
 
 
@@ -203,6 +213,8 @@ def cone_residual(x, mu) -> np.ndarray:
         mu = mu.reshape(())
     if mu.ndim and mu.shape != (x.shape[0],):
         raise GraspInputError(f"mu must be a scalar or ({x.shape[0]},) (one per contact); got shape {mu.shape}")
+    if not np.all(np.isfinite(mu)) or np.any(mu <= 0):
+        raise GraspInputError(f"mu must be finite and > 0; got {mu.tolist()}")
     return mu * x[:, 2] - np.hypot(x[:, 0], x[:, 1])
 
 
@@ -222,7 +234,7 @@ def contact_frame_from_normal(n_W, t1_hint_W=None) -> np.ndarray:
     n = n / norm
     if t1_hint_W is None:
         t1_hint_W = np.eye(3)[int(np.argmin(np.abs(n)))]
-    t1 = _shaped("t1_hint_W", t1_hint_W, (3,), "a (3,) direction")
+    t1 = _shaped("t1_hint_W", t1_hint_W, (3,), "a (3,) direction", finite=True)
     t1 = t1 - n * (n @ t1)
     if np.linalg.norm(t1) < 1e-9:
         raise GraspInputError("t1_hint_W is parallel to the normal n_W")
@@ -241,8 +253,8 @@ def contact_grasp_block(p_BoC_W, R_WC) -> np.ndarray:
     Returns:
         ``[[p× R_WC], [R_WC]]``: rows ``[torque; force]`` about Bo, in W.
     """
-    R = _shaped("R_WC", R_WC, (3, 3), "a (3, 3) contact frame")
-    return np.vstack([skew(_shaped("p_BoC_W", p_BoC_W, (3,), "a (3,) point [m]")) @ R, R])
+    R = _shaped("R_WC", R_WC, (3, 3), "a (3, 3) contact frame", finite=True)
+    return np.vstack([skew(_shaped("p_BoC_W", p_BoC_W, (3,), "a (3,) point [m]", finite=True)) @ R, R])
 
 
 def friction_cone_ratio(x, n_contacts: int | None = None, floor: float = 0.0) -> np.ndarray:

@@ -318,6 +318,9 @@ def grasp_quality(grasp: GraspModel, *, num_edges: int = 8, torque_scale: float 
         :class:`GraspQuality`.
     """
     grasp = check_grasp(grasp)
+    if not isinstance(linf, (bool, np.bool_)):  # ("no" would count as true)
+        raise GraspInputError(f"linf must be True or False; got {linf!r}")
+    _check_linf_method(linf_method)  # checked whether or not it is used
     if isinstance(num_edges, bool) or not isinstance(num_edges, (int, np.integer)) or num_edges < 3:
         raise GraspInputError(f"num_edges must be an integer >= 3; got {num_edges!r}")
     for name, value in (("linf_starts", linf_starts), ("max_points_linf", max_points_linf)):

@@ -139,3 +139,21 @@ def test_numpy_scalars_generators_and_integral_floats_are_taken():
     with pytest.raises(GraspInputError, match="num_fingers"):
         dg.paper_geometry(num_fingers=4.5)
     _validate_options("sphere", np.float32(0.1), None, np.array(1e-3))
+
+
+@pytest.mark.parametrize("call, name", [
+    (lambda: dg.contact_frame_from_normal([0, 0, 1], [np.nan, 1, 0]), "t1_hint_W"),
+    (lambda: dg.skew([np.nan, 0, 0]), "v"),
+    (lambda: dg.weight_wrench(np.eye(3), [0, 0, np.inf], [0, 0, -1]), "p_BoBcm_B"),
+    (lambda: dg.contact_grasp_block([np.nan, 0, 0], np.eye(3)), "p_BoC_W"),
+    (lambda: dg.cone_residual(np.ones(3), -1.0), "mu"),
+    (lambda: dg.gravity_wrench(1.0, p_BoBcm_W=[np.nan, 0, 0]), "p_BoBcm_B"),
+    (lambda: dg.gravity_wrench(True), "mass"),
+    (lambda: dg.grasp_quality(paper_example()[0], linf="no"), "linf"),
+    (lambda: dg.grasp_quality(paper_example()[0], linf=False, linf_method="bogus"), "linf_method"),
+    (lambda: dg.GraspCompliance.from_grasp(paper_example()[0], k_normal=1e5, joint_stiffness=np.triu(np.ones((8, 8)))),
+     "symmetric"),
+])
+def test_helpers_refuse_nan_and_nonsense(call, name):
+    with pytest.raises(GraspInputError, match=name):
+        call()
