@@ -37,8 +37,8 @@ from pydrake.solvers import ClarabelSolver, MathematicalProgram
 
 from drake_grasp._records import array_equality
 from drake_grasp.couplings import actuation_map, satisfy_couplings
-from drake_grasp.errors import GraspInputError, ModelError
-from drake_grasp.grasp import real_number
+from drake_grasp.errors import ModelError
+from drake_grasp.grasp import number_or_nan
 from drake_grasp.hand_contacts import find_hand_contacts
 from drake_grasp.hands import HandScene, make_hand_scene
 from drake_grasp.proximity import hand_object_distances
@@ -195,10 +195,7 @@ def close_hand(
         raise ModelError("close_hand needs a HandScene from make_hand_scene (it rebuilds a twin from its options)")
     for name, v in (("max_time_s", max_time_s), ("step_m", step_m), ("max_step_rad", max_step_rad),
                     ("contact_tol", contact_tol), ("near_distance", near_distance)):
-        try:
-            x = real_number(name, v)
-        except GraspInputError:
-            x = math.nan
+        x = number_or_nan(v)
         if not (math.isfinite(x) and (x >= 0 if name == "contact_tol" else x > 0)):
             raise ModelError(f"{name} must be a finite number {'>= 0' if name == 'contact_tol' else '> 0'}; "
                              f"got {v!r}")

@@ -31,7 +31,7 @@ import numpy as np
 
 from drake_grasp._records import array_equality
 from drake_grasp.errors import GraspInputError
-from drake_grasp.grasp import GraspModel, contact_grasp_block, real_number, weight_wrench
+from drake_grasp.grasp import GraspModel, contact_grasp_block, number_or_nan, real_number, weight_wrench
 
 __all__ = ["PaperHandGeometry", "paper_example", "paper_geometry", "gravity_wrench"]
 
@@ -111,12 +111,8 @@ def gravity_wrench(mass: float, p_BoBcm_W=(0.0, 0.0, 0.0), g: float = STANDARD_G
         g: gravitational acceleration [m/s²], finite and >= 0.
     """
     for name, value in (("mass", mass), ("g", g)):
-        try:
-            v = real_number(name, value)  # (not True, not "2")
-            ok = np.isfinite(v) and v >= 0
-        except GraspInputError:
-            ok = False
-        if not ok:
+        v = number_or_nan(value)  # (not True, not "2")
+        if not (np.isfinite(v) and v >= 0):
             raise GraspInputError(f"{name} must be a finite number >= 0; got {value!r}")
     return weight_wrench(np.eye(3), p_BoBcm_W, np.array([0.0, 0.0, -float(mass) * float(g)]))
 

@@ -35,6 +35,7 @@ __all__ = [
     "float_array",
     "friction_cone_ratio",
     "nonnegative_vector",
+    "number_or_nan",
     "real_array",
     "real_number",
     "skew",
@@ -53,6 +54,15 @@ def real_array(name: str, value) -> None:
     if kind in "USbc" or (kind == "O" and any(isinstance(v, (str, bytes, bool, complex))
                                                for v in np.asarray(value, dtype=object).ravel())):
         raise GraspInputError(f"{name} must hold real numbers; got {value!r}")
+
+
+def number_or_nan(value) -> float:
+    """:func:`real_number`'s float, or NaN for what it refuses: for checks that then test the range
+    and raise their own error (a ModelError naming the argument, say)."""
+    try:
+        return real_number("value", value)
+    except GraspInputError:
+        return math.nan
 
 
 def float_array(name: str, value) -> np.ndarray:

@@ -18,8 +18,8 @@ from pydrake.multibody.tree import BodyIndex
 
 from drake_grasp._records import array_equality
 from drake_grasp.contacts import Contact
-from drake_grasp.errors import GraspInputError, ModelError
-from drake_grasp.grasp import contact_frame_from_normal, real_number
+from drake_grasp.errors import ModelError
+from drake_grasp.grasp import contact_frame_from_normal, number_or_nan
 from drake_grasp.proximity import hand_object_distances
 from drake_grasp.scene import plant_context_of, resolve_body
 
@@ -92,10 +92,7 @@ def find_hand_contacts(plant, plant_context, object_body, *, distance_tol: float
         A :class:`ContactReport`; Contacts have ``p_WC`` on the object, ``n_W`` into it.
     """
     for name, v in (("distance_tol", distance_tol), ("near_distance", near_distance)):
-        try:
-            x = real_number(name, v)
-        except GraspInputError:
-            x = math.nan
+        x = number_or_nan(v)
         if not math.isfinite(x):
             raise ModelError(f"{name} must be a finite number [m]; got {v!r}")
     if not (0 <= distance_tol <= near_distance):

@@ -50,8 +50,8 @@ from pydrake.multibody.plant import AddMultibodyPlant, CoulombFriction, Multibod
 from pydrake.multibody.tree import SpatialInertia
 from pydrake.systems.framework import DiagramBuilder
 
-from drake_grasp.errors import GraspInputError, ModelError
-from drake_grasp.grasp import real_number
+from drake_grasp.errors import ModelError
+from drake_grasp.grasp import number_or_nan
 from drake_grasp.hand_contacts import ContactReport, find_hand_contacts
 from drake_grasp.mjcf import Coupling, MjcfModel, prepare_mjcf, require_extra
 from drake_grasp.mjcf_semantics import urdf_mimics
@@ -151,16 +151,8 @@ def _object_geometry(kind, size):
     raise ModelError(f"object must be one of {_OBJECTS} or a model file; got {kind!r}")
 
 
-def _number(value) -> float:
-    """``value`` as a float (0-d arrays and numpy scalars too), NaN for a non-number (bool, str, ...)."""
-    try:
-        return real_number("value", value)
-    except GraspInputError:
-        return math.nan
-
-
 def _validate_options(object, object_mass, object_size, time_step):
-    mass = _number(object_mass)
+    mass = number_or_nan(object_mass)
     if not (math.isfinite(mass) and mass > 0):
         raise ModelError(f"object_mass must be a positive number [kg]; got {object_mass!r}")
     try:
@@ -170,7 +162,7 @@ def _validate_options(object, object_mass, object_size, time_step):
         size_ok = False
     if not size_ok or isinstance(object_size, (bool, str)):
         raise ModelError(f"object_size must be positive finite numbers [m]; got {object_size!r}")
-    step = _number(time_step)
+    step = number_or_nan(time_step)
     if not (math.isfinite(step) and step >= 0):
         raise ModelError(f"time_step must be a finite number >= 0 [s]; got {time_step!r}")
 
