@@ -30,6 +30,7 @@ _EXPORTS = {
     "controller": ("GraspDiagnostics", "WholeHandGraspController"),
     "couplings": ("CoupledGrasp", "actuation_map", "compare_verdicts", "coupled_grasp", "heaviest_held"),
     "errors": ("GraspInputError", "ModelError", "SolverUnavailableError"),
+    "parser_log": ("ParserWarning",),
     "example": ("gravity_wrench", "paper_example", "paper_geometry"),
     "export": ("load_grasp", "load_subspaces", "save_grasp", "save_subspaces", "to_jsonable"),
     "grasp": (
@@ -94,8 +95,8 @@ __all__ = [
     # reports and export
     "PaperReport", "GraspAnalysis", "paper_report", "analyze_grasp", "simulation_verdict", "SolverComparison",
     "solver_comparison", "save_grasp", "load_grasp", "save_subspaces", "load_subspaces", "to_jsonable",
-    # errors
-    "GraspInputError", "ModelError", "SolverUnavailableError",
+    # errors and warnings
+    "GraspInputError", "ModelError", "SolverUnavailableError", "ParserWarning",
 ]
 
 

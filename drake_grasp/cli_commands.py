@@ -143,18 +143,23 @@ def _scene(args):
 
 
 @contextlib.contextmanager
-def _quiet_drake(keep: bool):
-    """Drake's parser warnings (hundreds for a MuJoCo hand: unsupported tags) silenced unless ``keep``."""
+def _quiet_drake(keep: bool, echo: bool):
+    """Drake's parser warnings (hundreds for a MuJoCo hand: unsupported tags) silenced unless ``keep``;
+    ``echo`` (--debug): each of Drake's lines printed too, not only the ParserWarning that sums them up."""
     import pydrake.common  # noqa: F401  (its logger hook first, so the level reaches C++ spdlog)
 
+    from drake_grasp import parser_log
+
     logger = logging.getLogger("drake")
-    level = logger.level
+    level, echo_before = logger.level, parser_log.ECHO
     if not keep:
         logger.setLevel(logging.ERROR)
+    parser_log.ECHO = echo
     try:
         yield
     finally:
         logger.setLevel(level)
+        parser_log.ECHO = echo_before
 
 
 def _closed_hand(args):
@@ -184,7 +189,7 @@ def _analyze_hand(args) -> int:
     from drake_grasp.hand_analysis import analyze_hand
     from drake_grasp.text import format_hand_analysis
 
-    with _quiet_drake(args.debug):
+    with _quiet_drake(args.debug, args.debug):
         scene, closed, _ = _closed_hand(args)
         result = analyze_hand(scene, closed, mu=args.mu)
     grasp, sub = result.analysis.grasp, result.analysis.subspaces
@@ -354,7 +359,7 @@ def cmd_simulate(args) -> int:
     if args.disturbance is not None:
         start = args.disturbance_start if args.disturbance_start is not None else min(0.5, args.duration / 4)
         disturbance = {"profile": "step", "force": args.disturbance, "start": start}
-    with _quiet_drake(args.debug or not hand):
+    with _quiet_drake(args.debug or not hand, args.debug):
         hand_section = _hand_for_simulation(args, simulate, kwargs) if hand else None
         pace = "" if hand else "; about real time"  # the Shadow hand's loop runs at about a quarter of it
         progress(f"simulating {args.model} for {args.duration:g} s (1 kHz control{pace})")

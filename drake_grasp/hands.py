@@ -56,6 +56,7 @@ from drake_grasp.hand_contacts import ContactReport, find_hand_contacts
 from drake_grasp.mjcf import Coupling, MjcfModel, prepare_mjcf, require_extra
 from drake_grasp.mjcf_semantics import urdf_mimics
 from drake_grasp.model_checks import check_model_xml, check_object_body, check_within_limits
+from drake_grasp.parser_log import collect_parser_warnings, warn_parser_summary
 from drake_grasp.scene import GraspScene, resolve_body
 
 __all__ = [
@@ -365,9 +366,11 @@ def make_hand_scene(
         add_nearby_packages(parser.package_map(), hand_file)
         hand_file = prepare_model_file(hand_file, parser.package_map(), cache)
     try:
-        instances = parser.AddModels(str(hand_file))
+        with collect_parser_warnings() as parser_lines:  # (one ParserWarning for them, below)
+            instances = parser.AddModels(str(hand_file))
     except (RuntimeError, SystemExit) as exc:  # validate first; Drake may exit on some input
         raise ModelError(f"Drake cannot parse the hand model {hand_file}: {str(exc).splitlines()[0]}") from exc
+    warn_parser_summary(parser_lines, model if spec is not None else path.name, mujoco=mj is not None)
     hand_instance = instances[0]
     # The object.
     if builtin_object:
@@ -383,7 +386,10 @@ def make_hand_scene(
     else:
         try:
             object_masses = check_model_xml(obj_path)
-            parser.AddModels(str(obj_path))
+            with collect_parser_warnings() as object_lines:
+                parser.AddModels(str(obj_path))
+            warn_parser_summary(object_lines, obj_path.name)
+            parser_lines += object_lines
         except (RuntimeError, SystemExit) as exc:
             raise ModelError(f"cannot parse the object file {obj_path}: {str(exc).splitlines()[0]}") from exc
     # Couplings (validated before Finalize).
@@ -445,4 +451,5 @@ def make_hand_scene(
                      hand_model_instance=hand_instance, object_model_instance=obj.model_instance(), q0=q0,
                      mass=float(obj.default_mass()), model=str(model), couplings=tuple(chosen),
                      fixed_joints=tuple(wrist) if fix_wrist else (), wrist_joints=tuple(wrist), palm_body=palm_body,
-                     changes=tuple(changes), mjcf=mj, options=dict(options, model=model))
+                     changes=tuple(changes), mjcf=mj, options=dict(options, model=model),
+                     parser_warnings=tuple(parser_lines))

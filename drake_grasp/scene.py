@@ -28,6 +28,7 @@ from pydrake.systems.framework import Diagram, DiagramBuilder
 from drake_grasp.errors import ModelError
 from drake_grasp.grasp import GraspModel, weight_wrench
 from drake_grasp.model_checks import check_model_xml, check_object_body, check_within_limits, is_mjcf
+from drake_grasp.parser_log import collect_parser_warnings, warn_parser_summary
 
 __all__ = [
     "BUILTIN_MODELS",
@@ -217,6 +218,7 @@ class GraspScene:
         diagram: the built Diagram, or None before :meth:`build`.
         couplings: the joint couplings in force (a user URDF's ``<mimic>`` joints, which Drake's
             parser makes coupler constraints in a SAP plant): :meth:`grasp` then gives the coupled H.
+        parser_warnings: Drake's parser warnings of the load, every line (one ParserWarning summed them up).
     """
 
     builder: DiagramBuilder
@@ -230,6 +232,7 @@ class GraspScene:
     model: str
     diagram: Diagram | None = None
     couplings: tuple = ()
+    parser_warnings: tuple = ()
 
     def build(self) -> Diagram:
         """Builds the diagram once (later calls return it); ``builder`` is spent afterwards."""
@@ -412,20 +415,20 @@ def make_grasp_scene(
         raise ModelError(f"{os.fspath(model)} is a MuJoCo (MJCF) model: load it as a hand, make_grasp_scene(path, "
                          "palm_body=..., object=...) (drake-grasp: --palm-body BODY), which applies its tendons and "
                          "equalities, servos and torque limits and collision filters (Drake's parser alone drops them)")
+    parser_lines = []  # Drake's parser warnings, one ParserWarning per file summing them up
+    for file in (builtin.hand_url, builtin.object_url) if builtin is not None else (model, object_model):
+        with collect_parser_warnings() as found:
+            if file is not None:
+                _add_model(parser, file, masses)
+        warn_parser_summary(found, Path(os.fspath(file or "")).name)
+        parser_lines += found
+    name = str(model) if builtin is not None else os.fspath(model)
     if builtin is not None:
-        _add_model(parser, builtin.hand_url)
-        _add_model(parser, builtin.object_url)
         object_body = builtin.object_body if object_body is None else object_body
-        name = str(model)
-    else:
-        _add_model(parser, model, masses)
-        if object_model is not None:
-            _add_model(parser, object_model, masses)
-        name = os.fspath(model)
-        if Path(name).suffix.lower() == ".urdf" and not name.startswith("package://"):
-            from drake_grasp.mjcf_semantics import urdf_mimics
+    elif Path(name).suffix.lower() == ".urdf" and not name.startswith("package://"):
+        from drake_grasp.mjcf_semantics import urdf_mimics
 
-            couplings = urdf_mimics(Path(name).expanduser())
+        couplings = urdf_mimics(Path(name).expanduser())
     plant.Finalize()
     body = resolve_body(plant, object_body)
     check_object_body(plant, body, masses.get(body.name()))
@@ -472,6 +475,7 @@ def make_grasp_scene(
         mass=float(body.default_mass()),
         model=name,
         couplings=tuple(couplings),
+        parser_warnings=tuple(parser_lines),
     )
 
 

@@ -576,15 +576,13 @@ text is printed by the code next to it.
 Conventions: `x_i = (t1, t2, n)` is the force the hand applies on the object in contact frame i, `n` into the
 object; wrenches `[torque; force]` in W about the object origin; `G x + w_ext = 0`; `tau = H x` in actuator order.""",
     SETUP,
-    """import logging
+    """from drake_grasp import make_grasp_scene
 
-from drake_grasp import make_grasp_scene
-
-# Drake's MuJoCo parser warns about every tag it does not read (sites, tendons, sensors, ...): hundreds of lines.
-# The import records what it changed instead (scene.changes, below).
-logging.getLogger("drake").setLevel(logging.ERROR)
-
+# Drake's MuJoCo parser logs every feature it does not read (joint frictionloss, sites, sensors, ...): ~80 lines.
+# The import sums them up in one ParserWarning (every line: scene.parser_warnings) and records what it changed
+# itself (scene.changes, below).
 scene = make_grasp_scene("shadow_hand", object="sphere")
+print(f"{len(scene.parser_warnings)} parser warnings, e.g. {scene.parser_warnings[0].split(': ', 1)[1]}")
 plant = scene.plant
 actuators = [plant.get_joint_actuator(i) for i in plant.GetJointActuatorIndices()]
 print(f"{plant.num_bodies()} bodies, {plant.num_joints()} joints, {plant.num_positions()} positions "
