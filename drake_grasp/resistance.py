@@ -87,6 +87,10 @@ class ResistanceResult:
     solver: str
     success: bool
 
+    def __float__(self) -> float:
+        """``t``: ``float(active_wrench_resistance(grasp, w_ext, d))`` is the largest t."""
+        return float(self.t)
+
 
 class ResistanceProgram:
     """The wrench-resistance program, built once for (n, q, dim U_PI) and re-solved per direction.
@@ -266,8 +270,8 @@ def active_wrench_resistance(grasp: GraspModel, w_ext, direction, *, passive: bo
         t_max: cap on t; ``capped`` says it binds (the resistance is unbounded or larger).
 
     Returns:
-        :class:`ResistanceResult` (t, maximizing x and tau, status). t = 0 and
-        ``feasible=False`` when even ``w_ext`` cannot be held.
+        :class:`ResistanceResult` (t, maximizing x and tau, status; ``float(result)`` is t).
+        t = 0 and ``feasible=False`` when even ``w_ext`` cannot be held.
 
     Raises:
         GraspInputError: naming the argument (grasp, w_ext, direction, mu_safety, t_max).

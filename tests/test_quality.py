@@ -242,6 +242,7 @@ def test_resistance_matches_problem2_bisection(paper_grasp, sign):
     holds = lambda t: active_feasibility(grasp, (1 + sign * t / wn) * w).feasible  # noqa: E731
     t_star = _bisect(holds, 0.0, 2 * r.t + 10.0)
     np.testing.assert_allclose(r.t, t_star, rtol=1e-3)
+    assert float(r) == r.t  # the largest t, as a number
     np.testing.assert_allclose(grasp.G @ r.x, -(w + r.t * sign * w / wn), atol=1e-6)
     assert np.all(r.tau <= grasp.tau_max + 1e-6) and np.all(r.tau >= grasp.tau_min - 1e-6)
 
