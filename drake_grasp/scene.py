@@ -135,8 +135,10 @@ def _add_model(parser: Parser, model: str | os.PathLike, masses: dict | None = N
     from the file (URDF/SDF) when given."""
     text = os.fspath(model)
     try:
-        if text.startswith("package://"):
-            return list(parser.AddModels(url=text))
+        if text.startswith("package://"):  # resolved: the file's checks (and its mimic joints) apply as to a path
+            if os.environ.get("ROS_PACKAGE_PATH"):
+                parser.package_map().PopulateFromRosPackagePath()
+            text = parser.package_map().ResolveUrl(text)
         path = Path(text).expanduser()
         if path.is_dir():
             raise ModelError(f"model file {path} is a directory, not a file")
@@ -425,19 +427,17 @@ def make_grasp_scene(
     name = str(model) if builtin is not None else os.fspath(model)
     if builtin is not None:
         object_body = builtin.object_body if object_body is None else object_body
-    elif Path(name).suffix.lower() == ".urdf" and not name.startswith("package://"):
+    elif Path(name).suffix.lower() == ".urdf":
         from drake_grasp.mjcf_semantics import urdf_mimics
 
-        couplings = urdf_mimics(Path(name).expanduser())
+        couplings = urdf_mimics(Path(parser.package_map().ResolveUrl(name) if name.startswith("package:") else
+                                     name).expanduser())
     plant.Finalize()
     body = resolve_body(plant, object_body)
     check_object_body(plant, body, masses.get(body.name()))
     if plant.num_actuators() == 0:
-        raise ModelError(
-            f"model {name} has no actuators: declare a <transmission> (URDF, with a nonzero effort limit) or "
-            f"<drake:actuator> "
-            "(SDFormat) for every driven joint"
-        )
+        raise ModelError(f"model {name} has no actuators: declare a <transmission> (URDF, with a nonzero effort "
+                         "limit) or <drake:actuator> (SDFormat) for every driven joint")
     first_actuator = plant.get_joint_actuator(plant.GetJointActuatorIndices()[0])
     hand_instance = first_actuator.joint().model_instance()
     q_nominal = plant.GetDefaultPositions().copy()

@@ -175,3 +175,17 @@ def test_zero_effort_joints_are_named(tmp_path, monkeypatch):
                                              '<limit lower="-0.6" upper="1.6" effort="0"', 1))
     with pytest.warns(UserWarning, match=r"joints \['finger1_joint\d'\] have a transmission but effort limit 0"):
         dg.make_grasp_scene(path, object_body="cylinder", object_model=models_dir() / "cylinder_object.sdf")
+
+
+def test_a_package_url_hand_keeps_its_mimic_joints(tmp_path, monkeypatch):
+    """A hand named by package:// skipped the mimic reading (and the file's checks): H uncoupled."""
+    monkeypatch.setenv("DRAKE_GRASP_CACHE", str(tmp_path / "cache"))
+    path = _mimic_hand(tmp_path / "model")
+    monkeypatch.setenv("ROS_PACKAGE_PATH", str(path.parent))
+    q0 = {k: v for k, v in BUILTIN_MODELS["three_finger_hand"].q0_joints.items() if not k.endswith("joint3")}
+    scene = dg.make_grasp_scene(f"package://tfh/{path.name}", object_body="cylinder",
+                                object_model=models_dir() / "cylinder_object.sdf", q0=q0)
+    assert [(c.joint0, c.joint1) for c in scene.couplings] == [(f"finger{i}_joint3", f"finger{i}_joint2")
+                                                               for i in (1, 2, 3)]
+    with pytest.raises(dg.ModelError, match="nowhere"):
+        dg.make_grasp_scene("package://nowhere/hand.urdf", object_body="cylinder")
