@@ -30,6 +30,7 @@ from __future__ import annotations
 import importlib.util
 import math
 import os
+import warnings
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -278,7 +279,7 @@ def make_hand_scene(
             :class:`Coupling` or ``(joint0, joint1, ratio[, offset])`` replaces them; ``()`` = none.
         torque_limits: ``{actuator name: limit}`` overriding the file's.
         time_step, contact_approximation, contact_model: the plant's (coupler
-            constraints need ``time_step > 0`` and "sap").
+            constraints need ``time_step > 0`` and "sap", "similar" or "lagged": Drake's SAP solver).
         cache: cache folder for converted files (default ``$DRAKE_GRASP_CACHE`` or
             ``~/.cache/drake_grasp``).
         q0: (nq,) nominal positions (e.g. ``close_hand(...).q``); default the open hand.
@@ -398,7 +399,7 @@ def make_hand_scene(
             if not plant.HasJointNamed(jn, hand_instance):
                 raise ModelError(f"couplings[{k}] names joint '{jn}', which is not a joint of the hand "
                                  f"(fixed joints: {list(wrist) if fix_wrist else []})")
-    if time_step > 0 and contact_approximation == "sap":
+    if time_step > 0 and contact_approximation in ("sap", "similar", "lagged"):  # Drake's SAP solver
         for c in chosen:
             if c.source == "urdf mimic":
                 continue  # Drake's URDF parser already made it a coupler constraint
@@ -408,7 +409,11 @@ def make_hand_scene(
         if chosen:
             changes.append(f"{len(chosen)} coupler constraint(s) added to the plant")
     elif chosen:
-        changes.append("coupler constraints need a SAP discrete plant: not added to the plant (analysis uses them)")
+        changes.append("coupler constraints need a discrete plant on Drake's SAP solver: not added to the plant "
+                       "(analysis uses them)")
+        warnings.warn(f"{len(chosen)} coupling(s) of {model} are not enforced by the plant: coupler constraints need "
+                      f"time_step > 0 and contact_approximation 'sap', 'similar' or 'lagged' (got {time_step:g} s, "
+                      f"{contact_approximation!r}); the analysis and the controller still assume them", stacklevel=2)
     plant.Finalize()
     if plant.num_actuators() == 0:
         raise ModelError(f"hand model {model} has no actuators (after welding {list(wrist) if fix_wrist else []})")

@@ -494,3 +494,16 @@ def test_a_controller_without_the_hands_couplings_warns(closed_sphere):
     with pytest.warns(UserWarning, match=r"robot0:FFJ0.*no actuator and no coupling"):
         WholeHandGraspController(scene.plant, scene.object_body, scene_graph=scene.scene_graph,
                                  grasp_positions=closed.q)
+
+
+@pytest.mark.parametrize("approximation", ["lagged", "similar"])
+def test_couplers_under_every_sap_solver_approximation(approximation, cache):
+    """lagged and similar run on Drake's SAP solver too: the couplers were dropped there, silently."""
+    scene = make_hand_scene("shadow_hand", contact_approximation=approximation, cache=cache)
+    assert scene.plant.num_constraints() == len(scene.couplings) == 4
+
+
+def test_couplings_a_plant_cannot_enforce_are_warned_of(cache):
+    with pytest.warns(UserWarning, match=r"4 coupling\(s\) of shadow_hand are not enforced by the plant"):
+        scene = make_hand_scene("shadow_hand", contact_approximation="tamsi", cache=cache)
+    assert scene.plant.num_constraints() == 0 and len(scene.couplings) == 4
