@@ -52,11 +52,11 @@ from drake_grasp.cli_commands import (
     cmd_simulate,
     progress,
 )
-from drake_grasp.errors import ModelError, SolverUnavailableError
+from drake_grasp.errors import ModelError, SimulationError, SolverUnavailableError
 
 __all__ = ["EXIT_LOST", "SimulationProgress", "build_parser", "main"]
 
-_USER_ERRORS = (ValueError, ModelError, OSError, SolverUnavailableError)
+_USER_ERRORS = (ValueError, ModelError, OSError, SolverUnavailableError, SimulationError)
 
 
 class _Parser(argparse.ArgumentParser):

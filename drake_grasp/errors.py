@@ -21,6 +21,10 @@ class SolverUnavailableError(RuntimeError):
     """The requested MathematicalProgram solver is not available in this pydrake build."""
 
 
+class SimulationError(RuntimeError):
+    """Drake's simulation of the plant failed (e.g. its discrete contact solver did not converge)."""
+
+
 def check_output_path(path, what: str) -> Path:
     """``path`` (``~`` expanded) if a file can be written there, else a GraspInputError starting with
     ``what`` (the argument's name): a directory, a folder that does not exist, or not writable. The

@@ -32,7 +32,7 @@ from pydrake.systems.analysis import Simulator
 from pydrake.systems.framework import LeafSystem
 
 from drake_grasp.controller import WholeHandGraspController
-from drake_grasp.errors import GraspInputError
+from drake_grasp.errors import GraspInputError, SimulationError
 from drake_grasp.grasp import weight_wrench_map
 from drake_grasp.log import GraspLogger, SimulationLog
 from drake_grasp.scene import make_grasp_scene
@@ -231,6 +231,11 @@ def simulate(scene: str | os.PathLike = "paper_hand", duration: float = 2.0, dis
 
     Returns:
         :class:`SimulationLog`; ``log.summary()`` gives the headline numbers.
+
+    Raises:
+        GraspInputError / ModelError: a bad argument or model, before the simulation starts.
+        SimulationError: Drake's step of the plant failed (e.g. the Shadow hand under "tamsi": its
+            solver does not converge), with the simulated time it failed at.
     """
     try:
         duration = float(duration)
@@ -307,14 +312,12 @@ def simulate(scene: str | os.PathLike = "paper_hand", duration: float = 2.0, dis
     if visualizer is not None and record is not None:
         visualizer.StartRecording()
     wall0 = time.perf_counter()
-    simulator.Initialize()
-    if progress is None:
-        simulator.AdvanceTo(duration)
-    else:
-        t = 0.0
-        while t < duration:
-            t = min(duration, t + progress_period)
-            simulator.AdvanceTo(t)
+    _advance(simulator, 0.0, gs.model, contact_approximation, time_step)  # Initialize
+    t = 0.0
+    while t < duration:
+        t = duration if progress is None else min(duration, t + progress_period)
+        _advance(simulator, t, gs.model, contact_approximation, time_step)
+        if progress is not None:
             progress(t, time.perf_counter() - wall0)
     wall = time.perf_counter() - wall0
     html = None
@@ -353,6 +356,23 @@ def simulate(scene: str | os.PathLike = "paper_hand", duration: float = 2.0, dis
     if predict_forces:
         log.x_pred = _predicted_forces(gs, ctrl, log)
     return log
+
+
+def _advance(simulator, t: float, model, contact_approximation: str, time_step: float) -> None:
+    """``simulator.AdvanceTo(t)`` (t = 0: ``Initialize``); a failed plant step is a SimulationError (the
+    controller catches its own failures)."""
+    try:
+        if t > 0:
+            simulator.AdvanceTo(t)
+        else:
+            simulator.Initialize()
+    except RuntimeError as exc:
+        text = next((line for line in str(exc).splitlines() if line.strip()), type(exc).__name__)
+        tested = contact_approximation == "sap" and time_step > 0
+        raise SimulationError(
+            f"Drake's simulation of {model} failed at t = {simulator.get_context().get_time():.4g} s "
+            f"(contact_approximation={contact_approximation!r}, time_step={time_step:g} s): {text.split('. ')[0]}"
+            + ("" if tested else "; SAP ('sap') with time_step > 0 is the tested setting")) from exc
 
 
 def _predicted_forces(gs, ctrl, log):

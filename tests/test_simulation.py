@@ -196,6 +196,21 @@ def test_simulate_names_bad_arguments(kwargs, match):
         simulate("paper_hand", **kwargs)
 
 
+def test_a_failed_plant_step_is_a_simulation_error():
+    """The Shadow hand under TAMSI: Drake's solver does not converge (the plant alone too). A raw
+    RuntimeError escaped simulate, no log; now the error says when and under which setting."""
+    import importlib.util
+
+    from drake_grasp.errors import SimulationError
+
+    if importlib.util.find_spec("gymnasium_robotics") is None:
+        pytest.skip("the hands extra is not installed")
+    with pytest.warns(UserWarning, match="not enforced by the plant"):
+        with pytest.raises(SimulationError, match=r"shadow_hand failed at t = 0\.0\d+ s \(contact_approximation="
+                                                  r"'tamsi'.*failed to converge.*'sap'"):
+            simulate("shadow_hand", duration=0.05, contact_approximation="tamsi")
+
+
 def test_progress_is_reported():
     seen = []
     simulate("paper_hand", duration=0.05, progress=lambda t, wall: seen.append((t, wall)), progress_period=0.02)
