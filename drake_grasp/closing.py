@@ -39,7 +39,7 @@ from drake_grasp._records import array_equality
 from drake_grasp.couplings import actuation_map, satisfy_couplings
 from drake_grasp.errors import ModelError
 from drake_grasp.grasp import number_or_nan
-from drake_grasp.hand_contacts import find_hand_contacts
+from drake_grasp.hand_contacts import TOUCHING_DISTANCE, find_hand_contacts
 from drake_grasp.hands import HandScene, make_hand_scene
 from drake_grasp.proximity import hand_object_distances
 
@@ -154,7 +154,7 @@ def close_hand(
     step_m: float = 2e-3,
     target_m: float = -2e-4,
     floor_m: float = -5e-4,
-    contact_tol: float = 1e-3,
+    contact_tol: float = TOUCHING_DISTANCE,
     near_distance: float = 5e-3,
     max_step_rad: float = 0.05,
     tol_rad: float = 1e-4,
@@ -175,7 +175,7 @@ def close_hand(
         target_m: signed distance a touching pair is driven to [m] (negative: press).
         floor_m: no hand–object pair goes deeper than this (a linearized hard row, soft
             with a 1e4 penalty when it cannot be met) [m].
-        contact_tol: a pair at distance <= this touches [m].
+        contact_tol: a pair at distance <= this touches [m] (default 2 µm, the controller's drop distance).
         near_distance: also report pairs up to this distance [m].
         max_step_rad: largest joint change per iteration [rad].
         tol_rad: convergence threshold on the step [rad].

@@ -111,8 +111,8 @@ class WholeHandGraspController(LeafSystem):
         contacts: the contacts to control: a GraspModel from
             :func:`~drake_grasp.contacts.grasp_from_plant`, or a sequence of
             :class:`~drake_grasp.contacts.Contact`. None: discovered at the plant's default
-            positions, which needs ``scene_graph``.
-        scene_graph: the plant's SceneGraph, used only for discovery when ``contacts`` is None.
+            positions (pairs within the tracker's drop distance), which needs ``scene_graph``.
+        scene_graph: the plant's SceneGraph, for that discovery (and ``robust``'s contact parameters).
         mu: friction coefficient of the contacts (default: from the contacts' proximity properties).
         weights: (W1, W2) of Problem 5.
         gravity_compensation: add ``u_g = -B^T tau_g``.
@@ -237,7 +237,7 @@ class WholeHandGraspController(LeafSystem):
         self.fast = bool(fast)
 
         # Contacts, the nominal grasp and its plan (kinematics, bases, programs).
-        grasp = setup.nominal_grasp(plant, self._context, self.object_body, contacts, scene_graph, mu)
+        grasp = setup.nominal_grasp(plant, self._context, self.object_body, contacts, scene_graph, mu, distances[1])
         nu = plant.num_actuators()
         self.tau_min, self.tau_max = setup.torque_limits(torque_limits, grasp, nu)
         self._plan_args = dict(actuation=self.actuation, problem=problem, solver=solver,

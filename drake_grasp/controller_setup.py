@@ -166,8 +166,11 @@ def grasp_positions(plant: MultibodyPlant, q) -> np.ndarray:
     return q
 
 
-def nominal_grasp(plant: MultibodyPlant, plant_context, object_body, contacts, scene_graph, mu) -> GraspModel:
-    """The grasp at the plant's default positions from the given or discovered contacts."""
+def nominal_grasp(plant: MultibodyPlant, plant_context, object_body, contacts, scene_graph, mu,
+                  distance_tol: float) -> GraspModel:
+    """The grasp at the plant's default positions from the given or discovered contacts (pairs within
+    ``distance_tol`` [m]: the tracker's drop distance, so a gap the first tracked step would drop,
+    e.g. a closed hand's phalanx 0.2 mm short of the object, is not a nominal contact either)."""
     if isinstance(contacts, GraspModel):
         if contacts.contacts is None or not all(isinstance(c, Contact) for c in contacts.contacts):
             raise ModelError("contacts= GraspModel must come from grasp_from_plant (with .contacts)")
@@ -179,9 +182,11 @@ def nominal_grasp(plant: MultibodyPlant, plant_context, object_body, contacts, s
                 "Contact) or scene_graph= to discover them at the plant's default positions"
             )
         q = plant.GetPositions(plant_context)
-        contacts = find_contacts(plant, baked_discovery_context(plant, scene_graph, q), object_body)
+        contacts = find_contacts(plant, baked_discovery_context(plant, scene_graph, q), object_body,
+                                 distance_tol=distance_tol)
         if not contacts:
-            raise ModelError(f"no hand contact found on '{object_body.name()}' at the grasp positions")
+            raise ModelError(f"no hand contact within {distance_tol:g} m of '{object_body.name()}' at the grasp "
+                             "positions")
     # Re-evaluate G and H at the grasp positions from the body-fixed contacts.
     return grasp_from_plant(plant, plant_context, object_body, mu=mu, contacts=list(contacts))
 

@@ -28,7 +28,7 @@ from drake_grasp.contacts import grasp_from_plant
 from drake_grasp.errors import ModelError
 from drake_grasp.example import gravity_wrench
 from drake_grasp.grasp import GraspModel
-from drake_grasp.hand_contacts import find_hand_contacts
+from drake_grasp.hand_contacts import TOUCHING_DISTANCE, find_hand_contacts
 from drake_grasp.hands import as_couplings
 from drake_grasp.kinematics import ContactKinematics
 from drake_grasp.scene import plant_context_of
@@ -155,7 +155,7 @@ class CoupledGrasp:
 
 
 def coupled_grasp(plant, context, object_body, *, couplings=(), contacts=None, mu=None,
-                  distance_tol: float = 1e-3) -> CoupledGrasp:
+                  distance_tol: float = TOUCHING_DISTANCE) -> CoupledGrasp:
     """G and the coupled H at ``context`` (contacts discovered per pair, or given).
 
     ``H = E J^T R`` with ``J`` (3×nv per contact) the translational Jacobian of the

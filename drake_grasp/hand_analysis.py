@@ -25,7 +25,7 @@ from drake_grasp.closing import ClosedGrasp, close_hand
 from drake_grasp.couplings import CoupledGrasp, compare_verdicts, coupled_grasp
 from drake_grasp.errors import ModelError
 from drake_grasp.export import to_jsonable
-from drake_grasp.hand_contacts import ContactReport, find_hand_contacts
+from drake_grasp.hand_contacts import TOUCHING_DISTANCE, ContactReport, find_hand_contacts
 from drake_grasp.hands import HandScene
 from drake_grasp.report import GraspAnalysis, analyze_grasp
 
@@ -120,7 +120,8 @@ class HandAnalysis:
 
 
 def analyze_hand(scene: HandScene, closed: ClosedGrasp | None = None, *, mu: float | None = None,
-                 solver: str = "clarabel", contact_tol: float = 1e-3, near_distance: float = 5e-3) -> HandAnalysis:
+                 solver: str = "clarabel", contact_tol: float = TOUCHING_DISTANCE,
+                 near_distance: float = 5e-3) -> HandAnalysis:
     """Closes the hand onto its object (unless ``closed`` is given) and analyses the grasp, coupled and uncoupled.
 
     Args:
@@ -129,7 +130,8 @@ def analyze_hand(scene: HandScene, closed: ClosedGrasp | None = None, *, mu: flo
             (``close_hand(scene)``); default: close it here (sets ``scene.q0``).
         mu: friction coefficient of the analysis (default: from the geometries).
         solver: solver of the closure, threshold and heaviest-object bisections.
-        contact_tol: a pair at distance <= this [m] is a contact. near_distance: also list pairs up to this [m].
+        contact_tol: a pair at distance <= this [m] is a contact (default 2 µm: the contacts the controller
+            keeps at its first step). near_distance: also list pairs up to this [m].
 
     Returns:
         A :class:`HandAnalysis`.

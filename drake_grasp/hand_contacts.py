@@ -23,7 +23,12 @@ from drake_grasp.grasp import contact_frame_from_normal, number_or_nan
 from drake_grasp.proximity import hand_object_distances
 from drake_grasp.scene import plant_context_of, resolve_body
 
-__all__ = ["ContactReport", "find_hand_contacts"]
+__all__ = ["TOUCHING_DISTANCE", "ContactReport", "find_hand_contacts"]
+
+# A pair at a signed distance <= this touches [m] (closing, the hand analyses): the controller's default
+# tracking drop distance, so the contacts a closed grasp is analysed with are the ones the controller
+# keeps at its first step (a phalanx the closing left 0.2 mm short of the object is "near", not a contact).
+TOUCHING_DISTANCE = 2e-6
 
 
 @array_equality
@@ -76,7 +81,7 @@ def _friction(inspector, gid):
     return float(props.GetProperty("material", "coulomb_friction").dynamic_friction())
 
 
-def find_hand_contacts(plant, plant_context, object_body, *, distance_tol: float = 1e-3,
+def find_hand_contacts(plant, plant_context, object_body, *, distance_tol: float = TOUCHING_DISTANCE,
                        near_distance: float = 5e-3, object_first: bool = False) -> ContactReport:
     """Hand–object contacts of a plant connected to a SceneGraph, never querying hand–hand pairs.
 
@@ -84,7 +89,7 @@ def find_hand_contacts(plant, plant_context, object_body, *, distance_tol: float
         plant: finalized plant; hand = the model instances owning an actuator.
         plant_context: the plant's context inside a diagram context (geometry port connected).
         object_body: the object RigidBody.
-        distance_tol: a pair at signed distance <= this is touching [m].
+        distance_tol: a pair at signed distance <= this is touching [m] (:data:`TOUCHING_DISTANCE`).
         near_distance: pairs up to this distance are reported as near [m].
         object_first: the order the pairs are asked in (the answer does not depend on it).
 

@@ -339,8 +339,8 @@ def test_analyze_shadow_hand_json(capsys):
     assert closing["power_grasp"] and closing["palm_touching"] and len(closing["fingers_touching"]) >= 4
     assert closing["max_penetration_m"] < 1e-3 and closing["time_s"] > 0
     assert touching[0]["name"] == "robot0:palm" and len(touching) >= 8
-    assert all(c["distance_m"] <= 1e-3 for c in touching)
-    assert all(1e-3 < c["distance_m"] <= 5e-3 for c in data["contacts"]["near"])
+    assert all(c["distance_m"] <= 2e-6 for c in touching)  # the contacts the controller keeps (TOUCHING_DISTANCE)
+    assert all(2e-6 < c["distance_m"] <= 5e-3 for c in data["contacts"]["near"])
     n = 3 * len(touching)
     coupled, uncoupled = data["verdicts"]["coupled"], data["verdicts"]["uncoupled"]
     for v in (coupled, uncoupled):

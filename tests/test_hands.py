@@ -19,7 +19,7 @@ from drake_grasp.closing import close_hand  # noqa: E402
 from drake_grasp.contacts import find_contacts  # noqa: E402
 from drake_grasp.couplings import actuation_map, coupled_grasp  # noqa: E402
 from drake_grasp.errors import ModelError  # noqa: E402
-from drake_grasp.hand_contacts import find_hand_contacts  # noqa: E402
+from drake_grasp.hand_contacts import TOUCHING_DISTANCE, find_hand_contacts  # noqa: E402
 from drake_grasp.hands import make_hand_scene  # noqa: E402
 from drake_grasp.mjcf import prepare_mjcf  # noqa: E402
 from drake_grasp.scene import make_grasp_scene  # noqa: E402
@@ -202,13 +202,13 @@ def test_contacts_with_the_object_as_a_or_b(closed_sphere, object_first):
     for a, b in zip(rep.touching, base.touching, strict=True):
         np.testing.assert_allclose(a.p_WC, b.p_WC, atol=1e-12)
         np.testing.assert_allclose(a.n_W, b.n_W, atol=1e-12)
-    assert all(1e-3 < c.distance <= 5e-3 for c in rep.near)
-    assert all(c.distance <= 1e-3 for c in rep.touching)
+    assert all(TOUCHING_DISTANCE < c.distance <= 5e-3 for c in rep.near)
+    assert all(c.distance <= TOUCHING_DISTANCE for c in rep.touching)
 
 
 def test_find_contacts_uses_the_per_pair_query(closed_sphere):
     scene, closed, context = closed_sphere
-    found = find_contacts(scene.plant, context, scene.object_body)  # the all-pairs query hung here
+    found = find_contacts(scene.plant, context, scene.object_body, distance_tol=TOUCHING_DISTANCE)  # all-pairs hung
     assert [c.name for c in found] == [c.name for c in closed.contacts]
 
 
