@@ -137,9 +137,9 @@ class WholeHandGraspController(LeafSystem):
 
         regulation_bandwidth: ω [rad/s] of the object impedance (:mod:`drake_grasp.regulation`:
             gains critically damped on the object's mass and inertia); "auto": ``0.5 / period``,
-            at most 250 (250 at 1 and 2 ms); a given ω with ``ω · period > 1`` warns (the sampled
-            loop loses its damping: at 10 ms, 150 and 250 rad/s threw the object out). None or 0: no
-            regulation (the lost checks then measure from ``object_pose`` or the grasp's pose).
+            at most 250 (250 at 1 and 2 ms; period: the plant's step if longer, warned); a given ω with
+            ``ω · period > 1`` warns (the sampled loop loses its damping: at 10 ms, 150 and 250 rad/s
+            threw the object out). None or 0: no regulation (lost checks from ``object_pose`` or the grasp).
         regulation_limits: (max_torque [N·m], max_force [N]) of the restoring wrench; default
             force 20 m g, torque that force times the largest contact lever arm.
         lost_tolerance: (position [m], angle [rad]) from the desired pose beyond which the grasp

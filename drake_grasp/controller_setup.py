@@ -252,14 +252,25 @@ def switch_settings(mode, speed, hold) -> tuple:
 def make_regulator(plant, body, context, bandwidth, limits, period, grasp, integral,
                    settle_time, switch=(None, 0.5, (0.0, 0.0))) -> ObjectImpedance | None:
     """The object impedance, or None (no bandwidth, or an object that is not a quaternion floating body);
-    ``switch``: ``(switch_speed [m/s] or None, switch_hold [s])``, the "switch" restore mode's trigger."""
+    ``switch``: ``(switch_speed [m/s] or None, switch_hold [s])``, the "switch" restore mode's trigger.
+
+    The loop samples the object every ``max(period, plant step)``: a plant stepping slower than the
+    controller gives it the same state several updates in a row (warned), and ``"auto"`` and the
+    ω·period warning use that sampling time. (A helper's three-finger hand on a 5 ms plant with the
+    1 ms controller's 250 rad/s lost the cylinder to an unknown 5 N push; 100 rad/s held it.)"""
+    plant_step = plant.time_step()
+    if plant_step > period * (1 + 1e-9):
+        warnings.warn(f"the plant steps every {plant_step:g} s and the controller every {period:g} s: it updates "
+                      f"{plant_step / period:.3g} times per plant step on the same state; set period={plant_step:g} "
+                      "(or a multiple)", stacklevel=3)
+        period = plant_step
     if bandwidth is None or (not isinstance(bandwidth, str) and bandwidth == 0):
         return None
     if isinstance(bandwidth, str) and bandwidth.lower() == "auto":
         bandwidth = min(AUTO_BANDWIDTH_CAP, AUTO_BANDWIDTH_PER_RATE / period)
     elif isinstance(bandwidth, numbers.Real) and not isinstance(bandwidth, (bool, np.bool_)) \
             and bandwidth * period > BANDWIDTH_WARN:
-        warnings.warn(f"regulation_bandwidth={bandwidth:g} rad/s at period={period:g} s (ω·period = "
+        warnings.warn(f"regulation_bandwidth={bandwidth:g} rad/s at a {period:g} s sampling (ω·period = "
                       f"{bandwidth * period:.2g} > {BANDWIDTH_WARN}): the sampled regulation loses its damping and "
                       f"can throw the object; \"auto\" gives {AUTO_BANDWIDTH_PER_RATE / period:.3g} rad/s",
                       stacklevel=3)

@@ -385,10 +385,13 @@ def make_grasp_scene(
         if not text.startswith("package://") and Path(text).suffix.lower() not in (".urdf", ".sdf", ".xml"):
             from drake_grasp.hands import HAND_MODELS
 
-            raise ModelError(
-                f"unknown model {text!r}: expected one of {[*sorted(BUILTIN_MODELS), *HAND_MODELS]} or the path "
-                "of a .urdf/.sdf file"
-            )
+            raise ModelError(f"unknown model {text!r}: expected one of {[*sorted(BUILTIN_MODELS), *HAND_MODELS]} "
+                             "or the path of a .urdf/.sdf file")
+        if not text.startswith("package://") and is_mjcf(Path(text).expanduser()):
+            raise ModelError(f"{text} is a MuJoCo (MJCF) model: load it as a hand, make_grasp_scene(path, "
+                             "palm_body=..., object=...) (simulate: scene_options={'palm_body': ...}; drake-grasp: "
+                             "--palm-body BODY), which applies its tendons and equalities, servos and torque limits "
+                             "and collision filters (Drake's parser alone drops them)")
         if object_body is None:
             raise ModelError(f"object_body is required for the user model {text!r}: name the object's body")
     if contact_approximation not in _APPROXIMATIONS:
@@ -413,10 +416,6 @@ def make_grasp_scene(
     parser = configure_parser(Parser(plant))
     masses: dict = {}
     couplings: tuple = ()
-    if builtin is None and not os.fspath(model).startswith("package://") and is_mjcf(Path(os.fspath(model))):
-        raise ModelError(f"{os.fspath(model)} is a MuJoCo (MJCF) model: load it as a hand, make_grasp_scene(path, "
-                         "palm_body=..., object=...) (drake-grasp: --palm-body BODY), which applies its tendons and "
-                         "equalities, servos and torque limits and collision filters (Drake's parser alone drops them)")
     parser_lines = []  # Drake's parser warnings, one ParserWarning per file summing them up
     for file in (builtin.hand_url, builtin.object_url) if builtin is not None else (model, object_model):
         with collect_parser_warnings() as found:

@@ -35,7 +35,7 @@ from drake_grasp.controller import WholeHandGraspController
 from drake_grasp.errors import GraspInputError, SimulationError
 from drake_grasp.grasp import weight_wrench_map
 from drake_grasp.log import GraspLogger, SimulationLog
-from drake_grasp.scene import make_grasp_scene
+from drake_grasp.scene import GraspScene, make_grasp_scene
 
 __all__ = ["Disturbance", "ObjectWrenchSource", "SimulationLog", "simulate"]
 
@@ -194,8 +194,11 @@ def simulate(scene: str | os.PathLike = "paper_hand", duration: float = 2.0, dis
     """Simulates the controlled grasp and returns what happened.
 
     Args:
-        scene: a built-in model name ("paper_hand", "three_finger_hand") or a model file
-            (see :func:`~drake_grasp.plant.make_grasp_scene`).
+        scene: a model name ("paper_hand", "three_finger_hand", "shadow_hand", ...), a model file
+            (see :func:`~drake_grasp.scene.make_grasp_scene`; a MuJoCo hand needs
+            ``scene_options={"palm_body": ...}``), or a GraspScene not yet built (its plant's settings
+            are used; then leave ``time_step``, ``contact_approximation``, ``object_body``, ``q0``,
+            ``object_model`` and ``scene_options`` unset).
         duration: simulated time [s].
         disturbance: None, a :class:`Disturbance` or a dict of its fields: a wrench on the
             object at its origin, in W.
@@ -208,7 +211,9 @@ def simulate(scene: str | os.PathLike = "paper_hand", duration: float = 2.0, dis
             (starts a Meshcat if none is given; localhost, works offline).
         known_disturbance: feed weight + disturbance to the controller's ``external_wrench``;
             False leaves it assuming the weight only.
-        time_step: plant time step [s] (SAP). contact_approximation: "sap" (recommended).
+        time_step: plant time step [s] (0: a continuous plant, slow); the controller's period
+            defaults to ``max(1 ms, time_step)``. contact_approximation: "sap" (the tested one),
+            "similar", "lagged" or "tamsi". The plant uses point contact (the log reads point pairs).
         object_body, q0: passed to :func:`~drake_grasp.scene.make_grasp_scene`. A third-party hand
             (``"shadow_hand"``, ...) without ``q0`` is first closed on its object with
             :func:`~drake_grasp.closing.close_hand`.
@@ -258,9 +263,25 @@ def simulate(scene: str | os.PathLike = "paper_hand", duration: float = 2.0, dis
                               f"{sorted(known)}")
     if scene_options is not None and not isinstance(scene_options, Mapping):
         raise GraspInputError(f"scene_options must be None or a dict; got {type(scene_options).__name__}")
-    gs = make_grasp_scene(scene, time_step=time_step, contact_approximation=contact_approximation,
-                          contact_model="point", object_body=object_body, object_model=object_model, q0=q0,
-                          **dict(scene_options or {}))
+    own = sorted(set(scene_options or {}) & {"time_step", "contact_approximation", "contact_model", "object_body",
+                                             "object_model", "q0", "builder"})
+    if own:
+        raise GraspInputError(f"scene_options {own}: pass them to simulate itself (contact_model: simulate uses "
+                              "point contact, the contacts its log reads)")
+    if isinstance(scene, GraspScene):
+        given = [name for name, value in (("object_body", object_body), ("q0", q0), ("object_model", object_model),
+                                          ("scene_options", scene_options)) if value is not None]
+        given += [name for name, value, default in (("time_step", time_step, 1e-3),
+                                                    ("contact_approximation", contact_approximation, "sap"))
+                  if value != default]
+        if scene.diagram is not None or given:
+            raise GraspInputError("scene: " + (f"a GraspScene brings its own plant: leave {given} unset" if given else
+                                               "its diagram is built already; simulate adds systems to a new scene"))
+        gs, time_step = scene, scene.plant.time_step()
+    else:
+        gs = make_grasp_scene(scene, time_step=time_step, contact_approximation=contact_approximation,
+                              contact_model="point", object_body=object_body, object_model=object_model, q0=q0,
+                              **dict(scene_options or {}))
     if dist is not None and dist.profile == "sinusoid" and 0 < float(time_step) and dist.period <= 2.0 * time_step:
         raise GraspInputError(f"disturbance period {dist.period:g} s is at most twice the time step {time_step:g} s: "
                               "sampled at the steps, the sinusoid vanishes or aliases")
@@ -270,6 +291,7 @@ def simulate(scene: str | os.PathLike = "paper_hand", duration: float = 2.0, dis
         close_hand(gs)  # sets gs.q0 and the plant's default positions to the closed grasp
     builder, plant = gs.builder, gs.plant
     kwargs.setdefault("grasp_positions", gs.q0)
+    kwargs.setdefault("period", max(1e-3, plant.time_step()))  # one update per plant step at most
     if getattr(gs, "couplings", None):
         kwargs.setdefault("couplings", gs.couplings)
     if "contacts" not in kwargs:

@@ -14,6 +14,7 @@ require_hands_extra()
 
 from pydrake.multibody.tree import BodyIndex, JacobianWrtVariable  # noqa: E402
 
+import drake_grasp as dg  # noqa: E402
 from drake_grasp.analysis import active_force_closure  # noqa: E402
 from drake_grasp.closing import close_hand  # noqa: E402
 from drake_grasp.contacts import find_contacts  # noqa: E402
@@ -453,6 +454,9 @@ def test_an_mjcf_file_without_palm_body_is_pointed_to_the_hand_import(tmp_path, 
     path.write_text(USER_HAND.read_text())
     with pytest.raises(ModelError, match=r"is a MuJoCo \(MJCF\) model: load it as a hand.*palm_body"):
         make_grasp_scene(path, object_body="ball", object_model=path)
+    # Without object_body too (simulate(path) said "object_body is required" when palm_body was missing).
+    with pytest.raises(ModelError, match=r"is a MuJoCo \(MJCF\) model.*scene_options=\{'palm_body'"):
+        dg.simulate(path, duration=0.01)
 
 
 def test_cli_analyzes_a_user_hand_file_with_palm_body(tmp_path, cache, monkeypatch, capsys):

@@ -211,6 +211,38 @@ def test_a_failed_plant_step_is_a_simulation_error():
             simulate("shadow_hand", duration=0.05, contact_approximation="tamsi")
 
 
+def test_a_coarse_plant_gets_a_controller_at_its_step():
+    """A 5 ms plant under the 1 ms controller got 5 updates per plant step and 250 rad/s (a helper's
+    three-finger hand lost its cylinder to an unknown 5 N push)."""
+    import warnings
+
+    from drake_grasp.controller import WholeHandGraspController
+    from drake_grasp.scene import make_grasp_scene
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")  # simulate picks period = the plant's step: no warning
+        log = simulate("paper_hand", duration=0.05, time_step=5e-3)
+    assert np.allclose(np.diff(log.times), 5e-3) and log.summary()["held"]
+    scene = make_grasp_scene("paper_hand", time_step=5e-3)
+    with pytest.warns(UserWarning, match=r"the plant steps every 0.005 s and the controller every 0.001 s"):
+        ctrl = WholeHandGraspController(scene.plant, scene.object_body, scene_graph=scene.scene_graph, period=1e-3)
+    assert ctrl.regulator.gains.bandwidth == pytest.approx(100.0)  # "auto" at the 5 ms sampling, not 250
+
+
+def test_simulate_takes_a_scene_and_refuses_conflicting_options():
+    from drake_grasp.scene import make_grasp_scene
+
+    scene = make_grasp_scene("paper_hand", time_step=2e-3)
+    log = simulate(scene, duration=0.02)
+    assert np.allclose(np.diff(log.times), 2e-3)
+    with pytest.raises(GraspInputError, match="diagram is built already"):
+        simulate(scene, duration=0.02)
+    with pytest.raises(GraspInputError, match=r"leave \['q0', 'time_step'\] unset"):
+        simulate(make_grasp_scene("paper_hand"), duration=0.02, q0=np.zeros(15), time_step=2e-3)
+    with pytest.raises(GraspInputError, match=r"scene_options \['contact_model'\]: pass them to simulate itself"):
+        simulate("paper_hand", duration=0.02, scene_options={"contact_model": "hydroelastic"})
+
+
 def test_progress_is_reported():
     seen = []
     simulate("paper_hand", duration=0.05, progress=lambda t, wall: seen.append((t, wall)), progress_period=0.02)
