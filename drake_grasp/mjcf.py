@@ -208,6 +208,32 @@ def _floats(text, n=None):
     return vals if n is None or len(vals) >= n else None
 
 
+def _compiled_inertias(root, model, changes: list) -> None:
+    """Every body's ``<inertial>`` made MuJoCo's compiled one (mass, ``ipos``, ``iquat``, principal
+    inertia), so Drake simulates the masses MuJoCo does: Drake's parser computes a mesh geom's inertia
+    its own way (a helper's Inspire palm: 0.20 kg in Drake, 0.50 in MuJoCo). A massless body (a
+    welded frame such as robosuite's ``eef``) gets none: Drake refuses ``mass="0"`` with an inertia
+    (its process exits). Bodies map to MuJoCo's ids in document order (depth first), as the compiler
+    numbers them."""
+    bodies = [b for wb in root.iter("worldbody") for b in wb.iter("body")]
+    if len(bodies) != model.nbody - 1:  # (not expected: the compiled model is this tree's)
+        return
+    massless = 0
+    for k, body in enumerate(bodies, start=1):
+        for old in [c for c in body if c.tag == "inertial"]:
+            body.remove(old)
+        mass = float(model.body_mass[k])
+        if mass <= 1e-12:
+            massless += 1
+            continue
+        fmt = lambda v: " ".join(f"{float(x):.17g}" for x in v)  # noqa: E731
+        body.insert(0, ET.Element("inertial", mass=f"{mass:.17g}", pos=fmt(model.body_ipos[k]),
+                                  quat=fmt(model.body_iquat[k]), diaginertia=fmt(model.body_inertia[k])))
+    changes.append(f"body inertias from MuJoCo's compiler ({len(bodies) - massless} bodies"
+                   + (f"; {massless} massless one(s) without <inertial>, which Drake refuses at mass 0)" if massless
+                      else ")"))
+
+
 def prepare_mjcf(
     source: str | os.PathLike,
     *,
@@ -359,6 +385,7 @@ def prepare_mjcf(
     except ValueError as exc:
         raise ModelError(f"MuJoCo rejects the model {source}: {exc}") from exc
     sem = read_semantics(mujoco, model, torque_limits, source, changes)
+    _compiled_inertias(root, model, changes)
 
     # Servo actuators become motors with the real torque limits.
     act_parent = [a for a in root.iter("actuator")]

@@ -511,3 +511,19 @@ def test_couplings_a_plant_cannot_enforce_are_warned_of(cache):
     with pytest.warns(UserWarning, match=r"4 coupling\(s\) of shadow_hand are not enforced by the plant"):
         scene = make_hand_scene("shadow_hand", contact_approximation="tamsi", cache=cache)
     assert scene.plant.num_constraints() == 0 and len(scene.couplings) == 4
+
+
+def test_massless_frames_and_mesh_masses_follow_mujoco(tmp_path, cache):
+    """robosuite's hands carry welded frames with <inertial mass="0" diaginertia="0 0 0"/>: Drake's process
+    exited on them (3 of 4 files). Masses are MuJoCo's compiled ones (Drake's own mesh inertia differs)."""
+    import mujoco
+
+    frame = '<body name="eef" pos="0 0 0.2"><inertial mass="0" diaginertia="0 0 0" pos="0 0 0"/></body>'
+    visual = '<geom name="palm_shell" type="box" size="0.04 0.01 0.04" pos="0.011 0 0.05" contype="0" conaffinity="0"/>'
+    scene = _user_hand(tmp_path, cache, ('<geom name="palm_visual"', frame + visual + '<geom name="palm_visual"'),
+                       ('<inertial pos="0.011 0 0.05" mass="0.3" diaginertia="1e-4 1e-4 1e-4"/>', ""))
+    assert scene.plant.GetBodyByName("eef").default_mass() == 0.0
+    compiled = mujoco.MjModel.from_xml_path(str(tmp_path / "user_hand.xml"))
+    palm = mujoco.mj_name2id(compiled, mujoco.mjtObj.mjOBJ_BODY, "palm")
+    assert scene.plant.GetBodyByName("palm").default_mass() == pytest.approx(compiled.body_mass[palm], rel=1e-12)
+    assert any("massless" in c for c in scene.changes)
