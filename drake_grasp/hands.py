@@ -72,7 +72,6 @@ __all__ = [
 # Palm frame P of the Shadow-style hands: fingers along +z_P, palm face at y_P = -0.0111 (C_palm0).
 _PALM_FACE_Y = -0.0111
 # R_WP: the palm normal -y_P points up (+z_W), the fingers (+z_P) along +x_W.
-_R_WP = np.array([[0.0, 0.0, 1.0], [-1.0, 0.0, 0.0], [0.0, -1.0, 0.0]])
 
 
 @dataclass(frozen=True)
@@ -153,6 +152,27 @@ def _object_geometry(kind, size):
     raise ModelError(f"object must be one of {_OBJECTS} or a model file; got {kind!r}")
 
 
+def _palm_rotation(palm_normal, finger_axis) -> np.ndarray:
+    """R_WP turning the palm normal (out of the palm face, in P) to +z_W and the finger axis (in P,
+    made orthogonal to it) to +x_W; None, None: the Shadow palm's (-y_P, +z_P)."""
+    vectors = []
+    for name, v, default in (("palm_normal", palm_normal, (0.0, -1.0, 0.0)), ("finger_axis", finger_axis,
+                                                                             (0.0, 0.0, 1.0))):
+        try:
+            a = np.asarray(default if v is None else v, dtype=float).reshape(-1)
+        except (TypeError, ValueError):
+            a = np.zeros(0)
+        if a.shape != (3,) or not np.all(np.isfinite(a)) or not np.linalg.norm(a) > 1e-9:
+            raise ModelError(f"{name} must be a finite nonzero (3,) vector in the palm frame; got {v!r}")
+        vectors.append(a / np.linalg.norm(a))
+    n, f = vectors
+    f = f - (f @ n) * n
+    if not np.linalg.norm(f) > 1e-6:
+        raise ModelError(f"finger_axis {finger_axis!r} is parallel to palm_normal {palm_normal!r}")
+    f /= np.linalg.norm(f)
+    return np.vstack([f, np.cross(n, f), n])  # rows: R_WP maps f -> x_W, n x f -> y_W, n -> z_W
+
+
 def _validate_options(object, object_mass, object_size, time_step):
     mass = number_or_nan(object_mass)
     if not (math.isfinite(mass) and mass > 0):
@@ -206,7 +226,7 @@ def _mujoco_filters(plant, scene_graph, mj: MjcfModel, instance) -> int:
             wa, wb = mj.weld.get(ba, ba), mj.weld.get(bb, bb)  # weld groups: MuJoCo's filter works on them
             collide = (
                 wa != wb
-                and not ((mj.parent.get(ba) == wb and wb != "world") or (mj.parent.get(bb) == wa and wa != "world"))
+                and not (mj.parent.get(ba) == wb or mj.parent.get(bb) == wa)
                 and frozenset((ba, bb)) not in excludes
                 and bool((cta & cab) or (ctb & caa))
             )
@@ -241,6 +261,8 @@ def make_hand_scene(
     object_body: str | None = None,
     object_in_palm=None,
     palm_body: str | None = None,
+    palm_normal=None,
+    finger_axis=None,
     fix_wrist: bool = True,
     wrist_joints: Sequence[str] | None = None,
     couplings=None,
@@ -269,10 +291,15 @@ def make_hand_scene(
             object against the face. Default per object, (0, 0.07) for the sphere. (An MJCF
             hand is re-posed so that this palm faces up; a URDF/SDF hand stays where its file
             puts it, the object at ``p_PO`` in its palm frame.) A palm frame that is not
-            Shadow-like (another normal, another face offset) needs ``(3,)`` here, or the
-            object lands beside the palm (a user's upright URDF hand held 1.2 kg that way,
-            30 kg with the object in its palm).
+            Shadow-like (another normal, another face offset) needs ``(3,)`` here (and
+            ``palm_normal``/``finger_axis``), or the object lands beside the palm (a user's
+            upright URDF hand held 1.2 kg that way, 30 kg with the object in its palm).
         palm_body: palm body name (known for the built-in hands).
+        palm_normal, finger_axis: (3,) in P, the direction out of the palm face and the one the
+            fingers extend along; the hand is posed with them along +z_W and +x_W. Default: the
+            Shadow palm's, (0, -1, 0) and (0, 0, 1). Another hand's palm frame (e.g. robosuite's
+            Inspire: normal -x_P) needs them, with a (3,) ``object_in_palm``; otherwise its palm
+            faces sideways or down.
         fix_wrist: weld ``wrist_joints`` (MJCF: removed on import; URDF/SDF: not supported).
         wrist_joints: the base joints behind the palm (known for the built-in hands).
         couplings: None = the file's (tendons, equalities, URDF mimic); a list of
@@ -293,7 +320,8 @@ def make_hand_scene(
             converted, a model with no actuators, a coupling naming a missing joint.
     """
     options = dict(object=object, object_mass=object_mass, object_size=object_size, object_body=object_body,
-                   object_in_palm=object_in_palm, palm_body=palm_body, fix_wrist=fix_wrist,
+                   object_in_palm=object_in_palm, palm_body=palm_body, palm_normal=palm_normal,
+                   finger_axis=finger_axis, fix_wrist=fix_wrist,
                    wrist_joints=wrist_joints, couplings=couplings, torque_limits=torque_limits,
                    time_step=time_step, contact_approximation=contact_approximation,
                    contact_model=contact_model, cache=cache)
@@ -321,15 +349,19 @@ def make_hand_scene(
         if object_body is None:
             raise ModelError(f"object_body is required with the object file {obj_path}")
     shape = _object_geometry(object, object_size) if builtin_object else None
-    xz = tuple(object_in_palm) if object_in_palm is not None else (shape[4] if shape else (0.0, 0.07))
+    R_WP = _palm_rotation(palm_normal, finger_axis)
+    custom_palm = palm_normal is not None or finger_axis is not None
+    try:
+        xz = np.asarray(object_in_palm if object_in_palm is not None else (shape[4] if shape else (0.0, 0.07)),
+                        dtype=float).reshape(-1)
+    except (TypeError, ValueError):
+        xz = np.zeros(0)
+    if xz.shape not in ((2,), (3,)) or not np.all(np.isfinite(xz)) or (custom_palm and xz.shape != (3,)):
+        raise ModelError("object_in_palm must be finite (x_P, z_P) offsets of a Shadow-like palm or (x_P, y_P, z_P) "
+                         f"[m]{' ((3,) with palm_normal/finger_axis)' if custom_palm else ''}; got {object_in_palm!r}")
     half = shape[3] if shape else 0.04
-    if len(xz) == 3:
-        p_PO = np.asarray(xz, dtype=float)
-    elif len(xz) == 2:
-        p_PO = np.array([0.011 + xz[0], _PALM_FACE_Y - half, xz[1]])
-    else:
-        raise ModelError(f"object_in_palm must be (x_P, z_P) or (x_P, y_P, z_P) [m]; got {object_in_palm!r}")
-    X_WP = RigidTransform(RotationMatrix(_R_WP), -_R_WP @ p_PO)
+    p_PO = xz if xz.shape == (3,) else np.array([0.011 + xz[0], _PALM_FACE_Y - half, xz[1]])
+    X_WP = RigidTransform(RotationMatrix(R_WP), -R_WP @ p_PO)
 
     mj = None
     if spec is not None or path.suffix.lower() == ".xml":
@@ -427,7 +459,7 @@ def make_hand_scene(
         ctx = plant.CreateDefaultContext()
         X_WPfile = plant.EvalBodyPoseInWorld(ctx, plant.GetBodyByName(palm_body, hand_instance))
         plant.SetDefaultFloatingBaseBodyPose(plant.GetBodyByName(object, obj_instance),
-                                             X_WPfile.multiply(RigidTransform(RotationMatrix(_R_WP.T), p_PO)))
+                                             X_WPfile.multiply(RigidTransform(RotationMatrix(R_WP.T), p_PO)))
     if builtin_object:
         obj = plant.GetBodyByName(object)
     else:

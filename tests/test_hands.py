@@ -527,3 +527,26 @@ def test_massless_frames_and_mesh_masses_follow_mujoco(tmp_path, cache):
     palm = mujoco.mj_name2id(compiled, mujoco.mjtObj.mjOBJ_BODY, "palm")
     assert scene.plant.GetBodyByName("palm").default_mass() == pytest.approx(compiled.body_mass[palm], rel=1e-12)
     assert any("massless" in c for c in scene.changes)
+
+
+def test_a_palm_frame_that_is_not_shadow_like_is_posed_face_up(tmp_path, cache):
+    """The pose assumed the Shadow palm frame (normal -y_P, fingers +z_P): robosuite's Inspire palm (normal
+    -x_P) faced sideways, the Fourier one down, and the object hung under it."""
+    default = _user_hand(tmp_path, cache)
+    same = _user_hand(tmp_path, cache, palm_normal=(0, -2, 0), finger_axis=(0, 0.5, 1),
+                      object_in_palm=(0.011, -0.051, 0.07))
+    for scene in (default, same):
+        R = scene.plant.EvalBodyPoseInWorld(scene.plant.CreateDefaultContext(),
+                                            scene.plant.GetBodyByName("palm")).rotation().matrix()
+        np.testing.assert_allclose(R @ [0, -1, 0], [0, 0, 1], atol=1e-12)  # palm face up
+        np.testing.assert_allclose(R @ [0, 0, 1], [1, 0, 0], atol=1e-12)  # fingers along +x_W (orthogonalized)
+    turned = _user_hand(tmp_path, cache, palm_normal=(1, 0, 0), finger_axis=(0, 0, 1), object_in_palm=(0.1, 0, 0.07))
+    R = turned.plant.EvalBodyPoseInWorld(turned.plant.CreateDefaultContext(),
+                                         turned.plant.GetBodyByName("palm")).rotation().matrix()
+    np.testing.assert_allclose(R @ [1, 0, 0], [0, 0, 1], atol=1e-12)
+    for kwargs, match in ((dict(palm_normal=(0, 0, 1), finger_axis=(0, 0, 2)), "parallel"),
+                          (dict(palm_normal=(np.nan, 0, 1)), "palm_normal must be a finite nonzero"),
+                          (dict(palm_normal=(1, 0, 0)), r"\(3,\) with palm_normal"),
+                          (dict(object_in_palm=(np.nan, 0, 0)), "object_in_palm must be finite")):
+        with pytest.raises(ModelError, match=match):
+            _user_hand(tmp_path, cache, **kwargs)
