@@ -29,6 +29,7 @@ from __future__ import annotations
 import math
 import os
 import time
+import warnings
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -276,7 +277,10 @@ def close_hand(
             J = plant.CalcJacobianTranslationalVelocity(pc, JacobianWrtVariable.kV, body.body_frame(), p_BC,
                                                         world, world)[:, vs]
             g = -(p.n_W @ J) @ Th
-            if not np.any(np.abs(g) > 1e-9):
+            if not np.any(np.abs(g) > 1e-9):  # a body the closing cannot move (the palm)
+                if it == 1 and p.distance < floor_m - 1e-3:  # (an object placed inside it: no grasp to close)
+                    raise ModelError(f"the object starts {-p.distance * 1e3:.1f} mm inside '{body.name()}', which "
+                                     "the closing cannot move: place it against the palm (object_in_palm, object_size)")
                 continue
             # approach (or hold at) the target distance; never deeper than the floor
             cost_rows.append(g)
@@ -339,6 +343,10 @@ def close_hand(
                          palm_touching=any(c.body_index in palm_group for c in report.touching),
                          iterations=it, time_s=elapsed, converged=converged, cut_short=cut,
                          object=os.fspath(opts["object"]))
+    if closed.hand_hand_penetration > 2e-3:
+        warnings.warn(f"close_hand: hand links penetrate each other by {closed.hand_hand_penetration * 1e3:.1f} mm at "
+                      "the closed grasp (the closing keeps them apart from where they start): check the model's "
+                      "collision filters (MuJoCo <exclude>, contype/conaffinity) and the open hand", stacklevel=2)
     if apply:
         scene.q0 = q.copy()
         scene.plant.SetDefaultPositions(scene.q0)

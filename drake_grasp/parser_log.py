@@ -30,6 +30,7 @@ MJCF_RESTORED = (
     ("collision filter groups are not yet implemented", "contype/conaffinity (as collision filters)"),
     ("The tag 'tendon'", "<tendon> (a fixed tendon to an unactuated joint as a coupling: scene.changes)"),
     ("The tag 'equality'", "<equality> (joint equalities as couplings)"),
+    ("The attribute 'actuatorfrcrange'", "joint actuatorfrcrange (in the torque limits)"),
 )
 
 _PREFIX = re.compile(r"^.*?:\d+: (warning|error): ")

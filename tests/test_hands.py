@@ -550,3 +550,10 @@ def test_a_palm_frame_that_is_not_shadow_like_is_posed_face_up(tmp_path, cache):
                           (dict(object_in_palm=(np.nan, 0, 0)), "object_in_palm must be finite")):
         with pytest.raises(ModelError, match=match):
             _user_hand(tmp_path, cache, **kwargs)
+
+
+def test_an_object_placed_inside_the_palm_is_refused(tmp_path, cache):
+    """close_hand 'converged' with the sphere 49 mm inside a helper's Inspire palm (3 contacts)."""
+    scene = _user_hand(tmp_path, cache, object_in_palm=(0.011, -0.005, 0.05))
+    with pytest.raises(ModelError, match=r"the object starts \d+\.\d mm inside 'palm'.*object_in_palm"):
+        close_hand(scene)

@@ -25,6 +25,8 @@ SHADOW_LIKE = [
     "filter groups are not yet implemented for the mujoco parser.",
     "/c/shadow.xml:53: warning: The tag 'tendon' found as a child of 'mujoco' is currently unsupported and will "
     "be ignored.",
+    "/c/fourier.xml:80: warning: The attribute 'actuatorfrcrange' found in a 'joint' tag is currently unsupported "
+    "and will be ignored.",
 ]
 
 
@@ -56,7 +58,8 @@ def test_kinds_are_counted_without_names_and_prefixes():
     kinds, restored = summarize_parser_warnings(SHADOW_LIKE, mujoco=True)
     assert kinds == {"joint attribute 'frictionloss'": 2,
                      "geom <name> specified condim=4, which is not supported. condim=3 will be used instead": 2}
-    assert len(restored) == 2 and restored[0].startswith("contype/conaffinity") and restored[1].startswith("<tendon>")
+    assert len(restored) == 3 and restored[0].startswith("contype/conaffinity") and restored[1].startswith("<tendon>")
+    assert "actuatorfrcrange" in restored[2]  # used as the torque limit (a helper's Fourier hand)
     # Not a MuJoCo hand drake_grasp prepared: nothing is called restored.
     kinds, restored = summarize_parser_warnings(SHADOW_LIKE)
     assert sum(kinds.values()) == len(SHADOW_LIKE) and restored == []
