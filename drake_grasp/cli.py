@@ -90,6 +90,17 @@ def _vector3(text: str):
     return values
 
 
+def _numbers(text: str):
+    """An argparse type: comma-separated finite numbers (X,Y,Z [m], a size, a direction)."""
+    try:
+        values = [float(v) for v in text.replace(" ", "").split(",")]
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected comma-separated numbers; got {text!r}") from None
+    if not all(math.isfinite(v) for v in values):
+        raise argparse.ArgumentTypeError(f"expected finite numbers; got {text!r}")
+    return values
+
+
 def _number(kind: str):
     """An argparse type: "positive" (a finite number > 0), "time" (finite, >= 0 [s]), "count" (an integer >= 1)
     "seed" (an integer >= 0) or "nonnegative" (finite, >= 0)."""
@@ -175,6 +186,17 @@ def _add_model_options(p, *, model_required: bool, mu_help: str) -> None:
                    help="your own hand file (MJCF, URDF or SDF) as a third-party hand: its palm body; the hand is "
                         "imported (couplings, servos and torque limits, MuJoCo collision filters) and closed onto "
                         "--object like shadow_hand")
+    p.add_argument("--object-in-palm", type=_numbers, default=None, metavar="X,Y,Z",
+                   help="a third-party hand: the object centre in the palm frame [m] (X,Z: offsets on a Shadow-like "
+                        "palm; a leading minus needs the = form: --object-in-palm=-0.04,-0.08,0)")
+    p.add_argument("--object-size", type=_numbers, default=None, metavar="R|R,L|LX,LY,LZ",
+                   help="a third-party hand: the built-in object's size [m] (sphere radius, cylinder radius and "
+                        "length, box sides)")
+    p.add_argument("--palm-normal", type=_numbers, default=None, metavar="X,Y,Z",
+                   help="--palm-body: the direction out of the palm face in the palm frame (default: the Shadow "
+                        "palm's 0,-1,0); with --finger-axis the hand is posed palm up")
+    p.add_argument("--finger-axis", type=_numbers, default=None, metavar="X,Y,Z",
+                   help="--palm-body: the direction the fingers extend along in the palm frame (default 0,0,1)")
     p.add_argument("--wrist", choices=("fixed", "free"), default=None,
                    help="a third-party hand: weld the wrist joints so the palm is passive (fixed, the default) or "
                         "keep them actuated (free)")

@@ -69,6 +69,10 @@ def _hand_options(args) -> dict:
                          "--object sphere|cylinder|box|FILE (and --object-body for a file)")
     obj = "sphere" if args.object is None else args.object
     options = {"object": obj, "fix_wrist": args.wrist != "free"}
+    for flag in ("object_in_palm", "object_size", "palm_normal", "finger_axis"):
+        value = getattr(args, flag, None)
+        if value is not None:
+            options[flag] = value[0] if flag == "object_size" and len(value) == 1 else value
     if getattr(args, "palm_body", None) is not None:
         from drake_grasp.hands import HAND_MODELS
 
@@ -76,7 +80,13 @@ def _hand_options(args) -> dict:
             raise ValueError(f"--palm-body is for your own hand file; {args.model} knows its palm")
         if not Path(args.model).is_file():
             raise FileNotFoundError(f"hand file not found: {args.model}")
+        if args.wrist is not None:
+            raise ValueError("--wrist applies to shadow_hand and adroit_hand, whose wrist joints are known; a hand "
+                             "file's are named in Python (make_hand_scene(path, wrist_joints=[...], fix_wrist=...))")
         options["palm_body"] = args.palm_body
+    elif getattr(args, "palm_normal", None) is not None or getattr(args, "finger_axis", None) is not None:
+        raise ValueError(f"--palm-normal and --finger-axis are for your own hand file (with --palm-body); {args.model} "
+                         "knows its palm")
     if obj in HAND_OBJECTS:
         if args.object_body is not None:
             raise ValueError(f"--object-body names the body of an object file; --object {obj} is built in")
@@ -98,8 +108,8 @@ def _check_model(args) -> None:
     if _is_hand(args):
         _hand_options(args)
         return
-    for option, value in (("--wrist", getattr(args, "wrist", None)), ("--object-body", args.object_body)):
-        if value is not None:
+    for option in ("--wrist", "--object-body", "--object-in-palm", "--object-size", "--palm-normal", "--finger-axis"):
+        if getattr(args, option[2:].replace("-", "_"), None) is not None:
             raise ValueError(f"{option} applies to a third-party hand (shadow_hand, adroit_hand), not {model}")
     if model not in BUILTIN_MODELS and not str(model).startswith("package://") and not Path(model).is_file():
         from drake_grasp.hands import HAND_MODELS
@@ -168,7 +178,8 @@ def _closed_hand(args):
     from drake_grasp.scene import make_grasp_scene
 
     options = _hand_options(args)
-    progress(f"loading {args.model} with {options['object']} (wrist {'fixed' if options['fix_wrist'] else 'free'})")
+    wrist = "" if "palm_body" in options else f" (wrist {'fixed' if options['fix_wrist'] else 'free'})"
+    progress(f"loading {args.model} with {options['object']}{wrist}")
     scene = make_grasp_scene(args.model, **options)
     progress(f"closing {args.model} onto {options['object']}")
     closed = close_hand(scene)
@@ -315,7 +326,8 @@ def _hand_for_simulation(args, simulate, kwargs) -> dict:
     # The controller's rule: an actuator is idle when its row of the coupled H is zero at the grasp.
     cg = coupled_grasp(scene.plant, context, scene.object_body, couplings=scene.couplings, contacts=report.touching)
     kwargs.update(object_body=options.pop("object_body", None), q0=scene.q0, scene_options=options)
-    return {"object": closed.object, "wrist": "fixed" if options["fix_wrist"] else "free",
+    wrist = ("fixed" if options["fix_wrist"] else "free") if scene.wrist_joints else "none"
+    return {"object": closed.object, "wrist": wrist,
             "closing": closing_summary(closed), "contacts": contact_summary(report),
             "idle_actuators": list(cg.idle_actuators),
             "coupled_actuators": list(coupled_actuators(scene.plant, scene.couplings))}

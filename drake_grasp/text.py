@@ -120,7 +120,7 @@ def format_simulation(result: dict) -> str:
              f"{result['wall_time_s']:.1f} s wall{push}"]
     hand = result.get("hand")
     if hand:
-        lines.append(f"  object: {_object(hand['object'])}, wrist {hand['wrist']}")
+        lines.append(f"  object: {_object(hand['object'])}, {_wrist(hand['wrist'])}")
         lines.extend("  " + line for line in format_closing(hand))
         lines.append("  controller")
         lines.extend("  " + line for line in format_hand_actuators(hand["idle_actuators"], hand["coupled_actuators"]))
@@ -133,7 +133,7 @@ def format_simulation(result: dict) -> str:
 
 def _threshold(v) -> str:
     if v is None or v == "inf":
-        return "none found up to mu = 10"
+        return "none (mu <= 10)"
     return "any mu > 0" if v <= 1.001e-3 else f"{v:.3f}"
 
 
@@ -284,10 +284,15 @@ def format_analysis(a) -> str:
             lines.append(f"  Problem {p}: {_missing(r['status'])} ({r['status']})")
     squeeze = a.get("squeeze_limit_N")
     if squeeze:
+        parts = [f"Problem {p} {_fmt(squeeze[p], '.3g')} N" for p in ("6", "5") if squeeze.get(p) is not None]
         lines.append("  largest squeeze under the torque limits (min normal force still feasible): "
-                     + ", ".join(f"Problem {p} {_fmt(squeeze[p], '.3g')} N" for p in ("6", "5") if squeeze.get(p))
-                     + ' (the controller\'s min_normal_force="auto" takes 80 % of it with its mu safety)')
+                     + (", ".join(parts) + ' (the controller\'s min_normal_force="auto" takes 80 % of it with its mu '
+                        'safety)' if parts else "none (Problems 6 and 5 infeasible even without a squeeze)"))
     return "\n".join(lines)
+
+
+def _wrist(wrist: str) -> str:
+    return "no wrist joints" if wrist == "none" else f"wrist {wrist}"
 
 
 def _object(kind: str) -> str:
@@ -344,7 +349,7 @@ def format_hand_analysis(h) -> str:
     h = h.to_dict() if hasattr(h, "to_dict") else h
     v = h["verdicts"]
     lines = [f"Hand {h['model']} closed on {_object(h['object'])} ('{h['object_body']}', {h['mass_kg']:g} kg), "
-             f"wrist {h['wrist']}"]
+             f"{_wrist(h['wrist'])}"]
     lines.extend(format_closing(h))
     lines.append("")
     lines.append("Coupled analysis (H of coupled pairs: the J1 actuator carries tau1 + ratio tau0)")

@@ -131,5 +131,5 @@ def simulation_extras(log, *, settle_time: float = 0.01) -> dict:
         "settle_time_s": settle_time,
         "min_contacts_after_settle": int(np.min(log.num_contacts[after])) if after.any() else None,
         "final_passive_internal_diff_N": float(pi[-1]),
-        "max_passive_internal_diff_N": float(np.nanmax(pi)),
+        "max_passive_internal_diff_N": float(np.nanmax(pi)) if np.isfinite(pi).any() else None,  # (all NaN: no solve)
     })

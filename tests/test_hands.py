@@ -473,6 +473,17 @@ def test_cli_analyzes_a_user_hand_file_with_palm_body(tmp_path, cache, monkeypat
     assert data["verdicts"]["coupled"]["G_rank"] == 6
     assert main(["analyze", "shadow_hand", "--palm-body", "robot0:palm"]) == 1  # the built-in knows its palm
     assert "--palm-body is for your own hand file" in capsys.readouterr().err
+    # Placing and sizing the object, and the palm's frame, from the command line (a helper's Inspire hand
+    # could not be placed: the error named object_in_palm, which the CLI did not have).
+    assert main(["analyze", str(path), "--palm-body", "palm", "--palm-normal=0,-1,0", "--finger-axis", "0,0,1",
+                 "--object-in-palm=0.011,-0.046,0.07", "--object-size", "0.035", "--json"]) == 0
+    data = json.loads(capsys.readouterr().out)
+    assert data["wrist"] == "none" and data["contacts"]["touching"]
+    for argv, message in (([str(path), "--palm-body", "palm", "--wrist", "free"], "--wrist applies to shadow_hand"),
+                          (["paper_hand", "--object-in-palm", "0,0,0"], "--object-in-palm applies to a third-party"),
+                          (["shadow_hand", "--palm-normal", "0,1,0"], "--palm-normal and --finger-axis are for your")):
+        assert main(["analyze", *argv]) == 1
+        assert message in capsys.readouterr().err
 
 
 def test_a_body_welded_to_a_link_is_filtered_as_mujoco_does(tmp_path, cache):
