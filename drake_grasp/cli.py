@@ -188,7 +188,7 @@ def _add_model_options(p, *, model_required: bool, mu_help: str) -> None:
                         "--object like shadow_hand")
     p.add_argument("--object-in-palm", type=_numbers, default=None, metavar="X,Y,Z",
                    help="a third-party hand: the object centre in the palm frame [m] (X,Z: offsets on a Shadow-like "
-                        "palm; a leading minus needs the = form: --object-in-palm=-0.04,-0.08,0)")
+                        "palm; a value starting with a minus goes after '=', not a space)")
     p.add_argument("--object-size", type=_numbers, default=None, metavar="R|R,L|LX,LY,LZ",
                    help="a third-party hand: the built-in object's size [m] (sphere radius, cylinder radius and "
                         "length, box sides)")

@@ -292,10 +292,11 @@ class SimulationLog:
                 ``lost_contact`` and ``max_cone_ratio_settled``: the run starts at exact
                 tangency, with no penetration and so no contact force at t = 0.
 
-        ``held`` (bool) is True when no step reported ``grasp_lost`` and the run stayed finite;
-        ``grasp_lost_time`` is the first step that reported it [s] (None if none). ``verdict`` is
-        the command line's: "held" (drift < 1 mm, no ``grasp_lost`` at the end, every contact
-        kept), "held, contacts opened" or "lost" (:func:`~drake_grasp.verdict.simulation_verdict`).
+        ``held`` (bool) is the verdict's: not "lost", i.e. the run stayed finite, the object moved
+        less than 1 mm and the last step did not report ``grasp_lost``; ``verdict`` is the command
+        line's: "held" (and every contact kept), "held, contacts opened" or "lost"
+        (:func:`~drake_grasp.verdict.simulation_verdict`). ``grasp_lost_reported``: some step reported
+        ``grasp_lost`` (e.g. for a few steps only), ``grasp_lost_time`` the first [s] (None if none).
         ``tau_limit`` is the smallest upper limit [N·m] (the limits may differ per actuator).
         """
         settled = self.times >= min(settle_time, self.times[-1])
@@ -312,10 +313,11 @@ class SimulationLog:
         cone = np.where(pushing, self.cone_ratio, 0.0)
         ok = self.success
         lost = np.flatnonzero(self.grasp_lost)
+        verdict = simulation_verdict(self)  # the command line's words: drift and contacts as well
         return {
-            "held": bool(lost.size == 0 and finite),
-            # The command line's words (verdict.simulation_verdict): drift and contacts as well.
-            "verdict": simulation_verdict(self).verdict,
+            "held": bool(verdict.held and finite),
+            "verdict": verdict.verdict,
+            "grasp_lost_reported": bool(lost.size),
             "grasp_lost_time": float(self.times[lost[0]]) if lost.size else None,
             "status_counts": {str(k): int(v) for k, v in zip(*np.unique(self.status.astype(str), return_counts=True),
                                                              strict=True)},

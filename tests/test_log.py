@@ -76,3 +76,19 @@ def test_passive_story_decomposition(gravity_log):
     assert abs(sum(fractions.values()) - 1.0) < 1e-9
     assert 0.0 <= s["passive_internal_fraction"] <= 1.0
     print("passive-internal energy fraction:", s["passive_internal_fraction"], s["diff_rms_norms"])
+
+
+def test_held_is_the_verdicts_a_transient_report_is_flagged(gravity_log):
+    """summary()['held'] said False for runs the verdict called held (a grasp_lost reported for 10 steps at
+    0.01 s, the object staying), and True for an object 3.9 mm off that the controller never called lost."""
+    import dataclasses
+
+    log = dataclasses.replace(gravity_log, grasp_lost=gravity_log.grasp_lost.copy(),
+                              status=gravity_log.status.astype(object))
+    log.grasp_lost[10:20], log.status[10:20] = True, "grasp_lost"  # reported for ten steps, then not
+    s = log.summary()
+    assert s["held"] and s["grasp_lost_reported"] and s["grasp_lost_time"] == pytest.approx(log.times[10])
+    assert s["verdict"] != "lost"
+    log.grasp_lost[-1], log.status[-1] = True, "grasp_lost"  # reported at the end: lost
+    assert not log.summary()["held"] and log.summary()["verdict"] == "lost"
+    assert gravity_log.summary()["grasp_lost_reported"] is False
