@@ -56,7 +56,13 @@ from drake_grasp.grasp import number_or_nan
 from drake_grasp.hand_contacts import ContactReport, find_hand_contacts
 from drake_grasp.mjcf import Coupling, MjcfModel, prepare_mjcf, require_extra
 from drake_grasp.mjcf_semantics import urdf_mimics
-from drake_grasp.model_checks import check_model_xml, check_object_body, check_within_limits
+from drake_grasp.model_checks import (
+    apply_joint_positions,
+    check_contact_model,
+    check_model_xml,
+    check_object_body,
+    check_within_limits,
+)
 from drake_grasp.parser_log import collect_parser_warnings, warn_parser_summary
 from drake_grasp.scene import GraspScene, resolve_body
 
@@ -447,6 +453,7 @@ def make_hand_scene(
                       f"time_step > 0 and contact_approximation 'sap', 'similar' or 'lagged' (got {time_step:g} s, "
                       f"{contact_approximation!r}); the analysis and the controller still assume them", stacklevel=2)
     plant.Finalize()
+    check_contact_model(plant, scene_graph, contact_model)
     if plant.num_actuators() == 0:
         raise ModelError(f"hand model {model} has no actuators (after welding {list(wrist) if fix_wrist else []})")
     if mj is not None:
@@ -472,8 +479,6 @@ def make_hand_scene(
         plant.SetDefaultPositions(q0)
     else:
         if isinstance(q0, Mapping):  # joint name -> position(s), the rest the defaults (as make_grasp_scene)
-            from drake_grasp.scene import apply_joint_positions
-
             q0 = apply_joint_positions(plant, plant.GetDefaultPositions(), q0)
         try:
             q0 = np.asarray(q0, dtype=float).reshape(-1)

@@ -7,7 +7,9 @@ joint limits. :mod:`drake_grasp.scene` and :mod:`drake_grasp.hands` call them.
 from __future__ import annotations
 
 import warnings
+from collections.abc import Mapping
 from pathlib import Path
+from typing import Any
 from xml.etree import ElementTree
 
 import numpy as np
@@ -15,7 +17,8 @@ from pydrake.multibody.plant import MultibodyPlant
 
 from drake_grasp.errors import ModelError
 
-__all__ = ["LIMIT_SLACK", "check_model_xml", "check_object_body", "check_within_limits", "is_mjcf"]
+__all__ = ["LIMIT_SLACK", "apply_joint_positions", "check_contact_model", "check_model_xml", "check_object_body",
+           "check_within_limits", "is_mjcf"]
 
 
 def is_mjcf(path: Path) -> bool:
@@ -120,3 +123,39 @@ def check_within_limits(plant: MultibodyPlant, q) -> None:
                 raise ModelError(f"q0 puts joint '{joint.name()}' at {q[k]:g}, outside its limits "
                                  f"[{lower[k]:g}, {upper[k]:g}]")
         raise ModelError(f"q0[{k}] = {q[k]:g} is outside its limits [{lower[k]:g}, {upper[k]:g}]")
+
+
+def check_contact_model(plant: MultibodyPlant, scene_graph, contact_model: str) -> None:
+    """``contact_model="hydroelastic"`` needs every collision geometry to have a hydroelastic
+    representation, or Drake fails at the first contact query (a ModelError here, naming them)."""
+    if contact_model != "hydroelastic":
+        return
+    inspector = scene_graph.model_inspector()
+    bare = [inspector.GetName(g) for g in inspector.GetAllGeometryIds()
+            if inspector.GetProximityProperties(g) is not None
+            and not inspector.GetProximityProperties(g).HasProperty("hydroelastic", "compliance_type")]
+    if bare:
+        raise ModelError(f"contact_model='hydroelastic' needs hydroelastic proximity properties on every collision "
+                         f"geometry; {len(bare)} have none (e.g. {bare[:3]}): use 'point' or "
+                         "'hydroelastic_with_fallback' (point contact where they are missing)")
+
+
+def apply_joint_positions(plant, q, joint_positions: Mapping[str, Any]) -> np.ndarray:
+    """``q`` (nq,) with the named joints' positions set (a mapping joint name -> value(s) [rad or m]);
+    a ModelError names an unknown joint or a value of the wrong size."""
+    q = np.array(q, dtype=float)
+    for joint_name, value in joint_positions.items():
+        if not plant.HasJointNamed(joint_name):
+            names = [plant.get_joint(i).name() for i in plant.GetJointIndices()]
+            raise ModelError(f"q0 names joint '{joint_name}', which is not in the plant; joints: {names}")
+        joint = plant.GetJointByName(joint_name)
+        try:
+            values = np.atleast_1d(np.asarray(value, dtype=float))
+        except (TypeError, ValueError):
+            raise ModelError(f"q0['{joint_name}'] must be numeric; got {value!r}") from None
+        if values.shape != (joint.num_positions(),) or not np.all(np.isfinite(values)):
+            raise ModelError(
+                f"q0['{joint_name}'] must have {joint.num_positions()} finite value(s); got {values.tolist()}"
+            )
+        q[joint.position_start() : joint.position_start() + joint.num_positions()] = values
+    return q

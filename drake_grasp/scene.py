@@ -27,7 +27,14 @@ from pydrake.systems.framework import Diagram, DiagramBuilder
 
 from drake_grasp.errors import ModelError
 from drake_grasp.grasp import GraspModel, weight_wrench
-from drake_grasp.model_checks import check_model_xml, check_object_body, check_within_limits, is_mjcf
+from drake_grasp.model_checks import (  # apply_joint_positions: re-exported (it lived here)
+    apply_joint_positions,
+    check_contact_model,
+    check_model_xml,
+    check_object_body,
+    check_within_limits,
+    is_mjcf,
+)
 from drake_grasp.parser_log import collect_parser_warnings, warn_parser_summary
 
 __all__ = [
@@ -432,13 +439,13 @@ def make_grasp_scene(
         couplings = urdf_mimics(Path(parser.package_map().ResolveUrl(name) if name.startswith("package:") else
                                      name).expanduser())
     plant.Finalize()
+    check_contact_model(plant, scene_graph, contact_model)
     body = resolve_body(plant, object_body)
     check_object_body(plant, body, masses.get(body.name()))
     if plant.num_actuators() == 0:
         raise ModelError(f"model {name} has no actuators: declare a <transmission> (URDF, with a nonzero effort "
                          "limit) or <drake:actuator> (SDFormat) for every driven joint")
-    first_actuator = plant.get_joint_actuator(plant.GetJointActuatorIndices()[0])
-    hand_instance = first_actuator.joint().model_instance()
+    hand_instance = plant.get_joint_actuator(plant.GetJointActuatorIndices()[0]).joint().model_instance()
     q_nominal = plant.GetDefaultPositions().copy()
     if builtin is not None:
         q_nominal = apply_joint_positions(plant, q_nominal, builtin.q0_joints)
@@ -476,24 +483,3 @@ def make_grasp_scene(
         couplings=tuple(couplings),
         parser_warnings=tuple(parser_lines),
     )
-
-
-def apply_joint_positions(plant, q, joint_positions: Mapping[str, Any]) -> np.ndarray:
-    """``q`` (nq,) with the named joints' positions set (a mapping joint name -> value(s) [rad or m]);
-    a ModelError names an unknown joint or a value of the wrong size."""
-    q = np.array(q, dtype=float)
-    for joint_name, value in joint_positions.items():
-        if not plant.HasJointNamed(joint_name):
-            names = [plant.get_joint(i).name() for i in plant.GetJointIndices()]
-            raise ModelError(f"q0 names joint '{joint_name}', which is not in the plant; joints: {names}")
-        joint = plant.GetJointByName(joint_name)
-        try:
-            values = np.atleast_1d(np.asarray(value, dtype=float))
-        except (TypeError, ValueError):
-            raise ModelError(f"q0['{joint_name}'] must be numeric; got {value!r}") from None
-        if values.shape != (joint.num_positions(),) or not np.all(np.isfinite(values)):
-            raise ModelError(
-                f"q0['{joint_name}'] must have {joint.num_positions()} finite value(s); got {values.tolist()}"
-            )
-        q[joint.position_start() : joint.position_start() + joint.num_positions()] = values
-    return q

@@ -128,3 +128,10 @@ def test_object_model_is_checked(tmp_path):
         make_grasp_scene("paper_hand", object_model=tmp_path / "x.sdf")
     with pytest.raises(ModelError, match="object_model file not found"):
         make_grasp_scene(tmp_path / "hand.urdf", object_body="ball", object_model=tmp_path / "missing.sdf")
+
+
+def test_strict_hydroelastic_needs_hydroelastic_geometry():
+    """'hydroelastic' was accepted and failed at the first simulation step (a RuntimeError deep in Drake)."""
+    with pytest.raises(ModelError, match="needs hydroelastic proximity properties on every collision geometry"):
+        make_grasp_scene("paper_hand", contact_model="hydroelastic")
+    make_grasp_scene("paper_hand", contact_model="hydroelastic_with_fallback")  # point contact where missing
