@@ -613,8 +613,9 @@ print(f"deepest penetration: hand-object {1e3 * closed.max_penetration:.3f} mm, 
       f"hand-hand {1e3 * closed.hand_hand_penetration:.3f} mm")
 
 context = scene.create_context()
-report = find_hand_contacts(plant, context, scene.object_body, distance_tol=1e-3, near_distance=5e-3)
-print(f"\\n{len(report.touching)} touching (distance <= 1 mm) and {len(report.near)} near (<= 5 mm):")
+report = find_hand_contacts(plant, context, scene.object_body, near_distance=5e-3)  # touching: within 2 um
+print(f"\\n{len(report.touching)} touching (distance <= 2 um, the contacts the controller keeps) and "
+      f"{len(report.near)} near (<= 5 mm):")
 print(f"  {'contact':<22} {'':<9} {'distance [mm]':>13}")
 for kind, contacts in (("touching", report.touching), ("near", report.near)):
     for c in contacts:
