@@ -12,7 +12,6 @@ problem is reported, never raised.
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -20,10 +19,10 @@ from pydrake.solvers import MathematicalProgram
 
 from drake_grasp._records import array_equality
 from drake_grasp.errors import GraspInputError
-from drake_grasp.grasp import GraspModel, cone_residual, float_array, friction_cone_ratio, real_number
+from drake_grasp.grasp import MU_MAX, GraspModel, cone_residual, float_array, friction_cone_ratio, real_number
 from drake_grasp.programs import ForceProgram, add_friction_cone, check_cone, check_positive
 from drake_grasp.residuals import check_residuals
-from drake_grasp.solvers import make_solver, solve_info
+from drake_grasp.solvers import make_solver, safe_solve, solve_info
 from drake_grasp.subspaces import Subspaces, decompose
 
 __all__ = [
@@ -68,10 +67,11 @@ def _solve_with_fallback(prog, solver: str, fallbacks=("scs", "csdp"), options=N
     tried = []
     for name in (solver,) + tuple(f for f in fallbacks if f != solver):
         s, opts = make_solver(name, options if name == solver else None)
-        result = s.Solve(prog, None, opts)
-        info = solve_info(name, result)
+        result, info = safe_solve(s, prog, opts, name)  # an exception (CSDP's fatal error at mu = 1e300) fails over
+        info = solve_info(name, result) if info is None else info
         tried.append(f"{name}: {info.status}")
-        if info.success or "NumericalError" not in info.status and "kSolverSpecificError" not in info.status:
+        if info.success or result is not None and "NumericalError" not in info.status \
+                and "kSolverSpecificError" not in info.status:
             return name, result, info, tried
     return name, result, info, tried
 
@@ -276,8 +276,9 @@ def mu_threshold(grasp: GraspModel, test: str = "active_closure", w_ext=None, *,
     if test == "active_feasibility" and w_ext is None:
         raise GraspInputError("w_ext is required for test='active_feasibility'")
     lo, hi = real_number("lo", lo), real_number("hi", hi)
-    if not 0 < lo < hi < math.inf:
-        raise GraspInputError(f"need 0 < lo < hi < inf; got lo={lo!r}, hi={hi!r}")
+    if not 0 < lo < hi <= MU_MAX:
+        raise GraspInputError(f"need 0 < lo < hi <= {MU_MAX:g} (the widest cone a grasp may have); got lo={lo!r}, "
+                              f"hi={hi!r}")
     tol = check_positive("tol", tol)
     sub = decompose(grasp)
 

@@ -43,6 +43,9 @@ __all__ = [
     "weight_wrench_map",
 ]
 
+# The widest friction cone a grasp may have (mu); Clarabel and SCS fail on 1e12 (DualInfeasible).
+MU_MAX = 1e6
+
 
 def real_array(name: str, value) -> None:
     """Strings, booleans and complex numbers are not the real numbers the analysis takes (numpy would
@@ -342,8 +345,9 @@ class GraspModel:
                 f"mu must be a scalar or have shape ({n},) (one per contact); got {self.mu!r}"
             )
         mu = np.broadcast_to(mu, (n,)).astype(float)
-        if not np.all(np.isfinite(mu)) or np.any(mu <= 0):
-            raise GraspInputError(f"mu must be finite and > 0 for every contact; got {self.mu!r}")
+        if not np.all(np.isfinite(mu)) or np.any(mu <= 0) or np.any(mu > MU_MAX):
+            raise GraspInputError(f"mu must be in (0, {MU_MAX:g}] for every contact (a wider cone is a half-space the "
+                                  f"conic solvers cannot handle: closure failed at mu = 1e12); got {self.mu!r}")
         q = H.shape[0]
         tau_min = (
             np.full(q, -np.inf) if self.tau_min is None else _finite_vector("tau_min", self.tau_min, q)

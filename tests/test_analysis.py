@@ -337,3 +337,24 @@ def test_squeeze_limit_rejects_bad_arguments(kwargs, match):
 
     with pytest.raises(GraspInputError, match=match):
         squeeze_limit(_limited_two_contacts(), np.zeros(6), **kwargs)
+
+
+def test_a_solver_exception_in_the_closure_tests_fails_over(example, monkeypatch):
+    """CSDP's 'fatal exception' (mu = 1e300, the last fallback) escaped force_closure as a RuntimeError."""
+    import drake_grasp.analysis as analysis
+
+    grasp, _, _ = example
+    real = analysis.make_solver
+
+    class Raising:
+        def Solve(self, *args):
+            raise RuntimeError("ClarabelSolver: a fatal exception")
+
+    monkeypatch.setattr(analysis, "make_solver", lambda name, options=None: (Raising(), None) if name == "clarabel"
+                        else real(name, options))
+    report = active_force_closure(grasp)
+    assert report.closed and report.solver == "scs" and "SolverException" in report.status
+    with pytest.raises(GraspInputError, match=r"mu must be in \(0, 1e\+06\]"):
+        grasp.with_mu(1e300)
+    with pytest.raises(GraspInputError, match=r"hi <= 1e\+06"):
+        mu_threshold(grasp, lo=1e-300, hi=1e300)
