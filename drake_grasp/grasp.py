@@ -346,8 +346,8 @@ class GraspModel:
             )
         mu = np.broadcast_to(mu, (n,)).astype(float)
         if not np.all(np.isfinite(mu)) or np.any(mu <= 0) or np.any(mu > MU_MAX):
-            raise GraspInputError(f"mu must be in (0, {MU_MAX:g}] for every contact (a wider cone is a half-space the "
-                                  f"conic solvers cannot handle: closure failed at mu = 1e12); got {self.mu!r}")
+            raise GraspInputError(f"mu must be finite and > 0, at most {MU_MAX:g} (a wider cone is a half-space the "
+                                  f"conic solvers fail on: closure at mu = 1e12), for every contact; got {self.mu!r}")
         q = H.shape[0]
         tau_min = (
             np.full(q, -np.inf) if self.tau_min is None else _finite_vector("tau_min", self.tau_min, q)

@@ -354,7 +354,7 @@ def test_a_solver_exception_in_the_closure_tests_fails_over(example, monkeypatch
                         else real(name, options))
     report = active_force_closure(grasp)
     assert report.closed and report.solver == "scs" and "SolverException" in report.status
-    with pytest.raises(GraspInputError, match=r"mu must be in \(0, 1e\+06\]"):
+    with pytest.raises(GraspInputError, match=r"mu must be finite and > 0, at most 1e\+06"):
         grasp.with_mu(1e300)
     with pytest.raises(GraspInputError, match=r"hi <= 1e\+06"):
         mu_threshold(grasp, lo=1e-300, hi=1e300)
