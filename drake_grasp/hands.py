@@ -62,6 +62,7 @@ from drake_grasp.model_checks import (
     check_model_xml,
     check_object_body,
     check_within_limits,
+    scene_builder,
 )
 from drake_grasp.parser_log import collect_parser_warnings, warn_parser_summary
 from drake_grasp.scene import GraspScene, resolve_body
@@ -393,7 +394,7 @@ def make_hand_scene(
         hand_file, file_couplings = path, urdf_mimics(path) if path.suffix.lower() == ".urdf" else ()
     chosen = file_couplings if couplings is None else as_couplings(couplings)
 
-    builder = DiagramBuilder() if builder is None else builder
+    builder = scene_builder(builder)
     config = MultibodyPlantConfig(time_step=float(time_step),
                                   discrete_contact_approximation=contact_approximation if time_step > 0 else "",
                                   contact_model=contact_model)

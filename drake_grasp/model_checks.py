@@ -18,7 +18,7 @@ from pydrake.multibody.plant import MultibodyPlant
 from drake_grasp.errors import ModelError
 
 __all__ = ["LIMIT_SLACK", "apply_joint_positions", "check_contact_model", "check_model_xml", "check_object_body",
-           "check_within_limits", "is_mjcf"]
+           "check_within_limits", "is_mjcf", "scene_builder"]
 
 
 def is_mjcf(path: Path) -> bool:
@@ -159,3 +159,22 @@ def apply_joint_positions(plant, q, joint_positions: Mapping[str, Any]) -> np.nd
             )
         q[joint.position_start() : joint.position_start() + joint.num_positions()] = values
     return q
+
+
+def scene_builder(builder):
+    """``builder`` (a new DiagramBuilder if None) that a scene's plant can go into: a ModelError for
+    something else, a built one, or one that holds a scene already (two plants named "plant" end
+    the process in Drake's Build, a failed DRAKE_DEMAND)."""
+    from pydrake.systems.framework import DiagramBuilder
+
+    if builder is None:
+        return DiagramBuilder()
+    if not isinstance(builder, DiagramBuilder):
+        raise ModelError(f"builder must be a pydrake DiagramBuilder; got {type(builder).__name__}")
+    if builder.already_built():
+        raise ModelError("builder has been built already: give a new DiagramBuilder")
+    taken = [name for name in ("plant", "scene_graph") if builder.HasSubsystemNamed(name)]
+    if taken:
+        raise ModelError(f"builder already holds a system named {taken}: one scene per builder (Drake names its "
+                         "MultibodyPlant 'plant'); build the second scene in its own builder")
+    return builder

@@ -13,6 +13,8 @@ Problem 5 does not drive the passive internal force to zero.
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 from pydrake.solvers import MathematicalProgram, MathematicalProgramResult
 
@@ -31,6 +33,14 @@ from drake_grasp.subspaces import decompose
 
 __all__ = ["CONES", "PROBLEMS", "ForceProgram", "ReducedForceProgram", "add_friction_cone", "check_cone",
            "check_positive"]
+
+def _check_finite(*named) -> None:
+    """A GraspInputError naming the first non-finite coefficient array (None entries skipped): Drake's
+    UpdateCoefficients ends the process on NaN (a failed DRAKE_DEMAND). One reduction per array."""
+    for name, value in named:
+        if value is not None and not math.isfinite(float(np.add.reduce(np.ravel(value)))):
+            raise GraspInputError(f"{name} has non-finite entries (NaN or inf)")
+
 
 class ForceProgram(BuiltOnceProgram):
     """Problem 4, 5 or 6 over the contact forces x, built once, re-solved with new coefficients.
@@ -140,7 +150,7 @@ class ForceProgram(BuiltOnceProgram):
         self.build_count += 1
 
     def update(self, G, H, w_ext, V_PI=None, tau_min=None, tau_max=None, tau_offset=None):
-        """Sets the coefficients for the next :meth:`solve` (no validation: hot path).
+        """Sets the coefficients for the next :meth:`solve` (hot path: only a finiteness check, GraspInputError).
 
         Args:
             G: (6, 3n); H: (q, 3n); w_ext: (6,) [torque; force] on the object about its origin, in W.
@@ -148,6 +158,7 @@ class ForceProgram(BuiltOnceProgram):
             tau_min, tau_max: (q,) limits [N·m]; tau_offset: (q,) torque added to H x by the
                 caller (e.g. gravity compensation) [N·m].
         """
+        _check_finite(("G", G), ("H", H), ("w_ext", w_ext), ("V_PI", V_PI))  # Drake ends the process on NaN
         r = 0 if V_PI is None else V_PI.shape[1]
         if self.problem in (5, 6) and r != self.r:
             self._build(r)
@@ -283,13 +294,14 @@ class ReducedForceProgram(BuiltOnceProgram):
         self.build_count += 1
 
     def update_reduced(self, H, V, x0, tau_min=None, tau_max=None, tau_offset=None):
-        """Sets the reduced coefficients for the next :meth:`solve` (no validation: hot path).
+        """Sets the reduced coefficients for the next :meth:`solve` (hot path: a finiteness check only).
 
         Args:
             H: (q, 3n) force-to-torque map; V: (3n, d) the basis (spanning U_AI for Problem 6);
             x0: (3n,) the particular equilibrium force ``-G^+ w_ext`` [N];
             tau_min, tau_max, tau_offset: as :meth:`ForceProgram.update`.
         """
+        _check_finite(("H", H), ("V", V), ("x0", x0))  # Drake ends the process on a NaN coefficient
         if V.shape[1] != self.d:
             self._build(self.r, V.shape[1])
         M = H @ V  # tau = H x0 + M z

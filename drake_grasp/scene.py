@@ -34,6 +34,7 @@ from drake_grasp.model_checks import (  # apply_joint_positions: re-exported (it
     check_object_body,
     check_within_limits,
     is_mjcf,
+    scene_builder,
 )
 from drake_grasp.parser_log import collect_parser_warnings, warn_parser_summary
 
@@ -413,7 +414,7 @@ def make_grasp_scene(
     if object_model is not None and not os.fspath(object_model).startswith("package://") \
             and not Path(os.fspath(object_model)).expanduser().is_file():
         raise ModelError(f"object_model file not found: {object_model}")
-    builder = DiagramBuilder() if builder is None else builder
+    builder = scene_builder(builder)
     config = MultibodyPlantConfig(
         time_step=float(time_step),
         discrete_contact_approximation=contact_approximation if time_step > 0 else "",

@@ -227,3 +227,20 @@ def test_check_options():
     assert ForceProgram(9, 8, problem=6).check_options() is None
     bad = ForceProgram(9, 8, problem=6, solver_options={"no_such_option": 1.0})
     assert "SolverException" in bad.check_options() and "no_such_option" in bad.check_options()
+
+
+def test_non_finite_coefficients_are_refused_before_drake(example):
+    """ForceProgram.update with a NaN w_ext ended the process (Drake's DRAKE_DEMAND in UpdateCoefficients)."""
+    from drake_grasp.errors import GraspInputError
+
+    grasp, w, _ = example
+    sub = decompose(grasp)
+    full = ForceProgram(grasp.num_contacts, grasp.num_actuators, problem=6, num_passive_internal=sub.V_PI.shape[1])
+    with pytest.raises(GraspInputError, match="w_ext has non-finite entries"):
+        full.update(grasp.G, grasp.H, np.full(6, np.nan), sub.V_PI)
+    reduced = ForceProgram(grasp.num_contacts, grasp.num_actuators, problem=6, form="z")
+    x0 = -np.linalg.pinv(grasp.G) @ w
+    with pytest.raises(GraspInputError, match="x0 has non-finite entries"):
+        reduced.update_reduced(grasp.H, sub.V_AI, np.where(np.arange(x0.size) == 3, np.inf, x0))
+    reduced.update_reduced(grasp.H, sub.V_AI, x0)  # finite: fine
+    assert reduced.solve()[1]

@@ -135,3 +135,17 @@ def test_strict_hydroelastic_needs_hydroelastic_geometry():
     with pytest.raises(ModelError, match="needs hydroelastic proximity properties on every collision geometry"):
         make_grasp_scene("paper_hand", contact_model="hydroelastic")
     make_grasp_scene("paper_hand", contact_model="hydroelastic_with_fallback")  # point contact where missing
+
+
+def test_one_scene_per_builder():
+    """A second scene in the same builder ended the process at Build (Drake's duplicate-name DRAKE_DEMAND)."""
+    builder = DiagramBuilder()
+    make_grasp_scene("paper_hand", builder=builder)
+    with pytest.raises(ModelError, match="builder already holds a system named"):
+        make_grasp_scene("paper_hand", builder=builder)
+    with pytest.raises(ModelError, match="builder must be a pydrake DiagramBuilder"):
+        make_grasp_scene("paper_hand", builder="x")
+    built = DiagramBuilder()
+    built.Build()
+    with pytest.raises(ModelError, match="built already"):
+        make_grasp_scene("paper_hand", builder=built)
