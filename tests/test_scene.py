@@ -145,7 +145,10 @@ def test_one_scene_per_builder():
         make_grasp_scene("paper_hand", builder=builder)
     with pytest.raises(ModelError, match="builder must be a pydrake DiagramBuilder"):
         make_grasp_scene("paper_hand", builder="x")
+    from pydrake.systems.primitives import ConstantVectorSource
+
     built = DiagramBuilder()
+    built.AddSystem(ConstantVectorSource([0.0]))
     built.Build()
     with pytest.raises(ModelError, match="built already"):
         make_grasp_scene("paper_hand", builder=built)
