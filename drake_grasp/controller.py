@@ -404,8 +404,8 @@ class WholeHandGraspController(LeafSystem):
         problem_state = setup.invalid_state(x_state, self.regulator)
         if problem_state is None and self._pose_port.HasValue(context):
             desired = self._pose_port.Eval(context)
-            if not (math.isfinite(desired.sum()) and 0.5 < np.linalg.norm(desired[3:]) < 2.0):
-                problem_state = "object_pose must be finite with a unit quaternion"
+            if not (np.abs(desired[:3]).max() < setup.ABSURD and 0.5 < np.linalg.norm(desired[3:]) < 2.0):
+                problem_state = f"object_pose must be finite, within {setup.ABSURD:g} m, with a unit quaternion"
         else:
             desired = None
         if problem_state is not None:

@@ -192,8 +192,8 @@ def _validate_options(object, object_mass, object_size, time_step):
     if not size_ok or isinstance(object_size, (bool, str)):
         raise ModelError(f"object_size must be positive finite numbers [m]; got {object_size!r}")
     step = number_or_nan(time_step)
-    if not (math.isfinite(step) and step >= 0):
-        raise ModelError(f"time_step must be a finite number >= 0 [s]; got {time_step!r}")
+    if not (math.isfinite(step) and (step == 0 or step >= 1e-6)):
+        raise ModelError(f"time_step must be 0 (a continuous plant) or finite and >= 1e-06 [s]; got {time_step!r}")
 
 
 def _palm_pose_mujoco(path: Path, palm: str, source) -> RigidTransform:

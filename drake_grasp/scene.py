@@ -366,8 +366,8 @@ def make_grasp_scene(
         time_step = float(time_step)
     except (TypeError, ValueError):
         raise ModelError(f"time_step must be a number [s]; got {time_step!r}") from None
-    if not (np.isfinite(time_step) and time_step >= 0):
-        raise ModelError(f"time_step must be finite and >= 0 [s] (0: a continuous plant); got {time_step!r}")
+    if not (np.isfinite(time_step) and (time_step == 0 or time_step >= 1e-6)):  # (1e-300: a simulation that hangs)
+        raise ModelError(f"time_step must be 0 (a continuous plant) or finite and >= 1e-06 [s]; got {time_step!r}")
     if not isinstance(model, (str, os.PathLike)):
         raise ModelError(f"model must be a model name ({', '.join(BUILTIN_MODELS)}, shadow_hand, ...) or a "
                          f"model file path; got {model!r}")

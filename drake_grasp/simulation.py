@@ -40,17 +40,18 @@ from drake_grasp.scene import GraspScene, make_grasp_scene
 __all__ = ["Disturbance", "ObjectWrenchSource", "SimulationLog", "simulate"]
 
 
-def _time(name: str, value, *, allow_none: bool = False, positive: bool = False):
-    """A finite time [s] >= 0 (> 0 with ``positive``), or None when allowed."""
+def _time(name: str, value, *, allow_none: bool = False, positive: bool = False, what: str = "disturbance ",
+          at_least: float = 0.0):
+    """A finite time [s] >= 0 (> 0 with ``positive``; >= ``at_least``), or None when allowed."""
     if value is None and allow_none:
         return None
     try:
         v = float(value)
     except (TypeError, ValueError):
-        raise GraspInputError(f"disturbance {name} must be a number [s]; got {value!r}") from None
-    if not math.isfinite(v) or v < 0 or (positive and v == 0):
-        raise GraspInputError(f"disturbance {name} must be finite and {'> 0' if positive else '>= 0'} [s]; "
-                              f"got {value!r}")
+        raise GraspInputError(f"{what}{name} must be a number [s]; got {value!r}") from None
+    if not math.isfinite(v) or v < max(0.0, at_least) or (positive and v == 0):
+        bound = f">= {at_least:g}" if at_least > 0 else ("> 0" if positive else ">= 0")
+        raise GraspInputError(f"{what}{name} must be finite and {bound} [s]; got {value!r}")
     return v
 
 
@@ -250,7 +251,8 @@ def simulate(scene: str | os.PathLike = "paper_hand", duration: float = 2.0, dis
         raise GraspInputError(f"duration must be finite and > 0 [s]; got {duration!r}")
     if progress is not None and not callable(progress):
         raise GraspInputError(f"progress must be None or a callable(sim_time, wall_time); got {progress!r}")
-    progress_period = _time("progress_period", progress_period, positive=True)
+    # (a period of 1e-300 s never advanced t: a hang)
+    progress_period = _time("progress_period", progress_period, positive=True, what="", at_least=1e-6)
     dist = Disturbance.from_spec(disturbance)
     if controller is not None and not isinstance(controller, Mapping):
         raise GraspInputError(f"controller must be None or a dict of controller keyword arguments; got "

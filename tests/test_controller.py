@@ -442,6 +442,10 @@ def test_commanded_object_pose(held, x_nominal):
     held.get_object_pose_input_port().FixValue(ctx, np.full(7, np.nan))
     _, diag, _ = _step(held, x_nominal, context=ctx)
     assert diag.status == "invalid_input" and "object_pose" in diag.solver_status
+    # A finite but absurd position overflowed in the regulator (a raw OverflowError out of the update).
+    held.get_object_pose_input_port().FixValue(ctx, np.concatenate([[1e300, 0.0, 0.0], x_nominal[8:12]]))
+    u, diag, _ = _step(held, x_nominal, context=ctx)
+    assert diag.status == "invalid_input" and "within 1e+06 m" in diag.solver_status and np.all(np.isfinite(u))
 
 
 @pytest.mark.parametrize("offset", [0.05, 1.0])

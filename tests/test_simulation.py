@@ -190,6 +190,8 @@ def test_disturbance_rejects_bad_times_and_values(kwargs, match):
     (dict(controller=[1, 2]), "controller must be None or a dict"),
     (dict(duration="abc"), "duration must be a number"),
     (dict(progress=3), "progress must be None or a callable"),
+    # These two hung (t + 1e-300 == t; a plant step of 1e-300 s), and the message said "disturbance progress_period".
+    (dict(progress=print, progress_period=1e-300), r"^progress_period must be finite and >= 1e-06 \[s\]"),
 ])
 def test_simulate_names_bad_arguments(kwargs, match):
     with pytest.raises(GraspInputError, match=match):
@@ -241,6 +243,13 @@ def test_simulate_takes_a_scene_and_refuses_conflicting_options():
         simulate(make_grasp_scene("paper_hand"), duration=0.02, q0=np.zeros(15), time_step=2e-3)
     with pytest.raises(GraspInputError, match=r"scene_options \['contact_model'\]: pass them to simulate itself"):
         simulate("paper_hand", duration=0.02, scene_options={"contact_model": "hydroelastic"})
+
+
+def test_a_plant_step_too_small_to_simulate_is_refused():
+    from drake_grasp.errors import ModelError
+
+    with pytest.raises(ModelError, match=r"time_step must be 0 \(a continuous plant\) or finite and >= 1e-06"):
+        simulate("paper_hand", duration=0.05, time_step=1e-300)
 
 
 def test_progress_is_reported():
