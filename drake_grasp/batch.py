@@ -186,7 +186,8 @@ class _Worker:
 
     def epsilon(self, grasp, sub, w, holds=None, torque_scale=None):
         if self.res is None:
-            self.res = ResistanceProgram(grasp, w, solver=self.solver, solver_options=_BATCH_OPTIONS, subspaces=sub)
+            self.res = ResistanceProgram(grasp, w, solver=self.solver, subspaces=sub,
+                                         solver_options=_BATCH_OPTIONS if self.solver == "clarabel" else None)
         e = active_epsilon(grasp, w, program=self.res, subspaces=sub, holds_w_ext=holds, torque_scale=torque_scale)
         return e.epsilon, e.label, bool(e.feasible.all()), e.per_direction(), bool(e.capped[int(np.argmin(e.t))])
 

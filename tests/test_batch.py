@@ -302,3 +302,12 @@ def test_an_unbounded_resistance_is_marked_capped(tmp_path):
     evaluate_grasps([(free, w), (grasp, w)], metrics=("active_epsilon",), out=tmp_path / "c.npz", progress=False)
     table = read_table(tmp_path / "c.npz")
     assert table["active_epsilon_capped"].tolist() == [True, False]
+
+
+def test_another_solver_gets_no_clarabel_options(study, serial, tmp_path):
+    """solver='scs' failed every row: the batch gave SCS its Clarabel-only options."""
+    out = tmp_path / "scs.npz"
+    summary = evaluate_grasps([study(i) for i in range(4)], workers=1, out=out, progress=False, solver="scs")
+    table = read_table(out)
+    assert summary["errors"] == 0, table.get("error")
+    np.testing.assert_allclose(table["active_epsilon"], serial[1]["active_epsilon"][:4], rtol=1e-3)
