@@ -153,8 +153,9 @@ def decompose(grasp: GraspModel, rtol: float = 1e-9) -> Subspaces:
 
     Args:
         grasp: the grasp (only ``G`` and ``H`` are used).
-        rtol: relative tolerance for the ranks of G and H and absolute
-            tolerance on the sines of principal angles for intersections.
+        rtol: relative tolerance for the ranks of G and H, in (0, 1e-3]; ``10 rtol`` bounds the
+            sines of the principal angles of the intersections (at rtol = 0.1 every subspace met
+            every other: PI 24 of 27 on the paper example, with ``|H V_PI|`` = 0.06).
 
     Returns:
         :class:`Subspaces` with the spanning definition described in the module
@@ -163,11 +164,12 @@ def decompose(grasp: GraspModel, rtol: float = 1e-9) -> Subspaces:
     if not isinstance(grasp, GraspModel):
         raise GraspInputError(f"grasp must be a GraspModel; got {type(grasp).__name__}")
     try:
-        ok = 0 < rtol < 1
+        ok = 0 < rtol <= 1e-3
     except TypeError:
         ok = False
     if not ok:
-        raise GraspInputError(f"rtol must be in (0, 1); got {rtol!r}")
+        raise GraspInputError(f"rtol must be in (0, 1e-3] (a rank tolerance; 10 rtol bounds the intersections' "
+                              f"principal-angle sines); got {rtol!r}")
     G, H = grasp.G, grasp.H
     KG, RG = null_space(G, rtol), range_space(G, rtol)
     if H.shape[0] == 0:  # no actuators: every force is passive

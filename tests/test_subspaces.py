@@ -74,3 +74,14 @@ def test_no_actuators_means_everything_passive():
     grasp = random_whole_hand(0).__class__(random_whole_hand(0).G, np.zeros((0, 30)), 0.5)
     sub = decompose(grasp)
     assert sub.dims["AI"] == 0 and sub.dims["AO"] == 0 and sub.dims["PI"] == 24 and sub.dims["PO"] == 6
+
+
+def test_rtol_too_large_for_the_intersections_is_refused():
+    """At rtol = 0.1 (accepted before) the intersections' sine tolerance 1.0 made PI 24 of 27 on the paper example."""
+    from drake_grasp.errors import GraspInputError
+
+    grasp, _ = paper_example()
+    for rtol in (0.05, 0.1, 0.0, float("nan")):
+        with pytest.raises(GraspInputError, match=r"rtol must be in \(0, 1e-3\]"):
+            decompose(grasp, rtol=rtol)
+    assert decompose(grasp, rtol=1e-3).dims == decompose(grasp).dims
