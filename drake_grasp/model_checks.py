@@ -6,6 +6,7 @@ joint limits. :mod:`drake_grasp.scene` and :mod:`drake_grasp.hands` call them.
 
 from __future__ import annotations
 
+import math
 import warnings
 from collections.abc import Mapping
 from pathlib import Path
@@ -62,6 +63,7 @@ def check_model_xml(path: Path) -> dict:
                                  f"upper limit {hi:g}")
     if suffix == ".urdf":
         _warn_zero_effort(path, root)
+    _check_shapes(path, root, suffix)
     masses = {}
     for link in root.iter("link"):
         inertial = link.find("inertial")
@@ -70,10 +72,41 @@ def check_model_xml(path: Path) -> dict:
         text = inertial.find("mass").get("value") if suffix == ".urdf" and inertial.find("mass") is not None \
             else inertial.findtext("mass")
         try:
-            masses[link.get("name")] = float(text)
+            mass = masses[link.get("name")] = float(text)
         except (TypeError, ValueError):
             continue
+        inertia = inertial.find("inertia")
+        moments = [] if inertia is None else [inertia.get(k) if suffix == ".urdf" else inertia.findtext(k)
+                                               for k in ("ixx", "iyy", "izz")]
+        spinning = any(_number(v) != 0.0 for v in moments if v is not None)
+        if not mass >= 0 or (mass == 0 and spinning):  # Drake loads both as 1 kg, silently (a helper's hand link)
+            raise ModelError(f"{path}: link '{link.get('name')}' has mass {text}" + (" with a nonzero inertia"
+                             if mass == 0 else "") + ": Drake would load it as 1 kg; give its mass (> 0), or 0 with a "
+                             "zero inertia for a massless frame")
     return masses
+
+
+def _number(text) -> float:
+    try:
+        return float(text)
+    except (TypeError, ValueError):
+        return float("nan")
+
+
+def _check_shapes(path: Path, root, suffix: str) -> None:
+    """A primitive shape with a size <= 0 or not finite is a ModelError naming it: sdformat puts its default in
+    (a sphere of radius 0 or -0.05 loaded as a 1 m sphere, 0.95 m "inside" every finger)."""
+    for shape in ("sphere", "cylinder", "capsule", "box"):
+        for el in root.iter(shape):
+            if suffix == ".urdf":
+                values = [el.get(k) for k in ("radius", "length", "size") if el.get(k) is not None]
+                values = [v for text in values for v in text.split()]
+            else:
+                values = [v for k in ("radius", "length", "size") if el.findtext(k) is not None
+                          for v in el.findtext(k).split()]
+            if any(not 0 < _number(v) < math.inf for v in values):
+                raise ModelError(f"{path}: a <{shape}> has size {' '.join(values)}: every radius, length and side "
+                                 "must be a finite number > 0")
 
 
 def _warn_zero_effort(path: Path, root) -> None:

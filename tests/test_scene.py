@@ -98,7 +98,7 @@ def test_model_checks_before_drake(tmp_path):
     weightless = tmp_path / "weightless.urdf"  # Drake would load a 0 kg ball as 1 kg, with a warning only
     weightless.write_text(TINY_URDF.format(transmission=TRANSMISSION).replace('<mass value="0.1"/>',
                                                                               '<mass value="0"/>'))
-    with pytest.raises(ModelError, match=r"object_body 'ball' has mass 0 kg in its model file; it must be > 0"):
+    with pytest.raises(ModelError, match=r"link 'ball' has mass 0 with a nonzero inertia: Drake would load it as 1 kg"):
         make_grasp_scene(weightless, object_body="ball")
     hand, ball = models_dir() / "paper_hand.urdf", models_dir() / "sphere_object.sdf"
     with pytest.raises(ModelError, match=r"object_body 'palm' is not a free body"):
@@ -152,3 +152,18 @@ def test_one_scene_per_builder():
     built.Build()
     with pytest.raises(ModelError, match="built already"):
         make_grasp_scene("paper_hand", builder=built)
+
+
+def test_masses_and_sizes_drake_would_replace_are_refused(tmp_path):
+    """A hand link of mass -1 (or 0 with an inertia) loaded as 1 kg; a sphere of radius 0 or -0.05 as a 1 m sphere."""
+    hand, ball = models_dir() / "paper_hand.urdf", models_dir() / "sphere_object.sdf"
+    text = hand.read_text()
+    first_mass = text[text.index("<mass value="):text.index("/>", text.index("<mass value=")) + 2]
+    (tmp_path / "hand.urdf").write_text(text.replace(first_mass, '<mass value="-1"/>', 1))
+    with pytest.raises(ModelError, match=r"link '\w+' has mass -1: Drake would load it as 1 kg"):
+        make_grasp_scene(tmp_path / "hand.urdf", object_body="sphere", object_model=ball)
+    for radius in ("0", "-0.05", "nan"):
+        (tmp_path / "ball.sdf").write_text(ball.read_text().replace("<radius>0.05</radius>",
+                                                                     f"<radius>{radius}</radius>"))
+        with pytest.raises(ModelError, match=rf"a <sphere> has size {radius}: every radius"):
+            make_grasp_scene(hand, object_body="sphere", object_model=tmp_path / "ball.sdf")
