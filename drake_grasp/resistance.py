@@ -26,7 +26,8 @@ from drake_grasp._records import array_equality
 from drake_grasp.errors import GraspInputError
 from drake_grasp.grasp import GraspModel
 from drake_grasp.plotting import check_figure_path, finish_figure
-from drake_grasp.solvers import make_solver, solve_info
+from drake_grasp.residuals import check_residuals
+from drake_grasp.solvers import make_solver, safe_solve, solve_info
 from drake_grasp.subspaces import Subspaces, decompose
 from drake_grasp.wrench_metric import (
     AXIS_LABELS,
@@ -127,6 +128,10 @@ class ResistanceProgram:
         self.t_max = check_positive("t_max", t_max)
         self.solver_name = str(solver).lower()
         self._solver, self._options = make_solver(self.solver_name, solver_options)
+        # Answers are checked (residuals.check_residuals) unless Clarabel runs at its own tolerances and iteration
+        # cap: loosened ones returned t = 52.18 for 52.00 with a cone broken by 0.039 N, as a success.
+        self._checked = self.solver_name != "clarabel" or any("tol" in str(k) or "max_iter" in str(k)
+                                                              for k in (solver_options or {}))
         self.build_count = 0
         self._dims = None
         self.update(grasp, w_ext, subspaces=subspaces)
@@ -189,8 +194,8 @@ class ResistanceProgram:
         self._base = None  # (feasible, status) of w_ext alone, found by the first solve()
 
     def _solve_raw(self):
-        result = self._solver.Solve(self.prog, None, self._options)
-        return result, solve_info(self.solver_name, result)
+        result, info = safe_solve(self._solver, self.prog, self._options, self.solver_name)  # (an unknown option)
+        return result, solve_info(self.solver_name, result) if info is None else info
 
     def set_holds_w_ext(self, feasible: bool, status: str):
         """Records whether ``w_ext`` alone is held (known from elsewhere) instead of solving for it."""
@@ -242,6 +247,11 @@ class ResistanceProgram:
             t = max(float(v[self._t_index]), 0.0)
             feasible, capped = True, t >= self.t_max * (1.0 - 1e-6)
             tau = self.grasp.H @ x
+            problem = check_residuals(self.grasp, self.w_ext + t * self._direction, x, self._mu)[0] \
+                if self._checked else None
+            if problem is not None:  # not an answer: a failed solve that says why
+                info = type(info)(False, f"{info.status} but {problem}", info.iterations, info.solver_time)
+                x, tau, t, feasible, capped = np.full(m, np.nan), np.full(q, np.nan), float("nan"), False, False
         else:
             x, tau = np.full(m, np.nan), np.full(q, np.nan)
             infeasible = "Infeasible" in info.status

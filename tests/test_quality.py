@@ -368,3 +368,16 @@ def test_plot_resistance(paper_grasp, tmp_path):
     assert len(fig.axes) == 2  # the scatter and its colour bar
     with pytest.raises(GraspInputError, match="ActiveEpsilon"):
         plot_resistance(None)
+
+
+def test_a_loose_answer_is_checked_not_taken(paper_grasp):
+    """Loosened Clarabel tolerances returned success with t = 52.18 for 52.00, a cone broken by 0.039 N and the
+    torque limits by 0.0015 N·m (a fuzzer's run); an unknown option name raised a raw RuntimeError."""
+    grasp, w = paper_grasp
+    loose = {"max_iter": 8, "tol_gap_abs": 0.1, "tol_gap_rel": 0.1, "tol_feas": 0.1}
+    r = active_wrench_resistance(grasp, w, np.eye(6)[3], solver_options=loose)
+    assert not r.success and np.isnan(r.t) and " but " in r.status
+    r = active_wrench_resistance(grasp, w, np.eye(6)[3], solver_options={"no_such_option": 1})
+    assert not r.success and "SolverException" in r.status
+    exact = active_wrench_resistance(grasp, w, np.eye(6)[3])
+    assert exact.success and exact.t == pytest.approx(52.0, rel=1e-3)
