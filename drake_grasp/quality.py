@@ -306,12 +306,12 @@ def grasp_quality(grasp: GraspModel, *, num_edges: int = 8, torque_scale: float 
 
     Args:
         grasp: the grasp (only G and mu are used: the standard measures ignore H and the limits).
-        num_edges: edges per cone, >= 3.
+        num_edges: edges per cone, 3 to 64.
         torque_scale: L [m]; default :func:`default_torque_scale` (largest contact distance from the
             object origin). Pass 1.0 for unscaled [N·m; N].
         linf: compute the L∞ measures; linf_method: "auto", "exact" or "search" (above);
-        max_points_linf: the "auto" switch; linf_starts: L1-facet starts of the search (and half as
-            many random ones).
+        max_points_linf: the "auto" switch ("exact" refuses more than 10 times it); linf_starts:
+            L1-facet starts of the search (and half as many random ones).
         rtol: relative tolerance for ranks and for "strictly inside".
 
     Returns:
@@ -321,8 +321,9 @@ def grasp_quality(grasp: GraspModel, *, num_edges: int = 8, torque_scale: float 
     if not isinstance(linf, (bool, np.bool_)):  # ("no" would count as true)
         raise GraspInputError(f"linf must be True or False; got {linf!r}")
     _check_linf_method(linf_method)  # checked whether or not it is used
-    if isinstance(num_edges, bool) or not isinstance(num_edges, (int, np.integer)) or num_edges < 3:
-        raise GraspInputError(f"num_edges must be an integer >= 3; got {num_edges!r}")
+    if isinstance(num_edges, bool) or not isinstance(num_edges, (int, np.integer)) or not 3 <= num_edges <= 64:
+        # (the hull of n (m + 1) points in R^6: 68 s for the L1 measure alone at m = 100 on the paper example)
+        raise GraspInputError(f"num_edges must be an integer in [3, 64]; got {num_edges!r}")
     for name, value in (("linf_starts", linf_starts), ("max_points_linf", max_points_linf)):
         if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < 0:
             raise GraspInputError(f"{name} must be an integer >= 0; got {value!r}")
@@ -346,7 +347,12 @@ def grasp_quality(grasp: GraspModel, *, num_edges: int = 8, torque_scale: float 
         method = _check_linf_method(linf_method)
         verts = None
         # auto: exact only when even the unreduced sum, (m + 1)^n points, is small.
-        if method == "exact" or (method == "auto" and float(m + 1) ** n <= max_points_linf):
+        points = float(m + 1) ** n
+        if method == "exact" and points > 10 * max_points_linf:  # (4^9 points: 89 s on the paper example, m = 3)
+            raise GraspInputError(f"linf_method='exact': the Minkowski sum has up to ({m} + 1)^{n} = {points:.3g} "
+                                  f"points, beyond 10 x max_points_linf = {10 * max_points_linf}; use 'search' or "
+                                  "'auto', or raise max_points_linf")
+        if method == "exact" or (method == "auto" and points <= max_points_linf):
             verts = _minkowski_vertices(W, rtol, None)
         if verts is not None:
             num_inf, exact = int(verts.shape[0]), True

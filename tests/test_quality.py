@@ -211,6 +211,11 @@ def test_quality_bad_input():
         grasp_quality(grasp, linf_starts=-1)
     with pytest.raises(GraspInputError, match="rtol must be a number in"):
         grasp_quality(grasp, rtol=-1.0)
+    # Unbounded before: num_edges=100 took 68 s, 1000 never ended; "exact" on the paper example 89 s.
+    with pytest.raises(GraspInputError, match=r"num_edges must be an integer in \[3, 64\]"):
+        grasp_quality(grasp, num_edges=100)
+    with pytest.raises(GraspInputError, match=r"linf_method='exact': the Minkowski sum has up to \(3 \+ 1\)\^9"):
+        grasp_quality(grasp, num_edges=3, linf_method="exact")
 
 
 # --------------------------------------------------------------------------------------------
