@@ -214,3 +214,13 @@ def test_reevaluated_contacts_keep_their_geometry_pair(paper):
     assert [(c.hand_geometry, c.object_geometry) for c in again.contacts] == \
         [(c.hand_geometry, c.object_geometry) for c in grasp.contacts]
     assert all(c.hand_geometry is not None for c in again.contacts)
+
+
+def test_a_hand_body_is_no_object(paper):
+    """grasp_from_plant(object_body=palm) returned a 4-contact 'grasp' of hand-on-hand contacts."""
+    from drake_grasp.errors import ModelError
+
+    scene, context, _ = paper
+    for name in ("palm", "finger2_link2"):
+        with pytest.raises(ModelError, match=rf"object_body '{name}' is part of the hand: actuated joint"):
+            find_contacts(scene.plant, context, scene.plant.GetBodyByName(name))
