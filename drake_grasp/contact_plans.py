@@ -14,6 +14,7 @@ the set.
 
 from __future__ import annotations
 
+from collections.abc import Mapping
 from dataclasses import dataclass
 
 import numpy as np
@@ -112,6 +113,8 @@ def make_plan(plant: MultibodyPlant, plant_context, object_body, contacts, *, ac
     bases = FixedDimensionBases(sub.rank_G, sub.V_PO.shape[1], sub.V_PI.shape[1])
     if solver_options is None:
         solver_options = DEFAULT_SOLVER_OPTIONS.get(str(solver).lower(), {})
+    if not isinstance(solver_options, Mapping):
+        raise GraspInputError(f"solver_options must be a dict of option names to values; got {solver_options!r}")
     solver_options = dict(solver_options)
     mu_arr = np.array(grasp.mu)
     closed = force_closure(grasp, subspaces=sub).closed

@@ -132,7 +132,11 @@ def make_solver(name: str, options: dict | None = None):
     for option, value in merged.items():
         if isinstance(value, bool):
             value = int(value)
-        opts.SetOption(solver.solver_id(), option, value)
+        try:
+            opts.SetOption(solver.solver_id(), option, value)
+        except TypeError:  # the binding takes str keys and int, float or str values only
+            raise GraspInputError(f"solver_options[{option!r}] = {value!r}: option names are strings and values "
+                                  "int, float or str") from None
     return solver, opts
 
 

@@ -106,3 +106,16 @@ def test_solver_comparison_names():
 
     with pytest.raises(GraspInputError, match="mosek"):
         solver_comparison(solvers=["mosek"])
+
+
+def test_option_values_the_binding_rejects_name_the_option():
+    """{"max_iter": None}, {1: 2} and solver_options="x" raised raw TypeError / ValueError (a fuzzer's runs)."""
+    import drake_grasp as dg
+
+    grasp, w = dg.paper_example()
+    for options in ({"max_iter": None}, {1: 2}, {"max_iter": [5]}):
+        with pytest.raises(dg.GraspInputError, match=r"solver_options\[.*option names are strings"):
+            dg.optimize_forces(grasp, w, solver_options=options)
+    scene = dg.make_grasp_scene("paper_hand")
+    with pytest.raises(dg.GraspInputError, match="solver_options must be a dict"):
+        dg.WholeHandGraspController(scene.plant, scene.object_body, scene_graph=scene.scene_graph, solver_options="x")
