@@ -192,6 +192,10 @@ def test_disturbance_rejects_bad_times_and_values(kwargs, match):
     (dict(progress=3), "progress must be None or a callable"),
     # These two hung (t + 1e-300 == t; a plant step of 1e-300 s), and the message said "disturbance progress_period".
     (dict(progress=print, progress_period=1e-300), r"^progress_period must be finite and >= 1e-06 \[s\]"),
+    # Checked before the run (a bad record path failed only after it; a negative rate was accepted).
+    (dict(record="/nonexistent/dir/x.html"), r"record '/nonexistent/dir/x.html': the folder"),
+    (dict(realtime_rate=-1), "realtime_rate must be a finite number >= 0"),
+    (dict(realtime_rate="x"), "realtime_rate must be a finite number >= 0"),
 ])
 def test_simulate_names_bad_arguments(kwargs, match):
     with pytest.raises(GraspInputError, match=match):
