@@ -205,18 +205,14 @@ class WholeHandGraspController(LeafSystem):
         super().__init__()
         if not isinstance(plant, MultibodyPlant) or not plant.is_finalized():
             raise ModelError("plant must be a finalized MultibodyPlant")
-        if problem not in ("auto", 4, 5, 6):
-            raise GraspInputError(f"problem must be 'auto', 4, 5 or 6; got {problem!r}")
+        setup.check_problem(problem)
         self.period = setup.check_number("period", period, allow_zero=False, unit=" [s]")
         self.mu_safety = setup.check_number("mu_safety", mu_safety, allow_zero=False)
         auto_squeeze = isinstance(min_normal_force, str) and min_normal_force == "auto"
         self.min_normal_force = 0.0 if auto_squeeze else \
             setup.check_number("min_normal_force", min_normal_force, allow_zero=True, unit=" [N]")
         self.squeeze_limit = None
-        if isinstance(fallback_hold_steps, bool) or not isinstance(fallback_hold_steps, (int, float, np.integer)) \
-                or int(fallback_hold_steps) != fallback_hold_steps or fallback_hold_steps < 0:
-            raise GraspInputError(f"fallback_hold_steps must be an integer >= 0; got {fallback_hold_steps!r}")
-        self.fallback_hold_steps = int(fallback_hold_steps)
+        self.fallback_hold_steps = setup.check_count("fallback_hold_steps", fallback_hold_steps)
         self.lost_tolerance = setup.check_pair("lost_tolerance", lost_tolerance, " [m, rad]")
         self.tracking_period = setup.check_number("tracking_period", tracking_period, allow_zero=False, unit=" [s]")
         self._track_every = max(1, int(round(self.tracking_period / self.period)))
@@ -230,7 +226,7 @@ class WholeHandGraspController(LeafSystem):
         self.tracker = ContactTracker(plant, self.object_body, *distances)
         self.grasp_positions = setup.grasp_positions(plant, grasp_positions)
         plant.SetPositions(self._context, self.grasp_positions)
-        self.couplings = tuple(couplings or ())
+        self.couplings = setup.check_couplings(couplings)
         self.actuation = actuation_map(plant, self.couplings).E if self.couplings else \
             plant.MakeActuationMatrix().T  # (nu, nv): tau_act = E tau_v
         self.gravity_compensation = bool(gravity_compensation)

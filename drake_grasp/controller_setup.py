@@ -13,6 +13,7 @@ import warnings
 from collections.abc import Mapping
 
 import numpy as np
+from pydrake.geometry import SceneGraph
 from pydrake.multibody.plant import MultibodyPlant
 
 from drake_grasp.contacts import Contact, find_contacts, grasp_from_plant
@@ -104,6 +105,35 @@ def check_number(name: str, value, *, allow_zero: bool, unit: str = "") -> float
     return value
 
 
+def check_count(name: str, value) -> int:
+    """An integer >= 0 (an integral float allowed), else a GraspInputError naming it (inf: OverflowError before)."""
+    ok = not isinstance(value, bool) and isinstance(value, (int, float, np.integer, np.floating)) \
+        and math.isfinite(value) and int(value) == value and value >= 0
+    if not ok:
+        raise GraspInputError(f"{name} must be an integer >= 0; got {value!r}")
+    return int(value)
+
+
+def check_problem(problem):
+    """'auto', 4, 5 or 6 (an array compared element-wise before: a raw ValueError)."""
+    if isinstance(problem, bool) or not isinstance(problem, (str, int, np.integer)) or problem not in ("auto", 4, 5, 6):
+        raise GraspInputError(f"problem must be 'auto', 4, 5 or 6; got {problem!r}")
+    return problem
+
+
+def check_couplings(couplings) -> tuple:
+    """A tuple of Coupling-like items (joint0, joint1, ratio, offset), e.g. a HandScene's ``scene.couplings``."""
+    try:
+        items = tuple(couplings or ())
+    except TypeError:
+        raise GraspInputError(f"couplings must be a sequence of Coupling (e.g. scene.couplings); got {couplings!r}") \
+            from None
+    for k, c in enumerate(items):
+        if not all(hasattr(c, a) for a in ("joint0", "joint1", "ratio", "offset")):
+            raise GraspInputError(f"couplings[{k}] must be a Coupling (e.g. from scene.couplings); got {c!r}")
+    return items
+
+
 def torque_limits(torque_limits, grasp: GraspModel, nu: int):
     if torque_limits is None:
         return np.array(grasp.tau_min), np.array(grasp.tau_max)
@@ -175,6 +205,8 @@ def nominal_grasp(plant: MultibodyPlant, plant_context, object_body, contacts, s
         if contacts.contacts is None or not all(isinstance(c, Contact) for c in contacts.contacts):
             raise ModelError("contacts= GraspModel must come from grasp_from_plant (with .contacts)")
         contacts = contacts.contacts
+    if scene_graph is not None and not isinstance(scene_graph, SceneGraph):
+        raise ModelError(f"scene_graph must be the plant's SceneGraph; got {type(scene_graph).__name__}")
     if contacts is None:
         if scene_graph is None:
             raise ModelError(
@@ -268,8 +300,11 @@ def make_regulator(plant, body, context, bandwidth, limits, period, grasp, integ
         return None
     if isinstance(bandwidth, str) and bandwidth.lower() == "auto":
         bandwidth = min(AUTO_BANDWIDTH_CAP, AUTO_BANDWIDTH_PER_RATE / period)
-    elif isinstance(bandwidth, numbers.Real) and not isinstance(bandwidth, (bool, np.bool_)) \
-            and bandwidth * period > BANDWIDTH_WARN:
+    elif not (isinstance(bandwidth, numbers.Real) and not isinstance(bandwidth, (bool, np.bool_))
+              and 0 < bandwidth <= 1e5):  # (1e300 overflowed in the gains)
+        raise GraspInputError(f'regulation_bandwidth must be "auto", None or a number in (0, 1e5] [rad/s]; got '
+                              f"{bandwidth!r}")
+    elif bandwidth * period > BANDWIDTH_WARN:
         warnings.warn(f"regulation_bandwidth={bandwidth:g} rad/s at a {period:g} s sampling (ω·period = "
                       f"{bandwidth * period:.2g} > {BANDWIDTH_WARN}): the sampled regulation loses its damping and "
                       f"can throw the object; \"auto\" gives {AUTO_BANDWIDTH_PER_RATE / period:.3g} rad/s",

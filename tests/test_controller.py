@@ -200,6 +200,17 @@ def test_split_forces_sums(controller):
 def test_constructor_errors(scene):
     with pytest.raises(ModelError, match="needs contacts="):
         WholeHandGraspController(scene.plant, scene.object_body)
+    # Raw OverflowError / ValueError / TypeError / AttributeError before (a fuzzer's runs).
+    for kwargs, error, match in ((dict(fallback_hold_steps=float("inf")), GraspInputError, "fallback_hold_steps"),
+                                 (dict(fallback_hold_steps=float("nan")), GraspInputError, "fallback_hold_steps"),
+                                 (dict(regulation_bandwidth=1e300), GraspInputError, r"in \(0, 1e5\]"),
+                                 (dict(couplings=5), GraspInputError, "couplings must be a sequence"),
+                                 (dict(couplings=[("a", "b")]), GraspInputError, r"couplings\[0\] must be a Coupling"),
+                                 (dict(problem=np.array([4, 5])), GraspInputError, "problem must be"),
+                                 (dict(scene_graph="x"), ModelError, "scene_graph must be the plant's SceneGraph")):
+        kwargs.setdefault("scene_graph", scene.scene_graph)
+        with pytest.raises(error, match=match):
+            WholeHandGraspController(scene.plant, scene.object_body, **kwargs)
     with pytest.raises(GraspInputError, match="problem must be"):
         WholeHandGraspController(scene.plant, scene.object_body, scene_graph=scene.scene_graph, problem=3)
     with pytest.raises(GraspInputError, match="period must be"):
