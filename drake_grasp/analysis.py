@@ -23,7 +23,7 @@ from drake_grasp.grasp import MU_MAX, GraspModel, cone_residual, float_array, fr
 from drake_grasp.programs import ForceProgram, add_friction_cone, check_cone, check_positive
 from drake_grasp.residuals import check_residuals
 from drake_grasp.solvers import make_solver, safe_solve, solve_info
-from drake_grasp.subspaces import Subspaces, decompose
+from drake_grasp.subspaces import Subspaces, checked_subspaces, decompose
 
 __all__ = [
     "ClosureReport",
@@ -38,28 +38,6 @@ __all__ = [
 ]
 
 _MAX_BISECTIONS = 200  # mu_threshold's bound: 200 halvings reach any tol > 0 on [lo, hi] in floats
-
-
-def _subspaces(grasp: GraspModel, subspaces) -> Subspaces:
-    """``subspaces`` checked against ``grasp`` (shapes; U_PI in Ker G and Ker H), or decompose(grasp)."""
-    if not isinstance(grasp, GraspModel):
-        raise GraspInputError(f"grasp must be a GraspModel; got {type(grasp).__name__}")
-    if subspaces is None:
-        return decompose(grasp)
-    if not isinstance(subspaces, Subspaces):
-        raise GraspInputError(f"subspaces must be a Subspaces from decompose(grasp); got {type(subspaces).__name__}")
-    m = grasp.num_forces
-    bases = (subspaces.V_AO, subspaces.V_PO, subspaces.V_AI, subspaces.V_PI)
-    if any(np.shape(V)[0] != m for V in bases) or sum(np.shape(V)[1] for V in bases) != m:
-        raise GraspInputError(f"subspaces do not belong to this grasp: bases of {[np.shape(V) for V in bases]} for "
-                              f"{m} forces; pass decompose(grasp) of this grasp")
-    V = subspaces.V_PI
-    scale = max(1.0, float(np.abs(grasp.G).max()), float(np.abs(grasp.H).max()) if grasp.H.size else 1.0)
-    if V.size and (np.abs(grasp.G @ V).max() > 1e-6 * scale
-                   or (grasp.H.size and np.abs(grasp.H @ V).max() > 1e-6 * scale)):
-        raise GraspInputError("subspaces do not belong to this grasp: V_PI is not in Ker G ∩ Ker H; "
-                              "pass decompose(grasp) of this grasp")
-    return subspaces
 
 
 def _solve_with_fallback(prog, solver: str, fallbacks=("scs", "csdp"), options=None):
@@ -105,7 +83,7 @@ class ClosureReport:
 def _closure(grasp: GraspModel, active: bool, solver: str, cone: str, tol: float, subspaces):
     check_cone(cone)
     tol = check_positive("tol", tol, allow_zero=True)  # (a negative tol would call a non-closure grasp closed)
-    sub = _subspaces(grasp, subspaces)
+    sub = checked_subspaces(grasp, subspaces)
     n, m = grasp.num_contacts, grasp.num_forces
     prog = MathematicalProgram()
     x = prog.NewContinuousVariables(m, "x")
@@ -214,7 +192,7 @@ def active_feasibility(grasp: GraspModel, w_ext, *, solver: str = "clarabel", co
     Raises:
         GraspInputError: a bad grasp, w_ext, solver, cone, tol or margin_cap.
     """
-    sub = _subspaces(grasp, subspaces)
+    sub = checked_subspaces(grasp, subspaces)
     w = grasp.check_wrench(w_ext)
     check_cone(cone)
     check_positive("margin_cap", margin_cap)
@@ -384,7 +362,7 @@ def optimize_forces(grasp: GraspModel, w_ext, problem: int = 6, weights=(1.0, 10
     """
     if not isinstance(grasp, GraspModel):
         raise GraspInputError(f"grasp must be a GraspModel; got {type(grasp).__name__}")
-    sub = _subspaces(grasp, subspaces)
+    sub = checked_subspaces(grasp, subspaces)
     w = grasp.check_wrench(w_ext)
     fp = _force_program(grasp, sub, w, problem, weights, solver, cone, min_normal_force, mu_safety, solver_options)
     x, success, info, wall = fp.solve()
@@ -445,7 +423,7 @@ def squeeze_limit(grasp: GraspModel, w_ext, problem: int = 6, *, mu_safety: floa
         if tau_offset.shape != (grasp.num_actuators,) or not np.isfinite(tau_offset).all():
             raise GraspInputError(f"tau_offset must be a finite ({grasp.num_actuators},) vector [N·m]; "
                                   f"got shape {tau_offset.shape}")
-    sub = _subspaces(grasp, subspaces)
+    sub = checked_subspaces(grasp, subspaces)
     w = grasp.check_wrench(w_ext)
     solves = 0
 

@@ -28,7 +28,7 @@ from drake_grasp.grasp import GraspModel
 from drake_grasp.plotting import check_figure_path, finish_figure
 from drake_grasp.residuals import check_residuals
 from drake_grasp.solvers import make_solver, safe_solve, solve_info
-from drake_grasp.subspaces import Subspaces, decompose
+from drake_grasp.subspaces import Subspaces, checked_subspaces
 from drake_grasp.wrench_metric import (
     AXIS_LABELS,
     axis_directions,
@@ -173,7 +173,7 @@ class ResistanceProgram:
         if self.passive:
             V_PI = np.zeros((grasp.num_forces, 0))
         else:
-            V_PI = (subspaces if subspaces is not None else decompose(grasp)).V_PI
+            V_PI = checked_subspaces(grasp, subspaces).V_PI  # (subspaces="x": an AttributeError before)
         dims = (grasp.num_contacts, grasp.num_actuators, V_PI.shape[1])
         if dims != self._dims:
             self._build(*dims)

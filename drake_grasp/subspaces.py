@@ -27,7 +27,7 @@ from drake_grasp._records import array_equality
 from drake_grasp.errors import GraspInputError
 from drake_grasp.grasp import GraspModel, float_array
 
-__all__ = ["Subspaces", "decompose", "null_space", "range_space"]
+__all__ = ["Subspaces", "checked_subspaces", "decompose", "null_space", "range_space"]
 
 
 def _svd_rank(s: np.ndarray, rtol: float, scale: float | None = None) -> int:
@@ -205,3 +205,25 @@ def decompose(grasp: GraspModel, rtol: float = 1e-9) -> Subspaces:
         principal_angles=angles,
         rtol=rtol,
     )
+
+
+def checked_subspaces(grasp: GraspModel, subspaces) -> Subspaces:
+    """``subspaces`` checked against ``grasp`` (shapes; U_PI in Ker G and Ker H), or decompose(grasp)."""
+    if not isinstance(grasp, GraspModel):
+        raise GraspInputError(f"grasp must be a GraspModel; got {type(grasp).__name__}")
+    if subspaces is None:
+        return decompose(grasp)
+    if not isinstance(subspaces, Subspaces):
+        raise GraspInputError(f"subspaces must be a Subspaces from decompose(grasp); got {type(subspaces).__name__}")
+    m = grasp.num_forces
+    bases = (subspaces.V_AO, subspaces.V_PO, subspaces.V_AI, subspaces.V_PI)
+    if any(np.shape(V)[0] != m for V in bases) or sum(np.shape(V)[1] for V in bases) != m:
+        raise GraspInputError(f"subspaces do not belong to this grasp: bases of {[np.shape(V) for V in bases]} for "
+                              f"{m} forces; pass decompose(grasp) of this grasp")
+    V = subspaces.V_PI
+    scale = max(1.0, float(np.abs(grasp.G).max()), float(np.abs(grasp.H).max()) if grasp.H.size else 1.0)
+    if V.size and (np.abs(grasp.G @ V).max() > 1e-6 * scale
+                   or (grasp.H.size and np.abs(grasp.H @ V).max() > 1e-6 * scale)):
+        raise GraspInputError("subspaces do not belong to this grasp: V_PI is not in Ker G ∩ Ker H; "
+                              "pass decompose(grasp) of this grasp")
+    return subspaces

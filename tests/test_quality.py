@@ -25,6 +25,7 @@ from drake_grasp.resistance import (
     sphere_directions,
 )
 from drake_grasp.solvers import available_solvers
+from drake_grasp.subspaces import decompose
 from drake_grasp.wrench_metric import default_torque_scale
 
 
@@ -373,6 +374,16 @@ def test_plot_resistance(paper_grasp, tmp_path):
     assert len(fig.axes) == 2  # the scatter and its colour bar
     with pytest.raises(GraspInputError, match="ActiveEpsilon"):
         plot_resistance(None)
+
+
+def test_foreign_subspaces_are_refused(paper_grasp):
+    """subspaces="x" raised an AttributeError; another grasp's subspaces were taken unchecked."""
+    grasp, w = paper_grasp
+    with pytest.raises(GraspInputError, match="subspaces must be a Subspaces"):
+        active_wrench_resistance(grasp, w, np.eye(6)[3], subspaces="x")
+    other = decompose(GraspModel(grasp.G[:, :12], grasp.H[:, :12], 1.0))
+    with pytest.raises(GraspInputError, match="subspaces do not belong to this grasp"):
+        active_wrench_resistance(grasp, w, np.eye(6)[3], subspaces=other)
 
 
 def test_a_loose_answer_is_checked_not_taken(paper_grasp):
