@@ -406,7 +406,8 @@ def squeeze_limit(grasp: GraspModel, w_ext, problem: int = 6, *, mu_safety: floa
     Returns:
         The limit [N] (to within ``rtol``); ``inf`` when nothing bounds it (feasible at every
         doubling up to 2^20 N ~ 1e6 N, beyond any physical squeeze); ``-inf`` when the problem
-        is infeasible even with no squeeze (``min_normal_force = 0``).
+        is infeasible even with no squeeze (``min_normal_force = 0``); ``nan`` when that first solve
+        fails otherwise (e.g. a NumericalError: nothing is known).
 
     Raises:
         GraspInputError: a bad problem, mu_safety, rtol, max_solves or tau_offset shape.
@@ -427,14 +428,18 @@ def squeeze_limit(grasp: GraspModel, w_ext, problem: int = 6, *, mu_safety: floa
     w = grasp.check_wrench(w_ext)
     solves = 0
 
-    def feasible(f):
+    def feasible(f, status=None):
         nonlocal solves
         solves += 1
         fp = _force_program(grasp, sub, w, problem, weights, solver, "lorentz", f, mu_safety, None, tau_offset)
-        return fp.solve(details=False)[1]
+        _, success, info, *_ = fp.solve(details=False)
+        if status is not None:
+            status.append(info.status)
+        return success
 
-    if not feasible(0.0):
-        return -float("inf")
+    first = []
+    if not feasible(0.0, first):  # infeasible, or a failed solve (NumericalError at tau_offset = 1e300): not known
+        return -float("inf") if "Infeasible" in first[0] else float("nan")
     lo, hi = 0.0, 1.0
     while feasible(hi):  # doubling to a bracket
         lo, hi = hi, 2.0 * hi

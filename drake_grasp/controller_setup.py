@@ -79,6 +79,9 @@ def auto_squeeze_limit(plant, context, body, plan, tau_min, tau_max, actuation, 
     if limit == math.inf:
         raise GraspInputError('min_normal_force="auto" needs torque limits (torque_limits= or the model\'s '
                               'effort limits): without them no squeeze is too large')
+    if math.isnan(limit):
+        raise GraspInputError('min_normal_force="auto": the squeeze limit is unknown (the solve without a squeeze '
+                              'failed, not infeasible); give min_normal_force a number [N]')
     return max(limit, 0.0)
 
 

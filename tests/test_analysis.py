@@ -323,6 +323,11 @@ def test_squeeze_limit_unbounded_and_infeasible_cases():
     # A torque about the line joining the two contacts: no contact force resists it, whatever the squeeze.
     w = np.array([1.0, 0.0, 0.0, 0.0, 0.0, 0.0])
     assert squeeze_limit(_limited_two_contacts(), w, 4) == -np.inf
+    from drake_grasp.example import paper_example
+
+    # A failed solve is not an infeasible one (a NumericalError at tau_offset = 1e300 returned -inf).
+    grasp, w = paper_example()
+    assert np.isnan(squeeze_limit(grasp, w, tau_offset=np.full(grasp.num_actuators, 1e300)))
 
 
 @pytest.mark.parametrize("kwargs, match", [
