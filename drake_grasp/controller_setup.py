@@ -188,9 +188,9 @@ def grasp_positions(plant: MultibodyPlant, q) -> np.ndarray:
         q = np.asarray(q, dtype=float).reshape(-1)
     except (TypeError, ValueError):
         raise GraspInputError(f"grasp_positions must be numeric ({plant.num_positions()},); got {q!r}") from None
-    if q.shape != (plant.num_positions(),) or not np.all(np.isfinite(q)):
-        raise GraspInputError(f"grasp_positions must be finite with shape ({plant.num_positions()},); "
-                              f"got shape {q.shape}")
+    if q.shape != (plant.num_positions(),) or not np.abs(q).max(initial=0.0) < ABSURD:
+        raise GraspInputError(f"grasp_positions must be finite, within {ABSURD:g}, with shape "
+                              f"({plant.num_positions()},); got shape {q.shape}")
     for index in plant.GetFloatingBaseBodies():
         body = plant.get_body(index)
         i = body.floating_positions_start()

@@ -146,6 +146,13 @@ LIMIT_SLACK = 1e-4  # [rad or m] a q0 this far beyond a joint limit still passes
 def check_within_limits(plant: MultibodyPlant, q) -> None:
     """A ModelError naming the first joint whose position in ``q`` (nq,) lies beyond its limits by more
     than :data:`LIMIT_SLACK` (a q0 the hand cannot take: its simulation would start by snapping back)."""
+    if not np.abs(q).max(initial=0.0) < 1e6:  # (1e200 m surfaced as "n_W must be a finite nonzero 3-vector")
+        raise ModelError(f"q0 entries must be finite and within 1e6 (m or rad); got max |q0| = {np.abs(q).max():g}")
+    for index in plant.GetFloatingBaseBodies():  # a zero quaternion: a raw RuntimeError later (object_weight)
+        body = plant.get_body(index)
+        i = body.floating_positions_start()
+        if body.has_quaternion_dofs() and not np.linalg.norm(q[i : i + 4]) > 1e-6:
+            raise ModelError(f"q0: the quaternion of '{body.name()}' (entries {i}..{i + 3}) is zero")
     lower, upper = plant.GetPositionLowerLimits(), plant.GetPositionUpperLimits()
     bad = np.flatnonzero((q < lower - LIMIT_SLACK) | (q > upper + LIMIT_SLACK))
     if bad.size:

@@ -167,3 +167,17 @@ def test_masses_and_sizes_drake_would_replace_are_refused(tmp_path):
                                                                      f"<radius>{radius}</radius>"))
         with pytest.raises(ModelError, match=rf"a <sphere> has size {radius}: every radius"):
             make_grasp_scene(hand, object_body="sphere", object_model=tmp_path / "ball.sdf")
+
+
+def test_absurd_q0_is_refused():
+    """An object at 1e200 m surfaced as 'n_W must be a finite nonzero 3-vector'; a zero quaternion as a raw
+    RuntimeError in scene.object_weight() (a fuzzer's runs)."""
+    scene = make_grasp_scene("paper_hand")
+    start = scene.object_body.floating_positions_start()
+    far, zero = scene.q0.copy(), scene.q0.copy()
+    far[start + 4] = 1e200
+    zero[start : start + 4] = 0.0
+    with pytest.raises(ModelError, match=r"q0 entries must be finite and within 1e6"):
+        make_grasp_scene("paper_hand", q0=far)
+    with pytest.raises(ModelError, match=r"q0: the quaternion of 'sphere'.* is zero"):
+        make_grasp_scene("paper_hand", q0=zero)
