@@ -57,7 +57,7 @@ from drake_grasp._bases import FixedDimensionBases
 from drake_grasp.contact_plans import ContactPlans, make_plan
 from drake_grasp.couplings import actuation_map
 from drake_grasp.diagnostics import STATUS_GRASP_LOST, STATUS_INVALID, GraspDiagnostics, status_of
-from drake_grasp.errors import GraspInputError, ModelError
+from drake_grasp.errors import GraspInputError, ModelError, check_flag
 from drake_grasp.force_step import DEFAULT_SOLVER_OPTIONS, ForceStep, ResidualTolerance, StepSettings
 from drake_grasp.regulation import REGULATOR_STATE_SIZE
 from drake_grasp.tracking import ContactSet, ContactTracker
@@ -229,8 +229,8 @@ class WholeHandGraspController(LeafSystem):
         self.couplings = setup.check_couplings(couplings)
         self.actuation = actuation_map(plant, self.couplings).E if self.couplings else \
             plant.MakeActuationMatrix().T  # (nu, nv): tau_act = E tau_v
-        self.gravity_compensation = bool(gravity_compensation)
-        self.fast = bool(fast)
+        self.gravity_compensation = check_flag("gravity_compensation", gravity_compensation)
+        self.fast = check_flag("fast", fast)
 
         # Contacts, the nominal grasp and its plan (kinematics, bases, programs).
         grasp = setup.nominal_grasp(plant, self._context, self.object_body, contacts, scene_graph, mu, distances[1])
@@ -278,10 +278,10 @@ class WholeHandGraspController(LeafSystem):
                                       self.regulation_mu_safety)
         self._plans = ContactPlans(self._settings, self.tracker, self._plan_args, ForceStep(self._settings, plan))
         self._nominal_set = ContactSet(self.contacts)
-        self.regulator = setup.make_regulator(plant, self.object_body, self._context, regulation_bandwidth,
-                                         regulation_limits, self.period, grasp, bool(regulation_integral),
-                                         setup.check_number("regulation_settle_time", regulation_settle_time,
-                                                       allow_zero=True, unit=" [s]"), switch)
+        self.regulator = setup.make_regulator(
+            plant, self.object_body, self._context, regulation_bandwidth, regulation_limits, self.period, grasp,
+            check_flag("regulation_integral", regulation_integral),
+            setup.check_number("regulation_settle_time", regulation_settle_time, allow_zero=True, unit=" [s]"), switch)
         setup.check_solver_runs(plan)
         setup.check_nominal(plan, self.mu_safety, actuation_map(plant, self.couplings).free_joints)
 

@@ -41,3 +41,13 @@ def check_output_path(path, what: str) -> Path:
     if not os.access(parent, os.W_OK) or (path.exists() and not os.access(path, os.W_OK)):
         raise GraspInputError(f"{what} {os.fspath(path)!r}: not writable")
     return path
+
+
+def check_flag(name: str, value) -> bool:
+    """``value`` as a bool when it is one (a numpy bool, or the ints 0 and 1, too), else a GraspInputError
+    naming ``name``: ``bool("no")`` is True, which silently turned ``fix_wrist="no"`` into a welded wrist."""
+    import numpy as np
+
+    if isinstance(value, (bool, np.bool_)) or (isinstance(value, (int, np.integer)) and value in (0, 1)):
+        return bool(value)
+    raise GraspInputError(f"{name} must be True or False; got {value!r}")

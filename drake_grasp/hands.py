@@ -51,7 +51,7 @@ from pydrake.multibody.plant import AddMultibodyPlant, CoulombFriction, Multibod
 from pydrake.multibody.tree import SpatialInertia
 from pydrake.systems.framework import DiagramBuilder
 
-from drake_grasp.errors import ModelError
+from drake_grasp.errors import ModelError, check_flag
 from drake_grasp.grasp import number_or_nan
 from drake_grasp.hand_contacts import ContactReport, find_hand_contacts
 from drake_grasp.mjcf import Coupling, MjcfModel, prepare_mjcf, require_extra
@@ -333,6 +333,7 @@ def make_hand_scene(
                    time_step=time_step, contact_approximation=contact_approximation,
                    contact_model=contact_model, cache=cache)
     _validate_options(object, object_mass, object_size, time_step)
+    fix_wrist = check_flag("fix_wrist", fix_wrist)
     spec = HAND_MODELS.get(model) if isinstance(model, str) else None
     if spec is None:
         path = Path(os.fspath(model)).expanduser()

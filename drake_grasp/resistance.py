@@ -23,7 +23,7 @@ import numpy as np
 from pydrake.solvers import MathematicalProgram
 
 from drake_grasp._records import array_equality
-from drake_grasp.errors import GraspInputError
+from drake_grasp.errors import GraspInputError, check_flag
 from drake_grasp.grasp import GraspModel
 from drake_grasp.plotting import check_figure_path, finish_figure
 from drake_grasp.residuals import check_residuals
@@ -123,7 +123,7 @@ class ResistanceProgram:
     def __init__(self, grasp: GraspModel, w_ext, *, passive: bool = False, mu_safety: float = 1.0,
                  solver: str = "clarabel", solver_options: dict | None = None, t_max: float = 1e4,
                  subspaces: Subspaces | None = None):
-        self.passive = bool(passive)
+        self.passive = check_flag("passive", passive)
         self.mu_safety = check_positive("mu_safety", mu_safety)
         self.t_max = check_positive("t_max", t_max)
         self.solver_name = str(solver).lower()

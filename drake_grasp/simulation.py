@@ -32,7 +32,7 @@ from pydrake.systems.analysis import Simulator
 from pydrake.systems.framework import LeafSystem
 
 from drake_grasp.controller import WholeHandGraspController
-from drake_grasp.errors import GraspInputError, SimulationError, check_output_path
+from drake_grasp.errors import GraspInputError, SimulationError, check_flag, check_output_path
 from drake_grasp.grasp import number_or_nan, weight_wrench_map
 from drake_grasp.log import GraspLogger, SimulationLog
 from drake_grasp.scene import GraspScene, make_grasp_scene
@@ -253,6 +253,9 @@ def simulate(scene: str | os.PathLike = "paper_hand", duration: float = 2.0, dis
         raise GraspInputError(f"progress must be None or a callable(sim_time, wall_time); got {progress!r}")
     # (a period of 1e-300 s never advanced t: a hang)
     progress_period = _time("progress_period", progress_period, positive=True, what="", at_least=1e-6)
+    known_disturbance, track_contacts, predict_forces = (check_flag(n, v) for n, v in (
+        ("known_disturbance", known_disturbance), ("track_contacts", track_contacts),
+        ("predict_forces", predict_forces)))
     if not (math.isfinite(number_or_nan(realtime_rate)) and number_or_nan(realtime_rate) >= 0):
         raise GraspInputError(f"realtime_rate must be a finite number >= 0 (0: as fast as possible); got "
                               f"{realtime_rate!r}")

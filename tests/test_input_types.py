@@ -157,3 +157,19 @@ def test_numpy_scalars_generators_and_integral_floats_are_taken():
 def test_helpers_refuse_nan_and_nonsense(call, name):
     with pytest.raises(GraspInputError, match=name):
         call()
+
+
+def test_flags_are_bools_not_truthy_strings():
+    """bool("no") is True: fix_wrist="no" welded the wrist, known_disturbance="no" fed the push (a fuzzer's runs)."""
+    import drake_grasp as dg
+
+    grasp, w = dg.paper_example()
+    scene = dg.make_grasp_scene("paper_hand")
+    for call, name in ((lambda: dg.simulate("paper_hand", 0.01, known_disturbance="no"), "known_disturbance"),
+                       (lambda: dg.simulate("paper_hand", 0.01, track_contacts="x"), "track_contacts"),
+                       (lambda: dg.active_wrench_resistance(grasp, w, [0, 0, 0, 1, 0, 0], passive="no"), "passive"),
+                       (lambda: dg.WholeHandGraspController(scene.plant, scene.object_body,
+                                                            scene_graph=scene.scene_graph, fast="no"), "fast")):
+        with pytest.raises(dg.GraspInputError, match=rf"{name} must be True or False"):
+            call()
+    assert dg.active_wrench_resistance(grasp, w, [0, 0, 0, 1, 0, 0], passive=np.True_).passive is True
