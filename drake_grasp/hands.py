@@ -148,8 +148,7 @@ def _object_geometry(kind, size):
         return Sphere(r), RigidTransform(), lambda m: SpatialInertia.SolidSphereWithMass(m, r), r, (0.0, 0.07)
     if kind == "cylinder":
         r, length = (0.035, 0.08) if size is None else (float(size[0]), float(size[1]))
-        # axis along the palm's width x_P = -y_W
-        X = RigidTransform(RotationMatrix.MakeXRotation(math.pi / 2))
+        X = RigidTransform(RotationMatrix.MakeXRotation(math.pi / 2))  # axis along the palm's width (y_W)
         return (Cylinder(r, length), X,
                 lambda m: SpatialInertia.SolidCylinderWithMass(m, r, length, [0.0, 1.0, 0.0]), r, (-0.006, 0.075))
     if kind == "box":
@@ -351,8 +350,8 @@ def make_hand_scene(
     changes: list[str] = []
     builtin_object = isinstance(object, str) and object in _OBJECTS
     if not builtin_object:
-        obj_path = Path(os.fspath(object)).expanduser()
-        if not obj_path.is_file():
+        obj_path = Path(os.fspath(object)).expanduser() if isinstance(object, (str, os.PathLike)) else None
+        if obj_path is None or not obj_path.is_file():  # (object=5: a raw TypeError before)
             raise ModelError(f"object must be one of {_OBJECTS} or an existing model file; got {object!r}")
         if object_body is None:
             raise ModelError(f"object_body is required with the object file {obj_path}")
@@ -409,7 +408,7 @@ def make_hand_scene(
     try:
         with collect_parser_warnings() as parser_lines:  # (one ParserWarning for them, below)
             instances = parser.AddModels(str(hand_file))
-    except (RuntimeError, SystemExit) as exc:  # validate first; Drake may exit on some input
+    except (RuntimeError, ValueError, SystemExit) as exc:  # validate first; Drake may exit on some input
         raise ModelError(f"Drake cannot parse the hand model {hand_file}: {str(exc).splitlines()[0]}") from exc
     warn_parser_summary(parser_lines, model if spec is not None else path.name, mujoco=mj is not None)
     hand_instance = instances[0]
@@ -431,7 +430,9 @@ def make_hand_scene(
                 parser.AddModels(str(obj_path))
             warn_parser_summary(object_lines, obj_path.name)
             parser_lines += object_lines
-        except (RuntimeError, SystemExit) as exc:
+        except ModelError:  # ours (check_model_xml), already naming the problem
+            raise
+        except (RuntimeError, ValueError, SystemExit) as exc:  # (NaN in a pose: a raw ValueError before)
             raise ModelError(f"cannot parse the object file {obj_path}: {str(exc).splitlines()[0]}") from exc
     # Couplings (validated before Finalize).
     for k, c in enumerate(chosen):

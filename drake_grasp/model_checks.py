@@ -185,6 +185,8 @@ def apply_joint_positions(plant, q, joint_positions: Mapping[str, Any]) -> np.nd
     a ModelError names an unknown joint or a value of the wrong size."""
     q = np.array(q, dtype=float)
     for joint_name, value in joint_positions.items():
+        if not isinstance(joint_name, str):  # (HasJointNamed raised a raw TypeError)
+            raise ModelError(f"q0 mapping keys are joint names; got {joint_name!r}")
         if not plant.HasJointNamed(joint_name):
             names = [plant.get_joint(i).name() for i in plant.GetJointIndices()]
             raise ModelError(f"q0 names joint '{joint_name}', which is not in the plant; joints: {names}")

@@ -159,7 +159,9 @@ def _add_model(parser: Parser, model: str | os.PathLike, masses: dict | None = N
 
         add_nearby_packages(parser.package_map(), path)
         return list(parser.AddModels(str(prepare_model_file(path, parser.package_map()))))
-    except (RuntimeError, SystemExit) as exc:  # Drake ends the process (SystemExit) on some models, e.g.
+    except ModelError:  # ours, already naming the problem (a ValueError too)
+        raise
+    except (RuntimeError, ValueError, SystemExit) as exc:  # Drake ends the process (SystemExit) on some models, e.g.
         # a joint whose lower limit is above its upper one: a failed DRAKE_DEMAND, not a parse error
         lines = [line for line in str(exc).strip().splitlines() if line.strip()]
         first = lines[0] if lines else type(exc).__name__

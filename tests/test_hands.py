@@ -568,3 +568,8 @@ def test_an_object_placed_inside_the_palm_is_refused(tmp_path, cache):
     scene = _user_hand(tmp_path, cache, object_in_palm=(0.011, -0.005, 0.05))
     with pytest.raises(ModelError, match=r"the object starts \d+\.\d mm inside 'palm'.*object_in_palm"):
         close_hand(scene)
+
+
+def test_an_object_that_is_no_name_nor_path_is_refused(cache):
+    with pytest.raises(ModelError, match="object must be one of"):
+        make_hand_scene("shadow_hand", object=5, cache=cache)

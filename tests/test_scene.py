@@ -181,3 +181,16 @@ def test_absurd_q0_is_refused():
         make_grasp_scene("paper_hand", q0=far)
     with pytest.raises(ModelError, match=r"q0: the quaternion of 'sphere'.* is zero"):
         make_grasp_scene("paper_hand", q0=zero)
+
+
+def test_more_raw_errors_name_their_argument(tmp_path):
+    """A q0 key that is no joint name and a NaN in a URDF pose raised raw TypeError / ValueError (a fuzzer's runs)."""
+    with pytest.raises(ModelError, match="q0 mapping keys are joint names; got 1"):
+        make_grasp_scene("paper_hand", q0={1: 0.1})
+    hand = models_dir() / "paper_hand.urdf"
+    text = hand.read_text()
+    first = text.index('xyz="')
+    end = text.index('"', first + 5)
+    (tmp_path / "hand.urdf").write_text(text[:first] + 'xyz="nan 0 0' + text[end:])
+    with pytest.raises(ModelError, match=r"cannot parse model file .*hand\.urdf"):
+        make_grasp_scene(tmp_path / "hand.urdf", object_body="sphere", object_model=models_dir() / "sphere_object.sdf")
