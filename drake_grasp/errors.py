@@ -30,6 +30,13 @@ def check_output_path(path, what: str) -> Path:
     ``what`` (the argument's name): a directory, a folder that does not exist, or not writable. The
     suffix is the caller's to check (each output has its own)."""
     path = Path(os.fspath(path)).expanduser()
+    try:
+        return _writable(path, what)
+    except OSError as exc:  # e.g. a name too long for the file system (ENAMETOOLONG from is_dir)
+        raise GraspInputError(f"{what} {os.fspath(path)!r}: {exc.strerror or exc}") from None
+
+
+def _writable(path: Path, what: str) -> Path:
     if path.is_dir():
         raise GraspInputError(f"{what} {os.fspath(path)!r} is a directory; give a file name")
     parent = path.parent if str(path.parent) else Path(".")

@@ -165,6 +165,8 @@ def _all_plant_contacts(contacts) -> bool:
 
 
 def _format(path) -> str:
+    if not isinstance(path, (str, os.PathLike)) or isinstance(os.fspath(path), bytes):  # (None, 5, b"x": TypeError)
+        raise GraspInputError(f"path must be a file path (str or os.PathLike) ending in .npz or .mat; got {path!r}")
     suffix = Path(os.fspath(path)).suffix.lower()
     if suffix not in (".npz", ".mat"):
         raise GraspInputError(f"path must end in .npz or .mat (the format follows the suffix); got {os.fspath(path)!r}")
@@ -181,7 +183,11 @@ def _write(path, arrays: dict) -> str:
     fmt = _format(path)
     path = check_output_path(path, "path")
     if fmt == "npz":
-        with open(path, "wb") as fh:  # np.savez would append .npz to a name without it
+        try:
+            fh = open(path, "wb")  # np.savez would append .npz to a name without it
+        except OSError as exc:  # (/proc/x.npz, a name too long: writable by the check, not by the system)
+            raise GraspInputError(f"path {os.fspath(path)!r}: cannot be written ({exc.strerror})") from None
+        with fh:
             np.savez(fh, **arrays)
     else:
         mat = dict(arrays)
@@ -210,7 +216,12 @@ def _read(path, kind: str) -> dict:
         raise GraspInputError(f"{path} is not a readable .{fmt} file ({what})") from exc
     if not isinstance(raw, dict) or "drake_grasp_kind" not in raw:
         raise GraspInputError(f"{path} is not a drake_grasp file (no variable 'drake_grasp_kind')")
-    found = _string(raw["drake_grasp_kind"])
+    try:
+        found = _string(raw["drake_grasp_kind"])
+    except (IndexError, TypeError, ValueError):  # (an empty array: a raw IndexError)
+        found = None
+    if found is None:
+        raise GraspInputError(f"{path}: its 'drake_grasp_kind' is not a name")
     if found != kind:
         raise GraspInputError(f"{path} holds a {found}, not a {kind}")
     missing = [k for k in _REQUIRED.get(kind, ()) if k not in raw]

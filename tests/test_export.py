@@ -121,3 +121,25 @@ def test_grasp_arrays_and_to_jsonable(paper):
     assert data["tau_min"][0] == "-inf" and data["tau_max"][-1] == "inf"
     assert np.array(data["G"]).shape == (6, 27)
     assert to_jsonable({"a": np.float64("nan"), 1: (np.int64(2), np.bool_(True))}) == {"a": None, "1": [2, True]}
+
+
+def test_paths_that_are_no_paths_or_cannot_be_written(tmp_path):
+    """None / 5 / bytes raised TypeError, /proc/x.npz FileNotFoundError, a 300-character name OSError, and an
+    empty drake_grasp_kind IndexError (a fuzzer's runs)."""
+    from drake_grasp import paper_example
+    from drake_grasp.errors import GraspInputError
+    from drake_grasp.grasp import GraspModel
+
+    grasp, _ = paper_example()
+    for path in (None, 5, b"x.npz"):
+        with pytest.raises(GraspInputError, match="path must be a file path"):
+            grasp.save(path)
+        with pytest.raises(GraspInputError, match="path must be a file path"):
+            GraspModel.load(path)
+    with pytest.raises(GraspInputError, match="cannot be written|does not exist|not writable"):
+        grasp.save("/proc/x.npz")
+    with pytest.raises(GraspInputError, match="path '"):
+        grasp.save(tmp_path / ("a" * 300 + ".npz"))
+    np.savez(tmp_path / "odd.npz", drake_grasp_kind=np.array([], dtype=str))
+    with pytest.raises(GraspInputError, match="'drake_grasp_kind' is not a name"):
+        GraspModel.load(tmp_path / "odd.npz")
