@@ -380,6 +380,8 @@ def evaluate_grasps(grasps_or_configurations, *, metrics=("closure", "problem6",
         workers = pool.workers
     if client is not None and backend != "dask":
         raise GraspInputError(f"client is for backend='dask'; got backend={backend!r} (the process backend: pool=)")
+    if client is not None and not (hasattr(client, "submit") and hasattr(client, "nthreads")):
+        raise GraspInputError(f"client must be a dask.distributed.Client; got {type(client).__name__}")
     if isinstance(chunk_size, bool) or not isinstance(chunk_size, (int, np.integer)) or chunk_size < 1:
         raise GraspInputError(f"chunk_size must be an integer >= 1; got {chunk_size!r}")
     if w_ext is not None:
@@ -392,6 +394,8 @@ def evaluate_grasps(grasps_or_configurations, *, metrics=("closure", "problem6",
         torque_scale = check_positive("torque_scale", torque_scale)
     make_solver(solver)  # an unknown or unavailable solver is the call's error, not every row's
     if out is not None:  # one path for the check and the writer ("~" expanded once)
+        if not isinstance(out, (str, os.PathLike)):
+            raise GraspInputError(f"out must be None or a table path (.parquet or .npz); got {out!r}")
         out = Path(os.fspath(out)).expanduser()
     check_output(out)
     if callable(source) and not isinstance(source, (GraspModel, Sequence)) and (workers > 1 or backend == "dask"):
@@ -407,6 +411,9 @@ def evaluate_grasps(grasps_or_configurations, *, metrics=("closure", "problem6",
     else:
         if isinstance(source, GraspModel):
             source = [source]
+        if isinstance(source, (str, bytes)) or not hasattr(source, "__iter__"):  # (None, 5: a raw TypeError)
+            raise GraspInputError("grasps_or_configurations must be a sequence of grasps or (grasp, w_ext), or a "
+                                  f"callable i -> grasp with num=; got {type(source).__name__}")
         source = list(source) if not isinstance(source, Sequence) else source
         total = len(source) if num is None else min(int(num), len(source))
     total = int(total)

@@ -175,6 +175,14 @@ def test_bad_arguments(study):
         evaluate_grasps(lambda i: study(i))
     with pytest.raises(GraspInputError, match="w_ext"):
         evaluate_grasps(study, w_ext=[1.0, 2.0])
+    # Raw TypeError / AttributeError before (a fuzzer's runs).
+    for source in (None, 5):
+        with pytest.raises(GraspInputError, match="grasps_or_configurations must be a sequence"):
+            evaluate_grasps(source)
+    with pytest.raises(GraspInputError, match="out must be None or a table path"):
+        evaluate_grasps(study, out=5)
+    with pytest.raises(GraspInputError, match="client must be a dask.distributed.Client"):
+        evaluate_grasps(study, backend="dask", client="x")
 
 
 def test_perturbation_study():
