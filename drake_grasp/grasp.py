@@ -248,6 +248,7 @@ def contact_frame_from_normal(n_W, t1_hint_W=None) -> np.ndarray:
     if t1_hint_W is None:
         t1_hint_W = np.eye(3)[int(np.argmin(np.abs(n)))]
     t1 = _shaped("t1_hint_W", t1_hint_W, (3,), "a (3,) direction", finite=True)
+    t1 = t1 / max(float(np.abs(t1).max()), 1e-300)  # scaled first: a hint of 1e300 overflowed to a zero frame
     t1 = t1 - n * (n @ t1)
     if np.linalg.norm(t1) < 1e-9:
         raise GraspInputError("t1_hint_W is parallel to the normal n_W")

@@ -196,3 +196,12 @@ def test_weight_wrench_map_equals_cross_product():
         A, c = weight_wrench_map(p, f)
         np.testing.assert_allclose(A @ R.ravel() + c, weight_wrench(R, p, f), atol=1e-14)
         np.testing.assert_allclose(weight_wrench(R, p, f)[:3], np.cross(R @ p, f), atol=1e-14)
+
+
+def test_a_huge_tangent_hint_gives_the_same_frame():
+    """A hint of (1e300, 1e300, 0) overflowed in the norm and gave a frame with zero columns (a fuzzer's run)."""
+    from drake_grasp.grasp import contact_frame_from_normal
+
+    R = contact_frame_from_normal([0, 0, 1], [1e300, 1e300, 0])
+    np.testing.assert_allclose(R, contact_frame_from_normal([0, 0, 1], [1, 1, 0]), atol=1e-15)
+    np.testing.assert_allclose(R.T @ R, np.eye(3), atol=1e-15)
