@@ -125,16 +125,19 @@ def check_problem(problem):
 
 
 def check_couplings(couplings) -> tuple:
-    """A tuple of Coupling-like items (joint0, joint1, ratio, offset), e.g. a HandScene's ``scene.couplings``."""
+    """Couplings as Coupling objects: Couplings (e.g. a HandScene's ``scene.couplings``) or ``(joint0, joint1,
+    ratio[, offset])`` tuples, as the rest of the API takes them (hands.as_couplings)."""
+    from drake_grasp.hands import as_couplings  # (hands builds on scenes, as this module does)
+
     try:
         items = tuple(couplings or ())
     except TypeError:
-        raise GraspInputError(f"couplings must be a sequence of Coupling (e.g. scene.couplings); got {couplings!r}") \
-            from None
-    for k, c in enumerate(items):
-        if not all(hasattr(c, a) for a in ("joint0", "joint1", "ratio", "offset")):
-            raise GraspInputError(f"couplings[{k}] must be a Coupling (e.g. from scene.couplings); got {c!r}")
-    return items
+        raise GraspInputError(f"couplings must be a sequence of Coupling or (joint0, joint1, ratio[, offset]); got "
+                              f"{couplings!r}") from None
+    try:
+        return as_couplings(items)
+    except ModelError as exc:
+        raise GraspInputError(str(exc)) from None
 
 
 def torque_limits(torque_limits, grasp: GraspModel, nu: int):
@@ -291,26 +294,27 @@ def make_regulator(plant, body, context, bandwidth, limits, period, grasp, integ
 
     The loop samples the object every ``max(period, plant step)``: a plant stepping slower than the
     controller gives it the same state several updates in a row (warned), and ``"auto"`` and the
-    ω·period warning use that sampling time. (A helper's three-finger hand on a 5 ms plant with the
-    1 ms controller's 250 rad/s lost the cylinder to an unknown 5 N push; 100 rad/s held it.)"""
-    plant_step = plant.time_step()
+    ω·period warning use that sampling time; the impedance's integrators and step counts keep the
+    update ``period`` (they advance every update). (A helper's three-finger hand on a 5 ms plant with
+    the 1 ms controller's 250 rad/s lost the cylinder to an unknown 5 N push; 100 rad/s held it.)"""
+    plant_step, sample = plant.time_step(), period
     if plant_step > period * (1 + 1e-9):
         warnings.warn(f"the plant steps every {plant_step:g} s and the controller every {period:g} s: it updates "
                       f"{plant_step / period:.3g} times per plant step on the same state; set period={plant_step:g} "
                       "(or a multiple)", stacklevel=3)
-        period = plant_step
+        sample = plant_step
     if bandwidth is None or (not isinstance(bandwidth, str) and bandwidth == 0):
         return None
     if isinstance(bandwidth, str) and bandwidth.lower() == "auto":
-        bandwidth = min(AUTO_BANDWIDTH_CAP, AUTO_BANDWIDTH_PER_RATE / period)
+        bandwidth = min(AUTO_BANDWIDTH_CAP, AUTO_BANDWIDTH_PER_RATE / sample)
     elif not (isinstance(bandwidth, numbers.Real) and not isinstance(bandwidth, (bool, np.bool_))
               and 0 < bandwidth <= 1e5):  # (1e300 overflowed in the gains)
         raise GraspInputError(f'regulation_bandwidth must be "auto", None or a number in (0, 1e5] [rad/s]; got '
                               f"{bandwidth!r}")
-    elif bandwidth * period > BANDWIDTH_WARN:
-        warnings.warn(f"regulation_bandwidth={bandwidth:g} rad/s at a {period:g} s sampling (ω·period = "
-                      f"{bandwidth * period:.2g} > {BANDWIDTH_WARN}): the sampled regulation loses its damping and "
-                      f"can throw the object; \"auto\" gives {AUTO_BANDWIDTH_PER_RATE / period:.3g} rad/s",
+    elif bandwidth * sample > BANDWIDTH_WARN:
+        warnings.warn(f"regulation_bandwidth={bandwidth:g} rad/s at a {sample:g} s sampling (ω·period = "
+                      f"{bandwidth * sample:.2g} > {BANDWIDTH_WARN}): the sampled regulation loses its damping and "
+                      f"can throw the object; \"auto\" gives {AUTO_BANDWIDTH_PER_RATE / sample:.3g} rad/s",
                       stacklevel=3)
     if not (body.is_floating_base_body() and body.has_quaternion_dofs()):
         return None

@@ -215,9 +215,14 @@ def _compiled_inertias(root, model, changes: list) -> None:
     welded frame such as robosuite's ``eef``) gets none: Drake refuses ``mass="0"`` with an inertia
     (its process exits). Bodies map to MuJoCo's ids in document order (depth first), as the compiler
     numbers them."""
+    import mujoco  # (present: the caller compiled the model)
+
     bodies = [b for wb in root.iter("worldbody") for b in wb.iter("body")]
-    if len(bodies) != model.nbody - 1:  # (not expected: the compiled model is this tree's)
-        return
+    names = [mujoco.mj_id2name(model, mujoco.mjtObj.mjOBJ_BODY, k) for k in range(1, model.nbody)]
+    if len(bodies) != len(names) or any(b.get("name") not in (None, nm) for b, nm in zip(bodies, names, strict=True)):
+        return  # (not expected: the compiled model is this tree's, in document order)
+    for comp in root.iter("compiler"):  # "true" would make Drake ignore the inertials, "false" refuse the massless
+        comp.set("inertiafromgeom", "auto")
     massless = 0
     for k, body in enumerate(bodies, start=1):
         for old in [c for c in body if c.tag == "inertial"]:

@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import hashlib
 import os
+import re
 import xml.etree.ElementTree as ET
 from pathlib import Path
 
@@ -119,6 +120,11 @@ def add_nearby_packages(package_map, path, levels: int = 3) -> list[str]:
         if name and not package_map.Contains(name.strip()):
             package_map.AddPackageXml(str(xml))
             added.append(name.strip())
-    if os.environ.get("ROS_PACKAGE_PATH"):
-        package_map.PopulateFromRosPackagePath()
+    if os.environ.get("ROS_PACKAGE_PATH"):  # crawled only for a package the file names and the map lacks
+        try:
+            named = set(re.findall(r"package://([^/\"'\s<>]+)/", Path(path).expanduser().read_text(errors="replace")))
+        except OSError:
+            named = set()
+        if any(not package_map.Contains(name) for name in named):
+            package_map.PopulateFromRosPackagePath()
     return added

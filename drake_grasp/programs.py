@@ -34,12 +34,21 @@ from drake_grasp.subspaces import decompose
 __all__ = ["CONES", "PROBLEMS", "ForceProgram", "ReducedForceProgram", "add_friction_cone", "check_cone",
            "check_positive"]
 
+_reduce = np.add.reduce
+
+
 def _check_finite(*named) -> None:
     """A GraspInputError naming the first non-finite coefficient array (None entries skipped): Drake's
-    UpdateCoefficients ends the process on NaN (a failed DRAKE_DEMAND). One reduction per array."""
-    for name, value in named:
-        if value is not None and not math.isfinite(float(np.add.reduce(np.ravel(value)))):
-            raise GraspInputError(f"{name} has non-finite entries (NaN or inf)")
+    UpdateCoefficients ends the process on NaN (a failed DRAKE_DEMAND). One reduction per array, summed
+    (~1 µs each; the names are looked for only when the sum is not finite)."""
+    total = 0.0
+    for _, value in named:
+        if value is not None:
+            total += _reduce(value, axis=None) if isinstance(value, np.ndarray) else _reduce(np.ravel(value))
+    if not math.isfinite(total):
+        for name, value in named:
+            if value is not None and not np.all(np.isfinite(value)):
+                raise GraspInputError(f"{name} has non-finite entries (NaN or inf)")
 
 
 class ForceProgram(BuiltOnceProgram):

@@ -144,9 +144,13 @@ def _add_model(parser: Parser, model: str | os.PathLike, masses: dict | None = N
     text = os.fspath(model)
     try:
         if text.startswith("package://"):  # resolved: the file's checks (and its mimic joints) apply as to a path
-            if os.environ.get("ROS_PACKAGE_PATH"):
+            try:
+                text = parser.package_map().ResolveUrl(text)
+            except RuntimeError:  # not a package known yet: $ROS_PACKAGE_PATH's (crawled only then)
+                if not os.environ.get("ROS_PACKAGE_PATH"):
+                    raise
                 parser.package_map().PopulateFromRosPackagePath()
-            text = parser.package_map().ResolveUrl(text)
+                text = parser.package_map().ResolveUrl(text)
         path = Path(text).expanduser()
         if path.is_dir():
             raise ModelError(f"model file {path} is a directory, not a file")

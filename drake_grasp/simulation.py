@@ -287,7 +287,8 @@ def simulate(scene: str | os.PathLike = "paper_hand", duration: float = 2.0, dis
         if scene.diagram is not None or given:
             raise GraspInputError("scene: " + (f"a GraspScene brings its own plant: leave {given} unset" if given else
                                                "its diagram is built already; simulate adds systems to a new scene"))
-        gs, time_step = scene, scene.plant.time_step()
+        gs, time_step = scene, scene.plant.time_step()  # (its settings, for the messages below too)
+        contact_approximation = str(scene.plant.get_discrete_contact_approximation()).split(".")[-1][1:].lower()
     else:
         gs = make_grasp_scene(scene, time_step=time_step, contact_approximation=contact_approximation,
                               contact_model="point", object_body=object_body, object_model=object_model, q0=q0,

@@ -224,3 +224,28 @@ def test_a_hand_body_is_no_object(paper):
     for name in ("palm", "finger2_link2"):
         with pytest.raises(ModelError, match=rf"object_body '{name}' is part of the hand: actuated joint"):
             find_contacts(scene.plant, context, scene.plant.GetBodyByName(name))
+
+
+def test_an_object_welded_to_the_world_is_still_an_object():
+    """The hand-body check grouped a world-welded object with the fixed palm (a reviewer's find)."""
+    from pydrake.multibody.parsing import Parser
+    from pydrake.multibody.plant import AddMultibodyPlant, MultibodyPlantConfig
+    from pydrake.systems.framework import DiagramBuilder
+
+    from drake_grasp.scene import configure_parser
+
+    builder = DiagramBuilder()
+    plant, _ = AddMultibodyPlant(MultibodyPlantConfig(time_step=1e-3), builder)
+    parser = configure_parser(Parser(plant))
+    parser.AddModels(url="package://drake_grasp_models/paper_hand.urdf")
+    parser.AddModels(url="package://drake_grasp_models/sphere_object.sdf")
+    sphere = plant.GetBodyByName("sphere")
+    scene = make_grasp_scene("paper_hand")
+    X_WO = scene.plant.EvalBodyPoseInWorld(scene.plant.GetMyContextFromRoot(scene.create_context()), scene.object_body)
+    plant.WeldFrames(plant.world_frame(), sphere.body_frame(), X_WO)
+    plant.Finalize()
+    diagram = builder.Build()
+    context = diagram.CreateDefaultContext()
+    plant_context = plant.GetMyMutableContextFromRoot(context)
+    plant.SetPositions(plant_context, scene.q0[: plant.num_positions()])
+    assert len(find_contacts(plant, plant_context, sphere)) == 9

@@ -205,12 +205,16 @@ def test_constructor_errors(scene):
                                  (dict(fallback_hold_steps=float("nan")), GraspInputError, "fallback_hold_steps"),
                                  (dict(regulation_bandwidth=1e300), GraspInputError, r"in \(0, 1e5\]"),
                                  (dict(couplings=5), GraspInputError, "couplings must be a sequence"),
-                                 (dict(couplings=[("a", "b")]), GraspInputError, r"couplings\[0\] must be a Coupling"),
+                                 (dict(couplings=[("a",)]), GraspInputError, r"couplings\[0\] must be a Coupling"),
                                  (dict(problem=np.array([4, 5])), GraspInputError, "problem must be"),
                                  (dict(scene_graph="x"), ModelError, "scene_graph must be the plant's SceneGraph")):
         kwargs.setdefault("scene_graph", scene.scene_graph)
         with pytest.raises(error, match=match):
             WholeHandGraspController(scene.plant, scene.object_body, **kwargs)
+    # (joint0, joint1, ratio) tuples, as the rest of the API takes them
+    coupled = WholeHandGraspController(scene.plant, scene.object_body, scene_graph=scene.scene_graph,
+                                       couplings=[("finger1_joint2", "finger1_joint1", 1.0)])
+    assert [(c.joint0, c.joint1, c.ratio) for c in coupled.couplings] == [("finger1_joint2", "finger1_joint1", 1.0)]
     with pytest.raises(GraspInputError, match="problem must be"):
         WholeHandGraspController(scene.plant, scene.object_body, scene_graph=scene.scene_graph, problem=3)
     with pytest.raises(GraspInputError, match="period must be"):

@@ -573,3 +573,17 @@ def test_an_object_placed_inside_the_palm_is_refused(tmp_path, cache):
 def test_an_object_that_is_no_name_nor_path_is_refused(cache):
     with pytest.raises(ModelError, match="object must be one of"):
         make_hand_scene("shadow_hand", object=5, cache=cache)
+
+
+@pytest.mark.parametrize("setting", ["true", "auto"])
+def test_inertiafromgeom_is_honoured(tmp_path, cache, setting):
+    """With inertiafromgeom="true" Drake ignored the compiled inertials written into the copy (a reviewer's find:
+    MuJoCo takes the palm's 0.2 kg of geoms over its <inertial mass=5>, Drake must too)."""
+    import mujoco
+
+    edits = [('<compiler angle="radian"/>', f'<compiler angle="radian" inertiafromgeom="{setting}"/>'),
+             ('mass="0.3" diaginertia', 'mass="5" diaginertia')]
+    scene = _user_hand(tmp_path, cache, *edits)
+    compiled = mujoco.MjModel.from_xml_path(str(tmp_path / "user_hand.xml"))
+    palm = mujoco.mj_name2id(compiled, mujoco.mjtObj.mjOBJ_BODY, "palm")
+    assert scene.plant.GetBodyByName("palm").default_mass() == pytest.approx(compiled.body_mass[palm], rel=1e-12)

@@ -117,3 +117,13 @@ def test_the_shadow_hand_sums_up_dozens_of_lines(tmp_path, drake_log):
     assert "drake_grasp restores contype/conaffinity" in text and "<tendon>" in text
     assert len(scene.parser_warnings) > 50  # every line kept on the scene
     assert not [r for r in drake_log if r.levelno == logging.WARNING]
+
+
+def test_ros_package_path_is_crawled_only_when_a_package_is_missing(monkeypatch):
+    """A stale $ROS_PACKAGE_PATH gave the built-in paper hand 'Unable to open directory' parser warnings (a
+    reviewer's find): it was crawled on every load."""
+    monkeypatch.setenv("ROS_PACKAGE_PATH", "/nonexistent/ws/src")
+    with warnings.catch_warnings(record=True) as record:
+        warnings.simplefilter("always")
+        scene = make_grasp_scene("paper_hand")
+    assert not _parser_warnings(record) and scene.parser_warnings == ()

@@ -233,6 +233,7 @@ def test_a_coarse_plant_gets_a_controller_at_its_step():
     with pytest.warns(UserWarning, match=r"the plant steps every 0.005 s and the controller every 0.001 s"):
         ctrl = WholeHandGraspController(scene.plant, scene.object_body, scene_graph=scene.scene_graph, period=1e-3)
     assert ctrl.regulator.gains.bandwidth == pytest.approx(100.0)  # "auto" at the 5 ms sampling, not 250
+    assert ctrl.regulator.period == pytest.approx(1e-3)  # the integrators advance every update (a reviewer's find)
 
 
 def test_simulate_takes_a_scene_and_refuses_conflicting_options():
