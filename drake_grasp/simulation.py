@@ -296,7 +296,9 @@ def simulate(scene: str | os.PathLike = "paper_hand", duration: float = 2.0, dis
     if dist is not None and dist.profile == "sinusoid" and 0 < float(time_step) and dist.period <= 2.0 * time_step:
         raise GraspInputError(f"disturbance period {dist.period:g} s is at most twice the time step {time_step:g} s: "
                               "sampled at the steps, the sinusoid vanishes or aliases")
-    if getattr(gs, "palm_body", None) is not None and q0 is None:  # a third-party hand (HandScene): close it
+    if getattr(gs, "palm_body", None) is not None and q0 is None and not (gs is scene and _touches(gs)):
+        # a third-party hand (HandScene) not closed yet: close it. (A scene given closed is kept: closing it
+        # again from its grasp moved the Shadow's joints by up to 0.04 rad.)
         from drake_grasp.closing import close_hand  # closing builds on hands, which builds on scenes
 
         close_hand(gs)  # sets gs.q0 and the plant's default positions to the closed grasp
@@ -389,6 +391,18 @@ def simulate(scene: str | os.PathLike = "paper_hand", duration: float = 2.0, dis
     if predict_forces:
         log.x_pred = _predicted_forces(gs, ctrl, log)
     return log
+
+
+def _touches(gs) -> bool:
+    """A link beyond the palm touches the object at ``gs.q0`` (a HandScene closed before, e.g. by close_hand;
+    the open hand's object rests on the palm only); the diagram stays unbuilt (a baked query)."""
+    from drake_grasp.contacts import find_contacts
+    from drake_grasp.controller_setup import baked_discovery_context
+    from drake_grasp.hand_contacts import TOUCHING_DISTANCE  # (hands build on scenes)
+
+    context = baked_discovery_context(gs.plant, gs.scene_graph, gs.q0)
+    contacts = find_contacts(gs.plant, context, gs.object_body, distance_tol=TOUCHING_DISTANCE)
+    return any(c.body_name != gs.palm_body for c in contacts)
 
 
 def _advance(simulator, t: float, model, contact_approximation: str, time_step: float) -> None:

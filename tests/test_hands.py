@@ -587,3 +587,18 @@ def test_inertiafromgeom_is_honoured(tmp_path, cache, setting):
     compiled = mujoco.MjModel.from_xml_path(str(tmp_path / "user_hand.xml"))
     palm = mujoco.mj_name2id(compiled, mujoco.mjtObj.mjOBJ_BODY, "palm")
     assert scene.plant.GetBodyByName("palm").default_mass() == pytest.approx(compiled.body_mass[palm], rel=1e-12)
+
+
+def test_simulate_keeps_a_closed_scene_and_closes_an_open_one(cache):
+    """simulate(scene) closed a HandScene again from its grasp, moving the Shadow's joints by up to 0.04 rad."""
+    import drake_grasp as dg
+
+    closed_scene = make_hand_scene("shadow_hand", cache=cache)
+    close_hand(closed_scene)
+    q_closed = closed_scene.q0.copy()
+    dg.simulate(closed_scene, duration=0.005)
+    np.testing.assert_array_equal(closed_scene.q0, q_closed)
+    open_scene = make_hand_scene("shadow_hand", cache=cache)
+    q_open = open_scene.q0.copy()
+    log = dg.simulate(open_scene, duration=0.005)
+    assert np.abs(open_scene.q0 - q_open).max() > 0.1 and len(log.contact_names) >= 8
