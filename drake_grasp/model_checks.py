@@ -19,7 +19,7 @@ from pydrake.multibody.plant import MultibodyPlant
 from drake_grasp.errors import ModelError
 
 __all__ = ["LIMIT_SLACK", "apply_joint_positions", "check_contact_model", "check_model_xml", "check_object_body",
-           "check_within_limits", "is_mjcf", "scene_builder"]
+           "check_within_limits", "is_mjcf", "massless_inertia", "scene_builder"]
 
 
 def is_mjcf(path: Path) -> bool:
@@ -34,12 +34,14 @@ def is_mjcf(path: Path) -> bool:
     return False
 
 
-def check_model_xml(path: Path) -> dict:
+def check_model_xml(path: Path, allow_massless_inertia: bool = False) -> dict:
     """Checks a URDF or SDF file before Drake's parser sees it; returns its links' masses {name: kg}.
 
     A joint whose lower position limit is above its upper one is a ModelError naming the joint
-    (Drake's parser would end the process on it). Other files, and files that are not XML, are
-    left to Drake's parser and its messages (empty dict)."""
+    (Drake's parser would end the process on it), so are a link mass Drake would replace by 1 kg (< 0,
+    or 0 with a nonzero inertia unless ``allow_massless_inertia``: model_meshes.prepare_model_file
+    then zeroes that inertia in its copy) and a primitive size <= 0. Other files, and files that are
+    not XML, are left to Drake's parser and its messages (empty dict)."""
     suffix = path.suffix.lower()
     if suffix not in (".urdf", ".sdf"):
         return {}
@@ -75,15 +77,24 @@ def check_model_xml(path: Path) -> dict:
             mass = masses[link.get("name")] = float(text)
         except (TypeError, ValueError):
             continue
-        inertia = inertial.find("inertia")
-        moments = [] if inertia is None else [inertia.get(k) if suffix == ".urdf" else inertia.findtext(k)
-                                               for k in ("ixx", "iyy", "izz")]
-        spinning = any(_number(v) != 0.0 for v in moments if v is not None)
-        if not mass >= 0 or (mass == 0 and spinning):  # Drake loads both as 1 kg, silently (a helper's hand link)
+        spinning = massless_inertia(inertial, suffix) is not None
+        if not mass >= 0 or (mass == 0 and spinning and not allow_massless_inertia):  # Drake: both 1 kg, silently
             raise ModelError(f"{path}: link '{link.get('name')}' has mass {text}" + (" with a nonzero inertia"
                              if mass == 0 else "") + ": Drake would load it as 1 kg; give its mass (> 0), or 0 with a "
                              "zero inertia for a massless frame")
     return masses
+
+
+def massless_inertia(inertial, suffix: str):
+    """The ``<inertia>`` element of an ``<inertial>`` whose mass is 0 but whose moments are not (Drake
+    loads that link as 1 kg), else None."""
+    text = inertial.find("mass").get("value") if suffix == ".urdf" and inertial.find("mass") is not None \
+        else inertial.findtext("mass")
+    inertia = inertial.find("inertia")
+    if _number(text) != 0.0 or inertia is None:
+        return None
+    moments = [inertia.get(k) if suffix == ".urdf" else inertia.findtext(k) for k in ("ixx", "iyy", "izz")]
+    return inertia if any(_number(v) != 0.0 for v in moments if v is not None) else None
 
 
 def _number(text) -> float:

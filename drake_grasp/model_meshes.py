@@ -15,11 +15,13 @@ from __future__ import annotations
 import hashlib
 import os
 import re
+import warnings
 import xml.etree.ElementTree as ET
 from pathlib import Path
 
 from drake_grasp.errors import ModelError
 from drake_grasp.mjcf import cache_dir, convert_mesh, write_atomic
+from drake_grasp.model_checks import massless_inertia
 
 __all__ = ["DRAKE_MESH_SUFFIXES", "add_nearby_packages", "prepare_model_file"]
 
@@ -44,8 +46,22 @@ def prepare_model_file(path: Path, package_map=None, cache=None) -> Path:
     except (ET.ParseError, OSError):
         return path  # Drake's parser reports it
     refs = _references(tree.getroot(), suffix)
-    if not any(mesh and Path(_strip(text)).suffix.lower() not in DRAKE_MESH_SUFFIXES for _, _, text, mesh in refs):
+    # Links of mass 0 with a nonzero inertia, which Drake loads as 1 kg: massless frames in the copy (warned).
+    massless = [(link.get("name"), inertia) for link in tree.getroot().iter("link")
+                for inertial in link.findall("inertial") if (inertia := massless_inertia(inertial, suffix)) is not None]
+    if not massless and not any(mesh and Path(_strip(text)).suffix.lower() not in DRAKE_MESH_SUFFIXES
+                                for _, _, text, mesh in refs):
         return path
+    for _, inertia in massless:
+        for k in ("ixx", "ixy", "ixz", "iyy", "iyz", "izz"):
+            if suffix == ".urdf":
+                inertia.set(k, "0")
+            elif inertia.find(k) is not None:
+                inertia.find(k).text = "0"
+    if massless:
+        warnings.warn(f"{path.name}: links {[name for name, _ in massless]} have mass 0 with a nonzero inertia, which "
+                      "Drake loads as 1 kg: drake_grasp parses a copy that makes them massless (zero inertia)",
+                      stacklevel=3)
     out_dir = cache_dir(cache)
     mesh_dir = out_dir / "meshes"
     mesh_dir.mkdir(parents=True, exist_ok=True)

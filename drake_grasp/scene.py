@@ -156,7 +156,7 @@ def _add_model(parser: Parser, model: str | os.PathLike, masses: dict | None = N
             raise ModelError(f"model file {path} is a directory, not a file")
         if not path.is_file():
             raise ModelError(f"model file not found: {path}")
-        found = check_model_xml(path)
+        found = check_model_xml(path, allow_massless_inertia=True)  # (prepare_model_file makes them massless)
         if masses is not None:
             masses.update(found)
         from drake_grasp.model_meshes import add_nearby_packages, prepare_model_file  # (trimesh: meshes only)

@@ -98,7 +98,8 @@ def test_model_checks_before_drake(tmp_path):
     weightless = tmp_path / "weightless.urdf"  # Drake would load a 0 kg ball as 1 kg, with a warning only
     weightless.write_text(TINY_URDF.format(transmission=TRANSMISSION).replace('<mass value="0.1"/>',
                                                                               '<mass value="0"/>'))
-    with pytest.raises(ModelError, match=r"link 'ball' has mass 0 with a nonzero inertia: Drake would load it as 1 kg"):
+    with pytest.warns(UserWarning, match="which Drake loads as 1 kg"), \
+            pytest.raises(ModelError, match=r"object_body 'ball' has mass 0 kg in its model file; it must be > 0"):
         make_grasp_scene(weightless, object_body="ball")
     hand, ball = models_dir() / "paper_hand.urdf", models_dir() / "sphere_object.sdf"
     with pytest.raises(ModelError, match=r"object_body 'palm' is not a free body"):
@@ -162,6 +163,12 @@ def test_masses_and_sizes_drake_would_replace_are_refused(tmp_path):
     (tmp_path / "hand.urdf").write_text(text.replace(first_mass, '<mass value="-1"/>', 1))
     with pytest.raises(ModelError, match=r"link '\w+' has mass -1: Drake would load it as 1 kg"):
         make_grasp_scene(tmp_path / "hand.urdf", object_body="sphere", object_model=ball)
+    # A link of mass 0 with a nonzero inertia (a dummy link of many robot URDFs; Drake: 1 kg) loads massless.
+    (tmp_path / "dummy.urdf").write_text(text.replace(first_mass, '<mass value="0"/>', 1))
+    with pytest.warns(UserWarning, match=r"have mass 0 with a nonzero inertia, which Drake loads as 1 kg"):
+        scene = make_grasp_scene(tmp_path / "dummy.urdf", object_body="sphere", object_model=ball)
+    link = text[text.rindex("<link name=", 0, text.index(first_mass)):].split('"')[1]
+    assert scene.plant.GetBodyByName(link).default_mass() == 0.0
     for radius in ("0", "-0.05", "nan"):
         (tmp_path / "ball.sdf").write_text(ball.read_text().replace("<radius>0.05</radius>",
                                                                      f"<radius>{radius}</radius>"))
