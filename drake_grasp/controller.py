@@ -284,6 +284,7 @@ class WholeHandGraspController(LeafSystem):
             setup.check_number("regulation_settle_time", regulation_settle_time, allow_zero=True, unit=" [s]"), switch)
         setup.check_solver_runs(plan)
         setup.check_nominal(plan, self.mu_safety, actuation_map(plant, self.couplings).free_joints)
+        setup.check_nominal_step(self._plans.step_for(self._nominal_set), plant, self.grasp_positions)
 
         # Ports and state (all loop memory in the Context).
         nx = plant.num_positions() + plant.num_velocities()

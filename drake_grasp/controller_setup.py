@@ -168,6 +168,17 @@ def check_solver_runs(plan) -> None:
             raise GraspInputError(f"solver_options rejected: {message}")
 
 
+def check_nominal_step(step_fn, plant: MultibodyPlant, q) -> None:
+    """One force step at the nominal grasp (positions ``q``, at rest, under the weight): a warning when its
+    primary problem does not solve there (solver settings that cannot converge, e.g. max_iter 0, or torque
+    limits the weight alone breaks). Such a controller only falls back and holds; it said so only per step."""
+    x = np.concatenate([q, np.zeros(plant.num_velocities())])
+    _, fields, *_ = step_fn(x, None, None, 0, [0, 0], None)
+    if fields["status"] != "ok":
+        warnings.warn(f"at the nominal grasp under the weight the controller's step is {fields['status']!r} "
+                      f"({fields.get('solver_status', '')}): it will not apply the optimum there", stacklevel=3)
+
+
 def check_nominal(plan, mu_safety: float, free_joints=()) -> None:
     """Warnings a user should see at construction: a nominal grasp not in force closure, cones widened,
     hand joints with neither an actuator nor a coupling (the controller's H has no row for them: welded)."""

@@ -211,6 +211,10 @@ def test_constructor_errors(scene):
         kwargs.setdefault("scene_graph", scene.scene_graph)
         with pytest.raises(error, match=match):
             WholeHandGraspController(scene.plant, scene.object_body, **kwargs)
+    # A controller that cannot solve at its own nominal grasp said so only step by step (held_last).
+    with pytest.warns(UserWarning, match=r"at the nominal grasp under the weight the controller's step is 'held_last'"):
+        WholeHandGraspController(scene.plant, scene.object_body, scene_graph=scene.scene_graph,
+                                 solver_options={"max_iter": 0})
     # (joint0, joint1, ratio) tuples, as the rest of the API takes them
     coupled = WholeHandGraspController(scene.plant, scene.object_body, scene_graph=scene.scene_graph,
                                        couplings=[("finger1_joint2", "finger1_joint1", 1.0)])
