@@ -187,7 +187,8 @@ class ObjectWrenchSource(LeafSystem):
 
 def simulate(scene: str | os.PathLike = "paper_hand", duration: float = 2.0, disturbance=None, controller=None,
              meshcat=None, record: str | os.PathLike | None = None, known_disturbance: bool = True, *,
-             time_step: float = 1e-3, contact_approximation: str = "sap", object_body: str | None = None,
+             time_step: float | None = None, contact_approximation: str | None = None,
+             object_body: str | None = None,
              q0=None, realtime_rate: float = 0.0, visualize_period: float = 1 / 64,
              progress: Callable[[float, float], None] | None = None, progress_period: float = 0.1,
              scene_options: Mapping | None = None, track_contacts: bool = True,
@@ -212,9 +213,10 @@ def simulate(scene: str | os.PathLike = "paper_hand", duration: float = 2.0, dis
             (starts a Meshcat if none is given; localhost, works offline).
         known_disturbance: feed weight + disturbance to the controller's ``external_wrench``;
             False leaves it assuming the weight only.
-        time_step: plant time step [s] (0: a continuous plant, slow); the controller's period
-            defaults to ``max(1 ms, time_step)``. contact_approximation: "sap" (the tested one),
-            "similar", "lagged" or "tamsi". The plant uses point contact (the log reads point pairs).
+        time_step: plant time step [s] (0: a continuous plant, slow); None: 1 ms. The controller's
+            period defaults to ``max(1 ms, time_step)``. contact_approximation: "sap" (None, the
+            tested one), "similar", "lagged" or "tamsi". The plant uses point contact (the log reads
+            point pairs). Leave both None with a GraspScene: its plant has them.
         object_body, q0: passed to :func:`~drake_grasp.scene.make_grasp_scene`. A third-party hand
             (``"shadow_hand"``, ...) without ``q0`` is first closed on its object with
             :func:`~drake_grasp.closing.close_hand`.
@@ -281,15 +283,16 @@ def simulate(scene: str | os.PathLike = "paper_hand", duration: float = 2.0, dis
     if isinstance(scene, GraspScene):
         given = [name for name, value in (("object_body", object_body), ("q0", q0), ("object_model", object_model),
                                           ("scene_options", scene_options)) if value is not None]
-        given += [name for name, value, default in (("time_step", time_step, 1e-3),
-                                                    ("contact_approximation", contact_approximation, "sap"))
-                  if value != default]
+        given += [name for name, value in (("time_step", time_step), ("contact_approximation", contact_approximation))
+                  if value is not None]
         if scene.diagram is not None or given:
             raise GraspInputError("scene: " + (f"a GraspScene brings its own plant: leave {given} unset" if given else
                                                "its diagram is built already; simulate adds systems to a new scene"))
         gs, time_step = scene, scene.plant.time_step()  # (its settings, for the messages below too)
         contact_approximation = str(scene.plant.get_discrete_contact_approximation()).split(".")[-1][1:].lower()
     else:
+        time_step = 1e-3 if time_step is None else time_step
+        contact_approximation = "sap" if contact_approximation is None else contact_approximation
         gs = make_grasp_scene(scene, time_step=time_step, contact_approximation=contact_approximation,
                               contact_model="point", object_body=object_body, object_model=object_model, q0=q0,
                               **dict(scene_options or {}))

@@ -246,6 +246,11 @@ def test_simulate_takes_a_scene_and_refuses_conflicting_options():
         simulate(scene, duration=0.02)
     with pytest.raises(GraspInputError, match=r"leave \['q0', 'time_step'\] unset"):
         simulate(make_grasp_scene("paper_hand"), duration=0.02, q0=np.zeros(15), time_step=2e-3)
+    # An explicit value equal to the default is still a conflicting setting (it was taken for "unset").
+    with pytest.raises(GraspInputError, match=r"leave \['time_step'\] unset"):
+        simulate(make_grasp_scene("paper_hand", time_step=2e-3), duration=0.02, time_step=1e-3)
+    with pytest.raises(GraspInputError, match=r"leave \['contact_approximation'\] unset"):
+        simulate(make_grasp_scene("paper_hand"), duration=0.02, contact_approximation="sap")
     with pytest.raises(GraspInputError, match=r"scene_options \['contact_model'\]: pass them to simulate itself"):
         simulate("paper_hand", duration=0.02, scene_options={"contact_model": "hydroelastic"})
 
