@@ -208,6 +208,22 @@ def _floats(text, n=None):
     return vals if n is None or len(vals) >= n else None
 
 
+def _geom_type(root, geom) -> str:
+    """A worldbody geom's type: its own attribute, else its class's (or that class's ancestors'), else MuJoCo's
+    default "sphere"."""
+    if geom.get("type"):
+        return geom.get("type")
+    parents = {c: p for p in root.iter("default") for c in p if c.tag == "default"}
+    cls = geom.get("class")
+    node = next((d for d in root.iter("default") if d.get("class") == cls), None) if cls else root.find("default")
+    while node is not None:
+        g = node.find("geom")
+        if g is not None and g.get("type"):
+            return g.get("type")
+        node = parents.get(node)
+    return "sphere"
+
+
 def _compiled_inertias(root, model, changes: list) -> None:
     """Every body's ``<inertial>`` made MuJoCo's compiled one (mass, ``ipos``, ``iquat``, principal
     inertia), so Drake simulates the masses MuJoCo does: Drake's parser computes a mesh geom's inertia
@@ -374,6 +390,12 @@ def prepare_mjcf(
             if free:
                 changes.append(f"free base of body '{body.get('name')}' welded at its pose (the grasp needs a base "
                                "that reacts it)")
+        # A plane in the worldbody is the file's floor, not the hand's: re-posed with the hand it would tilt
+        # and cut through the scene, so it is dropped (the grasp scene has no floor).
+        for geom in [c for c in wb if c.tag == "geom" and _geom_type(root, c) == "plane"]:
+            wb.remove(geom)
+            changes.append(f"world plane geom '{geom.get('name') or '(unnamed)'}' dropped (a floor; the hand is "
+                           "re-posed and the grasp scene has none)")
         wrapper = ET.Element("body", name="drake_grasp_mount",
                              pos=" ".join(f"{v:.17g}" for v in pos), quat=" ".join(f"{v:.17g}" for v in quat))
         for child in [c for c in wb if c.tag in ("body", "geom", "site", "frame")]:

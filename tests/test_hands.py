@@ -602,3 +602,18 @@ def test_simulate_keeps_a_closed_scene_and_closes_an_open_one(cache):
     q_open = open_scene.q0.copy()
     log = dg.simulate(open_scene, duration=0.005)
     assert np.abs(open_scene.q0 - q_open).max() > 0.1 and len(log.contact_names) >= 8
+
+
+
+@pytest.mark.parametrize("floor", [
+    '<geom name="floor" type="plane" size="1 1 0.1" pos="0 0 -0.5" contype="1" conaffinity="1"/>',
+    '<geom name="floor" class="ground" size="1 1 0.1" pos="0 0 -0.5"/>'])
+def test_a_floor_in_the_hand_file_is_dropped(tmp_path, cache, floor):
+    """The worldbody's content is re-posed with the hand (under a mount body): a floor plane in the file
+    tilted with it, and sat in the hand's weld group, filtered against every palm child."""
+    defaults = '<default class="ground"><geom type="plane" contype="1" conaffinity="1"/></default>'
+    scene = _user_hand(tmp_path, cache, ('<worldbody>', f'<default>{defaults}</default>\n  <worldbody>\n    {floor}'))
+    insp = scene.scene_graph.model_inspector()
+    names = {insp.GetName(g).split("::")[-1] for g in insp.GetAllGeometryIds()}
+    assert "floor" not in names and "palm_g" in names
+    assert any("world plane geom 'floor' dropped" in c for c in scene.changes)
