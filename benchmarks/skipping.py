@@ -36,6 +36,8 @@ their medians, kept fraction and largest x / tau differences), the skipper path'
 ``max_force_dev_N`` / ``max_torque_dev_Nm`` (the skipper's answers vs Problem 6 solved every step on the same
 coefficients, 2-norms; before, against the controller's applied force, which adds the torque-made restoring
 force to the optimum: 30.7 N of that, not of skipping),
+``four_way`` (a second pass: fresh twins, raw Clarabel and cvxpy taking turns alone, so the Python
+step's caches are less evicted: its medians and the same ratios),
 ``ratio_robust_over_plain_step`` (the controller with ``robust=True`` over the plain one, whole
 steps, same inputs; target <= 1.5) and ``ratio_robust_over_plain_program`` (RobustStep over the
 plain program's update + solve). Writes JSON
@@ -301,6 +303,20 @@ def run(duration: float = 2.0, warmup: int = 50) -> dict:
             warm_kept.append(dt)
     for k in sel:
         warm_raw.append(m_raw(k))
+    # A second pass with fewer methods taking turns: fresh twins, raw Clarabel and cvxpy only (the ten-way
+    # rotation above evicts the Python step's caches more than the solvers'; this is the other view).
+    for name, opts in (("ctrl_skip", dict(solve_skipping=skip_opts)), ("ctrl_every", {})):
+        cc = WholeHandGraspController(plant, gs.object_body, scene_graph=gs.scene_graph, grasp_positions=gs.q0,
+                                      **opts)
+        twins[name].update(ctrl=cc, context=cc.CreateDefaultContext())
+    few = {"ctrl_skip": twin_step("ctrl_skip"), "ctrl_every": twin_step("ctrl_every"), "raw_clarabel": m_raw,
+           "cvxpy_z": m_cvx}
+    few_names, few_times = list(few), {name: [] for name in few}
+    for k in range(num):
+        shift = k % len(few_names)
+        for name in few_names[shift:] + few_names[:shift]:
+            few_times[name].append(few[name](k))
+    few_med = {name: float(np.median([few_times[name][k] for k in sel]) * 1e3) for name in few_names}
     both = [k for k in range(num) if twins["ctrl_skip"]["ok"][k] and twins["ctrl_every"]["ok"][k]]
     tw_dx = max(float(np.linalg.norm(twins["ctrl_skip"]["x"][k] - twins["ctrl_every"]["x"][k])) for k in both)
     tw_dtau = max(float(np.linalg.norm(twins["ctrl_skip"]["tau"][k] - twins["ctrl_every"]["tau"][k])) for k in both)
@@ -338,6 +354,10 @@ def run(duration: float = 2.0, warmup: int = 50) -> dict:
                       "gh_part_ms_median": m["gh_part"],
                       "ratio_gh_plus_check_over_raw": (m["gh_part"] + float(np.median(warm_kept) * 1e3))
                       / float(np.median(warm_raw) * 1e3)},
+        "four_way": {"ms_median": few_med, "ratio_step_over_raw": few_med["ctrl_skip"] / few_med["raw_clarabel"],
+                     "ratio_cvxpy_over_step": few_med["cvxpy_z"] / few_med["ctrl_skip"],
+                     "ratio_skip_over_every": few_med["ctrl_skip"] / few_med["ctrl_every"],
+                     "note": "fresh twins, raw Clarabel and cvxpy taking turns alone, same data"},
         "robust_step_ms_median": m["robust_step"], "plain_step_ms_median": m["plain_step"],
         "ratio_robust_over_plain_step": m["ctrl_robust"] / m["ctrl_every"],
         "ratio_robust_over_plain_program": m["robust_step"] / m["plain_step"],
