@@ -398,7 +398,7 @@ class WholeHandGraspController(LeafSystem):
         contact_set, grasp_set = loop.contact_set, loop.grasp_set
         tracked = self._query_port.HasValue(context)
         tracking_time = 0.0
-        problem_state = setup.invalid_state(x_state, self.regulator)
+        problem_state = setup.invalid_state(x_state, self._q_object)
         if problem_state is None and self._pose_port.HasValue(context):
             desired = self._pose_port.Eval(context)
             if not (np.abs(desired[:3]).max() < setup.ABSURD and 0.5 < np.linalg.norm(desired[3:]) < 2.0):

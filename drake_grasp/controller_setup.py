@@ -240,8 +240,9 @@ def nominal_grasp(plant: MultibodyPlant, plant_context, object_body, contacts, s
     return grasp_from_plant(plant, plant_context, object_body, mu=mu, contacts=list(contacts))
 
 
-def invalid_state(x_state, regulator) -> str | None:
-    """Why ``x_state`` is not a state the update can use, or None."""
+def invalid_state(x_state, q_object: int) -> str | None:
+    """Why ``x_state`` is not a state the update can use, or None (``q_object``: where the object's
+    quaternion starts in it; checked with the regulation on or off)."""
     # One dot product first: ||x||^2 <= ABSURD^2 means every entry is finite and within ABSURD
     # (NaN and overflow fail the comparison); only otherwise the entries are looked at.
     if not float(x_state @ x_state) <= _ABSURD2:
@@ -250,11 +251,10 @@ def invalid_state(x_state, regulator) -> str | None:
             return "plant_state has non-finite entries"
         if largest > ABSURD:
             return f"plant_state has entries beyond {ABSURD:g} (not a physical state)"
-    if regulator is not None:
-        quat = regulator.pose(x_state)[1]
-        nq = math.sqrt(float(quat @ quat))
-        if not 0.5 < nq < 2.0:
-            return f"plant_state: the object's quaternion has norm {nq:.3g} (not a rotation)"
+    quat = x_state[q_object : q_object + 4]
+    nq = math.sqrt(float(quat @ quat))
+    if not 0.5 < nq < 2.0:
+        return f"plant_state: the object's quaternion has norm {nq:.3g} (not a rotation)"
     return None
 
 

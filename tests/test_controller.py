@@ -569,6 +569,20 @@ def test_absurd_states_are_invalid_input(scene, held, x_nominal, what):
     np.testing.assert_array_equal(u, u_good)
 
 
+@pytest.mark.parametrize("norm", [0.0, 3.0])
+def test_a_bad_quaternion_is_invalid_input_without_the_regulation_too(scene, x_nominal, norm):
+    """The quaternion was checked only with the regulation on: off, norm 3 was "ok" and norm 0 raised
+    ZeroDivisionError out of the update (an audit's find)."""
+    c = WholeHandGraspController(scene.plant, scene.object_body, scene_graph=scene.scene_graph,
+                                 regulation_bandwidth=None)
+    u_good, _, ctx = _step(c, x_nominal)
+    x = x_nominal.copy()
+    x[8:12] *= norm
+    u, diag, _ = _step(c, x, context=ctx)
+    assert diag.status == "invalid_input" and "quaternion has norm" in diag.solver_status
+    np.testing.assert_array_equal(u, u_good)
+
+
 def test_infeasible_wrench_holds_within_limits(scene, held, x_nominal):
     u_good, _, ctx = _step(held, x_nominal)
     u, diag, _ = _step(held, x_nominal, wrench=gravity_wrench(scene.mass) + [0, 0, 0, 1e4, 0, 0], context=ctx)
