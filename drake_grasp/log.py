@@ -293,7 +293,8 @@ class SimulationLog:
                 tangency, with no penetration and so no contact force at t = 0.
 
         ``held`` (bool) is the verdict's: not "lost", i.e. the run stayed finite, the object moved
-        less than 1 mm and the last step did not report ``grasp_lost``; ``verdict`` is the command
+        less than 1 mm, turned less than 0.1 rad and the last step did not report ``grasp_lost``
+        or ``invalid_input``; ``verdict`` is the command
         line's: "held" (and every contact kept), "held, contacts opened" or "lost"
         (:func:`~drake_grasp.verdict.simulation_verdict`). ``grasp_lost_reported``: some step reported
         ``grasp_lost`` (e.g. for a few steps only), ``grasp_lost_time`` the first [s] (None if none).

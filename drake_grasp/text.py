@@ -89,8 +89,12 @@ def format_verdict(verdict) -> list[str]:
     why = (f"max drift {_fmt(v['max_drift_m'], '.2g')} m {'<' if v['held'] else 'vs'} "
            f"{_fmt(1e3 * v['drift_limit_m'], 'g')} mm; {kept}")
     drift = v["max_drift_m"]
-    if not v["held"] and isinstance(drift, (int, float)) and drift < v["drift_limit_m"]:  # the controller's own report
-        why += "; the controller reported grasp_lost at the end"
+    rotation, rotation_limit = v.get("max_rotation_rad"), v.get("rotation_limit_rad")
+    if not v["held"] and isinstance(drift, (int, float)) and drift < v["drift_limit_m"]:
+        if isinstance(rotation, (int, float)) and rotation_limit is not None and not rotation < rotation_limit:
+            why += f"; the object turned {_fmt(rotation, '.2g')} rad (limit {rotation_limit:g})"
+        else:  # the controller's own report
+            why += f"; the controller reported {v.get('final_status') or 'grasp_lost'} at the end"
     lines = [f"  {'verdict':<38} {v['verdict'].upper()} ({why})"]
     if v["lost_contacts"]:
         lines.append(f"  {'contacts that stopped pushing':<38} {', '.join(v['lost_contacts'])}")

@@ -26,12 +26,15 @@ class SimulationVerdict:
     Computed from a :class:`~drake_grasp.simulation.SimulationLog`'s public arrays by :func:`simulation_verdict`.
 
     Attributes:
-        held: the object stayed in the hand: every state finite, max drift < ``drift_limit_m`` and the
-            controller not reporting ``grasp_lost`` at the last step; else the grasp is "lost".
+        held: the object stayed in the hand: every state finite, max drift < ``drift_limit_m``, max
+            rotation < ``rotation_limit_rad`` and the controller not reporting ``grasp_lost`` or
+            ``invalid_input`` (a state it cannot use) at the last step; else the grasp is "lost".
         all_contacts_kept: every contact pushing (f_n > 0) at every row from ``settle_time_s`` on.
             The verdict is "held" with it, "held, contacts opened" without it (some contacts stopped
             pushing for a while, ``lost_contacts`` names them, while the object stayed), else "lost".
         max_drift_m, drift_limit_m: the object origin's largest distance from its start, and the limit [m].
+        max_rotation_rad, rotation_limit_rad: the object's largest rotation from its start, and the limit.
+        final_status: the controller's status at the last step (None: the log has none).
         settle_time_s: rows before it are left out of the contact check (the run starts at exact tangency,
             with no contact force yet) [s].
         num_contacts, min_contacts: the controller's contacts, and the fewest pushing at once after settling.
@@ -53,6 +56,9 @@ class SimulationVerdict:
     all_contacts_kept: bool
     max_drift_m: float
     drift_limit_m: float
+    max_rotation_rad: float
+    rotation_limit_rad: float
+    final_status: str | None
     settle_time_s: float
     num_contacts: int
     min_contacts: int
@@ -83,8 +89,9 @@ class SimulationVerdict:
 
 
 def simulation_verdict(log, *, drift_limit: float = 1e-3, settle_time: float = 0.05,
-                       onset: float = 0.1) -> SimulationVerdict:
-    """Held (drift < ``drift_limit`` [m], no ``grasp_lost`` at the end), with or without every contact
+                       onset: float = 0.1, rotation_limit: float = 0.1) -> SimulationVerdict:
+    """Held (drift < ``drift_limit`` [m], rotation < ``rotation_limit`` [rad], no ``grasp_lost`` or
+    ``invalid_input`` at the end), with or without every contact
     kept after ``settle_time`` [s], or lost; and the friction-cone ratios after the contact-onset window
     ``t < onset`` [s] (see :class:`SimulationVerdict`)."""
     t = np.asarray(log.times)
@@ -98,6 +105,14 @@ def simulation_verdict(log, *, drift_limit: float = 1e-3, settle_time: float = 0
     drift = np.linalg.norm(np.asarray(log.p_WO) - np.asarray(log.p_WO)[0], axis=1)
     finite = bool(np.all(np.isfinite(log.p_WO)) and np.all(np.isfinite(log.x_sim)) and np.all(np.isfinite(log.tau)))
     max_drift = float(np.max(drift)) if finite else float("inf")
+    quat = getattr(log, "quat_WO", None)  # (a hand-made log may have none: NaN, not checked)
+    if quat is None:
+        max_rotation = float("nan")
+    elif finite and np.all(np.isfinite(quat)) and np.all(np.linalg.norm(quat, axis=1) > 0):
+        quat = np.asarray(quat, dtype=float) / np.linalg.norm(quat, axis=1, keepdims=True)
+        max_rotation = float(np.max(2 * np.arccos(np.clip(np.abs(quat @ quat[0]), 0, 1))))
+    else:
+        max_rotation = float("inf")
     mu, mu_design = float(np.min(log.mu)), float(np.min(log.mu_design))
     during, after = t < onset, t >= onset
     per_contact = {name: float(np.max(ratio[after, i])) for i, name in enumerate(names)} if after.any() else {}
@@ -107,10 +122,12 @@ def simulation_verdict(log, *, drift_limit: float = 1e-3, settle_time: float = 0
     else:
         max_after, when = float("nan"), float("nan")
     status = getattr(log, "status", None)  # the controller's per-step status, when the log has it
-    lost_at_end = status is not None and len(status) > 0 and str(np.asarray(status)[-1]) == "grasp_lost"
+    final_status = str(np.asarray(status)[-1]) if status is not None and len(status) > 0 else None
+    lost_at_end = final_status in ("grasp_lost", "invalid_input")
     return SimulationVerdict(
-        held=finite and max_drift < drift_limit and not lost_at_end, all_contacts_kept=not lost,
-        max_drift_m=max_drift, drift_limit_m=drift_limit,
+        held=finite and max_drift < drift_limit and not max_rotation >= rotation_limit and not lost_at_end,
+        all_contacts_kept=not lost, max_drift_m=max_drift, drift_limit_m=drift_limit,
+        max_rotation_rad=max_rotation, rotation_limit_rad=rotation_limit, final_status=final_status,
         settle_time_s=settle_time, num_contacts=n, min_contacts=int(np.min(np.sum(pushing[settled], axis=1))),
         final_contacts=int(np.sum(pushing[-1])) if n else 0, lost_contacts=lost, onset_s=onset,
         max_cone_ratio_onset=float(np.max(ratio[during])) if during.any() else float("nan"),

@@ -10,6 +10,7 @@ import pytest
 
 from drake_grasp import comparison as cp
 from drake_grasp import report as rp
+from drake_grasp import text
 from drake_grasp.analysis import ForceSolution
 from drake_grasp.example import paper_example
 from drake_grasp.grasp import GraspModel
@@ -174,6 +175,24 @@ def test_verdict_lost_by_drift_or_contact():
     fn = np.ones((N, 2))
     fn[:3, 1] = 0.0  # no force before the settle time is not a lost contact
     assert rp.simulation_verdict(_log(fn, np.zeros((N, 2)), np.zeros((N, 3)))).held
+
+
+def test_verdict_lost_by_rotation_or_a_final_invalid_input():
+    """A sphere spun 2.4 rad by an unknown torque, its last 286 steps invalid_input (Drake's state gone
+    non-physical), moved 0.09 mm: it was "held, contacts opened" (an audit's find)."""
+    N = 50
+    log = _log(np.ones((N, 2)), np.zeros((N, 2)), np.zeros((N, 3)))
+    angle = np.linspace(0.0, 0.3, N)  # about z
+    log.quat_WO = np.stack([np.cos(angle / 2), 0 * angle, 0 * angle, np.sin(angle / 2)], axis=1)
+    v = rp.simulation_verdict(log)
+    assert not v.held and v.max_rotation_rad == pytest.approx(0.3) and v.rotation_limit_rad == 0.1
+    assert "turned 0.3 rad (limit 0.1)" in text.format_verdict(v)[0]
+    assert rp.simulation_verdict(log, rotation_limit=0.5).held
+    log = _log(np.ones((N, 2)), np.zeros((N, 2)), np.zeros((N, 3)))
+    log.status = np.array(["ok"] * (N - 1) + ["invalid_input"])
+    v = rp.simulation_verdict(log)
+    assert not v.held and v.final_status == "invalid_input"
+    assert "reported invalid_input at the end" in text.format_verdict(v)[0]
 
 
 def test_verdict_of_a_run_shorter_than_the_onset():

@@ -51,6 +51,7 @@ def test_format_analysis_and_comparison():
 
 def _verdict(**kw):
     base = dict(verdict="held", held=True, max_drift_m=1.2e-5, drift_limit_m=1e-3, settle_time_s=0.05,
+                max_rotation_rad=0.0, rotation_limit_rad=0.1, final_status="ok",
                 num_contacts=9, min_contacts=9, lost_contacts=[], onset_s=0.1, max_cone_ratio_onset=1.0,
                 max_cone_ratio_after=0.848, max_cone_ratio_after_time_s=0.1, cone_ratio_after={},
                 max_cone_ratio_final=0.6,
