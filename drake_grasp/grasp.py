@@ -383,6 +383,7 @@ class GraspModel:
         if self.contacts is not None and len(self.contacts) != n:
             raise GraspInputError(f"contacts must have {n} entries; got {len(self.contacts)}")
         for key, value in (("G", G), ("H", H), ("mu", mu), ("tau_min", tau_min), ("tau_max", tau_max)):
+            value = value.copy()  # frozen here: never the caller's array (or a view of one), which stays writable
             value.setflags(write=False)
             object.__setattr__(self, key, value)
         object.__setattr__(self, "contact_names", names)

@@ -157,7 +157,9 @@ _RESULT_NAMES = {int(v): k for k, v in SolutionResult.__members__.items()}
 # A reduced-accuracy answer (SCS "solved inaccurate", scs_status 2, e.g. stopped by max_iters; CSDP's
 # partial success, return_code 3) counts as solved only if its primal and dual objectives agree to this,
 # relative to max(1, |objectives|): feasibility alone (check_residuals) does not make it the optimum
-# (an SCS capped at 100 iterations "solved" Problem 6 with cost 0.275 for 0.208).
+# (an SCS capped at 100 iterations "solved" Problem 6 with cost 0.275 for 0.208). Clarabel's
+# "AlmostSolved" has no objectives to compare in Drake's details: it never counts as solved here (the
+# controller's fast path reads is_success() and checks the residuals: ResidualTolerance).
 INACCURATE_GAP_RTOL = 1e-4
 
 
@@ -182,6 +184,11 @@ def solve_info(name: str, result: MathematicalProgramResult) -> SolveInfo:
             gap = _relative_gap(details.primal_objective, details.dual_objective)
     status = sr if native is None else f"{sr} ({native})"
     success = code == SolutionResult.kSolutionFound
+    if success and name == "clarabel" and native == "AlmostSolved":
+        # Clarabel's reduced tolerances, which are partly absolute: with forces in µN (G, H x 1e-6) it gave a
+        # Problem 6 cost 3.6 % high. Its details carry no objectives to check the gap with: not shown optimal.
+        return SolveInfo(False, status + "; reduced accuracy, not shown optimal (Clarabel reports no duality gap)",
+                         iterations, solver_time)
     if success and gap is not None and not gap <= INACCURATE_GAP_RTOL:
         success = False
         status += f"; reduced accuracy, not shown optimal: relative duality gap {gap:.2g} > {INACCURATE_GAP_RTOL:g}"

@@ -58,6 +58,17 @@ def test_grasp_model_is_a_value_error_and_defaults():
     np.testing.assert_array_equal(g.mu, [0.5, 0.5])
     with pytest.raises(ValueError):
         g.G[0, 0] = 1.0  # read-only
+    # The model copies: the caller's arrays stay writable, and writing to them (or to the buffer a view
+    # comes from) does not change it (it froze and shared them before: a user's find).
+    G, H, tau = G_OK.astype(float), H_OK.astype(float), np.ones(2)
+    buf = np.zeros((6, 12))
+    buf[:, :6] = G
+    g2 = GraspModel(buf[:, :6], H, 0.5, -tau, tau)
+    G[0, 0] = H[0, 0] = tau[0] = 7.0
+    buf[:] = 0.0
+    np.testing.assert_array_equal(g2.G, G_OK)
+    np.testing.assert_array_equal(g2.tau_max, [1.0, 1.0])
+    np.testing.assert_array_equal(g2.H, H_OK)
     # Equality compares the arrays (a save/load round trip is ==); unhashable, as its arrays are.
     assert g == GraspModel(G_OK.copy(), H_OK.copy(), 0.5) and g != g.with_mu(0.6) and g != "grasp"
     with pytest.raises(TypeError):

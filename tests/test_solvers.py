@@ -100,6 +100,26 @@ def test_an_early_stopped_scs_is_not_an_optimum():
     assert full.success and full.iterations is not None and "scs_status=1" in full.status
 
 
+def test_a_clarabel_almost_solved_is_not_an_optimum():
+    """Clarabel's "AlmostSolved" (reduced, partly absolute tolerances; Drake reports kSolutionFound) counted
+    as solved: with G, H x 1e-6 (forces in µN) a Problem 6 cost came out 3.6 % high (a user's find)."""
+    from types import SimpleNamespace
+
+    from pydrake.solvers import SolutionResult
+
+    from drake_grasp.solvers import solve_info
+
+    def result(status):
+        details = SimpleNamespace(iterations=12, solve_time=1e-4, status=status)
+        return SimpleNamespace(get_solution_result=lambda: SolutionResult.kSolutionFound,
+                               get_solver_details=lambda: details)
+
+    almost = solve_info("Clarabel", result("AlmostSolved"))
+    assert not almost.success and "AlmostSolved" in almost.status and "not shown optimal" in almost.status
+    solved = solve_info("clarabel", result("Solved"))
+    assert solved.success and solved.status == "kSolutionFound (Solved)" and solved.iterations == 12
+
+
 def test_solver_comparison_names():
     from drake_grasp.comparison import solver_comparison
     from drake_grasp.errors import GraspInputError
