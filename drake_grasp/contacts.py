@@ -256,6 +256,10 @@ def contacts_from_query(plant, plant_context, query, object_body, distance_tol: 
     # Per (hand, object) pair: the all-pairs query visits hand-hand pairs too, and Drake's
     # capsule-capsule distance can hang on a real hand (drake_grasp.proximity).
     pairs, skipped = hand_object_distances(query, hand_ids, object_ids, max_distance=distance_tol)
+    if skipped and not pairs and len(skipped) == len(hand_ids) * len(object_ids):
+        # Every pair failed: e.g. a QueryObject not connected to a SceneGraph, whose inspector would end the
+        # process (a Drake assertion) when asked for the names below.
+        raise ModelError("the QueryObject answered no hand-object signed distance (is it a SceneGraph's?)")
     if skipped:
         warnings.warn(f"find_contacts: Drake cannot compute the signed distance of {len(skipped)} hand-object "
                       f"pair(s), skipped: {[(inspector.GetName(h), inspector.GetName(o)) for h, o, _ in skipped]}",

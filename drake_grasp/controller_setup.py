@@ -245,7 +245,9 @@ def invalid_state(x_state, q_object: int) -> str | None:
     quaternion starts in it; checked with the regulation on or off)."""
     # One dot product first: ||x||^2 <= ABSURD^2 means every entry is finite and within ABSURD
     # (NaN and overflow fail the comparison); only otherwise the entries are looked at.
-    if not float(x_state @ x_state) <= _ABSURD2:
+    with np.errstate(over="ignore", invalid="ignore"):  # (an overflow is the answer, not a warning)
+        square = float(x_state @ x_state)
+    if not square <= _ABSURD2:
         largest = float(np.abs(x_state).max())
         if not math.isfinite(largest):
             return "plant_state has non-finite entries"

@@ -583,6 +583,32 @@ def test_a_bad_quaternion_is_invalid_input_without_the_regulation_too(scene, x_n
     np.testing.assert_array_equal(u, u_good)
 
 
+def test_an_overflowing_state_is_invalid_input_under_warnings_as_errors(held, x_nominal):
+    """The absurd-state check's dot product overflowed with a RuntimeWarning, an exception out of the
+    update under -W error (a framework user's find)."""
+    import warnings
+
+    _, _, ctx = _step(held, x_nominal)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        _, diag, _ = _step(held, np.full_like(x_nominal, 1e300), context=ctx)
+    assert diag.status == "invalid_input" and "beyond" in diag.solver_status
+
+
+def test_a_query_object_of_no_scene_graph_does_not_end_the_process(scene, x_nominal):
+    """A default QueryObject on geometry_query: every pair query fails, and naming them in the warning
+    hit a Drake assertion (SystemExit) from the initialization event (a framework user's find)."""
+    from pydrake.geometry import QueryObject
+
+    c = WholeHandGraspController(scene.plant, scene.object_body, scene_graph=scene.scene_graph)
+    ctx = c.CreateDefaultContext()
+    c.get_plant_state_input_port().FixValue(ctx, x_nominal)
+    c.get_geometry_query_input_port().FixValue(ctx, QueryObject())
+    c.ExecuteInitializationEvents(ctx)
+    u = c.get_actuation_output_port().Eval(ctx)
+    assert np.all(np.isfinite(u)) and c.get_diagnostics_output_port().Eval(ctx).step == 1
+
+
 def test_infeasible_wrench_holds_within_limits(scene, held, x_nominal):
     u_good, _, ctx = _step(held, x_nominal)
     u, diag, _ = _step(held, x_nominal, wrench=gravity_wrench(scene.mass) + [0, 0, 0, 1e4, 0, 0], context=ctx)
