@@ -10,7 +10,8 @@ Statuses (``GraspDiagnostics.status``):
 * ``"held_last"``: every solve failed (or its residuals broke the tolerance); the last good
   command, clipped, is held;
 * ``"solver_error"``: as ``"held_last"``, and a solver raised (its message is in ``solver_status``);
-* ``"contact_lost"``: a contact of the grasp (those touching at the first update) is gone
+* ``"contact_lost"``: a contact of the grasp (the set the tracking finds at the first update, i.e. the
+  nominal contacts that touch then; untracked, the nominal contacts) is gone
   (``lost_contacts`` names them); the controller commands force only at the contacts that exist;
 * ``"grasp_lost"``: the object is beyond the tolerance from its desired pose, or the contacts
   left are not in force closure (``grasp_lost_reason`` says which);
