@@ -8,8 +8,14 @@ solve skipper and the robust step when asked for. The controller builds one for 
 contacts and, when contact tracking (:mod:`drake_grasp.tracking`) changes the set, one for the
 new set (only then, so the per-step path builds no program): :class:`ContactPlans` makes it
 on first use (a rebuild, counted by the controller) and keeps it for when the set comes back.
-Which set a Context is on lives in that Context; this cache only remembers a pure function of
-the set.
+Which set a Context is on lives in that Context. The cache is keyed by the contacts' names: a
+plan (its contact points, bases, primary problem) is made at the positions where the set first
+appears, in whichever Context meets it first, and reused by every Context of the controller and
+when the set comes back (with the points of that first appearance, not the ones tracked since).
+So a trajectory can depend, at rounding level, on what other Contexts of the same controller
+met before: a framework user measured 4.6e-13 in the state and 2.1e-11 N·m in the torques
+(1.3e-10 with ``robust=True``); one controller per sample keeps Monte Carlo runs bitwise
+reproducible.
 """
 
 from __future__ import annotations
@@ -191,8 +197,8 @@ def _make_skipper(program, R_WO, grasp, frame_basis, bases, active, kwargs) -> S
 class ContactPlans:
     """The controller's ForceStep per contact set (built on first use: a rebuild) and its tracking.
 
-    The cache is a memo of a pure function of the set (its plan), not loop memory: which set a
-    Context is on lives in that Context. Args: the shared :class:`StepSettings`, a
+    The cache is a memo keyed by the set's names (see the module docstring), not loop memory: which
+    set a Context is on lives in that Context. Args: the shared :class:`StepSettings`, a
     :class:`~drake_grasp.tracking.ContactTracker`, the keyword arguments of :func:`make_plan`
     (``mu`` included) and the nominal set's ForceStep.
     """

@@ -34,7 +34,8 @@ a forced one (``CalcForcedUnrestrictedUpdate``, for unit tests) and at initializ
 command at t = 0; a Context that has run already keeps its state; the periodic event then runs
 at t = 0 too, so ``step`` counts 1 + one a period). The Python objects the update uses (programs,
 plant contexts, the per-set cache) are scratch or memos: each step sets every coefficient and
-plant value it reads, so two Contexts of one controller never see each other's memory.
+plant value it reads; the one shared memo is a tracked set's plan, made where the set first appears
+(rounding-level effects across Contexts: :mod:`drake_grasp.contact_plans`).
 
 A failed or infeasible step (or an absurd input) keeps the last good command (before any, the
 gravity compensation alone when the state allows it), clipped to the effort limits, and says so in
