@@ -97,6 +97,13 @@ class Contact:
     hand_geometry: Any = field(default=None, compare=False)
     object_geometry: Any = field(default=None, compare=False)
 
+    def __post_init__(self):
+        # Frozen through: read-only copies (a Context's contact set is shared by its clones, shallowly).
+        for f in ("p_WC", "n_W", "R_WC", "p_BC", "n_B", "p_OC", "R_OC"):
+            value = np.array(getattr(self, f), dtype=float)
+            value.setflags(write=False)
+            object.__setattr__(self, f, value)
+
     def __reduce__(self):
         """Pickles without the GeometryIds, which pydrake cannot pickle (they name geometry of one
         SceneGraph in one process): an unpickled Contact has ``hand_geometry = object_geometry =

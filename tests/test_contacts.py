@@ -61,6 +61,19 @@ def test_paper_hand_contacts_are_ordered_palm_first(paper):
     ]
 
 
+def test_contacts_are_frozen_through(paper):
+    """A Contact's arrays were writable: a Context's contact set is shared by its clones (a framework
+    user's find), so writing one would have changed every clone."""
+    import copy
+
+    _, _, grasp = paper
+    c = grasp.contacts[1]
+    for name in ("p_WC", "n_W", "R_WC", "p_BC", "n_B", "p_OC", "R_OC"):
+        with pytest.raises(ValueError):
+            getattr(c, name)[0] = 1.0
+    assert copy.deepcopy(c) == c and copy.copy(c) == c
+
+
 def test_paper_hand_subspace_dimensions(paper):
     from drake_grasp.subspaces import decompose
 
