@@ -415,7 +415,7 @@ class WholeHandGraspController(LeafSystem):
                 new_set = self._track(context, x_state, contact_set)
                 if new_set is not None:
                     contact_set, rebuilds = new_set, rebuilds + 1
-                    self._step_for(contact_set)  # builds the new set's programs now (counted in the step)
+                    self._plans.step_for(contact_set)  # builds the new set's programs now (counted in the step)
                 if step == 1:
                     grasp_set = contact_set
                 tracking_time = time.perf_counter() - t_track
@@ -463,12 +463,15 @@ class WholeHandGraspController(LeafSystem):
         elif self._closure_nominal and not step_fn.plan.force_closed:
             reason = f"contacts {list(contact_set.names)} are not in force closure"
         # Untracked, an object far beyond the tolerance (from its desired pose, or with it from the grasp) has no
-        # contact the controller could know of.
+        # contact the controller could know of; while the desired pose still follows the object (the grasp's
+        # settling), a push is seen against the grasp's place.
+        settling = self.regulator is not None and reg_memory[0] <= self.regulator.settle_steps
         placed = math.dist(reg_memory[1:4] if self.regulator is not None else x_state[self._p_index],
-                           self._p_WO_nominal) if not tracked and desired is None else 0.0  # (not a commanded pose)
+                           self._p_WO_nominal) if (not tracked or settling) and desired is None else 0.0
         far = not tracked and max(e_p, placed) > 4 * self.lost_tolerance[0]
         if placed > self.lost_tolerance[0] and not reason:
-            reason = f"object {placed * 1e3:.1f} mm from its place in the grasp (untracked: no contacts known)"
+            reason = f"object {placed * 1e3:.1f} mm from its place in the grasp " + (
+                "(untracked: no contacts known)" if not tracked else "(while the grasp settles)")
         if step_fn.plan is None or far:
             # Nothing to push on (no contact, or the object far away): no contact force at all.
             u, diag = step_fn.release(x_state, w, reason, STATUS_GRASP_LOST)
@@ -487,9 +490,6 @@ class WholeHandGraspController(LeafSystem):
     def _track(self, context, x_state, contact_set):
         """The next contact set from the geometry (None: unchanged)."""
         return self._plans.track(self._query_port.Eval(context), x_state, contact_set)
-
-    def _step_for(self, contact_set) -> ForceStep:
-        return self._plans.step_for(contact_set)
 
     @property
     def closure_nominal(self) -> bool:

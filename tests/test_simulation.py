@@ -362,3 +362,17 @@ def test_switch_mode_keeps_the_unknown_upward_push_the_torque_mode_drops():
 def test_switch_mode_stays_on_torque_in_a_quiet_hold():
     log = simulate("paper_hand", duration=1.0)  # the default mode is "switch"
     assert log.summary()["restore_wrench_fraction"] == 0.0 and set(log.status[1:]) == {"ok"}
+
+
+def test_a_push_while_the_grasp_settles_is_grasp_lost_in_time():
+    """For its first 50 ms the desired pose follows the object (the grasp settles): an unknown +z 200 N
+    push from 5 ms took the sphere 17 mm out of its place while the status said contact_lost, grasp_lost
+    only at 0.14 s (an audit's find). It is now checked against the grasp's place while settling."""
+    log = simulate("paper_hand", duration=0.05, known_disturbance=False,
+                   disturbance=Disturbance(profile="step", force=(0, 0, 200), start=0.005))
+    drift = np.linalg.norm(log.p_WO - log.p_WO[0], axis=1)
+    status = np.asarray(log.status)
+    assert (drift > 5e-3).any() and (status == "grasp_lost").any()
+    crossed, lost = log.times[np.argmax(drift > 5e-3)], log.times[np.argmax(status == "grasp_lost")]
+    assert lost - crossed <= 0.02  # issue 13: within 20 ms of the moment it happens
+    assert not log.summary()["held"]
