@@ -354,8 +354,8 @@ def optimize_forces(grasp: GraspModel, w_ext, problem: int = 6, weights=(1.0, 10
         only if its residuals pass :func:`~drake_grasp.residuals.check_residuals`.
 
     Raises:
-        GraspInputError: a bad grasp, w_ext, problem, weights, solver, cone, min_normal_force,
-            mu_safety or solver_options that are not a mapping. Options the solver itself rejects
+        GraspInputError: a bad grasp (or one with no actuators), w_ext, problem, weights, solver, cone,
+            min_normal_force, mu_safety or solver_options that are not a mapping. Options the solver itself rejects
             (an unknown name) give ``success=False`` with a status naming them (the controller
             refuses them at construction); a reduced-accuracy answer (SCS stopped by ``max_iters``)
             counts only with a small duality gap (:data:`~drake_grasp.solvers.INACCURATE_GAP_RTOL`).
@@ -372,6 +372,9 @@ def optimize_forces(grasp: GraspModel, w_ext, problem: int = 6, weights=(1.0, 10
 def _force_program(grasp, sub, w, problem, weights, solver, cone, min_normal_force, mu_safety, solver_options,
                    tau_offset=None) -> ForceProgram:
     """A ForceProgram of ``problem`` with the grasp's coefficients set (the torque rows on H x + tau_offset)."""
+    if grasp.num_actuators < 1:
+        raise GraspInputError("grasp has no actuators (H has 0 rows): the force problems need active forces; "
+                              "every force is passive (see force_closure)")
     fp = ForceProgram(grasp.num_contacts, grasp.num_actuators, problem=problem, weights=weights, solver=solver,
                       solver_options=solver_options, cone=cone, mu=grasp.mu, mu_safety=mu_safety,
                       min_normal_force=min_normal_force, torque_limits=grasp.has_torque_limits,

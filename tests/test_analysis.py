@@ -14,6 +14,7 @@ from drake_grasp import (
     mu_threshold,
     optimize_forces,
 )
+from drake_grasp.example import paper_example
 from tests.grasp_cases import fingertip_grasp, two_contact_grasp
 
 SOLVERS = ["clarabel", "scs", "csdp"]
@@ -363,3 +364,14 @@ def test_a_solver_exception_in_the_closure_tests_fails_over(example, monkeypatch
         grasp.with_mu(1e300)
     with pytest.raises(GraspInputError, match=r"hi <= 1e\+06"):
         mu_threshold(grasp, lo=1e-300, hi=1e300)
+
+
+def test_a_grasp_with_no_actuators_is_a_grasp_input_error():
+    """H with 0 rows: the force problems raised a ModelError (documented: GraspInputError); its closure
+    question still has an answer (every force passive)."""
+    g, w = paper_example()
+    bare = GraspModel(g.G, np.zeros((0, g.num_forces)), g.mu)
+    for problem in (4, 5, 6):
+        with pytest.raises(GraspInputError, match="no actuators"):
+            optimize_forces(bare, w, problem=problem)
+    assert force_closure(bare).closed
