@@ -6,8 +6,10 @@ makes grasp i (e.g. :func:`~drake_grasp.perturbation.perturbation_study`): force
 Problem 6 (min ||tau|| with active forces) and the active ε of
 :func:`~drake_grasp.resistance.active_epsilon` over the 12 axis directions, optionally the
 standard measures of :func:`~drake_grasp.quality.grasp_quality`. One row per grasp; a grasp
-that fails (bad matrices, a solver exception) gets its message in the ``error`` column and
-NaN metrics; nothing is raised for it.
+that fails (bad matrices, a solver exception) gets its message in the ``error`` column, the
+metrics computed before the failure, and the empty value of each other column (NaN for numbers,
+False for flags, -1 for ``num_contacts``, "" for labels): read a flag only where ``error`` is
+"". A closure solve that fails leaves its margin NaN (``closed`` False); nothing is raised.
 
 * With the ``clarabel`` package (the ``scale`` extra) and ``solver="clarabel"``, the closure
   margin, Problem 6 and the resistances are handed to Clarabel directly
@@ -216,9 +218,12 @@ class _Worker:
         return float(t[arg]), AXIS_LABELS[arg], True, dict(zip(AXIS_LABELS, mags.tolist(), strict=True)), \
             bool(capped[arg])
 
-    def row(self, item, w_default, torque_scale=None) -> dict:
+    def row(self, item, w_default, torque_scale=None, out: dict | None = None) -> dict:
+        """The metrics of one grasp, written into ``out`` as they come (a later metric's exception
+        keeps the earlier ones)."""
         grasp, w = _as_grasp(item, w_default)
-        row = {"num_contacts": grasp.num_contacts}
+        row = {} if out is None else out
+        row["num_contacts"] = grasp.num_contacts
         m = self.metrics
         cache = []
 
@@ -300,7 +305,7 @@ def _evaluate_chunk(source, start: int, stop: int, metrics, w_ext, solver, torqu
             row = {"index": i, "error": ""}
             try:
                 item = source(i) if callable(source) else source[k]
-                row.update(worker.row(item, w_ext, torque_scale))
+                worker.row(item, w_ext, torque_scale, out=row)
             except Exception as exc:  # recorded, never raised: one bad grasp must not end a batch
                 row["error"] = f"{type(exc).__name__}: {exc}"[:200]
             rows.append(row)

@@ -156,6 +156,18 @@ def test_item_forms_and_shared_w_ext(tmp_path):
     assert "closure_margin" not in table
 
 
+def test_a_later_metrics_error_keeps_the_earlier_ones(tmp_path):
+    """A grasp with no actuators: Problem 6 raises, its closure verdict was lost with the row (a user's find)."""
+    grasp, w = paper_example()
+    bare = GraspModel(grasp.G, np.zeros((0, grasp.num_forces)), grasp.mu)
+    out = tmp_path / "bare.npz"
+    summary = evaluate_grasps([grasp, bare], w_ext=w, metrics=("closure", "problem6"), out=out, progress=False)
+    table = read_table(out)
+    assert summary["errors"] == 1 and "no actuators" in table["error"][1] and table["error"][0] == ""
+    assert table["closure_closed"][1] == force_closure(bare).closed and np.isfinite(table["closure_margin"][1])
+    assert table["num_contacts"][1] == grasp.num_contacts and np.isnan(table["problem6_cost"][1])
+
+
 def test_missing_w_ext_is_a_recorded_error():
     grasp, _ = paper_example()
     summary = evaluate_grasps([grasp], out=None, progress=False)
