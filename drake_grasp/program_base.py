@@ -168,7 +168,8 @@ class BuiltOnceProgram:
         return check_options(self._solver, self._options, self.solver_name)
 
     def _solve_once(self, options, details=True):
-        result, info = safe_solve(self._solver, self.prog, options, self.solver_name, self._result)
+        result, info = safe_solve(self._solver, self.prog, options, self.solver_name, self._result,
+                                  retry_almost=details)
         if result is None:
             return None, info
         if details or not result.is_success():

@@ -7,6 +7,7 @@ cones); CSDP solves a real SDP.
 
 from __future__ import annotations
 
+import copy
 import logging
 import math
 from collections.abc import Mapping
@@ -158,8 +159,10 @@ _RESULT_NAMES = {int(v): k for k, v in SolutionResult.__members__.items()}
 # partial success, return_code 3) counts as solved only if its primal and dual objectives agree to this,
 # relative to max(1, |objectives|): feasibility alone (check_residuals) does not make it the optimum
 # (an SCS capped at 100 iterations "solved" Problem 6 with cost 0.275 for 0.208). Clarabel's
-# "AlmostSolved" has no objectives to compare in Drake's details: it never counts as solved here (the
-# controller's fast path reads is_success() and checks the residuals: ResidualTolerance).
+# "AlmostSolved" has no objectives to compare in Drake's details: safe_solve re-solves it once with the
+# equilibration toggled (a Problem 6 at forces of 1e6 N had come out 3.6 % high; the re-solve gives the
+# optimum), and what stays AlmostSolved counts with its residuals checked (the three-finger hand's +ty
+# resistance stays so either way and agrees with SCS).
 INACCURATE_GAP_RTOL = 1e-4
 
 
@@ -185,10 +188,10 @@ def solve_info(name: str, result: MathematicalProgramResult) -> SolveInfo:
     status = sr if native is None else f"{sr} ({native})"
     success = code == SolutionResult.kSolutionFound
     if success and name == "clarabel" and native == "AlmostSolved":
-        # Clarabel's reduced tolerances, which are partly absolute: with forces in µN (G, H x 1e-6) it gave a
-        # Problem 6 cost 3.6 % high. Its details carry no objectives to check the gap with: not shown optimal.
-        return SolveInfo(False, status + "; reduced accuracy, not shown optimal (Clarabel reports no duality gap)",
-                         iterations, solver_time)
+        # Clarabel's reduced tolerances (safe_solve has already re-solved once with its equilibration toggled):
+        # counted as solved, its residuals checked by the callers; Drake's details carry no objectives to
+        # check the gap with, so the status says so.
+        status += "; reduced accuracy, residuals checked, optimality not shown"
     if success and gap is not None and not gap <= INACCURATE_GAP_RTOL:
         success = False
         status += f"; reduced accuracy, not shown optimal: relative duality gap {gap:.2g} > {INACCURATE_GAP_RTOL:g}"
@@ -202,18 +205,27 @@ def _relative_gap(primal, dual) -> float:
     return abs(p - d) / max(1.0, abs(p), abs(d))
 
 
-def safe_solve(solver, prog, options, name: str, result=None):
+def safe_solve(solver, prog, options, name: str, result=None, retry_almost: bool = True):
     """``solver.Solve(prog, None, options[, result])``, with an exception turned into a failed solve.
 
     Returns ``(result, info)``; ``result`` is None when the solver raised (e.g. an unknown
     option), and ``info.status`` then names the exception. A controller must never let a
-    solver error escape its update.
+    solver error escape its update. Clarabel's "AlmostSolved" (not an optimum, see
+    :func:`solve_info`) is solved once more with its equilibration toggled, which settles it on
+    these programs (the three-finger hand's resistances: every direction), unless ``retry_almost``
+    is False (a controller's fast path, which checks residuals instead).
     """
     try:
         if result is None:
             result = solver.Solve(prog, None, options)
         else:
             solver.Solve(prog, None, options, result)
+        if retry_almost and name == "clarabel" and result.get_solution_result() == SolutionResult.kSolutionFound \
+                and result.get_solver_details().status == "AlmostSolved":
+            retry = copy.copy(options) if options is not None else SolverOptions()
+            current = retry.options.get("Clarabel", {}).get("equilibrate_enable", 1)
+            retry.SetOption(solver.solver_id(), "equilibrate_enable", 0 if current else 1)
+            solver.Solve(prog, None, retry, result)
     except (RuntimeError, ValueError, TypeError) as exc:
         message = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
         return None, SolveInfo(False, f"SolverException ({name}: {message})", None, None)

@@ -397,3 +397,28 @@ def test_a_loose_answer_is_checked_not_taken(paper_grasp):
     assert not r.success and "SolverException" in r.status
     exact = active_wrench_resistance(grasp, w, np.eye(6)[3])
     assert exact.success and exact.t == pytest.approx(52.0, rel=1e-3)
+
+
+def test_three_finger_resistances_solve_and_agree_with_scs(three):
+    """Clarabel answers "AlmostSolved" on the three-finger hand's resistance programs with equilibration
+    on; counted as a failure, every active ε came out NaN (a docs run's find). Re-solved with it toggled,
+    the answers agree with SCS's."""
+    from drake_grasp.example import gravity_wrench
+    from drake_grasp.resistance import active_epsilon, active_wrench_resistance
+
+    scene, _, grasp = three
+    w = gravity_wrench(scene.object_body.default_mass())
+    e = active_epsilon(grasp, w)
+    assert np.all(np.isfinite(e.t)) and e.feasible.all() and e.epsilon > 0
+    for k in (3, 5):  # +fx, +fz
+        d = np.zeros(6)
+        d[k] = 1.0
+        clarabel = active_wrench_resistance(grasp, w, d)
+        scs = active_wrench_resistance(grasp, w, d, solver="scs")
+        assert "Solved" in clarabel.status and clarabel.t == pytest.approx(scs.t, rel=2e-3)
+    # Problem 2 along +y at 2 N: maximizing the margin grows the forces, and the equilibrium residual with
+    # them (7.8e-6 N): it failed a tolerance taken on the load alone.
+    w2 = w.copy()
+    w2[4] += 2.0
+    report = active_feasibility(grasp, w2)
+    assert report.feasible and report.margin > 3.0

@@ -100,9 +100,10 @@ def test_an_early_stopped_scs_is_not_an_optimum():
     assert full.success and full.iterations is not None and "scs_status=1" in full.status
 
 
-def test_a_clarabel_almost_solved_is_not_an_optimum():
-    """Clarabel's "AlmostSolved" (reduced, partly absolute tolerances; Drake reports kSolutionFound) counted
-    as solved: with G, H x 1e-6 (forces in µN) a Problem 6 cost came out 3.6 % high (a user's find)."""
+def test_a_clarabel_almost_solved_says_so_and_is_re_solved():
+    """Clarabel's "AlmostSolved" (reduced, partly absolute tolerances; Drake reports kSolutionFound): with
+    G, H x 1e-6 a Problem 6 cost came out 3.6 % high (a user's find). safe_solve re-solves it with the
+    equilibration toggled (the optimum there); what stays AlmostSolved is marked in the status."""
     from types import SimpleNamespace
 
     from pydrake.solvers import SolutionResult
@@ -115,9 +116,16 @@ def test_a_clarabel_almost_solved_is_not_an_optimum():
                                get_solver_details=lambda: details)
 
     almost = solve_info("Clarabel", result("AlmostSolved"))
-    assert not almost.success and "AlmostSolved" in almost.status and "not shown optimal" in almost.status
+    assert almost.success and "AlmostSolved" in almost.status and "optimality not shown" in almost.status
     solved = solve_info("clarabel", result("Solved"))
     assert solved.success and solved.status == "kSolutionFound (Solved)" and solved.iterations == 12
+    from drake_grasp.analysis import optimize_forces
+    from drake_grasp.example import paper_example
+    from drake_grasp.grasp import GraspModel
+
+    g, w = paper_example()  # forces of ~1e5 N: Problem 5 stopped AlmostSolved at cost 0.338 (the optimum 0.208)
+    scaled = optimize_forces(GraspModel(g.G * 1e-5, g.H * 1e-5, g.mu, g.tau_min, g.tau_max), w, problem=5)
+    assert scaled.success and "AlmostSolved" not in scaled.status  # re-solved: 0.216 (the units still matter)
 
 
 def test_solver_comparison_names():
