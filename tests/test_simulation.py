@@ -376,3 +376,18 @@ def test_a_push_while_the_grasp_settles_is_grasp_lost_in_time():
     crossed, lost = log.times[np.argmax(drift > 5e-3)], log.times[np.argmax(status == "grasp_lost")]
     assert lost - crossed <= 0.02  # issue 13: within 20 ms of the moment it happens
     assert not log.summary()["held"]
+
+
+def test_a_known_push_meets_the_command_made_for_it():
+    """The controller's command computed at t reaches the plant at its next step, so a known push told at
+    t acted one step unopposed: a known +z 40 N step opened contacts (the upward pushes kept all 9 at no
+    size). simulate tells it one plant step ahead (ObjectWrenchSource's lead): all 9 kept (a researcher's find)."""
+    log = simulate("paper_hand", duration=0.8, disturbance=Disturbance(profile="step", force=(0, 0, 40), start=0.5))
+    s = log.summary()
+    assert s["verdict"] == "held" and s["max_drift_m"] < 1e-4
+    with pytest.raises(GraspInputError, match="lead must be a finite number >= 0"):
+        from drake_grasp.scene import make_grasp_scene
+        from drake_grasp.simulation import ObjectWrenchSource
+
+        scene = make_grasp_scene("paper_hand")
+        ObjectWrenchSource(scene.plant, scene.object_body, lead=-1e-3)
