@@ -117,6 +117,8 @@ def warn_parser_summary(lines, source, mujoco: bool = False) -> None:
         return
     parts, total = [f"{kind} (x{n})" if n > 1 else kind for kind, n in kinds.most_common()], sum(kinds.values())
     lines_said = f"{total} line" + ("s" if total != 1 else "")
+    if total != len(lines):  # the rest are what drake_grasp restores
+        lines_said = f"{total} of {len(lines)} lines; the others are restored"
     text = f"{source}: Drake's parser ignores or changes these model features ({lines_said}): "
     text += "; ".join(parts) + "."
     if restored:
