@@ -267,9 +267,9 @@ print("||parts|| of Problem 5's force [N]:", {k: round(float(np.linalg.norm(v)),
 Problem 2 asks whether the hand can *actively* hold the object against a wrench within its torque limits; its
 margin is the largest `t` with every contact force at least `t` inside its friction cone. Push sideways with a
 growing force: the cell doubles the push until the margin is negative, then bisects for the push where it reaches
-zero, and reports the friction thresholds of the unpushed grasp. (Near a threshold Clarabel may stop with a
-numerical error, which Drake logs as an INFO line; the analysis then solves the same problem with SCS, and the
-answer stands.)""",
+zero, and reports the friction thresholds of the unpushed grasp. (Near a threshold Clarabel may stop short: an
+"AlmostSolved" is solved again with its equilibration toggled and counts only when its residuals pass; a
+numerical error, which Drake logs as an INFO line, is solved again with SCS, and that answer stands.)""",
     """from drake_grasp import active_feasibility, mu_threshold
 
 direction = np.array([0.0, 1.0, 0.0])  # push along +y [N], at the object origin
