@@ -394,8 +394,11 @@ def prepare_mjcf(
         # and cut through the scene, so it is dropped (the grasp scene has no floor).
         for geom in [c for c in wb if c.tag == "geom" and _geom_type(root, c) == "plane"]:
             wb.remove(geom)
-            changes.append(f"world plane geom '{geom.get('name') or '(unnamed)'}' dropped (a floor; the hand is "
-                           "re-posed and the grasp scene has none)")
+            name = geom.get("name")
+            pairs = _remove_where(root, lambda el: el.tag == "pair" and name is not None  # (they would not compile)
+                                  and name in (el.get("geom1"), el.get("geom2"))) if name else 0
+            changes.append(f"world plane geom '{name or '(unnamed)'}' dropped (a floor; the hand is re-posed and the "
+                           "grasp scene has none)" + (f", with the {pairs} contact pair(s) naming it" if pairs else ""))
         wrapper = ET.Element("body", name="drake_grasp_mount",
                              pos=" ".join(f"{v:.17g}" for v in pos), quat=" ".join(f"{v:.17g}" for v in quat))
         for child in [c for c in wb if c.tag in ("body", "geom", "site", "frame")]:

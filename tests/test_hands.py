@@ -612,8 +612,10 @@ def test_a_floor_in_the_hand_file_is_dropped(tmp_path, cache, floor):
     """The worldbody's content is re-posed with the hand (under a mount body): a floor plane in the file
     tilted with it, and sat in the hand's weld group, filtered against every palm child."""
     defaults = '<default class="ground"><geom type="plane" contype="1" conaffinity="1"/></default>'
-    scene = _user_hand(tmp_path, cache, ('<worldbody>', f'<default>{defaults}</default>\n  <worldbody>\n    {floor}'))
+    scene = _user_hand(tmp_path, cache, ('<worldbody>', f'<default>{defaults}</default>\n  <worldbody>\n    {floor}'),
+                       ('<pair geom1="FF_g3" geom2="MF_g3"/>',  # a pair naming the floor did not compile once dropped
+                        '<pair geom1="FF_g3" geom2="MF_g3"/><pair geom1="floor" geom2="FF_g3"/>'))
     insp = scene.scene_graph.model_inspector()
     names = {insp.GetName(g).split("::")[-1] for g in insp.GetAllGeometryIds()}
     assert "floor" not in names and "palm_g" in names
-    assert any("world plane geom 'floor' dropped" in c for c in scene.changes)
+    assert any("world plane geom 'floor' dropped" in c and "1 contact pair(s)" in c for c in scene.changes)
