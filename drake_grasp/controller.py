@@ -462,16 +462,15 @@ class WholeHandGraspController(LeafSystem):
             reason = "no contact left" if not len(contact_set) else f"contact set unusable ({step_fn.message})"
         elif self._closure_nominal and not step_fn.plan.force_closed:
             reason = f"contacts {list(contact_set.names)} are not in force closure"
-        # Untracked, an object far beyond the tolerance (from its desired pose, or with it from the grasp) has no
-        # contact the controller could know of; while the desired pose still follows the object (the grasp's
-        # settling), a push is seen against the grasp's place.
-        settling = self.regulator is not None and reg_memory[0] <= self.regulator.settle_steps
+        # The desired pose (held, not commanded) against the grasp's place: a push while the grasp settles (the
+        # desired pose follows the object) leaves it elsewhere. Untracked, an object far beyond the tolerance
+        # (from its desired pose, or with it from the grasp) has no contact the controller could know of.
         placed = math.dist(reg_memory[1:4] if self.regulator is not None else x_state[self._p_index],
-                           self._p_WO_nominal) if (not tracked or settling) and desired is None else 0.0
+                           self._p_WO_nominal) if desired is None else 0.0
         far = not tracked and max(e_p, placed) > 4 * self.lost_tolerance[0]
         if placed > self.lost_tolerance[0] and not reason:
             reason = f"object {placed * 1e3:.1f} mm from its place in the grasp " + (
-                "(untracked: no contacts known)" if not tracked else "(while the grasp settles)")
+                "(untracked: no contacts known)" if not tracked else "(the grasp settled there)")
         if step_fn.plan is None or far:
             # Nothing to push on (no contact, or the object far away): no contact force at all.
             u, diag = step_fn.release(x_state, w, reason, STATUS_GRASP_LOST)

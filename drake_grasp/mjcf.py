@@ -395,7 +395,7 @@ def prepare_mjcf(
         for geom in [c for c in wb if c.tag == "geom" and _geom_type(root, c) == "plane"]:
             wb.remove(geom)
             name = geom.get("name")
-            pairs = _remove_where(root, lambda el: el.tag == "pair" and name is not None  # (they would not compile)
+            pairs = _remove_where(root, lambda el, name=name: el.tag == "pair"  # (they would not compile)
                                   and name in (el.get("geom1"), el.get("geom2"))) if name else 0
             changes.append(f"world plane geom '{name or '(unnamed)'}' dropped (a floor; the hand is re-posed and the "
                            "grasp scene has none)" + (f", with the {pairs} contact pair(s) naming it" if pairs else ""))

@@ -138,15 +138,18 @@ class ObjectWrenchSource(LeafSystem):
         plant, object_body: the finalized plant and the object's body.
         disturbance: None, a :class:`Disturbance`, or a sequence of them (their sum).
         known: add the disturbance to ``external_wrench``.
-        lead: ``external_wrench`` tells the disturbance ``lead`` seconds ahead [s] (>= 0). A discrete
-            controller's command computed at t reaches a discrete plant at its next step (Drake
-            updates both at t from the state before), so a push told at t acts one step unopposed;
-            ``simulate`` leads by the plant's step: the command meets the push it was made for.
+        lead: ``external_wrench`` tells the disturbance ``lead`` seconds ahead [s] (>= 0); None: the
+            plant's step. A discrete controller's command computed at t reaches a discrete plant at
+            its next step (Drake updates both at t from the state before), so a push told at t acts
+            one step unopposed: the lead makes the command meet the push it was made for (a push
+            scheduled, "known"; exact when the controller's period equals the plant's step, as
+            ``simulate`` sets it; ``simulate`` leads by ``min(period, step)``). 0 models a measured
+            push, told as it acts.
     """
 
-    def __init__(self, plant, object_body, disturbance=None, known: bool = True, lead: float = 0.0):
+    def __init__(self, plant, object_body, disturbance=None, known: bool = True, lead: float | None = None):
         super().__init__()
-        lead_value = number_or_nan(lead)
+        lead_value = plant.time_step() if lead is None else number_or_nan(lead)
         if not (math.isfinite(lead_value) and lead_value >= 0):
             raise GraspInputError(f"lead must be a finite number >= 0 [s]; got {lead!r}")
         self._lead = lead_value
@@ -220,8 +223,9 @@ def simulate(scene: str | os.PathLike = "paper_hand", duration: float = 2.0, dis
         record: a path: record the run in Meshcat and save ``meshcat.StaticHtml()`` there
             (starts a Meshcat if none is given; localhost, works offline).
         known_disturbance: feed weight + disturbance to the controller's ``external_wrench``, told
-            one plant step ahead (:class:`ObjectWrenchSource`'s ``lead``: the command then meets
-            the push it was computed for); False leaves it assuming the weight only.
+            ahead by ``min(period, plant step)`` (a scheduled push, :class:`ObjectWrenchSource`'s
+            ``lead``: the command then meets the push it was computed for); False leaves it
+            assuming the weight only.
         time_step: plant time step [s] (0: a continuous plant, slow); None: 1 ms. The controller's
             period defaults to ``max(1 ms, time_step)``. contact_approximation: "sap" (None, the
             tested one), "similar", "lagged" or "tamsi". The plant uses point contact (the log reads
@@ -329,7 +333,7 @@ def simulate(scene: str | os.PathLike = "paper_hand", duration: float = 2.0, dis
         builder.Connect(gs.scene_graph.get_query_output_port(), ctrl.get_geometry_query_input_port())
     if dist is not None:  # without one, the controller's unconnected external_wrench is the weight
         source = builder.AddSystem(ObjectWrenchSource(plant, gs.object_body, dist, known_disturbance,
-                                                      lead=plant.time_step()))  # (see its lead)
+                                                      lead=min(ctrl.period, plant.time_step())))  # (see its lead)
         source.set_name("object_wrench")
         builder.Connect(plant.get_body_poses_output_port(), source.get_input_port(0))
         builder.Connect(source.get_output_port(0), plant.get_applied_spatial_force_input_port())

@@ -325,7 +325,7 @@ def test_object_wrench_source_sums_its_disturbances(paper_scene):
     gs = paper_scene
     a = Disturbance(force=(1.0, 0, 0), start=0.0)
     b = Disturbance(profile="ramp", torque=(0, 0, 0.2), start=0.0, ramp_time=1.0)
-    src = ObjectWrenchSource(gs.plant, gs.object_body, [a, b], known=True)
+    src = ObjectWrenchSource(gs.plant, gs.object_body, [a, b], known=True, lead=0.0)  # told as it acts
     ctx = src.CreateDefaultContext()
     ctx.SetTime(0.5)
     plant_ctx = gs.plant.CreateDefaultContext()
@@ -336,6 +336,13 @@ def test_object_wrench_source_sums_its_disturbances(paper_scene):
     np.testing.assert_allclose(forces[0].F_Bq_W.rotational(), [0, 0, 0.1])
     weight = gs.object_weight()
     np.testing.assert_allclose(src.get_output_port(1).Eval(ctx), weight + np.r_[0, 0, 0.1, 1.0, 0, 0], atol=1e-12)
+    ahead = ObjectWrenchSource(gs.plant, gs.object_body, [a, b])  # the default lead: the plant's step (1 ms)
+    actx = ahead.CreateDefaultContext()
+    actx.SetTime(0.5)
+    ahead.get_input_port(0).FixValue(actx, gs.plant.get_body_poses_output_port().Eval(plant_ctx))
+    np.testing.assert_allclose(ahead.get_output_port(1).Eval(actx), weight + np.r_[0, 0, 0.1002, 1.0, 0, 0],
+                               atol=1e-12)
+    np.testing.assert_allclose(ahead.get_output_port(0).Eval(actx)[0].F_Bq_W.rotational(), [0, 0, 0.1])
     unknown = ObjectWrenchSource(gs.plant, gs.object_body, a, known=False)
     uctx = unknown.CreateDefaultContext()
     unknown.get_input_port(0).FixValue(uctx, gs.plant.get_body_poses_output_port().Eval(plant_ctx))
@@ -367,15 +374,16 @@ def test_switch_mode_stays_on_torque_in_a_quiet_hold():
 def test_a_push_while_the_grasp_settles_is_grasp_lost_in_time():
     """For its first 50 ms the desired pose follows the object (the grasp settles): an unknown +z 200 N
     push from 5 ms took the sphere 17 mm out of its place while the status said contact_lost, grasp_lost
-    only at 0.14 s (an audit's find). It is now checked against the grasp's place while settling."""
-    log = simulate("paper_hand", duration=0.05, known_disturbance=False,
+    only at 0.14 s (an audit's find). The desired pose is now checked against the grasp's place, during the
+    settling and after it (the object trapped 17 mm off stays grasp_lost)."""
+    log = simulate("paper_hand", duration=0.1, known_disturbance=False,
                    disturbance=Disturbance(profile="step", force=(0, 0, 200), start=0.005))
     drift = np.linalg.norm(log.p_WO - log.p_WO[0], axis=1)
     status = np.asarray(log.status)
     assert (drift > 5e-3).any() and (status == "grasp_lost").any()
     crossed, lost = log.times[np.argmax(drift > 5e-3)], log.times[np.argmax(status == "grasp_lost")]
     assert lost - crossed <= 0.02  # issue 13: within 20 ms of the moment it happens
-    assert not log.summary()["held"]
+    assert not log.summary()["held"] and status[-1] == "grasp_lost"
 
 
 def test_a_known_push_meets_the_command_made_for_it():
