@@ -41,17 +41,8 @@ from drake_grasp.wrench_metric import (
     sphere_directions,
 )
 
-__all__ = [
-    "AXIS_LABELS",
-    "ActiveEpsilon",
-    "ResistanceProgram",
-    "ResistanceResult",
-    "active_epsilon",
-    "active_wrench_resistance",
-    "axis_directions",
-    "plot_resistance",
-    "sphere_directions",
-]
+__all__ = ["AXIS_LABELS", "ActiveEpsilon", "ResistanceProgram", "ResistanceResult", "active_epsilon",
+           "active_wrench_resistance", "axis_directions", "plot_resistance", "sphere_directions"]
 
 
 # --------------------------------------------------------------------------------------------
@@ -197,6 +188,15 @@ class ResistanceProgram:
         result, info = safe_solve(self._solver, self.prog, self._options, self.solver_name)  # (an unknown option)
         return result, solve_info(self.solver_name, result) if info is None else info
 
+    def _checked_info(self, info, result, w):
+        """``info``, failed with why when the answer's residuals break the tolerance (checked unless Clarabel
+        ran at its own settings and settled: not AlmostSolved)."""
+        if info.success and (self._checked or "AlmostSolved" in info.status):
+            problem = check_residuals(self.grasp, w, result.get_x_val()[self._x_index], self._mu)[0]
+            if problem is not None:
+                return type(info)(False, f"{info.status} but {problem}", info.iterations, info.solver_time)
+        return info
+
     def set_holds_w_ext(self, feasible: bool, status: str):
         """Records whether ``w_ext`` alone is held (known from elsewhere) instead of solving for it."""
         self._base = (bool(feasible), str(status))
@@ -215,7 +215,8 @@ class ResistanceProgram:
                 if self._direction is None:  # any column will do with t = 0
                     self._A[:6, -1] = 0.0
                     self._eq.evaluator().UpdateCoefficients(self._A, self._b)
-                _, info = self._solve_raw()
+                result, info = self._solve_raw()
+                info = self._checked_info(info, result, self.w_ext)
             finally:
                 ev.set_bounds([0.0], [self.t_max])
             self._base = (bool(info.success), info.status)
@@ -241,17 +242,12 @@ class ResistanceProgram:
                                     np.full(m, np.nan), np.full(q, np.nan), self._direction.copy(), self.passive,
                                     base_status, self.solver_name, False)
         result, info = self._solve_raw()
+        t = max(float(result.get_x_val()[self._t_index]), 0.0) if info.success else 0.0
+        info = self._checked_info(info, result, self.w_ext + t * self._direction)  # (a broken one: a failed solve)
         if info.success:
-            v = result.get_x_val()
-            x = v[self._x_index]
-            t = max(float(v[self._t_index]), 0.0)
+            x = result.get_x_val()[self._x_index]
             feasible, capped = True, t >= self.t_max * (1.0 - 1e-6)
             tau = self.grasp.H @ x
-            problem = check_residuals(self.grasp, self.w_ext + t * self._direction, x, self._mu)[0] \
-                if self._checked else None
-            if problem is not None:  # not an answer: a failed solve that says why
-                info = type(info)(False, f"{info.status} but {problem}", info.iterations, info.solver_time)
-                x, tau, t, feasible, capped = np.full(m, np.nan), np.full(q, np.nan), float("nan"), False, False
         else:
             x, tau = np.full(m, np.nan), np.full(q, np.nan)
             infeasible = "Infeasible" in info.status

@@ -161,8 +161,9 @@ _RESULT_NAMES = {int(v): k for k, v in SolutionResult.__members__.items()}
 # (an SCS capped at 100 iterations "solved" Problem 6 with cost 0.275 for 0.208). Clarabel's
 # "AlmostSolved" has no objectives to compare in Drake's details: safe_solve re-solves it once with the
 # equilibration toggled (a Problem 6 at forces of 1e6 N had come out 3.6 % high; the re-solve gives the
-# optimum), and what stays AlmostSolved counts with its residuals checked (the three-finger hand's +ty
-# resistance stays so either way and agrees with SCS).
+# optimum), and what stays AlmostSolved counts as solved, where the callers check its residuals
+# (optimize_forces, active_feasibility, the resistances; the three-finger hand's check that the weight
+# alone is held stays AlmostSolved either way).
 INACCURATE_GAP_RTOL = 1e-4
 
 
@@ -189,9 +190,9 @@ def solve_info(name: str, result: MathematicalProgramResult) -> SolveInfo:
     success = code == SolutionResult.kSolutionFound
     if success and name == "clarabel" and native == "AlmostSolved":
         # Clarabel's reduced tolerances (safe_solve has already re-solved once with its equilibration toggled):
-        # counted as solved, its residuals checked by the callers; Drake's details carry no objectives to
-        # check the gap with, so the status says so.
-        status += "; reduced accuracy, residuals checked, optimality not shown"
+        # counted as solved (the callers check the residuals); Drake's details carry no objectives to check
+        # the gap with, so the status says so.
+        status += "; reduced accuracy, optimality not shown"
     if success and gap is not None and not gap <= INACCURATE_GAP_RTOL:
         success = False
         status += f"; reduced accuracy, not shown optimal: relative duality gap {gap:.2g} > {INACCURATE_GAP_RTOL:g}"
@@ -225,7 +226,10 @@ def safe_solve(solver, prog, options, name: str, result=None, retry_almost: bool
             retry = copy.copy(options) if options is not None else SolverOptions()
             current = retry.options.get("Clarabel", {}).get("equilibrate_enable", 1)
             retry.SetOption(solver.solver_id(), "equilibrate_enable", 0 if current else 1)
-            solver.Solve(prog, None, retry, result)
+            again = solver.Solve(prog, None, retry)  # kept only if it settles: the first answer may be usable
+            if again.get_solution_result() == SolutionResult.kSolutionFound \
+                    and again.get_solver_details().status == "Solved":
+                result = again
     except (RuntimeError, ValueError, TypeError) as exc:
         message = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
         return None, SolveInfo(False, f"SolverException ({name}: {message})", None, None)
