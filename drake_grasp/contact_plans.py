@@ -20,6 +20,7 @@ reproducible.
 
 from __future__ import annotations
 
+import warnings
 from collections.abc import Mapping
 from dataclasses import dataclass
 
@@ -208,6 +209,7 @@ class ContactPlans:
         self.plant = settings.plant
         self.context = self.plant.CreateDefaultContext()  # scratch of the tracking steps and rebuilds
         self.steps = {frozenset(nominal.plan.contact_names): nominal}
+        self.tracking_failed = 0  # tracking steps without an answer (a scratch count, for the warning)
 
     @property
     def build_count(self) -> int:
@@ -224,7 +226,11 @@ class ContactPlans:
                 return None
             self.plant.SetPositionsAndVelocities(self.context, x_state)
             return self.tracker.track(query, self.context, contact_set)
-        except (RuntimeError, ValueError, ModelError):
+        except (RuntimeError, ValueError, ModelError) as exc:
+            if not self.tracking_failed:  # once: the steps go on with the set they have
+                warnings.warn(f"contact tracking got no answer from geometry_query ({str(exc).splitlines()[0]}); "
+                              "the controller keeps its contact set", stacklevel=2)
+            self.tracking_failed += 1
             return None
 
     def step_for(self, contact_set) -> ForceStep:

@@ -604,7 +604,8 @@ def test_a_query_object_of_no_scene_graph_does_not_end_the_process(scene, x_nomi
     ctx = c.CreateDefaultContext()
     c.get_plant_state_input_port().FixValue(ctx, x_nominal)
     c.get_geometry_query_input_port().FixValue(ctx, QueryObject())
-    c.ExecuteInitializationEvents(ctx)
+    with pytest.warns(UserWarning, match="contact tracking got no answer from geometry_query"):
+        c.ExecuteInitializationEvents(ctx)  # (said, not silent: the reviewer's find)
     u = c.get_actuation_output_port().Eval(ctx)
     assert np.all(np.isfinite(u)) and c.get_diagnostics_output_port().Eval(ctx).step == 1
 
