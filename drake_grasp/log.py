@@ -333,7 +333,7 @@ class SimulationLog:
             "steps": int(len(self.times)),
             "max_drift_m": float(np.max(self.drift)),
             "final_drift_m": float(self.drift[-1]),
-            "max_rotation_rad": float(np.max(2 * np.arccos(np.clip(np.abs(self.quat_WO @ self.quat_WO[0]), 0, 1)))),
+            "max_rotation_rad": verdict.max_rotation_rad,  # (the verdict's: quaternions normalized)
             "num_controller_contacts": n,
             "min_contacts": int(np.min(self.num_contacts[settled])),
             "min_pairs": int(np.min(self.num_pairs[settled])),
