@@ -19,7 +19,7 @@ from pydrake.solvers import MathematicalProgram
 
 from drake_grasp._records import array_equality
 from drake_grasp.errors import GraspInputError
-from drake_grasp.grasp import MU_MAX, GraspModel, cone_residual, float_array, friction_cone_ratio, real_number
+from drake_grasp.grasp import MU_MAX, GraspModel, float_array, friction_cone_ratio, real_number
 from drake_grasp.programs import ForceProgram, add_friction_cone, check_cone, check_positive
 from drake_grasp.residuals import RESIDUAL_TOLERANCE, check_residuals
 from drake_grasp.solvers import make_solver, safe_solve, solve_info
@@ -157,10 +157,10 @@ class FeasibilityReport:
     Attributes:
         feasible: an actively generated x = x0 + V_AI z meets the cones and
             torque limits: margin >= -tol · min(mu) · s with the load scale ``s = max(1 N,
-            ||w_ext||)``, and the answer's residuals (equilibrium, cones, torque limits) within
-            :data:`~drake_grasp.residuals.RESIDUAL_TOLERANCE` (or ``tol`` if larger) times the
-            force scale ``max(s, sum of normal forces)`` (the margin is maximized, so the forces
-            grow with it: at ~100 N of squeeze the solver's equilibrium error was 7.8e-6 N).
+            ||w_ext||)``, and the answer's residuals within their tolerances
+            (:func:`~drake_grasp.residuals.check_residuals`, on force scales that include the
+            normal forces: the margin is maximized, so the forces grow with it; at ~100 N of
+            squeeze the solver's equilibrium error was 7.8e-6 N), its passive part as well.
         margin: the largest t with every ``P_i(x) ⪰ t I`` [N], capped at
             ``margin_cap``; ``nan`` when the problem has no solution at all.
         x: (3n,) the maximizing force [N] (NaN if none), tau: (q,) = H x [N·m].
@@ -222,18 +222,14 @@ def active_feasibility(grasp: GraspModel, w_ext, *, solver: str = "clarabel", co
         margin, xs = float("nan"), np.full(m, np.nan)
     scale = max(1.0, float(np.linalg.norm(w)))
     feasible = bool(info.success and margin >= -tol * float(np.min(grasp.mu)) * scale)
-    if feasible:
-        residual = float(np.max(np.abs(A_eq @ xs - b_eq)))
-        cone = float(np.min(cone_residual(xs, grasp.mu)))
-        rtol = max(tol, RESIDUAL_TOLERANCE)
-        check = rtol * max(scale, float(np.abs(xs[2::3]).sum()))
-        finite = np.abs(np.concatenate([grasp.tau_min, grasp.tau_max]))
-        tau_check = rtol * max(1.0, float(finite[np.isfinite(finite)].max(initial=0.0)))
-        limits = grasp.has_torque_limits and bool(
-            np.any(grasp.H @ xs > grasp.tau_max + tau_check) or np.any(grasp.H @ xs < grasp.tau_min - tau_check))
-        if residual > check or cone < -check or limits:
+    if feasible:  # the answer checked as every solver's is (residuals.check_residuals), and its passive part
+        problem = check_residuals(grasp, w, xs, grasp.mu)[0]
+        passive = float(np.max(np.abs(sub.V_PI.T @ xs), initial=0.0))
+        if problem is None and passive > RESIDUAL_TOLERANCE * max(scale, float(np.abs(xs[2::3]).sum())):
+            problem = f"a passive internal part of {passive:.3g} N"
+        if problem is not None:
             feasible = False
-            status += f"; residuals beyond tolerance (equilibrium {residual:.3g}, cone {cone:.3g})"
+            status += f"; {problem}"
     return FeasibilityReport(feasible, margin, xs, grasp.H @ xs, status, name)
 
 
