@@ -69,7 +69,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from drake_grasp._records import array_equality
-from drake_grasp.errors import GraspInputError, ModelError
+from drake_grasp.errors import GraspInputError, ModelError, check_flag
 from drake_grasp.grasp import GraspModel, float_array, nonnegative_vector
 from drake_grasp.sap_contact import (
     SAP_SIGMA,
@@ -365,6 +365,7 @@ class GraspCompliance:
             Kq = _joint_stiffness(joint_stiffness, hj.v_idx.size)
             info["joint_stiffness"] = "user"
         nv = hj.v_idx.size
+        gravity = check_flag("gravity", gravity)  # ("no" read as true before)
         tau_g = plant.CalcGravityGeneralizedForces(context)[hj.v_idx] if gravity else np.zeros(nv)
         if couplings is None or len(couplings) == 0:
             H = (hj.J @ hj.B).T

@@ -207,7 +207,7 @@ class WholeHandGraspController(LeafSystem):
         if not isinstance(plant, MultibodyPlant) or not plant.is_finalized():
             raise ModelError("plant must be a finalized MultibodyPlant")
         setup.check_problem(problem)
-        self.period = setup.check_number("period", period, allow_zero=False, unit=" [s]")
+        self.period = setup.check_number("period", period, allow_zero=False, unit=" [s]", at_least=1e-6)
         self.mu_safety = setup.check_number("mu_safety", mu_safety, allow_zero=False)
         auto_squeeze = isinstance(min_normal_force, str) and min_normal_force == "auto"
         self.min_normal_force = 0.0 if auto_squeeze else \
@@ -215,7 +215,8 @@ class WholeHandGraspController(LeafSystem):
         self.squeeze_limit = None
         self.fallback_hold_steps = setup.check_count("fallback_hold_steps", fallback_hold_steps)
         self.lost_tolerance = setup.check_pair("lost_tolerance", lost_tolerance, " [m, rad]")
-        self.tracking_period = setup.check_number("tracking_period", tracking_period, allow_zero=False, unit=" [s]")
+        self.tracking_period = setup.check_number("tracking_period", tracking_period, allow_zero=False, unit=" [s]",
+                                                  at_least=1e-6)
         self._track_every = max(1, int(round(self.tracking_period / self.period)))
         switch = setup.switch_settings(regulation_mode, regulation_switch_speed, regulation_switch_hold)
         self.regulation_mode = regulation_mode

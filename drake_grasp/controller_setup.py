@@ -101,10 +101,13 @@ def baked_discovery_context(plant: MultibodyPlant, scene_graph, q):
     return plant_context
 
 
-def check_number(name: str, value, *, allow_zero: bool, unit: str = "") -> float:
+def check_number(name: str, value, *, allow_zero: bool, unit: str = "", at_least: float = 0.0) -> float:
+    """A finite number >= 0 (or > 0) and >= ``at_least``, else a GraspInputError naming it."""
     value = real_number(name, value, unit)  # float(True) is 1.0, float("2") 2.0: not what was meant
     if not (math.isfinite(value) and (value >= 0 if allow_zero else value > 0)):
         raise GraspInputError(f"{name} must be finite and {'>= 0' if allow_zero else '> 0'}{unit}; got {value!r}")
+    if value < at_least:  # (a period of 1e-9 s updated 1e6 times a plant step: a hang)
+        raise GraspInputError(f"{name} must be at least {at_least:g}{unit}; got {value!r}")
     return value
 
 

@@ -281,11 +281,12 @@ def simulate(scene: str | os.PathLike = "paper_hand", duration: float = 2.0, dis
         raise GraspInputError(f"controller must be None or a dict of controller keyword arguments; got "
                               f"{type(controller).__name__}")
     kwargs = dict(controller or {})
-    known = set(inspect.signature(WholeHandGraspController.__init__).parameters) - {"self", "plant", "object_body"}
+    known = set(inspect.signature(WholeHandGraspController.__init__).parameters) - {"self", "plant", "object_body",
+                                                                                    "scene_graph"}
     unknown = sorted(set(kwargs) - known)
-    if unknown:
+    if unknown:  # (scene_graph too: simulate gives the scene's, a given one was silently replaced)
         raise GraspInputError(f"controller: unknown option(s) {unknown}; WholeHandGraspController takes "
-                              f"{sorted(known)}")
+                              f"{sorted(known)} here (simulate gives it the scene's SceneGraph)")
     if scene_options is not None and not isinstance(scene_options, Mapping):
         raise GraspInputError(f"scene_options must be None or a dict; got {type(scene_options).__name__}")
     own = sorted(set(scene_options or {}) & {"time_step", "contact_approximation", "contact_model", "object_body",
@@ -327,6 +328,8 @@ def simulate(scene: str | os.PathLike = "paper_hand", duration: float = 2.0, dis
         kwargs["scene_graph"] = gs.scene_graph
     ctrl = builder.AddSystem(WholeHandGraspController(plant, gs.object_body, **kwargs))
     ctrl.set_name("grasp_controller")
+    if duration < ctrl.period:  # (a 0.5 ms run had one row, read "held, contacts opened" with none pushing)
+        raise GraspInputError(f"duration {duration:g} s is shorter than one control period ({ctrl.period:g} s)")
     builder.Connect(plant.get_state_output_port(), ctrl.get_plant_state_input_port())
     builder.Connect(ctrl.get_actuation_output_port(), plant.get_actuation_input_port())
     if track_contacts:  # contact tracking: the scene graph's query, hand-object pairs only (drake_grasp.tracking)

@@ -97,7 +97,7 @@ import numpy as np
 from scipy.linalg.lapack import dgels as _dgels
 
 from drake_grasp._certificate import ActiveSet, check, multipliers, refine, square, squeeze_direction
-from drake_grasp.errors import GraspInputError
+from drake_grasp.errors import GraspInputError, check_flag
 from drake_grasp.programs import ReducedForceProgram
 
 __all__ = ["SkipStats", "SkippingProgram", "SolveSkipper"]
@@ -220,6 +220,7 @@ class SolveSkipper:
             raise GraspInputError(f"refine_iterations must be an integer >= 0; got {refine_iterations!r}")
         self.refine_iterations = int(refine_iterations)
         self.carry = carry
+        squeeze = check_flag("squeeze", squeeze)  # ("no" read as true before)
         n, q, d = program.n, program.q, program.d
         self.rows = self.idle = None
         if rows is not None:

@@ -399,3 +399,21 @@ def test_a_known_push_meets_the_command_made_for_it():
 
         scene = make_grasp_scene("paper_hand")
         ObjectWrenchSource(scene.plant, scene.object_body, lead=-1e-3)
+
+
+def test_simulate_refuses_a_hanging_period_a_given_scene_graph_and_a_run_under_one_period():
+    """A closed-loop fuzzer's finds: period 1e-9 s updated 1e6 times a plant step (a hang, after a warning);
+    controller={"scene_graph": 5} was silently replaced; a 0.5 ms run had one row and read "held, contacts
+    opened"; "no" for the skipper's squeeze and the compliance's gravity read as true."""
+    with pytest.raises(GraspInputError, match=r"period must be at least 1e-06 \[s\]"):
+        simulate("paper_hand", duration=0.01, controller={"period": 1e-9})
+    with pytest.raises(GraspInputError, match=r"tracking_period must be at least 1e-06"):
+        simulate("paper_hand", duration=0.01, controller={"tracking_period": 1e-12})
+    with pytest.raises(GraspInputError, match=r"unknown option\(s\) \['scene_graph'\]"):
+        simulate("paper_hand", duration=0.01, controller={"scene_graph": 5})
+    with pytest.raises(GraspInputError, match="shorter than one control period"):
+        simulate("paper_hand", duration=5e-4)
+    with pytest.raises(GraspInputError, match="squeeze must be True or False"):
+        simulate("paper_hand", duration=0.01, controller={"solve_skipping": {"squeeze": "no"}})
+    with pytest.raises(GraspInputError, match="gravity must be True or False"):
+        simulate("paper_hand", duration=0.01, controller={"robust": {"gravity": "no"}})
