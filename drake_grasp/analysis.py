@@ -22,7 +22,7 @@ from drake_grasp.errors import GraspInputError
 from drake_grasp.grasp import MU_MAX, GraspModel, float_array, friction_cone_ratio, real_number
 from drake_grasp.programs import ForceProgram, add_friction_cone, check_cone, check_positive
 from drake_grasp.residuals import RESIDUAL_TOLERANCE, check_residuals
-from drake_grasp.solvers import make_solver, safe_solve, solve_info
+from drake_grasp.solvers import is_infeasible, make_solver, safe_solve, solve_info
 from drake_grasp.subspaces import Subspaces, checked_subspaces, decompose
 
 __all__ = [
@@ -444,7 +444,7 @@ def squeeze_limit(grasp: GraspModel, w_ext, problem: int = 6, *, mu_safety: floa
 
     first = []
     if not feasible(0.0, first):  # infeasible, or a failed solve (NumericalError at tau_offset = 1e300): not known
-        return -float("inf") if "Infeasible" in first[0] else float("nan")
+        return -float("inf") if is_infeasible(first[0]) else float("nan")
     lo, hi = 0.0, 1.0
     while feasible(hi):  # doubling to a bracket
         lo, hi = hi, 2.0 * hi

@@ -16,7 +16,10 @@ False for flags, -1 for ``num_contacts``, "" for labels): read a flag only where
   (:mod:`drake_grasp.batch_programs`: the same programs, Problem 6 and the resistance with the
   joint torques u = H x as variables, no :func:`~drake_grasp.subspaces.decompose`); a grasp or
   solve that path does not cover falls back to the Drake programs, metric by metric. The table is the same either
-  way to the solvers' tolerance (~1e-7 relative; ``tests/test_batch_programs.py``).
+  way to the solvers' tolerance (~1e-7 relative; ``tests/test_batch_programs.py``) on the paper hand. A grasp with
+  idle actuators (zero rows of H: the Shadow hand's two) always falls back (1.5x slower, Problem 6 costs within
+  3.3e-4 of :func:`~drake_grasp.analysis.optimize_forces`, a user's 200 grasps); the same H without those rows
+  stays on the direct path, with the same closure, epsilon and Problem 6 answers.
 
 * Work is cut into chunks of ``chunk_size`` grasps (smaller ones at the end, so the workers
   finish together); one worker evaluates one chunk with
@@ -68,7 +71,7 @@ from drake_grasp.programs import ForceProgram
 from drake_grasp.quality import grasp_quality
 from drake_grasp.residuals import check_residuals
 from drake_grasp.resistance import AXIS_LABELS, ResistanceProgram, active_epsilon, axis_directions
-from drake_grasp.solvers import make_solver
+from drake_grasp.solvers import is_infeasible, make_solver
 from drake_grasp.subspaces import decompose
 from drake_grasp.wrench_metric import check_positive, default_torque_scale
 
@@ -247,7 +250,7 @@ class _Worker:
             ok = None
             if basis is not None:
                 ok, cost, status = self.direct.problem6()
-                if not ok and "Infeasible" not in status:
+                if not ok and not is_infeasible(status):
                     ok = None
                     self.fallbacks += 1
             if ok is None:
@@ -256,7 +259,7 @@ class _Worker:
                 row.update(problem6_success=ok, problem6_cost=cost, problem6_status=status[:80])
             # Problem 6's feasible set is the resistance program's at t = 0: its answer saves a solve
             # (the last solve's verdict: "...; then ..." when the default settings solved again).
-            if ok or "Infeasible" in status.rsplit("; then ", 1)[-1]:
+            if ok or is_infeasible(status.rsplit("; then ", 1)[-1]):
                 holds = (ok, status)
         if "active_epsilon" in m:
             e = None

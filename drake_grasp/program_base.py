@@ -19,6 +19,7 @@ from drake_grasp.solvers import (
     SolveInfo,
     check_options,
     fast_options,
+    is_infeasible,
     make_solver,
     quiet_solver_log,
     safe_solve,
@@ -213,7 +214,7 @@ class BuiltOnceProgram:
                 self.fallback_count += int(resolved)
             else:
                 x, info = self._solve_once(self._options, details)
-        if self.fast and x is None and "Infeasible" not in info.status:
+        if self.fast and x is None and not is_infeasible(info.status):
             # A numerical failure of the loose settings: the default settings, all rows in.
             self.fallback_count += 1
             if self._default_options is None:

@@ -27,7 +27,7 @@ from drake_grasp.errors import GraspInputError, check_flag
 from drake_grasp.grasp import GraspModel
 from drake_grasp.plotting import check_figure_path, finish_figure
 from drake_grasp.residuals import check_residuals
-from drake_grasp.solvers import make_solver, safe_solve, solve_info
+from drake_grasp.solvers import is_infeasible, make_solver, safe_solve, solve_info
 from drake_grasp.subspaces import Subspaces, checked_subspaces
 from drake_grasp.wrench_metric import (
     AXIS_LABELS,
@@ -107,7 +107,9 @@ class ResistanceProgram:
         passive: allow the passive internal part (drop ``V_PI^T x = 0``).
         mu_safety: the cones use ``mu / mu_safety`` (> 0; >= 1 is conservative).
         solver: "clarabel" (default), "scs" or "csdp"; solver_options: passed to SetOption.
-        t_max: cap on t (> 0, finite) so the program stays bounded.
+        t_max: cap on t, in [1e-3, 1e9], so the program stays bounded (beyond 1e9 Clarabel called the
+            Shadow's bounded programs dual infeasible; t is in the scaled units: a small
+            ``torque_scale`` L makes the torque axes' t = torque / L reach the cap sooner).
         subspaces: :func:`~drake_grasp.subspaces.decompose` of the grasp, if at hand.
     """
 
@@ -117,6 +119,8 @@ class ResistanceProgram:
         self.passive = check_flag("passive", passive)
         self.mu_safety = check_positive("mu_safety", mu_safety)
         self.t_max = check_positive("t_max", t_max)
+        if not 1e-3 <= self.t_max <= 1e9:
+            raise GraspInputError(f"t_max must be in [1e-3, 1e9]; got {t_max!r}")
         self.solver_name = str(solver).lower()
         self._solver, self._options = make_solver(self.solver_name, solver_options)
         # Answers are checked (residuals.check_residuals) unless Clarabel runs at its own tolerances and iteration
@@ -238,7 +242,7 @@ class ResistanceProgram:
         m, q = self.grasp.num_forces, self.grasp.num_actuators
         base_ok, base_status = self.holds_w_ext()
         if not base_ok:
-            return ResistanceResult(0.0 if "Infeasible" in base_status else float("nan"), False, False,
+            return ResistanceResult(0.0 if is_infeasible(base_status) else float("nan"), False, False,
                                     np.full(m, np.nan), np.full(q, np.nan), self._direction.copy(), self.passive,
                                     base_status, self.solver_name, False)
         result, info = self._solve_raw()
@@ -246,11 +250,11 @@ class ResistanceProgram:
         info = self._checked_info(info, result, self.w_ext + t * self._direction)  # (a broken one: a failed solve)
         if info.success:
             x = result.get_x_val()[self._x_index]
-            feasible, capped = True, t >= self.t_max * (1.0 - 1e-6)
+            feasible, capped = True, t >= self.t_max * (1.0 - 1e-4)  # (1e-6 was below the solver's tolerance)
             tau = self.grasp.H @ x
         else:
             x, tau = np.full(m, np.nan), np.full(q, np.nan)
-            infeasible = "Infeasible" in info.status
+            infeasible = is_infeasible(info.status)
             t, feasible, capped = (0.0 if infeasible else float("nan")), False, False
         return ResistanceResult(t, feasible, capped, x, tau, self._direction.copy(), self.passive, info.status,
                                 self.solver_name, info.success)

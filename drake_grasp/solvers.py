@@ -37,6 +37,7 @@ __all__ = [
     "quiet_solver_log",
     "safe_solve",
     "solver_preset",
+    "is_infeasible",
     "solve_info",
 ]
 
@@ -197,6 +198,12 @@ def solve_info(name: str, result: MathematicalProgramResult) -> SolveInfo:
         success = False
         status += f"; reduced accuracy, not shown optimal: relative duality gap {gap:.2g} > {INACCURATE_GAP_RTOL:g}"
     return SolveInfo(success, status, iterations, solver_time)
+
+
+def is_infeasible(status: str) -> bool:
+    """A status (``SolveInfo.status``) that says the constraints are infeasible (primal), not "DualInfeasible"
+    (an unbounded program, e.g. a resistance past Clarabel's range: a failed solve, not "holds nothing")."""
+    return "kInfeasibleConstraints" in status or "PrimalInfeasible" in status
 
 
 def _relative_gap(primal, dual) -> float:

@@ -91,6 +91,9 @@ def axis_directions() -> np.ndarray:
     return np.vstack([s * E[j] for j in range(6) for s in (1.0, -1.0)])
 
 
+MAX_SAMPLES = 100_000  # sphere_directions' bound: one program solve each
+
+
 def sphere_directions(num_samples: int = 64) -> np.ndarray:
     """(num_samples, 6) a deterministic, nearly uniform sample of the unit sphere S^5.
 
@@ -100,8 +103,9 @@ def sphere_directions(num_samples: int = 64) -> np.ndarray:
     the sample deterministic and evenly spread. Directions live in the scaled wrench space
     ``[torque / L; force]`` when :func:`active_epsilon` uses them.
     """
-    if isinstance(num_samples, bool) or not isinstance(num_samples, (int, np.integer)) or num_samples < 1:
-        raise GraspInputError(f"num_samples must be an integer >= 1; got {num_samples!r}")
+    if isinstance(num_samples, bool) or not isinstance(num_samples, (int, np.integer)) or not \
+            1 <= num_samples <= MAX_SAMPLES:  # (1e9 grew to 24 GB before failing)
+        raise GraspInputError(f"num_samples must be an integer in [1, {MAX_SAMPLES}]; got {num_samples!r}")
     from scipy.stats import norm, qmc
 
     u = qmc.Halton(d=6, scramble=False).random(int(num_samples) + 1)[1:]
@@ -121,6 +125,7 @@ def direction_set(directions, num_samples: int):
             U = sphere_directions(num_samples)
             return U, tuple(f"s{k}" for k in range(U.shape[0])), "sphere"
         raise GraspInputError(f"directions must be 'axes', 'sphere' or a (k, 6) array; got {directions!r}")
+    real_array("directions", directions)  # (complex rows lost their imaginary part with a warning only)
     try:
         U = np.asarray(directions, dtype=float)
     except (TypeError, ValueError) as exc:

@@ -422,3 +422,24 @@ def test_three_finger_resistances_solve_and_agree_with_scs(three):
     w2[4] += 2.0
     report = active_feasibility(grasp, w2)
     assert report.feasible and report.margin > 3.0
+
+
+def test_resistance_bounds_and_statuses():
+    """A batch user's finds on the Shadow hand: t_max 1e10-1e15 made Clarabel call the bounded programs dual
+    infeasible, read as "infeasible" (t = 0, epsilon 0 for a grasp holding 49 N); 1e9 sphere samples grew to
+    24 GB; complex directions lost their imaginary part with a warning only."""
+    from drake_grasp.resistance import active_epsilon, active_wrench_resistance
+    from drake_grasp.solvers import is_infeasible
+
+    assert is_infeasible("kInfeasibleConstraints (PrimalInfeasible)") and is_infeasible("PrimalInfeasible")
+    assert not is_infeasible("kDualInfeasible (DualInfeasible)") and not is_infeasible("kSolutionFound (Solved)")
+    g, w = paper_example()
+    for t_max in (1e-4, 1e10):
+        with pytest.raises(GraspInputError, match=r"t_max must be in \[1e-3, 1e9\]"):
+            active_wrench_resistance(g, w, [0, 0, 0, 1, 0, 0], t_max=t_max)
+    with pytest.raises(GraspInputError, match=r"num_samples must be an integer in \[1, 100000\]"):
+        active_epsilon(g, w, directions="sphere", num_samples=10**9)
+    with pytest.raises(GraspInputError, match="directions must hold real numbers"):
+        active_epsilon(g, w, directions=[np.ones(6) + 1j])
+    capped = active_wrench_resistance(g, w, [0, 0, 0, 0, 0, -1], t_max=1e-3)  # down: held far beyond 1 mN
+    assert capped.capped and capped.t == pytest.approx(1e-3, rel=1e-4)
