@@ -37,7 +37,7 @@ _EXPORTS = {
         "GraspModel", "cone_residual", "contact_frame_from_normal", "contact_grasp_block", "friction_cone_ratio",
         "skew", "weight_wrench",
     ),
-    "hand_analysis": ("HandAnalysis", "analyze_hand"),
+    "hand_analysis": ("HandAnalysis", "analyze_hand", "hand_grasp"),
     "hand_contacts": ("find_hand_contacts",),
     "hands": ("HAND_MODELS", "HandScene", "make_hand_scene"),
     "push_response": ("PushResponse", "unknown_push_response"),
@@ -86,7 +86,7 @@ __all__ = [
     "BUILTIN_MODELS", "GraspScene", "make_grasp_scene", "models_dir", "object_weight_wrench", "Contact",
     "DeclaredContact", "find_contacts", "grasp_from_plant", "ContactKinematics", "HAND_MODELS", "HandScene",
     "make_hand_scene", "find_hand_contacts", "Coupling", "CoupledGrasp", "actuation_map", "coupled_grasp",
-    "compare_verdicts", "heaviest_held", "ClosedGrasp", "close_hand", "HandAnalysis", "analyze_hand",
+    "compare_verdicts", "heaviest_held", "ClosedGrasp", "close_hand", "HandAnalysis", "analyze_hand", "hand_grasp",
     # the controller and the closed loop
     "WholeHandGraspController", "GraspDiagnostics", "Disturbance", "ObjectWrenchSource", "simulate", "SimulationLog",
     "GraspLogger",

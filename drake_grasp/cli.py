@@ -169,11 +169,12 @@ _MODEL_HELP = ("paper_hand, three_finger_hand, a .urdf/.sdf file, or a third-par
                "$XDG_CACHE_HOME/drake_grasp, else ~/.cache/drake_grasp)")
 
 
-def _add_model_options(p, *, model_required: bool, mu_help: str) -> None:
+def _add_model_options(p, *, model_required: bool, mu_help: str, default_model: str | None = "paper_hand",
+                       default_help: str = "%(default)s") -> None:
     if model_required:
         p.add_argument("model", help=_MODEL_HELP)
     else:
-        p.add_argument("model", nargs="?", default="paper_hand", help=_MODEL_HELP + " (default: %(default)s)")
+        p.add_argument("model", nargs="?", default=default_model, help=_MODEL_HELP + f" (default: {default_help})")
     p.add_argument("--object", default=None, metavar="BODY|KIND",
                    help="a URDF/SDF model: the name of the object's body (required for a model file); a third-party "
                         "hand: the object it is closed on, one of sphere (default), cylinder, box, or an object "
@@ -304,11 +305,17 @@ def build_parser() -> argparse.ArgumentParser:
 
     ev = sub.add_parser(
         "evaluate", parents=[debug], help="a perturbation study: closure, Problem 6 and active epsilon of many grasps",
-        description="Perturbs the paper example's contact points and normals NUM times and evaluates each grasp's "
-                    "closure margin, Problem 6 cost and active epsilon (the least active wrench resistance over the "
-                    "12 axis directions), streamed to a table file (Parquet, or .npz without pyarrow), with a "
-                    "histogram figure. Errors are recorded per grasp, not raised. Needs the scale extra for Dask "
-                    "and Parquet: pip install \"drake_grasp[scale]\".")
+        description="Perturbs a grasp's contact points and normals NUM times (the paper example's, or the grasp "
+                    "of MODEL at its nominal configuration against the object's weight, as analyze finds it; a "
+                    "third-party hand is closed onto its object first) and evaluates each grasp's closure margin, "
+                    "Problem 6 cost and active epsilon (the least active wrench resistance over the 12 axis "
+                    "directions), streamed to a table file (Parquet, or .npz without pyarrow), with a histogram "
+                    "figure. Errors are recorded per grasp, not raised. Needs the scale extra for Dask and "
+                    "Parquet: pip install \"drake_grasp[scale]\".")
+    _add_model_options(ev, model_required=False, default_model=None,
+                       default_help="the paper's Section VI example, as numbers",
+                       mu_help="friction coefficient (default: 1.0 for the paper example, else from the model's "
+                               "geometry)")
     ev.add_argument("--num", type=_count, default=10_000, help="number of perturbed grasps (default: %(default)s)")
     ev.add_argument("--workers", type=_count, default=1, help="worker processes (default: %(default)s)")
     ev.add_argument("--backend", choices=("process", "dask"), default="process",
@@ -319,7 +326,6 @@ def build_parser() -> argparse.ArgumentParser:
                     help="the table (.parquet or .npz; default: perturbations.parquet, or perturbations.npz "
                          "without pyarrow)")
     ev.add_argument("--figure", type=Path, default=None, metavar="FILE.png", help="write the histograms here")
-    ev.add_argument("--mu", type=_positive, default=1.0, help="friction coefficient (default: %(default)s)")
     ev.add_argument("--sigma-position", type=_at_least_zero, default=2e-3, metavar="M",
                     help="std of the contact-point perturbation [m] (default: %(default)s)")
     ev.add_argument("--sigma-normal", type=_at_least_zero, default=0.05, metavar="RAD",

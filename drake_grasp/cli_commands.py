@@ -399,10 +399,39 @@ def cmd_simulate(args) -> int:
     return 0 if verdict.held else EXIT_LOST
 
 
+_MODEL_OPTIONS = ("--object", "--object-model", "--object-body", "--palm-body", "--object-in-palm", "--object-size",
+                  "--palm-normal", "--finger-axis", "--wrist", "--q0")
+
+
+def _evaluation_grasp(args):
+    """(grasp, w_ext, label) of evaluate's MODEL at its nominal grasp; (None, None, label) for the paper example."""
+    if args.model is None:
+        for option in _MODEL_OPTIONS:
+            if getattr(args, option[2:].replace("-", "_"), None) is not None:
+                raise ValueError(f"{option} applies to a MODEL (e.g. drake-grasp evaluate shadow_hand {option} ...); "
+                                 "without one the paper example's numbers are perturbed")
+        return None, None, "the paper example"
+    if _is_hand(args):
+        from drake_grasp.hand_analysis import hand_grasp
+
+        with _quiet_drake(args.debug, args.debug):
+            scene, _, _ = _closed_hand(args)
+            grasp, w = hand_grasp(scene, mu=args.mu)
+    else:
+        scene = _scene(args)
+        context = scene.create_context()
+        grasp = scene.grasp(context, mu=args.mu)
+        _warn_deep_contacts(grasp)
+        w = scene.object_weight(context)
+    return grasp, w, f"{scene.model} / {scene.object_body.name()} ({grasp.num_contacts} contacts)"
+
+
 def cmd_evaluate(args) -> int:
     from drake_grasp.export import to_jsonable
     from drake_grasp.perturbation import evaluate_perturbations
 
+    if args.model is not None:
+        _check_model(args)
     if args.out is None:  # Parquet when pyarrow is there (the scale extra), else the .npz the help promises
         args.out = Path("perturbations.parquet" if importlib.util.find_spec("pyarrow") else "perturbations.npz")
     elif args.out.suffix.lower() == ".parquet" and importlib.util.find_spec("pyarrow") is None:
@@ -421,6 +450,7 @@ def cmd_evaluate(args) -> int:
     if args.backend == "process" and args.workers > cores:
         print(f"{PROG}: warning: --workers {args.workers} is more than this machine's {cores} cores: the extra "
               "workers only share them", file=sys.stderr)
+    grasp, w_ext, label = _evaluation_grasp(args)
     client = None
     if args.backend == "dask" and args.scheduler is not None:
         try:
@@ -428,10 +458,11 @@ def cmd_evaluate(args) -> int:
         except ImportError as exc:
             raise ValueError('the dask backend needs the scale extra: pip install "drake_grasp[scale]"') from exc
         client = Client(args.scheduler, timeout="10s")
-    progress(f"evaluating {args.num} perturbed grasps on {args.workers} worker(s), backend {args.backend}")
+    progress(f"evaluating {args.num} perturbed grasps of {label} on {args.workers} worker(s), backend {args.backend}")
     try:
         summary = evaluate_perturbations(args.num, args.workers, args.backend, str(args.out),
-                                         None if args.figure is None else str(args.figure), mu=args.mu,
+                                         None if args.figure is None else str(args.figure), grasp=grasp,
+                                         w_ext=w_ext, mu=args.mu if grasp is None else None,
                                          sigma_position=args.sigma_position, sigma_normal=args.sigma_normal,
                                          seed=args.seed, progress=not args.json, client=client)
     finally:
@@ -441,7 +472,7 @@ def cmd_evaluate(args) -> int:
         print(json.dumps(to_jsonable(summary), indent=2))
         return 0
     stats = summary["stats"]
-    print(f"{args.num} perturbed grasps of the paper example (sigma {args.sigma_position:g} m, "
+    print(f"{args.num} perturbed grasps of {label} (sigma {args.sigma_position:g} m, "
           f"{args.sigma_normal:g} rad) -> {args.out}")
     print(f"  of the {stats['evaluated']} evaluated without error: in force closure {stats['closed_fraction']:.1%}; "
           f"Problem 6 feasible {stats['problem6_feasible_fraction']:.1%}")

@@ -29,7 +29,7 @@ from drake_grasp.hand_contacts import TOUCHING_DISTANCE, ContactReport, find_han
 from drake_grasp.hands import HandScene
 from drake_grasp.report import GraspAnalysis, analyze_grasp
 
-__all__ = ["HandAnalysis", "analyze_hand", "closing_summary", "contact_summary", "coupled_actuators"]
+__all__ = ["HandAnalysis", "analyze_hand", "closing_summary", "contact_summary", "coupled_actuators", "hand_grasp"]
 
 
 def coupled_actuators(plant, couplings) -> tuple:
@@ -119,6 +119,47 @@ class HandAnalysis:
         })
 
 
+def _coupled_at_q0(scene, context, mu, contact_tol, near_distance):
+    """(ContactReport, CoupledGrasp) of ``scene`` at the configuration of ``context``."""
+    report = find_hand_contacts(scene.plant, context, scene.object_body, distance_tol=contact_tol,
+                                near_distance=near_distance)
+    if not report.touching:
+        raise ModelError(f"no hand contact within {contact_tol} m of '{scene.object_body.name()}' at the closed grasp")
+    cg = coupled_grasp(scene.plant, context, scene.object_body, couplings=scene.couplings, contacts=report.touching,
+                       mu=mu)
+    return report, cg
+
+
+def hand_grasp(scene: HandScene, *, mu: float | None = None, contact_tol: float = TOUCHING_DISTANCE):
+    """The coupled grasp of a (closed) third-party hand at ``scene.q0`` and the object's weight.
+
+    The grasp :func:`analyze_hand` analyses, without its verdicts: G and the coupled H of the
+    touching pairs, with a zero-torque row (limits 0) per unactuated, uncoupled joint
+    (:func:`~drake_grasp.couplings.coupled_grasp`). Close the hand first (``close_hand(scene)``
+    sets ``scene.q0``).
+
+    Args:
+        scene: a :class:`~drake_grasp.hands.HandScene`.
+        mu: friction coefficient (default: from the geometries). contact_tol: a pair at distance
+            <= this [m] is a contact.
+
+    Returns:
+        ``(GraspModel, w_ext)``: w_ext (6,) ``[torque; force]`` in W about the object origin, the
+        object's weight [N·m, N].
+
+    Raises:
+        ModelError: not a HandScene, a bad mu, or no contact at ``scene.q0``.
+    """
+    if not isinstance(scene, HandScene):
+        raise ModelError("scene must be a HandScene (make_grasp_scene('shadow_hand', ...)); "
+                         f"got {type(scene).__name__}")
+    if mu is not None and not (isinstance(mu, int | float) and mu > 0 and np.isfinite(mu)):
+        raise ModelError(f"mu must be a positive number; got {mu!r}")
+    context = scene.create_context()
+    _, cg = _coupled_at_q0(scene, context, mu, contact_tol, contact_tol)
+    return (cg.grasp_with_zero_rows if cg.zero_rows.shape[0] else cg.grasp), scene.object_weight(context)
+
+
 def analyze_hand(scene: HandScene, closed: ClosedGrasp | None = None, *, mu: float | None = None,
                  solver: str = "clarabel", contact_tol: float = TOUCHING_DISTANCE,
                  near_distance: float = 5e-3) -> HandAnalysis:
@@ -150,12 +191,7 @@ def analyze_hand(scene: HandScene, closed: ClosedGrasp | None = None, *, mu: flo
         raise ModelError("closed must be the ClosedGrasp applied to this scene "
                          "(close_hand(scene) sets scene.q0 = closed.q)")
     context = scene.create_context()
-    report = find_hand_contacts(scene.plant, context, scene.object_body, distance_tol=contact_tol,
-                                near_distance=near_distance)
-    if not report.touching:
-        raise ModelError(f"no hand contact within {contact_tol} m of '{scene.object_body.name()}' at the closed grasp")
-    cg = coupled_grasp(scene.plant, context, scene.object_body, couplings=scene.couplings, contacts=report.touching,
-                       mu=mu)
+    report, cg = _coupled_at_q0(scene, context, mu, contact_tol, near_distance)
     raw = compare_verdicts(cg, solver=solver)
     coupled = cg.grasp_with_zero_rows if cg.zero_rows.shape[0] else cg.grasp
     verdicts = {"coupled": _verdict_block(cg.grasp, raw["coupled"]),

@@ -130,24 +130,43 @@ def perturbation_study(grasp: GraspModel, w_ext, num: int = 10_000, *, sigma_pos
 
 
 def evaluate_perturbations(num: int = 10_000, workers: int = 1, backend: str = "process", out=None,
-                           figure_path=None, *, mu: float = 1.0, sigma_position: float = 2e-3,
-                           sigma_normal: float = 0.05, seed: int = 0, chunk_size: int = 64, progress: bool = True,
-                           client=None) -> dict:
-    """The ``drake-grasp evaluate`` entry: a perturbation study of the paper example, its table and figure.
+                           figure_path=None, *, grasp: GraspModel | None = None, w_ext=None, mu: float | None = None,
+                           sigma_position: float = 2e-3, sigma_normal: float = 0.05, seed: int = 0,
+                           chunk_size: int = 64, progress: bool = True, client=None) -> dict:
+    """The ``drake-grasp evaluate`` entry: a perturbation study of a grasp, its table and figure.
 
-    Perturbs :func:`~drake_grasp.example.paper_example` (``mu``, its torque limits, its weight
-    as w_ext) ``num`` times (:func:`perturbation_study`), evaluates closure, Problem 6 and the
-    active ε (:func:`evaluate_grasps`; torques scaled by the nominal grasp's L for all) to
-    ``out`` (default ``perturbations.parquet``, or ``.npz`` without pyarrow), and writes
-    :func:`plot_batch_histograms` to ``figure_path`` if given.
+    Perturbs ``grasp`` (default: :func:`~drake_grasp.example.paper_example` at ``mu``, default 1,
+    its torque limits, its weight as w_ext) ``num`` times (:func:`perturbation_study`), evaluates
+    closure, Problem 6 and the active ε (:func:`evaluate_grasps`; torques scaled by the nominal
+    grasp's L for all) to ``out`` (default ``perturbations.parquet``, or ``.npz`` without
+    pyarrow), and writes :func:`plot_batch_histograms` to ``figure_path`` if given.
+
+    Args:
+        grasp: the nominal grasp (any GraspModel from a plant, e.g. ``scene.grasp(context)`` or
+            :func:`~drake_grasp.hand_analysis.hand_grasp`); with it, ``w_ext`` (6,) [N·m; N] is
+            required and ``mu`` must be None (the grasp carries its own).
+        mu: the paper example's friction coefficient (default 1.0).
 
     Returns:
         The :func:`evaluate_grasps` summary plus ``stats``: per metric the count of finite
         values, median, 5th and 95th percentiles, and the fraction closed / feasible.
-    """
-    from drake_grasp.example import paper_example
 
-    grasp, w = paper_example(mu)
+    Raises:
+        GraspInputError: ``w_ext`` without ``grasp`` or the reverse, ``mu`` with ``grasp``, or a bad argument.
+    """
+    if grasp is None:
+        if w_ext is not None:
+            raise GraspInputError("w_ext applies with grasp= (the paper example brings its weight)")
+        from drake_grasp.example import paper_example
+
+        grasp, w = paper_example(1.0 if mu is None else mu)
+    else:
+        if mu is not None:
+            raise GraspInputError("mu applies to the paper example; a grasp= carries its own (GraspModel(mu=...))")
+        if w_ext is None:
+            raise GraspInputError("grasp= needs w_ext, the (6,) external wrench [torque; force] every perturbed "
+                                  "grasp must hold (e.g. the object's weight)")
+        w = w_ext
     study = perturbation_study(grasp, w, num, sigma_position=sigma_position, sigma_normal=sigma_normal, seed=seed)
     if out is None:
         out = "perturbations.parquet" if table_format("x.parquet") == "parquet" else "perturbations.npz"
@@ -166,8 +185,9 @@ def evaluate_perturbations(num: int = 10_000, workers: int = 1, backend: str = "
     stats["closed_fraction"] = float(np.mean(table["closure_closed"][ok])) if ok.any() else float("nan")
     stats["problem6_feasible_fraction"] = float(np.mean(table["problem6_success"][ok])) if ok.any() else float("nan")
     summary["stats"] = stats
-    summary["sigma_position"], summary["sigma_normal"], summary["mu"], summary["seed"] = (
-        sigma_position, sigma_normal, mu, seed)
+    summary["sigma_position"], summary["sigma_normal"], summary["seed"] = sigma_position, sigma_normal, seed
+    mu_all = np.asarray(grasp.mu, dtype=float).reshape(-1)
+    summary["mu"] = float(mu_all[0]) if np.all(mu_all == mu_all[0]) else mu_all.tolist()  # one number when uniform
     if figure_path is not None:
         summary["figure"] = os.fspath(plot_batch_histograms(out, figure_path))
     return summary

@@ -236,6 +236,25 @@ def test_evaluate_perturbations_and_histograms(tmp_path):
     assert len(plot_batch_histograms(out).axes) == 3
 
 
+def test_evaluate_perturbations_of_a_given_grasp(tmp_path):
+    """A grasp= is perturbed as given (its mu, limits and w_ext): the paper example at mu 0.7 passed as a
+    grasp gives the same table as the default at mu=0.7; a doubled weight costs more torque."""
+    grasp, w = paper_example(0.7)
+    a, b, c = (tmp_path / f"{k}.npz" for k in "abc")
+    evaluate_perturbations(8, out=a, mu=0.7, progress=False, seed=2)
+    summary = evaluate_perturbations(8, out=b, grasp=grasp, w_ext=w, progress=False, seed=2)
+    assert summary["mu"] == 0.7
+    assert_tables_equal(read_table(a), read_table(b))
+    evaluate_perturbations(8, out=c, grasp=grasp, w_ext=2 * w, progress=False, seed=2)
+    assert np.all(read_table(c)["problem6_cost"] > read_table(b)["problem6_cost"])
+    with pytest.raises(GraspInputError, match="grasp= needs w_ext"):
+        evaluate_perturbations(4, out=c, grasp=grasp, progress=False)
+    with pytest.raises(GraspInputError, match="mu applies to the paper example"):
+        evaluate_perturbations(4, out=c, grasp=grasp, w_ext=w, mu=0.5, progress=False)
+    with pytest.raises(GraspInputError, match="w_ext applies with grasp="):
+        evaluate_perturbations(4, out=c, w_ext=w, progress=False)
+
+
 @pytest.mark.slow
 def test_batch_benchmark_quick_writes_the_keys(tmp_path):
     import json

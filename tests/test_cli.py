@@ -429,7 +429,34 @@ def test_evaluate_json_and_table(tmp_path, capsys):
     assert len(table["closure_margin"]) == 12
 
 
+def test_evaluate_a_model_perturbs_its_grasp_not_the_paper_example(tmp_path, capsys):
+    """MODEL's nominal grasp (three-finger hand: 10 contacts, its 0.3 kg cylinder) is the one perturbed."""
+    from drake_grasp.batch import read_table
+
+    out = tmp_path / "t.npz"
+    assert main(["evaluate", "three_finger_hand", "--num", "6", "--out", str(out), "--json", "--mu", "0.8"]) == 0
+    summary = json.loads(capsys.readouterr().out)
+    assert summary["num"] == 6 and summary["stats"]["evaluated"] == 6 and summary["mu"] == 0.8
+    table = read_table(out)
+    assert len(table["closure_margin"]) == 6
+    paper = tmp_path / "p.npz"
+    assert main(["evaluate", "--num", "6", "--out", str(paper), "--json"]) == 0
+    capsys.readouterr()
+    assert not np.allclose(read_table(paper)["problem6_cost"], table["problem6_cost"])
+
+
+@needs_hands
+def test_evaluate_a_third_party_hand_closes_it_first(tmp_path, capsys):
+    assert main(["evaluate", "shadow_hand", "--num", "4", "--out", str(tmp_path / "s.npz")]) == 0
+    out, err = capsys.readouterr()
+    assert "closing shadow_hand onto sphere" in err and "perturbed grasps of shadow_hand / sphere" in out
+    assert "in force closure 100.0%" in out
+
+
 @pytest.mark.parametrize("argv, match", [
+    (["evaluate", "--object", "sphere"], "--object applies to a MODEL"),
+    (["evaluate", "--wrist", "free"], "--wrist applies to a MODEL"),
+    (["evaluate", "no_such_model.urdf"], "model file not found: no_such_model.urdf"),
     (["evaluate", "--num", "0"], "expected a positive integer"),
     (["evaluate", "--seed=-1"], "argument --seed: expected an integer >= 0"),
     (["evaluate", "--sigma-position=-1e-3"], "argument --sigma-position: expected a finite number >= 0"),

@@ -13,7 +13,7 @@ require_hands_extra()
 
 from drake_grasp.closing import close_hand  # noqa: E402
 from drake_grasp.errors import ModelError  # noqa: E402
-from drake_grasp.hand_analysis import analyze_hand, coupled_actuators  # noqa: E402
+from drake_grasp.hand_analysis import analyze_hand, coupled_actuators, hand_grasp  # noqa: E402
 from drake_grasp.hands import make_hand_scene  # noqa: E402
 
 
@@ -74,3 +74,18 @@ def test_bad_input(sphere, paper_scene):
         analyze_hand(scene, close_hand(scene, object="box"))  # closed on a box, not applied to the sphere scene
     with pytest.raises(ModelError, match="mu must be a positive number"):
         analyze_hand(scene, mu=-1.0)
+
+
+def test_hand_grasp_is_the_analysed_grasp(sphere, paper_scene):
+    """hand_grasp gives the grasp analyze_hand analyses (coupled H, zero-torque rows) and the weight it holds."""
+    scene, _, h = sphere
+    grasp, w = hand_grasp(scene)
+    assert grasp == h.analysis.grasp
+    np.testing.assert_allclose(w, scene.object_weight(scene.create_context()))
+    assert w[5] == pytest.approx(-9.81 * scene.mass, rel=1e-3)
+    low, _ = hand_grasp(scene, mu=0.6)
+    assert set(np.asarray(low.mu).tolist()) == {0.6}
+    with pytest.raises(ModelError, match="scene must be a HandScene"):
+        hand_grasp(paper_scene)
+    with pytest.raises(ModelError, match="mu must be a positive number"):
+        hand_grasp(scene, mu=0.0)
