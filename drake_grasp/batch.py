@@ -65,7 +65,7 @@ from drake_grasp.analysis import active_force_closure, force_closure
 from drake_grasp.batch_backends import ProcessPool, chunk_bounds, run_dask, run_pool
 from drake_grasp.batch_progress import progress_bar
 from drake_grasp.batch_table import TableWriter, check_output, read_table, table_format
-from drake_grasp.errors import GraspInputError
+from drake_grasp.errors import GraspInputError, check_choice
 from drake_grasp.grasp import GraspModel, float_array
 from drake_grasp.programs import ForceProgram
 from drake_grasp.quality import grasp_quality
@@ -372,8 +372,7 @@ def evaluate_grasps(grasps_or_configurations, *, metrics=("closure", "problem6",
     bad = [m for m in metrics if m not in METRICS]
     if bad or not metrics:
         raise GraspInputError(f"metrics must be a nonempty subset of {METRICS}; got {metrics!r}")
-    if backend not in BACKENDS:
-        raise GraspInputError(f"backend must be one of {BACKENDS}; got {backend!r}")
+    check_choice("backend", backend, BACKENDS)
     if isinstance(workers, bool) or not isinstance(workers, (int, np.integer)) or workers < 1:
         raise GraspInputError(f"workers must be an integer >= 1; got {workers!r}")
     if pool is not None:

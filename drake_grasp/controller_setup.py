@@ -17,7 +17,7 @@ from pydrake.geometry import SceneGraph
 from pydrake.multibody.plant import MultibodyPlant
 
 from drake_grasp.contacts import Contact, find_contacts, grasp_from_plant
-from drake_grasp.errors import GraspInputError, ModelError
+from drake_grasp.errors import GraspInputError, ModelError, check_choice
 from drake_grasp.grasp import GraspModel, real_number
 from drake_grasp.regulation import ObjectImpedance, impedance_gains, rotation_error
 from drake_grasp.scene import resolve_body
@@ -296,8 +296,7 @@ def switch_settings(mode, speed, hold) -> tuple:
     """``(switch_speed or None, switch_hold, integral_deadband)`` of :class:`ObjectImpedance` for a
     controller's checked ``regulation_mode``, ``regulation_switch_speed`` [m/s] and
     ``regulation_switch_hold`` [s]."""
-    if not isinstance(mode, str) or mode not in ("torque", "wrench", "switch"):
-        raise GraspInputError(f"regulation_mode must be 'torque', 'wrench' or 'switch'; got {mode!r}")
+    check_choice("regulation_mode", mode, ("torque", "wrench", "switch"))
     speed = check_number("regulation_switch_speed", speed, allow_zero=False, unit=" [m/s]")
     hold = check_number("regulation_switch_hold", hold, allow_zero=False, unit=" [s]")
     return (speed if mode == "switch" else None), hold, (WRENCH_INTEGRAL_DEADBAND if mode == "wrench" else (0.0, 0.0))

@@ -50,6 +50,20 @@ def _writable(path: Path, what: str) -> Path:
     return path
 
 
+def check_choice(name: str, value, choices, *, error: type | None = None) -> str:
+    """``value`` when it is one of the strings ``choices``, else an error (default GraspInputError)
+    naming ``name`` and the choices, and the right spelling when only the case differs: the
+    options are case-sensitive (solver names are read in any case, as Drake's and cvxpy's)."""
+    if isinstance(value, str) and value in choices:
+        return value
+    hint = ""
+    if isinstance(value, str):
+        same = [c for c in choices if c.lower() == value.lower()]
+        if same:
+            hint = f" (did you mean {same[0]!r}? the options are lower case)"
+    raise (GraspInputError if error is None else error)(f"{name} must be one of {tuple(choices)}; got {value!r}{hint}")
+
+
 def check_flag(name: str, value) -> bool:
     """``value`` as a bool when it is one (a numpy bool, or the ints 0 and 1, too), else a GraspInputError
     naming ``name``: ``bool("no")`` is True, which silently turned ``fix_wrist="no"`` into a welded wrist."""

@@ -12,7 +12,7 @@ from collections.abc import Mapping
 
 import numpy as np
 
-from drake_grasp.errors import GraspInputError, ModelError
+from drake_grasp.errors import GraspInputError, ModelError, check_choice
 from drake_grasp.grasp import real_number
 from drake_grasp.solvers import (
     GuardPolicy,
@@ -37,9 +37,7 @@ _F_T2 = np.array([[0.0, 1.0], [1.0, 0.0]])
 
 
 def check_cone(cone: str) -> str:
-    if cone not in CONES:
-        raise GraspInputError(f"cone must be one of {CONES}; got {cone!r}")
-    return cone
+    return check_choice("cone", cone, CONES)
 
 
 def check_positive(name: str, value: float, allow_zero: bool = False) -> float:

@@ -24,7 +24,7 @@ from dataclasses import asdict, dataclass, field
 import numpy as np
 
 from drake_grasp._records import array_equality
-from drake_grasp.errors import GraspInputError
+from drake_grasp.errors import GraspInputError, check_choice
 from drake_grasp.grasp import GraspModel
 
 # The active measures lived here first: keep ``drake_grasp.quality.active_epsilon`` etc. working.
@@ -135,9 +135,7 @@ LINF_METHODS = ("auto", "exact", "search")
 
 
 def _check_linf_method(method: str) -> str:
-    if method not in LINF_METHODS:
-        raise GraspInputError(f"linf_method must be one of {LINF_METHODS}; got {method!r}")
-    return method
+    return check_choice("linf_method", method, LINF_METHODS)
 
 
 def _minkowski_vertices(W: np.ndarray, rtol: float, max_points: int | None):

@@ -25,7 +25,7 @@ from pydrake.multibody.plant import AddMultibodyPlant, MultibodyPlant, Multibody
 from pydrake.multibody.tree import BodyIndex, ModelInstanceIndex
 from pydrake.systems.framework import Diagram, DiagramBuilder
 
-from drake_grasp.errors import ModelError
+from drake_grasp.errors import ModelError, check_choice
 from drake_grasp.grasp import GraspModel, weight_wrench
 from drake_grasp.model_checks import (  # apply_joint_positions: re-exported (it lived here)
     apply_joint_positions,
@@ -408,12 +408,8 @@ def make_grasp_scene(
                              "and collision filters (Drake's parser alone drops them)")
         if object_body is None:
             raise ModelError(f"object_body is required for the user model {text!r}: name the object's body")
-    if contact_approximation not in _APPROXIMATIONS:
-        raise ModelError(
-            f"contact_approximation must be one of {_APPROXIMATIONS}; got {contact_approximation!r}"
-        )
-    if contact_model not in _CONTACT_MODELS:
-        raise ModelError(f"contact_model must be one of {_CONTACT_MODELS}; got {contact_model!r}")
+    check_choice("contact_approximation", contact_approximation, _APPROXIMATIONS, error=ModelError)
+    check_choice("contact_model", contact_model, _CONTACT_MODELS, error=ModelError)
     if builtin is not None and object_model is not None:
         raise ModelError(f"object_model applies to a user model file, not the built-in {model!r} (it brings "
                          "its own object)")

@@ -32,7 +32,7 @@ from pydrake.systems.analysis import Simulator
 from pydrake.systems.framework import LeafSystem
 
 from drake_grasp.controller import WholeHandGraspController
-from drake_grasp.errors import GraspInputError, SimulationError, check_flag, check_output_path
+from drake_grasp.errors import GraspInputError, SimulationError, check_choice, check_flag, check_output_path
 from drake_grasp.grasp import number_or_nan, weight_wrench_map
 from drake_grasp.log import GraspLogger, SimulationLog
 from drake_grasp.scene import GraspScene, make_grasp_scene
@@ -76,8 +76,7 @@ class Disturbance:
     ramp_time: float = 0.5
 
     def __post_init__(self):
-        if self.profile not in ("step", "ramp", "sinusoid"):
-            raise GraspInputError(f"disturbance profile must be 'step', 'ramp' or 'sinusoid'; got {self.profile!r}")
+        check_choice("disturbance profile", self.profile, ("step", "ramp", "sinusoid"))
         for name in ("force", "torque"):
             try:
                 v = np.asarray(getattr(self, name), dtype=float).reshape(-1)

@@ -97,7 +97,7 @@ import numpy as np
 from scipy.linalg.lapack import dgels as _dgels
 
 from drake_grasp._certificate import ActiveSet, check, multipliers, refine, square, squeeze_direction
-from drake_grasp.errors import GraspInputError, check_flag
+from drake_grasp.errors import GraspInputError, check_choice, check_flag
 from drake_grasp.programs import ReducedForceProgram
 
 __all__ = ["SkipStats", "SkippingProgram", "SolveSkipper"]
@@ -201,8 +201,7 @@ class SolveSkipper:
                  refine_iterations: int = 2, max_x0_change_N: float = 0.1, rows=None):
         if not isinstance(program, ReducedForceProgram):
             raise GraspInputError(f"program must be a ReducedForceProgram; got {type(program).__name__}")
-        if carry not in CARRIES:
-            raise GraspInputError(f"carry must be one of {CARRIES}; got {carry!r}")
+        check_choice("carry", carry, CARRIES)
         if isinstance(max_skip_steps, bool) or not isinstance(max_skip_steps, (int, np.integer, float)) \
                 or not math.isfinite(max_skip_steps) or int(max_skip_steps) != max_skip_steps or max_skip_steps < 0:
             raise GraspInputError(f"max_skip_steps must be an integer >= 0; got {max_skip_steps!r}")

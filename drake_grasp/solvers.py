@@ -23,7 +23,7 @@ from pydrake.solvers import (
     SolverOptions,
 )
 
-from drake_grasp.errors import GraspInputError, SolverUnavailableError
+from drake_grasp.errors import GraspInputError, SolverUnavailableError, check_choice
 
 __all__ = [
     "PRESETS",
@@ -89,8 +89,7 @@ def solver_preset(name: str, preset: str = "default") -> dict:
             :class:`~drake_grasp.programs.ForceProgram` ``fast=True``).
     """
     key = _solver_key(name)
-    if preset not in PRESETS:
-        raise GraspInputError(f"preset must be one of {PRESETS}; got {preset!r}")
+    check_choice("preset", preset, PRESETS)
     table = {"default": {}, "controller": _CONTROLLER_OPTIONS[key], "fast": _FAST_OPTIONS[key]}
     return dict(table[preset])
 

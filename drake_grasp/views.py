@@ -42,7 +42,7 @@ from pydrake.math import RigidTransform, RotationMatrix
 from pydrake.systems.framework import LeafSystem
 
 from drake_grasp.controller import WholeHandGraspController
-from drake_grasp.errors import GraspInputError
+from drake_grasp.errors import GraspInputError, check_choice
 from drake_grasp.view_geometry import (
     arrow_pose,
     beside_offset,
@@ -168,8 +168,7 @@ class GraspForceVisualizer(LeafSystem):
         super().__init__()
         if not isinstance(controller, WholeHandGraspController):
             raise GraspInputError(f"controller must be a WholeHandGraspController; got {type(controller).__name__}")
-        if show not in _SHOW:
-            raise GraspInputError(f"show must be one of {_SHOW}; got {show!r}")
+        check_choice("show", show, _SHOW)
         if not (isinstance(publish_period, (int, float)) and math.isfinite(publish_period) and publish_period > 0):
             raise GraspInputError(f"publish_period must be finite and > 0 [s]; got {publish_period!r}")
         if newtons_per_meter is not None and not (math.isfinite(newtons_per_meter) and newtons_per_meter > 0):

@@ -6,6 +6,7 @@ import numpy as np
 import pytest
 
 import drake_grasp as dg
+from drake_grasp.controller_setup import switch_settings
 from drake_grasp.errors import GraspInputError, ModelError
 from drake_grasp.example import paper_example
 from drake_grasp.hands import _validate_options
@@ -173,3 +174,28 @@ def test_flags_are_bools_not_truthy_strings():
         with pytest.raises(dg.GraspInputError, match=rf"{name} must be True or False"):
             call()
     assert dg.active_wrench_resistance(grasp, w, [0, 0, 0, 1, 0, 0], passive=np.True_).passive is True
+
+
+@pytest.mark.parametrize("call, hint", [
+    (lambda: switch_settings("TORQUE", 0.01, 0.5),
+     "regulation_mode must be one of ('torque', 'wrench', 'switch'); got 'TORQUE' (did you mean 'torque'?"),
+    (lambda: dg.Disturbance(profile="Step"),
+     "disturbance profile must be one of ('step', 'ramp', 'sinusoid'); got 'Step' (did you mean 'step'?"),
+])
+def test_case_variants_of_an_option_are_named(call, hint):
+    """Options are case-sensitive (solver names are not); a case variant gets the right spelling in the error."""
+    with pytest.raises(GraspInputError) as info:
+        call()
+    assert hint in str(info.value)
+
+
+def test_check_choice():
+    from drake_grasp.errors import check_choice
+
+    assert check_choice("x", "a", ("a", "b")) == "a"
+    for bad in (None, 1, ["a"], "c"):
+        with pytest.raises(GraspInputError, match=r"x must be one of \('a', 'b'\); got") as info:
+            check_choice("x", bad, ("a", "b"))
+        assert "did you mean" not in str(info.value)
+    with pytest.raises(ModelError, match="did you mean 'b'"):
+        check_choice("x", "B", ("a", "b"), error=ModelError)
