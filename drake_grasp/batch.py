@@ -16,10 +16,9 @@ False for flags, -1 for ``num_contacts``, "" for labels): read a flag only where
   (:mod:`drake_grasp.batch_programs`: the same programs, Problem 6 and the resistance with the
   joint torques u = H x as variables, no :func:`~drake_grasp.subspaces.decompose`); a grasp or
   solve that path does not cover falls back to the Drake programs, metric by metric. The table is the same either
-  way to the solvers' tolerance (~1e-7 relative; ``tests/test_batch_programs.py``) on the paper hand. A grasp with
-  idle actuators (zero rows of H: the Shadow hand's two) always falls back (1.5x slower, Problem 6 costs within
-  3.3e-4 of :func:`~drake_grasp.analysis.optimize_forces`, a user's 200 grasps); the same H without those rows
-  stays on the direct path, with the same closure, epsilon and Problem 6 answers.
+  way to the solvers' tolerance (~1e-7 relative; ``tests/test_batch_programs.py``) on the paper hand. The
+  direct path leaves out the rows of idle actuators (zero rows of H: the Shadow hand's two; their torque is 0
+  whatever x), which made the whole grasp fall back before (1.5x slower).
 
 * Work is cut into chunks of ``chunk_size`` grasps (smaller ones at the end, so the workers
   finish together); one worker evaluates one chunk with
@@ -241,8 +240,9 @@ class _Worker:
             row["active_closure_closed"], row["active_closure_margin"] = self._closure(grasp, subspaces, True)
         basis = None
         if self.direct is not None and ("problem6" in m or "active_epsilon" in m):
-            basis = active_internal_basis(grasp.G, grasp.H, w)
-            if basis is None or not self.direct.set_grasp(grasp.H, grasp.mu, grasp.tau_min, grasp.tau_max, *basis):
+            H, lo, hi = batch_programs.moving_rows(grasp)
+            basis = None if H is None else active_internal_basis(grasp.G, H, w)
+            if basis is None or not self.direct.set_grasp(H, grasp.mu, lo, hi, *basis):
                 basis = None
                 self.fallbacks += 1
         holds = None

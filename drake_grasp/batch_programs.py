@@ -40,7 +40,7 @@ from __future__ import annotations
 
 import numpy as np
 
-__all__ = ["BatchPrograms", "available"]
+__all__ = ["BatchPrograms", "available", "moving_rows"]
 
 # The resistance's Clarabel tolerance: its t within ~1e-7 relative of a 1e-10 solve on the
 # perturbation study (1e-8 measured 6 % more time for ~2e-8); the table is compared at 1e-6.
@@ -57,6 +57,20 @@ def available() -> bool:
     except ImportError:
         return False
     return True
+
+
+def moving_rows(grasp):
+    """``(H, tau_min, tau_max)`` of the actuators whose row of H is not zero (an idle actuator's
+    torque is 0 whatever x: its row constrains nothing when its limits admit 0, and takes no part
+    in the cost ||H x||); ``(None, None, None)`` when an idle row's limits exclude 0 (then no force
+    holds: the Drake programs report it)."""
+    H, lo, hi = grasp.H, grasp.tau_min, grasp.tau_max
+    moving = np.any(H != 0.0, axis=1)
+    if moving.all():
+        return H, lo, hi
+    if not (np.all(lo[~moving] <= 0.0) and np.all(hi[~moving] >= 0.0)):
+        return None, None, None
+    return H[moving], lo[moving], hi[moving]
 
 
 def _settings(equilibrate: bool, refine: bool = False, tol: float = 1e-8):

@@ -104,3 +104,24 @@ def test_direct_and_drake_workers_agree_and_fallback():
             else:
                 assert v == b[k], k
     assert direct.fallbacks == 1  # the repeated-row grasp: no reduced form, Drake programs for it
+
+
+def test_idle_actuators_stay_on_the_direct_path():
+    """Zero rows of H (idle actuators, as the Shadow hand's) are left out of the direct path: no fallback, the
+    Drake programs' answers; an idle row whose limits exclude 0 makes every force infeasible (Drake path)."""
+    grasp, w = paper_example()
+    q = grasp.H.shape[0]
+    H = np.vstack([grasp.H[:2], np.zeros((1, grasp.H.shape[1])), grasp.H[2:]])
+    tau_min, tau_max = np.insert(grasp.tau_min, 2, -0.1), np.insert(grasp.tau_max, 2, 0.1)
+    idle = GraspModel(grasp.G, H, grasp.mu, tau_min, tau_max)
+    direct, drake = _Worker(METRICS, "clarabel"), _Worker(METRICS, "clarabel", direct=False)
+    a, b = direct.row((idle, w), None), drake.row((idle, w), None)
+    assert direct.fallbacks == 0 and H.shape[0] == q + 1
+    for k, v in a.items():
+        if isinstance(v, float):
+            np.testing.assert_allclose(v, b[k], rtol=1e-5 if k == "problem6_cost" else 1e-6, err_msg=k)
+    assert a["problem6_success"] and a["active_epsilon"] > 0
+    np.testing.assert_allclose(a["problem6_cost"], direct.row((grasp, w), None)["problem6_cost"], rtol=1e-6)
+    tau_min[2], tau_max[2] = 0.05, 0.1  # the idle actuator must push 0.05 N·m: nothing holds
+    excluded = direct.row((GraspModel(grasp.G, H, grasp.mu, tau_min, tau_max), w), None)
+    assert direct.fallbacks == 1 and not excluded["problem6_success"] and excluded["active_epsilon"] == 0.0
