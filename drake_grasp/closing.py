@@ -83,8 +83,21 @@ class ClosedGrasp:
 
     def is_power_grasp(self, *, min_fingers: int = 4, max_penetration: float = 1e-3) -> bool:
         """Palm touching, at least ``min_fingers`` fingers (thumb counted) touching, shallow penetration."""
-        return (self.palm_touching and len(self.fingers_touching) >= min_fingers
-                and self.max_penetration < max_penetration and self.hand_hand_penetration < 1e-4)
+        return not self.power_grasp_misses(min_fingers=min_fingers, max_penetration=max_penetration)
+
+    def power_grasp_misses(self, *, min_fingers: int = 4, max_penetration: float = 1e-3) -> tuple:
+        """Why :meth:`is_power_grasp` is False: one line per criterion missed (empty when it is True)."""
+        misses = []
+        if not self.palm_touching:
+            misses.append("the palm does not touch the object")
+        if len(self.fingers_touching) < min_fingers:
+            misses.append(f"{len(self.fingers_touching)} fingers touch (fewer than {min_fingers})")
+        if not self.max_penetration < max_penetration:
+            misses.append(f"hand-object penetration {1e3 * self.max_penetration:.2f} mm (>= {1e3 * max_penetration:g})")
+        if not self.hand_hand_penetration < 1e-4:
+            misses.append(f"hand-hand penetration {1e3 * self.hand_hand_penetration:.2f} mm (>= 0.1; two links of "
+                          "the hand overlap: in the open hand too if its file leaves them unfiltered)")
+        return tuple(misses)
 
 
 def _qp_step(solver, C, c, F, f, Th, dq_lo, dq_hi, trust):

@@ -11,11 +11,11 @@ and restores what Drake's MuJoCo parser drops:
   the scene (``scene.couplings``) for the analysis;
 - ``fix_wrist=True`` welds the wrist joints, so the palm is passive.
 
-Frames: W world (gravity -z), P the palm body frame, O the object frame. An MJCF
-hand is moved so that its palm faces +z_W with the object origin at W's origin;
-a URDF/SDF hand stays where its file puts it and the object goes over its palm. Contact conventions follow
-:mod:`drake_grasp.grasp`: ``x_i = (t1, t2, n)`` the force the hand applies on
-the object, ``n`` into the object; ``tau = H x`` in the plant's actuator order.
+Frames: W world (gravity -z), P the palm body frame, O the object frame. An MJCF hand, and a URDF/SDF
+hand whose root has no joint to the world (:mod:`drake_grasp.hand_mount`), is posed with its palm facing
++z_W and the object origin at W's origin; a URDF/SDF hand joined to the world stays where its file puts
+it, the object over its palm. Contacts follow :mod:`drake_grasp.grasp` (``x_i = (t1, t2, n)`` on the
+object, ``n`` into it; ``tau = H x`` in the plant's actuator order).
 
 Couplings in H: with ``q0 = r q1 + offset`` the velocities are ``v = T v_ind``;
 the actuated generalized force of a coupled pair is ``tau1 + r tau0``, i.e.
@@ -54,6 +54,7 @@ from pydrake.systems.framework import DiagramBuilder
 from drake_grasp.errors import ModelError, check_flag
 from drake_grasp.grasp import number_or_nan
 from drake_grasp.hand_contacts import ContactReport, find_hand_contacts
+from drake_grasp.hand_mount import no_actuators_message, palm_rotation, weld_free_roots
 from drake_grasp.mjcf import Coupling, MjcfModel, prepare_mjcf, require_extra
 from drake_grasp.mjcf_semantics import urdf_mimics
 from drake_grasp.model_checks import (
@@ -156,27 +157,6 @@ def _object_geometry(kind, size):
         return Box(lx, ly, lz), RigidTransform(), lambda m: SpatialInertia.SolidBoxWithMass(m, lx, ly, lz), lz / 2, (
             -0.011, 0.075)
     raise ModelError(f"object must be one of {_OBJECTS} or a model file; got {kind!r}")
-
-
-def _palm_rotation(palm_normal, finger_axis) -> np.ndarray:
-    """R_WP turning the palm normal (out of the palm face, in P) to +z_W and the finger axis (in P,
-    made orthogonal to it) to +x_W; None, None: the Shadow palm's (-y_P, +z_P)."""
-    vectors = []
-    for name, v, default in (("palm_normal", palm_normal, (0.0, -1.0, 0.0)), ("finger_axis", finger_axis,
-                                                                             (0.0, 0.0, 1.0))):
-        try:
-            a = np.asarray(default if v is None else v, dtype=float).reshape(-1)
-        except (TypeError, ValueError):
-            a = np.zeros(0)
-        if a.shape != (3,) or not np.all(np.isfinite(a)) or not np.linalg.norm(a) > 1e-9:
-            raise ModelError(f"{name} must be a finite nonzero (3,) vector in the palm frame; got {v!r}")
-        vectors.append(a / np.linalg.norm(a))
-    n, f = vectors
-    f = f - (f @ n) * n
-    if not np.linalg.norm(f) > 1e-6:
-        raise ModelError(f"finger_axis {finger_axis!r} is parallel to palm_normal {palm_normal!r}")
-    f /= np.linalg.norm(f)
-    return np.vstack([f, np.cross(n, f), n])  # rows: R_WP maps f -> x_W, n x f -> y_W, n -> z_W
 
 
 def _validate_options(object, object_mass, object_size, time_step):
@@ -284,7 +264,7 @@ def make_hand_scene(
 
     Args:
         model: ``"shadow_hand"``, ``"adroit_hand"`` (:data:`HAND_MODELS`) or an MJCF
-            (``.xml``), URDF or SDF file.
+            (``.xml``, ``.mjcf``), URDF or SDF file.
         object: ``"sphere"`` (r = 4 cm), ``"cylinder"`` (r = 3.5 cm, 8 cm long across
             the palm), ``"box"`` (4 × 6 × 5 cm in W), or a model file holding the object
             (then ``object_body`` names its body).
@@ -295,8 +275,9 @@ def make_hand_scene(
             offsets ``(dx, z_P)`` of the Shadow-style palm (face at y_P = -0.0111, centre
             x_P = 0.011; fingers along +z_P, palm normal -y_P), ``y_P`` then putting the
             object against the face. Default per object, (0, 0.07) for the sphere. (An MJCF
-            hand is re-posed so that this palm faces up; a URDF/SDF hand stays where its file
-            puts it, the object at ``p_PO`` in its palm frame.) A palm frame that is not
+            hand, and a URDF/SDF hand with no joint to the world, is posed so that this palm
+            faces up; one joined to the world stays where its file puts it, the object at
+            ``p_PO`` in its palm frame.) A palm frame that is not
             Shadow-like (another normal, another face offset) needs ``(3,)`` here (and
             ``palm_normal``/``finger_axis``), or the object lands beside the palm (a user's
             upright URDF hand held 1.2 kg that way, 30 kg with the object in its palm).
@@ -336,9 +317,9 @@ def make_hand_scene(
     spec = HAND_MODELS.get(model) if isinstance(model, str) else None
     if spec is None:
         path = Path(os.fspath(model)).expanduser()
-        if path.suffix.lower() not in (".xml", ".urdf", ".sdf"):
+        if path.suffix.lower() not in (".xml", ".mjcf", ".urdf", ".sdf"):
             raise ModelError(f"unknown hand model {model!r}: expected one of {sorted(HAND_MODELS)} or an "
-                             ".xml/.urdf/.sdf file")
+                             ".xml/.mjcf/.urdf/.sdf file")
         if not path.is_file():
             raise ModelError(f"hand model file not found: {path}")
         if palm_body is None:
@@ -356,7 +337,7 @@ def make_hand_scene(
         if object_body is None:
             raise ModelError(f"object_body is required with the object file {obj_path}")
     shape = _object_geometry(object, object_size) if builtin_object else None
-    R_WP = _palm_rotation(palm_normal, finger_axis)
+    R_WP = palm_rotation(palm_normal, finger_axis)
     custom_palm = palm_normal is not None or finger_axis is not None
     try:
         xz = np.asarray(object_in_palm if object_in_palm is not None else (shape[4] if shape else (0.0, 0.07)),
@@ -371,7 +352,7 @@ def make_hand_scene(
     X_WP = RigidTransform(RotationMatrix(R_WP), -R_WP @ p_PO)
 
     mj = None
-    if spec is not None or path.suffix.lower() == ".xml":
+    if spec is not None or path.suffix.lower() in (".xml", ".mjcf"):
         fixed = wrist if fix_wrist else ()
         if spec is not None:
             base = _gym_assets() / spec.directory
@@ -412,6 +393,10 @@ def make_hand_scene(
         raise ModelError(f"Drake cannot parse the hand model {hand_file}: {str(exc).splitlines()[0]}") from exc
     warn_parser_summary(parser_lines, model if spec is not None else path.name, mujoco=mj is not None)
     hand_instance = instances[0]
+    welded = [] if mj else weld_free_roots(plant, hand_instance, hand_file, parser.package_map(), palm_body, X_WP)
+    if welded:
+        changes.append(f"root bodies {welded} had no joint to the world (Drake would let the hand fall): welded, "
+                       "the palm posed as an MJCF hand's")
     # The object.
     if builtin_object:
         obj_instance = plant.AddModelInstance("object")
@@ -458,14 +443,14 @@ def make_hand_scene(
     plant.Finalize()
     check_contact_model(plant, scene_graph, contact_model)
     if plant.num_actuators() == 0:
-        raise ModelError(f"hand model {model} has no actuators (after welding {list(wrist) if fix_wrist else []})")
+        raise ModelError(no_actuators_message(model, wrist if fix_wrist else (), str(hand_file).endswith(".urdf")))
     if mj is not None:
         n = _mujoco_filters(plant, scene_graph, mj, hand_instance)
         changes.append(f"{n} hand-hand geometry pair(s) filtered (MuJoCo contype/conaffinity, pairs, excludes)")
     if not plant.HasBodyNamed(palm_body, hand_instance):
-        raise ModelError(f"palm_body '{palm_body}' is not a body of the hand")
-    if mj is None and builtin_object:
-        # URDF/SDF: the hand stays where its file puts it; the object goes over its palm.
+        names = sorted(plant.get_body(b).name() for b in plant.GetBodyIndices(hand_instance))
+        raise ModelError(f"palm_body '{palm_body}' is not a body of the hand; its bodies: {names}")
+    if mj is None and builtin_object:  # URDF/SDF: the object goes over the palm (where the file or the weld put it)
         ctx = plant.CreateDefaultContext()
         X_WPfile = plant.EvalBodyPoseInWorld(ctx, plant.GetBodyByName(palm_body, hand_instance))
         plant.SetDefaultFloatingBaseBodyPose(plant.GetBodyByName(object, obj_instance),

@@ -302,6 +302,12 @@ def prepare_mjcf(
     if root.tag != "mujoco":
         raise ModelError(f"{source} is not an MJCF model (root <{root.tag}>, expected <mujoco>)")
     _flatten(root, main_dir, main_dir)
+    # MuJoCo merges every <worldbody> (a scene file with the hand in an included file has two); so does
+    # the copy, so that re-posing, welding a free base and dropping the floor reach the hand in either.
+    worlds = [c for c in root if c.tag == "worldbody"]
+    for extra in worlds[1:]:
+        worlds[0].extend(list(extra))
+        root.remove(extra)
     out_dir = cache_dir(cache)
     meshes = out_dir / "meshes"
     meshes.mkdir(exist_ok=True)

@@ -24,7 +24,7 @@ __all__ = ["LIMIT_SLACK", "apply_joint_positions", "check_contact_model", "check
 
 def is_mjcf(path: Path) -> bool:
     """Whether ``path`` is an XML file whose root element is <mujoco>."""
-    if path.suffix.lower() != ".xml" or not path.is_file():
+    if path.suffix.lower() not in (".xml", ".mjcf") or not path.is_file():
         return False
     try:
         for _, element in ElementTree.iterparse(path, events=("start",)):

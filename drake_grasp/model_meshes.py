@@ -13,6 +13,7 @@ error names them). Collision geometry from a mesh is its convex hull in Drake, a
 from __future__ import annotations
 
 import hashlib
+import io
 import os
 import re
 import warnings
@@ -42,8 +43,8 @@ def prepare_model_file(path: Path, package_map=None, cache=None) -> Path:
     if suffix not in (".urdf", ".sdf"):
         return path
     try:
-        tree = ET.parse(path)
-    except (ET.ParseError, OSError):
+        tree, namespaces = _parse(path)
+    except (ET.ParseError, OSError, UnicodeDecodeError):
         return path  # Drake's parser reports it
     refs = _references(tree.getroot(), suffix)
     # Links of mass 0 with a nonzero inertia, which Drake loads as 1 kg: massless frames in the copy (warned).
@@ -74,6 +75,11 @@ def prepare_model_file(path: Path, package_map=None, cache=None) -> Path:
                 raise ModelError(f"{path}: mesh {text!r} not found (looked for {source})")
             source = convert_mesh(source, mesh_dir)
         _set(el, attr, str(source))
+    for prefix, uri in namespaces.items():
+        try:
+            ET.register_namespace(prefix, uri)
+        except ValueError:  # a reserved prefix (ns0, ...): ElementTree's own name for it is as good
+            pass
     data = ET.tostring(tree.getroot(), encoding="utf-8", xml_declaration=True)
     out = out_dir / f"{path.stem}-{hashlib.sha256(data).hexdigest()[:20]}{suffix}"
     try:
@@ -83,6 +89,23 @@ def prepare_model_file(path: Path, package_map=None, cache=None) -> Path:
     if not intact:
         write_atomic(out, data)
     return out
+
+
+def _parse(path: Path):
+    """``(ElementTree, {prefix: uri})``. The prefixes are kept in the copy: ElementTree writes
+    unregistered ones as ns0:, ..., and Drake reads <drake:...> elements by that literal prefix (a
+    user's collision filters were dropped silently). Drake also reads ``drake:`` undeclared, which
+    XML does not: the declaration is added then."""
+    text = path.read_text(encoding="utf-8")
+    try:
+        root = ET.fromstring(text)
+    except ET.ParseError as exc:
+        if "unbound prefix" not in str(exc) or "xmlns:drake" in text:
+            raise
+        text = re.sub(r"<(robot|sdf)\b", r'<\1 xmlns:drake="http://drake.mit.edu"', text, count=1)
+        root = ET.fromstring(text)
+    namespaces = {prefix: uri for _, (prefix, uri) in ET.iterparse(io.StringIO(text), events=("start-ns",))}
+    return ET.ElementTree(root), namespaces
 
 
 def _references(root: ET.Element, suffix: str) -> list:

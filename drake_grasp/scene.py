@@ -396,7 +396,7 @@ def make_grasp_scene(
         text = os.fspath(model)
         if not text.startswith("package://") and Path(text).expanduser().is_dir():
             raise ModelError(f"model file {text} is a directory, not a file")
-        if not text.startswith("package://") and Path(text).suffix.lower() not in (".urdf", ".sdf", ".xml"):
+        if not text.startswith("package://") and Path(text).suffix.lower() not in (".urdf", ".sdf", ".xml", ".mjcf"):
             from drake_grasp.hands import HAND_MODELS
 
             raise ModelError(f"unknown model {text!r}: expected one of {[*sorted(BUILTIN_MODELS), *HAND_MODELS]} "

@@ -315,6 +315,7 @@ def format_closing(h) -> list[str]:
     lines = [f"Closing (close_hand, kinematic): {c['iterations']} iterations in {c['time_s']:.2f} s ({state}); "
              f"power grasp {_fmt(c['power_grasp'])}: palm {'touching' if c['palm_touching'] else 'not touching'}, "
              f"{len(fingers)} fingers with a touching link (named by their root body: {', '.join(fingers)})",
+             *([f"  not a power grasp: {'; '.join(c['power_grasp_misses'])}"] if c.get("power_grasp_misses") else []),
              f"  max penetration hand-object {1e3 * c['max_penetration_m']:.3f} mm, hand-hand "
              f"{1e3 * c['hand_hand_penetration_m']:.3f} mm (< 0 distance = penetration)",
              f"  {'touching (' + str(len(ct['touching'])) + ')':<34} distance [mm]"]

@@ -177,6 +177,14 @@ def test_power_grasp_of_the_sphere(closed_sphere):
     assert closed.palm_touching and "robot0:thbase" in closed.fingers_touching
     assert closed.max_penetration < 1e-3 and closed.hand_hand_penetration < 1e-4
     assert np.array_equal(scene.q0, closed.q)
+    assert closed.power_grasp_misses() == ()
+    import dataclasses
+
+    miss = dataclasses.replace(closed, palm_touching=False, hand_hand_penetration=1.7e-3)
+    assert not miss.is_power_grasp()
+    assert miss.power_grasp_misses() == ("the palm does not touch the object", "hand-hand penetration 1.70 mm (>= "
+                                         "0.1; two links of the hand overlap: in the open hand too if its file "
+                                         "leaves them unfiltered)")
 
 
 def test_closing_is_deterministic(closed_sphere, cache):
@@ -350,9 +358,40 @@ def test_a_urdf_hand_keeps_drakes_semantics_and_exposes_its_mimic(tmp_path, cach
     amap = actuation_map(scene.plant, scene.couplings)
     np.testing.assert_allclose(amap.E[0, [scene.plant.GetJointByName(n).velocity_start() for n in ("j1", "j2")]],
                                [1.0, 0.5])
-    context = scene.create_context()
-    X_WO = scene.plant.EvalBodyPoseInWorld(scene.plant.GetMyContextFromRoot(context), scene.object_body)
-    assert X_WO.translation()[1] == pytest.approx(-0.0111 - 0.04)  # over the palm face, in the palm frame
+    plant = scene.plant
+    context = plant.GetMyContextFromRoot(scene.create_context())
+    X_WO = plant.EvalBodyPoseInWorld(context, scene.object_body)
+    X_WP = plant.EvalBodyPoseInWorld(context, plant.GetBodyByName("palm"))
+    np.testing.assert_allclose(X_WP.inverse().multiply(X_WO).translation(), [0.011, -0.0111 - 0.04, 0.07], atol=1e-12)
+    # No world joint in the file: its root is welded (it would fall with the object), the palm posed facing up.
+    assert {plant.get_body(b).name() for b in plant.GetFloatingBaseBodies()} == {scene.object_body.name()}
+    assert any("root bodies ['base'] had no joint to the world" in c for c in scene.changes)
+    np.testing.assert_allclose(X_WP.rotation().matrix() @ [0, -1, 0], [0, 0, 1], atol=1e-12)  # palm normal up
+    np.testing.assert_allclose(X_WO.translation(), 0, atol=1e-12)  # the object at W's origin, as for MJCF hands
+
+
+def test_a_urdf_hand_joined_to_the_world_stays_where_its_file_puts_it(tmp_path, cache):
+    mount = ('<link name="world"/><link name="base"/><joint name="mount" type="fixed"><parent link="world"/>'
+             '<child link="base"/><origin xyz="0.1 0.2 0.3"/></joint>')
+    mounted = _URDF.replace('<link name="base"/>', mount)
+    path = tmp_path / "mounted.urdf"
+    path.write_text(mounted)
+    scene = make_hand_scene(path, palm_body="palm", fix_wrist=False, cache=cache)
+    plant = scene.plant
+    X_WP = plant.EvalBodyPoseInWorld(plant.GetMyContextFromRoot(scene.create_context()), plant.GetBodyByName("palm"))
+    np.testing.assert_allclose(X_WP.translation(), [0.1, 0.2, 0.3], atol=1e-12)
+    assert not any("root bodies" in c for c in scene.changes)
+
+
+def test_urdf_hand_messages_name_the_fix(tmp_path, cache):
+    path = tmp_path / "mini.urdf"
+    path.write_text(_URDF)
+    with pytest.raises(ModelError, match=r"palm_body 'hand' is not a body of the hand; its bodies: \['base', 'l1'"):
+        make_hand_scene(path, palm_body="hand", fix_wrist=False, cache=cache)
+    bare = tmp_path / "bare.urdf"
+    bare.write_text(_URDF[: _URDF.index("  <transmission")] + "</robot>")
+    with pytest.raises(ModelError, match="has no actuators .*a URDF declares them as <transmission> elements"):
+        make_hand_scene(bare, palm_body="palm", fix_wrist=False, cache=cache)
 
 
 def test_controller_on_the_closed_shadow_grasp(closed_sphere):
@@ -409,6 +448,23 @@ def _user_hand(tmp_path, cache, *edits, **options):
 
 def _q(scene, q, joint):
     return q[scene.plant.GetJointByName(joint).position_start()]
+
+
+def test_a_hand_in_a_second_worldbody_is_posed_as_in_the_first(tmp_path, cache):
+    """The scene.xml + <include> layout (orca_sim, MuJoCo Menagerie): the hand's bodies sit in a second
+    <worldbody>, which MuJoCo merges; the palm is posed and the object placed as with the hand file alone."""
+    (tmp_path / "user_hand.xml").write_text(USER_HAND.read_text())
+    (tmp_path / "scene.xml").write_text('<mujoco model="scene"><worldbody><light pos="0 0 1"/></worldbody>'
+                                        '<include file="user_hand.xml"/></mujoco>')
+    poses = []
+    for name in ("user_hand.xml", "scene.xml"):
+        scene = make_hand_scene(tmp_path / name, palm_body="palm", wrist_joints=["WRJ0"], cache=cache)
+        plant = scene.plant
+        context = plant.GetMyContextFromRoot(scene.create_context())
+        poses.append([plant.EvalBodyPoseInWorld(context, plant.GetBodyByName(b)).GetAsMatrix4()
+                      for b in ("palm", scene.object_body.name())])
+    np.testing.assert_allclose(poses[1], poses[0], atol=1e-12)
+    np.testing.assert_allclose(poses[1][0][:3, :3] @ [0, -1, 0], [0, 0, 1], atol=1e-12)  # the palm faces up
 
 
 def test_a_coupling_offset_holds_at_the_start_and_after_closing(tmp_path, cache):

@@ -189,3 +189,31 @@ def test_a_package_url_hand_keeps_its_mimic_joints(tmp_path, monkeypatch):
                                                                for i in (1, 2, 3)]
     with pytest.raises(dg.ModelError, match="nowhere"):
         dg.make_grasp_scene("package://nowhere/hand.urdf", object_body="cylinder")
+
+
+@pytest.mark.parametrize("declared", [True, False])
+def test_drake_elements_survive_the_mesh_conversion(tmp_path, monkeypatch, declared):
+    """A <drake:collision_filter_group> in a URDF whose meshes are converted reaches Drake's parser (the copy had
+    renamed drake: to ns0:, and Drake dropped the filter); Drake reads drake: undeclared too, so must the copy."""
+    from drake_grasp.model_meshes import prepare_model_file
+
+    monkeypatch.setenv("DRAKE_GRASP_CACHE", str(tmp_path / "cache"))
+    path, _ = _stl_hand(tmp_path / "model")
+    text = path.read_text()
+    links = ["palm", "finger1_link2"]  # not adjacent: Drake alone does not filter them
+    group = ('<drake:collision_filter_group name="quiet">' + "".join(f'<drake:member link="{n}"/>' for n in links[:2])
+             + '<drake:ignored_collision_filter_group name="quiet"/></drake:collision_filter_group>')
+    text = text.replace("</robot>", group + "</robot>")
+    assert 'xmlns:drake="http://drake.mit.edu"' in text
+    if not declared:
+        text = text.replace(' xmlns:drake="http://drake.mit.edu"', "")
+    path.write_text(text)
+    copy = prepare_model_file(path)
+    assert copy != path and "<drake:collision_filter_group" in copy.read_text() and "ns0:" not in copy.read_text()
+    from pydrake.all import AddMultibodyPlantSceneGraph, DiagramBuilder, Parser
+
+    plant, sg = AddMultibodyPlantSceneGraph(DiagramBuilder(), 1e-3)
+    Parser(plant).AddModels(str(copy))
+    plant.Finalize()
+    a, b = (plant.GetCollisionGeometriesForBody(plant.GetBodyByName(n))[0] for n in links[:2])
+    assert sg.model_inspector().CollisionFiltered(a, b)

@@ -1,0 +1,99 @@
+"""Mounting a URDF/SDF hand whose root has no joint to the world.
+
+Drake gives every body without an inboard joint a floating joint at ``Finalize``. Most
+third-party hand URDFs have no world joint (on the robot, the arm is the hand's base), so the
+hand would fall with its object while the analysis treats its palm as fixed (a user's Dexmate
+F5D6 hand: 1.23 m of free fall in 0.5 s, reported "lost"). :func:`weld_free_roots` welds each
+such root of the hand to the world before ``Finalize``, at the pose that puts the palm where an
+MJCF hand is posed (:func:`~drake_grasp.hands.make_hand_scene`: ``palm_normal`` along +z_W,
+``finger_axis`` along +x_W, the object's centre at the origin). The palm's pose relative to the
+roots, at the default joint positions, comes from a second parse of the file into a scratch
+plant (no geometry: a fraction of the first parse). A hand joined to the world in its file is
+left where the file puts it.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from pydrake.multibody.parsing import Parser
+from pydrake.multibody.plant import MultibodyPlant
+
+from drake_grasp.errors import ModelError
+from drake_grasp.parser_log import collect_parser_warnings
+
+__all__ = ["free_roots", "no_actuators_message", "palm_rotation", "weld_free_roots"]
+
+
+def free_roots(plant, instance) -> list:
+    """The bodies of model ``instance`` that no joint has as its child (before ``Finalize``): the
+    ones Drake would make floating."""
+    world = plant.world_body().index()
+    children = {plant.get_joint(j).child_body().index() for j in plant.GetJointIndices(instance)}
+    return [plant.get_body(b) for b in plant.GetBodyIndices(instance) if b not in children and b != world]
+
+
+def palm_rotation(palm_normal, finger_axis) -> np.ndarray:
+    """R_WP turning the palm normal (out of the palm face, in P) to +z_W and the finger axis (in P,
+    made orthogonal to it) to +x_W; None, None: the Shadow palm's (-y_P, +z_P)."""
+    vectors = []
+    for name, v, default in (("palm_normal", palm_normal, (0.0, -1.0, 0.0)), ("finger_axis", finger_axis,
+                                                                             (0.0, 0.0, 1.0))):
+        try:
+            a = np.asarray(default if v is None else v, dtype=float).reshape(-1)
+        except (TypeError, ValueError):
+            a = np.zeros(0)
+        if a.shape != (3,) or not np.all(np.isfinite(a)) or not np.linalg.norm(a) > 1e-9:
+            raise ModelError(f"{name} must be a finite nonzero (3,) vector in the palm frame; got {v!r}")
+        vectors.append(a / np.linalg.norm(a))
+    n, f = vectors
+    f = f - (f @ n) * n
+    if not np.linalg.norm(f) > 1e-6:
+        raise ModelError(f"finger_axis {finger_axis!r} is parallel to palm_normal {palm_normal!r}")
+    f /= np.linalg.norm(f)
+    return np.vstack([f, np.cross(n, f), n])  # rows: R_WP maps f -> x_W, n x f -> y_W, n -> z_W
+
+
+def weld_free_roots(plant, instance, hand_file, package_map, palm_body: str, X_WP) -> list:
+    """Welds the free roots of the hand ``instance`` (parsed from ``hand_file``) to the world so
+    that the palm body sits at ``X_WP`` (a RigidTransform) at the default joint positions.
+
+    Args:
+        plant: the (not finalized) MultibodyPlant holding the hand. instance: its model instance.
+        hand_file: the file it was parsed from; package_map: the parser's PackageMap.
+        palm_body: the palm's body name. X_WP: the palm's pose in W.
+
+    Returns:
+        The names of the welded bodies ([] when the file joins the hand to the world).
+
+    Raises:
+        ModelError: ``palm_body`` is not a body of the hand (the message lists them).
+    """
+    roots = free_roots(plant, instance)
+    if not roots:
+        return []
+    scratch = MultibodyPlant(0.0)
+    parser = Parser(scratch)
+    parser.package_map().AddMap(package_map)
+    with collect_parser_warnings():  # (the first parse reported them)
+        (copy,) = parser.AddModels(str(hand_file))
+    if not scratch.HasBodyNamed(palm_body, copy):
+        names = sorted(scratch.get_body(b).name() for b in scratch.GetBodyIndices(copy))
+        raise ModelError(f"palm_body '{palm_body}' is not a body of the hand; its bodies: {names}")
+    for body in free_roots(scratch, copy):
+        scratch.WeldFrames(scratch.world_frame(), body.body_frame(), scratch.GetDefaultFloatingBaseBodyPose(body))
+    scratch.Finalize()
+    X_FP = scratch.EvalBodyPoseInWorld(scratch.CreateDefaultContext(), scratch.GetBodyByName(palm_body, copy))
+    X_WF = X_WP.multiply(X_FP.inverse())  # the file's frame F in W
+    for body in roots:
+        X_FB = plant.GetDefaultFloatingBaseBodyPose(body)  # the file's pose of the root (identity in a URDF)
+        plant.WeldFrames(plant.world_frame(), body.body_frame(), X_WF.multiply(X_FB))
+    return [body.name() for body in roots]
+
+
+def no_actuators_message(model, welded, urdf: bool) -> str:
+    """The error for a hand with no actuators, with the fix a URDF needs."""
+    text = f"hand model {model} has no actuators (after welding {list(welded)})"
+    if urdf:
+        text += ("; a URDF declares them as <transmission> elements (a SimpleTransmission with an <actuator> and a "
+                 "<joint> each, which Drake reads); effort limits alone make none")
+    return text
