@@ -467,6 +467,14 @@ def test_a_hand_in_a_second_worldbody_is_posed_as_in_the_first(tmp_path, cache):
     np.testing.assert_allclose(poses[1][0][:3, :3] @ [0, -1, 0], [0, 0, 1], atol=1e-12)  # the palm faces up
 
 
+def test_an_mjcf_file_may_end_in_mjcf(tmp_path, cache):
+    """orca_sim ships its hands as .mjcf (MuJoCo reads any name): loaded as MJCF, not refused."""
+    path = tmp_path / "hand.mjcf"
+    path.write_text(USER_HAND.read_text())
+    scene = make_grasp_scene(path, palm_body="palm", wrist_joints=["WRJ0"], cache=cache)
+    assert scene.mjcf is not None and scene.plant.num_actuators() > 0
+
+
 def test_a_coupling_offset_holds_at_the_start_and_after_closing(tmp_path, cache):
     """MFJ1 = 0.8 MFJ2 + 0.3 (a joint equality): the defaults and the closed grasp lie on it (closing moved
     along dq0 = r dq1 from an all-zero start before, 0.3 rad off, and the controller lost its contacts)."""
