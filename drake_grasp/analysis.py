@@ -22,7 +22,7 @@ from drake_grasp.errors import GraspInputError
 from drake_grasp.grasp import MU_MAX, GraspModel, float_array, friction_cone_ratio, real_number
 from drake_grasp.programs import ForceProgram, add_friction_cone, check_cone, check_positive
 from drake_grasp.residuals import RESIDUAL_TOLERANCE, check_residuals
-from drake_grasp.solvers import is_infeasible, make_solver, safe_solve, solve_info
+from drake_grasp.solvers import is_infeasible, make_solver, safe_solve, solve_info, solver_key
 from drake_grasp.subspaces import Subspaces, checked_subspaces, decompose
 
 __all__ = [
@@ -42,7 +42,7 @@ _MAX_BISECTIONS = 200  # mu_threshold's bound: 200 halvings reach any tol > 0 on
 
 def _solve_with_fallback(prog, solver: str, fallbacks=("scs", "csdp"), options=None):
     """Solves; if the first solver hits a numerical error, tries the fallbacks."""
-    tried = []
+    solver, tried = solver_key(solver), []
     for name in (solver,) + tuple(f for f in fallbacks if f != solver):
         s, opts = make_solver(name, options if name == solver else None)
         result, info = safe_solve(s, prog, opts, name)  # an exception (CSDP's fatal error at mu = 1e300) fails over

@@ -7,13 +7,13 @@ the text is :func:`drake_grasp.text.format_solver_comparison`.
 from __future__ import annotations
 
 import json
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 from drake_grasp.analysis import optimize_forces
 from drake_grasp.errors import GraspInputError
 from drake_grasp.export import to_jsonable
 from drake_grasp.grasp import GraspModel
-from drake_grasp.solvers import SOLVERS, available_solvers
+from drake_grasp.solvers import SOLVERS, available_solvers, is_infeasible
 from drake_grasp.subspaces import decompose
 
 __all__ = ["SolverComparison", "solver_comparison"]
@@ -35,6 +35,10 @@ class SolverComparison:
         reference: Clarabel-Lorentz cost per problem ("4", "5", "6").
         max_deviation: per problem, over the successful rows.
         available, solvers, cones, problems: what was available and asked for.
+        disagreements: per problem ("6") on which the available solver × cone pairs do not all say
+            the same (solved, infeasible or failed), each pair's verdict ({"scs/lorentz": "solved", ...});
+            empty when they agree. The deviation covers the solved rows only: a solver calling
+            "solved" what another calls infeasible shows here, not there.
     """
 
     rows: list
@@ -44,6 +48,7 @@ class SolverComparison:
     solvers: list
     cones: list
     problems: list
+    disagreements: dict = field(default_factory=dict)
 
     def to_json(self, **kwargs) -> str:
         """:meth:`to_dict` as a JSON string (default indent 2)."""
@@ -57,7 +62,7 @@ class SolverComparison:
         """The fields as a JSON-friendly dict (keys "rows", "reference", "max_deviation", "available", ...)."""
         return to_jsonable({"rows": self.rows, "reference": self.reference, "max_deviation": self.max_deviation,
                             "available": self.available, "solvers": self.solvers, "cones": self.cones,
-                            "problems": self.problems})
+                            "problems": self.problems, "disagreements": self.disagreements})
 
 
 def solver_comparison(grasp: GraspModel | None = None, w_ext=None, *, problems=(4, 5, 6), solvers=None,
@@ -81,7 +86,9 @@ def solver_comparison(grasp: GraspModel | None = None, w_ext=None, *, problems=(
     sub = decompose(grasp)
     if isinstance(solvers, str):
         solvers = [solvers]
-    solvers = [str(name).lower() for name in solvers] if solvers is not None else list(SOLVERS)
+    if solvers is not None and not (isinstance(solvers, (list, tuple)) and all(isinstance(n, str) for n in solvers)):
+        raise GraspInputError(f"solvers must be a solver name or a list of them (None: all); got {solvers!r}")
+    solvers = [name.lower() for name in solvers] if solvers is not None else list(SOLVERS)
     unknown = [name for name in solvers if name not in SOLVERS]
     if unknown:  # (e.g. "mosek": drake_grasp drives Clarabel, SCS and CSDP only, licensed or not)
         raise GraspInputError(f"solvers must be among {sorted(SOLVERS)}; got {unknown}")
@@ -108,10 +115,15 @@ def solver_comparison(grasp: GraspModel | None = None, w_ext=None, *, problems=(
                     "iterations": sol.iterations, "solve_time": sol.solve_time,
                     "passive_internal_norm": sol.passive_internal_norm,
                 })
-    max_dev = {}
+    max_dev, disagree = {}, {}
     for p in problems:
         devs = [r["deviation"] for r in rows if r["problem"] == p and r.get("success")]
         max_dev[str(p)] = max(devs) if devs else float("nan")
+        verdicts = {f"{r['solver']}/{r['cone']}": "solved" if r["success"] else
+                    "infeasible" if is_infeasible(r["status"]) else "failed"
+                    for r in rows if r["problem"] == p and r["status"] != "unavailable"}
+        if len(set(verdicts.values())) > 1:
+            disagree[str(p)] = verdicts
     return SolverComparison(rows=to_jsonable(rows), reference=to_jsonable(reference),
                             max_deviation=to_jsonable(max_dev), available=list(avail), solvers=solvers,
-                            cones=list(cones), problems=list(problems))
+                            cones=list(cones), problems=list(problems), disagreements=disagree)

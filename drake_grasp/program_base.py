@@ -24,6 +24,7 @@ from drake_grasp.solvers import (
     quiet_solver_log,
     safe_solve,
     solve_info,
+    solver_key,
 )
 
 __all__ = ["CONES", "PROBLEMS", "BuiltOnceProgram", "add_friction_cone", "check_cone", "check_positive"]
@@ -96,7 +97,7 @@ class BuiltOnceProgram:
         self.min_normal_force = check_positive("min_normal_force", min_normal_force, allow_zero=True)
         self.torque_limits = bool(torque_limits)
         self.fast = bool(fast)
-        self.solver_name = solver
+        self.solver_name = solver_key(solver)
         if solver_options is not None and not isinstance(solver_options, Mapping):
             raise GraspInputError(f"solver_options must be a dict of option names to values; got {solver_options!r}")
         options = dict(fast_options(solver)) if self.fast else {}

@@ -27,7 +27,7 @@ from drake_grasp.errors import GraspInputError, check_flag
 from drake_grasp.grasp import GraspModel
 from drake_grasp.plotting import check_figure_path, finish_figure
 from drake_grasp.residuals import check_residuals
-from drake_grasp.solvers import is_infeasible, make_solver, safe_solve, solve_info
+from drake_grasp.solvers import is_infeasible, make_solver, safe_solve, solve_info, solver_key
 from drake_grasp.subspaces import Subspaces, checked_subspaces
 from drake_grasp.wrench_metric import (
     AXIS_LABELS,
@@ -121,7 +121,7 @@ class ResistanceProgram:
         self.t_max = check_positive("t_max", t_max)
         if not 1e-3 <= self.t_max <= 1e9:
             raise GraspInputError(f"t_max must be in [1e-3, 1e9]; got {t_max!r}")
-        self.solver_name = str(solver).lower()
+        self.solver_name = solver_key(solver)
         self._solver, self._options = make_solver(self.solver_name, solver_options)
         # Answers are checked (residuals.check_residuals) unless Clarabel runs at its own tolerances and iteration
         # cap: loosened ones returned t = 52.18 for 52.00 with a cone broken by 0.039 N, as a success.

@@ -46,7 +46,7 @@ from drake_grasp.compliance import GraspCompliance
 from drake_grasp.errors import GraspInputError
 from drake_grasp.grasp import GraspModel, friction_cone_ratio
 from drake_grasp.prediction import prediction_map
-from drake_grasp.solvers import fast_options, make_solver, solve_info
+from drake_grasp.solvers import fast_options, make_solver, solve_info, solver_key
 from drake_grasp.subspaces import decompose
 
 __all__ = ["RobustProblem6", "RobustSolution", "RobustStep", "optimize_forces_robust"]
@@ -122,7 +122,7 @@ class RobustProblem6:
         self.d = 3 * n if form == "x" else (3 * n - 6 - r if num_active_internal is None else int(num_active_internal))
         self.mu_design = mu / float(mu_safety)
         self.min_normal_force = float(min_normal_force)
-        self.solver_name = solver
+        self.solver_name = solver_key(solver)
         self._solver, self._options = make_solver(solver, solver_options)
         prog = MathematicalProgram()
         self.prog = prog

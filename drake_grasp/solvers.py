@@ -39,6 +39,7 @@ __all__ = [
     "solver_preset",
     "is_infeasible",
     "solve_info",
+    "solver_key",
 ]
 
 SOLVERS = {"clarabel": ClarabelSolver, "scs": ScsSolver, "csdp": CsdpSolver}
@@ -72,8 +73,9 @@ _FAST_OPTIONS = {
 PRESETS = ("default", "controller", "fast")
 
 
-def _solver_key(name) -> str:
-    key = str(name).lower()
+def solver_key(name) -> str:
+    """The canonical (lower-case) name of a solver given in any case; GraspInputError for an unknown one."""
+    key = name.lower() if isinstance(name, str) else None
     if key not in SOLVERS:
         raise GraspInputError(f"solver must be one of {sorted(SOLVERS)}; got {name!r}")
     return key
@@ -88,7 +90,7 @@ def solver_preset(name: str, preset: str = "default") -> dict:
             controller's tolerances) or "fast" (the real-time preset of
             :class:`~drake_grasp.programs.ForceProgram` ``fast=True``).
     """
-    key = _solver_key(name)
+    key = solver_key(name)
     check_choice("preset", preset, PRESETS)
     table = {"default": {}, "controller": _CONTROLLER_OPTIONS[key], "fast": _FAST_OPTIONS[key]}
     return dict(table[preset])
@@ -121,7 +123,7 @@ def make_solver(name: str, options: dict | None = None):
         SolverUnavailableError: when the
         solver is not available in this pydrake build.
     """
-    key = _solver_key(name)
+    key = solver_key(name)
     solver = SOLVERS[key]()
     if not (solver.available() and solver.enabled()):
         raise SolverUnavailableError(f"solver {key!r} is not available in this pydrake build")
@@ -155,8 +157,8 @@ class SolveInfo:
 _RESULT_NAMES = {int(v): k for k, v in SolutionResult.__members__.items()}
 
 
-# A reduced-accuracy answer (SCS "solved inaccurate", scs_status 2, e.g. stopped by max_iters; CSDP's
-# partial success, return_code 3) counts as solved only if its primal and dual objectives agree to this,
+# A reduced-accuracy answer (SCS "solved inaccurate", scs_status 2, e.g. stopped by max_iters) and every
+# CSDP answer count as solved only if their primal and dual objectives agree to this,
 # relative to max(1, |objectives|): feasibility alone (check_residuals) does not make it the optimum
 # (an SCS capped at 100 iterations "solved" Problem 6 with cost 0.275 for 0.208). Clarabel's
 # "AlmostSolved" has no objectives to compare in Drake's details: safe_solve re-solves it once with the
@@ -184,8 +186,10 @@ def solve_info(name: str, result: MathematicalProgramResult) -> SolveInfo:
             gap = _relative_gap(details.primal_objective, details.dual_objective)
     elif name == "csdp":
         native = f"return_code={details.return_code}"
-        if int(details.return_code) == 3:
-            gap = _relative_gap(details.primal_objective, details.dual_objective)
+        # Every answer, not only a partial success (3): with Drake's free-variable removal CSDP said
+        # return_code 0 on a resistance at 3.6e-4 of its optimum (primal 5.4e-11, dual 2.6e-3), and
+        # with objtol=1 on a Problem 6 at 19 times its cost.
+        gap = _relative_gap(details.primal_objective, details.dual_objective)
     status = sr if native is None else f"{sr} ({native})"
     success = code == SolutionResult.kSolutionFound
     if success and name == "clarabel" and native == "AlmostSolved":
@@ -222,6 +226,7 @@ def safe_solve(solver, prog, options, name: str, result=None, retry_almost: bool
     these programs (the three-finger hand's resistances: every direction), unless ``retry_almost``
     is False (a controller's fast path, which checks residuals instead).
     """
+    name = str(name).lower()  # ("Clarabel" skipped the AlmostSolved re-solve: another answer than "clarabel")
     try:
         if result is None:
             result = solver.Solve(prog, None, options)

@@ -257,8 +257,10 @@ def format_solver_comparison(cmp) -> str:
         lines.append(f"  {r['solver']:<10}{r['cone']:<9}{r['problem']:>8}{cost:>14}"
                      f"{_fmt(r.get('deviation'), '.1e'):>12}{_fmt(r.get('iterations'), 'd'):>12}"
                      f"{_fmt(None if t is None else 1e3 * t, '.1f'):>11}  {r['status']}")
-    lines.append("  max deviation per problem: " + ", ".join(f"P{k} {_fmt(v, '.1e')}"
-                                                           for k, v in cmp["max_deviation"].items()))
+    lines.append("  max deviation per problem (solved rows): " + ", ".join(f"P{k} {_fmt(v, '.1e')}"
+                                                                         for k, v in cmp["max_deviation"].items()))
+    for k, verdicts in cmp["disagreements"].items():
+        lines.append(f"  the solvers DISAGREE on P{k}: " + ", ".join(f"{pair} {v}" for pair, v in verdicts.items()))
     lines.append("  (CSDP reports no iteration count; Drake hands 2x2 LMIs to Clarabel/SCS as size-3 SOCs)")
     return "\n".join(lines)
 

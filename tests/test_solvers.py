@@ -126,6 +126,31 @@ def test_a_clarabel_almost_solved_says_so_and_is_re_solved():
     g, w = paper_example()  # forces of ~1e5 N: Problem 5 stopped AlmostSolved at cost 0.338 (the optimum 0.208)
     scaled = optimize_forces(GraspModel(g.G * 1e-5, g.H * 1e-5, g.mu, g.tau_min, g.tau_max), w, problem=5)
     assert scaled.success and "AlmostSolved" not in scaled.status  # re-solved: 0.216 (the units still matter)
+    # The name in any case takes the same path ("Clarabel" skipped the re-solve: 0.338, a solver user's find).
+    typed = optimize_forces(GraspModel(g.G * 1e-5, g.H * 1e-5, g.mu, g.tau_min, g.tau_max), w, problem=5,
+                            solver="Clarabel")
+    assert typed.success and typed.cost == pytest.approx(scaled.cost, rel=1e-9) and typed.solver == "clarabel"
+
+
+def test_every_csdp_answer_has_its_duality_gap_checked():
+    """CSDP said return_code 0 ("solved") on a resistance at 3.6e-4 of its optimum (its primal objective
+    5.4e-11, dual 2.6e-3: the torque limits 1e-4 above the least that holds the weight); and with a loose
+    objtol on a Problem 6 at 19 times its cost. Both are failures now, with the gap in the status."""
+    from drake_grasp.analysis import optimize_forces
+    from drake_grasp.example import paper_example
+    from drake_grasp.resistance import active_wrench_resistance
+
+    g0, w = paper_example()
+    T = 0.0981 * (1 + 1e-4)
+    g = g0.with_limits(np.full(8, -T), np.full(8, T))
+    r = active_wrench_resistance(g, w, np.eye(6)[3], solver="csdp")
+    ref = active_wrench_resistance(g, w, np.eye(6)[3])
+    assert ref.success and ref.t == pytest.approx(3.5e-4, rel=0.05)
+    assert not r.success or r.t == pytest.approx(ref.t, rel=1e-3), (r.t, r.status)
+    loose = optimize_forces(g0, w, problem=6, solver="csdp", solver_options={"objtol": 1.0})
+    assert not loose.success and "relative duality gap" in loose.status
+    exact = optimize_forces(g0, w, problem=6, solver="csdp")
+    assert exact.success and exact.cost == pytest.approx(0.2081015, rel=1e-5)
 
 
 def test_solver_comparison_names():
@@ -134,6 +159,26 @@ def test_solver_comparison_names():
 
     with pytest.raises(GraspInputError, match="mosek"):
         solver_comparison(solvers=["mosek"])
+    with pytest.raises(GraspInputError, match="solvers must be a solver name or a list of them"):
+        solver_comparison(solvers=3)
+
+
+def test_solver_comparison_flags_a_disagreement_on_feasibility():
+    """Torque limits 1e-6 below the least that holds the weight: Clarabel says infeasible, SCS 'solved' within
+    its tolerance. The summary said only 'max deviation P6 -'; it names the disagreement now."""
+    from drake_grasp.comparison import solver_comparison
+    from drake_grasp.example import paper_example
+    from drake_grasp.text import format_solver_comparison
+
+    g0, w = paper_example()
+    T = 0.0981 * (1 - 1e-6)
+    tight = g0.with_limits(np.full(8, -T), np.full(8, T))
+    cmp = solver_comparison(tight, w, problems=(6,), solvers=["clarabel", "scs"], cones=("lorentz",))
+    assert cmp.disagreements == {"6": {"clarabel/lorentz": "infeasible", "scs/lorentz": "solved"}}
+    text = format_solver_comparison(cmp)
+    assert "the solvers DISAGREE on P6: clarabel/lorentz infeasible, scs/lorentz solved" in text
+    agree = solver_comparison(g0, w, problems=(6,), solvers=["clarabel", "scs"], cones=("lorentz",))
+    assert agree.disagreements == {} and "DISAGREE" not in format_solver_comparison(agree)
 
 
 def test_option_values_the_binding_rejects_name_the_option():

@@ -46,7 +46,7 @@ def test_format_analysis_and_comparison():
     grasp, w = paper_example(0.5)
     assert "Problem 6: infeasible (kInfeasibleConstraints" in text.format_analysis(rp.analyze_grasp(grasp, w))
     cmp = rp.solver_comparison(solvers=["clarabel"], cones=("lorentz",), problems=(6,))
-    assert "max deviation per problem: P6 0.0e+00" in text.format_solver_comparison(cmp)
+    assert "max deviation per problem (solved rows): P6 0.0e+00" in text.format_solver_comparison(cmp)
 
 
 def _verdict(**kw):
