@@ -107,7 +107,8 @@ class WholeHandGraspController(LeafSystem):
             squeeze keeps the contacts pressed against pushes the controller does not know
             of, at the price of larger torques and less torque left for known pushes
             (``benchmarks/holding.py``; the README's holding table).
-        solver: "clarabel", "scs" or "csdp".
+        solver: "clarabel", "scs" or "csdp" (an SDP solver: 25-390 ms a step on the built-in and Shadow
+            hands in a user's runs, the closed loop far below real time; for comparisons, not loops).
         solver_options: options for SetOption; default :data:`DEFAULT_SOLVER_OPTIONS` for the solver.
         contacts: the contacts to control: a GraspModel from
             :func:`~drake_grasp.contacts.grasp_from_plant`, or a sequence of

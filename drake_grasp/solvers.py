@@ -73,6 +73,12 @@ _FAST_OPTIONS = {
 PRESETS = ("default", "controller", "fast")
 
 
+# CSDP's parameters (its param.csdp names, read case-insensitively), beside Drake's "drake::..." options.
+_CSDP_PARAMETERS = frozenset({"axtol", "atytol", "objtol", "pinftol", "dinftol", "maxiter", "minstepfrac",
+                              "maxstepfrac", "minstepp", "minstepd", "usexzgap", "tweakgap", "affine",
+                              "printlevel", "perturbobj", "fastmode"})
+
+
 def solver_key(name) -> str:
     """The canonical (lower-case) name of a solver given in any case; GraspInputError for an unknown one."""
     key = name.lower() if isinstance(name, str) else None
@@ -129,6 +135,12 @@ def make_solver(name: str, options: dict | None = None):
         raise SolverUnavailableError(f"solver {key!r} is not available in this pydrake build")
     if options is not None and not isinstance(options, Mapping):
         raise GraspInputError(f"solver_options must be a dict of option names to values; got {options!r}")
+    if key == "csdp":  # CSDP ignores a name it does not know (it prints a line and solves on)
+        unknown = sorted(str(k) for k in (options or {}) if str(k).lower() not in _CSDP_PARAMETERS
+                         and not str(k).startswith("drake::"))
+        if unknown:
+            raise GraspInputError(f"solver_options {unknown} are not CSDP parameters (CSDP would ignore them "
+                                  f"silently); its parameters: {sorted(_CSDP_PARAMETERS)}")
     opts = SolverOptions()
     merged = dict(_DEFAULT_OPTIONS[key])
     merged.update(options or {})

@@ -163,6 +163,16 @@ def test_solver_comparison_names():
         solver_comparison(solvers=3)
 
 
+def test_an_unknown_csdp_option_is_an_error():
+    """CSDP ignores a parameter name it does not know ("param.csdp line missing =") and solves on: a typo in
+    solver_options went unnoticed, where Clarabel and SCS fail. Its own names (any case) and Drake's pass."""
+    from drake_grasp.errors import GraspInputError
+
+    with pytest.raises(GraspInputError, match=r"solver_options \['max_iter'\] are not CSDP parameters"):
+        make_solver("csdp", {"max_iter": 50})
+    make_solver("csdp", {"maxiter": 50, "OBJTOL": 1e-8, "drake::RemoveFreeVariableMethod": 2})
+
+
 def test_solver_comparison_flags_a_disagreement_on_feasibility():
     """Torque limits 1e-6 below the least that holds the weight: Clarabel says infeasible, SCS 'solved' within
     its tolerance. The summary said only 'max deviation P6 -'; it names the disagreement now."""
