@@ -129,6 +129,13 @@ _positive, _nonnegative, _count, _seed = _number("positive"), _number("time"), _
 _at_least_zero = _number("nonnegative")
 
 
+def _names(text: str) -> list:
+    names = [n.strip() for n in text.split(",")]
+    if not all(names):
+        raise argparse.ArgumentTypeError(f"expected comma-separated names; got {text!r}")
+    return names
+
+
 def _squeeze(text: str):
     """An argparse type: "auto" or a finite force >= 0 [N]."""
     if text == "auto":
@@ -201,6 +208,9 @@ def _add_model_options(p, *, model_required: bool, mu_help: str, default_model: 
     p.add_argument("--wrist", choices=("fixed", "free"), default=None,
                    help="a third-party hand: weld the wrist joints so the palm is passive (fixed, the default) or "
                         "keep them actuated (free)")
+    p.add_argument("--wrist-joints", type=_names, default=None, metavar="JOINT,...",
+                   help="--palm-body: your hand file's wrist joints (the base joints behind the palm), welded "
+                        "unless --wrist free (MJCF; a URDF/SDF hand's are welded in its file)")
     p.add_argument("--mu", type=_positive, default=None, help=mu_help)
     p.add_argument("--q0", type=_joint_values, default=None, metavar="JOINT=VALUE,...",
                    help="joint positions of the nominal configuration, on top of the model's")

@@ -80,10 +80,14 @@ def _hand_options(args) -> dict:
             raise ValueError(f"--palm-body is for your own hand file; {args.model} knows its palm")
         if not Path(args.model).is_file():
             raise FileNotFoundError(f"hand file not found: {args.model}")
-        if args.wrist is not None:
-            raise ValueError("--wrist applies to shadow_hand and adroit_hand, whose wrist joints are known; a hand "
-                             "file's are named in Python (make_hand_scene(path, wrist_joints=[...], fix_wrist=...))")
+        if args.wrist is not None and args.wrist_joints is None:
+            raise ValueError("--wrist with --palm-body needs --wrist-joints JOINT,... (the hand file's wrist joints; "
+                             "shadow_hand and adroit_hand know theirs)")
+        if args.wrist_joints is not None:
+            options["wrist_joints"] = args.wrist_joints
         options["palm_body"] = args.palm_body
+    elif getattr(args, "wrist_joints", None) is not None:
+        raise ValueError(f"--wrist-joints is for your own hand file (with --palm-body); {args.model} knows its wrist")
     elif getattr(args, "palm_normal", None) is not None or getattr(args, "finger_axis", None) is not None:
         raise ValueError(f"--palm-normal and --finger-axis are for your own hand file (with --palm-body); {args.model} "
                          "knows its palm")
@@ -108,7 +112,8 @@ def _check_model(args) -> None:
     if _is_hand(args):
         _hand_options(args)
         return
-    for option in ("--wrist", "--object-body", "--object-in-palm", "--object-size", "--palm-normal", "--finger-axis"):
+    for option in ("--wrist", "--wrist-joints", "--object-body", "--object-in-palm", "--object-size", "--palm-normal",
+                   "--finger-axis"):
         if getattr(args, option[2:].replace("-", "_"), None) is not None:
             raise ValueError(f"{option} applies to a third-party hand (shadow_hand, adroit_hand), not {model}")
     if model not in BUILTIN_MODELS and not str(model).startswith("package://") and not Path(model).is_file():
@@ -178,7 +183,8 @@ def _closed_hand(args):
     from drake_grasp.scene import make_grasp_scene
 
     options = _hand_options(args)
-    wrist = "" if "palm_body" in options else f" (wrist {'fixed' if options['fix_wrist'] else 'free'})"
+    wrist = "" if "palm_body" in options and "wrist_joints" not in options else \
+        f" (wrist {'fixed' if options['fix_wrist'] else 'free'})"
     progress(f"loading {args.model} with {options['object']}{wrist}")
     scene = make_grasp_scene(args.model, **options)
     progress(f"closing {args.model} onto {options['object']}")
@@ -400,7 +406,7 @@ def cmd_simulate(args) -> int:
 
 
 _MODEL_OPTIONS = ("--object", "--object-model", "--object-body", "--palm-body", "--object-in-palm", "--object-size",
-                  "--palm-normal", "--finger-axis", "--wrist", "--q0")
+                  "--palm-normal", "--finger-axis", "--wrist", "--wrist-joints", "--q0")
 
 
 def _evaluation_grasp(args):

@@ -338,8 +338,9 @@ def close_hand(
     if not report.touching:
         closest = min(hand_object_distances(query_after := plant.get_geometry_query_input_port().Eval(pc),
                                             hand_ids, obj_ids)[0], key=lambda p: p.distance, default=None)
-        where = ("" if closest is None else
-                 f"; closest: {query_after.inspector().GetName(closest.hand_id)} at {closest.distance * 1e3:.1f} mm")
+        where = "" if closest is None else (  # the body (a mesh geometry's name says only "Mesh")
+            f"; closest: body '{plant.GetBodyFromFrameId(query_after.inspector().GetFrameId(closest.hand_id)).name()}' "
+            f"({query_after.inspector().GetName(closest.hand_id)}) at {closest.distance * 1e3:.1f} mm")
         raise ModelError(f"the object cannot be reached: no hand contact after closing ({it} iterations{where}); "
                          "move it (object_in_palm) or size it (object_size)")
     query = plant.get_geometry_query_input_port().Eval(pc)

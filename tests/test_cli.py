@@ -5,6 +5,7 @@ from __future__ import annotations
 import json
 import subprocess
 import sys
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -302,6 +303,22 @@ R_J0 = 0.00805 / 0.00705  # Shadow's tendon T_FFJ1c: q_FFJ0 = 1.1418 q_FFJ1
 def test_hand_options_checked_first(argv, words, capsys):
     assert main(argv) == 1
     assert words in _error_line(capsys)
+
+
+@needs_hands
+def test_wrist_joints_of_your_own_hand_file(tmp_path, capsys):
+    """--wrist-joints names a hand file's wrist: welded by default (the palm passive), kept with --wrist free."""
+    hand = Path(__file__).with_name("data") / "user_hand.xml"
+    for wrist, actuated in ((None, False), ("free", True)):
+        argv = ["analyze", str(hand), "--palm-body", "palm", "--wrist-joints", "WRJ0", "--json"]
+        assert main(argv + ([] if wrist is None else ["--wrist", wrist])) == 0
+        data = json.loads(capsys.readouterr().out)
+        assert data["wrist"] == ("free" if actuated else "fixed") and data["wrist_joints"] == ["WRJ0"]
+        assert any("WRJ0" in a for a in data["actuators"]) == actuated
+    assert main(["analyze", str(hand), "--palm-body", "palm", "--wrist", "free"]) == 1
+    assert "--wrist with --palm-body needs --wrist-joints" in _error_line(capsys)
+    assert main(["analyze", "shadow_hand", "--wrist-joints", "robot0:WRJ0"]) == 1
+    assert "--wrist-joints is for your own hand file" in _error_line(capsys)
 
 
 def test_bad_wrist_choice_exits_2(capsys):

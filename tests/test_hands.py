@@ -163,7 +163,7 @@ def test_bad_options(cache):
 
 def test_an_unreachable_object(cache):
     scene = make_hand_scene("shadow_hand", object="sphere", object_in_palm=(0.0, 0.4), cache=cache)
-    with pytest.raises(ModelError, match="cannot be reached"):
+    with pytest.raises(ModelError, match=r"cannot be reached: .*; closest: body .robot0:\w+. \(.*\) at [0-9.]+ mm"):
         close_hand(scene, max_iters=30)
 
 
