@@ -543,7 +543,7 @@ def test_cli_analyzes_a_user_hand_file_with_palm_body(tmp_path, cache, monkeypat
                  "--object-in-palm=0.011,-0.046,0.07", "--object-size", "0.035", "--json"]) == 0
     data = json.loads(capsys.readouterr().out)
     assert data["wrist"] == "none" and data["contacts"]["touching"]
-    for argv, message in (([str(path), "--palm-body", "palm", "--wrist", "free"], "--wrist applies to shadow_hand"),
+    for argv, message in (([str(path), "--palm-body", "palm", "--wrist", "free"], "needs --wrist-joints"),
                           (["paper_hand", "--object-in-palm", "0,0,0"], "--object-in-palm applies to a third-party"),
                           (["shadow_hand", "--palm-normal", "0,1,0"], "--palm-normal and --finger-axis are for your")):
         assert main(["analyze", *argv]) == 1
