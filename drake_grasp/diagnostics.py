@@ -71,7 +71,8 @@ class GraspDiagnostics:
         problem: the problem whose solution is applied (4, 5, 6) or None when holding.
         success: a solve succeeded this step.
         cost: objective at x (NaN when no solve succeeded).
-        x: (3n,) optimal contact forces [N] (hand on object, contact frames); NaN when failed.
+        x: (3n,) the contact forces commanded [N] (hand on object, contact frames): the optimum, plus
+            in "torque" mode the restoring force (so ``G x + w_ext = w_restore``); NaN when failed.
         parts: dict "AO", "PO", "AI", "PI" → (3n,) orthogonal parts of x (NaN when failed).
         mu_design: (n,) the friction coefficients of the design cones (``mu / mu_safety``).
         friction_margin: (property) min over contacts of ``mu_design n - |f_t|`` [N] at x
@@ -79,8 +80,8 @@ class GraspDiagnostics:
         tau: (nu,) the actuation output [N·m] (clipped, finite).
         tau_gravity: (nu,) the gravity-compensation part ``u_g`` [N·m].
         w_ext: (6,) the external wrench used ``[torque; force]`` about the object origin, in W.
-        w_design: (6,) the wrench the programs balanced, ``w_ext - w_restore`` (the regulator's
-            restoring wrench taken off), same frame.
+        w_design: (6,) the wrench the programs balanced, same frame: ``w_ext - w_restore`` in "wrench"
+            mode (the restoring wrench taken off), ``w_ext`` in "torque" mode (added to their optimum after).
         w_restore: (6,) the regulator's restoring wrench the hand adds on the object, same frame.
         restore_scale: the factor (0..1) the restoring force was scaled by to stay in the cones
             and torque limits (1: in full).

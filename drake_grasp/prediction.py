@@ -4,10 +4,9 @@
   friction (an active-set iteration; the equations are in :mod:`drake_grasp.compliance`);
 * :func:`prediction_map`: the affine map from actuation and wrench to the predicted forces
   for a fixed contact state (what a robust Problem 6 constrains);
-* :func:`predict_contact_history`: SAP's creep over time (regularized stiction as a damper);
-  ``contact_law="sap"`` solves each step's contact state as SAP does (cone projection, one convex
-  problem), ``dynamics=True`` adds the inertia and joint damping (needed on the Shadow hand:
-  ``docs/compliance.md``).
+* :func:`predict_contact_history`: SAP's creep over time (regularized stiction as a damper); ``contact_law="sap"``
+  solves each step's contact state as SAP does (cone projection, one convex problem: what ``simulate`` uses),
+  ``dynamics=True`` adds the inertia and joint damping (needed on the Shadow hand: ``docs/compliance.md``).
 
 Conventions of :mod:`drake_grasp.grasp`: x_i = (t1, t2, n), the hand's force on the object,
 n into the object; wrenches [torque; force] about the object origin, in W.
@@ -15,13 +14,14 @@ n into the object; wrenches [torque; force] about the object origin, in W.
 
 from __future__ import annotations
 
+import warnings
 from dataclasses import dataclass
 
 import numpy as np
 
 from drake_grasp._records import array_equality
 from drake_grasp.compliance import GraspCompliance
-from drake_grasp.errors import GraspInputError
+from drake_grasp.errors import GraspInputError, check_choice
 from drake_grasp.grasp import GraspModel, float_array, friction_cone_ratio, nonnegative_vector
 from drake_grasp.subspaces import decompose
 
@@ -324,8 +324,7 @@ def prediction_map(grasp: GraspModel, compliance: GraspCompliance, *, preload=No
     return L_u, L_w, l0
 
 
-# ------------------------------------------------------------------------------------------
-# SAP's creep: the quasistatic model with dampers, integrated in time
+# SAP's creep: the quasistatic model with dampers, integrated in time ---------------------
 
 
 @array_equality
@@ -337,6 +336,9 @@ class ComplianceHistory:
         times: (N,) [s]; x: (N, 3n) contact forces [N]; delta_u: (N, 6); delta_q: (N, nv);
         slip_velocity: (N, n) tangential relative speed at each contact [m/s];
         sliding, released: (N, n) contact states.
+        settled: (N,) the step's contact law settled (always, for "sap"; "active_set": its
+            release/sliding tests stopped changing within ``max_iterations``; where not, contacts
+            cycled between states and the step's forces may pull or break equilibrium).
     """
 
     times: np.ndarray
@@ -346,6 +348,7 @@ class ComplianceHistory:
     slip_velocity: np.ndarray
     sliding: np.ndarray
     released: np.ndarray
+    settled: np.ndarray | None = None
 
 
 def predict_contact_history(grasp: GraspModel, times, actuation, w_ext, compliance: GraspCompliance, *,
@@ -414,8 +417,7 @@ def predict_contact_history(grasp: GraspModel, times, actuation, w_ext, complian
     A = np.hstack([-grasp.G.T, compliance.J])
     kt, kn, ct, cn = compliance.k_tangential, compliance.k_normal, compliance.c_tangential, compliance.c_normal
     nv = compliance.num_velocities
-    if contact_law not in ("active_set", "sap"):
-        raise GraspInputError(f"contact_law must be 'active_set' or 'sap'; got {contact_law!r}")
+    check_choice("contact_law", contact_law, ("active_set", "sap"))
     if dynamics and (compliance.inertia is None or compliance.joint_damping is None):
         raise GraspInputError("dynamics=True needs a compliance with inertia and joint_damping (from_plant)")
     y = np.zeros(6 + nv)
@@ -427,6 +429,7 @@ def predict_contact_history(grasp: GraspModel, times, actuation, w_ext, complian
     released = np.zeros((t.size, n), dtype=bool)
     state = np.zeros(n, dtype=int)
     t_hat = np.zeros((n, 2))
+    settled = np.ones(t.size, dtype=bool)
     out_x[0] = lam0
     for k in range(1, t.size):
         h = t[k] - t[k - 1]
@@ -451,6 +454,8 @@ def predict_contact_history(grasp: GraspModel, times, actuation, w_ext, complian
             m_diag = np.maximum(m_diag, 1e-12 * np.repeat(k_stick_n, 3))  # no zero-stiffness axis in the metric
             y_new, lam, state, _ = _convex_step(A, lam0_eff, m_diag, mu, K_tilde, rhs, y)
             delta = A @ y_new
+        if contact_law == "active_set":
+            settled[k] = False
         for _ in range(max(1, int(max_iterations)) if contact_law == "active_set" else 0):
             # λ = λ0 + K δ + C (δ − δ_prev)/h = c' + M δ with c' = λ0 − (C/h) δ_prev (stick).
             lam0_eff = lam0 - np.column_stack([ct / h, ct / h, cn / h]).reshape(-1) * delta_prev
@@ -476,6 +481,7 @@ def predict_contact_history(grasp: GraspModel, times, actuation, w_ext, complian
                 else:
                     new_state[i] = 0
             if np.array_equal(new_state, state) and np.allclose(new_t, t_hat, atol=1e-9):
+                settled[k] = True
                 break
             state, t_hat = new_state, new_t
         rate = (y_new - y) / h
@@ -486,6 +492,9 @@ def predict_contact_history(grasp: GraspModel, times, actuation, w_ext, complian
         slip[k] = np.linalg.norm(dv, axis=1)
         sliding[k] = state == 1
         released[k] = state == 2
+    if not settled.all():  # (its forces there may pull or break equilibrium)
+        warnings.warn(f"predict_contact_history: the active-set law did not settle at {int((~settled).sum())} of "
+                      f"{t.size} steps (history.settled); contact_law='sap' cannot cycle", stacklevel=2)
     return ComplianceHistory(times=t, x=out_x, delta_u=out_y[:, :6], delta_q=out_y[:, 6:], slip_velocity=slip,
-                             sliding=sliding, released=released)
+                             sliding=sliding, released=released, settled=settled)
 

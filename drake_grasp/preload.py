@@ -109,7 +109,7 @@ def closing_preload(grasp: GraspModel, compliance: GraspCompliance, closing_actu
         raise GraspInputError(f"closing_actuation and hold_actuation must have shape ({nu},); got "
                               f"{u_close.shape} and {u_hold.shape}")
     U = np.where((times <= duration + 1e-12)[:, None], u_close, u_hold)
-    hist = predict_contact_history(grasp, times, U, w_ext, compliance, preload=preload)
+    hist = predict_contact_history(grasp, times, U, w_ext, compliance, preload=preload, contact_law="sap")
     x = hist.x[-1]
     x_pi = decompose(grasp).split(x)["PI"]
     return PreloadReport(x=x, x_PI=x_pi, preload_norm=float(np.linalg.norm(x_pi)), history=hist,

@@ -445,7 +445,7 @@ def _predicted_forces(gs, ctrl, log):
     """x_pred (N, 3n) from the compliance model with SAP's parameters, or None when the contacts found
     at the grasp's configuration are not the controller's (the model needs their geometries).
 
-    Built-in hands: the quasistatic history model (``docs/compliance.md``). A hand with couplings
+    Built-in hands: the quasistatic history model with SAP's contact law (``docs/compliance.md``). A hand with couplings
     (the Shadow hand): the coupled model on the controller's nominal grasp, with SAP's contact law,
     the hand's and the object's inertia and the preload the closing's penetration leaves (the
     model that predicts it within 15 %, docs/compliance.md's Shadow section)."""
@@ -459,8 +459,9 @@ def _predicted_forces(gs, ctrl, log):
     if tuple(grasp.contact_names) != tuple(log.contact_names):
         return None
     compliance = GraspCompliance.from_plant(gs.plant, context, grasp, tangential_ratio=0.0, couplings=couplings)
-    if not couplings:
-        return predict_contact_history(grasp, log.times, log.tau, log.w_ext, compliance).x
+    if not couplings:  # SAP's own (convex) contact law: the active-set tests had cycled under a 16 N push,
+        # with normals of -261 N and forces that broke equilibrium by 16 N (a researcher's run)
+        return predict_contact_history(grasp, log.times, log.tau, log.w_ext, compliance, contact_law="sap").x
     from drake_grasp.sap_contact import contact_penetrations
 
     preload = np.zeros(grasp.num_forces)

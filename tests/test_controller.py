@@ -434,6 +434,8 @@ def test_regulation_pushes_the_object_back(scene, held, x_nominal):
     # the command carries it: G x = -w_ext + w_restore (x from Problem 6 plus the torque increment)
     G = held.kinematics.update(_plant_context(scene, x))[0]
     np.testing.assert_allclose(G @ d1.x, -d1.w_ext + d1.w_restore, atol=1e-5)
+    assert d1.restore_mode == "torque"
+    np.testing.assert_array_equal(d1.w_design, d1.w_ext)  # "torque": the programs balanced w_ext, as documented
 
 
 def _plant_context(scene, x_state):

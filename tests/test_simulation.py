@@ -319,6 +319,21 @@ def test_predicted_forces_beside_the_simulated_ones():
     assert simulate("paper_hand", duration=0.05).x_pred is None  # off by default
 
 
+@pytest.mark.slow
+def test_predicted_forces_under_a_push_push_and_balance():
+    """A known +x 16 N push (Problem 6 holds it, 9 of 9 contacts): the active-set law had cycled, x_pred held
+    normals of -261 N and broke equilibrium by 16 N (a researcher's run); SAP's own law follows the push."""
+    from drake_grasp.scene import make_grasp_scene
+
+    log = simulate("paper_hand", duration=0.8, disturbance=dict(force=(16, 0, 0), start=0.5), predict_forces=True)
+    grasp = make_grasp_scene("paper_hand").grasp()
+    after = log.times >= 0.05
+    assert log.x_pred[:, 2::3].min() >= -1e-9
+    assert np.abs(log.x_pred[after] @ grasp.G.T + log.w_ext[after]).max() < 0.05
+    err = np.linalg.norm(log.x_pred[after] - log.x_sim[after], axis=1) / np.linalg.norm(log.x_sim[after], axis=1)
+    assert np.median(err) < 0.1
+
+
 def test_object_wrench_source_sums_its_disturbances(paper_scene):
     from drake_grasp.simulation import ObjectWrenchSource
 
