@@ -4,9 +4,10 @@ Writes ``benchmarks/holding_results.json`` (gitignored) and prints a table.
 
     python benchmarks/holding.py [--quick] [--jobs 2] [--only unknown|known|hold]
                                  [--min-normal-force N|auto] [--controller JSON] [--ramp SECONDS]
-                                 [--out FILE]
+                                 [--push-duration SECONDS] [--out FILE]
 
-* Unknown pushes (+x, -x, +y, +z, -z at 2, 5, 10, 15, 20, 30 N from t = 0.5 s, 1.5 s runs): held
+* Unknown pushes (+x, -x, +y, +z, -z at 2, 5, 10, 15, 20, 30 N from t = 0.5 s, 1.5 s runs; ``--push-duration``
+  sets the 1 s after the push, for pushes and known pushes alike): held
   means no ``grasp_lost`` step; the analysis verdict is Problem 5 at the nominal grasp with the
   push known (design mu, the controller's min normal force and torque limits). Where the grasp is
   lost, ``detect_ms`` is the time from the object passing the lost tolerance to the first
@@ -151,6 +152,8 @@ def main(argv=None):
                     help='more WholeHandGraspController options as JSON, e.g. \'{"regulation_mode": "wrench"}\'')
     ap.add_argument("--ramp", type=float, default=0.0,
                     help="pushes ramp from 0 at 0.5 s to full over this many seconds (default 0: steps)")
+    ap.add_argument("--push-duration", type=float, default=1.0,
+                    help="how long the runs go on after the push starts [s] (default 1: 1.5 s runs)")
     ap.add_argument("--out", default=str(OUT))
     args = ap.parse_args(argv)
     ctrl = {"min_normal_force": args.min_normal_force if args.min_normal_force == "auto" else
@@ -171,12 +174,13 @@ def main(argv=None):
                                                        min_normal_force=f_min).success)
     groups = {"hold": [("hold paper", "paper_hand", 10.0 if args.quick else 90.0, None, True, ctrl),
                        ("hold shadow", "shadow_hand", 2.0 if args.quick else 10.0, None, True, ctrl)]}
-    groups["unknown"] = [(f"unknown {d} {m}", "paper_hand", 1.5, [m * c for c in v], False, ctrl)
+    run = 0.5 + args.push_duration
+    groups["unknown"] = [(f"unknown {d} {m}", "paper_hand", run, [m * c for c in v], False, ctrl)
                          for d, v in DIRS.items() for m in MAGS]
     grid = {"+x": (20, 30, 40, 50, 60, 80, 100), "+z": (20, 40, 60, 80, 100), "-z": (40, 80, 120, 160, 240)}
-    groups["known"] = [(f"known {d} 80%", "paper_hand", 1.5, [0.8 * holdable[d] * c for c in v], True, ctrl)
+    groups["known"] = [(f"known {d} 80%", "paper_hand", run, [0.8 * holdable[d] * c for c in v], True, ctrl)
                        for d, v in DIRS.items()]
-    groups["known"] += [(f"known {d} {m}", "paper_hand", 1.5, [m * c for c in DIRS[d]], True, ctrl)
+    groups["known"] += [(f"known {d} {m}", "paper_hand", run, [m * c for c in DIRS[d]], True, ctrl)
                         for d, ms in grid.items() for m in ms]
     jobs = [(*job, args.ramp) for name, group in groups.items() if args.only in (None, name) for job in group]
     with Pool(args.jobs) as pool:
@@ -190,6 +194,7 @@ def main(argv=None):
                             and results[f"known {d} {m}"]["max_drift_mm"] < 1.0] or [0]) for d, ms in grid.items()
                     if f"known {d} {ms[0]}" in results}
     out = dict(min_normal_force=args.min_normal_force, min_normal_force_N=f_min, ramp_s=args.ramp,
+               push_duration_s=args.push_duration,
                controller=args.controller,
                holdable_known_N=holdable,
                known_held_all_contacts_N=all_contacts,

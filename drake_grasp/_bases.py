@@ -161,6 +161,27 @@ class FixedDimensionBases:
         V_PO = R @ ut[ut.shape[0] - self.dim_PO :].T if self.dim_PO else R[:, :0]
         return R, K, V_PO, V_PI
 
+    def split_batch(self, X: np.ndarray, G: np.ndarray, H: np.ndarray) -> np.ndarray:
+        """:meth:`split` of N forces at once: X (N, 3n), G (N, 6, 3n), H (N, q, 3n) -> (N, 4, 3n), the
+        AO, PO, AI, PI parts (numpy's stacked SVDs: the same LAPACK routine per matrix as a call each)."""
+        r, N = self.rank_G, X.shape[0]
+        vt = np.linalg.svd(G, full_matrices=True)[2]
+        R, K = vt[:, :r].transpose(0, 2, 1), vt[:, r:].transpose(0, 2, 1)
+        out = np.empty((N, 4, X.shape[1]))
+
+        def proj(B, v):  # B (N, 3n, k) orthonormal columns: B B^T v per sample
+            return np.einsum("nik,nk->ni", B, np.einsum("nik,ni->nk", B, v))
+
+        def smallest(B, k):  # the k smallest right singular directions of H B, mapped back
+            if not k:
+                return B[:, :, :0]
+            wt = np.linalg.svd(H @ B, full_matrices=True)[2]
+            return B @ wt[:, wt.shape[1] - k :].transpose(0, 2, 1)
+
+        x_obj, x_po, x_pi = proj(R, X), proj(smallest(R, self.dim_PO), X), proj(smallest(K, self.dim_PI), X)
+        out[:, 0], out[:, 1], out[:, 2], out[:, 3] = x_obj - x_po, x_po, (X - x_obj) - x_pi, x_pi
+        return out
+
     @staticmethod
     def split(x, R, K, V_PO, V_PI) -> dict:
         x_obj = R @ (R.T @ x)

@@ -269,7 +269,7 @@ class WholeHandGraspController(LeafSystem):
         self.idle_actuators = tuple(nm for nm, row in zip(names, grasp.H, strict=True) if not np.abs(row).max() > 0)
         self.contacts, self.contact_names = self.kinematics.contacts, grasp.contact_names
         self.nominal_grasp, self.num_contacts = grasp, grasp.num_contacts
-        self.nominal_subspaces, self._bases = plan.subspaces, plan.bases
+        self.nominal_subspaces, self.bases = plan.subspaces, plan.bases  # (FixedDimensionBases: the per-step split)
         self.solver_options, self.closure = plan.solver_options, plan.closure
         self.programs, self.problem_order = plan.programs, plan.problem_order
         self.problem, self.mu = self.problem_order[0], np.array(grasp.mu)
@@ -374,7 +374,7 @@ class WholeHandGraspController(LeafSystem):
             except (RuntimeError, TypeError) as exc:
                 raise ModelError("plant_context must be a context of the controller's plant") from exc
             G, H = self.kinematics.update(plant_context)
-        return FixedDimensionBases.split(x, *self._bases(G, H))
+        return FixedDimensionBases.split(x, *self.bases(G, H))
 
     # ----------------------------------------------------------------------------------------
     def _initialize(self, context, state):  # the first update; a context already running keeps its state

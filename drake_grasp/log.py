@@ -111,7 +111,7 @@ class GraspLogger(LeafSystem):
         # The controller contacts on each hand body, found once (a body with one is matched without a search).
         on_body = {int(bi): np.flatnonzero(contact_body == bi) for bi in set(contact_body.tolist())}
         n, nu = len(contacts), plant.num_actuators()
-        rows = []
+        rows, split = [], []
         for t, state, results, diag in self.raw:
             pairs = self._object_pairs(results)
             finite_state = bool(np.all(np.isfinite(state)))
@@ -144,11 +144,9 @@ class GraspLogger(LeafSystem):
             x_sim = np.einsum("nji,nj->ni", R_WC, f_W).reshape(-1)  # R_WC^T f per contact
             x_opt = self._nominal_order(diag, n)
             diff = x_sim - x_opt
+            part_array = np.full((4, 3 * n), np.nan)  # split below, all rows at once
             if np.all(np.isfinite(diff)):
-                parts = ctrl.split_forces(diff, ctx)
-                part_array = np.array([parts[p] for p in PARTS])
-            else:
-                part_array = np.full((4, 3 * n), np.nan)
+                split.append((len(rows), diff, *ctrl.kinematics.update(ctx)))
             q_obj = X_WO.rotation().ToQuaternion()
             rows.append(dict(
                 time=t, p_WO=X_WO.translation().copy(), quat_WO=np.array([q_obj.w(), q_obj.x(), q_obj.y(), q_obj.z()]),
@@ -164,6 +162,10 @@ class GraspLogger(LeafSystem):
                 rebuilds=diag.rebuilds, tracking_time=diag.tracking_time, solve_skipped=diag.solve_skipped,
                 restore_mode=diag.restore_mode, restore_scale=diag.restore_scale,
             ))
+        if split:  # the controller's split (split_forces) of every finite row, its SVDs stacked
+            index, D, G, H = (np.array(v) for v in zip(*split, strict=True))
+            for k, parts in zip(index, ctrl.bases.split_batch(D, G, H), strict=True):
+                rows[k]["diff_parts"] = parts
         return rows
 
 
