@@ -8,14 +8,16 @@ solve skipper and the robust step when asked for. The controller builds one for 
 contacts and, when contact tracking (:mod:`drake_grasp.tracking`) changes the set, one for the
 new set (only then, so the per-step path builds no program): :class:`ContactPlans` makes it
 on first use (a rebuild, counted by the controller) and keeps it for when the set comes back.
-Which set a Context is on lives in that Context. The cache is keyed by the contacts' names: a
-plan (its contact points, bases, primary problem) is made at the positions where the set first
+Which set a Context is on lives in that Context. The cache is keyed by the contacts' names. A set
+of the nominal contacts only (some of them lost, the common case) is planned at the grasp
+positions with the nominal contacts: the same plan whichever Context meets it first, and where.
+A set with a contact the nominal grasp does not have is planned at the positions where it first
 appears, in whichever Context meets it first, and reused by every Context of the controller and
-when the set comes back (with the points of that first appearance, not the ones tracked since).
-So a trajectory can depend, at rounding level, on what other Contexts of the same controller
-met before: a framework user measured 4.6e-13 in the state and 2.1e-11 N·m in the torques
-(1.3e-10 with ``robust=True``); one controller per sample keeps Monte Carlo runs bitwise
-reproducible.
+when it comes back (with the points of that first appearance). So a trajectory that meets such a
+set can depend on what other Contexts of the same controller met before (a framework user: 4.6e-13
+in the state and 2.1e-11 N·m in the torques; before the nominal subsets were planned at the grasp,
+a Shadow user's sample after another ended 0.86 µm and 3.2e-3 N·m apart); one controller per sample
+keeps Monte Carlo runs bitwise reproducible.
 """
 
 from __future__ import annotations
@@ -204,10 +206,17 @@ class ContactPlans:
     (``mu`` included) and the nominal set's ForceStep.
     """
 
-    def __init__(self, settings: StepSettings, tracker, plan_args: dict, nominal: ForceStep):
+    def __init__(self, settings: StepSettings, tracker, plan_args: dict, nominal: ForceStep, grasp_positions=None):
         self.settings, self.tracker, self.plan_args, self.nominal = settings, tracker, plan_args, nominal
         self.plant = settings.plant
         self.context = self.plant.CreateDefaultContext()  # scratch of the tracking steps and rebuilds
+        # A set of nominal contacts only is planned at the grasp, with the nominal contacts: the same
+        # plan whichever Context meets it first and wherever (grasp_positions None: where it appears).
+        self.grasp_context = None
+        if grasp_positions is not None and nominal.plan is not None:
+            self.grasp_context = self.plant.CreateDefaultContext()
+            self.plant.SetPositions(self.grasp_context, grasp_positions)
+        self.nominal_contacts = {} if nominal.plan is None else {c.name: c for c in nominal.plan.contacts}
         self.steps = {frozenset(nominal.plan.contact_names): nominal}
         self.tracking_failed = 0  # tracking steps without an answer (a scratch count, for the warning)
 
@@ -242,9 +251,12 @@ class ContactPlans:
             key = contact_set.key
             plan, message = None, "no contacts"
             if len(contact_set):
+                context, contacts = self.context, contact_set.contacts
+                if self.grasp_context is not None and all(n in self.nominal_contacts for n in contact_set.names):
+                    context, contacts = self.grasp_context, [self.nominal_contacts[n] for n in contact_set.names]
                 try:
-                    plan = make_plan(self.plant, self.context, self.settings.object_body, contact_set.contacts,
-                                     strict=False, **self.plan_args)
+                    plan = make_plan(self.plant, context, self.settings.object_body, contacts, strict=False,
+                                     **self.plan_args)
                 except (RuntimeError, ValueError, ModelError, GraspInputError, np.linalg.LinAlgError) as exc:
                     message = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
             step_fn = ForceStep(self.settings, plan, message)

@@ -279,7 +279,8 @@ class WholeHandGraspController(LeafSystem):
                                       self.actuation, self.gravity_compensation, self.fallback_hold_steps, residuals,
                                       "torque" if regulation_mode == "switch" else regulation_mode,
                                       self.regulation_mu_safety)
-        self._plans = ContactPlans(self._settings, self.tracker, self._plan_args, ForceStep(self._settings, plan))
+        self._plans = ContactPlans(self._settings, self.tracker, self._plan_args, ForceStep(self._settings, plan),
+                                   self.grasp_positions)
         self._nominal_set = ContactSet(self.contacts)
         self.regulator = setup.make_regulator(
             plant, self.object_body, self._context, regulation_bandwidth, regulation_limits, self.period, grasp,

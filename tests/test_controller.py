@@ -388,6 +388,10 @@ def held(scene):
 @pytest.fixture(scope="module")
 def tracked():
     """(scene, controller, diagram) with the controller's geometry_query connected; tracking every step."""
+    return _make_tracked()
+
+
+def _make_tracked():
     s = make_grasp_scene("paper_hand")
     c = s.builder.AddSystem(WholeHandGraspController(s.plant, s.object_body, scene_graph=s.scene_graph,
                                                      regulation_settle_time=0.0, tracking_period=1e-3))
@@ -549,6 +553,28 @@ def test_tracking_drops_and_restores_contacts(tracked):
     builds = c.build_count
     _, d3, context = _tracked_step(tracked, q, context)  # the same smaller set again: its programs exist
     assert d3.rebuilds == 3 and c.build_count == builds
+
+
+def test_a_lost_contacts_plan_does_not_depend_on_which_context_met_it_first():
+    """A set of nominal contacts (finger 3 lost) is planned at the grasp: a Context that meets it after another
+    Context met it elsewhere (0.5 mm off, not 0.3) steps bitwise as on a fresh controller (a Shadow user's
+    Monte Carlo ended 0.86 µm and 3.2e-3 N·m apart when the plan was made where the set first appeared)."""
+    q = np.array(make_grasp_scene("paper_hand").q0)
+    here, elsewhere = q.copy(), q.copy()
+    here[12] += 3e-4
+    elsewhere[12] += 5e-4
+    used, fresh = _make_tracked(), _make_tracked()
+    _tracked_step(used, q)
+    _, other, _ = _tracked_step(used, elsewhere, _tracked_step(used, q)[2])  # another Context meets the set there
+    assert set(other.lost_contacts) == {"finger3_link1", "finger3_link2"}
+    results = []
+    for setup in (used, fresh):
+        _, _, context = _tracked_step(setup, q)
+        u, diag, _ = _tracked_step(setup, here, context)
+        results.append((u, diag))
+    assert set(results[0][1].lost_contacts) == {"finger3_link1", "finger3_link2"}
+    np.testing.assert_array_equal(results[0][0], results[1][0])
+    np.testing.assert_array_equal(results[0][1].x, results[1][1].x)
 
 
 @pytest.mark.parametrize("what", ["zero_quaternion", "tiny_quaternion", "huge_position", "inf_velocity",
