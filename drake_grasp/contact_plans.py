@@ -225,7 +225,7 @@ class ContactPlans:
         return sum(fp.build_count for step in self.steps.values() for fp in step.programs.values())
 
     def track(self, query, x_state, contact_set):
-        """The next contact set from a QueryObject at ``x_state`` (None: unchanged or no answer).
+        """The next contact set from a QueryObject at ``x_state`` (None: unchanged; a str: no answer, why).
 
         The signed distances decide most steps alone (:meth:`ContactTracker.unchanged`); the
         scratch context gets ``x_state`` (for the contacts and a new set's plan) only when they do not.
@@ -238,9 +238,9 @@ class ContactPlans:
         except (RuntimeError, ValueError, ModelError) as exc:
             if not self.tracking_failed:  # once: the steps go on with the set they have
                 warnings.warn(f"contact tracking got no answer from geometry_query ({str(exc).splitlines()[0]}); "
-                              "the controller keeps its contact set", stacklevel=2)
+                              "the controller holds its last command (invalid_input) until it answers", stacklevel=2)
             self.tracking_failed += 1
-            return None
+            return f"geometry_query gave no answer ({str(exc).splitlines()[0]}; is it this plant's SceneGraph's?)"
 
     def step_for(self, contact_set) -> ForceStep:
         """The ForceStep of ``contact_set`` (a :class:`~drake_grasp.tracking.ContactSet`), its plan

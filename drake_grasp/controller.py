@@ -13,29 +13,23 @@ the object), ``x_r`` the force the finger torques add to bring the object back t
 mass and inertia), ``tau_g`` the plant's gravity generalized forces and ``B`` its actuation matrix.
 The torque limits apply to the sum.
 
-Contact tracking: with the ``geometry_query`` input connected, every ``tracking_period`` the
-contacts are re-derived from the geometry, hand-object pairs only (:mod:`drake_grasp.tracking`);
-a contact that separates is dropped (no force is commanded there), one that appears is added,
-and the programs of a new set are built once (``rebuilds`` in the diagnostics). Diagnostics say
-honestly what happened (:mod:`drake_grasp.diagnostics`): "ok" only when the optimum was applied
-unclipped, every contact of the grasp exists and the object is within the tolerance of its
-desired pose; "contact_lost", "grasp_lost", "clipped", "held_last", "solver_error" and
-"invalid_input" otherwise. A solver's answer counts only if its residuals pass
-(:class:`~drake_grasp.force_step.ResidualTolerance`).
+Contact tracking: with the ``geometry_query`` input connected, every ``tracking_period`` the contacts are
+re-derived from the geometry, hand-object pairs only (:mod:`drake_grasp.tracking`): a contact that separates
+is dropped (no force is commanded there), one that appears is added, a new set's programs are built once
+(``rebuilds``). Diagnostics (:mod:`drake_grasp.diagnostics`): "ok" only when the optimum was applied unclipped,
+every contact of the grasp exists and the object is within the tolerance of its desired pose; "contact_lost",
+"grasp_lost", "clipped", "held_last", "solver_error" and "invalid_input" otherwise. A solver's answer counts
+only if its residuals pass (:class:`~drake_grasp.force_step.ResidualTolerance`).
 
-State: everything the loop remembers lives in the system's Context: the held actuation (one
-discrete group, the ``actuation`` port's) and one memory vector (steps run, failures in a row,
-fallback steps left, rebuilds, guard-row holds of each program, then the regulator's memory:
-desired pose, integrators) as discrete state; the last step's
-:class:`~drake_grasp.diagnostics.GraspDiagnostics` and one
-:class:`~drake_grasp.controller_setup.LoopMemory` (the contact set, the grasp's contact set, the
-skipper's memory) as abstract state, written by one periodic unrestricted update, the same as
-a forced one (``CalcForcedUnrestrictedUpdate``, for unit tests) and at initialization (the first
-command at t = 0; a Context that has run already keeps its state; the periodic event then runs
-at t = 0 too, so ``step`` counts 1 + one a period). The Python objects the update uses (programs,
-plant contexts, the per-set cache) are scratch or memos: each step sets every coefficient and
-plant value it reads; the one shared memo is a tracked set's plan, made where the set first appears
-(rounding-level effects across Contexts: :mod:`drake_grasp.contact_plans`).
+State: everything the loop remembers lives in the system's Context: the held actuation (the
+``actuation`` port's discrete group) and one memory vector (steps, failures in a row, fallback steps
+left, rebuilds, guard-row holds, the regulator's desired pose and integrators) as discrete state; the
+last :class:`~drake_grasp.diagnostics.GraspDiagnostics` and a :class:`~drake_grasp.controller_setup.LoopMemory`
+(contact sets, skipper memory, tracking failure) as abstract state, written by one periodic unrestricted
+update, the same as a forced one (``CalcForcedUnrestrictedUpdate``) and at initialization (a Context
+that has run keeps its state: reset it with ``SetDefaultContext``, not by setting the time back). The
+Python objects the update uses are scratch or memos; the one shared memo is a tracked set's plan
+(:mod:`drake_grasp.contact_plans`).
 
 A failed or infeasible step (or an absurd input) keeps the last good command (before any, the
 gravity compensation alone when the state allows it), clipped to the effort limits, and says so in
@@ -314,6 +308,7 @@ class WholeHandGraspController(LeafSystem):
         self._q_object = self.object_body.floating_positions_start()
         self._p_index, self._p_WO_nominal = slice(self._q_object + 4, self._q_object + 7), \
             self.grasp_positions[self._q_object + 4 : self._q_object + 7].tolist()
+        self._hand = setup.HandPositions(plant, self.object_body, self.grasp_positions)
         self.DeclarePeriodicUnrestrictedUpdateEvent(period_sec=self.period, offset_sec=0.0, update=self._update)
         self.DeclareInitializationUnrestrictedUpdateEvent(update=self._initialize)
         self.DeclareForcedUnrestrictedUpdateEvent(update=self._update)  # CalcForcedUnrestrictedUpdate: one update
@@ -355,7 +350,9 @@ class WholeHandGraspController(LeafSystem):
         self._update(context, state, True)
 
     def step(self, context) -> GraspDiagnostics:
-        """Runs one control update on ``context`` in place; returns its diagnostics."""
+        """Runs one control update on ``context`` (this system's) in place; returns its diagnostics."""
+        setup.check_context(self, context, "step needs a context of this controller (controller.CreateDefaultContext(),"
+                            " or GetMyContextFromRoot of a diagram's)")
         state = context.get_mutable_state()
         self._update(context, state)
         return state.get_abstract_state(self._diag_i).get_value()
@@ -370,10 +367,7 @@ class WholeHandGraspController(LeafSystem):
         if plant_context is None:
             G, H = self.nominal_grasp.G, self.nominal_grasp.H
         else:
-            try:
-                self._plant.ValidateContext(plant_context)
-            except (RuntimeError, TypeError) as exc:
-                raise ModelError("plant_context must be a context of the controller's plant") from exc
+            setup.check_context(self._plant, plant_context, "plant_context must be a context of the controller's plant")
             G, H = self.kinematics.update(plant_context)
         return FixedDimensionBases.split(x, *self.bases(G, H))
 
@@ -413,22 +407,30 @@ class WholeHandGraspController(LeafSystem):
             step_fn = self._plans.step_for(contact_set)
             u, diag = step_fn.hold(u_prev()), step_fn.failed(STATUS_INVALID, problem_state)
         else:
+            tracking_error = loop.tracking_error
             if tracked and (step - 1) % self._track_every == 0:
                 t_track = time.perf_counter()
-                new_set = self._track(context, x_state, contact_set)
+                new_set = self._plans.track(self._query_port.Eval(context), x_state, contact_set)  # str: failed
+                tracking_error, new_set = (new_set, None) if isinstance(new_set, str) else ("", new_set)
                 if new_set is not None:
                     contact_set, rebuilds = new_set, rebuilds + 1
                     self._plans.step_for(contact_set)  # builds the new set's programs now (counted in the step)
                 if step == 1:
                     grasp_set = contact_set
                 tracking_time = time.perf_counter() - t_track
-            u, diag, skips, holds, reg_memory, skip_memory = self._control(
-                x_state, w, desired, reg_memory, contact_set, skips, holds, u_prev, tracked, grasp_set,
-                loop.skip_memory if loop.skip_key == contact_set.key else None)
-            if skip_memory is not None:
-                loop = setup.LoopMemory(contact_set, grasp_set, contact_set.key, skip_memory)
+            if tracking_error:  # a broken geometry_query: no contact can be known
+                step_fn = self._plans.step_for(contact_set)
+                u, diag = step_fn.hold(u_prev()), step_fn.failed(STATUS_INVALID, tracking_error)
+            else:
+                u, diag, skips, holds, reg_memory, skip_memory = self._control(
+                    x_state, w, desired, reg_memory, contact_set, skips, holds, u_prev, tracked, grasp_set,
+                    loop.skip_memory if loop.skip_key == contact_set.key else None)
+                if skip_memory is not None:
+                    loop = setup.LoopMemory(contact_set, grasp_set, contact_set.key, skip_memory)
+            if tracking_error != loop.tracking_error:
+                loop = setup.LoopMemory(contact_set, grasp_set, loop.skip_key, loop.skip_memory, tracking_error)
         if loop is loop_read and (contact_set is not loop.contact_set or grasp_set is not loop.grasp_set):
-            loop = setup.LoopMemory(contact_set, grasp_set, loop.skip_key, loop.skip_memory)
+            loop = setup.LoopMemory(contact_set, grasp_set, loop.skip_key, loop.skip_memory, loop.tracking_error)
         failures = 0 if diag["success"] else failures + 1
         discrete = state.get_mutable_discrete_state()
         discrete.set_value(u_index, u)
@@ -474,6 +476,8 @@ class WholeHandGraspController(LeafSystem):
         if placed > self.lost_tolerance[0] and not reason:
             reason = f"object {placed * 1e3:.1f} mm from its place in the grasp " + (
                 "(untracked: no contacts known)" if not tracked else "(the grasp settled there)")
+        if not tracked and not reason:
+            reason = self._hand.away(x_state)
         if step_fn.plan is None or far:
             # Nothing to push on (no contact, or the object far away): no contact force at all.
             u, diag = step_fn.release(x_state, w, reason, STATUS_GRASP_LOST)
@@ -488,10 +492,6 @@ class WholeHandGraspController(LeafSystem):
                     contact_names=contact_set.names, position_error=e_p, angle_error=e_a)
         diag.setdefault("w_restore", _ZEROS6)
         return u, diag, skips, holds, reg_memory, skip_memory
-
-    def _track(self, context, x_state, contact_set):
-        """The next contact set from the geometry (None: unchanged)."""
-        return self._plans.track(self._query_port.Eval(context), x_state, contact_set)
 
     @property
     def closure_nominal(self) -> bool:

@@ -22,12 +22,44 @@ from drake_grasp.grasp import GraspModel, real_number
 from drake_grasp.regulation import ObjectImpedance, impedance_gains, rotation_error
 from drake_grasp.scene import resolve_body
 
-__all__ = ["ABSURD", "AUTO_SQUEEZE_FRACTION", "auto_squeeze_limit", "baked_discovery_context", "check_number",
-           "check_nominal", "check_pair", "check_solver_runs", "free_object", "grasp_positions", "invalid_state",
-           "make_regulator", "nominal_grasp", "pose_errors", "torque_limits"]
+__all__ = ["ABSURD", "AUTO_SQUEEZE_FRACTION", "HAND_AWAY", "HandPositions", "auto_squeeze_limit",
+           "baked_discovery_context", "check_context", "check_number", "check_nominal", "check_pair",
+           "check_solver_runs", "free_object", "grasp_positions", "invalid_state", "make_regulator", "nominal_grasp",
+           "pose_errors", "torque_limits"]
 
 ABSURD = 1e6  # |q| or |v| beyond this is not a state (Drake aborts the process on ~1e154 m)
 _ABSURD2 = ABSURD * ABSURD
+# Untracked, a hand position this far from grasp_positions [rad or m] means the nominal contacts are not where
+# the controller assumes (a controller made for another grasp read "ok"); measured holds and pushes moved the
+# hands' joints by at most 0.124 rad (the Shadow hand under an unknown 5 N push).
+HAND_AWAY = 0.3
+
+
+def check_context(system, context, message: str) -> None:
+    """A ModelError with ``message`` unless ``context`` is a context of ``system`` (the wrong one had
+    ended the process from C++)."""
+    try:
+        system.ValidateContext(context)
+    except (RuntimeError, TypeError) as exc:
+        raise ModelError(message) from exc
+
+
+class HandPositions:
+    """The hand's rows of the plant positions (every position but the object's) and their grasp values."""
+
+    def __init__(self, plant, object_body, q_grasp):
+        q_obj = object_body.floating_positions_start()
+        self.rows = np.array([i for i in range(plant.num_positions()) if not q_obj <= i < q_obj + 7], dtype=int)
+        self.q_grasp = np.asarray(q_grasp, dtype=float)[self.rows]
+
+    def away(self, x_state) -> str:
+        """Why the hand is not at its grasp ('' when every position is within HAND_AWAY of it)."""
+        if not self.rows.size:
+            return ""
+        d = np.abs(x_state[self.rows] - self.q_grasp)
+        k = int(d.argmax())
+        return "" if d[k] <= HAND_AWAY else (f"hand position {int(self.rows[k])} is {d[k]:.2f} from grasp_positions "
+                                             "(untracked: the nominal contacts are not where assumed)")
 
 # min_normal_force="auto": this fraction of the largest squeeze the primary problem admits at the
 # nominal grasp. The rest of the torque range is left to the pose regulation and known pushes.
@@ -376,13 +408,15 @@ class LoopMemory:
     contact set (the reference of "contact_lost": the nominal set, or the set the first tracking
     step finds: a contact found near but not touching at the start was never there) and the
     skipper's memory (a read-only flat vector, or None) with the key of the
-    contact set it belongs to (``skip_key``)."""
+    contact set it belongs to (``skip_key``); ``tracking_error``: why the last tracking step got no
+    answer from ``geometry_query`` ("" when it answered: until then every step is "invalid_input")."""
 
-    __slots__ = ("contact_set", "grasp_set", "skip_key", "skip_memory")
+    __slots__ = ("contact_set", "grasp_set", "skip_key", "skip_memory", "tracking_error")
 
-    def __init__(self, contact_set, grasp_set, skip_key=None, skip_memory=None):
+    def __init__(self, contact_set, grasp_set, skip_key=None, skip_memory=None, tracking_error=""):
         self.contact_set, self.grasp_set = contact_set, grasp_set
         self.skip_key, self.skip_memory = skip_key, skip_memory
+        self.tracking_error = tracking_error  # the last tracking step's failure ("": it answered)
         if skip_memory is not None:
             skip_memory.setflags(False)  # write=False
 

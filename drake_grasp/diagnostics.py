@@ -14,9 +14,12 @@ Statuses (``GraspDiagnostics.status``):
   nominal contacts that touch then; untracked, the nominal contacts) is gone
   (``lost_contacts`` names them); the controller commands force only at the contacts that exist;
 * ``"grasp_lost"``: the object is beyond the tolerance from its desired pose, or the contacts
-  left are not in force closure (``grasp_lost_reason`` says which);
+  left are not in force closure, or (untracked) a hand position is more than
+  :data:`~drake_grasp.controller_setup.HAND_AWAY` (0.3 rad or m) from ``grasp_positions``
+  (``grasp_lost_reason`` says which);
 * ``"invalid_input"``: a non-finite or absurd state (|q| or |v| beyond 1e6, a quaternion far from
-  unit norm) or a non-finite wrench; the last good command is held;
+  unit norm), a non-finite wrench, or a ``geometry_query`` that gives no answer (until it does);
+  the last good command is held;
 * ``"not_started"``: no update has run yet.
 
 A contact "exists" by the geometry, which is all the controller senses: with contact tracking, it

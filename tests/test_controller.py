@@ -635,7 +635,46 @@ def test_a_query_object_of_no_scene_graph_does_not_end_the_process(scene, x_nomi
     with pytest.warns(UserWarning, match="contact tracking got no answer from geometry_query"):
         c.ExecuteInitializationEvents(ctx)  # (said, not silent: the reviewer's find)
     u = c.get_actuation_output_port().Eval(ctx)
-    assert np.all(np.isfinite(u)) and c.get_diagnostics_output_port().Eval(ctx).step == 1
+    diag = c.get_diagnostics_output_port().Eval(ctx)
+    assert np.all(np.isfinite(u)) and diag.step == 1
+    # Not "ok": no contact can be known (a Shadow user's controller wired to another scene's query said "ok"
+    # at 601 of 601 steps); every step says so, the tracking steps and those between, until it answers.
+    assert diag.status == "invalid_input" and "geometry_query gave no answer" in diag.solver_status
+    for _ in range(3):
+        assert c.step(ctx).status == "invalid_input"
+    c.get_geometry_query_input_port().FixValue(ctx, _scene_query(scene))
+    for _ in range(c._track_every):  # (the next tracking step answers)
+        diag = c.step(ctx)
+    assert diag.status != "invalid_input" and diag.status in ("ok", "fallback")
+
+
+def _scene_query(scene):
+    """A QueryObject of ``scene``'s own SceneGraph at its default positions (a built diagram's, kept alive)."""
+    diagram = scene.build() if scene.diagram is None else scene.diagram
+    context = diagram.CreateDefaultContext()
+    _scene_query.keep = (diagram, context)
+    return scene.scene_graph.get_query_output_port().Eval(scene.scene_graph.GetMyContextFromRoot(context))
+
+
+def test_untracked_a_hand_far_from_its_grasp_is_grasp_lost(scene, x_nominal):
+    """A controller made for another grasp (a Shadow user's cylinder controller on a sphere plant, joints
+    0.60 rad away) read "ok" untracked; a hand position beyond HAND_AWAY from grasp_positions is grasp_lost."""
+    from drake_grasp.controller_setup import HAND_AWAY
+
+    c = WholeHandGraspController(scene.plant, scene.object_body, scene_graph=scene.scene_graph)
+    assert _step(c, x_nominal)[1].status == "ok"
+    x = x_nominal.copy()
+    x[0] += 1.5 * HAND_AWAY  # a finger joint
+    _, diag, _ = _step(c, x)
+    assert diag.status == "grasp_lost" and "hand position 0 is 0.45 from grasp_positions" in diag.grasp_lost_reason
+    x[0] = x_nominal[0] + 0.5 * HAND_AWAY
+    assert "hand position" not in _step(c, x)[1].grasp_lost_reason
+
+
+def test_step_with_a_plant_context_is_an_error_not_an_abort(scene, controller):
+    """ctrl.step(plant_context) ended the interpreter from C++ (a Shadow user's find)."""
+    with pytest.raises(ModelError, match="step needs a context of this controller"):
+        controller.step(scene.plant.CreateDefaultContext())
 
 
 def test_infeasible_wrench_holds_within_limits(scene, held, x_nominal):
