@@ -228,6 +228,7 @@ def scene_builder(builder):
         raise ModelError("builder has been built already: give a new DiagramBuilder")
     taken = [name for name in ("plant", "scene_graph") if builder.HasSubsystemNamed(name)]
     if taken:
-        raise ModelError(f"builder already holds a system named {taken}: one scene per builder (Drake names its "
-                         "MultibodyPlant 'plant'); build the second scene in its own builder")
+        raise ModelError(f"builder already holds a system named {taken} (Drake names every MultibodyPlant 'plant'): "
+                         "rename the first scene's (scene.plant.set_name('plant_a'), scene.scene_graph.set_name"
+                         "('scene_graph_a')) before adding another, or build it in its own builder")
     return builder

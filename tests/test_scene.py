@@ -141,9 +141,13 @@ def test_strict_hydroelastic_needs_hydroelastic_geometry():
 def test_one_scene_per_builder():
     """A second scene in the same builder ended the process at Build (Drake's duplicate-name DRAKE_DEMAND)."""
     builder = DiagramBuilder()
-    make_grasp_scene("paper_hand", builder=builder)
+    first = make_grasp_scene("paper_hand", builder=builder)
     with pytest.raises(ModelError, match="builder already holds a system named"):
         make_grasp_scene("paper_hand", builder=builder)
+    first.plant.set_name("plant_a")  # what the message says: renamed, a second scene fits in the same builder
+    first.scene_graph.set_name("scene_graph_a")
+    second = make_grasp_scene("paper_hand", builder=builder)
+    assert second.plant.get_name() == "plant" and len(builder.Build().GetSystems()) == 4  # two plants, two graphs
     with pytest.raises(ModelError, match="builder must be a pydrake DiagramBuilder"):
         make_grasp_scene("paper_hand", builder="x")
     from pydrake.systems.primitives import ConstantVectorSource
