@@ -84,6 +84,8 @@ def _hand_options(args) -> dict:
             raise ValueError("--wrist with --palm-body needs --wrist-joints JOINT,... (the hand file's wrist joints; "
                              "shadow_hand and adroit_hand know theirs)")
         if args.wrist_joints is not None:
+            if Path(args.model).suffix.lower() not in (".xml", ".mjcf"):
+                raise ValueError("--wrist-joints applies to an MJCF hand file (a URDF/SDF one welds its wrist itself)")
             options["wrist_joints"] = args.wrist_joints
         options["palm_body"] = args.palm_body
     elif getattr(args, "wrist_joints", None) is not None:
@@ -115,7 +117,9 @@ def _check_model(args) -> None:
     for option in ("--wrist", "--wrist-joints", "--object-body", "--object-in-palm", "--object-size", "--palm-normal",
                    "--finger-axis"):
         if getattr(args, option[2:].replace("-", "_"), None) is not None:
-            raise ValueError(f"{option} applies to a third-party hand (shadow_hand, adroit_hand), not {model}")
+            which = "an MJCF hand file with --palm-body" if option == "--wrist-joints" else \
+                "a third-party hand (shadow_hand, adroit_hand)"
+            raise ValueError(f"{option} applies to {which}, not {model}")
     if model not in BUILTIN_MODELS and not str(model).startswith("package://") and not Path(model).is_file():
         from drake_grasp.hands import HAND_MODELS
 

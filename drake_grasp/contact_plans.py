@@ -252,7 +252,9 @@ class ContactPlans:
             plan, message = None, "no contacts"
             if len(contact_set):
                 context, contacts = self.context, contact_set.contacts
-                if self.grasp_context is not None and all(n in self.nominal_contacts for n in contact_set.names):
+                if self.grasp_context is not None and all(  # the same pairs: names and geometries
+                        (n := self.nominal_contacts.get(c.name)) is not None and n.hand_geometry == c.hand_geometry
+                        and n.object_geometry == c.object_geometry for c in contact_set.contacts):
                     context, contacts = self.grasp_context, [self.nominal_contacts[n] for n in contact_set.names]
                 try:
                     plan = make_plan(self.plant, context, self.settings.object_body, contacts, strict=False,

@@ -415,8 +415,8 @@ class WholeHandGraspController(LeafSystem):
                 if new_set is not None:
                     contact_set, rebuilds = new_set, rebuilds + 1
                     self._plans.step_for(contact_set)  # builds the new set's programs now (counted in the step)
-                if step == 1:
-                    grasp_set = contact_set
+                if step == 1 or grasp_set is None:  # the grasp's set: the first answered tracking step's
+                    grasp_set = None if tracking_error else contact_set
                 tracking_time = time.perf_counter() - t_track
             if tracking_error:  # a broken geometry_query: no contact can be known
                 step_fn = self._plans.step_for(contact_set)

@@ -15,10 +15,11 @@ left where the file puts it.
 from __future__ import annotations
 
 import numpy as np
+from pydrake.math import RigidTransform
 from pydrake.multibody.parsing import Parser
 from pydrake.multibody.plant import MultibodyPlant
 
-from drake_grasp.errors import ModelError
+from drake_grasp.errors import ModelError, check_choice
 from drake_grasp.parser_log import collect_parser_warnings
 
 __all__ = ["free_roots", "no_actuators_message", "palm_rotation", "weld_free_roots"]
@@ -53,37 +54,48 @@ def palm_rotation(palm_normal, finger_axis) -> np.ndarray:
     return np.vstack([f, np.cross(n, f), n])  # rows: R_WP maps f -> x_W, n x f -> y_W, n -> z_W
 
 
-def weld_free_roots(plant, instance, hand_file, package_map, palm_body: str, X_WP) -> list:
-    """Welds the free roots of the hand ``instance`` (parsed from ``hand_file``) to the world so
-    that the palm body sits at ``X_WP`` (a RigidTransform) at the default joint positions.
+def weld_free_roots(plant, instances, hand_file, package_map, palm_body: str, X_WP, root_pose: str = "palm_up") -> list:
+    """Welds the free roots of the hand's model ``instances`` (all that ``hand_file`` made: an SDF
+    with nested models makes several) to the world: ``root_pose="palm_up"`` so that the palm body
+    sits at ``X_WP`` (a RigidTransform) at the default joint positions, ``"file"`` at their poses in
+    the file (the file's frame at W's origin; a hand that was floating, analysed as the file poses it).
 
     Args:
-        plant: the (not finalized) MultibodyPlant holding the hand. instance: its model instance.
-        hand_file: the file it was parsed from; package_map: the parser's PackageMap.
-        palm_body: the palm's body name. X_WP: the palm's pose in W.
+        plant: the (not finalized) MultibodyPlant holding the hand. instances: its model instances.
+        hand_file: the file they were parsed from; package_map: the parser's PackageMap.
+        palm_body: the palm's body name. X_WP: the palm's pose in W. root_pose: "palm_up" or "file".
 
     Returns:
         The names of the welded bodies ([] when the file joins the hand to the world).
 
     Raises:
-        ModelError: ``palm_body`` is not a body of the hand (the message lists them).
+        ModelError: ``palm_body`` is not a body of the hand (the message lists them), or the file
+            does not parse again.
     """
-    roots = free_roots(plant, instance)
+    check_choice("root_pose", root_pose, ("palm_up", "file"), error=ModelError)
+    roots = [body for instance in instances for body in free_roots(plant, instance)]
     if not roots:
         return []
-    scratch = MultibodyPlant(0.0)
-    parser = Parser(scratch)
-    parser.package_map().AddMap(package_map)
-    with collect_parser_warnings():  # (the first parse reported them)
-        (copy,) = parser.AddModels(str(hand_file))
-    if not scratch.HasBodyNamed(palm_body, copy):
-        names = sorted(scratch.get_body(b).name() for b in scratch.GetBodyIndices(copy))
-        raise ModelError(f"palm_body '{palm_body}' is not a body of the hand; its bodies: {names}")
-    for body in free_roots(scratch, copy):
-        scratch.WeldFrames(scratch.world_frame(), body.body_frame(), scratch.GetDefaultFloatingBaseBodyPose(body))
-    scratch.Finalize()
-    X_FP = scratch.EvalBodyPoseInWorld(scratch.CreateDefaultContext(), scratch.GetBodyByName(palm_body, copy))
-    X_WF = X_WP.multiply(X_FP.inverse())  # the file's frame F in W
+    X_WF = RigidTransform()  # the file's frame F in W
+    if root_pose == "palm_up":
+        scratch = MultibodyPlant(0.0)
+        parser = Parser(scratch)
+        parser.package_map().AddMap(package_map)
+        try:
+            with collect_parser_warnings():  # (the first parse reported them)
+                copies = parser.AddModels(str(hand_file))
+        except (RuntimeError, ValueError, SystemExit) as exc:
+            raise ModelError(f"Drake cannot parse the hand model {hand_file} again: {str(exc).splitlines()[0]}") \
+                from exc
+        palm = [scratch.GetBodyByName(palm_body, c) for c in copies if scratch.HasBodyNamed(palm_body, c)]
+        if not palm:
+            names = sorted(scratch.get_body(b).name() for c in copies for b in scratch.GetBodyIndices(c))
+            raise ModelError(f"palm_body '{palm_body}' is not a body of the hand; its bodies: {names}")
+        for body in (b for c in copies for b in free_roots(scratch, c)):
+            scratch.WeldFrames(scratch.world_frame(), body.body_frame(), scratch.GetDefaultFloatingBaseBodyPose(body))
+        scratch.Finalize()
+        X_FP = scratch.EvalBodyPoseInWorld(scratch.CreateDefaultContext(), palm[0])
+        X_WF = X_WP.multiply(X_FP.inverse())
     for body in roots:
         X_FB = plant.GetDefaultFloatingBaseBodyPose(body)  # the file's pose of the root (identity in a URDF)
         plant.WeldFrames(plant.world_frame(), body.body_frame(), X_WF.multiply(X_FB))

@@ -51,7 +51,7 @@ from pydrake.multibody.plant import AddMultibodyPlant, CoulombFriction, Multibod
 from pydrake.multibody.tree import SpatialInertia
 from pydrake.systems.framework import DiagramBuilder
 
-from drake_grasp.errors import ModelError, check_flag
+from drake_grasp.errors import ModelError, check_choice, check_flag
 from drake_grasp.grasp import number_or_nan
 from drake_grasp.hand_contacts import ContactReport, find_hand_contacts
 from drake_grasp.hand_mount import no_actuators_message, palm_rotation, weld_free_roots
@@ -259,6 +259,7 @@ def make_hand_scene(
     cache: str | os.PathLike | None = None,
     q0=None,
     builder: DiagramBuilder | None = None,
+    root_pose: str = "palm_up",
 ) -> HandScene:
     """A third-party hand with an object over its palm, palm facing up (+z_W).
 
@@ -298,6 +299,8 @@ def make_hand_scene(
             ``~/.cache/drake_grasp``).
         q0: (nq,) nominal positions (e.g. ``close_hand(...).q``); default the open hand.
         builder: a DiagramBuilder to add to.
+        root_pose: a URDF/SDF hand with no joint to the world is welded there (Drake would let it
+            fall): "palm_up" posed as an MJCF hand, or "file" at the file's pose (:mod:`drake_grasp.hand_mount`).
 
     Returns:
         A :class:`HandScene` (not built), ``q0`` = the open hand.
@@ -311,8 +314,9 @@ def make_hand_scene(
                    finger_axis=finger_axis, fix_wrist=fix_wrist,
                    wrist_joints=wrist_joints, couplings=couplings, torque_limits=torque_limits,
                    time_step=time_step, contact_approximation=contact_approximation,
-                   contact_model=contact_model, cache=cache)
+                   contact_model=contact_model, cache=cache, root_pose=root_pose)
     _validate_options(object, object_mass, object_size, time_step)
+    check_choice("root_pose", root_pose, ("palm_up", "file"), error=ModelError)
     fix_wrist = check_flag("fix_wrist", fix_wrist)
     spec = HAND_MODELS.get(model) if isinstance(model, str) else None
     if spec is None:
@@ -393,10 +397,12 @@ def make_hand_scene(
         raise ModelError(f"Drake cannot parse the hand model {hand_file}: {str(exc).splitlines()[0]}") from exc
     warn_parser_summary(parser_lines, model if spec is not None else path.name, mujoco=mj is not None)
     hand_instance = instances[0]
-    welded = [] if mj else weld_free_roots(plant, hand_instance, hand_file, parser.package_map(), palm_body, X_WP)
+    welded = [] if mj else weld_free_roots(plant, instances, hand_file, parser.package_map(), palm_body, X_WP,
+                                           root_pose)
     if welded:
-        changes.append(f"root bodies {welded} had no joint to the world (Drake would let the hand fall): welded, "
-                       "the palm posed as an MJCF hand's")
+        changes.append(f"root bodies {welded} had no joint to the world (Drake would let the hand fall): welded "
+                       + ("with the palm posed as an MJCF hand's" if root_pose == "palm_up" else "at the file's pose"))
+        warnings.warn(f"{path.name}: {changes[-1]} (root_pose='file' keeps the file's pose)", stacklevel=2)
     # The object.
     if builtin_object:
         obj_instance = plant.AddModelInstance("object")

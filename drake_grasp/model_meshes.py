@@ -44,7 +44,7 @@ def prepare_model_file(path: Path, package_map=None, cache=None) -> Path:
         return path
     try:
         tree, namespaces = _parse(path)
-    except (ET.ParseError, OSError, UnicodeDecodeError):
+    except (ET.ParseError, OSError):
         return path  # Drake's parser reports it
     refs = _references(tree.getroot(), suffix)
     # Links of mass 0 with a nonzero inertia, which Drake loads as 1 kg: massless frames in the copy (warned).
@@ -95,16 +95,16 @@ def _parse(path: Path):
     """``(ElementTree, {prefix: uri})``. The prefixes are kept in the copy: ElementTree writes
     unregistered ones as ns0:, ..., and Drake reads <drake:...> elements by that literal prefix (a
     user's collision filters were dropped silently). Drake also reads ``drake:`` undeclared, which
-    XML does not: the declaration is added then."""
-    text = path.read_text(encoding="utf-8")
+    XML does not: the declaration is added then. Bytes throughout: the file's own encoding applies."""
+    data = path.read_bytes()
     try:
-        root = ET.fromstring(text)
+        root = ET.fromstring(data)
     except ET.ParseError as exc:
-        if "unbound prefix" not in str(exc) or "xmlns:drake" in text:
+        if "unbound prefix" not in str(exc) or b"xmlns:drake" in data:
             raise
-        text = re.sub(r"<(robot|sdf)\b", r'<\1 xmlns:drake="http://drake.mit.edu"', text, count=1)
-        root = ET.fromstring(text)
-    namespaces = {prefix: uri for _, (prefix, uri) in ET.iterparse(io.StringIO(text), events=("start-ns",))}
+        data = re.sub(rb"<(robot|sdf)\b", rb'<\1 xmlns:drake="http://drake.mit.edu"', data, count=1)
+        root = ET.fromstring(data)
+    namespaces = {prefix: uri for _, (prefix, uri) in ET.iterparse(io.BytesIO(data), events=("start-ns",))}
     return ET.ElementTree(root), namespaces
 
 

@@ -89,7 +89,7 @@ def _times(duration: float, time_step: float, hold_time: float) -> np.ndarray:
 
 def closing_preload(grasp: GraspModel, compliance: GraspCompliance, closing_actuation, w_ext, *, duration: float,
                     time_step: float = 1e-3, hold_actuation=None, hold_time: float = 0.0,
-                    preload=None) -> PreloadReport:
+                    preload=None, contact_law: str = "sap") -> PreloadReport:
     """The contact forces and their passive internal part after closing with a constant actuation.
 
     Args:
@@ -100,6 +100,8 @@ def closing_preload(grasp: GraspModel, compliance: GraspCompliance, closing_actu
         hold_actuation: (nu,) actuation after the closing (default: the closing one);
             hold_time: how long it is held [s].
         preload: (3n,) forces at the start [N] (default 0: contacts at tangency).
+        contact_law: of :func:`~drake_grasp.prediction.predict_contact_history`: "sap" (SAP's convex
+            law, the default since it cannot cycle) or "active_set" (the default before 2026-12-15).
     """
     times = _times(float(duration), float(time_step), float(hold_time))
     nu = compliance.B.shape[1]
@@ -109,7 +111,7 @@ def closing_preload(grasp: GraspModel, compliance: GraspCompliance, closing_actu
         raise GraspInputError(f"closing_actuation and hold_actuation must have shape ({nu},); got "
                               f"{u_close.shape} and {u_hold.shape}")
     U = np.where((times <= duration + 1e-12)[:, None], u_close, u_hold)
-    hist = predict_contact_history(grasp, times, U, w_ext, compliance, preload=preload, contact_law="sap")
+    hist = predict_contact_history(grasp, times, U, w_ext, compliance, preload=preload, contact_law=contact_law)
     x = hist.x[-1]
     x_pi = decompose(grasp).split(x)["PI"]
     return PreloadReport(x=x, x_PI=x_pi, preload_norm=float(np.linalg.norm(x_pi)), history=hist,

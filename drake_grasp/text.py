@@ -259,7 +259,7 @@ def format_solver_comparison(cmp) -> str:
                      f"{_fmt(None if t is None else 1e3 * t, '.1f'):>11}  {r['status']}")
     lines.append("  max deviation per problem (solved rows): " + ", ".join(f"P{k} {_fmt(v, '.1e')}"
                                                                          for k, v in cmp["max_deviation"].items()))
-    for k, verdicts in cmp["disagreements"].items():
+    for k, verdicts in (cmp.get("disagreements", {}) if isinstance(cmp, dict) else cmp["disagreements"]).items():
         lines.append(f"  the solvers DISAGREE on P{k}: " + ", ".join(f"{pair} {v}" for pair, v in verdicts.items()))
     lines.append("  (CSDP reports no iteration count; Drake hands 2x2 LMIs to Clarabel/SCS as size-3 SOCs)")
     return "\n".join(lines)

@@ -86,3 +86,22 @@ def test_fixed_dimension_bases_match_decompose(seed):
     x = np.random.default_rng(seed).normal(size=grasp.num_forces)
     for key, part in FixedDimensionBases.split(x, R, K, V_PO, V_PI).items():
         np.testing.assert_allclose(part, sub.split(x)[key], atol=1e-9)
+
+
+def test_split_batch_equals_the_split_of_each_row():
+    """The log's stacked split (one SVD call per stack) gives each row's FixedDimensionBases split."""
+    from drake_grasp._bases import FixedDimensionBases
+    from drake_grasp.example import paper_example
+    from drake_grasp.subspaces import decompose
+
+    grasp, _ = paper_example()
+    sub = decompose(grasp)
+    bases = FixedDimensionBases(sub.rank_G, sub.V_PO.shape[1], sub.V_PI.shape[1])
+    rng = np.random.default_rng(3)
+    G = grasp.G + 1e-3 * rng.standard_normal((20, *grasp.G.shape))
+    H = grasp.H + 1e-3 * rng.standard_normal((20, *grasp.H.shape))
+    X = rng.standard_normal((20, grasp.G.shape[1]))
+    parts = bases.split_batch(X, G, H)
+    for k in range(20):
+        one = bases.split(X[k], *bases(G[k], H[k]))
+        np.testing.assert_allclose(parts[k], [one[p] for p in ("AO", "PO", "AI", "PI")], atol=1e-12)

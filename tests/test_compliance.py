@@ -159,6 +159,19 @@ def test_history_with_springs_only_is_the_static_prediction(paper6):
     np.testing.assert_allclose(hist.x[-1], static.x, atol=1e-9)
 
 
+def test_history_says_where_the_active_set_law_did_not_settle(paper6):
+    """Its tests cycled under a researcher's 16 N push (normals of -261 N, unflagged); a step whose contact
+    states still change after max_iterations solves is flagged and warned about; SAP's law always settles."""
+    grasp, w, x6 = paper6
+    comp = GraspCompliance.from_grasp(grasp, k_normal=1e5, tangential_ratio=0.0, c_normal=1e3, c_tangential=3e4)
+    t = np.linspace(0.0, 0.1, 51)
+    with pytest.warns(UserWarning, match=r"active-set law did not settle at \d+ of 51 steps"):
+        short = predict_contact_history(grasp, t, 1.5 * grasp.H @ x6, w, comp, max_iterations=1)
+    assert not short.settled.all() and short.settled[0]
+    assert predict_contact_history(grasp, t, 1.5 * grasp.H @ x6, w, comp).settled.all()
+    assert predict_contact_history(grasp, t, 1.5 * grasp.H @ x6, w, comp, contact_law="sap").settled.all()
+
+
 def test_history_creep_relaxes_towards_the_soft_tangential_limit(paper6):
     grasp, w, x6 = paper6
     # A tangential damper beside a stiff tangential spring would never creep; with only

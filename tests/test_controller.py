@@ -646,6 +646,9 @@ def test_a_query_object_of_no_scene_graph_does_not_end_the_process(scene, x_nomi
     for _ in range(c._track_every):  # (the next tracking step answers)
         diag = c.step(ctx)
     assert diag.status != "invalid_input" and diag.status in ("ok", "fallback")
+    # The grasp's set is the first answered tracking step's (the nominal set, which may hold a contact that
+    # was never touching, would have been reported lost from then on: the review).
+    assert not diag.lost_contacts and set(diag.contact_names) == set(c.contact_names)
 
 
 def _scene_query(scene):

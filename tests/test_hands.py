@@ -370,6 +370,33 @@ def test_a_urdf_hand_keeps_drakes_semantics_and_exposes_its_mimic(tmp_path, cach
     np.testing.assert_allclose(X_WO.translation(), 0, atol=1e-12)  # the object at W's origin, as for MJCF hands
 
 
+_INERT = '<inertial><mass>0.05</mass><inertia><ixx>1e-5</ixx><iyy>1e-5</iyy><izz>1e-5</izz></inertia></inertial>'
+_NESTED_SDF = (  # a hand with a nested <model>: Drake makes two model instances of it
+    '<sdf version="1.9"><model name="hand"><link name="palm">' + _INERT + '<collision name="c"><geometry><box>'
+    '<size>0.1 0.02 0.1</size></box></geometry></collision></link><model name="finger"><link name="l1"><pose>0 0 '
+    '0.08 0 0 0</pose>' + _INERT + '<collision name="c"><geometry><capsule><radius>0.01</radius><length>0.04'
+    '</length></capsule></geometry></collision></link></model><joint name="j1" type="revolute"><parent>palm</parent>'
+    '<child>finger::l1</child><axis><xyz>1 0 0</xyz><limit><lower>0</lower><upper>1.5</upper><effort>0.5</effort>'
+    '</limit></axis></joint></model></sdf>')
+
+
+def test_a_free_hand_with_nested_models_and_the_file_pose_option(tmp_path, cache):
+    """An SDF hand with a nested model (two instances: "too many values to unpack" in the review) is welded;
+    root_pose="file" welds the root where the file puts it (the palm at W's origin) instead of palm up."""
+    path = tmp_path / "nested.sdf"
+    path.write_text(_NESTED_SDF)
+    with pytest.warns(UserWarning, match=r"root bodies \['palm'\] had no joint .*\(root_pose='file' keeps"):
+        up = make_hand_scene(path, palm_body="palm", fix_wrist=False, cache=cache)
+    assert {up.plant.get_body(b).name() for b in up.plant.GetFloatingBaseBodies()} == {"sphere"}
+    with pytest.warns(UserWarning, match="welded at the file's pose"):
+        kept = make_hand_scene(path, palm_body="palm", fix_wrist=False, cache=cache, root_pose="file")
+    plant = kept.plant
+    X_WP = plant.EvalBodyPoseInWorld(plant.GetMyContextFromRoot(kept.create_context()), plant.GetBodyByName("palm"))
+    np.testing.assert_allclose(X_WP.GetAsMatrix4(), np.eye(4), atol=1e-12)
+    with pytest.raises(ModelError, match="root_pose must be one of"):
+        make_hand_scene(path, palm_body="palm", fix_wrist=False, cache=cache, root_pose="up")
+
+
 def test_a_urdf_hand_joined_to_the_world_stays_where_its_file_puts_it(tmp_path, cache):
     mount = ('<link name="world"/><link name="base"/><joint name="mount" type="fixed"><parent link="world"/>'
              '<child link="base"/><origin xyz="0.1 0.2 0.3"/></joint>')

@@ -217,3 +217,16 @@ def test_drake_elements_survive_the_mesh_conversion(tmp_path, monkeypatch, decla
     plant.Finalize()
     a, b = (plant.GetCollisionGeometriesForBody(plant.GetBodyByName(n))[0] for n in links[:2])
     assert sg.model_inspector().CollisionFiltered(a, b)
+
+
+def test_a_latin1_urdf_is_still_converted(tmp_path, monkeypatch):
+    """A file in its declared non-UTF-8 encoding was returned as it was (its STL meshes unconverted): the review."""
+    from drake_grasp.model_meshes import prepare_model_file
+
+    monkeypatch.setenv("DRAKE_GRASP_CACHE", str(tmp_path / "cache"))
+    path, _ = _stl_hand(tmp_path / "model")
+    text = path.read_text()
+    text = '<?xml version="1.0" encoding="ISO-8859-1"?>\n<!-- main d\u00e9pos\u00e9e -->\n' + text.split("?>", 1)[-1]
+    path.write_bytes(text.encode("latin-1"))
+    copy = prepare_model_file(path)
+    assert copy != path and ".stl" not in copy.read_text(encoding="latin-1")

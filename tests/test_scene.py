@@ -142,7 +142,7 @@ def test_one_scene_per_builder():
     """A second scene in the same builder ended the process at Build (Drake's duplicate-name DRAKE_DEMAND)."""
     builder = DiagramBuilder()
     first = make_grasp_scene("paper_hand", builder=builder)
-    with pytest.raises(ModelError, match="builder already holds a system named"):
+    with pytest.raises(ModelError, match=r"builder already holds a system named .*scene\.plant\.set_name"):
         make_grasp_scene("paper_hand", builder=builder)
     first.plant.set_name("plant_a")  # what the message says: renamed, a second scene fits in the same builder
     first.scene_graph.set_name("scene_graph_a")
