@@ -51,6 +51,7 @@ from __future__ import annotations
 import logging
 import os
 import pickle
+import threading
 import time
 import warnings
 from collections.abc import Sequence
@@ -279,7 +280,9 @@ class _Worker:
         return row
 
 
-_WORKERS: dict = {}
+# The per-thread workers (their programs and solver objects are not thread-safe: a Dask worker with two
+# threads shared one, and a user's run got "Already borrowed" errors and 13 rows of wrong values).
+_WORKERS = threading.local()
 
 
 def _quiet(record) -> bool:
@@ -292,13 +295,14 @@ _QUIET = _quiet
 def _evaluate_chunk(source, start: int, stop: int, metrics, w_ext, solver, torque_scale=None) -> dict:
     """Evaluates grasps start..stop-1 of ``source`` (a callable of the index, or the chunk's own items).
 
-    Returns the chunk's columns as numpy arrays. The per-process worker (programs built once)
-    is kept in a module global, so it lives as long as the process.
+    Returns the chunk's columns as numpy arrays. The worker (programs built once) is kept per
+    thread of the process (a thread-local module global), so it lives as long as the thread.
     """
     key = (tuple(metrics), solver)
-    worker = _WORKERS.get(key)
+    workers = _WORKERS.__dict__
+    worker = workers.get(key)
     if worker is None:
-        worker = _WORKERS[key] = _Worker(metrics, solver)
+        worker = workers[key] = _Worker(metrics, solver)
     cols = _columns(metrics)
     rows = []
     drake_log = logging.getLogger("drake")

@@ -199,6 +199,40 @@ def _collect(executor, evaluate, bounds, task_args, take, workers):
             take(future.result())
 
 
+def worker_versions() -> tuple:
+    """(drake_grasp, drake) versions of the process that runs it: what a cluster's workers are asked first."""
+    from importlib.metadata import PackageNotFoundError, version
+
+    import pydrake  # noqa: F401  (a worker without it fails here, by name)
+
+    from drake_grasp import __version__
+
+    try:
+        return __version__, version("drake")
+    except PackageNotFoundError:  # (a drake built from source)
+        return __version__, "?"
+
+
+def check_dask_workers(client, timeout: float = 60.0) -> int:
+    """The number of threads of ``client``'s workers, after asking each for its versions: a worker
+    that cannot import drake_grasp (or runs other versions) is a GraspInputError naming it, not a run
+    that waits forever (its task unpickling failed in its own log only: a cluster user's find)."""
+    try:
+        answers = client.run(worker_versions, on_error="return")
+    except Exception as exc:  # (a scheduler that does not answer: the client's own error)
+        raise GraspInputError(f"the dask cluster did not answer ({type(exc).__name__}: {exc})") from exc
+    mine = worker_versions()
+    bad = {addr: (f"{type(v).__name__}: {v}" if isinstance(v, BaseException) else f"versions {v}")
+           for addr, v in answers.items() if isinstance(v, BaseException) or tuple(v) != mine}
+    if bad:
+        raise GraspInputError(f"dask workers {sorted(bad)} cannot run drake_grasp {mine[0]} with drake {mine[1]} "
+                              f"(install the same in their environment): {bad}")
+    threads = sum(client.nthreads().values())
+    if not threads:
+        raise GraspInputError("the dask cluster has no workers (start them: dask worker ADDRESS --nthreads 1)")
+    return threads
+
+
 def run_dask(evaluate, bounds, task_args, take, workers, client):
     """The same on a dask.distributed cluster: ``client``'s, or a LocalCluster of ``workers`` processes made here."""
     try:
@@ -212,8 +246,9 @@ def run_dask(evaluate, bounds, task_args, take, workers, client):
             cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True, dashboard_address=None,
                                    silence_logs=logging.ERROR)
         client = Client(cluster)
+    ac = None
     try:
-        window = 2 * max(1, sum(client.nthreads().values()))
+        window = 2 * max(1, check_dask_workers(client) if not own else sum(client.nthreads().values()))
         it = iter(bounds)
         futures = [client.submit(evaluate, *task_args(b), pure=False) for b in itertools.islice(it, window)]
         ac = as_completed(futures)
@@ -223,6 +258,10 @@ def run_dask(evaluate, bounds, task_args, take, workers, client):
             b = next(it, None)
             if b is not None:
                 ac.add(client.submit(evaluate, *task_args(b), pure=False))
+    except BaseException:
+        if ac is not None and not own:  # (Ctrl-C with the user's client: the chunks in flight are not left running)
+            client.cancel(list(ac.futures))
+        raise
     finally:
         if own:
             if sys.exc_info()[0] is KeyboardInterrupt:  # the cluster's shutdown warnings say nothing more then

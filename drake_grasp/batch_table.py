@@ -19,8 +19,13 @@ from drake_grasp.errors import GraspInputError, check_output_path
 __all__ = ["TableWriter", "check_output", "read_table", "table_format"]
 
 
+ROW_GROUP_ROWS = 4096  # Parquet rows per row group: small chunks are gathered first (the writer keeps
+# ~20 kB of metadata per row group: a user's 10,000 one-grasp chunks grew it by 207 MB)
+
+
 class TableWriter:
-    """Streams chunks to Parquet (one row group each) or collects them for one .npz at the end.
+    """Streams chunks to Parquet (row groups of at least :data:`ROW_GROUP_ROWS` rows, the chunks
+    gathered until then) or collects them for one .npz at the end.
 
     Rows go to a temporary file beside ``path``, renamed to ``path`` only when the run completes:
     an interrupted or failed run never leaves a partial table under the final name (nor replaces
@@ -34,6 +39,7 @@ class TableWriter:
                                                            f".{os.path.basename(os.fspath(path))}.{os.getpid()}.tmp")
         self._writer = None
         self._parts = []
+        self._buffer, self._buffered = [], 0
         self.rows = 0
 
     def write(self, chunk: dict):
@@ -41,24 +47,35 @@ class TableWriter:
             return
         self.rows += len(chunk["index"])
         if self.fmt == "parquet":
-            import pyarrow as pa
-            import pyarrow.parquet as pq
-
-            table = pa.table({k: v for k, v in chunk.items()})
-            if self._writer is None:
-                self._writer = pq.ParquetWriter(self._tmp, table.schema)
-            self._writer.write_table(table)
+            self._buffer.append(chunk)
+            self._buffered += len(chunk["index"])
+            if self._buffered >= ROW_GROUP_ROWS:
+                self._flush()
         else:
             self._parts.append(chunk)
+
+    def _flush(self):
+        """Writes the gathered chunks as one Parquet row group."""
+        if not self._buffer:
+            return
+        import pyarrow as pa
+        import pyarrow.parquet as pq
+
+        table = pa.table({k: np.concatenate([c[k] for c in self._buffer]) for k in self._buffer[0]})
+        if self._writer is None:
+            self._writer = pq.ParquetWriter(self._tmp, table.schema)
+        self._writer.write_table(table)
+        self._buffer, self._buffered = [], 0
 
     def close(self, complete: bool = True) -> str | None:
         """Finishes the file; returns where it went: ``path`` when ``complete``, else the partial
         file ``<stem>.partial<suffix>`` holding the rows written so far (None: no rows, no file)."""
         if self.path is None:
             return None
-        if complete and self._writer is None and not self._parts and self.columns is not None:
+        if complete and self._writer is None and not self._parts and not self._buffer and self.columns is not None:
             self.write({k: np.zeros(0, dtype=dt) for k, dt in self.columns.items()})  # the columns, no rows
         if self.fmt == "parquet":
+            self._flush()
             if self._writer is not None:
                 self._writer.close()
                 self._writer = None
@@ -106,8 +123,11 @@ def table_format(out) -> str:
     return "parquet"
 
 
-def read_table(path) -> dict:
+def read_table(path, columns=None) -> dict:
     """Reads a table written by :func:`evaluate_grasps` (Parquet or .npz): column -> array, sorted by index.
+
+    ``columns``: the names to read (``index`` is always read; default all): a large table's statistics
+    need a few columns, not every row of every one in memory.
 
     Raises:
         GraspInputError: a suffix other than .parquet/.npz, .parquet without pyarrow, a file that is
@@ -123,13 +143,14 @@ def read_table(path) -> dict:
     if suffix == ".parquet" and importlib.util.find_spec("pyarrow") is None:
         raise GraspInputError('path: reading .parquet needs pyarrow (pip install "drake_grasp[scale]")')
     try:
+        wanted = None if columns is None else ["index", *(c for c in columns if c != "index")]
         if suffix == ".npz":
             with np.load(path, allow_pickle=False) as data:
-                cols = {k: data[k] for k in data.files}
+                cols = {k: data[k] for k in (data.files if wanted is None else wanted)}
         else:
             import pyarrow.parquet as pq
 
-            table = pq.read_table(path)
+            table = pq.read_table(path, columns=wanted)
             cols = {k: table.column(k).to_numpy(zero_copy_only=False) for k in table.column_names}
             for k, v in cols.items():
                 if v.dtype == object:

@@ -36,7 +36,9 @@ from __future__ import annotations
 import argparse
 import math
 import os
+import signal
 import sys
+import threading
 import time
 import warnings
 from pathlib import Path
@@ -416,7 +418,18 @@ def _show_warning(message, category, filename, lineno, file=None, line=None):
     print(f"{PROG}: warning: {_one_line(message)}", file=sys.stderr if file is None else file)
 
 
+class _Terminated(KeyboardInterrupt):
+    """SIGTERM (a batch system's time limit, scancel, timeout) taken as Ctrl-C: the same partial table, one line."""
+
+
+def _terminate(signum, frame):
+    raise _Terminated
+
+
 def _run(args) -> int:
+    previous = None
+    if threading.current_thread() is threading.main_thread():  # (a signal handler can only be set there)
+        previous = signal.signal(signal.SIGTERM, _terminate)
     try:
         return _COMMANDS[args.command](args)
     except BrokenPipeError:  # the reader went away (`drake-grasp ... | head`): stop quietly, as a shell tool does
@@ -430,9 +443,10 @@ def _run(args) -> int:
             raise
         print(f"{PROG}: error: {_one_line(exc)}", file=sys.stderr)
         return 1
-    except KeyboardInterrupt:
-        print(f"{PROG}: error: interrupted", file=sys.stderr)
-        return 130
+    except KeyboardInterrupt as exc:
+        terminated = isinstance(exc, _Terminated)
+        print(f"{PROG}: error: {'terminated (SIGTERM)' if terminated else 'interrupted'}", file=sys.stderr)
+        return 143 if terminated else 130
     except SystemExit as exc:  # Drake ends the process on some failed internal checks: one line, not an exit
         if args.debug:
             raise
@@ -444,6 +458,9 @@ def _run(args) -> int:
         print(f"{PROG}: error: internal error ({type(exc).__name__}): {_one_line(exc)} "
               "(rerun with --debug for the traceback)", file=sys.stderr)
         return 1
+    finally:
+        if previous is not None:
+            signal.signal(signal.SIGTERM, previous)
 
 
 if __name__ == "__main__":  # pragma: no cover

@@ -463,12 +463,11 @@ def cmd_evaluate(args) -> int:
     grasp, w_ext, label = _evaluation_grasp(args)
     client = None
     if args.backend == "dask" and args.scheduler is not None:
-        try:
-            from dask.distributed import Client
-        except ImportError as exc:
-            raise ValueError('the dask backend needs the scale extra: pip install "drake_grasp[scale]"') from exc
-        client = Client(args.scheduler, timeout="10s")
-    progress(f"evaluating {args.num} perturbed grasps of {label} on {args.workers} worker(s), backend {args.backend}")
+        if importlib.util.find_spec("distributed") is None:
+            raise ValueError('the dask backend needs the scale extra: pip install "drake_grasp[scale]"')
+        client = importlib.import_module("distributed").Client(args.scheduler, timeout="10s")
+    where = f"{args.workers} worker(s), backend {args.backend}" if client is None else f"the cluster {args.scheduler}"
+    progress(f"evaluating {args.num} perturbed grasps of {label} on {where}")
     try:
         summary = evaluate_perturbations(args.num, args.workers, args.backend, str(args.out),
                                          None if args.figure is None else str(args.figure), grasp=grasp,

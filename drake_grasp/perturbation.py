@@ -172,7 +172,8 @@ def evaluate_perturbations(num: int = 10_000, workers: int = 1, backend: str = "
         out = "perturbations.parquet" if table_format("x.parquet") == "parquet" else "perturbations.npz"
     summary = evaluate_grasps(study, workers=workers, backend=backend, out=out, chunk_size=chunk_size,
                               progress=progress, client=client, torque_scale=default_torque_scale(grasp))
-    table = read_table(out)
+    table = read_table(out, columns=("closure_margin", "problem6_cost", "active_epsilon", "error", "closure_closed",
+                                     "problem6_success"))
     stats = {}
     for key in ("closure_margin", "problem6_cost", "active_epsilon"):
         v = table[key][np.isfinite(table[key])]

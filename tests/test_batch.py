@@ -350,3 +350,66 @@ def test_another_solver_gets_no_clarabel_options(study, serial, tmp_path):
     table = read_table(out)
     assert summary["errors"] == 0, table.get("error")
     np.testing.assert_allclose(table["active_epsilon"], serial[1]["active_epsilon"][:4], rtol=1e-3)
+
+
+def test_chunks_on_two_threads_of_one_process_match_the_serial_table(study, serial):
+    """A Dask worker with two threads shared one set of programs and solvers: "Already borrowed" errors and
+    rows with wrong values (a cluster user's run). Workers are per thread now."""
+    from concurrent.futures import ThreadPoolExecutor
+
+    from drake_grasp.batch import _evaluate_chunk
+
+    metrics = ("closure", "problem6", "active_epsilon")
+    with ThreadPoolExecutor(2) as pool:
+        chunks = list(pool.map(lambda b: _evaluate_chunk(study, b, b + 10, metrics, None, "clarabel"),
+                               range(0, N, 10)))
+    table = {k: np.concatenate([c[k] for c in chunks]) for k in chunks[0]}
+    assert not any(table["error"])
+    for key in ("closure_margin", "problem6_cost", "active_epsilon"):
+        np.testing.assert_allclose(table[key], serial[1][key], rtol=1e-9, err_msg=key)
+
+
+def test_dask_workers_are_asked_first():
+    """A cluster whose worker could not import drake_grasp waited forever (its task's unpickling failed in its
+    own log only: a cluster user's find); workers that cannot, or run other versions, or none, are named."""
+    from drake_grasp.batch_backends import check_dask_workers, worker_versions
+
+    class Client:
+        def __init__(self, answers, threads):
+            self.answers, self.threads = answers, threads
+
+        def run(self, function, on_error):
+            assert function is worker_versions and on_error == "return"
+            return self.answers
+
+        def nthreads(self):
+            return self.threads
+
+    mine = worker_versions()
+    assert check_dask_workers(Client({"tcp://a": mine, "tcp://b": mine}, {"tcp://a": 1, "tcp://b": 2})) == 3
+    with pytest.raises(GraspInputError, match=r"dask workers \['tcp://b'\] cannot run drake_grasp.*No module named"):
+        check_dask_workers(Client({"tcp://a": mine, "tcp://b": ModuleNotFoundError("No module named 'drake_grasp'")},
+                                  {"tcp://a": 1}))
+    with pytest.raises(GraspInputError, match=r"versions \('0.0.1'"):
+        check_dask_workers(Client({"tcp://a": ("0.0.1", mine[1])}, {"tcp://a": 1}))
+    with pytest.raises(GraspInputError, match="has no workers"):
+        check_dask_workers(Client({}, {}))
+
+
+def test_small_chunks_share_parquet_row_groups_and_columns_read_alone(tmp_path):
+    """10,000 one-grasp chunks made 10,000 row groups (~20 kB of writer metadata each: +207 MB, a cluster
+    user's run); chunks are gathered into row groups of ROW_GROUP_ROWS; read_table reads chosen columns."""
+    pq = pytest.importorskip("pyarrow.parquet")
+    from drake_grasp.batch_table import ROW_GROUP_ROWS, TableWriter
+
+    out = tmp_path / "t.parquet"
+    writer = TableWriter(out, "parquet")
+    n = ROW_GROUP_ROWS + 10
+    for i in range(n):
+        writer.write({"index": np.array([n - 1 - i]), "x": np.array([float(i)])})
+    assert writer.close() == str(out)
+    assert pq.ParquetFile(out).metadata.num_row_groups == 2
+    table = read_table(out, columns=("x",))
+    assert set(table) == {"index", "x"} and len(table["x"]) == n
+    np.testing.assert_array_equal(table["index"], np.arange(n))  # sorted by index
+    np.testing.assert_array_equal(table["x"], np.arange(n)[::-1])

@@ -511,3 +511,26 @@ def test_simulate_switch_regulation_keeps_the_object_under_an_unknown_upward_pus
     assert 0.3 < data["summary"]["restore_wrench_fraction"] < 1.0
     assert main(["simulate", "--regulation-mode", "fast"]) == 2
     assert "invalid choice" in capsys.readouterr().err
+
+
+@pytest.mark.slow
+def test_sigterm_keeps_the_partial_table_as_ctrl_c_does(tmp_path):
+    """A batch system's time limit (SIGTERM) left no table, only a hidden .tmp (a cluster user's find)."""
+    import re
+    import signal
+    import time
+
+    from drake_grasp.batch import read_table
+
+    out, log = tmp_path / "t.parquet", tmp_path / "err.txt"
+    with open(log, "w") as err_file:
+        proc = subprocess.Popen([sys.executable, "-m", "drake_grasp", "evaluate", "--num", "100000", "--out", str(out)],
+                                stdout=subprocess.DEVNULL, stderr=err_file, text=True)
+        deadline = time.monotonic() + 120
+        while time.monotonic() < deadline and not re.search(r"[1-9]\d*/100000", log.read_text()):
+            time.sleep(0.5)  # until the progress shows rows done
+        proc.send_signal(signal.SIGTERM)
+        proc.wait(timeout=60)
+    partial, err = tmp_path / "t.partial.parquet", log.read_text()
+    assert proc.returncode == 143 and "terminated (SIGTERM)" in err
+    assert len(read_table(partial)["index"]) > 0 and not out.exists()
