@@ -6,6 +6,7 @@ where it applies, the shapes involved.
 """
 
 import os
+import tempfile
 from pathlib import Path
 
 
@@ -47,6 +48,13 @@ def _writable(path: Path, what: str) -> Path:
         raise GraspInputError(f"{what} {os.fspath(path)!r}: the folder {os.fspath(parent)!r} does not exist")
     if not os.access(parent, os.W_OK) or (path.exists() and not os.access(path, os.W_OK)):
         raise GraspInputError(f"{what} {os.fspath(path)!r}: not writable")
+    try:  # a file made and removed there (access() said yes for /sys, where no file can be made)
+        fd, probe = tempfile.mkstemp(dir=parent, prefix=".drake_grasp_probe_")
+        os.close(fd)
+        os.remove(probe)
+    except OSError as exc:
+        raise GraspInputError(f"{what} {os.fspath(path)!r}: no file can be made in {os.fspath(parent)!r} "
+                              f"({exc.strerror or exc})") from None
     return path
 
 

@@ -136,10 +136,24 @@ def test_paths_that_are_no_paths_or_cannot_be_written(tmp_path):
             grasp.save(path)
         with pytest.raises(GraspInputError, match="path must be a file path"):
             GraspModel.load(path)
-    with pytest.raises(GraspInputError, match="cannot be written|does not exist|not writable"):
+    with pytest.raises(GraspInputError, match="cannot be written|does not exist|not writable|no file can be made"):
         grasp.save("/proc/x.npz")
     with pytest.raises(GraspInputError, match="path '"):
         grasp.save(tmp_path / ("a" * 300 + ".npz"))
     np.savez(tmp_path / "odd.npz", drake_grasp_kind=np.array([], dtype=str))
     with pytest.raises(GraspInputError, match="'drake_grasp_kind' is not a name"):
         GraspModel.load(tmp_path / "odd.npz")
+
+
+def test_an_output_folder_where_no_file_can_be_made_is_named_first(tmp_path):
+    """os.access said /sys was writable (root), so an .npz table failed only after the whole batch (a cluster
+    user's find): a file is made and removed there before any work."""
+    import os
+
+    from drake_grasp.errors import check_output_path
+
+    if os.path.isdir("/sys") and os.access("/sys", os.W_OK):
+        with pytest.raises(GraspInputError, match="no file can be made in '/sys'"):
+            check_output_path("/sys/x.npz", "out")
+    assert check_output_path(tmp_path / "x.npz", "out") == tmp_path / "x.npz"
+    assert not [p for p in tmp_path.iterdir() if p.name.startswith(".drake_grasp_probe_")]  # the probe removed
