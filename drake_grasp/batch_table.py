@@ -123,6 +123,12 @@ def table_format(out) -> str:
     return "parquet"
 
 
+def _check_columns(path, wanted, present) -> None:
+    missing = [c for c in wanted or () if c not in present and c != "index"]
+    if missing:
+        raise GraspInputError(f"{path} has no column(s) {missing}; its columns: {sorted(present)}")
+
+
 def read_table(path, columns=None) -> dict:
     """Reads a table written by :func:`evaluate_grasps` (Parquet or .npz): column -> array, sorted by index.
 
@@ -143,18 +149,25 @@ def read_table(path, columns=None) -> dict:
     if suffix == ".parquet" and importlib.util.find_spec("pyarrow") is None:
         raise GraspInputError('path: reading .parquet needs pyarrow (pip install "drake_grasp[scale]")')
     try:
-        wanted = None if columns is None else ["index", *(c for c in columns if c != "index")]
+        if isinstance(columns, str):
+            columns = [columns]  # one name, not its letters
+        wanted = None if columns is None else list(dict.fromkeys(["index", *columns]))
         if suffix == ".npz":
             with np.load(path, allow_pickle=False) as data:
+                _check_columns(path, wanted, data.files)
                 cols = {k: data[k] for k in (data.files if wanted is None else wanted)}
         else:
             import pyarrow.parquet as pq
 
+            if wanted is not None:
+                _check_columns(path, wanted, pq.read_schema(path).names)
             table = pq.read_table(path, columns=wanted)
             cols = {k: table.column(k).to_numpy(zero_copy_only=False) for k in table.column_names}
             for k, v in cols.items():
                 if v.dtype == object:
                     cols[k] = v.astype(str)
+    except GraspInputError:
+        raise
     except Exception as exc:  # not a zip archive / not Parquet (numpy's and pyarrow's own errors)
         raise GraspInputError(f"{path} is not a readable {suffix} table ({type(exc).__name__}: {exc})") from exc
     if "index" not in cols:

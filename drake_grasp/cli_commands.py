@@ -76,7 +76,7 @@ def _hand_options(args) -> dict:
     if getattr(args, "palm_body", None) is not None:
         from drake_grasp.hands import HAND_MODELS
 
-        if args.model in HAND_MODELS:
+        if args.model in HAND_MODELS or args.model in ("paper_hand", "three_finger_hand"):
             raise ValueError(f"--palm-body is for your own hand file; {args.model} knows its palm")
         if not Path(args.model).is_file():
             raise FileNotFoundError(f"hand file not found: {args.model}")

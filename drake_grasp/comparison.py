@@ -86,11 +86,13 @@ def solver_comparison(grasp: GraspModel | None = None, w_ext=None, *, problems=(
     sub = decompose(grasp)
     if isinstance(solvers, str):
         solvers = [solvers]
+    if isinstance(solvers, (bytes, bytearray)):
+        raise GraspInputError(f"solvers must be a solver name or a list of them (None: all); got {solvers!r}")
     try:  # any iterable of names (a set, a generator)
         solvers = None if solvers is None else list(solvers)
     except TypeError:
         solvers = [solvers]
-    if solvers is not None and not all(isinstance(n, str) for n in solvers):
+    if solvers is not None and (not solvers or not all(isinstance(n, str) for n in solvers)):
         raise GraspInputError(f"solvers must be a solver name or a list of them (None: all); got {solvers!r}")
     solvers = [name.lower() for name in solvers] if solvers is not None else list(SOLVERS)
     unknown = [name for name in solvers if name not in SOLVERS]

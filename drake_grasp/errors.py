@@ -30,7 +30,17 @@ def check_output_path(path, what: str) -> Path:
     """``path`` (``~`` expanded) if a file can be written there, else a GraspInputError starting with
     ``what`` (the argument's name): a directory, a folder that does not exist, or not writable. The
     suffix is the caller's to check (each output has its own)."""
-    path = Path(os.fspath(path)).expanduser()
+    try:
+        text = os.fspath(path)
+        if not isinstance(text, str) or "\0" in text:
+            raise TypeError
+        path = Path(text).expanduser()
+    except (TypeError, ValueError):
+        raise GraspInputError(f"{what} must be a file path (a str or os.PathLike); got {path!r}") from None
+    except RuntimeError as exc:  # ~user of no such user
+        raise GraspInputError(f"{what} {path!r}: {exc}") from None
+    if text.endswith(("/", os.sep)):
+        raise GraspInputError(f"{what} {text!r} ends with a separator: give a file name")
     try:
         return _writable(path, what)
     except OSError as exc:  # e.g. a name too long for the file system (ENAMETOOLONG from is_dir)

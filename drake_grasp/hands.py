@@ -317,6 +317,9 @@ def make_hand_scene(
                    contact_model=contact_model, cache=cache, root_pose=root_pose)
     _validate_options(object, object_mass, object_size, time_step)
     check_choice("root_pose", root_pose, ("palm_up", "file"), error=ModelError)
+    if palm_body is not None and not isinstance(palm_body, str):
+        raise ModelError(f"palm_body must be a body name (a str); got {palm_body!r}")
+    wrist_joints = [wrist_joints] if isinstance(wrist_joints, str) else wrist_joints  # one name, not its letters
     fix_wrist = check_flag("fix_wrist", fix_wrist)
     spec = HAND_MODELS.get(model) if isinstance(model, str) else None
     if spec is None:
@@ -357,6 +360,9 @@ def make_hand_scene(
 
     mj = None
     if spec is not None or path.suffix.lower() in (".xml", ".mjcf"):
+        if root_pose != "palm_up":
+            raise ModelError("root_pose applies to a URDF/SDF hand with no joint to the world; an MJCF hand is posed "
+                             "palm up")
         fixed = wrist if fix_wrist else ()
         if spec is not None:
             base = _gym_assets() / spec.directory

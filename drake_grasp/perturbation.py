@@ -12,6 +12,7 @@ about the object origin), ``H_i = J_i^T R_WC`` maps contact-frame forces to join
 
 from __future__ import annotations
 
+import math
 import os
 from dataclasses import dataclass
 
@@ -19,8 +20,8 @@ import numpy as np
 
 from drake_grasp._records import array_equality
 from drake_grasp.batch import evaluate_grasps, read_table, table_format
-from drake_grasp.errors import GraspInputError
-from drake_grasp.grasp import GraspModel, skew
+from drake_grasp.errors import GraspInputError, check_flag
+from drake_grasp.grasp import GraspModel, number_or_nan, skew
 from drake_grasp.plotting import finish_figure
 from drake_grasp.wrench_metric import default_torque_scale
 
@@ -115,7 +116,7 @@ def perturbation_study(grasp: GraspModel, w_ext, num: int = 10_000, *, sigma_pos
         raise GraspInputError(f"grasp must be a GraspModel; got {type(grasp).__name__}")
     w = grasp.check_wrench(w_ext)
     for name, v in (("sigma_position", sigma_position), ("sigma_normal", sigma_normal)):
-        if not (np.isfinite(v) and v >= 0):
+        if not (math.isfinite(number_or_nan(v)) and v >= 0):
             raise GraspInputError(f"{name} must be finite and >= 0; got {v!r}")
     if isinstance(num, bool) or not isinstance(num, (int, np.integer)) or num < 1:
         raise GraspInputError(f"num must be an integer >= 1; got {num!r}")
@@ -154,6 +155,7 @@ def evaluate_perturbations(num: int = 10_000, workers: int = 1, backend: str = "
     Raises:
         GraspInputError: ``w_ext`` without ``grasp`` or the reverse, ``mu`` with ``grasp``, or a bad argument.
     """
+    progress = check_flag("progress", progress)
     if grasp is None:
         if w_ext is not None:
             raise GraspInputError("w_ext applies with grasp= (the paper example brings its weight)")

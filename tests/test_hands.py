@@ -494,6 +494,19 @@ def test_a_hand_in_a_second_worldbody_is_posed_as_in_the_first(tmp_path, cache):
     np.testing.assert_allclose(poses[1][0][:3, :3] @ [0, -1, 0], [0, 0, 1], atol=1e-12)  # the palm faces up
 
 
+def test_hand_file_options_of_the_wrong_kind_are_named(tmp_path, cache):
+    """A fuzzer's inputs: palm_body=3 (a raw pybind TypeError), wrist_joints="WRJ0" (split into letters),
+    root_pose="file" on an MJCF hand (ignored)."""
+    path = tmp_path / "hand.xml"
+    path.write_text(USER_HAND.read_text())
+    with pytest.raises(ModelError, match="palm_body must be a body name"):
+        make_hand_scene(path, palm_body=3, cache=cache)
+    scene = make_hand_scene(path, palm_body="palm", wrist_joints="WRJ0", cache=cache)
+    assert scene.fixed_joints == ("WRJ0",)
+    with pytest.raises(ModelError, match="root_pose applies to a URDF/SDF hand"):
+        make_hand_scene(path, palm_body="palm", wrist_joints=["WRJ0"], cache=cache, root_pose="file")
+
+
 def test_an_mjcf_file_may_end_in_mjcf(tmp_path, cache):
     """orca_sim ships its hands as .mjcf (MuJoCo reads any name): loaded as MJCF, not refused."""
     path = tmp_path / "hand.mjcf"

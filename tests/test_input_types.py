@@ -199,3 +199,37 @@ def test_check_choice():
         assert "did you mean" not in str(info.value)
     with pytest.raises(ModelError, match="did you mean 'b'"):
         check_choice("x", "B", ("a", "b"), error=ModelError)
+
+
+@pytest.mark.parametrize("path, words", [
+    ("a\0b.npz", "must be a file path"), (None, "must be a file path"), (3, "must be a file path"),
+    (b"x.npz", "must be a file path"), ("~nosuchuser_dg/x.npz", "Could not determine home directory"),
+    ("newname/", "ends with a separator"),
+])
+def test_odd_output_paths_are_named(path, words):
+    """A fuzzer's inputs: raw TypeError / ValueError, or a trailing slash taken as a file name."""
+    from drake_grasp.errors import check_output_path
+
+    with pytest.raises(GraspInputError, match=words):
+        check_output_path(path, "out")
+
+
+def test_odd_arguments_of_todays_functions_are_named(tmp_path):
+    """A fuzzer's finds: raw numpy/pybind TypeErrors, and one name split into its letters."""
+    from drake_grasp.batch import evaluate_grasps, read_table
+    from drake_grasp.comparison import solver_comparison
+    from drake_grasp.perturbation import evaluate_perturbations
+
+    with pytest.raises(GraspInputError, match="sigma_position must be finite"):
+        evaluate_perturbations(3, out=tmp_path / "p.npz", sigma_position="0.1")
+    with pytest.raises(GraspInputError, match="progress must be True or False"):
+        evaluate_perturbations(3, out=tmp_path / "p.npz", progress="no")
+    for solvers in (b"scs", []):
+        with pytest.raises(GraspInputError, match="solvers must be a solver name or a list"):
+            solver_comparison(solvers=solvers)
+    g, w = paper_example()
+    out = tmp_path / "t.npz"
+    evaluate_grasps([g], w_ext=w, metrics=("closure",), out=out, progress=False)
+    assert set(read_table(out, columns="closure_margin")) == {"index", "closure_margin"}  # one name, not letters
+    with pytest.raises(GraspInputError, match=r"has no column\(s\) \['nope'\]; its columns"):
+        read_table(out, columns=["nope"])
