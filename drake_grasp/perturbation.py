@@ -22,7 +22,7 @@ from drake_grasp._records import array_equality
 from drake_grasp.batch import evaluate_grasps, read_table, table_format
 from drake_grasp.errors import GraspInputError, check_flag
 from drake_grasp.grasp import GraspModel, number_or_nan, skew
-from drake_grasp.plotting import finish_figure
+from drake_grasp.plotting import check_figure_path, finish_figure
 from drake_grasp.wrench_metric import default_torque_scale
 
 __all__ = ["PerturbationStudy", "evaluate_perturbations", "perturbation_study", "plot_batch_histograms"]
@@ -156,6 +156,8 @@ def evaluate_perturbations(num: int = 10_000, workers: int = 1, backend: str = "
         GraspInputError: ``w_ext`` without ``grasp`` or the reverse, ``mu`` with ``grasp``, or a bad argument.
     """
     progress = check_flag("progress", progress)
+    if figure_path is not None:  # before the work, by its name (a bad suffix failed after the whole batch)
+        check_figure_path(figure_path, "figure_path")
     if grasp is None:
         if w_ext is not None:
             raise GraspInputError("w_ext applies with grasp= (the paper example brings its weight)")

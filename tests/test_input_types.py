@@ -224,6 +224,9 @@ def test_odd_arguments_of_todays_functions_are_named(tmp_path):
         evaluate_perturbations(3, out=tmp_path / "p.npz", sigma_position="0.1")
     with pytest.raises(GraspInputError, match="progress must be True or False"):
         evaluate_perturbations(3, out=tmp_path / "p.npz", progress="no")
+    with pytest.raises(GraspInputError, match="figure_path 'f.txt': a figure file ends in"):
+        evaluate_perturbations(3, out=tmp_path / "p.npz", figure_path="f.txt")
+    assert not (tmp_path / "p.npz").exists()  # refused before any work
     for solvers in (b"scs", []):
         with pytest.raises(GraspInputError, match="solvers must be a solver name or a list"):
             solver_comparison(solvers=solvers)
