@@ -408,7 +408,7 @@ def make_hand_scene(
     if welded:
         changes.append(f"root bodies {welded} had no joint to the world (Drake would let the hand fall): welded "
                        + ("with the palm posed as an MJCF hand's" if root_pose == "palm_up" else "at the file's pose"))
-        warnings.warn(f"{path.name}: {changes[-1]} (root_pose='file' keeps the file's pose)", stacklevel=2)
+        repose = f"{path.name}: {changes[-1]} (root_pose='file' keeps the file's pose)"  # warned once it loads
     # The object.
     if builtin_object:
         obj_instance = plant.AddModelInstance("object")
@@ -489,6 +489,8 @@ def make_hand_scene(
             raise ModelError(f"q0 must be a finite ({plant.num_positions()},) vector; got shape {q0.shape}")
         check_within_limits(plant, q0)
         plant.SetDefaultPositions(q0)
+    if welded:
+        warnings.warn(repose, stacklevel=2)
     return HandScene(builder=builder, plant=plant, scene_graph=scene_graph, object_body=obj,
                      hand_model_instance=hand_instance, object_model_instance=obj.model_instance(), q0=q0,
                      mass=float(obj.default_mass()), model=str(model), couplings=tuple(chosen),

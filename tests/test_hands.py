@@ -352,7 +352,8 @@ _URDF = """<robot name="mini">
 def test_a_urdf_hand_keeps_drakes_semantics_and_exposes_its_mimic(tmp_path, cache):
     path = tmp_path / "mini.urdf"
     path.write_text(_URDF)
-    scene = make_hand_scene(path, palm_body="palm", fix_wrist=False, cache=cache)
+    with pytest.warns(UserWarning, match="root bodies .'base'. had no joint to the world"):
+        scene = make_hand_scene(path, palm_body="palm", fix_wrist=False, cache=cache)
     assert [(c.joint0, c.joint1, c.ratio) for c in scene.couplings] == [("j2", "j1", 0.5)]
     assert scene.plant.num_constraints() == 1  # Drake's own, not added twice
     amap = actuation_map(scene.plant, scene.couplings)
