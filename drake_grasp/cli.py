@@ -329,7 +329,10 @@ def build_parser() -> argparse.ArgumentParser:
                        mu_help="friction coefficient (default: 1.0 for the paper example, else from the model's "
                                "geometry)")
     ev.add_argument("--num", type=_count, default=10_000, help="number of perturbed grasps (default: %(default)s)")
-    ev.add_argument("--workers", type=_count, default=1, help="worker processes (default: %(default)s)")
+    ev.add_argument("--workers", type=_count, default=1,
+                    help="worker processes (default: %(default)s; with --scheduler the cluster's workers run)")
+    ev.add_argument("--chunk-size", type=_count, default=64,
+                    help="grasps per task, at most (default: %(default)s; smaller ones near the end)")
     ev.add_argument("--backend", choices=("process", "dask"), default="process",
                     help="process pool on this machine, or a dask.distributed cluster (default: %(default)s)")
     ev.add_argument("--scheduler", default=None, metavar="ADDRESS",

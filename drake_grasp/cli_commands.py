@@ -471,7 +471,7 @@ def cmd_evaluate(args) -> int:
     try:
         summary = evaluate_perturbations(args.num, args.workers, args.backend, str(args.out),
                                          None if args.figure is None else str(args.figure), grasp=grasp,
-                                         w_ext=w_ext, mu=args.mu if grasp is None else None,
+                                         w_ext=w_ext, mu=args.mu if grasp is None else None, chunk_size=args.chunk_size,
                                          sigma_position=args.sigma_position, sigma_normal=args.sigma_normal,
                                          seed=args.seed, progress=not args.json, client=client)
     finally:

@@ -446,6 +446,23 @@ def test_evaluate_json_and_table(tmp_path, capsys):
     assert len(table["closure_margin"]) == 12
 
 
+def test_evaluate_chunk_size(tmp_path, capsys, monkeypatch):
+    """--chunk-size reaches evaluate_grasps (a cluster user had no CLI way to set it): the same table."""
+    import drake_grasp.perturbation as perturbation
+    from drake_grasp.batch import read_table
+
+    seen, original = [], perturbation.evaluate_grasps
+    monkeypatch.setattr(perturbation, "evaluate_grasps",
+                        lambda *a, **k: seen.append(k["chunk_size"]) or original(*a, **k))
+    a, b = tmp_path / "a.npz", tmp_path / "b.npz"
+    assert main(["evaluate", "--num", "10", "--out", str(a), "--json", "--chunk-size", "3"]) == 0
+    assert main(["evaluate", "--num", "10", "--out", str(b), "--json"]) == 0
+    capsys.readouterr()
+    assert seen == [3, 64]
+    np.testing.assert_array_equal(read_table(a)["active_epsilon"], read_table(b)["active_epsilon"])
+    assert main(["evaluate", "--chunk-size", "0"]) == 2
+
+
 def test_evaluate_a_model_perturbs_its_grasp_not_the_paper_example(tmp_path, capsys):
     """MODEL's nominal grasp (three-finger hand: 10 contacts, its 0.3 kg cylinder) is the one perturbed."""
     from drake_grasp.batch import read_table
