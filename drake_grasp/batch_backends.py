@@ -213,7 +213,7 @@ def worker_versions() -> tuple:
         return __version__, "?"
 
 
-def check_dask_workers(client, timeout: float = 60.0) -> int:
+def check_dask_workers(client) -> int:
     """The number of threads of ``client``'s workers, after asking each for its versions: a worker
     that cannot import drake_grasp (or runs other versions) is a GraspInputError naming it, not a run
     that waits forever (its task unpickling failed in its own log only: a cluster user's find)."""

@@ -75,8 +75,9 @@ def _hand_options(args) -> dict:
             options[flag] = value[0] if flag == "object_size" and len(value) == 1 else value
     if getattr(args, "palm_body", None) is not None:
         from drake_grasp.hands import HAND_MODELS
+        from drake_grasp.scene import BUILTIN_MODELS
 
-        if args.model in HAND_MODELS or args.model in ("paper_hand", "three_finger_hand"):
+        if args.model in HAND_MODELS or args.model in BUILTIN_MODELS:
             raise ValueError(f"--palm-body is for your own hand file; {args.model} knows its palm")
         if not Path(args.model).is_file():
             raise FileNotFoundError(f"hand file not found: {args.model}")
