@@ -45,7 +45,7 @@ CONTROLLER = {"solve_skipping": True}
 
 
 def _targets():
-    from drake_grasp import controller, controller_setup, diagnostics, force_step, kinematics, skipping
+    from drake_grasp import contact_plans, controller, controller_setup, diagnostics, force_step, kinematics, skipping
 
     return [(controller.WholeHandGraspController, "_update", "update"),
             (controller.WholeHandGraspController, "_control", "control"),
@@ -55,7 +55,7 @@ def _targets():
             (force_step, "restore_by_torque", "restore_by_torque"),
             (force_step.ForceStep, "residual_error", "residual_error"),
             (controller_setup, "invalid_state", "invalid_state"),
-            (controller.WholeHandGraspController, "_track", "tracking_call"),
+            (contact_plans.ContactPlans, "track", "tracking_call"),
             (diagnostics.GraspDiagnostics, "from_fields", "diagnostics")]
 
 
