@@ -35,3 +35,15 @@ def test_quick_benchmark_writes_the_keys(tmp_path):
     assert len(res["closed_loop"]["real_time_factor_runs"]) == res["closed_loop"]["repeats"] == 1
     split = res["closed_loop"]["wall_split_ms_per_s"]  # where the closed loop's wall time went
     assert {"plant_and_framework", "controller_step", "solve", "tracking", "logger", "total"} <= set(split)
+
+
+def test_shadow_step_profiler_targets_exist():
+    """benchmarks/shadow_step.py wraps library functions by name: each must still exist (a move
+    of one made the script fail with AttributeError)."""
+    sys.path.insert(0, str(RUN.parent))
+    try:
+        import shadow_step
+    finally:
+        sys.path.remove(str(RUN.parent))
+    for owner, name, key in shadow_step._targets():
+        assert callable(getattr(owner, name, None)), f"{owner.__name__}.{name} ({key}) is gone"
