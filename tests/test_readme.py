@@ -63,3 +63,16 @@ def test_readme_synopsis_matches_help():
     assert set(synopsis) == {"", "demo", "analyze", "simulate", "compare-solvers", "evaluate"}
     for command, options in synopsis.items():
         assert options == _help_options([command] if command else []), command
+
+
+def test_readme_layout_names_every_module_and_benchmark():
+    """The Layout section lists every module of the package and every benchmark script."""
+    root = README.parent
+    text = README.read_text(encoding="utf-8")
+    layout = text[text.index("## Layout"):]
+    layout = layout[: layout.index("\n## ", 1)] if "\n## " in layout[1:] else layout
+    named = set(re.findall(r"`([A-Za-z0-9_]+\.py)`", layout))
+    named |= {f"{m}.py" for m in re.findall(r"`drake_grasp\.([A-Za-z0-9_]+)`", layout)}  # the deprecated shims
+    files = {p.name for p in (root / "drake_grasp").glob("*.py")} - {"__init__.py", "__main__.py"}
+    files |= {p.name for p in (root / "benchmarks").glob("*.py")}
+    assert not files - named, f"not in the README's Layout table: {sorted(files - named)}"
