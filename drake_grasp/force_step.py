@@ -129,9 +129,10 @@ class ForceStep:
         # Finite stand-ins for clipping (an unlimited actuator is clipped at ±1e6 N·m).
         self.clip_lo = np.where(np.isfinite(s.tau_min), s.tau_min, -1e6)
         self.clip_hi = np.where(np.isfinite(s.tau_max), s.tau_max, 1e6)
-        self.tau_slack = s.residuals.rel * np.maximum(1.0, np.maximum(np.abs(self.clip_lo), np.abs(self.clip_hi)))
-        # "clipped": the command beyond these (the limits widened by the slack)
-        self._clip_lo_slack, self._clip_hi_slack = self.clip_lo - self.tau_slack, self.clip_hi + self.tau_slack
+        # "clipped": the command beyond these, each limit widened by its own slack (a side's, so that an
+        # unlimited side's 1e6 stand-in does not widen the other, finite, side by 100 N·m)
+        self._clip_lo_slack = self.clip_lo - s.residuals.rel * np.maximum(1.0, np.abs(self.clip_lo))
+        self._clip_hi_slack = self.clip_hi + s.residuals.rel * np.maximum(1.0, np.abs(self.clip_hi))
         self.rel = s.residuals.rel
         self.restore_mode = s.restore_mode
         self.restore_mu_safety = s.restore_mu_safety

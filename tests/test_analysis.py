@@ -375,3 +375,94 @@ def test_a_grasp_with_no_actuators_is_a_grasp_input_error():
         with pytest.raises(GraspInputError, match="no actuators"):
             optimize_forces(bare, w, problem=problem)
     assert force_closure(bare).closed
+
+
+def test_closure_tol_is_relative_to_mu(example):
+    """M09: the verdict is margin > tol * min(mu). The sphere grasp's margin is mu (a pure squeeze), so with
+    tol = 0.5 it is closed at mu = 0.05 (0.05 > 0.025); an absolute tolerance (0.05 > 0.5) says open."""
+    grasp, _, sub = example
+    report = force_closure(grasp.with_mu(0.05), tol=0.5, subspaces=sub)
+    assert 0.025 < report.margin < 0.05  # ~0.0435
+    assert report.closed
+
+
+def test_active_feasibility_refuses_an_answer_with_a_passive_part(example, monkeypatch):
+    """M10: an answer that passes every residual but has a passive internal part is not 'feasible'."""
+    import drake_grasp.analysis as analysis
+
+    grasp, w, sub = example
+    real = analysis._solve_with_fallback
+    v = sub.V_PI[:, 0]
+
+    class Shifted:
+        def __init__(self, result, x):
+            self._r, self._x = result, x
+
+        def GetSolution(self, var):
+            val = self._r.GetSolution(var)
+            return val + 1e-2 * v if np.size(val) == grasp.num_forces else val
+
+    def fake(prog, solver, *a, **k):
+        name, result, info, tried = real(prog, solver, *a, **k)
+        return name, Shifted(result, None), info, tried
+
+    monkeypatch.setattr(analysis, "_solve_with_fallback", fake)
+    rep = active_feasibility(grasp, w, subspaces=sub)
+    assert np.max(np.abs(sub.V_PI.T @ rep.x)) > 5e-3  # the passive part is there
+    assert not rep.feasible and "passive internal part" in rep.status
+
+
+def test_optimize_forces_cone_margin_is_against_the_design_cones(example):
+    """M11: ForceSolution.cone_margin is min(mu/mu_safety * n - |f_t|); the residual check uses the design cones."""
+    grasp, w, sub = example
+    sol = optimize_forces(grasp, w, problem=6, mu_safety=1.5, subspaces=sub)
+    assert sol.success
+    X = sol.x.reshape(-1, 3)
+    design = float(np.min(grasp.mu / 1.5 * X[:, 2] - np.hypot(X[:, 0], X[:, 1])))
+    assert sol.cone_margin == pytest.approx(design, abs=1e-6)
+
+
+def test_squeeze_limit_itself_is_feasible(example):
+    """M12: the returned limit is the feasible end of the bracket (the largest squeeze still feasible)."""
+    from drake_grasp import squeeze_limit
+
+    grasp, w, sub = example
+    grasp = grasp.with_limits(-0.5 * np.ones(grasp.num_actuators), 0.5 * np.ones(grasp.num_actuators))
+    f = squeeze_limit(grasp, w, 6, mu_safety=1.5, subspaces=sub, rtol=1e-2)
+    assert optimize_forces(grasp, w, problem=6, mu_safety=1.5, min_normal_force=f, subspaces=sub).success
+
+
+def test_problem5_minimizer_depends_only_on_the_weight_ratio(example):
+    """M13: Problem 5 minimizes W1 ||tau|| + W2 ||x_PI||; scaling both weights scales the optimum, same x.
+    (100, 1) and (1, 0.01): ||x_PI|| ~ 0.43 N at both; dropping W1 solves (1, 1) instead (x_PI = 0)."""
+    grasp, w, sub = example
+    a = optimize_forces(grasp, w, problem=5, weights=(1.0, 0.01), subspaces=sub)
+    b = optimize_forces(grasp, w, problem=5, weights=(100.0, 1.0), subspaces=sub)
+    assert a.success and b.success
+    assert b.cost == pytest.approx(100.0 * a.cost, rel=1e-4)
+    assert b.passive_internal_norm == pytest.approx(a.passive_internal_norm, rel=1e-3)
+
+
+def test_lmi_and_lorentz_cones_agree_at_mu_not_one(example):
+    """M15: eq. (3)'s LMI must carry mu (the suite's cone-form comparisons all run at mu = 1)."""
+    grasp, w, _ = example
+    g = grasp.with_mu(0.8)
+    sub = None
+    for problem in (6,):
+        a = optimize_forces(g, w, problem=problem, cone="lorentz", subspaces=sub)
+        b = optimize_forces(g, w, problem=problem, cone="lmi", subspaces=sub)
+        assert a.success and b.success
+        assert b.cost == pytest.approx(a.cost, rel=1e-5, abs=1e-7)
+    assert force_closure(g, cone="lmi").margin == pytest.approx(force_closure(g).margin, abs=1e-6)
+
+
+def test_check_residuals_reports_a_broken_normal_bound(example, reference):
+    """M18: an answer meeting equilibrium and the cones but with a normal force below min_normal_force is refused."""
+    from drake_grasp.residuals import check_residuals
+
+    grasp, w, _ = example
+    x = reference[6].x
+    n_min = float(np.min(x[2::3]))
+    assert check_residuals(grasp, w, x, grasp.mu, n_min)[0] is None
+    problem = check_residuals(grasp, w, x, grasp.mu, n_min + 0.1)[0]
+    assert problem is not None and "normal bound" in problem

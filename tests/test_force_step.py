@@ -69,3 +69,110 @@ def test_controller_keeps_one_step_per_contact_set(paper_scene):
     c = WholeHandGraspController(paper_scene.plant, paper_scene.object_body, scene_graph=paper_scene.scene_graph)
     assert c.build_count == 2  # Problem 6 and its Problem 5 fallback of the nominal set
     assert c.closure_nominal
+
+
+def _step(paper, torque_limited, tau_min, tau_max, gravity_compensation=True):
+    scene, context, grasp = paper
+    plant = scene.plant
+    plant_context = plant.GetMyContextFromRoot(context)
+    args = dict(actuation=plant.MakeActuationMatrix().T, problem="auto", solver="clarabel", solver_options=None,
+                weights=(1.0, 10.0), mu_safety=1.5, min_normal_force=0.5, fast=True, torque_limited=torque_limited)
+    plan = make_plan(plant, plant_context, scene.object_body, grasp.contacts, grasp=grasp, **args)
+    tau_min, tau_max = np.full(grasp.num_actuators, tau_min), np.full(grasp.num_actuators, tau_max)
+    settings = StepSettings(plant, plant.CreateDefaultContext(), scene.object_body, tau_min, tau_max,
+                            plant.MakeActuationMatrix().T, gravity_compensation, 20, ResidualTolerance())
+    step = ForceStep(settings, plan)
+    x_state = plant.GetPositionsAndVelocities(plant_context)
+    u, fields, *_ = step(x_state, None, None, 0, [0] * len(plan.problem_order), None, step.initial_skip_memory())
+    return u, fields
+
+
+def test_an_optimum_beyond_the_limits_is_clipped_and_flagged_on_either_side(paper):
+    """M19/M20: programs without torque rows (torque_limited=False) may ask for torques beyond the limits
+    the step is given; the command is clipped into [tau_min, tau_max] and flagged 'clipped', below as above."""
+    u_free, f_free = _step(paper, False, -1e6, 1e6)
+    assert f_free["success"] and not f_free["clipped"]
+    mid = float(np.median(u_free))
+    assert np.min(u_free) < mid < np.max(u_free)
+    for lo, hi in ((mid, 10.0), (-10.0, mid)):  # only the lower limit binds, then only the upper
+        u, fields = _step(paper, False, lo, hi)
+        assert fields["success"] and fields["clipped"], (lo, hi)
+        assert np.all(u >= lo) and np.all(u <= hi)
+
+
+@pytest.fixture(scope="module")
+def plan_step_grasp(paper):
+    scene, context, grasp = paper
+    plant = scene.plant
+    plant_context = plant.GetMyContextFromRoot(context)
+    args = dict(actuation=plant.MakeActuationMatrix().T, problem="auto", solver="clarabel", solver_options=None,
+                weights=(1.0, 10.0), mu_safety=1.5, min_normal_force=0.5, fast=True, torque_limited=True)
+    plan = make_plan(plant, plant_context, scene.object_body, grasp.contacts, grasp=grasp, **args)
+    settings = StepSettings(plant, plant.CreateDefaultContext(), scene.object_body, np.array(grasp.tau_min),
+                            np.array(grasp.tau_max), plant.MakeActuationMatrix().T, True, 20, ResidualTolerance())
+    return plan, ForceStep(settings, plan), grasp, plant.GetPositionsAndVelocities(plant_context)
+
+
+def test_a_step_on_the_fallback_is_reported_as_fallback(plan_step_grasp):
+    """M21: with the primary skipped (skips > 0) Problem 5 solves: status 'fallback', not 'ok'."""
+    plan, step, grasp, x_state = plan_step_grasp
+    holds = [0] * len(plan.problem_order)
+    _, ok, *_ = step(x_state, None, None, 0, list(holds), None, step.initial_skip_memory())
+    assert ok["success"] and ok["problem"] == 6 and ok["status"] == "ok"
+    _, fb, skips, *_ = step(x_state, None, None, 3, list(holds), None, step.initial_skip_memory())
+    assert fb["success"] and fb["problem"] == 5 and fb["status"] == "fallback" and skips == 2
+
+
+def test_residual_check_uses_the_design_cones(plan_step_grasp):
+    """M22: a force inside the true cone (mu = 1) but outside the design cone (mu / 1.5) is refused."""
+    plan, step, grasp, _ = plan_step_grasp
+    w = np.array([0, 0, 0, 0, 0, -4.905])
+    from drake_grasp.analysis import optimize_forces
+
+    sol = optimize_forces(grasp, w, problem=5, mu_safety=1.5, min_normal_force=0.5)
+    x = sol.x.copy()
+    k = int(np.argmax(x[2::3]))
+    n = x[3 * k + 2]
+    x[3 * k : 3 * k + 2] = [0.85 * n, 0.0]  # |f_t| = 0.85 n: within mu = 1, beyond mu_design = 0.667
+    assert "friction cone" in step.residual_error(plan.programs[6], x, grasp.G, w)
+
+
+def test_torque_restore_may_use_the_true_cones(plan_step_grasp):
+    """M23: with restore_mu_safety = 1 the restoring force may use the margin mu_safety leaves: a force on the
+    edge of every design cone still takes a small restoring wrench in full."""
+    plan, step, grasp, _ = plan_step_grasp
+    fp = plan.programs[5]
+    x = np.zeros(27)
+    x[2::3] = 3.0
+    x[0::3] = fp.mu_design * 3.0 * (1 - 1e-9)  # on the design cones' edge, 1/3 of n inside the true ones
+    w_r = 1e-3 * np.array([0, 0, 0, 0.2, 0, 0.1])
+    _, _, applied, scale = step.torque_restore(fp, x, np.zeros(8), grasp.G, grasp.H, w_r)
+    assert scale == 1.0
+    np.testing.assert_allclose(applied, w_r, atol=1e-9)
+
+
+def test_torque_restore_respects_the_torque_limits(plan_step_grasp):
+    """M24: the restoring torque is scaled down so that u + a H x_r stays within [lo, hi]."""
+    from drake_grasp.regulation import restore_by_torque
+
+    plan, step, grasp, _ = plan_step_grasp
+    x = np.zeros(27)
+    x[2::3] = 3.0
+    w_r = np.array([0, 0, 0, 0.2, 0, 0.1])
+    lo, hi = -np.full(8, 1e-3), np.full(8, 1e-3)
+    free = restore_by_torque(x, np.zeros(8), grasp.G, grasp.H, w_r, 1.0, -np.full(8, 1e6), np.full(8, 1e6))
+    assert free[3] == 1.0 and np.abs(free[1]).max() > 1e-3  # the full restore needs more than 1e-3 N·m
+    _, ua, _, scale = restore_by_torque(x, np.zeros(8), grasp.G, grasp.H, w_r, 1.0, lo, hi)
+    assert scale < 1.0
+    assert np.all(ua <= hi) and np.all(ua >= lo)
+
+
+def test_a_clip_at_a_finite_limit_is_flagged_when_the_other_side_is_unlimited(paper):
+    """The "clipped" slack is per side: an unlimited upper side (clipped at its 1e6 stand-in) once
+    widened the finite lower limit by 100 N·m, so a command clipped there read unclipped."""
+    u_free, _ = _step(paper, False, -1e6, 1e6)
+    mid = float(np.median(u_free))
+    for lo, hi in ((mid, np.inf), (-np.inf, mid)):
+        u, fields = _step(paper, False, lo, hi)
+        assert fields["success"] and fields["clipped"], (lo, hi)
+        assert np.all(u >= min(lo, 1e6)) and np.all(u <= hi)

@@ -27,6 +27,7 @@ from drake_grasp.resistance import (
 from drake_grasp.solvers import available_solvers
 from drake_grasp.subspaces import decompose
 from drake_grasp.wrench_metric import default_torque_scale
+from tests.grasp_cases import two_contact_grasp
 
 
 def cross_polytope_grasp(a=0.7):
@@ -443,3 +444,27 @@ def test_resistance_bounds_and_statuses():
         active_epsilon(g, w, directions=[np.ones(6) + 1j])
     capped = active_wrench_resistance(g, w, [0, 0, 0, 0, 0, -1], t_max=1e-3)  # down: held far beyond 1 mN
     assert capped.capped and capped.t == pytest.approx(1e-3, rel=1e-4)
+
+
+def test_resistance_uses_the_design_cones(example):
+    """M33: mu_safety s is the same as a grasp with mu / s (the cones are the only place mu enters)."""
+    grasp, w, sub = example
+    d = np.array([0, 0, 0, 0, 0, -1.0])
+    a = active_wrench_resistance(grasp, w, d, mu_safety=1.6)
+    b = active_wrench_resistance(grasp.with_mu(1.0 / 1.6), w, d)
+    c = active_wrench_resistance(grasp, w, d)
+    assert a.feasible and b.feasible and c.feasible
+    assert a.t == pytest.approx(b.t, rel=1e-4)
+    assert a.t < c.t
+
+
+def test_rank_deficient_grasp_has_zero_sigma_min_and_isotropy():
+    """M35: rank G = 5 (two point contacts): sigma_min and isotropy are exactly 0, not round-off."""
+    from scipy.spatial.transform import Rotation
+
+    from drake_grasp import GraspModel
+
+    g = two_contact_grasp(0.3, 0.5)
+    R = Rotation.from_rotvec([0.3, -0.7, 0.2]).as_matrix()  # the joining line off the axes: s[5] ~ 1e-18, not 0
+    q = grasp_quality(GraspModel(np.kron(np.eye(2), R) @ g.G, g.H, g.mu), linf=False)
+    assert q.rank_G == 5 and q.sigma_min == 0.0 and q.isotropy == 0.0

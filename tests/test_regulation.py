@@ -267,3 +267,38 @@ def test_the_wrench_modes_integrators_hold_within_their_deadband():
     assert band.inside == 0.0 and plain.inside > 4e-7 and band.outside > 4e-7
     assert switch_settings("wrench", 0.01, 0.5)[2] == WRENCH_INTEGRAL_DEADBAND
     assert switch_settings("switch", 0.01, 0.5)[2] == switch_settings("torque", 0.01, 0.5)[2] == (0.0, 0.0)
+
+
+def test_position_integrator_is_clamped_to_what_max_force_can_use():
+    """M26: anti-windup: ||∫e_p|| never exceeds max_force / ki, however long the error lasts."""
+    gains = impedance_gains(1.0, 0.01, 10.0, max_force=1.0, max_torque=1.0)  # ki = 1000: bound 1e-3 m·s
+    reg = ObjectImpedance(gains, period=0.01, q_start=0, v_start=7)
+    x0 = np.zeros(13)
+    x0[0] = 1.0
+    memory = reg.initial_memory(x0)
+    moved = x0.copy()
+    moved[4] = 0.1  # 0.1 m off: T e = 1e-3 per step
+    for _ in range(20):
+        w, memory, e_p, _ = reg(moved, memory)
+    bound = gains.max_force / gains.ki
+    assert np.linalg.norm(memory[8:11]) <= bound * (1 + 1e-12)
+    assert np.linalg.norm(w[3:]) <= gains.max_force * (1 + 1e-12)
+
+
+def test_rotation_error_is_the_rotation_vector_of_R_Rdes_T_for_general_quaternions():
+    """M25: e_R = rotvec(R(q) R(q_des)^T) with both rotations about different axes (the cross term
+    q_v x d_v of the quaternion product vanishes for parallel axes, the only ones the suite used)."""
+    from scipy.spatial.transform import Rotation
+
+    from drake_grasp.regulation import rotation_error
+
+    rng = np.random.default_rng(3)
+    for _ in range(20):
+        a, b = Rotation.random(random_state=rng), Rotation.random(random_state=rng)
+        qa, qb = np.roll(a.as_quat(), 1), np.roll(b.as_quat(), 1)  # scipy (x, y, z, w) -> (w, x, y, z)
+        b_small = Rotation.from_rotvec(0.3 * rng.normal(size=3)) * a  # near a: |angle| < pi
+        qs = np.roll(b_small.as_quat(), 1)
+        expected = (b_small * a.inv()).as_rotvec()
+        np.testing.assert_allclose(rotation_error(qs, qa), expected, atol=1e-12)
+        expected = (a * b.inv()).as_rotvec()
+        np.testing.assert_allclose(rotation_error(qa, qb), expected, atol=1e-9)

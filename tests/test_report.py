@@ -214,3 +214,13 @@ def test_analyze_grasp_reports_the_squeeze_headroom():
     assert "largest squeeze under the torque limits" in format_analysis(a)
     unlimited = rp.analyze_grasp(grasp.with_limits(np.full(8, -np.inf), np.full(8, np.inf)), w)
     assert unlimited["squeeze_limit_N"] is None and "largest squeeze" not in format_analysis(unlimited)
+
+
+def test_a_contact_on_the_cone_edge_is_slipping():
+    """N05: a sliding contact sits on the cone, |f_t|/f_n = mu up to round-off (here 0.9995 mu, and mu exactly)."""
+    N = 50
+    ratio = np.full((N, 3), 0.3)
+    ratio[20:, 0] = 0.9995  # mu = 1: at the edge within the 1e-3 relative tolerance
+    ratio[20:, 1] = 1.0
+    v = rp.simulation_verdict(_log(np.ones((N, 3)), ratio, np.zeros((N, 3))))
+    assert v.slipping == ("c0", "c1")

@@ -1,10 +1,12 @@
 """SolveSkipper on the paper hand's per-step Problem 6 data (the controller's own coefficients)."""
 
 from collections import Counter
+from types import SimpleNamespace
 
 import numpy as np
 import pytest
 
+from drake_grasp._certificate import feasible
 from drake_grasp.controller import WholeHandGraspController
 from drake_grasp.errors import GraspInputError
 from drake_grasp.programs import ReducedForceProgram
@@ -240,3 +242,46 @@ def test_bad_rows(hand, rows):
     ctrl, _ = hand
     with pytest.raises(GraspInputError, match="rows"):
         SolveSkipper(_program_like(ctrl), rows=np.array(rows))
+
+
+def test_certificate_feasibility_includes_the_min_normal_force():
+    """M28: a candidate with a normal force below min_normal_force is not feasible (cones and torques fine)."""
+    sk = SimpleNamespace(n=2, q=1, mu=np.array([1.0, 1.0]), f_min=0.5, feasibility_tol_N=1e-9)
+    lo, hi = np.array([-1.0]), np.array([1.0])
+    assert feasible(sk, np.array([0, 0, 0.6, 0, 0, 1.0]), np.zeros(1), lo, hi)
+    assert not feasible(sk, np.array([0, 0, 0.2, 0, 0, 1.0]), np.zeros(1), lo, hi)
+
+
+def test_kept_answers_meet_the_force_tolerance_when_the_torque_one_is_loose(hand):  # noqa: F811
+    """M29: with the torque tolerance out of the way, the certified force bound decides alone."""
+    ctrl, data = hand
+    tol_n = 0.05  # refine_iterations=0: the previous optimum's certified force bound is above it every step
+    from drake_grasp.skipping import SkippingProgram
+    from tests.test_skipping import _program_like
+
+    sp = SkippingProgram(_program_like(ctrl), V_nominal=data[0]["V"], tolerance_N=tol_n, tolerance_Nm=1e3,
+                         refine_iterations=0)
+    for d in data:
+        sp.solve(d["H"], d["V"], d["x0"], d["lo"], d["hi"])
+    kept = [s for s in sp.stats if s.kept]
+    assert any(s.reason == "force_bound" for s in sp.stats)  # the rule is exercised
+    assert all(s.force_bound_N <= tol_n for s in kept)
+
+
+def test_certified_force_bound_carries_the_torque_to_force_gain(hand):  # noqa: F811
+    """N06: x_c - x* = V M^{-1} (tau_c - tau*), so the force bound is at least sigma_max(V M^{-1}) times the
+    torque bound (the certificate uses ||V M^{-1}||_F); without the factor it is no bound on the force error."""
+    from drake_grasp.skipping import SkippingProgram
+    from tests.test_skipping import _program_like
+
+    ctrl, data = hand
+    sp = SkippingProgram(_program_like(ctrl), V_nominal=data[0]["V"], tolerance_N=1e3, tolerance_Nm=1e3,
+                         refine_iterations=0)
+    checked = 0
+    for d in data:
+        *_, s = sp.solve(d["H"], d["V"], d["x0"], d["lo"], d["hi"])
+        if s.kept and s.torque_bound_Nm > 0:
+            gain = np.linalg.norm(d["V"] @ np.linalg.inv(d["H"] @ d["V"]), 2)
+            assert s.force_bound_N >= gain * s.torque_bound_Nm * (1 - 1e-9)
+            checked += 1
+    assert checked > 10
