@@ -361,6 +361,13 @@ def close_hand(
         warnings.warn(f"close_hand: hand links penetrate each other by {closed.hand_hand_penetration * 1e3:.1f} mm at "
                       "the closed grasp (the closing keeps them apart from where they start): check the model's "
                       "collision filters (MuJoCo <exclude>, contype/conaffinity) and the open hand", stacklevel=2)
+    deep = [c for c in report.touching if c.distance < floor_m - 1e-4]
+    if deep:  # a body the closing cannot move, placed into the object (the floor keeps the fingers' pairs)
+        listed = ", ".join(f"{c.name} {-c.distance * 1e3:.2f} mm" for c in deep)
+        warnings.warn(f"close_hand: the object starts pressed into a body the closing cannot move ({listed}, deeper "
+                      f"than the {-floor_m * 1e3:g} mm the fingers are kept to): its contact force starts large and "
+                      "pushes the object (the controller's pose regulation then fights it); place the object against "
+                      "the palm (object_in_palm, object_size)", stacklevel=2)
     if apply:
         scene.q0 = q.copy()
         scene.plant.SetDefaultPositions(scene.q0)

@@ -231,6 +231,21 @@ def find_contacts(
                                 _distance_tol(distance_tol), stacklevel=3)
 
 
+def warn_near_pairs(plant, context, object_body, touching: float, near: float = 1e-3, stacklevel: int = 3) -> None:
+    """Warns about hand–object pairs farther than ``touching`` but within ``near`` [m]: not contacts of
+    the analysis (nor of the controller, which drops pairs beyond its 2 µm), though close enough that a
+    user may have meant them to touch (e.g. a palm 0.4 mm from the object)."""
+    gaps = {}
+    for c in find_contacts(plant, context, object_body, distance_tol=near):
+        if c.distance > touching:
+            gaps[c.name] = min(gaps.get(c.name, math.inf), c.distance)
+    if gaps:
+        listed = ", ".join(f"{name} {d * 1e3:.3f} mm" for name, d in gaps.items())
+        warnings.warn(f"not contacts, {touching * 1e6:g} µm being the largest gap counted (the controller's too): "
+                      f"{listed} from the object; close the hand onto it (close_hand) or move it if they should "
+                      "touch", UserWarning, stacklevel=stacklevel)
+
+
 def _distance_tol(value) -> float:
     value = real_number("distance_tol", value, " [m]")
     if not math.isfinite(value):

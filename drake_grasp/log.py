@@ -286,6 +286,16 @@ class SimulationLog:
         """Distance of the object origin from its starting position, per row [m]."""
         return np.linalg.norm(self.p_WO - self.p_WO[0], axis=1)
 
+    def restoring_force(self) -> dict:
+        """``max_restore_force_N``: the pose regulation's largest restoring force ||w_restore[3:]|| [N];
+        ``restore_over_wrench``: it over the largest force the controller was told to hold (the weight
+        and a known push, at least 1e-9 N). Well above 1 (say 3), a force the controller does not model
+        is fighting the grasp, e.g. an object starting pressed into the palm."""
+        f = np.linalg.norm(np.nan_to_num(self.w_restore[:, 3:]), axis=1) if self.w_restore.size else np.zeros(1)
+        told = np.linalg.norm(np.nan_to_num(self.w_ext[:, 3:]), axis=1) if self.w_ext.size else np.zeros(1)
+        peak = float(np.max(f))
+        return {"max_restore_force_N": peak, "restore_over_wrench": peak / max(float(np.max(told)), 1e-9)}
+
     def summary(self, settle_time: float = 0.05) -> dict:
         """Scalar figures of the run (see the keys; times in s, forces in N, torques in N·m).
 
@@ -330,6 +340,7 @@ class SimulationLog:
             and self.solve_skipped.size else 0.0,
             "restore_wrench_fraction": float(np.mean(self.restore_mode == "wrench")) if self.restore_mode is not None
             and self.restore_mode.size else 0.0,
+            **self.restoring_force(),
             "scene": self.scene,
             "duration_s": self.duration,
             "steps": int(len(self.times)),

@@ -279,16 +279,25 @@ class GraspScene:
         ``coupled`` (default: whether the scene has ``couplings``): H of the actuated generalized
         forces under the couplings (:func:`~drake_grasp.couplings.coupled_grasp`), as the controller
         uses; False: each joint's own row (a coupled distal joint then counts as welded).
+        Contacts are the hand–object pairs within ``distance_tol`` (default 2 µm, the controller's
+        tracking drop distance, coupled or not: the analysis and the controller use the same set;
+        a pair farther apart is not a contact, e.g. a palm 0.4 mm from the object).
         """
+        from drake_grasp.hand_contacts import TOUCHING_DISTANCE  # (hand_contacts builds on scenes)
+
+        kwargs.setdefault("distance_tol", TOUCHING_DISTANCE)
         if context is None:
             context = self.create_context()
         if self.couplings and (coupled is None or coupled):
             from drake_grasp.couplings import coupled_grasp  # couplings builds on scenes
 
             return coupled_grasp(self.plant, context, self.object_body, couplings=self.couplings, **kwargs).grasp
-        from drake_grasp.contacts import grasp_from_plant  # contacts builds on scenes
+        from drake_grasp.contacts import grasp_from_plant, warn_near_pairs  # contacts builds on scenes
 
-        return grasp_from_plant(self.plant, context, self.object_body, **kwargs)
+        grasp = grasp_from_plant(self.plant, context, self.object_body, **kwargs)
+        if kwargs.get("contacts") is None and kwargs["distance_tol"] == TOUCHING_DISTANCE:
+            warn_near_pairs(self.plant, context, self.object_body, TOUCHING_DISTANCE)
+        return grasp
 
 
 def plant_context_of(plant: MultibodyPlant, context):

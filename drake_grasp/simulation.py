@@ -20,6 +20,7 @@ import logging
 import math
 import os
 import time
+import warnings
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass
 from typing import Any
@@ -38,6 +39,8 @@ from drake_grasp.log import GraspLogger, SimulationLog
 from drake_grasp.scene import GraspScene, make_grasp_scene
 
 __all__ = ["Disturbance", "ObjectWrenchSource", "SimulationLog", "simulate"]
+
+RESTORE_WARNING = 3.0  # simulate() warns when the restoring force exceeds this many times the force it was told
 
 
 def _time(name: str, value, *, allow_none: bool = False, positive: bool = False, what: str = "disturbance ",
@@ -409,6 +412,12 @@ def simulate(scene: str | os.PathLike = "paper_hand", duration: float = 2.0, dis
     )
     if predict_forces:
         log.x_pred = _predicted_forces(gs, ctrl, log)
+    restoring = log.restoring_force()
+    if restoring["restore_over_wrench"] > RESTORE_WARNING:
+        warnings.warn(f"the pose regulation pushed up to {restoring['max_restore_force_N']:.3g} N, "
+                      f"{restoring['restore_over_wrench']:.3g}x the weight and known push, to hold the object: a force "
+                      "the controller does not model is fighting the grasp (e.g. the object starting pressed into "
+                      "the palm, or an unknown push); its torques go to that", UserWarning, stacklevel=2)
     return log
 
 

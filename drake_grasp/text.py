@@ -50,6 +50,8 @@ _SIM_KEYS = (
     ("mu_design", "design mu (mu / safety)", ".3g"),
     ("min_normal_force", "squeeze (min normal force) [N]", ".3g"),
     ("max_abs_tau", "max |tau| [N*m]", ".3g"),
+    ("max_restore_force_N", "largest restoring force [N]", ".3g"),
+    ("restore_over_wrench", "  over the weight and known push", ".3g"),
     ("tau_limit", "smallest torque limit [N*m]", ".3g"),
     ("torques_within_limits", "every torque within its limits", ""),
     ("all_finite", "all finite", ""),

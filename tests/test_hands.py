@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import sys
+import warnings
 from pathlib import Path
 
 import numpy as np
@@ -724,3 +725,18 @@ def test_a_floor_in_the_hand_file_is_dropped(tmp_path, cache, floor):
     names = {insp.GetName(g).split("::")[-1] for g in insp.GetAllGeometryIds()}
     assert "floor" not in names and "palm_g" in names
     assert any("world plane geom 'floor' dropped" in c and "1 contact pair(s)" in c for c in scene.changes)
+
+
+def test_an_object_pressed_into_the_palm_is_warned_of(tmp_path, cache):
+    """close_hand moves only the fingers: an object placed 0.9 mm into the palm (deeper than the 0.5 mm
+    floor, shallower than the refusal) 'converged' with no word, and the controller's pose regulation then
+    fought a 25x-the-weight palm force (a helper's own hand)."""
+    scene = _user_hand(tmp_path, cache, object_in_palm=(0.011, -0.0502, 0.07))
+    with pytest.warns(UserWarning, match=r"pressed into a body the closing cannot move \(palm 0\.\d\d mm"):
+        closed = close_hand(scene)
+    assert closed.converged and closed.max_penetration > 5e-4
+    against = _user_hand(tmp_path, cache, object_in_palm=(0.011, -0.0515, 0.07))  # against it: no warning
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        close_hand(against)
+    assert not [w for w in caught if "close_hand" in str(w.message)]

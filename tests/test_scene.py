@@ -205,3 +205,23 @@ def test_more_raw_errors_name_their_argument(tmp_path):
     (tmp_path / "hand.urdf").write_text(text[:first] + 'xyz="nan 0 0' + text[end:])
     with pytest.raises(ModelError, match=r"cannot parse model file .*hand\.urdf"):
         make_grasp_scene(tmp_path / "hand.urdf", object_body="sphere", object_model=models_dir() / "sphere_object.sdf")
+
+
+def test_scene_grasp_counts_what_the_controller_counts_and_names_the_near_pairs():
+    """scene.grasp() counted pairs up to 1 mm apart while the controller drops those beyond 2 µm: on a
+    user's hand the analysis had a palm 0.4 mm away as a contact and gave torques 26x too low."""
+    import warnings
+
+    from drake_grasp.controller import WholeHandGraspController
+
+    scene = make_grasp_scene("paper_hand", q0={"finger1_joint2": -0.005})  # link 2 lifted 0.25 mm off the sphere
+    with pytest.warns(UserWarning, match=r"not contacts.*finger1_link2 0\.2\d\d mm from the object"):
+        grasp = scene.grasp()
+    assert "finger1_link2" not in [c.name for c in grasp.contacts] and grasp.num_contacts == 8
+    ctrl = WholeHandGraspController(scene.plant, scene.object_body, scene_graph=scene.scene_graph,
+                                    grasp_positions=scene.q0)
+    assert tuple(ctrl.contact_names) == tuple(c.name for c in grasp.contacts)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", UserWarning)
+        assert scene.grasp(distance_tol=1e-3).num_contacts == 9  # asked for: counted, no warning
+        assert make_grasp_scene("paper_hand").grasp().num_contacts == 9

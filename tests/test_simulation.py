@@ -432,3 +432,23 @@ def test_simulate_refuses_a_hanging_period_a_given_scene_graph_and_a_run_under_o
         simulate("paper_hand", duration=0.01, controller={"solve_skipping": {"squeeze": "no"}})
     with pytest.raises(GraspInputError, match="gravity must be True or False"):
         simulate("paper_hand", duration=0.01, controller={"robust": {"gravity": "no"}})
+
+
+def test_restoring_force_figure_and_the_windup_warning(monkeypatch):
+    """A user's quiet hold wound the pose regulation up to 49.7 N on a 1.96 N sphere (the object
+    started pressed into the palm) while every step said "ok": the summary gives the figure and
+    simulate() warns when it passes RESTORE_WARNING times the force the controller was told."""
+    from types import SimpleNamespace
+
+    import drake_grasp.simulation as sim
+    from drake_grasp.log import SimulationLog
+
+    fake = SimpleNamespace(w_restore=np.array([[0, 0, 0, 0, 0, 1.0], [0, 0, 0, 3.0, 0, -4.0]]),
+                           w_ext=np.array([[0, 0, 0, 0, 0, -2.0], [0, 0, 0, 0, 0, -2.0]]))
+    assert SimulationLog.restoring_force(fake) == {"max_restore_force_N": 5.0, "restore_over_wrench": 2.5}
+    log = simulate("paper_hand", duration=0.05)
+    s = log.summary()
+    assert 0 <= s["max_restore_force_N"] and s["restore_over_wrench"] < sim.RESTORE_WARNING
+    monkeypatch.setattr(sim, "RESTORE_WARNING", 0.0)  # any restoring force at all now counts as wound up
+    with pytest.warns(UserWarning, match=r"the pose regulation pushed up to .* the weight and known push"):
+        simulate("paper_hand", duration=0.05)
