@@ -231,19 +231,28 @@ def find_contacts(
                                 _distance_tol(distance_tol), stacklevel=3)
 
 
-def warn_near_pairs(plant, context, object_body, touching: float, near: float = 1e-3, stacklevel: int = 3) -> None:
-    """Warns about hand–object pairs farther than ``touching`` but within ``near`` [m]: not contacts of
-    the analysis (nor of the controller, which drops pairs beyond its 2 µm), though close enough that a
-    user may have meant them to touch (e.g. a palm 0.4 mm from the object)."""
-    gaps = {}
+def warn_contact_gaps(plant, context, object_body, touching: float, near: float = 1e-3, deep: float = 1e-3,
+                      stacklevel: int = 3) -> None:
+    """Warns about hand–object pairs farther than ``touching`` but within ``near`` [m] (not contacts of
+    the analysis, nor of the controller, which drops pairs beyond its 2 µm, though close enough that a
+    user may have meant them to touch: e.g. a palm 0.4 mm from the object), and about pairs penetrating
+    deeper than ``deep`` [m] (not a resting grasp: e.g. an object left at the origin inside the palm)."""
+    gaps, depths = {}, {}
     for c in find_contacts(plant, context, object_body, distance_tol=near):
         if c.distance > touching:
             gaps[c.name] = min(gaps.get(c.name, math.inf), c.distance)
+        elif c.distance < -deep:
+            depths[c.body_name] = min(depths.get(c.body_name, 0.0), c.distance)
     if gaps:
         listed = ", ".join(f"{name} {d * 1e3:.3f} mm" for name, d in gaps.items())
         warnings.warn(f"not contacts, {touching * 1e6:g} µm being the largest gap counted (the controller's too): "
                       f"{listed} from the object; close the hand onto it (close_hand) or move it if they should "
                       "touch", UserWarning, stacklevel=stacklevel)
+    if depths:
+        listed = ", ".join(f"'{name}' {-d * 1e3:.1f} mm" for name, d in depths.items())
+        warnings.warn(f"the object starts inside the hand ({listed} deep, more than {deep * 1e3:g} mm): not a resting "
+                      "grasp; place the object (its pose in the model file) or the hand (q0)", UserWarning,
+                      stacklevel=stacklevel)
 
 
 def _distance_tol(value) -> float:

@@ -14,6 +14,8 @@ left where the file puts it.
 
 from __future__ import annotations
 
+import warnings
+
 import numpy as np
 from pydrake.math import RigidTransform
 from pydrake.multibody.parsing import Parser
@@ -22,7 +24,7 @@ from pydrake.multibody.plant import MultibodyPlant
 from drake_grasp.errors import ModelError, check_choice
 from drake_grasp.parser_log import collect_parser_warnings
 
-__all__ = ["free_roots", "no_actuators_message", "palm_rotation", "weld_free_roots"]
+__all__ = ["free_roots", "no_actuators_message", "palm_rotation", "weld_at_file_pose", "weld_free_roots"]
 
 
 def free_roots(plant, instance) -> list:
@@ -100,6 +102,21 @@ def weld_free_roots(plant, instances, hand_file, package_map, palm_body: str, X_
         X_FB = plant.GetDefaultFloatingBaseBodyPose(body)  # the file's pose of the root (identity in a URDF)
         plant.WeldFrames(plant.world_frame(), body.body_frame(), X_WF.multiply(X_FB))
     return [body.name() for body in roots]
+
+
+def weld_at_file_pose(plant, instances, object_body, file_name: str) -> list:
+    """The user-model route (``make_grasp_scene(file, object_body=...)``): welds the free roots of
+    ``instances`` but the object body (named ``object_body``) to the world at their poses in the file,
+    with a warning (Drake would let such a hand fall: a helper's URDF hand fell 1.28 m in a run
+    reported "lost" with no word why). Returns the welded bodies' names."""
+    roots = [b for instance in instances for b in free_roots(plant, instance)
+             if not (isinstance(object_body, str) and b.name() == object_body)]
+    for body in roots:
+        plant.WeldFrames(plant.world_frame(), body.body_frame(), plant.GetDefaultFloatingBaseBodyPose(body))
+    if roots:
+        warnings.warn(f"{file_name}: root bodies {[b.name() for b in roots]} had no joint to the world (Drake would "
+                      "let the hand fall): welded at the file's pose", UserWarning, stacklevel=3)
+    return [b.name() for b in roots]
 
 
 def no_actuators_message(model, welded, urdf: bool) -> str:

@@ -27,6 +27,7 @@ from pydrake.systems.framework import Diagram, DiagramBuilder
 
 from drake_grasp.errors import ModelError, check_choice
 from drake_grasp.grasp import GraspModel, weight_wrench
+from drake_grasp.hand_mount import weld_at_file_pose
 from drake_grasp.model_checks import (  # apply_joint_positions: re-exported (it lived here)
     apply_joint_positions,
     check_contact_model,
@@ -279,24 +280,24 @@ class GraspScene:
         ``coupled`` (default: whether the scene has ``couplings``): H of the actuated generalized
         forces under the couplings (:func:`~drake_grasp.couplings.coupled_grasp`), as the controller
         uses; False: each joint's own row (a coupled distal joint then counts as welded).
-        Contacts are the hand–object pairs within ``distance_tol`` (default 2 µm, the controller's
-        tracking drop distance, coupled or not: the analysis and the controller use the same set;
-        a pair farther apart is not a contact, e.g. a palm 0.4 mm from the object).
-        """
+        Contacts: the pairs within ``distance_tol`` (default 2 µm, the controller's drop distance: the
+        same set); the pairs within 1 mm left out, and any over 1 mm deep, are warned of."""
         from drake_grasp.hand_contacts import TOUCHING_DISTANCE  # (hand_contacts builds on scenes)
 
         kwargs.setdefault("distance_tol", TOUCHING_DISTANCE)
         if context is None:
             context = self.create_context()
+        from drake_grasp.contacts import grasp_from_plant, warn_contact_gaps  # contacts builds on scenes
+
         if self.couplings and (coupled is None or coupled):
             from drake_grasp.couplings import coupled_grasp  # couplings builds on scenes
 
-            return coupled_grasp(self.plant, context, self.object_body, couplings=self.couplings, **kwargs).grasp
-        from drake_grasp.contacts import grasp_from_plant, warn_near_pairs  # contacts builds on scenes
-
-        grasp = grasp_from_plant(self.plant, context, self.object_body, **kwargs)
-        if kwargs.get("contacts") is None and kwargs["distance_tol"] == TOUCHING_DISTANCE:
-            warn_near_pairs(self.plant, context, self.object_body, TOUCHING_DISTANCE)
+            grasp = coupled_grasp(self.plant, context, self.object_body, couplings=self.couplings, **kwargs).grasp
+        else:
+            grasp = grasp_from_plant(self.plant, context, self.object_body, **kwargs)
+        if kwargs.get("contacts") is None and kwargs["distance_tol"] == TOUCHING_DISTANCE:  # (close_hand: near)
+            warn_contact_gaps(self.plant, context, self.object_body, TOUCHING_DISTANCE,
+                              near=TOUCHING_DISTANCE if hasattr(self, "palm_body") else 1e-3)
         return grasp
 
 
@@ -436,16 +437,18 @@ def make_grasp_scene(
     masses: dict = {}
     couplings: tuple = ()
     parser_lines = []  # Drake's parser warnings, one ParserWarning per file summing them up
+    added = []
     for file in (builtin.hand_url, builtin.object_url) if builtin is not None else (model, object_model):
         with collect_parser_warnings() as found:
-            if file is not None:
-                _add_model(parser, file, masses)
+            added.append(_add_model(parser, file, masses) if file is not None else [])
         warn_parser_summary(found, Path(os.fspath(file or "")).name)
         parser_lines += found
     name = str(model) if builtin is not None else os.fspath(model)
     if builtin is not None:
         object_body = builtin.object_body if object_body is None else object_body
-    elif Path(name).suffix.lower() == ".urdf":
+    else:  # a hand with no joint to the world would fall: welded where the file puts it
+        weld_at_file_pose(plant, added[0], object_body, Path(name).name)
+    if builtin is None and Path(name).suffix.lower() == ".urdf":
         from drake_grasp.mjcf_semantics import urdf_mimics
 
         couplings = urdf_mimics(Path(parser.package_map().ResolveUrl(name) if name.startswith("package:") else
@@ -455,8 +458,8 @@ def make_grasp_scene(
     body = resolve_body(plant, object_body)
     check_object_body(plant, body, masses.get(body.name()))
     if plant.num_actuators() == 0:
-        raise ModelError(f"model {name} has no actuators: declare a <transmission> (URDF, with a nonzero effort "
-                         "limit) or <drake:actuator> (SDFormat) for every driven joint")
+        raise ModelError(f"model {name} has no actuators: declare a <transmission> (URDF, with a nonzero effort limit)"
+                         " or a nonzero <effort> in the joint's <axis><limit> (SDFormat) for every driven joint")
     hand_instance = plant.get_joint_actuator(plant.GetJointActuatorIndices()[0]).joint().model_instance()
     q_nominal = plant.GetDefaultPositions().copy()
     if builtin is not None:

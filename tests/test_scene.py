@@ -225,3 +225,24 @@ def test_scene_grasp_counts_what_the_controller_counts_and_names_the_near_pairs(
         warnings.simplefilter("error", UserWarning)
         assert scene.grasp(distance_tol=1e-3).num_contacts == 9  # asked for: counted, no warning
         assert make_grasp_scene("paper_hand").grasp().num_contacts == 9
+
+
+def test_a_user_hand_with_no_world_joint_is_welded_and_deep_starts_are_warned_of(tmp_path):
+    """make_grasp_scene(file, object_body=...) left a URDF hand with no joint to the world floating: a
+    helper's hand fell 1.28 m in a run reported "lost" with no word why, and its ball, left at the origin
+    30 mm inside the palm, was analysed as two contacts at distance 0."""
+    base = ('<link name="base"><inertial><mass value="0.1"/><inertia ixx="1e-5" ixy="0" ixz="0" iyy="1e-5" '
+            'iyz="0" izz="1e-5"/></inertial></link>')
+    path = tmp_path / "floating.urdf"
+    path.write_text(TINY_URDF.format(transmission=TRANSMISSION).replace('<link name="world"/>', base)
+                    .replace('<parent link="world"/>', '<parent link="base"/>'))
+    with pytest.warns(UserWarning, match=r"floating\.urdf: root bodies \['base'\] had no joint to the world"):
+        scene = make_grasp_scene(path, object_body="ball")
+    plant = scene.plant
+    assert [plant.get_body(b).name() for b in plant.GetFloatingBaseBodies()] == ["ball"]  # the object stays free
+    context = scene.create_context()
+    X = plant.EvalBodyPoseInWorld(scene.plant_context(context), plant.GetBodyByName("base"))
+    np.testing.assert_allclose(X.translation(), 0.0, atol=1e-15)  # where the file puts it
+    assert scene.grasp(context).num_contacts == 1  # tangent: no deep-start warning (pytest would fail on none)
+    with pytest.warns(UserWarning, match=r"the object starts inside the hand \('pusher' 3\.0 mm deep"):
+        scene.grasp(moved_context(scene, dp_W=(0.0, 0.0, -0.003)))
