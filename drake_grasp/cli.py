@@ -212,7 +212,7 @@ def _add_model_options(p, *, model_required: bool, mu_help: str, default_model: 
                         "keep them actuated (free)")
     p.add_argument("--wrist-joints", type=_names, default=None, metavar="JOINT,...",
                    help="--palm-body: your hand file's wrist joints (the base joints behind the palm), welded "
-                        "unless --wrist free (MJCF; a URDF/SDF hand's are welded in its file)")
+                        "unless --wrist free (URDF/SDF: made fixed joints in drake_grasp's cached copy)")
     p.add_argument("--mu", type=_positive, default=None, help=mu_help)
     p.add_argument("--q0", type=_joint_values, default=None, metavar="JOINT=VALUE,...",
                    help="joint positions of the nominal configuration, on top of the model's")

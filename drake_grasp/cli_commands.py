@@ -85,8 +85,6 @@ def _hand_options(args) -> dict:
             raise ValueError("--wrist with --palm-body needs --wrist-joints JOINT,... (the hand file's wrist joints; "
                              "shadow_hand and adroit_hand know theirs)")
         if args.wrist_joints is not None:
-            if Path(args.model).suffix.lower() not in (".xml", ".mjcf"):
-                raise ValueError("--wrist-joints applies to an MJCF hand file (a URDF/SDF one welds its wrist itself)")
             options["wrist_joints"] = args.wrist_joints
         options["palm_body"] = args.palm_body
     elif getattr(args, "wrist_joints", None) is not None:

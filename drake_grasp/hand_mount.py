@@ -15,6 +15,7 @@ left where the file puts it.
 from __future__ import annotations
 
 import warnings
+from pathlib import Path
 
 import numpy as np
 from pydrake.math import RigidTransform
@@ -24,7 +25,8 @@ from pydrake.multibody.plant import MultibodyPlant
 from drake_grasp.errors import ModelError, check_choice
 from drake_grasp.parser_log import collect_parser_warnings
 
-__all__ = ["free_roots", "no_actuators_message", "palm_rotation", "weld_at_file_pose", "weld_free_roots"]
+__all__ = ["free_roots", "no_actuators_message", "palm_rotation", "warn_actuated_base", "weld_at_file_pose",
+           "weld_free_roots"]
 
 
 def free_roots(plant, instance) -> list:
@@ -117,6 +119,26 @@ def weld_at_file_pose(plant, instances, object_body, file_name: str) -> list:
         warnings.warn(f"{file_name}: root bodies {[b.name() for b in roots]} had no joint to the world (Drake would "
                       "let the hand fall): welded at the file's pose", UserWarning, stacklevel=3)
     return [b.name() for b in roots]
+
+
+def warn_actuated_base(plant, palm, named, model) -> list:
+    """Warns of actuated joints between the world and the ``palm`` body that are not in ``named`` (the
+    wrist joints the caller knows): ``close_hand`` moves them as finger joints and the palm's forces are
+    active (a helper's URDF wrist turned 0.15 rad while closing and the grasp was lost). Returns them."""
+    parent_joint = {int(plant.get_joint(j).child_body().index()): plant.get_joint(j) for j in plant.GetJointIndices()}
+    actuated = {plant.get_joint_actuator(a).joint().name() for a in plant.GetJointActuatorIndices()}
+    found, body = [], palm
+    while int(body.index()) in parent_joint:
+        joint = parent_joint[int(body.index())]
+        if joint.name() in actuated and joint.name() not in named:
+            found.append(joint.name())
+        body = joint.parent_body()
+    if found:
+        warnings.warn(f"{Path(str(model)).name}: actuated joints {found[::-1]} lie between the world and the palm: "
+                      "close_hand moves them and the palm's forces are active; name them wrist_joints (--wrist-joints) "
+                      "to weld them (fix_wrist, the default) or to keep them (fix_wrist=False)", UserWarning,
+                      stacklevel=3)
+    return found
 
 
 def no_actuators_message(model, welded, urdf: bool) -> str:

@@ -54,7 +54,7 @@ from pydrake.systems.framework import DiagramBuilder
 from drake_grasp.errors import ModelError, check_choice, check_flag
 from drake_grasp.grasp import number_or_nan
 from drake_grasp.hand_contacts import ContactReport, find_hand_contacts
-from drake_grasp.hand_mount import no_actuators_message, palm_rotation, weld_free_roots
+from drake_grasp.hand_mount import no_actuators_message, palm_rotation, warn_actuated_base, weld_free_roots
 from drake_grasp.mjcf import Coupling, MjcfModel, prepare_mjcf, require_extra
 from drake_grasp.mjcf_semantics import urdf_mimics
 from drake_grasp.model_checks import (
@@ -288,7 +288,7 @@ def make_hand_scene(
             Shadow palm's, (0, -1, 0) and (0, 0, 1). Another hand's palm frame (e.g. robosuite's
             Inspire: normal -x_P) needs them, with a (3,) ``object_in_palm``; otherwise its palm
             faces sideways or down.
-        fix_wrist: weld ``wrist_joints`` (MJCF: removed on import; URDF/SDF: not supported).
+        fix_wrist: weld ``wrist_joints`` (MJCF: removed on import; URDF/SDF: made fixed in the cached copy).
         wrist_joints: the base joints behind the palm (known for the built-in hands).
         couplings: None = the file's (tendons, equalities, URDF mimic); a list of
             :class:`Coupling` or ``(joint0, joint1, ratio[, offset])`` replaces them; ``()`` = none.
@@ -379,10 +379,10 @@ def make_hand_scene(
                           root_pose=(X.translation(), (quat.w(), quat.x(), quat.y(), quat.z())))
         changes.extend(mj.changes)
         hand_file, file_couplings = mj.path, mj.couplings
-    else:
-        if fix_wrist and wrist:
-            raise ModelError("fix_wrist with a URDF/SDF hand is not supported: weld the joints in the file")
+    else:  # (the wrist, if fixed, is welded in the cached copy: model_meshes)
         hand_file, file_couplings = path, urdf_mimics(path) if path.suffix.lower() == ".urdf" else ()
+        if fix_wrist and wrist:
+            file_couplings = tuple(c for c in file_couplings if c.joint0 not in wrist and c.joint1 not in wrist)
     chosen = file_couplings if couplings is None else as_couplings(couplings)
 
     builder = scene_builder(builder)
@@ -395,7 +395,7 @@ def make_hand_scene(
         from drake_grasp.model_meshes import add_nearby_packages, prepare_model_file
 
         add_nearby_packages(parser.package_map(), hand_file)
-        hand_file = prepare_model_file(hand_file, parser.package_map(), cache)
+        hand_file = prepare_model_file(hand_file, parser.package_map(), cache, wrist if fix_wrist else ())
     try:
         with collect_parser_warnings() as parser_lines:  # (one ParserWarning for them, below)
             instances = parser.AddModels(str(hand_file))
@@ -462,6 +462,7 @@ def make_hand_scene(
     if not plant.HasBodyNamed(palm_body, hand_instance):
         names = sorted(plant.get_body(b).name() for b in plant.GetBodyIndices(hand_instance))
         raise ModelError(f"palm_body '{palm_body}' is not a body of the hand; its bodies: {names}")
+    warn_actuated_base(plant, plant.GetBodyByName(palm_body, hand_instance), wrist, model)
     if mj is None and builtin_object:  # URDF/SDF: the object goes over the palm (where the file or the weld put it)
         ctx = plant.CreateDefaultContext()
         X_WPfile = plant.EvalBodyPoseInWorld(ctx, plant.GetBodyByName(palm_body, hand_instance))

@@ -27,17 +27,21 @@ from drake_grasp.model_checks import massless_inertia
 __all__ = ["DRAKE_MESH_SUFFIXES", "add_nearby_packages", "prepare_model_file"]
 
 DRAKE_MESH_SUFFIXES = (".obj", ".vtk", ".gltf")
+_MOVING_JOINT_TAGS = ("axis", "axis2", "limit", "dynamics", "mimic", "safety_controller")  # dropped when welded
 
 
-def prepare_model_file(path: Path, package_map=None, cache=None) -> Path:
+def prepare_model_file(path: Path, package_map=None, cache=None, fixed_joints=()) -> Path:
     """``path`` itself when Drake reads all of its meshes, else the cached copy with converted meshes.
 
     Args:
         path: a .urdf or .sdf file. package_map: a pydrake PackageMap for ``package://`` URIs.
         cache: the cache folder (default :func:`~drake_grasp.mjcf.cache_dir`).
+        fixed_joints: joint names made ``fixed`` in the copy (a hand's wrist: the palm is then passive),
+            their URDF ``<transmission>`` s and ``<mimic>`` s dropped.
 
     Raises:
-        ModelError: a mesh that is missing or cannot be converted, or the ``hands`` extra missing.
+        ModelError: a mesh that is missing or cannot be converted, a fixed joint the file does not
+            have, or the ``hands`` extra missing.
     """
     suffix = path.suffix.lower()
     if suffix not in (".urdf", ".sdf"):
@@ -50,9 +54,10 @@ def prepare_model_file(path: Path, package_map=None, cache=None) -> Path:
     # Links of mass 0 with a nonzero inertia, which Drake loads as 1 kg: massless frames in the copy (warned).
     massless = [(link.get("name"), inertia) for link in tree.getroot().iter("link")
                 for inertial in link.findall("inertial") if (inertia := massless_inertia(inertial, suffix)) is not None]
-    if not massless and not any(mesh and Path(_strip(text)).suffix.lower() not in DRAKE_MESH_SUFFIXES
-                                for _, _, text, mesh in refs):
+    if not massless and not fixed_joints and not any(mesh and Path(_strip(text)).suffix.lower() not in
+                                                     DRAKE_MESH_SUFFIXES for _, _, text, mesh in refs):
         return path
+    _weld_joints(tree.getroot(), path, tuple(fixed_joints))
     for _, inertia in massless:
         for k in ("ixx", "ixy", "ixz", "iyy", "iyz", "izz"):
             if suffix == ".urdf":
@@ -89,6 +94,26 @@ def prepare_model_file(path: Path, package_map=None, cache=None) -> Path:
     if not intact:
         write_atomic(out, data)
     return out
+
+
+def _weld_joints(root, path: Path, names: tuple) -> None:
+    """Makes the joints ``names`` fixed in the parsed tree (their axes, limits and dynamics dropped), and
+    drops the URDF transmissions and mimics that name them."""
+    joints = {j.get("name"): j for j in root.iter("joint") if j.get("type") is not None}
+    missing = [n for n in names if n not in joints]
+    if missing:
+        raise ModelError(f"wrist_joints {missing} are not joints of {path.name}; its joints: {sorted(joints)}")
+    for name in names:
+        joint = joints[name]
+        joint.set("type", "fixed")
+        for child in [c for c in joint if c.tag in _MOVING_JOINT_TAGS]:
+            joint.remove(child)
+    for parent in list(root.iter()):
+        for child in list(parent):
+            if child.tag == "transmission" and any(j.get("name") in names for j in child.iter("joint")):
+                parent.remove(child)
+            elif child.tag == "mimic" and child.get("joint") in names:
+                parent.remove(child)
 
 
 def _parse(path: Path):

@@ -740,3 +740,50 @@ def test_an_object_pressed_into_the_palm_is_warned_of(tmp_path, cache):
         warnings.simplefilter("always")
         close_hand(against)
     assert not [w for w in caught if "close_hand" in str(w.message)]
+
+
+WRIST_URDF = """<?xml version="1.0"?>
+<robot name="wristhand">
+  <link name="base"><inertial><mass value="0.2"/><inertia ixx="1e-4" ixy="0" ixz="0" iyy="1e-4" iyz="0" izz="1e-4"/>
+    </inertial></link>
+  <link name="carpal"><inertial><mass value="0.1"/><inertia ixx="1e-5" ixy="0" ixz="0" iyy="1e-5" iyz="0" izz="1e-5"/>
+    </inertial></link>
+  <link name="palm"><inertial><mass value="0.1"/><inertia ixx="1e-5" ixy="0" ixz="0" iyy="1e-5" iyz="0" izz="1e-5"/>
+    </inertial><collision><origin xyz="0 0 -0.005"/><geometry><box size="0.08 0.08 0.01"/></geometry></collision></link>
+  <link name="finger"><inertial><mass value="0.02"/><inertia ixx="1e-6" ixy="0" ixz="0" iyy="1e-6" iyz="0" izz="1e-6"/>
+    </inertial><collision><origin xyz="0 0 0.02"/><geometry><box size="0.01 0.01 0.04"/></geometry></collision></link>
+  <joint name="wrist_yaw" type="revolute"><parent link="base"/><child link="carpal"/><axis xyz="0 0 1"/>
+    <limit lower="-1" upper="1" effort="5"/></joint>
+  <joint name="wrist_pitch" type="revolute"><parent link="carpal"/><child link="palm"/><axis xyz="0 1 0"/>
+    <limit lower="-1" upper="1" effort="5"/></joint>
+  <joint name="knuckle" type="revolute"><parent link="palm"/><child link="finger"/><origin xyz="0.04 0 0"/>
+    <axis xyz="0 1 0"/><limit lower="-1" upper="1.5" effort="1"/></joint>
+  <transmission name="t_yaw"><type>transmission_interface/SimpleTransmission</type><joint name="wrist_yaw"/>
+    <actuator name="yaw_motor"/></transmission>
+  <transmission name="t_pitch"><type>transmission_interface/SimpleTransmission</type><joint name="wrist_pitch"/>
+    <actuator name="pitch_motor"/></transmission>
+  <transmission name="t_knuckle"><type>transmission_interface/SimpleTransmission</type><joint name="knuckle"/>
+    <actuator name="knuckle_motor"/></transmission>
+</robot>
+"""
+
+
+def test_a_urdf_hands_wrist_joints_are_welded_or_warned_of(tmp_path, cache):
+    """A URDF hand's wrist could not be named ("weld the joints in the file"; the CLI said a URDF hand
+    welds its own): close_hand turned it 0.15 rad and the grasp was lost. Named, it is made fixed in the
+    cached copy (transmissions dropped); unnamed, the actuated joints behind the palm are warned of."""
+    path = tmp_path / "wristhand.urdf"
+    path.write_text(WRIST_URDF)
+    kwargs = dict(palm_body="palm", palm_normal=(0, 0, 1), finger_axis=(1, 0, 0), object="sphere",
+                  object_in_palm=(0.0, 0.0, 0.05), cache=cache)
+    with pytest.warns(UserWarning, match=r"actuated joints \['wrist_yaw', 'wrist_pitch'\] lie between the world"):
+        loose = make_hand_scene(path, **kwargs)
+    assert loose.plant.num_actuators() == 3
+    welded = make_hand_scene(path, wrist_joints=["wrist_yaw", "wrist_pitch"], **kwargs)
+    plant = welded.plant
+    assert [plant.get_joint_actuator(a).name() for a in plant.GetJointActuatorIndices()] == ["knuckle_motor"]
+    assert plant.GetJointByName("wrist_yaw").num_positions() == 0 and path.read_text() == WRIST_URDF
+    free = make_hand_scene(path, wrist_joints=["wrist_yaw", "wrist_pitch"], fix_wrist=False, **kwargs)
+    assert free.plant.num_actuators() == 3 and free.wrist_joints == ("wrist_yaw", "wrist_pitch")
+    with pytest.raises(ModelError, match=r"wrist_joints \['wrist_roll'\] are not joints of wristhand\.urdf"):
+        make_hand_scene(path, wrist_joints=["wrist_roll"], **kwargs)
