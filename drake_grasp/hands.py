@@ -59,7 +59,7 @@ from drake_grasp.mjcf import Coupling, MjcfModel, prepare_mjcf, require_extra
 from drake_grasp.mjcf_semantics import urdf_mimics
 from drake_grasp.model_checks import (
     apply_joint_positions,
-    check_contact_model,
+    check_loaded_plant,
     check_model_xml,
     check_object_body,
     check_within_limits,
@@ -379,12 +379,12 @@ def make_hand_scene(
                           root_pose=(X.translation(), (quat.w(), quat.x(), quat.y(), quat.z())))
         changes.extend(mj.changes)
         hand_file, file_couplings = mj.path, mj.couplings
-    else:  # (the wrist, if fixed, is welded in the cached copy: model_meshes)
+    else:  # (the wrist, if fixed, is welded in the cached copy: model_meshes; limits checked before Drake's)
+        check_model_xml(path, allow_massless_inertia=True)
         hand_file, file_couplings = path, urdf_mimics(path) if path.suffix.lower() == ".urdf" else ()
         if fix_wrist and wrist:
             file_couplings = tuple(c for c in file_couplings if c.joint0 not in wrist and c.joint1 not in wrist)
     chosen = file_couplings if couplings is None else as_couplings(couplings)
-
     builder = scene_builder(builder)
     config = MultibodyPlantConfig(time_step=float(time_step),
                                   discrete_contact_approximation=contact_approximation if time_step > 0 else "",
@@ -392,15 +392,15 @@ def make_hand_scene(
     plant, scene_graph = AddMultibodyPlant(config, builder)
     parser = Parser(plant)
     if mj is None:  # a URDF/SDF hand: its package.xml, and meshes Drake cannot read converted (model_meshes)
-        from drake_grasp.model_meshes import add_nearby_packages, prepare_model_file
-
+        from drake_grasp.model_meshes import add_nearby_packages, prepare_model_file  # (trimesh: when needed)
         add_nearby_packages(parser.package_map(), hand_file)
         hand_file = prepare_model_file(hand_file, parser.package_map(), cache, wrist if fix_wrist else ())
     try:
         with collect_parser_warnings() as parser_lines:  # (one ParserWarning for them, below)
             instances = parser.AddModels(str(hand_file))
     except (RuntimeError, ValueError, SystemExit) as exc:  # validate first; Drake may exit on some input
-        raise ModelError(f"Drake cannot parse the hand model {hand_file}: {str(exc).splitlines()[0]}") from exc
+        source = model if spec is not None else path if hand_file == path else f"{path} (as its copy {hand_file})"
+        raise ModelError(f"Drake cannot parse the hand model {source}: {str(exc).splitlines()[0]}") from exc
     warn_parser_summary(parser_lines, model if spec is not None else path.name, mujoco=mj is not None)
     hand_instance = instances[0]
     welded = [] if mj else weld_free_roots(plant, instances, hand_file, parser.package_map(), palm_body, X_WP,
@@ -453,7 +453,7 @@ def make_hand_scene(
                       f"time_step > 0 and contact_approximation 'sap', 'similar' or 'lagged' (got {time_step:g} s, "
                       f"{contact_approximation!r}); the analysis and the controller still assume them", stacklevel=2)
     plant.Finalize()
-    check_contact_model(plant, scene_graph, contact_model)
+    check_loaded_plant(plant, scene_graph, contact_model, None if spec is not None else path)
     if plant.num_actuators() == 0:
         raise ModelError(no_actuators_message(model, wrist if fix_wrist else (), str(hand_file).endswith(".urdf")))
     if mj is not None:

@@ -7,6 +7,7 @@ joint limits. :mod:`drake_grasp.scene` and :mod:`drake_grasp.hands` call them.
 from __future__ import annotations
 
 import math
+import os
 import warnings
 from collections.abc import Mapping
 from pathlib import Path
@@ -18,8 +19,8 @@ from pydrake.multibody.plant import MultibodyPlant
 
 from drake_grasp.errors import ModelError
 
-__all__ = ["LIMIT_SLACK", "apply_joint_positions", "check_contact_model", "check_model_xml", "check_object_body",
-           "check_within_limits", "is_mjcf", "massless_inertia", "scene_builder"]
+__all__ = ["LIMIT_SLACK", "apply_joint_positions", "check_contact_model", "check_loaded_plant", "check_model_xml",
+           "check_object_body", "check_within_limits", "is_mjcf", "massless_inertia", "scene_builder"]
 
 
 def is_mjcf(path: Path) -> bool:
@@ -174,6 +175,20 @@ def check_within_limits(plant: MultibodyPlant, q) -> None:
                 raise ModelError(f"q0 puts joint '{joint.name()}' at {q[k]:g}, outside its limits "
                                  f"[{lower[k]:g}, {upper[k]:g}]")
         raise ModelError(f"q0[{k}] = {q[k]:g} is outside its limits [{lower[k]:g}, {upper[k]:g}]")
+
+
+def check_loaded_plant(plant: MultibodyPlant, scene_graph, contact_model: str, model=None) -> None:
+    """After Finalize: a warning for actuators of a user's ``model`` file with no effort limit (Drake reads
+    a URDF ``<limit>`` without ``effort`` and an SDFormat joint without ``<effort>`` as unlimited: the
+    analysis then "holds" with any torque), and :func:`check_contact_model`."""
+    if model is not None:
+        unlimited = [plant.get_joint_actuator(a).name() for a in plant.GetJointActuatorIndices()
+                     if not np.isfinite(plant.get_joint_actuator(a).effort_limit())]
+        if unlimited:
+            warnings.warn(f"{Path(os.fspath(model)).name}: actuators {unlimited} have no effort limit: the analysis "
+                          "and the controller treat their torques as unlimited (give the joints their effort limits, "
+                          "or torque_limits= to the controller)", UserWarning, stacklevel=3)
+    check_contact_model(plant, scene_graph, contact_model)
 
 
 def check_contact_model(plant: MultibodyPlant, scene_graph, contact_model: str) -> None:

@@ -30,7 +30,7 @@ from drake_grasp.grasp import GraspModel, weight_wrench
 from drake_grasp.hand_mount import weld_at_file_pose
 from drake_grasp.model_checks import (  # apply_joint_positions: re-exported (it lived here)
     apply_joint_positions,
-    check_contact_model,
+    check_loaded_plant,
     check_model_xml,
     check_object_body,
     check_within_limits,
@@ -454,7 +454,7 @@ def make_grasp_scene(
         couplings = urdf_mimics(Path(parser.package_map().ResolveUrl(name) if name.startswith("package:") else
                                      name).expanduser())
     plant.Finalize()
-    check_contact_model(plant, scene_graph, contact_model)
+    check_loaded_plant(plant, scene_graph, contact_model, None if builtin is not None else name)
     body = resolve_body(plant, object_body)
     check_object_body(plant, body, masses.get(body.name()))
     if plant.num_actuators() == 0:

@@ -787,3 +787,13 @@ def test_a_urdf_hands_wrist_joints_are_welded_or_warned_of(tmp_path, cache):
     assert free.plant.num_actuators() == 3 and free.wrist_joints == ("wrist_yaw", "wrist_pitch")
     with pytest.raises(ModelError, match=r"wrist_joints \['wrist_roll'\] are not joints of wristhand\.urdf"):
         make_hand_scene(path, wrist_joints=["wrist_roll"], **kwargs)
+
+
+def test_a_urdf_hand_with_inverted_limits_is_refused_before_drake(tmp_path, cache):
+    """The palm route skipped the user-model route's checks: Drake's own assertion came out, naming the
+    cached copy and not the joint."""
+    path = tmp_path / "inverted.urdf"
+    path.write_text(WRIST_URDF.replace('lower="-1" upper="1.5"', 'lower="1.5" upper="-1"'))
+    with pytest.raises(ModelError, match=r"inverted\.urdf: joint 'knuckle' has lower limit 1\.5 above its upper"):
+        make_hand_scene(path, palm_body="palm", palm_normal=(0, 0, 1), finger_axis=(1, 0, 0), object="sphere",
+                        object_in_palm=(0.0, 0.0, 0.05), wrist_joints=["wrist_yaw", "wrist_pitch"], cache=cache)

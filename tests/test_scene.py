@@ -246,3 +246,13 @@ def test_a_user_hand_with_no_world_joint_is_welded_and_deep_starts_are_warned_of
     assert scene.grasp(context).num_contacts == 1  # tangent: no deep-start warning (pytest would fail on none)
     with pytest.warns(UserWarning, match=r"the object starts inside the hand \('pusher' 3\.0 mm deep"):
         scene.grasp(moved_context(scene, dp_W=(0.0, 0.0, -0.003)))
+
+
+def test_an_actuator_with_no_effort_limit_is_warned_of(tmp_path):
+    """A URDF <limit> without effort= loads as an unlimited actuator, and the analysis then held a
+    5.5 kg object with it (a helper's hand): the load says so."""
+    path = tmp_path / "unlimited.urdf"
+    path.write_text(TINY_URDF.format(transmission=TRANSMISSION).replace(' effort="3"', ""))
+    with pytest.warns(UserWarning, match=r"unlimited\.urdf: actuators \['slide'\] have no effort limit"):
+        scene = make_grasp_scene(path, object_body="ball")
+    assert not np.isfinite(scene.plant.get_joint_actuator(scene.plant.GetJointActuatorIndices()[0]).effort_limit())
