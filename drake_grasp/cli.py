@@ -202,6 +202,8 @@ def _add_model_options(p, *, model_required: bool, mu_help: str, default_model: 
     p.add_argument("--object-size", type=_numbers, default=None, metavar="R|R,L|LX,LY,LZ",
                    help="a third-party hand: the built-in object's size [m] (sphere radius, cylinder radius and "
                         "length, box sides)")
+    p.add_argument("--object-mass", type=_positive, default=None, metavar="KG",
+                   help="a third-party hand: the built-in object's mass [kg] (default 0.1)")
     p.add_argument("--palm-normal", type=_numbers, default=None, metavar="X,Y,Z",
                    help="--palm-body: the direction out of the palm face in the palm frame (default: the Shadow "
                         "palm's 0,-1,0); with --finger-axis the hand is posed palm up")

@@ -69,7 +69,7 @@ def _hand_options(args) -> dict:
                          "--object sphere|cylinder|box|FILE (and --object-body for a file)")
     obj = "sphere" if args.object is None else args.object
     options = {"object": obj, "fix_wrist": args.wrist != "free"}
-    for flag in ("object_in_palm", "object_size", "palm_normal", "finger_axis"):
+    for flag in ("object_in_palm", "object_size", "object_mass", "palm_normal", "finger_axis"):
         value = getattr(args, flag, None)
         if value is not None:
             options[flag] = value[0] if flag == "object_size" and len(value) == 1 else value
@@ -113,10 +113,10 @@ def _check_model(args) -> None:
     if _is_hand(args):
         _hand_options(args)
         return
-    for option in ("--wrist", "--wrist-joints", "--object-body", "--object-in-palm", "--object-size", "--palm-normal",
-                   "--finger-axis"):
+    for option in ("--wrist", "--wrist-joints", "--object-body", "--object-in-palm", "--object-size", "--object-mass",
+                   "--palm-normal", "--finger-axis"):
         if getattr(args, option[2:].replace("-", "_"), None) is not None:
-            which = "an MJCF hand file with --palm-body" if option == "--wrist-joints" else \
+            which = "your own hand file with --palm-body" if option == "--wrist-joints" else \
                 "a third-party hand (shadow_hand, adroit_hand)"
             raise ValueError(f"{option} applies to {which}, not {model}")
     if model not in BUILTIN_MODELS and not str(model).startswith("package://") and not Path(model).is_file():
@@ -409,7 +409,7 @@ def cmd_simulate(args) -> int:
 
 
 _MODEL_OPTIONS = ("--object", "--object-model", "--object-body", "--palm-body", "--object-in-palm", "--object-size",
-                  "--palm-normal", "--finger-axis", "--wrist", "--wrist-joints", "--q0")
+                  "--object-mass", "--palm-normal", "--finger-axis", "--wrist", "--wrist-joints", "--q0")
 
 
 def _evaluation_grasp(args):

@@ -66,6 +66,7 @@ class ClosedGrasp:
         converged: the step fell below ``tol_rad``.
         cut_short: ``"max_time_s"``, ``"max_iters"`` or "" .
         object: the object closed on: ``"sphere"``, ``"cylinder"``, ``"box"`` or a model file.
+        num_fingers: the hand's fingers (chains below the palm), thumb included (0: not counted).
     """
 
     q: np.ndarray
@@ -80,18 +81,23 @@ class ClosedGrasp:
     converged: bool
     cut_short: str
     object: str = ""
+    num_fingers: int = 0
 
-    def is_power_grasp(self, *, min_fingers: int = 4, max_penetration: float = 1e-3) -> bool:
-        """Palm touching, at least ``min_fingers`` fingers (thumb counted) touching, shallow penetration."""
+    def is_power_grasp(self, *, min_fingers: int | None = None, max_penetration: float = 1e-3) -> bool:
+        """Palm touching, at least ``min_fingers`` fingers (thumb counted; default 4, three and the
+        thumb, or every finger of a hand with fewer) touching, shallow penetration."""
         return not self.power_grasp_misses(min_fingers=min_fingers, max_penetration=max_penetration)
 
-    def power_grasp_misses(self, *, min_fingers: int = 4, max_penetration: float = 1e-3) -> tuple:
+    def power_grasp_misses(self, *, min_fingers: int | None = None, max_penetration: float = 1e-3) -> tuple:
         """Why :meth:`is_power_grasp` is False: one line per criterion missed (empty when it is True)."""
+        if min_fingers is None:
+            min_fingers = min(4, self.num_fingers) if self.num_fingers else 4
         misses = []
         if not self.palm_touching:
             misses.append("the palm does not touch the object")
         if len(self.fingers_touching) < min_fingers:
-            misses.append(f"{len(self.fingers_touching)} fingers touch (fewer than {min_fingers})")
+            of = f" of the hand's {self.num_fingers}" if self.num_fingers else ""
+            misses.append(f"{len(self.fingers_touching)} fingers{of} touch (fewer than {min_fingers})")
         if not self.max_penetration < max_penetration:
             misses.append(f"hand-object penetration {1e3 * self.max_penetration:.2f} mm (>= {1e3 * max_penetration:g})")
         if not self.hand_hand_penetration < 1e-4:
@@ -225,7 +231,9 @@ def close_hand(
                          f"object ({os.fspath(scene.options['object'])!r}):"
                          " leave apply unset, or build the scene with that object")
     model = opts.pop("model")
-    twin = make_hand_scene(model, **opts)
+    with warnings.catch_warnings():  # the scene's own load said them already (welded roots, unnamed wrist joints)
+        warnings.filterwarnings("ignore", message=r".*(had no joint to the world|lie between the world and the palm)")
+        twin = make_hand_scene(model, **opts)
     plant = twin.plant
     diagram = twin.build()
     context = diagram.CreateDefaultContext()
@@ -356,7 +364,7 @@ def close_hand(
                          fingers_touching=tuple(fingers),
                          palm_touching=any(c.body_index in palm_group for c in report.touching),
                          iterations=it, time_s=elapsed, converged=converged, cut_short=cut,
-                         object=os.fspath(opts["object"]))
+                         object=os.fspath(opts["object"]), num_fingers=len(set(roots.values())))
     if closed.hand_hand_penetration > 2e-3:
         warnings.warn(f"close_hand: hand links penetrate each other by {closed.hand_hand_penetration * 1e3:.1f} mm at "
                       "the closed grasp (the closing keeps them apart from where they start): check the model's "

@@ -302,8 +302,11 @@ def simulate(scene: str | os.PathLike = "paper_hand", duration: float = 2.0, dis
         given += [name for name, value in (("time_step", time_step), ("contact_approximation", contact_approximation))
                   if value is not None]
         if scene.diagram is not None or given:
+            built = ("its diagram is built already (an analysis, create_context() or build() builds it), and simulate "
+                     "adds systems to an unbuilt one: make the scene again for it (make_grasp_scene(...)), or "
+                     f"simulate({scene.model!r}, q0=scene.q0, ...) with the same options")
             raise GraspInputError("scene: " + (f"a GraspScene brings its own plant: leave {given} unset" if given else
-                                               "its diagram is built already; simulate adds systems to a new scene"))
+                                               built))
         gs, time_step = scene, scene.plant.time_step()  # (its settings, for the messages below too)
         contact_approximation = str(scene.plant.get_discrete_contact_approximation()).split(".")[-1][1:].lower()
     else:

@@ -299,6 +299,7 @@ R_J0 = 0.00805 / 0.00705  # Shadow's tendon T_FFJ1c: q_FFJ0 = 1.1418 q_FFJ1
     (["analyze", "shadow_hand", "--object-body", "ball"], "--object sphere is built in"),
     (["analyze", "paper_hand", "--wrist", "free"], "--wrist applies to a third-party hand"),
     (["simulate", "paper_hand", "--object-body", "ball"], "--object-body applies to a third-party hand"),
+    (["analyze", "paper_hand", "--object-mass", "0.3"], "--object-mass applies to a third-party hand"),
 ])
 def test_hand_options_checked_first(argv, words, capsys):
     assert main(argv) == 1
@@ -551,3 +552,13 @@ def test_sigterm_keeps_the_partial_table_as_ctrl_c_does(tmp_path):
     partial, err = tmp_path / "t.partial.parquet", log.read_text()
     assert proc.returncode == 143 and "terminated (SIGTERM)" in err
     assert len(read_table(partial)["index"]) > 0 and not out.exists()
+
+
+@needs_hands
+def test_object_mass_of_a_third_party_hands_object(capsys):
+    """The CLI had no way to weigh the built-in object (always 0.1 kg)."""
+    assert main(["analyze", "shadow_hand", "--object-mass", "0.3", "--json"]) == 0
+    data = json.loads(capsys.readouterr().out)
+    w = np.asarray(data["analysis"]["w_ext"] if "analysis" in data else data["w_ext"], dtype=float)
+    assert w[5] == pytest.approx(-0.3 * 9.81, rel=1e-9)
+

@@ -797,3 +797,19 @@ def test_a_urdf_hand_with_inverted_limits_is_refused_before_drake(tmp_path, cach
     with pytest.raises(ModelError, match=r"inverted\.urdf: joint 'knuckle' has lower limit 1\.5 above its upper"):
         make_hand_scene(path, palm_body="palm", palm_normal=(0, 0, 1), finger_axis=(1, 0, 0), object="sphere",
                         object_in_palm=(0.0, 0.0, 0.05), wrist_joints=["wrist_yaw", "wrist_pitch"], cache=cache)
+
+
+def test_a_three_finger_hand_can_make_a_power_grasp():
+    """'not a power grasp: 3 fingers touch (fewer than 4)' on a 3-finger hand touching with all three:
+    the default asks for three fingers and the thumb, or every finger of a hand with fewer."""
+    from drake_grasp.closing import ClosedGrasp
+
+    def closed(num_fingers, touching):
+        return ClosedGrasp(q=np.zeros(1), contacts=(), near=(), max_penetration=5e-4, hand_hand_penetration=0.0,
+                           fingers_touching=tuple(f"f{k}" for k in range(touching)), palm_touching=True,
+                           iterations=1, time_s=0.0, converged=True, cut_short="", num_fingers=num_fingers)
+
+    assert closed(3, 3).is_power_grasp() and not closed(3, 2).is_power_grasp()
+    assert closed(5, 3).power_grasp_misses() == ("3 fingers of the hand's 5 touch (fewer than 4)",)
+    assert closed(0, 3).power_grasp_misses() == ("3 fingers touch (fewer than 4)",)  # not counted: 4
+    assert closed(3, 3).power_grasp_misses(min_fingers=4) == ("3 fingers of the hand's 3 touch (fewer than 4)",)

@@ -242,7 +242,7 @@ def test_simulate_takes_a_scene_and_refuses_conflicting_options():
     scene = make_grasp_scene("paper_hand", time_step=2e-3)
     log = simulate(scene, duration=0.02)
     assert np.allclose(np.diff(log.times), 2e-3)
-    with pytest.raises(GraspInputError, match="diagram is built already"):
+    with pytest.raises(GraspInputError, match=r"diagram is built already .*simulate\('paper_hand', q0=scene\.q0"):
         simulate(scene, duration=0.02)
     with pytest.raises(GraspInputError, match=r"leave \['q0', 'time_step'\] unset"):
         simulate(make_grasp_scene("paper_hand"), duration=0.02, q0=np.zeros(15), time_step=2e-3)
