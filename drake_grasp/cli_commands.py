@@ -241,7 +241,6 @@ def cmd_analyze(args) -> int:
     scene = _scene(args)
     context = scene.create_context()
     grasp = scene.grasp(context, mu=args.mu)
-    _warn_deep_contacts(grasp)
     result = rp.analyze_grasp(grasp, scene.object_weight(context), name=f"{scene.model} / {scene.object_body.name()}")
     if args.export is not None:
         grasp.save(args.export)
@@ -261,19 +260,6 @@ def cmd_analyze(args) -> int:
         if path is not None:
             print(f"  saved {path}")
     return 0
-
-
-DEEP_CONTACT_M = 1e-3  # a contact penetrating deeper than this is not a resting grasp: warned about
-
-
-def _warn_deep_contacts(grasp) -> None:
-    """A warning on stderr for each contact penetrating the object more than 1 mm (e.g. a --q0 that
-    pushes a finger into it): the analysis still treats it as a contact, the simulation would not."""
-    for c in grasp.contacts or ():
-        if c.distance < -DEEP_CONTACT_M:
-            print(f"{PROG}: warning: {c.name} penetrates the object {-1e3 * c.distance:.1f} mm (more than "
-                  f"{1e3 * DEEP_CONTACT_M:g} mm): the configuration is not a resting grasp (check --q0)",
-                  file=sys.stderr)
 
 
 class SimulationProgress:
@@ -430,7 +416,6 @@ def _evaluation_grasp(args):
         scene = _scene(args)
         context = scene.create_context()
         grasp = scene.grasp(context, mu=args.mu)
-        _warn_deep_contacts(grasp)
         w = scene.object_weight(context)
     return grasp, w, f"{scene.model} / {scene.object_body.name()} ({grasp.num_contacts} contacts)"
 

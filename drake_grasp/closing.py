@@ -126,6 +126,14 @@ def _qp_step(solver, C, c, F, f, Th, dq_lo, dq_hi, trust):
     return np.asarray(result.GetSolution(dv))
 
 
+def _num_fingers(plant, roots) -> int:
+    """The finger roots (of :func:`_finger_roots`) whose chain moves: a body welded under the palm (a pad, a
+    camera) is no finger."""
+    moving = {int(plant.get_joint(j).child_body().index()) for j in plant.GetJointIndices()
+              if plant.get_joint(j).num_velocities() > 0}
+    return len({root for body, root in roots.items() if body in moving})
+
+
 def _finger_roots(plant, palm):
     """{body index: root body index just below the palm} for bodies distal to the palm."""
     roots = {}
@@ -232,7 +240,7 @@ def close_hand(
                          " leave apply unset, or build the scene with that object")
     model = opts.pop("model")
     with warnings.catch_warnings():  # the scene's own load said them already (welded roots, unnamed wrist joints)
-        warnings.filterwarnings("ignore", message=r".*(had no joint to the world|lie between the world and the palm)")
+        warnings.filterwarnings("ignore", message=r".*(no joint to the world|between the world and the palm|no effort)")
         twin = make_hand_scene(model, **opts)
     plant = twin.plant
     diagram = twin.build()
@@ -260,10 +268,11 @@ def close_hand(
             qi_of_v[joint.velocity_start()] = joint.position_start()
             lo[joint.velocity_start()] = joint.position_lower_limits()[0]
             hi[joint.velocity_start()] = joint.position_upper_limits()[0]
-    for name in scene.wrist_joints:  # an actuated wrist stays where it is
+    for name in scene.wrist_joints:  # an actuated wrist stays where it is (a welded one has no dof)
         if plant.HasJointNamed(name, twin.hand_model_instance):
-            v = plant.GetJointByName(name, twin.hand_model_instance).velocity_start()
-            lo[v] = hi[v] = np.nan
+            joint = plant.GetJointByName(name, twin.hand_model_instance)
+            if joint.num_velocities() == 1:
+                lo[joint.velocity_start()] = hi[joint.velocity_start()] = np.nan
     qi_of_v = {v: i for v, i in qi_of_v.items() if not np.isnan(lo[v])}
     vs = np.array(sorted(qi_of_v))
     qs = np.array([qi_of_v[v] for v in vs])
@@ -364,12 +373,12 @@ def close_hand(
                          fingers_touching=tuple(fingers),
                          palm_touching=any(c.body_index in palm_group for c in report.touching),
                          iterations=it, time_s=elapsed, converged=converged, cut_short=cut,
-                         object=os.fspath(opts["object"]), num_fingers=len(set(roots.values())))
+                         object=os.fspath(opts["object"]), num_fingers=_num_fingers(plant, roots))
     if closed.hand_hand_penetration > 2e-3:
         warnings.warn(f"close_hand: hand links penetrate each other by {closed.hand_hand_penetration * 1e3:.1f} mm at "
                       "the closed grasp (the closing keeps them apart from where they start): check the model's "
                       "collision filters (MuJoCo <exclude>, contype/conaffinity) and the open hand", stacklevel=2)
-    deep = [c for c in report.touching if c.distance < floor_m - 1e-4]
+    deep = [c for c in report.touching if c.distance < floor_m - 1e-4 and c.body_index in palm_group]
     if deep:  # a body the closing cannot move, placed into the object (the floor keeps the fingers' pairs)
         listed = ", ".join(f"{c.name} {-c.distance * 1e3:.2f} mm" for c in deep)
         warnings.warn(f"close_hand: the object starts pressed into a body the closing cannot move ({listed}, deeper "

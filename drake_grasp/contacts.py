@@ -231,6 +231,35 @@ def find_contacts(
                                 _distance_tol(distance_tol), stacklevel=3)
 
 
+def scene_grasp(scene, context, coupled, kwargs) -> GraspModel:
+    """:meth:`GraspScene.grasp <drake_grasp.scene.GraspScene.grasp>`: the coupled or plain grasp of the scene
+    at ``context``, contacts the pairs within 2 µm unless ``kwargs`` say otherwise, with the gaps warned
+    of (or, when none is that close, the error naming the pairs within 1 mm)."""
+    from drake_grasp.hand_contacts import TOUCHING_DISTANCE  # (hand_contacts builds on contacts)
+
+    default = kwargs.get("contacts") is None and kwargs.setdefault("distance_tol", TOUCHING_DISTANCE) == \
+        TOUCHING_DISTANCE
+    try:
+        if scene.couplings and (coupled is None or coupled):
+            from drake_grasp.couplings import coupled_grasp  # couplings builds on contacts
+
+            grasp = coupled_grasp(scene.plant, context, scene.object_body, couplings=scene.couplings, **kwargs).grasp
+        else:
+            grasp = grasp_from_plant(scene.plant, context, scene.object_body, **kwargs)
+    except ModelError as exc:
+        near = find_contacts(scene.plant, context, scene.object_body, distance_tol=1e-3) if default and \
+            "no hand contact" in str(exc) else []
+        if not near:
+            raise
+        listed = ", ".join(f"{c.name} {c.distance * 1e3:.3f} mm" for c in near)
+        raise ModelError(f"{exc} (the controller's drop distance); within 1 mm: {listed}: close the hand onto the "
+                         "object (close_hand), or pass distance_tol=1e-3 to count them") from exc
+    if default:  # (a closed hand's near pairs are close_hand's to report)
+        warn_contact_gaps(scene.plant, context, scene.object_body, TOUCHING_DISTANCE,
+                          near=TOUCHING_DISTANCE if hasattr(scene, "palm_body") else 1e-3, stacklevel=4)
+    return grasp
+
+
 def warn_contact_gaps(plant, context, object_body, touching: float, near: float = 1e-3, deep: float = 1e-3,
                       stacklevel: int = 3) -> None:
     """Warns about hand–object pairs farther than ``touching`` but within ``near`` [m] (not contacts of

@@ -61,7 +61,8 @@ def closing_summary(closed: ClosedGrasp) -> dict:
     return to_jsonable({"object": c.object, "time_s": c.time_s, "iterations": c.iterations, "converged": c.converged,
                         "cut_short": c.cut_short, "power_grasp": c.is_power_grasp(),
                         "power_grasp_misses": list(c.power_grasp_misses()), "palm_touching": c.palm_touching,
-                        "fingers_touching": list(c.fingers_touching), "max_penetration_m": c.max_penetration,
+                        "fingers_touching": list(c.fingers_touching), "num_fingers": c.num_fingers,
+                        "max_penetration_m": c.max_penetration,
                         "hand_hand_penetration_m": c.hand_hand_penetration})
 
 

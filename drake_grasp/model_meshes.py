@@ -27,7 +27,8 @@ from drake_grasp.model_checks import massless_inertia
 __all__ = ["DRAKE_MESH_SUFFIXES", "add_nearby_packages", "prepare_model_file"]
 
 DRAKE_MESH_SUFFIXES = (".obj", ".vtk", ".gltf")
-_MOVING_JOINT_TAGS = ("axis", "axis2", "limit", "dynamics", "mimic", "safety_controller")  # dropped when welded
+_DRAKE_MIMIC = "{http://drake.mit.edu}mimic"
+_MOVING_JOINT_TAGS = ("axis", "axis2", "limit", "dynamics", "mimic", _DRAKE_MIMIC, "safety_controller")  # (welded)
 
 
 def prepare_model_file(path: Path, package_map=None, cache=None, fixed_joints=()) -> Path:
@@ -99,10 +100,14 @@ def prepare_model_file(path: Path, package_map=None, cache=None, fixed_joints=()
 def _weld_joints(root, path: Path, names: tuple) -> None:
     """Makes the joints ``names`` fixed in the parsed tree (their axes, limits and dynamics dropped), and
     drops the URDF transmissions and mimics that name them."""
-    joints = {j.get("name"): j for j in root.iter("joint") if j.get("type") is not None}
+    found = [j for j in root.iter("joint") if j.get("type") is not None]
+    joints = {j.get("name"): j for j in found}
     missing = [n for n in names if n not in joints]
     if missing:
         raise ModelError(f"wrist_joints {missing} are not joints of {path.name}; its joints: {sorted(joints)}")
+    twice = [n for n in names if sum(j.get("name") == n for j in found) > 1]
+    if twice:  # (an SDF with nested models: the local name does not say which)
+        raise ModelError(f"wrist_joints {twice} name joints of several models in {path.name}: weld them in the file")
     for name in names:
         joint = joints[name]
         joint.set("type", "fixed")
@@ -112,7 +117,7 @@ def _weld_joints(root, path: Path, names: tuple) -> None:
         for child in list(parent):
             if child.tag == "transmission" and any(j.get("name") in names for j in child.iter("joint")):
                 parent.remove(child)
-            elif child.tag == "mimic" and child.get("joint") in names:
+            elif child.tag in ("mimic", _DRAKE_MIMIC) and child.get("joint") in names:
                 parent.remove(child)
 
 
@@ -135,8 +140,8 @@ def _parse(path: Path):
 
 def _references(root: ET.Element, suffix: str) -> list:
     """(element, attribute or None for its text, the reference, whether a mesh) of every file reference."""
-    if suffix == ".urdf":
-        return [(el, "filename", el.get("filename"), True) for el in root.iter("mesh") if el.get("filename")]
+    if suffix == ".urdf":  # meshes, and any other filename (a material's texture) made absolute in the copy too
+        return [(el, "filename", el.get("filename"), el.tag == "mesh") for el in root.iter() if el.get("filename")]
     mesh_uris = {id(u) for m in root.iter("mesh") for u in m.findall("uri")}
     return [(el, None, el.text.strip(), id(el) in mesh_uris) for el in root.iter("uri") if el.text and el.text.strip()]
 

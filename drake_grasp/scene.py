@@ -282,23 +282,9 @@ class GraspScene:
         uses; False: each joint's own row (a coupled distal joint then counts as welded).
         Contacts: the pairs within ``distance_tol`` (default 2 µm, the controller's drop distance: the
         same set); the pairs within 1 mm left out, and any over 1 mm deep, are warned of."""
-        from drake_grasp.hand_contacts import TOUCHING_DISTANCE  # (hand_contacts builds on scenes)
+        from drake_grasp.contacts import scene_grasp  # contacts builds on scenes
 
-        kwargs.setdefault("distance_tol", TOUCHING_DISTANCE)
-        if context is None:
-            context = self.create_context()
-        from drake_grasp.contacts import grasp_from_plant, warn_contact_gaps  # contacts builds on scenes
-
-        if self.couplings and (coupled is None or coupled):
-            from drake_grasp.couplings import coupled_grasp  # couplings builds on scenes
-
-            grasp = coupled_grasp(self.plant, context, self.object_body, couplings=self.couplings, **kwargs).grasp
-        else:
-            grasp = grasp_from_plant(self.plant, context, self.object_body, **kwargs)
-        if kwargs.get("contacts") is None and kwargs["distance_tol"] == TOUCHING_DISTANCE:  # (close_hand: near)
-            warn_contact_gaps(self.plant, context, self.object_body, TOUCHING_DISTANCE,
-                              near=TOUCHING_DISTANCE if hasattr(self, "palm_body") else 1e-3)
-        return grasp
+        return scene_grasp(self, self.create_context() if context is None else context, coupled, kwargs)
 
 
 def plant_context_of(plant: MultibodyPlant, context):

@@ -126,7 +126,8 @@ def test_q0_beyond_limits_is_an_error_and_deep_contacts_are_warned(capsys):
     # Within the limits but 40 mm into the sphere: analysed, with a warning per deep contact.
     assert main(["analyze", "paper_hand", "--q0", "finger1_joint1=1", "--json"]) == 0
     err = capsys.readouterr().err
-    assert "warning: finger1_link1 penetrates the object 40.4 mm" in err and "finger2" not in err
+    assert "warning: the object starts inside the hand ('finger1_link1' 40.4 mm, 'finger1_link2' 32.6 mm deep" in err
+    assert err.count("starts inside the hand") == 1 and "finger2" not in err  # said once, by the library
 
 
 def test_simulate_options_that_would_do_nothing(capsys):

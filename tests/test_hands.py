@@ -783,6 +783,9 @@ def test_a_urdf_hands_wrist_joints_are_welded_or_warned_of(tmp_path, cache):
     plant = welded.plant
     assert [plant.get_joint_actuator(a).name() for a in plant.GetJointActuatorIndices()] == ["knuckle_motor"]
     assert plant.GetJointByName("wrist_yaw").num_positions() == 0 and path.read_text() == WRIST_URDF
+    closed = close_hand(welded)  # (a welded wrist joint has no dof: it froze the first finger dof, an IndexError)
+    assert closed.converged and closed.num_fingers == 1
+    assert closed.q[plant.GetJointByName("knuckle").position_start()] != 0.0  # the finger closed
     free = make_hand_scene(path, wrist_joints=["wrist_yaw", "wrist_pitch"], fix_wrist=False, **kwargs)
     assert free.plant.num_actuators() == 3 and free.wrist_joints == ("wrist_yaw", "wrist_pitch")
     with pytest.raises(ModelError, match=r"wrist_joints \['wrist_roll'\] are not joints of wristhand\.urdf"):

@@ -1,5 +1,7 @@
 """Scenes: the models package, make_grasp_scene on built-in and user models, the generator."""
 
+import warnings
+
 import numpy as np
 import pytest
 from pydrake.multibody.parsing import Parser
@@ -243,9 +245,15 @@ def test_a_user_hand_with_no_world_joint_is_welded_and_deep_starts_are_warned_of
     context = scene.create_context()
     X = plant.EvalBodyPoseInWorld(scene.plant_context(context), plant.GetBodyByName("base"))
     np.testing.assert_allclose(X.translation(), 0.0, atol=1e-15)  # where the file puts it
-    assert scene.grasp(context).num_contacts == 1  # tangent: no deep-start warning (pytest would fail on none)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        assert scene.grasp(context).num_contacts == 1  # tangent: no warning
     with pytest.warns(UserWarning, match=r"the object starts inside the hand \('pusher' 3\.0 mm deep"):
         scene.grasp(moved_context(scene, dp_W=(0.0, 0.0, -0.003)))
+    lifted = moved_context(scene, dp_W=(0.0, 0.0, 1e-4))  # no pair within 2 µm: the error names the near ones
+    with pytest.raises(ModelError, match=r"no hand contact within .*within 1 mm: pusher 0\.100 mm.*distance_tol=1e-3"):
+        scene.grasp(lifted)
+    assert scene.grasp(lifted, distance_tol=1e-3).num_contacts == 1
 
 
 def test_an_actuator_with_no_effort_limit_is_warned_of(tmp_path):
