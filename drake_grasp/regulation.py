@@ -302,6 +302,7 @@ class ObjectImpedance:
             math.sqrt(r0 ** 2 + r1 ** 2 + r2 ** 2)
 
 
+RESTORE_RCOND = 1e-3  # restore_by_torque: wrench directions the fingers make this much worse than the best are not made
 _HALVINGS = 2.0 ** -np.arange(8)  # the scales a = 1, 1/2, ..., 1/128 tried by restore_by_torque
 _HALVINGS_COL = _HALVINGS[:, None]
 _GELSD_WORK: dict = {}  # (rows, cols) -> dgelsd's work sizes
@@ -328,9 +329,10 @@ def _least_squares(A: np.ndarray, b: np.ndarray, rcond: float) -> np.ndarray:
 def restore_by_torque(x, u, G, H, w_restore, mu, lo, hi):
     """The regulator's restoring wrench added as finger torque (the controller's "torque" mode).
 
-    ``x_r = H^T y`` with ``G H^T y = w_restore`` (least norm: ``y = A^T (A A^T)^{-1} w_restore``,
-    ``A = G H^T``, by a 6x6 Cholesky; least squares with ``rcond = 1e-6`` when ``A A^T`` is
-    singular or its Cholesky pivots spread beyond 1e6, e.g. a passive palm), scaled by the largest
+    ``x_r = H^T y`` with ``G H^T y = w_restore`` (least norm, ``A = G H^T`` by SVD with its torque rows
+    over the contacts' rms distance L from O, singular values below :data:`RESTORE_RCOND` of the
+    largest dropped: least squares in the directions no torque makes well, e.g. a passive palm's or
+    one the grasp makes only through a slight tilt), scaled by the largest
     ``a`` of 1, 1/2, ..., 1/128 that keeps ``x + a x_r`` in the cones ``mu n >= |f_t|`` and
     ``u + a H x_r`` within ``[lo, hi]``.
 
@@ -344,13 +346,18 @@ def restore_by_torque(x, u, G, H, w_restore, mu, lo, hi):
     """
     HT = H.T
     A = G @ HT  # (6, q): the wrench finger torques make
-    # (f2py's wrappers parse positional arguments faster: dpotrf(a, lower, clean), dpotrs(c, b, lower))
-    L, info = lapack.dpotrf(A @ A.T, 1, 1)
-    d = L.diagonal().tolist()
-    if info == 0 and not min(d) <= 1e-6 * max(d):
-        y = A.T @ lapack.dpotrs(L, w_restore, 1)[0]
-    else:  # some wrench directions no torque makes: least squares
-        y = _least_squares(A, w_restore, 1e-6)
+    # Least norm by SVD, the torque rows over the contacts' rms distance from O (N·m -> N: then the
+    # directions the fingers make well have singular values of one size), directions below RESTORE_RCOND
+    # of the largest dropped: a wrench direction the fingers make only by the grasp's tilt (the paper
+    # hand's torque about z under 2e-5 rad of orientation noise) took a squeeze of 46 N instead of 11
+    # through its 1/sigma, and torques to 98 % of their limits, at "ok" steps (a helper's runs).
+    F = G[3:]
+    length = math.sqrt(1.5 * float(np.vdot(G[:3], G[:3])) / max(float(np.vdot(F, F)), 1e-300))
+    As, ws = A.copy(), np.array(w_restore, dtype=float)
+    if length > 0:
+        As[:3] /= length
+        ws[:3] /= length
+    y = _least_squares(As, ws, RESTORE_RCOND)
     x_r = HT @ y
     du = H @ x_r
     # The eight scales a = 1, 1/2, ..., 1/128 at once (most steps need a < 1: one vectorized check

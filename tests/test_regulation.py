@@ -100,16 +100,14 @@ def test_commanded_pose():
 
 
 def _restore_reference(x, u, G, H, w, mu, lo, hi):
-    """The restoring step as first written: numpy's Cholesky / lstsq and a halving loop."""
+    """The restoring step written plainly: numpy's lstsq on the torque rows over the contacts' rms
+    distance (RESTORE_RCOND), and a halving loop."""
+    from drake_grasp.regulation import RESTORE_RCOND
+
     A = G @ H.T
-    try:
-        L = np.linalg.cholesky(A @ A.T)
-        d = L.diagonal()
-        if d.min() <= 1e-6 * d.max():
-            raise np.linalg.LinAlgError("nearly singular")
-        y = A.T @ np.linalg.solve(L.T, np.linalg.solve(L, w))
-    except np.linalg.LinAlgError:
-        y = np.linalg.lstsq(A, w, rcond=1e-6)[0]
+    L = np.sqrt(np.sum(G[:3] ** 2) / 2 / (np.sum(G[3:] ** 2) / 3))  # |p| rms: ||[p]x R||_F^2 = 2|p|^2, ||R||^2 = 3
+    S = np.diag([1 / L] * 3 + [1.0] * 3)
+    y = np.linalg.lstsq(S @ A, S @ w, rcond=RESTORE_RCOND)[0]
     x_r = H.T @ y
     a = 1.0
     for _ in range(8):
@@ -302,3 +300,39 @@ def test_rotation_error_is_the_rotation_vector_of_R_Rdes_T_for_general_quaternio
         np.testing.assert_allclose(rotation_error(qs, qa), expected, atol=1e-12)
         expected = (a * b.inv()).as_rotvec()
         np.testing.assert_allclose(rotation_error(qa, qb), expected, atol=1e-9)
+
+
+def test_restore_by_torque_ignores_a_direction_made_only_by_a_tilt():
+    """The paper hand's fingers make no torque about z (every finger in a vertical plane through the
+    centre): G H^T is exactly rank 5. A 2e-5 rad turn of the object moves the contact points off those
+    planes, and the least-norm restore of a 2.5 mN·m torque about z took a 46 N squeeze (1/sigma), torques
+    to 98 % of their limits at "ok" steps under orientation noise (a helper's runs): now the direction is
+    dropped, and what the fingers do make is restored exactly."""
+    from pydrake.math import RollPitchYaw, RotationMatrix
+
+    from drake_grasp.controller import WholeHandGraspController
+    from drake_grasp.scene import make_grasp_scene
+
+    scene = make_grasp_scene("paper_hand")
+    ctrl = WholeHandGraspController(scene.plant, scene.object_body, scene_graph=scene.scene_graph,
+                                    grasp_positions=scene.q0)
+    plant, kin = scene.plant, ctrl.kinematics
+    pc = plant.CreateDefaultContext()
+    plant.SetPositions(pc, scene.q0)
+    X = plant.GetFreeBodyPose(pc, scene.object_body)
+    X.set_rotation(RotationMatrix(RollPitchYaw(0.0, 0.0, 2e-5)).multiply(X.rotation()))  # (old path: 1605 N)
+    plant.SetFreeBodyPose(pc, scene.object_body, X)
+    H = kin.update_H(pc)
+    G = kin.G_at(X.rotation().matrix())
+    s = np.linalg.svd(G @ H.T, compute_uv=False)
+    assert 0 < s[-1] / s[0] < 1e-4  # the tilt makes the sixth direction, barely
+    n, nu = G.shape[1] // 3, H.shape[0]
+    x, u = np.tile([0.0, 0.0, 5.0], n), np.zeros(nu)
+    lo, hi = np.full(nu, -2.0), np.full(nu, 2.0)
+    x_new, u_new, w_applied, a = restore_by_torque(x, u, G, H, np.array([0, 0, 2.5e-3, 0, 0, 0.0]), 1.0, lo, hi)
+    assert a == 1.0 and np.linalg.norm(x_new - x) < 1e-4 and np.abs(u_new).max() < 1e-4  # nothing to make
+    w = np.array([0.01, -0.02, 2.5e-3, 0.3, -0.2, 0.1])  # and a wrench the fingers do make, with the z torque
+    x_new, u_new, w_applied, a = restore_by_torque(x, u, G, H, w, 1.0, lo, hi)
+    assert a == 1.0 and np.linalg.norm(x_new - x) < 1.0
+    np.testing.assert_allclose(w_applied[[0, 1, 3, 4, 5]], w[[0, 1, 3, 4, 5]], atol=1e-5)
+
