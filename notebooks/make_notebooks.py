@@ -77,7 +77,7 @@ Drake returns only the final iterate of a solve. The traces are obtained by re-s
 `MathematicalProgram` with Clarabel's iteration cap `max_iter = k`, k = 0, 1, ..., K: Clarabel is deterministic, so
 the capped solve stops at the k-th iterate of the full run, and Drake still hands back that iterate (status
 `kIterationLimit`). The replay reproduces the uncapped solution exactly (`replay_error` below). Interior-point
-iterates are not feasible until convergence: hollow markers are iterates outside a friction cone.""",
+iterates are not feasible until convergence: hollow markers are iterates outside a friction cone or a torque limit.""",
     """for key, t in rep.traces.items():
     print(f"Problem {key}: K = {t.converged_iterations}, replay error {t.replay_error:.1e} N, "
           f"feasible from k = {int(np.argmax(t.feasible()))}")
@@ -389,7 +389,9 @@ for k in np.linspace(0, states.num_samples() - 1, 8).astype(int):
 controller's optimum. The difference splits into the four subspaces at the current configuration; its U_PI part is
 force the hand never commanded and cannot change: the whole-hand grasp is statically indeterminate, and the contact
 compliance, not the controller, decides it. The verdict names the contact-onset transient (the first 0.1 s, while
-friction builds up) apart from the rest of the run.""",
+friction builds up) apart from the rest of the run. "Above the design mu" is expected here: the optimum keeps
+every force within mu / 1.5, and the pose regulation's small restoring force uses that margin (it is allowed the
+true cones), so the ratios reach about 0.87 of mu = 1 while every contact holds (notebook 06 splits it).""",
     """from drake_grasp import figures as fg
 from drake_grasp import report as rp
 from drake_grasp import simulate
@@ -435,7 +437,9 @@ a few µm/s and keeps the restoring wrench as finger torque), and keeps the sphe
 close only after about 80 ms, and open for 80 ms again each time the regulation returns to finger torque while the push
 lasts (after 0.5 s, then 1 s, 2 s: a return that fails doubles the next hold); `regulation_mode="torque"` (finger torque always) loses it with the light squeeze; the
 strong squeeze holds it with every contact (the README's holding tables have the whole grid, and what the strong
-squeeze costs on long holds).""",
+squeeze costs on long holds). Reading the table: "lost" means the object moved more than 1 mm (or turned 0.1 rad),
+whatever contacts remain; a `grasp_lost` status under a "held" verdict means that, for those steps, the contacts
+left were not in force closure, although the object stayed.""",
     """up = {"profile": "step", "force": [0.0, 0.0, 20.0], "start": 0.1 if TEST_MODE else 0.5}
 squeezes = {}
 print(f"{'controller':<30} {'verdict':<21} {'max drift [mm]':>15} {'min contacts':>13} {'statuses'}")
@@ -568,7 +572,7 @@ REAL_HAND = [
 
 The Shadow hand of `gymnasium-robotics` (MuJoCo MJCF, MIT licence; `pip install "drake_grasp[hands]"`): hinge
 joints driven by position servos, tendon couplings between each finger's two distal joints, capsule and box
-collision geometry (the first cell prints the counts). `make_grasp_scene("shadow_hand", object=...)` imports it into a `MultibodyPlant` and restores what Drake's
+collision geometry. `make_grasp_scene("shadow_hand", object=...)` imports it into a `MultibodyPlant` and restores what Drake's
 MuJoCo parser drops; `close_hand` finds a whole-hand (power) grasp; `analyze_hand` builds G and the coupled H and
 puts the coupled and uncoupled verdicts side by side; `simulate` holds the object in closed loop. Every number in the
 text is printed by the code next to it.
@@ -578,7 +582,7 @@ object; wrenches `[torque; force]` in W about the object origin; `G x + w_ext = 
     SETUP,
     """from drake_grasp import make_grasp_scene
 
-# Drake's MuJoCo parser logs every feature it does not read (joint frictionloss, sites, sensors, ...): ~80 lines.
+# Drake's MuJoCo parser logs every feature it does not read (joint frictionloss, sites, sensors, ...): ~100 lines.
 # The import sums them up in one ParserWarning (every line: scene.parser_warnings) and records what it changed
 # itself (scene.changes, below).
 scene = make_grasp_scene("shadow_hand", object="sphere")

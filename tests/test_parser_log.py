@@ -66,7 +66,8 @@ def test_kinds_are_counted_without_names_and_prefixes():
     assert kinds["<tendon> in <mujoco>"] == 1
 
 
-def test_a_user_file_gives_one_warning_naming_it(tmp_path, drake_log):
+def test_a_user_file_gives_one_warning_naming_it(tmp_path, drake_log, monkeypatch):
+    monkeypatch.setattr(parser_log, "_SAID", set())
     ball = (models_dir() / "sphere_object.sdf").read_text().replace(
         '<link name="sphere">',
         '<link name="sphere"><velocity_decay><linear>0.1</linear></velocity_decay><sensor name="s" type="contact"/>')
@@ -106,7 +107,8 @@ def test_the_built_in_hands_load_without_one():
 
 @pytest.mark.skipif(any(importlib.util.find_spec(m) is None for m in ("trimesh", "mujoco", "gymnasium_robotics")),
                     reason="the hands extra is not installed")
-def test_the_shadow_hand_sums_up_dozens_of_lines(tmp_path, drake_log):
+def test_the_shadow_hand_sums_up_dozens_of_lines(tmp_path, drake_log, monkeypatch):
+    monkeypatch.setattr(parser_log, "_SAID", set())  # (other tests loaded it already: said once per process)
     with warnings.catch_warnings(record=True) as record:
         warnings.simplefilter("always")
         scene = make_grasp_scene("shadow_hand", cache=tmp_path)
@@ -127,3 +129,18 @@ def test_ros_package_path_is_crawled_only_when_a_package_is_missing(monkeypatch)
         warnings.simplefilter("always")
         scene = make_grasp_scene("paper_hand")
     assert not _parser_warnings(record) and scene.parser_warnings == ()
+
+
+def test_the_same_summary_is_said_once_per_process(tmp_path, monkeypatch):
+    """close_hand and simulate load a hand again: notebook 05 printed the Shadow hand's ~700-character
+    summary 8 times. Said once; every load still keeps its lines."""
+    monkeypatch.setattr(parser_log, "_SAID", set())
+    ball = (models_dir() / "sphere_object.sdf").read_text().replace(
+        '<link name="sphere">', '<link name="sphere"><velocity_decay><linear>0.1</linear></velocity_decay>')
+    (tmp_path / "ball.sdf").write_text(ball)
+    with warnings.catch_warnings(record=True) as record:
+        warnings.simplefilter("always")
+        scenes = [make_grasp_scene(models_dir() / "paper_hand.urdf", object_body="sphere",
+                                   object_model=tmp_path / "ball.sdf") for _ in range(3)]
+    assert len(_parser_warnings(record)) == 1 and all(len(s.parser_warnings) == 1 for s in scenes)
+
