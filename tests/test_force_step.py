@@ -8,17 +8,24 @@ from drake_grasp.controller import WholeHandGraspController
 from drake_grasp.force_step import ForceStep, ResidualTolerance, StepSettings
 
 
-@pytest.fixture(scope="module")
-def plan_and_step(paper):
+def _plan_step(paper, torque_limited=True, tau_min=None, tau_max=None, gravity_compensation=True):
+    """(plan, ForceStep, grasp, x_state) of the paper hand's nominal grasp; limits: the grasp's, or these (N·m)."""
     scene, context, grasp = paper
     plant = scene.plant
     plant_context = plant.GetMyContextFromRoot(context)
     args = dict(actuation=plant.MakeActuationMatrix().T, problem="auto", solver="clarabel", solver_options=None,
-                weights=(1.0, 10.0), mu_safety=1.5, min_normal_force=0.5, fast=True, torque_limited=True)
+                weights=(1.0, 10.0), mu_safety=1.5, min_normal_force=0.5, fast=True, torque_limited=torque_limited)
     plan = make_plan(plant, plant_context, scene.object_body, grasp.contacts, grasp=grasp, **args)
-    settings = StepSettings(plant, plant.CreateDefaultContext(), scene.object_body, np.array(grasp.tau_min),
-                            np.array(grasp.tau_max), plant.MakeActuationMatrix().T, True, 20, ResidualTolerance())
-    return plan, ForceStep(settings, plan), grasp
+    lo = np.array(grasp.tau_min) if tau_min is None else np.full(grasp.num_actuators, tau_min)
+    hi = np.array(grasp.tau_max) if tau_max is None else np.full(grasp.num_actuators, tau_max)
+    settings = StepSettings(plant, plant.CreateDefaultContext(), scene.object_body, lo, hi,
+                            plant.MakeActuationMatrix().T, gravity_compensation, 20, ResidualTolerance())
+    return plan, ForceStep(settings, plan), grasp, plant.GetPositionsAndVelocities(plant_context)
+
+
+@pytest.fixture(scope="module")
+def plan_and_step(paper):
+    return _plan_step(paper)[:3]
 
 
 def test_plan_of_the_nominal_set(plan_and_step):
@@ -72,17 +79,7 @@ def test_controller_keeps_one_step_per_contact_set(paper_scene):
 
 
 def _step(paper, torque_limited, tau_min, tau_max, gravity_compensation=True):
-    scene, context, grasp = paper
-    plant = scene.plant
-    plant_context = plant.GetMyContextFromRoot(context)
-    args = dict(actuation=plant.MakeActuationMatrix().T, problem="auto", solver="clarabel", solver_options=None,
-                weights=(1.0, 10.0), mu_safety=1.5, min_normal_force=0.5, fast=True, torque_limited=torque_limited)
-    plan = make_plan(plant, plant_context, scene.object_body, grasp.contacts, grasp=grasp, **args)
-    tau_min, tau_max = np.full(grasp.num_actuators, tau_min), np.full(grasp.num_actuators, tau_max)
-    settings = StepSettings(plant, plant.CreateDefaultContext(), scene.object_body, tau_min, tau_max,
-                            plant.MakeActuationMatrix().T, gravity_compensation, 20, ResidualTolerance())
-    step = ForceStep(settings, plan)
-    x_state = plant.GetPositionsAndVelocities(plant_context)
+    plan, step, _, x_state = _plan_step(paper, torque_limited, tau_min, tau_max, gravity_compensation)
     u, fields, *_ = step(x_state, None, None, 0, [0] * len(plan.problem_order), None, step.initial_skip_memory())
     return u, fields
 
@@ -102,15 +99,7 @@ def test_an_optimum_beyond_the_limits_is_clipped_and_flagged_on_either_side(pape
 
 @pytest.fixture(scope="module")
 def plan_step_grasp(paper):
-    scene, context, grasp = paper
-    plant = scene.plant
-    plant_context = plant.GetMyContextFromRoot(context)
-    args = dict(actuation=plant.MakeActuationMatrix().T, problem="auto", solver="clarabel", solver_options=None,
-                weights=(1.0, 10.0), mu_safety=1.5, min_normal_force=0.5, fast=True, torque_limited=True)
-    plan = make_plan(plant, plant_context, scene.object_body, grasp.contacts, grasp=grasp, **args)
-    settings = StepSettings(plant, plant.CreateDefaultContext(), scene.object_body, np.array(grasp.tau_min),
-                            np.array(grasp.tau_max), plant.MakeActuationMatrix().T, True, 20, ResidualTolerance())
-    return plan, ForceStep(settings, plan), grasp, plant.GetPositionsAndVelocities(plant_context)
+    return _plan_step(paper)
 
 
 def test_a_step_on_the_fallback_is_reported_as_fallback(plan_step_grasp):
