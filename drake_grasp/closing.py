@@ -291,6 +291,7 @@ def close_hand(
     t0 = time.perf_counter()
     trust, dv_prev = max_step_rad, None
     small, it, cut, converged = 0, 0, "", False
+    unmoved = set()  # hand bodies touching the object that the closing cannot move (the palm, a frozen wrist)
     for it in range(1, max_iters + 1):  # noqa: B007
         if time.perf_counter() - t0 > max_time_s:
             cut = "max_time_s"
@@ -308,6 +309,7 @@ def close_hand(
                                                         world, world)[:, vs]
             g = -(p.n_W @ J) @ Th
             if not np.any(np.abs(g) > 1e-9):  # a body the closing cannot move (the palm)
+                unmoved.add(int(body.index()))
                 if it == 1 and p.distance < floor_m - 1e-3:  # (an object placed inside it: no grasp to close)
                     raise ModelError(f"the object starts {-p.distance * 1e3:.1f} mm inside '{body.name()}', which "
                                      "the closing cannot move: place it against the palm (object_in_palm, object_size)")
@@ -378,7 +380,7 @@ def close_hand(
         warnings.warn(f"close_hand: hand links penetrate each other by {closed.hand_hand_penetration * 1e3:.1f} mm at "
                       "the closed grasp (the closing keeps them apart from where they start): check the model's "
                       "collision filters (MuJoCo <exclude>, contype/conaffinity) and the open hand", stacklevel=2)
-    deep = [c for c in report.touching if c.distance < floor_m - 1e-4 and c.body_index in palm_group]
+    deep = [c for c in report.touching if c.distance < floor_m - 1e-4 and c.body_index in palm_group | unmoved]
     if deep:  # a body the closing cannot move, placed into the object (the floor keeps the fingers' pairs)
         listed = ", ".join(f"{c.name} {-c.distance * 1e3:.2f} mm" for c in deep)
         warnings.warn(f"close_hand: the object starts pressed into a body the closing cannot move ({listed}, deeper "

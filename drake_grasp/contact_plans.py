@@ -37,6 +37,7 @@ from drake_grasp.force_step import DEFAULT_SOLVER_OPTIONS, ForceStep, StepSettin
 from drake_grasp.grasp import GraspModel
 from drake_grasp.kinematics import ContactKinematics
 from drake_grasp.programs import ForceProgram, ReducedForceProgram
+from drake_grasp.regulation import torque_unreachable
 from drake_grasp.robust import RobustStep
 from drake_grasp.skipping import SolveSkipper
 from drake_grasp.subspaces import decompose
@@ -65,6 +66,9 @@ class ControlPlan:
             controller's ``solve_skipping``), or None: solve every step.
         robust: the :class:`~drake_grasp.robust.RobustStep` that replaces the primary Problem 6
             (the controller's ``robust``: cones on the predicted total force), or None.
+        restore_unreachable: (6, k) the wrench directions, in the object frame, that the finger
+            torques do not make at the plan's grasp (:func:`~drake_grasp.regulation.torque_unreachable`):
+            the torque-made restoring force leaves them out.
     """
 
     contacts: tuple
@@ -81,6 +85,7 @@ class ControlPlan:
     active_wrench_map: np.ndarray
     skipper: SolveSkipper | None = None
     robust: RobustStep | None = None
+    restore_unreachable: np.ndarray | None = None
 
     @property
     def contact_names(self) -> tuple:
@@ -164,7 +169,7 @@ def make_plan(plant: MultibodyPlant, plant_context, object_body, contacts, *, ac
                                    mu_safety=mu_safety, min_normal_force=min_normal_force, solver=solver,
                                    solver_options=solver_options, fast=fast, torque_limits=torque_limited)
     return ControlPlan(contacts, grasp, kinematics, sub, bases, frame_basis, programs, order, closure, closed,
-                       solver_options, active_map, skipper, robust_step)
+                       solver_options, active_map, skipper, robust_step, torque_unreachable(G_O, grasp.H))
 
 
 def _make_robust(plant, plant_context, object_body, grasp, kwargs, scene_graph, strict, **settings):

@@ -67,8 +67,8 @@ AUTO_SQUEEZE_FRACTION = 0.8
 
 # regulation_bandwidth="auto": ω = AUTO_BANDWIDTH_PER_RATE / period, at most the cap (250 rad/s at 1 and
 # 2 ms, below the contact mode); a given ω beyond BANDWIDTH_WARN / period warns. Measured on the paper
-# hand under an unknown +z 15 N push: at 5 and 10 ms periods ω·period from 0.25 to 1 held the sphere
-# (the larger the better), 1.5 threw it out.
+# hand under an unknown +z 15 N push at 5 and 10 ms periods (plant step = period): only ω·period = 1
+# held the sphere, 0.5 (this default) and 0.25 lost it (README).
 AUTO_BANDWIDTH_PER_RATE, AUTO_BANDWIDTH_CAP, BANDWIDTH_WARN = 0.5, 250.0, 1.0
 
 

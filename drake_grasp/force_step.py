@@ -145,6 +145,7 @@ class ForceStep:
             self.n = plan.grasp.num_contacts
             self.active_map = plan.active_wrench_map
             self.skipper, self.robust = plan.skipper, plan.robust
+            self.unreachable_O = plan.restore_unreachable
         else:
             self.programs, self.order, self.n, self.skipper, self.robust = {}, (), 0, None, None
         body, plant = self.object_body, self.plant
@@ -297,7 +298,7 @@ class ForceStep:
         if w_restore is not None and restore_mode == "torque" and _count(w_restore):
             if G is None:
                 G = self.kinematics.G_at(R_WO)
-            x, u, w_restore, scale = self.torque_restore(fp, x, u, G, H, w_restore)
+            x, u, w_restore, scale = self.torque_restore(fp, x, u, G, H, w_restore, R_WO)
         tau = u - u_g  # H x
         clipped = bool(_count(u < self._clip_lo_slack) or _count(u > self._clip_hi_slack))
         np.minimum(np.maximum(u, self.clip_lo, out=u), self.clip_hi, out=u)  # u is ours: clipped in place
@@ -331,15 +332,19 @@ class ForceStep:
         status = "robust: " + ("kSolutionFound" if sol.success else sol.status)
         return sol.x, sol.tau, sol.success, status, sol.x_pred
 
-    def torque_restore(self, fp, x, u, G, H, w_restore):
+    def torque_restore(self, fp, x, u, G, H, w_restore, R_WO=None):
         """Adds the restoring wrench as torque: ``x_r = H^T y`` with ``G H^T y = w_restore`` (least
         norm; the wrenches finger torques produce, see :class:`StepSettings`), scaled by the
         largest ``a`` in (0, 1] (halving) that keeps ``x + a x_r`` in the cones ``mu /
         restore_mu_safety`` (1 by default: the true cones, the regulator may use the ``mu_safety``
         margin the optimum keeps) and
-        ``u + a H x_r`` within the torque limits. Returns (x, u, applied restoring wrench, a)."""
+        ``u + a H x_r`` within the torque limits; the plan's unreachable directions (rotated by
+        ``R_WO``) left out. Returns (x, u, applied restoring wrench, a)."""
+        N = getattr(self, "unreachable_O", None)
+        if N is not None and R_WO is not None:
+            N = np.vstack([R_WO @ N[:3], R_WO @ N[3:]])
         return restore_by_torque(x, u, G, H, w_restore, fp.mu_design * (fp.mu_safety / self.restore_mu_safety),
-                                 self.clip_lo, self.clip_hi)
+                                 self.clip_lo, self.clip_hi, N)
 
 
 def _skip_fields(stats) -> dict:

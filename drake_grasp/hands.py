@@ -401,7 +401,7 @@ def make_hand_scene(
     except (RuntimeError, ValueError, SystemExit) as exc:  # validate first; Drake may exit on some input
         source = model if spec is not None else path if hand_file == path else f"{path} (as its copy {hand_file})"
         raise ModelError(f"Drake cannot parse the hand model {source}: {str(exc).splitlines()[0]}") from exc
-    warn_parser_summary(parser_lines, model if spec is not None else path.name, mujoco=mj is not None)
+    warn_parser_summary(parser_lines, model if spec else path.name, mujoco=mj is not None, key=None if spec else path)
     hand_instance = instances[0]
     welded = [] if mj else weld_free_roots(plant, instances, hand_file, parser.package_map(), palm_body, X_WP,
                                            root_pose)
@@ -425,7 +425,7 @@ def make_hand_scene(
             object_masses = check_model_xml(obj_path)
             with collect_parser_warnings() as object_lines:
                 parser.AddModels(str(obj_path))
-            warn_parser_summary(object_lines, obj_path.name)
+            warn_parser_summary(object_lines, obj_path.name, key=obj_path)
             parser_lines += object_lines
         except ModelError:  # ours (check_model_xml), already naming the problem
             raise

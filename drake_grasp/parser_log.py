@@ -112,10 +112,11 @@ def _outside_stacklevel() -> int:
 _SAID: set = set()  # the ParserWarning texts said in this process (each once: a notebook printed one 8 times)
 
 
-def warn_parser_summary(lines, source, mujoco: bool = False) -> None:
+def warn_parser_summary(lines, source, mujoco: bool = False, key=None) -> None:
     """One :class:`ParserWarning` for the collected ``lines`` of ``source``, at the user's call
     (none if every line is something drake_grasp restores), once per process for the same text
-    (close_hand and simulate load the model again; ``scene.parser_warnings`` keeps every line)."""
+    (close_hand and simulate load the model again; ``scene.parser_warnings`` keeps every line);
+    ``key``: the file's full path (two files of one name are two warnings)."""
     kinds, restored = summarize_parser_warnings(lines, mujoco)
     if not kinds:
         return
@@ -127,7 +128,8 @@ def warn_parser_summary(lines, source, mujoco: bool = False) -> None:
     text += "; ".join(parts) + "."
     if restored:
         text += " drake_grasp restores " + " and ".join(restored) + "."
-    if text in _SAID:
+    said = (os.fspath(key) if key is not None else source, text)
+    if said in _SAID:
         return
-    _SAID.add(text)
+    _SAID.add(said)
     warnings.warn(text + " Every line: scene.parser_warnings.", ParserWarning, stacklevel=_outside_stacklevel())

@@ -326,7 +326,29 @@ def _least_squares(A: np.ndarray, b: np.ndarray, rcond: float) -> np.ndarray:
     return x[:n]
 
 
-def restore_by_torque(x, u, G, H, w_restore, mu, lo, hi):
+def _torque_row_scale(G) -> float:
+    """The contacts' rms distance from O [m] from G's blocks (``||[p]x R||_F^2 = 2|p|^2``, ``||R||_F^2 = 3``)."""
+    F = G[3:]
+    return math.sqrt(1.5 * float(np.vdot(G[:3], G[:3])) / max(float(np.vdot(F, F)), 1e-300))
+
+
+def torque_unreachable(G, H) -> np.ndarray:
+    """(6, k) orthonormal wrench directions (torque rows over the contacts' rms distance) that finger
+    torques make at most :data:`RESTORE_RCOND` as well as the best one, at the configuration of G and H:
+    a plan's, taken out of every step's restoring wrench by :func:`restore_by_torque` (rotated with the
+    object), so that the slight turn that makes them barely reachable is never amplified (the paper hand's
+    torque about z: sigma/sigma_max grows as 0.8 x the yaw [rad], and a hard cut only moved the cliff)."""
+    A = G @ H.T
+    length = _torque_row_scale(G)
+    if length > 0:
+        A = A.copy()
+        A[:3] /= length
+    U, sv, _ = np.linalg.svd(A)
+    keep = sv > RESTORE_RCOND * sv[0] if sv.size and sv[0] > 0 else np.zeros(sv.size, dtype=bool)
+    return np.ascontiguousarray(U[:, np.concatenate([~keep, np.ones(6 - sv.size, dtype=bool)])])
+
+
+def restore_by_torque(x, u, G, H, w_restore, mu, lo, hi, unreachable=None):
     """The regulator's restoring wrench added as finger torque (the controller's "torque" mode).
 
     ``x_r = H^T y`` with ``G H^T y = w_restore`` (least norm, ``A = G H^T`` by SVD with its torque rows
@@ -340,9 +362,12 @@ def restore_by_torque(x, u, G, H, w_restore, mu, lo, hi):
         x: (3n,) contact forces [N] (hand on object, contact frames); u: (nu,) command [N·m].
         G: (6, 3n) grasp map; H: (nu, 3n); w_restore: (6,) ``[torque; force]`` in W.
         mu: friction coefficient(s) of the cones (scalar or (n,)); lo, hi: (nu,) finite limits [N·m].
+        unreachable: (6, k) of :func:`torque_unreachable` at a nominal grasp, rotated to W (or None):
+            directions taken out of ``w_restore`` first.
 
     Returns:
-        ``(x + a x_r, u + a H x_r, a G x_r, a)``, or ``(x, u, 0, 0.0)`` when no scale fits.
+        ``(x + a x_r, u + a H x_r, a G x_r, a)``, or ``(x, u, 0, 0.0)`` when no scale fits (or the
+        inputs are not finite).
     """
     HT = H.T
     A = G @ HT  # (6, q): the wrench finger torques make
@@ -351,12 +376,15 @@ def restore_by_torque(x, u, G, H, w_restore, mu, lo, hi):
     # of the largest dropped: a wrench direction the fingers make only by the grasp's tilt (the paper
     # hand's torque about z under 2e-5 rad of orientation noise) took a squeeze of 46 N instead of 11
     # through its 1/sigma, and torques to 98 % of their limits, at "ok" steps (a helper's runs).
-    F = G[3:]
-    length = math.sqrt(1.5 * float(np.vdot(G[:3], G[:3])) / max(float(np.vdot(F, F)), 1e-300))
+    length = _torque_row_scale(G)
     As, ws = A.copy(), np.array(w_restore, dtype=float)
     if length > 0:
         As[:3] /= length
         ws[:3] /= length
+    if unreachable is not None and unreachable.shape[1]:  # the plan's unreachable directions (in W) left out
+        ws -= unreachable @ (unreachable.T @ ws)
+    if not (np.isfinite(As).all() and np.isfinite(ws).all()):  # (LAPACK raises on them)
+        return x, u, np.zeros(6), 0.0
     y = _least_squares(As, ws, RESTORE_RCOND)
     x_r = HT @ y
     du = H @ x_r

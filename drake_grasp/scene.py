@@ -427,7 +427,7 @@ def make_grasp_scene(
     for file in (builtin.hand_url, builtin.object_url) if builtin is not None else (model, object_model):
         with collect_parser_warnings() as found:
             added.append(_add_model(parser, file, masses) if file is not None else [])
-        warn_parser_summary(found, Path(os.fspath(file or "")).name)
+        warn_parser_summary(found, Path(os.fspath(file or "")).name, key=file)
         parser_lines += found
     name = str(model) if builtin is not None else os.fspath(model)
     if builtin is not None:

@@ -420,7 +420,7 @@ def simulate(scene: str | os.PathLike = "paper_hand", duration: float = 2.0, dis
     # push's size (which explains a restoring force of its size): something else is pushing.
     held = slice(None, int(np.argmax(log.grasp_lost)) if np.any(log.grasp_lost) else None)
     restoring = SimulationLog.restoring_force(SimpleNamespace(w_restore=log.w_restore[held], w_ext=log.w_ext[held]))
-    told = float(np.max(np.linalg.norm(log.w_ext[:, 3:], axis=1))) if log.w_ext.size else 0.0
+    told = float(np.max(np.linalg.norm(np.nan_to_num(log.w_ext[held, 3:]), axis=1))) if log.w_ext[held].size else 0.0
     unknown = 0.0 if known_disturbance or dist is None else max(float(np.linalg.norm(dist.wrench(t)[3:]))
                                                                     for t in log.times)
     if restoring["max_restore_force_N"] > RESTORE_WARNING * max(told + unknown, 1e-9):

@@ -144,3 +144,19 @@ def test_the_same_summary_is_said_once_per_process(tmp_path, monkeypatch):
                                    object_model=tmp_path / "ball.sdf") for _ in range(3)]
     assert len(_parser_warnings(record)) == 1 and all(len(s.parser_warnings) == 1 for s in scenes)
 
+
+
+def test_two_files_of_one_name_are_two_warnings(tmp_path, monkeypatch):
+    """Said once per FILE (its full path): Gazebo-style trees name every model model.sdf."""
+    monkeypatch.setattr(parser_log, "_SAID", set())
+    ball = (models_dir() / "sphere_object.sdf").read_text().replace(
+        '<link name="sphere">', '<link name="sphere"><velocity_decay><linear>0.1</linear></velocity_decay>')
+    for folder in ("a", "b"):
+        (tmp_path / folder).mkdir()
+        (tmp_path / folder / "model.sdf").write_text(ball)
+    with warnings.catch_warnings(record=True) as record:
+        warnings.simplefilter("always")
+        for folder in ("a", "b", "a"):
+            make_grasp_scene(models_dir() / "paper_hand.urdf", object_body="sphere",
+                             object_model=tmp_path / folder / "model.sdf")
+    assert len(_parser_warnings(record)) == 2

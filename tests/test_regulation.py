@@ -336,3 +336,40 @@ def test_restore_by_torque_ignores_a_direction_made_only_by_a_tilt():
     assert a == 1.0 and np.linalg.norm(x_new - x) < 1.0
     np.testing.assert_allclose(w_applied[[0, 1, 3, 4, 5]], w[[0, 1, 3, 4, 5]], atol=1e-5)
 
+
+
+def test_restore_by_torque_leaves_the_plans_unreachable_directions_out_at_any_turn():
+    """The hard cut alone moved the cliff: past a 1.26 mrad turn the torque about z passed it, came back
+    with its 1/sigma, and a mixed restoring wrench (1.4 N of force with 50 mN·m about z) was scaled to
+    1/128 (a reviewer's find). The plan's unreachable directions, rotated with the object, are taken out
+    first: the force is applied whole at every turn. Non-finite inputs return "no scale fits"."""
+    from pydrake.math import RigidTransform, RollPitchYaw, RotationMatrix
+
+    from drake_grasp.controller import WholeHandGraspController
+    from drake_grasp.regulation import torque_unreachable
+    from drake_grasp.scene import make_grasp_scene
+
+    scene = make_grasp_scene("paper_hand")
+    ctrl = WholeHandGraspController(scene.plant, scene.object_body, scene_graph=scene.scene_graph,
+                                    grasp_positions=scene.q0)
+    plant, kin = scene.plant, ctrl.kinematics
+    pc = plant.CreateDefaultContext()
+    plant.SetPositions(pc, scene.q0)
+    X0 = plant.GetFreeBodyPose(pc, scene.object_body)
+    N_O = torque_unreachable(kin.G_O, kin.update_H(pc))
+    np.testing.assert_allclose(np.abs(N_O[:, 0]), [0, 0, 1, 0, 0, 0], atol=1e-9)  # the torque about z, only
+    w = np.array([0, 0, -0.05, 1.0, 0.0, 1.0])
+    for yaw in (2e-5, 1.5e-3, 3e-3, 3e-2):
+        X = RigidTransform(RotationMatrix(RollPitchYaw(0.0, 0.0, yaw)).multiply(X0.rotation()), X0.translation())
+        plant.SetFreeBodyPose(pc, scene.object_body, X)
+        H, R = kin.update_H(pc), X.rotation().matrix()
+        G = kin.G_at(R)
+        N = np.vstack([R @ N_O[:3], R @ N_O[3:]])
+        n, nu = G.shape[1] // 3, H.shape[0]
+        x, u = np.tile([0.0, 0.0, 5.0], n), np.zeros(nu)
+        _, u_new, applied, a = restore_by_torque(x, u, G, H, w, 1.0, np.full(nu, -2.0), np.full(nu, 2.0), N)
+        assert a == 1.0 and np.abs(u_new).max() < 0.1, yaw
+        np.testing.assert_allclose(applied[3:], w[3:], atol=1e-9)
+    bad = G.copy()
+    bad[0, 0] = np.nan
+    assert restore_by_torque(x, u, bad, H, w, 1.0, np.full(nu, -2.0), np.full(nu, 2.0))[3] == 0.0
