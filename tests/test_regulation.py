@@ -302,6 +302,19 @@ def test_rotation_error_is_the_rotation_vector_of_R_Rdes_T_for_general_quaternio
         np.testing.assert_allclose(rotation_error(qa, qb), expected, atol=1e-9)
 
 
+def _paper_kinematics():
+    """(scene, plant, the controller's ContactKinematics, a plant context at q0) of the paper hand."""
+    from drake_grasp.controller import WholeHandGraspController
+    from drake_grasp.scene import make_grasp_scene
+
+    scene = make_grasp_scene("paper_hand")
+    ctrl = WholeHandGraspController(scene.plant, scene.object_body, scene_graph=scene.scene_graph,
+                                    grasp_positions=scene.q0)
+    pc = scene.plant.CreateDefaultContext()
+    scene.plant.SetPositions(pc, scene.q0)
+    return scene, scene.plant, ctrl.kinematics, pc
+
+
 def test_restore_by_torque_ignores_a_direction_made_only_by_a_tilt():
     """The paper hand's fingers make no torque about z (every finger in a vertical plane through the
     centre): G H^T is exactly rank 5. A 2e-5 rad turn of the object moves the contact points off those
@@ -310,15 +323,7 @@ def test_restore_by_torque_ignores_a_direction_made_only_by_a_tilt():
     dropped, and what the fingers do make is restored exactly."""
     from pydrake.math import RollPitchYaw, RotationMatrix
 
-    from drake_grasp.controller import WholeHandGraspController
-    from drake_grasp.scene import make_grasp_scene
-
-    scene = make_grasp_scene("paper_hand")
-    ctrl = WholeHandGraspController(scene.plant, scene.object_body, scene_graph=scene.scene_graph,
-                                    grasp_positions=scene.q0)
-    plant, kin = scene.plant, ctrl.kinematics
-    pc = plant.CreateDefaultContext()
-    plant.SetPositions(pc, scene.q0)
+    scene, plant, kin, pc = _paper_kinematics()
     X = plant.GetFreeBodyPose(pc, scene.object_body)
     X.set_rotation(RotationMatrix(RollPitchYaw(0.0, 0.0, 2e-5)).multiply(X.rotation()))  # (old path: 1605 N)
     plant.SetFreeBodyPose(pc, scene.object_body, X)
@@ -345,16 +350,9 @@ def test_restore_by_torque_leaves_the_plans_unreachable_directions_out_at_any_tu
     first: the force is applied whole at every turn. Non-finite inputs return "no scale fits"."""
     from pydrake.math import RigidTransform, RollPitchYaw, RotationMatrix
 
-    from drake_grasp.controller import WholeHandGraspController
     from drake_grasp.regulation import torque_unreachable
-    from drake_grasp.scene import make_grasp_scene
 
-    scene = make_grasp_scene("paper_hand")
-    ctrl = WholeHandGraspController(scene.plant, scene.object_body, scene_graph=scene.scene_graph,
-                                    grasp_positions=scene.q0)
-    plant, kin = scene.plant, ctrl.kinematics
-    pc = plant.CreateDefaultContext()
-    plant.SetPositions(pc, scene.q0)
+    scene, plant, kin, pc = _paper_kinematics()
     X0 = plant.GetFreeBodyPose(pc, scene.object_body)
     N_O = torque_unreachable(kin.G_O, kin.update_H(pc))
     np.testing.assert_allclose(np.abs(N_O[:, 0]), [0, 0, 1, 0, 0, 0], atol=1e-9)  # the torque about z, only
