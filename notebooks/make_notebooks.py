@@ -391,7 +391,9 @@ force the hand never commanded and cannot change: the whole-hand grasp is static
 compliance, not the controller, decides it. The verdict names the contact-onset transient (the first 0.1 s, while
 friction builds up) apart from the rest of the run. "Above the design mu" is expected here: the optimum keeps
 every force within mu / 1.5, and the pose regulation's small restoring force uses that margin (it is allowed the
-true cones), so the ratios reach about 0.87 of mu = 1 while every contact holds (notebook 06 splits it).""",
+true cones), so the ratios reach about 0.87 of mu = 1 while every contact holds (notebook 06 splits it). At about
+1.55 s every curve steps a little: the torque-made restoring force no longer fits the cones whole and is applied
+at half (`log.restore_scale` 1 → 0.5; it goes in halvings, 1, 1/2, ..., 1/128), still "ok".""",
     """from drake_grasp import figures as fg
 from drake_grasp import report as rp
 from drake_grasp import simulate
