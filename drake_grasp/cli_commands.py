@@ -95,6 +95,9 @@ def _hand_options(args) -> dict:
     if obj in HAND_OBJECTS:
         if args.object_body is not None:
             raise ValueError(f"--object-body names the body of an object file; --object {obj} is built in")
+    elif getattr(args, "object_mass", None) is not None or getattr(args, "object_size", None) is not None:
+        raise ValueError("--object-mass and --object-size apply to a built-in object (sphere, cylinder, box); an "
+                         "object file brings its own")
     else:
         if not Path(obj).is_file():
             raise FileNotFoundError(f"--object for {args.model}: expected one of {', '.join(HAND_OBJECTS)} or an "

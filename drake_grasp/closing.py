@@ -38,7 +38,7 @@ from pydrake.solvers import ClarabelSolver, MathematicalProgram
 
 from drake_grasp._records import array_equality
 from drake_grasp.couplings import actuation_map, satisfy_couplings
-from drake_grasp.errors import ModelError
+from drake_grasp.errors import GraspInputError, ModelError
 from drake_grasp.grasp import number_or_nan
 from drake_grasp.hand_contacts import TOUCHING_DISTANCE, find_hand_contacts
 from drake_grasp.hands import HandScene, make_hand_scene
@@ -91,7 +91,12 @@ class ClosedGrasp:
     def power_grasp_misses(self, *, min_fingers: int | None = None, max_penetration: float = 1e-3) -> tuple:
         """Why :meth:`is_power_grasp` is False: one line per criterion missed (empty when it is True)."""
         if min_fingers is None:
-            min_fingers = min(4, self.num_fingers) if self.num_fingers else 4
+            min_fingers = min(4, self.num_fingers) if self.num_fingers > 0 else 4
+        elif isinstance(min_fingers, bool) or not isinstance(min_fingers, (int, np.integer)) or min_fingers < 1:
+            raise GraspInputError(f"min_fingers must be an integer >= 1 (or None); got {min_fingers!r}")
+        if isinstance(max_penetration, bool) or not isinstance(max_penetration, (int, float)) or \
+                not max_penetration > 0:
+            raise GraspInputError(f"max_penetration must be a number > 0 [m]; got {max_penetration!r}")
         misses = []
         if not self.palm_touching:
             misses.append("the palm does not touch the object")

@@ -237,8 +237,12 @@ def scene_grasp(scene, context, coupled, kwargs) -> GraspModel:
     of (or, when none is that close, the error naming the pairs within 1 mm)."""
     from drake_grasp.hand_contacts import TOUCHING_DISTANCE  # (hand_contacts builds on contacts)
 
-    default = kwargs.get("contacts") is None and kwargs.setdefault("distance_tol", TOUCHING_DISTANCE) == \
-        TOUCHING_DISTANCE
+    discover = kwargs.get("contacts") is None
+    if discover:  # (one check for both paths: the coupled one raised raw TypeErrors on a str)
+        tol = kwargs["distance_tol"] = _distance_tol(kwargs.get("distance_tol", TOUCHING_DISTANCE))
+        if tol < 0:
+            raise GraspInputError(f"distance_tol must be >= 0 [m]; got {tol!r}")
+    default = discover and kwargs["distance_tol"] == TOUCHING_DISTANCE
     try:
         if scene.couplings and (coupled is None or coupled):
             from drake_grasp.couplings import coupled_grasp  # couplings builds on contacts
@@ -254,26 +258,29 @@ def scene_grasp(scene, context, coupled, kwargs) -> GraspModel:
         listed = ", ".join(f"{c.name} {c.distance * 1e3:.3f} mm" for c in near)
         raise ModelError(f"{exc} (the controller's drop distance); within 1 mm: {listed}: close the hand onto the "
                          "object (close_hand), or pass distance_tol=1e-3 to count them") from exc
-    if default:  # (a closed hand's near pairs are close_hand's to report)
-        warn_contact_gaps(scene.plant, context, scene.object_body, TOUCHING_DISTANCE,
-                          near=TOUCHING_DISTANCE if hasattr(scene, "palm_body") else 1e-3, stacklevel=4)
+    if discover:  # deep starts at any tolerance; near pairs at the default (a closed hand's are close_hand's)
+        tol = kwargs["distance_tol"]
+        warn_contact_gaps(scene.plant, context, scene.object_body, tol,
+                          near=1e-3 if default and not hasattr(scene, "palm_body") else max(tol, 1e-3), stacklevel=4,
+                          gaps=default and not hasattr(scene, "palm_body"))
     return grasp
 
 
 def warn_contact_gaps(plant, context, object_body, touching: float, near: float = 1e-3, deep: float = 1e-3,
-                      stacklevel: int = 3) -> None:
+                      stacklevel: int = 3, gaps: bool = True) -> None:
     """Warns about hand–object pairs farther than ``touching`` but within ``near`` [m] (not contacts of
     the analysis, nor of the controller, which drops pairs beyond its 2 µm, though close enough that a
     user may have meant them to touch: e.g. a palm 0.4 mm from the object), and about pairs penetrating
     deeper than ``deep`` [m] (not a resting grasp: e.g. an object left at the origin inside the palm)."""
-    gaps, depths = {}, {}
+    found_gaps, depths = {}, {}
     for c in find_contacts(plant, context, object_body, distance_tol=near):
         if c.distance > touching:
-            gaps[c.name] = min(gaps.get(c.name, math.inf), c.distance)
+            if gaps:
+                found_gaps[c.name] = min(found_gaps.get(c.name, math.inf), c.distance)
         elif c.distance < -deep:
             depths[c.body_name] = min(depths.get(c.body_name, 0.0), c.distance)
-    if gaps:
-        listed = ", ".join(f"{name} {d * 1e3:.3f} mm" for name, d in gaps.items())
+    if found_gaps:
+        listed = ", ".join(f"{name} {d * 1e3:.3f} mm" for name, d in found_gaps.items())
         warnings.warn(f"not contacts, {touching * 1e6:g} µm being the largest gap counted (the controller's too): "
                       f"{listed} from the object; close the hand onto it (close_hand) or move it if they should "
                       "touch", UserWarning, stacklevel=stacklevel)

@@ -26,7 +26,7 @@ from drake_grasp.errors import ModelError, check_choice
 from drake_grasp.parser_log import collect_parser_warnings
 
 __all__ = ["free_roots", "no_actuators_message", "palm_rotation", "warn_actuated_base", "weld_at_file_pose",
-           "weld_free_roots"]
+           "weld_free_roots", "wrist_names"]
 
 
 def free_roots(plant, instance) -> list:
@@ -121,18 +121,40 @@ def weld_at_file_pose(plant, instances, object_body, file_name: str) -> list:
     return [b.name() for b in roots]
 
 
-def warn_actuated_base(plant, palm, named, model) -> list:
+def wrist_names(wrist_joints):
+    """``wrist_joints`` as a tuple of names (a str is one name; None stays None), duplicates dropped."""
+    if wrist_joints is None:
+        return None
+    names = [wrist_joints] if isinstance(wrist_joints, str) else wrist_joints
+    try:
+        names = list(names)
+    except TypeError:
+        raise ModelError(f"wrist_joints must be joint names (a str or a sequence of str); got {wrist_joints!r}") \
+            from None
+    if not all(isinstance(n, str) for n in names):
+        raise ModelError(f"wrist_joints must be joint names (a str or a sequence of str); got {wrist_joints!r}")
+    return tuple(dict.fromkeys(names))
+
+
+def warn_actuated_base(plant, palm, named, model, check_named: bool = False) -> list:
     """Warns of actuated joints between the world and the ``palm`` body that are not in ``named`` (the
     wrist joints the caller knows): ``close_hand`` moves them as finger joints and the palm's forces are
-    active (a helper's URDF wrist turned 0.15 rad while closing and the grasp was lost). Returns them."""
+    active (a helper's URDF wrist turned 0.15 rad while closing and the grasp was lost). Returns them.
+    ``check_named``: ``named`` must be joints of that chain (a ModelError otherwise: a finger joint named as
+    the wrist froze the finger, a misspelt name was kept); False where an import removed them (MJCF)."""
     parent_joint = {int(plant.get_joint(j).child_body().index()): plant.get_joint(j) for j in plant.GetJointIndices()}
     actuated = {plant.get_joint_actuator(a).joint().name() for a in plant.GetJointActuatorIndices()}
-    found, body = [], palm
+    found, body, chain = [], palm, set()
     while int(body.index()) in parent_joint:
         joint = parent_joint[int(body.index())]
+        chain.add(joint.name())
         if joint.name() in actuated and joint.name() not in named:
             found.append(joint.name())
         body = joint.parent_body()
+    off = [name for name in named if name not in chain] if check_named else []
+    if off:  # (a finger joint named as the wrist froze the finger; a misspelt one was kept)
+        raise ModelError(f"wrist_joints {off} are not joints between the world and the palm; those are "
+                         f"{sorted(chain)}")
     if found:
         warnings.warn(f"{Path(str(model)).name}: actuated joints {found[::-1]} lie between the world and the palm: "
                       "close_hand moves them and the palm's forces are active; name them wrist_joints (--wrist-joints) "

@@ -54,7 +54,7 @@ from pydrake.systems.framework import DiagramBuilder
 from drake_grasp.errors import ModelError, check_choice, check_flag
 from drake_grasp.grasp import number_or_nan
 from drake_grasp.hand_contacts import ContactReport, find_hand_contacts
-from drake_grasp.hand_mount import no_actuators_message, palm_rotation, warn_actuated_base, weld_free_roots
+from drake_grasp.hand_mount import no_actuators_message, palm_rotation, warn_actuated_base, weld_free_roots, wrist_names
 from drake_grasp.mjcf import Coupling, MjcfModel, prepare_mjcf, require_extra
 from drake_grasp.mjcf_semantics import urdf_mimics
 from drake_grasp.model_checks import (
@@ -319,7 +319,7 @@ def make_hand_scene(
     check_choice("root_pose", root_pose, ("palm_up", "file"), error=ModelError)
     if palm_body is not None and not isinstance(palm_body, str):
         raise ModelError(f"palm_body must be a body name (a str); got {palm_body!r}")
-    wrist_joints = [wrist_joints] if isinstance(wrist_joints, str) else wrist_joints  # one name, not its letters
+    wrist_joints = wrist_names(wrist_joints)  # (one name, not its letters; checked, duplicates dropped)
     fix_wrist = check_flag("fix_wrist", fix_wrist)
     spec = HAND_MODELS.get(model) if isinstance(model, str) else None
     if spec is None:
@@ -462,7 +462,7 @@ def make_hand_scene(
     if not plant.HasBodyNamed(palm_body, hand_instance):
         names = sorted(plant.get_body(b).name() for b in plant.GetBodyIndices(hand_instance))
         raise ModelError(f"palm_body '{palm_body}' is not a body of the hand; its bodies: {names}")
-    warn_actuated_base(plant, plant.GetBodyByName(palm_body, hand_instance), wrist, model)
+    warn_actuated_base(plant, plant.GetBodyByName(palm_body, hand_instance), wrist, model, mj is None or not fix_wrist)
     if mj is None and builtin_object:  # URDF/SDF: the object goes over the palm (where the file or the weld put it)
         ctx = plant.CreateDefaultContext()
         X_WPfile = plant.EvalBodyPoseInWorld(ctx, plant.GetBodyByName(palm_body, hand_instance))

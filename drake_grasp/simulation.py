@@ -23,7 +23,6 @@ import time
 import warnings
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass
-from types import SimpleNamespace
 from typing import Any
 
 import numpy as np
@@ -416,14 +415,11 @@ def simulate(scene: str | os.PathLike = "paper_hand", duration: float = 2.0, dis
     )
     if predict_forces:
         log.x_pred = _predicted_forces(gs, ctrl, log)
-    # Until the grasp is lost (a regulation pulling at a lost object saturates), and beyond an unknown
-    # push's size (which explains a restoring force of its size): something else is pushing.
-    held = slice(None, int(np.argmax(log.grasp_lost)) if np.any(log.grasp_lost) else None)
-    restoring = SimulationLog.restoring_force(SimpleNamespace(w_restore=log.w_restore[held], w_ext=log.w_ext[held]))
-    told = float(np.max(np.linalg.norm(np.nan_to_num(log.w_ext[held, 3:]), axis=1))) if log.w_ext[held].size else 0.0
-    unknown = 0.0 if known_disturbance or dist is None else max(float(np.linalg.norm(dist.wrench(t)[3:]))
-                                                                    for t in log.times)
-    if restoring["max_restore_force_N"] > RESTORE_WARNING * max(told + unknown, 1e-9):
+    # Not when a push the controller is not told of explains it, nor for a lost grasp (the regulation
+    # pulling at a lost object saturates): then something else is pushing.
+    restoring = log.restoring_force()
+    if restoring["restore_over_wrench"] > RESTORE_WARNING and (known_disturbance or dist is None) \
+            and log.summary()["held"]:
         warnings.warn(f"the pose regulation pushed up to {restoring['max_restore_force_N']:.3g} N, "
                       f"{restoring['restore_over_wrench']:.3g}x the weight and known push, to hold the object: a force "
                       "the controller does not model is fighting the grasp (e.g. the object starting pressed into "

@@ -301,6 +301,8 @@ R_J0 = 0.00805 / 0.00705  # Shadow's tendon T_FFJ1c: q_FFJ0 = 1.1418 q_FFJ1
     (["analyze", "paper_hand", "--wrist", "free"], "--wrist applies to a third-party hand"),
     (["simulate", "paper_hand", "--object-body", "ball"], "--object-body applies to a third-party hand"),
     (["analyze", "paper_hand", "--object-mass", "0.3"], "--object-mass applies to a third-party hand"),
+    (["analyze", "shadow_hand", "--object", __file__, "--object-body", "b", "--object-mass", "2"],
+     "--object-mass and --object-size apply to a built-in object"),
 ])
 def test_hand_options_checked_first(argv, words, capsys):
     assert main(argv) == 1

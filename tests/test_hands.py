@@ -20,7 +20,7 @@ from drake_grasp.analysis import active_force_closure  # noqa: E402
 from drake_grasp.closing import close_hand  # noqa: E402
 from drake_grasp.contacts import find_contacts  # noqa: E402
 from drake_grasp.couplings import actuation_map, coupled_grasp  # noqa: E402
-from drake_grasp.errors import ModelError  # noqa: E402
+from drake_grasp.errors import GraspInputError, ModelError  # noqa: E402
 from drake_grasp.hand_contacts import TOUCHING_DISTANCE, find_hand_contacts  # noqa: E402
 from drake_grasp.hands import make_hand_scene  # noqa: E402
 from drake_grasp.mjcf import prepare_mjcf  # noqa: E402
@@ -816,3 +816,25 @@ def test_a_three_finger_hand_can_make_a_power_grasp():
     assert closed(5, 3).power_grasp_misses() == ("3 fingers of the hand's 5 touch (fewer than 4)",)
     assert closed(0, 3).power_grasp_misses() == ("3 fingers touch (fewer than 4)",)  # not counted: 4
     assert closed(3, 3).power_grasp_misses(min_fingers=4) == ("3 fingers of the hand's 3 touch (fewer than 4)",)
+
+
+def test_wrist_joints_must_lie_between_the_world_and_the_palm(tmp_path, cache):
+    """A finger joint named as the wrist froze the finger (0 fingers touching, Problem 6 infeasible) and
+    a misspelt name was kept with fix_wrist=False (an API fuzzer's finds); names are checked, a str is one
+    name, duplicates are dropped."""
+    path = tmp_path / "wristhand.urdf"
+    path.write_text(WRIST_URDF)
+    kwargs = dict(palm_body="palm", palm_normal=(0, 0, 1), finger_axis=(1, 0, 0), object="sphere",
+                  object_in_palm=(0.0, 0.0, 0.05), cache=cache)
+    for names, fix in ((["knuckle"], False), (["nope"], False), (["knuckle"], True)):
+        with pytest.raises(ModelError, match=r"wrist_joints \['(knuckle|nope)'\]"):
+            make_hand_scene(path, wrist_joints=names, fix_wrist=fix, **kwargs)
+    with pytest.raises(ModelError, match="wrist_joints must be joint names"):
+        make_hand_scene(path, wrist_joints=5, **kwargs)
+    scene = make_hand_scene(path, wrist_joints=["wrist_yaw", "wrist_pitch", "wrist_yaw"], fix_wrist=False, **kwargs)
+    assert scene.wrist_joints == ("wrist_yaw", "wrist_pitch")
+    closed = close_hand(scene)
+    with pytest.raises(GraspInputError, match="min_fingers must be an integer >= 1"):
+        closed.power_grasp_misses(min_fingers="3")
+    with pytest.raises(GraspInputError, match="max_penetration must be a number > 0"):
+        closed.is_power_grasp(max_penetration=None)

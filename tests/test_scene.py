@@ -9,7 +9,7 @@ from pydrake.multibody.plant import MultibodyPlant
 from pydrake.systems.framework import DiagramBuilder
 
 from drake_grasp.contacts import grasp_from_plant
-from drake_grasp.errors import ModelError
+from drake_grasp.errors import GraspInputError, ModelError
 from drake_grasp.example import paper_geometry
 from drake_grasp.scene import BUILTIN_MODELS, configure_parser, make_grasp_scene, models_dir, package_xml_path
 from tests.plant_cases import TINY_URDF, TRANSMISSION, moved_context
@@ -264,3 +264,15 @@ def test_an_actuator_with_no_effort_limit_is_warned_of(tmp_path):
     with pytest.warns(UserWarning, match=r"unlimited\.urdf: actuators \['slide'\] have no effort limit"):
         scene = make_grasp_scene(path, object_body="ball")
     assert not np.isfinite(scene.plant.get_joint_actuator(scene.plant.GetJointActuatorIndices()[0]).effort_limit())
+
+
+def test_scene_grasp_checks_distance_tol_and_warns_of_deep_starts_at_any_tolerance():
+    """An explicit distance_tol (even the 1e-3 the no-contact error suggests) silenced the deep-start
+    warning, and the coupled path raised raw TypeErrors on a str (an API fuzzer's finds)."""
+    scene = make_grasp_scene("paper_hand", q0={"finger1_joint1": 0.3})
+    for tol in (None, 1e-3):
+        with pytest.warns(UserWarning, match=r"the object starts inside the hand \(.*'finger1_link2' 13\.\d mm"):
+            scene.grasp() if tol is None else scene.grasp(distance_tol=tol)
+    for bad in ("x", float("nan"), -1.0):
+        with pytest.raises(GraspInputError, match="distance_tol"):
+            scene.grasp(distance_tol=bad)
