@@ -260,8 +260,7 @@ def scene_grasp(scene, context, coupled, kwargs) -> GraspModel:
                          "object (close_hand), or pass distance_tol=1e-3 to count them") from exc
     if discover:  # deep starts at any tolerance; near pairs at the default (a closed hand's are close_hand's)
         tol = kwargs["distance_tol"]
-        warn_contact_gaps(scene.plant, context, scene.object_body, tol,
-                          near=1e-3 if default and not hasattr(scene, "palm_body") else max(tol, 1e-3), stacklevel=4,
+        warn_contact_gaps(scene.plant, context, scene.object_body, tol, near=max(tol, 1e-3), stacklevel=4,
                           gaps=default and not hasattr(scene, "palm_body"))
     return grasp
 
