@@ -111,6 +111,8 @@ def weld_at_file_pose(plant, instances, object_body, file_name: str) -> list:
     ``instances`` but the object body (named ``object_body``) to the world at their poses in the file,
     with a warning (Drake would let such a hand fall: a helper's URDF hand fell 1.28 m in a run
     reported "lost" with no word why). Returns the welded bodies' names."""
+    if isinstance(object_body, str) and not plant.HasBodyNamed(object_body):
+        return []  # (a misspelt object: its error comes next, with no weld warning about the object before it)
     roots = [b for instance in instances for b in free_roots(plant, instance)
              if not (isinstance(object_body, str) and b.name() == object_body)]
     for body in roots:

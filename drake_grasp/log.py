@@ -291,9 +291,9 @@ class SimulationLog:
         ``restore_over_wrench``: it over the largest force the controller was told to hold (the weight
         and a known push, at least 1e-9 N). Well above 1 (say 3), a force the controller does not model
         is fighting the grasp, e.g. an object starting pressed into the palm."""
-        f = np.linalg.norm(np.nan_to_num(self.w_restore[:, 3:]), axis=1) if self.w_restore.size else np.zeros(1)
+        f = np.linalg.norm(self.w_restore[:, 3:], axis=1) if self.w_restore.size else np.zeros(1)
         told = np.linalg.norm(np.nan_to_num(self.w_ext[:, 3:]), axis=1) if self.w_ext.size else np.zeros(1)
-        peak = float(np.max(f))
+        peak = float(np.max(f))  # (NaN if a row is: not "no restoring force")
         return {"max_restore_force_N": peak, "restore_over_wrench": peak / max(float(np.max(told)), 1e-9)}
 
     def summary(self, settle_time: float = 0.05) -> dict:

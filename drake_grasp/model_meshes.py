@@ -113,12 +113,18 @@ def _weld_joints(root, path: Path, names: tuple) -> None:
         joint.set("type", "fixed")
         for child in [c for c in joint if c.tag in _MOVING_JOINT_TAGS]:
             joint.remove(child)
+    freed = []
     for parent in list(root.iter()):
         for child in list(parent):
             if child.tag == "transmission" and any(j.get("name") in names for j in child.iter("joint")):
                 parent.remove(child)
             elif child.tag in ("mimic", _DRAKE_MIMIC) and child.get("joint") in names:
                 parent.remove(child)
+                if parent.get("name") not in names:
+                    freed.append(parent.get("name"))
+    if freed:
+        warnings.warn(f"{path.name}: joints {freed} followed a welded wrist joint (<mimic>): they are free, unactuated "
+                      "joints now (weld them too if they should stay put: wrist_joints)", UserWarning, stacklevel=4)
 
 
 def _parse(path: Path):

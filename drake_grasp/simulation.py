@@ -32,6 +32,7 @@ from pydrake.multibody.plant import ExternallyAppliedSpatialForce
 from pydrake.systems.analysis import Simulator
 from pydrake.systems.framework import LeafSystem
 
+from drake_grasp.contacts import warn_contact_gaps
 from drake_grasp.controller import WholeHandGraspController
 from drake_grasp.errors import GraspInputError, SimulationError, check_choice, check_flag, check_output_path
 from drake_grasp.grasp import number_or_nan, weight_wrench_map
@@ -369,6 +370,8 @@ def simulate(scene: str | os.PathLike = "paper_hand", duration: float = 2.0, dis
     simulator.set_target_realtime_rate(realtime_rate)
     context = simulator.get_mutable_context()
     plant.SetPositions(plant.GetMyMutableContextFromRoot(context), gs.q0)
+    warn_contact_gaps(plant, context, gs.object_body, 2e-6, gaps=False)  # a start deep in the object: said (a
+    # q0 4.9 mm into it was "lost" with no word why)
     if visualizer is not None and record is not None:
         visualizer.StartRecording()
     wall0 = time.perf_counter()

@@ -790,6 +790,13 @@ def test_a_urdf_hands_wrist_joints_are_welded_or_warned_of(tmp_path, cache):
     assert free.plant.num_actuators() == 3 and free.wrist_joints == ("wrist_yaw", "wrist_pitch")
     with pytest.raises(ModelError, match=r"wrist_joints \['wrist_roll'\] are not joints of wristhand\.urdf"):
         make_hand_scene(path, wrist_joints=["wrist_roll"], **kwargs)
+    follower = ('<link name="finger2"><inertial><mass value="0.02"/><inertia ixx="1e-6" ixy="0" ixz="0" iyy="1e-6" '
+                'iyz="0" izz="1e-6"/></inertial></link><joint name="knuckle2" type="revolute"><parent link="palm"/>'
+                '<child link="finger2"/><origin xyz="-0.04 0 0"/><axis xyz="0 1 0"/><limit lower="-1" upper="1.5" '
+                'effort="1"/><mimic joint="wrist_pitch" multiplier="-1"/></joint></robot>')
+    (tmp_path / "mimic.urdf").write_text(WRIST_URDF.replace("</robot>", follower))
+    with pytest.warns(UserWarning, match=r"mimic\.urdf: joints \['knuckle2'\] followed a welded wrist joint"):
+        make_hand_scene(tmp_path / "mimic.urdf", wrist_joints=["wrist_yaw", "wrist_pitch"], **kwargs)
 
 
 def test_a_urdf_hand_with_inverted_limits_is_refused_before_drake(tmp_path, cache):

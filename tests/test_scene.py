@@ -238,6 +238,11 @@ def test_a_user_hand_with_no_world_joint_is_welded_and_deep_starts_are_warned_of
     path = tmp_path / "floating.urdf"
     path.write_text(TINY_URDF.format(transmission=TRANSMISSION).replace('<link name="world"/>', base)
                     .replace('<parent link="world"/>', '<parent link="base"/>'))
+    with warnings.catch_warnings(record=True) as caught:  # a misspelt object: its error, no weld warning first
+        warnings.simplefilter("always")
+        with pytest.raises(ModelError, match="bal"):
+            make_grasp_scene(path, object_body="bal")
+    assert not [w for w in caught if "no joint to the world" in str(w.message)]
     with pytest.warns(UserWarning, match=r"floating\.urdf: root bodies \['base'\] had no joint to the world"):
         scene = make_grasp_scene(path, object_body="ball")
     plant = scene.plant

@@ -452,3 +452,9 @@ def test_restoring_force_figure_and_the_windup_warning(monkeypatch):
     monkeypatch.setattr(sim, "RESTORE_WARNING", 0.0)  # any restoring force at all now counts as wound up
     with pytest.warns(UserWarning, match=r"the pose regulation pushed up to .* the weight and known push"):
         simulate("paper_hand", duration=0.05)
+
+
+def test_a_start_deep_in_the_object_is_warned_of():
+    """A q0 4.9 mm into the object ran to "lost" with no word why (the CLI's own check had gone)."""
+    with pytest.warns(UserWarning, match=r"the object starts inside the hand \(.*'finger1_link2' 4\.9 mm"):
+        simulate("paper_hand", duration=0.01, q0={"finger1_joint1": 0.1})
