@@ -269,7 +269,10 @@ margin is the largest `t` with every contact force at least `t` inside its frict
 growing force: the cell doubles the push until the margin is negative, then bisects for the push where it reaches
 zero, and reports the friction thresholds of the unpushed grasp. (Near a threshold Clarabel may stop short: an
 "AlmostSolved" is solved again with its equilibration toggled and counts only when its residuals pass; a
-numerical error, which Drake logs as an INFO line, is solved again with SCS, and that answer stands.)""",
+numerical error, which Drake logs as an INFO line, is solved again with SCS, and that answer stands.) The two
+thresholds answer different questions, so either may be the lower one: active closure asks for every wrench
+direction with no load (no torque limits), Problem 2 for this one wrench within the torque limits; on this hand
+Problem 2 holds at a lower mu than active closure, on the paper hand (notebook 01) at a higher one.""",
     """from drake_grasp import active_feasibility, mu_threshold
 
 direction = np.array([0.0, 1.0, 0.0])  # push along +y [N], at the object origin
