@@ -55,7 +55,7 @@ def _run(robust, regulation: str, duration: float) -> dict:
         "step_time_median_ms": s["step_time_median_ms"], "design_mu": mu_d, "limit": limit,
         "settle_time_s": settle,
         "max_cone_ratio_after": {str(t0_): dict(zip(names, np.round(cr[t >= t0_].max(axis=0), 4).tolist(),
-                                                    strict=True)) for t0_ in (0.1, 0.2, 0.5)},
+                                                    strict=True)) for t0_ in (0.1, 0.2, 0.5) if t0_ < t[-1]},
     }
 
 
