@@ -145,9 +145,11 @@ class ForceStep:
             self.n = plan.grasp.num_contacts
             self.active_map = plan.active_wrench_map
             self.skipper, self.robust = plan.skipper, plan.robust
-            self.unreachable_O = plan.restore_unreachable
+            unreachable = plan.restore_unreachable  # (None when the fingers make every direction: nothing per step)
+            self.unreachable_O = unreachable if unreachable is not None and unreachable.shape[1] else None
         else:
             self.programs, self.order, self.n, self.skipper, self.robust = {}, (), 0, None, None
+            self.unreachable_O = None
         body, plant = self.object_body, self.plant
         f_W = body.get_mass(self.context) * plant.gravity_field().gravity_vector()
         self.weight_A, self.weight_c = weight_wrench_map(body.CalcCenterOfMassInBodyFrame(self.context), f_W)
@@ -340,7 +342,7 @@ class ForceStep:
         margin the optimum keeps) and
         ``u + a H x_r`` within the torque limits; the plan's unreachable directions (rotated by
         ``R_WO``) left out. Returns (x, u, applied restoring wrench, a)."""
-        N = getattr(self, "unreachable_O", None)
+        N = self.unreachable_O
         if N is not None and R_WO is not None:
             N = np.vstack([R_WO @ N[:3], R_WO @ N[3:]])
         return restore_by_torque(x, u, G, H, w_restore, fp.mu_design * (fp.mu_safety / self.restore_mu_safety),

@@ -326,10 +326,15 @@ def _least_squares(A: np.ndarray, b: np.ndarray, rcond: float) -> np.ndarray:
     return x[:n]
 
 
-def _torque_row_scale(G) -> float:
-    """The contacts' rms distance from O [m] from G's blocks (``||[p]x R||_F^2 = 2|p|^2``, ``||R||_F^2 = 3``)."""
+def _scaled_wrench_map(G, H):
+    """``(A, L)``: ``A = G H^T`` (6, q) with its torque rows over L, the contacts' rms distance from O [m]
+    (from G's blocks: ``||[p]x R||_F^2 = 2|p|^2``, ``||R||_F^2 = 3``; unscaled when L is 0)."""
     F = G[3:]
-    return math.sqrt(1.5 * float(np.vdot(G[:3], G[:3])) / max(float(np.vdot(F, F)), 1e-300))
+    length = math.sqrt(1.5 * float(np.vdot(G[:3], G[:3])) / max(float(np.vdot(F, F)), 1e-300))
+    A = G @ H.T
+    if length > 0:
+        A[:3] /= length
+    return A, length
 
 
 def torque_unreachable(G, H) -> np.ndarray:
@@ -338,11 +343,7 @@ def torque_unreachable(G, H) -> np.ndarray:
     a plan's, taken out of every step's restoring wrench by :func:`restore_by_torque` (rotated with the
     object), so that the slight turn that makes them barely reachable is never amplified (the paper hand's
     torque about z: sigma/sigma_max grows as 0.8 x the yaw [rad], and a hard cut only moved the cliff)."""
-    A = G @ H.T
-    length = _torque_row_scale(G)
-    if length > 0:
-        A = A.copy()
-        A[:3] /= length
+    A, _ = _scaled_wrench_map(G, H)
     U, sv, _ = np.linalg.svd(A)
     keep = sv > RESTORE_RCOND * sv[0] if sv.size and sv[0] > 0 else np.zeros(sv.size, dtype=bool)
     return np.ascontiguousarray(U[:, np.concatenate([~keep, np.ones(6 - sv.size, dtype=bool)])])
@@ -370,16 +371,14 @@ def restore_by_torque(x, u, G, H, w_restore, mu, lo, hi, unreachable=None):
         inputs are not finite).
     """
     HT = H.T
-    A = G @ HT  # (6, q): the wrench finger torques make
     # Least norm by SVD, the torque rows over the contacts' rms distance from O (N·m -> N: then the
     # directions the fingers make well have singular values of one size), directions below RESTORE_RCOND
     # of the largest dropped: a wrench direction the fingers make only by the grasp's tilt (the paper
     # hand's torque about z under 2e-5 rad of orientation noise) took a squeeze of 46 N instead of 11
     # through its 1/sigma, and torques to 98 % of their limits, at "ok" steps (a helper's runs).
-    length = _torque_row_scale(G)
-    As, ws = A.copy(), np.array(w_restore, dtype=float)
+    As, length = _scaled_wrench_map(G, H)  # (6, q): the wrench finger torques make, torque rows over L
+    ws = np.array(w_restore, dtype=float)
     if length > 0:
-        As[:3] /= length
         ws[:3] /= length
     if unreachable is not None and unreachable.shape[1]:  # the plan's unreachable directions (in W) left out
         ws -= unreachable @ (unreachable.T @ ws)
