@@ -34,6 +34,8 @@ class TableWriter:
 
     def __init__(self, path, fmt, columns: dict | None = None):
         """``columns``: name -> dtype of the table, for an empty input's empty table (none: no file)."""
+        if fmt not in ("parquet", "npz", "none"):  # (a "csv" had written an .npz under the csv name)
+            raise ValueError(f"fmt must be 'parquet', 'npz' or 'none' (table_format's); got {fmt!r}")
         self.path, self.fmt, self.columns = path, fmt, columns
         self._tmp = None if path is None else os.path.join(os.path.dirname(os.fspath(path)) or ".",
                                                            f".{os.path.basename(os.fspath(path))}.{os.getpid()}.tmp")

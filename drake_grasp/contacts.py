@@ -34,6 +34,7 @@ from pydrake.multibody.tree import BodyIndex
 from drake_grasp._records import array_equality
 from drake_grasp.errors import GraspInputError, ModelError
 from drake_grasp.grasp import GraspModel, contact_frame_from_normal, real_number
+from drake_grasp.model_checks import check_not_a_hand_body
 from drake_grasp.proximity import hand_object_distances
 from drake_grasp.scene import plant_context_of, resolve_body
 
@@ -145,20 +146,6 @@ def _hand_bodies(plant: MultibodyPlant, object_body) -> set[int]:
     bodies.discard(int(object_body.index()))
     bodies.discard(int(plant.world_body().index()))
     return bodies
-
-
-def _check_not_a_hand_body(plant: MultibodyPlant, object_body) -> None:
-    """A ModelError when ``object_body`` is (welded to) a body an actuated joint moves or carries: the palm
-    as the object gave a 4-contact 'grasp' of hand-on-hand contacts (make_grasp_scene refuses it too)."""
-    group = {int(b.index()) for b in plant.GetBodiesWeldedTo(object_body)} | {int(object_body.index())}
-    if int(plant.world_body().index()) in group:  # an object welded to the world: not to a fixed palm through it
-        group = {int(object_body.index())}
-    for i in plant.GetJointActuatorIndices():
-        joint = plant.get_joint_actuator(i).joint()
-        ends = {int(joint.parent_body().index()), int(joint.child_body().index())}
-        if ends & group:
-            raise ModelError(f"object_body '{object_body.name()}' is part of the hand: actuated joint "
-                             f"'{joint.name()}' connects it; name the object's own body")
 
 
 def _friction(inspector, geometry_id) -> float | None:
@@ -301,7 +288,7 @@ def geometry_layout(plant: MultibodyPlant, object_body):
     """``(hand_ids, object_ids, welded)``: hand GeometryId -> (body index, k-th geometry of the body),
     object GeometryId -> its rank on the object body, and the bodies welded to the world. The pairs
     are asked in the order of ``hand_ids`` then ``object_ids``."""
-    _check_not_a_hand_body(plant, object_body)
+    check_not_a_hand_body(plant, object_body)
     object_ids = {gid: k for k, gid in enumerate(plant.GetCollisionGeometriesForBody(object_body))}
     hand_ids = {}
     for b in _hand_bodies(plant, object_body):

@@ -23,6 +23,7 @@ from pydrake.multibody.parsing import Parser
 from pydrake.multibody.plant import MultibodyPlant
 
 from drake_grasp.errors import ModelError, check_choice
+from drake_grasp.model_checks import check_not_a_hand_body
 from drake_grasp.parser_log import collect_parser_warnings
 
 __all__ = ["free_roots", "no_actuators_message", "palm_rotation", "warn_actuated_base", "weld_at_file_pose",
@@ -113,8 +114,11 @@ def weld_at_file_pose(plant, instances, object_body, file_name: str) -> list:
     reported "lost" with no word why). Returns the welded bodies' names."""
     if isinstance(object_body, str) and not plant.HasBodyNamed(object_body):
         return []  # (a misspelt object: its error comes next, with no weld warning about the object before it)
-    roots = [b for instance in instances for b in free_roots(plant, instance)
-             if not (isinstance(object_body, str) and b.name() == object_body)]
+    free = [b for instance in instances for b in free_roots(plant, instance)]
+    named = [b for b in free if isinstance(object_body, str) and b.name() == object_body]
+    if named:  # the hand's free root named as the object: its error now, before a weld warning about the object
+        check_not_a_hand_body(plant, named[0])
+    roots = [b for b in free if b not in named]
     for body in roots:
         plant.WeldFrames(plant.world_frame(), body.body_frame(), plant.GetDefaultFloatingBaseBodyPose(body))
     if roots:

@@ -152,6 +152,20 @@ def check_object_body(plant: MultibodyPlant, body, file_mass: float | None = Non
         raise ModelError(f"object_body '{body.name()}' has mass {mass:g} kg in its model file; it must be > 0")
 
 
+def check_not_a_hand_body(plant: MultibodyPlant, object_body) -> None:
+    """A ModelError when ``object_body`` is (welded to) a body an actuated joint moves or carries: the palm
+    as the object gave a 4-contact 'grasp' of hand-on-hand contacts (make_grasp_scene refuses it too)."""
+    group = {int(b.index()) for b in plant.GetBodiesWeldedTo(object_body)} | {int(object_body.index())}
+    if int(plant.world_body().index()) in group:  # an object welded to the world: not to a fixed palm through it
+        group = {int(object_body.index())}
+    for i in plant.GetJointActuatorIndices():
+        joint = plant.get_joint_actuator(i).joint()
+        ends = {int(joint.parent_body().index()), int(joint.child_body().index())}
+        if ends & group:
+            raise ModelError(f"object_body '{object_body.name()}' is part of the hand: actuated joint "
+                             f"'{joint.name()}' connects it; name the object's own body")
+
+
 LIMIT_SLACK = 1e-4  # [rad or m] a q0 this far beyond a joint limit still passes (e.g. a state SAP ended in)
 
 

@@ -32,6 +32,7 @@ from drake_grasp.model_checks import (  # apply_joint_positions: re-exported (it
     apply_joint_positions,
     check_loaded_plant,
     check_model_xml,
+    check_not_a_hand_body,
     check_object_body,
     check_within_limits,
     is_mjcf,
@@ -446,6 +447,7 @@ def make_grasp_scene(
     if plant.num_actuators() == 0:
         raise ModelError(f"model {name} has no actuators: declare a <transmission> (URDF, with a nonzero effort limit)"
                          " or a nonzero <effort> in the joint's <axis><limit> (SDFormat) for every driven joint")
+    check_not_a_hand_body(plant, body)  # (a free hand root named as the object: refused here, not at grasp())
     hand_instance = plant.get_joint_actuator(plant.GetJointActuatorIndices()[0]).joint().model_instance()
     q_nominal = plant.GetDefaultPositions().copy()
     if builtin is not None:

@@ -413,3 +413,12 @@ def test_small_chunks_share_parquet_row_groups_and_columns_read_alone(tmp_path):
     assert set(table) == {"index", "x"} and len(table["x"]) == n
     np.testing.assert_array_equal(table["index"], np.arange(n))  # sorted by index
     np.testing.assert_array_equal(table["x"], np.arange(n)[::-1])
+
+
+def test_table_writer_refuses_a_format_it_does_not_write(tmp_path):
+    """TableWriter(path, "csv") wrote an .npz under the csv name (a fuzzer's find)."""
+    from drake_grasp.batch_table import TableWriter
+
+    with pytest.raises(ValueError, match="fmt must be 'parquet', 'npz' or 'none'.*got 'csv'"):
+        TableWriter(tmp_path / "x.csv", "csv")
+    assert not list(tmp_path.iterdir())

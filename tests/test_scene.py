@@ -243,6 +243,13 @@ def test_a_user_hand_with_no_world_joint_is_welded_and_deep_starts_are_warned_of
         with pytest.raises(ModelError, match="bal"):
             make_grasp_scene(path, object_body="bal")
     assert not [w for w in caught if "no joint to the world" in str(w.message)]
+    # The hand's own free root named as the object: refused by make_grasp_scene (it was only at grasp()), with
+    # no weld warning about the object before it.
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        with pytest.raises(ModelError, match=r"object_body 'base' is part of the hand: actuated joint"):
+            make_grasp_scene(path, object_body="base")
+    assert not [w for w in caught if "no joint to the world" in str(w.message)]
     with pytest.warns(UserWarning, match=r"floating\.urdf: root bodies \['base'\] had no joint to the world"):
         scene = make_grasp_scene(path, object_body="ball")
     plant = scene.plant
