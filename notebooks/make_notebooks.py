@@ -441,7 +441,7 @@ wrench for 0.5 s once the object moves faster than 1 cm/s or loses a contact (a 
 a few µm/s and keeps the restoring wrench as finger torque), and keeps the sphere in the hand, though the contacts the push opened
 close only after about 80 ms, and open for 80 ms again each time the regulation returns to finger torque while the push
 lasts (after 0.5 s, then 1 s, 2 s: a return that fails doubles the next hold); `regulation_mode="torque"` (finger torque always) loses it with the light squeeze; the
-strong squeeze holds it with every contact (the README's holding tables have the whole grid, and what the strong
+strong squeeze holds it with every contact (docs/controller.md's holding tables have the whole grid, and what the strong
 squeeze costs on long holds). Reading the table: "lost" means the object moved more than 1 mm (or turned 0.1 rad),
 whatever contacts remain; a `grasp_lost` status under a "held" verdict means that, for those steps, the contacts
 left were not in force closure, although the object stayed.""",
@@ -469,7 +469,7 @@ that is the compliance's business. `unknown_push_response` runs the compliance m
 law, the inertia) through a hold's command (a log's `tau` and `w_ext`), then for 3 control periods with the push added
 and the command held, and names the contacts it releases first (the passive palm here; in closed loop more open while the regulation
 catches the push, as the run above shows). On the paper hand it names exactly the pushes of the
-README's unknown-push grid that open a contact in closed loop (`benchmarks/unknown_push_prediction.py`; it is not
+unknown-push grid (docs/controller.md) that open a contact in closed loop (`benchmarks/unknown_push_prediction.py`; it is not
 validated on the Shadow hand). Here, from the quiet stretch before the push of the first run in the table above:""",
     """from drake_grasp.compliance import GraspCompliance
 from drake_grasp.push_response import unknown_push_response
