@@ -64,6 +64,7 @@ SAP's contact parameters, as :meth:`GraspCompliance.from_plant` reads them from 
 
 from __future__ import annotations
 
+import warnings
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -354,6 +355,12 @@ class GraspCompliance:
             kn = k_geom.copy()
         sap = sap_parameters(plant, context, kn, tau_d, hj.J_rel, sigma=sigma)
         info.update(sap.info)
+        if not sap.info["sap"]:  # (TAMSI's, Lagged's forces were 0.73 and 0.42 off the prediction, unwarned)
+            solver = "a continuous plant" if plant.time_step() == 0 else \
+                f"the {str(plant.get_discrete_contact_approximation()).split('.')[-1][1:]} contact approximation"
+            warnings.warn(f"GraspCompliance.from_plant: {solver}, not SAP: the model takes the geometry's stiffness "
+                          "without SAP's near-rigid regime, damping or creep; its predictions (predict_forces, "
+                          "robust=True, unknown_push_response) are validated under SAP only", UserWarning, stacklevel=2)
         if sap.k_effective is not None and k_normal is None:
             kn = sap.k_effective
         c_n = np.zeros(n) if sap.k_effective is None else sap.tau_d * kn

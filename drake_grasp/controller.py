@@ -27,7 +27,7 @@ left, rebuilds, guard-row holds, the regulator's desired pose and integrators) a
 last :class:`~drake_grasp.diagnostics.GraspDiagnostics` and a :class:`~drake_grasp.controller_setup.LoopMemory`
 (contact sets, skipper memory, tracking failure) as abstract state, written by one periodic unrestricted
 update, the same as a forced one (``CalcForcedUnrestrictedUpdate``) and at initialization (a Context
-that has run keeps its state: reset it with ``SetDefaultContext``, not by setting the time back). The
+that has run keeps its state: reset it with ``SetDefaultContext`` and ``SetTime(0)``, not by setting the time back). The
 Python objects the update uses are scratch or memos; the one shared memo is a tracked set's plan
 (:mod:`drake_grasp.contact_plans`).
 

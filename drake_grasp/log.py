@@ -24,6 +24,7 @@ from dataclasses import dataclass
 from typing import TYPE_CHECKING
 
 import numpy as np
+from pydrake.multibody.tree import BodyIndex
 from pydrake.systems.framework import LeafSystem
 
 from drake_grasp._records import array_equality
@@ -51,6 +52,9 @@ class GraspLogger(LeafSystem):
         self._plant = plant
         self._controller = controller
         self._object_index = int(controller.object_body.index())
+        # Hydroelastic contacts name geometries: their bodies, found once.
+        self._body_of = {g.get_value(): int(b) for b in range(plant.num_bodies())
+                         for g in plant.GetCollisionGeometriesForBody(plant.get_body(BodyIndex(b)))}
         self._state = self.DeclareVectorInputPort(
             "plant_state", plant.num_positions() + plant.num_velocities()
         )
@@ -71,7 +75,9 @@ class GraspLogger(LeafSystem):
                          self._diagnostics.Eval(context)))
 
     def _object_pairs(self, results) -> list[tuple]:
-        """(bodyA, bodyB, force on B [N], point [m], nhat_BA_W) of the point pairs touching the object, in W."""
+        """(bodyA, bodyB, force on B [N], point [m], nhat_BA_W) of the point pairs touching the object, in W;
+        then its hydroelastic contacts: the contact surface's resultant force at its centroid, nhat None (a
+        surface has a normal per face: the cone ratio is taken about the controller's contact normal)."""
         obj = self._object_index
         pairs = []
         for k in range(results.num_point_pair_contacts()):
@@ -79,6 +85,12 @@ class GraspLogger(LeafSystem):
             a, b = int(info.bodyA_index()), int(info.bodyB_index())
             if obj == a or obj == b:
                 pairs.append((a, b, info.contact_force(), info.contact_point(), info.point_pair().nhat_BA_W))
+        for k in range(results.num_hydroelastic_contacts()):  # (they had been left out: "no contact", 4.9 N held)
+            info = results.hydroelastic_contact_info(k)
+            surface = info.contact_surface()
+            a, b = self._body_of.get(surface.id_M().get_value()), self._body_of.get(surface.id_N().get_value())
+            if obj == a or obj == b:  # F_Ac_W: the force on M's body at the centroid; -it on N's (B here)
+                pairs.append((a, b, -info.F_Ac_W().translational(), surface.centroid(), None))
         return pairs
 
     def _nominal_order(self, diag, n: int) -> np.ndarray:
@@ -124,23 +136,35 @@ class GraspLogger(LeafSystem):
             cone = np.zeros(n)
             matched = np.zeros(n, dtype=bool)
             unmatched_force = 0.0
+            loose = []
             for a, b, force, point, nhat_BA_W in pairs:
+                nhat = None if nhat_BA_W is None else np.asarray(nhat_BA_W)
                 if b == self._object_index:  # contact_force acts on B = the object
-                    hand, f, n_in = a, np.asarray(force), -np.asarray(nhat_BA_W)
+                    hand, f, n_in = a, np.asarray(force), None if nhat is None else -nhat
                 else:
-                    hand, f, n_in = b, -np.asarray(force), np.asarray(nhat_BA_W)
+                    hand, f, n_in = b, -np.asarray(force), nhat
                 candidates = on_body.get(hand)
                 if candidates is None:
                     unmatched_force += math.sqrt(float(f @ f))  # = np.linalg.norm(f)
                     continue
                 i = candidates[0] if candidates.size == 1 else \
                     candidates[np.argmin(np.linalg.norm(p_WC[candidates] - np.asarray(point), axis=1))]
+                if nhat_BA_W is None:  # a hydroelastic contact: about the controller's normal (into the object)
+                    n_in = R_WC[i][:, 2]
                 f_W[i] += f
                 matched[i] = True
                 fn = float(f @ n_in)
                 f_t = f - fn * n_in
                 ft = math.sqrt(float(f_t @ f_t))  # = np.linalg.norm(f_t)
-                cone[i] = max(cone[i], ft / fn if fn > 0 else (np.inf if ft > 0 else 0.0))
+                if fn > 0:
+                    cone[i] = max(cone[i], ft / fn)
+                elif ft > 0:  # friction with no push (Lagged's, from the last step's normal): by the body's total
+                    loose.append(i)
+            for i in loose:
+                n_c = R_WC[i][:, 2]  # the controller's normal, into the object
+                fn = float(f_W[i] @ n_c)
+                ft = float(np.linalg.norm(f_W[i] - fn * n_c))
+                cone[i] = max(cone[i], ft / fn if fn > 0 else np.inf)
             x_sim = np.einsum("nji,nj->ni", R_WC, f_W).reshape(-1)  # R_WC^T f per contact
             x_opt = self._nominal_order(diag, n)
             diff = x_sim - x_opt
@@ -177,9 +201,11 @@ class SimulationLog:
     Attributes (N rows; n contacts, nu actuators):
         times (N,) [s]; p_WO (N, 3) object origin [m]; quat_WO (N, 4) (w, x, y, z).
         num_contacts (N,): controller contacts with a pushing simulated force;
-            num_pairs (N,): simulated point pairs touching the object.
+            num_pairs (N,): simulated point pairs (and hydroelastic contacts) touching the object.
         x_sim, x_opt (N, 3n): simulated and optimal forces, hand on object, controller frames [N].
-        cone_ratio (N, n): |f_t| / f_n of the simulated force about the pair's own normal.
+        cone_ratio (N, n): |f_t| / f_n of the simulated force about the pair's own normal (the largest of
+            the contact's pairs; a pair with friction and no normal force counts by its body's total force
+            about the controller's normal: inf only if that does not push either).
         tau (N, nu): commanded torques [N·m]; w_ext (N, 6): the wrench the controller assumed.
         status (N,) strings; problem (N,) (-1: none); success (N,).
         solve_time, kinematics_time, subspace_time, step_time (N,) [s] per control step.

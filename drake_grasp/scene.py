@@ -255,6 +255,10 @@ class GraspScene:
     def build(self) -> Diagram:
         """Builds the diagram once (later calls return it); ``builder`` is spent afterwards."""
         if self.diagram is None:
+            if self.builder.already_built():  # (Drake's own error names neither the scene nor the way on)
+                raise ModelError("scene.builder was built outside the scene (scene.builder.Build()): build with "
+                                 "scene.build(), which keeps the diagram for create_context(), grasp() and "
+                                 "object_weight(), or set scene.diagram to the diagram Build() returned")
             self.diagram = self.builder.Build()
         return self.diagram
 

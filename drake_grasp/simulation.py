@@ -309,7 +309,8 @@ def simulate(scene: str | os.PathLike = "paper_hand", duration: float = 2.0, dis
             raise GraspInputError("scene: " + (f"a GraspScene brings its own plant: leave {given} unset" if given else
                                                built))
         gs, time_step = scene, scene.plant.time_step()  # (its settings, for the messages below too)
-        contact_approximation = str(scene.plant.get_discrete_contact_approximation()).split(".")[-1][1:].lower()
+        contact_approximation = "continuous" if time_step == 0 else \
+            str(scene.plant.get_discrete_contact_approximation()).split(".")[-1][1:].lower()  # (Drake: kLagged at 0)
     else:
         time_step = 1e-3 if time_step is None else time_step
         contact_approximation = "sap" if contact_approximation is None else contact_approximation

@@ -400,3 +400,14 @@ def test_dynamics_needs_the_plant_inertia(paper6, paper_scene):
     m = gs.object_body.default_mass()
     np.testing.assert_allclose(plant_comp.inertia[3:6, 3:6], m * np.eye(3), rtol=1e-12)
     assert np.all(np.linalg.eigvalsh(plant_comp.inertia[6:, 6:]) > 0)
+
+
+@pytest.mark.parametrize("approximation", ["lagged", "tamsi"])
+def test_the_model_of_sap_warns_on_other_contact_solvers(approximation):
+    """from_plant on a TAMSI or Lagged plant read no SAP parameters and said nothing; the predictions were
+    0.73 and 0.42 off the simulated forces (a Drake user's runs; Lagged is MultibodyPlant's own default)."""
+    scene = make_grasp_scene("paper_hand", contact_approximation=approximation)
+    context = scene.create_context()
+    with pytest.warns(UserWarning, match=f"the {approximation.capitalize()} contact approximation, not SAP"):
+        compliance = GraspCompliance.from_plant(scene.plant, scene.plant_context(context), scene.grasp(context))
+    assert compliance.info["sap"] is False

@@ -60,6 +60,17 @@ def test_scene_on_a_given_builder():
     np.testing.assert_allclose(q, scene.q0)
 
 
+def test_a_builder_built_outside_the_scene_gets_a_way_on():
+    """The README's diagram snippet built with scene.builder.Build(); create_context(), grasp() and
+    object_weight() then raised Drake's raw "Build() or BuildInto() has already been called" (a user's find)."""
+    scene = make_grasp_scene("paper_hand")
+    diagram = scene.builder.Build()
+    with pytest.raises(ModelError, match=r"built outside the scene .*scene\.build\(\).*set scene\.diagram"):
+        scene.grasp()
+    scene.diagram = diagram  # the way on the message gives
+    assert scene.grasp().num_contacts == 9
+
+
 def test_errors_name_the_problem(tmp_path, paper):
     with pytest.raises(ModelError, match=r"object_body 'nope' is not a body.*'sphere'"):
         make_grasp_scene("paper_hand", object_body="nope")

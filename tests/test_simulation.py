@@ -458,3 +458,25 @@ def test_a_start_deep_in_the_object_is_warned_of():
     """A q0 4.9 mm into the object ran to "lost" with no word why (the CLI's own check had gone)."""
     with pytest.warns(UserWarning, match=r"the object starts inside the hand \(.*'finger1_link2' 4\.9 mm"):
         simulate("paper_hand", duration=0.01, q0={"finger1_joint1": 0.1})
+
+
+def test_hydroelastic_contacts_are_logged():
+    """A scene made compliant-hydroelastic (SceneGraphConfig) was logged as "no contact": min_contacts 0,
+    mean simulated force 0, while ContactResults held 9 hydroelastic contacts carrying the 4.9 N weight (a
+    Drake user's find). Now each surface's resultant is the contact's force, and it balances the weight."""
+    from pydrake.geometry import SceneGraphConfig
+
+    from drake_grasp.scene import make_grasp_scene
+
+    G = make_grasp_scene("paper_hand").grasp().G  # the nominal grasp map (the sphere moves < 0.5 mm)
+    scene = make_grasp_scene("paper_hand", contact_model="hydroelastic_with_fallback")
+    config = SceneGraphConfig()
+    config.default_proximity_properties.compliance_type = "compliant"
+    config.default_proximity_properties.hydroelastic_modulus = 5e6
+    config.default_proximity_properties.resolution_hint = 0.005
+    scene.scene_graph.set_config(config)
+    log = simulate(scene, duration=0.2)
+    assert log.summary()["min_pairs"] == 9 and int(log.num_contacts[-1]) == 9
+    residual = G @ log.x_sim[-1] + log.w_ext[-1]  # G x + w_ext = 0 at rest
+    assert np.abs(residual).max() < 0.01 * abs(log.w_ext[-1][5])
+    assert np.all(np.isfinite(log.cone_ratio[-1])) and log.cone_ratio[-1].max() < 1.0
