@@ -231,8 +231,9 @@ def simulate(scene: str | os.PathLike = "paper_hand", duration: float = 2.0, dis
             assuming the weight only.
         time_step: plant time step [s] (0: a continuous plant, slow); None: 1 ms. The controller's
             period defaults to ``max(1 ms, time_step)``. contact_approximation: "sap" (None, the
-            tested one), "similar", "lagged" or "tamsi". The plant uses point contact (the log reads
-            point pairs). Leave both None with a GraspScene: its plant has them.
+            tested one), "similar", "lagged" or "tamsi". The plant uses point contact (a GraspScene keeps
+            its own contact model: the log reads point pairs and hydroelastic contacts). Leave both None
+            with a GraspScene: its plant has them.
         object_body, q0: passed to :func:`~drake_grasp.scene.make_grasp_scene`. A third-party hand
             (``"shadow_hand"``, ...) without ``q0`` is first closed on its object with
             :func:`~drake_grasp.closing.close_hand`.
