@@ -272,7 +272,8 @@ def build_parser() -> argparse.ArgumentParser:
     sim = sub.add_parser(
         "simulate", parents=[debug], help="closed-loop simulation of the whole-hand grasp controller",
         description="Simulates the hand holding the object under WholeHandGraspController (SAP contact, 1 kHz "
-                    "control), optionally pushing the object. Prints a verdict (held: drift < 1 mm and the "
+                    "control unless --time-step or --contact-approximation say otherwise), optionally pushing the "
+                    "object. Prints a verdict (held: drift < 1 mm and the "
                     "controller not reporting grasp_lost at the end, 'held, contacts opened' when some contacts "
                     f"stopped pushing for a while; else lost, exit status {EXIT_LOST}), the friction use after "
                     "the contact-onset transient, and the run's headline numbers. A third-party hand is first "
@@ -307,6 +308,10 @@ def build_parser() -> argparse.ArgumentParser:
                           "finger torque in quiet holds, through the force problems for 0.5 s after the object "
                           "moves faster than 1 cm/s or loses a contact; torque or wrench: always that way; "
                           "torque loses unknown upward pushes of 15 N and more that switch keeps)")
+    sim.add_argument("--time-step", type=_positive, default=None, metavar="S",
+                     help="the plant's time step [s] (default 0.001; the controller's period follows it)")
+    sim.add_argument("--contact-approximation", choices=("sap", "similar", "lagged", "tamsi"), default=None,
+                     help="the plant's discrete contact solver (default sap, the tested one)")
     sim.add_argument("--json", action="store_true", help="print the summary as JSON")
 
     cmp = sub.add_parser(

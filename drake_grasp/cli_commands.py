@@ -291,6 +291,9 @@ class SimulationProgress:
 def _simulate_kwargs(args, simulate) -> dict:
     params = inspect.signature(simulate).parameters
     kwargs = {"object_body": args.object, "q0": args.q0}
+    for name in ("time_step", "contact_approximation"):
+        if getattr(args, name, None) is not None:
+            kwargs[name] = getattr(args, name)
     if "progress" in params:
         kwargs["progress"] = SimulationProgress(args.duration)
     if args.mu is not None:
@@ -372,7 +375,8 @@ def cmd_simulate(args) -> int:
     with _quiet_drake(args.debug or not hand, args.debug):
         hand_section = _hand_for_simulation(args, simulate, kwargs) if hand else None
         pace = "" if hand else "; about real time"  # the Shadow hand's loop runs at about a quarter of it
-        progress(f"simulating {args.model} for {args.duration:g} s (1 kHz control{pace})")
+        rate = 1.0 / max(1e-3, kwargs.get("time_step", 1e-3))
+        progress(f"simulating {args.model} for {args.duration:g} s ({rate:g} Hz control{pace})")
         t0 = time.perf_counter()
         log = simulate(scene=args.model, duration=args.duration, disturbance=disturbance, meshcat=meshcat,
                        record=None if args.record is None else str(args.record),

@@ -231,6 +231,16 @@ def test_simulate_solve_skipping(capsys):
     assert json.loads(capsys.readouterr().out)["summary"]["solve_skipped_fraction"] == 0.0
 
 
+def test_simulate_takes_the_plant_step_and_contact_solver(capsys):
+    """The CLI had no way to the plant settings simulate() takes (a Drake user's find)."""
+    pytest.importorskip("drake_grasp.simulation")
+    assert main(["simulate", "paper_hand", "--duration", "0.1", "--time-step", "0.002",
+                 "--contact-approximation", "lagged", "--json"]) == 0
+    assert json.loads(capsys.readouterr().out)["summary"]["steps"] == 51  # a 2 ms plant: its controller at 2 ms
+    assert main(["simulate", "--contact-approximation", "pgs"]) == 2
+    assert "invalid choice: 'pgs'" in capsys.readouterr().err
+
+
 def test_simulate_lost_grasp_exits_3(capsys):
     """An unknown +z 200 N push throws the sphere out of the hand: lost, exit status 3."""
     pytest.importorskip("drake_grasp.simulation")
