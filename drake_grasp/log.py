@@ -71,8 +71,10 @@ class GraspLogger(LeafSystem):
         # A copy of the ContactResults (one C++ copy) rather than reading its point pairs here
         # (~65 us a step on the paper hand): process() reads them after the run. Its Eval returns
         # the cached value itself (the next step overwrites it), a vector port's Eval a new array.
+        # Of the diagnostics only what process() reads: the whole object held each step's G, H (its lazy
+        # force split) and views of the torque restore's (8, 3n) trials, ~9 KB a step kept for the run.
         self.raw.append((context.get_time(), self._state.Eval(context), copy.copy(self._results.Eval(context)),
-                         self._diagnostics.Eval(context)))
+                         _Kept(self._diagnostics.Eval(context))))
 
     def _object_pairs(self, results) -> list[tuple]:
         """(bodyA, bodyB, force on B [N], point [m], nhat_BA_W) of the point pairs touching the object, in W;
@@ -124,7 +126,10 @@ class GraspLogger(LeafSystem):
         on_body = {int(bi): np.flatnonzero(contact_body == bi) for bi in set(contact_body.tolist())}
         n, nu = len(contacts), plant.num_actuators()
         rows, split = [], []
-        for t, state, results, diag in self.raw:
+        raw, self.raw = self.raw, []  # each raw row is let go once read (a 60 s run had kept 2 GB to the end)
+        for k in range(len(raw)):
+            t, state, results, diag = raw[k]
+            raw[k] = None
             pairs = self._object_pairs(results)
             finite_state = bool(np.all(np.isfinite(state)))
             plant.SetPositionsAndVelocities(ctx, np.where(np.isfinite(state), state, 0.0))
@@ -186,11 +191,38 @@ class GraspLogger(LeafSystem):
                 rebuilds=diag.rebuilds, tracking_time=diag.tracking_time, solve_skipped=diag.solve_skipped,
                 restore_mode=diag.restore_mode, restore_scale=diag.restore_scale,
             ))
-        if split:  # the controller's split (split_forces) of every finite row, its SVDs stacked
-            index, D, G, H = (np.array(v) for v in zip(*split, strict=True))
-            for k, parts in zip(index, ctrl.bases.split_batch(D, G, H), strict=True):
-                rows[k]["diff_parts"] = parts
+            if len(split) == _SPLIT_BLOCK:
+                _split_into(rows, split, ctrl.bases)
+        _split_into(rows, split, ctrl.bases)
         return rows
+
+
+_SPLIT_BLOCK = 1024  # rows whose G, H are stacked for one batched split (bounds the memory it takes)
+_DIAG_FIELDS = ("tau", "w_ext", "status", "problem", "success", "solve_time", "kinematics_time", "subspace_time",
+                "step_time", "w_restore", "position_error", "angle_error", "grasp_lost", "clipped", "lost_contacts",
+                "contact_names", "step", "rebuilds", "tracking_time", "solve_skipped", "restore_mode",
+                "restore_scale", "x")
+
+
+class _Kept:
+    """The fields of a step's GraspDiagnostics the log reads, its arrays copied (not views of larger ones)."""
+
+    __slots__ = _DIAG_FIELDS
+
+    def __init__(self, diag):
+        for name in _DIAG_FIELDS:
+            value = getattr(diag, name)
+            setattr(self, name, np.array(value) if isinstance(value, np.ndarray) else value)
+
+
+def _split_into(rows, split, bases) -> None:
+    """The controller's split (split_forces) of the gathered finite rows, their SVDs stacked, into
+    ``rows[k]["diff_parts"]``; empties ``split``."""
+    if split:
+        index, D, G, H = (np.array(v) for v in zip(*split, strict=True))
+        for k, parts in zip(index, bases.split_batch(D, G, H), strict=True):
+            rows[k]["diff_parts"] = parts
+        split.clear()
 
 
 @array_equality

@@ -206,7 +206,8 @@ def simulate(scene: str | os.PathLike = "paper_hand", duration: float = 2.0, dis
              q0=None, realtime_rate: float = 0.0, visualize_period: float = 1 / 64,
              progress: Callable[[float, float], None] | None = None, progress_period: float = 0.1,
              scene_options: Mapping | None = None, track_contacts: bool = True,
-             object_model: str | os.PathLike | None = None, predict_forces: bool = False) -> SimulationLog:
+             object_model: str | os.PathLike | None = None, predict_forces: bool = False,
+             log_period: float | None = None) -> SimulationLog:
     """Simulates the controlled grasp and returns what happened.
 
     Args:
@@ -253,6 +254,11 @@ def simulate(scene: str | os.PathLike = "paper_hand", duration: float = 2.0, dis
         visualize_period: Meshcat publish period [s].
         progress: called as ``progress(simulated_time_s, wall_time_s)`` every
             ``progress_period`` of simulated time [s] and at the end (e.g. a progress bar).
+        log_period: the log's period [s], at least the controller's (None: its, a row per step). Rows are
+            read after the run (~0.3 ms of wall each); until then each holds its state, contact results and
+            diagnostics: at a row per 1 ms the paper hand's run holds ~5 MB per simulated second (194 MB over
+            the start after 20 s), its log 2 MB. Log less on long runs (0.01: a tenth); the summary's counts
+            ("ok" at every step, the fewest contacts) are then over the logged rows.
 
     Returns:
         :class:`SimulationLog`; ``log.summary()`` gives the headline numbers.
@@ -272,6 +278,7 @@ def simulate(scene: str | os.PathLike = "paper_hand", duration: float = 2.0, dis
         raise GraspInputError(f"progress must be None or a callable(sim_time, wall_time); got {progress!r}")
     # (a period of 1e-300 s never advanced t: a hang)
     progress_period = _time("progress_period", progress_period, positive=True, what="", at_least=1e-6)
+    log_period = _time("log_period", log_period, allow_none=True, positive=True, what="")
     known_disturbance, track_contacts, predict_forces = (check_flag(n, v) for n, v in (
         ("known_disturbance", known_disturbance), ("track_contacts", track_contacts),
         ("predict_forces", predict_forces)))
@@ -350,7 +357,10 @@ def simulate(scene: str | os.PathLike = "paper_hand", duration: float = 2.0, dis
         builder.Connect(source.get_output_port(0), plant.get_applied_spatial_force_input_port())
         if known_disturbance:
             builder.Connect(source.get_output_port(1), ctrl.get_external_wrench_input_port())
-    logger = builder.AddSystem(GraspLogger(plant, ctrl, ctrl.period))
+    if log_period is not None and log_period < ctrl.period * (1 - 1e-9):
+        raise GraspInputError(f"log_period {log_period:g} s is shorter than the controller's period {ctrl.period:g} s "
+                              "(each row is one control step's)")
+    logger = builder.AddSystem(GraspLogger(plant, ctrl, ctrl.period if log_period is None else log_period))
     logger.set_name("grasp_logger")
     builder.Connect(plant.get_state_output_port(), logger.get_input_port(0))
     builder.Connect(plant.get_contact_results_output_port(), logger.get_input_port(1))

@@ -480,3 +480,26 @@ def test_hydroelastic_contacts_are_logged():
     residual = G @ log.x_sim[-1] + log.w_ext[-1]  # G x + w_ext = 0 at rest
     assert np.abs(residual).max() < 0.01 * abs(log.w_ext[-1][5])
     assert np.all(np.isfinite(log.cone_ratio[-1])) and log.cone_ratio[-1].max() < 1.0
+
+
+def test_a_decimated_log_is_every_kth_row_and_the_logger_lets_its_rows_go():
+    """A 60 s run had peaked 2.2 GB over its start, and every run kept its raw rows after returning (Drake keeps
+    Python systems alive: +26 MB per 2 s run in a sweep; a long-run user's measurements). log_period logs less;
+    the logger holds nothing once the log is made, and what it held was slim (no GraspDiagnostics)."""
+    import gc
+
+    from drake_grasp.log import GraspLogger
+
+    before = {id(o) for o in gc.get_objects() if isinstance(o, GraspLogger)}
+    full = simulate("paper_hand", duration=0.2)
+    every = simulate("paper_hand", duration=0.2, log_period=0.005)
+    assert len(every.times) == 41 and len(full.times) == 201
+    np.testing.assert_array_equal(every.times, full.times[::5])
+    np.testing.assert_array_equal(every.x_sim, full.x_sim[::5])
+    np.testing.assert_array_equal(every.tau, full.tau[::5])
+    loggers = [o for o in gc.get_objects() if isinstance(o, GraspLogger) and id(o) not in before]  # (ours)
+    assert loggers and all(not o.raw for o in loggers)
+    with pytest.raises(GraspInputError, match=r"log_period 0\.0005 s is shorter than the controller's period"):
+        simulate("paper_hand", duration=0.1, log_period=5e-4)
+    with pytest.raises(GraspInputError, match="log_period must be finite and > 0"):
+        simulate("paper_hand", duration=0.1, log_period=float("nan"))
