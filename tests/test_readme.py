@@ -18,10 +18,17 @@ def test_readme_has_the_two_commands():
     assert '.venv/bin/pip install ".[test]" && .venv/bin/python -m pytest' in text
 
 
+INSERT = "# into the block above, before scene.build():\n"  # a block that adds to the one before it
+
+
 def test_readme_python_examples_run():
     blocks = _python_blocks()
     assert len(blocks) >= 2
-    for block in blocks:
+    for k, block in enumerate(blocks):
+        if block.startswith(INSERT):  # run the block above with this one added where it says
+            above = blocks[k - 1]
+            i = above.index("diagram = scene.build()")
+            block = above[:i] + block[len(INSERT):].replace("start=0.5", "start=0.1") + above[i:]  # (pushes in 0.2 s)
         namespace = {}
         exec(compile(block.replace("AdvanceTo(2.0)", "AdvanceTo(0.2)"), str(README), "exec"), namespace)
         if "simulator" in namespace:  # the controller example: the sphere is still held
@@ -29,6 +36,8 @@ def test_readme_python_examples_run():
             ctx = scene.plant.GetMyContextFromRoot(namespace["simulator"].get_context())
             p_WO = scene.plant.EvalBodyPoseInWorld(ctx, scene.object_body).translation()
             assert np.linalg.norm(p_WO) < 1e-3
+        if "diag" in namespace:  # its status, as the comment says (tracked: 9 contacts)
+            assert namespace["diag"].status == "ok" and len(namespace["diag"].contact_names) == 9
 
 
 def _synopsis() -> dict:
