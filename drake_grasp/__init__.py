@@ -29,7 +29,7 @@ _EXPORTS = {
     "contacts": ("Contact", "DeclaredContact", "find_contacts", "grasp_from_plant"),
     "controller": ("GraspDiagnostics", "WholeHandGraspController"),
     "couplings": ("CoupledGrasp", "actuation_map", "compare_verdicts", "coupled_grasp", "heaviest_held"),
-    "errors": ("GraspInputError", "ModelError", "SimulationError", "SolverUnavailableError"),
+    "errors": ("GraspInputError", "ModelError", "SimulationError", "SimulationInterrupted", "SolverUnavailableError"),
     "parser_log": ("ParserWarning",),
     "example": ("gravity_wrench", "paper_example", "paper_geometry"),
     "export": ("load_grasp", "load_subspaces", "save_grasp", "save_subspaces", "to_jsonable"),
@@ -96,7 +96,8 @@ __all__ = [
     "PaperReport", "GraspAnalysis", "paper_report", "analyze_grasp", "simulation_verdict", "SolverComparison",
     "solver_comparison", "save_grasp", "load_grasp", "save_subspaces", "load_subspaces", "to_jsonable",
     # errors and warnings
-    "GraspInputError", "ModelError", "SimulationError", "SolverUnavailableError", "ParserWarning",
+    "GraspInputError", "ModelError", "SimulationError", "SimulationInterrupted", "SolverUnavailableError",
+    "ParserWarning",
 ]
 
 

@@ -455,7 +455,8 @@ def _run(args) -> int:
         return 1
     except KeyboardInterrupt as exc:
         terminated = isinstance(exc, _Terminated)
-        print(f"{PROG}: error: {'terminated (SIGTERM)' if terminated else 'interrupted'}", file=sys.stderr)
+        where = f" ({str(exc).split(': ')[0]})" if str(exc).startswith("simulate(") else ""  # the time reached
+        print(f"{PROG}: error: {'terminated (SIGTERM)' if terminated else 'interrupted'}{where}", file=sys.stderr)
         return 143 if terminated else 130
     except SystemExit as exc:  # Drake ends the process on some failed internal checks: one line, not an exit
         if args.debug:

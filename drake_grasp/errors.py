@@ -26,6 +26,15 @@ class SimulationError(RuntimeError):
     """Drake's simulation of the plant failed (e.g. its discrete contact solver did not converge)."""
 
 
+class SimulationInterrupted(KeyboardInterrupt):
+    """Ctrl-C (a KeyboardInterrupt) during :func:`~drake_grasp.simulation.simulate`: ``log`` is the
+    :class:`~drake_grasp.log.SimulationLog` of the run up to that moment (its ``duration`` the time reached)."""
+
+    def __init__(self, message: str, log):
+        super().__init__(message)
+        self.log = log
+
+
 def check_output_path(path, what: str) -> Path:
     """``path`` (``~`` expanded) if a file can be written there, else a GraspInputError starting with
     ``what`` (the argument's name): a directory, a folder that does not exist, or not writable. The

@@ -140,3 +140,14 @@ def find_hand_contacts(plant, plant_context, object_body, *, distance_tol: float
     pen = max([0.0] + [-p.distance for p in pairs])
     skipped_named = tuple((inspector.GetName(h), inspector.GetName(o), why) for h, o, why in skipped)
     return ContactReport(out["touching"], out["near"], skipped_named, pen)
+
+
+def touches_beyond_palm(gs) -> bool:
+    """A link beyond the palm touches the object at ``gs.q0`` (a HandScene closed before, e.g. by close_hand;
+    the open hand's object rests on the palm only); the diagram stays unbuilt (a baked query)."""
+    from drake_grasp.contacts import find_contacts
+    from drake_grasp.controller_setup import baked_discovery_context
+
+    context = baked_discovery_context(gs.plant, gs.scene_graph, gs.q0)
+    contacts = find_contacts(gs.plant, context, gs.object_body, distance_tol=TOUCHING_DISTANCE)
+    return any(c.body_name != gs.palm_body for c in contacts)

@@ -1,16 +1,12 @@
 """Closed-loop grasp simulation: :func:`simulate` → :class:`~drake_grasp.log.SimulationLog`.
 
-The diagram is: a scene from :func:`~drake_grasp.scene.make_grasp_scene` (SAP, point
-contact), a :class:`~drake_grasp.controller.WholeHandGraspController` reading the plant
-state and driving the plant's actuation, an optional disturbance wrench on the object
-(``ExternallyAppliedSpatialForce`` at the object origin, through the plant's
-``applied_spatial_force`` port), a :class:`~drake_grasp.log.GraspLogger`, and optionally
-Meshcat with Drake's ContactVisualizer. The log's conventions are in :mod:`drake_grasp.log`.
-
-On the built-in hands (SAP, point contact) the passive internal part of ``x_sim - x_opt``
-is not stationary: SAP regularizes stiction, so a contact that carries a tangential force
-creeps slowly, and the U_PI part keeps growing for seconds while the object stays put
-(``benchmarks/README.md`` and the compliance notes have the measurements).
+The diagram: a scene (:func:`~drake_grasp.scene.make_grasp_scene`, SAP, point contact), a
+:class:`~drake_grasp.controller.WholeHandGraspController` reading the plant state and driving its
+actuation, an optional disturbance wrench on the object (through the plant's ``applied_spatial_force``
+port), a :class:`~drake_grasp.log.GraspLogger` (its conventions: :mod:`drake_grasp.log`), optionally
+Meshcat. On the built-in hands the passive internal part of ``x_sim - x_opt`` is not stationary: SAP
+regularizes stiction, so a contact carrying a tangential force creeps and the U_PI part grows for
+seconds while the object stays put (``docs/compliance.md``).
 """
 
 from __future__ import annotations
@@ -34,7 +30,14 @@ from pydrake.systems.framework import LeafSystem
 
 from drake_grasp.contacts import warn_contact_gaps
 from drake_grasp.controller import WholeHandGraspController
-from drake_grasp.errors import GraspInputError, SimulationError, check_choice, check_flag, check_output_path
+from drake_grasp.errors import (
+    GraspInputError,
+    SimulationError,
+    SimulationInterrupted,
+    check_choice,
+    check_flag,
+    check_output_path,
+)
 from drake_grasp.grasp import number_or_nan, weight_wrench_map
 from drake_grasp.log import GraspLogger, SimulationLog
 from drake_grasp.scene import GraspScene, make_grasp_scene
@@ -328,7 +331,9 @@ def simulate(scene: str | os.PathLike = "paper_hand", duration: float = 2.0, dis
     if dist is not None and dist.profile == "sinusoid" and 0 < float(time_step) and dist.period <= 2.0 * time_step:
         raise GraspInputError(f"disturbance period {dist.period:g} s is at most twice the time step {time_step:g} s: "
                               "sampled at the steps, the sinusoid vanishes or aliases")
-    if getattr(gs, "palm_body", None) is not None and q0 is None and not (gs is scene and _touches(gs)):
+    from drake_grasp.hand_contacts import touches_beyond_palm  # (hands build on scenes)
+
+    if getattr(gs, "palm_body", None) is not None and q0 is None and not (gs is scene and touches_beyond_palm(gs)):
         # a third-party hand (HandScene) not closed yet: close it. (A scene given closed is kept: closing it
         # again from its grasp moved the Shadow's joints by up to 0.04 rad.)
         from drake_grasp.closing import close_hand  # closing builds on hands, which builds on scenes
@@ -388,13 +393,17 @@ def simulate(scene: str | os.PathLike = "paper_hand", duration: float = 2.0, dis
         visualizer.StartRecording()
     wall0 = time.perf_counter()
     _advance(simulator, 0.0, gs.model, contact_approximation, time_step)  # Initialize
-    t = 0.0
-    while t < duration:
-        t = duration if progress is None else min(duration, t + progress_period)
-        _advance(simulator, t, gs.model, contact_approximation, time_step)
-        if progress is not None:
-            progress(t, time.perf_counter() - wall0)
+    t, interrupt = 0.0, None
+    try:
+        while t < duration:
+            t = duration if progress is None else min(duration, t + progress_period)
+            _advance(simulator, t, gs.model, contact_approximation, time_step)
+            if progress is not None:
+                progress(t, time.perf_counter() - wall0)
+    except KeyboardInterrupt as exc:  # Ctrl-C: the run so far is still logged (the error's .log)
+        interrupt = exc
     wall = time.perf_counter() - wall0
+    reached = duration if interrupt is None else simulator.get_context().get_time()
     html = None
     if visualizer is not None and record is not None:
         visualizer.StopRecording()
@@ -419,7 +428,7 @@ def simulate(scene: str | os.PathLike = "paper_hand", duration: float = 2.0, dis
         tau_limit=np.array(ctrl.tau_max),
         tau_min=np.array(ctrl.tau_min),
         wall_time=wall,
-        duration=duration,
+        duration=reached,
         scene=gs.model,
         disturbance=dist,
         known_disturbance=bool(known_disturbance),
@@ -428,6 +437,9 @@ def simulate(scene: str | os.PathLike = "paper_hand", duration: float = 2.0, dis
         html=html,
         min_normal_force=float(ctrl.min_normal_force),
     )
+    if interrupt is not None:
+        raise SimulationInterrupted(f"simulate({gs.model!r}) interrupted at t = {reached:.4g} s of {duration:g} s: "
+                                    "this error's .log holds the run so far", log) from interrupt
     if predict_forces:
         log.x_pred = _predicted_forces(gs, ctrl, log)
     # Not when a push the controller is not told of explains it, nor for a lost grasp (the regulation
@@ -440,18 +452,6 @@ def simulate(scene: str | os.PathLike = "paper_hand", duration: float = 2.0, dis
                       "the controller does not model is fighting the grasp (e.g. the object starting pressed into "
                       "the palm); its torques go to that", UserWarning, stacklevel=2)
     return log
-
-
-def _touches(gs) -> bool:
-    """A link beyond the palm touches the object at ``gs.q0`` (a HandScene closed before, e.g. by close_hand;
-    the open hand's object rests on the palm only); the diagram stays unbuilt (a baked query)."""
-    from drake_grasp.contacts import find_contacts
-    from drake_grasp.controller_setup import baked_discovery_context
-    from drake_grasp.hand_contacts import TOUCHING_DISTANCE  # (hands build on scenes)
-
-    context = baked_discovery_context(gs.plant, gs.scene_graph, gs.q0)
-    contacts = find_contacts(gs.plant, context, gs.object_body, distance_tol=TOUCHING_DISTANCE)
-    return any(c.body_name != gs.palm_body for c in contacts)
 
 
 def _advance(simulator, t: float, model, contact_approximation: str, time_step: float) -> None:

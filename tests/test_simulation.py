@@ -503,3 +503,20 @@ def test_a_decimated_log_is_every_kth_row_and_the_logger_lets_its_rows_go():
         simulate("paper_hand", duration=0.1, log_period=5e-4)
     with pytest.raises(GraspInputError, match="log_period must be finite and > 0"):
         simulate("paper_hand", duration=0.1, log_period=float("nan"))
+
+
+def test_ctrl_c_keeps_the_run_so_far():
+    """Ctrl-C in a long simulate() stopped at once but threw away everything simulated (a long-run user's
+    find). It is a KeyboardInterrupt still, carrying the log up to the moment it came."""
+    from drake_grasp.errors import SimulationInterrupted
+
+    def progress(t, wall):
+        if t >= 0.15:
+            raise KeyboardInterrupt
+
+    with pytest.raises(KeyboardInterrupt, match=r"interrupted at t = 0\.15 s of 5 s") as info:
+        simulate("paper_hand", duration=5.0, progress=progress, progress_period=0.05)
+    assert isinstance(info.value, SimulationInterrupted)
+    log = info.value.log
+    assert log.duration == pytest.approx(0.15) and len(log.times) == 151
+    assert log.summary()["verdict"] == "held"
