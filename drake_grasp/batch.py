@@ -48,6 +48,7 @@ The Dask and pyarrow pieces, and tqdm's progress bar, come with the ``scale`` ex
 
 from __future__ import annotations
 
+import importlib.util
 import logging
 import os
 import pickle
@@ -391,6 +392,8 @@ def evaluate_grasps(grasps_or_configurations, *, metrics=("closure", "problem6",
         workers = pool.workers
     if client is not None and backend != "dask":
         raise GraspInputError(f"client is for backend='dask'; got backend={backend!r} (the process backend: pool=)")
+    if backend == "dask" and importlib.util.find_spec("distributed") is None:  # before any work or output
+        raise GraspInputError('backend="dask" needs dask.distributed: pip install "drake_grasp[scale]"')
     if client is not None and not (hasattr(client, "submit") and hasattr(client, "nthreads")):
         raise GraspInputError(f"client must be a dask.distributed.Client; got {type(client).__name__}")
     if isinstance(chunk_size, bool) or not isinstance(chunk_size, (int, np.integer)) or chunk_size < 1:

@@ -14,6 +14,7 @@ import os
 import signal
 import sys
 import threading
+import time
 
 import numpy as np
 
@@ -68,9 +69,22 @@ def one_blas_thread():
             os.environ.pop(k, None)
 
 
-def _warm_worker(barrier=None):
+def _watch_parent(parent: int, period: float = 1.0):
+    """A worker's initializer: ends the worker once its parent process is gone (a SIGKILLed or
+    out-of-memory parent had left its spawned workers idle under init, 90 MB each)."""
+    def watch():
+        while os.getppid() == parent:
+            time.sleep(period)
+        os._exit(0)
+
+    threading.Thread(target=watch, name="drake_grasp-parent-watch", daemon=True).start()
+
+
+def _warm_worker(barrier=None, parent=None):
     """A spawned worker's initializer: the chunk function's modules (pydrake, the programs) imported
     once; then it waits at ``barrier`` (a :class:`ProcessPool` returns once every worker got there)."""
+    if parent is not None:
+        _watch_parent(parent)
     import drake_grasp.batch  # noqa: F401
 
     if barrier is not None:
@@ -117,7 +131,7 @@ class ProcessPool:
         barrier = ctx.Barrier(workers + 1)
         with one_blas_thread():
             self._executor = ProcessPoolExecutor(max_workers=workers, mp_context=ctx, initializer=_warm_worker,
-                                                 initargs=(barrier,))
+                                                 initargs=(barrier, os.getpid()))
             # Each submit with no idle worker spawns one (up to max_workers): all start now, in parallel.
             futures = [self._executor.submit(_ready, i) for i in range(workers)]
         try:
@@ -178,8 +192,8 @@ def run_pool(evaluate, bounds, task_args, take, workers, pool: ProcessPool | Non
     from concurrent.futures import ProcessPoolExecutor
 
     # spawn rather than fork: a forked copy of a process with pydrake and BLAS threads is not safe.
-    with one_blas_thread(), ProcessPoolExecutor(max_workers=workers,
-                                                mp_context=multiprocessing.get_context("spawn")) as executor:
+    with one_blas_thread(), ProcessPoolExecutor(max_workers=workers, mp_context=multiprocessing.get_context("spawn"),
+                                                initializer=_watch_parent, initargs=(os.getpid(),)) as executor:
         _collect(executor, evaluate, bounds, task_args, take, workers)
 
 

@@ -8,6 +8,7 @@ table is an .npz written at the end.
 
 from __future__ import annotations
 
+import contextlib
 import importlib.util
 import os
 from pathlib import Path
@@ -39,6 +40,8 @@ class TableWriter:
         self.path, self.fmt, self.columns = path, fmt, columns
         self._tmp = None if path is None else os.path.join(os.path.dirname(os.fspath(path)) or ".",
                                                            f".{os.path.basename(os.fspath(path))}.{os.getpid()}.tmp")
+        if path is not None:
+            _remove_dead_temporaries(self._tmp)
         self._writer = None
         self._parts = []
         self._buffer, self._buffered = [], 0
@@ -92,10 +95,31 @@ class TableWriter:
             os.remove(self._tmp)
             return None
         target = Path(os.fspath(self.path))
-        if not complete:
-            target = target.with_name(f"{target.stem}.partial{target.suffix}")
+        if not complete:  # an earlier interrupted run's partial table is kept: the next free number
+            stem, k = f"{target.stem}.partial", 1
+            target = target.with_name(f"{stem}{target.suffix}")
+            while target.exists():
+                k += 1
+                target = target.with_name(f"{stem}-{k}{target.suffix}")
         os.replace(self._tmp, target)
         return os.fspath(target)
+
+
+def _remove_dead_temporaries(tmp: str) -> None:
+    """Removes the temporary tables of ``tmp``'s target that a killed run left (``.<name>.<pid>.tmp`` whose
+    process is gone: a SIGKILL leaves one, unreadable, with no footer)."""
+    folder, name = os.path.split(tmp)
+    prefix = name[: name.rindex(".", 0, len(name) - 4) + 1]  # ".<name>."
+    for entry in os.listdir(folder or "."):
+        pid = entry[len(prefix):-4]
+        if entry.startswith(prefix) and entry.endswith(".tmp") and pid.isdigit() and int(pid) != os.getpid():
+            try:
+                os.kill(int(pid), 0)
+            except ProcessLookupError:  # (PermissionError: alive, another user's)
+                with contextlib.suppress(OSError):
+                    os.remove(os.path.join(folder, entry))
+            except OSError:
+                pass
 
 
 def check_output(out) -> None:

@@ -4,6 +4,8 @@ import matplotlib
 
 matplotlib.use("Agg")
 
+import os
+
 import numpy as np
 import pytest
 
@@ -422,3 +424,74 @@ def test_table_writer_refuses_a_format_it_does_not_write(tmp_path):
     with pytest.raises(ValueError, match="fmt must be 'parquet', 'npz' or 'none'.*got 'csv'"):
         TableWriter(tmp_path / "x.csv", "csv")
     assert not list(tmp_path.iterdir())
+
+
+def _children(pid: int) -> list[int]:
+    """Live (not zombie) processes whose parent is ``pid`` (Linux /proc)."""
+    out = []
+    for entry in os.listdir("/proc"):
+        if entry.isdigit():
+            try:
+                with open(f"/proc/{entry}/stat") as fh:
+                    fields = fh.read().rsplit(")", 1)[1].split()
+            except OSError:
+                continue
+            if int(fields[1]) == pid and fields[0] != "Z":
+                out.append(int(entry))
+    return out
+
+
+def _alive(pid: int) -> bool:
+    try:
+        with open(f"/proc/{pid}/stat") as fh:
+            return fh.read().rsplit(")", 1)[1].split()[0] != "Z"
+    except OSError:
+        return False
+
+
+@pytest.mark.slow
+@pytest.mark.skipif(not os.path.isdir("/proc"), reason="reads /proc")
+def test_workers_end_when_their_parent_is_killed(tmp_path):
+    """A SIGKILLed (or out-of-memory) evaluate left its two spawned workers idle under init, 90 MB each (a
+    long-run user's find); they now watch their parent and end within a few seconds of it."""
+    import signal
+    import subprocess
+    import sys
+    import time
+
+    p = subprocess.Popen([sys.executable, "-m", "drake_grasp", "evaluate", "--num", "100000", "--workers", "2",
+                          "--out", str(tmp_path / "t.npz")], stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    try:
+        deadline = time.monotonic() + 120
+        while len(_children(p.pid)) < 2 and time.monotonic() < deadline and p.poll() is None:
+            time.sleep(0.5)
+        kids = _children(p.pid)
+        assert len(kids) >= 2, "the workers did not start"
+        time.sleep(2.0)
+    finally:
+        p.send_signal(signal.SIGKILL)
+        p.wait()
+    deadline = time.monotonic() + 20
+    while any(_alive(k) for k in kids) and time.monotonic() < deadline:
+        time.sleep(0.5)
+    left = [k for k in kids if _alive(k)]
+    for k in left:
+        os.kill(k, signal.SIGKILL)
+    assert not left, f"workers {left} outlived their killed parent"
+
+
+def test_the_dask_backend_without_dask_is_one_error_before_any_work(tmp_path, monkeypatch, capsys):
+    """Without the scale extra, backend="dask" had printed a progress line and a warning about a table it
+    never wrote before its error (a packaging user's find)."""
+    import importlib.util
+
+    from drake_grasp.batch import evaluate_grasps
+    from drake_grasp.errors import GraspInputError
+    from drake_grasp.example import paper_example
+
+    real = importlib.util.find_spec
+    monkeypatch.setattr(importlib.util, "find_spec", lambda name, *a: None if name == "distributed" else real(name, *a))
+    g, w = paper_example()
+    with pytest.raises(GraspInputError, match=r'needs dask.distributed: pip install "drake_grasp\[scale\]"'):
+        evaluate_grasps([g] * 3, w_ext=w, backend="dask", out=tmp_path / "t.npz", metrics=("closure",))
+    assert not list(tmp_path.iterdir()) and not capsys.readouterr().err

@@ -1,5 +1,7 @@
 """Files a user hands back to the library: '~' paths, truncated or foreign files, figure suffixes."""
 
+import os
+
 import numpy as np
 import pytest
 
@@ -86,6 +88,13 @@ def test_an_interrupted_batch_keeps_its_rows_apart_and_the_old_table(tmp_path, s
     assert 0 < kept <= 30 and partial["index"].tolist() == list(range(kept))  # the whole chunks before the stop
     assert f"stopped after {kept} of 50" in str(seen[0].message)
     assert not [p for p in tmp_path.iterdir() if p.name.endswith(".tmp")]
+    # A second interrupted run keeps the first one's partial table (it had replaced it without a word).
+    first = (tmp_path / f"t.partial{suffix}").read_bytes()
+    with pytest.warns(UserWarning, match=rf"their rows are in .*t\.partial-2\{suffix}"):
+        with pytest.raises(KeyboardInterrupt):
+            dg.evaluate_grasps(_Interrupting(g, 20), num=50, w_ext=w, out=out, chunk_size=10, progress=False,
+                               metrics=("closure",))
+    assert (tmp_path / f"t.partial{suffix}").read_bytes() == first and (tmp_path / f"t.partial-2{suffix}").exists()
 
 
 def test_figures_go_to_file_objects_and_suffixless_names_and_never_stay_open(tmp_path):
@@ -104,3 +113,19 @@ def test_figures_go_to_file_objects_and_suffixless_names_and_never_stay_open(tmp
     with pytest.raises(GraspInputError):
         dg.plot_resistance(eps, tmp_path / "nowhere" / "x.png")
     assert len(plt.get_fignums()) == before
+
+
+def test_a_killed_runs_temporary_table_is_removed_by_the_next_run(tmp_path):
+    """A SIGKILLed evaluate left `.t.parquet.<pid>.tmp` (no footer, unreadable) for good (a long-run user's
+    find). The next run to the same table removes those whose process is gone, and keeps a live one's."""
+    import subprocess
+    import sys
+
+    g, w = paper_example()
+    dead = subprocess.run([sys.executable, "-c", "import os; print(os.getpid())"], capture_output=True, text=True)
+    stale = tmp_path / f".t.npz.{int(dead.stdout)}.tmp"
+    live = tmp_path / f".t.npz.{os.getppid()}.tmp"  # (a process that exists)
+    stale.write_bytes(b"PK")
+    live.write_bytes(b"PK")
+    dg.evaluate_grasps([g] * 2, w_ext=w, out=tmp_path / "t.npz", progress=False, metrics=("closure",))
+    assert not stale.exists() and live.exists() and (tmp_path / "t.npz").exists()

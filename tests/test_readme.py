@@ -14,8 +14,11 @@ def _python_blocks():
 
 def test_readme_has_the_two_commands():
     text = README.read_text()
-    assert '.venv/bin/pip install . && .venv/bin/drake-grasp demo' in text
-    assert '.venv/bin/pip install ".[test]" && .venv/bin/python -m pytest' in text
+    assert '.venv/bin/pip install -U pip && .venv/bin/pip install . && .venv/bin/drake-grasp demo' in text
+    test_command = 'python3 -m venv .venv && .venv/bin/pip install -U pip && .venv/bin/pip install ".[test]" && ' \
+                   '.venv/bin/python -m pytest'
+    assert test_command in text
+    assert test_command in (README.parent / ".ci" / "run").read_text()  # CI runs exactly that
 
 
 INSERT = "# into the block above, before scene.build():\n"  # a block that adds to the one before it
