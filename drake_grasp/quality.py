@@ -222,7 +222,8 @@ class GraspQuality:
             inside (no force closure with the linearized cones) or the GWS has rank < 6.
         epsilon_linf: the same for the L∞ GWS (every normal force <= 1 N); ``nan`` if not
             computed (``linf=False``).
-        volume: 6-volume of the L1 GWS [N^6] (0 if rank < 6). volume_linf: of the L∞ GWS.
+        volume: 6-volume of the L1 GWS [N^6] (0 if rank < 6). volume_linf: of the L∞ GWS (also when the
+            grasp is not in force closure: it is 0 only if rank < 6).
         sigma_min, sigma_max: extreme singular values of the scaled grasp map
             ``diag(I/L, I) G`` [dimensionless: N per N]; isotropy: ``sigma_min / sigma_max``.
         rank_G: numerical rank of G.
@@ -338,8 +339,7 @@ def grasp_quality(grasp: GraspModel, *, num_edges: int = 8, torque_scale: float 
 
     eps_inf = vol_inf = float("nan")
     num_inf, exact = 0, False
-    if linf and eps1 == 0.0:
-        # The edge wrenches positively span R^6 iff the origin is inside either GWS: both ε are 0.
+    if linf and rank < 6:  # both spaces flat: no ε, no volume
         eps_inf, vol_inf, exact = 0.0, 0.0, True
     elif linf:
         method = _check_linf_method(linf_method)
@@ -355,8 +355,12 @@ def grasp_quality(grasp: GraspModel, *, num_edges: int = 8, torque_scale: float 
         if verts is not None:
             num_inf, exact = int(verts.shape[0]), True
             eps_inf, vol_inf = _ball_and_volume(verts, rtol)[:2]
-        else:
+        elif eps1 > 0:
             eps_inf = _linf_search(W, l1_normals, int(linf_starts))
+        # The edge wrenches positively span R^6 iff the origin is inside either GWS: ε_L1 = 0 is ε_L∞ = 0. (Not
+        # the volume: a full-rank grasp short of closure had volume_linf 0 beside an L1 volume of 1.9e-4.)
+        if eps1 == 0.0:
+            eps_inf = 0.0
     return GraspQuality(
         epsilon_l1=eps1, epsilon_linf=eps_inf, volume=vol1, volume_linf=vol_inf, sigma_min=sigma_min,
         sigma_max=sigma_max, isotropy=sigma_min / sigma_max if sigma_max > 0 else 0.0, rank_G=rank,

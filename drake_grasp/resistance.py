@@ -8,10 +8,7 @@ friction cones and the joint torque limits; ``passive=True`` also allows the pas
 part (``V_PI``). :func:`active_epsilon` is its minimum over a set of directions (the 12 axis
 directions, or a sample of the unit sphere), solved with one :class:`ResistanceProgram`.
 
-Conventions (as everywhere in drake_grasp): contact force ``x_i = (t1, t2, n)`` [N], the
-force the hand applies ON the object in contact frame C_i, n the unit normal INTO the
-object; wrenches ``[torque; force]`` [N·m; N] in the world frame W about the object origin;
-equilibrium ``G x + w_ext = 0``; ``tau = H x`` [N·m]. Directions of the active ε live in the
+Conventions as everywhere in drake_grasp (the README's); directions of the active ε live in the
 scaled wrench space ``[torque / L; force]`` (L [m], see :mod:`drake_grasp.wrench_metric`).
 """
 
@@ -294,10 +291,7 @@ def active_wrench_resistance(grasp: GraspModel, w_ext, direction, *, passive: bo
     return prog.solve(d)
 
 
-# --------------------------------------------------------------------------------------------
-# Active ε: the resistance over a set of directions
-
-
+# Active ε: the resistance over a set of directions ------------------------------------------
 @array_equality
 @dataclass(frozen=True)
 class ActiveEpsilon:
@@ -309,7 +303,8 @@ class ActiveEpsilon:
 
     Attributes:
         epsilon: ``min_k t_k`` [N]: the active ε (0 if ``w_ext`` alone cannot be held; nan if a
-            solve failed and no direction was infeasible).
+            solve failed and no direction was infeasible). When every direction is unbounded (no
+            torque limits, say), it is the cap ``t_max``, not a resistance: ``epsilon_capped`` says so.
         argmin: index of the weakest direction; label: its label.
         t: (k,) resistance per direction [N, torque as its equivalent force at L].
         torque_magnitude: (k,) ``t |d_τ|`` [N·m]; force_magnitude: (k,) ``t |d_f|`` [N]: for an
@@ -337,6 +332,10 @@ class ActiveEpsilon:
     solver: str
     t_max: float
     w_ext: np.ndarray
+
+    @property
+    def epsilon_capped(self) -> bool:  # the weakest direction reached t_max: epsilon is the cap, all unbounded
+        return bool(np.asarray(self.capped)[self.argmin]) if len(self.capped) else False
 
     def to_dict(self) -> dict:
         """Plain floats, bools, strings and lists (JSON-ready)."""

@@ -80,8 +80,9 @@ def check_direction(direction, name: str = "direction") -> np.ndarray:
         raise GraspInputError(f"{name} must have shape (6,) ([torque; force]); got shape {d.shape}")
     if not np.all(np.isfinite(d)):
         raise GraspInputError(f"{name} has non-finite entries (NaN or inf): {d.tolist()}")
-    if np.linalg.norm(d) == 0:
-        raise GraspInputError(f"{name} must be nonzero; got {d.tolist()}")
+    if np.linalg.norm(d) == 0:  # (1e-200 is not zero: its norm underflows)
+        raise GraspInputError(f"{name} must be nonzero; got {d.tolist()}" if not np.any(d) else
+                              f"{name} is too small to use (its norm underflows to 0): scale it up; got {d.tolist()}")
     return d
 
 

@@ -468,3 +468,38 @@ def test_rank_deficient_grasp_has_zero_sigma_min_and_isotropy():
     R = Rotation.from_rotvec([0.3, -0.7, 0.2]).as_matrix()  # the joining line off the axes: s[5] ~ 1e-18, not 0
     q = grasp_quality(GraspModel(np.kron(np.eye(2), R) @ g.G, g.H, g.mu), linf=False)
     assert q.rank_G == 5 and q.sigma_min == 0.0 and q.isotropy == 0.0
+
+
+def test_volume_linf_of_a_full_rank_grasp_short_of_closure_is_its_hull_volume():
+    """Three contacts 30 degrees from the south pole (mu = 0.2): not force closure, G of rank 6. volume_linf
+    was 0 (the eps = 0 shortcut set the volume too) beside an L1 volume of 1.87e-4, though the L-inf space
+    holds the L1 one (an independent validator's find; its own hull of the 729 sums: 0.03354)."""
+    from scipy.spatial import ConvexHull
+
+    blocks, m, mu = [], 8, 0.2
+    for az in (0.0, 2 * np.pi / 3, 4 * np.pi / 3):
+        th = np.deg2rad(150.0)
+        p = np.array([np.sin(th) * np.cos(az), np.sin(th) * np.sin(az), np.cos(th)])
+        blocks.append(contact_grasp_block(p, contact_frame_from_normal(-p)))
+    G = np.hstack(blocks)
+    q = grasp_quality(GraspModel(G=G, H=np.zeros((0, 9)), mu=mu), num_edges=m, torque_scale=1.0)
+    assert q.rank_G == 6 and q.epsilon_l1 == 0.0 and q.epsilon_linf == 0.0 and q.volume > 0
+    edges = edge_wrenches(GraspModel(G=G, H=np.zeros((0, 9)), mu=mu), m, 1.0)  # (n, m, 6)
+    S = [np.vstack([np.zeros(6), edges[i]]) for i in range(3)]
+    P = (S[0][:, None, None] + S[1][None, :, None] + S[2][None, None, :]).reshape(-1, 6)
+    assert q.linf_exact and q.volume_linf == pytest.approx(ConvexHull(P).volume, rel=1e-9)
+    assert q.volume_linf >= q.volume
+
+
+def test_active_epsilon_says_when_it_is_a_cap_and_tiny_directions_are_named():
+    """With no torque limits every direction is unbounded and epsilon was t_max, a finite number with no
+    word; a 1e-200 direction was refused as "nonzero" (its norm underflows)."""
+    import drake_grasp as dg
+
+    g, w = paper_example()
+    free = GraspModel(G=g.G, H=g.H, mu=g.mu, contacts=g.contacts)  # no torque limits
+    eps = dg.active_epsilon(free, w, passive=True)
+    assert eps.epsilon_capped and np.all(eps.capped)
+    assert not dg.active_epsilon(g, w).epsilon_capped
+    with pytest.raises(GraspInputError, match=r"too small to use \(its norm underflows"):
+        dg.active_wrench_resistance(g, w, [1e-200, 0, 0, 0, 0, 0])
