@@ -84,6 +84,17 @@ def cache_dir(path: str | os.PathLike | None = None) -> Path:
     return out
 
 
+def cache_subdir(out: Path, name: str) -> Path:
+    """``out / name``, created if missing; a ModelError naming the way on if it cannot be (a file there)."""
+    sub = out / name
+    try:
+        sub.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:  # (a file named "meshes" gave a bare "[Errno 17] File exists")
+        raise ModelError(f"the cache folder {sub} cannot be created: {exc}; remove what is there, or set "
+                         f"{_CACHE_ENV} to another folder") from exc
+    return sub
+
+
 @array_equality
 @dataclass(frozen=True)
 class MjcfModel:
@@ -309,8 +320,7 @@ def prepare_mjcf(
         worlds[0].extend(list(extra))
         root.remove(extra)
     out_dir = cache_dir(cache)
-    meshes = out_dir / "meshes"
-    meshes.mkdir(exist_ok=True)
+    meshes = cache_subdir(out_dir, "meshes")
     changes: list[str] = []
 
     # Asset folders (MuJoCo merges <compiler> elements; the last setting wins).

@@ -21,7 +21,7 @@ import xml.etree.ElementTree as ET
 from pathlib import Path
 
 from drake_grasp.errors import ModelError
-from drake_grasp.mjcf import cache_dir, convert_mesh, write_atomic
+from drake_grasp.mjcf import cache_dir, cache_subdir, convert_mesh, write_atomic
 from drake_grasp.model_checks import massless_inertia
 
 __all__ = ["DRAKE_MESH_SUFFIXES", "add_nearby_packages", "prepare_model_file"]
@@ -70,8 +70,7 @@ def prepare_model_file(path: Path, package_map=None, cache=None, fixed_joints=()
                       "Drake loads as 1 kg: drake_grasp parses a copy that makes them massless (zero inertia)",
                       stacklevel=3)
     out_dir = cache_dir(cache)
-    mesh_dir = out_dir / "meshes"
-    mesh_dir.mkdir(parents=True, exist_ok=True)
+    mesh_dir = cache_subdir(out_dir, "meshes")
     for el, attr, text, mesh in refs:
         source = _resolve(text, path.parent, package_map)
         if source is None:

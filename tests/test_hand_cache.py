@@ -49,3 +49,10 @@ def test_an_unwritable_cache_says_what_to_set(tmp_path):
     with pytest.raises(ModelError, match="set DRAKE_GRASP_CACHE"):
         cache_dir(blocker / "sub")
     assert os.path.isfile(blocker)
+    # A file where the cache's meshes folder goes: the error names it and the way on (it was a bare
+    # "[Errno 17] File exists" from the CLI; a packaging user's find).
+    cache = tmp_path / "c"
+    cache.mkdir()
+    (cache / "meshes").write_text("")
+    with pytest.raises(ModelError, match=r"meshes cannot be created.*remove what is there, or set DRAKE_GRASP_CACHE"):
+        make_hand_scene("shadow_hand", object="sphere", cache=cache)
