@@ -11,6 +11,7 @@ from __future__ import annotations
 import contextlib
 import importlib.util
 import os
+import socket
 from pathlib import Path
 
 import numpy as np
@@ -30,7 +31,8 @@ class TableWriter:
 
     Rows go to a temporary file beside ``path``, renamed to ``path`` only when the run completes:
     an interrupted or failed run never leaves a partial table under the final name (nor replaces
-    an earlier complete one); its rows are kept as ``<stem>.partial<suffix>`` (see :meth:`close`).
+    an earlier complete one); its rows are kept as ``<stem>.partial<suffix>`` (``.partial-2`` ... when an
+    earlier interrupted run's is there; see :meth:`close`).
     """
 
     def __init__(self, path, fmt, columns: dict | None = None):
@@ -38,8 +40,10 @@ class TableWriter:
         if fmt not in ("parquet", "npz", "none"):  # (a "csv" had written an .npz under the csv name)
             raise ValueError(f"fmt must be 'parquet', 'npz' or 'none' (table_format's); got {fmt!r}")
         self.path, self.fmt, self.columns = path, fmt, columns
+        # The temporary names this host and pid namespace: a dead one is judged only by its own kind (another
+        # machine's or container's pid says nothing here: a live run's table had been removed across them).
         self._tmp = None if path is None else os.path.join(os.path.dirname(os.fspath(path)) or ".",
-                                                           f".{os.path.basename(os.fspath(path))}.{os.getpid()}.tmp")
+                                                           f".{os.path.basename(os.fspath(path))}.{_WHO}.{os.getpid()}.tmp")
         if path is not None:
             _remove_dead_temporaries(self._tmp)
         self._writer = None
@@ -74,7 +78,8 @@ class TableWriter:
 
     def close(self, complete: bool = True) -> str | None:
         """Finishes the file; returns where it went: ``path`` when ``complete``, else the partial
-        file ``<stem>.partial<suffix>`` holding the rows written so far (None: no rows, no file)."""
+        file ``<stem>.partial<suffix>`` (or ``.partial-2``, ...: the first free) holding the rows written so far
+        (None: no rows, no file)."""
         if self.path is None:
             return None
         if complete and self._writer is None and not self._parts and not self._buffer and self.columns is not None:
@@ -90,6 +95,9 @@ class TableWriter:
                 np.savez(fh, **{k: np.concatenate([p[k] for p in self._parts]) for k in keys})
             self._parts = []
         if not os.path.exists(self._tmp):
+            if self.rows:  # (rows written, no file: another process removed it; never a silent loss)
+                raise FileNotFoundError(f"the table's temporary file {self._tmp} ({self.rows} rows) was removed "
+                                        "before the run completed")
             return None
         if not complete and self.rows == 0:
             os.remove(self._tmp)
@@ -105,21 +113,38 @@ class TableWriter:
         return os.fspath(target)
 
 
+def _who() -> str:
+    """This host and pid namespace, as a temporary table's name carries them."""
+    try:
+        ns = str(os.stat("/proc/self/ns/pid").st_ino)
+    except OSError:
+        ns = "0"
+    host = "".join(c if c.isalnum() or c in "-_" else "_" for c in socket.gethostname()) or "host"
+    return f"{host}-{ns}"
+
+
+_WHO = _who()
+
+
 def _remove_dead_temporaries(tmp: str) -> None:
-    """Removes the temporary tables of ``tmp``'s target that a killed run left (``.<name>.<pid>.tmp`` whose
-    process is gone: a SIGKILL leaves one, unreadable, with no footer)."""
+    """Removes the temporary tables of ``tmp``'s target that a killed run of this host and pid namespace
+    left (``.<name>.<host>-<ns>.<pid>.tmp`` whose process is gone: a SIGKILL leaves one, unreadable, with no
+    footer); another host's or namespace's are left alone."""
     folder, name = os.path.split(tmp)
-    prefix = name[: name.rindex(".", 0, len(name) - 4) + 1]  # ".<name>."
+    prefix = name[: name.rindex(".", 0, len(name) - 4) + 1]  # ".<name>.<host>-<ns>."
     for entry in os.listdir(folder or "."):
         pid = entry[len(prefix):-4]
-        if entry.startswith(prefix) and entry.endswith(".tmp") and pid.isdigit() and int(pid) != os.getpid():
-            try:
-                os.kill(int(pid), 0)
-            except ProcessLookupError:  # (PermissionError: alive, another user's)
-                with contextlib.suppress(OSError):
-                    os.remove(os.path.join(folder, entry))
-            except OSError:
-                pass
+        if not (entry.startswith(prefix) and entry.endswith(".tmp") and pid.isdigit() and len(pid) <= 9):
+            continue
+        if int(pid) == os.getpid():
+            continue
+        try:
+            os.kill(int(pid), 0)
+        except ProcessLookupError:  # (PermissionError: alive, another user's)
+            with contextlib.suppress(OSError):
+                os.remove(os.path.join(folder, entry))
+        except (OSError, OverflowError, ValueError):
+            pass
 
 
 def check_output(out) -> None:

@@ -454,7 +454,7 @@ def _run(args) -> int:
         print(f"{PROG}: error: {_one_line(exc)}", file=sys.stderr)
         return 1
     except KeyboardInterrupt as exc:
-        terminated = isinstance(exc, _Terminated)
+        terminated = isinstance(exc, _Terminated) or isinstance(exc.__cause__, _Terminated)  # (simulate wraps it)
         where = f" ({str(exc).split(': ')[0]})" if str(exc).startswith("simulate(") else ""  # the time reached
         print(f"{PROG}: error: {'terminated (SIGTERM)' if terminated else 'interrupted'}{where}", file=sys.stderr)
         return 143 if terminated else 130

@@ -30,9 +30,12 @@ class SimulationInterrupted(KeyboardInterrupt):
     """Ctrl-C (a KeyboardInterrupt) during :func:`~drake_grasp.simulation.simulate`: ``log`` is the
     :class:`~drake_grasp.log.SimulationLog` of the run up to that moment (its ``duration`` the time reached)."""
 
-    def __init__(self, message: str, log):
+    def __init__(self, message: str, log=None):
         super().__init__(message)
         self.log = log
+
+    def __reduce__(self):  # (pickled with its log: a worker process's interrupt reaches its parent whole)
+        return type(self), (str(self), self.log)
 
 
 def check_output_path(path, what: str) -> Path:

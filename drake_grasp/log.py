@@ -65,6 +65,7 @@ class GraspLogger(LeafSystem):
             "diagnostics", controller.get_diagnostics_output_port().Allocate()
         )
         self.raw: list[tuple] = []
+        self._rows = None  # process()'s last rows
         self.DeclarePeriodicPublishEvent(period_sec=period, offset_sec=0.0, publish=self._publish)
 
     def _publish(self, context):
@@ -114,7 +115,13 @@ class GraspLogger(LeafSystem):
         return out
 
     def process(self) -> list[dict]:
-        """Rows of logged quantities in the controller's conventions (see :class:`SimulationLog`)."""
+        """Rows of logged quantities in the controller's conventions (see :class:`SimulationLog`).
+
+        Reads the recorded rows and lets them go (``raw`` is empty afterwards: each holds the step's state,
+        a copy of its contact results and the diagnostics fields read here); a second call with nothing
+        recorded since returns the same rows."""
+        if not self.raw and self._rows is not None:
+            return self._rows
         plant, ctrl = self._plant, self._controller
         ctx = plant.CreateDefaultContext()
         obj_body = ctrl.object_body
@@ -194,6 +201,7 @@ class GraspLogger(LeafSystem):
             if len(split) == _SPLIT_BLOCK:
                 _split_into(rows, split, ctrl.bases)
         _split_into(rows, split, ctrl.bases)
+        self._rows = rows
         return rows
 
 
@@ -236,8 +244,8 @@ class SimulationLog:
             num_pairs (N,): simulated point pairs (and hydroelastic contacts) touching the object.
         x_sim, x_opt (N, 3n): simulated and optimal forces, hand on object, controller frames [N].
         cone_ratio (N, n): |f_t| / f_n of the simulated force about the pair's own normal (the largest of
-            the contact's pairs; a pair with friction and no normal force counts by its body's total force
-            about the controller's normal: inf only if that does not push either).
+            the contact's pairs; a pair with friction and no normal force counts by the total force of the
+            pairs matched to that contact, about the controller's normal: inf only if that does not push).
         tau (N, nu): commanded torques [N·m]; w_ext (N, 6): the wrench the controller assumed.
         status (N,) strings; problem (N,) (-1: none); success (N,).
         solve_time, kinematics_time, subspace_time, step_time (N,) [s] per control step.

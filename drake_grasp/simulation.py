@@ -362,9 +362,11 @@ def simulate(scene: str | os.PathLike = "paper_hand", duration: float = 2.0, dis
         builder.Connect(source.get_output_port(0), plant.get_applied_spatial_force_input_port())
         if known_disturbance:
             builder.Connect(source.get_output_port(1), ctrl.get_external_wrench_input_port())
-    if log_period is not None and log_period < ctrl.period * (1 - 1e-9):
-        raise GraspInputError(f"log_period {log_period:g} s is shorter than the controller's period {ctrl.period:g} s "
-                              "(each row is one control step's)")
+    if log_period is not None and (predict_forces or abs(round(log_period / ctrl.period) * ctrl.period - log_period)
+                                   > 1e-9 * log_period or log_period < ctrl.period * (1 - 1e-9)):
+        raise GraspInputError("log_period with predict_forces: its force model steps at the rows; log every step" if
+                              predict_forces else f"log_period {log_period:g} s must be a whole multiple of the "
+                              f"controller's period {ctrl.period:g} s (each row is one control step's)")
     logger = builder.AddSystem(GraspLogger(plant, ctrl, ctrl.period if log_period is None else log_period))
     logger.set_name("grasp_logger")
     builder.Connect(plant.get_state_output_port(), logger.get_input_port(0))
@@ -402,8 +404,10 @@ def simulate(scene: str | os.PathLike = "paper_hand", duration: float = 2.0, dis
                 progress(t, time.perf_counter() - wall0)
     except KeyboardInterrupt as exc:  # Ctrl-C: the run so far is still logged (the error's .log)
         interrupt = exc
-    wall = time.perf_counter() - wall0
     reached = duration if interrupt is None else simulator.get_context().get_time()
+    if logger.raw and logger.raw[-1][0] < reached - 1e-12:  # the end (or the interrupt) is a row too
+        logger._publish(logger.GetMyContextFromRoot(simulator.get_context()))
+    wall = time.perf_counter() - wall0
     html = None
     if visualizer is not None and record is not None:
         visualizer.StopRecording()
@@ -421,22 +425,11 @@ def simulate(scene: str | os.PathLike = "paper_hand", duration: float = 2.0, dis
             "slide", np.round(np.asarray(ctrl.mu)[over], 3).tolist(), ctrl.mu_safety,
             np.round(true_mu[over], 3).tolist(), [ctrl.contact_names[i] for i in over])
     log = SimulationLog.from_rows(
-        logger.process(),
-        contact_names=tuple(ctrl.contact_names),
-        mu=true_mu,
-        mu_design=np.array(ctrl.mu) / ctrl.mu_safety,
-        tau_limit=np.array(ctrl.tau_max),
-        tau_min=np.array(ctrl.tau_min),
-        wall_time=wall,
-        duration=reached,
-        scene=gs.model,
-        disturbance=dist,
-        known_disturbance=bool(known_disturbance),
-        problem_order=tuple(ctrl.problem_order),
-        closure_margin=None if ctrl.closure is None else float(ctrl.closure.margin),
-        html=html,
-        min_normal_force=float(ctrl.min_normal_force),
-    )
+        logger.process(), contact_names=tuple(ctrl.contact_names), mu=true_mu,
+        mu_design=np.array(ctrl.mu) / ctrl.mu_safety, tau_limit=np.array(ctrl.tau_max), tau_min=np.array(ctrl.tau_min),
+        wall_time=wall, duration=reached, scene=gs.model, disturbance=dist, known_disturbance=bool(known_disturbance),
+        problem_order=tuple(ctrl.problem_order), html=html, min_normal_force=float(ctrl.min_normal_force),
+        closure_margin=None if ctrl.closure is None else float(ctrl.closure.margin))
     if interrupt is not None:
         raise SimulationInterrupted(f"simulate({gs.model!r}) interrupted at t = {reached:.4g} s of {duration:g} s: "
                                     "this error's .log holds the run so far", log) from interrupt

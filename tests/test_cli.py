@@ -567,6 +567,27 @@ def test_sigterm_keeps_the_partial_table_as_ctrl_c_does(tmp_path):
     assert len(read_table(partial)["index"]) > 0 and not out.exists()
 
 
+@pytest.mark.slow
+def test_sigterm_during_simulate_is_still_sigterm(tmp_path):
+    """simulate() turned the CLI's SIGTERM into its own interrupt: exit 130 and "interrupted" (a reviewer's find;
+    batch systems and timeout read the status)."""
+    import signal
+    import time
+
+    log = tmp_path / "err.txt"
+    with open(log, "w") as err_file:
+        proc = subprocess.Popen([sys.executable, "-m", "drake_grasp", "simulate", "--duration", "60"],
+                                stdout=subprocess.DEVNULL, stderr=err_file, text=True)
+        deadline = time.monotonic() + 120
+        while time.monotonic() < deadline and "simulating paper_hand" not in log.read_text() and proc.poll() is None:
+            time.sleep(0.3)
+        time.sleep(2.0)  # the run under way
+        proc.send_signal(signal.SIGTERM)
+        proc.wait(timeout=60)
+    err = log.read_text()
+    assert proc.returncode == 143 and "terminated (SIGTERM)" in err and "interrupted at t = " in err
+
+
 @needs_hands
 def test_object_mass_of_a_third_party_hands_object(capsys):
     """The CLI had no way to weigh the built-in object (always 0.1 kg)."""

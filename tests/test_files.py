@@ -121,11 +121,29 @@ def test_a_killed_runs_temporary_table_is_removed_by_the_next_run(tmp_path):
     import subprocess
     import sys
 
+    from drake_grasp.batch_table import _WHO
+
     g, w = paper_example()
     dead = subprocess.run([sys.executable, "-c", "import os; print(os.getpid())"], capture_output=True, text=True)
-    stale = tmp_path / f".t.npz.{int(dead.stdout)}.tmp"
-    live = tmp_path / f".t.npz.{os.getppid()}.tmp"  # (a process that exists)
-    stale.write_bytes(b"PK")
-    live.write_bytes(b"PK")
+    stale = tmp_path / f".t.npz.{_WHO}.{int(dead.stdout)}.tmp"
+    live = tmp_path / f".t.npz.{_WHO}.{os.getppid()}.tmp"  # (a process that exists)
+    # Another host's or pid namespace's pid says nothing here (a reviewer's repro: a live run's table removed
+    # from another namespace, its summary returned as if written); nor does an absurd one crash the run.
+    elsewhere = tmp_path / f".t.npz.otherhost-1.{int(dead.stdout)}.tmp"
+    absurd = tmp_path / f".t.npz.{_WHO}.99999999999999999999.tmp"
+    for f in (stale, live, elsewhere, absurd):
+        f.write_bytes(b"PK")
     dg.evaluate_grasps([g] * 2, w_ext=w, out=tmp_path / "t.npz", progress=False, metrics=("closure",))
-    assert not stale.exists() and live.exists() and (tmp_path / "t.npz").exists()
+    assert not stale.exists() and live.exists() and elsewhere.exists() and absurd.exists()
+    assert (tmp_path / "t.npz").exists()
+
+
+def test_a_table_whose_temporary_vanished_is_an_error_not_a_silent_loss(tmp_path):
+    pq = pytest.importorskip("pyarrow.parquet")  # noqa: F841
+    from drake_grasp.batch_table import ROW_GROUP_ROWS, TableWriter
+
+    writer = TableWriter(tmp_path / "t.parquet", "parquet")
+    writer.write({"index": np.arange(ROW_GROUP_ROWS), "x": np.zeros(ROW_GROUP_ROWS)})  # one row group: on disk
+    (tmp := [p for p in tmp_path.iterdir() if p.name.endswith(".tmp")]) and tmp[0].unlink()
+    with pytest.raises(FileNotFoundError, match=rf"\({ROW_GROUP_ROWS} rows\) was removed before the run completed"):
+        writer.close()

@@ -499,8 +499,17 @@ def test_a_decimated_log_is_every_kth_row_and_the_logger_lets_its_rows_go():
     np.testing.assert_array_equal(every.tau, full.tau[::5])
     loggers = [o for o in gc.get_objects() if isinstance(o, GraspLogger) and id(o) not in before]  # (ours)
     assert loggers and all(not o.raw for o in loggers)
-    with pytest.raises(GraspInputError, match=r"log_period 0\.0005 s is shorter than the controller's period"):
+    with pytest.raises(GraspInputError, match=r"log_period 0\.0005 s must be a whole multiple of the controller's"):
         simulate("paper_hand", duration=0.1, log_period=5e-4)
+    with pytest.raises(GraspInputError, match=r"log_period 0\.0015 s must be a whole multiple"):  # (rows half a
+        simulate("paper_hand", duration=0.1, log_period=1.5e-3)                                 # step off)
+    with pytest.raises(GraspInputError, match="log_period with predict_forces"):
+        simulate("paper_hand", duration=0.1, log_period=0.01, predict_forces=True)
+    # The run's end is a row (a lost grasp after the last multiple had read "held"; a reviewer's repro).
+    ends = simulate("paper_hand", duration=0.2, log_period=0.03)
+    np.testing.assert_allclose(ends.times, [0, 0.03, 0.06, 0.09, 0.12, 0.15, 0.18, 0.2], atol=1e-12)
+    np.testing.assert_array_equal(ends.x_sim[-1], full.x_sim[-1])
+    assert ends.duration == 0.2 and len(simulate("paper_hand", duration=0.05, log_period=0.1).times) == 2
     with pytest.raises(GraspInputError, match="log_period must be finite and > 0"):
         simulate("paper_hand", duration=0.1, log_period=float("nan"))
 
@@ -518,5 +527,9 @@ def test_ctrl_c_keeps_the_run_so_far():
         simulate("paper_hand", duration=5.0, progress=progress, progress_period=0.05)
     assert isinstance(info.value, SimulationInterrupted)
     log = info.value.log
+    import pickle  # a worker process's interrupt reaches its parent whole (it had broken the pool)
+
+    again = pickle.loads(pickle.dumps(info.value))
+    assert isinstance(again, SimulationInterrupted) and str(again) == str(info.value) and again.log == log
     assert log.duration == pytest.approx(0.15) and len(log.times) == 151
     assert log.summary()["verdict"] == "held"
