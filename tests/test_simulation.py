@@ -533,3 +533,14 @@ def test_ctrl_c_keeps_the_run_so_far():
     assert isinstance(again, SimulationInterrupted) and str(again) == str(info.value) and again.log == log
     assert log.duration == pytest.approx(0.15) and len(log.times) == 151
     assert log.summary()["verdict"] == "held"
+
+
+def test_the_force_split_is_the_same_across_the_logs_blocks():
+    """process() splits x_sim - x_opt in blocks of 1024 rows (bounding its memory): rows past a block's end
+    get the split of their own data (a full log's rows against a decimated one's, whose blocks fall elsewhere)."""
+    from drake_grasp.log import _SPLIT_BLOCK
+
+    full = simulate("paper_hand", duration=1.1)
+    every = simulate("paper_hand", duration=1.1, log_period=0.002)
+    assert len(full.times) > _SPLIT_BLOCK > len(every.times)
+    np.testing.assert_allclose(every.diff_parts, full.diff_parts[::2], atol=1e-9, rtol=0)
