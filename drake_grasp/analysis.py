@@ -122,9 +122,10 @@ def force_closure(grasp: GraspModel, *, solver: str = "clarabel", cone: str = "l
     Args:
         grasp: the grasp (G, mu; H is not used).
         solver: "clarabel", "scs" or "csdp". cone: "lorentz" (second-order cones) or "lmi"
-            (the paper's 3×3 PSD form ``P_i(x_i) ⪰ t I``).
+            (the paper's 2×2 LMIs of eq. (3), ``P_i(x_i) ⪰ t I``).
         tol: the verdict's tolerance, relative to the force scale (the margin is dimensionless,
-            for a mean normal force of 1 N): closed when the margin exceeds ``tol``.
+            for a mean normal force of 1 N) and to the cones: closed when the margin exceeds
+            ``tol · min(mu)``.
         subspaces: the grasp's :func:`~drake_grasp.subspaces.decompose` if already made.
 
     Returns:
@@ -144,7 +145,17 @@ def active_force_closure(grasp: GraspModel, *, solver: str = "clarabel", cone: s
     of :func:`~drake_grasp.subspaces.decompose` (the strict one gives every palm force 0, so it
     can never hold with a palm contact: README, "where the paper is loose").
 
-    Args, Returns, Raises: as :func:`force_closure` (``grasp`` with its H).
+    Args:
+        grasp: the grasp (G, H, mu; the torque limits are not used: closure is about directions).
+        solver, cone, tol, subspaces: as :func:`force_closure` (closed when rank G = 6 and the
+            margin exceeds ``tol · min(mu)``).
+
+    Returns:
+        :class:`ClosureReport`: ``closed``, the margin and the active internal force (3n,) [N, contact
+        frames] that attains it. A failed solve is ``closed=False`` with the solver's status.
+
+    Raises:
+        GraspInputError: a grasp that is not a GraspModel, an unknown solver or cone, a bad tol.
     """
     return _closure(grasp, True, solver, cone, tol, subspaces)
 
@@ -238,9 +249,12 @@ def mu_threshold(grasp: GraspModel, test: str = "active_closure", w_ext=None, *,
     """The smallest mu (by bisection on [lo, hi]) at which ``test`` holds.
 
     Args:
+        grasp: the grasp (its G, H, torque limits; its own mu is replaced by each trial mu).
         test: "closure" (Prop. 1), "active_closure" (Prop. 2) or
             "active_feasibility" (Problem 2 against ``w_ext``, torque limits
             included).
+        w_ext: (6,) [N·m; N] the external wrench on the object about its origin in W, its weight
+            included (``active_feasibility`` only; the others ignore it).
         lo, hi: the bracket, ``0 < lo < hi``. tol: the bracket's final width.
         solver: as :func:`force_closure`.
 

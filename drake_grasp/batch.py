@@ -66,7 +66,7 @@ from drake_grasp.analysis import active_force_closure, force_closure
 from drake_grasp.batch_backends import ProcessPool, chunk_bounds, run_dask, run_pool
 from drake_grasp.batch_progress import progress_bar
 from drake_grasp.batch_table import TableWriter, check_output, read_table, table_format
-from drake_grasp.errors import GraspInputError, check_choice
+from drake_grasp.errors import GraspInputError, check_choice, check_flag
 from drake_grasp.grasp import GraspModel, float_array
 from drake_grasp.programs import ForceProgram
 from drake_grasp.quality import grasp_quality
@@ -402,6 +402,7 @@ def evaluate_grasps(grasps_or_configurations, *, metrics=("closure", "problem6",
         w_ext = float_array("w_ext", w_ext)
         if w_ext.shape != (6,) or not np.all(np.isfinite(w_ext)):
             raise GraspInputError(f"w_ext must be a finite (6,) [torque; force]; got shape {w_ext.shape}")
+    progress = check_flag("progress", progress)  # ("x" had been taken as true)
     if num is not None and (isinstance(num, bool) or not isinstance(num, (int, np.integer)) or num < 0):
         raise GraspInputError(f"num must be None or an integer >= 0; got {num!r}")
     if torque_scale is not None:

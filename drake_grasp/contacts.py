@@ -279,8 +279,8 @@ def warn_contact_gaps(plant, context, object_body, touching: float, near: float 
 
 def _distance_tol(value) -> float:
     value = real_number("distance_tol", value, " [m]")
-    if not math.isfinite(value):
-        raise GraspInputError(f"distance_tol must be a finite number [m]; got {value!r}")
+    if not math.isfinite(value) or value < 0:  # (a negative one had been taken: only pairs that deep)
+        raise GraspInputError(f"distance_tol must be a finite number >= 0 [m]; got {value!r}")
     return value
 
 

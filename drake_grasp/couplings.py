@@ -25,7 +25,7 @@ import numpy as np
 from drake_grasp._records import array_equality
 from drake_grasp.analysis import active_feasibility, active_force_closure, mu_threshold
 from drake_grasp.contacts import grasp_from_plant
-from drake_grasp.errors import ModelError
+from drake_grasp.errors import GraspInputError, ModelError
 from drake_grasp.example import gravity_wrench
 from drake_grasp.grasp import GraspModel
 from drake_grasp.hand_contacts import TOUCHING_DISTANCE, find_hand_contacts
@@ -33,6 +33,7 @@ from drake_grasp.hands import as_couplings
 from drake_grasp.kinematics import ContactKinematics
 from drake_grasp.scene import plant_context_of
 from drake_grasp.subspaces import decompose
+from drake_grasp.wrench_metric import check_positive
 
 __all__ = ["ActuationMap", "CoupledGrasp", "actuation_map", "compare_verdicts", "coupled_grasp", "heaviest_held",
            "satisfy_couplings"]
@@ -189,8 +190,22 @@ def heaviest_held(grasp: GraspModel, *, m_hi: float = 50.0, tol: float = 1e-3, s
 
     Bisection on Problem 2 (:func:`drake_grasp.analysis.active_feasibility`) with
     ``w_ext = [0; 0; 0; 0; 0; -m g]`` about the object origin (the centre of mass there).
-    Returns 0 if even a massless object is not held, ``m_hi`` if ``m_hi`` is.
+
+    Args:
+        grasp: the grasp (its G, H, mu and torque limits). m_hi: the upper end of the search [kg], > 0.
+        tol: relative width at which the bisection stops (> 0; at most 60 halvings). solver: as
+            :func:`~drake_grasp.analysis.active_feasibility`.
+
+    Returns:
+        The mass [kg] (a float): 0 if even a massless object is not held, ``m_hi`` if ``m_hi`` is.
+
+    Raises:
+        GraspInputError: a grasp that is not a GraspModel, an m_hi or tol that is not finite and > 0
+            (tol = 0 had never returned), an unknown solver.
     """
+    if not isinstance(grasp, GraspModel):
+        raise GraspInputError(f"grasp must be a GraspModel; got {type(grasp).__name__}")
+    m_hi, tol = check_positive("m_hi", m_hi), check_positive("tol", tol)
     sub = decompose(grasp)
 
     def held(m):
@@ -199,12 +214,14 @@ def heaviest_held(grasp: GraspModel, *, m_hi: float = 50.0, tol: float = 1e-3, s
     if not held(0.0):
         return 0.0
     if held(m_hi):
-        return m_hi
+        return float(m_hi)
     lo, hi = 0.0, m_hi
-    while hi - lo > tol * max(1.0, lo):
+    for _ in range(60):
+        if hi - lo <= tol * max(1.0, lo):
+            break
         mid = 0.5 * (lo + hi)
         lo, hi = (mid, hi) if held(mid) else (lo, mid)
-    return lo
+    return float(lo)
 
 
 def compare_verdicts(cg: CoupledGrasp, *, solver: str = "clarabel") -> dict:

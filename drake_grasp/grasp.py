@@ -373,10 +373,8 @@ class GraspModel:
             except TypeError:
                 raise GraspInputError(f"contact_names must be a sequence of {n} names; got {self.contact_names!r}") \
                     from None
-            if len(names) != n:
-                raise GraspInputError(
-                    f"contact_names must have {n} entries (one per contact); got {len(names)}"
-                )
+            if len(names) != n or len(set(names)) != n:  # (names key lost_contacts and the logs: each once)
+                raise GraspInputError(f"contact_names must be {n} distinct names (one per contact); got {names!r}")
         if self.contacts is not None and (isinstance(self.contacts, (str, bytes))
                                           or not hasattr(self.contacts, "__len__")):
             raise GraspInputError(f"contacts must be a sequence of {n} contact records; got {self.contacts!r}")

@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import math
 import os
+import tempfile
 from dataclasses import dataclass
 
 import numpy as np
@@ -139,8 +140,9 @@ def evaluate_perturbations(num: int = 10_000, workers: int = 1, backend: str = "
     Perturbs ``grasp`` (default: :func:`~drake_grasp.example.paper_example` at ``mu``, default 1,
     its torque limits, its weight as w_ext) ``num`` times (:func:`perturbation_study`), evaluates
     closure, Problem 6 and the active ε (:func:`evaluate_grasps`; torques scaled by the nominal
-    grasp's L for all) to ``out`` (default ``perturbations.parquet``, or ``.npz`` without
-    pyarrow), and writes :func:`plot_batch_histograms` to ``figure_path`` if given.
+    grasp's L for all) to ``out`` (a table path; None: no file, the rows are read for the stats in a
+    temporary folder and discarded; ``drake-grasp evaluate`` writes ``perturbations.parquet``), and
+    writes :func:`plot_batch_histograms` to ``figure_path`` if given.
 
     Args:
         grasp: the nominal grasp (any GraspModel from a plant, e.g. ``scene.grasp(context)`` or
@@ -172,12 +174,22 @@ def evaluate_perturbations(num: int = 10_000, workers: int = 1, backend: str = "
                                   "grasp must hold (e.g. the object's weight)")
         w = w_ext
     study = perturbation_study(grasp, w, num, sigma_position=sigma_position, sigma_normal=sigma_normal, seed=seed)
-    if out is None:
-        out = "perturbations.parquet" if table_format("x.parquet") == "parquet" else "perturbations.npz"
-    summary = evaluate_grasps(study, workers=workers, backend=backend, out=out, chunk_size=chunk_size,
-                              progress=progress, client=client, torque_scale=default_torque_scale(grasp))
-    table = read_table(out, columns=("closure_margin", "problem6_cost", "active_epsilon", "error", "closure_closed",
-                                     "problem6_success"))
+    scratch = None
+    if out is None:  # (it had written perturbations.parquet into whatever folder the caller ran in)
+        scratch = tempfile.TemporaryDirectory(prefix="drake_grasp_perturbations_")
+        out = os.path.join(scratch.name, "t.parquet" if table_format("x.parquet") == "parquet" else "t.npz")
+    try:
+        summary = evaluate_grasps(study, workers=workers, backend=backend, out=out, chunk_size=chunk_size,
+                                  progress=progress, client=client, torque_scale=default_torque_scale(grasp))
+        table = read_table(out, columns=("closure_margin", "problem6_cost", "active_epsilon", "error",
+                                         "closure_closed", "problem6_success"))
+        if figure_path is not None:
+            summary["figure"] = os.fspath(plot_batch_histograms(out, figure_path))
+    finally:
+        if scratch is not None:
+            scratch.cleanup()
+    if scratch is not None:
+        summary["out"] = None
     stats = {}
     for key in ("closure_margin", "problem6_cost", "active_epsilon"):
         v = table[key][np.isfinite(table[key])]
@@ -193,8 +205,6 @@ def evaluate_perturbations(num: int = 10_000, workers: int = 1, backend: str = "
     summary["sigma_position"], summary["sigma_normal"], summary["seed"] = sigma_position, sigma_normal, seed
     mu_all = np.asarray(grasp.mu, dtype=float).reshape(-1)
     summary["mu"] = float(mu_all[0]) if np.all(mu_all == mu_all[0]) else mu_all.tolist()  # one number when uniform
-    if figure_path is not None:
-        summary["figure"] = os.fspath(plot_batch_histograms(out, figure_path))
     return summary
 
 

@@ -402,6 +402,8 @@ def make_grasp_scene(
 
             raise ModelError(f"unknown model {text!r}: expected one of {[*sorted(BUILTIN_MODELS), *HAND_MODELS]} "
                              "or the path of a .urdf/.sdf file")
+        if not text.startswith("package://") and not Path(text).expanduser().is_file():  # (before object_body)
+            raise ModelError(f"model file not found: {Path(text).expanduser()}")
         if not text.startswith("package://") and is_mjcf(Path(text).expanduser()):
             raise ModelError(f"{text} is a MuJoCo (MJCF) model: load it as a hand, make_grasp_scene(path, "
                              "palm_body=..., object=...) (simulate: scene_options={'palm_body': ...}; drake-grasp: "

@@ -290,6 +290,9 @@ def simulate(scene: str | os.PathLike = "paper_hand", duration: float = 2.0, dis
                               f"{realtime_rate!r}")
     if record is not None:  # before the run, not after it (a bad path failed only at the end)
         record = check_output_path(record, "record")
+        if record.suffix.lower() not in (".html", ".htm"):  # (an HTML page had gone into "x.txt")
+            raise GraspInputError(f"record must be an .html path (a Meshcat replay page); got {os.fspath(record)!r}")
+    visualize_period = _time("visualize_period", visualize_period, positive=True, what="", at_least=1e-4)
     dist = Disturbance.from_spec(disturbance)
     if controller is not None and not isinstance(controller, Mapping):
         raise GraspInputError(f"controller must be None or a dict of controller keyword arguments; got "

@@ -466,3 +466,20 @@ def test_check_residuals_reports_a_broken_normal_bound(example, reference):
     assert check_residuals(grasp, w, x, grasp.mu, n_min)[0] is None
     problem = check_residuals(grasp, w, x, grasp.mu, n_min + 0.1)[0]
     assert problem is not None and "normal bound" in problem
+
+
+def test_heaviest_held_checks_its_bisection_arguments():
+    """heaviest_held(tol=0) never returned and tol=nan returned 0.0 (an API reviewer's fuzz)."""
+    from drake_grasp.couplings import heaviest_held
+    from drake_grasp.errors import GraspInputError
+    from drake_grasp.example import paper_example
+
+    g, _ = paper_example()
+    for kwargs in ({"tol": 0.0}, {"tol": -1.0}, {"tol": float("nan")}, {"m_hi": 0.0}):
+        with pytest.raises(GraspInputError, match=f"{next(iter(kwargs))} must be finite and > 0"):
+            heaviest_held(g, **kwargs)
+    from drake_grasp.example import gravity_wrench
+
+    m = heaviest_held(g)  # the bisection's answer is held, 1 % more is not
+    assert isinstance(m, float) and active_feasibility(g, gravity_wrench(m)).feasible
+    assert not active_feasibility(g, gravity_wrench(1.01 * m)).feasible

@@ -495,3 +495,13 @@ def test_the_dask_backend_without_dask_is_one_error_before_any_work(tmp_path, mo
     with pytest.raises(GraspInputError, match=r'needs dask.distributed: pip install "drake_grasp\[scale\]"'):
         evaluate_grasps([g] * 3, w_ext=w, backend="dask", out=tmp_path / "t.npz", metrics=("closure",))
     assert not list(tmp_path.iterdir()) and not capsys.readouterr().err
+
+
+def test_evaluate_perturbations_without_out_writes_no_file(tmp_path, monkeypatch):
+    """out=None wrote perturbations.parquet into the caller's folder (an API reviewer's find): a library call
+    run in a notebook's or a worker's folder left a file there. Now no file; the stats are there still."""
+    from drake_grasp.perturbation import evaluate_perturbations
+
+    monkeypatch.chdir(tmp_path)
+    summary = evaluate_perturbations(4, progress=False)
+    assert summary["out"] is None and summary["stats"]["evaluated"] == 4 and not list(tmp_path.iterdir())

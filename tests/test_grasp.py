@@ -34,7 +34,8 @@ H_OK = np.eye(2, 6)
         (dict(tau_min=[1.0, 0.0], tau_max=[0.5, 1.0]), r"tau_min must be < tau_max.*index \[0\]"),
         (dict(tau_min=[0.0, 0.0, 0.0]), r"tau_min must have shape \(2,\)"),
         (dict(tau_max=[np.nan, 1.0]), r"tau_max has NaN"),
-        (dict(contact_names=["a"]), r"contact_names must have 2 entries"),
+        (dict(contact_names=["a"]), r"contact_names must be 2 distinct names .one per contact.; got \('a',\)"),
+        (dict(contact_names=["a", "a"]), r"contact_names must be 2 distinct names"),  # (they key lost_contacts)
         (dict(contact_names="ab"), r"contact_names must be a sequence of 2 names, not one string"),
         (dict(mu="0.5"), r"mu must hold real numbers"),  # numpy would take it as 0.5
         (dict(mu=True), r"mu must hold real numbers"),

@@ -236,3 +236,24 @@ def test_odd_arguments_of_todays_functions_are_named(tmp_path):
     assert set(read_table(out, columns="closure_margin")) == {"index", "closure_margin"}  # one name, not letters
     with pytest.raises(GraspInputError, match=r"has no column\(s\) \['nope'\]; its columns"):
         read_table(out, columns=["nope"])
+
+
+def test_more_arguments_checked_by_name(tmp_path):
+    """An API reviewer's fuzz: a negative distance_tol, a record path that is not HTML, a negative
+    visualize_period, a progress that is not a flag and a missing model file read as 'object_body is required'."""
+    import drake_grasp as dg
+    from drake_grasp.errors import ModelError
+
+    scene = dg.make_grasp_scene("paper_hand")
+    with pytest.raises(dg.GraspInputError, match="distance_tol must be a finite number >= 0"):
+        dg.find_contacts(scene.plant, scene.create_context(), scene.object_body, distance_tol=-1.0)
+    with pytest.raises(dg.GraspInputError, match=r"record must be an \.html path"):
+        dg.simulate("paper_hand", duration=0.01, record=tmp_path / "x.txt")
+    with pytest.raises(dg.GraspInputError, match="visualize_period must be finite and >= 0.0001"):
+        dg.simulate("paper_hand", duration=0.01, visualize_period=-1)
+    g, w = dg.paper_example()
+    with pytest.raises(dg.GraspInputError, match="progress must be"):
+        dg.evaluate_grasps([g], w_ext=w, progress="x")
+    with pytest.raises(ModelError, match="model file not found: .*nonexistent.urdf"):
+        dg.make_grasp_scene(tmp_path / "nonexistent.urdf")
+    assert not list(tmp_path.iterdir())

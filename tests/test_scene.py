@@ -140,6 +140,9 @@ def test_committed_models_are_what_the_generator_writes(tmp_path):
 def test_object_model_is_checked(tmp_path):
     with pytest.raises(ModelError, match="object_model applies to a user model file, not the built-in"):
         make_grasp_scene("paper_hand", object_model=tmp_path / "x.sdf")
+    with pytest.raises(ModelError, match="model file not found: .*hand.urdf"):  # the hand's file first
+        make_grasp_scene(tmp_path / "hand.urdf", object_body="ball", object_model=tmp_path / "missing.sdf")
+    (tmp_path / "hand.urdf").write_text('<robot name="h"/>')
     with pytest.raises(ModelError, match="object_model file not found"):
         make_grasp_scene(tmp_path / "hand.urdf", object_body="ball", object_model=tmp_path / "missing.sdf")
 
