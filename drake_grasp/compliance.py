@@ -72,6 +72,7 @@ import numpy as np
 from drake_grasp._records import array_equality
 from drake_grasp.errors import GraspInputError, ModelError, check_flag
 from drake_grasp.grasp import GraspModel, float_array, nonnegative_vector
+from drake_grasp.model_checks import check_plant
 from drake_grasp.sap_contact import (
     SAP_SIGMA,
     actuator_joint_stiffness,
@@ -331,6 +332,7 @@ class GraspCompliance:
                 explicit stiffness, a context of another plant, a ``grasp.H`` that is not the plant's
                 (coupled) H at ``plant_context``, a coupling naming a joint the plant does not have.
         """
+        check_plant(plant)
         if not isinstance(grasp, GraspModel):
             raise GraspInputError(f"grasp must be a GraspModel; got {type(grasp).__name__}")
         contacts = grasp.contacts

@@ -187,6 +187,10 @@ def torque_limits(torque_limits, grasp: GraspModel, nu: int):
         ) from exc
     if np.isnan(lo).any() or np.isnan(hi).any() or not np.all(lo < hi):
         raise GraspInputError(f"torque_limits need tau_min < tau_max; got {lo}, {hi}")
+    if not np.all((lo <= 0) & (hi >= 0)):  # ([1, 2] is read as every actuator's window 1..2 N·m, not two limits)
+        warnings.warn(f"torque_limits: the windows [tau_min, tau_max] of actuators "
+                      f"{np.flatnonzero((lo > 0) | (hi < 0)).tolist()} exclude 0 N·m (every torque clipped into "
+                      f"them); got tau_min {lo.tolist()}, tau_max {hi.tolist()}", stacklevel=3)
     beyond = np.flatnonzero((lo < grasp.tau_min) | (hi > grasp.tau_max))
     if beyond.size:
         warnings.warn(f"torque_limits beyond the model's effort limits at actuators {beyond.tolist()} "

@@ -31,6 +31,7 @@ from drake_grasp.grasp import GraspModel
 from drake_grasp.hand_contacts import TOUCHING_DISTANCE, find_hand_contacts
 from drake_grasp.hands import as_couplings
 from drake_grasp.kinematics import ContactKinematics
+from drake_grasp.model_checks import check_plant
 from drake_grasp.scene import plant_context_of
 from drake_grasp.subspaces import decompose
 from drake_grasp.wrench_metric import check_positive
@@ -85,7 +86,7 @@ def actuation_map(plant, couplings: Sequence = (), *, hand_instances=None) -> Ac
             or actuators that do not map one-to-one onto independent coordinates.
     """
     couplings = as_couplings(couplings)
-    nv = plant.num_velocities()
+    nv = check_plant(plant).num_velocities()
     if hand_instances is None:
         hand_instances = {plant.get_joint_actuator(i).joint().model_instance()
                           for i in plant.GetJointActuatorIndices()}

@@ -114,7 +114,10 @@ def gravity_wrench(mass: float, p_BoBcm_W=(0.0, 0.0, 0.0), g: float = STANDARD_G
         v = number_or_nan(value)  # (not True, not "2")
         if not (np.isfinite(v) and v >= 0):
             raise GraspInputError(f"{name} must be a finite number >= 0; got {value!r}")
-    return weight_wrench(np.eye(3), p_BoBcm_W, np.array([0.0, 0.0, -float(mass) * float(g)]))
+    p = np.asarray(p_BoBcm_W, dtype=float) if isinstance(p_BoBcm_W, (list, tuple, np.ndarray)) else None
+    if p is None or p.shape != (3,) or not np.all(np.isfinite(p)):  # (weight_wrench's message named p_BoBcm_B)
+        raise GraspInputError(f"p_BoBcm_W must be a finite (3,) vector [m]; got {p_BoBcm_W!r}")
+    return weight_wrench(np.eye(3), p, np.array([0.0, 0.0, -float(mass) * float(g)]))
 
 
 def paper_example(

@@ -139,6 +139,14 @@ def _warn_zero_effort(path: Path, root) -> None:
                       f"them, so they carry no torque (give them their real effort limits)", stacklevel=5)
 
 
+def check_plant(plant, name: str = "plant"):
+    """``plant`` if it is a finalized MultibodyPlant; a ModelError naming ``name`` otherwise (a string there had
+    raised AttributeErrors from deep inside)."""
+    if not isinstance(plant, MultibodyPlant) or not plant.is_finalized():
+        raise ModelError(f"{name} must be a finalized MultibodyPlant; got {type(plant).__name__}")
+    return plant
+
+
 def check_object_body(plant: MultibodyPlant, body, file_mass: float | None = None) -> None:
     """The object must be a free (floating) body of positive, finite mass: a ModelError otherwise.
 

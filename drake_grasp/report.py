@@ -46,6 +46,7 @@ from drake_grasp.text import (
 )
 from drake_grasp.traces import iteration_trace, solve_problem6_reduced
 from drake_grasp.verdict import SimulationVerdict, simulation_extras, simulation_verdict
+from drake_grasp.wrench_metric import check_grasp
 
 __all__ = [
     "PAPER_VALUES",
@@ -396,7 +397,7 @@ def analyze_grasp(grasp: GraspModel, w_ext, *, weights=(1.0, 10.0), name: str = 
         grasp: any grasp. w_ext: (6,) ``[torque; force]`` on the object in W about its origin [N·m; N].
         weights: (W1, W2) of Problem 5. name: a label for the text.
     """
-    w = grasp.check_wrench(w_ext)
+    w = check_grasp(grasp).check_wrench(w_ext)
     sub = decompose(grasp)
     sols = {p: optimize_forces(grasp, w, problem=p, weights=weights, subspaces=sub) for p in (6, 5)}
     # The squeeze headroom: the largest min normal force each problem admits under the torque limits.

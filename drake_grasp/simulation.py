@@ -40,6 +40,7 @@ from drake_grasp.errors import (
 )
 from drake_grasp.grasp import number_or_nan, weight_wrench_map
 from drake_grasp.log import GraspLogger, SimulationLog
+from drake_grasp.model_checks import check_plant
 from drake_grasp.scene import GraspScene, make_grasp_scene
 
 __all__ = ["Disturbance", "ObjectWrenchSource", "SimulationLog", "simulate"]
@@ -155,7 +156,7 @@ class ObjectWrenchSource(LeafSystem):
 
     def __init__(self, plant, object_body, disturbance=None, known: bool = True, lead: float | None = None):
         super().__init__()
-        lead_value = plant.time_step() if lead is None else number_or_nan(lead)
+        lead_value = check_plant(plant).time_step() if lead is None else number_or_nan(lead)
         if not (math.isfinite(lead_value) and lead_value >= 0):
             raise GraspInputError(f"lead must be a finite number >= 0 [s]; got {lead!r}")
         self._lead = lead_value

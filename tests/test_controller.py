@@ -235,6 +235,9 @@ def test_constructor_errors(scene):
         make(torque_limits=(np.ones(3), np.ones(3)))
     with pytest.raises(GraspInputError, match="torque_limits need tau_min < tau_max"):
         make(torque_limits=(np.ones(8), np.zeros(8)))
+    with pytest.warns(UserWarning, match=r"the windows \[tau_min, tau_max\] of actuators \[0, 1, 2, 3, 4, 5, 6, 7\] "
+                      r"exclude 0"):  # ([1, 2] read as two limits: every torque clipped into 1..2 N·m)
+        make(torque_limits=[1, 2])
     with pytest.raises(GraspInputError, match="mu must be finite and > 0"):
         make(mu=-1.0)
     with pytest.raises(GraspInputError, match="weights must be"):

@@ -148,7 +148,7 @@ def test_numpy_scalars_generators_and_integral_floats_are_taken():
     (lambda: dg.weight_wrench(np.eye(3), [0, 0, np.inf], [0, 0, -1]), "p_BoBcm_B"),
     (lambda: dg.contact_grasp_block([np.nan, 0, 0], np.eye(3)), "p_BoC_W"),
     (lambda: dg.cone_residual(np.ones(3), -1.0), "mu"),
-    (lambda: dg.gravity_wrench(1.0, p_BoBcm_W=[np.nan, 0, 0]), "p_BoBcm_B"),
+    (lambda: dg.gravity_wrench(1.0, p_BoBcm_W=[np.nan, 0, 0]), "p_BoBcm_W"),  # (its own name now)
     (lambda: dg.gravity_wrench(True), "mass"),
     (lambda: dg.grasp_quality(paper_example()[0], linf="no"), "linf"),
     (lambda: dg.grasp_quality(paper_example()[0], linf=False, linf_method="bogus"), "linf_method"),
@@ -257,3 +257,20 @@ def test_more_arguments_checked_by_name(tmp_path):
     with pytest.raises(ModelError, match="model file not found: .*nonexistent.urdf"):
         dg.make_grasp_scene(tmp_path / "nonexistent.urdf")
     assert not list(tmp_path.iterdir())
+
+
+def test_a_plant_or_grasp_that_is_not_one_is_named():
+    """Raw AttributeErrors from deep inside for a string given as the plant or None as the grasp (an API
+    reviewer's fuzz), and a centre-of-mass error that named another argument in another frame."""
+    import drake_grasp as dg
+    from drake_grasp.errors import ModelError
+
+    g, w = dg.paper_example()
+    for call in (lambda: dg.GraspCompliance.from_plant("x", None, g), lambda: dg.ObjectWrenchSource("x", None),
+                 lambda: dg.actuation_map("x")):
+        with pytest.raises(ModelError, match="plant must be a finalized MultibodyPlant; got str"):
+            call()
+    with pytest.raises(dg.GraspInputError, match="grasp must be a GraspModel; got NoneType"):
+        dg.analyze_grasp(None, w)
+    with pytest.raises(dg.GraspInputError, match=r"p_BoBcm_W must be a finite \(3,\) vector"):
+        dg.gravity_wrench(1.0, p_BoBcm_W=[0.0, 0.0])
