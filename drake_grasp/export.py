@@ -43,6 +43,7 @@ A subspaces file holds ``V_AO, V_PO, V_AI, V_PI`` (3n × d, orthonormal columns)
 from __future__ import annotations
 
 import contextlib
+import dataclasses
 import math
 import os
 from pathlib import Path
@@ -72,11 +73,18 @@ _CONTACT_ROTATIONS = ("R_WC", "R_OC")
 
 
 def to_jsonable(value):
-    """Numpy scalars/arrays, tuples and non-finite floats → JSON-friendly Python values.
+    """Numpy scalars/arrays, tuples, paths, result records and non-finite floats → JSON-friendly values.
 
     NaN becomes ``None`` and ``±inf`` the strings ``"inf"`` / ``"-inf"`` (JSON has neither);
-    dict keys become strings.
+    dict keys become strings; a result record (a dataclass: ForceSolution, ClosureReport, ...) becomes
+    the dict of its fields (its ``to_dict()`` where it has one). Anything else is returned as it is.
     """
+    if dataclasses.is_dataclass(value) and not isinstance(value, type):  # (a ForceSolution came back as itself)
+        to_dict = getattr(value, "to_dict", None)
+        return to_jsonable(to_dict() if callable(to_dict) else
+                           {f.name: getattr(value, f.name) for f in dataclasses.fields(value)})
+    if isinstance(value, os.PathLike):
+        return os.fspath(value)
     if isinstance(value, dict):
         return {str(k): to_jsonable(v) for k, v in value.items()}
     if isinstance(value, (list, tuple)):

@@ -157,3 +157,19 @@ def test_an_output_folder_where_no_file_can_be_made_is_named_first(tmp_path):
             check_output_path("/sys/x.npz", "out")
     assert check_output_path(tmp_path / "x.npz", "out") == tmp_path / "x.npz"
     assert not [p for p in tmp_path.iterdir() if p.name.startswith(".drake_grasp_probe_")]  # the probe removed
+
+
+def test_to_jsonable_takes_result_records_and_paths():
+    """dg.to_jsonable(optimize_forces(...)) came back as the ForceSolution itself, which json.dumps refuses (an
+    API reviewer's find)."""
+    import json
+    from pathlib import Path
+
+    import drake_grasp as dg
+
+    g, w = dg.paper_example()
+    sol = dg.optimize_forces(g, w)
+    data = json.loads(json.dumps(dg.to_jsonable({"sol": sol, "closure": dg.active_force_closure(g),
+                                                 "where": Path("/tmp/x")})))
+    assert data["sol"]["cost"] == pytest.approx(sol.cost) and len(data["sol"]["x"]) == 27
+    assert data["closure"]["closed"] is True and data["where"] == "/tmp/x"
