@@ -402,7 +402,7 @@ def evaluate_grasps(grasps_or_configurations, *, metrics=("closure", "problem6",
         w_ext = float_array("w_ext", w_ext)
         if w_ext.shape != (6,) or not np.all(np.isfinite(w_ext)):
             raise GraspInputError(f"w_ext must be a finite (6,) [torque; force]; got shape {w_ext.shape}")
-    progress = check_flag("progress", progress)  # ("x" had been taken as true)
+    progress = False if progress is None else check_flag("progress", progress)  # ("x" had been taken as true)
     if num is not None and (isinstance(num, bool) or not isinstance(num, (int, np.integer)) or num < 0):
         raise GraspInputError(f"num must be None or an integer >= 0; got {num!r}")
     if torque_scale is not None:

@@ -226,9 +226,7 @@ def scene_grasp(scene, context, coupled, kwargs) -> GraspModel:
 
     discover = kwargs.get("contacts") is None
     if discover:  # (one check for both paths: the coupled one raised raw TypeErrors on a str)
-        tol = kwargs["distance_tol"] = _distance_tol(kwargs.get("distance_tol", TOUCHING_DISTANCE))
-        if tol < 0:
-            raise GraspInputError(f"distance_tol must be >= 0 [m]; got {tol!r}")
+        kwargs["distance_tol"] = _distance_tol(kwargs.get("distance_tol", TOUCHING_DISTANCE))  # (>= 0, finite)
     default = discover and kwargs["distance_tol"] == TOUCHING_DISTANCE
     try:
         if scene.couplings and (coupled is None or coupled):
@@ -390,6 +388,22 @@ def _declared_to_contacts(plant, plant_context, object_body, contacts, inspector
         out.append(
             _make_contact(plant, plant_context, object_body, body, p_WC, n_W, name, 0.0, mu, ids)
         )
+    return _distinct_names(out, contacts)
+
+
+def _distinct_names(out: list, given) -> list:
+    """Unnamed declared contacts that share a body get ``body[1]``, ``body[2]``, ... as discovery names them
+    (the names key the contact sets and the logs); names given twice are a ModelError naming them."""
+    named = [isinstance(c, Contact) or bool(c.name) for c in given]
+    names = [c.name for c in out]
+    twice = sorted({n for n, g in zip(names, named, strict=True) if g and names.count(n) > 1})
+    if twice:
+        raise ModelError(f"contacts: the names {twice} are given to more than one contact; name each once")
+    seen = {}
+    for k, (c, g) in enumerate(zip(out, named, strict=True)):
+        if not g and names.count(c.name) > 1:
+            seen[c.name] = seen.get(c.name, 0) + 1
+            out[k] = replace(c, name=f"{c.name}[{seen[c.name]}]")
     return out
 
 

@@ -46,6 +46,7 @@ import contextlib
 import dataclasses
 import math
 import os
+import warnings
 from pathlib import Path
 
 import numpy as np
@@ -291,8 +292,17 @@ def load_grasp(path) -> GraspModel:
         n3 = G.shape[1]
         H = _matrix(raw["H"], cols=n3)
         contacts = _contacts_from(raw) if "contact_p_WC" in raw else None
-        return GraspModel(G, H, _vector(raw["mu"]), _vector(raw["tau_min"]), _vector(raw["tau_max"]),
-                          _strings(raw["contact_names"]), contacts)
+        names = list(_strings(raw["contact_names"]))
+        if len(set(names)) != len(names):  # a file saved before names had to be distinct: made so, with a word
+            original, seen = list(names), {}
+            for k, nm in enumerate(original):
+                if original.count(nm) > 1:
+                    seen[nm] = seen.get(nm, 0) + 1
+                    names[k] = f"{nm}[{seen[nm]}]"
+            warnings.warn(f"{os.fspath(path)}: repeated contact names, renamed {names}", UserWarning, stacklevel=2)
+            if contacts is not None:
+                contacts = [dataclasses.replace(c, name=nm) for c, nm in zip(contacts, names, strict=True)]
+        return GraspModel(G, H, _vector(raw["mu"]), _vector(raw["tau_min"]), _vector(raw["tau_max"]), names, contacts)
 
 
 @contextlib.contextmanager

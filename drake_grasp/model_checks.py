@@ -142,8 +142,10 @@ def _warn_zero_effort(path: Path, root) -> None:
 def check_plant(plant, name: str = "plant"):
     """``plant`` if it is a finalized MultibodyPlant; a ModelError naming ``name`` otherwise (a string there had
     raised AttributeErrors from deep inside)."""
-    if not isinstance(plant, MultibodyPlant) or not plant.is_finalized():
+    if not isinstance(plant, MultibodyPlant):
         raise ModelError(f"{name} must be a finalized MultibodyPlant; got {type(plant).__name__}")
+    if not plant.is_finalized():
+        raise ModelError(f"{name} is not finalized: call plant.Finalize() first")
     return plant
 
 

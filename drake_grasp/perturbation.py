@@ -15,6 +15,7 @@ from __future__ import annotations
 import math
 import os
 import tempfile
+import warnings
 from dataclasses import dataclass
 
 import numpy as np
@@ -179,8 +180,11 @@ def evaluate_perturbations(num: int = 10_000, workers: int = 1, backend: str = "
         scratch = tempfile.TemporaryDirectory(prefix="drake_grasp_perturbations_")
         out = os.path.join(scratch.name, "t.parquet" if table_format("x.parquet") == "parquet" else "t.npz")
     try:
-        summary = evaluate_grasps(study, workers=workers, backend=backend, out=out, chunk_size=chunk_size,
-                                  progress=progress, client=client, torque_scale=default_torque_scale(grasp))
+        with warnings.catch_warnings():  # (out=None: a partial table's warning would name a file about to go)
+            if scratch is not None:
+                warnings.filterwarnings("ignore", message="evaluate_grasps stopped after")
+            summary = evaluate_grasps(study, workers=workers, backend=backend, out=out, chunk_size=chunk_size,
+                                      progress=progress, client=client, torque_scale=default_torque_scale(grasp))
         table = read_table(out, columns=("closure_margin", "problem6_cost", "active_epsilon", "error",
                                          "closure_closed", "problem6_success"))
         if figure_path is not None:

@@ -156,7 +156,8 @@ class ObjectWrenchSource(LeafSystem):
 
     def __init__(self, plant, object_body, disturbance=None, known: bool = True, lead: float | None = None):
         super().__init__()
-        lead_value = check_plant(plant).time_step() if lead is None else number_or_nan(lead)
+        check_plant(plant)
+        lead_value = plant.time_step() if lead is None else number_or_nan(lead)
         if not (math.isfinite(lead_value) and lead_value >= 0):
             raise GraspInputError(f"lead must be a finite number >= 0 [s]; got {lead!r}")
         self._lead = lead_value
@@ -291,7 +292,7 @@ def simulate(scene: str | os.PathLike = "paper_hand", duration: float = 2.0, dis
                               f"{realtime_rate!r}")
     if record is not None:  # before the run, not after it (a bad path failed only at the end)
         record = check_output_path(record, "record")
-        if record.suffix.lower() not in (".html", ".htm"):  # (an HTML page had gone into "x.txt")
+        if record.suffix.lower() != ".html":  # (an HTML page had gone into "x.txt"; the CLI's --record the same)
             raise GraspInputError(f"record must be an .html path (a Meshcat replay page); got {os.fspath(record)!r}")
     visualize_period = _time("visualize_period", visualize_period, positive=True, what="", at_least=1e-4)
     dist = Disturbance.from_spec(disturbance)

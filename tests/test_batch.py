@@ -505,3 +505,28 @@ def test_evaluate_perturbations_without_out_writes_no_file(tmp_path, monkeypatch
     monkeypatch.chdir(tmp_path)
     summary = evaluate_perturbations(4, progress=False)
     assert summary["out"] is None and summary["stats"]["evaluated"] == 4 and not list(tmp_path.iterdir())
+
+
+def test_an_interrupted_evaluate_perturbations_without_out_names_no_file(monkeypatch):
+    """With out=None an interrupted study warned that its rows were in a temporary file it then deleted (a
+    reviewer's find): that warning is left out; the interrupt itself still reaches the caller."""
+    import warnings
+
+    import drake_grasp.batch as batch
+    from drake_grasp.perturbation import evaluate_perturbations
+
+    calls = {"n": 0}
+    real = batch._evaluate_chunk
+
+    def interrupting(*args, **kwargs):
+        calls["n"] += 1
+        if calls["n"] == 2:
+            raise KeyboardInterrupt
+        return real(*args, **kwargs)
+
+    monkeypatch.setattr(batch, "_evaluate_chunk", interrupting)
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        with pytest.raises(KeyboardInterrupt):
+            evaluate_perturbations(6, progress=False, chunk_size=3)
+    assert not [w for w in caught if "stopped after" in str(w.message)]

@@ -262,3 +262,23 @@ def test_an_object_welded_to_the_world_is_still_an_object():
     plant_context = plant.GetMyMutableContextFromRoot(context)
     plant.SetPositions(plant_context, scene.q0[: plant.num_positions()])
     assert len(find_contacts(plant, plant_context, sphere)) == 9
+
+
+def test_unnamed_declared_contacts_on_one_body_get_distinct_names():
+    """Two unnamed pads on the palm (the README's DeclaredContact(body, p_BC, n_B)) both took the body's name, which
+    GraspModel now refuses (a reviewer's find): they are named as discovery names them; names given twice are an
+    error naming them."""
+    import drake_grasp as dg
+    from drake_grasp.errors import ModelError
+
+    scene = dg.make_grasp_scene("paper_hand")
+    context = scene.plant_context(scene.create_context())
+    pads = [dg.DeclaredContact("palm", (0.0, 0.01, 0.0), (0, 0, 1)),
+            dg.DeclaredContact("palm", (0.0, -0.01, 0.0), (0, 0, 1)),
+            dg.DeclaredContact("finger1_link2", (0, 0, 0), (1, 0, 0))]
+    grasp = dg.grasp_from_plant(scene.plant, context, scene.object_body, contacts=pads)
+    assert grasp.contact_names == ("palm[1]", "palm[2]", "finger1_link2")
+    twice = [dg.DeclaredContact("palm", (0, 0, 0), (0, 0, 1), name="pad"),
+             dg.DeclaredContact("palm", (0, 0.01, 0), (0, 0, 1), name="pad")]
+    with pytest.raises(ModelError, match=r"the names \['pad'\] are given to more than one contact"):
+        dg.grasp_from_plant(scene.plant, context, scene.object_body, contacts=twice)

@@ -173,3 +173,22 @@ def test_to_jsonable_takes_result_records_and_paths():
                                                  "where": Path("/tmp/x")})))
     assert data["sol"]["cost"] == pytest.approx(sol.cost) and len(data["sol"]["x"]) == 27
     assert data["closure"]["closed"] is True and data["where"] == "/tmp/x"
+
+
+def test_a_grasp_file_with_repeated_contact_names_loads_renamed(tmp_path):
+    """A file saved before names had to be distinct (two unnamed declared pads on one body) still loads: its
+    repeated names are made distinct, with a warning."""
+    import drake_grasp as dg
+
+    g, _ = dg.paper_example()
+    path = tmp_path / "g.npz"
+    dg.save_grasp(g, path)
+    data = dict(np.load(path, allow_pickle=False))
+    names = data["contact_names"].copy()
+    names[1] = names[0]
+    data["contact_names"] = names
+    np.savez(path, **data)
+    with pytest.warns(UserWarning, match="repeated contact names, renamed"):
+        loaded = dg.load_grasp(path)
+    assert loaded.contact_names[:2] == (f"{names[0]}[1]", f"{names[0]}[2]")
+    np.testing.assert_array_equal(loaded.G, g.G)

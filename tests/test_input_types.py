@@ -272,5 +272,17 @@ def test_a_plant_or_grasp_that_is_not_one_is_named():
             call()
     with pytest.raises(dg.GraspInputError, match="grasp must be a GraspModel; got NoneType"):
         dg.analyze_grasp(None, w)
-    with pytest.raises(dg.GraspInputError, match=r"p_BoBcm_W must be a finite \(3,\) vector"):
+    with pytest.raises(dg.GraspInputError, match=r"p_BoBcm_W must be a finite \(3,\) point"):
         dg.gravity_wrench(1.0, p_BoBcm_W=[0.0, 0.0])
+
+
+def test_object_wrench_source_checks_its_plant_with_a_lead_too():
+    import drake_grasp as dg
+    from drake_grasp.errors import ModelError
+
+    with pytest.raises(ModelError, match="plant must be a finalized MultibodyPlant; got str"):
+        dg.ObjectWrenchSource("not a plant", None, lead=0.0)
+    from pydrake.multibody.plant import MultibodyPlant
+
+    with pytest.raises(ModelError, match=r"plant is not finalized: call plant.Finalize\(\) first"):
+        dg.actuation_map(MultibodyPlant(1e-3))
