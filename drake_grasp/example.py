@@ -31,7 +31,7 @@ import numpy as np
 
 from drake_grasp._records import array_equality
 from drake_grasp.errors import GraspInputError
-from drake_grasp.grasp import GraspModel, _shaped, contact_grasp_block, number_or_nan, real_number, weight_wrench
+from drake_grasp.grasp import GraspModel, contact_grasp_block, float_array, number_or_nan, real_number, weight_wrench
 
 __all__ = ["PaperHandGeometry", "paper_example", "paper_geometry", "gravity_wrench"]
 
@@ -114,7 +114,9 @@ def gravity_wrench(mass: float, p_BoBcm_W=(0.0, 0.0, 0.0), g: float = STANDARD_G
         v = number_or_nan(value)  # (not True, not "2")
         if not (np.isfinite(v) and v >= 0):
             raise GraspInputError(f"{name} must be a finite number >= 0; got {value!r}")
-    p = _shaped("p_BoBcm_W", p_BoBcm_W, (3,), "a finite (3,) point [m]", finite=True)  # (not p_BoBcm_B's message)
+    p = float_array("p_BoBcm_W", p_BoBcm_W)  # (its own name: weight_wrench's message named p_BoBcm_B)
+    if p.shape != (3,) or not np.all(np.isfinite(p)):
+        raise GraspInputError(f"p_BoBcm_W must be a finite (3,) point [m]; got {p.tolist()}")
     return weight_wrench(np.eye(3), p, np.array([0.0, 0.0, -float(mass) * float(g)]))
 
 
