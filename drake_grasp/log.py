@@ -65,7 +65,6 @@ class GraspLogger(LeafSystem):
             "diagnostics", controller.get_diagnostics_output_port().Allocate()
         )
         self.raw: list[tuple] = []
-        self._rows = None  # process()'s last rows
         self.DeclarePeriodicPublishEvent(period_sec=period, offset_sec=0.0, publish=self._publish)
 
     def _publish(self, context):
@@ -117,11 +116,9 @@ class GraspLogger(LeafSystem):
     def process(self) -> list[dict]:
         """Rows of logged quantities in the controller's conventions (see :class:`SimulationLog`).
 
-        Reads the recorded rows and lets them go (``raw`` is empty afterwards: each holds the step's state,
-        a copy of its contact results and the diagnostics fields read here); a second call with nothing
-        recorded since returns the same rows."""
-        if not self.raw and self._rows is not None:
-            return self._rows
+        Reads the rows recorded since the last call and lets them go (``raw`` is empty afterwards: each
+        holds the step's state, a copy of its contact results and the diagnostics fields read here). Nothing
+        is kept: Drake never frees a Python system, so rows kept here would stay for the process's life."""
         plant, ctrl = self._plant, self._controller
         ctx = plant.CreateDefaultContext()
         obj_body = ctrl.object_body
@@ -170,7 +167,7 @@ class GraspLogger(LeafSystem):
                 ft = math.sqrt(float(f_t @ f_t))  # = np.linalg.norm(f_t)
                 if fn > 0:
                     cone[i] = max(cone[i], ft / fn)
-                elif ft > 0:  # friction with no push (Lagged's, from the last step's normal): by the body's total
+                elif ft > 0:  # friction with no push (Lagged's, from the last step's normal): by the contact's total
                     loose.append(i)
             for i in loose:
                 n_c = R_WC[i][:, 2]  # the controller's normal, into the object
@@ -201,7 +198,6 @@ class GraspLogger(LeafSystem):
             if len(split) == _SPLIT_BLOCK:
                 _split_into(rows, split, ctrl.bases)
         _split_into(rows, split, ctrl.bases)
-        self._rows = rows
         return rows
 
 
