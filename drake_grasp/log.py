@@ -66,6 +66,7 @@ class GraspLogger(LeafSystem):
         )
         self.raw: list[tuple] = []
         self.DeclarePeriodicPublishEvent(period_sec=period, offset_sec=0.0, publish=self._publish)
+        self.DeclareForcedPublishEvent(self._publish)  # (ForcedPublish: a row now, e.g. at the run's end)
 
     def _publish(self, context):
         # A copy of the ContactResults (one C++ copy) rather than reading its point pairs here

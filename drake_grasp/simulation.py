@@ -411,7 +411,7 @@ def simulate(scene: str | os.PathLike = "paper_hand", duration: float = 2.0, dis
         interrupt = exc
     reached = duration if interrupt is None else simulator.get_context().get_time()
     if logger.raw and logger.raw[-1][0] < reached - 1e-12:  # the end (or the interrupt) is a row too
-        logger._publish(logger.GetMyContextFromRoot(simulator.get_context()))
+        logger.ForcedPublish(logger.GetMyContextFromRoot(simulator.get_context()))
     wall = time.perf_counter() - wall0
     html = None
     if visualizer is not None and record is not None:
