@@ -59,3 +59,16 @@ def array_equality(cls):
     dataclass's own (a frozen record of hashable values hashes; one holding arrays raises)."""
     cls.__eq__ = _eq
     return cls
+
+
+def suffix_repeats(names, renamable=None) -> list[str]:
+    """``names`` with each repeated one (among the ``renamable``, default all) made ``name[1]``, ``name[2]``, ...
+    in order: how discovery names several contacts on one body."""
+    names, seen = list(names), {}
+    renamable = [True] * len(names) if renamable is None else list(renamable)
+    original = list(names)
+    for k, (nm, r) in enumerate(zip(original, renamable, strict=True)):
+        if r and original.count(nm) > 1:
+            seen[nm] = seen.get(nm, 0) + 1
+            names[k] = f"{nm}[{seen[nm]}]"
+    return names

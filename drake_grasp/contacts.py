@@ -31,7 +31,7 @@ import numpy as np
 from pydrake.multibody.plant import MultibodyPlant
 from pydrake.multibody.tree import BodyIndex
 
-from drake_grasp._records import array_equality
+from drake_grasp._records import array_equality, suffix_repeats
 from drake_grasp.errors import GraspInputError, ModelError
 from drake_grasp.grasp import GraspModel, contact_frame_from_normal, real_number
 from drake_grasp.model_checks import check_not_a_hand_body
@@ -399,12 +399,8 @@ def _distinct_names(out: list, given) -> list:
     twice = sorted({n for n, g in zip(names, named, strict=True) if g and names.count(n) > 1})
     if twice:
         raise ModelError(f"contacts: the names {twice} are given to more than one contact; name each once")
-    seen = {}
-    for k, (c, g) in enumerate(zip(out, named, strict=True)):
-        if not g and names.count(c.name) > 1:
-            seen[c.name] = seen.get(c.name, 0) + 1
-            out[k] = replace(c, name=f"{c.name}[{seen[c.name]}]")
-    return out
+    return [replace(c, name=nm) if nm != c.name else c
+            for c, nm in zip(out, suffix_repeats(names, [not g for g in named]), strict=True)]
 
 
 def grasp_from_plant(

@@ -51,6 +51,7 @@ from pathlib import Path
 
 import numpy as np
 
+from drake_grasp._records import suffix_repeats
 from drake_grasp.errors import GraspInputError, check_output_path
 from drake_grasp.grasp import GraspModel
 from drake_grasp.subspaces import Subspaces
@@ -294,11 +295,7 @@ def load_grasp(path) -> GraspModel:
         contacts = _contacts_from(raw) if "contact_p_WC" in raw else None
         names = list(_strings(raw["contact_names"]))
         if len(set(names)) != len(names):  # a file saved before names had to be distinct: made so, with a word
-            original, seen = list(names), {}
-            for k, nm in enumerate(original):
-                if original.count(nm) > 1:
-                    seen[nm] = seen.get(nm, 0) + 1
-                    names[k] = f"{nm}[{seen[nm]}]"
+            names = suffix_repeats(names)
             warnings.warn(f"{os.fspath(path)}: repeated contact names, renamed {names}", UserWarning, stacklevel=2)
             if contacts is not None:
                 contacts = [dataclasses.replace(c, name=nm) for c, nm in zip(contacts, names, strict=True)]
